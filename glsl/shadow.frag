@@ -1,0 +1,11 @@
+#version 460
+// Alpha test of leaves in the shadow map (same texture and threshold as the forward pass).
+#include "shared.glsl"
+
+layout(push_constant) uniform PushBlock { DrawPush push; };
+layout(set = 0, binding = 3) uniform sampler2D leaf_alpha;
+layout(location = 0) in vec2 v_uv;
+
+void main() {
+    if (push.alpha_tested != 0u && texture(leaf_alpha, v_uv).r < 0.5) discard;
+}

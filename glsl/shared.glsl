@@ -1,0 +1,57 @@
+// Declarations shared by every shader; mirrors src/passes/shared.rs (checked by
+// passes::shared::tests::shared_layout_matches_glsl). Only 16-byte members or explicit padding.
+#ifndef SYLVA_SHARED_GLSL
+#define SYLVA_SHARED_GLSL
+
+#define PI 3.14159265358979
+#define BARK 0xFFFFFFFFu
+
+struct FrameUniforms {
+    mat4 view_proj;
+    mat4 inv_view_proj;
+    mat4 light_view_proj;
+    vec4 sun_direction;
+    vec4 sun_irradiance;
+    vec4 canopy_origin;
+    vec4 canopy_inv_extent;
+    vec4 shadow_params;
+    vec4 sky_sh[9];
+    vec4 sky_params;
+};
+
+struct InstanceData {
+    mat4 model;
+    uvec4 ids;
+};
+
+struct MaterialData {
+    vec4 leaf_reflectance;
+    vec4 leaf_transmittance;
+    vec4 albedo;
+};
+
+struct DrawPush {
+    uint alpha_tested;
+    uint pad[3];
+};
+
+struct TonemapPush {
+    uint width;
+    uint height;
+    uint component_mask;
+    float exposure;
+};
+
+// Irradiance from band-0..2 SH of the sky radiance (Ramamoorthi & Hanrahan 2001, clamped-cosine
+// convolution A0 = π, A1 = 2π/3, A2 = π/4); mirrors sky::sh9_irradiance.
+vec3 sh9_irradiance(vec4 sh[9], vec3 n) {
+    const float A0 = PI, A1 = 2.0 * PI / 3.0, A2 = PI / 4.0;
+    vec3 e = A0 * 0.282095 * sh[0].rgb
+           + A1 * 0.488603 * (n.y * sh[1].rgb + n.z * sh[2].rgb + n.x * sh[3].rgb)
+           + A2 * (1.092548 * (n.x * n.y * sh[4].rgb + n.y * n.z * sh[5].rgb + n.x * n.z * sh[7].rgb)
+                 + 0.315392 * (3.0 * n.z * n.z - 1.0) * sh[6].rgb
+                 + 0.546274 * (n.x * n.x - n.y * n.y) * sh[8].rgb);
+    return max(e, vec3(0.0));
+}
+
+#endif

@@ -1,0 +1,23 @@
+#version 460
+// Sky background: the radiance the camera sees straight from the sky (part of the `sky` component).
+#include "shared.glsl"
+
+layout(set = 0, binding = 0) uniform FrameBlock { FrameUniforms frame; };
+layout(set = 0, binding = 1) uniform sampler2D sky_equirect;
+
+layout(location = 0) in vec2 v_ndc;
+layout(location = SKY_LOCATION) out vec4 out_sky;
+
+void main() {
+    vec4 far = frame.inv_view_proj * vec4(v_ndc, 1.0, 1.0);
+    vec3 d = normalize(far.xyz / far.w);
+    if (d.y <= 0.0) { // zero below the horizon (DESIGN §2): beyond the ground square is black
+        out_sky = vec4(0.0, 0.0, 0.0, 1.0);
+        return;
+    }
+    // DESIGN §5 equirect mapping: u = atan2(x, −z)/2π, row j at θ = j·π/(H−1).
+    float u = fract(atan(d.x, -d.z) / (2.0 * PI));
+    float h = frame.sky_params.x;
+    float v = (acos(clamp(d.y, -1.0, 1.0)) / PI * (h - 1.0) + 0.5) / h;
+    out_sky = vec4(textureLod(sky_equirect, vec2(u, v), 0.0).rgb, 1.0);
+}

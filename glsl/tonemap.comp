@@ -1,0 +1,32 @@
+#version 460
+// Sum of the requested components × exposure, clamped, sRGB-encoded, packed RGBA8 (DESIGN §4).
+#include "shared.glsl"
+
+layout(local_size_x = 8, local_size_y = 8) in;
+layout(push_constant) uniform PushBlock { TonemapPush push; };
+#if HAS_SUN
+layout(set = 0, binding = 0, rgba32f) uniform readonly image2D sun_image;
+#endif
+#if HAS_SKY
+layout(set = 0, binding = 1, rgba32f) uniform readonly image2D sky_image;
+#endif
+layout(std430, set = 0, binding = 3) writeonly buffer Pixels { uint pixels[]; };
+
+float srgb(float c) {
+    return c <= 0.0031308 ? 12.92 * c : 1.055 * pow(c, 1.0 / 2.4) - 0.055;
+}
+
+void main() {
+    uvec2 p = gl_GlobalInvocationID.xy;
+    if (p.x >= push.width || p.y >= push.height) return;
+    vec3 c = vec3(0.0);
+#if HAS_SUN
+    if ((push.component_mask & 1u) != 0u) c += imageLoad(sun_image, ivec2(p)).rgb;
+#endif
+#if HAS_SKY
+    if ((push.component_mask & 2u) != 0u) c += imageLoad(sky_image, ivec2(p)).rgb;
+#endif
+    c = clamp(c * push.exposure, 0.0, 1.0);
+    uvec3 b = uvec3(round(vec3(srgb(c.r), srgb(c.g), srgb(c.b)) * 255.0));
+    pixels[p.y * push.width + p.x] = b.r | (b.g << 8) | (b.b << 16) | (255u << 24);
+}

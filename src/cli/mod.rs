@@ -1,0 +1,113 @@
+//! The `sylva` command line (DESIGN §5). Errors reach the user as one message; never a panic.
+
+mod output;
+
+use crate::gpu::Gpu;
+use crate::renderer::{render_once, Component, FrameRequest};
+use crate::scene::Scene;
+use anyhow::{bail, Context as _, Result};
+use clap::{Args, Parser, Subcommand};
+use std::path::{Path, PathBuf};
+
+#[derive(Parser, Debug)]
+#[command(name = "sylva", version, about = "Real-time forest lighting on Vulkan (after Abbas 2018)")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Render a scene (the embedded default forest when none is given) to PNG or EXR.
+    Render(RenderArgs),
+}
+
+/// Options every command that reads a scene shares.
+#[derive(Args, Debug, Clone)]
+pub struct SceneArgs {
+    /// Scene file (TOML, DESIGN §5); the embedded default forest when omitted.
+    pub scene: Option<PathBuf>,
+    /// Override any scene key: `--set indirect.sigma=2 --set sun.irradiance=[3,3,3]`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+impl SceneArgs {
+    pub fn load(&self) -> Result<Scene> {
+        Ok(match &self.scene {
+            Some(p) => Scene::load(p, &self.set)?,
+            None => Scene::default_forest(&self.set)?,
+        })
+    }
+}
+
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Output image: `.png` (exposure, clamp, sRGB) or `.exr` (linear radiance, float32).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Which light the image shows.
+    #[arg(long, value_enum, default_value_t = Component::Total)]
+    pub component: Component,
+    /// Print one JSON object with the figures of the run.
+    #[arg(long)]
+    pub json: bool,
+    /// Write a Chrome trace-event file (Perfetto, chrome://tracing) of the CPU spans and GPU passes.
+    #[arg(long, value_name = "T.json")]
+    pub timings: Option<PathBuf>,
+}
+
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Render(a) => render(a),
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ImageKind {
+    Png,
+    Exr,
+}
+
+fn image_kind(path: &Path) -> Result<ImageKind> {
+    match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
+        Some("png") => Ok(ImageKind::Png),
+        Some("exr") => Ok(ImageKind::Exr),
+        _ => bail!("{}: the output must end in .png or .exr", path.display()),
+    }
+}
+
+fn render(a: RenderArgs) -> Result<()> {
+    let kind = image_kind(&a.out)?;
+    let t0 = std::time::Instant::now();
+    let scene = a.scene.load()?;
+    let gpu = Gpu::headless().context("starting Vulkan")?;
+    let req = FrameRequest {
+        ldr: (kind == ImageKind::Png).then_some(a.component),
+        float_components: kind == ImageKind::Exr,
+    };
+    let run = render_once(&gpu, &scene, req)?;
+    for w in &run.warnings {
+        eprintln!("warning: {w}");
+    }
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    match kind {
+        ImageKind::Png => output::write_png(&a.out, w, h, run.output.ldr.as_deref().unwrap_or_default())?,
+        ImageKind::Exr => {
+            let imgs = run.output.components.as_ref().context("float components were requested")?;
+            output::write_exr(&a.out, w, h, &imgs.get(a.component))?;
+        }
+    }
+    let total_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let device = gpu.device_name();
+    if let Some(t) = &a.timings {
+        output::write_trace(t, &device, &scene, &run, total_ms)?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&output::run_json(&device, &scene, &run, &a.out, a.component, total_ms))?);
+    }
+    drop(gpu);
+    Ok(())
+}

@@ -1,0 +1,239 @@
+//! The forest: geometry and the world-space cloud of surface elements built from a [`Scene`].
+//!
+//! `forest` knows nothing of Vulkan. It produces
+//! - one [`SpeciesGeometry`] per species (tree-local meshes, shared by all its instances: the GPU
+//!   draws them instanced),
+//! - the [`Instance`]s (world transforms in f64, so that a forest far from the origin stays exact),
+//! - the world-space leaf cloud ([`LeafElement`]: centre, normal, area, species, instance), ordered
+//!   instance by instance so that leaf `instance.leaf_base + local_leaf` is the global leaf id,
+//! - the ground square, when the scene has one.
+
+pub mod canopy;
+pub mod leaf_texture;
+mod obj;
+mod placement;
+mod tree;
+
+use crate::scene::{Scene, SpeciesSource};
+use glam::{DAffine3, DMat3, DVec3, Vec3};
+
+pub use leaf_texture::LeafTexture;
+
+/// Marks a vertex that belongs to bark, not to a leaf.
+pub const BARK: u32 = u32::MAX;
+
+/// Mesh vertex in tree-local space, uploaded as is (vertex buffer binding 0).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct Vertex {
+    pub position: [f32; 3],
+    /// Species-local leaf index, or [`BARK`].
+    pub leaf: u32,
+    /// Unit normal (a leaf's vertices all carry the leaf's flat normal).
+    pub normal: [f32; 3],
+    /// Leaf-texture coordinates (alpha-tested species only; otherwise unused).
+    pub uv: [f32; 2],
+}
+
+/// One leaf in tree-local space.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalLeaf {
+    pub centre: Vec3,
+    /// Unit normal of the front face.
+    pub normal: Vec3,
+    /// Visible area `A` (m²): for an alpha-tested quad its area times the texture's coverage.
+    pub area: f32,
+}
+
+/// Geometry of one species, in tree-local space (base of the trunk at the origin, Y up).
+#[derive(Debug, Clone, Default)]
+pub struct SpeciesGeometry {
+    pub vertices: Vec<Vertex>,
+    /// Triangle list of leaf triangles (indices into `vertices`).
+    pub leaf_indices: Vec<u32>,
+    /// Triangle list of bark triangles.
+    pub bark_indices: Vec<u32>,
+    /// Leaves, indexed by `Vertex::leaf`.
+    pub leaves: Vec<LocalLeaf>,
+    /// Leaves are quads cut by the leaf alpha texture (procedural species); OBJ leaves are opaque.
+    pub alpha_tested: bool,
+}
+
+/// One placed tree.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Instance {
+    /// Index into `Forest::species` (= `Scene::species`).
+    pub species: u32,
+    /// Tree-local → world: rotation about Y, uniform scale, translation.
+    pub transform: DAffine3,
+    /// Uniform scale (also inside `transform`), for areas.
+    pub scale: f64,
+    /// Global id of this instance's first leaf in `Forest::leaves`.
+    pub leaf_base: u32,
+}
+
+/// Class of a surface element in the light exchange (leaves now; ground and bark join later).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ElementClass {
+    Leaf,
+}
+
+/// One world-space leaf of the cloud the indirect pass reads (thesis §4.6: centre, normal, area).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LeafElement {
+    pub centre: DVec3,
+    pub normal: Vec3,
+    pub area: f32,
+    pub species: u32,
+    pub instance: u32,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct GroundSquare {
+    pub size: f64,
+    pub albedo: Vec3,
+}
+
+#[derive(Debug, Clone)]
+pub struct Forest {
+    pub species: Vec<SpeciesGeometry>,
+    pub instances: Vec<Instance>,
+    pub leaves: Vec<LeafElement>,
+    pub ground: Option<GroundSquare>,
+    pub leaf_texture: LeafTexture,
+    /// Warnings met while building (e.g. degenerate OBJ leaf triangles skipped).
+    pub warnings: Vec<String>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ForestError {
+    #[error("{file}: {message}")]
+    Obj { file: String, message: String },
+    #[error("{file}: `{key}`: {message}")]
+    Scene {
+        file: String,
+        key: String,
+        message: String,
+    },
+}
+
+impl Forest {
+    /// Builds all species geometry, places the instances and assembles the world-space leaf cloud.
+    pub fn build(scene: &Scene) -> Result<Forest, ForestError> {
+        let leaf_texture = LeafTexture::generate();
+        let mut warnings = Vec::new();
+        let species = scene
+            .species
+            .iter()
+            .map(|sp| match &sp.source {
+                SpeciesSource::Procedural {
+                    shape,
+                    seed,
+                    height,
+                    leaves,
+                    leaf_size,
+                } => Ok(tree::generate(
+                    *shape,
+                    *seed,
+                    *height,
+                    *leaves,
+                    *leaf_size,
+                    leaf_texture.coverage(),
+                )),
+                SpeciesSource::Obj {
+                    path,
+                    leaf_material,
+                    scale,
+                } => obj::load(path, leaf_material, *scale, &mut warnings),
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let placements = placement::place(scene)?;
+        let mut instances = Vec::with_capacity(placements.len());
+        let mut leaves = Vec::new();
+        for p in placements {
+            let geo = &species[p.species];
+            let transform = DAffine3::from_scale_rotation_translation(
+                DVec3::splat(p.scale),
+                glam::DQuat::from_rotation_y(p.rotation_deg.to_radians()),
+                p.position,
+            );
+            let leaf_base = u32::try_from(leaves.len()).map_err(|_| ForestError::Scene {
+                file: scene.source.clone(),
+                key: "forest".into(),
+                message: "more than 2^32 leaves".into(),
+            })?;
+            let rot = DMat3::from_rotation_y(p.rotation_deg.to_radians());
+            let inst_index = instances.len() as u32;
+            leaves.extend(geo.leaves.iter().map(|l| LeafElement {
+                centre: transform.transform_point3(l.centre.as_dvec3()),
+                normal: rot.mul_vec3(l.normal.as_dvec3()).normalize().as_vec3(),
+                area: (l.area as f64 * p.scale * p.scale) as f32,
+                species: p.species as u32,
+                instance: inst_index,
+            }));
+            instances.push(Instance {
+                species: p.species as u32,
+                transform,
+                scale: p.scale,
+                leaf_base,
+            });
+        }
+        Ok(Forest {
+            species,
+            instances,
+            leaves,
+            ground: scene.ground.as_ref().map(|g| GroundSquare {
+                size: g.size,
+                albedo: g.albedo,
+            }),
+            leaf_texture,
+            warnings,
+        })
+    }
+
+    /// World-space axis-aligned bounds of every drawn surface (trees and ground), or `None` when empty.
+    pub fn bounds(&self) -> Option<(DVec3, DVec3)> {
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for inst in &self.instances {
+            for v in &self.species[inst.species as usize].vertices {
+                let p = inst.transform.transform_point3(Vec3::from(v.position).as_dvec3());
+                lo = lo.min(p);
+                hi = hi.max(p);
+            }
+        }
+        if let Some(g) = &self.ground {
+            let h = g.size * 0.5;
+            lo = lo.min(DVec3::new(-h, 0.0, -h));
+            hi = hi.max(DVec3::new(h, 0.0, h));
+        }
+        (lo.x <= hi.x).then_some((lo, hi))
+    }
+
+    /// World-space bounds of the trees alone (the leaf cloud and bark), or `None` without trees.
+    pub fn tree_bounds(&self) -> Option<(DVec3, DVec3)> {
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for inst in &self.instances {
+            for v in &self.species[inst.species as usize].vertices {
+                let p = inst.transform.transform_point3(Vec3::from(v.position).as_dvec3());
+                lo = lo.min(p);
+                hi = hi.max(p);
+            }
+        }
+        (lo.x <= hi.x).then_some((lo, hi))
+    }
+
+    /// Total number of drawn triangles (leaves and bark, all instances; the ground is 2).
+    pub fn triangle_count(&self) -> usize {
+        let trees: usize = self
+            .instances
+            .iter()
+            .map(|i| {
+                let g = &self.species[i.species as usize];
+                (g.leaf_indices.len() + g.bark_indices.len()) / 3
+            })
+            .sum();
+        trees + if self.ground.is_some() { 2 } else { 0 }
+    }
+}

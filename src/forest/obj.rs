@@ -1,0 +1,701 @@
+//! Species from Wavefront OBJ files: leaves are the triangles of one named material.
+//!
+//! The file is read with `tobj` (triangulated, one index per vertex). Each triangle's material is
+//! the name, in the `.mtl` library, of its mesh's `usemtl`; when the library is missing or fails to
+//! load, no triangle has a known material (and, the leaf material being unknown, loading fails with
+//! a message that says so).
+//!
+//! - **Leaves.** Triangles whose material is `leaf_material` are grouped into leaves: a leaf is a
+//!   connected patch of such triangles, two triangles being connected when they share a vertex
+//!   *position* (vertices with bit-identical coordinates are merged first, so a leaf whose faces
+//!   repeat their `v` lines is still one leaf). A leaf's centre is the area-weighted centroid of
+//!   its triangles, its normal the normalised area-weighted sum of their normals (the largest
+//!   triangle's normal when that sum nearly cancels), its area the sum of their areas; all its
+//!   vertices carry the leaf's flat normal and index. Degenerate leaf triangles (area below
+//!   `1e-12` m², or not finite) are skipped with one warning.
+//! - **Bark.** Every other triangle, shaded with the file's normals where it has usable ones and
+//!   with its face normal otherwise.
+//!
+//! Positions are multiplied by `scale`. OBJ leaves are opaque: `alpha_tested = false`.
+
+use super::{ForestError, LocalLeaf, SpeciesGeometry, Vertex, BARK};
+use glam::{DVec3, Vec3};
+use std::collections::HashMap;
+use std::path::Path;
+
+/// Leaf triangles with a smaller area (m², after scaling) are degenerate.
+const MIN_LEAF_AREA: f64 = 1e-12;
+
+/// Loads an OBJ species (see the module documentation). Never panics on bad input: every
+/// problem is a [`ForestError::Obj`] naming the file and what is wrong with it.
+pub(super) fn load(
+    path: &Path,
+    leaf_material: &str,
+    scale: f64,
+    warnings: &mut Vec<String>,
+) -> Result<SpeciesGeometry, ForestError> {
+    let file = path.display().to_string();
+    let fail = |message: String| ForestError::Obj {
+        file: file.clone(),
+        message,
+    };
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(fail(format!("scale {scale} must be positive and finite")));
+    }
+    match std::fs::metadata(path) {
+        Err(e) => return Err(fail(format!("cannot read the OBJ file: {e}"))),
+        Ok(m) if m.is_dir() => {
+            return Err(fail("is a directory, not an OBJ file".into()));
+        }
+        Ok(_) => {}
+    }
+
+    let options = tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ..Default::default()
+    };
+    let loaded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        tobj::load_obj(path, &options)
+    }));
+    let (models, materials) = match loaded {
+        Err(_) => return Err(fail("the OBJ parser failed on this file".into())),
+        Ok(Err(e)) => return Err(fail(describe(e))),
+        Ok(Ok(x)) => x,
+    };
+    let (materials, mtl_error) = match materials {
+        Ok(m) => (m, None),
+        Err(e) => (Vec::new(), Some(e)),
+    };
+
+    // Gather every mesh into global arrays; triangles index them.
+    let mut mesh = Gathered::default();
+    let mut leaf_tris: Vec<[usize; 3]> = Vec::new();
+    let mut bark_tris: Vec<[usize; 3]> = Vec::new();
+    for model in &models {
+        let m = &model.mesh;
+        let name = &model.name;
+        if m.positions.len() % 3 != 0 {
+            return Err(fail(format!(
+                "object `{name}`: malformed vertex data ({} coordinates)",
+                m.positions.len()
+            )));
+        }
+        let n = m.positions.len() / 3;
+        let offset = mesh.positions.len();
+        let has_normals = m.normals.len() == m.positions.len();
+        let has_uvs = m.texcoords.len() == 2 * n;
+        for k in 0..n {
+            let raw = [
+                m.positions[3 * k],
+                m.positions[3 * k + 1],
+                m.positions[3 * k + 2],
+            ];
+            if !raw.iter().all(|x| x.is_finite()) {
+                return Err(fail(format!(
+                    "object `{name}`: vertex {} has a non-finite coordinate ({}, {}, {})",
+                    k + 1,
+                    raw[0],
+                    raw[1],
+                    raw[2]
+                )));
+            }
+            let p = DVec3::new(raw[0] as f64, raw[1] as f64, raw[2] as f64) * scale;
+            if !p.is_finite() {
+                return Err(fail(format!(
+                    "object `{name}`: vertex {} is not finite once scaled by {scale}",
+                    k + 1
+                )));
+            }
+            mesh.positions.push(p);
+            mesh.keys.push(raw.map(|x| (x + 0.0).to_bits()));
+            mesh.normals.push(if has_normals {
+                DVec3::new(
+                    m.normals[3 * k] as f64,
+                    m.normals[3 * k + 1] as f64,
+                    m.normals[3 * k + 2] as f64,
+                )
+                .try_normalize()
+            } else {
+                None
+            });
+            mesh.uvs.push(if has_uvs {
+                [m.texcoords[2 * k], m.texcoords[2 * k + 1]]
+            } else {
+                [0.0, 0.0]
+            });
+        }
+        if m.indices.len() % 3 != 0 {
+            return Err(fail(format!(
+                "object `{name}`: a face has fewer than 3 vertices"
+            )));
+        }
+        let is_leaf = m
+            .material_id
+            .and_then(|id| materials.get(id))
+            .is_some_and(|mat| mat.name == leaf_material);
+        for t in m.indices.chunks_exact(3) {
+            let mut tri = [0usize; 3];
+            for (slot, &i) in tri.iter_mut().zip(t) {
+                if i as usize >= n {
+                    return Err(fail(format!(
+                        "object `{name}`: face vertex index {i} out of range ({n} vertices)"
+                    )));
+                }
+                *slot = offset + i as usize;
+            }
+            if is_leaf {
+                leaf_tris.push(tri);
+            } else {
+                bark_tris.push(tri);
+            }
+        }
+    }
+
+    if leaf_tris.is_empty() && bark_tris.is_empty() {
+        return Err(fail("empty mesh: the file has no triangles".into()));
+    }
+    if leaf_tris.is_empty() {
+        let found = if materials.is_empty() {
+            match &mtl_error {
+                Some(e) => format!(
+                    "none, because its material library could not be loaded ({})",
+                    describe(*e)
+                ),
+                None => "none (the file names no .mtl material library)".into(),
+            }
+        } else {
+            materials
+                .iter()
+                .map(|m| format!("`{}`", m.name))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        return Err(fail(format!(
+            "no triangles use the leaf material `{leaf_material}`; materials found: {found}"
+        )));
+    }
+
+    let mut geo = SpeciesGeometry {
+        alpha_tested: false,
+        ..Default::default()
+    };
+    add_bark(&mut geo, &mesh, &bark_tris);
+    let skipped = add_leaves(&mut geo, &mesh, &leaf_tris).map_err(fail)?;
+    if skipped > 0 {
+        warnings.push(format!(
+            "{file}: skipped {skipped} degenerate leaf triangle{} (area below {MIN_LEAF_AREA:e} m² \
+             or not finite) of {}",
+            if skipped == 1 { "" } else { "s" },
+            leaf_tris.len()
+        ));
+    }
+    Ok(geo)
+}
+
+/// Human words for a `tobj` error.
+fn describe(e: tobj::LoadError) -> String {
+    use tobj::LoadError as E;
+    match e {
+        E::OpenFileFailed => "cannot open the file".into(),
+        E::ReadError => "read error".into(),
+        E::FaceVertexOutOfBounds => "a face's vertex index is out of range".into(),
+        E::FaceTexCoordOutOfBounds => "a face's texture-coordinate index is out of range".into(),
+        E::FaceNormalOutOfBounds => "a face's normal index is out of range".into(),
+        E::FaceColorOutOfBounds => "a face's vertex-colour index is out of range".into(),
+        other => format!("parse error: {other}"),
+    }
+}
+
+/// All meshes of the file, concatenated (positions already scaled).
+#[derive(Default)]
+struct Gathered {
+    positions: Vec<DVec3>,
+    /// Bit patterns of the raw coordinates (−0 folded onto +0), for merging equal positions.
+    keys: Vec<[u32; 3]>,
+    /// The file's unit normal at each vertex, where it has a usable one.
+    normals: Vec<Option<DVec3>>,
+    uvs: Vec<[f32; 2]>,
+}
+
+impl Gathered {
+    /// Twice the area times the unit normal: `(b − a) × (c − a)`.
+    fn cross(&self, t: [usize; 3]) -> DVec3 {
+        let [a, b, c] = t.map(|i| self.positions[i]);
+        (b - a).cross(c - a)
+    }
+}
+
+fn vertex(p: DVec3, normal: Vec3, leaf: u32, uv: [f32; 2]) -> Vertex {
+    Vertex {
+        position: p.as_vec3().to_array(),
+        leaf,
+        normal: normal.to_array(),
+        uv,
+    }
+}
+
+/// Bark: vertices with usable file normals are shared; a triangle lacking one gets three vertices
+/// of its own with its face normal (+Y for a degenerate triangle).
+fn add_bark(geo: &mut SpeciesGeometry, mesh: &Gathered, tris: &[[usize; 3]]) {
+    let mut shared: HashMap<usize, u32> = HashMap::new();
+    for &t in tris {
+        if t.iter().all(|&i| mesh.normals[i].is_some()) {
+            for i in t {
+                let k = *shared.entry(i).or_insert_with(|| {
+                    let n = mesh.normals[i].unwrap_or(DVec3::Y).as_vec3();
+                    geo.vertices.push(vertex(
+                        mesh.positions[i],
+                        n.normalize_or(Vec3::Y),
+                        BARK,
+                        mesh.uvs[i],
+                    ));
+                    geo.vertices.len() as u32 - 1
+                });
+                geo.bark_indices.push(k);
+            }
+        } else {
+            let n = mesh.cross(t).as_vec3().try_normalize().unwrap_or(Vec3::Y);
+            for i in t {
+                geo.bark_indices.push(geo.vertices.len() as u32);
+                geo.vertices
+                    .push(vertex(mesh.positions[i], n, BARK, mesh.uvs[i]));
+            }
+        }
+    }
+}
+
+/// Union–find over vertex ids, with path halving.
+struct Sets(Vec<usize>);
+
+impl Sets {
+    fn find(&mut self, mut x: usize) -> usize {
+        while self.0[x] != x {
+            self.0[x] = self.0[self.0[x]];
+            x = self.0[x];
+        }
+        x
+    }
+
+    fn union(&mut self, a: usize, b: usize) {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra != rb {
+            self.0[ra.max(rb)] = ra.min(rb);
+        }
+    }
+}
+
+/// Per-leaf sums while grouping.
+struct LeafSum {
+    area: f64,
+    weighted_centre: DVec3,
+    cross_sum: DVec3,
+    largest: (f64, DVec3),
+}
+
+/// Leaves from the leaf triangles; returns how many degenerate triangles were skipped.
+fn add_leaves(
+    geo: &mut SpeciesGeometry,
+    mesh: &Gathered,
+    tris: &[[usize; 3]],
+) -> Result<usize, String> {
+    // Drop degenerate triangles first, so that they neither make leaves nor join two.
+    let mut good: Vec<([usize; 3], DVec3, f64)> = Vec::with_capacity(tris.len());
+    for &t in tris {
+        let cross = mesh.cross(t);
+        let area = 0.5 * cross.length();
+        if area.is_finite() && area >= MIN_LEAF_AREA {
+            good.push((t, cross, area));
+        }
+    }
+    let skipped = tris.len() - good.len();
+    if good.is_empty() {
+        return Err(format!(
+            "all {} triangles with the leaf material are degenerate (area below {MIN_LEAF_AREA:e} \
+             m² or not finite)",
+            tris.len()
+        ));
+    }
+
+    // Merge vertices at identical positions, then connect each triangle's corners.
+    let n = mesh.positions.len();
+    let mut canonical = vec![usize::MAX; n];
+    let mut by_position: HashMap<[u32; 3], usize> = HashMap::new();
+    let mut sets = Sets((0..n).collect());
+    for (t, _, _) in &good {
+        for &i in t {
+            if canonical[i] == usize::MAX {
+                canonical[i] = *by_position.entry(mesh.keys[i]).or_insert(i);
+            }
+        }
+        sets.union(canonical[t[0]], canonical[t[1]]);
+        sets.union(canonical[t[0]], canonical[t[2]]);
+    }
+
+    // Leaves are numbered in the order of their first triangle.
+    let mut leaf_of_root: HashMap<usize, u32> = HashMap::new();
+    let mut sums: Vec<LeafSum> = Vec::new();
+    let mut tri_leaf = Vec::with_capacity(good.len());
+    for (t, cross, area) in &good {
+        let root = sets.find(canonical[t[0]]);
+        let next = sums.len();
+        let leaf = *leaf_of_root.entry(root).or_insert(next as u32);
+        if leaf as usize == next {
+            if next >= BARK as usize {
+                return Err("too many leaves (more than 2^32 − 1)".into());
+            }
+            sums.push(LeafSum {
+                area: 0.0,
+                weighted_centre: DVec3::ZERO,
+                cross_sum: DVec3::ZERO,
+                largest: (0.0, DVec3::Y),
+            });
+        }
+        let s = &mut sums[leaf as usize];
+        let centroid = t.iter().map(|&i| mesh.positions[i]).sum::<DVec3>() / 3.0;
+        s.area += area;
+        s.weighted_centre += centroid * *area;
+        s.cross_sum += *cross;
+        if *area > s.largest.0 {
+            s.largest = (*area, *cross / (2.0 * area));
+        }
+        tri_leaf.push(leaf);
+    }
+
+    let normals: Vec<Vec3> = sums
+        .iter()
+        .map(|s| {
+            // |Σ cross| is at most 2·area; "nearly cancels" is relative to that.
+            let n = if s.cross_sum.length() > 1e-6 * 2.0 * s.area {
+                s.cross_sum.normalize()
+            } else {
+                s.largest.1
+            };
+            n.as_vec3().try_normalize().unwrap_or(Vec3::Y)
+        })
+        .collect();
+    geo.leaves
+        .extend(sums.iter().zip(&normals).map(|(s, &normal)| LocalLeaf {
+            centre: (s.weighted_centre / s.area).as_vec3(),
+            normal,
+            area: s.area as f32,
+        }));
+
+    // Each merged vertex belongs to exactly one leaf, so one leaf vertex per merged vertex.
+    let mut emitted = vec![u32::MAX; n];
+    for ((t, _, _), &leaf) in good.iter().zip(&tri_leaf) {
+        for &i in t {
+            let c = canonical[i];
+            if emitted[c] == u32::MAX {
+                emitted[c] = geo.vertices.len() as u32;
+                geo.vertices.push(vertex(
+                    mesh.positions[c],
+                    normals[leaf as usize],
+                    leaf,
+                    mesh.uvs[c],
+                ));
+            }
+            geo.leaf_indices.push(emitted[c]);
+        }
+    }
+    Ok(skipped)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::PathBuf;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    /// A fresh folder under the system temp dir holding the given files.
+    fn write(files: &[(&str, &str)]) -> PathBuf {
+        static COUNTER: AtomicUsize = AtomicUsize::new(0);
+        let dir = std::env::temp_dir().join(format!(
+            "sylva-obj-test-{}-{}",
+            std::process::id(),
+            COUNTER.fetch_add(1, Ordering::Relaxed)
+        ));
+        std::fs::create_dir_all(&dir).unwrap();
+        for (name, text) in files {
+            std::fs::write(dir.join(name), text).unwrap();
+        }
+        dir
+    }
+
+    const MTL: &str = "newmtl bark\nKd 0.3 0.2 0.1\nnewmtl leaf\nKd 0.1 0.5 0.1\n";
+
+    /// A 0.2 × 1 × 0.2 bark box (CCW outward) and two leaves: a 1 × 1 square facing +Z centred
+    /// at (0.5, 2.5, 0) and a 2 × 0.75 rectangle facing +Y centred at (6, 1, 0.375).
+    const TREE: &str = "mtllib tree.mtl
+o trunk
+usemtl bark
+v -0.1 0 -0.1
+v 0.1 0 -0.1
+v 0.1 0 0.1
+v -0.1 0 0.1
+v -0.1 1 -0.1
+v 0.1 1 -0.1
+v 0.1 1 0.1
+v -0.1 1 0.1
+f 1 2 3 4
+f 5 8 7 6
+f 4 3 7 8
+f 1 5 6 2
+f 2 6 7 3
+f 1 4 8 5
+o leaves
+usemtl leaf
+v 0 2 0
+v 1 2 0
+v 1 3 0
+v 0 3 0
+f 9 10 11 12
+v 5 1 0
+v 5 1 0.75
+v 7 1 0.75
+v 7 1 0
+f 13 14 15 16
+";
+
+    fn load_ok(dir: &Path, name: &str, scale: f64) -> (SpeciesGeometry, Vec<String>) {
+        let mut w = Vec::new();
+        let g = load(&dir.join(name), "leaf", scale, &mut w).unwrap_or_else(|e| panic!("{e}"));
+        (g, w)
+    }
+
+    fn load_err(dir: &Path, name: &str) -> String {
+        let mut w = Vec::new();
+        match load(&dir.join(name), "leaf", 1.0, &mut w) {
+            Err(e @ ForestError::Obj { .. }) => {
+                let text = e.to_string();
+                assert!(text.contains(name), "{text}");
+                text
+            }
+            other => panic!("expected an OBJ error, got {other:?}"),
+        }
+    }
+
+    fn close(a: Vec3, b: Vec3) -> bool {
+        a.distance(b) < 1e-5
+    }
+
+    #[test]
+    fn two_leaves_and_a_box() {
+        let dir = write(&[("tree.obj", TREE), ("tree.mtl", MTL)]);
+        let (g, warnings) = load_ok(&dir, "tree.obj", 1.0);
+        assert!(warnings.is_empty(), "{warnings:?}");
+        assert!(!g.alpha_tested);
+        assert_eq!(g.bark_indices.len(), 36);
+        assert_eq!(g.leaf_indices.len(), 12);
+        assert_eq!(g.leaves.len(), 2);
+        let (a, b) = (g.leaves[0], g.leaves[1]);
+        assert!((a.area - 1.0).abs() < 1e-6);
+        assert!(close(a.centre, Vec3::new(0.5, 2.5, 0.0)));
+        assert!(close(a.normal, Vec3::Z));
+        assert!((b.area - 1.5).abs() < 1e-6);
+        assert!(close(b.centre, Vec3::new(6.0, 1.0, 0.375)));
+        assert!(close(b.normal, Vec3::Y));
+        // Leaf vertices carry their leaf's index and flat normal.
+        for &i in &g.leaf_indices {
+            let v = g.vertices[i as usize];
+            assert!(v.leaf < 2);
+            assert_eq!(Vec3::from(v.normal), g.leaves[v.leaf as usize].normal);
+        }
+        // Bark gets outward face normals (the file has none).
+        let centre = Vec3::new(0.0, 0.5, 0.0);
+        for &i in &g.bark_indices {
+            let v = g.vertices[i as usize];
+            assert_eq!(v.leaf, BARK);
+            let n = Vec3::from(v.normal);
+            assert!((n.length() - 1.0).abs() < 1e-6);
+            assert!(n.dot(Vec3::from(v.position) - centre) > 0.0);
+        }
+    }
+
+    #[test]
+    fn scale_applies_to_positions_and_areas() {
+        let dir = write(&[("tree.obj", TREE), ("tree.mtl", MTL)]);
+        let (g, _) = load_ok(&dir, "tree.obj", 2.0);
+        assert!((g.leaves[0].area - 4.0).abs() < 1e-5);
+        assert!((g.leaves[1].area - 6.0).abs() < 1e-5);
+        assert!(close(g.leaves[1].centre, Vec3::new(12.0, 2.0, 0.75)));
+        let top = g
+            .vertices
+            .iter()
+            .map(|v| v.position[1])
+            .fold(f32::MIN, f32::max);
+        assert!((top - 6.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn leaves_connect_through_equal_positions_and_normals_are_area_weighted() {
+        // One leaf folded along x = 1: a 1 × 1 square facing +Z and a 2 × 1 rectangle facing +X
+        // (separate `v` lines at the shared edge), plus a lone triangle elsewhere.
+        let obj = "mtllib tree.mtl
+usemtl leaf
+v 0 0 0
+v 1 0 0
+v 1 1 0
+v 0 1 0
+f 1 2 3 4
+v 1 0 0
+v 1 0 -2
+v 1 1 -2
+v 1 1 0
+f 5 6 7 8
+v 10 0 0
+v 11 0 0
+v 10 1 0
+f 9 10 11
+";
+        let dir = write(&[("fold.obj", obj), ("tree.mtl", MTL)]);
+        let (g, _) = load_ok(&dir, "fold.obj", 1.0);
+        assert_eq!(g.leaves.len(), 2);
+        let l = g.leaves[0];
+        assert!((l.area - 3.0).abs() < 1e-6);
+        assert!(
+            close(l.normal, Vec3::new(2.0, 0.0, 1.0).normalize()),
+            "{:?}",
+            l.normal
+        );
+        // Area-weighted centroid: (1·(0.5, 0.5, 0) + 2·(1, 0.5, −1)) / 3.
+        assert!(
+            close(l.centre, Vec3::new(2.5 / 3.0, 0.5, -2.0 / 3.0)),
+            "{:?}",
+            l.centre
+        );
+        // The shared edge's positions are emitted once.
+        assert_eq!(g.vertices.iter().filter(|v| v.leaf == 0).count(), 6);
+        assert!((g.leaves[1].area - 0.5).abs() < 1e-6);
+        assert!(g.bark_indices.is_empty());
+    }
+
+    #[test]
+    fn cancelling_normals_use_the_largest_triangle() {
+        // The same triangle twice, wound both ways: the normals cancel, so the leaf takes the
+        // (first) largest triangle's normal.
+        let obj = "mtllib tree.mtl
+usemtl leaf
+v 0 0 0
+v 1 0 0
+v 0 1 0
+f 1 2 3
+f 1 3 2
+";
+        let dir = write(&[("flat.obj", obj), ("tree.mtl", MTL)]);
+        let (g, _) = load_ok(&dir, "flat.obj", 1.0);
+        assert_eq!(g.leaves.len(), 1);
+        let n = g.leaves[0].normal;
+        assert!((n.length() - 1.0).abs() < 1e-6);
+        assert!(close(n, Vec3::Z), "{n:?}");
+        assert!((g.leaves[0].area - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn bark_uses_file_normals() {
+        let obj = "mtllib tree.mtl
+usemtl bark
+v 0 0 0
+v 1 0 0
+v 0 1 0
+vn 0 0 5
+f 1//1 2//1 3//1
+usemtl leaf
+v 0 0 1
+v 1 0 1
+v 0 1 1
+f 4 5 6
+";
+        let dir = write(&[("n.obj", obj), ("tree.mtl", MTL)]);
+        let (g, _) = load_ok(&dir, "n.obj", 1.0);
+        assert_eq!(g.bark_indices.len(), 3);
+        for &i in &g.bark_indices {
+            assert_eq!(g.vertices[i as usize].normal, [0.0, 0.0, 1.0]);
+        }
+    }
+
+    #[test]
+    fn degenerate_leaf_triangles_are_skipped_with_a_warning() {
+        let obj = "mtllib tree.mtl
+usemtl leaf
+v 0 0 0
+v 1 0 0
+v 0 1 0
+f 1 2 3
+v 5 0 0
+v 6 0 0
+v 7 0 0
+f 4 5 6
+v 8 0 0
+f 7 7 7
+";
+        let dir = write(&[("degen.obj", obj), ("tree.mtl", MTL)]);
+        let (g, warnings) = load_ok(&dir, "degen.obj", 1.0);
+        assert_eq!(g.leaves.len(), 1);
+        assert_eq!(g.leaf_indices.len(), 3);
+        assert_eq!(warnings.len(), 1);
+        assert!(
+            warnings[0].contains("skipped 2 degenerate"),
+            "{}",
+            warnings[0]
+        );
+        assert!(warnings[0].contains("degen.obj"), "{}", warnings[0]);
+    }
+
+    #[test]
+    fn all_degenerate_is_an_error() {
+        let obj = "mtllib tree.mtl\nusemtl leaf\nv 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n";
+        let dir = write(&[("d.obj", obj), ("tree.mtl", MTL)]);
+        assert!(load_err(&dir, "d.obj").contains("degenerate"));
+    }
+
+    #[test]
+    fn errors_name_the_problem() {
+        let dir = write(&[
+            ("tree.mtl", MTL),
+            ("bad.obj", "v 1 2 x\n"),
+            ("empty.obj", "# nothing here\nv 0 0 0\n"),
+            ("range.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n"),
+            (
+                "nan.obj",
+                "mtllib tree.mtl\nusemtl leaf\nv nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+            ),
+            (
+                "huge.obj",
+                "mtllib tree.mtl\nusemtl leaf\nv 1e39 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+            ),
+            (
+                "bark.obj",
+                "mtllib tree.mtl\nusemtl bark\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+            ),
+            (
+                "nomtl.obj",
+                "usemtl leaf\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+            ),
+            (
+                "lostmtl.obj",
+                "mtllib gone.mtl\nusemtl leaf\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
+            ),
+        ]);
+        assert!(load_err(&dir, "missing.obj").contains("cannot read"));
+        assert!(load_err(&dir, "bad.obj").contains("parse"));
+        assert!(load_err(&dir, "empty.obj").contains("no triangles"));
+        assert!(load_err(&dir, "range.obj").contains("out of range"));
+        assert!(load_err(&dir, "nan.obj").contains("non-finite"));
+        assert!(load_err(&dir, "huge.obj").contains("non-finite"));
+        let e = load_err(&dir, "bark.obj");
+        assert!(e.contains("`leaf`") && e.contains("`bark`"), "{e}");
+        let e = load_err(&dir, "nomtl.obj");
+        assert!(e.contains("`leaf`") && e.contains("no .mtl"), "{e}");
+        let e = load_err(&dir, "lostmtl.obj");
+        assert!(
+            e.contains("`leaf`") && e.contains("could not be loaded"),
+            "{e}"
+        );
+        // A directory and a bad scale.
+        let mut w = Vec::new();
+        assert!(load(&dir, "leaf", 1.0, &mut w).is_err());
+        assert!(load(&dir.join("bark.obj"), "leaf", f64::NAN, &mut w).is_err());
+        assert!(w.is_empty());
+    }
+}

@@ -1,0 +1,526 @@
+//! Small helpers every pass uses: barriers, pipeline objects that destroy themselves, descriptor
+//! writes, staging uploads.
+
+use super::{shaders, Buffer, Context, Gpu, GpuResult, Image, VkCall};
+use ash::vk;
+use gpu_allocator::MemoryLocation;
+use std::sync::Arc;
+
+/// One synchronization2 image barrier (layout transition + execution/memory dependency).
+#[allow(clippy::too_many_arguments)]
+pub fn image_barrier(
+    dev: &ash::Device,
+    cmd: vk::CommandBuffer,
+    image: &Image,
+    src: (vk::PipelineStageFlags2, vk::AccessFlags2),
+    dst: (vk::PipelineStageFlags2, vk::AccessFlags2),
+    old: vk::ImageLayout,
+    new: vk::ImageLayout,
+) {
+    let b = [vk::ImageMemoryBarrier2::default()
+        .src_stage_mask(src.0)
+        .src_access_mask(src.1)
+        .dst_stage_mask(dst.0)
+        .dst_access_mask(dst.1)
+        .old_layout(old)
+        .new_layout(new)
+        .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+        .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+        .image(image.raw)
+        .subresource_range(image.full_range())];
+    let dep = vk::DependencyInfo::default().image_memory_barriers(&b);
+    // SAFETY: recording command buffer; the image is live and the range inside it.
+    unsafe { dev.cmd_pipeline_barrier2(cmd, &dep) };
+}
+
+/// A global memory barrier between two stages.
+pub fn memory_barrier(
+    dev: &ash::Device,
+    cmd: vk::CommandBuffer,
+    src: (vk::PipelineStageFlags2, vk::AccessFlags2),
+    dst: (vk::PipelineStageFlags2, vk::AccessFlags2),
+) {
+    let b = [vk::MemoryBarrier2::default()
+        .src_stage_mask(src.0)
+        .src_access_mask(src.1)
+        .dst_stage_mask(dst.0)
+        .dst_access_mask(dst.1)];
+    let dep = vk::DependencyInfo::default().memory_barriers(&b);
+    // SAFETY: recording command buffer.
+    unsafe { dev.cmd_pipeline_barrier2(cmd, &dep) };
+}
+
+/// A shader module that lives only until its pipeline is made.
+pub struct ShaderModule {
+    ctx: Arc<Context>,
+    pub raw: vk::ShaderModule,
+}
+
+impl ShaderModule {
+    pub fn new(ctx: &Arc<Context>, variant: &str) -> GpuResult<ShaderModule> {
+        let code = shaders::spirv(variant)?;
+        let info = vk::ShaderModuleCreateInfo::default().code(&code);
+        // SAFETY: SPIR-V produced by glslang at build time.
+        let raw = unsafe { ctx.device.create_shader_module(&info, None) }
+            .call("vkCreateShaderModule")?;
+        ctx.set_name(raw, variant);
+        Ok(ShaderModule { ctx: ctx.clone(), raw })
+    }
+}
+
+impl Drop for ShaderModule {
+    fn drop(&mut self) {
+        // SAFETY: modules may be destroyed once pipelines using them are created.
+        unsafe { self.ctx.device.destroy_shader_module(self.raw, None) };
+    }
+}
+
+/// A pipeline with its layouts and one descriptor set, destroyed together.
+pub struct Pipeline {
+    ctx: Arc<Context>,
+    pub pipeline: vk::Pipeline,
+    pub layout: vk::PipelineLayout,
+    pub set_layout: vk::DescriptorSetLayout,
+    pub pool: vk::DescriptorPool,
+    pub set: vk::DescriptorSet,
+    pub bind_point: vk::PipelineBindPoint,
+}
+
+/// The layout half of a [`Pipeline`]: set layout, pipeline layout, pool and set.
+pub struct Layout {
+    pub set_layout: vk::DescriptorSetLayout,
+    pub layout: vk::PipelineLayout,
+    pub pool: vk::DescriptorPool,
+    pub set: vk::DescriptorSet,
+}
+
+/// Creates a descriptor set layout from `(binding, type, stages)`, its pool, one set, and a
+/// pipeline layout with `push_bytes` of push constants for `push_stages`.
+pub fn make_layout(
+    ctx: &Arc<Context>,
+    bindings: &[(u32, vk::DescriptorType, vk::ShaderStageFlags)],
+    push_bytes: u32,
+    push_stages: vk::ShaderStageFlags,
+) -> GpuResult<Layout> {
+    let dev = &ctx.device;
+    let b: Vec<_> = bindings
+        .iter()
+        .map(|&(binding, ty, stages)| {
+            vk::DescriptorSetLayoutBinding::default()
+                .binding(binding)
+                .descriptor_type(ty)
+                .descriptor_count(1)
+                .stage_flags(stages)
+        })
+        .collect();
+    let info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&b);
+    // SAFETY: valid create info.
+    let set_layout = unsafe { dev.create_descriptor_set_layout(&info, None) }
+        .call("vkCreateDescriptorSetLayout")?;
+    let ranges = [vk::PushConstantRange {
+        stage_flags: push_stages,
+        offset: 0,
+        size: push_bytes,
+    }];
+    let set_layouts = [set_layout];
+    let mut pinfo = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
+    if push_bytes > 0 {
+        pinfo = pinfo.push_constant_ranges(&ranges);
+    }
+    // SAFETY: valid create info.
+    let layout = unsafe { dev.create_pipeline_layout(&pinfo, None) }
+        .call("vkCreatePipelineLayout")?;
+    let mut sizes: Vec<vk::DescriptorPoolSize> = Vec::new();
+    for &(_, ty, _) in bindings {
+        match sizes.iter_mut().find(|s| s.ty == ty) {
+            Some(s) => s.descriptor_count += 1,
+            None => sizes.push(vk::DescriptorPoolSize { ty, descriptor_count: 1 }),
+        }
+    }
+    let (pool, set) = if sizes.is_empty() {
+        (vk::DescriptorPool::null(), vk::DescriptorSet::null())
+    } else {
+        let pool_info = vk::DescriptorPoolCreateInfo::default()
+            .max_sets(1)
+            .pool_sizes(&sizes);
+        // SAFETY: valid create info.
+        let pool = unsafe { dev.create_descriptor_pool(&pool_info, None) }
+            .call("vkCreateDescriptorPool")?;
+        let alloc = vk::DescriptorSetAllocateInfo::default()
+            .descriptor_pool(pool)
+            .set_layouts(&set_layouts);
+        // SAFETY: the pool was sized for exactly this set.
+        let set = unsafe { dev.allocate_descriptor_sets(&alloc) }
+            .call("vkAllocateDescriptorSets")?[0];
+        (pool, set)
+    };
+    Ok(Layout { set_layout, layout, pool, set })
+}
+
+impl Pipeline {
+    pub fn from_parts(
+        ctx: &Arc<Context>,
+        layout: Layout,
+        pipeline: vk::Pipeline,
+        bind_point: vk::PipelineBindPoint,
+    ) -> Pipeline {
+        Pipeline {
+            ctx: ctx.clone(),
+            pipeline,
+            layout: layout.layout,
+            set_layout: layout.set_layout,
+            pool: layout.pool,
+            set: layout.set,
+            bind_point,
+        }
+    }
+
+    /// A compute pipeline from one shader variant.
+    pub fn compute(ctx: &Arc<Context>, variant: &str, layout: Layout) -> GpuResult<Pipeline> {
+        let module = ShaderModule::new(ctx, variant)?;
+        let stage = vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::COMPUTE)
+            .module(module.raw)
+            .name(c"main");
+        let info = [vk::ComputePipelineCreateInfo::default()
+            .stage(stage)
+            .layout(layout.layout)];
+        // SAFETY: valid create info; the module lives until after the call.
+        let pipeline = unsafe {
+            ctx.device
+                .create_compute_pipelines(vk::PipelineCache::null(), &info, None)
+        }
+        .map_err(|(_, e)| super::GpuError::Vk { call: "vkCreateComputePipelines", result: e })?[0];
+        ctx.set_name(pipeline, variant);
+        Ok(Self::from_parts(ctx, layout, pipeline, vk::PipelineBindPoint::COMPUTE))
+    }
+
+    /// Binds the pipeline and its descriptor set.
+    pub fn bind(&self, cmd: vk::CommandBuffer) {
+        // SAFETY: recording command buffer; the set was fully written before recording.
+        unsafe {
+            self.ctx.device.cmd_bind_pipeline(cmd, self.bind_point, self.pipeline);
+            if self.set != vk::DescriptorSet::null() {
+                self.ctx.device.cmd_bind_descriptor_sets(
+                    cmd,
+                    self.bind_point,
+                    self.layout,
+                    0,
+                    &[self.set],
+                    &[],
+                );
+            }
+        }
+    }
+
+    pub fn push<T: bytemuck::Pod>(&self, cmd: vk::CommandBuffer, stages: vk::ShaderStageFlags, data: &T) {
+        // SAFETY: the layout declares a push range of at least size_of::<T>() for `stages`.
+        unsafe {
+            self.ctx
+                .device
+                .cmd_push_constants(cmd, self.layout, stages, 0, bytemuck::bytes_of(data))
+        };
+    }
+}
+
+impl Drop for Pipeline {
+    fn drop(&mut self) {
+        // SAFETY: owners wait for the GPU before dropping; children before parents.
+        unsafe {
+            let d = &self.ctx.device;
+            d.destroy_pipeline(self.pipeline, None);
+            d.destroy_pipeline_layout(self.layout, None);
+            if self.pool != vk::DescriptorPool::null() {
+                d.destroy_descriptor_pool(self.pool, None);
+            }
+            d.destroy_descriptor_set_layout(self.set_layout, None);
+        }
+    }
+}
+
+/// A descriptor write that is being assembled.
+pub enum Desc<'a> {
+    Uniform(&'a Buffer),
+    Storage(&'a Buffer),
+    Sampled(&'a Image, vk::Sampler, vk::ImageLayout),
+    StorageImage(&'a Image),
+}
+
+/// Writes `(binding, descriptor)` pairs into `set`.
+pub fn write_set(ctx: &Context, set: vk::DescriptorSet, items: &[(u32, Desc)]) {
+    let buffers: Vec<[vk::DescriptorBufferInfo; 1]> = items
+        .iter()
+        .map(|(_, d)| match d {
+            Desc::Uniform(b) | Desc::Storage(b) => [vk::DescriptorBufferInfo {
+                buffer: b.raw,
+                offset: 0,
+                range: vk::WHOLE_SIZE,
+            }],
+            _ => [vk::DescriptorBufferInfo::default()],
+        })
+        .collect();
+    let images: Vec<[vk::DescriptorImageInfo; 1]> = items
+        .iter()
+        .map(|(_, d)| match d {
+            Desc::Sampled(i, s, l) => [vk::DescriptorImageInfo {
+                sampler: *s,
+                image_view: i.view,
+                image_layout: *l,
+            }],
+            Desc::StorageImage(i) => [vk::DescriptorImageInfo {
+                sampler: vk::Sampler::null(),
+                image_view: i.view,
+                image_layout: vk::ImageLayout::GENERAL,
+            }],
+            _ => [vk::DescriptorImageInfo::default()],
+        })
+        .collect();
+    let writes: Vec<_> = items
+        .iter()
+        .enumerate()
+        .map(|(k, (binding, d))| {
+            let w = vk::WriteDescriptorSet::default().dst_set(set).dst_binding(*binding);
+            match d {
+                Desc::Uniform(_) => w
+                    .descriptor_type(vk::DescriptorType::UNIFORM_BUFFER)
+                    .buffer_info(&buffers[k]),
+                Desc::Storage(_) => w
+                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .buffer_info(&buffers[k]),
+                Desc::Sampled(..) => w
+                    .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
+                    .image_info(&images[k]),
+                Desc::StorageImage(_) => w
+                    .descriptor_type(vk::DescriptorType::STORAGE_IMAGE)
+                    .image_info(&images[k]),
+            }
+        })
+        .collect();
+    // SAFETY: the set is not in use by a pending command buffer (written before recording).
+    unsafe { ctx.device.update_descriptor_sets(&writes, &[]) };
+}
+
+/// Uploads tightly packed texel bytes into every layer of `image` and leaves it in
+/// SHADER_READ_ONLY_OPTIMAL for fragment and compute shaders.
+pub fn upload_image(gpu: &Gpu, image: &Image, bytes: &[u8]) -> GpuResult<()> {
+    let mut staging = Buffer::new(
+        &gpu.ctx,
+        &format!("{} (staging)", image.name),
+        bytes.len() as u64,
+        vk::BufferUsageFlags::TRANSFER_SRC,
+        MemoryLocation::CpuToGpu,
+    )?;
+    staging.write(0, bytes)?;
+    let dev = gpu.device();
+    gpu.submit_and_wait(|cmd| {
+        image_barrier(
+            dev,
+            cmd,
+            image,
+            (vk::PipelineStageFlags2::NONE, vk::AccessFlags2::NONE),
+            (vk::PipelineStageFlags2::COPY, vk::AccessFlags2::TRANSFER_WRITE),
+            vk::ImageLayout::UNDEFINED,
+            vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+        );
+        let region = [vk::BufferImageCopy {
+            buffer_offset: 0,
+            buffer_row_length: 0,
+            buffer_image_height: 0,
+            image_subresource: vk::ImageSubresourceLayers {
+                aspect_mask: image.desc.aspect,
+                mip_level: 0,
+                base_array_layer: 0,
+                layer_count: image.desc.layers,
+            },
+            image_offset: vk::Offset3D::default(),
+            image_extent: image.desc.extent,
+        }];
+        // SAFETY: the staging buffer holds the whole image; the image is in TRANSFER_DST.
+        unsafe {
+            dev.cmd_copy_buffer_to_image(
+                cmd,
+                staging.raw,
+                image.raw,
+                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                &region,
+            )
+        };
+        image_barrier(
+            dev,
+            cmd,
+            image,
+            (vk::PipelineStageFlags2::COPY, vk::AccessFlags2::TRANSFER_WRITE),
+            (
+                vk::PipelineStageFlags2::FRAGMENT_SHADER | vk::PipelineStageFlags2::COMPUTE_SHADER,
+                vk::AccessFlags2::SHADER_SAMPLED_READ,
+            ),
+            vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+            vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+        );
+        Ok(())
+    })
+}
+
+/// A device-local buffer filled through a staging copy.
+pub fn device_buffer<T: bytemuck::Pod>(
+    gpu: &Gpu,
+    name: &str,
+    data: &[T],
+    usage: vk::BufferUsageFlags,
+) -> GpuResult<Buffer> {
+    let bytes: &[u8] = bytemuck::cast_slice(data);
+    let buffer = Buffer::new(
+        &gpu.ctx,
+        name,
+        bytes.len() as u64,
+        usage | vk::BufferUsageFlags::TRANSFER_DST,
+        MemoryLocation::GpuOnly,
+    )?;
+    if bytes.is_empty() {
+        return Ok(buffer);
+    }
+    let mut staging = Buffer::new(
+        &gpu.ctx,
+        &format!("{name} (staging)"),
+        bytes.len() as u64,
+        vk::BufferUsageFlags::TRANSFER_SRC,
+        MemoryLocation::CpuToGpu,
+    )?;
+    staging.write(0, bytes)?;
+    gpu.submit_and_wait(|cmd| {
+        let region = [vk::BufferCopy { src_offset: 0, dst_offset: 0, size: bytes.len() as u64 }];
+        // SAFETY: both buffers are at least `bytes.len()` long.
+        unsafe { gpu.device().cmd_copy_buffer(cmd, staging.raw, buffer.raw, &region) };
+        Ok(())
+    })?;
+    Ok(buffer)
+}
+
+/// What differs between the graphics pipelines of the passes (everything else is fixed:
+/// triangle lists, no culling — leaves are two-sided —, one sample, dynamic viewport/scissor).
+pub struct GraphicsDesc<'a> {
+    pub vertex: &'a str,
+    pub fragment: Option<&'a str>,
+    /// Vertex buffer layout: (stride, [(location, format, offset)]).
+    pub vertex_input: Option<(u32, &'a [(u32, vk::Format, u32)])>,
+    pub color_formats: &'a [vk::Format],
+    /// One write mask per colour attachment (empty mask: the pipeline leaves it untouched).
+    pub color_writes: &'a [vk::ColorComponentFlags],
+    pub depth_format: vk::Format,
+    pub depth_write: bool,
+    pub depth_compare: vk::CompareOp,
+    /// (constant, slope) depth bias, for shadow maps.
+    pub depth_bias: Option<(f32, f32)>,
+}
+
+/// A graphics pipeline for dynamic rendering (Vulkan 1.3).
+pub fn graphics_pipeline(ctx: &Arc<Context>, layout: Layout, d: &GraphicsDesc) -> GpuResult<Pipeline> {
+    let vs = ShaderModule::new(ctx, d.vertex)?;
+    let fs = d.fragment.map(|f| ShaderModule::new(ctx, f)).transpose()?;
+    let mut stages = vec![vk::PipelineShaderStageCreateInfo::default()
+        .stage(vk::ShaderStageFlags::VERTEX)
+        .module(vs.raw)
+        .name(c"main")];
+    if let Some(fs) = &fs {
+        stages.push(
+            vk::PipelineShaderStageCreateInfo::default()
+                .stage(vk::ShaderStageFlags::FRAGMENT)
+                .module(fs.raw)
+                .name(c"main"),
+        );
+    }
+    let (bindings, attributes): (Vec<_>, Vec<_>) = match d.vertex_input {
+        Some((stride, attrs)) => (
+            vec![vk::VertexInputBindingDescription {
+                binding: 0,
+                stride,
+                input_rate: vk::VertexInputRate::VERTEX,
+            }],
+            attrs
+                .iter()
+                .map(|&(location, format, offset)| vk::VertexInputAttributeDescription {
+                    location,
+                    binding: 0,
+                    format,
+                    offset,
+                })
+                .collect(),
+        ),
+        None => (Vec::new(), Vec::new()),
+    };
+    let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
+        .vertex_binding_descriptions(&bindings)
+        .vertex_attribute_descriptions(&attributes);
+    let assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
+        .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
+    let viewport = vk::PipelineViewportStateCreateInfo::default()
+        .viewport_count(1)
+        .scissor_count(1);
+    let (bias_c, bias_s) = d.depth_bias.unwrap_or((0.0, 0.0));
+    let raster = vk::PipelineRasterizationStateCreateInfo::default()
+        .polygon_mode(vk::PolygonMode::FILL)
+        .cull_mode(vk::CullModeFlags::NONE)
+        .front_face(vk::FrontFace::COUNTER_CLOCKWISE)
+        .line_width(1.0)
+        .depth_bias_enable(d.depth_bias.is_some())
+        .depth_bias_constant_factor(bias_c)
+        .depth_bias_slope_factor(bias_s);
+    let multisample = vk::PipelineMultisampleStateCreateInfo::default()
+        .rasterization_samples(vk::SampleCountFlags::TYPE_1);
+    let depth = vk::PipelineDepthStencilStateCreateInfo::default()
+        .depth_test_enable(true)
+        .depth_write_enable(d.depth_write)
+        .depth_compare_op(d.depth_compare);
+    let blend: Vec<_> = d
+        .color_writes
+        .iter()
+        .map(|&m| vk::PipelineColorBlendAttachmentState::default().color_write_mask(m))
+        .collect();
+    let blend_state = vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend);
+    let dynamic_states = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
+    let dynamic = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic_states);
+    let mut rendering = vk::PipelineRenderingCreateInfo::default()
+        .color_attachment_formats(d.color_formats)
+        .depth_attachment_format(d.depth_format);
+    let info = [vk::GraphicsPipelineCreateInfo::default()
+        .stages(&stages)
+        .vertex_input_state(&vertex_input)
+        .input_assembly_state(&assembly)
+        .viewport_state(&viewport)
+        .rasterization_state(&raster)
+        .multisample_state(&multisample)
+        .depth_stencil_state(&depth)
+        .color_blend_state(&blend_state)
+        .dynamic_state(&dynamic)
+        .layout(layout.layout)
+        .push_next(&mut rendering)];
+    // SAFETY: every pointer in `info` outlives the call; modules live until after it.
+    let pipeline = unsafe {
+        ctx.device
+            .create_graphics_pipelines(vk::PipelineCache::null(), &info, None)
+    }
+    .map_err(|(_, e)| super::GpuError::Vk { call: "vkCreateGraphicsPipelines", result: e })?[0];
+    ctx.set_name(pipeline, d.fragment.unwrap_or(d.vertex));
+    Ok(Pipeline::from_parts(ctx, layout, pipeline, vk::PipelineBindPoint::GRAPHICS))
+}
+
+/// Sets a full-target viewport and scissor.
+pub fn set_viewport(dev: &ash::Device, cmd: vk::CommandBuffer, width: u32, height: u32) {
+    let vp = [vk::Viewport {
+        x: 0.0,
+        y: 0.0,
+        width: width as f32,
+        height: height as f32,
+        min_depth: 0.0,
+        max_depth: 1.0,
+    }];
+    let sc = [vk::Rect2D {
+        offset: vk::Offset2D::default(),
+        extent: vk::Extent2D { width, height },
+    }];
+    // SAFETY: recording command buffer with a pipeline whose viewport/scissor are dynamic.
+    unsafe {
+        dev.cmd_set_viewport(cmd, 0, &vp);
+        dev.cmd_set_scissor(cmd, 0, &sc);
+    }
+}

@@ -1,0 +1,14 @@
+//! sylva — real-time dynamic lighting and shadowing of forests on Vulkan (after Abbas 2018),
+//! with a path-traced ground truth.
+//!
+//! Layers look only down: `scene` (user input) → `forest` (geometry, leaf cloud) → `sky` (sky
+//! radiance, spherical harmonics) → `gpu` (Vulkan, knows nothing of forests) → `passes` (one file
+//! per pass) → `renderer` (the frame graph) → `cli`.
+
+pub mod forest;
+pub mod scene;
+pub mod passes;
+pub mod renderer;
+pub mod sky;
+pub mod gpu;
+pub mod cli;

@@ -1,0 +1,210 @@
+//! Forward shading of leaves, bark and ground into the component images: `sun` (eq. 4-9) and
+//! `sky` (eq. 4-11), each only when the scene has that light. The sky background is drawn into the
+//! same rendering scope by [`super::sky::SkyPass`].
+
+use super::shadow::ShadowPass;
+use super::shared::DrawPush;
+use super::{VERTEX_ATTRIBUTES, VERTEX_STRIDE};
+use crate::gpu::util::{self, Desc, GraphicsDesc, Pipeline};
+use crate::gpu::{Buffer, Gpu, GpuResult, Image, ImageDesc, Sampler};
+use crate::renderer::geometry::SceneGeometry;
+use ash::vk;
+
+/// Format of the component images: linear radiance, float32 (EXR output is float32 too).
+pub const COMPONENT_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
+
+/// How the sun's visibility is evaluated in this variant (build.rs `SUN_MODE`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SunShading {
+    None = 0,
+    Unoccluded = 1,
+    ShadowMap = 2,
+    Density = 3,
+    Hybrid = 4,
+}
+
+/// How the sky is evaluated (build.rs `SKY_MODE`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SkyShading {
+    None = 0,
+    Unoccluded = 1,
+    CanopyVisibility = 2,
+}
+
+/// The textures the variant reads besides the geometry.
+pub struct SceneInputs<'a> {
+    pub frame: &'a Buffer,
+    pub shadow: Option<&'a ShadowPass>,
+    pub canopy: Option<(&'a Image, &'a Sampler)>,
+}
+
+pub struct ScenePass {
+    pipeline: Pipeline,
+    pub sun: Option<Image>,
+    pub sky: Option<Image>,
+    pub depth: Image,
+    pub width: u32,
+    pub height: u32,
+}
+
+impl ScenePass {
+    pub fn new(
+        gpu: &Gpu,
+        width: u32,
+        height: u32,
+        sun: SunShading,
+        sky: SkyShading,
+        geometry: &SceneGeometry,
+        inputs: &SceneInputs,
+    ) -> GpuResult<ScenePass> {
+        let ctx = &gpu.ctx;
+        let usage = vk::ImageUsageFlags::COLOR_ATTACHMENT
+            | vk::ImageUsageFlags::STORAGE
+            | vk::ImageUsageFlags::TRANSFER_SRC;
+        let target = |name: &str| Image::new(ctx, name, ImageDesc::d2(width, height, COMPONENT_FORMAT, usage));
+        let sun_img = (sun != SunShading::None).then(|| target("sun component")).transpose()?;
+        let sky_img = (sky != SkyShading::None).then(|| target("sky component")).transpose()?;
+        let depth = Image::new(
+            ctx,
+            "scene depth",
+            ImageDesc::d2(width, height, vk::Format::D32_SFLOAT, vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT),
+        )?;
+        let fs = vk::ShaderStageFlags::FRAGMENT;
+        let vs = vk::ShaderStageFlags::VERTEX;
+        let mut bindings = vec![
+            (0, vk::DescriptorType::UNIFORM_BUFFER, vs | fs),
+            (1, vk::DescriptorType::STORAGE_BUFFER, vs),
+            (2, vk::DescriptorType::STORAGE_BUFFER, fs),
+            (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
+        ];
+        let mut writes = vec![
+            (0, Desc::Uniform(inputs.frame)),
+            (1, Desc::Storage(&geometry.instances)),
+            (2, Desc::Storage(&geometry.materials)),
+            (
+                3,
+                Desc::Sampled(&geometry.leaf_texture, geometry.leaf_sampler.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL),
+            ),
+        ];
+        if matches!(sun, SunShading::ShadowMap | SunShading::Density | SunShading::Hybrid) {
+            let s = inputs.shadow.expect("shadowed variants are built with a shadow pass");
+            bindings.push((4, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs));
+            writes.push((4, Desc::Sampled(&s.map, s.sampler.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)));
+        }
+        if matches!(sun, SunShading::Density | SunShading::Hybrid) || sky == SkyShading::CanopyVisibility {
+            let (img, smp) = inputs.canopy.expect("canopy variants are built with a canopy field");
+            bindings.push((5, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs));
+            writes.push((5, Desc::Sampled(img, smp.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)));
+        }
+        let layout = util::make_layout(ctx, &bindings, std::mem::size_of::<DrawPush>() as u32, fs)?;
+        util::write_set(ctx, layout.set, &writes);
+        let n_targets = sun_img.is_some() as usize + sky_img.is_some() as usize;
+        let formats = vec![COMPONENT_FORMAT; n_targets];
+        let masks = vec![vk::ColorComponentFlags::RGBA; n_targets];
+        let variant = format!("scene.frag/sun{}_sky{}", sun as u32, sky as u32);
+        let pipeline = util::graphics_pipeline(
+            ctx,
+            layout,
+            &GraphicsDesc {
+                vertex: "scene.vert",
+                fragment: Some(&variant),
+                vertex_input: Some((VERTEX_STRIDE, VERTEX_ATTRIBUTES)),
+                color_formats: &formats,
+                color_writes: &masks,
+                depth_format: vk::Format::D32_SFLOAT,
+                depth_write: true,
+                depth_compare: vk::CompareOp::LESS,
+                depth_bias: None,
+            },
+        )?;
+        Ok(ScenePass { pipeline, sun: sun_img, sky: sky_img, depth, width, height })
+    }
+
+    /// The component images in attachment order (sun, then sky).
+    pub fn targets(&self) -> Vec<&Image> {
+        self.sun.iter().chain(self.sky.iter()).collect()
+    }
+
+    /// Starts the rendering scope (clears the targets) and draws the scene; the caller may record
+    /// the sky background before [`Self::end`].
+    pub fn begin_and_draw(&self, gpu: &Gpu, cmd: vk::CommandBuffer, geometry: &SceneGeometry) {
+        let dev = gpu.device();
+        for t in self.targets() {
+            util::image_barrier(
+                dev,
+                cmd,
+                t,
+                (vk::PipelineStageFlags2::COMPUTE_SHADER | vk::PipelineStageFlags2::COPY, vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::TRANSFER_READ),
+                (vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT, vk::AccessFlags2::COLOR_ATTACHMENT_WRITE),
+                vk::ImageLayout::UNDEFINED,
+                vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
+            );
+        }
+        util::image_barrier(
+            dev,
+            cmd,
+            &self.depth,
+            (vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS, vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE),
+            (
+                vk::PipelineStageFlags2::EARLY_FRAGMENT_TESTS | vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS,
+                vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE | vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_READ,
+            ),
+            vk::ImageLayout::UNDEFINED,
+            vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL,
+        );
+        let colors: Vec<_> = self
+            .targets()
+            .iter()
+            .map(|t| {
+                vk::RenderingAttachmentInfo::default()
+                    .image_view(t.view)
+                    .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
+                    .load_op(vk::AttachmentLoadOp::CLEAR)
+                    .store_op(vk::AttachmentStoreOp::STORE)
+                    .clear_value(vk::ClearValue { color: vk::ClearColorValue { float32: [0.0, 0.0, 0.0, 1.0] } })
+            })
+            .collect();
+        let depth = vk::RenderingAttachmentInfo::default()
+            .image_view(self.depth.view)
+            .image_layout(vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL)
+            .load_op(vk::AttachmentLoadOp::CLEAR)
+            .store_op(vk::AttachmentStoreOp::DONT_CARE)
+            .clear_value(vk::ClearValue { depth_stencil: vk::ClearDepthStencilValue { depth: 1.0, stencil: 0 } });
+        let info = vk::RenderingInfo::default()
+            .render_area(vk::Rect2D {
+                offset: vk::Offset2D::default(),
+                extent: vk::Extent2D { width: self.width, height: self.height },
+            })
+            .layer_count(1)
+            .color_attachments(&colors)
+            .depth_attachment(&depth);
+        // SAFETY: recording; attachments transitioned above.
+        unsafe { dev.cmd_begin_rendering(cmd, &info) };
+        self.pipeline.bind(cmd);
+        util::set_viewport(dev, cmd, self.width, self.height);
+        geometry.bind_vertex_buffers(dev, cmd);
+        geometry.draw_trees(dev, cmd, &self.pipeline, true);
+        geometry.draw_ground(dev, cmd, &self.pipeline);
+    }
+
+    /// Ends the rendering scope and leaves the targets in GENERAL for the tone map and read-back.
+    pub fn end(&self, gpu: &Gpu, cmd: vk::CommandBuffer) {
+        let dev = gpu.device();
+        // SAFETY: matches cmd_begin_rendering in begin_and_draw.
+        unsafe { dev.cmd_end_rendering(cmd) };
+        for t in self.targets() {
+            util::image_barrier(
+                dev,
+                cmd,
+                t,
+                (vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT, vk::AccessFlags2::COLOR_ATTACHMENT_WRITE),
+                (
+                    vk::PipelineStageFlags2::COMPUTE_SHADER | vk::PipelineStageFlags2::COPY,
+                    vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::TRANSFER_READ,
+                ),
+                vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
+                vk::ImageLayout::GENERAL,
+            );
+        }
+    }
+}

@@ -1,0 +1,167 @@
+//! Sun shadow map (thesis eq. 4-9, `V`): depth of the trees seen from the sun, one layer per
+//! occluder set the sun-visibility mode needs — `full` (leaves, alpha-tested, and bark) and/or
+//! `opaque` (bark only, for the density modes).
+
+use super::shared::DrawPush;
+use super::{VERTEX_ATTRIBUTES, VERTEX_STRIDE};
+use crate::gpu::util::{self, Desc, GraphicsDesc, Pipeline};
+use crate::gpu::{Gpu, GpuResult, Image, ImageDesc, Sampler};
+use crate::renderer::geometry::SceneGeometry;
+use ash::vk;
+
+/// Which occluders a shadow-map layer holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShadowLayer {
+    Full,
+    Opaque,
+}
+
+pub struct ShadowPass {
+    pipeline: Pipeline,
+    pub map: Image,
+    /// Comparison sampler (LESS_OR_EQUAL: lit when the receiver is not behind the stored depth).
+    pub sampler: Sampler,
+    pub layers: Vec<ShadowLayer>,
+    pub resolution: u32,
+}
+
+impl ShadowPass {
+    pub fn new(
+        gpu: &Gpu,
+        resolution: u32,
+        layers: Vec<ShadowLayer>,
+        frame: &crate::gpu::Buffer,
+        geometry: &SceneGeometry,
+    ) -> GpuResult<ShadowPass> {
+        let ctx = &gpu.ctx;
+        let mut desc = ImageDesc::d2(
+            resolution,
+            resolution,
+            vk::Format::D32_SFLOAT,
+            vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT | vk::ImageUsageFlags::SAMPLED,
+        );
+        desc.layers = layers.len() as u32;
+        desc.view_type = vk::ImageViewType::TYPE_2D_ARRAY;
+        let map = Image::new(ctx, "shadow map", desc)?;
+        let layout = util::make_layout(
+            ctx,
+            &[
+                (0, vk::DescriptorType::UNIFORM_BUFFER, vk::ShaderStageFlags::VERTEX),
+                (1, vk::DescriptorType::STORAGE_BUFFER, vk::ShaderStageFlags::VERTEX),
+                (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, vk::ShaderStageFlags::FRAGMENT),
+            ],
+            std::mem::size_of::<DrawPush>() as u32,
+            vk::ShaderStageFlags::FRAGMENT,
+        )?;
+        util::write_set(
+            ctx,
+            layout.set,
+            &[
+                (0, Desc::Uniform(frame)),
+                (1, Desc::Storage(&geometry.instances)),
+                (
+                    3,
+                    Desc::Sampled(
+                        &geometry.leaf_texture,
+                        geometry.leaf_sampler.raw,
+                        vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                    ),
+                ),
+            ],
+        );
+        // Depth bias: slope-scaled so that grazing leaves do not shadow themselves; the
+        // constant covers D32 quantisation. Together with the receiver's normal offset
+        // (FrameUniforms::shadow_params.x) this removes acne on flat leaves.
+        let pipeline = util::graphics_pipeline(
+            ctx,
+            layout,
+            &GraphicsDesc {
+                vertex: "shadow.vert",
+                fragment: Some("shadow.frag"),
+                vertex_input: Some((VERTEX_STRIDE, VERTEX_ATTRIBUTES)),
+                color_formats: &[],
+                color_writes: &[],
+                depth_format: vk::Format::D32_SFLOAT,
+                depth_write: true,
+                depth_compare: vk::CompareOp::LESS,
+                depth_bias: Some((1.0, 1.5)),
+            },
+        )?;
+        let sampler = Sampler::new(
+            ctx,
+            "shadow comparison sampler",
+            &vk::SamplerCreateInfo::default()
+                .mag_filter(vk::Filter::LINEAR)
+                .min_filter(vk::Filter::LINEAR)
+                .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+                .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+                .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+                .compare_enable(true)
+                .compare_op(vk::CompareOp::LESS_OR_EQUAL),
+        )?;
+        Ok(ShadowPass { pipeline, map, sampler, layers, resolution })
+    }
+
+    /// Layer index of `which`, as a float for the shader (−1 when absent).
+    pub fn layer_index(&self, which: ShadowLayer) -> f32 {
+        self.layers
+            .iter()
+            .position(|&l| l == which)
+            .map_or(-1.0, |i| i as f32)
+    }
+
+    /// Renders every layer and leaves the map ready for sampling in fragment shaders.
+    pub fn record(&self, gpu: &Gpu, cmd: vk::CommandBuffer, geometry: &SceneGeometry) {
+        let dev = gpu.device();
+        util::image_barrier(
+            dev,
+            cmd,
+            &self.map,
+            (vk::PipelineStageFlags2::FRAGMENT_SHADER, vk::AccessFlags2::SHADER_SAMPLED_READ),
+            (
+                vk::PipelineStageFlags2::EARLY_FRAGMENT_TESTS | vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS,
+                vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE | vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_READ,
+            ),
+            vk::ImageLayout::UNDEFINED,
+            vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL,
+        );
+        for (i, layer) in self.layers.iter().enumerate() {
+            let view = if self.layers.len() > 1 { self.map.layer_views[i] } else { self.map.view };
+            let depth = vk::RenderingAttachmentInfo::default()
+                .image_view(view)
+                .image_layout(vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL)
+                .load_op(vk::AttachmentLoadOp::CLEAR)
+                .store_op(vk::AttachmentStoreOp::STORE)
+                .clear_value(vk::ClearValue {
+                    depth_stencil: vk::ClearDepthStencilValue { depth: 1.0, stencil: 0 },
+                });
+            let info = vk::RenderingInfo::default()
+                .render_area(vk::Rect2D {
+                    offset: vk::Offset2D::default(),
+                    extent: vk::Extent2D { width: self.resolution, height: self.resolution },
+                })
+                .layer_count(1)
+                .depth_attachment(&depth);
+            // SAFETY: recording; the attachment is in DEPTH_ATTACHMENT_OPTIMAL (barrier above).
+            unsafe { dev.cmd_begin_rendering(cmd, &info) };
+            self.pipeline.bind(cmd);
+            util::set_viewport(dev, cmd, self.resolution, self.resolution);
+            geometry.bind_vertex_buffers(dev, cmd);
+            geometry.draw_trees(dev, cmd, &self.pipeline, *layer == ShadowLayer::Full);
+            // SAFETY: matches cmd_begin_rendering above.
+            unsafe { dev.cmd_end_rendering(cmd) };
+        }
+        util::image_barrier(
+            dev,
+            cmd,
+            &self.map,
+            (
+                vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS,
+                vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE,
+            ),
+            (vk::PipelineStageFlags2::FRAGMENT_SHADER, vk::AccessFlags2::SHADER_SAMPLED_READ),
+            vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL,
+            vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+        );
+    }
+}

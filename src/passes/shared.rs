@@ -1,0 +1,148 @@
+//! Structs shared by the CPU and the shaders, declared once here (`#[repr(C)]`, std430-compatible:
+//! only 16-byte members or explicit padding) and mirrored in `glsl/shared.glsl`. The test
+//! `shared_layout_matches_glsl` parses the header and checks every size and offset.
+
+use bytemuck::{Pod, Zeroable};
+
+/// Marks a vertex/fragment of bark or ground (no leaf id); mirrors `BARK` in shared.glsl.
+pub const BARK: u32 = crate::forest::BARK;
+
+/// Per-frame constants (uniform buffer, set 0 binding 0 of the scene and sky passes).
+/// All positions are camera-relative (the camera sits at the origin), so a forest far from the
+/// world origin renders exactly like a centred one.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct FrameUniforms {
+    /// Camera-relative world → clip.
+    pub view_proj: [[f32; 4]; 4],
+    /// Clip → camera-relative world direction (sky background).
+    pub inv_view_proj: [[f32; 4]; 4],
+    /// Camera-relative world → sun clip space (xy in [-1,1], depth in [0,1]).
+    pub light_view_proj: [[f32; 4]; 4],
+    /// xyz: unit direction toward the sun (DESIGN §4); w unused.
+    pub sun_direction: [f32; 4],
+    /// rgb: `E_sun` (eq. 4-9); w unused.
+    pub sun_irradiance: [f32; 4],
+    /// xyz: camera-relative min corner of the canopy field; w: extinction `K` (eq. 4-8).
+    pub canopy_origin: [f32; 4],
+    /// xyz: 1 / extent of the canopy field (m⁻¹); w: its cell size (m), the march step.
+    pub canopy_inv_extent: [f32; 4],
+    /// x: normal offset (m) of shadow lookups; y: full (leaves+bark) layer; z: opaque layer;
+    /// w: shadow texel size in uv.
+    pub shadow_params: [f32; 4],
+    /// Sky radiance projected on SH bands 0..2 (eq. 4-11 with the irradiance convolution).
+    pub sky_sh: [[f32; 4]; 9],
+    /// x: equirect sky texture height (rows), y: 1 if a sky texture is bound; zw unused.
+    pub sky_params: [f32; 4],
+}
+
+/// One drawn instance (storage buffer, indexed by `gl_InstanceIndex`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct InstanceData {
+    /// Tree-local → camera-relative world (rotation about Y, uniform scale, translation).
+    pub model: [[f32; 4]; 4],
+    /// x: global id of the instance's first leaf; y: material index; zw: 0.
+    pub ids: [u32; 4],
+}
+
+/// Optical properties per species (and one last entry for the ground).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct MaterialData {
+    /// rgb `ρ_r`.
+    pub leaf_reflectance: [f32; 4],
+    /// rgb `ρ_t`.
+    pub leaf_transmittance: [f32; 4],
+    /// rgb albedo `a` of bark (or of the ground).
+    pub albedo: [f32; 4],
+}
+
+/// Push constants of the scene and shadow draws.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct DrawPush {
+    /// 1 when the drawn leaves are cut by the leaf alpha texture.
+    pub alpha_tested: u32,
+    pub pad: [u32; 3],
+}
+
+/// Push constants of the tone-map pass.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct TonemapPush {
+    pub width: u32,
+    pub height: u32,
+    /// Bit 0 sun, bit 1 sky, bit 2 indirect.
+    pub component_mask: u32,
+    pub exposure: f32,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::HashMap;
+
+    /// std430 size and alignment of the GLSL types the header uses.
+    fn glsl_type(ty: &str) -> (usize, usize) {
+        match ty {
+            "mat4" => (64, 16),
+            "vec4" | "uvec4" | "ivec4" => (16, 16),
+            "float" | "uint" | "int" => (4, 4),
+            other => panic!("shared.glsl uses type `{other}` the layout test does not know"),
+        }
+    }
+
+    /// Parses `struct Name { type member[N]; ... };` blocks from the header into std430 offsets.
+    fn glsl_layouts() -> HashMap<String, (usize, Vec<(String, usize)>)> {
+        let src = include_str!("../../glsl/shared.glsl");
+        let mut out = HashMap::new();
+        let mut rest = src;
+        while let Some(i) = rest.find("struct ") {
+            rest = &rest[i + 7..];
+            let name = rest.split_whitespace().next().unwrap().to_string();
+            let body_start = rest.find('{').unwrap() + 1;
+            let body_end = rest.find("};").unwrap();
+            let body = &rest[body_start..body_end];
+            let (mut offset, mut align_max, mut members) = (0usize, 16usize, Vec::new());
+            for decl in body.split(';') {
+                let decl = decl.lines().filter(|l| !l.trim_start().starts_with("//")).collect::<Vec<_>>().join(" ");
+                let mut it = decl.split_whitespace();
+                let (Some(ty), Some(var)) = (it.next(), it.next()) else { continue };
+                let (var, count) = match var.split_once('[') {
+                    Some((v, n)) => (v.to_string(), n.trim_end_matches(']').parse::<usize>().unwrap()),
+                    None => (var.to_string(), 1),
+                };
+                let (size, align) = glsl_type(ty);
+                align_max = align_max.max(align);
+                offset = offset.div_ceil(align) * align;
+                members.push((var, offset));
+                offset += size * count;
+            }
+            let size = offset.div_ceil(align_max) * align_max;
+            out.insert(name, (size, members));
+            rest = &rest[body_end..];
+        }
+        out
+    }
+
+    macro_rules! check {
+        ($layouts:expr, $ty:ty, [$($field:ident),*]) => {{
+            let name = stringify!($ty);
+            let (size, members) = $layouts.get(name).unwrap_or_else(|| panic!("{name} missing from shared.glsl"));
+            assert_eq!(*size, std::mem::size_of::<$ty>(), "size of {name}");
+            let rust: Vec<(String, usize)> = vec![$((stringify!($field).to_string(), std::mem::offset_of!($ty, $field))),*];
+            assert_eq!(&rust, members, "members and offsets of {name}");
+        }};
+    }
+
+    #[test]
+    fn shared_layout_matches_glsl() {
+        let l = glsl_layouts();
+        check!(l, FrameUniforms, [view_proj, inv_view_proj, light_view_proj, sun_direction, sun_irradiance, canopy_origin, canopy_inv_extent, shadow_params, sky_sh, sky_params]);
+        check!(l, InstanceData, [model, ids]);
+        check!(l, MaterialData, [leaf_reflectance, leaf_transmittance, albedo]);
+        check!(l, DrawPush, [alpha_tested, pad]);
+        check!(l, TonemapPush, [width, height, component_mask, exposure]);
+    }
+}

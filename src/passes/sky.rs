@@ -1,0 +1,97 @@
+//! Sky background: where no surface was drawn the camera sees the sky's radiance (part of the
+//! `sky` component, DESIGN §2). Reads an equirect bake of the sky model (`sky::SkyRadiance`,
+//! the one CPU implementation of each model) in the scene pass's rendering scope.
+
+use crate::gpu::util::{self, Desc, GraphicsDesc, Pipeline};
+use crate::gpu::{Buffer, Gpu, GpuResult, Image, ImageDesc, Sampler};
+use ash::vk;
+
+pub struct SkyPass {
+    pipeline: Pipeline,
+    pub texture: Image,
+    _sampler: Sampler,
+}
+
+impl SkyPass {
+    /// `equirect` is RGBA32F, `width × height`, row 0 = zenith (DESIGN §5 mapping).
+    /// `sun_target`: the scene pass also has a sun image (attachment 0), left untouched here.
+    pub fn new(
+        gpu: &Gpu,
+        frame: &Buffer,
+        equirect: &[[f32; 4]],
+        width: u32,
+        height: u32,
+        sun_target: bool,
+    ) -> GpuResult<SkyPass> {
+        let ctx = &gpu.ctx;
+        let texture = Image::new(
+            ctx,
+            "sky equirect",
+            ImageDesc::d2(
+                width,
+                height,
+                vk::Format::R32G32B32A32_SFLOAT,
+                vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
+            ),
+        )?;
+        util::upload_image(gpu, &texture, bytemuck::cast_slice(equirect))?;
+        let sampler = Sampler::new(
+            ctx,
+            "sky sampler",
+            &vk::SamplerCreateInfo::default()
+                .mag_filter(vk::Filter::LINEAR)
+                .min_filter(vk::Filter::LINEAR)
+                .address_mode_u(vk::SamplerAddressMode::REPEAT)
+                .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+                .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE),
+        )?;
+        let fs = vk::ShaderStageFlags::FRAGMENT;
+        let layout = util::make_layout(
+            ctx,
+            &[
+                (0, vk::DescriptorType::UNIFORM_BUFFER, fs),
+                (1, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
+            ],
+            0,
+            fs,
+        )?;
+        util::write_set(
+            ctx,
+            layout.set,
+            &[
+                (0, Desc::Uniform(frame)),
+                (1, Desc::Sampled(&texture, sampler.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)),
+            ],
+        );
+        let formats: Vec<vk::Format> = vec![super::scene::COMPONENT_FORMAT; 1 + sun_target as usize];
+        let mut masks = vec![vk::ColorComponentFlags::RGBA];
+        if sun_target {
+            masks.insert(0, vk::ColorComponentFlags::empty());
+        }
+        let variant = format!("sky.frag/loc{}", sun_target as u32);
+        let pipeline = util::graphics_pipeline(
+            ctx,
+            layout,
+            &GraphicsDesc {
+                vertex: "sky.vert",
+                fragment: Some(&variant),
+                vertex_input: None,
+                color_formats: &formats,
+                color_writes: &masks,
+                depth_format: vk::Format::D32_SFLOAT,
+                depth_write: false,
+                // Only where the depth buffer still holds the clear value 1.0.
+                depth_compare: vk::CompareOp::LESS_OR_EQUAL,
+                depth_bias: None,
+            },
+        )?;
+        Ok(SkyPass { pipeline, texture, _sampler: sampler })
+    }
+
+    /// Records the full-screen triangle inside the scene pass's rendering scope.
+    pub fn record(&self, gpu: &Gpu, cmd: vk::CommandBuffer) {
+        self.pipeline.bind(cmd);
+        // SAFETY: inside a rendering scope whose attachments match the pipeline's formats.
+        unsafe { gpu.device().cmd_draw(cmd, 3, 1, 0, 0) };
+    }
+}

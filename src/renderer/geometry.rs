@@ -1,0 +1,212 @@
+//! The forest's meshes, instances and materials on the GPU, shared by the shadow and scene passes.
+
+use crate::forest::{Forest, Vertex, BARK};
+use crate::gpu::util::{self, Pipeline};
+use crate::gpu::{Buffer, Gpu, GpuResult, Image, ImageDesc, Sampler};
+use crate::passes::shared::{DrawPush, InstanceData, MaterialData};
+use crate::scene::Scene;
+use ash::vk;
+use glam::{DAffine3, DVec3, Mat4};
+
+/// One instanced indexed draw.
+#[derive(Debug, Clone, Copy)]
+pub struct DrawRange {
+    pub first_index: u32,
+    pub index_count: u32,
+    pub vertex_offset: i32,
+    pub first_instance: u32,
+    pub instance_count: u32,
+    pub alpha_tested: bool,
+}
+
+pub struct SceneGeometry {
+    pub vertices: Buffer,
+    pub indices: Buffer,
+    /// Host-visible: the camera-relative transforms are rewritten when the camera moves.
+    pub instances: Buffer,
+    pub materials: Buffer,
+    pub leaf_texture: Image,
+    pub leaf_sampler: Sampler,
+    pub leaf_draws: Vec<DrawRange>,
+    pub bark_draws: Vec<DrawRange>,
+    pub ground_draw: Option<DrawRange>,
+    /// World transforms in the order of the instance buffer (grouped by species), ground last.
+    world: Vec<(DAffine3, [u32; 4])>,
+}
+
+fn mat4_rel(t: &DAffine3, eye: DVec3) -> [[f32; 4]; 4] {
+    let mut rel = *t;
+    // Subtract the eye in f64 before the cast: camera-relative vertex data keeps full precision
+    // for a forest far from the origin.
+    rel.translation -= eye;
+    Mat4::from(glam::DMat4::from(rel).as_mat4()).to_cols_array_2d()
+}
+
+impl SceneGeometry {
+    pub fn new(gpu: &Gpu, scene: &Scene, forest: &Forest) -> GpuResult<SceneGeometry> {
+        let mut vertices: Vec<Vertex> = Vec::new();
+        let mut indices: Vec<u32> = Vec::new();
+        let mut world = Vec::new();
+        let (mut leaf_draws, mut bark_draws) = (Vec::new(), Vec::new());
+        for (s, geo) in forest.species.iter().enumerate() {
+            let insts: Vec<_> = forest.instances.iter().filter(|i| i.species as usize == s).collect();
+            if insts.is_empty() {
+                continue;
+            }
+            let first_instance = world.len() as u32;
+            for i in &insts {
+                world.push((i.transform, [i.leaf_base, s as u32, 0, 0]));
+            }
+            let vertex_offset = vertices.len() as i32;
+            vertices.extend_from_slice(&geo.vertices);
+            for (list, out, alpha) in [
+                (&geo.leaf_indices, &mut leaf_draws, geo.alpha_tested),
+                (&geo.bark_indices, &mut bark_draws, false),
+            ] {
+                if list.is_empty() {
+                    continue;
+                }
+                out.push(DrawRange {
+                    first_index: indices.len() as u32,
+                    index_count: list.len() as u32,
+                    vertex_offset,
+                    first_instance,
+                    instance_count: insts.len() as u32,
+                    alpha_tested: alpha,
+                });
+                indices.extend_from_slice(list);
+            }
+        }
+        let mut materials: Vec<MaterialData> = scene
+            .species
+            .iter()
+            .map(|s| MaterialData {
+                leaf_reflectance: s.leaf_reflectance.extend(0.0).to_array(),
+                leaf_transmittance: s.leaf_transmittance.extend(0.0).to_array(),
+                albedo: s.bark_albedo.extend(0.0).to_array(),
+            })
+            .collect();
+        let ground_draw = forest.ground.as_ref().map(|g| {
+            let h = (g.size * 0.5) as f32;
+            let base = vertices.len() as i32;
+            let n = [0.0, 1.0, 0.0];
+            for (x, z) in [(-h, -h), (h, -h), (h, h), (-h, h)] {
+                vertices.push(Vertex { position: [x, 0.0, z], leaf: BARK, normal: n, uv: [0.0; 2] });
+            }
+            let first_index = indices.len() as u32;
+            indices.extend_from_slice(&[0, 1, 2, 0, 2, 3]);
+            let material = materials.len() as u32;
+            materials.push(MaterialData {
+                leaf_reflectance: [0.0; 4],
+                leaf_transmittance: [0.0; 4],
+                albedo: g.albedo.extend(0.0).to_array(),
+            });
+            let first_instance = world.len() as u32;
+            world.push((DAffine3::IDENTITY, [0, material, 0, 0]));
+            DrawRange {
+                first_index,
+                index_count: 6,
+                vertex_offset: base,
+                first_instance,
+                instance_count: 1,
+                alpha_tested: false,
+            }
+        });
+        let vbuf = util::device_buffer(gpu, "scene vertices", &vertices, vk::BufferUsageFlags::VERTEX_BUFFER)?;
+        let ibuf = util::device_buffer(gpu, "scene indices", &indices, vk::BufferUsageFlags::INDEX_BUFFER)?;
+        let mbuf = util::device_buffer(gpu, "materials", &materials, vk::BufferUsageFlags::STORAGE_BUFFER)?;
+        let instances = Buffer::new(
+            &gpu.ctx,
+            "instances",
+            (world.len().max(1) * std::mem::size_of::<InstanceData>()) as u64,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            gpu_allocator::MemoryLocation::CpuToGpu,
+        )?;
+        let tex = &forest.leaf_texture;
+        let leaf_texture = Image::new(
+            &gpu.ctx,
+            "leaf alpha texture",
+            ImageDesc::d2(
+                tex.size,
+                tex.size,
+                vk::Format::R8_UNORM,
+                vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
+            ),
+        )?;
+        util::upload_image(gpu, &leaf_texture, &tex.alpha)?;
+        // NEAREST: the alpha test must cut exactly the texels `LeafTexture::opaque` says (the
+        // leaf area and the path tracer use the same cut).
+        let leaf_sampler = Sampler::new(
+            &gpu.ctx,
+            "leaf alpha sampler",
+            &vk::SamplerCreateInfo::default()
+                .mag_filter(vk::Filter::NEAREST)
+                .min_filter(vk::Filter::NEAREST)
+                .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+                .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+                .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE),
+        )?;
+        Ok(SceneGeometry {
+            vertices: vbuf,
+            indices: ibuf,
+            instances,
+            materials: mbuf,
+            leaf_texture,
+            leaf_sampler,
+            leaf_draws,
+            bark_draws,
+            ground_draw,
+            world,
+        })
+    }
+
+    /// Rewrites the camera-relative instance transforms (call when the eye moves, before recording).
+    pub fn set_eye(&mut self, eye: DVec3) -> GpuResult<()> {
+        let data: Vec<InstanceData> = self
+            .world
+            .iter()
+            .map(|(t, ids)| InstanceData { model: mat4_rel(t, eye), ids: *ids })
+            .collect();
+        self.instances.write(0, bytemuck::cast_slice(&data))
+    }
+
+    pub fn has_trees(&self) -> bool {
+        !self.leaf_draws.is_empty() || !self.bark_draws.is_empty()
+    }
+
+    pub fn bind_vertex_buffers(&self, dev: &ash::Device, cmd: vk::CommandBuffer) {
+        // SAFETY: recording command buffer; buffers live as long as `self`.
+        unsafe {
+            dev.cmd_bind_vertex_buffers(cmd, 0, &[self.vertices.raw], &[0]);
+            dev.cmd_bind_index_buffer(cmd, self.indices.raw, 0, vk::IndexType::UINT32);
+        }
+    }
+
+    fn draw(dev: &ash::Device, cmd: vk::CommandBuffer, pipeline: &Pipeline, stages: vk::ShaderStageFlags, r: &DrawRange) {
+        let push = DrawPush { alpha_tested: r.alpha_tested as u32, pad: [0; 3] };
+        pipeline.push(cmd, stages, &push);
+        // SAFETY: the ranges lie inside the bound vertex/index/instance buffers (built together).
+        unsafe {
+            dev.cmd_draw_indexed(cmd, r.index_count, r.instance_count, r.first_index, r.vertex_offset, r.first_instance)
+        };
+    }
+
+    /// Draws bark, and leaves when `leaves`, with `pipeline` bound.
+    pub fn draw_trees(&self, dev: &ash::Device, cmd: vk::CommandBuffer, pipeline: &Pipeline, leaves: bool) {
+        let stages = vk::ShaderStageFlags::FRAGMENT;
+        for r in &self.bark_draws {
+            Self::draw(dev, cmd, pipeline, stages, r);
+        }
+        if leaves {
+            for r in &self.leaf_draws {
+                Self::draw(dev, cmd, pipeline, stages, r);
+            }
+        }
+    }
+
+    pub fn draw_ground(&self, dev: &ash::Device, cmd: vk::CommandBuffer, pipeline: &Pipeline) {
+        if let Some(r) = &self.ground_draw {
+            Self::draw(dev, cmd, pipeline, vk::ShaderStageFlags::FRAGMENT, r);
+        }
+    }
+}

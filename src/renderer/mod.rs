@@ -1,0 +1,556 @@
+//! The frame graph, built from the scene and nothing more: shadow map (only with a sun above the
+//! horizon and trees to cast) → scene (sun and/or sky components) → sky background (only with a
+//! sky) → tone map (only for PNG) → read-back. Everything view-independent is uploaded once.
+
+pub mod geometry;
+
+use crate::forest::canopy::CanopyField;
+use crate::forest::Forest;
+use crate::gpu::util;
+use crate::gpu::{Buffer, Gpu, GpuError, GpuResult, Image, ImageDesc, PassTiming, Sampler, TimestampPool};
+use crate::passes::scene::{SceneInputs, ScenePass, SkyShading, SunShading};
+use crate::passes::shadow::{ShadowLayer, ShadowPass};
+use crate::passes::shared::FrameUniforms;
+use crate::passes::sky::SkyPass;
+use crate::passes::tonemap::TonemapPass;
+use crate::scene::{Scene, SunVisibility};
+use crate::sky::{SkyRadiance, SkySh};
+use ash::vk;
+use geometry::SceneGeometry;
+use glam::{DMat4, DVec3, Mat4, Vec3};
+use gpu_allocator::MemoryLocation;
+use std::time::Instant;
+
+/// Which light an image shows (DESIGN §2 components).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Component {
+    Total,
+    Sun,
+    Sky,
+    Direct,
+    Indirect,
+}
+
+impl Component {
+    /// Bit 0 sun, bit 1 sky, bit 2 indirect.
+    pub fn mask(self) -> u32 {
+        match self {
+            Component::Total => 7,
+            Component::Sun => 1,
+            Component::Sky => 2,
+            Component::Direct => 3,
+            Component::Indirect => 4,
+        }
+    }
+}
+
+/// Linear radiance per component, row 0 at the top; `None` for a light the scene does not have
+/// (its image is zero everywhere).
+#[derive(Debug, Clone)]
+pub struct ComponentImages {
+    pub width: u32,
+    pub height: u32,
+    pub sun: Option<Vec<[f32; 4]>>,
+    pub sky: Option<Vec<[f32; 4]>>,
+}
+
+impl ComponentImages {
+    /// Sum of the components in `c`, RGB per pixel.
+    pub fn get(&self, c: Component) -> Vec<Vec3> {
+        let n = (self.width * self.height) as usize;
+        let mut out = vec![Vec3::ZERO; n];
+        let mask = c.mask();
+        for (bit, img) in [(1, &self.sun), (2, &self.sky)] {
+            if mask & bit != 0 {
+                if let Some(img) = img {
+                    for (o, p) in out.iter_mut().zip(img) {
+                        *o += Vec3::new(p[0], p[1], p[2]);
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
+/// What a frame should produce.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameRequest {
+    /// Tone-mapped RGBA8 of this component (for PNG / the window).
+    pub ldr: Option<Component>,
+    /// Read back the float component images (EXR, tests).
+    pub float_components: bool,
+}
+
+#[derive(Debug, Clone)]
+pub struct FrameOutput {
+    pub ldr: Option<Vec<u8>>,
+    pub components: Option<ComponentImages>,
+    /// GPU time per pass that ran (empty when the device has no timestamps).
+    pub gpu_passes: Vec<PassTiming>,
+    /// Wall time of the frame's submission, CPU side (ms).
+    pub frame_ms: f64,
+}
+
+/// A CPU-side span of setup work (scene build, uploads …).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct CpuSpan {
+    pub name: String,
+    pub ms: f64,
+}
+
+pub struct Renderer {
+    pub width: u32,
+    pub height: u32,
+    eye: DVec3,
+    exposure: f32,
+    uniforms: FrameUniforms,
+    frame: Buffer,
+    geometry: SceneGeometry,
+    shadow: Option<ShadowPass>,
+    canopy: Option<(Image, Sampler)>,
+    sky: Option<SkyPass>,
+    scene: Option<ScenePass>,
+    tonemap: Option<TonemapPass>,
+    readback: Vec<Buffer>,
+    timestamps: Option<TimestampPool>,
+    /// Setup spans, in order.
+    pub cpu_spans: Vec<CpuSpan>,
+    pub sun_shading: SunShading,
+    pub sky_shading: SkyShading,
+}
+
+fn span<T>(spans: &mut Vec<CpuSpan>, name: &str, f: impl FnOnce() -> T) -> T {
+    let t = Instant::now();
+    let r = f();
+    spans.push(CpuSpan { name: name.into(), ms: t.elapsed().as_secs_f64() * 1e3 });
+    r
+}
+
+/// Errors of building or rendering a frame.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error(transparent)]
+    Gpu(#[from] GpuError),
+    #[error(transparent)]
+    Sky(#[from] crate::sky::SkyError),
+    #[error(transparent)]
+    Forest(#[from] crate::forest::ForestError),
+}
+
+/// Resolution of the sky background texture: an equirect image keeps its own, analytic models
+/// are baked at 512×257 (0.7° per texel: finer than the sky's variation, the sun is not drawn).
+fn bake_size(radiance: &SkyRadiance) -> (u32, u32) {
+    match radiance {
+        SkyRadiance::Equirect(img) => (img.width, img.height),
+        _ => (512, 257),
+    }
+}
+
+/// A rendered frame and the figures of the run.
+pub struct RenderRun {
+    pub output: FrameOutput,
+    pub trees: usize,
+    pub leaves: usize,
+    pub triangles: usize,
+    pub passes: Vec<&'static str>,
+    pub cpu_spans: Vec<CpuSpan>,
+    pub warnings: Vec<String>,
+}
+
+/// Builds the forest, the frame graph, and renders one frame.
+pub fn render_once(gpu: &Gpu, scene: &Scene, req: FrameRequest) -> Result<RenderRun, RenderError> {
+    let t = Instant::now();
+    let forest = Forest::build(scene)?;
+    let forest_ms = t.elapsed().as_secs_f64() * 1e3;
+    let mut renderer = Renderer::new(gpu, scene, &forest)?;
+    let output = renderer.render(gpu, req)?;
+    let mut cpu_spans = vec![CpuSpan { name: "forest".into(), ms: forest_ms }];
+    cpu_spans.append(&mut renderer.cpu_spans);
+    Ok(RenderRun {
+        passes: renderer.passes(req),
+        output,
+        trees: forest.instances.len(),
+        leaves: forest.leaves.len(),
+        triangles: forest.triangle_count(),
+        cpu_spans,
+        warnings: forest.warnings.clone(),
+    })
+}
+
+impl Renderer {
+    pub fn new(gpu: &Gpu, scene: &Scene, forest: &Forest) -> Result<Renderer, RenderError> {
+        let mut spans = Vec::new();
+        let cam = &scene.camera;
+        let (width, height) = (cam.width, cam.height);
+        let max2d = gpu.ctx.properties.limits.max_image_dimension2_d;
+        if width > max2d || height > max2d {
+            return Err(GpuError::Limit(format!(
+                "camera {width}×{height} exceeds this device's largest image ({max2d} per side)"
+            ))
+            .into());
+        }
+        let mut geometry = span(&mut spans, "upload geometry", || SceneGeometry::new(gpu, scene, forest))?;
+        let has_trees = geometry.has_trees();
+        let sun = scene.sun.as_ref().filter(|s| s.is_up());
+        let sun_shading = match (sun, has_trees, scene.render.sun_visibility) {
+            (None, _, _) => SunShading::None,
+            (Some(_), false, _) => SunShading::Unoccluded,
+            (Some(_), true, SunVisibility::ShadowMap) => SunShading::ShadowMap,
+            (Some(_), true, SunVisibility::Density) => SunShading::Density,
+            (Some(_), true, SunVisibility::Hybrid) => SunShading::Hybrid,
+        };
+        let sky_shading = match (&scene.sky, has_trees) {
+            (None, _) => SkyShading::None,
+            (Some(_), false) => SkyShading::Unoccluded,
+            (Some(_), true) => SkyShading::CanopyVisibility,
+        };
+
+        let mut uniforms = FrameUniforms::zeroed_default();
+        let frame = Buffer::new(
+            &gpu.ctx,
+            "frame uniforms",
+            std::mem::size_of::<FrameUniforms>() as u64,
+            vk::BufferUsageFlags::UNIFORM_BUFFER,
+            MemoryLocation::CpuToGpu,
+        )?;
+
+        // Canopy field: only for the density sun modes and the sky's visibility.
+        let needs_canopy = has_trees
+            && (matches!(sun_shading, SunShading::Density | SunShading::Hybrid)
+                || sky_shading == SkyShading::CanopyVisibility);
+        let canopy = if needs_canopy {
+            let bounds = forest.tree_bounds().expect("has_trees implies bounds");
+            let field = span(&mut spans, "canopy field", || {
+                CanopyField::build(
+                    &forest.leaves,
+                    bounds,
+                    scene.render.extinction,
+                    sky_shading == SkyShading::CanopyVisibility,
+                )
+            });
+            let texels: Vec<[f32; 2]> = match &field.sky_visibility {
+                Some(v) => field.density.iter().zip(v).map(|(&d, &s)| [d, s]).collect(),
+                None => field.density.iter().map(|&d| [d, 1.0]).collect(),
+            };
+            let [nx, ny, nz] = field.dims;
+            let mut desc = ImageDesc::d2(nx, ny, vk::Format::R32G32_SFLOAT, vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST);
+            desc.extent.depth = nz;
+            desc.image_type = vk::ImageType::TYPE_3D;
+            desc.view_type = vk::ImageViewType::TYPE_3D;
+            let image = Image::new(&gpu.ctx, "canopy field", desc)?;
+            span(&mut spans, "upload canopy", || util::upload_image(gpu, &image, bytemuck::cast_slice(&texels)))?;
+            let sampler = Sampler::new(
+                &gpu.ctx,
+                "canopy sampler",
+                &vk::SamplerCreateInfo::default()
+                    .mag_filter(vk::Filter::LINEAR)
+                    .min_filter(vk::Filter::LINEAR)
+                    .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+                    .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+                    .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE),
+            )?;
+            let ext = field.extent();
+            uniforms.canopy_inv_extent = [(1.0 / ext.x) as f32, (1.0 / ext.y) as f32, (1.0 / ext.z) as f32, field.cell as f32];
+            Some((field.origin, image, sampler))
+        } else {
+            None
+        };
+        let canopy_origin = canopy.as_ref().map(|c| c.0);
+        let canopy = canopy.map(|(_, i, s)| (i, s));
+        uniforms.canopy_origin[3] = scene.render.extinction as f32;
+
+        // Shadow map, fitted to the trees as seen from the sun.
+        let shadow = match sun_shading {
+            SunShading::ShadowMap | SunShading::Density | SunShading::Hybrid => {
+                let layers = match sun_shading {
+                    SunShading::ShadowMap => vec![ShadowLayer::Full],
+                    SunShading::Density => vec![ShadowLayer::Opaque],
+                    _ => vec![ShadowLayer::Full, ShadowLayer::Opaque],
+                };
+                Some(ShadowPass::new(gpu, scene.render.shadow_map, layers, &frame, &geometry)?)
+            }
+            _ => None,
+        };
+        if let Some(s) = sun {
+            let d = s.direction().as_vec3();
+            uniforms.sun_direction = d.extend(0.0).to_array();
+            uniforms.sun_irradiance = s.irradiance.extend(0.0).to_array();
+        }
+        if let Some(sp) = &shadow {
+            uniforms.shadow_params[1] = sp.layer_index(ShadowLayer::Full);
+            uniforms.shadow_params[2] = sp.layer_index(ShadowLayer::Opaque);
+            uniforms.shadow_params[3] = 1.0 / sp.resolution as f32;
+        }
+
+        // Sky: SH for irradiance, equirect bake for the background.
+        let sky = match &scene.sky {
+            None => None,
+            Some(sky_desc) => {
+                let radiance = SkyRadiance::from_scene(sky_desc, scene.sun.as_ref())?;
+                let sh = span(&mut spans, "sky SH projection", || radiance.project_sh9());
+                uniforms.sky_sh = SkySh::from_sh9(&sh).coeffs;
+                let (w, h) = bake_size(&radiance);
+                let bake = span(&mut spans, "sky bake", || radiance.bake_equirect(w, h));
+                uniforms.sky_params = [h as f32, 1.0, 0.0, 0.0];
+                Some(SkyPass::new(gpu, &frame, &bake, w, h, sun_shading != SunShading::None)?)
+            }
+        };
+
+        let scene_pass = if sun_shading == SunShading::None && sky_shading == SkyShading::None {
+            None // no light at all: every component is zero, nothing to draw
+        } else {
+            let inputs = SceneInputs {
+                frame: &frame,
+                shadow: shadow.as_ref(),
+                canopy: canopy.as_ref().map(|(i, s)| (i, s)),
+            };
+            Some(ScenePass::new(gpu, width, height, sun_shading, sky_shading, &geometry, &inputs)?)
+        };
+        let timestamps = TimestampPool::new(gpu, 8)?;
+        if timestamps.is_none() {
+            tracing::warn!("{}: the queue has no timestamps; GPU pass times are not reported", gpu.device_name());
+        }
+        let mut r = Renderer {
+            width,
+            height,
+            eye: cam.eye,
+            exposure: cam.exposure as f32,
+            uniforms,
+            frame,
+            geometry: {
+                geometry.set_eye(cam.eye)?;
+                geometry
+            },
+            shadow,
+            canopy,
+            sky,
+            scene: scene_pass,
+            tonemap: None,
+            readback: Vec::new(),
+            timestamps,
+            cpu_spans: spans,
+            sun_shading,
+            sky_shading,
+        };
+        r.set_camera(scene, forest, canopy_origin)?;
+        Ok(r)
+    }
+
+    /// Camera-relative matrices for the scene's camera (and the sun's view of the trees).
+    fn set_camera(&mut self, scene: &Scene, forest: &Forest, canopy_origin: Option<DVec3>) -> GpuResult<()> {
+        let cam = &scene.camera;
+        let eye = cam.eye;
+        self.eye = eye;
+        self.geometry.set_eye(eye)?;
+        let bounds = forest.bounds();
+        let far = bounds
+            .map(|(lo, hi)| {
+                let mut f: f64 = 0.0;
+                for i in 0..8 {
+                    let c = DVec3::new(
+                        if i & 1 == 0 { lo.x } else { hi.x },
+                        if i & 2 == 0 { lo.y } else { hi.y },
+                        if i & 4 == 0 { lo.z } else { hi.z },
+                    );
+                    f = f.max((c - eye).length());
+                }
+                f
+            })
+            .unwrap_or(100.0)
+            * 1.05
+            + 1.0;
+        // Near plane: 5 cm, or closer to keep depth precision reasonable for huge scenes.
+        let near = (far * 1e-5).clamp(1e-3, 0.05);
+        let view = DMat4::look_at_rh(DVec3::ZERO, cam.target - eye, cam.up);
+        let mut proj = DMat4::perspective_rh(cam.vfov_deg.to_radians(), cam.width as f64 / cam.height as f64, near, far);
+        proj.y_axis.y *= -1.0; // Vulkan clip space: +Y down
+        let vp = proj * view;
+        self.uniforms.view_proj = vp.as_mat4().to_cols_array_2d();
+        self.uniforms.inv_view_proj = vp.inverse().as_mat4().to_cols_array_2d();
+        if let (Some(sun), Some(shadow), Some((lo, hi))) = (&scene.sun, &self.shadow, forest.tree_bounds()) {
+            let d = sun.direction();
+            let centre = (lo + hi) * 0.5 - eye;
+            let radius = (hi - lo).length() * 0.5 + 0.1;
+            let up = if d.y.abs() > 0.99 { DVec3::Z } else { DVec3::Y };
+            let lview = DMat4::look_at_rh(centre + d * radius * 2.0, centre, up);
+            let (mut mn, mut mx) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+            for i in 0..8 {
+                let c = DVec3::new(
+                    if i & 1 == 0 { lo.x } else { hi.x },
+                    if i & 2 == 0 { lo.y } else { hi.y },
+                    if i & 4 == 0 { lo.z } else { hi.z },
+                ) - eye;
+                let p = lview.transform_point3(c);
+                mn = mn.min(p);
+                mx = mx.max(p);
+            }
+            let pad = 0.05 * (mx - mn).max_element() + 0.01;
+            let lproj = DMat4::orthographic_rh(mn.x - pad, mx.x + pad, mn.y - pad, mx.y + pad, -mx.z - pad, -mn.z + pad);
+            self.uniforms.light_view_proj = (lproj * lview).as_mat4().to_cols_array_2d();
+            let texel_world = ((mx.x - mn.x).max(mx.y - mn.y) + 2.0 * pad) / shadow.resolution as f64;
+            // Normal offset of 1.5 texels: enough to clear the PCF footprint's own depth slope.
+            self.uniforms.shadow_params[0] = (1.5 * texel_world) as f32;
+        }
+        if let Some(o) = canopy_origin {
+            let rel = (o - eye).as_vec3();
+            self.uniforms.canopy_origin = [rel.x, rel.y, rel.z, self.uniforms.canopy_origin[3]];
+        }
+        self.frame.write(0, bytemuck::bytes_of(&self.uniforms))
+    }
+
+    pub fn has_timestamps(&self) -> bool {
+        self.timestamps.is_some()
+    }
+
+    /// Records and submits one frame, waits for it, reads back what `req` asks for.
+    pub fn render(&mut self, gpu: &Gpu, req: FrameRequest) -> GpuResult<FrameOutput> {
+        let t0 = Instant::now();
+        let (w, h) = (self.width, self.height);
+        if req.ldr.is_some() && self.tonemap.is_none() {
+            if let Some(sp) = &self.scene {
+                self.tonemap = Some(TonemapPass::new(gpu, sp.sun.as_ref(), sp.sky.as_ref(), w, h)?);
+            }
+        }
+        let n_targets = self.scene.as_ref().map_or(0, |s| s.targets().len());
+        if req.float_components && self.readback.len() != n_targets {
+            self.readback = (0..n_targets)
+                .map(|i| {
+                    Buffer::new(
+                        &gpu.ctx,
+                        &format!("component read-back {i}"),
+                        w as u64 * h as u64 * 16,
+                        vk::BufferUsageFlags::TRANSFER_DST,
+                        MemoryLocation::GpuToCpu,
+                    )
+                })
+                .collect::<GpuResult<_>>()?;
+        }
+        let dev = gpu.device();
+        let mut ts = self.timestamps.take();
+        let res = gpu.submit_and_wait(|cmd| {
+            if let Some(t) = ts.as_mut() {
+                t.reset(cmd);
+            }
+            let timed = |ts: &mut Option<TimestampPool>, name: &'static str, f: &mut dyn FnMut()| {
+                let slot = ts.as_mut().and_then(|t| t.begin(cmd, name));
+                f();
+                if let Some(t) = ts.as_mut() {
+                    t.end(cmd, slot);
+                }
+            };
+            if let Some(sp) = &self.shadow {
+                timed(&mut ts, "shadow", &mut || sp.record(gpu, cmd, &self.geometry));
+            }
+            if let Some(scene) = &self.scene {
+                timed(&mut ts, "forward", &mut || {
+                    scene.begin_and_draw(gpu, cmd, &self.geometry);
+                    if let Some(sky) = &self.sky {
+                        sky.record(gpu, cmd);
+                    }
+                    scene.end(gpu, cmd);
+                });
+                if let (Some(c), Some(tm)) = (req.ldr, &self.tonemap) {
+                    timed(&mut ts, "tonemap", &mut || tm.record(gpu, cmd, c.mask(), self.exposure));
+                }
+                if req.float_components {
+                    timed(&mut ts, "readback", &mut || {
+                        for (img, buf) in scene.targets().iter().zip(&self.readback) {
+                            let region = [vk::BufferImageCopy {
+                                buffer_offset: 0,
+                                buffer_row_length: 0,
+                                buffer_image_height: 0,
+                                image_subresource: vk::ImageSubresourceLayers {
+                                    aspect_mask: vk::ImageAspectFlags::COLOR,
+                                    mip_level: 0,
+                                    base_array_layer: 0,
+                                    layer_count: 1,
+                                },
+                                image_offset: vk::Offset3D::default(),
+                                image_extent: img.desc.extent,
+                            }];
+                            // SAFETY: image in GENERAL after the scene pass; buffer holds w·h texels.
+                            unsafe { dev.cmd_copy_image_to_buffer(cmd, img.raw, vk::ImageLayout::GENERAL, buf.raw, &region) };
+                        }
+                        util::memory_barrier(
+                            dev,
+                            cmd,
+                            (vk::PipelineStageFlags2::COPY, vk::AccessFlags2::TRANSFER_WRITE),
+                            (vk::PipelineStageFlags2::HOST, vk::AccessFlags2::HOST_READ),
+                        );
+                    });
+                }
+            }
+            Ok(())
+        });
+        let gpu_passes = match (&ts, &res) {
+            (Some(t), Ok(())) => t.read()?,
+            _ => Vec::new(),
+        };
+        self.timestamps = ts;
+        res?;
+        let frame_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let n = (w * h) as usize;
+        let ldr = match req.ldr {
+            None => None,
+            Some(_) => Some(match &self.tonemap {
+                Some(tm) => tm.pixels.read()?[..n * 4].to_vec(),
+                // Nothing lights the scene: black, opaque.
+                None => [0u8, 0, 0, 255].repeat(n),
+            }),
+        };
+        let components = if req.float_components {
+            let mut imgs = self.readback.iter().map(|b| -> GpuResult<Vec<[f32; 4]>> {
+                Ok(bytemuck::cast_slice::<u8, [f32; 4]>(&b.read()?[..n * 16]).to_vec())
+            });
+            let sun = match &self.scene {
+                Some(s) if s.sun.is_some() => imgs.next().transpose()?,
+                _ => None,
+            };
+            let sky = match &self.scene {
+                Some(s) if s.sky.is_some() => imgs.next().transpose()?,
+                _ => None,
+            };
+            Some(ComponentImages { width: w, height: h, sun, sky })
+        } else {
+            None
+        };
+        Ok(FrameOutput { ldr, components, gpu_passes, frame_ms })
+    }
+
+    /// Names of the passes a frame runs, in order.
+    pub fn passes(&self, req: FrameRequest) -> Vec<&'static str> {
+        let mut p = Vec::new();
+        if self.shadow.is_some() {
+            p.push("shadow");
+        }
+        if self.scene.is_some() {
+            p.push("forward");
+            if self.sky.is_some() {
+                p.push("sky");
+            }
+            if req.ldr.is_some() {
+                p.push("tonemap");
+            }
+            if req.float_components {
+                p.push("readback");
+            }
+        }
+        p
+    }
+
+    /// Cells of the canopy field, when the scene needs one.
+    pub fn canopy_dims(&self) -> Option<[u32; 3]> {
+        self.canopy.as_ref().map(|(i, _)| [i.desc.extent.width, i.desc.extent.height, i.desc.extent.depth])
+    }
+}
+
+impl FrameUniforms {
+    fn zeroed_default() -> Self {
+        let mut u: FrameUniforms = bytemuck::Zeroable::zeroed();
+        u.shadow_params = [0.0, -1.0, -1.0, 0.0];
+        u.view_proj = Mat4::IDENTITY.to_cols_array_2d();
+        u
+    }
+}

@@ -1,0 +1,228 @@
+//! Scene description: the TOML scene file of DESIGN §5, parsed, overridden with `--set`, validated.
+//!
+//! `scene` knows nothing of Vulkan or of geometry: it turns user input into a [`Scene`] whose every
+//! value is finite and in range, or into one [`SceneError`] that names the file and the key.
+
+mod file;
+mod validate;
+
+use glam::{DVec3, Vec3};
+use std::path::{Path, PathBuf};
+
+pub use validate::SceneError;
+
+/// The embedded default forest: a small mixed forest (oaks and pines, ~60k leaves).
+pub const DEFAULT_SCENE: &str = include_str!("../../assets/default.toml");
+
+/// Name used in messages for the embedded scene.
+pub const DEFAULT_SCENE_NAME: &str = "<default scene>";
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Camera {
+    pub eye: DVec3,
+    pub target: DVec3,
+    pub up: DVec3,
+    pub vfov_deg: f64,
+    pub width: u32,
+    pub height: u32,
+    pub exposure: f64,
+}
+
+/// Directional sun (eq. 4-9): irradiance `E_sun` on a plane facing it, direction from angles (DESIGN §4).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sun {
+    pub elevation_deg: f64,
+    pub azimuth_deg: f64,
+    pub irradiance: Vec3,
+}
+
+impl Sun {
+    /// Unit direction *toward* the sun: `(cos el·sin az, sin el, −cos el·cos az)` (DESIGN §4).
+    pub fn direction(&self) -> DVec3 {
+        let (el, az) = (self.elevation_deg.to_radians(), self.azimuth_deg.to_radians());
+        DVec3::new(el.cos() * az.sin(), el.sin(), -el.cos() * az.cos())
+    }
+    /// True when the sun lights anything: above the horizon and with non-zero irradiance.
+    pub fn is_up(&self) -> bool {
+        self.direction().y > 0.0 && self.irradiance.max_element() > 0.0
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum SkyModel {
+    /// Preetham et al. 1999 analytic clear sky; the sun position comes from `[sun]` (or the zenith).
+    Preetham { turbidity: f64 },
+    /// Constant radiance over the upper hemisphere.
+    Uniform { radiance: Vec3 },
+    /// Equirectangular image (DESIGN §5 mapping), radiance = pixel · scale.
+    Equirect { file: PathBuf },
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sky {
+    pub model: SkyModel,
+    pub scale: f64,
+}
+
+/// Ground: a square of side `size` centred on the origin at y = 0, Lambertian albedo `a`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ground {
+    pub size: f64,
+    pub albedo: Vec3,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TreeShape {
+    /// Rounded crown on a trunk that forks (oak-like).
+    Broadleaf,
+    /// Single straight stem with whorls of drooping branches in a cone (pine/spruce-like).
+    Conifer,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum SpeciesSource {
+    Procedural {
+        shape: TreeShape,
+        seed: u64,
+        height: f64,
+        leaves: u32,
+        leaf_size: f64,
+    },
+    Obj {
+        path: PathBuf,
+        leaf_material: String,
+        scale: f64,
+    },
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Species {
+    pub name: String,
+    pub source: SpeciesSource,
+    /// `ρ_r`, both faces (eq. 4-7).
+    pub leaf_reflectance: Vec3,
+    /// `ρ_t`, diffuse transmittance; `ρ_r + ρ_t ≤ 1` per channel.
+    pub leaf_transmittance: Vec3,
+    pub bark_albedo: Vec3,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct TreeInstance {
+    /// Index into `Scene::species`.
+    pub species: usize,
+    pub position: DVec3,
+    pub rotation_deg: f64,
+    pub scale: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForestSpec {
+    /// Indices into `Scene::species`, drawn from uniformly.
+    pub species: Vec<usize>,
+    pub count: u32,
+    /// Width (x) and depth (z) of the rectangle centred on the origin.
+    pub area: [f64; 2],
+    pub seed: u64,
+    pub min_spacing: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kernel {
+    /// `k(d) = exp(−d²/(2σ²))` (thesis eq. 4-20).
+    Gaussian,
+    /// `k(d) = exp(−d/σ)`: Beer–Lambert free-flight probability.
+    Laplacian,
+    /// No indirect light.
+    None,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Sigma {
+    Fixed(f64),
+    /// Derived per species from the crown's mean free path.
+    Auto,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IndirectMode {
+    PerLeaf,
+    PerFragment,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Indirect {
+    pub kernel: Kernel,
+    pub sigma: Sigma,
+    /// Neighbours are summed within `cutoff · σ`.
+    pub cutoff: f64,
+    pub bounces: u32,
+    pub mode: IndirectMode,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SunVisibility {
+    /// `V` from a shadow map with alpha-tested leaves, `Att = 1`.
+    ShadowMap,
+    /// `V` from an opaque-only shadow map, `Att = exp(−K ℓ)` through the leaf-area density field.
+    Density,
+    /// Opaque shadow map × (lit in the leaf shadow map ? 1 : `exp(−K ℓ)`).
+    Hybrid,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderSettings {
+    pub shadow_map: u32,
+    pub sun_visibility: SunVisibility,
+    /// `K` of eq. 4-8 (for a spherical leaf-angle distribution `G = 0.5`).
+    pub extinction: f64,
+}
+
+/// A validated scene. Every number is finite and within its documented range.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// Where the scene came from (a path, or [`DEFAULT_SCENE_NAME`]), for messages.
+    pub source: String,
+    /// Folder that relative paths resolve against.
+    pub base_dir: PathBuf,
+    pub camera: Camera,
+    pub sun: Option<Sun>,
+    pub sky: Option<Sky>,
+    pub ground: Option<Ground>,
+    pub species: Vec<Species>,
+    pub trees: Vec<TreeInstance>,
+    pub forest: Option<ForestSpec>,
+    pub indirect: Indirect,
+    pub render: RenderSettings,
+}
+
+impl Scene {
+    /// Loads a scene file, applies `--set key=value` overrides, validates.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Scene, SceneError> {
+        let text = std::fs::read_to_string(path).map_err(|e| SceneError::Io {
+            file: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        Self::from_toml(&text, &path.display().to_string(), &base, overrides)
+    }
+
+    /// The embedded default forest, with overrides.
+    pub fn default_forest(overrides: &[String]) -> Result<Scene, SceneError> {
+        Self::from_toml(DEFAULT_SCENE, DEFAULT_SCENE_NAME, Path::new("."), overrides)
+    }
+
+    /// Parses scene text; `source` names it in errors, `base_dir` resolves relative paths.
+    pub fn from_toml(
+        text: &str,
+        source: &str,
+        base_dir: &Path,
+        overrides: &[String],
+    ) -> Result<Scene, SceneError> {
+        validate::parse(text, source, base_dir, overrides)
+    }
+
+    /// Species index by name.
+    pub fn species_index(&self, name: &str) -> Option<usize> {
+        self.species.iter().position(|s| s.name == name)
+    }
+}
