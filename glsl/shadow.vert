@@ -3,8 +3,6 @@
 #include "shared.glsl"
 
 layout(location = 0) in vec3 in_position;
-layout(location = 1) in uint in_leaf;
-layout(location = 2) in vec3 in_normal;
 layout(location = 3) in vec2 in_uv;
 
 layout(set = 0, binding = 0) uniform FrameBlock { FrameUniforms frame; };

@@ -212,7 +212,16 @@ mod tests {
         }
         let f = CanopyField::build(&leaves, (DVec3::ZERO, DVec3::new(6.0, 3.0, 6.0)), 0.5, false);
         let lai = 4.0 * 0.005 / 0.01;
-        let depth = f.optical_depth(DVec3::new(3.0, 0.5, 3.0), DVec3::Y);
-        assert!((depth - lai).abs() < 0.05 * lai, "optical depth {depth} vs LAI {lai}");
+        // The grid aliases individual leaves into columns, so the optical depth of one column is not
+        // the LAI, but its mean over the slab's interior is (the medium conserves leaf area).
+        let m = 64; // one sample per cell column: 4 m / 0.0625 m
+        let depth: f64 = (0..m * m)
+            .map(|s| {
+                let (x, z) = (1.0 + 4.0 * (s % m) as f64 / m as f64, 1.0 + 4.0 * (s / m) as f64 / m as f64);
+                f.optical_depth(DVec3::new(x + 0.013, 0.5, z + 0.007), DVec3::Y)
+            })
+            .sum::<f64>()
+            / (m * m) as f64;
+        assert!((depth - lai).abs() < 0.05 * lai, "mean optical depth {depth} vs LAI {lai}");
     }
 }

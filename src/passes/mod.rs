@@ -17,3 +17,7 @@ pub const VERTEX_ATTRIBUTES: &[(u32, vk::Format, u32)] = &[
     (2, vk::Format::R32G32B32_SFLOAT, 16),
     (3, vk::Format::R32G32_SFLOAT, 28),
 ];
+
+/// The shadow pipeline reads positions and texture coordinates only.
+pub const SHADOW_VERTEX_ATTRIBUTES: &[(u32, vk::Format, u32)] =
+    &[VERTEX_ATTRIBUTES[0], VERTEX_ATTRIBUTES[3]];

@@ -3,7 +3,7 @@
 //! `opaque` (bark only, for the density modes).
 
 use super::shared::DrawPush;
-use super::{VERTEX_ATTRIBUTES, VERTEX_STRIDE};
+use super::{SHADOW_VERTEX_ATTRIBUTES, VERTEX_STRIDE};
 use crate::gpu::util::{self, Desc, GraphicsDesc, Pipeline};
 use crate::gpu::{Gpu, GpuResult, Image, ImageDesc, Sampler};
 use crate::renderer::geometry::SceneGeometry;
@@ -78,7 +78,7 @@ impl ShadowPass {
             &GraphicsDesc {
                 vertex: "shadow.vert",
                 fragment: Some("shadow.frag"),
-                vertex_input: Some((VERTEX_STRIDE, VERTEX_ATTRIBUTES)),
+                vertex_input: Some((VERTEX_STRIDE, SHADOW_VERTEX_ATTRIBUTES)),
                 color_formats: &[],
                 color_writes: &[],
                 depth_format: vk::Format::D32_SFLOAT,

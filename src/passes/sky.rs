@@ -64,10 +64,7 @@ impl SkyPass {
             ],
         );
         let formats: Vec<vk::Format> = vec![super::scene::COMPONENT_FORMAT; 1 + sun_target as usize];
-        let mut masks = vec![vk::ColorComponentFlags::RGBA];
-        if sun_target {
-            masks.insert(0, vk::ColorComponentFlags::empty());
-        }
+        let masks = vec![vk::ColorComponentFlags::RGBA; formats.len()];
         let variant = format!("sky.frag/loc{}", sun_target as u32);
         let pipeline = util::graphics_pipeline(
             ctx,
