@@ -12,30 +12,72 @@ fn variants() -> Vec<(&'static str, String, Vec<(String, String)>)> {
     v.push(plain("shadow.vert"));
     v.push(plain("shadow.frag"));
     v.push(plain("sky.vert"));
-    // The sky background writes the sky component, attachment 1 when a sun image precedes it.
+    // The sky background writes the sky component, attachment 1 when a sun image precedes it, and
+    // zero into the indirect image when there is one.
     for loc in 0..2 {
-        v.push(("sky.frag", format!("sky.frag/loc{loc}"), vec![("SKY_LOCATION".into(), loc.to_string())]));
-    }
-    // Forward shading: sun visibility 0 = no sun, 1 = unoccluded, 2 = shadow map, 3 = density,
-    // 4 = hybrid; sky 0 = none, 1 = sky without visibility, 2 = sky with canopy visibility.
-    for sun in 0..5 {
-        for sky in 0..3 {
-            if sun == 0 && sky == 0 {
-                continue; // nothing lights the scene: the forward pass does not run
-            }
+        for ind in 0..2 {
             v.push((
-                "scene.frag",
-                format!("scene.frag/sun{sun}_sky{sky}"),
-                vec![("SUN_MODE".into(), sun.to_string()), ("SKY_MODE".into(), sky.to_string())],
+                "sky.frag",
+                format!("sky.frag/loc{loc}_ind{ind}"),
+                vec![
+                    ("SKY_LOCATION".into(), loc.to_string()),
+                    ("HAS_IND".into(), ind.to_string()),
+                ],
             ));
         }
     }
-    // Tone map: which component images exist.
-    for (sun, sky) in [(1, 0), (0, 1), (1, 1)] {
+    // Forward shading and per-leaf direct light: sun visibility 0 = no sun, 1 = unoccluded,
+    // 2 = shadow map, 3 = density, 4 = hybrid; sky 0 = none, 1 = sky without visibility, 2 = sky
+    // with canopy visibility; indirect 0 = none, 1 = per leaf, 2 = per fragment.
+    for sun in 0..5 {
+        for sky in 0..3 {
+            if sun == 0 && sky == 0 {
+                continue; // nothing lights the scene: no forward pass, no exchange
+            }
+            let modes = vec![
+                ("SUN_MODE".to_string(), sun.to_string()),
+                ("SKY_MODE".to_string(), sky.to_string()),
+            ];
+            for ind in 0..3 {
+                let mut d = modes.clone();
+                d.push(("IND_MODE".into(), ind.to_string()));
+                v.push((
+                    "scene.frag",
+                    format!("scene.frag/sun{sun}_sky{sky}_ind{ind}"),
+                    d,
+                ));
+            }
+            v.push((
+                "leaf_direct.comp",
+                format!("leaf_direct.comp/sun{sun}_sky{sky}"),
+                modes,
+            ));
+        }
+    }
+    for next in 0..2 {
+        v.push((
+            "indirect.comp",
+            format!("indirect.comp/next{next}"),
+            vec![("NEXT_BOUNCE".into(), next.to_string())],
+        ));
+    }
+    // Tone map: which component images exist (indirect needs a light).
+    for (sun, sky, ind) in [
+        (1, 0, 0),
+        (0, 1, 0),
+        (1, 1, 0),
+        (1, 0, 1),
+        (0, 1, 1),
+        (1, 1, 1),
+    ] {
         v.push((
             "tonemap.comp",
-            format!("tonemap.comp/sun{sun}_sky{sky}"),
-            vec![("HAS_SUN".into(), sun.to_string()), ("HAS_SKY".into(), sky.to_string())],
+            format!("tonemap.comp/sun{sun}_sky{sky}_ind{ind}"),
+            vec![
+                ("HAS_SUN".into(), sun.to_string()),
+                ("HAS_SKY".into(), sky.to_string()),
+                ("HAS_IND".into(), ind.to_string()),
+            ],
         ));
     }
     v
@@ -59,7 +101,10 @@ fn main() {
             _ => panic!("{}: unknown shader stage", path.display()),
         };
         let mut opts = shaderc::CompileOptions::new().expect("shaderc options");
-        opts.set_target_env(shaderc::TargetEnv::Vulkan, shaderc::EnvVersion::Vulkan1_2 as u32);
+        opts.set_target_env(
+            shaderc::TargetEnv::Vulkan,
+            shaderc::EnvVersion::Vulkan1_2 as u32,
+        );
         opts.set_warnings_as_errors();
         opts.set_optimization_level(shaderc::OptimizationLevel::Performance);
         opts.set_generate_debug_info();
@@ -76,11 +121,20 @@ fn main() {
                 })
                 .map_err(|e| format!("{}: {e}", p.display()))
         });
-        match compiler.compile_into_spirv(&source, kind, &path.display().to_string(), "main", Some(&opts)) {
+        match compiler.compile_into_spirv(
+            &source,
+            kind,
+            &path.display().to_string(),
+            "main",
+            Some(&opts),
+        ) {
             Ok(art) => {
                 let spv = out.join(format!("{}.spv", name.replace(['/', '.'], "_")));
                 std::fs::write(&spv, art.as_binary_u8()).expect("write SPIR-V");
-                table.push_str(&format!("    ({name:?}, include_bytes!({:?})),\n", spv.display().to_string()));
+                table.push_str(&format!(
+                    "    ({name:?}, include_bytes!({:?})),\n",
+                    spv.display().to_string()
+                ));
             }
             Err(e) => failed.push(format!("variant `{name}`:\n{e}")),
         }

@@ -1,7 +1,10 @@
 #version 460
-// Forward shading of leaves, bark and ground: L_sun (eq. 4-9) and L_sky (eq. 4-11) per pixel.
+// Forward shading of leaves, bark and ground: L_sun (eq. 4-9), L_sky (eq. 4-11) per pixel and
+// L_ind = (ρ_r E_ind(eye side) + ρ_t E_ind(other side))/π of the leaf (DESIGN §2).
 // Variants (build.rs): SUN_MODE 0 no sun, 1 unoccluded, 2 shadow map, 3 density, 4 hybrid;
-// SKY_MODE 0 no sky, 1 sky unoccluded, 2 sky with canopy visibility.
+// SKY_MODE 0 no sky, 1 sky unoccluded, 2 sky with canopy visibility; IND_MODE 0 no indirect,
+// 1 per-leaf (E_ind fetched by leaf id), 2 per-fragment (the thesis: the kernel sum over the
+// leaf's neighbour list evaluated here, for every pixel).
 #include "shared.glsl"
 
 layout(push_constant) uniform PushBlock { DrawPush push; };
@@ -15,6 +18,19 @@ layout(set = 0, binding = 4) uniform sampler2DArrayShadow shadow_map;
 // r: leaf-area density u_L (m²/m³); g: sky visibility (cosine-weighted transmittance).
 layout(set = 0, binding = 5) uniform sampler3D canopy;
 #endif
+#if IND_MODE == 1
+layout(std430, set = 0, binding = 6) readonly buffer LeafIndirect { vec4 e_ind[]; };
+#elif IND_MODE == 2
+layout(std430, set = 0, binding = 6) readonly buffer Leaves { LeafGpu leaves[]; };
+layout(std430, set = 0, binding = 7) readonly buffer DirectExitance { vec4 b_direct[]; };
+layout(std430, set = 0, binding = 8) readonly buffer Kernels { KernelGpu kernels[]; };
+layout(std430, set = 0, binding = 9) readonly buffer ListOffsets { uint list_offsets[]; };
+layout(std430, set = 0, binding = 10) readonly buffer Lists { uint neighbour_list[]; };
+#define EXCHANGE_B(slot) b_direct[slot]
+#include "exchange.glsl"
+#endif
+
+#include "lighting.glsl"
 
 layout(location = 0) in vec3 v_position;
 layout(location = 1) in vec3 v_normal;
@@ -30,51 +46,12 @@ layout(location = 0) out vec4 out_sun;
 #endif
 #if SKY_MODE >= 1
 layout(location = SKY_LOCATION) out vec4 out_sky;
+#define IND_LOCATION (SKY_LOCATION + 1)
+#else
+#define IND_LOCATION SKY_LOCATION
 #endif
-
-#if SUN_MODE >= 3 || SKY_MODE == 2
-vec3 canopy_uvw(vec3 p) {
-    return (p - frame.canopy_origin.xyz) * frame.canopy_inv_extent.xyz;
-}
-bool inside(vec3 uvw) {
-    return all(greaterThanEqual(uvw, vec3(0.0))) && all(lessThanEqual(uvw, vec3(1.0)));
-}
-#endif
-
-#if SUN_MODE >= 3
-// Beer–Lambert attenuation exp(−K ∫ u_L ds) along the sun ray through the canopy field (eq. 4-8).
-float sun_attenuation(vec3 p) {
-    vec3 d = frame.sun_direction.xyz;
-    float step_len = frame.canopy_inv_extent.w;
-    // Leave the leaf's own cell first: its area is in the density it would otherwise cross.
-    float t = 0.5 * step_len;
-    float optical_depth = 0.0;
-    for (int i = 0; i < 512; ++i) {
-        vec3 uvw = canopy_uvw(p + d * t);
-        if (!inside(uvw)) break;
-        optical_depth += textureLod(canopy, uvw, 0.0).r * step_len;
-        t += step_len;
-    }
-    return exp(-frame.canopy_origin.w * optical_depth);
-}
-#endif
-
-#if SUN_MODE >= 2
-// 3×3 PCF of one shadow-map layer (each tap a 2×2 hardware comparison).
-float shadow_lit(vec3 p, vec3 n_sun, float layer) {
-    vec3 q = p + n_sun * frame.shadow_params.x;
-    vec4 c = frame.light_view_proj * vec4(q, 1.0);
-    vec3 s = c.xyz / c.w;
-    vec2 uv = s.xy * 0.5 + 0.5;
-    if (any(lessThan(uv, vec2(0.0))) || any(greaterThan(uv, vec2(1.0))) || s.z <= 0.0 || s.z >= 1.0)
-        return 1.0; // outside the map: nothing casts a shadow there
-    float texel = frame.shadow_params.w;
-    float lit = 0.0;
-    for (int y = -1; y <= 1; ++y)
-        for (int x = -1; x <= 1; ++x)
-            lit += texture(shadow_map, vec4(uv + vec2(x, y) * texel, layer, s.z));
-    return lit / 9.0;
-}
+#if IND_MODE >= 1
+layout(location = IND_LOCATION) out vec4 out_indirect;
 #endif
 
 void main() {
@@ -83,7 +60,8 @@ void main() {
 
     vec3 n = normalize(v_normal);
     // The camera is at the origin (camera-relative positions): the eye sees the face toward it.
-    vec3 n_eye = dot(n, -v_position) >= 0.0 ? n : -n;
+    bool eye_on_front = dot(n, -v_position) >= 0.0;
+    vec3 n_eye = eye_on_front ? n : -n;
     MaterialData m = materials[v_material];
     // f for light arriving on the eye's side (reflection) and on the other side (transmission).
     vec3 f_same = (is_leaf ? m.leaf_reflectance.rgb : m.albedo.rgb) / PI;
@@ -95,28 +73,36 @@ void main() {
     vec3 f = cos_s >= 0.0 ? f_same : f_other;
     // The lit face's normal: shadow lookups step toward the sun off the surface.
     vec3 n_sun = cos_s >= 0.0 ? n_eye : -n_eye;
-    float visibility = 1.0;
-#if SUN_MODE == 2
-    visibility = shadow_lit(v_position, n_sun, frame.shadow_params.y);
-#elif SUN_MODE == 3
-    visibility = shadow_lit(v_position, n_sun, frame.shadow_params.z) * sun_attenuation(v_position);
-#elif SUN_MODE == 4
-    // Opaque occluders are exact; where leaves block the sun, foliage transmits statistically.
-    float leaf_lit = shadow_lit(v_position, n_sun, frame.shadow_params.y);
-    visibility = shadow_lit(v_position, n_sun, frame.shadow_params.z)
-               * mix(sun_attenuation(v_position), 1.0, leaf_lit);
-#endif
-    out_sun = vec4(f * visibility * frame.sun_irradiance.rgb * abs(cos_s), 1.0);
+    out_sun = vec4(f * sun_visibility(v_position, n_sun) * frame.sun_irradiance.rgb * abs(cos_s), 1.0);
 #endif
 
 #if SKY_MODE >= 1
-    float sky_visibility = 1.0;
-#if SKY_MODE == 2
-    vec3 uvw = canopy_uvw(v_position);
-    if (inside(uvw)) sky_visibility = textureLod(canopy, uvw, 0.0).g;
-#endif
     vec3 e_eye = sh9_irradiance(frame.sky_sh, n_eye);
     vec3 e_other = sh9_irradiance(frame.sky_sh, -n_eye);
-    out_sky = vec4(sky_visibility * (f_same * e_eye + f_other * e_other), 1.0);
+    out_sky = vec4(sky_visibility(v_position) * (f_same * e_eye + f_other * e_other), 1.0);
+#endif
+
+#if IND_MODE >= 1
+    vec3 e_front = vec3(0.0), e_back = vec3(0.0);
+    if (is_leaf) {
+#if IND_MODE == 1
+        e_front = e_ind[2u * v_leaf].rgb;
+        e_back = e_ind[2u * v_leaf + 1u].rgb;
+#else
+        LeafGpu me = leaves[v_leaf];
+        vec4 k = kernels[uint(me.normal_species.w)].params;
+        Gather g = gather_begin();
+        if (k.y > 0.0) {
+            for (uint j = list_offsets[v_leaf]; j < list_offsets[v_leaf + 1u]; ++j)
+                gather_add(g, me.centre_area.xyz, me.normal_species.xyz, k, neighbour_list[j]);
+            gather_end(g);
+        }
+        e_front = g.e_front;
+        e_back = g.e_back;
+#endif
+    }
+    vec3 e_eye_ind = eye_on_front ? e_front : e_back;
+    vec3 e_other_ind = eye_on_front ? e_back : e_front;
+    out_indirect = vec4(f_same * e_eye_ind + f_other * e_other_ind, 1.0);
 #endif
 }

@@ -42,6 +42,25 @@ struct TonemapPush {
     float exposure;
 };
 
+// One leaf of the exchange (storage buffer, indexed by the global leaf id).
+struct LeafGpu {
+    vec4 centre_area;    // xyz: centre relative to the cloud origin (m); w: visible area A (m²)
+    vec4 normal_species; // xyz: unit front normal; w: species index (exact small integer)
+};
+
+// The kernel of one species (the receiving leaf's).
+struct KernelGpu {
+    vec4 params; // x: σ; y: neighbour radius² (0: no indirect for this species); z: 0 gaussian,
+                 // 1 laplacian; w: 1/(2σ²) (gaussian) or 1/σ (laplacian)
+};
+
+// Push constants of the per-leaf passes.
+struct ExchangePush {
+    vec4 grid_origin;     // xyz: grid min corner relative to the cloud origin; w: cell size (m)
+    uvec4 grid_dims;      // xyz: cells per axis; w: leaf count
+    vec4 cloud_to_camera; // xyz: cloud origin − eye (camera-relative lookups); w unused
+};
+
 // Irradiance from band-0..2 SH of the sky radiance (Ramamoorthi & Hanrahan 2001, clamped-cosine
 // convolution A0 = π, A1 = 2π/3, A2 = π/4); mirrors sky::sh9_irradiance.
 vec3 sh9_irradiance(vec4 sh[9], vec3 n) {

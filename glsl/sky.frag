@@ -7,15 +7,21 @@ layout(set = 0, binding = 1) uniform sampler2D sky_equirect;
 
 layout(location = 0) in vec2 v_ndc;
 layout(location = SKY_LOCATION) out vec4 out_sky;
+// The sun and indirect components of the background are zero; written (not masked) so that every
+// attachment shares one blend state (no independentBlend feature needed).
 #if SKY_LOCATION == 1
-// The sun component of the background is zero; written (not masked) so that both attachments
-// share one blend state (no independentBlend feature needed).
 layout(location = 0) out vec4 out_sun;
+#endif
+#if HAS_IND
+layout(location = SKY_LOCATION + 1) out vec4 out_indirect;
 #endif
 
 void main() {
 #if SKY_LOCATION == 1
     out_sun = vec4(0.0, 0.0, 0.0, 1.0);
+#endif
+#if HAS_IND
+    out_indirect = vec4(0.0, 0.0, 0.0, 1.0);
 #endif
     vec4 far = frame.inv_view_proj * vec4(v_ndc, 1.0, 1.0);
     vec3 d = normalize(far.xyz / far.w);

@@ -10,6 +10,9 @@ layout(set = 0, binding = 0, rgba32f) uniform readonly image2D sun_image;
 #if HAS_SKY
 layout(set = 0, binding = 1, rgba32f) uniform readonly image2D sky_image;
 #endif
+#if HAS_IND
+layout(set = 0, binding = 2, rgba32f) uniform readonly image2D indirect_image;
+#endif
 layout(std430, set = 0, binding = 3) writeonly buffer Pixels { uint pixels[]; };
 
 float srgb(float c) {
@@ -25,6 +28,9 @@ void main() {
 #endif
 #if HAS_SKY
     if ((push.component_mask & 2u) != 0u) c += imageLoad(sky_image, ivec2(p)).rgb;
+#endif
+#if HAS_IND
+    if ((push.component_mask & 4u) != 0u) c += imageLoad(indirect_image, ivec2(p)).rgb;
 #endif
     c = clamp(c * push.exposure, 0.0, 1.0);
     uvec3 b = uvec3(round(vec3(srgb(c.r), srgb(c.g), srgb(c.b)) * 255.0));

@@ -5,10 +5,11 @@
 //! radiance, spherical harmonics) → `gpu` (Vulkan, knows nothing of forests) → `passes` (one file
 //! per pass) → `renderer` (the frame graph) → `cli`.
 
+pub mod cli;
 pub mod forest;
-pub mod scene;
+pub mod gpu;
+pub mod indirect;
 pub mod passes;
 pub mod renderer;
+pub mod scene;
 pub mod sky;
-pub mod gpu;
-pub mod cli;

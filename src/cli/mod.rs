@@ -10,7 +10,11 @@ use clap::{Args, Parser, Subcommand};
 use std::path::{Path, PathBuf};
 
 #[derive(Parser, Debug)]
-#[command(name = "sylva", version, about = "Real-time forest lighting on Vulkan (after Abbas 2018)")]
+#[command(
+    name = "sylva",
+    version,
+    about = "Real-time forest lighting on Vulkan (after Abbas 2018)"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -72,7 +76,12 @@ enum ImageKind {
 }
 
 fn image_kind(path: &Path) -> Result<ImageKind> {
-    match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase())
+        .as_deref()
+    {
         Some("png") => Ok(ImageKind::Png),
         Some("exr") => Ok(ImageKind::Exr),
         _ => bail!("{}: the output must end in .png or .exr", path.display()),
@@ -94,9 +103,15 @@ fn render(a: RenderArgs) -> Result<()> {
     }
     let (w, h) = (scene.camera.width, scene.camera.height);
     match kind {
-        ImageKind::Png => output::write_png(&a.out, w, h, run.output.ldr.as_deref().unwrap_or_default())?,
+        ImageKind::Png => {
+            output::write_png(&a.out, w, h, run.output.ldr.as_deref().unwrap_or_default())?
+        }
         ImageKind::Exr => {
-            let imgs = run.output.components.as_ref().context("float components were requested")?;
+            let imgs = run
+                .output
+                .components
+                .as_ref()
+                .context("float components were requested")?;
             output::write_exr(&a.out, w, h, &imgs.get(a.component))?;
         }
     }
@@ -106,7 +121,17 @@ fn render(a: RenderArgs) -> Result<()> {
         output::write_trace(t, &device, &scene, &run, total_ms)?;
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&output::run_json(&device, &scene, &run, &a.out, a.component, total_ms))?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&output::run_json(
+                &device,
+                &scene,
+                &run,
+                &a.out,
+                a.component,
+                total_ms
+            ))?
+        );
     }
     drop(gpu);
     Ok(())

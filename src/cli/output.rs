@@ -19,10 +19,25 @@ pub fn write_exr(path: &Path, w: u32, h: u32, rgb: &[Vec3]) -> Result<()> {
         .with_context(|| format!("{}: cannot write EXR", path.display()))
 }
 
-pub fn run_json(device: &str, scene: &Scene, run: &RenderRun, out: &Path, component: Component, total_ms: f64) -> Value {
-    let gpu: serde_json::Map<String, Value> =
-        run.output.gpu_passes.iter().map(|p| (p.name.clone(), json!(p.ms))).collect();
-    let cpu: serde_json::Map<String, Value> = run.cpu_spans.iter().map(|s| (s.name.clone(), json!(s.ms))).collect();
+pub fn run_json(
+    device: &str,
+    scene: &Scene,
+    run: &RenderRun,
+    out: &Path,
+    component: Component,
+    total_ms: f64,
+) -> Value {
+    let gpu: serde_json::Map<String, Value> = run
+        .output
+        .gpu_passes
+        .iter()
+        .map(|p| (p.name.clone(), json!(p.ms)))
+        .collect();
+    let cpu: serde_json::Map<String, Value> = run
+        .cpu_spans
+        .iter()
+        .map(|s| (s.name.clone(), json!(s.ms)))
+        .collect();
     json!({
         "command": "render",
         "scene": scene.source,
@@ -34,6 +49,7 @@ pub fn run_json(device: &str, scene: &Scene, run: &RenderRun, out: &Path, compon
         "leaves": run.leaves,
         "triangles": run.triangles,
         "passes": run.passes,
+        "indirect": run.exchange,
         "gpu_ms": gpu,
         "cpu_ms": cpu,
         "frame_ms": run.output.frame_ms,
@@ -43,14 +59,22 @@ pub fn run_json(device: &str, scene: &Scene, run: &RenderRun, out: &Path, compon
 
 /// Chrome trace-event format: CPU spans on thread 1, GPU passes on thread 2, all "complete" events
 /// (`ph: "X"`, microseconds). GPU passes are placed after the setup spans, at the frame's start.
-pub fn write_trace(path: &Path, device: &str, scene: &Scene, run: &RenderRun, total_ms: f64) -> Result<()> {
+pub fn write_trace(
+    path: &Path,
+    device: &str,
+    scene: &Scene,
+    run: &RenderRun,
+    total_ms: f64,
+) -> Result<()> {
     let mut events = vec![
         json!({"ph": "M", "pid": 1, "tid": 1, "name": "thread_name", "args": {"name": "CPU"}}),
         json!({"ph": "M", "pid": 1, "tid": 2, "name": "thread_name", "args": {"name": "GPU"}}),
     ];
     let mut t_us = 0.0;
     for s in &run.cpu_spans {
-        events.push(json!({"ph": "X", "pid": 1, "tid": 1, "name": s.name, "ts": t_us, "dur": s.ms * 1e3}));
+        events.push(
+            json!({"ph": "X", "pid": 1, "tid": 1, "name": s.name, "ts": t_us, "dur": s.ms * 1e3}),
+        );
         t_us += s.ms * 1e3;
     }
     let frame_start = t_us;
@@ -67,6 +91,7 @@ pub fn write_trace(path: &Path, device: &str, scene: &Scene, run: &RenderRun, to
             "trees": run.trees,
             "leaves": run.leaves,
             "pixels": scene.camera.width as u64 * scene.camera.height as u64,
+            "indirect": run.exchange,
             "total_ms": total_ms,
         }
     });

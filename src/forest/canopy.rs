@@ -38,7 +38,10 @@ impl CanopyField {
         let extent = (hi - lo).max(DVec3::splat(1e-3));
         let cell = (extent.max_element() / CELLS_LONGEST).max(1e-3);
         let origin = lo - DVec3::splat(cell);
-        let dims = ((extent / cell).ceil() + 2.0).as_uvec3().max(glam::UVec3::ONE).to_array();
+        let dims = ((extent / cell).ceil() + 2.0)
+            .as_uvec3()
+            .max(glam::UVec3::ONE)
+            .to_array();
         let n = dims[0] as usize * dims[1] as usize * dims[2] as usize;
         let mut density = vec![0.0f32; n];
         let volume = cell * cell * cell;
@@ -47,7 +50,13 @@ impl CanopyField {
                 density[i] += (l.area as f64 / volume) as f32;
             }
         }
-        let mut field = CanopyField { origin, cell, dims, density, sky_visibility: None };
+        let mut field = CanopyField {
+            origin,
+            cell,
+            dims,
+            density,
+            sky_visibility: None,
+        };
         if with_sky_visibility {
             field.sky_visibility = Some(field.sky_visibility_field(extinction));
         }
@@ -55,7 +64,11 @@ impl CanopyField {
     }
 
     pub fn extent(&self) -> DVec3 {
-        DVec3::new(self.dims[0] as f64, self.dims[1] as f64, self.dims[2] as f64) * self.cell
+        DVec3::new(
+            self.dims[0] as f64,
+            self.dims[1] as f64,
+            self.dims[2] as f64,
+        ) * self.cell
     }
 
     /// Density of the cell containing `p` (0 outside).
@@ -120,7 +133,13 @@ impl CanopyField {
                 let (x, y, z) = unflatten(i, self.dims);
                 // Fine cell centre in coarse-cell units, minus half a cell for the sample grid.
                 let f = |v: u32, c: u32| ((v as f64 + 0.5) / 2.0 - 0.5).clamp(0.0, (c - 1) as f64);
-                trilinear(&cvis, coarse, f(x, coarse[0]), f(y, coarse[1]), f(z, coarse[2]))
+                trilinear(
+                    &cvis,
+                    coarse,
+                    f(x, coarse[0]),
+                    f(y, coarse[1]),
+                    f(z, coarse[2]),
+                )
             })
             .collect()
     }
@@ -140,13 +159,21 @@ fn index_of(origin: DVec3, cell: f64, dims: [u32; 3], p: DVec3) -> Option<usize>
 
 fn unflatten(i: usize, dims: [u32; 3]) -> (u32, u32, u32) {
     let (nx, ny) = (dims[0] as usize, dims[1] as usize);
-    ((i % nx) as u32, ((i / nx) % ny) as u32, (i / (nx * ny)) as u32)
+    (
+        (i % nx) as u32,
+        ((i / nx) % ny) as u32,
+        (i / (nx * ny)) as u32,
+    )
 }
 
 fn trilinear(v: &[f32], d: [u32; 3], x: f64, y: f64, z: f64) -> f32 {
     let at = |x: u32, y: u32, z: u32| v[(x + d[0] * (y + d[1] * z)) as usize] as f64;
     let (x0, y0, z0) = (x.floor() as u32, y.floor() as u32, z.floor() as u32);
-    let (x1, y1, z1) = ((x0 + 1).min(d[0] - 1), (y0 + 1).min(d[1] - 1), (z0 + 1).min(d[2] - 1));
+    let (x1, y1, z1) = (
+        (x0 + 1).min(d[0] - 1),
+        (y0 + 1).min(d[1] - 1),
+        (z0 + 1).min(d[2] - 1),
+    );
     let (fx, fy, fz) = (x - x0 as f64, y - y0 as f64, z - z0 as f64);
     let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
     let c00 = lerp(at(x0, y0, z0), at(x1, y0, z0), fx);
@@ -177,15 +204,31 @@ mod tests {
     use glam::Vec3;
 
     fn leaf(c: DVec3, area: f32) -> LeafElement {
-        LeafElement { centre: c, normal: Vec3::Y, area, species: 0, instance: 0 }
+        LeafElement {
+            centre: c,
+            normal: Vec3::Y,
+            area,
+            species: 0,
+            instance: 0,
+        }
     }
 
     #[test]
     fn density_integrates_to_leaf_area() {
         let leaves: Vec<_> = (0..100)
-            .map(|i| leaf(DVec3::new((i % 10) as f64 * 0.3, 1.0 + (i / 10) as f64 * 0.2, 0.5), 0.01))
+            .map(|i| {
+                leaf(
+                    DVec3::new((i % 10) as f64 * 0.3, 1.0 + (i / 10) as f64 * 0.2, 0.5),
+                    0.01,
+                )
+            })
             .collect();
-        let f = CanopyField::build(&leaves, (DVec3::ZERO, DVec3::new(3.0, 3.0, 1.0)), 0.5, false);
+        let f = CanopyField::build(
+            &leaves,
+            (DVec3::ZERO, DVec3::new(3.0, 3.0, 1.0)),
+            0.5,
+            false,
+        );
         let total: f64 = f.density.iter().map(|&d| d as f64).sum::<f64>() * f.cell.powi(3);
         assert!((total - 1.0).abs() < 1e-4, "total leaf area {total}");
     }
@@ -193,7 +236,11 @@ mod tests {
     #[test]
     fn empty_canopy_sees_the_whole_sky() {
         let f = CanopyField::build(&[], (DVec3::ZERO, DVec3::ONE), 0.5, true);
-        assert!(f.sky_visibility.unwrap().iter().all(|&v| (v - 1.0).abs() < 1e-6));
+        assert!(f
+            .sky_visibility
+            .unwrap()
+            .iter()
+            .all(|&v| (v - 1.0).abs() < 1e-6));
     }
 
     #[test]
@@ -205,23 +252,38 @@ mod tests {
         for i in 0..n {
             for j in 0..n {
                 for k in 0..4 {
-                    let c = DVec3::new(i as f64 * 0.1 + 0.05, 2.0 + k as f64 * 0.1, j as f64 * 0.1 + 0.05);
+                    let c = DVec3::new(
+                        i as f64 * 0.1 + 0.05,
+                        2.0 + k as f64 * 0.1,
+                        j as f64 * 0.1 + 0.05,
+                    );
                     leaves.push(leaf(c, 0.005));
                 }
             }
         }
-        let f = CanopyField::build(&leaves, (DVec3::ZERO, DVec3::new(6.0, 3.0, 6.0)), 0.5, false);
+        let f = CanopyField::build(
+            &leaves,
+            (DVec3::ZERO, DVec3::new(6.0, 3.0, 6.0)),
+            0.5,
+            false,
+        );
         let lai = 4.0 * 0.005 / 0.01;
         // The grid aliases individual leaves into columns, so the optical depth of one column is not
         // the LAI, but its mean over the slab's interior is (the medium conserves leaf area).
         let m = 64; // one sample per cell column: 4 m / 0.0625 m
         let depth: f64 = (0..m * m)
             .map(|s| {
-                let (x, z) = (1.0 + 4.0 * (s % m) as f64 / m as f64, 1.0 + 4.0 * (s / m) as f64 / m as f64);
+                let (x, z) = (
+                    1.0 + 4.0 * (s % m) as f64 / m as f64,
+                    1.0 + 4.0 * (s / m) as f64 / m as f64,
+                );
                 f.optical_depth(DVec3::new(x + 0.013, 0.5, z + 0.007), DVec3::Y)
             })
             .sum::<f64>()
             / (m * m) as f64;
-        assert!((depth - lai).abs() < 0.05 * lai, "mean optical depth {depth} vs LAI {lai}");
+        assert!(
+            (depth - lai).abs() < 0.05 * lai,
+            "mean optical depth {depth} vs LAI {lai}"
+        );
     }
 }

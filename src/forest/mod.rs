@@ -197,7 +197,9 @@ impl Forest {
         let mut hi = DVec3::splat(f64::NEG_INFINITY);
         for inst in &self.instances {
             for v in &self.species[inst.species as usize].vertices {
-                let p = inst.transform.transform_point3(Vec3::from(v.position).as_dvec3());
+                let p = inst
+                    .transform
+                    .transform_point3(Vec3::from(v.position).as_dvec3());
                 lo = lo.min(p);
                 hi = hi.max(p);
             }
@@ -216,7 +218,9 @@ impl Forest {
         let mut hi = DVec3::splat(f64::NEG_INFINITY);
         for inst in &self.instances {
             for v in &self.species[inst.species as usize].vertices {
-                let p = inst.transform.transform_point3(Vec3::from(v.position).as_dvec3());
+                let p = inst
+                    .transform
+                    .transform_point3(Vec3::from(v.position).as_dvec3());
                 lo = lo.min(p);
                 hi = hi.max(p);
             }

@@ -22,7 +22,10 @@ pub use timestamps::{PassTiming, TimestampPool};
 #[derive(Debug, thiserror::Error)]
 pub enum GpuError {
     #[error("Vulkan call {call} failed: {result}")]
-    Vk { call: &'static str, result: vk::Result },
+    Vk {
+        call: &'static str,
+        result: vk::Result,
+    },
     #[error("cannot load the Vulkan loader (libvulkan.so.1): {0} — run tools/setup")]
     Loader(String),
     #[error("no Vulkan device with a graphics+compute queue and Vulkan 1.3 (dynamic rendering, synchronization2) was found")]
@@ -81,7 +84,11 @@ pub struct Context {
     pub device: ash::Device,
     pub properties: vk::PhysicalDeviceProperties,
     allocator: Mutex<Option<Allocator>>,
-    debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT, *mut MessageLog)>,
+    debug: Option<(
+        ash::ext::debug_utils::Instance,
+        vk::DebugUtilsMessengerEXT,
+        *mut MessageLog,
+    )>,
     debug_device: Option<ash::ext::debug_utils::Device>,
     log: MessageLog,
 }
@@ -95,7 +102,9 @@ impl Context {
     /// Locks the allocator for one allocation or free.
     pub(crate) fn with_allocator<R>(&self, f: impl FnOnce(&mut Allocator) -> R) -> R {
         let mut guard = self.allocator.lock().unwrap_or_else(|p| p.into_inner());
-        let alloc = guard.as_mut().expect("allocator lives as long as the context");
+        let alloc = guard
+            .as_mut()
+            .expect("allocator lives as long as the context");
         f(alloc)
     }
 
@@ -129,15 +138,23 @@ impl Drop for Context {
         // destroy children before parents: allocator memory → device → messenger → instance.
         unsafe {
             let _ = self.device.device_wait_idle();
-            if let Some(alloc) = self.allocator.lock().unwrap_or_else(|p| p.into_inner()).take() {
+            if let Some(alloc) = self
+                .allocator
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .take()
+            {
                 let report = alloc.generate_report();
                 if !report.allocations.is_empty() {
                     let names: Vec<_> = report.allocations.iter().map(|a| a.name.clone()).collect();
-                    self.log.lock().unwrap_or_else(|p| p.into_inner()).push(format!(
-                        "allocator: {} live allocation(s) at exit: {}",
-                        names.len(),
-                        names.join(", ")
-                    ));
+                    self.log
+                        .lock()
+                        .unwrap_or_else(|p| p.into_inner())
+                        .push(format!(
+                            "allocator: {} live allocation(s) at exit: {}",
+                            names.len(),
+                            names.join(", ")
+                        ));
                 }
                 drop(alloc);
             }
@@ -163,7 +180,9 @@ unsafe extern "system" fn debug_callback(
         if data.is_null() || (*data).p_message.is_null() {
             "(no message)".to_string()
         } else {
-            CStr::from_ptr((*data).p_message).to_string_lossy().into_owned()
+            CStr::from_ptr((*data).p_message)
+                .to_string_lossy()
+                .into_owned()
         }
     };
     let line = format!("[{severity:?} {kind:?}] {msg}");
@@ -203,8 +222,11 @@ impl Gpu {
             .engine_name(c"sylva")
             .api_version(vk::API_VERSION_1_3);
         let mut layers: Vec<*const i8> = Vec::new();
-        let mut extensions: Vec<*const i8> =
-            options.surface_extensions.iter().map(|e| e.as_ptr()).collect();
+        let mut extensions: Vec<*const i8> = options
+            .surface_extensions
+            .iter()
+            .map(|e| e.as_ptr())
+            .collect();
         if options.validation {
             // SAFETY: plain query of the loader.
             let available = unsafe { entry.enumerate_instance_layer_properties() }
@@ -245,7 +267,10 @@ impl Gpu {
             Err(e) => {
                 // SAFETY: never handed to a messenger.
                 drop(unsafe { Box::from_raw(user) });
-                return Err(GpuError::Vk { call: "vkCreateInstance", result: e });
+                return Err(GpuError::Vk {
+                    call: "vkCreateInstance",
+                    result: e,
+                });
             }
         };
         let debug = if options.validation {
@@ -291,7 +316,10 @@ impl Gpu {
                     }
                     instance.destroy_instance(None);
                 }
-                return Err(GpuError::Vk { call: "vkCreateDevice", result: e });
+                return Err(GpuError::Vk {
+                    call: "vkCreateDevice",
+                    result: e,
+                });
             }
         };
         let allocator = Allocator::new(&AllocatorCreateDesc {
@@ -302,7 +330,10 @@ impl Gpu {
             buffer_device_address: false,
             allocation_sizes: Default::default(),
         })
-        .map_err(|source| GpuError::Alloc { what: "allocator".into(), source })?;
+        .map_err(|source| GpuError::Alloc {
+            what: "allocator".into(),
+            source,
+        })?;
         let debug_device = options
             .validation
             .then(|| ash::ext::debug_utils::Device::new(&instance, &device));
@@ -345,8 +376,8 @@ impl Gpu {
         instance: &ash::Instance,
     ) -> GpuResult<(vk::PhysicalDevice, u32, vk::PhysicalDeviceProperties)> {
         // SAFETY: plain queries on a live instance.
-        let devices = unsafe { instance.enumerate_physical_devices() }
-            .call("vkEnumeratePhysicalDevices")?;
+        let devices =
+            unsafe { instance.enumerate_physical_devices() }.call("vkEnumeratePhysicalDevices")?;
         let mut best: Option<(i32, vk::PhysicalDevice, u32, vk::PhysicalDeviceProperties)> = None;
         for pd in devices {
             // SAFETY: `pd` was enumerated from this instance.
@@ -356,7 +387,11 @@ impl Gpu {
                 let mut f13 = vk::PhysicalDeviceVulkan13Features::default();
                 let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f13);
                 instance.get_physical_device_features2(pd, &mut f2);
-                (props, families, (f13.dynamic_rendering, f13.synchronization2))
+                (
+                    props,
+                    families,
+                    (f13.dynamic_rendering, f13.synchronization2),
+                )
             };
             if props.api_version < vk::API_VERSION_1_3 || f13.0 == 0 || f13.1 == 0 {
                 continue;
@@ -385,7 +420,8 @@ impl Gpu {
                 best = Some((score, pd, qf as u32, props));
             }
         }
-        best.map(|(_, pd, qf, p)| (pd, qf, p)).ok_or(GpuError::NoDevice)
+        best.map(|(_, pd, qf, p)| (pd, qf, p))
+            .ok_or(GpuError::NoDevice)
     }
 
     pub fn device(&self) -> &ash::Device {
@@ -417,8 +453,8 @@ impl Gpu {
             .level(vk::CommandBufferLevel::PRIMARY)
             .command_buffer_count(1);
         // SAFETY: pool belongs to this device and is only used from this thread (&self, not Sync use).
-        let cmd = unsafe { dev.allocate_command_buffers(&alloc) }
-            .call("vkAllocateCommandBuffers")?[0];
+        let cmd =
+            unsafe { dev.allocate_command_buffers(&alloc) }.call("vkAllocateCommandBuffers")?[0];
         let result = (|| {
             let begin = vk::CommandBufferBeginInfo::default()
                 .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
@@ -455,7 +491,9 @@ impl Drop for Gpu {
         // SAFETY: wait for the queue before destroying the pool its command buffers came from.
         unsafe {
             let _ = self.ctx.device.device_wait_idle();
-            self.ctx.device.destroy_command_pool(self.command_pool, None);
+            self.ctx
+                .device
+                .destroy_command_pool(self.command_pool, None);
         }
     }
 }

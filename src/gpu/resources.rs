@@ -76,7 +76,13 @@ impl Buffer {
         usage: vk::BufferUsageFlags,
     ) -> GpuResult<Buffer> {
         let bytes: &[u8] = bytemuck::cast_slice(data);
-        let mut b = Self::new(ctx, name, bytes.len() as u64, usage, MemoryLocation::CpuToGpu)?;
+        let mut b = Self::new(
+            ctx,
+            name,
+            bytes.len() as u64,
+            usage,
+            MemoryLocation::CpuToGpu,
+        )?;
         b.write(0, bytes)?;
         Ok(b)
     }
@@ -141,7 +147,11 @@ impl ImageDesc {
             vk::ImageAspectFlags::COLOR
         };
         Self {
-            extent: vk::Extent3D { width, height, depth: 1 },
+            extent: vk::Extent3D {
+                width,
+                height,
+                depth: 1,
+            },
             format,
             usage,
             image_type: vk::ImageType::TYPE_2D,
@@ -292,7 +302,10 @@ impl Sampler {
         // SAFETY: valid create info on a live device.
         let raw = unsafe { ctx.device.create_sampler(info, None) }.call("vkCreateSampler")?;
         ctx.set_name(raw, name);
-        Ok(Sampler { ctx: ctx.clone(), raw })
+        Ok(Sampler {
+            ctx: ctx.clone(),
+            raw,
+        })
     }
 }
 

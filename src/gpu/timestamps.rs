@@ -41,15 +41,19 @@ impl TimestampPool {
             .query_type(vk::QueryType::TIMESTAMP)
             .query_count(capacity);
         // SAFETY: valid create info.
-        let pool = unsafe { gpu.device().create_query_pool(&info, None) }
-            .call("vkCreateQueryPool")?;
+        let pool =
+            unsafe { gpu.device().create_query_pool(&info, None) }.call("vkCreateQueryPool")?;
         Ok(Some(TimestampPool {
             ctx: gpu.ctx.clone(),
             pool,
             capacity,
             names: Vec::new(),
             period_ns: gpu.ctx.properties.limits.timestamp_period as f64,
-            valid_mask: if bits >= 64 { u64::MAX } else { (1u64 << bits) - 1 },
+            valid_mask: if bits >= 64 {
+                u64::MAX
+            } else {
+                (1u64 << bits) - 1
+            },
         }))
     }
 
@@ -58,7 +62,11 @@ impl TimestampPool {
         self.names.clear();
         // SAFETY: outside a render pass; the pool is not in use by a pending submission
         // (the previous one was waited on).
-        unsafe { self.ctx.device.cmd_reset_query_pool(cmd, self.pool, 0, self.capacity) };
+        unsafe {
+            self.ctx
+                .device
+                .cmd_reset_query_pool(cmd, self.pool, 0, self.capacity)
+        };
     }
 
     /// Writes the start timestamp of pass `name`; returns its slot for `end`.
@@ -112,7 +120,8 @@ impl TimestampPool {
         }
         .call("vkGetQueryPoolResults")?;
         let first = data[0] & self.valid_mask;
-        let to_ms = |t: u64| (t & self.valid_mask).wrapping_sub(first) as f64 * self.period_ns * 1e-6;
+        let to_ms =
+            |t: u64| (t & self.valid_mask).wrapping_sub(first) as f64 * self.period_ns * 1e-6;
         Ok(self
             .names
             .iter()

@@ -61,10 +61,13 @@ impl ShaderModule {
         let code = shaders::spirv(variant)?;
         let info = vk::ShaderModuleCreateInfo::default().code(&code);
         // SAFETY: SPIR-V produced by glslang at build time.
-        let raw = unsafe { ctx.device.create_shader_module(&info, None) }
-            .call("vkCreateShaderModule")?;
+        let raw =
+            unsafe { ctx.device.create_shader_module(&info, None) }.call("vkCreateShaderModule")?;
         ctx.set_name(raw, variant);
-        Ok(ShaderModule { ctx: ctx.clone(), raw })
+        Ok(ShaderModule {
+            ctx: ctx.clone(),
+            raw,
+        })
     }
 }
 
@@ -128,13 +131,16 @@ pub fn make_layout(
         pinfo = pinfo.push_constant_ranges(&ranges);
     }
     // SAFETY: valid create info.
-    let layout = unsafe { dev.create_pipeline_layout(&pinfo, None) }
-        .call("vkCreatePipelineLayout")?;
+    let layout =
+        unsafe { dev.create_pipeline_layout(&pinfo, None) }.call("vkCreatePipelineLayout")?;
     let mut sizes: Vec<vk::DescriptorPoolSize> = Vec::new();
     for &(_, ty, _) in bindings {
         match sizes.iter_mut().find(|s| s.ty == ty) {
             Some(s) => s.descriptor_count += 1,
-            None => sizes.push(vk::DescriptorPoolSize { ty, descriptor_count: 1 }),
+            None => sizes.push(vk::DescriptorPoolSize {
+                ty,
+                descriptor_count: 1,
+            }),
         }
     }
     let (pool, set) = if sizes.is_empty() {
@@ -150,11 +156,16 @@ pub fn make_layout(
             .descriptor_pool(pool)
             .set_layouts(&set_layouts);
         // SAFETY: the pool was sized for exactly this set.
-        let set = unsafe { dev.allocate_descriptor_sets(&alloc) }
-            .call("vkAllocateDescriptorSets")?[0];
+        let set =
+            unsafe { dev.allocate_descriptor_sets(&alloc) }.call("vkAllocateDescriptorSets")?[0];
         (pool, set)
     };
-    Ok(Layout { set_layout, layout, pool, set })
+    Ok(Layout {
+        set_layout,
+        layout,
+        pool,
+        set,
+    })
 }
 
 impl Pipeline {
@@ -190,16 +201,26 @@ impl Pipeline {
             ctx.device
                 .create_compute_pipelines(vk::PipelineCache::null(), &info, None)
         }
-        .map_err(|(_, e)| super::GpuError::Vk { call: "vkCreateComputePipelines", result: e })?[0];
+        .map_err(|(_, e)| super::GpuError::Vk {
+            call: "vkCreateComputePipelines",
+            result: e,
+        })?[0];
         ctx.set_name(pipeline, variant);
-        Ok(Self::from_parts(ctx, layout, pipeline, vk::PipelineBindPoint::COMPUTE))
+        Ok(Self::from_parts(
+            ctx,
+            layout,
+            pipeline,
+            vk::PipelineBindPoint::COMPUTE,
+        ))
     }
 
     /// Binds the pipeline and its descriptor set.
     pub fn bind(&self, cmd: vk::CommandBuffer) {
         // SAFETY: recording command buffer; the set was fully written before recording.
         unsafe {
-            self.ctx.device.cmd_bind_pipeline(cmd, self.bind_point, self.pipeline);
+            self.ctx
+                .device
+                .cmd_bind_pipeline(cmd, self.bind_point, self.pipeline);
             if self.set != vk::DescriptorSet::null() {
                 self.ctx.device.cmd_bind_descriptor_sets(
                     cmd,
@@ -213,12 +234,21 @@ impl Pipeline {
         }
     }
 
-    pub fn push<T: bytemuck::Pod>(&self, cmd: vk::CommandBuffer, stages: vk::ShaderStageFlags, data: &T) {
+    pub fn push<T: bytemuck::Pod>(
+        &self,
+        cmd: vk::CommandBuffer,
+        stages: vk::ShaderStageFlags,
+        data: &T,
+    ) {
         // SAFETY: the layout declares a push range of at least size_of::<T>() for `stages`.
         unsafe {
-            self.ctx
-                .device
-                .cmd_push_constants(cmd, self.layout, stages, 0, bytemuck::bytes_of(data))
+            self.ctx.device.cmd_push_constants(
+                cmd,
+                self.layout,
+                stages,
+                0,
+                bytemuck::bytes_of(data),
+            )
         };
     }
 }
@@ -279,7 +309,9 @@ pub fn write_set(ctx: &Context, set: vk::DescriptorSet, items: &[(u32, Desc)]) {
         .iter()
         .enumerate()
         .map(|(k, (binding, d))| {
-            let w = vk::WriteDescriptorSet::default().dst_set(set).dst_binding(*binding);
+            let w = vk::WriteDescriptorSet::default()
+                .dst_set(set)
+                .dst_binding(*binding);
             match d {
                 Desc::Uniform(_) => w
                     .descriptor_type(vk::DescriptorType::UNIFORM_BUFFER)
@@ -318,7 +350,10 @@ pub fn upload_image(gpu: &Gpu, image: &Image, bytes: &[u8]) -> GpuResult<()> {
             cmd,
             image,
             (vk::PipelineStageFlags2::NONE, vk::AccessFlags2::NONE),
-            (vk::PipelineStageFlags2::COPY, vk::AccessFlags2::TRANSFER_WRITE),
+            (
+                vk::PipelineStageFlags2::COPY,
+                vk::AccessFlags2::TRANSFER_WRITE,
+            ),
             vk::ImageLayout::UNDEFINED,
             vk::ImageLayout::TRANSFER_DST_OPTIMAL,
         );
@@ -349,7 +384,10 @@ pub fn upload_image(gpu: &Gpu, image: &Image, bytes: &[u8]) -> GpuResult<()> {
             dev,
             cmd,
             image,
-            (vk::PipelineStageFlags2::COPY, vk::AccessFlags2::TRANSFER_WRITE),
+            (
+                vk::PipelineStageFlags2::COPY,
+                vk::AccessFlags2::TRANSFER_WRITE,
+            ),
             (
                 vk::PipelineStageFlags2::FRAGMENT_SHADER | vk::PipelineStageFlags2::COMPUTE_SHADER,
                 vk::AccessFlags2::SHADER_SAMPLED_READ,
@@ -388,9 +426,16 @@ pub fn device_buffer<T: bytemuck::Pod>(
     )?;
     staging.write(0, bytes)?;
     gpu.submit_and_wait(|cmd| {
-        let region = [vk::BufferCopy { src_offset: 0, dst_offset: 0, size: bytes.len() as u64 }];
+        let region = [vk::BufferCopy {
+            src_offset: 0,
+            dst_offset: 0,
+            size: bytes.len() as u64,
+        }];
         // SAFETY: both buffers are at least `bytes.len()` long.
-        unsafe { gpu.device().cmd_copy_buffer(cmd, staging.raw, buffer.raw, &region) };
+        unsafe {
+            gpu.device()
+                .cmd_copy_buffer(cmd, staging.raw, buffer.raw, &region)
+        };
         Ok(())
     })?;
     Ok(buffer)
@@ -414,7 +459,11 @@ pub struct GraphicsDesc<'a> {
 }
 
 /// A graphics pipeline for dynamic rendering (Vulkan 1.3).
-pub fn graphics_pipeline(ctx: &Arc<Context>, layout: Layout, d: &GraphicsDesc) -> GpuResult<Pipeline> {
+pub fn graphics_pipeline(
+    ctx: &Arc<Context>,
+    layout: Layout,
+    d: &GraphicsDesc,
+) -> GpuResult<Pipeline> {
     let vs = ShaderModule::new(ctx, d.vertex)?;
     let fs = d.fragment.map(|f| ShaderModule::new(ctx, f)).transpose()?;
     let mut stages = vec![vk::PipelineShaderStageCreateInfo::default()
@@ -438,12 +487,14 @@ pub fn graphics_pipeline(ctx: &Arc<Context>, layout: Layout, d: &GraphicsDesc) -
             }],
             attrs
                 .iter()
-                .map(|&(location, format, offset)| vk::VertexInputAttributeDescription {
-                    location,
-                    binding: 0,
-                    format,
-                    offset,
-                })
+                .map(
+                    |&(location, format, offset)| vk::VertexInputAttributeDescription {
+                        location,
+                        binding: 0,
+                        format,
+                        offset,
+                    },
+                )
                 .collect(),
         ),
         None => (Vec::new(), Vec::new()),
@@ -499,9 +550,17 @@ pub fn graphics_pipeline(ctx: &Arc<Context>, layout: Layout, d: &GraphicsDesc) -
         ctx.device
             .create_graphics_pipelines(vk::PipelineCache::null(), &info, None)
     }
-    .map_err(|(_, e)| super::GpuError::Vk { call: "vkCreateGraphicsPipelines", result: e })?[0];
+    .map_err(|(_, e)| super::GpuError::Vk {
+        call: "vkCreateGraphicsPipelines",
+        result: e,
+    })?[0];
     ctx.set_name(pipeline, d.fragment.unwrap_or(d.vertex));
-    Ok(Pipeline::from_parts(ctx, layout, pipeline, vk::PipelineBindPoint::GRAPHICS))
+    Ok(Pipeline::from_parts(
+        ctx,
+        layout,
+        pipeline,
+        vk::PipelineBindPoint::GRAPHICS,
+    ))
 }
 
 /// Sets a full-target viewport and scissor.
@@ -523,4 +582,38 @@ pub fn set_viewport(dev: &ash::Device, cmd: vk::CommandBuffer, width: u32, heigh
         dev.cmd_set_viewport(cmd, 0, &vp);
         dev.cmd_set_scissor(cmd, 0, &sc);
     }
+}
+
+/// Copies a device-local buffer (created with TRANSFER_SRC) to the host.
+pub fn read_device_buffer(gpu: &Gpu, buffer: &Buffer) -> GpuResult<Vec<u8>> {
+    let staging = Buffer::new(
+        &gpu.ctx,
+        &format!("{} (read-back)", buffer.name),
+        buffer.size,
+        vk::BufferUsageFlags::TRANSFER_DST,
+        MemoryLocation::GpuToCpu,
+    )?;
+    gpu.submit_and_wait(|cmd| {
+        let region = [vk::BufferCopy {
+            src_offset: 0,
+            dst_offset: 0,
+            size: buffer.size,
+        }];
+        // SAFETY: both buffers are `buffer.size` long; submit_and_wait waits for earlier work.
+        unsafe {
+            gpu.device()
+                .cmd_copy_buffer(cmd, buffer.raw, staging.raw, &region)
+        };
+        memory_barrier(
+            gpu.device(),
+            cmd,
+            (
+                vk::PipelineStageFlags2::COPY,
+                vk::AccessFlags2::TRANSFER_WRITE,
+            ),
+            (vk::PipelineStageFlags2::HOST, vk::AccessFlags2::HOST_READ),
+        );
+        Ok(())
+    })?;
+    Ok(staging.read()?.to_vec())
 }

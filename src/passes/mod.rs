@@ -1,6 +1,8 @@
 //! One file per pass, each owning its pipeline, layouts and resources, recording into a command
 //! buffer it is given. Passes receive what they need as arguments.
 
+pub mod indirect;
+pub mod leaf_direct;
 pub mod scene;
 pub mod shadow;
 pub mod shared;

@@ -1,5 +1,6 @@
 //! Forward shading of leaves, bark and ground into the component images: `sun` (eq. 4-9) and
-//! `sky` (eq. 4-11), each only when the scene has that light. The sky background is drawn into the
+//! `sky` (eq. 4-11) and `indirect` (eq. 4-22, per leaf or per fragment), each only when the scene
+//! has that light. The sky background is drawn into the
 //! same rendering scope by [`super::sky::SkyPass`].
 
 use super::shadow::ShadowPass;
@@ -31,17 +32,42 @@ pub enum SkyShading {
     CanopyVisibility = 2,
 }
 
-/// The textures the variant reads besides the geometry.
+/// Where the forward pass gets the indirect light (build.rs `IND_MODE`).
+pub enum IndirectSource<'a> {
+    /// `E_ind` per leaf from the indirect compute pass.
+    PerLeaf { e_ind: &'a Buffer },
+    /// The thesis's scheme: the kernel sum over the leaf's explicit neighbour list, per fragment.
+    PerFragment {
+        leaves: &'a Buffer,
+        b_direct: &'a Buffer,
+        kernels: &'a Buffer,
+        offsets: &'a Buffer,
+        lists: &'a Buffer,
+    },
+}
+
+impl IndirectSource<'_> {
+    fn mode(&self) -> u32 {
+        match self {
+            IndirectSource::PerLeaf { .. } => 1,
+            IndirectSource::PerFragment { .. } => 2,
+        }
+    }
+}
+
+/// The textures and buffers the variant reads besides the geometry.
 pub struct SceneInputs<'a> {
     pub frame: &'a Buffer,
     pub shadow: Option<&'a ShadowPass>,
     pub canopy: Option<(&'a Image, &'a Sampler)>,
+    pub indirect: Option<IndirectSource<'a>>,
 }
 
 pub struct ScenePass {
     pipeline: Pipeline,
     pub sun: Option<Image>,
     pub sky: Option<Image>,
+    pub indirect: Option<Image>,
     pub depth: Image,
     pub width: u32,
     pub height: u32,
@@ -61,13 +87,33 @@ impl ScenePass {
         let usage = vk::ImageUsageFlags::COLOR_ATTACHMENT
             | vk::ImageUsageFlags::STORAGE
             | vk::ImageUsageFlags::TRANSFER_SRC;
-        let target = |name: &str| Image::new(ctx, name, ImageDesc::d2(width, height, COMPONENT_FORMAT, usage));
-        let sun_img = (sun != SunShading::None).then(|| target("sun component")).transpose()?;
-        let sky_img = (sky != SkyShading::None).then(|| target("sky component")).transpose()?;
+        let target = |name: &str| {
+            Image::new(
+                ctx,
+                name,
+                ImageDesc::d2(width, height, COMPONENT_FORMAT, usage),
+            )
+        };
+        let sun_img = (sun != SunShading::None)
+            .then(|| target("sun component"))
+            .transpose()?;
+        let sky_img = (sky != SkyShading::None)
+            .then(|| target("sky component"))
+            .transpose()?;
+        let ind_img = inputs
+            .indirect
+            .is_some()
+            .then(|| target("indirect component"))
+            .transpose()?;
         let depth = Image::new(
             ctx,
             "scene depth",
-            ImageDesc::d2(width, height, vk::Format::D32_SFLOAT, vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT),
+            ImageDesc::d2(
+                width,
+                height,
+                vk::Format::D32_SFLOAT,
+                vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
+            ),
         )?;
         let fs = vk::ShaderStageFlags::FRAGMENT;
         let vs = vk::ShaderStageFlags::VERTEX;
@@ -83,25 +129,78 @@ impl ScenePass {
             (2, Desc::Storage(&geometry.materials)),
             (
                 3,
-                Desc::Sampled(&geometry.leaf_texture, geometry.leaf_sampler.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL),
+                Desc::Sampled(
+                    &geometry.leaf_texture,
+                    geometry.leaf_sampler.raw,
+                    vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                ),
             ),
         ];
-        if matches!(sun, SunShading::ShadowMap | SunShading::Density | SunShading::Hybrid) {
-            let s = inputs.shadow.expect("shadowed variants are built with a shadow pass");
+        if matches!(
+            sun,
+            SunShading::ShadowMap | SunShading::Density | SunShading::Hybrid
+        ) {
+            let s = inputs
+                .shadow
+                .expect("shadowed variants are built with a shadow pass");
             bindings.push((4, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs));
-            writes.push((4, Desc::Sampled(&s.map, s.sampler.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)));
+            writes.push((
+                4,
+                Desc::Sampled(
+                    &s.map,
+                    s.sampler.raw,
+                    vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                ),
+            ));
         }
-        if matches!(sun, SunShading::Density | SunShading::Hybrid) || sky == SkyShading::CanopyVisibility {
-            let (img, smp) = inputs.canopy.expect("canopy variants are built with a canopy field");
+        if matches!(sun, SunShading::Density | SunShading::Hybrid)
+            || sky == SkyShading::CanopyVisibility
+        {
+            let (img, smp) = inputs
+                .canopy
+                .expect("canopy variants are built with a canopy field");
             bindings.push((5, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs));
-            writes.push((5, Desc::Sampled(img, smp.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)));
+            writes.push((
+                5,
+                Desc::Sampled(img, smp.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL),
+            ));
+        }
+        match &inputs.indirect {
+            None => {}
+            Some(IndirectSource::PerLeaf { e_ind }) => {
+                bindings.push((6, vk::DescriptorType::STORAGE_BUFFER, fs));
+                writes.push((6, Desc::Storage(e_ind)));
+            }
+            Some(IndirectSource::PerFragment {
+                leaves,
+                b_direct,
+                kernels,
+                offsets,
+                lists,
+            }) => {
+                for (b, buf) in [
+                    (6, leaves),
+                    (7, b_direct),
+                    (8, kernels),
+                    (9, offsets),
+                    (10, lists),
+                ] {
+                    bindings.push((b, vk::DescriptorType::STORAGE_BUFFER, fs));
+                    writes.push((b, Desc::Storage(buf)));
+                }
+            }
         }
         let layout = util::make_layout(ctx, &bindings, std::mem::size_of::<DrawPush>() as u32, fs)?;
         util::write_set(ctx, layout.set, &writes);
-        let n_targets = sun_img.is_some() as usize + sky_img.is_some() as usize;
+        let n_targets =
+            sun_img.is_some() as usize + sky_img.is_some() as usize + ind_img.is_some() as usize;
         let formats = vec![COMPONENT_FORMAT; n_targets];
         let masks = vec![vk::ColorComponentFlags::RGBA; n_targets];
-        let variant = format!("scene.frag/sun{}_sky{}", sun as u32, sky as u32);
+        let ind_mode = inputs.indirect.as_ref().map_or(0, IndirectSource::mode);
+        let variant = format!(
+            "scene.frag/sun{}_sky{}_ind{}",
+            sun as u32, sky as u32, ind_mode
+        );
         let pipeline = util::graphics_pipeline(
             ctx,
             layout,
@@ -117,12 +216,24 @@ impl ScenePass {
                 depth_bias: None,
             },
         )?;
-        Ok(ScenePass { pipeline, sun: sun_img, sky: sky_img, depth, width, height })
+        Ok(ScenePass {
+            pipeline,
+            sun: sun_img,
+            sky: sky_img,
+            indirect: ind_img,
+            depth,
+            width,
+            height,
+        })
     }
 
-    /// The component images in attachment order (sun, then sky).
+    /// The component images in attachment order (sun, sky, indirect).
     pub fn targets(&self) -> Vec<&Image> {
-        self.sun.iter().chain(self.sky.iter()).collect()
+        self.sun
+            .iter()
+            .chain(self.sky.iter())
+            .chain(self.indirect.iter())
+            .collect()
     }
 
     /// Starts the rendering scope (clears the targets) and draws the scene; the caller may record
@@ -134,8 +245,14 @@ impl ScenePass {
                 dev,
                 cmd,
                 t,
-                (vk::PipelineStageFlags2::COMPUTE_SHADER | vk::PipelineStageFlags2::COPY, vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::TRANSFER_READ),
-                (vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT, vk::AccessFlags2::COLOR_ATTACHMENT_WRITE),
+                (
+                    vk::PipelineStageFlags2::COMPUTE_SHADER | vk::PipelineStageFlags2::COPY,
+                    vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::TRANSFER_READ,
+                ),
+                (
+                    vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT,
+                    vk::AccessFlags2::COLOR_ATTACHMENT_WRITE,
+                ),
                 vk::ImageLayout::UNDEFINED,
                 vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
             );
@@ -144,10 +261,15 @@ impl ScenePass {
             dev,
             cmd,
             &self.depth,
-            (vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS, vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE),
             (
-                vk::PipelineStageFlags2::EARLY_FRAGMENT_TESTS | vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS,
-                vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE | vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_READ,
+                vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS,
+                vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE,
+            ),
+            (
+                vk::PipelineStageFlags2::EARLY_FRAGMENT_TESTS
+                    | vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS,
+                vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE
+                    | vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_READ,
             ),
             vk::ImageLayout::UNDEFINED,
             vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL,
@@ -161,7 +283,11 @@ impl ScenePass {
                     .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
                     .load_op(vk::AttachmentLoadOp::CLEAR)
                     .store_op(vk::AttachmentStoreOp::STORE)
-                    .clear_value(vk::ClearValue { color: vk::ClearColorValue { float32: [0.0, 0.0, 0.0, 1.0] } })
+                    .clear_value(vk::ClearValue {
+                        color: vk::ClearColorValue {
+                            float32: [0.0, 0.0, 0.0, 1.0],
+                        },
+                    })
             })
             .collect();
         let depth = vk::RenderingAttachmentInfo::default()
@@ -169,11 +295,19 @@ impl ScenePass {
             .image_layout(vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL)
             .load_op(vk::AttachmentLoadOp::CLEAR)
             .store_op(vk::AttachmentStoreOp::DONT_CARE)
-            .clear_value(vk::ClearValue { depth_stencil: vk::ClearDepthStencilValue { depth: 1.0, stencil: 0 } });
+            .clear_value(vk::ClearValue {
+                depth_stencil: vk::ClearDepthStencilValue {
+                    depth: 1.0,
+                    stencil: 0,
+                },
+            });
         let info = vk::RenderingInfo::default()
             .render_area(vk::Rect2D {
                 offset: vk::Offset2D::default(),
-                extent: vk::Extent2D { width: self.width, height: self.height },
+                extent: vk::Extent2D {
+                    width: self.width,
+                    height: self.height,
+                },
             })
             .layer_count(1)
             .color_attachments(&colors)
@@ -197,7 +331,10 @@ impl ScenePass {
                 dev,
                 cmd,
                 t,
-                (vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT, vk::AccessFlags2::COLOR_ATTACHMENT_WRITE),
+                (
+                    vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT,
+                    vk::AccessFlags2::COLOR_ATTACHMENT_WRITE,
+                ),
                 (
                     vk::PipelineStageFlags2::COMPUTE_SHADER | vk::PipelineStageFlags2::COPY,
                     vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::TRANSFER_READ,

@@ -46,9 +46,21 @@ impl ShadowPass {
         let layout = util::make_layout(
             ctx,
             &[
-                (0, vk::DescriptorType::UNIFORM_BUFFER, vk::ShaderStageFlags::VERTEX),
-                (1, vk::DescriptorType::STORAGE_BUFFER, vk::ShaderStageFlags::VERTEX),
-                (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, vk::ShaderStageFlags::FRAGMENT),
+                (
+                    0,
+                    vk::DescriptorType::UNIFORM_BUFFER,
+                    vk::ShaderStageFlags::VERTEX,
+                ),
+                (
+                    1,
+                    vk::DescriptorType::STORAGE_BUFFER,
+                    vk::ShaderStageFlags::VERTEX,
+                ),
+                (
+                    3,
+                    vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+                    vk::ShaderStageFlags::FRAGMENT,
+                ),
             ],
             std::mem::size_of::<DrawPush>() as u32,
             vk::ShaderStageFlags::FRAGMENT,
@@ -99,7 +111,13 @@ impl ShadowPass {
                 .compare_enable(true)
                 .compare_op(vk::CompareOp::LESS_OR_EQUAL),
         )?;
-        Ok(ShadowPass { pipeline, map, sampler, layers, resolution })
+        Ok(ShadowPass {
+            pipeline,
+            map,
+            sampler,
+            layers,
+            resolution,
+        })
     }
 
     /// Layer index of `which`, as a float for the shader (−1 when absent).
@@ -117,28 +135,43 @@ impl ShadowPass {
             dev,
             cmd,
             &self.map,
-            (vk::PipelineStageFlags2::FRAGMENT_SHADER, vk::AccessFlags2::SHADER_SAMPLED_READ),
             (
-                vk::PipelineStageFlags2::EARLY_FRAGMENT_TESTS | vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS,
-                vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE | vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_READ,
+                vk::PipelineStageFlags2::FRAGMENT_SHADER,
+                vk::AccessFlags2::SHADER_SAMPLED_READ,
+            ),
+            (
+                vk::PipelineStageFlags2::EARLY_FRAGMENT_TESTS
+                    | vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS,
+                vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE
+                    | vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_READ,
             ),
             vk::ImageLayout::UNDEFINED,
             vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL,
         );
         for (i, layer) in self.layers.iter().enumerate() {
-            let view = if self.layers.len() > 1 { self.map.layer_views[i] } else { self.map.view };
+            let view = if self.layers.len() > 1 {
+                self.map.layer_views[i]
+            } else {
+                self.map.view
+            };
             let depth = vk::RenderingAttachmentInfo::default()
                 .image_view(view)
                 .image_layout(vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL)
                 .load_op(vk::AttachmentLoadOp::CLEAR)
                 .store_op(vk::AttachmentStoreOp::STORE)
                 .clear_value(vk::ClearValue {
-                    depth_stencil: vk::ClearDepthStencilValue { depth: 1.0, stencil: 0 },
+                    depth_stencil: vk::ClearDepthStencilValue {
+                        depth: 1.0,
+                        stencil: 0,
+                    },
                 });
             let info = vk::RenderingInfo::default()
                 .render_area(vk::Rect2D {
                     offset: vk::Offset2D::default(),
-                    extent: vk::Extent2D { width: self.resolution, height: self.resolution },
+                    extent: vk::Extent2D {
+                        width: self.resolution,
+                        height: self.resolution,
+                    },
                 })
                 .layer_count(1)
                 .depth_attachment(&depth);
@@ -159,7 +192,10 @@ impl ShadowPass {
                 vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS,
                 vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE,
             ),
-            (vk::PipelineStageFlags2::FRAGMENT_SHADER, vk::AccessFlags2::SHADER_SAMPLED_READ),
+            (
+                vk::PipelineStageFlags2::FRAGMENT_SHADER,
+                vk::AccessFlags2::SHADER_SAMPLED_READ,
+            ),
             vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL,
             vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
         );

@@ -78,6 +78,37 @@ pub struct TonemapPush {
     pub exposure: f32,
 }
 
+/// One leaf of the exchange (storage buffer indexed by the global leaf id).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct LeafGpu {
+    /// xyz: centre relative to the cloud origin (m); w: visible area `A` (m², DESIGN §2).
+    pub centre_area: [f32; 4],
+    /// xyz: unit front normal; w: species index (an exact small integer).
+    pub normal_species: [f32; 4],
+}
+
+/// The kernel of one species (the receiving leaf's).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct KernelGpu {
+    /// x: `σ`; y: neighbour radius² (0: no indirect for the species); z: 0 Gaussian, 1 Laplacian;
+    /// w: `1/(2σ²)` (Gaussian) or `1/σ` (Laplacian).
+    pub params: [f32; 4],
+}
+
+/// Push constants of the per-leaf passes.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct ExchangePush {
+    /// xyz: grid min corner relative to the cloud origin; w: cell size (m).
+    pub grid_origin: [f32; 4],
+    /// xyz: cells per axis; w: leaf count.
+    pub grid_dims: [u32; 4],
+    /// xyz: cloud origin − eye, for camera-relative lookups; w unused.
+    pub cloud_to_camera: [f32; 4],
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -106,11 +137,20 @@ mod tests {
             let body = &rest[body_start..body_end];
             let (mut offset, mut align_max, mut members) = (0usize, 16usize, Vec::new());
             for decl in body.split(';') {
-                let decl = decl.lines().filter(|l| !l.trim_start().starts_with("//")).collect::<Vec<_>>().join(" ");
+                let decl = decl
+                    .lines()
+                    .filter(|l| !l.trim_start().starts_with("//"))
+                    .collect::<Vec<_>>()
+                    .join(" ");
                 let mut it = decl.split_whitespace();
-                let (Some(ty), Some(var)) = (it.next(), it.next()) else { continue };
+                let (Some(ty), Some(var)) = (it.next(), it.next()) else {
+                    continue;
+                };
                 let (var, count) = match var.split_once('[') {
-                    Some((v, n)) => (v.to_string(), n.trim_end_matches(']').parse::<usize>().unwrap()),
+                    Some((v, n)) => (
+                        v.to_string(),
+                        n.trim_end_matches(']').parse::<usize>().unwrap(),
+                    ),
                     None => (var.to_string(), 1),
                 };
                 let (size, align) = glsl_type(ty);
@@ -139,10 +179,33 @@ mod tests {
     #[test]
     fn shared_layout_matches_glsl() {
         let l = glsl_layouts();
-        check!(l, FrameUniforms, [view_proj, inv_view_proj, light_view_proj, sun_direction, sun_irradiance, canopy_origin, canopy_inv_extent, shadow_params, sky_sh, sky_params]);
+        check!(
+            l,
+            FrameUniforms,
+            [
+                view_proj,
+                inv_view_proj,
+                light_view_proj,
+                sun_direction,
+                sun_irradiance,
+                canopy_origin,
+                canopy_inv_extent,
+                shadow_params,
+                sky_sh,
+                sky_params
+            ]
+        );
         check!(l, InstanceData, [model, ids]);
-        check!(l, MaterialData, [leaf_reflectance, leaf_transmittance, albedo]);
+        check!(
+            l,
+            MaterialData,
+            [leaf_reflectance, leaf_transmittance, albedo]
+        );
         check!(l, DrawPush, [alpha_tested, pad]);
         check!(l, TonemapPush, [width, height, component_mask, exposure]);
+        check!(l, LeafGpu, [centre_area, normal_species]);
+        check!(l, KernelGpu, [params]);
+        check!(l, ExchangePush, [grid_origin, grid_dims, cloud_to_camera]);
+        assert_eq!(l.len(), 8, "every struct of shared.glsl is checked here");
     }
 }

@@ -14,7 +14,8 @@ pub struct SkyPass {
 
 impl SkyPass {
     /// `equirect` is RGBA32F, `width × height`, row 0 = zenith (DESIGN §5 mapping).
-    /// `sun_target`: the scene pass also has a sun image (attachment 0), left untouched here.
+    /// `sun_target`: the scene pass also has a sun image (attachment 0); `indirect_target`: and an
+    /// indirect image after the sky's. The background writes zero into both.
     pub fn new(
         gpu: &Gpu,
         frame: &Buffer,
@@ -22,6 +23,7 @@ impl SkyPass {
         width: u32,
         height: u32,
         sun_target: bool,
+        indirect_target: bool,
     ) -> GpuResult<SkyPass> {
         let ctx = &gpu.ctx;
         let texture = Image::new(
@@ -60,12 +62,25 @@ impl SkyPass {
             layout.set,
             &[
                 (0, Desc::Uniform(frame)),
-                (1, Desc::Sampled(&texture, sampler.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)),
+                (
+                    1,
+                    Desc::Sampled(
+                        &texture,
+                        sampler.raw,
+                        vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                    ),
+                ),
             ],
         );
-        let formats: Vec<vk::Format> = vec![super::scene::COMPONENT_FORMAT; 1 + sun_target as usize];
+        let formats: Vec<vk::Format> = vec![
+            super::scene::COMPONENT_FORMAT;
+            1 + sun_target as usize + indirect_target as usize
+        ];
         let masks = vec![vk::ColorComponentFlags::RGBA; formats.len()];
-        let variant = format!("sky.frag/loc{}", sun_target as u32);
+        let variant = format!(
+            "sky.frag/loc{}_ind{}",
+            sun_target as u32, indirect_target as u32
+        );
         let pipeline = util::graphics_pipeline(
             ctx,
             layout,
@@ -82,7 +97,11 @@ impl SkyPass {
                 depth_bias: None,
             },
         )?;
-        Ok(SkyPass { pipeline, texture, _sampler: sampler })
+        Ok(SkyPass {
+            pipeline,
+            texture,
+            _sampler: sampler,
+        })
     }
 
     /// Records the full-screen triangle inside the scene pass's rendering scope.

@@ -49,7 +49,11 @@ impl SceneGeometry {
         let mut world = Vec::new();
         let (mut leaf_draws, mut bark_draws) = (Vec::new(), Vec::new());
         for (s, geo) in forest.species.iter().enumerate() {
-            let insts: Vec<_> = forest.instances.iter().filter(|i| i.species as usize == s).collect();
+            let insts: Vec<_> = forest
+                .instances
+                .iter()
+                .filter(|i| i.species as usize == s)
+                .collect();
             if insts.is_empty() {
                 continue;
             }
@@ -91,7 +95,12 @@ impl SceneGeometry {
             let base = vertices.len() as i32;
             let n = [0.0, 1.0, 0.0];
             for (x, z) in [(-h, -h), (h, -h), (h, h), (-h, h)] {
-                vertices.push(Vertex { position: [x, 0.0, z], leaf: BARK, normal: n, uv: [0.0; 2] });
+                vertices.push(Vertex {
+                    position: [x, 0.0, z],
+                    leaf: BARK,
+                    normal: n,
+                    uv: [0.0; 2],
+                });
             }
             let first_index = indices.len() as u32;
             indices.extend_from_slice(&[0, 1, 2, 0, 2, 3]);
@@ -112,9 +121,24 @@ impl SceneGeometry {
                 alpha_tested: false,
             }
         });
-        let vbuf = util::device_buffer(gpu, "scene vertices", &vertices, vk::BufferUsageFlags::VERTEX_BUFFER)?;
-        let ibuf = util::device_buffer(gpu, "scene indices", &indices, vk::BufferUsageFlags::INDEX_BUFFER)?;
-        let mbuf = util::device_buffer(gpu, "materials", &materials, vk::BufferUsageFlags::STORAGE_BUFFER)?;
+        let vbuf = util::device_buffer(
+            gpu,
+            "scene vertices",
+            &vertices,
+            vk::BufferUsageFlags::VERTEX_BUFFER,
+        )?;
+        let ibuf = util::device_buffer(
+            gpu,
+            "scene indices",
+            &indices,
+            vk::BufferUsageFlags::INDEX_BUFFER,
+        )?;
+        let mbuf = util::device_buffer(
+            gpu,
+            "materials",
+            &materials,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+        )?;
         let instances = Buffer::new(
             &gpu.ctx,
             "instances",
@@ -165,7 +189,10 @@ impl SceneGeometry {
         let data: Vec<InstanceData> = self
             .world
             .iter()
-            .map(|(t, ids)| InstanceData { model: mat4_rel(t, eye), ids: *ids })
+            .map(|(t, ids)| InstanceData {
+                model: mat4_rel(t, eye),
+                ids: *ids,
+            })
             .collect();
         self.instances.write(0, bytemuck::cast_slice(&data))
     }
@@ -182,17 +209,39 @@ impl SceneGeometry {
         }
     }
 
-    fn draw(dev: &ash::Device, cmd: vk::CommandBuffer, pipeline: &Pipeline, stages: vk::ShaderStageFlags, r: &DrawRange) {
-        let push = DrawPush { alpha_tested: r.alpha_tested as u32, pad: [0; 3] };
+    fn draw(
+        dev: &ash::Device,
+        cmd: vk::CommandBuffer,
+        pipeline: &Pipeline,
+        stages: vk::ShaderStageFlags,
+        r: &DrawRange,
+    ) {
+        let push = DrawPush {
+            alpha_tested: r.alpha_tested as u32,
+            pad: [0; 3],
+        };
         pipeline.push(cmd, stages, &push);
         // SAFETY: the ranges lie inside the bound vertex/index/instance buffers (built together).
         unsafe {
-            dev.cmd_draw_indexed(cmd, r.index_count, r.instance_count, r.first_index, r.vertex_offset, r.first_instance)
+            dev.cmd_draw_indexed(
+                cmd,
+                r.index_count,
+                r.instance_count,
+                r.first_index,
+                r.vertex_offset,
+                r.first_instance,
+            )
         };
     }
 
     /// Draws bark, and leaves when `leaves`, with `pipeline` bound.
-    pub fn draw_trees(&self, dev: &ash::Device, cmd: vk::CommandBuffer, pipeline: &Pipeline, leaves: bool) {
+    pub fn draw_trees(
+        &self,
+        dev: &ash::Device,
+        cmd: vk::CommandBuffer,
+        pipeline: &Pipeline,
+        leaves: bool,
+    ) {
         let stages = vk::ShaderStageFlags::FRAGMENT;
         for r in &self.bark_draws {
             Self::draw(dev, cmd, pipeline, stages, r);

@@ -1,13 +1,19 @@
 //! The frame graph, built from the scene and nothing more: shadow map (only with a sun above the
-//! horizon and trees to cast) → scene (sun and/or sky components) → sky background (only with a
-//! sky) → tone map (only for PNG) → read-back. Everything view-independent is uploaded once.
+//! horizon and trees to cast) → per-leaf direct light and indirect exchange (only with a kernel and
+//! leaves) → scene (sun, sky, indirect components) → sky background (only with a sky) → tone map
+//! (only for PNG) → read-back. Everything view-independent is uploaded once, and the light-dependent
+//! passes (shadow, leaf-direct, indirect) run only on the first frame after the light changes.
 
+pub mod exchange;
 pub mod geometry;
 
 use crate::forest::canopy::CanopyField;
 use crate::forest::Forest;
 use crate::gpu::util;
-use crate::gpu::{Buffer, Gpu, GpuError, GpuResult, Image, ImageDesc, PassTiming, Sampler, TimestampPool};
+use crate::gpu::{
+    Buffer, Gpu, GpuError, GpuResult, Image, ImageDesc, PassTiming, Sampler, TimestampPool,
+};
+use crate::indirect::KernelSettings;
 use crate::passes::scene::{SceneInputs, ScenePass, SkyShading, SunShading};
 use crate::passes::shadow::{ShadowLayer, ShadowPass};
 use crate::passes::shared::FrameUniforms;
@@ -16,6 +22,7 @@ use crate::passes::tonemap::TonemapPass;
 use crate::scene::{Scene, SunVisibility};
 use crate::sky::{SkyRadiance, SkySh};
 use ash::vk;
+use exchange::LeafExchange;
 use geometry::SceneGeometry;
 use glam::{DMat4, DVec3, Mat4, Vec3};
 use gpu_allocator::MemoryLocation;
@@ -53,6 +60,7 @@ pub struct ComponentImages {
     pub height: u32,
     pub sun: Option<Vec<[f32; 4]>>,
     pub sky: Option<Vec<[f32; 4]>>,
+    pub indirect: Option<Vec<[f32; 4]>>,
 }
 
 impl ComponentImages {
@@ -61,7 +69,7 @@ impl ComponentImages {
         let n = (self.width * self.height) as usize;
         let mut out = vec![Vec3::ZERO; n];
         let mask = c.mask();
-        for (bit, img) in [(1, &self.sun), (2, &self.sky)] {
+        for (bit, img) in [(1, &self.sun), (2, &self.sky), (4, &self.indirect)] {
             if mask & bit != 0 {
                 if let Some(img) = img {
                     for (o, p) in out.iter_mut().zip(img) {
@@ -91,6 +99,8 @@ pub struct FrameOutput {
     pub gpu_passes: Vec<PassTiming>,
     /// Wall time of the frame's submission, CPU side (ms).
     pub frame_ms: f64,
+    /// The passes this frame ran, in order (the light-dependent ones only after a light change).
+    pub passes: Vec<&'static str>,
 }
 
 /// A CPU-side span of setup work (scene build, uploads …).
@@ -119,12 +129,18 @@ pub struct Renderer {
     pub cpu_spans: Vec<CpuSpan>,
     pub sun_shading: SunShading,
     pub sky_shading: SkyShading,
+    pub exchange: Option<LeafExchange>,
+    /// The light changed since the shadow map and the per-leaf passes last ran.
+    lighting_dirty: bool,
 }
 
 fn span<T>(spans: &mut Vec<CpuSpan>, name: &str, f: impl FnOnce() -> T) -> T {
     let t = Instant::now();
     let r = f();
-    spans.push(CpuSpan { name: name.into(), ms: t.elapsed().as_secs_f64() * 1e3 });
+    spans.push(CpuSpan {
+        name: name.into(),
+        ms: t.elapsed().as_secs_f64() * 1e3,
+    });
     r
 }
 
@@ -137,6 +153,9 @@ pub enum RenderError {
     Sky(#[from] crate::sky::SkyError),
     #[error(transparent)]
     Forest(#[from] crate::forest::ForestError),
+    /// Scene settings that cannot be honoured (the message names the scene and the key).
+    #[error("{0}")]
+    Settings(String),
 }
 
 /// Resolution of the sky background texture: an equirect image keeps its own, analytic models
@@ -157,6 +176,7 @@ pub struct RenderRun {
     pub passes: Vec<&'static str>,
     pub cpu_spans: Vec<CpuSpan>,
     pub warnings: Vec<String>,
+    pub exchange: Option<exchange::ExchangeFigures>,
 }
 
 /// Builds the forest, the frame graph, and renders one frame.
@@ -166,16 +186,20 @@ pub fn render_once(gpu: &Gpu, scene: &Scene, req: FrameRequest) -> Result<Render
     let forest_ms = t.elapsed().as_secs_f64() * 1e3;
     let mut renderer = Renderer::new(gpu, scene, &forest)?;
     let output = renderer.render(gpu, req)?;
-    let mut cpu_spans = vec![CpuSpan { name: "forest".into(), ms: forest_ms }];
+    let mut cpu_spans = vec![CpuSpan {
+        name: "forest".into(),
+        ms: forest_ms,
+    }];
     cpu_spans.append(&mut renderer.cpu_spans);
     Ok(RenderRun {
-        passes: renderer.passes(req),
+        passes: output.passes.clone(),
         output,
         trees: forest.instances.len(),
         leaves: forest.leaves.len(),
         triangles: forest.triangle_count(),
         cpu_spans,
         warnings: forest.warnings.clone(),
+        exchange: renderer.exchange.as_ref().map(LeafExchange::figures),
     })
 }
 
@@ -191,7 +215,9 @@ impl Renderer {
             ))
             .into());
         }
-        let mut geometry = span(&mut spans, "upload geometry", || SceneGeometry::new(gpu, scene, forest))?;
+        let mut geometry = span(&mut spans, "upload geometry", || {
+            SceneGeometry::new(gpu, scene, forest)
+        })?;
         let has_trees = geometry.has_trees();
         let sun = scene.sun.as_ref().filter(|s| s.is_up());
         let sun_shading = match (sun, has_trees, scene.render.sun_visibility) {
@@ -235,12 +261,19 @@ impl Renderer {
                 None => field.density.iter().map(|&d| [d, 1.0]).collect(),
             };
             let [nx, ny, nz] = field.dims;
-            let mut desc = ImageDesc::d2(nx, ny, vk::Format::R32G32_SFLOAT, vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST);
+            let mut desc = ImageDesc::d2(
+                nx,
+                ny,
+                vk::Format::R32G32_SFLOAT,
+                vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
+            );
             desc.extent.depth = nz;
             desc.image_type = vk::ImageType::TYPE_3D;
             desc.view_type = vk::ImageViewType::TYPE_3D;
             let image = Image::new(&gpu.ctx, "canopy field", desc)?;
-            span(&mut spans, "upload canopy", || util::upload_image(gpu, &image, bytemuck::cast_slice(&texels)))?;
+            span(&mut spans, "upload canopy", || {
+                util::upload_image(gpu, &image, bytemuck::cast_slice(&texels))
+            })?;
             let sampler = Sampler::new(
                 &gpu.ctx,
                 "canopy sampler",
@@ -252,7 +285,12 @@ impl Renderer {
                     .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE),
             )?;
             let ext = field.extent();
-            uniforms.canopy_inv_extent = [(1.0 / ext.x) as f32, (1.0 / ext.y) as f32, (1.0 / ext.z) as f32, field.cell as f32];
+            uniforms.canopy_inv_extent = [
+                (1.0 / ext.x) as f32,
+                (1.0 / ext.y) as f32,
+                (1.0 / ext.z) as f32,
+                field.cell as f32,
+            ];
             Some((field.origin, image, sampler))
         } else {
             None
@@ -269,7 +307,13 @@ impl Renderer {
                     SunShading::Density => vec![ShadowLayer::Opaque],
                     _ => vec![ShadowLayer::Full, ShadowLayer::Opaque],
                 };
-                Some(ShadowPass::new(gpu, scene.render.shadow_map, layers, &frame, &geometry)?)
+                Some(ShadowPass::new(
+                    gpu,
+                    scene.render.shadow_map,
+                    layers,
+                    &frame,
+                    &geometry,
+                )?)
             }
             _ => None,
         };
@@ -284,6 +328,14 @@ impl Renderer {
             uniforms.shadow_params[3] = 1.0 / sp.resolution as f32;
         }
 
+        // The exchange needs light to exchange and a kernel.
+        let lit = sun_shading != SunShading::None || sky_shading != SkyShading::None;
+        let kernel = if lit {
+            KernelSettings::resolve(scene, forest)
+        } else {
+            None
+        };
+
         // Sky: SH for irradiance, equirect bake for the background.
         let sky = match &scene.sky {
             None => None,
@@ -294,23 +346,60 @@ impl Renderer {
                 let (w, h) = bake_size(&radiance);
                 let bake = span(&mut spans, "sky bake", || radiance.bake_equirect(w, h));
                 uniforms.sky_params = [h as f32, 1.0, 0.0, 0.0];
-                Some(SkyPass::new(gpu, &frame, &bake, w, h, sun_shading != SunShading::None)?)
+                Some(SkyPass::new(
+                    gpu,
+                    &frame,
+                    &bake,
+                    w,
+                    h,
+                    sun_shading != SunShading::None,
+                    kernel.is_some(),
+                )?)
             }
         };
 
-        let scene_pass = if sun_shading == SunShading::None && sky_shading == SkyShading::None {
+        let mut exchange = None;
+        let scene_pass = if !lit {
             None // no light at all: every component is zero, nothing to draw
         } else {
-            let inputs = SceneInputs {
+            let mut inputs = SceneInputs {
                 frame: &frame,
                 shadow: shadow.as_ref(),
                 canopy: canopy.as_ref().map(|(i, s)| (i, s)),
+                indirect: None,
             };
-            Some(ScenePass::new(gpu, width, height, sun_shading, sky_shading, &geometry, &inputs)?)
+            exchange = kernel
+                .map(|k| {
+                    LeafExchange::new(
+                        gpu,
+                        scene,
+                        forest,
+                        k,
+                        sun_shading,
+                        sky_shading,
+                        &inputs,
+                        &geometry.materials,
+                        &mut spans,
+                    )
+                })
+                .transpose()?;
+            inputs.indirect = exchange.as_ref().map(LeafExchange::source);
+            Some(ScenePass::new(
+                gpu,
+                width,
+                height,
+                sun_shading,
+                sky_shading,
+                &geometry,
+                &inputs,
+            )?)
         };
         let timestamps = TimestampPool::new(gpu, 8)?;
         if timestamps.is_none() {
-            tracing::warn!("{}: the queue has no timestamps; GPU pass times are not reported", gpu.device_name());
+            tracing::warn!(
+                "{}: the queue has no timestamps; GPU pass times are not reported",
+                gpu.device_name()
+            );
         }
         let mut r = Renderer {
             width,
@@ -333,13 +422,20 @@ impl Renderer {
             cpu_spans: spans,
             sun_shading,
             sky_shading,
+            exchange,
+            lighting_dirty: true,
         };
         r.set_camera(scene, forest, canopy_origin)?;
         Ok(r)
     }
 
     /// Camera-relative matrices for the scene's camera (and the sun's view of the trees).
-    fn set_camera(&mut self, scene: &Scene, forest: &Forest, canopy_origin: Option<DVec3>) -> GpuResult<()> {
+    fn set_camera(
+        &mut self,
+        scene: &Scene,
+        forest: &Forest,
+        canopy_origin: Option<DVec3>,
+    ) -> GpuResult<()> {
         let cam = &scene.camera;
         let eye = cam.eye;
         self.eye = eye;
@@ -364,12 +460,19 @@ impl Renderer {
         // Near plane: 5 cm, or closer to keep depth precision reasonable for huge scenes.
         let near = (far * 1e-5).clamp(1e-3, 0.05);
         let view = DMat4::look_at_rh(DVec3::ZERO, cam.target - eye, cam.up);
-        let mut proj = DMat4::perspective_rh(cam.vfov_deg.to_radians(), cam.width as f64 / cam.height as f64, near, far);
+        let mut proj = DMat4::perspective_rh(
+            cam.vfov_deg.to_radians(),
+            cam.width as f64 / cam.height as f64,
+            near,
+            far,
+        );
         proj.y_axis.y *= -1.0; // Vulkan clip space: +Y down
         let vp = proj * view;
         self.uniforms.view_proj = vp.as_mat4().to_cols_array_2d();
         self.uniforms.inv_view_proj = vp.inverse().as_mat4().to_cols_array_2d();
-        if let (Some(sun), Some(shadow), Some((lo, hi))) = (&scene.sun, &self.shadow, forest.tree_bounds()) {
+        if let (Some(sun), Some(shadow), Some((lo, hi))) =
+            (&scene.sun, &self.shadow, forest.tree_bounds())
+        {
             let d = sun.direction();
             let centre = (lo + hi) * 0.5 - eye;
             let radius = (hi - lo).length() * 0.5 + 0.1;
@@ -387,9 +490,17 @@ impl Renderer {
                 mx = mx.max(p);
             }
             let pad = 0.05 * (mx - mn).max_element() + 0.01;
-            let lproj = DMat4::orthographic_rh(mn.x - pad, mx.x + pad, mn.y - pad, mx.y + pad, -mx.z - pad, -mn.z + pad);
+            let lproj = DMat4::orthographic_rh(
+                mn.x - pad,
+                mx.x + pad,
+                mn.y - pad,
+                mx.y + pad,
+                -mx.z - pad,
+                -mn.z + pad,
+            );
             self.uniforms.light_view_proj = (lproj * lview).as_mat4().to_cols_array_2d();
-            let texel_world = ((mx.x - mn.x).max(mx.y - mn.y) + 2.0 * pad) / shadow.resolution as f64;
+            let texel_world =
+                ((mx.x - mn.x).max(mx.y - mn.y) + 2.0 * pad) / shadow.resolution as f64;
             // Normal offset of 1.5 texels: enough to clear the PCF footprint's own depth slope.
             self.uniforms.shadow_params[0] = (1.5 * texel_world) as f32;
         }
@@ -410,7 +521,14 @@ impl Renderer {
         let (w, h) = (self.width, self.height);
         if req.ldr.is_some() && self.tonemap.is_none() {
             if let Some(sp) = &self.scene {
-                self.tonemap = Some(TonemapPass::new(gpu, sp.sun.as_ref(), sp.sky.as_ref(), w, h)?);
+                self.tonemap = Some(TonemapPass::new(
+                    gpu,
+                    sp.sun.as_ref(),
+                    sp.sky.as_ref(),
+                    sp.indirect.as_ref(),
+                    w,
+                    h,
+                )?);
             }
         }
         let n_targets = self.scene.as_ref().map_or(0, |s| s.targets().len());
@@ -433,15 +551,28 @@ impl Renderer {
             if let Some(t) = ts.as_mut() {
                 t.reset(cmd);
             }
-            let timed = |ts: &mut Option<TimestampPool>, name: &'static str, f: &mut dyn FnMut()| {
-                let slot = ts.as_mut().and_then(|t| t.begin(cmd, name));
-                f();
-                if let Some(t) = ts.as_mut() {
-                    t.end(cmd, slot);
+            let timed =
+                |ts: &mut Option<TimestampPool>, name: &'static str, f: &mut dyn FnMut()| {
+                    let slot = ts.as_mut().and_then(|t| t.begin(cmd, name));
+                    f();
+                    if let Some(t) = ts.as_mut() {
+                        t.end(cmd, slot);
+                    }
+                };
+            if self.lighting_dirty {
+                if let Some(sp) = &self.shadow {
+                    timed(&mut ts, "shadow", &mut || {
+                        sp.record(gpu, cmd, &self.geometry)
+                    });
                 }
-            };
-            if let Some(sp) = &self.shadow {
-                timed(&mut ts, "shadow", &mut || sp.record(gpu, cmd, &self.geometry));
+                if let Some(x) = &self.exchange {
+                    timed(&mut ts, "leaf-direct", &mut || {
+                        x.record_direct(gpu, cmd, self.eye)
+                    });
+                    if x.indirect.is_some() {
+                        timed(&mut ts, "indirect", &mut || x.record_indirect(gpu, cmd));
+                    }
+                }
             }
             if let Some(scene) = &self.scene {
                 timed(&mut ts, "forward", &mut || {
@@ -452,7 +583,9 @@ impl Renderer {
                     scene.end(gpu, cmd);
                 });
                 if let (Some(c), Some(tm)) = (req.ldr, &self.tonemap) {
-                    timed(&mut ts, "tonemap", &mut || tm.record(gpu, cmd, c.mask(), self.exposure));
+                    timed(&mut ts, "tonemap", &mut || {
+                        tm.record(gpu, cmd, c.mask(), self.exposure)
+                    });
                 }
                 if req.float_components {
                     timed(&mut ts, "readback", &mut || {
@@ -471,12 +604,23 @@ impl Renderer {
                                 image_extent: img.desc.extent,
                             }];
                             // SAFETY: image in GENERAL after the scene pass; buffer holds w·h texels.
-                            unsafe { dev.cmd_copy_image_to_buffer(cmd, img.raw, vk::ImageLayout::GENERAL, buf.raw, &region) };
+                            unsafe {
+                                dev.cmd_copy_image_to_buffer(
+                                    cmd,
+                                    img.raw,
+                                    vk::ImageLayout::GENERAL,
+                                    buf.raw,
+                                    &region,
+                                )
+                            };
                         }
                         util::memory_barrier(
                             dev,
                             cmd,
-                            (vk::PipelineStageFlags2::COPY, vk::AccessFlags2::TRANSFER_WRITE),
+                            (
+                                vk::PipelineStageFlags2::COPY,
+                                vk::AccessFlags2::TRANSFER_WRITE,
+                            ),
                             (vk::PipelineStageFlags2::HOST, vk::AccessFlags2::HOST_READ),
                         );
                     });
@@ -490,6 +634,8 @@ impl Renderer {
         };
         self.timestamps = ts;
         res?;
+        let passes = self.frame_passes(req);
+        self.lighting_dirty = false;
         let frame_ms = t0.elapsed().as_secs_f64() * 1e3;
         let n = (w * h) as usize;
         let ldr = match req.ldr {
@@ -512,18 +658,42 @@ impl Renderer {
                 Some(s) if s.sky.is_some() => imgs.next().transpose()?,
                 _ => None,
             };
-            Some(ComponentImages { width: w, height: h, sun, sky })
+            let indirect = match &self.scene {
+                Some(s) if s.indirect.is_some() => imgs.next().transpose()?,
+                _ => None,
+            };
+            Some(ComponentImages {
+                width: w,
+                height: h,
+                sun,
+                sky,
+                indirect,
+            })
         } else {
             None
         };
-        Ok(FrameOutput { ldr, components, gpu_passes, frame_ms })
+        Ok(FrameOutput {
+            ldr,
+            components,
+            gpu_passes,
+            frame_ms,
+            passes,
+        })
     }
 
-    /// Names of the passes a frame runs, in order.
-    pub fn passes(&self, req: FrameRequest) -> Vec<&'static str> {
+    /// Names of the passes the next frame runs, in order.
+    pub fn frame_passes(&self, req: FrameRequest) -> Vec<&'static str> {
         let mut p = Vec::new();
-        if self.shadow.is_some() {
-            p.push("shadow");
+        if self.lighting_dirty {
+            if self.shadow.is_some() {
+                p.push("shadow");
+            }
+            if let Some(x) = &self.exchange {
+                p.push("leaf-direct");
+                if x.indirect.is_some() {
+                    p.push("indirect");
+                }
+            }
         }
         if self.scene.is_some() {
             p.push("forward");
@@ -542,7 +712,13 @@ impl Renderer {
 
     /// Cells of the canopy field, when the scene needs one.
     pub fn canopy_dims(&self) -> Option<[u32; 3]> {
-        self.canopy.as_ref().map(|(i, _)| [i.desc.extent.width, i.desc.extent.height, i.desc.extent.depth])
+        self.canopy.as_ref().map(|(i, _)| {
+            [
+                i.desc.extent.width,
+                i.desc.extent.height,
+                i.desc.extent.depth,
+            ]
+        })
     }
 }
 

@@ -39,7 +39,10 @@ pub struct Sun {
 impl Sun {
     /// Unit direction *toward* the sun: `(cos el·sin az, sin el, −cos el·cos az)` (DESIGN §4).
     pub fn direction(&self) -> DVec3 {
-        let (el, az) = (self.elevation_deg.to_radians(), self.azimuth_deg.to_radians());
+        let (el, az) = (
+            self.elevation_deg.to_radians(),
+            self.azimuth_deg.to_radians(),
+        );
         DVec3::new(el.cos() * az.sin(), el.sin(), -el.cos() * az.cos())
     }
     /// True when the sun lights anything: above the horizon and with non-zero irradiance.

@@ -50,7 +50,9 @@ fn syntax_error(file: &str, text: &str, err: &toml::de::Error) -> SceneError {
 fn parse_override_value(raw: &str) -> toml::Value {
     let wrapped = format!("v = {raw}");
     match wrapped.parse::<toml::Table>() {
-        Ok(mut t) => t.remove("v").unwrap_or_else(|| toml::Value::String(raw.into())),
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or_else(|| toml::Value::String(raw.into())),
         Err(_) => toml::Value::String(raw.to_string()),
     }
 }
@@ -128,12 +130,11 @@ pub(super) fn parse(
     for arg in overrides {
         apply_override(&mut table, arg)?;
     }
-    let file = SceneFile::deserialize(toml::Value::Table(table)).map_err(|e| {
-        SceneError::Override {
+    let file =
+        SceneFile::deserialize(toml::Value::Table(table)).map_err(|e| SceneError::Override {
             arg: overrides.join(" "),
             message: e.message().to_string(),
-        }
-    })?;
+        })?;
     Validator { source }.scene(file, base_dir)
 }
 
@@ -221,9 +222,10 @@ impl Validator<'_> {
             species.push(sp);
         }
         let find = |key: &str, name: &str| -> Result<usize, SceneError> {
-            species.iter().position(|s| s.name == name).ok_or_else(|| {
-                self.invalid(key, format!("no [[species]] is named `{name}`"))
-            })
+            species
+                .iter()
+                .position(|s| s.name == name)
+                .ok_or_else(|| self.invalid(key, format!("no [[species]] is named `{name}`")))
         };
         let mut trees = Vec::with_capacity(f.tree.len());
         for (i, t) in f.tree.into_iter().enumerate() {
@@ -311,12 +313,19 @@ impl Validator<'_> {
     fn sun(&self, s: SunFile) -> Result<Sun, SceneError> {
         let el = self.finite("sun.elevation_deg", s.elevation_deg.unwrap_or(40.0))?;
         if !(-90.0..=90.0).contains(&el) {
-            return Err(self.invalid("sun.elevation_deg", format!("must be in [-90, 90], got {el}")));
+            return Err(self.invalid(
+                "sun.elevation_deg",
+                format!("must be in [-90, 90], got {el}"),
+            ));
         }
         Ok(Sun {
             elevation_deg: el,
             azimuth_deg: self.finite("sun.azimuth_deg", s.azimuth_deg.unwrap_or(135.0))?,
-            irradiance: self.colour("sun.irradiance", s.irradiance.unwrap_or([3.0, 2.9, 2.7]), None)?,
+            irradiance: self.colour(
+                "sun.irradiance",
+                s.irradiance.unwrap_or([3.0, 2.9, 2.7]),
+                None,
+            )?,
         })
     }
 
@@ -326,12 +335,18 @@ impl Validator<'_> {
                 let t = self.finite("sky.turbidity", s.turbidity.unwrap_or(3.0))?;
                 // Preetham's fit is valid for turbidity 2..10 (Preetham et al. 1999, §A).
                 if !(1.7..=10.0).contains(&t) {
-                    return Err(self.invalid("sky.turbidity", format!("must be in [1.7, 10], got {t}")));
+                    return Err(
+                        self.invalid("sky.turbidity", format!("must be in [1.7, 10], got {t}"))
+                    );
                 }
                 SkyModel::Preetham { turbidity: t }
             }
             "uniform" => SkyModel::Uniform {
-                radiance: self.colour("sky.radiance", s.radiance.unwrap_or([0.3, 0.4, 0.6]), None)?,
+                radiance: self.colour(
+                    "sky.radiance",
+                    s.radiance.unwrap_or([0.3, 0.4, 0.6]),
+                    None,
+                )?,
             },
             "equirect" => {
                 let f = s
@@ -357,7 +372,11 @@ impl Validator<'_> {
     fn ground(&self, g: GroundFile) -> Result<Ground, SceneError> {
         Ok(Ground {
             size: self.positive("ground.size", g.size.unwrap_or(60.0))?,
-            albedo: self.colour("ground.albedo", g.albedo.unwrap_or([0.25, 0.22, 0.18]), Some(1.0))?,
+            albedo: self.colour(
+                "ground.albedo",
+                g.albedo.unwrap_or([0.25, 0.22, 0.18]),
+                Some(1.0),
+            )?,
         })
     }
 
@@ -408,8 +427,16 @@ impl Validator<'_> {
                 ))
             }
         };
-        let rr = self.colour(&k("leaf_reflectance"), s.leaf_reflectance.unwrap_or([0.10, 0.20, 0.06]), Some(1.0))?;
-        let rt = self.colour(&k("leaf_transmittance"), s.leaf_transmittance.unwrap_or([0.06, 0.16, 0.04]), Some(1.0))?;
+        let rr = self.colour(
+            &k("leaf_reflectance"),
+            s.leaf_reflectance.unwrap_or([0.10, 0.20, 0.06]),
+            Some(1.0),
+        )?;
+        let rt = self.colour(
+            &k("leaf_transmittance"),
+            s.leaf_transmittance.unwrap_or([0.06, 0.16, 0.04]),
+            Some(1.0),
+        )?;
         let sum = rr + rt;
         if sum.max_element() > 1.0 {
             return Err(self.invalid(
@@ -425,7 +452,11 @@ impl Validator<'_> {
             source,
             leaf_reflectance: rr,
             leaf_transmittance: rt,
-            bark_albedo: self.colour(&k("bark_albedo"), s.bark_albedo.unwrap_or([0.22, 0.16, 0.11]), Some(1.0))?,
+            bark_albedo: self.colour(
+                &k("bark_albedo"),
+                s.bark_albedo.unwrap_or([0.22, 0.16, 0.11]),
+                Some(1.0),
+            )?,
         })
     }
 
@@ -446,7 +477,10 @@ impl Validator<'_> {
             Some(SigmaFile::Number(v)) => Sigma::Fixed(self.non_negative("indirect.sigma", v)?),
             Some(SigmaFile::Word(w)) if w == "auto" => Sigma::Auto,
             Some(SigmaFile::Word(w)) => {
-                return Err(self.invalid("indirect.sigma", format!("expected a number or \"auto\", got `{w}`")))
+                return Err(self.invalid(
+                    "indirect.sigma",
+                    format!("expected a number or \"auto\", got `{w}`"),
+                ))
             }
         };
         let mode = match d.mode.as_deref().unwrap_or("per-leaf") {
@@ -481,8 +515,12 @@ impl Validator<'_> {
             }
         };
         Ok(RenderSettings {
-            shadow_map: self.range_int("render.shadow_map", r.shadow_map.unwrap_or(2048), 16, 16384)?
-                as u32,
+            shadow_map: self.range_int(
+                "render.shadow_map",
+                r.shadow_map.unwrap_or(2048),
+                16,
+                16384,
+            )? as u32,
             sun_visibility,
             extinction: self.non_negative("render.extinction", r.extinction.unwrap_or(0.5))?,
         })
@@ -507,14 +545,18 @@ mod tests {
 
     #[test]
     fn unknown_key_names_key_and_position() {
-        let e = parse_str("[camera]\nwidht = 3\n", &[]).unwrap_err().to_string();
+        let e = parse_str("[camera]\nwidht = 3\n", &[])
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("t.toml:2:1"), "{e}");
         assert!(e.contains("widht"), "{e}");
     }
 
     #[test]
     fn syntax_error_has_line_column() {
-        let e = parse_str("[sun]\nelevation_deg = = 3\n", &[]).unwrap_err().to_string();
+        let e = parse_str("[sun]\nelevation_deg = = 3\n", &[])
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("t.toml:2:"), "{e}");
     }
 
@@ -526,14 +568,21 @@ mod tests {
         )
         .unwrap_err()
         .to_string();
-        assert!(e.contains("species[0].leaf_reflectance") && e.contains("exceeds 1"), "{e}");
+        assert!(
+            e.contains("species[0].leaf_reflectance") && e.contains("exceeds 1"),
+            "{e}"
+        );
     }
 
     #[test]
     fn nan_and_negative_rejected() {
-        let e = parse_str("[ground]\nsize = nan\n", &[]).unwrap_err().to_string();
+        let e = parse_str("[ground]\nsize = nan\n", &[])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("ground.size") && e.contains("finite"), "{e}");
-        let e = parse_str("[ground]\nsize = -3.0\n", &[]).unwrap_err().to_string();
+        let e = parse_str("[ground]\nsize = -3.0\n", &[])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("ground.size") && e.contains("> 0"), "{e}");
     }
 
@@ -541,7 +590,12 @@ mod tests {
     fn overrides_apply_with_toml_values_and_bare_words() {
         let s = parse_str(
             "[[species]]\nname='oak'\n[indirect]\nsigma=1.0\n",
-            &["indirect.sigma=auto", "sun.irradiance=[1,2,3]", "species.oak.leaves=42", "indirect.mode=per-fragment"],
+            &[
+                "indirect.sigma=auto",
+                "sun.irradiance=[1,2,3]",
+                "species.oak.leaves=42",
+                "indirect.mode=per-fragment",
+            ],
         )
         .unwrap();
         assert_eq!(s.indirect.sigma, Sigma::Auto);
@@ -561,7 +615,11 @@ mod tests {
 
     #[test]
     fn relative_paths_resolve_against_scene_folder() {
-        let s = parse_str("[[species]]\nname='t'\nobj='trees/a.obj'\nleaf_material='L'\n", &[]).unwrap();
+        let s = parse_str(
+            "[[species]]\nname='t'\nobj='trees/a.obj'\nleaf_material='L'\n",
+            &[],
+        )
+        .unwrap();
         match &s.species[0].source {
             SpeciesSource::Obj { path, .. } => assert_eq!(path, Path::new("/scenes/trees/a.obj")),
             o => panic!("{o:?}"),
@@ -570,15 +628,25 @@ mod tests {
 
     #[test]
     fn camera_eye_equal_target_rejected() {
-        let e = parse_str("[camera]\neye=[1,2,3]\ntarget=[1,2,3]\n", &[]).unwrap_err().to_string();
+        let e = parse_str("[camera]\neye=[1,2,3]\ntarget=[1,2,3]\n", &[])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("camera.target"), "{e}");
     }
 
     #[test]
     fn sun_direction_convention() {
-        let s = Sun { elevation_deg: 0.0, azimuth_deg: 90.0, irradiance: Vec3::ONE };
+        let s = Sun {
+            elevation_deg: 0.0,
+            azimuth_deg: 90.0,
+            irradiance: Vec3::ONE,
+        };
         assert!((s.direction() - DVec3::X).length() < 1e-12, "east is +X");
-        let s = Sun { elevation_deg: 0.0, azimuth_deg: 0.0, irradiance: Vec3::ONE };
+        let s = Sun {
+            elevation_deg: 0.0,
+            azimuth_deg: 0.0,
+            irradiance: Vec3::ONE,
+        };
         assert!((s.direction() + DVec3::Z).length() < 1e-12, "north is -Z");
     }
 }

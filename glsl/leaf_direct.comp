@@ -1,0 +1,45 @@
+#version 460
+// Per-leaf direct light (the light each leaf re-emits into the exchange): the sun (eq. 4-9, with
+// the same visibility as the forward pass, at the leaf's centre) and the sky (eq. 4-11) on each
+// face, turned into the exitance B_front, B_back of the two-sided leaf (eq. 4-7).
+// Variants: SUN_MODE, SKY_MODE as scene.frag.
+#include "shared.glsl"
+
+layout(local_size_x = 64) in;
+layout(push_constant) uniform PushBlock { ExchangePush push; };
+layout(set = 0, binding = 0) uniform FrameBlock { FrameUniforms frame; };
+layout(std430, set = 0, binding = 1) readonly buffer Leaves { LeafGpu leaves[]; };
+layout(std430, set = 0, binding = 2) readonly buffer Materials { MaterialData materials[]; };
+#if SUN_MODE >= 2
+layout(set = 0, binding = 4) uniform sampler2DArrayShadow shadow_map;
+#endif
+#if SUN_MODE >= 3 || SKY_MODE == 2
+layout(set = 0, binding = 5) uniform sampler3D canopy;
+#endif
+layout(std430, set = 0, binding = 6) writeonly buffer DirectExitance { vec4 b_direct[]; };
+
+#include "lighting.glsl"
+
+void main() {
+    uint l = gl_GlobalInvocationID.x;
+    if (l >= push.grid_dims.w) return;
+    LeafGpu leaf = leaves[l];
+    vec3 n = leaf.normal_species.xyz;
+    vec3 p = leaf.centre_area.xyz + push.cloud_to_camera.xyz;
+    MaterialData m = materials[uint(leaf.normal_species.w)];
+    vec3 e_front = vec3(0.0), e_back = vec3(0.0);
+#if SUN_MODE >= 1
+    float cos_s = dot(n, frame.sun_direction.xyz);
+    vec3 n_sun = cos_s >= 0.0 ? n : -n;
+    vec3 e_sun = frame.sun_irradiance.rgb * abs(cos_s) * sun_visibility(p, n_sun);
+    if (cos_s >= 0.0) e_front += e_sun; else e_back += e_sun;
+#endif
+#if SKY_MODE >= 1
+    float v = sky_visibility(p);
+    e_front += v * sh9_irradiance(frame.sky_sh, n);
+    e_back += v * sh9_irradiance(frame.sky_sh, -n);
+#endif
+    vec3 rr = m.leaf_reflectance.rgb, rt = m.leaf_transmittance.rgb;
+    b_direct[2u * l] = vec4((rr * e_front + rt * e_back) / PI, 0.0);
+    b_direct[2u * l + 1u] = vec4((rr * e_back + rt * e_front) / PI, 0.0);
+}

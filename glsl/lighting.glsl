@@ -1,0 +1,82 @@
+// Direct-light visibility shared by the forward pass and the per-leaf direct pass (one
+// implementation of eq. 4-8/4-9's V·Att and of the sky visibility). The includer declares `frame`
+// and, per SUN_MODE/SKY_MODE, `shadow_map` (binding 4) and `canopy` (binding 5).
+#ifndef SYLVA_LIGHTING_GLSL
+#define SYLVA_LIGHTING_GLSL
+
+#if SUN_MODE >= 3 || SKY_MODE == 2
+vec3 canopy_uvw(vec3 p) {
+    return (p - frame.canopy_origin.xyz) * frame.canopy_inv_extent.xyz;
+}
+bool inside_canopy(vec3 uvw) {
+    return all(greaterThanEqual(uvw, vec3(0.0))) && all(lessThanEqual(uvw, vec3(1.0)));
+}
+#endif
+
+#if SUN_MODE >= 3
+// Beer–Lambert attenuation exp(−K ∫ u_L ds) along the sun ray through the canopy field (eq. 4-8).
+float sun_attenuation(vec3 p) {
+    vec3 d = frame.sun_direction.xyz;
+    float step_len = frame.canopy_inv_extent.w;
+    // Leave the leaf's own cell first: its area is in the density it would otherwise cross.
+    float t = 0.5 * step_len;
+    float optical_depth = 0.0;
+    for (int i = 0; i < 512; ++i) {
+        vec3 uvw = canopy_uvw(p + d * t);
+        if (!inside_canopy(uvw)) break;
+        optical_depth += textureLod(canopy, uvw, 0.0).r * step_len;
+        t += step_len;
+    }
+    return exp(-frame.canopy_origin.w * optical_depth);
+}
+#endif
+
+#if SUN_MODE >= 2
+// 3×3 PCF of one shadow-map layer (each tap a 2×2 hardware comparison). textureGrad with zero
+// gradients: the map has one level, and compute shaders have no implicit derivatives.
+float shadow_lit(vec3 p, vec3 n_sun, float layer) {
+    vec3 q = p + n_sun * frame.shadow_params.x;
+    vec4 c = frame.light_view_proj * vec4(q, 1.0);
+    vec3 s = c.xyz / c.w;
+    vec2 uv = s.xy * 0.5 + 0.5;
+    if (any(lessThan(uv, vec2(0.0))) || any(greaterThan(uv, vec2(1.0))) || s.z <= 0.0 || s.z >= 1.0)
+        return 1.0; // outside the map: nothing casts a shadow there
+    float texel = frame.shadow_params.w;
+    float lit = 0.0;
+    for (int y = -1; y <= 1; ++y)
+        for (int x = -1; x <= 1; ++x)
+            lit += textureGrad(shadow_map, vec4(uv + vec2(x, y) * texel, layer, s.z), vec2(0.0), vec2(0.0));
+    return lit / 9.0;
+}
+#endif
+
+#if SUN_MODE >= 1
+// V·Att of eq. 4-9 at camera-relative p, for the face whose normal n_sun points to the sun.
+float sun_visibility(vec3 p, vec3 n_sun) {
+#if SUN_MODE == 2
+    return shadow_lit(p, n_sun, frame.shadow_params.y);
+#elif SUN_MODE == 3
+    return shadow_lit(p, n_sun, frame.shadow_params.z) * sun_attenuation(p);
+#elif SUN_MODE == 4
+    // Opaque occluders are exact; where leaves block the sun, foliage transmits statistically.
+    float leaf_lit = shadow_lit(p, n_sun, frame.shadow_params.y);
+    return shadow_lit(p, n_sun, frame.shadow_params.z) * mix(sun_attenuation(p), 1.0, leaf_lit);
+#else
+    return 1.0;
+#endif
+}
+#endif
+
+#if SKY_MODE >= 1
+// The sky's V of eq. 4-11 at camera-relative p: 1 in the open, the canopy field's cosine-weighted
+// transmittance among the trees.
+float sky_visibility(vec3 p) {
+#if SKY_MODE == 2
+    vec3 uvw = canopy_uvw(p);
+    if (inside_canopy(uvw)) return textureLod(canopy, uvw, 0.0).g;
+#endif
+    return 1.0;
+}
+#endif
+
+#endif

@@ -1,0 +1,248 @@
+//! Indirect light between leaves (thesis §4.6, eq. 4-20..4-22, with the fixes of DESIGN §2).
+//!
+//! The visibility between two leaves is replaced by a radial kernel `k(d)`; each leaf gathers the
+//! radiance its neighbours send toward it through the disk form factor
+//! `F_li = k(d)·A_i·|cos θ_i||cos θ_l| / (π d² + A_i)`, per face, with `Σ_i F_li ≤ 1` enforced.
+//!
+//! This module is the CPU side of the exchange and the oracle of its shaders: the kernel and form
+//! factor ([`kernel_weight`], [`form_factor`]), the per-species kernel settings with the automatic σ
+//! ([`KernelSettings`]), the uniform neighbour grid ([`NeighbourGrid`]), the thesis's explicit
+//! neighbour lists ([`NeighbourLists`]) and a brute-force all-pairs gather ([`oracle`]). The same
+//! formulas are written once more, in `glsl/exchange.glsl`; tests check one against the other.
+
+pub mod grid;
+pub mod oracle;
+
+pub use grid::{NeighbourGrid, NeighbourLists};
+
+use crate::forest::{Forest, LeafElement};
+use crate::scene::{Indirect, Kernel, Scene, Sigma};
+use glam::{DVec3, Vec3};
+
+/// `G` of the spherical leaf-angle distribution: the mean projected leaf area per unit leaf area.
+pub const SPHERICAL_G: f64 = 0.5;
+
+/// Kernel type as the shaders encode it (`SpeciesKernel::params.z`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum KernelKind {
+    Gaussian = 0,
+    Laplacian = 1,
+}
+
+/// The kernel of one species (the receiving leaf's species picks it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpeciesKernel {
+    pub kind: KernelKind,
+    /// `σ` (m), > 0.
+    pub kernel_sigma: f64,
+    /// Neighbours count within `cutoff · σ` (m).
+    pub radius: f64,
+}
+
+/// The exchange as a scene asks for it, resolved per species. `None` when the scene has no
+/// indirect light at all (kernel `none`, σ = 0, cutoff 0, no leaves or no bounces).
+#[derive(Debug, Clone, PartialEq)]
+pub struct KernelSettings {
+    pub species: Vec<Option<SpeciesKernel>>,
+    pub bounces: u32,
+}
+
+impl KernelSettings {
+    /// Resolves `[indirect]` for `forest`; `sigma = "auto"` uses [`auto_sigma`] per species.
+    pub fn resolve(scene: &Scene, forest: &Forest) -> Option<KernelSettings> {
+        let ind: &Indirect = &scene.indirect;
+        let kind = match ind.kernel {
+            Kernel::None => return None,
+            Kernel::Gaussian => KernelKind::Gaussian,
+            Kernel::Laplacian => KernelKind::Laplacian,
+        };
+        if ind.bounces == 0 || forest.leaves.len() < 2 || !(ind.cutoff > 0.0) {
+            return None;
+        }
+        let species: Vec<Option<SpeciesKernel>> = (0..forest.species.len())
+            .map(|s| {
+                let sigma = match ind.sigma {
+                    Sigma::Fixed(v) => v,
+                    Sigma::Auto => auto_sigma(forest, s as u32)?,
+                };
+                // σ so small that no two leaves can be within reach behaves as σ = 0: nothing.
+                (sigma > 0.0 && (sigma * ind.cutoff).is_finite()).then_some(SpeciesKernel {
+                    kind,
+                    kernel_sigma: sigma,
+                    radius: sigma * ind.cutoff,
+                })
+            })
+            .collect();
+        species
+            .iter()
+            .any(Option::is_some)
+            .then_some(KernelSettings {
+                species,
+                bounces: ind.bounces,
+            })
+    }
+
+    /// The largest neighbour radius (the grid's cell size).
+    pub fn max_radius(&self) -> f64 {
+        self.species
+            .iter()
+            .flatten()
+            .map(|k| k.radius)
+            .fold(0.0, f64::max)
+    }
+}
+
+/// `k(d)`: Gaussian `exp(−d²/(2σ²))` (eq. 4-20) or Laplacian `exp(−d/σ)` (Beer–Lambert free flight).
+pub fn kernel_weight(kind: KernelKind, sigma: f64, d2: f64) -> f64 {
+    match kind {
+        KernelKind::Gaussian => (-d2 / (2.0 * sigma * sigma)).exp(),
+        KernelKind::Laplacian => (-d2.sqrt() / sigma).exp(),
+    }
+}
+
+/// Which face of a two-sided element a direction leaves or reaches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Face {
+    /// The side the normal points to.
+    Front = 0,
+    Back = 1,
+}
+
+/// One sender's contribution to a receiver: the receiving face of `l`, the emitting face of `i`
+/// and the disk form factor `F_li` without the kernel (DESIGN §2 fix 1):
+/// `A_i |cos θ_i||cos θ_l| / (π d² + A_i)`. `None` when `i` lies in the plane of `l` or of itself
+/// (coincident leaves included: they exchange nothing, and nothing divides by zero).
+pub fn form_factor(
+    receiver: DVec3,
+    receiver_normal: DVec3,
+    sender: DVec3,
+    sender_normal: DVec3,
+    sender_area: f64,
+) -> Option<(Face, Face, f64, f64)> {
+    let r = sender - receiver;
+    let d2 = r.length_squared();
+    let dl = receiver_normal.dot(r);
+    let di = -sender_normal.dot(r);
+    if dl == 0.0 || di == 0.0 || d2 == 0.0 {
+        return None;
+    }
+    let receiving = if dl > 0.0 { Face::Front } else { Face::Back };
+    let emitting = if di > 0.0 { Face::Front } else { Face::Back };
+    let f = sender_area * (dl * di).abs() / (d2 * (std::f64::consts::PI * d2 + sender_area));
+    Some((receiving, emitting, f, d2))
+}
+
+/// Radiance leaving each face of a two-sided leaf given the irradiance on each face:
+/// `B_front = (ρ_r E_front + ρ_t E_back)/π`, `B_back = (ρ_r E_back + ρ_t E_front)/π` (eq. 4-7).
+pub fn leaf_exitance(reflectance: Vec3, transmittance: Vec3, e: [Vec3; 2]) -> [Vec3; 2] {
+    let inv_pi = std::f32::consts::FRAC_1_PI;
+    [
+        (reflectance * e[0] + transmittance * e[1]) * inv_pi,
+        (reflectance * e[1] + transmittance * e[0]) * inv_pi,
+    ]
+}
+
+/// Automatic σ for one species: the mean free path `ℓ = 1/(G·u_L)` in its crowns (DESIGN §2,
+/// "Choosing σ"), with `u_L` the leaf-area density of a crown: the species' total leaf area of one
+/// tree over the volume of the crown's ellipsoid. The ellipsoid's semi-axes come from the spread of
+/// the leaf centres (a uniform solid ellipsoid of semi-axis `a` has variance `a²/5` along it), so a
+/// few stray leaves do not inflate it as a bounding box would. `None` when the species has no
+/// leaves in the forest.
+pub fn auto_sigma(forest: &Forest, species: u32) -> Option<f64> {
+    let inst = forest.instances.iter().position(|i| i.species == species)?;
+    let leaves: Vec<&LeafElement> = forest
+        .leaves
+        .iter()
+        .filter(|l| l.instance == inst as u32)
+        .collect();
+    crown_mean_free_path(&leaves)
+}
+
+/// `ℓ = 1/(G·u_L)` of one crown (see [`auto_sigma`]).
+pub fn crown_mean_free_path(leaves: &[&LeafElement]) -> Option<f64> {
+    if leaves.len() < 2 {
+        return None;
+    }
+    let n = leaves.len() as f64;
+    let mean = leaves.iter().map(|l| l.centre).sum::<DVec3>() / n;
+    let var = leaves
+        .iter()
+        .map(|l| (l.centre - mean) * (l.centre - mean))
+        .sum::<DVec3>()
+        / n;
+    let semi = (var * 5.0).max(DVec3::splat(1e-6)).powf(0.5);
+    let volume = 4.0 / 3.0 * std::f64::consts::PI * semi.x * semi.y * semi.z;
+    let area: f64 = leaves.iter().map(|l| l.area as f64).sum();
+    let density = area / volume;
+    (density > 0.0).then(|| 1.0 / (SPHERICAL_G * density))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn disk_form_factor_matches_the_thesis_far_away_and_stays_bounded_at_contact() {
+        let a = 0.01;
+        let n = DVec3::Y;
+        // Facing leaves 10 m apart: F ≈ A/(π d²) (the thesis's A cos cos / d², over π).
+        let (rf, ef, f, _) =
+            form_factor(DVec3::ZERO, n, DVec3::new(0.0, 10.0, 0.0), -n, a).unwrap();
+        assert_eq!((rf, ef), (Face::Front, Face::Front));
+        let thesis = a / (std::f64::consts::PI * 100.0);
+        assert!((f - thesis).abs() < 1e-6 * thesis);
+        // Touching (d → 0): at most the full hemisphere.
+        let (_, _, f0, _) = form_factor(DVec3::ZERO, n, DVec3::new(0.0, 1e-9, 0.0), -n, a).unwrap();
+        assert!(f0 <= 1.0 && f0 > 0.99, "{f0}");
+        // Coincident: nothing, no NaN.
+        assert!(form_factor(DVec3::ZERO, n, DVec3::ZERO, n, a).is_none());
+    }
+
+    #[test]
+    fn faces_follow_the_normals() {
+        let n = DVec3::Y;
+        // Sender below the receiver, its normal pointing up (toward the receiver): back of l, front of i.
+        let (rf, ef, _, _) =
+            form_factor(DVec3::ZERO, n, DVec3::new(0.0, -1.0, 0.0), n, 0.01).unwrap();
+        assert_eq!((rf, ef), (Face::Back, Face::Front));
+    }
+
+    #[test]
+    fn kernels_are_one_at_zero_and_decay() {
+        for k in [KernelKind::Gaussian, KernelKind::Laplacian] {
+            assert_eq!(kernel_weight(k, 1.0, 0.0), 1.0);
+            assert!(kernel_weight(k, 1.0, 4.0) < kernel_weight(k, 1.0, 1.0));
+        }
+        assert!((kernel_weight(KernelKind::Gaussian, 2.0, 4.0) - (-0.5f64).exp()).abs() < 1e-15);
+        assert!((kernel_weight(KernelKind::Laplacian, 2.0, 4.0) - (-1.0f64).exp()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn mean_free_path_of_a_uniform_ball() {
+        // Leaves filling a ball of radius 2 with density u_L: ℓ = 1/(0.5 u_L).
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        let mut leaves = Vec::new();
+        while leaves.len() < 20000 {
+            let p = DVec3::new(
+                rng.gen_range(-2.0..2.0),
+                rng.gen_range(-2.0..2.0),
+                rng.gen_range(-2.0..2.0),
+            );
+            if p.length() < 2.0 {
+                leaves.push(LeafElement {
+                    centre: p,
+                    normal: Vec3::Y,
+                    area: 0.01,
+                    species: 0,
+                    instance: 0,
+                });
+            }
+        }
+        let refs: Vec<_> = leaves.iter().collect();
+        let u_l = 200.0 / (4.0 / 3.0 * std::f64::consts::PI * 8.0);
+        let l = crown_mean_free_path(&refs).unwrap();
+        let expect = 1.0 / (0.5 * u_l);
+        assert!((l - expect).abs() < 0.03 * expect, "{l} vs {expect}");
+    }
+}

@@ -1,0 +1,108 @@
+//! Per-leaf direct light (compute): the sun and sky irradiance on both faces of every leaf, with
+//! the forward pass's visibility, turned into the exitance `B_front`, `B_back` (eq. 4-7) that the
+//! exchange gathers. Runs only when the light changes.
+
+use super::scene::{SceneInputs, SkyShading, SunShading};
+use super::shared::ExchangePush;
+use crate::gpu::util::{self, Desc, Pipeline};
+use crate::gpu::{Buffer, Gpu, GpuResult};
+use ash::vk;
+
+pub struct LeafDirectPass {
+    pipeline: Pipeline,
+}
+
+impl LeafDirectPass {
+    /// `leaves`: `LeafGpu` per leaf; `materials`: per species; `b_direct`: 2 × vec4 per leaf (out).
+    pub fn new(
+        gpu: &Gpu,
+        sun: SunShading,
+        sky: SkyShading,
+        inputs: &SceneInputs,
+        leaves: &Buffer,
+        materials: &Buffer,
+        b_direct: &Buffer,
+    ) -> GpuResult<LeafDirectPass> {
+        let ctx = &gpu.ctx;
+        let cs = vk::ShaderStageFlags::COMPUTE;
+        let mut bindings = vec![
+            (0, vk::DescriptorType::UNIFORM_BUFFER, cs),
+            (1, vk::DescriptorType::STORAGE_BUFFER, cs),
+            (2, vk::DescriptorType::STORAGE_BUFFER, cs),
+            (6, vk::DescriptorType::STORAGE_BUFFER, cs),
+        ];
+        let mut writes = vec![
+            (0, Desc::Uniform(inputs.frame)),
+            (1, Desc::Storage(leaves)),
+            (2, Desc::Storage(materials)),
+            (6, Desc::Storage(b_direct)),
+        ];
+        if matches!(
+            sun,
+            SunShading::ShadowMap | SunShading::Density | SunShading::Hybrid
+        ) {
+            let s = inputs
+                .shadow
+                .expect("shadowed variants are built with a shadow pass");
+            bindings.push((4, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, cs));
+            writes.push((
+                4,
+                Desc::Sampled(
+                    &s.map,
+                    s.sampler.raw,
+                    vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                ),
+            ));
+        }
+        if matches!(sun, SunShading::Density | SunShading::Hybrid)
+            || sky == SkyShading::CanopyVisibility
+        {
+            let (img, smp) = inputs
+                .canopy
+                .expect("canopy variants are built with a canopy field");
+            bindings.push((5, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, cs));
+            writes.push((
+                5,
+                Desc::Sampled(img, smp.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL),
+            ));
+        }
+        let layout = util::make_layout(
+            ctx,
+            &bindings,
+            std::mem::size_of::<ExchangePush>() as u32,
+            cs,
+        )?;
+        util::write_set(ctx, layout.set, &writes);
+        let variant = format!("leaf_direct.comp/sun{}_sky{}", sun as u32, sky as u32);
+        Ok(LeafDirectPass {
+            pipeline: Pipeline::compute(ctx, &variant, layout)?,
+        })
+    }
+
+    /// Records the dispatch and a barrier making `B_direct` visible to later compute and fragment
+    /// reads (the exchange, the per-fragment baseline).
+    pub fn record(&self, gpu: &Gpu, cmd: vk::CommandBuffer, push: &ExchangePush) {
+        self.pipeline.bind(cmd);
+        self.pipeline.push(cmd, vk::ShaderStageFlags::COMPUTE, push);
+        // SAFETY: recording; pipeline and set bound; the shadow map was written and transitioned
+        // to SHADER_READ_ONLY_OPTIMAL by the shadow pass earlier in this command buffer.
+        unsafe {
+            gpu.device()
+                .cmd_dispatch(cmd, push.grid_dims[3].div_ceil(64), 1, 1)
+        };
+        util::memory_barrier(
+            gpu.device(),
+            cmd,
+            (
+                vk::PipelineStageFlags2::COMPUTE_SHADER,
+                vk::AccessFlags2::SHADER_STORAGE_WRITE,
+            ),
+            (
+                vk::PipelineStageFlags2::COMPUTE_SHADER
+                    | vk::PipelineStageFlags2::FRAGMENT_SHADER
+                    | vk::PipelineStageFlags2::COPY,
+                vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::TRANSFER_READ,
+            ),
+        );
+    }
+}

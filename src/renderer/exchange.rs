@@ -1,0 +1,250 @@
+//! The leaf cloud's light exchange on the GPU: the leaf buffer, the per-species kernels, the
+//! per-leaf direct pass and either the per-leaf indirect pass over a neighbour grid or the
+//! thesis's per-fragment neighbour lists. Built only when the scene has indirect light.
+
+use super::{span, CpuSpan, RenderError};
+use crate::forest::Forest;
+use crate::gpu::util;
+use crate::gpu::{Buffer, Gpu, GpuResult};
+use crate::indirect::{KernelKind, KernelSettings, NeighbourGrid, NeighbourLists};
+use crate::passes::indirect::{ExchangeInputs, IndirectPass};
+use crate::passes::leaf_direct::LeafDirectPass;
+use crate::passes::scene::{IndirectSource, SceneInputs, SkyShading, SunShading};
+use crate::passes::shared::{ExchangePush, KernelGpu, LeafGpu};
+use crate::scene::{IndirectMode, Scene};
+use ash::vk;
+use glam::{DVec3, Vec3};
+
+/// Leaves sampled to estimate the mean neighbour count of the per-leaf mode.
+const NEIGHBOUR_SAMPLE: usize = 1024;
+
+pub struct LeafExchange {
+    /// World position the leaf centres are stored relative to (the cloud's min corner), so that
+    /// f32 keeps millimetres for a forest far from the world origin.
+    pub origin: DVec3,
+    pub count: u32,
+    pub settings: KernelSettings,
+    pub mode: IndirectMode,
+    /// Mean number of leaves within a leaf's radius (exact for per-fragment lists, sampled for
+    /// per-leaf).
+    pub neighbours_per_leaf: f64,
+    pub grid_cells: usize,
+    leaves: Buffer,
+    kernels: Buffer,
+    pub b_direct: Buffer,
+    direct: LeafDirectPass,
+    pub indirect: Option<IndirectPass>,
+    lists: Option<(Buffer, Buffer)>,
+}
+
+/// The exchange's figures for `--json` and traces.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ExchangeFigures {
+    pub mode: &'static str,
+    /// σ per species (m); null for a species without indirect light.
+    pub kernel_sigma: Vec<Option<f64>>,
+    pub bounces: u32,
+    pub neighbours_per_leaf: f64,
+    pub grid_cells: usize,
+}
+
+impl LeafExchange {
+    pub fn figures(&self) -> ExchangeFigures {
+        ExchangeFigures {
+            mode: match self.mode {
+                IndirectMode::PerLeaf => "per-leaf",
+                IndirectMode::PerFragment => "per-fragment",
+            },
+            kernel_sigma: self
+                .settings
+                .species
+                .iter()
+                .map(|k| k.map(|k| k.kernel_sigma))
+                .collect(),
+            bounces: self.settings.bounces,
+            neighbours_per_leaf: self.neighbours_per_leaf,
+            grid_cells: self.grid_cells,
+        }
+    }
+
+    /// Everything but the forward pass's bindings; `inputs` are the forward pass's (frame uniforms,
+    /// shadow map, canopy field), which the direct pass reads too.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        gpu: &Gpu,
+        scene: &Scene,
+        forest: &Forest,
+        settings: KernelSettings,
+        sun: SunShading,
+        sky: SkyShading,
+        inputs: &SceneInputs,
+        materials: &Buffer,
+        spans: &mut Vec<CpuSpan>,
+    ) -> Result<LeafExchange, RenderError> {
+        let mode = scene.indirect.mode;
+        if mode == IndirectMode::PerFragment && settings.bounces > 1 {
+            return Err(RenderError::Settings(format!(
+                "{}: `indirect.bounces` = {}: the per-fragment baseline (the thesis's scheme) does one bounce; use `indirect.mode = \"per-leaf\"` for more",
+                scene.source, settings.bounces
+            )));
+        }
+        let count = forest.leaves.len() as u32;
+        let origin = forest
+            .leaves
+            .iter()
+            .fold(DVec3::splat(f64::INFINITY), |m, l| m.min(l.centre));
+        let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        let leaf_data: Vec<LeafGpu> = forest
+            .leaves
+            .iter()
+            .map(|l| LeafGpu {
+                centre_area: (l.centre - origin).as_vec3().extend(l.area).to_array(),
+                normal_species: l.normal.extend(l.species as f32).to_array(),
+            })
+            .collect();
+        let leaves = span(spans, "upload leaf cloud", || {
+            util::device_buffer(gpu, "leaf cloud", &leaf_data, storage)
+        })?;
+        let kernels =
+            util::device_buffer(gpu, "species kernels", &kernel_data(&settings), storage)?;
+        let b_direct = Buffer::new(
+            &gpu.ctx,
+            "leaf direct exitance",
+            2 * count as u64 * 16,
+            storage | vk::BufferUsageFlags::TRANSFER_SRC,
+            gpu_allocator::MemoryLocation::GpuOnly,
+        )?;
+        let direct = LeafDirectPass::new(gpu, sun, sky, inputs, &leaves, materials, &b_direct)?;
+        let grid = span(spans, "neighbour grid", || {
+            NeighbourGrid::build(&forest.leaves, settings.max_radius())
+        });
+        let radius_of = |species: u32| settings.species[species as usize].map_or(0.0, |k| k.radius);
+        let (indirect, lists, neighbours_per_leaf) = match mode {
+            IndirectMode::PerLeaf => {
+                let rel = (grid.origin - origin).as_vec3().to_array();
+                let inputs = ExchangeInputs {
+                    leaves: &leaves,
+                    kernels: &kernels,
+                    materials,
+                    b_direct: &b_direct,
+                };
+                let pass = IndirectPass::new(gpu, &grid, rel, &inputs, count, settings.bounces)?;
+                let step = (forest.leaves.len() / NEIGHBOUR_SAMPLE).max(1);
+                let sampled: Vec<usize> = (0..forest.leaves.len()).step_by(step).collect();
+                let total: usize = sampled
+                    .iter()
+                    .map(|&l| {
+                        let me = &forest.leaves[l];
+                        let r = radius_of(me.species);
+                        let mut n = 0;
+                        grid.for_each_candidate(me.centre, |i| {
+                            n += (i as usize != l
+                                && (forest.leaves[i as usize].centre - me.centre).length_squared()
+                                    < r * r) as usize
+                        });
+                        n
+                    })
+                    .sum();
+                (Some(pass), None, total as f64 / sampled.len().max(1) as f64)
+            }
+            IndirectMode::PerFragment => {
+                let limit =
+                    (gpu.ctx.properties.limits.max_storage_buffer_range as u64 / 4).min(1 << 28);
+                let l = span(spans, "neighbour lists", || {
+                    NeighbourLists::build(&forest.leaves, &grid, |l| radius_of(l.species), limit)
+                })
+                .map_err(|e| RenderError::Settings(format!("{}: {e}", scene.source)))?;
+                let mean = l.mean_neighbours();
+                // A storage buffer may not be empty: one padding entry when no leaf has neighbours.
+                let list = if l.list.is_empty() { vec![0] } else { l.list };
+                let offsets =
+                    util::device_buffer(gpu, "neighbour list offsets", &l.offsets, storage)?;
+                let list = util::device_buffer(gpu, "neighbour lists", &list, storage)?;
+                (None, Some((offsets, list)), mean)
+            }
+        };
+        Ok(LeafExchange {
+            origin,
+            count,
+            settings,
+            mode,
+            neighbours_per_leaf,
+            grid_cells: grid.cell_count(),
+            leaves,
+            kernels,
+            b_direct,
+            direct,
+            indirect,
+            lists,
+        })
+    }
+
+    /// What the forward pass binds for the indirect term.
+    pub fn source(&self) -> IndirectSource<'_> {
+        match (&self.indirect, &self.lists) {
+            (Some(p), _) => IndirectSource::PerLeaf { e_ind: &p.e_ind },
+            (None, Some((offsets, lists))) => IndirectSource::PerFragment {
+                leaves: &self.leaves,
+                b_direct: &self.b_direct,
+                kernels: &self.kernels,
+                offsets,
+                lists,
+            },
+            (None, None) => unreachable!("an exchange has one of the two modes"),
+        }
+    }
+
+    pub fn record_direct(&self, gpu: &Gpu, cmd: vk::CommandBuffer, eye: DVec3) {
+        let push = ExchangePush {
+            grid_origin: [0.0; 4],
+            grid_dims: [0, 0, 0, self.count],
+            cloud_to_camera: (self.origin - eye).as_vec3().extend(0.0).to_array(),
+        };
+        self.direct.record(gpu, cmd, &push);
+    }
+
+    pub fn record_indirect(&self, gpu: &Gpu, cmd: vk::CommandBuffer) {
+        if let Some(p) = &self.indirect {
+            p.record(gpu, cmd, self.count);
+        }
+    }
+
+    /// Reads `B_direct` and (per-leaf mode) `E_ind` back, per leaf and face (for tests and tools).
+    pub fn read_back(&self, gpu: &Gpu) -> GpuResult<(Vec<[Vec3; 2]>, Option<Vec<[Vec3; 2]>>)> {
+        let faces = |bytes: Vec<u8>| -> Vec<[Vec3; 2]> {
+            bytemuck::cast_slice::<u8, [[f32; 4]; 2]>(&bytes)
+                .iter()
+                .map(|p| [Vec3::from_slice(&p[0][..3]), Vec3::from_slice(&p[1][..3])])
+                .collect()
+        };
+        let b = faces(util::read_device_buffer(gpu, &self.b_direct)?);
+        let e = self
+            .indirect
+            .as_ref()
+            .map(|p| util::read_device_buffer(gpu, &p.e_ind))
+            .transpose()?
+            .map(faces);
+        Ok((b, e))
+    }
+}
+
+/// `KernelGpu` per species (radius² 0 for a species without a kernel).
+fn kernel_data(settings: &KernelSettings) -> Vec<KernelGpu> {
+    settings
+        .species
+        .iter()
+        .map(|k| match k {
+            None => KernelGpu { params: [0.0; 4] },
+            Some(k) => {
+                let s = k.kernel_sigma;
+                let (kind, w) = match k.kind {
+                    KernelKind::Gaussian => (0.0, 1.0 / (2.0 * s * s)),
+                    KernelKind::Laplacian => (1.0, 1.0 / s),
+                };
+                KernelGpu {
+                    params: [s as f32, (k.radius * k.radius) as f32, kind, w as f32],
+                }
+            }
+        })
+        .collect()
+}
