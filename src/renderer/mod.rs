@@ -589,6 +589,20 @@ impl Renderer {
                 }
                 if req.float_components {
                     timed(&mut ts, "readback", &mut || {
+                        for img in scene.targets() {
+                            util::image_barrier(
+                                dev,
+                                cmd,
+                                img,
+                                (
+                                    vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT | vk::PipelineStageFlags2::COMPUTE_SHADER,
+                                    vk::AccessFlags2::COLOR_ATTACHMENT_WRITE | vk::AccessFlags2::SHADER_STORAGE_READ,
+                                ),
+                                (vk::PipelineStageFlags2::COPY, vk::AccessFlags2::TRANSFER_READ),
+                                vk::ImageLayout::GENERAL,
+                                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+                            );
+                        }
                         for (img, buf) in scene.targets().iter().zip(&self.readback) {
                             let region = [vk::BufferImageCopy {
                                 buffer_offset: 0,
@@ -603,12 +617,12 @@ impl Renderer {
                                 image_offset: vk::Offset3D::default(),
                                 image_extent: img.desc.extent,
                             }];
-                            // SAFETY: image in GENERAL after the scene pass; buffer holds w·h texels.
+                            // SAFETY: image in TRANSFER_SRC_OPTIMAL (barrier above); buffer holds w·h texels.
                             unsafe {
                                 dev.cmd_copy_image_to_buffer(
                                     cmd,
                                     img.raw,
-                                    vk::ImageLayout::GENERAL,
+                                    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
                                     buf.raw,
                                     &region,
                                 )

@@ -1,0 +1,465 @@
+//! The leaf-to-leaf exchange (issue 3): the GPU passes against the CPU oracle, closed forms, the
+//! extremes of σ, energy, convergence of bounces, per-fragment against per-leaf. Every GPU test runs
+//! with the Khronos validation layer and fails on any message.
+
+use glam::{DVec3, Vec3};
+use rand::{Rng, SeedableRng};
+use std::path::{Path, PathBuf};
+use sylva::forest::Forest;
+use sylva::gpu::{Gpu, GpuOptions};
+use sylva::indirect::{oracle, KernelSettings};
+use sylva::renderer::{Component, FrameRequest, Renderer};
+use sylva::scene::Scene;
+
+/// A leaf of a test cloud: centre, unit normal, edge of its square.
+struct TestLeaf {
+    centre: DVec3,
+    normal: DVec3,
+    size: f64,
+}
+
+/// An OBJ whose every square (two triangles, material `Leaves`, vertices of its own) is one leaf.
+fn leaf_obj(leaves: &[TestLeaf]) -> String {
+    let mut s = String::from("mtllib leaves.mtl\nusemtl Leaves\n");
+    for (k, l) in leaves.iter().enumerate() {
+        let u = l.normal.any_orthonormal_vector();
+        let v = l.normal.cross(u);
+        let h = l.size * 0.5;
+        for (a, b) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+            let p = l.centre + u * (a * h) + v * (b * h);
+            s += &format!("v {} {} {}\n", p.x, p.y, p.z);
+        }
+        let o = 4 * k + 1;
+        s += &format!("f {} {} {}\nf {} {} {}\n", o, o + 1, o + 2, o, o + 2, o + 3);
+    }
+    s
+}
+
+/// A fresh folder under the system temp dir for one test.
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sylva-indirect-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+/// Writes `leaves.obj` (+ mtl) into `dir` for each species, and a scene using them.
+fn write_species(dir: &Path, species: &[Vec<TestLeaf>]) -> String {
+    std::fs::write(dir.join("leaves.mtl"), "newmtl Leaves\nKd 0.2 0.5 0.1\n").unwrap();
+    let mut toml = String::new();
+    for (i, leaves) in species.iter().enumerate() {
+        std::fs::write(dir.join(format!("s{i}.obj")), leaf_obj(leaves)).unwrap();
+        let rho = [[0.10, 0.45, 0.08], [0.3, 0.2, 0.1]][i % 2];
+        let tau = [[0.05, 0.40, 0.04], [0.25, 0.1, 0.3]][i % 2];
+        toml += &format!(
+            "[[species]]\nname = \"s{i}\"\nobj = \"s{i}.obj\"\nleaf_material = \"Leaves\"\nscale = 1.0\n\
+             leaf_reflectance = {rho:?}\nleaf_transmittance = {tau:?}\nbark_albedo = [0.2, 0.2, 0.2]\n\
+             [[tree]]\nspecies = \"s{i}\"\nposition = [0.0, 0.0, 0.0]\n"
+        );
+    }
+    toml
+}
+
+const CAMERA: &str =
+    "[camera]\neye = [0.0, 3.0, 12.0]\ntarget = [0.0, 1.5, 0.0]\nwidth = 48\nheight = 36\n";
+
+fn gpu() -> Gpu {
+    Gpu::new(&GpuOptions {
+        validation: true,
+        ..Default::default()
+    })
+    .expect("Vulkan device with validation layer")
+}
+
+/// Asserts the validation layer said nothing, after the GPU and everything on it is gone.
+fn assert_silent(gpu: Gpu) {
+    let log = gpu.message_log();
+    drop(gpu);
+    let msgs = log.lock().unwrap();
+    assert!(msgs.is_empty(), "validation messages:\n{}", msgs.join("\n"));
+}
+
+fn scene(dir: &Path, body: &str, overrides: &[&str]) -> Scene {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    Scene::from_toml(body, &dir.join("scene.toml").display().to_string(), dir, &o)
+        .expect("valid test scene")
+}
+
+/// Renders one frame and reads the exchange back: (forest, B_direct, E_ind, indirect image).
+struct Run {
+    forest: Forest,
+    b_direct: Vec<[Vec3; 2]>,
+    e_ind: Option<Vec<[Vec3; 2]>>,
+    indirect: Vec<Vec3>,
+    settings: Option<KernelSettings>,
+}
+
+fn run(gpu: &Gpu, scene: &Scene) -> Run {
+    let forest = Forest::build(scene).expect("forest");
+    let mut r = Renderer::new(gpu, scene, &forest).expect("renderer");
+    let out = r
+        .render(
+            gpu,
+            FrameRequest {
+                ldr: None,
+                float_components: true,
+            },
+        )
+        .expect("frame");
+    let imgs = out.components.expect("components");
+    for c in [Component::Sun, Component::Sky, Component::Indirect] {
+        assert!(
+            imgs.get(c).iter().all(|p| p.is_finite()),
+            "{c:?} image has a non-finite pixel"
+        );
+    }
+    let (b_direct, e_ind) = match &r.exchange {
+        Some(x) => x.read_back(gpu).expect("read back"),
+        None => (Vec::new(), None),
+    };
+    let settings = r.exchange.as_ref().map(|x| x.settings.clone());
+    Run {
+        forest,
+        b_direct,
+        e_ind,
+        indirect: imgs.get(Component::Indirect),
+        settings,
+    }
+}
+
+fn optics(scene: &Scene) -> Vec<oracle::LeafOptics> {
+    scene
+        .species
+        .iter()
+        .map(|s| (s.leaf_reflectance, s.leaf_transmittance))
+        .collect()
+}
+
+/// Random leaves in a box of side `size` around (0, 1.5, 0), random orientations.
+fn random_cloud(n: usize, seed: u64, size: f64) -> Vec<TestLeaf> {
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            let c = DVec3::new(
+                rng.gen_range(-0.5..0.5),
+                rng.gen_range(-0.5..0.5),
+                rng.gen_range(-0.5..0.5),
+            ) * size
+                + DVec3::new(0.0, 1.5, 0.0);
+            let n = DVec3::new(
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+            )
+            .try_normalize()
+            .unwrap_or(DVec3::Y);
+            TestLeaf {
+                centre: c,
+                normal: n,
+                size: rng.gen_range(0.05..0.2),
+            }
+        })
+        .collect()
+}
+
+/// Largest |gpu − cpu| relative to the largest |cpu| value over all leaves, faces and channels.
+fn max_relative_error(gpu: &[[Vec3; 2]], cpu: &[[Vec3; 2]]) -> f64 {
+    let scale = cpu
+        .iter()
+        .flat_map(|f| f.iter())
+        .map(|v| v.max_element() as f64)
+        .fold(0.0, f64::max);
+    assert!(
+        scale > 0.0,
+        "the oracle's indirect light is zero everywhere: the test would prove nothing"
+    );
+    let worst = gpu
+        .iter()
+        .zip(cpu)
+        .flat_map(|(g, c)| (0..2).map(move |f| (g[f] - c[f]).abs().max_element() as f64))
+        .fold(0.0, f64::max);
+    worst / scale
+}
+
+#[test]
+fn gpu_exchange_matches_the_cpu_oracle() {
+    let dir = temp_dir("oracle");
+    let species = vec![random_cloud(300, 1, 3.0), random_cloud(200, 2, 2.0)];
+    let body = format!(
+        "{CAMERA}[sun]\nelevation_deg = 55.0\nazimuth_deg = 30.0\nirradiance = [3.0, 2.9, 2.7]\n\
+         [sky]\nmodel = \"uniform\"\nradiance = [0.3, 0.4, 0.6]\n{}",
+        write_species(&dir, &species)
+    );
+    let gpu = gpu();
+    for (sigma, bounces, kernel) in [
+        (0.05, 1, "gaussian"),
+        (0.3, 2, "gaussian"),
+        (1.0, 3, "laplacian"),
+        (5.0, 1, "gaussian"),
+        (20.0, 2, "laplacian"),
+    ] {
+        let sc = scene(
+            &dir,
+            &body,
+            &[
+                &format!("indirect.sigma={sigma}"),
+                &format!("indirect.bounces={bounces}"),
+                &format!("indirect.kernel={kernel}"),
+            ],
+        );
+        let r = run(&gpu, &sc);
+        let settings = r.settings.expect("the scene has an exchange");
+        let cpu = oracle::leaf_indirect(&r.forest.leaves, &optics(&sc), &settings, &r.b_direct);
+        let err = max_relative_error(r.e_ind.as_deref().expect("per-leaf E_ind"), &cpu);
+        assert!(
+            err < 1e-4,
+            "σ = {sigma}, {bounces} bounce(s), {kernel}: GPU vs oracle relative error {err:e}"
+        );
+    }
+    assert_silent(gpu);
+}
+
+#[test]
+fn two_facing_leaves_exchange_through_the_disk_form_factor() {
+    // Leaf A at y = 2 lit by a zenith sun; leaf B below it, in its shadow, facing up. B's front
+    // receives A's transmitted light: E = π (ρ_t E_sun / π) F with F = k(d) A / (π d² + A).
+    let dir = temp_dir("facing");
+    let size = 0.2;
+    let area = size * size;
+    let gpu = gpu();
+    for d in [0.05, 0.3, 1.0] {
+        let leaves = vec![
+            TestLeaf {
+                centre: DVec3::new(0.0, 2.0, 0.0),
+                normal: DVec3::Y,
+                size,
+            },
+            TestLeaf {
+                centre: DVec3::new(0.0, 2.0 - d, 0.0),
+                normal: DVec3::Y,
+                size,
+            },
+        ];
+        let body = format!(
+            "{CAMERA}[sun]\nelevation_deg = 90.0\nazimuth_deg = 0.0\nirradiance = [2.0, 2.0, 2.0]\n{}",
+            write_species(&dir, &[leaves])
+        );
+        let sigma = 0.5;
+        let sc = scene(
+            &dir,
+            &body,
+            &[&format!("indirect.sigma={sigma}"), "indirect.cutoff=10"],
+        );
+        let r = run(&gpu, &sc);
+        let e = r.e_ind.expect("per-leaf E_ind");
+        let tau = sc.species[0].leaf_transmittance;
+        let k = (-(d * d) / (2.0 * sigma * sigma)).exp();
+        let f = k * area / (std::f64::consts::PI * d * d + area);
+        let expected = tau.as_dvec3() * 2.0 * f;
+        // Leaf 1 (B) gathers on its front (its normal points at A).
+        let got = e[1][0].as_dvec3();
+        let rel = ((got - expected).abs() / expected).max_element();
+        assert!(
+            rel < 1e-4,
+            "d = {d}: E_ind {got} vs disk form factor {expected} (rel {rel:e})"
+        );
+        assert_eq!(e[1][1], Vec3::ZERO, "nothing reaches B's back face");
+        // B is shadowed and there is no sky: A receives nothing.
+        assert_eq!(
+            e[0],
+            [Vec3::ZERO; 2],
+            "B sends nothing (it is in A's shadow)"
+        );
+    }
+    assert_silent(gpu);
+}
+
+#[test]
+fn no_kernel_zero_sigma_and_a_lone_leaf_give_exactly_zero_indirect() {
+    let dir = temp_dir("zero");
+    let gpu = gpu();
+    let sun = "[sun]\nelevation_deg = 50.0\nazimuth_deg = 10.0\nirradiance = [3.0, 3.0, 3.0]\n[sky]\nmodel = \"uniform\"\nradiance = [0.5, 0.5, 0.5]\n";
+    let body = format!(
+        "{CAMERA}{sun}{}",
+        write_species(&dir, &[random_cloud(200, 5, 2.0)])
+    );
+    for set in [
+        "indirect.kernel=none",
+        "indirect.sigma=0",
+        "indirect.sigma=1e-6",
+        "indirect.bounces=0",
+    ] {
+        let r = run(&gpu, &scene(&dir, &body, &[set]));
+        assert!(
+            r.indirect.iter().all(|p| *p == Vec3::ZERO),
+            "{set}: indirect image not exactly zero"
+        );
+        if let Some(e) = &r.e_ind {
+            assert!(
+                e.iter().all(|f| f[0] == Vec3::ZERO && f[1] == Vec3::ZERO),
+                "{set}: E_ind not zero"
+            );
+        }
+    }
+    let lone_dir = temp_dir("lone");
+    let lone = vec![TestLeaf {
+        centre: DVec3::new(0.0, 1.5, 0.0),
+        normal: DVec3::Z,
+        size: 1.0,
+    }];
+    let body = format!("{CAMERA}{sun}{}", write_species(&lone_dir, &[lone]));
+    let r = run(&gpu, &scene(&lone_dir, &body, &[]));
+    assert!(
+        r.indirect.iter().all(|p| *p == Vec3::ZERO),
+        "a lone leaf receives no indirect light"
+    );
+    assert_silent(gpu);
+}
+
+#[test]
+fn huge_sigma_is_the_bounded_all_pairs_sum() {
+    let dir = temp_dir("huge");
+    let gpu = gpu();
+    let leaves = random_cloud(400, 7, 1.5);
+    let body = format!(
+        "{CAMERA}[sun]\nelevation_deg = 60.0\nazimuth_deg = 100.0\nirradiance = [3.0, 3.0, 3.0]\n{}",
+        write_species(&dir, &[leaves])
+    );
+    let sc = scene(&dir, &body, &["indirect.sigma=1e6"]);
+    let r = run(&gpu, &sc);
+    let settings = r.settings.expect("exchange");
+    let e = r.e_ind.expect("E_ind");
+    // k = 1 within float precision: the oracle with σ = 1e6 is the all-pairs sum without a kernel.
+    let cpu = oracle::leaf_indirect(&r.forest.leaves, &optics(&sc), &settings, &r.b_direct);
+    let err = max_relative_error(&e, &cpu);
+    assert!(err < 1e-4, "σ = 1e6 vs all pairs: {err:e}");
+    // The energy bound: no face receives more than π·max B (Σ F ≤ 1).
+    let b_max = r
+        .b_direct
+        .iter()
+        .flat_map(|f| f.iter())
+        .map(|v| v.max_element())
+        .fold(0.0, f32::max);
+    let sums = oracle::form_factor_sums(&r.forest.leaves, &settings);
+    assert!(
+        sums.iter().any(|s| s[0] > 1.0 || s[1] > 1.0),
+        "the bound is exercised: some Σ F exceeds 1 at σ = 1e6"
+    );
+    for (l, f) in e.iter().enumerate() {
+        for face in f {
+            assert!(
+                face.max_element() <= std::f32::consts::PI * b_max * (1.0 + 1e-5),
+                "leaf {l} receives {face} > π·max B"
+            );
+        }
+    }
+    assert_silent(gpu);
+}
+
+#[test]
+fn coincident_leaves_stay_finite() {
+    // Two trees of one species at the same place: every leaf has a coincident twin (d = 0).
+    let dir = temp_dir("coincident");
+    let gpu = gpu();
+    let mut body = format!(
+        "{CAMERA}[sun]\nelevation_deg = 45.0\nazimuth_deg = 0.0\nirradiance = [3.0, 3.0, 3.0]\n{}",
+        write_species(&dir, &[random_cloud(100, 9, 1.0)])
+    );
+    body += "[[tree]]\nspecies = \"s0\"\nposition = [0.0, 0.0, 0.0]\n";
+    let r = run(&gpu, &scene(&dir, &body, &["indirect.sigma=0.5"]));
+    let e = r.e_ind.expect("E_ind");
+    assert!(e.iter().all(|f| f[0].is_finite() && f[1].is_finite()));
+    assert_silent(gpu);
+}
+
+#[test]
+fn bounces_converge_geometrically() {
+    let dir = temp_dir("bounces");
+    let gpu = gpu();
+    let body = format!(
+        "{CAMERA}[sun]\nelevation_deg = 70.0\nazimuth_deg = 0.0\nirradiance = [3.0, 3.0, 3.0]\n{}",
+        write_species(&dir, &[random_cloud(400, 11, 1.2)])
+    );
+    let totals: Vec<f64> = (1..=5)
+        .map(|b| {
+            let r = run(
+                &gpu,
+                &scene(
+                    &dir,
+                    &body,
+                    &["indirect.sigma=2", &format!("indirect.bounces={b}")],
+                ),
+            );
+            r.e_ind
+                .expect("E_ind")
+                .iter()
+                .flat_map(|f| f.iter())
+                .map(|v| v.element_sum() as f64)
+                .sum()
+        })
+        .collect();
+    let inc: Vec<f64> = totals.windows(2).map(|w| w[1] - w[0]).collect();
+    // Each bounce re-emits at most max(ρ_r + ρ_t) = 0.85 of what it received (species 0, green),
+    // and the bound keeps Σ F ≤ 1: the increments shrink at least by that ratio.
+    for w in inc.windows(2) {
+        assert!(w[0] > 0.0, "every bounce adds light: {totals:?}");
+        let ratio = w[1] / w[0];
+        assert!(
+            ratio > 0.0 && ratio < 0.85,
+            "increment ratio {ratio} (totals {totals:?})"
+        );
+    }
+    assert_silent(gpu);
+}
+
+#[test]
+fn per_fragment_baseline_matches_per_leaf() {
+    let dir = temp_dir("perfragment");
+    let gpu = gpu();
+    let body =
+        format!(
+        "{CAMERA}[sun]\nelevation_deg = 40.0\nazimuth_deg = 135.0\nirradiance = [3.0, 2.9, 2.7]\n\
+         [sky]\nmodel = \"uniform\"\nradiance = [0.3, 0.4, 0.6]\n{}",
+        write_species(&dir, &[random_cloud(600, 13, 3.0), random_cloud(300, 14, 2.0)])
+    );
+    let a = run(&gpu, &scene(&dir, &body, &["indirect.sigma=0.4"])).indirect;
+    let b = run(
+        &gpu,
+        &scene(
+            &dir,
+            &body,
+            &["indirect.sigma=0.4", "indirect.mode=per-fragment"],
+        ),
+    )
+    .indirect;
+    let peak = a.iter().map(|p| p.max_element()).fold(0.0, f32::max);
+    assert!(peak > 0.0, "the indirect image is not black");
+    for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+        let d = (*x - *y).abs().max_element();
+        assert!(
+            d <= 1e-3 * x.max_element().max(1e-3 * peak),
+            "pixel {i}: per-leaf {x} vs per-fragment {y}"
+        );
+    }
+    assert_silent(gpu);
+}
+
+#[test]
+fn default_forest_shows_indirect_light_on_its_leaves() {
+    let gpu = gpu();
+    let sc = Scene::default_forest(&[
+        "camera.width=80".into(),
+        "camera.height=60".into(),
+        "indirect.sigma=0.25".into(),
+    ])
+    .expect("default scene");
+    let r = run(&gpu, &sc);
+    let lit = r.indirect.iter().filter(|p| p.max_element() > 0.0).count();
+    // Leaves cover a good part of the default view; most of their pixels receive some light.
+    assert!(lit > 80 * 60 / 20, "only {lit} pixels show indirect light");
+    assert!(r
+        .e_ind
+        .expect("E_ind")
+        .iter()
+        .any(|f| f[0].max_element() > 0.0 && f[1].max_element() > 0.0));
+    assert_silent(gpu);
+}
