@@ -104,6 +104,12 @@ impl SkyPass {
         })
     }
 
+    /// Replaces the sky texture (same size) after the sky changed; the GPU must be idle (the
+    /// renderer submits frames synchronously).
+    pub fn upload(&self, gpu: &Gpu, equirect: &[[f32; 4]]) -> GpuResult<()> {
+        util::upload_image(gpu, &self.texture, bytemuck::cast_slice(equirect))
+    }
+
     /// Records the full-screen triangle inside the scene pass's rendering scope.
     pub fn record(&self, gpu: &Gpu, cmd: vk::CommandBuffer) {
         self.pipeline.bind(cmd);

@@ -130,6 +130,8 @@ pub struct Renderer {
     pub sun_shading: SunShading,
     pub sky_shading: SkyShading,
     pub exchange: Option<LeafExchange>,
+    /// World position of the canopy field's min corner, when there is one.
+    canopy_origin: Option<DVec3>,
     /// The light changed since the shadow map and the per-leaf passes last ran.
     lighting_dirty: bool,
 }
@@ -423,10 +425,48 @@ impl Renderer {
             sun_shading,
             sky_shading,
             exchange,
+            canopy_origin,
             lighting_dirty: true,
         };
         r.set_camera(scene, forest, canopy_origin)?;
         Ok(r)
+    }
+
+    /// Moves the camera to `scene.camera` (same size). The light-dependent results (shadow map,
+    /// per-leaf direct and indirect light) are view-independent and are re-used as they are.
+    pub fn set_view(&mut self, scene: &Scene, forest: &Forest) -> GpuResult<()> {
+        self.set_camera(scene, forest, self.canopy_origin)
+    }
+
+    /// Changes the sun to `scene.sun` (and re-derives a Preetham sky, which follows the sun): the
+    /// next frame re-runs the shadow map and the per-leaf passes. The renderer keeps the frame graph
+    /// it was built with: a scene built without a sun cannot gain one here (build a new renderer).
+    pub fn set_light(&mut self, gpu: &Gpu, scene: &Scene, forest: &Forest) -> Result<(), RenderError> {
+        match (&scene.sun, self.sun_shading) {
+            (Some(_), SunShading::None) => {
+                return Err(RenderError::Settings(format!(
+                    "{}: `sun`: this renderer was built without sunlight; build a new one",
+                    scene.source
+                )))
+            }
+            (Some(s), _) => {
+                // Below the horizon the sun keeps its passes but brings no light.
+                let e = if s.is_up() { s.irradiance } else { Vec3::ZERO };
+                self.uniforms.sun_direction = s.direction().as_vec3().extend(0.0).to_array();
+                self.uniforms.sun_irradiance = e.extend(0.0).to_array();
+            }
+            (None, _) => self.uniforms.sun_irradiance = [0.0; 4],
+        }
+        if let (Some(sky_desc), Some(sky_pass)) = (&scene.sky, &self.sky) {
+            if matches!(sky_desc.model, crate::scene::SkyModel::Preetham { .. }) {
+                let radiance = SkyRadiance::from_scene(sky_desc, scene.sun.as_ref())?;
+                self.uniforms.sky_sh = SkySh::from_sh9(&radiance.project_sh9()).coeffs;
+                let (w, h) = bake_size(&radiance);
+                sky_pass.upload(gpu, &radiance.bake_equirect(w, h))?;
+            }
+        }
+        self.lighting_dirty = true;
+        Ok(self.set_camera(scene, forest, self.canopy_origin)?)
     }
 
     /// Camera-relative matrices for the scene's camera (and the sun's view of the trees).
