@@ -1,6 +1,6 @@
 #version 460
 // Indirect light per leaf (eq. 4-22, DESIGN §2): each leaf gathers, over the 27 grid cells around
-// it, the exitance its neighbours send toward each of its faces, through the kernel and the disk
+// it (the cells within its radius), the exitance its neighbours send toward each of its faces, through the kernel and the disk
 // form factor, bounded per face. One dispatch per bounce (Jacobi): with NEXT_BOUNCE the pass also
 // writes the exitance for the next bounce, B_next = B_direct + f·E_ind.
 #include "shared.glsl"
@@ -29,28 +29,37 @@ void main() {
     vec3 c = me.centre_area.xyz, n = me.normal_species.xyz;
     uint species = uint(me.normal_species.w);
     vec4 k = kernels[species].params;
-    Gather g = gather_begin();
+    Gather g_sum = gather_begin();
     if (k.y > 0.0) {
+        // Cells are half the largest radius: visit the cells within this leaf's radius only
+        // (box-to-point distance), about 3× fewer candidates than the 27 cells of radius size.
         ivec3 dims = ivec3(push.grid_dims.xyz);
-        ivec3 cell = clamp(ivec3(floor((c - push.grid_origin.xyz) / push.grid_origin.w)), ivec3(0), dims - 1);
-        ivec3 lo = max(cell - 1, ivec3(0)), hi = min(cell + 1, dims - 1);
+        float cell_size = push.grid_origin.w;
+        vec3 g = (c - push.grid_origin.xyz) / cell_size;
+        ivec3 cell = clamp(ivec3(floor(g)), ivec3(0), dims - 1);
+        float radius = sqrt(k.y);
+        int reach = int(ceil(radius / cell_size));
+        ivec3 lo = max(cell - reach, ivec3(0)), hi = min(cell + reach, dims - 1);
         for (int z = lo.z; z <= hi.z; ++z)
             for (int y = lo.y; y <= hi.y; ++y)
                 for (int x = lo.x; x <= hi.x; ++x) {
+                    vec3 box_lo = vec3(x, y, z), box_hi = box_lo + 1.0;
+                    vec3 gap = max(max(box_lo - g, g - box_hi), vec3(0.0)) * cell_size;
+                    if (dot(gap, gap) >= k.y) continue;
                     uint cid = uint(x + dims.x * (y + dims.y * z));
                     for (uint j = cell_start[cid]; j < cell_start[cid + 1u]; ++j) {
                         uint i = sorted_leaves[j];
-                        if (i != l) gather_add(g, c, n, k, i);
+                        if (i != l) gather_add(g_sum, c, n, k, i);
                     }
                 }
-        gather_end(g);
+        gather_end(g_sum);
     }
-    e_ind[2u * l] = vec4(g.e_front, 0.0);
-    e_ind[2u * l + 1u] = vec4(g.e_back, 0.0);
+    e_ind[2u * l] = vec4(g_sum.e_front, 0.0);
+    e_ind[2u * l + 1u] = vec4(g_sum.e_back, 0.0);
 #if NEXT_BOUNCE
     MaterialData m = materials[species];
     vec3 rr = m.leaf_reflectance.rgb, rt = m.leaf_transmittance.rgb;
-    b_out[2u * l] = b_direct[2u * l] + vec4((rr * g.e_front + rt * g.e_back) / PI, 0.0);
-    b_out[2u * l + 1u] = b_direct[2u * l + 1u] + vec4((rr * g.e_back + rt * g.e_front) / PI, 0.0);
+    b_out[2u * l] = b_direct[2u * l] + vec4((rr * g_sum.e_front + rt * g_sum.e_back) / PI, 0.0);
+    b_out[2u * l + 1u] = b_direct[2u * l + 1u] + vec4((rr * g_sum.e_back + rt * g_sum.e_front) / PI, 0.0);
 #endif
 }

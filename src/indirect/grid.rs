@@ -4,14 +4,14 @@ use crate::forest::LeafElement;
 use glam::DVec3;
 use rayon::prelude::*;
 
-/// At most this many grid cells (4 MiB of cell starts): past it the cells grow beyond the cutoff
-/// radius, which keeps the 27-cell neighbourhood a superset of the cutoff sphere.
+/// At most this many grid cells (4 MiB of cell starts): past it the cells grow (fewer, larger
+/// cells; a gather then visits fewer of them).
 const MAX_CELLS: u64 = 1 << 20;
 
-/// A uniform grid over the leaf cloud with cells at least as large as the largest neighbour radius,
-/// leaves sorted by cell with a counting sort (O(N)): the leaves of cell `c` are
-/// `sorted[cell_start[c] .. cell_start[c + 1]]`. Every leaf within the radius of a leaf lies in
-/// the 3×3×3 cells around it.
+/// A uniform grid over the leaf cloud with cells half the largest neighbour radius, leaves sorted
+/// by cell with a counting sort (O(N)): the leaves of cell `c` are
+/// `sorted[cell_start[c] .. cell_start[c + 1]]`. A gather visits the cells within its radius
+/// (about 5×5×5 cells, culled to the sphere: ~3× fewer candidates than 27 cells of radius size).
 #[derive(Debug, Clone)]
 pub struct NeighbourGrid {
     /// World position of the grid's min corner.
@@ -25,7 +25,7 @@ pub struct NeighbourGrid {
 }
 
 impl NeighbourGrid {
-    /// Builds the grid over `leaves` for neighbour radius `radius` (> 0).
+    /// Builds the grid over `leaves` for the largest neighbour radius `radius` (> 0).
     pub fn build(leaves: &[LeafElement], radius: f64) -> NeighbourGrid {
         let (lo, hi) = leaves.iter().fold(
             (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
@@ -37,7 +37,7 @@ impl NeighbourGrid {
             (lo, hi)
         };
         let extent = (hi - lo).max(DVec3::splat(1e-6));
-        let mut cell = radius.max(1e-6);
+        let mut cell = (0.5 * radius).max(1e-6);
         let dims_for = |cell: f64| (extent / cell).floor().as_uvec3() + glam::UVec3::ONE;
         while {
             let d = dims_for(cell);
@@ -83,22 +83,24 @@ impl NeighbourGrid {
         self.cell_start.len() - 1
     }
 
-    /// Calls `f(i)` for every leaf in the 27 cells around `p`.
-    pub fn for_each_candidate(&self, p: DVec3, mut f: impl FnMut(u32)) {
-        let c = ((p - self.origin) / self.cell).floor();
-        let d = glam::IVec3::new(
-            self.dims[0] as i32,
-            self.dims[1] as i32,
-            self.dims[2] as i32,
-        );
-        let c = c.as_ivec3().clamp(glam::IVec3::ZERO, d - 1);
-        for z in (c.z - 1).max(0)..=(c.z + 1).min(d.z - 1) {
-            for y in (c.y - 1).max(0)..=(c.y + 1).min(d.y - 1) {
-                for x in (c.x - 1).max(0)..=(c.x + 1).min(d.x - 1) {
+    /// Calls `f(i)` for every leaf in the cells that the sphere of `radius` around `p` touches
+    /// (the same cells `glsl/indirect.comp` visits).
+    pub fn for_each_candidate(&self, p: DVec3, radius: f64, mut f: impl FnMut(u32)) {
+        let g = (p - self.origin) / self.cell;
+        let d = glam::IVec3::new(self.dims[0] as i32, self.dims[1] as i32, self.dims[2] as i32);
+        let c = g.floor().as_ivec3().clamp(glam::IVec3::ZERO, d - 1);
+        let reach = (radius / self.cell).ceil().min(i32::MAX as f64 / 4.0) as i32;
+        let (lo, hi) = ((c - reach).max(glam::IVec3::ZERO), (c + reach).min(d - 1));
+        for z in lo.z..=hi.z {
+            for y in lo.y..=hi.y {
+                for x in lo.x..=hi.x {
+                    let b = DVec3::new(x as f64, y as f64, z as f64);
+                    let gap = (b - g).max(g - (b + 1.0)).max(DVec3::ZERO) * self.cell;
+                    if gap.length_squared() >= radius * radius {
+                        continue;
+                    }
                     let k = (x + d.x * (y + d.y * z)) as usize;
-                    for &i in
-                        &self.sorted[self.cell_start[k] as usize..self.cell_start[k + 1] as usize]
-                    {
+                    for &i in &self.sorted[self.cell_start[k] as usize..self.cell_start[k + 1] as usize] {
                         f(i);
                     }
                 }
@@ -141,7 +143,7 @@ impl NeighbourLists {
             let r = radius(me);
             let mut v = Vec::new();
             if r > 0.0 {
-                grid.for_each_candidate(me.centre, |i| {
+                grid.for_each_candidate(me.centre, r, |i| {
                     if i as usize != l
                         && (leaves[i as usize].centre - me.centre).length_squared() < r * r
                     {

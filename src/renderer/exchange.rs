@@ -137,7 +137,7 @@ impl LeafExchange {
                         let me = &forest.leaves[l];
                         let r = radius_of(me.species);
                         let mut n = 0;
-                        grid.for_each_candidate(me.centre, |i| {
+                        grid.for_each_candidate(me.centre, r, |i| {
                             n += (i as usize != l
                                 && (forest.leaves[i as usize].centre - me.centre).length_squared()
                                     < r * r) as usize
