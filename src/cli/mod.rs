@@ -1,5 +1,6 @@
 //! The `sylva` command line (DESIGN §5). Errors reach the user as one message; never a panic.
 
+mod bench;
 mod output;
 
 use crate::gpu::Gpu;
@@ -24,6 +25,8 @@ pub struct Cli {
 pub enum Command {
     /// Render a scene (the embedded default forest when none is given) to PNG or EXR.
     Render(RenderArgs),
+    /// Render frames with the camera and/or the light moving; per-pass GPU times and frame times.
+    Bench(bench::BenchArgs),
 }
 
 /// Options every command that reads a scene shares.
@@ -66,6 +69,7 @@ pub struct RenderArgs {
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Render(a) => render(a),
+        Command::Bench(a) => bench::run(a),
     }
 }
 

@@ -87,7 +87,11 @@ impl NeighbourGrid {
     /// (the same cells `glsl/indirect.comp` visits).
     pub fn for_each_candidate(&self, p: DVec3, radius: f64, mut f: impl FnMut(u32)) {
         let g = (p - self.origin) / self.cell;
-        let d = glam::IVec3::new(self.dims[0] as i32, self.dims[1] as i32, self.dims[2] as i32);
+        let d = glam::IVec3::new(
+            self.dims[0] as i32,
+            self.dims[1] as i32,
+            self.dims[2] as i32,
+        );
         let c = g.floor().as_ivec3().clamp(glam::IVec3::ZERO, d - 1);
         let reach = (radius / self.cell).ceil().min(i32::MAX as f64 / 4.0) as i32;
         let (lo, hi) = ((c - reach).max(glam::IVec3::ZERO), (c + reach).min(d - 1));
@@ -100,7 +104,9 @@ impl NeighbourGrid {
                         continue;
                     }
                     let k = (x + d.x * (y + d.y * z)) as usize;
-                    for &i in &self.sorted[self.cell_start[k] as usize..self.cell_start[k + 1] as usize] {
+                    for &i in
+                        &self.sorted[self.cell_start[k] as usize..self.cell_start[k + 1] as usize]
+                    {
                         f(i);
                     }
                 }

@@ -192,7 +192,10 @@ mod tests {
         let thesis = a / (std::f64::consts::PI * 100.0);
         // They differ by the relative amount A/(π d² + A) (3e-5 here), vanishing as d² ≫ A.
         let rel = (thesis - f) / thesis;
-        assert!((rel - a / (std::f64::consts::PI * 100.0 + a)).abs() < 1e-12 && rel < 1e-4, "{rel}");
+        assert!(
+            (rel - a / (std::f64::consts::PI * 100.0 + a)).abs() < 1e-12 && rel < 1e-4,
+            "{rel}"
+        );
         // Touching (d → 0): at most the full hemisphere.
         let (_, _, f0, _) = form_factor(DVec3::ZERO, n, DVec3::new(0.0, 1e-9, 0.0), -n, a).unwrap();
         assert!(f0 <= 1.0 && f0 > 0.99, "{f0}");

@@ -441,7 +441,12 @@ impl Renderer {
     /// Changes the sun to `scene.sun` (and re-derives a Preetham sky, which follows the sun): the
     /// next frame re-runs the shadow map and the per-leaf passes. The renderer keeps the frame graph
     /// it was built with: a scene built without a sun cannot gain one here (build a new renderer).
-    pub fn set_light(&mut self, gpu: &Gpu, scene: &Scene, forest: &Forest) -> Result<(), RenderError> {
+    pub fn set_light(
+        &mut self,
+        gpu: &Gpu,
+        scene: &Scene,
+        forest: &Forest,
+    ) -> Result<(), RenderError> {
         match (&scene.sun, self.sun_shading) {
             (Some(_), SunShading::None) => {
                 return Err(RenderError::Settings(format!(
@@ -635,10 +640,15 @@ impl Renderer {
                                 cmd,
                                 img,
                                 (
-                                    vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT | vk::PipelineStageFlags2::COMPUTE_SHADER,
-                                    vk::AccessFlags2::COLOR_ATTACHMENT_WRITE | vk::AccessFlags2::SHADER_STORAGE_READ,
+                                    vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT
+                                        | vk::PipelineStageFlags2::COMPUTE_SHADER,
+                                    vk::AccessFlags2::COLOR_ATTACHMENT_WRITE
+                                        | vk::AccessFlags2::SHADER_STORAGE_READ,
                                 ),
-                                (vk::PipelineStageFlags2::COPY, vk::AccessFlags2::TRANSFER_READ),
+                                (
+                                    vk::PipelineStageFlags2::COPY,
+                                    vk::AccessFlags2::TRANSFER_READ,
+                                ),
                                 vk::ImageLayout::GENERAL,
                                 vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
                             );

@@ -1,0 +1,260 @@
+//! `sylva bench`: renders frames while the camera and/or the light move and reports per-pass GPU
+//! times (median, p5, p95) and frame times; with `--trees` / `--sigma` lists, sweeps forest size and
+//! kernel radius (thesis Figure 5-1) and writes a table and an SVG plot.
+
+use crate::forest::Forest;
+use crate::gpu::Gpu;
+use crate::renderer::{Component, FrameRequest, Renderer};
+use crate::scene::Scene;
+use anyhow::{Context as _, Result};
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+/// What moves between frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Motion {
+    /// The camera orbits the target; the light stays (frames re-use the cached light).
+    Camera,
+    /// The sun's azimuth turns; the camera stays (every frame re-lights).
+    Light,
+    /// Both (every frame re-lights).
+    Both,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct BenchArgs {
+    #[command(flatten)]
+    pub scene: super::SceneArgs,
+    /// Frames measured per point.
+    #[arg(long, default_value_t = 10)]
+    pub frames: usize,
+    /// Frames rendered first and not measured.
+    #[arg(long, default_value_t = 1)]
+    pub warmup: usize,
+    /// What moves between frames.
+    #[arg(long, value_enum, default_value_t = Motion::Both)]
+    pub motion: Motion,
+    /// Tree counts to sweep (`forest.count`), e.g. `1,2,4,8`.
+    #[arg(long, value_delimiter = ',')]
+    pub trees: Vec<u32>,
+    /// Kernel radii to sweep (`indirect.sigma`), e.g. `0.25,0.5,1`.
+    #[arg(long, value_delimiter = ',')]
+    pub sigma: Vec<f64>,
+    /// Indirect modes to compare side by side (`indirect.mode`), e.g. `per-leaf,per-fragment`.
+    #[arg(long, value_delimiter = ',')]
+    pub mode: Vec<String>,
+    /// Folder for the sweep's table (Markdown, CSV) and plot (SVG).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print one JSON object with every figure.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Median, 5th and 95th percentiles (nearest rank) of `v`.
+pub fn percentiles(v: &[f64]) -> (f64, f64, f64) {
+    if v.is_empty() {
+        return (0.0, 0.0, 0.0);
+    }
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let at = |q: f64| s[((q * (s.len() - 1) as f64).round() as usize).min(s.len() - 1)];
+    (at(0.5), at(0.05), at(0.95))
+}
+
+/// One measured point.
+struct Point {
+    mode: String,
+    trees: usize,
+    leaves: usize,
+    sigma: Option<f64>,
+    neighbours: Option<f64>,
+    frame_ms: (f64, f64, f64),
+    passes: BTreeMap<String, (f64, f64, f64)>,
+}
+
+fn measure(gpu: &Gpu, scene: &Scene, a: &BenchArgs) -> Result<Point> {
+    let forest = Forest::build(scene)?;
+    let mut r = Renderer::new(gpu, scene, &forest)?;
+    let req = FrameRequest {
+        ldr: Some(Component::Total),
+        float_components: false,
+    };
+    let mut sc = scene.clone();
+    let orbit = sc.camera.eye - sc.camera.target;
+    let (mut frame_ms, mut passes) = (Vec::new(), BTreeMap::<String, Vec<f64>>::new());
+    for f in 0..a.warmup + a.frames {
+        if f > 0 {
+            let t = f as f64;
+            if matches!(a.motion, Motion::Camera | Motion::Both) {
+                let rot = glam::DQuat::from_rotation_y(0.05 * t);
+                sc.camera.eye = sc.camera.target + rot * orbit;
+                r.set_view(&sc, &forest)?;
+            }
+            if matches!(a.motion, Motion::Light | Motion::Both) {
+                if let Some(sun) = sc.sun.as_mut() {
+                    sun.azimuth_deg = scene.sun.as_ref().map_or(0.0, |s| s.azimuth_deg) + 3.0 * t;
+                }
+                r.set_light(gpu, &sc, &forest)?;
+            }
+        }
+        let out = r.render(gpu, req)?;
+        if f >= a.warmup {
+            frame_ms.push(out.frame_ms);
+            for p in &out.gpu_passes {
+                passes.entry(p.name.clone()).or_default().push(p.ms);
+            }
+        }
+    }
+    let x = r.exchange.as_ref().map(|x| x.figures());
+    Ok(Point {
+        mode: x.as_ref().map_or("none".into(), |x| x.mode.to_string()),
+        trees: forest.instances.len(),
+        leaves: forest.leaves.len(),
+        sigma: x
+            .as_ref()
+            .and_then(|x| x.kernel_sigma.iter().flatten().next().copied()),
+        neighbours: x.map(|x| x.neighbours_per_leaf),
+        frame_ms: percentiles(&frame_ms),
+        passes: passes
+            .into_iter()
+            .map(|(k, v)| (k, percentiles(&v)))
+            .collect(),
+    })
+}
+
+pub fn run(a: BenchArgs) -> Result<()> {
+    let base = a.scene.load()?;
+    let gpu = Gpu::headless().context("starting Vulkan")?;
+    let trees: Vec<Option<u32>> = if a.trees.is_empty() {
+        vec![None]
+    } else {
+        a.trees.iter().copied().map(Some).collect()
+    };
+    let sigmas: Vec<Option<f64>> = if a.sigma.is_empty() {
+        vec![None]
+    } else {
+        a.sigma.iter().copied().map(Some).collect()
+    };
+    let modes: Vec<Option<&str>> = if a.mode.is_empty() {
+        vec![None]
+    } else {
+        a.mode.iter().map(|m| Some(m.as_str())).collect()
+    };
+    let mut points = Vec::new();
+    for s in &sigmas {
+        for t in &trees {
+            let first = points.len();
+            for m in &modes {
+                let mut set = a.scene.set.clone();
+                if let Some(m) = m {
+                    set.push(format!("indirect.mode={m}"));
+                }
+                if let Some(t) = t {
+                    set.push(format!("forest.count={t}"));
+                }
+                if let Some(s) = s {
+                    set.push(format!("indirect.sigma={s}"));
+                }
+                let scene = match &a.scene.scene {
+                    Some(p) => Scene::load(p, &set)?,
+                    None => Scene::default_forest(&set)?,
+                };
+                let p = measure(&gpu, &scene, &a)?;
+                if !a.json {
+                    print_point(&p);
+                }
+                points.push(p);
+            }
+            if !a.json && points.len() - first > 1 {
+                let base = points[first].frame_ms.0;
+                for p in &points[first + 1..] {
+                    println!(
+                        "  frame-time ratio {} / {}: {:.2}×",
+                        p.mode,
+                        points[first].mode,
+                        p.frame_ms.0 / base
+                    );
+                }
+            }
+        }
+    }
+    let doc = json!({
+        "command": "bench",
+        "scene": base.source,
+        "device": gpu.device_name(),
+        "motion": format!("{:?}", a.motion).to_lowercase(),
+        "frames": a.frames,
+        "warmup": a.warmup,
+        "image": { "width": base.camera.width, "height": base.camera.height },
+        "points": points.iter().map(point_json).collect::<Vec<Value>>(),
+    });
+    if let Some(dir) = &a.out {
+        write_sweep(dir, &points, &doc)?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    }
+    Ok(())
+}
+
+fn point_json(p: &Point) -> Value {
+    let trio = |(m, lo, hi): (f64, f64, f64)| json!({"median": m, "p5": lo, "p95": hi});
+    json!({
+        "mode": p.mode,
+        "trees": p.trees,
+        "leaves": p.leaves,
+        "sigma": p.sigma,
+        "neighbours_per_leaf": p.neighbours,
+        "frame_ms": trio(p.frame_ms),
+        "gpu_ms": p.passes.iter().map(|(k, v)| (k.clone(), trio(*v))).collect::<serde_json::Map<_, _>>(),
+        "leaves_per_second_indirect": p.passes.get("indirect").map(|v| p.leaves as f64 / (v.0 * 1e-3)),
+    })
+}
+
+fn print_point(p: &Point) {
+    println!(
+        "{}: {} trees, {} leaves, σ {}, {} neighbours/leaf: frame {:.2} ms (p5 {:.2}, p95 {:.2})",
+        p.mode,
+        p.trees,
+        p.leaves,
+        p.sigma.map_or("-".into(), |s| format!("{s}")),
+        p.neighbours.map_or("-".into(), |n| format!("{n:.0}")),
+        p.frame_ms.0,
+        p.frame_ms.1,
+        p.frame_ms.2
+    );
+    for (name, (m, lo, hi)) in &p.passes {
+        println!("  {name:<12} {m:>10.3} ms  (p5 {lo:.3}, p95 {hi:.3})");
+    }
+}
+
+fn write_sweep(dir: &std::path::Path, points: &[Point], doc: &Value) -> Result<()> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("{}: cannot create the folder", dir.display()))?;
+    let mut md = String::from("| mode | trees | leaves | σ | neighbours/leaf | frame ms (median) | p5 | p95 |\n|---|---|---|---|---|---|---|---|\n");
+    let mut csv = String::from(
+        "mode,trees,leaves,sigma,neighbours_per_leaf,frame_ms_median,frame_ms_p5,frame_ms_p95\n",
+    );
+    for p in points {
+        let s = p.sigma.map_or(String::new(), |s| s.to_string());
+        let n = p.neighbours.map_or(String::new(), |n| format!("{n:.0}"));
+        md += &format!(
+            "| {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} |\n",
+            p.mode, p.trees, p.leaves, s, n, p.frame_ms.0, p.frame_ms.1, p.frame_ms.2
+        );
+        csv += &format!(
+            "{},{},{},{},{},{:.4},{:.4},{:.4}\n",
+            p.mode, p.trees, p.leaves, s, n, p.frame_ms.0, p.frame_ms.1, p.frame_ms.2
+        );
+    }
+    let w = |name: &str, text: &str| {
+        std::fs::write(dir.join(name), text)
+            .with_context(|| format!("{}: cannot write", dir.join(name).display()))
+    };
+    w("bench.md", &md)?;
+    w("bench.csv", &csv)?;
+    w("bench.json", &serde_json::to_string_pretty(doc)?)?;
+    Ok(())
+}

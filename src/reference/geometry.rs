@@ -1,0 +1,331 @@
+//! The path tracer's view of the scene: every triangle that `render` draws, flattened to world
+//! space (camera-relative, in `f32`), in a CWBVH (crate `obvhs`), with the ray queries the
+//! integrator needs — closest hit and any hit, both alpha-tested.
+//!
+//! Positions are made relative to the camera's eye in `f64` before they are rounded to `f32`, as
+//! the rasteriser does: a forest far from the origin keeps millimetre precision where it is seen.
+
+use crate::forest::{Forest, LeafTexture};
+use crate::scene::Scene;
+use glam::{DVec3, Vec2, Vec3, Vec3A};
+use obvhs::{
+    cwbvh::{builder::build_cwbvh, CwBvh},
+    ray::{Ray, RayHit},
+    triangle::Triangle,
+    BvhBuildParams,
+};
+use std::time::Duration;
+
+/// What a surface does with light: two-sided, Lambertian reflection `reflect` to the side the
+/// light came from and Lambertian transmission `transmit` to the other side (`transmit = 0` for
+/// bark and ground).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Material {
+    pub reflect: Vec3,
+    pub transmit: Vec3,
+}
+
+/// Kind of surface a triangle belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SurfaceKind {
+    Leaf,
+    Bark,
+    Ground,
+}
+
+/// The triangle as the intersector reads it: `v0` and the two edges.
+#[derive(Debug, Clone, Copy)]
+struct Tri {
+    v0: Vec3A,
+    e1: Vec3A,
+    e2: Vec3A,
+}
+
+/// Shading data of one triangle (read only for the hit one, and for alpha tests).
+#[derive(Debug, Clone, Copy)]
+struct TriInfo {
+    /// Vertex normals (world space, unit): the leaf's flat normal for leaves, the mesh's smooth
+    /// normals for bark, +Y for the ground.
+    normals: [Vec3; 3],
+    /// Leaf-texture coordinates (alpha-tested leaves only).
+    uvs: [Vec2; 3],
+    material: u32,
+    kind: SurfaceKind,
+    alpha_tested: bool,
+}
+
+/// A ray–surface intersection, with what shading needs.
+#[derive(Debug, Clone, Copy)]
+pub struct Hit {
+    pub t: f32,
+    /// Index of the triangle (in BVH order), to skip it when leaving the surface.
+    pub prim: u32,
+    /// Camera-relative position.
+    pub position: Vec3,
+    /// Unit geometric normal (from the winding).
+    pub geometric_normal: Vec3,
+    /// Unit interpolated vertex normal, turned to the geometric normal's hemisphere.
+    pub shading_normal: Vec3,
+    pub material: u32,
+    pub kind: SurfaceKind,
+}
+
+/// Flattened, camera-relative scene geometry with its BVH.
+pub struct SceneGeometry {
+    bvh: CwBvh,
+    tris: Vec<Tri>,
+    info: Vec<TriInfo>,
+    pub materials: Vec<Material>,
+    texture: LeafTexture,
+    /// World position of the camera-relative origin (the eye).
+    pub origin: DVec3,
+    /// Seconds the flattening and the BVH build took.
+    pub build_seconds: f64,
+}
+
+/// No triangle: passed as `skip` when nothing is to be skipped.
+pub const NO_PRIM: u32 = u32::MAX;
+
+impl SceneGeometry {
+    /// Flattens every instance of every species (leaves and bark) and the ground square into
+    /// camera-relative triangles and builds the BVH.
+    pub fn build(scene: &Scene, forest: &Forest) -> SceneGeometry {
+        let start = std::time::Instant::now();
+        let origin = scene.camera.eye;
+        let mut materials = Vec::new();
+        // Per species: leaf material then bark material.
+        for (i, geo) in forest.species.iter().enumerate() {
+            let sp = scene.species.get(i);
+            let _ = geo;
+            materials.push(Material {
+                reflect: sp.map_or(Vec3::ZERO, |s| s.leaf_reflectance),
+                transmit: sp.map_or(Vec3::ZERO, |s| s.leaf_transmittance),
+            });
+            materials.push(Material {
+                reflect: sp.map_or(Vec3::ZERO, |s| s.bark_albedo),
+                transmit: Vec3::ZERO,
+            });
+        }
+        let mut positions: Vec<[Vec3; 3]> = Vec::with_capacity(forest.triangle_count());
+        let mut info: Vec<TriInfo> = Vec::with_capacity(forest.triangle_count());
+        for inst in &forest.instances {
+            let geo = &forest.species[inst.species as usize];
+            let m3 = inst.transform.matrix3;
+            let world: Vec<Vec3> = geo
+                .vertices
+                .iter()
+                .map(|v| {
+                    (inst
+                        .transform
+                        .transform_point3(Vec3::from(v.position).as_dvec3())
+                        - origin)
+                        .as_vec3()
+                })
+                .collect();
+            let normals: Vec<Vec3> = geo
+                .vertices
+                .iter()
+                .map(|v| {
+                    m3.mul_vec3(Vec3::from(v.normal).as_dvec3())
+                        .normalize_or(DVec3::Y)
+                        .as_vec3()
+                })
+                .collect();
+            for (indices, leaf) in [(&geo.leaf_indices, true), (&geo.bark_indices, false)] {
+                for t in indices.chunks_exact(3) {
+                    let idx = [t[0] as usize, t[1] as usize, t[2] as usize];
+                    if idx.iter().any(|&i| i >= world.len()) {
+                        continue;
+                    }
+                    positions.push(idx.map(|i| world[i]));
+                    info.push(TriInfo {
+                        normals: idx.map(|i| normals[i]),
+                        uvs: idx.map(|i| Vec2::from(geo.vertices[i].uv)),
+                        material: 2 * inst.species + if leaf { 0 } else { 1 },
+                        kind: if leaf {
+                            SurfaceKind::Leaf
+                        } else {
+                            SurfaceKind::Bark
+                        },
+                        alpha_tested: leaf && geo.alpha_tested,
+                    });
+                }
+            }
+        }
+        if let Some(g) = &forest.ground {
+            let h = g.size * 0.5;
+            let material = materials.len() as u32;
+            materials.push(Material {
+                reflect: g.albedo,
+                transmit: Vec3::ZERO,
+            });
+            let c = [(-h, -h), (h, -h), (h, h), (-h, h)]
+                .map(|(x, z)| (DVec3::new(x, 0.0, z) - origin).as_vec3());
+            for tri in [[c[0], c[1], c[2]], [c[0], c[2], c[3]]] {
+                positions.push(tri);
+                info.push(TriInfo {
+                    normals: [Vec3::Y; 3],
+                    uvs: [Vec2::ZERO; 3],
+                    material,
+                    kind: SurfaceKind::Ground,
+                    alpha_tested: false,
+                });
+            }
+        }
+        // Degenerate triangles (zero area) can never be hit; keep them out of the BVH.
+        let keep: Vec<usize> = (0..positions.len())
+            .filter(|&i| {
+                let [a, b, c] = positions[i];
+                let n = (b - a).cross(c - a);
+                n.is_finite() && n.length_squared() > 0.0
+            })
+            .collect();
+        let obvhs_tris: Vec<Triangle> = keep
+            .iter()
+            .map(|&i| {
+                let [a, b, c] = positions[i];
+                Triangle {
+                    v0: a.into(),
+                    v1: b.into(),
+                    v2: c.into(),
+                }
+            })
+            .collect();
+        let bvh = if obvhs_tris.is_empty() {
+            CwBvh::default()
+        } else {
+            build_cwbvh(
+                &obvhs_tris,
+                BvhBuildParams::medium_build(),
+                &mut Duration::default(),
+            )
+        };
+        // Lay the triangles out in the BVH's primitive order: the leaves index them directly.
+        let order: Vec<usize> = bvh
+            .primitive_indices
+            .iter()
+            .map(|&p| keep[p as usize])
+            .collect();
+        let tris = order
+            .iter()
+            .map(|&i| {
+                let [a, b, c] = positions[i];
+                Tri {
+                    v0: a.into(),
+                    e1: (b - a).into(),
+                    e2: (c - a).into(),
+                }
+            })
+            .collect();
+        let info = order.iter().map(|&i| info[i]).collect();
+        SceneGeometry {
+            bvh,
+            tris,
+            info,
+            materials,
+            texture: forest.leaf_texture.clone(),
+            origin,
+            build_seconds: start.elapsed().as_secs_f64(),
+        }
+    }
+
+    /// Number of triangles in the BVH.
+    pub fn triangle_count(&self) -> usize {
+        self.tris.len()
+    }
+
+    /// Möller–Trumbore, with the leaf alpha test: `(t, b1, b2)` of a hit in `(tmin, tmax)`.
+    #[inline(always)]
+    fn intersect_prim(&self, ray: &Ray, prim: usize) -> Option<(f32, f32, f32)> {
+        let tri = &self.tris[prim];
+        let p = ray.direction.cross(tri.e2);
+        let det = tri.e1.dot(p);
+        if det == 0.0 || !det.is_finite() {
+            return None;
+        }
+        let inv = 1.0 / det;
+        let s = ray.origin - tri.v0;
+        let b1 = s.dot(p) * inv;
+        if !(0.0..=1.0).contains(&b1) {
+            return None;
+        }
+        let q = s.cross(tri.e1);
+        let b2 = ray.direction.dot(q) * inv;
+        if b2 < 0.0 || b1 + b2 > 1.0 {
+            return None;
+        }
+        let t = tri.e2.dot(q) * inv;
+        if !(t > ray.tmin && t < ray.tmax) {
+            return None;
+        }
+        let info = &self.info[prim];
+        if info.alpha_tested {
+            let uv = info.uvs[0] * (1.0 - b1 - b2) + info.uvs[1] * b1 + info.uvs[2] * b2;
+            if !self.texture.opaque(uv.x, uv.y) {
+                return None;
+            }
+        }
+        Some((t, b1, b2))
+    }
+
+    /// The nearest opaque surface along `origin + t·dir`, `t ∈ (tmin, ∞)`, ignoring triangle
+    /// `skip`.
+    pub fn intersect(&self, origin: Vec3, dir: Vec3, tmin: f32, skip: u32) -> Option<Hit> {
+        if self.tris.is_empty() {
+            return None;
+        }
+        let ray = Ray::new(origin.into(), dir.into(), tmin, f32::INFINITY);
+        let mut hit = RayHit::none();
+        let mut bary = (0.0f32, 0.0f32);
+        self.bvh.ray_traverse(ray, &mut hit, |r, prim| {
+            if prim as u32 == skip {
+                return f32::INFINITY;
+            }
+            match self.intersect_prim(r, prim) {
+                Some((t, b1, b2)) => {
+                    // The traversal keeps t only when it is nearer than r.tmax, which
+                    // `intersect_prim` already checked: this is the new nearest hit.
+                    bary = (b1, b2);
+                    t
+                }
+                None => f32::INFINITY,
+            }
+        });
+        if hit.primitive_id == obvhs::ray::INVALID_ID || !hit.t.is_finite() {
+            return None;
+        }
+        let prim = hit.primitive_id as usize;
+        let tri = &self.tris[prim];
+        let info = &self.info[prim];
+        let (b1, b2) = bary;
+        let ng = Vec3::from(tri.e1.cross(tri.e2)).normalize_or(Vec3::Y);
+        let ns = (info.normals[0] * (1.0 - b1 - b2) + info.normals[1] * b1 + info.normals[2] * b2)
+            .normalize_or(ng);
+        let ns = if ns.dot(ng) < 0.0 { -ns } else { ns };
+        Some(Hit {
+            t: hit.t,
+            prim: hit.primitive_id,
+            position: origin + dir * hit.t,
+            geometric_normal: ng,
+            shading_normal: ns,
+            material: info.material,
+            kind: info.kind,
+        })
+    }
+
+    /// Whether anything opaque lies along `origin + t·dir`, `t ∈ (0, ∞)`, ignoring `skip`.
+    pub fn occluded(&self, origin: Vec3, dir: Vec3, skip: u32) -> bool {
+        if self.tris.is_empty() {
+            return false;
+        }
+        let ray = Ray::new(origin.into(), dir.into(), 0.0, f32::INFINITY);
+        let mut state = self.bvh.new_ray_traversal(ray);
+        let mut hit = RayHit::none();
+        self.bvh.ray_traverse_dynamic(&mut state, &mut hit, |r, prim| {
+            if prim as u32 == skip {
+                return f32::INFINITY;
+            }
+            self.intersect_prim(r, prim).map_or(f32::INFINITY, |h| h.0)
+        })
+    }
+}
