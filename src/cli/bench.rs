@@ -47,6 +47,9 @@ pub struct BenchArgs {
     /// Folder for the sweep's table (Markdown, CSV) and plot (SVG).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Write a Chrome trace-event file of the (last) point's setup and frames.
+    #[arg(long, value_name = "T.json")]
+    pub timings: Option<PathBuf>,
     /// Print one JSON object with every figure.
     #[arg(long)]
     pub json: bool,
@@ -72,11 +75,23 @@ struct Point {
     neighbours: Option<f64>,
     frame_ms: (f64, f64, f64),
     passes: BTreeMap<String, (f64, f64, f64)>,
+    /// Setup spans and every measured frame, for the trace.
+    cpu_spans: Vec<crate::renderer::CpuSpan>,
+    frames: Vec<(f64, Vec<crate::gpu::PassTiming>)>,
+    exchange: Option<crate::renderer::exchange::ExchangeFigures>,
 }
 
 fn measure(gpu: &Gpu, scene: &Scene, a: &BenchArgs) -> Result<Point> {
+    let t = std::time::Instant::now();
     let forest = Forest::build(scene)?;
+    let forest_ms = t.elapsed().as_secs_f64() * 1e3;
     let mut r = Renderer::new(gpu, scene, &forest)?;
+    let mut cpu_spans = vec![crate::renderer::CpuSpan {
+        name: "forest".into(),
+        ms: forest_ms,
+    }];
+    cpu_spans.append(&mut r.cpu_spans);
+    let mut frames = Vec::new();
     let req = FrameRequest {
         ldr: Some(Component::Total),
         float_components: false,
@@ -102,6 +117,7 @@ fn measure(gpu: &Gpu, scene: &Scene, a: &BenchArgs) -> Result<Point> {
         let out = r.render(gpu, req)?;
         if f >= a.warmup {
             frame_ms.push(out.frame_ms);
+            frames.push((out.frame_ms, out.gpu_passes.clone()));
             for p in &out.gpu_passes {
                 passes.entry(p.name.clone()).or_default().push(p.ms);
             }
@@ -115,12 +131,15 @@ fn measure(gpu: &Gpu, scene: &Scene, a: &BenchArgs) -> Result<Point> {
         sigma: x
             .as_ref()
             .and_then(|x| x.kernel_sigma.iter().flatten().next().copied()),
-        neighbours: x.map(|x| x.neighbours_per_leaf),
+        neighbours: x.as_ref().map(|x| x.neighbours_per_leaf),
         frame_ms: percentiles(&frame_ms),
         passes: passes
             .into_iter()
             .map(|(k, v)| (k, percentiles(&v)))
             .collect(),
+        cpu_spans,
+        frames,
+        exchange: x,
     })
 }
 
@@ -190,6 +209,21 @@ pub fn run(a: BenchArgs) -> Result<()> {
         "image": { "width": base.camera.width, "height": base.camera.height },
         "points": points.iter().map(point_json).collect::<Vec<Value>>(),
     });
+    if let (Some(path), Some(p)) = (&a.timings, points.last()) {
+        let device = gpu.device_name();
+        super::output::Trace {
+            device: &device,
+            driver: gpu.driver_info(),
+            scene: &base,
+            cpu_spans: &p.cpu_spans,
+            frames: p.frames.iter().map(|(ms, g)| (*ms, g.as_slice())).collect(),
+            trees: p.trees,
+            leaves: p.leaves,
+            exchange: p.exchange.as_ref(),
+            total_ms: p.frames.iter().map(|f| f.0).sum(),
+        }
+        .write(path)?;
+    }
     if let Some(dir) = &a.out {
         write_sweep(dir, &points, &doc)?;
     }

@@ -122,7 +122,18 @@ fn render(a: RenderArgs) -> Result<()> {
     let total_ms = t0.elapsed().as_secs_f64() * 1e3;
     let device = gpu.device_name();
     if let Some(t) = &a.timings {
-        output::write_trace(t, &device, &scene, &run, total_ms)?;
+        output::Trace {
+            device: &device,
+            driver: gpu.driver_info(),
+            scene: &scene,
+            cpu_spans: &run.cpu_spans,
+            frames: vec![(run.output.frame_ms, &run.output.gpu_passes)],
+            trees: run.trees,
+            leaves: run.leaves,
+            exchange: run.exchange.as_ref(),
+            total_ms,
+        }
+        .write(t)?;
     }
     if a.json {
         println!(

@@ -1,6 +1,8 @@
 //! Files and reports the commands write: PNG, EXR, the `--json` figures, Chrome traces.
 
-use crate::renderer::{Component, RenderRun};
+use crate::gpu::PassTiming;
+use crate::renderer::exchange::ExchangeFigures;
+use crate::renderer::{Component, CpuSpan, RenderRun};
 use crate::scene::Scene;
 use anyhow::{Context as _, Result};
 use glam::Vec3;
@@ -57,44 +59,59 @@ pub fn run_json(
     })
 }
 
-/// Chrome trace-event format: CPU spans on thread 1, GPU passes on thread 2, all "complete" events
-/// (`ph: "X"`, microseconds). GPU passes are placed after the setup spans, at the frame's start.
-pub fn write_trace(
-    path: &Path,
-    device: &str,
-    scene: &Scene,
-    run: &RenderRun,
-    total_ms: f64,
-) -> Result<()> {
-    let mut events = vec![
-        json!({"ph": "M", "pid": 1, "tid": 1, "name": "thread_name", "args": {"name": "CPU"}}),
-        json!({"ph": "M", "pid": 1, "tid": 2, "name": "thread_name", "args": {"name": "GPU"}}),
-    ];
-    let mut t_us = 0.0;
-    for s in &run.cpu_spans {
-        events.push(
-            json!({"ph": "X", "pid": 1, "tid": 1, "name": s.name, "ts": t_us, "dur": s.ms * 1e3}),
-        );
-        t_us += s.ms * 1e3;
-    }
-    let frame_start = t_us;
-    events.push(json!({"ph": "X", "pid": 1, "tid": 1, "name": "frame", "ts": frame_start, "dur": run.output.frame_ms * 1e3}));
-    for p in &run.output.gpu_passes {
-        events.push(json!({"ph": "X", "pid": 1, "tid": 2, "name": p.name, "ts": frame_start + p.start_ms * 1e3, "dur": p.ms * 1e3}));
-    }
-    let doc = json!({
-        "traceEvents": events,
-        "displayTimeUnit": "ms",
-        "metadata": {
-            "device": device,
-            "scene": scene.source,
-            "trees": run.trees,
-            "leaves": run.leaves,
-            "pixels": scene.camera.width as u64 * scene.camera.height as u64,
-            "indirect": run.exchange,
-            "total_ms": total_ms,
+/// What a trace shows: setup spans, then frames (each with its GPU passes).
+pub struct Trace<'a> {
+    pub device: &'a str,
+    pub driver: String,
+    pub scene: &'a Scene,
+    pub cpu_spans: &'a [CpuSpan],
+    /// (wall ms of the frame, GPU passes of the frame).
+    pub frames: Vec<(f64, &'a [PassTiming])>,
+    pub trees: usize,
+    pub leaves: usize,
+    pub exchange: Option<&'a ExchangeFigures>,
+    pub total_ms: f64,
+}
+
+impl Trace<'_> {
+    /// Chrome trace-event format (Perfetto, chrome://tracing): CPU spans and frames on thread 1,
+    /// GPU passes on thread 2, all "complete" events (`ph: "X"`, microseconds). A frame's GPU passes
+    /// start at the frame's start (their offsets are from the frame's first timestamp).
+    pub fn to_json(&self) -> Value {
+        let mut events = vec![
+            json!({"ph": "M", "pid": 1, "tid": 1, "name": "thread_name", "args": {"name": "CPU"}}),
+            json!({"ph": "M", "pid": 1, "tid": 2, "name": "thread_name", "args": {"name": "GPU"}}),
+        ];
+        let mut t_us = 0.0;
+        for s in self.cpu_spans {
+            events.push(json!({"ph": "X", "pid": 1, "tid": 1, "cat": "setup", "name": s.name, "ts": t_us, "dur": s.ms * 1e3}));
+            t_us += s.ms * 1e3;
         }
-    });
-    std::fs::write(path, serde_json::to_string_pretty(&doc)?)
-        .with_context(|| format!("{}: cannot write the trace", path.display()))
+        for (i, (frame_ms, passes)) in self.frames.iter().enumerate() {
+            events.push(json!({"ph": "X", "pid": 1, "tid": 1, "cat": "frame", "name": "frame", "ts": t_us, "dur": frame_ms * 1e3, "args": {"frame": i}}));
+            for p in passes.iter() {
+                events.push(json!({"ph": "X", "pid": 1, "tid": 2, "cat": "gpu", "name": p.name, "ts": t_us + p.start_ms * 1e3, "dur": p.ms * 1e3, "args": {"frame": i}}));
+            }
+            t_us += frame_ms * 1e3;
+        }
+        json!({
+            "traceEvents": events,
+            "displayTimeUnit": "ms",
+            "metadata": {
+                "device": self.device,
+                "driver": self.driver,
+                "scene": self.scene.source,
+                "trees": self.trees,
+                "leaves": self.leaves,
+                "pixels": self.scene.camera.width as u64 * self.scene.camera.height as u64,
+                "indirect": self.exchange,
+                "total_ms": self.total_ms,
+            }
+        })
+    }
+
+    pub fn write(&self, path: &Path) -> Result<()> {
+        std::fs::write(path, serde_json::to_string_pretty(&self.to_json())?)
+            .with_context(|| format!("{}: cannot write the trace", path.display()))
+    }
 }

@@ -437,6 +437,26 @@ impl Gpu {
             .unwrap_or_else(|_| "unknown device".into())
     }
 
+    /// Driver version as the device reports it (vendor-encoded; shown as Vulkan's major.minor.patch)
+    /// and the Vulkan API version.
+    pub fn driver_info(&self) -> String {
+        let p = &self.ctx.properties;
+        let v = |x: u32| {
+            format!(
+                "{}.{}.{}",
+                vk::api_version_major(x),
+                vk::api_version_minor(x),
+                vk::api_version_patch(x)
+            )
+        };
+        format!(
+            "driver {} (0x{:x}), Vulkan {}",
+            v(p.driver_version),
+            p.driver_version,
+            v(p.api_version)
+        )
+    }
+
     /// The validation/teardown log; clone it to inspect after the `Gpu` is dropped.
     pub fn message_log(&self) -> MessageLog {
         self.ctx.log.clone()

@@ -321,11 +321,12 @@ impl SceneGeometry {
         let ray = Ray::new(origin.into(), dir.into(), 0.0, f32::INFINITY);
         let mut state = self.bvh.new_ray_traversal(ray);
         let mut hit = RayHit::none();
-        self.bvh.ray_traverse_dynamic(&mut state, &mut hit, |r, prim| {
-            if prim as u32 == skip {
-                return f32::INFINITY;
-            }
-            self.intersect_prim(r, prim).map_or(f32::INFINITY, |h| h.0)
-        })
+        self.bvh
+            .ray_traverse_dynamic(&mut state, &mut hit, |r, prim| {
+                if prim as u32 == skip {
+                    return f32::INFINITY;
+                }
+                self.intersect_prim(r, prim).map_or(f32::INFINITY, |h| h.0)
+            })
     }
 }

@@ -211,8 +211,7 @@ mod tests {
                 let theta = ((j as f64 + 0.5) / nt as f64 * std::f64::consts::FRAC_PI_2) as f32;
                 for i in 0..np {
                     let d = equirect_direction((i as f32 + 0.5) / np as f32, theta);
-                    integral +=
-                        s.pdf(d) as f64 * (c0 - c1) * std::f64::consts::TAU / np as f64;
+                    integral += s.pdf(d) as f64 * (c0 - c1) * std::f64::consts::TAU / np as f64;
                 }
             }
             assert!((integral - 1.0).abs() < 0.01, "∫pdf = {integral}");
@@ -228,10 +227,7 @@ mod tests {
             }
             est /= n as f64;
             let exact = sky.irradiance_reference(Vec3::Y, 256).y as f64;
-            assert!(
-                (est - exact).abs() < 0.01 * exact,
-                "E_up: {est} vs {exact}"
-            );
+            assert!((est - exact).abs() < 0.01 * exact, "E_up: {est} vs {exact}");
         }
     }
 

@@ -396,7 +396,7 @@ impl Renderer {
                 &inputs,
             )?)
         };
-        let timestamps = TimestampPool::new(gpu, 8)?;
+        let timestamps = TimestampPool::new(gpu, 16)?;
         if timestamps.is_none() {
             tracing::warn!(
                 "{}: the queue has no timestamps; GPU pass times are not reported",
@@ -620,13 +620,17 @@ impl Renderer {
                 }
             }
             if let Some(scene) = &self.scene {
-                timed(&mut ts, "forward", &mut || {
-                    scene.begin_and_draw(gpu, cmd, &self.geometry);
-                    if let Some(sky) = &self.sky {
-                        sky.record(gpu, cmd);
-                    }
-                    scene.end(gpu, cmd);
-                });
+                // The sky background draws inside the forward pass's rendering scope: its span
+                // nests in the forward pass's.
+                let forward = ts.as_mut().and_then(|t| t.begin(cmd, "forward"));
+                scene.begin_and_draw(gpu, cmd, &self.geometry);
+                if let Some(sky) = &self.sky {
+                    timed(&mut ts, "sky", &mut || sky.record(gpu, cmd));
+                }
+                scene.end(gpu, cmd);
+                if let Some(t) = ts.as_mut() {
+                    t.end(cmd, forward);
+                }
                 if let (Some(c), Some(tm)) = (req.ldr, &self.tonemap) {
                     timed(&mut ts, "tonemap", &mut || {
                         tm.record(gpu, cmd, c.mask(), self.exposure)

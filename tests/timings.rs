@@ -1,0 +1,195 @@
+//! GPU timing captures (issue 5): the Chrome trace of `render` and `bench` names exactly the passes
+//! that ran, with positive durations nested in their frame; camera-only frames re-use the light.
+//! Runs the binary with the validation layer on (`SYLVA_VALIDATION=1`) and fails on any message.
+
+use serde_json::Value;
+use std::path::PathBuf;
+use std::process::Command;
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sylva-timings-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Runs `sylva args…`, asserts success and a silent validation layer, returns stdout.
+fn sylva(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_sylva"))
+        .args(args)
+        .env("SYLVA_VALIDATION", "1")
+        .env(
+            "XDG_RUNTIME_DIR",
+            std::env::var("XDG_RUNTIME_DIR").unwrap_or("/tmp".into()),
+        )
+        .output()
+        .expect("run sylva");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "sylva {args:?} failed:\n{stderr}");
+    assert!(
+        !stderr.contains("Validation") && !stderr.contains("VALIDATION"),
+        "validation messages:\n{stderr}"
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// (frame events, GPU events) of a trace file: (name, ts, dur, frame index).
+fn events(path: &PathBuf) -> (Vec<(f64, f64)>, Vec<(String, f64, f64, u64)>) {
+    let doc: Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).expect("trace is JSON");
+    assert!(doc["metadata"]["device"].is_string() && doc["metadata"]["leaves"].is_u64());
+    let (mut frames, mut gpu) = (Vec::new(), Vec::new());
+    for e in doc["traceEvents"].as_array().expect("traceEvents") {
+        if e["ph"] != "X" {
+            continue;
+        }
+        let (ts, dur) = (e["ts"].as_f64().unwrap(), e["dur"].as_f64().unwrap());
+        match e["cat"].as_str() {
+            Some("frame") => frames.push((ts, dur)),
+            Some("gpu") => gpu.push((
+                e["name"].as_str().unwrap().to_string(),
+                ts,
+                dur,
+                e["args"]["frame"].as_u64().unwrap(),
+            )),
+            _ => {}
+        }
+    }
+    (frames, gpu)
+}
+
+const SMALL: [&str; 6] = [
+    "--set",
+    "camera.width=64",
+    "--set",
+    "camera.height=48",
+    "--set",
+    "indirect.sigma=0.15",
+];
+
+#[test]
+fn render_trace_has_one_event_per_pass_that_ran() {
+    let d = dir("render");
+    let trace = d.join("t.json");
+    let png = d.join("f.png");
+    let mut args = vec![
+        "render",
+        "--out",
+        png.to_str().unwrap(),
+        "--json",
+        "--timings",
+        trace.to_str().unwrap(),
+    ];
+    args.extend(SMALL);
+    let figures: Value = serde_json::from_str(&sylva(&args)).unwrap();
+    let passes: Vec<&str> = figures["passes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p.as_str().unwrap())
+        .collect();
+    assert_eq!(
+        passes,
+        [
+            "shadow",
+            "leaf-direct",
+            "indirect",
+            "forward",
+            "sky",
+            "tonemap"
+        ]
+    );
+    let (frames, gpu) = events(&trace);
+    assert_eq!(frames.len(), 1);
+    let names: Vec<&str> = gpu.iter().map(|g| g.0.as_str()).collect();
+    let mut sorted_names = names.clone();
+    sorted_names.sort();
+    let mut sorted_passes = passes.clone();
+    sorted_passes.sort();
+    assert_eq!(
+        sorted_names, sorted_passes,
+        "one GPU event per pass that ran"
+    );
+    let (f_ts, f_dur) = frames[0];
+    for (name, ts, dur, _) in &gpu {
+        assert!(*dur > 0.0, "{name} has duration {dur}");
+        assert!(
+            *ts >= f_ts && ts + dur <= f_ts + f_dur + 1.0,
+            "{name} [{ts}, {}] outside its frame [{f_ts}, {}]",
+            ts + dur,
+            f_ts + f_dur
+        );
+    }
+}
+
+#[test]
+fn passes_the_scene_does_not_need_are_absent() {
+    let d = dir("absent");
+    let scene = d.join("nosun.toml");
+    // The default forest without its [sun] table: no shadow map.
+    let text = sylva::scene::DEFAULT_SCENE;
+    let start = text.find("[sun]").unwrap();
+    let end = start + text[start..].find("[sky]").unwrap();
+    std::fs::write(&scene, format!("{}{}", &text[..start], &text[end..])).unwrap();
+    for (extra, absent) in [
+        (None, ["shadow"].as_slice()),
+        (
+            Some("indirect.kernel=none"),
+            ["shadow", "leaf-direct", "indirect"].as_slice(),
+        ),
+    ] {
+        let trace = d.join("t.json");
+        let png = d.join("f.png");
+        let mut args = vec![
+            "render",
+            scene.to_str().unwrap(),
+            "--out",
+            png.to_str().unwrap(),
+            "--timings",
+            trace.to_str().unwrap(),
+        ];
+        args.extend(SMALL);
+        if let Some(e) = extra {
+            args.extend(["--set", e]);
+        }
+        sylva(&args);
+        let (_, gpu) = events(&trace);
+        assert!(gpu.iter().any(|g| g.0 == "forward"));
+        for a in absent {
+            assert!(
+                !gpu.iter().any(|g| g.0 == *a),
+                "{a} ran in a scene that does not need it ({extra:?})"
+            );
+        }
+    }
+}
+
+#[test]
+fn camera_only_frames_have_no_per_leaf_passes() {
+    let d = dir("bench");
+    let trace = d.join("t.json");
+    let mut args = vec![
+        "bench",
+        "--frames",
+        "3",
+        "--warmup",
+        "0",
+        "--motion",
+        "camera",
+        "--timings",
+        trace.to_str().unwrap(),
+    ];
+    args.extend(SMALL);
+    sylva(&args);
+    let (frames, gpu) = events(&trace);
+    assert_eq!(frames.len(), 3);
+    for (name, _, _, frame) in &gpu {
+        if ["shadow", "leaf-direct", "indirect"].contains(&name.as_str()) {
+            assert_eq!(*frame, 0, "{name} ran in camera-only frame {frame}");
+        }
+    }
+    assert!(gpu.iter().filter(|g| g.0 == "forward").count() == 3);
+    assert!(
+        gpu.iter().any(|g| g.0 == "leaf-direct" && g.3 == 0),
+        "the first frame lights the leaves"
+    );
+}
