@@ -473,10 +473,26 @@ fn camera_moves_reuse_the_light_and_light_changes_rerun_it() {
          [sky]\nmodel = \"preetham\"\nturbidity = 3.0\n[ground]\nsize = 20.0\nalbedo = [0.2, 0.2, 0.2]\n{}",
         write_species(&dir, &[random_cloud(400, 21, 2.5)])
     );
-    let req = FrameRequest { ldr: None, float_components: true };
+    let req = FrameRequest {
+        ldr: None,
+        float_components: true,
+    };
     let first = scene(&dir, &body, &["indirect.sigma=0.5"]);
-    let moved = scene(&dir, &body, &["indirect.sigma=0.5", "camera.eye=[4.0, 2.0, 9.0]"]);
-    let relit = scene(&dir, &body, &["indirect.sigma=0.5", "camera.eye=[4.0, 2.0, 9.0]", "sun.elevation_deg=65", "sun.azimuth_deg=200"]);
+    let moved = scene(
+        &dir,
+        &body,
+        &["indirect.sigma=0.5", "camera.eye=[4.0, 2.0, 9.0]"],
+    );
+    let relit = scene(
+        &dir,
+        &body,
+        &[
+            "indirect.sigma=0.5",
+            "camera.eye=[4.0, 2.0, 9.0]",
+            "sun.elevation_deg=65",
+            "sun.azimuth_deg=200",
+        ],
+    );
     let forest = Forest::build(&first).unwrap();
     let fresh = |sc: &Scene| {
         let mut r = Renderer::new(&gpu, sc, &forest).unwrap();
@@ -484,13 +500,30 @@ fn camera_moves_reuse_the_light_and_light_changes_rerun_it() {
     };
     let mut r = Renderer::new(&gpu, &first, &forest).unwrap();
     let f1 = r.render(&gpu, req).unwrap();
-    assert_eq!(f1.passes, ["shadow", "leaf-direct", "indirect", "forward", "sky", "readback"]);
+    assert_eq!(
+        f1.passes,
+        [
+            "shadow",
+            "leaf-direct",
+            "indirect",
+            "forward",
+            "sky",
+            "readback"
+        ]
+    );
     r.set_view(&moved, &forest).unwrap();
     let f2 = r.render(&gpu, req).unwrap();
-    assert_eq!(f2.passes, ["forward", "sky", "readback"], "a camera move re-uses the light");
+    assert_eq!(
+        f2.passes,
+        ["forward", "sky", "readback"],
+        "a camera move re-uses the light"
+    );
     r.set_light(&gpu, &relit, &forest).unwrap();
     let f3 = r.render(&gpu, req).unwrap();
-    assert_eq!(f3.passes, f1.passes, "a light change re-runs the light-dependent passes");
+    assert_eq!(
+        f3.passes, f1.passes,
+        "a light change re-runs the light-dependent passes"
+    );
     for (frame, sc) in [(f2, &moved), (f3, &relit)] {
         let got = frame.components.unwrap();
         let want = fresh(sc);
@@ -498,8 +531,15 @@ fn camera_moves_reuse_the_light_and_light_changes_rerun_it() {
             let (g, w) = (got.get(c), want.get(c));
             let peak = w.iter().map(|p| p.max_element()).fold(0.0, f32::max);
             assert!(peak > 0.0, "{c:?} is not black");
-            let worst = g.iter().zip(&w).map(|(a, b)| (*a - *b).abs().max_element()).fold(0.0, f32::max);
-            assert!(worst <= 1e-4 * peak, "{c:?}: cached frame differs from a fresh render by {worst} (peak {peak})");
+            let worst = g
+                .iter()
+                .zip(&w)
+                .map(|(a, b)| (*a - *b).abs().max_element())
+                .fold(0.0, f32::max);
+            assert!(
+                worst <= 1e-4 * peak,
+                "{c:?}: cached frame differs from a fresh render by {worst} (peak {peak})"
+            );
         }
     }
     drop(r);
