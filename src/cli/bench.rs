@@ -290,5 +290,52 @@ fn write_sweep(dir: &std::path::Path, points: &[Point], doc: &Value) -> Result<(
     w("bench.md", &md)?;
     w("bench.csv", &csv)?;
     w("bench.json", &serde_json::to_string_pretty(doc)?)?;
+    plot_scaling(&dir.join("bench.svg"), points)
+}
+
+/// Frame time against tree count, one line per (σ, mode) (thesis Figure 5-1).
+fn plot_scaling(path: &std::path::Path, points: &[Point]) -> Result<()> {
+    use plotters::prelude::*;
+    let mut series: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
+    for p in points {
+        let key = format!("σ = {} m, {}", p.sigma.map_or("-".into(), |s| s.to_string()), p.mode);
+        series.entry(key).or_default().push((p.trees as f64, p.frame_ms.0));
+    }
+    let x_max = points.iter().map(|p| p.trees as f64).fold(1.0, f64::max) * 1.05;
+    let y_max = points.iter().map(|p| p.frame_ms.0).fold(1e-3, f64::max) * 1.1;
+    let root = SVGBackend::new(path, (800, 500)).into_drawing_area();
+    let err = |e: &dyn std::fmt::Display| anyhow::anyhow!("{}: cannot draw the plot: {e}", path.display());
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Frame time against forest size", ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x_max, 0.0..y_max)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("trees")
+        .y_desc("frame time (ms, median)")
+        .draw()
+        .map_err(|e| err(&e))?;
+    for (i, (name, pts)) in series.iter().enumerate() {
+        let colour = Palette99::pick(i).to_rgba();
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), colour.stroke_width(2)))
+            .map_err(|e| err(&e))?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
+        chart
+            .draw_series(pts.iter().map(|&p| Circle::new(p, 3, colour.filled())))
+            .map_err(|e| err(&e))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
     Ok(())
 }
