@@ -105,6 +105,10 @@ pub struct Forest {
     pub warnings: Vec<String>,
 }
 
+/// Largest CPU leaf cloud [`Forest::build`] accepts (the GPU's share is checked by the renderer
+/// against the device's memory).
+pub const MAX_LEAF_CLOUD_BYTES: u64 = 8 << 30;
+
 #[derive(Debug, thiserror::Error)]
 pub enum ForestError {
     #[error("{file}: {message}")]
@@ -148,6 +152,24 @@ impl Forest {
             })
             .collect::<Result<Vec<_>, _>>()?;
         let placements = placement::place(scene)?;
+        // Refuse, before allocating it, a leaf cloud that cannot fit in memory.
+        let leaf_total: u64 = placements
+            .iter()
+            .map(|p| species[p.species].leaves.len() as u64)
+            .sum();
+        let need = leaf_total * std::mem::size_of::<LeafElement>() as u64;
+        if need > MAX_LEAF_CLOUD_BYTES {
+            return Err(ForestError::Scene {
+                file: scene.source.clone(),
+                key: "forest".into(),
+                message: format!(
+                    "{} trees with {leaf_total} leaves need {:.1} GiB for the leaf cloud alone (limit {} GiB); use fewer trees or leaves",
+                    placements.len(),
+                    need as f64 / (1u64 << 30) as f64,
+                    MAX_LEAF_CLOUD_BYTES >> 30
+                ),
+            });
+        }
         let mut instances = Vec::with_capacity(placements.len());
         let mut leaves = Vec::new();
         for p in placements {

@@ -146,6 +146,48 @@ fn span<T>(spans: &mut Vec<CpuSpan>, name: &str, f: impl FnOnce() -> T) -> T {
     r
 }
 
+/// Refuses, up front, a scene whose GPU buffers cannot fit in the device's memory, with the estimate.
+/// Per leaf: the cloud (32 B), direct exitance (32 B), indirect irradiance (32 B), ping-pong
+/// exitance when bouncing more than once (64 B), its grid index (4 B); plus the meshes.
+fn check_device_memory(gpu: &Gpu, scene: &Scene, forest: &Forest) -> Result<(), RenderError> {
+    let leaves = forest.leaves.len() as u64;
+    let per_leaf = 32 + 32 + 32 + 4 + if scene.indirect.bounces > 1 { 64 } else { 0 };
+    let meshes: u64 = forest
+        .species
+        .iter()
+        .map(|s| {
+            (s.vertices.len() * std::mem::size_of::<crate::forest::Vertex>()) as u64
+                + 4 * (s.leaf_indices.len() + s.bark_indices.len()) as u64
+        })
+        .sum();
+    let need = leaves * per_leaf + meshes;
+    // SAFETY: plain query on a live physical device.
+    let mem = unsafe {
+        gpu.ctx
+            .instance
+            .get_physical_device_memory_properties(gpu.ctx.physical)
+    };
+    let heap = mem.memory_heaps[..mem.memory_heap_count as usize]
+        .iter()
+        .filter(|h| h.flags.contains(vk::MemoryHeapFlags::DEVICE_LOCAL))
+        .map(|h| h.size)
+        .max()
+        .unwrap_or(0);
+    // Leave a quarter of the heap to the images, the driver and everything else.
+    if need > heap / 4 * 3 {
+        return Err(GpuError::Limit(format!(
+            "{}: {} leaves need about {:.2} GiB of GPU memory and {} has {:.2} GiB (usable: 3/4 of it); use fewer trees or leaves",
+            scene.source,
+            leaves,
+            need as f64 / (1u64 << 30) as f64,
+            gpu.device_name(),
+            heap as f64 / (1u64 << 30) as f64
+        ))
+        .into());
+    }
+    Ok(())
+}
+
 /// Errors of building or rendering a frame.
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
@@ -217,6 +259,7 @@ impl Renderer {
             ))
             .into());
         }
+        check_device_memory(gpu, scene, forest)?;
         let mut geometry = span(&mut spans, "upload geometry", || {
             SceneGeometry::new(gpu, scene, forest)
         })?;
