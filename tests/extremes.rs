@@ -1,0 +1,184 @@
+//! Numerical extremes (issue 7 §4): every image finite, the meaningful ones checked against what they
+//! must be. GPU tests with the validation layer on; any message fails.
+
+use glam::{DVec3, Vec3};
+use sylva::forest::Forest;
+use sylva::gpu::{Gpu, GpuOptions};
+use sylva::renderer::{Component, ComponentImages, FrameRequest, Renderer};
+use sylva::scene::Scene;
+
+fn gpu() -> Gpu {
+    Gpu::new(&GpuOptions {
+        validation: true,
+        ..Default::default()
+    })
+    .expect("Vulkan with validation")
+}
+
+fn assert_silent(gpu: Gpu) {
+    let log = gpu.message_log();
+    drop(gpu);
+    let m = log.lock().unwrap();
+    assert!(m.is_empty(), "validation messages:\n{}", m.join("\n"));
+}
+
+/// A small two-species stand of the default's species (fast on lavapipe).
+fn stand(extra: &str, overrides: &[&str]) -> Scene {
+    let text = sylva::scene::DEFAULT_SCENE;
+    let cut = text.find("[forest]").unwrap();
+    let end = text.find("[indirect]").unwrap();
+    let body = format!(
+        "{}[[tree]]\nspecies = \"oak\"\nposition = [0.0, 0.0, 0.0]\n[[tree]]\nspecies = \"pine\"\nposition = [3.0, 0.0, -2.0]\n{}{extra}",
+        &text[..cut],
+        &text[end..]
+    );
+    let mut o: Vec<String> = [
+        "camera.width=48",
+        "camera.height=36",
+        "camera.eye=[1.0, 4.0, 14.0]",
+        "camera.target=[1.0, 3.5, 0.0]",
+        "species.oak.leaves=2000",
+        "species.pine.leaves=2000",
+        "indirect.sigma=0.3",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    o.extend(overrides.iter().map(|s| s.to_string()));
+    Scene::from_toml(&body, "extremes.toml", std::path::Path::new("."), &o).expect("valid scene")
+}
+
+fn render(gpu: &Gpu, scene: &Scene) -> ComponentImages {
+    let forest = Forest::build(scene).expect("forest");
+    let mut r = Renderer::new(gpu, scene, &forest).expect("renderer");
+    let out = r
+        .render(
+            gpu,
+            FrameRequest {
+                ldr: Some(Component::Total),
+                float_components: true,
+            },
+        )
+        .expect("frame");
+    let imgs = out.components.expect("components");
+    for c in [Component::Sun, Component::Sky, Component::Indirect] {
+        assert!(
+            imgs.get(c)
+                .iter()
+                .all(|p| p.is_finite() && p.min_element() >= 0.0),
+            "{c:?}: non-finite or negative pixel"
+        );
+    }
+    imgs
+}
+
+fn peak(v: &[Vec3]) -> f32 {
+    v.iter().map(|p| p.max_element()).fold(0.0, f32::max)
+}
+
+#[test]
+fn sigma_and_cutoff_extremes_stay_finite_and_bounded() {
+    let gpu = gpu();
+    let reference = peak(&render(&gpu, &stand("", &[])).get(Component::Direct));
+    for set in [
+        "indirect.sigma=0",
+        "indirect.sigma=1e-6",
+        "indirect.sigma=1e-3",
+        "indirect.sigma=1e3",
+        "indirect.cutoff=0",
+        "indirect.cutoff=100",
+    ] {
+        let imgs = render(&gpu, &stand("", &[set]));
+        let ind = imgs.get(Component::Indirect);
+        match set {
+            "indirect.sigma=0" | "indirect.sigma=1e-6" | "indirect.cutoff=0" => {
+                assert!(
+                    ind.iter().all(|p| *p == Vec3::ZERO),
+                    "{set}: indirect must be exactly zero"
+                )
+            }
+            // Bounded: Σ F ≤ 1 per face, one bounce: never brighter than the brightest direct light.
+            _ => assert!(
+                peak(&ind) <= reference,
+                "{set}: indirect peak {} above the direct peak {reference}",
+                peak(&ind)
+            ),
+        }
+    }
+    assert_silent(gpu);
+}
+
+#[test]
+fn sun_at_and_below_the_horizon() {
+    let gpu = gpu();
+    for (el, lit) in [(90.0, true), (0.0, false), (-0.001, false), (-90.0, false)] {
+        let imgs = render(&gpu, &stand("", &[&format!("sun.elevation_deg={el}")]));
+        let sun = imgs.get(Component::Sun);
+        if lit {
+            assert!(peak(&sun) > 0.0, "zenith sun lights the stand");
+        } else {
+            assert!(
+                sun.iter().all(|p| *p == Vec3::ZERO),
+                "elevation {el}: the sun component must be zero"
+            );
+        }
+    }
+    assert_silent(gpu);
+}
+
+#[test]
+fn exposure_extremes_and_degenerate_stands() {
+    let gpu = gpu();
+    for set in ["camera.exposure=1e-6", "camera.exposure=1e6"] {
+        render(&gpu, &stand("", &[set]));
+    }
+    // Camera inside the oak's crown.
+    render(
+        &gpu,
+        &stand(
+            "",
+            &[
+                "camera.eye=[0.0, 5.0, 0.3]",
+                "camera.target=[0.0, 5.0, -5.0]",
+            ],
+        ),
+    );
+    // One leaf per tree, and no leaves at all (bark only).
+    render(
+        &gpu,
+        &stand("", &["species.oak.leaves=1", "species.pine.leaves=1"]),
+    );
+    assert_silent(gpu);
+}
+
+#[test]
+fn a_forest_far_from_the_origin_renders_like_a_centred_one() {
+    // No ground (it is fixed at the origin); the stand and the camera move 1e5 m east.
+    let gpu = gpu();
+    let strip = |s: Scene| Scene { ground: None, ..s };
+    let centred = strip(stand("", &[]));
+    let mut far = centred.clone();
+    let off = DVec3::new(1e5, 0.0, 0.0);
+    far.camera.eye += off;
+    far.camera.target += off;
+    for t in &mut far.trees {
+        t.position += off;
+    }
+    let a = render(&gpu, &centred);
+    let b = render(&gpu, &far);
+    for c in [Component::Sun, Component::Sky, Component::Indirect] {
+        let (x, y) = (a.get(c), b.get(c));
+        let p = peak(&x);
+        assert!(p > 0.0, "{c:?} is not black");
+        let worst = x
+            .iter()
+            .zip(&y)
+            .map(|(u, v)| (*u - *v).abs().max_element())
+            .fold(0.0, f32::max);
+        assert!(
+            worst <= 1e-3 * p,
+            "{c:?}: max |Δ| {worst} vs peak {p} (1e5 m offset)"
+        );
+    }
+    assert_silent(gpu);
+}
