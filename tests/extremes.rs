@@ -182,3 +182,48 @@ fn a_forest_far_from_the_origin_renders_like_a_centred_one() {
     }
     assert_silent(gpu);
 }
+
+#[test]
+fn two_hundred_relit_frames_do_not_grow_gpu_memory() {
+    let gpu = gpu();
+    let mut scene = stand(
+        "",
+        &[
+            "species.oak.leaves=300",
+            "species.pine.leaves=300",
+            "camera.width=32",
+            "camera.height=24",
+        ],
+    );
+    let forest = Forest::build(&scene).unwrap();
+    let mut r = Renderer::new(&gpu, &scene, &forest).unwrap();
+    let req = FrameRequest {
+        ldr: Some(Component::Total),
+        float_components: true,
+    };
+    r.render(&gpu, req).unwrap();
+    let (bytes, count) = (gpu.ctx.allocated_bytes(), gpu.ctx.live_allocations());
+    for f in 0..200 {
+        scene.sun.as_mut().unwrap().azimuth_deg = (f * 7 % 360) as f64;
+        scene.sun.as_mut().unwrap().elevation_deg = 5.0 + (f % 80) as f64;
+        r.set_light(&gpu, &scene, &forest).unwrap();
+        r.render(&gpu, req).unwrap();
+    }
+    assert_eq!(
+        gpu.ctx.live_allocations(),
+        count,
+        "allocations after 200 relit frames"
+    );
+    assert_eq!(
+        gpu.ctx.allocated_bytes(),
+        bytes,
+        "GPU bytes after 200 relit frames"
+    );
+    drop(r);
+    assert_eq!(
+        gpu.ctx.live_allocations(),
+        0,
+        "the renderer released everything"
+    );
+    assert_silent(gpu);
+}
