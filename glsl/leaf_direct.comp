@@ -39,6 +39,7 @@ void main() {
     e_front += v * sh9_irradiance(frame.sky_sh, n);
     e_back += v * sh9_irradiance(frame.sky_sh, -n);
 #endif
+    if (m.albedo.w > 0.5) e_back = vec3(0.0); // one-sided (the ground): nothing from below
     vec3 rr = m.leaf_reflectance.rgb, rt = m.leaf_transmittance.rgb;
     b_direct[2u * l] = vec4((rr * e_front + rt * e_back) / PI, 0.0);
     b_direct[2u * l + 1u] = vec4((rr * e_back + rt * e_front) / PI, 0.0);

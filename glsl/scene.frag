@@ -101,6 +101,25 @@ void main() {
         e_back = g.e_back;
 #endif
     }
+#if IND_MODE == 1
+    if (!is_leaf && frame.ground_ids.z == 1u && v_material == frame.ground_ids.w) {
+        // The ground: bilinear between the patch centres (no blocky grid), upper face only.
+        float n_side = float(frame.ground_ids.x);
+        vec2 q = (v_position.xz - frame.ground_patches.xz) / frame.ground_patches.w;
+        q = clamp(q, vec2(0.0), vec2(n_side - 1.0));
+        uvec2 i0 = uvec2(floor(q));
+        uvec2 i1 = min(i0 + 1u, uvec2(frame.ground_ids.x - 1u));
+        vec2 t = q - vec2(i0);
+        uint n_row = frame.ground_ids.x, first = frame.ground_ids.y;
+        vec3 e00 = e_ind[2u * (first + i0.y * n_row + i0.x)].rgb;
+        vec3 e10 = e_ind[2u * (first + i0.y * n_row + i1.x)].rgb;
+        vec3 e01 = e_ind[2u * (first + i1.y * n_row + i0.x)].rgb;
+        vec3 e11 = e_ind[2u * (first + i1.y * n_row + i1.x)].rgb;
+        e_front = mix(mix(e00, e10, t.x), mix(e01, e11, t.x), t.y);
+        e_back = vec3(0.0);
+        eye_on_front = true; // the ground's albedo applies to its upper face's light
+    }
+#endif
     vec3 e_eye_ind = eye_on_front ? e_front : e_back;
     vec3 e_other_ind = eye_on_front ? e_back : e_front;
     out_indirect = vec4(f_same * e_eye_ind + f_other * e_other_ind, 1.0);

@@ -17,6 +17,8 @@ struct FrameUniforms {
     vec4 shadow_params;
     vec4 sky_sh[9];
     vec4 sky_params;
+    vec4 ground_patches; // xyz: camera-relative centre of patch (0, 0); w: patch edge (m)
+    uvec4 ground_ids;    // x: patches per side; y: element of patch (0, 0); z: 1 if exchanged; w: material
 };
 
 struct InstanceData {

@@ -545,3 +545,42 @@ fn camera_moves_reuse_the_light_and_light_changes_rerun_it() {
     drop(r);
     assert_silent(gpu);
 }
+
+#[test]
+fn ground_patches_join_the_exchange_and_match_the_oracle() {
+    // A low cloud over a ground of albedo 0.3: the ground's patches gather the leaves' light and
+    // send theirs to the leaves' undersides; all of it against the all-pairs oracle.
+    let dir = temp_dir("ground");
+    let mut leaves = random_cloud(300, 31, 2.0);
+    for l in &mut leaves {
+        l.centre.y -= 0.4; // leaf centres 0.1 m to 2.1 m above the ground
+    }
+    let body = format!(
+        "{CAMERA}[sun]\nelevation_deg = 50.0\nazimuth_deg = 30.0\nirradiance = [3.0, 3.0, 3.0]\n\
+         [sky]\nmodel = \"uniform\"\nradiance = [0.3, 0.4, 0.6]\n[ground]\nsize = 6.0\nalbedo = [0.3, 0.3, 0.3]\npatch_size = 0.25\n{}",
+        write_species(&dir, &[leaves])
+    );
+    let gpu = gpu();
+    let sc = scene(&dir, &body, &["indirect.sigma=0.6", "indirect.bounces=2"]);
+    let r = run(&gpu, &sc);
+    let settings = r.settings.expect("exchange");
+    assert!(settings.ground, "the ground takes part");
+    let ground = r.forest.ground.as_ref().unwrap();
+    let (_, patches) = ground.patches(sc.species.len() as u32);
+    let n_leaves = r.forest.leaves.len();
+    let elements: Vec<_> = r.forest.leaves.iter().cloned().chain(patches).collect();
+    let mut optics = optics(&sc);
+    optics.push((ground.albedo, Vec3::ZERO));
+    let gpu_e = r.e_ind.expect("E_ind");
+    assert_eq!(gpu_e.len(), elements.len());
+    let cpu = oracle::leaf_indirect(&elements, &optics, &settings, &r.b_direct);
+    let err = max_relative_error(&gpu_e, &cpu);
+    assert!(err < 1e-4, "GPU vs oracle with ground patches: {err:e}");
+    // The ground receives from the leaves (front face) and nothing on its back face; leaves'
+    // back faces (undersides) receive from the ground.
+    assert!(gpu_e[n_leaves..].iter().any(|e| e[0].max_element() > 0.0));
+    assert!(gpu_e[n_leaves..].iter().all(|e| e[1] == Vec3::ZERO));
+    // And the ground's pixels show it: the indirect image has lit pixels outside the leaves.
+    assert!(r.indirect.iter().filter(|p| p.max_element() > 0.0).count() > 0);
+    assert_silent(gpu);
+}

@@ -92,6 +92,51 @@ pub struct LeafElement {
 pub struct GroundSquare {
     pub size: f64,
     pub albedo: Vec3,
+    pub patch_size: f64,
+}
+
+/// Most ground patches along one side of the square.
+const MAX_PATCHES_PER_SIDE: u32 = 512;
+
+/// The ground's patches in the light exchange: an `n × n` grid over the square, row-major in z then x.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GroundPatches {
+    /// Centre of patch (0, 0) (its −x, −z corner patch), on y = 0.
+    pub first_centre: DVec3,
+    pub patch: f64,
+    pub n: u32,
+}
+
+impl GroundSquare {
+    /// The patch grid and one surface element per patch (normal +Y, one-sided), with
+    /// `species = material` (the ground's material index) and `instance = u32::MAX`.
+    pub fn patches(&self, material: u32) -> (GroundPatches, Vec<LeafElement>) {
+        let n = ((self.size / self.patch_size).ceil() as u32).clamp(1, MAX_PATCHES_PER_SIDE);
+        let patch = self.size / n as f64;
+        let first_centre = DVec3::new(
+            -0.5 * self.size + 0.5 * patch,
+            0.0,
+            -0.5 * self.size + 0.5 * patch,
+        );
+        let elements = (0..n * n)
+            .map(|k| LeafElement {
+                centre: first_centre
+                    + DVec3::new((k % n) as f64 * patch, 0.0, (k / n) as f64 * patch),
+                normal: Vec3::Y,
+                area: (patch * patch) as f32,
+                species: material,
+                instance: u32::MAX,
+            })
+            .collect();
+        (
+            GroundPatches {
+                first_centre,
+                patch,
+                n,
+            },
+            elements,
+        )
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -207,6 +252,7 @@ impl Forest {
             ground: scene.ground.as_ref().map(|g| GroundSquare {
                 size: g.size,
                 albedo: g.albedo,
+                patch_size: g.patch_size,
             }),
             leaf_texture,
             warnings,

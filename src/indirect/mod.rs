@@ -43,8 +43,12 @@ pub struct SpeciesKernel {
 /// indirect light at all (kernel `none`, σ = 0, cutoff 0, no leaves or no bounces).
 #[derive(Debug, Clone, PartialEq)]
 pub struct KernelSettings {
+    /// Per material index of the exchange's elements: the species, then the ground when it takes
+    /// part (see [`KernelSettings::ground`]).
     pub species: Vec<Option<SpeciesKernel>>,
     pub bounces: u32,
+    /// The ground's patches take part in the exchange (element material `species.len() - 1`).
+    pub ground: bool,
 }
 
 impl KernelSettings {
@@ -73,13 +77,32 @@ impl KernelSettings {
                 })
             })
             .collect();
-        species
-            .iter()
-            .any(Option::is_some)
-            .then_some(KernelSettings {
-                species,
-                bounces: ind.bounces,
-            })
+        let mut settings = KernelSettings {
+            species,
+            bounces: ind.bounces,
+            ground: false,
+        };
+        if !settings.species.iter().any(Option::is_some) {
+            return None;
+        }
+        // The ground joins the exchange (DESIGN §2 "Ground and bark") when it reflects anything;
+        // the thesis's per-fragment baseline exchanges between leaves only. Its patches gather with
+        // the widest species kernel: they see whole crowns above them.
+        let ground_reflects = forest
+            .ground
+            .as_ref()
+            .is_some_and(|g| g.albedo.max_element() > 0.0);
+        if ground_reflects && ind.mode == crate::scene::IndirectMode::PerLeaf {
+            let widest = settings
+                .species
+                .iter()
+                .flatten()
+                .copied()
+                .max_by(|a, b| a.radius.total_cmp(&b.radius));
+            settings.species.push(widest);
+            settings.ground = true;
+        }
+        Some(settings)
     }
 
     /// The largest neighbour radius (the grid's cell size).

@@ -34,6 +34,11 @@ pub struct FrameUniforms {
     pub sky_sh: [[f32; 4]; 9],
     /// x: equirect sky texture height (rows), y: 1 if a sky texture is bound; zw unused.
     pub sky_params: [f32; 4],
+    /// Ground patches of the exchange: xyz camera-relative centre of patch (0, 0); w: patch edge (m).
+    pub ground_patches: [f32; 4],
+    /// x: patches per side; y: element index of patch (0, 0); z: 1 when the ground takes part in
+    /// the exchange; w: the ground's material index.
+    pub ground_ids: [u32; 4],
 }
 
 /// One drawn instance (storage buffer, indexed by `gl_InstanceIndex`).
@@ -54,7 +59,8 @@ pub struct MaterialData {
     pub leaf_reflectance: [f32; 4],
     /// rgb `ρ_t`.
     pub leaf_transmittance: [f32; 4],
-    /// rgb albedo `a` of bark (or of the ground).
+    /// rgb albedo `a` of bark (or of the ground); w: 1 for a one-sided element of the exchange
+    /// (the ground), 0 otherwise.
     pub albedo: [f32; 4],
 }
 
@@ -192,7 +198,9 @@ mod tests {
                 canopy_inv_extent,
                 shadow_params,
                 sky_sh,
-                sky_params
+                sky_params,
+                ground_patches,
+                ground_ids
             ]
         );
         check!(l, InstanceData, [model, ids]);

@@ -22,7 +22,11 @@ pub struct LeafExchange {
     /// World position the leaf centres are stored relative to (the cloud's min corner), so that
     /// f32 keeps millimetres for a forest far from the world origin.
     pub origin: DVec3,
+    /// Elements in the exchange: leaves, then ground patches.
     pub count: u32,
+    /// The ground's patches, when the ground takes part (elements `forest.leaves.len()..`).
+    pub ground_patches: Option<crate::forest::GroundPatches>,
+    pub ground_first: u32,
     pub settings: KernelSettings,
     pub mode: IndirectMode,
     /// Mean number of leaves within a leaf's radius (exact for per-fragment lists, sampled for
@@ -46,6 +50,9 @@ pub struct ExchangeFigures {
     pub bounces: u32,
     pub neighbours_per_leaf: f64,
     pub grid_cells: usize,
+    /// Elements of each class in the exchange.
+    pub leaf_elements: u32,
+    pub ground_elements: u32,
 }
 
 impl LeafExchange {
@@ -64,6 +71,8 @@ impl LeafExchange {
             bounces: self.settings.bounces,
             neighbours_per_leaf: self.neighbours_per_leaf,
             grid_cells: self.grid_cells,
+            leaf_elements: self.ground_first,
+            ground_elements: self.count - self.ground_first,
         }
     }
 
@@ -88,14 +97,28 @@ impl LeafExchange {
                 scene.source, settings.bounces
             )));
         }
-        let count = forest.leaves.len() as u32;
-        let origin = forest
+        // The exchange's elements: the leaves (their ids are the forward pass's leaf ids), then the
+        // ground's patches when the ground takes part.
+        let ground_material = forest.species.len() as u32;
+        let (ground_patches, patch_elements) = match (&forest.ground, settings.ground) {
+            (Some(g), true) => {
+                let (grid, elements) = g.patches(ground_material);
+                (Some(grid), elements)
+            }
+            _ => (None, Vec::new()),
+        };
+        let elements: Vec<crate::forest::LeafElement> = forest
             .leaves
+            .iter()
+            .cloned()
+            .chain(patch_elements)
+            .collect();
+        let count = elements.len() as u32;
+        let origin = elements
             .iter()
             .fold(DVec3::splat(f64::INFINITY), |m, l| m.min(l.centre));
         let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
-        let leaf_data: Vec<LeafGpu> = forest
-            .leaves
+        let leaf_data: Vec<LeafGpu> = elements
             .iter()
             .map(|l| LeafGpu {
                 centre_area: (l.centre - origin).as_vec3().extend(l.area).to_array(),
@@ -116,7 +139,7 @@ impl LeafExchange {
         )?;
         let direct = LeafDirectPass::new(gpu, sun, sky, inputs, &leaves, materials, &b_direct)?;
         let grid = span(spans, "neighbour grid", || {
-            NeighbourGrid::build(&forest.leaves, settings.max_radius())
+            NeighbourGrid::build(&elements, settings.max_radius())
         });
         let radius_of = |species: u32| settings.species[species as usize].map_or(0.0, |k| k.radius);
         let (indirect, lists, neighbours_per_leaf) = match mode {
@@ -129,17 +152,17 @@ impl LeafExchange {
                     b_direct: &b_direct,
                 };
                 let pass = IndirectPass::new(gpu, &grid, rel, &inputs, count, settings.bounces)?;
-                let step = (forest.leaves.len() / NEIGHBOUR_SAMPLE).max(1);
-                let sampled: Vec<usize> = (0..forest.leaves.len()).step_by(step).collect();
+                let step = (elements.len() / NEIGHBOUR_SAMPLE).max(1);
+                let sampled: Vec<usize> = (0..elements.len()).step_by(step).collect();
                 let total: usize = sampled
                     .iter()
                     .map(|&l| {
-                        let me = &forest.leaves[l];
+                        let me = &elements[l];
                         let r = radius_of(me.species);
                         let mut n = 0;
                         grid.for_each_candidate(me.centre, r, |i| {
                             n += (i as usize != l
-                                && (forest.leaves[i as usize].centre - me.centre).length_squared()
+                                && (elements[i as usize].centre - me.centre).length_squared()
                                     < r * r) as usize
                         });
                         n
@@ -166,6 +189,8 @@ impl LeafExchange {
         Ok(LeafExchange {
             origin,
             count,
+            ground_patches,
+            ground_first: forest.leaves.len() as u32,
             settings,
             mode,
             neighbours_per_leaf,

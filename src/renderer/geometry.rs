@@ -105,10 +105,12 @@ impl SceneGeometry {
             let first_index = indices.len() as u32;
             indices.extend_from_slice(&[0, 1, 2, 0, 2, 3]);
             let material = materials.len() as u32;
+            // As an element of the exchange the ground is a one-sided reflector (albedo.w = 1):
+            // ρ_r = a, ρ_t = 0, nothing received from below.
             materials.push(MaterialData {
-                leaf_reflectance: [0.0; 4],
+                leaf_reflectance: g.albedo.extend(0.0).to_array(),
                 leaf_transmittance: [0.0; 4],
-                albedo: g.albedo.extend(0.0).to_array(),
+                albedo: g.albedo.extend(1.0).to_array(),
             });
             let first_instance = world.len() as u32;
             world.push((DAffine3::IDENTITY, [0, material, 0, 0]));

@@ -429,6 +429,12 @@ impl Renderer {
                 })
                 .transpose()?;
             inputs.indirect = exchange.as_ref().map(LeafExchange::source);
+            if let Some(g) = exchange
+                .as_ref()
+                .and_then(|x| x.ground_patches.as_ref().map(|g| (g, x.ground_first)))
+            {
+                uniforms.ground_ids = [g.0.n, g.1, 1, forest.species.len() as u32];
+            }
             Some(ScenePass::new(
                 gpu,
                 width,
@@ -591,6 +597,14 @@ impl Renderer {
                 ((mx.x - mn.x).max(mx.y - mn.y) + 2.0 * pad) / shadow.resolution as f64;
             // Normal offset of 1.5 texels: enough to clear the PCF footprint's own depth slope.
             self.uniforms.shadow_params[0] = (1.5 * texel_world) as f32;
+        }
+        if let Some(g) = self
+            .exchange
+            .as_ref()
+            .and_then(|x| x.ground_patches.as_ref())
+        {
+            let rel = (g.first_centre - eye).as_vec3();
+            self.uniforms.ground_patches = [rel.x, rel.y, rel.z, g.patch as f32];
         }
         if let Some(o) = canopy_origin {
             let rel = (o - eye).as_vec3();

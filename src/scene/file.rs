@@ -54,6 +54,7 @@ pub struct SkyFile {
 pub struct GroundFile {
     pub size: Option<f64>,
     pub albedo: Option<[f64; 3]>,
+    pub patch_size: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize, Default)]

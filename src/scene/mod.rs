@@ -72,6 +72,9 @@ pub struct Sky {
 pub struct Ground {
     pub size: f64,
     pub albedo: Vec3,
+    /// Edge (m) of the ground patches that take part in the light exchange (an extension of
+    /// DESIGN §5: `[ground] patch_size`, default 0.5).
+    pub patch_size: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -377,6 +377,7 @@ impl Validator<'_> {
                 g.albedo.unwrap_or([0.25, 0.22, 0.18]),
                 Some(1.0),
             )?,
+            patch_size: self.positive("ground.patch_size", g.patch_size.unwrap_or(0.5))?,
         })
     }
 

@@ -1,0 +1,476 @@
+//! Bad scene input through the real binary (issue 2; DESIGN §5, §6): a missing file, TOML syntax
+//! errors, unknown keys, `ρ_r + ρ_t > 1`, negative or zero sizes, NaN and infinities, bad `--set`
+//! arguments, missing or malformed OBJ files. Each must exit non-zero with one message on stderr
+//! that names the file and the key (or the problem), write no image, and never panic. Plus the
+//! success case: a tiny valid scene renders to a PNG of the right size and the right values.
+
+mod common;
+
+use common::{temp_dir, TempDir};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn sylva(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sylva"))
+        .args(args)
+        .current_dir(dir)
+        .env("SYLVA_LOG", "warn")
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .output()
+        .expect("run sylva")
+}
+
+/// A valid little scene (ground and uniform sky, no trees) the error cases break one key of.
+const VALID: &str = r#"
+[camera]
+eye = [0.0, 10.0, 0.0]
+target = [0.0, 0.0, 0.0]
+up = [0.0, 0.0, -1.0]
+vfov_deg = 45.0
+width = 40
+height = 30
+
+[sky]
+model = "uniform"
+radiance = [0.5, 0.8, 1.2]
+
+[ground]
+size = 60.0
+albedo = [0.25, 0.5, 0.75]
+"#;
+
+/// Replaces `key = …` in table `[table]` of `VALID`-like text (or appends it to the table).
+fn with(text: &str, table: &str, key: &str, value: &str) -> String {
+    let mut out = Vec::new();
+    let mut in_table = false;
+    let mut done = false;
+    for line in text.lines() {
+        let t = line.trim();
+        if t.starts_with('[') {
+            if in_table && !done {
+                out.push(format!("{key} = {value}"));
+                done = true;
+            }
+            in_table = t == format!("[{table}]") || t == format!("[[{table}]]");
+        }
+        if in_table && !done && t.split('=').next().map(str::trim) == Some(key) {
+            out.push(format!("{key} = {value}"));
+            done = true;
+            continue;
+        }
+        out.push(line.to_string());
+    }
+    if !done {
+        if !in_table {
+            out.push(format!("[{table}]"));
+        }
+        out.push(format!("{key} = {value}"));
+    }
+    out.join("\n") + "\n"
+}
+
+/// A run of `sylva render` on a scene file written for it.
+struct SceneRun {
+    run: Output,
+    /// The scene file.
+    scene: PathBuf,
+    /// The image it was asked to write.
+    out: PathBuf,
+    /// Holds the folder (removed once the test passes).
+    _dir: TempDir,
+}
+
+/// Writes `text` to `<fresh dir>/<name>` and runs `sylva render` on it with `extra` arguments.
+fn render_scene(name: &str, text: &str, extra: &[&str]) -> SceneRun {
+    let dir = temp_dir(name.trim_end_matches(".toml"));
+    let scene = dir.join(name);
+    std::fs::write(&scene, text).unwrap();
+    let out = dir.join("out.png");
+    let mut args = vec![
+        "render",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    SceneRun {
+        run: sylva(&args, &dir),
+        scene,
+        out,
+        _dir: dir,
+    }
+}
+
+/// The run failed cleanly: non-zero exit, one `error: …` message (its first line starts with
+/// `error: `, no other line does, and nothing else — no warning, no log — is printed) naming every
+/// `needle`, no panic, no image written. Returns stderr.
+fn assert_clean_failure(what: &str, run: &Output, out: &Path, needles: &[&str]) -> String {
+    let stderr = String::from_utf8_lossy(&run.stderr).into_owned();
+    println!("{what}: {}", stderr.trim_end());
+    assert!(
+        !run.status.success(),
+        "{what}: exit status {} (expected a failure); stderr:\n{stderr}",
+        run.status
+    );
+    assert!(
+        !stderr.contains("panicked") && !stderr.contains("RUST_BACKTRACE"),
+        "{what}: panicked:\n{stderr}"
+    );
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert!(
+        lines.first().is_some_and(|l| l.starts_with("error: "))
+            && lines[1..].iter().all(|l| {
+                let l = l.trim_start().to_lowercase();
+                !l.starts_with("error") && !l.starts_with("warn") && !l.contains("caused by")
+            }),
+        "{what}: expected one `error: …` message on stderr, got:\n{stderr}"
+    );
+    for n in needles {
+        assert!(
+            stderr.contains(n),
+            "{what}: the message does not name `{n}`:\n{stderr}"
+        );
+    }
+    assert!(!out.exists(), "{what}: wrote {} anyway", out.display());
+    stderr
+}
+
+/// Renders `text` as `name` and checks the failure names the scene file and every needle.
+fn fails(name: &str, text: &str, needles: &[&str]) -> String {
+    fails_with(name, text, &[], needles)
+}
+
+fn fails_with(name: &str, text: &str, extra: &[&str], needles: &[&str]) -> String {
+    let SceneRun {
+        run,
+        scene,
+        out,
+        _dir,
+    } = render_scene(name, text, extra);
+    let file = scene.display().to_string();
+    let mut all = vec![file.as_str()];
+    all.extend_from_slice(needles);
+    assert_clean_failure(name, &run, &out, &all)
+}
+
+#[test]
+fn valid_scene_is_valid() {
+    // The base every error case breaks: it must itself render (see also the PNG test below).
+    let SceneRun { run, out, _dir, .. } = render_scene("valid.toml", VALID, &[]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(out.exists());
+}
+
+#[test]
+fn missing_scene_file() {
+    let dir = temp_dir("missing");
+    let scene = dir.join("no-such-scene.toml");
+    let out = dir.join("out.png");
+    let run = sylva(
+        &[
+            "render",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &dir,
+    );
+    assert_clean_failure(
+        "missing scene file",
+        &run,
+        &out,
+        &[&scene.display().to_string()],
+    );
+}
+
+#[test]
+fn toml_syntax_error_gives_file_line_column() {
+    let text = VALID.replace("vfov_deg = 45.0", "vfov_deg = = 45.0");
+    let line = text
+        .lines()
+        .position(|l| l.contains("= ="))
+        .expect("broken line")
+        + 1;
+    let stderr = fails("syntax.toml", &text, &[]);
+    // `<file>:<line>:<column>:` with the broken line's number.
+    let at = stderr.find("syntax.toml:").expect("file named") + "syntax.toml:".len();
+    let rest = &stderr[at..];
+    let mut parts = rest.splitn(3, ':');
+    let (l, c) = (parts.next().unwrap(), parts.next().unwrap_or(""));
+    assert_eq!(l, line.to_string(), "line of the error in: {stderr}");
+    assert!(
+        !c.is_empty() && c.chars().all(|ch| ch.is_ascii_digit()),
+        "no column in: {stderr}"
+    );
+
+    // An unterminated string and an unclosed array, elsewhere in the file.
+    let text = VALID.replace("model = \"uniform\"", "model = \"uniform");
+    fails("syntax-string.toml", &text, &["syntax-string.toml:"]);
+    let text = VALID.replace("albedo = [0.25, 0.5, 0.75]", "albedo = [0.25, 0.5, 0.75");
+    fails("syntax-array.toml", &text, &["syntax-array.toml:"]);
+}
+
+#[test]
+fn unknown_keys_are_named() {
+    fails(
+        "unknown-key.toml",
+        &VALID.replace("vfov_deg", "vfvo_deg"),
+        &["vfvo_deg"],
+    );
+    fails(
+        "unknown-table.toml",
+        &format!("{VALID}\n[grund]\nsize = 3.0\n"),
+        &["grund"],
+    );
+    fails(
+        "unknown-species-key.toml",
+        &format!("{VALID}\n[[species]]\nname = \"oak\"\nleaf_colour = [0.1, 0.2, 0.1]\n"),
+        &["leaf_colour"],
+    );
+}
+
+#[test]
+fn reflectance_plus_transmittance_above_one() {
+    let text = format!(
+        "{VALID}\n[[species]]\nname = \"oak\"\nleaf_reflectance = [0.1, 0.6, 0.1]\n\
+         leaf_transmittance = [0.1, 0.5, 0.1]\n[[tree]]\nspecies = \"oak\"\n"
+    );
+    fails(
+        "energy.toml",
+        &text,
+        &["leaf_reflectance", "leaf_transmittance"],
+    );
+}
+
+#[test]
+fn negative_and_zero_sizes() {
+    let cases: [(&str, &str, &str, &str); 6] = [
+        ("ground", "size", "-1.0", "ground.size"),
+        ("ground", "size", "0.0", "ground.size"),
+        ("camera", "width", "0", "camera.width"),
+        ("camera", "height", "-30", "camera.height"),
+        ("camera", "vfov_deg", "-45.0", "camera.vfov_deg"),
+        ("camera", "exposure", "-1.0", "camera.exposure"),
+    ];
+    for (i, (table, key, value, named)) in cases.into_iter().enumerate() {
+        fails(
+            &format!("size-{i}.toml"),
+            &with(VALID, table, key, value),
+            &[named],
+        );
+    }
+    let species = |key: &str, value: &str| {
+        format!(
+            "{VALID}\n[[species]]\nname = \"oak\"\n{key} = {value}\n[[tree]]\nspecies = \"oak\"\n"
+        )
+    };
+    fails(
+        "leaf-size.toml",
+        &species("leaf_size", "-0.1"),
+        &["leaf_size"],
+    );
+    fails("height.toml", &species("height", "0.0"), &["height"]);
+    fails("leaves.toml", &species("leaves", "-5"), &["leaves"]);
+    fails(
+        "tree-scale.toml",
+        &format!(
+            "{VALID}\n[[species]]\nname = \"oak\"\n[[tree]]\nspecies = \"oak\"\nscale = -1.0\n"
+        ),
+        &["scale"],
+    );
+    fails(
+        "forest-area.toml",
+        &format!("{VALID}\n[[species]]\nname = \"oak\"\n[forest]\narea = [-10.0, 10.0]\n"),
+        &["forest.area"],
+    );
+}
+
+#[test]
+fn nan_and_infinity() {
+    let cases: [(&str, &str, &str, &str); 7] = [
+        ("ground", "size", "nan", "ground.size"),
+        ("ground", "albedo", "[0.2, nan, 0.2]", "ground.albedo"),
+        ("camera", "eye", "[0.0, nan, 0.0]", "camera.eye"),
+        ("camera", "vfov_deg", "nan", "camera.vfov_deg"),
+        ("camera", "target", "[inf, 0.0, 0.0]", "camera.target"),
+        ("sky", "radiance", "[inf, 1.0, 1.0]", "sky.radiance"),
+        ("sun", "irradiance", "[nan, 1.0, 1.0]", "sun.irradiance"),
+    ];
+    for (i, (table, key, value, named)) in cases.into_iter().enumerate() {
+        fails(
+            &format!("nan-{i}.toml"),
+            &with(VALID, table, key, value),
+            &[named],
+        );
+    }
+    fails(
+        "nan-sun-elevation.toml",
+        &format!("{VALID}\n[sun]\nelevation_deg = -nan\n"),
+        &["sun.elevation_deg"],
+    );
+    fails(
+        "nan-leaf.toml",
+        &format!(
+            "{VALID}\n[[species]]\nname = \"oak\"\nleaf_reflectance = [nan, 0.1, 0.1]\n[[tree]]\nspecies = \"oak\"\n"
+        ),
+        &["leaf_reflectance"],
+    );
+}
+
+#[test]
+fn bad_set_overrides() {
+    // Unknown key, no `=`, a value of the wrong type, a value out of range, a path through a
+    // value, an array element that does not exist.
+    let cases: [(&str, &[&str]); 6] = [
+        ("camera.fov=30", &["--set", "fov"]),
+        ("camera.width", &["--set", "camera.width"]),
+        ("camera.width=wide", &["camera.width"]),
+        ("ground.size=-1", &["ground.size"]),
+        ("camera.width.x=3", &["camera.width"]),
+        ("species.nosuch.leaves=3", &["nosuch"]),
+    ];
+    for (i, (set, needles)) in cases.into_iter().enumerate() {
+        let SceneRun { run, out, _dir, .. } =
+            render_scene(&format!("set-{i}.toml"), VALID, &["--set", set]);
+        assert_clean_failure(&format!("--set {set}"), &run, &out, needles);
+    }
+    // Array elements are selected by name or index; one that does not exist is named.
+    let with_species = format!("{VALID}\n[[species]]\nname = \"oak\"\n");
+    for (i, set) in ["species.pine.leaves=3", "species.3.leaves=3"]
+        .into_iter()
+        .enumerate()
+    {
+        let SceneRun { run, out, _dir, .. } = render_scene(
+            &format!("set-elem-{i}.toml"),
+            &with_species,
+            &["--set", set],
+        );
+        let elem = set.split('.').nth(1).unwrap();
+        assert_clean_failure(&format!("--set {set}"), &run, &out, &["--set", elem]);
+    }
+    // Without a scene file, on the embedded default forest.
+    let dir = temp_dir("set-default");
+    let out = dir.join("out.png");
+    let run = sylva(
+        &[
+            "render",
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            "sun.elevation_deg=nan",
+        ],
+        &dir,
+    );
+    assert_clean_failure(
+        "--set on the default scene",
+        &run,
+        &out,
+        &["sun.elevation_deg"],
+    );
+}
+
+#[test]
+fn missing_and_malformed_obj_files() {
+    let species = |obj: &str| {
+        format!(
+            "{VALID}\n[[species]]\nname = \"t\"\nobj = \"{obj}\"\nleaf_material = \"Leaves\"\n\
+             [[tree]]\nspecies = \"t\"\n"
+        )
+    };
+    // The message names the OBJ file (resolved against the scene's folder) and the problem.
+    let SceneRun {
+        run,
+        scene,
+        out,
+        _dir,
+    } = render_scene("obj-missing.toml", &species("gone.obj"), &[]);
+    let gone = scene.with_file_name("gone.obj").display().to_string();
+    assert_clean_failure("missing OBJ", &run, &out, &[&gone]);
+
+    let dir = temp_dir("obj-bad");
+    std::fs::write(dir.join("bad.obj"), "v 1 2 x\nf 1 2 3\n").unwrap();
+    let scene = dir.join("scene.toml");
+    std::fs::write(&scene, species("bad.obj")).unwrap();
+    let out = dir.join("out.png");
+    let run = sylva(
+        &[
+            "render",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &dir,
+    );
+    assert_clean_failure("malformed OBJ", &run, &out, &["bad.obj"]);
+}
+
+/// sRGB transfer function of one channel, to 8 bits (DESIGN §4: PNG = sRGB(clamp(e · L))).
+fn srgb8(linear: f32) -> u8 {
+    let c = linear.clamp(0.0, 1.0);
+    let v = if c <= 0.0031308 {
+        12.92 * c
+    } else {
+        1.055 * c.powf(1.0 / 2.4) - 0.055
+    };
+    (v * 255.0).round() as u8
+}
+
+#[test]
+fn tiny_scene_renders_to_png() {
+    // The one-leaf OBJ species, copied next to the scene and referenced by a relative path (which
+    // resolves against the scene's folder, not the working directory), standing out of view;
+    // the camera looks down on open ground under a uniform sky: every pixel is a · L.
+    let dir = temp_dir("png");
+    let data = common::data_dir();
+    std::fs::create_dir_all(dir.join("trees")).unwrap();
+    for f in ["one_leaf.obj", "one_leaf.mtl"] {
+        std::fs::copy(data.join(f), dir.join("trees").join(f)).unwrap();
+    }
+    let text = format!(
+        "{}\n[[species]]\nname = \"leaf\"\nobj = \"trees/one_leaf.obj\"\nleaf_material = \"Leaves\"\n\
+         [[tree]]\nspecies = \"leaf\"\nposition = [25.0, 0.0, 25.0]\n",
+        with(VALID, "camera", "exposure", "2.0")
+    );
+    let scene = dir.join("scene.toml");
+    std::fs::write(&scene, text).unwrap();
+    let out = dir.join("forest.png");
+    let elsewhere = std::env::temp_dir();
+    let run = Command::new(env!("CARGO_BIN_EXE_sylva"))
+        .args([
+            "render",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .current_dir(&elsewhere)
+        .env("SYLVA_VALIDATION", "1")
+        .env("SYLVA_LOG", "warn")
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .output()
+        .expect("run sylva");
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{}: {stderr}", run.status);
+    assert!(
+        stderr.trim().is_empty(),
+        "a clean render (validation on) prints nothing on stderr, got:\n{stderr}"
+    );
+    let img = image::open(&out)
+        .unwrap_or_else(|e| panic!("{}: {e}", out.display()))
+        .into_rgba8();
+    assert_eq!(img.dimensions(), (40, 30));
+    // Exposure 2 × a · L = 2 × [0.125, 0.4, 0.9] = [0.25, 0.8, 1.8 → clamped to 1].
+    let want = [srgb8(0.25), srgb8(0.8), srgb8(1.8), 255];
+    for (x, y, p) in img.enumerate_pixels() {
+        for c in 0..4 {
+            assert!(
+                (p.0[c] as i32 - want[c] as i32).abs() <= 1,
+                "pixel ({x}, {y}) = {:?}, expected {want:?} (±1)",
+                p.0
+            );
+        }
+    }
+}

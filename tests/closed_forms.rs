@@ -1,0 +1,307 @@
+//! Closed forms the renderer must reproduce within 1 % (issue 2, "Tests that must exist"):
+//! a horizontal leaf under a zenith sun seen from above (`ρ_r/π · E_sun`) and from below
+//! (`ρ_t/π · E_sun`); the sun below the horizon (sun component 0, nothing non-finite); the ground
+//! alone under a uniform sky of radiance `L` (`a · L`, the sky visibility being 1 on open ground).
+//! Everything runs on lavapipe with the validation layer on (see `common::render`).
+
+mod common;
+
+use common::*;
+use glam::Vec3;
+use std::f32::consts::PI;
+use sylva::renderer::Component;
+
+/// The tolerance the issue fixes for every closed form.
+const TOLERANCE: f32 = 0.01;
+
+const E_SUN: Vec3 = Vec3::new(3.0, 2.0, 1.0);
+const RHO_R: Vec3 = Vec3::new(0.3, 0.4, 0.2);
+const RHO_T: Vec3 = Vec3::new(0.2, 0.1, 0.05);
+
+/// The 1 m × 1 m leaf of `tests/data/one_leaf.obj` (horizontal, at y = 3, centred on the Y axis)
+/// as the only tree; no sky, no ground. `camera_y` is the eye height: the camera looks straight at
+/// the leaf's centre (down from above, up from below) from 2.5 m away.
+fn one_leaf_scene(camera_y: f64, sun_elevation_deg: f64) -> String {
+    format!(
+        r#"
+[camera]
+eye = [0.0, {camera_y}, 0.0]
+target = [0.0, 3.0, 0.0]
+up = [0.0, 0.0, -1.0]
+vfov_deg = 45.0
+width = 64
+height = 64
+
+[sun]
+elevation_deg = {sun_elevation_deg}
+azimuth_deg = 0.0
+irradiance = [{}, {}, {}]
+
+[[species]]
+name = "one-leaf"
+obj = "one_leaf.obj"
+leaf_material = "Leaves"
+leaf_reflectance = [{}, {}, {}]
+leaf_transmittance = [{}, {}, {}]
+
+[[tree]]
+species = "one-leaf"
+position = [0.0, 0.0, 0.0]
+"#,
+        E_SUN.x, E_SUN.y, E_SUN.z, RHO_R.x, RHO_R.y, RHO_R.z, RHO_T.x, RHO_T.y, RHO_T.z
+    )
+}
+
+/// Renders the one-leaf scene and checks every pixel the leaf covers against `want`: the central
+/// 16 × 16 pixels must all show the leaf, every leaf pixel (every non-zero one: off the leaf there
+/// is no sky and no ground) must be within 1 % — so the leaf shadows itself nowhere in the shadow
+/// map — and the leaf must cover about the pixels its size predicts. Returns the largest error.
+fn check_one_leaf(label: &str, camera_y: f64, sun_elevation_deg: f64, want: Vec3) -> f32 {
+    let frame = render(&scene(&one_leaf_scene(camera_y, sun_elevation_deg)));
+    assert_eq!(frame.trees, 1);
+    assert_eq!(frame.leaves, 1, "one_leaf.obj is one leaf");
+    assert!(frame.warnings.is_empty(), "{:?}", frame.warnings);
+    // The leaf is lit through the shadow map, which it is itself in: that is what is tested.
+    assert!(
+        frame.passes.contains(&"shadow"),
+        "passes run: {:?}",
+        frame.passes
+    );
+    let (w, h) = (frame.width(), frame.height());
+    let sun = frame.get(Component::Sun);
+    let total = frame.get(Component::Total);
+    assert!(
+        frame.get(Component::Sky).iter().all(|p| *p == Vec3::ZERO),
+        "no sky in the scene"
+    );
+    assert!(
+        frame
+            .get(Component::Indirect)
+            .iter()
+            .all(|p| *p == Vec3::ZERO),
+        "one leaf has no neighbour to receive indirect light from"
+    );
+    assert_eq!(sun, total, "{label}: with only a sun, total = sun");
+
+    for y in h / 2 - 8..h / 2 + 8 {
+        for x in w / 2 - 8..w / 2 + 8 {
+            let p = sun[idx(w, x, y)];
+            assert!(
+                p != Vec3::ZERO,
+                "{label}: pixel ({x}, {y}) at the image centre does not show the leaf"
+            );
+        }
+    }
+    let mut worst: Option<(f32, usize)> = None;
+    let mut covered = 0usize;
+    for (i, p) in sun.iter().enumerate() {
+        if *p == Vec3::ZERO {
+            continue;
+        }
+        covered += 1;
+        let e = rel_err(*p, want);
+        if worst.is_none_or(|(w, _)| e > w || !e.is_finite()) {
+            worst = Some((e, i));
+        }
+    }
+    let worst = worst.expect("the leaf covers the image centre");
+    // Leaf area in pixels: 1 m at 2.5 m, the image spanning 2·2.5·tan(22.5°) m over 64 pixels.
+    let expected = (64.0 / (5.0 * (22.5f64).to_radians().tan())).powi(2);
+    assert!(
+        (covered as f64 - expected).abs() < 0.15 * expected,
+        "{label}: the leaf covers {covered} pixels, expected about {expected:.0}"
+    );
+    let (x, y) = (worst.1 as u32 % w, worst.1 as u32 / w);
+    println!(
+        "{label}: {covered} leaf pixels, want {want}, worst relative error {:.3e} at ({x}, {y}) = {}",
+        worst.0, sun[worst.1]
+    );
+    assert!(
+        worst.0 <= TOLERANCE,
+        "{label}: leaf pixel ({x}, {y}) = {} but the closed form is {want} (relative error {:.3e} > 1 %)",
+        sun[worst.1],
+        worst.0
+    );
+    worst.0
+}
+
+#[test]
+fn leaf_under_zenith_sun_seen_from_above_reflects_rho_r_over_pi() {
+    check_one_leaf("from above", 5.5, 90.0, RHO_R / PI * E_SUN);
+}
+
+#[test]
+fn leaf_under_zenith_sun_seen_from_below_transmits_rho_t_over_pi() {
+    check_one_leaf("from below", 0.5, 90.0, RHO_T / PI * E_SUN);
+}
+
+/// Beyond the issue's list: the cosine of eq. 4-9 (`|n·ω_s|` = sin 30° = 1/2 for a horizontal
+/// leaf), with the sun shadow map no longer looking straight down the leaf's normal.
+#[test]
+fn leaf_under_oblique_sun_scales_with_cosine() {
+    check_one_leaf(
+        "from above, sun at 30°",
+        5.5,
+        30.0,
+        RHO_R / PI * E_SUN * 0.5,
+    );
+    check_one_leaf(
+        "from below, sun at 30°",
+        0.5,
+        30.0,
+        RHO_T / PI * E_SUN * 0.5,
+    );
+}
+
+#[test]
+fn sun_below_horizon_gives_zero_sun_and_finite_images() {
+    // The default forest, small, with σ = 0.25 m for the indirect term (at σ = 1 its ~4100
+    // neighbours per leaf cost ~20 s a frame on lavapipe; the term is exercised all the same).
+    for elevation in [-10.0, 0.0, -90.0] {
+        let el = format!("sun.elevation_deg={elevation}");
+        let frame = render(&default_forest(&[
+            &el,
+            "camera.width=80",
+            "camera.height=60",
+            "indirect.sigma=0.25",
+        ]));
+        let sun = frame.get(Component::Sun);
+        if let Some((i, p)) = sun.iter().enumerate().find(|(_, p)| **p != Vec3::ZERO) {
+            panic!("sun at {elevation}°: sun component is {p} at pixel {i}, not 0");
+        }
+        for c in ALL_COMPONENTS {
+            let img = frame.get(c);
+            assert_eq!(img.len(), 80 * 60);
+            if let Some((i, p)) = first_non_finite(&img) {
+                panic!("sun at {elevation}°: {c:?} component is {p} at pixel {i}");
+            }
+        }
+        // The sky still lights the forest (Preetham's sky without a sun in it).
+        let sky = frame.get(Component::Sky);
+        assert!(
+            sky.iter().all(|p| p.min_element() >= 0.0),
+            "sun at {elevation}°: negative sky radiance"
+        );
+        // No sun work for a sun that lights nothing (DESIGN §3: only what the scene requires).
+        assert!(
+            !frame.passes.contains(&"shadow"),
+            "sun at {elevation}°: passes {:?}",
+            frame.passes
+        );
+        println!(
+            "sun at {elevation}°: sun component 0 everywhere; passes {:?}",
+            frame.passes
+        );
+    }
+}
+
+const L_SKY: Vec3 = Vec3::new(0.5, 0.8, 1.2);
+const ALBEDO: Vec3 = Vec3::new(0.25, 0.5, 0.75);
+
+/// Uniform sky `L_SKY`, ground of albedo `ALBEDO`, no sun; `extra` is appended (species, trees).
+fn ground_scene(eye: [f64; 3], target: [f64; 3], extra: &str) -> String {
+    format!(
+        r#"
+[camera]
+eye = {eye:?}
+target = {target:?}
+up = [0.0, 0.0, -1.0]
+vfov_deg = 45.0
+width = 64
+height = 48
+
+[sky]
+model = "uniform"
+radiance = [{}, {}, {}]
+
+[ground]
+size = 60.0
+albedo = [{}, {}, {}]
+{extra}
+"#,
+        L_SKY.x, L_SKY.y, L_SKY.z, ALBEDO.x, ALBEDO.y, ALBEDO.z
+    )
+}
+
+/// Checks that every pixel of `img` is within 1 % of `want`; returns the largest error.
+fn check_uniform(label: &str, img: &[Vec3], w: u32, want: Vec3) -> f32 {
+    let (mut worst, mut at) = (-1.0f32, 0usize);
+    for (i, p) in img.iter().enumerate() {
+        let e = rel_err(*p, want);
+        if e > worst || !e.is_finite() {
+            (worst, at) = (e, i);
+        }
+    }
+    let (x, y) = (at as u32 % w, at as u32 / w);
+    println!(
+        "{label}: want {want}, worst relative error {worst:.3e} at ({x}, {y}) = {}",
+        img[at]
+    );
+    assert!(
+        worst <= TOLERANCE,
+        "{label}: pixel ({x}, {y}) = {} but the closed form is {want} (relative error {worst:.3e} > 1 %)",
+        img[at]
+    );
+    worst
+}
+
+#[test]
+fn ground_alone_under_uniform_sky_has_radiance_albedo_times_l() {
+    // Straight down from 10 m: every pixel is ground (the view spans ~8 m of the 60 m square).
+    let frame = render(&scene(&ground_scene([0.0, 10.0, 0.0], [0.0, 0.0, 0.0], "")));
+    assert_eq!((frame.trees, frame.leaves), (0, 0));
+    assert!(frame.get(Component::Sun).iter().all(|p| *p == Vec3::ZERO));
+    assert_eq!(frame.get(Component::Total), frame.get(Component::Sky));
+    check_uniform(
+        "ground, no trees",
+        &frame.get(Component::Sky),
+        frame.width(),
+        ALBEDO * L_SKY,
+    );
+}
+
+#[test]
+fn ground_far_from_a_tree_sees_the_whole_sky() {
+    // One small tree in a corner of the ground, well out of the view: the ground under the camera
+    // is open, so the sky visibility approximation (the canopy field now exists) must give 1.
+    let tree = r#"
+[[species]]
+name = "small"
+generator = "procedural"
+seed = 3
+height = 4.0
+leaves = 2000
+leaf_size = 0.1
+
+[[tree]]
+species = "small"
+position = [22.0, 0.0, 22.0]
+"#;
+    let frame = render(&scene(&ground_scene(
+        [-10.0, 10.0, -10.0],
+        [-10.0, 0.0, -10.0],
+        tree,
+    )));
+    assert_eq!(frame.trees, 1);
+    assert!(frame.leaves > 0);
+    check_uniform(
+        "ground 45 m from a tree",
+        &frame.get(Component::Sky),
+        frame.width(),
+        ALBEDO * L_SKY,
+    );
+}
+
+/// Beyond the issue's list: the visible sky background belongs to the sky component (DESIGN §2)
+/// and is the sky's radiance.
+#[test]
+fn uniform_sky_background_has_radiance_l() {
+    // Straight up from 1 m: the widest ray is ~35° from the zenith, all sky.
+    let frame = render(&scene(&ground_scene([0.0, 1.0, 0.0], [0.0, 2.0, 0.0], "")));
+    check_uniform(
+        "sky background",
+        &frame.get(Component::Sky),
+        frame.width(),
+        L_SKY,
+    );
+}

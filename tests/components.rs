@@ -1,0 +1,241 @@
+//! The component split and the image's basic algebra on the default forest (issue 2):
+//! `total = sun + sky (+ indirect)` per pixel from the EXR components the CLI writes, linearity in
+//! `sun.irradiance` from ×1e-5 to ×1e5, and bit-for-bit determinism. Small images keep it fast.
+
+mod common;
+
+use common::*;
+use glam::Vec3;
+use std::path::Path;
+use std::process::Command;
+use sylva::renderer::Component;
+
+/// The default forest, kept fast on lavapipe: a small image, and σ = 0.25 m instead of 1 m for the
+/// indirect term (its cost grows with the neighbours per leaf: ~4100 at σ = 1, ~20 s a frame on
+/// lavapipe; ~280 at σ = 0.25, a few seconds). The indirect component stays non-zero and in play.
+const FAST: [&str; 3] = ["camera.width=96", "camera.height=72", "indirect.sigma=0.25"];
+
+/// Reads a float EXR as linear RGB.
+fn read_exr(path: &Path) -> (u32, u32, Vec<Vec3>) {
+    let img = image::open(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .into_rgb32f();
+    let (w, h) = img.dimensions();
+    let px = img
+        .pixels()
+        .map(|p| Vec3::new(p.0[0], p.0[1], p.0[2]))
+        .collect();
+    (w, h, px)
+}
+
+/// `sylva render` of the default forest (validation on) to `out`, one component; fails the test
+/// on a non-zero exit, a panic or any validation message on stderr.
+fn cli_render(component: &str, out: &Path, extra: &[&str]) {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_sylva"));
+    cmd.arg("render").arg("--out").arg(out);
+    cmd.args(["--component", component]);
+    for s in FAST.iter().chain(extra) {
+        cmd.args(["--set", s]);
+    }
+    let o = cmd
+        .env("SYLVA_VALIDATION", "1")
+        .env("SYLVA_LOG", "warn")
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .output()
+        .expect("run sylva");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.success(),
+        "sylva render --component {component} failed ({}):\n{stderr}",
+        o.status
+    );
+    for bad in ["panicked", "VUID", "Validation", "vulkan"] {
+        assert!(
+            !stderr.contains(bad),
+            "sylva render --component {component}: stderr mentions `{bad}`:\n{stderr}"
+        );
+    }
+}
+
+/// `|a − b| ≤ rel · max(|a|, floor)` per channel; returns the largest `|a − b| / max(|a|, floor)`.
+fn worst_rel(a: &[Vec3], b: &[Vec3], floor: f32) -> (f32, usize) {
+    assert_eq!(a.len(), b.len());
+    let mut worst = (0.0f32, 0usize);
+    for (i, (x, y)) in a.iter().zip(b).enumerate() {
+        let e = ((*x - *y).abs() / x.abs().max(Vec3::splat(floor))).max_element();
+        if e > worst.0 || !e.is_finite() {
+            worst = (e, i);
+        }
+    }
+    worst
+}
+
+fn same_bits(a: Vec3, b: Vec3) -> bool {
+    (0..3).all(|k| a[k].to_bits() == b[k].to_bits())
+}
+
+#[test]
+fn total_is_sun_plus_sky_plus_indirect_in_the_exr_components() {
+    let dir = temp_dir("components");
+    let names = ["total", "sun", "sky", "indirect", "direct"];
+    let mut imgs = Vec::new();
+    for c in names {
+        let out = dir.join(format!("{c}.exr"));
+        // An exposure other than 1: EXR is linear radiance, with no exposure (DESIGN §4).
+        cli_render(c, &out, &["camera.exposure=4"]);
+        let (w, h, px) = read_exr(&out);
+        assert_eq!((w, h), (96, 72), "{c}.exr");
+        if let Some((i, p)) = first_non_finite(&px) {
+            panic!("{c}.exr: pixel {i} is {p}");
+        }
+        imgs.push(px);
+    }
+    let [total, sun, sky, indirect, direct] = &imgs[..] else {
+        unreachable!()
+    };
+    for (name, img) in [("sun", sun), ("sky", sky), ("indirect", indirect)] {
+        assert!(
+            img.iter().any(|p| p.max_element() > 0.0),
+            "the default forest has {name} light"
+        );
+    }
+    let sum: Vec<Vec3> = sun
+        .iter()
+        .zip(sky)
+        .zip(indirect)
+        .map(|((s, k), i)| *s + *k + *i)
+        .collect();
+    let sun_sky: Vec<Vec3> = sun.iter().zip(sky).map(|(s, k)| *s + *k).collect();
+    // |t − (s + k + i)| ≤ 1e-3 · max(t, 1e-3): relative, with an absolute floor for dark pixels.
+    for (label, want, got) in [
+        ("total = sun + sky + indirect", &sum, total),
+        ("direct = sun + sky", &sun_sky, direct),
+    ] {
+        let (e, i) = worst_rel(got, want, 1e-3);
+        println!("{label}: worst relative difference {e:.3e} at pixel {i}");
+        assert!(
+            e <= 1e-3,
+            "{label}: pixel {i}: {} vs {} (relative difference {e:.3e} > 1e-3)",
+            got[i],
+            want[i]
+        );
+    }
+
+    // The EXR holds the very radiance the library renders, bit for bit (float32, no exposure,
+    // row 0 on top; the renderer is deterministic on one driver, across processes too).
+    let frame = render(&default_forest(&FAST));
+    for (c, img) in [
+        (Component::Total, total),
+        (Component::Sun, sun),
+        (Component::Sky, sky),
+        (Component::Indirect, indirect),
+        (Component::Direct, direct),
+    ] {
+        let lib = frame.get(c);
+        assert_eq!(lib.len(), img.len());
+        if let Some(i) = (0..lib.len()).find(|&i| !same_bits(img[i], lib[i])) {
+            panic!(
+                "{c:?}: EXR pixel {i} = {} but the library renders {}",
+                img[i], lib[i]
+            );
+        }
+    }
+}
+
+/// Renders the default forest without its sky (so only the sun lights it, directly and through
+/// the indirect term) with the sun's irradiance multiplied by `scale`.
+fn sun_only(scale: f64) -> Frame {
+    let e = [3.0 * scale, 2.9 * scale, 2.7 * scale];
+    let set = format!("sun.irradiance=[{:e}, {:e}, {:e}]", e[0], e[1], e[2]);
+    let mut scene = default_forest(&[FAST[0], FAST[1], FAST[2], &set]);
+    scene.sky = None;
+    render(&scene)
+}
+
+/// Largest relative deviation of `img` from `base · scale`, channel by channel; a channel that is 0
+/// in either must be exactly 0 in both (returns `None` then, naming the pixel through the panic).
+fn linear_deviation(label: &str, img: &[Vec3], base: &[Vec3], scale: f32) -> (f32, usize) {
+    let mut worst = (0.0f32, 0usize);
+    for (i, (got, b)) in img.iter().zip(base).enumerate() {
+        let want = *b * scale;
+        for c in 0..3 {
+            let (g, w) = (got[c], want[c]);
+            assert!(g.is_finite(), "{label}: pixel {i} is {got}");
+            if w == 0.0 || g == 0.0 {
+                assert!(
+                    g == w,
+                    "{label}: pixel {i} channel {c} is {g} but the scaled ×1 image has {w}"
+                );
+                continue;
+            }
+            let e = (g - w).abs() / w.abs();
+            if e > worst.0 {
+                worst = (e, i);
+            }
+        }
+    }
+    worst
+}
+
+#[test]
+fn image_is_linear_in_sun_irradiance() {
+    // Float error only. A direct pixel is a short product of f32 factors with E_sun (a few ulp); an
+    // indirect one is a sum of a few hundred such products, whose rounding walk is typically
+    // ~√n ulp. 1e-5 relative is ~170 ulp of f32: float error, with room, and nothing more.
+    const REL: f32 = 1e-5;
+    let base_frame = sun_only(1.0);
+    assert!(
+        base_frame
+            .get(Component::Sky)
+            .iter()
+            .all(|p| *p == Vec3::ZERO),
+        "no sky in the scene"
+    );
+    let components = [Component::Total, Component::Sun, Component::Indirect];
+    let base: Vec<Vec<Vec3>> = components.iter().map(|c| base_frame.get(*c)).collect();
+    // The sun lights most of the view; the indirect term reaches the leaves (a smaller share).
+    for ((c, img), share) in components.iter().zip(&base).zip([4, 4, 100]) {
+        let lit = img.iter().filter(|p| p.max_element() > 0.0).count();
+        assert!(
+            lit > img.len() / share,
+            "{c:?}: only {lit} of {} pixels are lit",
+            img.len()
+        );
+    }
+    for scale in [1e-5, 1e5] {
+        let frame = sun_only(scale);
+        for (c, b) in components.iter().zip(&base) {
+            let label = format!("{c:?}, sun.irradiance ×{scale:e}");
+            let img = frame.get(*c);
+            let (e, i) = linear_deviation(&label, &img, b, scale as f32);
+            println!(
+                "{label}: worst relative deviation from the scaled ×1 image {e:.3e} (pixel {i})"
+            );
+            assert!(
+                e <= REL,
+                "{label}: pixel {i} = {} but the ×1 image scaled is {} (relative {e:.3e} > {REL:e})",
+                img[i],
+                b[i] * scale as f32
+            );
+        }
+    }
+}
+
+#[test]
+fn two_renders_are_identical_bit_for_bit() {
+    // Two devices, one after the other, the whole pipeline each time (forest build included).
+    let scene = default_forest(&FAST);
+    let a = render(&scene);
+    let b = render(&scene);
+    assert_eq!((a.leaves, a.trees), (b.leaves, b.trees));
+    for c in ALL_COMPONENTS {
+        let (x, y) = (a.get(c), b.get(c));
+        assert_eq!(x.len(), y.len());
+        if let Some(i) = (0..x.len()).find(|&i| !same_bits(x[i], y[i])) {
+            panic!(
+                "{c:?}: pixel {i} differs between two renders: {} vs {}",
+                x[i], y[i]
+            );
+        }
+    }
+}
