@@ -298,13 +298,22 @@ fn plot_scaling(path: &std::path::Path, points: &[Point]) -> Result<()> {
     use plotters::prelude::*;
     let mut series: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
     for p in points {
-        let key = format!("σ = {} m, {}", p.sigma.map_or("-".into(), |s| s.to_string()), p.mode);
-        series.entry(key).or_default().push((p.trees as f64, p.frame_ms.0));
+        let key = format!(
+            "σ = {} m, {}",
+            p.sigma.map_or("-".into(), |s| s.to_string()),
+            p.mode
+        );
+        series
+            .entry(key)
+            .or_default()
+            .push((p.trees as f64, p.frame_ms.0));
     }
     let x_max = points.iter().map(|p| p.trees as f64).fold(1.0, f64::max) * 1.05;
     let y_max = points.iter().map(|p| p.frame_ms.0).fold(1e-3, f64::max) * 1.1;
     let root = SVGBackend::new(path, (800, 500)).into_drawing_area();
-    let err = |e: &dyn std::fmt::Display| anyhow::anyhow!("{}: cannot draw the plot: {e}", path.display());
+    let err = |e: &dyn std::fmt::Display| {
+        anyhow::anyhow!("{}: cannot draw the plot: {e}", path.display())
+    };
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption("Frame time against forest size", ("sans-serif", 22))
@@ -325,7 +334,9 @@ fn plot_scaling(path: &std::path::Path, points: &[Point]) -> Result<()> {
             .draw_series(LineSeries::new(pts.iter().copied(), colour.stroke_width(2)))
             .map_err(|e| err(&e))?
             .label(name.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+            });
         chart
             .draw_series(pts.iter().map(|&p| Circle::new(p, 3, colour.filled())))
             .map_err(|e| err(&e))?;
