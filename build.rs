@@ -5,7 +5,9 @@
 use std::path::{Path, PathBuf};
 
 /// (file, variant name, macro definitions). A variant's name is what `gpu::shaders::spirv` takes.
-fn variants() -> Vec<(&'static str, String, Vec<(String, String)>)> {
+type Variant = (&'static str, String, Vec<(String, String)>);
+
+fn variants() -> Vec<Variant> {
     let mut v = Vec::new();
     let plain = |f: &'static str| (f, f.to_string(), Vec::new());
     v.push(plain("scene.vert"));

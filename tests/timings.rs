@@ -32,8 +32,11 @@ fn sylva(args: &[&str]) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
-/// (frame events, GPU events) of a trace file: (name, ts, dur, frame index).
-fn events(path: &PathBuf) -> (Vec<(f64, f64)>, Vec<(String, f64, f64, u64)>) {
+/// A GPU event: (name, ts, dur, frame index).
+type GpuEvent = (String, f64, f64, u64);
+
+/// (frame events as (ts, dur), GPU events) of a trace file.
+fn events(path: &PathBuf) -> (Vec<(f64, f64)>, Vec<GpuEvent>) {
     let doc: Value =
         serde_json::from_str(&std::fs::read_to_string(path).unwrap()).expect("trace is JSON");
     assert!(doc["metadata"]["device"].is_string() && doc["metadata"]["leaves"].is_u64());

@@ -443,11 +443,14 @@ pub fn device_buffer<T: bytemuck::Pod>(
 
 /// What differs between the graphics pipelines of the passes (everything else is fixed:
 /// triangle lists, no culling — leaves are two-sided —, one sample, dynamic viewport/scissor).
+/// (location, format, offset) of one vertex attribute.
+pub type VertexAttribute = (u32, vk::Format, u32);
+
 pub struct GraphicsDesc<'a> {
     pub vertex: &'a str,
     pub fragment: Option<&'a str>,
     /// Vertex buffer layout: (stride, [(location, format, offset)]).
-    pub vertex_input: Option<(u32, &'a [(u32, vk::Format, u32)])>,
+    pub vertex_input: Option<(u32, &'a [VertexAttribute])>,
     pub color_formats: &'a [vk::Format],
     /// One write mask per colour attachment (empty mask: the pipeline leaves it untouched).
     pub color_writes: &'a [vk::ColorComponentFlags],

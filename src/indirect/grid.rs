@@ -169,7 +169,7 @@ impl NeighbourLists {
         if needed > max_entries {
             return Err(ListsTooLarge {
                 needed,
-                mib: needed * 4 >> 20,
+                mib: (needed * 4) >> 20,
                 limit: max_entries,
             });
         }

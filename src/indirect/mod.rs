@@ -60,7 +60,8 @@ impl KernelSettings {
             Kernel::Gaussian => KernelKind::Gaussian,
             Kernel::Laplacian => KernelKind::Laplacian,
         };
-        if ind.bounces == 0 || forest.leaves.len() < 2 || !(ind.cutoff > 0.0) {
+        // (the scene validates cutoff ≥ 0 and finite)
+        if ind.bounces == 0 || forest.leaves.len() < 2 || ind.cutoff <= 0.0 {
             return None;
         }
         let species: Vec<Option<SpeciesKernel>> = (0..forest.species.len())

@@ -235,7 +235,7 @@ impl LeafExchange {
     }
 
     /// Reads `B_direct` and (per-leaf mode) `E_ind` back, per leaf and face (for tests and tools).
-    pub fn read_back(&self, gpu: &Gpu) -> GpuResult<(Vec<[Vec3; 2]>, Option<Vec<[Vec3; 2]>>)> {
+    pub fn read_back(&self, gpu: &Gpu) -> GpuResult<(Vec<FacePair>, Option<Vec<FacePair>>)> {
         let faces = |bytes: Vec<u8>| -> Vec<[Vec3; 2]> {
             bytemuck::cast_slice::<u8, [[f32; 4]; 2]>(&bytes)
                 .iter()
@@ -252,6 +252,9 @@ impl LeafExchange {
         Ok((b, e))
     }
 }
+
+/// A per-leaf quantity on its (front, back) faces.
+pub type FacePair = [Vec3; 2];
 
 /// `KernelGpu` per species (radius² 0 for a species without a kernel).
 fn kernel_data(settings: &KernelSettings) -> Vec<KernelGpu> {

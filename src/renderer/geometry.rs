@@ -6,7 +6,7 @@ use crate::gpu::{Buffer, Gpu, GpuResult, Image, ImageDesc, Sampler};
 use crate::passes::shared::{DrawPush, InstanceData, MaterialData};
 use crate::scene::Scene;
 use ash::vk;
-use glam::{DAffine3, DVec3, Mat4};
+use glam::{DAffine3, DVec3};
 
 /// One instanced indexed draw.
 #[derive(Debug, Clone, Copy)]
@@ -39,7 +39,7 @@ fn mat4_rel(t: &DAffine3, eye: DVec3) -> [[f32; 4]; 4] {
     // Subtract the eye in f64 before the cast: camera-relative vertex data keeps full precision
     // for a forest far from the origin.
     rel.translation -= eye;
-    Mat4::from(glam::DMat4::from(rel).as_mat4()).to_cols_array_2d()
+    glam::DMat4::from(rel).as_mat4().to_cols_array_2d()
 }
 
 impl SceneGeometry {
