@@ -2,6 +2,8 @@
 
 mod bench;
 mod output;
+mod reference;
+mod sweep;
 
 use crate::gpu::Gpu;
 use crate::renderer::{render_once, Component, FrameRequest};
@@ -27,6 +29,12 @@ pub enum Command {
     Render(RenderArgs),
     /// Render frames with the camera and/or the light moving; per-pass GPU times and frame times.
     Bench(bench::BenchArgs),
+    /// Path-trace the ground truth of a scene (CPU, progress bar) with the same component split.
+    Reference(reference::ReferenceArgs),
+    /// Compare an image with a reference: RMSE, SSIM, relative RMSE; optional error heat map.
+    Compare(reference::CompareArgs),
+    /// The speed/accuracy trade: the approximation along axes against the reference, one run.
+    Sweep(sweep::SweepArgs),
 }
 
 /// Options every command that reads a scene shares.
@@ -70,16 +78,19 @@ pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Render(a) => render(a),
         Command::Bench(a) => bench::run(a),
+        Command::Reference(a) => reference::reference(a),
+        Command::Compare(a) => reference::compare(a),
+        Command::Sweep(a) => sweep::run(a),
     }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum ImageKind {
+pub(crate) enum ImageKind {
     Png,
     Exr,
 }
 
-fn image_kind(path: &Path) -> Result<ImageKind> {
+pub(crate) fn image_kind(path: &Path) -> Result<ImageKind> {
     match path
         .extension()
         .and_then(|e| e.to_str())

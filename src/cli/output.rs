@@ -115,3 +115,15 @@ impl Trace<'_> {
             .with_context(|| format!("{}: cannot write the trace", path.display()))
     }
 }
+
+/// `exposure · radiance`, clamped, sRGB-encoded RGBA8 (DESIGN §4), on the CPU (the GPU path is
+/// the tone-map pass; this one is for CPU-made images such as the reference).
+pub fn to_srgb8(img: &[Vec3], exposure: f32) -> Vec<u8> {
+    img.iter()
+        .flat_map(|p| {
+            let c = (*p * exposure).clamp(Vec3::ZERO, Vec3::ONE);
+            let e = |v: f32| (crate::metrics::srgb_encode(v as f64) * 255.0).round() as u8;
+            [e(c.x), e(c.y), e(c.z), 255]
+        })
+        .collect()
+}

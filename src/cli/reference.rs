@@ -1,0 +1,136 @@
+//! `sylva reference` (the path-traced ground truth) and `sylva compare` (DESIGN §5 metrics).
+
+use super::output;
+use crate::forest::Forest;
+use crate::metrics;
+use crate::reference::{ReferenceOptions, ReferenceScene};
+use crate::renderer::Component;
+use anyhow::{bail, Context as _, Result};
+use serde_json::json;
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct ReferenceArgs {
+    #[command(flatten)]
+    pub scene: super::SceneArgs,
+    /// Samples per pixel.
+    #[arg(long, default_value_t = 64)]
+    pub spp: u32,
+    /// Output image: `.exr` (linear radiance) or `.png` (exposure, clamp, sRGB).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Which light the image shows (the same split as `render`).
+    #[arg(long, value_enum, default_value_t = Component::Total)]
+    pub component: Component,
+    /// Seed of the random streams (the same seed gives the same image).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Most surface vertices on a path.
+    #[arg(long, default_value_t = 64)]
+    pub max_depth: u32,
+    /// Print one JSON object with the figures (rays per second …).
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn reference(a: ReferenceArgs) -> Result<()> {
+    if a.spp == 0 || a.max_depth == 0 {
+        bail!("--spp and --max-depth must be at least 1");
+    }
+    let kind = super::image_kind(&a.out)?;
+    let scene = a.scene.load()?;
+    let forest = Forest::build(&scene)?;
+    let rs = ReferenceScene::new(&scene, &forest)?;
+    let opts = ReferenceOptions {
+        spp: a.spp,
+        seed: a.seed,
+        max_depth: a.max_depth,
+        progress: !a.json,
+    };
+    let imgs = rs.render(&opts)?;
+    let img = imgs.get(a.component);
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    match kind {
+        super::ImageKind::Exr => output::write_exr(&a.out, w, h, &img)?,
+        super::ImageKind::Png => output::write_png(
+            &a.out,
+            w,
+            h,
+            &output::to_srgb8(&img, scene.camera.exposure as f32),
+        )?,
+    }
+    if a.json {
+        let doc = json!({
+            "command": "reference",
+            "scene": scene.source,
+            "out": a.out.display().to_string(),
+            "component": a.component,
+            "image": { "width": w, "height": h },
+            "stats": imgs.stats,
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        eprintln!(
+            "{}: {} spp, {:.2} s, {:.2} M rays/s",
+            a.out.display(),
+            imgs.stats.spp,
+            imgs.stats.seconds,
+            imgs.stats.rays_per_second / 1e6
+        );
+    }
+    Ok(())
+}
+
+#[derive(clap::Args, Debug)]
+pub struct CompareArgs {
+    /// The image under test (EXR, linear radiance).
+    pub a: PathBuf,
+    /// The reference (EXR, linear radiance).
+    pub b: PathBuf,
+    /// Write a false-colour per-pixel error heat map (PNG).
+    #[arg(long)]
+    pub heatmap: Option<PathBuf>,
+    /// Upper end of the heat map's scale (display-value error), default 0.25.
+    #[arg(long)]
+    pub heatmap_max: Option<f32>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn compare(a: CompareArgs) -> Result<()> {
+    let (wa, ha, ia) = metrics::read_exr(&a.a)?;
+    let (wb, hb, ib) = metrics::read_exr(&a.b)?;
+    if (wa, ha) != (wb, hb) {
+        bail!(
+            "{} is {wa}×{ha} but {} is {wb}×{hb}: images must have the same size",
+            a.a.display(),
+            a.b.display()
+        );
+    }
+    let m = metrics::compare(&ia, &ib, wa, ha)?;
+    if let Some(hm) = &a.heatmap {
+        let rgba = metrics::error_heatmap(&ia, &ib, wa, ha, a.heatmap_max)?;
+        output::write_png(hm, wa, ha, &rgba)
+            .with_context(|| format!("{}: heat map", hm.display()))?;
+    }
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json!({
+                "a": a.a.display().to_string(),
+                "b": a.b.display().to_string(),
+                "rmse": m.rmse,
+                "ssim": m.ssim,
+                "relative_rmse": m.relative_rmse,
+                "exposure": m.exposure,
+            }))?
+        );
+    } else {
+        println!(
+            "RMSE {:.5}  SSIM {:.4}  relative RMSE {:.5}",
+            m.rmse, m.ssim, m.relative_rmse
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,340 @@
+//! `sylva sweep`: the speed/accuracy trade. Renders the real-time approximation at every point of
+//! the requested axes and the path-traced reference once, and writes per point the GPU time per
+//! pass, the frame time and RMSE/SSIM per component against the reference (CSV, JSON, Markdown),
+//! with an SVG plot of error against time and its Pareto front.
+
+use crate::forest::Forest;
+use crate::gpu::Gpu;
+use crate::metrics;
+use crate::reference::{ReferenceOptions, ReferenceScene};
+use crate::renderer::{Component, FrameRequest, Renderer};
+use crate::scene::Scene;
+use anyhow::{bail, Context as _, Result};
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args, Debug)]
+pub struct SweepArgs {
+    #[command(flatten)]
+    pub scene: super::SceneArgs,
+    /// `indirect.sigma` values (numbers or `auto`), e.g. `0.25,0.5,1,auto`.
+    #[arg(long, value_delimiter = ',')]
+    pub sigma: Vec<String>,
+    /// `indirect.cutoff` values.
+    #[arg(long, value_delimiter = ',')]
+    pub cutoff: Vec<String>,
+    /// `indirect.kernel` values (`gaussian`, `laplacian`, `none`).
+    #[arg(long, value_delimiter = ',')]
+    pub kernel: Vec<String>,
+    /// `indirect.bounces` values.
+    #[arg(long, value_delimiter = ',')]
+    pub bounces: Vec<String>,
+    /// `render.sun_visibility` values (`shadow-map`, `density`, `hybrid`).
+    #[arg(long, value_delimiter = ',')]
+    pub sun_visibility: Vec<String>,
+    /// `render.shadow_map` values (texels per side).
+    #[arg(long, value_delimiter = ',')]
+    pub shadow_map: Vec<String>,
+    /// Samples per pixel of the reference.
+    #[arg(long, default_value_t = 256)]
+    pub spp: u32,
+    /// Seed of the reference.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Frames timed per point (the light re-computed each time); the median is reported.
+    #[arg(long, default_value_t = 2)]
+    pub frames: usize,
+    /// Output folder: sweep.csv, sweep.json, sweep.md, sweep.svg, reference-*.exr.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+const COMPONENTS: [Component; 4] = [
+    Component::Sun,
+    Component::Sky,
+    Component::Indirect,
+    Component::Total,
+];
+
+/// One point of the sweep: its settings, timings and metrics.
+struct Point {
+    settings: Vec<(String, String)>,
+    frame_ms: f64,
+    gpu_ms: Vec<(String, f64)>,
+    sigma: Vec<Option<f64>>,
+    /// Per component: (rmse, ssim).
+    metrics: Vec<(Component, f64, f64)>,
+}
+
+pub fn run(a: SweepArgs) -> Result<()> {
+    let axes: Vec<(&str, &Vec<String>)> = [
+        ("indirect.sigma", &a.sigma),
+        ("indirect.cutoff", &a.cutoff),
+        ("indirect.kernel", &a.kernel),
+        ("indirect.bounces", &a.bounces),
+        ("render.sun_visibility", &a.sun_visibility),
+        ("render.shadow_map", &a.shadow_map),
+    ]
+    .into_iter()
+    .filter(|(_, v)| !v.is_empty())
+    .collect();
+    if axes.is_empty() {
+        bail!("give at least one axis, e.g. --sigma 0.25,0.5,1,auto");
+    }
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+    let load = |extra: &[String]| -> Result<Scene> {
+        let mut set = a.scene.set.clone();
+        set.extend(extra.iter().cloned());
+        Ok(match &a.scene.scene {
+            Some(p) => Scene::load(p, &set)?,
+            None => Scene::default_forest(&set)?,
+        })
+    };
+    let base = load(&[])?;
+    let (w, h) = (base.camera.width, base.camera.height);
+    let forest = Forest::build(&base)?;
+
+    eprintln!("reference: {} spp at {w}×{h} …", a.spp);
+    let reference = ReferenceScene::new(&base, &forest)?.render(&ReferenceOptions {
+        spp: a.spp,
+        seed: a.seed,
+        max_depth: 64,
+        progress: true,
+    })?;
+    let refs: Vec<(Component, Vec<glam::Vec3>)> =
+        COMPONENTS.iter().map(|&c| (c, reference.get(c))).collect();
+    for (c, img) in &refs {
+        super::output::write_exr(
+            &a.out.join(format!("reference-{}.exr", name(*c))),
+            w,
+            h,
+            img,
+        )?;
+    }
+
+    // Every combination of the axes (the first axis varies slowest).
+    let mut combos: Vec<Vec<(String, String)>> = vec![Vec::new()];
+    for (key, values) in &axes {
+        combos = combos
+            .into_iter()
+            .flat_map(|c| {
+                values.iter().map(move |v| {
+                    let mut c = c.clone();
+                    c.push((key.to_string(), v.clone()));
+                    c
+                })
+            })
+            .collect();
+    }
+    let gpu = Gpu::headless().context("starting Vulkan")?;
+    let mut points = Vec::new();
+    for combo in combos {
+        let set: Vec<String> = combo.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        let scene = load(&set)?;
+        let p = measure(&gpu, &scene, &forest, &refs, a.frames, combo)?;
+        eprintln!(
+            "{}: {:.1} ms, total RMSE {:.4} SSIM {:.3}, indirect RMSE {:.4} SSIM {:.3}",
+            set.join(" "),
+            p.frame_ms,
+            p.metrics[3].1,
+            p.metrics[3].2,
+            p.metrics[2].1,
+            p.metrics[2].2
+        );
+        points.push(p);
+    }
+    write(&a.out, &points, &reference.stats, &gpu.device_name())
+}
+
+fn name(c: Component) -> &'static str {
+    match c {
+        Component::Total => "total",
+        Component::Sun => "sun",
+        Component::Sky => "sky",
+        Component::Direct => "direct",
+        Component::Indirect => "indirect",
+    }
+}
+
+fn measure(
+    gpu: &Gpu,
+    scene: &Scene,
+    forest: &Forest,
+    refs: &[(Component, Vec<glam::Vec3>)],
+    frames: usize,
+    settings: Vec<(String, String)>,
+) -> Result<Point> {
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    let mut r = Renderer::new(gpu, scene, forest)?;
+    let req = FrameRequest {
+        ldr: None,
+        float_components: true,
+    };
+    // A warm-up frame (the first frame's timings are not representative on every driver), then
+    // frames that each re-light (set_light marks the light-dependent passes dirty).
+    let mut out = r.render(gpu, req)?;
+    let mut times = Vec::new();
+    let mut gpu_ms: Vec<(String, Vec<f64>)> = Vec::new();
+    for _ in 0..frames.max(1) {
+        r.set_light(gpu, scene, forest)?;
+        out = r.render(gpu, req)?;
+        times.push(out.frame_ms);
+        for p in &out.gpu_passes {
+            match gpu_ms.iter_mut().find(|(n, _)| *n == p.name) {
+                Some((_, v)) => v.push(p.ms),
+                None => gpu_ms.push((p.name.clone(), vec![p.ms])),
+            }
+        }
+    }
+    let imgs = out.components.context("float components were requested")?;
+    let mut m = Vec::new();
+    for (c, reference) in refs {
+        let mm = metrics::compare(&imgs.get(*c), reference, w, h)?;
+        m.push((*c, mm.rmse, mm.ssim));
+    }
+    Ok(Point {
+        settings,
+        frame_ms: super::bench::percentiles(&times).0,
+        gpu_ms: gpu_ms
+            .into_iter()
+            .map(|(n, v)| (n, super::bench::percentiles(&v).0))
+            .collect(),
+        sigma: r
+            .exchange
+            .as_ref()
+            .map(|x| x.figures().kernel_sigma)
+            .unwrap_or_default(),
+        metrics: m,
+    })
+}
+
+/// Points not dominated in (frame time, total RMSE): nobody is both faster and more accurate.
+fn pareto(points: &[Point]) -> Vec<bool> {
+    points
+        .iter()
+        .map(|p| {
+            !points.iter().any(|q| {
+                q.frame_ms <= p.frame_ms
+                    && q.metrics[3].1 <= p.metrics[3].1
+                    && (q.frame_ms < p.frame_ms || q.metrics[3].1 < p.metrics[3].1)
+            })
+        })
+        .collect()
+}
+
+fn write(
+    dir: &Path,
+    points: &[Point],
+    stats: &crate::reference::ReferenceStats,
+    device: &str,
+) -> Result<()> {
+    let front = pareto(points);
+    let keys: Vec<&str> = points
+        .first()
+        .map(|p| p.settings.iter().map(|(k, _)| k.as_str()).collect())
+        .unwrap_or_default();
+    let mut csv = keys.join(",") + ",frame_ms";
+    let mut md = format!("| {} | frame ms |", keys.join(" | "));
+    for c in COMPONENTS {
+        csv += &format!(",{0}_rmse,{0}_ssim", name(c));
+        md += &format!(" {0} RMSE | {0} SSIM |", name(c));
+    }
+    csv += ",pareto\n";
+    md += " Pareto |\n|";
+    md += &"---|".repeat(keys.len() + 2 + 2 * COMPONENTS.len());
+    md += "\n";
+    let mut json_points = Vec::new();
+    for (p, on_front) in points.iter().zip(&front) {
+        let vals: Vec<&str> = p.settings.iter().map(|(_, v)| v.as_str()).collect();
+        csv += &format!("{},{:.3}", vals.join(","), p.frame_ms);
+        md += &format!("| {} | {:.1} |", vals.join(" | "), p.frame_ms);
+        for (_, rmse, ssim) in &p.metrics {
+            csv += &format!(",{rmse:.5},{ssim:.4}");
+            md += &format!(" {rmse:.4} | {ssim:.3} |");
+        }
+        csv += &format!(",{on_front}\n");
+        md += &format!(" {} |\n", if *on_front { "★" } else { "" });
+        json_points.push(json!({
+            "settings": p.settings.iter().map(|(k, v)| (k.clone(), Value::String(v.clone()))).collect::<serde_json::Map<_, _>>(),
+            "kernel_sigma": p.sigma,
+            "frame_ms": p.frame_ms,
+            "gpu_ms": p.gpu_ms.iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
+            "metrics": p.metrics.iter().map(|(c, r, s)| (name(*c).to_string(), json!({"rmse": r, "ssim": s}))).collect::<serde_json::Map<_, _>>(),
+            "pareto": on_front,
+        }));
+    }
+    let doc =
+        json!({"command": "sweep", "device": device, "reference": stats, "points": json_points});
+    let put = |f: &str, text: &str| {
+        std::fs::write(dir.join(f), text)
+            .with_context(|| format!("{}: cannot write", dir.join(f).display()))
+    };
+    put("sweep.csv", &csv)?;
+    put("sweep.md", &md)?;
+    put("sweep.json", &serde_json::to_string_pretty(&doc)?)?;
+    plot(&dir.join("sweep.svg"), points, &front)
+}
+
+/// Total RMSE against frame time; the Pareto front joined and starred.
+fn plot(path: &Path, points: &[Point], front: &[bool]) -> Result<()> {
+    use plotters::prelude::*;
+    let err = |e: &dyn std::fmt::Display| {
+        anyhow::anyhow!("{}: cannot draw the plot: {e}", path.display())
+    };
+    let x_max = points.iter().map(|p| p.frame_ms).fold(1e-3, f64::max) * 1.1;
+    let y_max = points.iter().map(|p| p.metrics[3].1).fold(1e-6, f64::max) * 1.15;
+    let root = SVGBackend::new(path, (800, 520)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Accuracy against time (total image vs path-traced reference)",
+            ("sans-serif", 20),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x_max, 0.0..y_max)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("frame time (ms, re-lit)")
+        .y_desc("RMSE (total)")
+        .draw()
+        .map_err(|e| err(&e))?;
+    let mut on: Vec<(f64, f64)> = points
+        .iter()
+        .zip(front)
+        .filter(|(_, f)| **f)
+        .map(|(p, _)| (p.frame_ms, p.metrics[3].1))
+        .collect();
+    on.sort_by(|a, b| a.0.total_cmp(&b.0));
+    chart
+        .draw_series(LineSeries::new(on.iter().copied(), RED.stroke_width(2)))
+        .map_err(|e| err(&e))?
+        .label("Pareto front")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(2)));
+    for (p, f) in points.iter().zip(front) {
+        let label: Vec<String> = p
+            .settings
+            .iter()
+            .map(|(k, v)| format!("{}={v}", k.rsplit('.').next().unwrap_or(k)))
+            .collect();
+        let style = if *f { RED.filled() } else { BLUE.filled() };
+        chart
+            .draw_series(std::iter::once(
+                EmptyElement::at((p.frame_ms, p.metrics[3].1))
+                    + Circle::new((0, 0), 4, style)
+                    + Text::new(label.join(" "), (6, -12), ("sans-serif", 12)),
+            ))
+            .map_err(|e| err(&e))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
