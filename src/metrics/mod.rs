@@ -74,7 +74,10 @@ pub fn mean_luminance(img: &[Vec3]) -> f64 {
     if img.is_empty() {
         return 0.0;
     }
-    img.iter().map(|p| luminance(*p) as f64).sum::<f64>() / img.len() as f64
+    img.iter()
+        .map(|p| 0.2126 * p.x as f64 + 0.7152 * p.y as f64 + 0.0722 * p.z as f64)
+        .sum::<f64>()
+        / img.len() as f64
 }
 
 /// The exposure [`compare`] applies: `0.18 / mean luminance(reference)`, 1 when that mean is not
@@ -177,7 +180,8 @@ fn check(img: &[Vec3], which: &'static str, width: u32, height: u32) -> Result<(
 
 /// Mean SSIM of two single-channel images with values in [0, 1] (data range 1), as
 /// scikit-image's `structural_similarity(x, y, gaussian_weights=True, sigma=1.5,
-/// use_sample_covariance=False, data_range=1)`. Both dimensions must exceed 10.
+/// use_sample_covariance=False, data_range=1)`. Both dimensions must exceed 10 (panics otherwise,
+/// as on images of different sizes: [`compare`] checks both first).
 pub fn ssim(x: &[f64], y: &[f64], width: usize, height: usize) -> f64 {
     assert_eq!(x.len(), width * height);
     assert_eq!(y.len(), width * height);
@@ -361,10 +365,6 @@ fn srgb_decode(c: f32) -> f32 {
     } else {
         ((c + 0.055) / 1.055).powf(2.4)
     }
-}
-
-fn luminance(c: Vec3) -> f32 {
-    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
 }
 
 #[cfg(test)]

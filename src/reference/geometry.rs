@@ -7,7 +7,7 @@
 
 use crate::forest::{Forest, LeafTexture};
 use crate::scene::Scene;
-use glam::{DVec3, Vec2, Vec3, Vec3A};
+use glam::{DVec3, UVec2, Vec2, Vec3, Vec3A};
 use obvhs::{
     cwbvh::{builder::build_cwbvh, CwBvh},
     ray::{Ray, RayHit},
@@ -23,14 +23,6 @@ use std::time::Duration;
 pub struct Material {
     pub reflect: Vec3,
     pub transmit: Vec3,
-}
-
-/// Kind of surface a triangle belongs to.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SurfaceKind {
-    Leaf,
-    Bark,
-    Ground,
 }
 
 /// The triangle as the intersector reads it: `v0` and the two edges.
@@ -50,14 +42,12 @@ struct TriInfo {
     /// Leaf-texture coordinates (alpha-tested leaves only).
     uvs: [Vec2; 3],
     material: u32,
-    kind: SurfaceKind,
     alpha_tested: bool,
 }
 
 /// A ray–surface intersection, with what shading needs.
 #[derive(Debug, Clone, Copy)]
 pub struct Hit {
-    pub t: f32,
     /// Index of the triangle (in BVH order), to skip it when leaving the surface.
     pub prim: u32,
     /// Camera-relative position.
@@ -67,21 +57,51 @@ pub struct Hit {
     /// Unit interpolated vertex normal, turned to the geometric normal's hemisphere.
     pub shading_normal: Vec3,
     pub material: u32,
-    pub kind: SurfaceKind,
 }
 
 /// Flattened, camera-relative scene geometry with its BVH.
 pub struct SceneGeometry {
     bvh: CwBvh,
     tris: Vec<Tri>,
+    /// Per triangle (BVH order): whether the leaf alpha test applies (kept apart from `info`
+    /// to keep the intersection loop's memory traffic small).
+    alpha: Vec<bool>,
     info: Vec<TriInfo>,
     pub materials: Vec<Material>,
     texture: LeafTexture,
-    /// World position of the camera-relative origin (the eye).
-    pub origin: DVec3,
+    ground: Option<GroundPlane>,
     /// Seconds the flattening and the BVH build took.
     pub build_seconds: f64,
 }
+
+/// The ground square (camera-relative): `y = y`, `|x − centre.x| ≤ half`, `|z − centre.y| ≤ half`.
+#[derive(Debug, Clone, Copy)]
+struct GroundPlane {
+    y: f32,
+    centre: Vec2,
+    half: f32,
+    material: u32,
+}
+
+impl GroundPlane {
+    /// Distance to the square along the ray, when in `(tmin, tmax)`.
+    #[inline]
+    fn intersect(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> Option<f32> {
+        if dir.y == 0.0 {
+            return None;
+        }
+        let t = (self.y - origin.y) / dir.y;
+        if !(t > tmin && t < tmax) {
+            return None;
+        }
+        let x = origin.x + t * dir.x - self.centre.x;
+        let z = origin.z + t * dir.z - self.centre.y;
+        (x.abs() <= self.half && z.abs() <= self.half).then_some(t)
+    }
+}
+
+/// The ground's primitive id in [`Hit::prim`] (never a triangle's).
+pub const GROUND_PRIM: u32 = u32::MAX - 1;
 
 /// No triangle: passed as `skip` when nothing is to be skipped.
 pub const NO_PRIM: u32 = u32::MAX;
@@ -94,9 +114,8 @@ impl SceneGeometry {
         let origin = scene.camera.eye;
         let mut materials = Vec::new();
         // Per species: leaf material then bark material.
-        for (i, geo) in forest.species.iter().enumerate() {
+        for i in 0..forest.species.len() {
             let sp = scene.species.get(i);
-            let _ = geo;
             materials.push(Material {
                 reflect: sp.map_or(Vec3::ZERO, |s| s.leaf_reflectance),
                 transmit: sp.map_or(Vec3::ZERO, |s| s.leaf_transmittance),
@@ -142,36 +161,26 @@ impl SceneGeometry {
                         normals: idx.map(|i| normals[i]),
                         uvs: idx.map(|i| Vec2::from(geo.vertices[i].uv)),
                         material: 2 * inst.species + if leaf { 0 } else { 1 },
-                        kind: if leaf {
-                            SurfaceKind::Leaf
-                        } else {
-                            SurfaceKind::Bark
-                        },
                         alpha_tested: leaf && geo.alpha_tested,
                     });
                 }
             }
         }
-        if let Some(g) = &forest.ground {
-            let h = g.size * 0.5;
+        // The ground square is intersected analytically, outside the BVH: two huge triangles
+        // would inflate the boxes of every node they share with trees.
+        let ground = forest.ground.as_ref().map(|g| {
             let material = materials.len() as u32;
             materials.push(Material {
                 reflect: g.albedo,
                 transmit: Vec3::ZERO,
             });
-            let c = [(-h, -h), (h, -h), (h, h), (-h, h)]
-                .map(|(x, z)| (DVec3::new(x, 0.0, z) - origin).as_vec3());
-            for tri in [[c[0], c[1], c[2]], [c[0], c[2], c[3]]] {
-                positions.push(tri);
-                info.push(TriInfo {
-                    normals: [Vec3::Y; 3],
-                    uvs: [Vec2::ZERO; 3],
-                    material,
-                    kind: SurfaceKind::Ground,
-                    alpha_tested: false,
-                });
+            GroundPlane {
+                y: (-origin.y) as f32,
+                centre: Vec2::new((-origin.x) as f32, (-origin.z) as f32),
+                half: (g.size * 0.5) as f32,
+                material,
             }
-        }
+        });
         // Degenerate triangles (zero area) can never be hit; keep them out of the BVH.
         let keep: Vec<usize> = (0..positions.len())
             .filter(|&i| {
@@ -217,21 +226,23 @@ impl SceneGeometry {
                 }
             })
             .collect();
-        let info = order.iter().map(|&i| info[i]).collect();
+        let info: Vec<TriInfo> = order.iter().map(|&i| info[i]).collect();
+        let alpha = info.iter().map(|i| i.alpha_tested).collect();
         SceneGeometry {
             bvh,
             tris,
+            alpha,
             info,
             materials,
             texture: forest.leaf_texture.clone(),
-            origin,
+            ground,
             build_seconds: start.elapsed().as_secs_f64(),
         }
     }
 
-    /// Number of triangles in the BVH.
+    /// Number of triangles drawn: those in the BVH, plus the ground square's two.
     pub fn triangle_count(&self) -> usize {
-        self.tris.len()
+        self.tris.len() + if self.ground.is_some() { 2 } else { 0 }
     }
 
     /// Möller–Trumbore, with the leaf alpha test: `(t, b1, b2)` of a hit in `(tmin, tmax)`.
@@ -258,8 +269,8 @@ impl SceneGeometry {
         if !(t > ray.tmin && t < ray.tmax) {
             return None;
         }
-        let info = &self.info[prim];
-        if info.alpha_tested {
+        if self.alpha[prim] {
+            let info = &self.info[prim];
             let uv = info.uvs[0] * (1.0 - b1 - b2) + info.uvs[1] * b1 + info.uvs[2] * b2;
             if !self.texture.opaque(uv.x, uv.y) {
                 return None;
@@ -271,28 +282,40 @@ impl SceneGeometry {
     /// The nearest opaque surface along `origin + t·dir`, `t ∈ (tmin, ∞)`, ignoring triangle
     /// `skip`.
     pub fn intersect(&self, origin: Vec3, dir: Vec3, tmin: f32, skip: u32) -> Option<Hit> {
-        if self.tris.is_empty() {
-            return None;
-        }
-        let ray = Ray::new(origin.into(), dir.into(), tmin, f32::INFINITY);
+        let ground_t = match &self.ground {
+            Some(g) if skip != GROUND_PRIM => g.intersect(origin, dir, tmin, f32::INFINITY),
+            _ => None,
+        };
+        let tmax = ground_t.unwrap_or(f32::INFINITY);
         let mut hit = RayHit::none();
         let mut bary = (0.0f32, 0.0f32);
-        self.bvh.ray_traverse(ray, &mut hit, |r, prim| {
-            if prim as u32 == skip {
-                return f32::INFINITY;
-            }
-            match self.intersect_prim(r, prim) {
-                Some((t, b1, b2)) => {
-                    // The traversal keeps t only when it is nearer than r.tmax, which
-                    // `intersect_prim` already checked: this is the new nearest hit.
-                    bary = (b1, b2);
-                    t
+        if !self.tris.is_empty() {
+            let ray = Ray::new(origin.into(), dir.into(), tmin, tmax);
+            self.bvh.ray_traverse(ray, &mut hit, |r, prim| {
+                if prim as u32 == skip {
+                    return f32::INFINITY;
                 }
-                None => f32::INFINITY,
-            }
-        });
-        if hit.primitive_id == obvhs::ray::INVALID_ID || !hit.t.is_finite() {
-            return None;
+                match self.intersect_prim(r, prim) {
+                    Some((t, b1, b2)) => {
+                        // The traversal keeps t only when it is nearer than r.tmax, which
+                        // `intersect_prim` already checked: this is the new nearest hit.
+                        bary = (b1, b2);
+                        t
+                    }
+                    None => f32::INFINITY,
+                }
+            });
+        }
+        if hit.primitive_id == obvhs::ray::INVALID_ID {
+            let g = self.ground.as_ref()?;
+            let t = ground_t?;
+            return Some(Hit {
+                prim: GROUND_PRIM,
+                position: origin + dir * t,
+                geometric_normal: Vec3::Y,
+                shading_normal: Vec3::Y,
+                material: g.material,
+            });
         }
         let prim = hit.primitive_id as usize;
         let tri = &self.tris[prim];
@@ -303,30 +326,45 @@ impl SceneGeometry {
             .normalize_or(ng);
         let ns = if ns.dot(ng) < 0.0 { -ns } else { ns };
         Some(Hit {
-            t: hit.t,
             prim: hit.primitive_id,
             position: origin + dir * hit.t,
             geometric_normal: ng,
             shading_normal: ns,
             material: info.material,
-            kind: info.kind,
         })
     }
 
     /// Whether anything opaque lies along `origin + t·dir`, `t ∈ (0, ∞)`, ignoring `skip`.
     pub fn occluded(&self, origin: Vec3, dir: Vec3, skip: u32) -> bool {
+        if let Some(g) = &self.ground {
+            if skip != GROUND_PRIM && g.intersect(origin, dir, 0.0, f32::INFINITY).is_some() {
+                return true;
+            }
+        }
         if self.tris.is_empty() {
             return false;
         }
         let ray = Ray::new(origin.into(), dir.into(), 0.0, f32::INFINITY);
-        let mut state = self.bvh.new_ray_traversal(ray);
-        let mut hit = RayHit::none();
-        self.bvh
-            .ray_traverse_dynamic(&mut state, &mut hit, |r, prim| {
-                if prim as u32 == skip {
-                    return f32::INFINITY;
+        let mut state = self.bvh.new_traversal(ray.direction);
+        let mut node;
+        let mut blocked = false;
+        obvhs::traverse!(
+            self.bvh,
+            node,
+            state,
+            node.intersect_ray(&ray, state.oct_inv4),
+            {
+                let prim = state.primitive_id;
+                if prim != skip && self.intersect_prim(&ray, prim as usize).is_some() {
+                    // Any hit will do: end the whole traversal (the macro's `break` alone
+                    // leaves only the current primitive group).
+                    blocked = true;
+                    state.stack.clear();
+                    state.current_group = UVec2::ZERO;
+                    break;
                 }
-                self.intersect_prim(r, prim).map_or(f32::INFINITY, |h| h.0)
-            })
+            }
+        );
+        blocked
     }
 }

@@ -3,10 +3,17 @@
 //! # What it computes
 //! The scene's [`Forest`] (the same data the rasteriser draws: every leaf and bark triangle of
 //! every instance, alpha-tested leaves cut where the leaf texture's alpha is below 0.5, and the
-//! ground square) is flattened into one BVH. Materials (DESIGN §2):
+//! ground square) is flattened into one BVH (a CWBVH from the `obvhs` crate, built over
+//! camera-relative `f32` triangles; the ground square is intersected analytically beside it).
+//! Materials (DESIGN §2):
 //! - leaves: two-sided Lambertian, reflectance `ρ_r` back to the side the light came from and
 //!   diffuse transmittance `ρ_t` to the other side;
 //! - bark and ground: Lambertian albedo `a`, both faces (nothing transmitted).
+//!
+//! Shading uses the interpolated vertex normal, as the rasteriser does (the leaf's flat normal on
+//! leaves, the mesh's smooth normals on bark); which side of a surface a direction is on is
+//! decided by the triangle's own (geometric) normal, and a direction the two disagree about
+//! carries no light.
 //!
 //! Lights: the directional sun (irradiance `E_sun` on a plane facing it, next-event estimation
 //! with an alpha-tested shadow ray) and the sky ([`SkyRadiance::radiance`], zero below the
@@ -30,8 +37,10 @@
 //! its pixel (box filter), and camera rays start at the rasteriser's near plane.
 //!
 //! # Determinism
-//! Every pixel has its own random stream (PCG32 seeded from `(seed, pixel index)`), so an image
-//! depends on the seed alone, not on the number of threads or their schedule.
+//! Every pixel has its own random stream (PCG32 seeded from `(seed, spp, pixel index)`), so an
+//! image depends on the seed and the sample count alone, not on the number of threads or their
+//! schedule. Two renders that differ in seed *or* in spp are statistically independent (a 64-spp
+//! image is not a prefix of the 1024-spp one), so the error of one against another is honest.
 
 mod geometry;
 pub mod sky_sampler;
@@ -42,14 +51,14 @@ use crate::scene::Scene;
 use crate::sky::{SkyError, SkyRadiance};
 use geometry::{Hit, SceneGeometry, NO_PRIM};
 use glam::{DVec3, Vec3};
-use rand::{Rng, SeedableRng};
+use rand::Rng;
 use rand_pcg::Pcg32;
 use rayon::prelude::*;
 use sky_sampler::SkySampler;
 use std::f32::consts::PI;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-pub use geometry::{Material, SurfaceKind};
+pub use geometry::Material;
 
 /// Surface vertices after which Russian roulette may end a path (the first three are kept).
 const RR_START_DEPTH: u32 = 3;
@@ -79,7 +88,7 @@ impl Default for ReferenceOptions {
 }
 
 /// Figures of one reference render.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct ReferenceStats {
     pub spp: u32,
     /// Rays traced: camera, bounce and shadow rays (sun and sky).
@@ -290,7 +299,7 @@ impl ReferenceScene {
                 let mut row_dropped = 0u64;
                 for (x, px) in row.iter_mut().enumerate() {
                     let pixel = (y * w + x) as u64;
-                    let mut rng = pixel_rng(opts.seed, pixel);
+                    let mut rng = pixel_rng(opts.seed, opts.spp, pixel);
                     for _ in 0..opts.spp {
                         let (jx, jy): (f32, f32) = (rng.gen(), rng.gen());
                         let s = self.trace(
@@ -467,9 +476,9 @@ pub fn render_reference(
     ReferenceScene::new(scene, forest)?.render(opts)
 }
 
-/// The random stream of one pixel: PCG32 seeded from a hash of `(seed, pixel)`.
-fn pixel_rng(seed: u64, pixel: u64) -> Pcg32 {
-    let a = splitmix64(seed ^ 0x5851_f42d_4c95_7f2d);
+/// The random stream of one pixel: PCG32 seeded from a hash of `(seed, spp, pixel)`.
+fn pixel_rng(seed: u64, spp: u32, pixel: u64) -> Pcg32 {
+    let a = splitmix64(splitmix64(seed ^ 0x5851_f42d_4c95_7f2d) ^ spp as u64);
     let b = splitmix64(a ^ pixel.wrapping_mul(0x9e37_79b9_7f4a_7c15));
     Pcg32::new(b, splitmix64(b ^ pixel) | 1)
 }
@@ -611,6 +620,7 @@ fn cosine_sample(n: Vec3, u1: f32, u2: f32) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::SeedableRng;
 
     #[test]
     fn camera_matches_the_rasteriser_projection() {
@@ -651,13 +661,11 @@ mod tests {
     #[test]
     fn bsdf_sampling_matches_its_pdf_and_weights() {
         let hit = Hit {
-            t: 1.0,
             prim: 0,
             position: Vec3::ZERO,
             geometric_normal: Vec3::Y,
             shading_normal: Vec3::Y,
             material: 0,
-            kind: SurfaceKind::Leaf,
         };
         let m = Material {
             reflect: Vec3::new(0.3, 0.4, 0.2),
@@ -684,10 +692,11 @@ mod tests {
 
     #[test]
     fn pixel_streams_differ() {
-        let a: u32 = pixel_rng(1, 0).gen();
-        let b: u32 = pixel_rng(1, 1).gen();
-        let c: u32 = pixel_rng(2, 0).gen();
-        assert!(a != b && a != c && b != c);
-        assert_eq!(a, pixel_rng(1, 0).gen::<u32>());
+        let a: u32 = pixel_rng(1, 4, 0).gen();
+        let b: u32 = pixel_rng(1, 4, 1).gen();
+        let c: u32 = pixel_rng(2, 4, 0).gen();
+        let d: u32 = pixel_rng(1, 8, 0).gen();
+        assert!(a != b && a != c && b != c && a != d);
+        assert_eq!(a, pixel_rng(1, 4, 0).gen::<u32>());
     }
 }

@@ -11,7 +11,7 @@
 use crate::sky::{equirect_coords, equirect_direction, SkyRadiance};
 use glam::Vec3;
 use rayon::prelude::*;
-use std::f32::consts::{FRAC_PI_2, PI, TAU};
+use std::f32::consts::{FRAC_PI_2, TAU};
 
 /// Share of the uniform-hemisphere density in the mixture.
 const UNIFORM_FRACTION: f32 = 0.05;

@@ -1,0 +1,732 @@
+//! The path-traced reference (issue 4, "Tests that must exist"): it converges at the Monte Carlo
+//! rate, is deterministic per seed, and reproduces closed forms — a leaf under a zenith sun seen
+//! from both faces, the ground under a uniform and under a Preetham sky (no interreflection on a
+//! plane), alpha-tested leaves cut by their texture for camera and shadow rays, and the
+//! multiple-bounce geometric series between two large facing plates (the furnace); and it agrees
+//! with `render` (on lavapipe) where the real-time approximation is exact.
+//!
+//! Every tolerance is statistical: the noise of a mean is measured from two renders with different
+//! seeds (`Noise`), and a check allows 5 standard errors of it, plus `f32` rounding (1e-5
+//! relative) where a value is exact up to rounding. No tolerance is tuned to pass.
+
+mod common;
+
+use glam::Vec3;
+use std::f32::consts::PI;
+use std::path::{Path, PathBuf};
+use sylva::forest::Forest;
+use sylva::reference::{ReferenceImages, ReferenceOptions, ReferenceScene};
+use sylva::renderer::Component;
+use sylva::scene::Scene;
+
+/// Standard errors a mean may be off by.
+const SIGMAS: f64 = 5.0;
+/// Relative rounding allowance for values exact up to `f32` arithmetic.
+const ROUNDING: f64 = 1e-5;
+
+fn scratch_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sylva-reference-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Writes `name.obj` + `name.mtl` into `dir`: one horizontal square quad of side `size` at height
+/// `y`, centred on the Y axis, front face +Y, of material `material`, with uv 0..1.
+fn write_quad_obj(dir: &Path, name: &str, size: f64, y: f64, material: &str) {
+    let h = size / 2.0;
+    let obj = format!(
+        "mtllib {name}.mtl\no quad\nusemtl {material}\n\
+         v {a} {y} {h}\nv {h} {y} {h}\nv {h} {y} {a}\nv {a} {y} {a}\n\
+         vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n\
+         f 1/1 2/2 3/3\nf 1/1 3/3 4/4\n",
+        a = -h
+    );
+    std::fs::write(dir.join(format!("{name}.obj")), obj).unwrap();
+    std::fs::write(
+        dir.join(format!("{name}.mtl")),
+        format!("newmtl {material}\nKd 0.5 0.5 0.5\n"),
+    )
+    .unwrap();
+}
+
+fn load(text: &str, dir: &Path) -> Scene {
+    Scene::from_toml(text, "test scene", dir, &[]).unwrap_or_else(|e| panic!("scene: {e}"))
+}
+
+fn camera(eye: [f64; 3], target: [f64; 3], up: [f64; 3], w: u32, h: u32) -> String {
+    format!(
+        "[camera]\neye = {eye:?}\ntarget = {target:?}\nup = {up:?}\nvfov_deg = 45.0\n\
+         width = {w}\nheight = {h}\n"
+    )
+}
+
+fn species(name: &str, obj: &str, rho_r: Vec3, rho_t: Vec3) -> String {
+    format!(
+        "[[species]]\nname = \"{name}\"\nobj = \"{obj}\"\nleaf_material = \"Leaves\"\nscale = 1.0\n\
+         leaf_reflectance = [{}, {}, {}]\nleaf_transmittance = [{}, {}, {}]\n\
+         bark_albedo = [0.3, 0.3, 0.3]\n\n[[tree]]\nspecies = \"{name}\"\nposition = [0.0, 0.0, 0.0]\n",
+        rho_r.x, rho_r.y, rho_r.z, rho_t.x, rho_t.y, rho_t.z
+    )
+}
+
+fn opts(spp: u32, seed: u64) -> ReferenceOptions {
+    ReferenceOptions {
+        spp,
+        seed,
+        max_depth: 64,
+        progress: false,
+    }
+}
+
+/// Two renders of one scene with different seeds.
+struct TwoSeeds {
+    a: ReferenceImages,
+    b: ReferenceImages,
+}
+
+fn two_seeds(scene: &Scene, spp: u32) -> (TwoSeeds, Forest) {
+    let forest = Forest::build(scene).unwrap();
+    let rs = ReferenceScene::new(scene, &forest).unwrap();
+    let a = rs.render(&opts(spp, 1)).unwrap();
+    let b = rs.render(&opts(spp, 2)).unwrap();
+    assert_eq!(a.stats.dropped_samples + b.stats.dropped_samples, 0);
+    (TwoSeeds { a, b }, forest)
+}
+
+/// Mean of a component over a set of pixels (both seeds averaged), per channel, with the standard
+/// error of that mean measured from the two seeds: the seed difference `d` of a pixel has variance
+/// `2σ²` (σ² the variance of one render's pixel), so the mean of `(a + b)/2` over `N` pixels has
+/// standard error `std(d)/(2√N)`.
+struct Noise {
+    mean: [f64; 3],
+    se: [f64; 3],
+}
+
+impl TwoSeeds {
+    fn noise(&self, c: Component, pixels: &[usize]) -> Noise {
+        let (ia, ib) = (self.a.get(c), self.b.get(c));
+        let n = pixels.len() as f64;
+        let mut mean = [0.0; 3];
+        let mut se = [0.0; 3];
+        for k in 0..3 {
+            let m: f64 = pixels
+                .iter()
+                .map(|&i| 0.5 * (ia[i][k] as f64 + ib[i][k] as f64))
+                .sum::<f64>()
+                / n;
+            let dm: f64 = pixels
+                .iter()
+                .map(|&i| ia[i][k] as f64 - ib[i][k] as f64)
+                .sum::<f64>()
+                / n;
+            let var_d: f64 = pixels
+                .iter()
+                .map(|&i| (ia[i][k] as f64 - ib[i][k] as f64 - dm).powi(2))
+                .sum::<f64>()
+                / (n - 1.0);
+            mean[k] = m;
+            se[k] = var_d.sqrt() / (2.0 * n.sqrt());
+        }
+        Noise { mean, se }
+    }
+
+    /// Asserts that component `c`'s mean over `pixels` is `want` within the statistics.
+    fn check(&self, label: &str, c: Component, pixels: &[usize], want: Vec3) {
+        let nz = self.noise(c, pixels);
+        for k in 0..3 {
+            let w = want[k] as f64;
+            let tol = SIGMAS * nz.se[k] + ROUNDING * w.abs() + 1e-12;
+            let err = (nz.mean[k] - w).abs();
+            println!(
+                "{label} {c:?}[{k}]: mean {:.6} want {w:.6} (error {:.2e}, standard error {:.2e}, {:.1} σ)",
+                nz.mean[k],
+                err,
+                nz.se[k],
+                if nz.se[k] > 0.0 { err / nz.se[k] } else { 0.0 }
+            );
+            assert!(
+                err <= tol,
+                "{label}: {c:?} channel {k}: mean {} over {} pixels but the closed form is {w} \
+                 (error {err:.3e} > tolerance {tol:.3e} = {SIGMAS} standard errors {:.3e} + rounding)",
+                nz.mean[k],
+                pixels.len(),
+                nz.se[k]
+            );
+        }
+    }
+
+    fn all_zero(&self, c: Component) -> bool {
+        self.a
+            .get(c)
+            .iter()
+            .chain(&self.b.get(c))
+            .all(|p| *p == Vec3::ZERO)
+    }
+}
+
+/// Pixels of the central `n × n` block.
+fn centre(w: u32, h: u32, n: u32) -> Vec<usize> {
+    let mut v = Vec::new();
+    for y in h / 2 - n / 2..h / 2 + n / 2 {
+        for x in w / 2 - n / 2..w / 2 + n / 2 {
+            v.push((y * w + x) as usize);
+        }
+    }
+    v
+}
+
+const E_SUN: Vec3 = Vec3::new(3.0, 2.0, 1.0);
+const RHO_R: Vec3 = Vec3::new(0.3, 0.4, 0.2);
+const RHO_T: Vec3 = Vec3::new(0.2, 0.1, 0.05);
+
+fn sun(elevation: f64, e: Vec3) -> String {
+    format!(
+        "[sun]\nelevation_deg = {elevation}\nazimuth_deg = 0.0\nirradiance = [{}, {}, {}]\n",
+        e.x, e.y, e.z
+    )
+}
+
+/// One 1 m × 1 m horizontal OBJ leaf at y = 3 under a sun at `elevation`, no sky, no ground,
+/// seen from `camera_y` (straight down from above, or up from below, 2.5 m away).
+fn one_leaf(label: &str, camera_y: f64, elevation: f64, want: Vec3) {
+    let dir = scratch_dir(label);
+    write_quad_obj(&dir, "leaf", 1.0, 3.0, "Leaves");
+    let text = camera(
+        [0.0, camera_y, 0.0],
+        [0.0, 3.0, 0.0],
+        [0.0, 0.0, -1.0],
+        48,
+        48,
+    ) + &sun(elevation, E_SUN)
+        + &species("leaf", "leaf.obj", RHO_R, RHO_T);
+    let scene = load(&text, &dir);
+    let (r, _) = two_seeds(&scene, 8);
+    // The leaf spans 48/(5 tan 22.5°) ≈ 23 pixels: the central 16 × 16 are all leaf.
+    let px = centre(48, 48, 16);
+    r.check(label, Component::Sun, &px, want);
+    assert!(r.all_zero(Component::Sky), "no sky in the scene");
+    assert!(
+        r.all_zero(Component::Indirect),
+        "a lone leaf has nothing to bounce light from"
+    );
+    // Around the leaf the camera sees nothing: black.
+    let sun_img = r.a.get(Component::Sun);
+    assert_eq!(sun_img[0], Vec3::ZERO);
+    assert_eq!(r.a.total(), sun_img);
+}
+
+#[test]
+fn leaf_under_zenith_sun_seen_from_above_reflects_rho_r_over_pi() {
+    one_leaf("leaf-above", 5.5, 90.0, RHO_R / PI * E_SUN);
+}
+
+#[test]
+fn leaf_under_zenith_sun_seen_from_below_transmits_rho_t_over_pi() {
+    one_leaf("leaf-below", 0.5, 90.0, RHO_T / PI * E_SUN);
+}
+
+#[test]
+fn leaf_under_oblique_sun_scales_with_its_cosine() {
+    let el = 30.0f32;
+    one_leaf(
+        "leaf-oblique",
+        5.5,
+        el as f64,
+        RHO_R / PI * E_SUN * el.to_radians().sin(),
+    );
+}
+
+/// A forest far from the origin (1e5 m) renders like one at the origin: positions are made
+/// camera-relative in `f64` before they are rounded to `f32`.
+#[test]
+fn leaf_far_from_the_origin_is_rendered_like_at_the_origin() {
+    let dir = scratch_dir("far");
+    write_quad_obj(&dir, "leaf", 1.0, 3.0, "Leaves");
+    let mut images = Vec::new();
+    for offset in [0.0, 1e5] {
+        let text = camera(
+            [offset + 0.3, 5.5, offset + 1.5],
+            [offset, 3.0, offset],
+            [0.0, 1.0, 0.0],
+            48,
+            48,
+        ) + &sun(60.0, E_SUN)
+            + &species("leaf", "leaf.obj", RHO_R, RHO_T).replace(
+                "position = [0.0, 0.0, 0.0]",
+                &format!("position = [{offset:.1}, 0.0, {offset:.1}]"),
+            );
+        let scene = load(&text, &dir);
+        let forest = Forest::build(&scene).unwrap();
+        let r = ReferenceScene::new(&scene, &forest)
+            .unwrap()
+            .render(&opts(4, 1))
+            .unwrap();
+        images.push(r.sun);
+    }
+    let (near, far) = (&images[0], &images[1]);
+    let lit = near.iter().filter(|p| **p != Vec3::ZERO).count();
+    assert!(lit > 200, "the leaf is in view ({lit} pixels)");
+    // The same pixels see the leaf, with the same radiance up to f32 rounding; edge pixels may
+    // differ by a jittered sample landing on the other side of the outline (rounding of the
+    // vertices' world positions is ~1e-11 m at the origin and ~1e-6 m here, relative to the eye
+    // both are exact in f64).
+    let mut differ = 0;
+    for (a, b) in near.iter().zip(far) {
+        if (*a - *b).abs().max_element() > 1e-5 * a.max_element().max(b.max_element()) {
+            differ += 1;
+        }
+    }
+    println!("far from the origin: {lit} leaf pixels, {differ} differ");
+    assert!(differ * 50 <= lit, "{differ} of {lit} pixels differ");
+}
+
+const L_SKY: Vec3 = Vec3::new(0.5, 0.8, 1.2);
+const ALBEDO: Vec3 = Vec3::new(0.25, 0.5, 0.75);
+
+fn ground_scene(sky: &str) -> String {
+    camera([0.0, 10.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, -1.0], 64, 48)
+        + sky
+        + &format!(
+            "[ground]\nsize = 60.0\nalbedo = [{}, {}, {}]\n",
+            ALBEDO.x, ALBEDO.y, ALBEDO.z
+        )
+}
+
+/// The ground alone under a uniform sky of radiance `L`: `a·L` everywhere, all of it direct sky
+/// light — a plane cannot light itself, so the indirect component is exactly zero.
+#[test]
+fn ground_under_uniform_sky_has_radiance_albedo_times_l_and_no_indirect() {
+    let sky = format!(
+        "[sky]\nmodel = \"uniform\"\nradiance = [{}, {}, {}]\n",
+        L_SKY.x, L_SKY.y, L_SKY.z
+    );
+    let scene = load(&ground_scene(&sky), Path::new("."));
+    let (r, _) = two_seeds(&scene, 16);
+    let all: Vec<usize> = (0..64 * 48).collect();
+    r.check("ground, uniform sky", Component::Sky, &all, ALBEDO * L_SKY);
+    assert!(r.all_zero(Component::Sun));
+    assert!(
+        r.all_zero(Component::Indirect),
+        "indirect/sky = 0 on an open plane"
+    );
+}
+
+/// The ground alone under a sky that is not uniform: `a/π · E_sky(up)`, with `E_sky(up)` from the
+/// sky's brute-force quadrature (its discretisation error estimated by halving the grid and
+/// added). Two skies: Preetham, and an equirect image with a small patch 200× brighter than the
+/// rest (what the sky importance sampling is for).
+fn ground_under_sky(label: &str, sky_text: &str, dir: &Path) {
+    let text = ground_scene(sky_text) + &sun(35.0, Vec3::ZERO);
+    let scene = load(&text, dir);
+    let (r, _) = two_seeds(&scene, 16);
+    let sky = sylva::sky::SkyRadiance::from_scene(scene.sky.as_ref().unwrap(), scene.sun.as_ref())
+        .unwrap();
+    let e = sky.irradiance_reference(Vec3::Y, 256);
+    let e_half = sky.irradiance_reference(Vec3::Y, 128);
+    let want = ALBEDO / PI * e;
+    let quad_err = (ALBEDO / PI * (e - e_half)).abs();
+    let all: Vec<usize> = (0..64 * 48).collect();
+    let nz = r.noise(Component::Sky, &all);
+    for k in 0..3 {
+        let tol = SIGMAS * nz.se[k] + quad_err[k] as f64 + ROUNDING * want[k] as f64;
+        let err = (nz.mean[k] - want[k] as f64).abs();
+        println!(
+            "ground, {label} [{k}]: {:.6} want {:.6} (error {err:.2e}, se {:.2e}, quadrature {:.2e})",
+            nz.mean[k], want[k], nz.se[k], quad_err[k]
+        );
+        assert!(
+            err <= tol,
+            "{label} channel {k}: {} vs {} (tolerance {tol:.3e})",
+            nz.mean[k],
+            want[k]
+        );
+    }
+    assert!(r.all_zero(Component::Sun), "the sun's irradiance is 0");
+    assert!(r.all_zero(Component::Indirect));
+}
+
+#[test]
+fn ground_under_preetham_sky_has_radiance_albedo_times_irradiance_over_pi() {
+    ground_under_sky(
+        "Preetham sky",
+        "[sky]\nmodel = \"preetham\"\nturbidity = 3.0\n",
+        Path::new("."),
+    );
+}
+
+#[test]
+fn ground_under_equirect_sky_with_a_hot_spot_has_radiance_albedo_times_irradiance_over_pi() {
+    let dir = scratch_dir("equirect");
+    let (w, h) = (64u32, 33u32);
+    let img = image::Rgb32FImage::from_fn(w, h, |i, j| {
+        let base = [
+            0.2 + 0.1 * (i as f32 / w as f32),
+            0.3,
+            0.5 - 0.2 * (j as f32 / h as f32),
+        ];
+        let hot = (20..23).contains(&i) && (8..10).contains(&j);
+        image::Rgb(if hot { base.map(|c| c * 200.0) } else { base })
+    });
+    img.save(dir.join("sky.exr")).unwrap();
+    ground_under_sky(
+        "equirect sky",
+        "[sky]\nmodel = \"equirect\"\nfile = \"sky.exr\"\nscale = 1.0\n",
+        &dir,
+    );
+}
+
+/// The furnace: a huge horizontal leaf sheet (`ρ_r`, `ρ_t`) 1 m above a huge ground of albedo
+/// `a`, both 1 km wide, under a zenith sun `E`. Between the plates (form factor 1 − O(10⁻⁶)) the
+/// light the sheet transmits bounces back and forth: the sheet's lower face leaves
+/// `M = ρ_t E + ρ_r a M`, i.e. `M = ρ_t E / (1 − ρ_r a)` — the geometric series
+/// `ρ_t E Σ (ρ_r a)^k`. Seen from between the plates:
+/// - the ground (in the sheet's shadow): sun 0, indirect `a M / π`;
+/// - the sheet's lower face: sun `ρ_t E/π` (transmitted straight), indirect `ρ_r a M / π`.
+///
+/// A closed box cannot be used as such: sylva has no emitters, and neither the sun nor the sky
+/// (both at infinity) can light the inside of a closed box. The two plates are the enclosure of
+/// the furnace in the limit of infinite size, lit through the sheet's transmission.
+#[test]
+fn furnace_between_two_plates_sums_the_geometric_series() {
+    let (r_leaf, t_leaf, a) = (
+        Vec3::new(0.5, 0.3, 0.1),
+        Vec3::new(0.4, 0.3, 0.2),
+        Vec3::new(0.8, 0.6, 0.9),
+    );
+    let dir = scratch_dir("furnace");
+    write_quad_obj(&dir, "sheet", 1000.0, 1.0, "Leaves");
+    let ground = format!(
+        "[ground]\nsize = 1000.0\nalbedo = [{}, {}, {}]\n",
+        a.x, a.y, a.z
+    );
+    let m = t_leaf * E_SUN / (Vec3::ONE - r_leaf * a);
+    for (label, target, sun_want, ind_want) in [
+        ("ground", 0.0, Vec3::ZERO, a * m / PI),
+        ("sheet", 1.0, t_leaf * E_SUN / PI, r_leaf * a * m / PI),
+    ] {
+        let text = camera(
+            [0.0, 0.5, 0.0],
+            [0.0, target, 0.0],
+            [0.0, 0.0, -1.0],
+            32,
+            24,
+        ) + &sun(90.0, E_SUN)
+            + &ground
+            + &species("sheet", "sheet.obj", r_leaf, t_leaf);
+        let scene = load(&text, &dir);
+        let (r, _) = two_seeds(&scene, 64);
+        let all: Vec<usize> = (0..32 * 24).collect();
+        r.check(label, Component::Sun, &all, sun_want);
+        r.check(label, Component::Indirect, &all, ind_want);
+        assert!(r.all_zero(Component::Sky));
+        // With direct light only (one vertex) nothing is left of the indirect term.
+        let forest = Forest::build(&scene).unwrap();
+        let direct_only = ReferenceScene::new(&scene, &forest)
+            .unwrap()
+            .render(&ReferenceOptions {
+                max_depth: 1,
+                ..opts(4, 3)
+            })
+            .unwrap();
+        assert!(direct_only.indirect.iter().all(|p| *p == Vec3::ZERO));
+    }
+}
+
+/// Alpha-tested leaves are cut by the leaf texture, for camera rays and for shadow rays. An OBJ
+/// quad (uv 0..1) made alpha-tested, seen straight on so that it fills the view, shows on average
+/// `c · ρ_r E/π` (`c` the opaque fraction of the texels in view: camera rays through transparent
+/// texels see the black background); an opaque leaf under it, seen from below, receives `1 − c`
+/// of the zenith sun (shadow rays pass the transparent texels, over the same texels).
+#[test]
+fn alpha_tested_leaves_are_cut_for_camera_and_shadow_rays() {
+    let dir = scratch_dir("alpha");
+    // A 0.8 m alpha quad at y = 3.5 and a 2 m opaque leaf at y = 3 (two species).
+    let (size, distance) = (0.8, 0.95);
+    write_quad_obj(&dir, "top", size, 3.5, "Leaves");
+    write_quad_obj(&dir, "bottom", 2.0, 3.0, "Leaves");
+    let species_text =
+        species("top", "top.obj", RHO_R, RHO_T) + &species("bottom", "bottom.obj", RHO_R, RHO_T);
+    for (label, camera_y, target_y) in [
+        ("above", 3.5 + distance, 3.5),
+        ("below", 3.0 - distance, 3.0),
+    ] {
+        let text = camera(
+            [0.0, camera_y, 0.0],
+            [0.0, target_y, 0.0],
+            [0.0, 0.0, -1.0],
+            48,
+            48,
+        ) + &sun(90.0, E_SUN)
+            + &species_text;
+        let scene = load(&text, &dir);
+        let mut forest = Forest::build(&scene).unwrap();
+        let top = scene.species_index("top").unwrap();
+        forest.species[top].alpha_tested = true;
+        if label == "above" {
+            // Only the alpha quad: nothing behind it.
+            forest.instances.retain(|i| i.species as usize == top);
+        }
+        let rs = ReferenceScene::new(&scene, &forest).unwrap();
+        let r = TwoSeeds {
+            a: rs.render(&opts(16, 1)).unwrap(),
+            b: rs.render(&opts(16, 2)).unwrap(),
+        };
+        // The opaque fraction of the view, by quadrature (its error estimated by halving).
+        let seen = seen_coverage(&forest, size, distance, 4000);
+        let quad_err = (seen - seen_coverage(&forest, size, distance, 2000)).abs();
+        let (want, unit) = if label == "above" {
+            (seen, RHO_R / PI * E_SUN)
+        } else {
+            (1.0 - seen, RHO_T / PI * E_SUN)
+        };
+        println!(
+            "alpha {label}: opaque fraction in view {seen:.5} (quadrature error {quad_err:.1e}), \
+             texture coverage {:.5}",
+            forest.leaf_texture.coverage()
+        );
+        assert!(
+            (0.3..0.8).contains(&seen),
+            "the view shows the leaf's outline"
+        );
+        let all: Vec<usize> = (0..48 * 48).collect();
+        let nz = r.noise(Component::Sun, &all);
+        for k in 0..3 {
+            let w = (want * unit[k]) as f64;
+            let tol = SIGMAS * nz.se[k] + (quad_err * unit[k]) as f64 + ROUNDING * w;
+            let err = (nz.mean[k] - w).abs();
+            println!(
+                "  [{k}] mean {:.6} want {w:.6} (error {err:.2e}, se {:.2e})",
+                nz.mean[k], nz.se[k]
+            );
+            assert!(
+                err <= tol,
+                "alpha {label} channel {k}: {} vs {w} (tolerance {tol:.3e})",
+                nz.mean[k]
+            );
+        }
+    }
+}
+
+/// Opaque fraction of what a 45° camera sees of a `size` m quad (uv 0..1 as `write_quad_obj`
+/// lays it) from `distance` straight above or below its centre: a plane facing the camera maps
+/// pixels to equal areas, so this is the area fraction of the square in view (`n × n` midpoints).
+fn seen_coverage(forest: &Forest, size: f64, distance: f64, n: usize) -> f32 {
+    let half = distance * (22.5f64).to_radians().tan();
+    assert!(half < size / 2.0, "the quad fills the view");
+    let t = &forest.leaf_texture;
+    let mut opaque = 0usize;
+    for j in 0..n {
+        for i in 0..n {
+            let x = (-1.0 + 2.0 * (i as f64 + 0.5) / n as f64) * half;
+            let z = (-1.0 + 2.0 * (j as f64 + 0.5) / n as f64) * half;
+            let (u, v) = ((x / size + 0.5) as f32, (-z / size + 0.5) as f32);
+            if t.opaque(u, v) {
+                opaque += 1;
+            }
+        }
+    }
+    opaque as f32 / (n * n) as f32
+}
+
+/// Mean square difference between two seeds of the default forest's total image, with its
+/// standard error (`std(d²)/√N`).
+fn seed_mse(rs: &ReferenceScene, spp: u32) -> (f64, f64) {
+    let a = rs.render(&opts(spp, 11)).unwrap().total();
+    let b = rs.render(&opts(spp, 12)).unwrap().total();
+    let d2: Vec<f64> = a
+        .iter()
+        .zip(&b)
+        .flat_map(|(p, q)| (0..3).map(move |k| (p[k] as f64 - q[k] as f64).powi(2)))
+        .collect();
+    let n = d2.len() as f64;
+    let mean = d2.iter().sum::<f64>() / n;
+    let var = d2.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, var.sqrt() / n.sqrt())
+}
+
+/// The reference converges: with 4× the samples the seed-to-seed RMSE halves (the MSE of a mean
+/// of `n` independent samples is `σ²/n` exactly), within the statistics of the MSE estimates.
+#[test]
+fn reference_converges_at_the_monte_carlo_rate() {
+    let scene = Scene::default_forest(&[
+        "camera.width=80".to_string(),
+        "camera.height=60".to_string(),
+    ])
+    .unwrap();
+    let forest = Forest::build(&scene).unwrap();
+    let rs = ReferenceScene::new(&scene, &forest).unwrap();
+    let (m4, s4) = seed_mse(&rs, 4);
+    let (m16, s16) = seed_mse(&rs, 16);
+    let ratio = m4 / m16;
+    let se = ratio * ((s4 / m4).powi(2) + (s16 / m16).powi(2)).sqrt();
+    println!(
+        "seed RMSE: {:.4e} at 4 spp, {:.4e} at 16 spp: RMSE ratio {:.3} (MSE ratio {ratio:.3} ± {se:.3})",
+        m4.sqrt(),
+        m16.sqrt(),
+        (m4 / m16).sqrt()
+    );
+    assert!(
+        (ratio - 4.0).abs() <= SIGMAS * se,
+        "MSE ratio {ratio} is not 4 within {SIGMAS} standard errors ({se})"
+    );
+}
+
+/// Same seed, same image — whatever the number of threads; another seed, another image.
+#[test]
+fn reference_is_deterministic_per_seed() {
+    let scene = Scene::default_forest(&[
+        "camera.width=40".to_string(),
+        "camera.height=30".to_string(),
+    ])
+    .unwrap();
+    let forest = Forest::build(&scene).unwrap();
+    let rs = ReferenceScene::new(&scene, &forest).unwrap();
+    let a = rs.render(&opts(2, 5)).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let b = pool.install(|| rs.render(&opts(2, 5)).unwrap());
+    assert_eq!(a.sun, b.sun);
+    assert_eq!(a.sky, b.sky);
+    assert_eq!(a.indirect, b.indirect);
+    assert_eq!(a.stats.rays, b.stats.rays);
+    let c = rs.render(&opts(2, 6)).unwrap();
+    assert_ne!(a.total(), c.total());
+}
+
+/// The default forest at 160 × 120: every component finite and ≥ 0, all three present, the
+/// throughput reported (printed: run with `--nocapture`).
+#[test]
+fn default_forest_renders_and_reports_throughput() {
+    let scene = Scene::default_forest(&[
+        "camera.width=160".to_string(),
+        "camera.height=120".to_string(),
+    ])
+    .unwrap();
+    let forest = Forest::build(&scene).unwrap();
+    let rs = ReferenceScene::new(&scene, &forest).unwrap();
+    let r = rs.render(&opts(8, 1)).unwrap();
+    let s = r.stats;
+    println!(
+        "default forest 160×120, {} spp: {} triangles (BVH {:.2} s), {} rays in {:.2} s = {:.3} Mrays/s on {} threads",
+        s.spp,
+        s.triangles,
+        s.build_seconds,
+        s.rays,
+        s.seconds,
+        s.rays_per_second / 1e6,
+        rayon::current_num_threads()
+    );
+    assert_eq!(s.dropped_samples, 0);
+    assert_eq!(s.triangles, forest.triangle_count());
+    assert!(s.rays >= 160 * 120 * 8 && s.rays_per_second > 0.0);
+    for (name, img) in [("sun", &r.sun), ("sky", &r.sky), ("indirect", &r.indirect)] {
+        assert!(
+            img.iter().all(|p| p.is_finite() && p.min_element() >= 0.0),
+            "{name}"
+        );
+        let mean: f32 = img.iter().map(|p| p.y).sum::<f32>() / img.len() as f32;
+        println!("  mean {name} (G): {mean:.4}");
+        assert!(mean > 0.0, "{name} is black");
+    }
+}
+
+/// Reference and `render` on scenes where the approximation is exact, pixel by pixel: a lone OBJ
+/// leaf (no occluder, no neighbour: shadow map and SH irradiance are exact for it) under an oblique
+/// sun and a uniform sky, seen from above (`ρ_r`) and from below against the sky (`ρ_t`, and the
+/// sky background `L`); and the open ground under the uniform sky. Pixels whose 3 × 3
+/// neighbourhood is not uniform in the render (leaf outlines: the reference antialiases, the
+/// rasteriser samples pixel centres) are left out. Every other pixel must agree within 6 standard
+/// errors of its mean (the noise pooled over the pixels of the same render value, from the two
+/// seeds: a chance of ~1e-9 per pixel for a Gaussian error), and each region's mean within 5.
+#[test]
+fn reference_agrees_with_render_where_the_approximation_is_exact() {
+    let dir = scratch_dir("vs-render");
+    write_quad_obj(&dir, "leaf", 1.0, 3.0, "Leaves");
+    let sky = format!(
+        "[sky]\nmodel = \"uniform\"\nradiance = [{}, {}, {}]\n",
+        L_SKY.x, L_SKY.y, L_SKY.z
+    );
+    let leaf = species("leaf", "leaf.obj", RHO_R, RHO_T);
+    let cases = [
+        (
+            "leaf from above",
+            camera([0.3, 5.5, 1.5], [0.0, 3.0, 0.0], [0.0, 1.0, 0.0], 64, 48)
+                + &sun(50.0, E_SUN)
+                + &sky
+                + &leaf,
+        ),
+        (
+            "leaf from below, sky behind",
+            camera([0.2, 0.5, 2.5], [0.0, 3.0, 0.0], [0.0, 1.0, 0.0], 64, 48)
+                + &sun(50.0, E_SUN)
+                + &sky
+                + &leaf,
+        ),
+        ("ground", ground_scene(&sky)),
+    ];
+    for (label, text) in cases {
+        let scene = load(&text, &dir);
+        let frame = common::render(&scene);
+        let (r, _) = two_seeds(&scene, 32);
+        let (w, h) = (scene.camera.width as usize, scene.camera.height as usize);
+        for c in [Component::Sun, Component::Sky, Component::Indirect] {
+            let raster = frame.get(c);
+            let (ra, rb) = (r.a.get(c), r.b.get(c));
+            // Interior pixels, grouped by their render value.
+            let mut groups: Vec<(Vec3, Vec<usize>)> = Vec::new();
+            for y in 1..h - 1 {
+                for x in 1..w - 1 {
+                    let v = raster[y * w + x];
+                    let uniform = (0..9).all(|k| {
+                        let (dx, dy) = (k % 3, k / 3);
+                        (raster[(y + dy - 1) * w + x + dx - 1] - v)
+                            .abs()
+                            .max_element()
+                            <= 1e-6 * v.max_element()
+                    });
+                    if !uniform {
+                        continue;
+                    }
+                    match groups
+                        .iter_mut()
+                        .find(|g| (g.0 - v).abs().max_element() <= 1e-6 * v.max_element())
+                    {
+                        Some(g) => g.1.push(y * w + x),
+                        None => groups.push((v, vec![y * w + x])),
+                    }
+                }
+            }
+            for (value, pixels) in groups.iter().filter(|g| g.1.len() >= 16) {
+                r.check(&format!("{label}, render value {value}"), c, pixels, *value);
+                let n = pixels.len() as f64;
+                for k in 0..3 {
+                    let d: Vec<f64> = pixels
+                        .iter()
+                        .map(|&i| ra[i][k] as f64 - rb[i][k] as f64)
+                        .collect();
+                    let md = d.iter().sum::<f64>() / n;
+                    let sd = (d.iter().map(|x| (x - md).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+                    // One pixel's mean of the two seeds has standard error std(d)/2.
+                    let tol = 6.0 * sd / 2.0 + ROUNDING * value[k] as f64 + 1e-12;
+                    for &i in pixels {
+                        let got = 0.5 * (ra[i][k] as f64 + rb[i][k] as f64);
+                        assert!(
+                            (got - value[k] as f64).abs() <= tol,
+                            "{label} {c:?}[{k}] pixel ({}, {}): reference {got} vs render {} (tolerance {tol:.3e})",
+                            i % w, i / w, value[k]
+                        );
+                    }
+                }
+            }
+            let covered: usize = groups.iter().map(|g| g.1.len()).sum();
+            println!(
+                "{label} {c:?}: {} regions, {covered} of {} pixels compared",
+                groups.len(),
+                w * h
+            );
+            assert!(covered > w * h / 2, "{label}: most pixels are compared");
+        }
+    }
+}
