@@ -93,6 +93,12 @@ pub struct CompareArgs {
     /// Upper end of the heat map's scale (display-value error), default 0.25.
     #[arg(long)]
     pub heatmap_max: Option<f32>,
+    /// Write A as the metric sees it (exposure 0.18 / mean luminance of B, clamp, sRGB) to a PNG.
+    #[arg(long)]
+    pub png_a: Option<PathBuf>,
+    /// Write B the same way.
+    #[arg(long)]
+    pub png_b: Option<PathBuf>,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -109,6 +115,11 @@ pub fn compare(a: CompareArgs) -> Result<()> {
         );
     }
     let m = metrics::compare(&ia, &ib, wa, ha)?;
+    for (path, img) in [(&a.png_a, &ia), (&a.png_b, &ib)] {
+        if let Some(p) = path {
+            output::write_png(p, wa, ha, &output::to_srgb8(img, m.exposure as f32))?;
+        }
+    }
     if let Some(hm) = &a.heatmap {
         let rgba = metrics::error_heatmap(&ia, &ib, wa, ha, a.heatmap_max)?;
         output::write_png(hm, wa, ha, &rgba)

@@ -140,7 +140,12 @@ mod tests {
             let name = rest.split_whitespace().next().unwrap().to_string();
             let body_start = rest.find('{').unwrap() + 1;
             let body_end = rest.find("};").unwrap();
-            let body = &rest[body_start..body_end];
+            // Comments may hold `;`: drop them before splitting the declarations.
+            let body: String = rest[body_start..body_end]
+                .lines()
+                .map(|l| l.split("//").next().unwrap_or(""))
+                .collect::<Vec<_>>()
+                .join("\n");
             let (mut offset, mut align_max, mut members) = (0usize, 16usize, Vec::new());
             for decl in body.split(';') {
                 let decl = decl
