@@ -918,19 +918,4 @@ mod tests {
             .iter()
             .all(|v| v.position.iter().all(|x| x.is_finite())));
     }
-
-    /// Timing: `cargo test --release --lib forest::tree -- --ignored --nocapture`.
-    #[test]
-    #[ignore = "timing report"]
-    fn timing_50k() {
-        for shape in [TreeShape::Broadleaf, TreeShape::Conifer] {
-            let t = std::time::Instant::now();
-            let g = generate(shape, 1, 8.0, 50_000, 0.16, COVERAGE);
-            eprintln!(
-                "{shape:?}: 50k leaves, {} bark triangles, in {:.1} ms",
-                g.bark_indices.len() / 3,
-                t.elapsed().as_secs_f64() * 1e3
-            );
-        }
-    }
 }
