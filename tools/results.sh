@@ -44,4 +44,6 @@ if auto:
     print(f"Auto σ ({', '.join(f'{s:.2f}' for s in auto[0]['kernel_sigma'] if s)} m) total RMSE {a:.4f}; "
           f"best point σ = {best['settings'].get('indirect.sigma')} with {b:.4f} ({100*(a-b)/b:+.1f} %).")
 PY
+# The EXRs are inputs of the figures, not figures: keep the folder light.
+rm -f "$OUT"/*.exr
 echo "wrote docs/results.md"
