@@ -243,6 +243,7 @@ fn point_json(p: &Point) -> Value {
         "neighbours_per_leaf": p.neighbours,
         "frame_ms": trio(p.frame_ms),
         "gpu_ms": p.passes.iter().map(|(k, v)| (k.clone(), trio(*v))).collect::<serde_json::Map<_, _>>(),
+        "cpu_ms": p.cpu_spans.iter().map(|c| (c.name.clone(), json!(c.ms))).collect::<serde_json::Map<_, _>>(),
         "leaves_per_second_indirect": p.passes.get("indirect").map(|v| p.leaves as f64 / (v.0 * 1e-3)),
     })
 }
@@ -259,6 +260,8 @@ fn print_point(p: &Point) {
         p.frame_ms.1,
         p.frame_ms.2
     );
+    let setup: Vec<String> = p.cpu_spans.iter().map(|c| format!("{} {:.1} ms", c.name, c.ms)).collect();
+    println!("  setup: {}", setup.join(", "));
     for (name, (m, lo, hi)) in &p.passes {
         println!("  {name:<12} {m:>10.3} ms  (p5 {lo:.3}, p95 {hi:.3})");
     }
