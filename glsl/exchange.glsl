@@ -1,14 +1,10 @@
 // The leaf-to-leaf exchange term (eq. 4-22 with DESIGN §2's fixes); mirrors
 // src/indirect/mod.rs (`form_factor`, `kernel_weight`) and src/indirect/oracle.rs (`gather`).
 // The includer declares `leaves[]` (LeafGpu) and defines EXCHANGE_B(i) → vec4 exitance of slot i
-// (slot 2·leaf for the front face, 2·leaf + 1 for the back).
+// (slot 2·leaf for the front face, 2·leaf + 1 for the back) for the pair terms, and/or
+// GROUND_B(k) → vec3 exitance of element k (a ground patch) for the ground-plane term.
 #ifndef SYLVA_EXCHANGE_GLSL
 #define SYLVA_EXCHANGE_GLSL
-
-// k(d) for d² < radius² (params of KernelGpu).
-float kernel_weight(vec4 k, float d2) {
-    return k.z == 0.0 ? exp(-d2 * k.w) : exp(-sqrt(d2) * k.w);
-}
 
 // Irradiance gathered on each face of a receiving leaf and the sum of its form factors per face.
 struct Gather {
@@ -22,11 +18,20 @@ Gather gather_begin() {
     return Gather(vec3(0.0), vec3(0.0), 0.0, 0.0);
 }
 
+#ifdef EXCHANGE_B
+// k(d) for d² < radius² (params of KernelGpu).
+float kernel_weight(vec4 k, float d2) {
+    return k.z == 0.0 ? exp(-d2 * k.w) : exp(-sqrt(d2) * k.w);
+}
+
 // Adds sender i to the receiver at c_l with normal n_l (kernel k): F_li = k(d) A_i |cos θ_i||cos θ_l|
 // / (π d² + A_i), written as k A_i |n_l·r||n_i·r| / (d² (π d² + A_i)). Senders in the receiver's
 // plane or coincident with it (d = 0) add nothing.
-void gather_add(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, uint i) {
+// Senders of species `skip` add nothing (the ground, whose light reaches the leaves through
+// gather_ground_plane instead; 0xFFFFFFFF skips none).
+void gather_add(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, uint i, uint skip) {
     LeafGpu s = leaves[i];
+    if (uint(s.normal_species.w) == skip) return;
     vec3 r = s.centre_area.xyz - c_l;
     float d2 = dot(r, r);
     if (d2 >= k.y) return;
@@ -44,6 +49,43 @@ void gather_add(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, uint i) {
         g.f_back += w;
     }
 }
+#endif
+
+#ifdef GROUND_B
+// The ground's exitance under p (bilinear between patch centres; `origin`: centre of patch (0, 0)
+// in p's frame, w the patch edge; `ids` as ExchangePush.ground_ids); zero outside the square.
+vec3 ground_plane_exitance(vec3 p, vec4 origin, uvec4 ids) {
+    float n = float(ids.x);
+    vec2 q = (p.xz - origin.xz) / origin.w;
+    if (any(lessThan(q, vec2(-0.5))) || any(greaterThan(q, vec2(n - 0.5)))) return vec3(0.0);
+    q = clamp(q, vec2(0.0), vec2(n - 1.0));
+    uvec2 i0 = uvec2(floor(q));
+    uvec2 i1 = min(i0 + 1u, uvec2(ids.x - 1u));
+    vec2 t = q - vec2(i0);
+    uint r = ids.x, f = ids.y;
+    vec3 b00 = GROUND_B(f + i0.y * r + i0.x), b10 = GROUND_B(f + i0.y * r + i1.x);
+    vec3 b01 = GROUND_B(f + i1.y * r + i0.x), b11 = GROUND_B(f + i1.y * r + i1.x);
+    return mix(mix(b00, b10, t.x), mix(b01, b11, t.x), t.y);
+}
+
+// The fraction of a face's hemisphere that the (infinite, horizontal) ground below covers:
+// the view factor (1 − n·ŷ)/2 of a plane seen from a tilted differential area.
+float ground_view_factor(vec3 n_face) {
+    return 0.5 * (1.0 - n_face.y);
+}
+
+// The ground bounce onto an element above the ground at p (normal n): the ground as a plane of its
+// local exitance, visibility-free like the kernel (DESIGN §2 "Ground and bark").
+void gather_ground_plane(inout Gather g, vec3 p, vec3 n, vec4 origin, uvec4 ids) {
+    if (p.y <= origin.y) return;
+    vec3 b = ground_plane_exitance(p, origin, ids);
+    float ff = ground_view_factor(n), fb = ground_view_factor(-n);
+    g.e_front += PI * b * ff;
+    g.f_front += ff;
+    g.e_back += PI * b * fb;
+    g.f_back += fb;
+}
+#endif
 
 // The energy bound (DESIGN §2 fix 2): a face never receives more than its hemisphere allows.
 void gather_end(inout Gather g) {

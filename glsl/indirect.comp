@@ -20,6 +20,7 @@ layout(std430, set = 0, binding = 8) readonly buffer Materials { MaterialData ma
 #endif
 
 #define EXCHANGE_B(slot) b_in[slot]
+#define GROUND_B(k) b_in[2u * (k)].rgb
 #include "exchange.glsl"
 
 void main() {
@@ -30,6 +31,10 @@ void main() {
     uint species = uint(me.normal_species.w);
     vec4 k = kernels[species].params;
     Gather g_sum = gather_begin();
+    // Leaves (and bark) take the ground's light from the ground plane term, not pair by pair.
+    bool ground_on = push.ground_ids.z == 1u;
+    bool is_ground = ground_on && species == push.ground_ids.w;
+    uint skip = ground_on && !is_ground ? push.ground_ids.w : 0xFFFFFFFFu;
     if (k.y > 0.0) {
         // Cells are half the largest radius: visit the cells within this leaf's radius only
         // (box-to-point distance), about 3× fewer candidates than the 27 cells of radius size.
@@ -49,9 +54,10 @@ void main() {
                     uint cid = uint(x + dims.x * (y + dims.y * z));
                     for (uint j = cell_start[cid]; j < cell_start[cid + 1u]; ++j) {
                         uint i = sorted_leaves[j];
-                        if (i != l) gather_add(g_sum, c, n, k, i);
+                        if (i != l) gather_add(g_sum, c, n, k, i, skip);
                     }
                 }
+        if (ground_on && !is_ground) gather_ground_plane(g_sum, c, n, push.ground_origin, push.ground_ids);
         gather_end(g_sum);
     }
     e_ind[2u * l] = vec4(g_sum.e_front, 0.0);

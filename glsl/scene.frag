@@ -20,6 +20,10 @@ layout(set = 0, binding = 5) uniform sampler3D canopy;
 #endif
 #if IND_MODE == 1
 layout(std430, set = 0, binding = 6) readonly buffer LeafIndirect { vec4 e_ind[]; };
+layout(std430, set = 0, binding = 7) readonly buffer DirectExitance { vec4 b_direct[]; };
+// The ground's exitance after the bounces: B_direct + a·E_ind/π of its patches.
+#define GROUND_B(k) (b_direct[2u * (k)].rgb + materials[frame.ground_ids.w].albedo.rgb / PI * e_ind[2u * (k)].rgb)
+#include "exchange.glsl"
 #elif IND_MODE == 2
 layout(std430, set = 0, binding = 6) readonly buffer Leaves { LeafGpu leaves[]; };
 layout(std430, set = 0, binding = 7) readonly buffer DirectExitance { vec4 b_direct[]; };
@@ -94,7 +98,7 @@ void main() {
         Gather g = gather_begin();
         if (k.y > 0.0) {
             for (uint j = list_offsets[v_leaf]; j < list_offsets[v_leaf + 1u]; ++j)
-                gather_add(g, me.centre_area.xyz, me.normal_species.xyz, k, neighbour_list[j]);
+                gather_add(g, me.centre_area.xyz, me.normal_species.xyz, k, neighbour_list[j], 0xFFFFFFFFu);
             gather_end(g);
         }
         e_front = g.e_front;
@@ -118,6 +122,14 @@ void main() {
         e_front = mix(mix(e00, e10, t.x), mix(e01, e11, t.x), t.y);
         e_back = vec3(0.0);
         eye_on_front = true; // the ground's albedo applies to its upper face's light
+    } else if (!is_leaf && frame.ground_ids.z == 1u) {
+        // Bark: the ground bounce onto the face the eye sees (the ground as a plane below).
+        vec4 origin = frame.ground_patches;
+        if (v_position.y > origin.y) {
+            e_front = PI * ground_plane_exitance(v_position, origin, frame.ground_ids) * ground_view_factor(n_eye);
+        }
+        e_back = vec3(0.0);
+        eye_on_front = true;
     }
 #endif
     vec3 e_eye_ind = eye_on_front ? e_front : e_back;

@@ -61,6 +61,8 @@ struct ExchangePush {
     vec4 grid_origin;     // xyz: grid min corner relative to the cloud origin; w: cell size (m)
     uvec4 grid_dims;      // xyz: cells per axis; w: leaf count
     vec4 cloud_to_camera; // xyz: cloud origin − eye (camera-relative lookups); w unused
+    vec4 ground_origin;   // xyz: centre of ground patch (0, 0), cloud-relative; w: patch edge (m)
+    uvec4 ground_ids;     // x: patches per side; y: element of patch (0, 0); z: 1 if exchanged; w: material
 };
 
 // Irradiance from band-0..2 SH of the sky radiance (Ramamoorthi & Hanrahan 2001, clamped-cosine

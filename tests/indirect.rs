@@ -208,7 +208,8 @@ fn gpu_exchange_matches_the_cpu_oracle() {
         );
         let r = run(&gpu, &sc);
         let settings = r.settings.expect("the scene has an exchange");
-        let cpu = oracle::leaf_indirect(&r.forest.leaves, &optics(&sc), &settings, &r.b_direct);
+        let cpu =
+            oracle::leaf_indirect(&r.forest.leaves, &optics(&sc), &settings, &r.b_direct, None);
         let err = max_relative_error(r.e_ind.as_deref().expect("per-leaf E_ind"), &cpu);
         assert!(
             err < 1e-4,
@@ -329,7 +330,7 @@ fn huge_sigma_is_the_bounded_all_pairs_sum() {
     let settings = r.settings.expect("exchange");
     let e = r.e_ind.expect("E_ind");
     // k = 1 within float precision: the oracle with σ = 1e6 is the all-pairs sum without a kernel.
-    let cpu = oracle::leaf_indirect(&r.forest.leaves, &optics(&sc), &settings, &r.b_direct);
+    let cpu = oracle::leaf_indirect(&r.forest.leaves, &optics(&sc), &settings, &r.b_direct, None);
     let err = max_relative_error(&e, &cpu);
     assert!(err < 1e-4, "σ = 1e6 vs all pairs: {err:e}");
     // The energy bound: no face receives more than π·max B (Σ F ≤ 1).
@@ -566,18 +567,23 @@ fn ground_patches_join_the_exchange_and_match_the_oracle() {
     let settings = r.settings.expect("exchange");
     assert!(settings.ground, "the ground takes part");
     let ground = r.forest.ground.as_ref().unwrap();
-    let (_, patches) = ground.patches(sc.species.len() as u32);
+    let (grid, patches) = ground.patches(sc.species.len() as u32);
     let n_leaves = r.forest.leaves.len();
     let elements: Vec<_> = r.forest.leaves.iter().cloned().chain(patches).collect();
     let mut optics = optics(&sc);
     optics.push((ground.albedo, Vec3::ZERO));
     let gpu_e = r.e_ind.expect("E_ind");
     assert_eq!(gpu_e.len(), elements.len());
-    let cpu = oracle::leaf_indirect(&elements, &optics, &settings, &r.b_direct);
+    let term = oracle::GroundTerm {
+        patches: grid,
+        first: n_leaves,
+        material: sc.species.len() as u32,
+    };
+    let cpu = oracle::leaf_indirect(&elements, &optics, &settings, &r.b_direct, Some(&term));
     let err = max_relative_error(&gpu_e, &cpu);
     assert!(err < 1e-4, "GPU vs oracle with ground patches: {err:e}");
     // The ground receives from the leaves (front face) and nothing on its back face; leaves'
-    // back faces (undersides) receive from the ground.
+    // faces that look down receive the ground plane's light.
     assert!(gpu_e[n_leaves..].iter().any(|e| e[0].max_element() > 0.0));
     assert!(gpu_e[n_leaves..].iter().all(|e| e[1] == Vec3::ZERO));
     // And the ground's pixels show it: the indirect image has lit pixels outside the leaves.

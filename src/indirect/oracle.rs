@@ -9,18 +9,60 @@ use rayon::prelude::*;
 /// Optical properties per species: `(ρ_r, ρ_t)`.
 pub type LeafOptics = (Vec3, Vec3);
 
-/// `E_ind` per leaf and face (front, back) after `settings.bounces` Jacobi iterations, starting from
-/// the direct exitance `b_direct` (per leaf and face, radiance).
+/// The ground in the exchange: its patch grid, the element index of patch (0, 0) and its material.
+/// Leaves take the ground's light from the ground plane (`glsl/exchange.glsl`
+/// `gather_ground_plane`), not pair by pair; the ground's patches gather the leaves pair by pair.
+#[derive(Debug, Clone)]
+pub struct GroundTerm {
+    pub patches: crate::forest::GroundPatches,
+    pub first: usize,
+    pub material: u32,
+}
+
+impl GroundTerm {
+    /// Bilinear exitance of the ground's upper faces under `p` (zero outside the square).
+    fn exitance(&self, p: DVec3, b: &[[Vec3; 2]]) -> DVec3 {
+        let g = &self.patches;
+        let n = g.n as f64;
+        let q = glam::DVec2::new(p.x - g.first_centre.x, p.z - g.first_centre.z) / g.patch;
+        if q.x < -0.5 || q.y < -0.5 || q.x > n - 0.5 || q.y > n - 0.5 {
+            return DVec3::ZERO;
+        }
+        let q = q.clamp(glam::DVec2::ZERO, glam::DVec2::splat(n - 1.0));
+        let (i0, j0) = (q.x.floor() as usize, q.y.floor() as usize);
+        let (i1, j1) = (
+            (i0 + 1).min(g.n as usize - 1),
+            (j0 + 1).min(g.n as usize - 1),
+        );
+        let (tx, tz) = (q.x - i0 as f64, q.y - j0 as f64);
+        let at = |i: usize, j: usize| b[self.first + j * g.n as usize + i][0].as_dvec3();
+        let lerp = |a: DVec3, c: DVec3, t: f64| a + (c - a) * t;
+        lerp(
+            lerp(at(i0, j0), at(i1, j0), tx),
+            lerp(at(i0, j1), at(i1, j1), tx),
+            tz,
+        )
+    }
+}
+
+/// `(1 − n·ŷ)/2`: the fraction of a face's hemisphere the ground plane below covers.
+pub fn ground_view_factor(n_face: DVec3) -> f64 {
+    0.5 * (1.0 - n_face.y)
+}
+
+/// `E_ind` per element and face (front, back) after `settings.bounces` Jacobi iterations, starting
+/// from the direct exitance `b_direct` (per element and face, radiance).
 pub fn leaf_indirect(
     leaves: &[LeafElement],
     optics: &[LeafOptics],
     settings: &KernelSettings,
     b_direct: &[[Vec3; 2]],
+    ground: Option<&GroundTerm>,
 ) -> Vec<[Vec3; 2]> {
     let mut b = b_direct.to_vec();
     let mut e = vec![[Vec3::ZERO; 2]; leaves.len()];
     for _ in 0..settings.bounces {
-        e = gather(leaves, settings, &b);
+        e = gather(leaves, settings, &b, ground);
         b = leaves
             .iter()
             .zip(&e)
@@ -34,12 +76,14 @@ pub fn leaf_indirect(
     }
     e
 }
-
 /// One gather: `E_ind(l, face) = π Σ_i B_i(→l) F_li`, rescaled so that `Σ_i F_li ≤ 1` per face.
+/// One gather: `E_ind(l, face) = π Σ_i B_i(→l) F_li` (plus the ground plane's `π B_g F_g` for
+/// elements other than the ground), rescaled so that the form factors sum to at most 1 per face.
 pub fn gather(
     leaves: &[LeafElement],
     settings: &KernelSettings,
     b: &[[Vec3; 2]],
+    ground: Option<&GroundTerm>,
 ) -> Vec<[Vec3; 2]> {
     leaves
         .par_iter()
@@ -51,8 +95,11 @@ pub fn gather(
             let n_l = l.normal.as_dvec3();
             let mut e = [DVec3::ZERO; 2];
             let mut f_sum = [0.0f64; 2];
+            let skip = ground
+                .filter(|g| l.species != g.material)
+                .map(|g| g.material);
             for (ii, i) in leaves.iter().enumerate() {
-                if ii == li {
+                if ii == li || Some(i.species) == skip {
                     continue;
                 }
                 let Some((rf, ef, f, d2)) =
@@ -67,6 +114,16 @@ pub fn gather(
                 let bi = b[ii][ef as usize].as_dvec3();
                 e[rf as usize] += std::f64::consts::PI * bi * w;
                 f_sum[rf as usize] += w;
+            }
+            if let (Some(g), Some(_)) = (ground, skip) {
+                if l.centre.y > g.patches.first_centre.y {
+                    let bg = g.exitance(l.centre, b);
+                    for (face, n) in [(0, n_l), (1, -n_l)] {
+                        let f = ground_view_factor(n);
+                        e[face] += std::f64::consts::PI * bg * f;
+                        f_sum[face] += f;
+                    }
+                }
             }
             let bound = |face: Face| {
                 let s = f_sum[face as usize];

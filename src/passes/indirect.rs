@@ -123,12 +123,21 @@ impl IndirectPass {
         })
     }
 
-    pub fn record(&self, gpu: &Gpu, cmd: vk::CommandBuffer, leaf_count: u32) {
+    /// `ground`: the ground-plane term's (`ground_origin`, `ground_ids`) of [`ExchangePush`].
+    pub fn record(
+        &self,
+        gpu: &Gpu,
+        cmd: vk::CommandBuffer,
+        leaf_count: u32,
+        ground: ([f32; 4], [u32; 4]),
+    ) {
         let (origin, dims) = self.push_grid;
         let push = ExchangePush {
             grid_origin: origin,
             grid_dims: [dims[0], dims[1], dims[2], leaf_count],
             cloud_to_camera: [0.0; 4],
+            ground_origin: ground.0,
+            ground_ids: ground.1,
         };
         for p in &self.dispatches {
             p.bind(cmd);

@@ -35,7 +35,11 @@ pub enum SkyShading {
 /// Where the forward pass gets the indirect light (build.rs `IND_MODE`).
 pub enum IndirectSource<'a> {
     /// `E_ind` per leaf from the indirect compute pass.
-    PerLeaf { e_ind: &'a Buffer },
+    /// (`b_direct`: the ground's exitance for the ground bounce onto bark.)
+    PerLeaf {
+        e_ind: &'a Buffer,
+        b_direct: &'a Buffer,
+    },
     /// The thesis's scheme: the kernel sum over the leaf's explicit neighbour list, per fragment.
     PerFragment {
         leaves: &'a Buffer,
@@ -167,9 +171,11 @@ impl ScenePass {
         }
         match &inputs.indirect {
             None => {}
-            Some(IndirectSource::PerLeaf { e_ind }) => {
+            Some(IndirectSource::PerLeaf { e_ind, b_direct }) => {
                 bindings.push((6, vk::DescriptorType::STORAGE_BUFFER, fs));
                 writes.push((6, Desc::Storage(e_ind)));
+                bindings.push((7, vk::DescriptorType::STORAGE_BUFFER, fs));
+                writes.push((7, Desc::Storage(b_direct)));
             }
             Some(IndirectSource::PerFragment {
                 leaves,

@@ -113,6 +113,11 @@ pub struct ExchangePush {
     pub grid_dims: [u32; 4],
     /// xyz: cloud origin − eye, for camera-relative lookups; w unused.
     pub cloud_to_camera: [f32; 4],
+    /// xyz: centre of ground patch (0, 0) relative to the cloud origin; w: patch edge (m).
+    pub ground_origin: [f32; 4],
+    /// x: patches per side; y: element of patch (0, 0); z: 1 when the ground is exchanged;
+    /// w: the ground's material index.
+    pub ground_ids: [u32; 4],
 }
 
 #[cfg(test)]
@@ -218,7 +223,17 @@ mod tests {
         check!(l, TonemapPush, [width, height, component_mask, exposure]);
         check!(l, LeafGpu, [centre_area, normal_species]);
         check!(l, KernelGpu, [params]);
-        check!(l, ExchangePush, [grid_origin, grid_dims, cloud_to_camera]);
+        check!(
+            l,
+            ExchangePush,
+            [
+                grid_origin,
+                grid_dims,
+                cloud_to_camera,
+                ground_origin,
+                ground_ids
+            ]
+        );
         assert_eq!(l.len(), 8, "every struct of shared.glsl is checked here");
     }
 }

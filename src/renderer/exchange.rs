@@ -27,6 +27,7 @@ pub struct LeafExchange {
     /// The ground's patches, when the ground takes part (elements `forest.leaves.len()..`).
     pub ground_patches: Option<crate::forest::GroundPatches>,
     pub ground_first: u32,
+    pub ground_material: u32,
     pub settings: KernelSettings,
     pub mode: IndirectMode,
     /// Mean number of leaves within a leaf's radius (exact for per-fragment lists, sampled for
@@ -191,6 +192,7 @@ impl LeafExchange {
             count,
             ground_patches,
             ground_first: forest.leaves.len() as u32,
+            ground_material,
             settings,
             mode,
             neighbours_per_leaf,
@@ -207,7 +209,10 @@ impl LeafExchange {
     /// What the forward pass binds for the indirect term.
     pub fn source(&self) -> IndirectSource<'_> {
         match (&self.indirect, &self.lists) {
-            (Some(p), _) => IndirectSource::PerLeaf { e_ind: &p.e_ind },
+            (Some(p), _) => IndirectSource::PerLeaf {
+                e_ind: &p.e_ind,
+                b_direct: &self.b_direct,
+            },
             (None, Some((offsets, lists))) => IndirectSource::PerFragment {
                 leaves: &self.leaves,
                 b_direct: &self.b_direct,
@@ -224,13 +229,29 @@ impl LeafExchange {
             grid_origin: [0.0; 4],
             grid_dims: [0, 0, 0, self.count],
             cloud_to_camera: (self.origin - eye).as_vec3().extend(0.0).to_array(),
+            ground_origin: [0.0; 4],
+            ground_ids: [0; 4],
         };
         self.direct.record(gpu, cmd, &push);
     }
 
     pub fn record_indirect(&self, gpu: &Gpu, cmd: vk::CommandBuffer) {
         if let Some(p) = &self.indirect {
-            p.record(gpu, cmd, self.count);
+            p.record(gpu, cmd, self.count, self.ground_push());
+        }
+    }
+
+    /// The ground-plane term's push constants: patch (0, 0) relative to the cloud origin, the grid.
+    pub fn ground_push(&self) -> ([f32; 4], [u32; 4]) {
+        match &self.ground_patches {
+            None => ([0.0; 4], [0; 4]),
+            Some(g) => {
+                let o = (g.first_centre - self.origin).as_vec3();
+                (
+                    [o.x, o.y, o.z, g.patch as f32],
+                    [g.n, self.ground_first, 1, self.ground_material],
+                )
+            }
         }
     }
 
