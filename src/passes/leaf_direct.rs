@@ -37,35 +37,7 @@ impl LeafDirectPass {
             (2, Desc::Storage(materials)),
             (6, Desc::Storage(b_direct)),
         ];
-        if matches!(
-            sun,
-            SunShading::ShadowMap | SunShading::Density | SunShading::Hybrid
-        ) {
-            let s = inputs
-                .shadow
-                .expect("shadowed variants are built with a shadow pass");
-            bindings.push((4, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, cs));
-            writes.push((
-                4,
-                Desc::Sampled(
-                    &s.map,
-                    s.sampler.raw,
-                    vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-                ),
-            ));
-        }
-        if matches!(sun, SunShading::Density | SunShading::Hybrid)
-            || sky == SkyShading::CanopyVisibility
-        {
-            let (img, smp) = inputs
-                .canopy
-                .expect("canopy variants are built with a canopy field");
-            bindings.push((5, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, cs));
-            writes.push((
-                5,
-                Desc::Sampled(img, smp.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL),
-            ));
-        }
+        super::scene::bind_light_inputs(sun, sky, inputs, cs, &mut bindings, &mut writes);
         let layout = util::make_layout(
             ctx,
             &bindings,

@@ -67,6 +67,47 @@ pub struct SceneInputs<'a> {
     pub indirect: Option<IndirectSource<'a>>,
 }
 
+/// The shadow map (binding 4) and the canopy field (binding 5), each when the variant reads it;
+/// shared by the forward pass and the per-leaf direct pass (`glsl/lighting.glsl`).
+pub fn bind_light_inputs<'a>(
+    sun: SunShading,
+    sky: SkyShading,
+    inputs: &SceneInputs<'a>,
+    stages: vk::ShaderStageFlags,
+    bindings: &mut Vec<(u32, vk::DescriptorType, vk::ShaderStageFlags)>,
+    writes: &mut Vec<(u32, Desc<'a>)>,
+) {
+    if matches!(
+        sun,
+        SunShading::ShadowMap | SunShading::Density | SunShading::Hybrid
+    ) {
+        let s = inputs
+            .shadow
+            .expect("shadowed variants are built with a shadow pass");
+        bindings.push((4, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, stages));
+        writes.push((
+            4,
+            Desc::Sampled(
+                &s.map,
+                s.sampler.raw,
+                vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+            ),
+        ));
+    }
+    if matches!(sun, SunShading::Density | SunShading::Hybrid)
+        || sky == SkyShading::CanopyVisibility
+    {
+        let (img, smp) = inputs
+            .canopy
+            .expect("canopy variants are built with a canopy field");
+        bindings.push((5, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, stages));
+        writes.push((
+            5,
+            Desc::Sampled(img, smp.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL),
+        ));
+    }
+}
+
 pub struct ScenePass {
     pipeline: Pipeline,
     pub sun: Option<Image>,
@@ -140,35 +181,7 @@ impl ScenePass {
                 ),
             ),
         ];
-        if matches!(
-            sun,
-            SunShading::ShadowMap | SunShading::Density | SunShading::Hybrid
-        ) {
-            let s = inputs
-                .shadow
-                .expect("shadowed variants are built with a shadow pass");
-            bindings.push((4, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs));
-            writes.push((
-                4,
-                Desc::Sampled(
-                    &s.map,
-                    s.sampler.raw,
-                    vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-                ),
-            ));
-        }
-        if matches!(sun, SunShading::Density | SunShading::Hybrid)
-            || sky == SkyShading::CanopyVisibility
-        {
-            let (img, smp) = inputs
-                .canopy
-                .expect("canopy variants are built with a canopy field");
-            bindings.push((5, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs));
-            writes.push((
-                5,
-                Desc::Sampled(img, smp.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL),
-            ));
-        }
+        bind_light_inputs(sun, sky, inputs, fs, &mut bindings, &mut writes);
         match &inputs.indirect {
             None => {}
             Some(IndirectSource::PerLeaf { e_ind, b_direct }) => {

@@ -136,7 +136,7 @@ impl ShadowPass {
             cmd,
             &self.map,
             (
-                vk::PipelineStageFlags2::FRAGMENT_SHADER,
+                vk::PipelineStageFlags2::FRAGMENT_SHADER | vk::PipelineStageFlags2::COMPUTE_SHADER,
                 vk::AccessFlags2::SHADER_SAMPLED_READ,
             ),
             (
@@ -192,8 +192,9 @@ impl ShadowPass {
                 vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS,
                 vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE,
             ),
+            // Read by the forward pass and by the per-leaf direct pass (compute).
             (
-                vk::PipelineStageFlags2::FRAGMENT_SHADER,
+                vk::PipelineStageFlags2::FRAGMENT_SHADER | vk::PipelineStageFlags2::COMPUTE_SHADER,
                 vk::AccessFlags2::SHADER_SAMPLED_READ,
             ),
             vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL,
