@@ -260,7 +260,11 @@ fn print_point(p: &Point) {
         p.frame_ms.1,
         p.frame_ms.2
     );
-    let setup: Vec<String> = p.cpu_spans.iter().map(|c| format!("{} {:.1} ms", c.name, c.ms)).collect();
+    let setup: Vec<String> = p
+        .cpu_spans
+        .iter()
+        .map(|c| format!("{} {:.1} ms", c.name, c.ms))
+        .collect();
     println!("  setup: {}", setup.join(", "));
     for (name, (m, lo, hi)) in &p.passes {
         println!("  {name:<12} {m:>10.3} ms  (p5 {lo:.3}, p95 {hi:.3})");
