@@ -25,6 +25,13 @@ pub enum SceneError {
     },
     #[error("--set {arg}: {message}")]
     Override { arg: String, message: String },
+    /// An override whose value the scene's schema rejects (names the scene and the argument).
+    #[error("{file}: --set {arg}: {message}")]
+    OverrideValue {
+        file: String,
+        arg: String,
+        message: String,
+    },
 }
 
 /// 1-based line and column of a byte offset.
@@ -126,15 +133,25 @@ pub(super) fn parse(
     // Pass 1: the text itself, so syntax, type and unknown-key errors carry line:column.
     let _: SceneFile = toml::from_str(text).map_err(|e| syntax_error(source, text, &e))?;
     let mut table: toml::Table = text.parse().map_err(|e| syntax_error(source, text, &e))?;
-    // Pass 2: with overrides applied (their errors name the --set argument).
+    // Pass 2: with overrides applied one at a time, so that a type or unknown-key error names the
+    // --set argument that caused it (and the scene it was applied to).
     for arg in overrides {
         apply_override(&mut table, arg)?;
+        SceneFile::deserialize(toml::Value::Table(table.clone())).map_err(|e| {
+            SceneError::OverrideValue {
+                file: source.to_string(),
+                arg: arg.clone(),
+                message: e.message().to_string(),
+            }
+        })?;
     }
-    let file =
-        SceneFile::deserialize(toml::Value::Table(table)).map_err(|e| SceneError::Override {
+    let file = SceneFile::deserialize(toml::Value::Table(table)).map_err(|e| {
+        SceneError::OverrideValue {
+            file: source.to_string(),
             arg: overrides.join(" "),
             message: e.message().to_string(),
-        })?;
+        }
+    })?;
     Validator { source }.scene(file, base_dir)
 }
 
