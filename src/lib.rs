@@ -6,6 +6,7 @@
 //! per pass) → `renderer` (the frame graph) → `cli`.
 
 pub mod cli;
+pub mod export;
 pub mod forest;
 pub mod gpu;
 pub mod indirect;
@@ -15,3 +16,4 @@ pub mod reference;
 pub mod renderer;
 pub mod scene;
 pub mod sky;
+pub mod view;

@@ -1,9 +1,11 @@
 //! The `sylva` command line (DESIGN §5). Errors reach the user as one message; never a panic.
 
 mod bench;
+mod export;
 mod output;
 mod reference;
 mod sweep;
+mod view;
 
 use crate::gpu::Gpu;
 use crate::renderer::{render_once, Component, FrameRequest};
@@ -35,6 +37,10 @@ pub enum Command {
     Compare(reference::CompareArgs),
     /// The speed/accuracy trade: the approximation along axes against the reference, one run.
     Sweep(sweep::SweepArgs),
+    /// Write the scene as a `sylva-export/1` folder (scene.json, world-space OBJ, sky image).
+    Export(export::ExportArgs),
+    /// Open the forest in a window: fly, move the sun, change σ, see every component live.
+    View(view::ViewArgs),
 }
 
 /// Options every command that reads a scene shares.
@@ -81,6 +87,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Reference(a) => reference::reference(a),
         Command::Compare(a) => reference::compare(a),
         Command::Sweep(a) => sweep::run(a),
+        Command::Export(a) => export::run(a),
+        Command::View(a) => view::run(a),
     }
 }
 

@@ -1,0 +1,184 @@
+//! `sylva-export/1` (DESIGN §5): the scene as any renderer can read it — `scene.json`, world-space
+//! OBJ meshes of exactly the triangles `render` draws, the leaf alpha texture and the sky image.
+//!
+//! Materials are per species (`leaf_<name>`, `bark_<name>`) plus `ground`; each mesh names its
+//! material. Alpha-tested leaves keep their quads, with `vt` in the OBJ convention (v = 0 at the
+//! image's bottom row) and `"opacity": "leaf_alpha.png"` on the mesh entry (alpha ≥ 0.5 is opaque).
+
+use crate::forest::Forest;
+use crate::scene::{Scene, SkyModel};
+use crate::sky::SkyRadiance;
+use glam::DVec3;
+use serde_json::{json, Value};
+use std::fmt::Write as _;
+use std::path::Path;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    #[error("{file}: {message}")]
+    Write { file: String, message: String },
+    #[error(transparent)]
+    Sky(#[from] crate::sky::SkyError),
+}
+
+/// What an export holds, for `--json` and tests.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ExportFigures {
+    pub triangles: usize,
+    pub leaf_triangles: usize,
+    /// Σ leaf area as the renderer counts it (quad area × texture coverage for alpha-tested leaves).
+    pub leaf_area: f64,
+}
+
+/// Resolution of the sky image of an analytic sky (as the renderer's background bake).
+const SKY_SIZE: (u32, u32) = (512, 257);
+
+pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigures, ExportError> {
+    let put = |name: &str, bytes: &[u8]| {
+        std::fs::create_dir_all(dir)
+            .and_then(|_| std::fs::write(dir.join(name), bytes))
+            .map_err(|e| ExportError::Write {
+                file: dir.join(name).display().to_string(),
+                message: e.to_string(),
+            })
+    };
+    let mut meshes = Vec::new();
+    let mut materials = serde_json::Map::new();
+    let mut figures = ExportFigures {
+        triangles: 0,
+        leaf_triangles: 0,
+        leaf_area: 0.0,
+    };
+    let any_alpha = forest.species.iter().any(|s| s.alpha_tested);
+    for (si, sp) in scene.species.iter().enumerate() {
+        let geo = &forest.species[si];
+        let insts: Vec<_> = forest
+            .instances
+            .iter()
+            .filter(|i| i.species as usize == si)
+            .collect();
+        if insts.is_empty() {
+            continue;
+        }
+        for (kind, indices) in [("leaf", &geo.leaf_indices), ("bark", &geo.bark_indices)] {
+            if indices.is_empty() {
+                continue;
+            }
+            let mut obj = String::from("# sylva-export/1, world space, metres, Y up\n");
+            let with_uv = kind == "leaf" && geo.alpha_tested;
+            for inst in &insts {
+                for v in &geo.vertices {
+                    let p = inst
+                        .transform
+                        .transform_point3(glam::Vec3::from(v.position).as_dvec3());
+                    let _ = writeln!(obj, "v {} {} {}", p.x, p.y, p.z);
+                    if with_uv {
+                        let _ = writeln!(obj, "vt {} {}", v.uv[0], 1.0 - v.uv[1]);
+                    }
+                }
+            }
+            let nv = geo.vertices.len();
+            for (k, _) in insts.iter().enumerate() {
+                for t in indices.chunks_exact(3) {
+                    let [a, b, c] =
+                        [t[0] as usize, t[1] as usize, t[2] as usize].map(|i| k * nv + i + 1);
+                    if with_uv {
+                        let _ = writeln!(obj, "f {a}/{a} {b}/{b} {c}/{c}");
+                    } else {
+                        let _ = writeln!(obj, "f {a} {b} {c}");
+                    }
+                }
+            }
+            let n_tri = indices.len() / 3 * insts.len();
+            figures.triangles += n_tri;
+            let file = format!("{kind}_{}.obj", sp.name);
+            put(&file, obj.as_bytes())?;
+            let material = format!("{kind}_{}", sp.name);
+            let mut mesh = json!({"file": file, "material": material});
+            if kind == "leaf" {
+                figures.leaf_triangles += n_tri;
+                if with_uv {
+                    mesh["opacity"] = json!("leaf_alpha.png");
+                }
+                materials.insert(
+                    material,
+                    json!({"reflectance": sp.leaf_reflectance.to_array(), "transmittance": sp.leaf_transmittance.to_array()}),
+                );
+            } else {
+                materials.insert(material, json!({"albedo": sp.bark_albedo.to_array()}));
+            }
+            meshes.push(mesh);
+        }
+    }
+    figures.leaf_area = forest.leaves.iter().map(|l| l.area as f64).sum();
+    if let Some(g) = &forest.ground {
+        let h = g.size * 0.5;
+        put("ground.obj", format!("# sylva-export/1 ground, y = 0\nv {} 0 {}\nv {h} 0 {}\nv {h} 0 {h}\nv {} 0 {h}\nf 1 2 3\nf 1 3 4\n", -h, -h, -h, -h).as_bytes())?;
+        figures.triangles += 2;
+        materials.insert("ground".into(), json!({"albedo": g.albedo.to_array()}));
+        meshes.push(json!({"file": "ground.obj", "material": "ground"}));
+    }
+    if any_alpha {
+        let t = &forest.leaf_texture;
+        let mut png = Vec::new();
+        image::write_buffer_with_format(
+            &mut std::io::Cursor::new(&mut png),
+            &t.alpha,
+            t.size,
+            t.size,
+            image::ExtendedColorType::L8,
+            image::ImageFormat::Png,
+        )
+        .map_err(|e| ExportError::Write {
+            file: dir.join("leaf_alpha.png").display().to_string(),
+            message: e.to_string(),
+        })?;
+        put("leaf_alpha.png", &png)?;
+    }
+    let sky: Value = match &scene.sky {
+        None => Value::Null,
+        Some(s) => match &s.model {
+            SkyModel::Uniform { radiance } => {
+                json!({"kind": "uniform", "radiance": (*radiance * s.scale as f32).to_array()})
+            }
+            _ => {
+                let radiance = SkyRadiance::from_scene(s, scene.sun.as_ref())?;
+                let (w, h) = match &radiance {
+                    SkyRadiance::Equirect(img) => (img.width, img.height),
+                    _ => SKY_SIZE,
+                };
+                let px: Vec<f32> = radiance
+                    .bake_equirect(w, h)
+                    .iter()
+                    .flat_map(|p| [p[0], p[1], p[2]])
+                    .collect();
+                let img = image::Rgb32FImage::from_raw(w, h, px).expect("w·h·3 floats");
+                let path = dir.join("sky.exr");
+                image::DynamicImage::ImageRgb32F(img)
+                    .save(&path)
+                    .map_err(|e| ExportError::Write {
+                        file: path.display().to_string(),
+                        message: e.to_string(),
+                    })?;
+                json!({"kind": "equirect", "file": "sky.exr", "scale": 1.0})
+            }
+        },
+    };
+    let c = &scene.camera;
+    let v = |d: DVec3| d.to_array();
+    let doc = json!({
+        "format": "sylva-export/1",
+        "units": "m",
+        "up": [0, 1, 0],
+        "camera": {"eye": v(c.eye), "target": v(c.target), "up": v(c.up), "vfov_deg": c.vfov_deg, "width": c.width, "height": c.height},
+        "sun": scene.sun.as_ref().filter(|s| s.is_up()).map(|s| json!({"direction": v(s.direction()), "irradiance": s.irradiance.to_array()})),
+        "sky": sky,
+        "materials": materials,
+        "meshes": meshes,
+    });
+    put(
+        "scene.json",
+        serde_json::to_string_pretty(&doc).expect("JSON").as_bytes(),
+    )?;
+    Ok(figures)
+}
