@@ -22,6 +22,10 @@ use glam::{DVec3, Vec3};
 /// `G` of the spherical leaf-angle distribution: the mean projected leaf area per unit leaf area.
 pub const SPHERICAL_G: f64 = 0.5;
 
+/// Neighbour radii below this fraction of the mean leaf size (√ of the mean leaf area) switch the
+/// exchange off, as σ = 0 does.
+pub const MIN_RADIUS_PER_LEAF_SIZE: f64 = 1e-3;
+
 /// Kernel type as the shaders encode it (`SpeciesKernel::params.z`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum KernelKind {
@@ -64,18 +68,25 @@ impl KernelSettings {
         if ind.bounces == 0 || forest.leaves.len() < 2 || ind.cutoff <= 0.0 {
             return None;
         }
+        let leaf_size = (forest.leaves.iter().map(|l| l.area as f64).sum::<f64>()
+            / forest.leaves.len() as f64)
+            .sqrt();
         let species: Vec<Option<SpeciesKernel>> = (0..forest.species.len())
             .map(|s| {
                 let sigma = match ind.sigma {
                     Sigma::Fixed(v) => v,
                     Sigma::Auto => auto_sigma(forest, s as u32)?,
                 };
-                // σ so small that no two leaves can be within reach behaves as σ = 0: nothing.
-                (sigma > 0.0 && (sigma * ind.cutoff).is_finite()).then_some(SpeciesKernel {
-                    kind,
-                    kernel_sigma: sigma,
-                    radius: sigma * ind.cutoff,
-                })
+                // A radius below a thousandth of the leaves' size reaches no neighbour: it behaves
+                // as σ = 0 (no exchange at all, the ground-plane term included).
+                let radius = sigma * ind.cutoff;
+                (radius > MIN_RADIUS_PER_LEAF_SIZE * leaf_size && radius.is_finite()).then_some(
+                    SpeciesKernel {
+                        kind,
+                        kernel_sigma: sigma,
+                        radius,
+                    },
+                )
             })
             .collect();
         let mut settings = KernelSettings {
