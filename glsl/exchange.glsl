@@ -12,10 +12,11 @@ struct Gather {
     vec3 e_back;
     float f_front;
     float f_back;
+    uint neighbours; // senders within the radius (the false-colour view's count)
 };
 
 Gather gather_begin() {
-    return Gather(vec3(0.0), vec3(0.0), 0.0, 0.0);
+    return Gather(vec3(0.0), vec3(0.0), 0.0, 0.0, 0u);
 }
 
 #ifdef EXCHANGE_B
@@ -35,6 +36,7 @@ void gather_add(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, uint i, uint skip) {
     vec3 r = s.centre_area.xyz - c_l;
     float d2 = dot(r, r);
     if (d2 >= k.y) return;
+    g.neighbours += 1u;
     float dl = dot(n_l, r);
     float di = -dot(s.normal_species.xyz, r);
     if (dl == 0.0 || di == 0.0 || d2 == 0.0) return;

@@ -19,6 +19,8 @@ layout(std430, set = 0, binding = 7) writeonly buffer ExitanceOut { vec4 b_out[]
 layout(std430, set = 0, binding = 8) readonly buffer Materials { MaterialData materials[]; };
 #endif
 
+layout(std430, set = 0, binding = 9) writeonly buffer NeighbourCount { uint neighbour_count[]; };
+
 #define EXCHANGE_B(slot) b_in[slot]
 #define GROUND_B(k) b_in[2u * (k)].rgb
 #include "exchange.glsl"
@@ -60,6 +62,7 @@ void main() {
         if (ground_on && !is_ground) gather_ground_plane(g_sum, c, n, push.ground_origin, push.ground_ids);
         gather_end(g_sum);
     }
+    neighbour_count[l] = g_sum.neighbours;
     e_ind[2u * l] = vec4(g_sum.e_front, 0.0);
     e_ind[2u * l + 1u] = vec4(g_sum.e_back, 0.0);
 #if NEXT_BOUNCE

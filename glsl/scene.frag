@@ -21,6 +21,7 @@ layout(set = 0, binding = 5) uniform sampler3D canopy;
 #if IND_MODE == 1
 layout(std430, set = 0, binding = 6) readonly buffer LeafIndirect { vec4 e_ind[]; };
 layout(std430, set = 0, binding = 7) readonly buffer DirectExitance { vec4 b_direct[]; };
+layout(std430, set = 0, binding = 8) readonly buffer NeighbourCount { uint neighbour_count[]; };
 // The ground's exitance after the bounces: B_direct + a·E_ind/π of its patches.
 #define GROUND_B(k) (b_direct[2u * (k)].rgb + materials[frame.ground_ids.w].albedo.rgb / PI * e_ind[2u * (k)].rgb)
 #include "exchange.glsl"
@@ -135,5 +136,14 @@ void main() {
     vec3 e_eye_ind = eye_on_front ? e_front : e_back;
     vec3 e_other_ind = eye_on_front ? e_back : e_front;
     out_indirect = vec4(f_same * e_eye_ind + f_other * e_other_ind, 1.0);
+    if (frame.display.x > 0.5) {
+        // The false-colour view: neighbours per leaf (black elsewhere).
+#if IND_MODE == 1
+        uint n_count = is_leaf ? neighbour_count[v_leaf] : 0u;
+#else
+        uint n_count = is_leaf ? list_offsets[v_leaf + 1u] - list_offsets[v_leaf] : 0u;
+#endif
+        out_indirect = vec4(is_leaf ? neighbour_colour(n_count) : vec3(0.0), 1.0);
+    }
 #endif
 }

@@ -19,6 +19,7 @@ struct FrameUniforms {
     vec4 sky_params;
     vec4 ground_patches; // xyz: camera-relative centre of patch (0, 0); w: patch edge (m)
     uvec4 ground_ids;    // x: patches per side; y: element of patch (0, 0); z: 1 if exchanged; w: material
+    vec4 display;        // x: 1 → the indirect image shows neighbours per leaf in false colour
 };
 
 struct InstanceData {
@@ -64,6 +65,18 @@ struct ExchangePush {
     vec4 ground_origin;   // xyz: centre of ground patch (0, 0), cloud-relative; w: patch edge (m)
     uvec4 ground_ids;     // x: patches per side; y: element of patch (0, 0); z: 1 if exchanged; w: material
 };
+
+// False colour for a neighbour count: log scale, 1 → blue, ~100 → green, ≥ 10000 → red.
+vec3 neighbour_colour(uint n) {
+    float t = clamp(log(1.0 + float(n)) / log(1.0 + 10000.0), 0.0, 1.0);
+    vec3 c0 = vec3(0.05, 0.05, 0.35), c1 = vec3(0.1, 0.45, 0.95), c2 = vec3(0.2, 0.85, 0.3);
+    vec3 c3 = vec3(0.98, 0.85, 0.1), c4 = vec3(0.9, 0.1, 0.05);
+    float s = t * 4.0;
+    if (s < 1.0) return mix(c0, c1, s);
+    if (s < 2.0) return mix(c1, c2, s - 1.0);
+    if (s < 3.0) return mix(c2, c3, s - 2.0);
+    return mix(c3, c4, s - 3.0);
+}
 
 // Irradiance from band-0..2 SH of the sky radiance (Ramamoorthi & Hanrahan 2001, clamped-cosine
 // convolution A0 = π, A1 = 2π/3, A2 = π/4); mirrors sky::sh9_irradiance.

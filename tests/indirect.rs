@@ -590,3 +590,60 @@ fn ground_patches_join_the_exchange_and_match_the_oracle() {
     assert!(r.indirect.iter().filter(|p| p.max_element() > 0.0).count() > 0);
     assert_silent(gpu);
 }
+
+#[test]
+fn neighbour_view_counts_what_the_exchange_gathers() {
+    // The false-colour view's counts (`--component neighbours`) are the leaves within each leaf's
+    // radius: the same as the thesis's explicit lists built on the CPU.
+    let dir = temp_dir("neighbours");
+    let body =
+        format!(
+        "{CAMERA}[sun]\nelevation_deg = 45.0\nazimuth_deg = 0.0\nirradiance = [3.0, 3.0, 3.0]\n{}",
+        write_species(&dir, &[random_cloud(500, 41, 2.0), random_cloud(300, 42, 1.5)])
+    );
+    let gpu = gpu();
+    let sc = scene(&dir, &body, &["indirect.sigma=0.3"]);
+    let forest = Forest::build(&sc).unwrap();
+    let mut r = Renderer::new(&gpu, &sc, &forest).unwrap();
+    let out = r
+        .render(
+            &gpu,
+            FrameRequest {
+                ldr: Some(Component::Neighbours),
+                float_components: false,
+            },
+        )
+        .unwrap();
+    let x = r.exchange.as_ref().expect("exchange");
+    let counts = x
+        .read_neighbour_counts(&gpu)
+        .unwrap()
+        .expect("per-leaf counts");
+    let radius = x.settings.species[0].unwrap().radius;
+    let grid = sylva::indirect::NeighbourGrid::build(&forest.leaves, radius);
+    let lists = sylva::indirect::NeighbourLists::build(&forest.leaves, &grid, |_| radius, u64::MAX)
+        .unwrap();
+    let mut off = 0;
+    for (l, c) in counts.iter().enumerate() {
+        let cpu = lists.offsets[l + 1] - lists.offsets[l];
+        // f32 against f64 distances: a pair lying exactly on the radius may fall either way.
+        assert!(
+            c.abs_diff(cpu) <= 1,
+            "leaf {l}: GPU counts {c}, CPU lists {cpu}"
+        );
+        off += (*c != cpu) as usize;
+    }
+    assert!(
+        off * 1000 <= counts.len(),
+        "{off} of {} counts differ",
+        counts.len()
+    );
+    assert!(counts.iter().any(|&c| c > 0));
+    // The view is colour: some leaf pixels are lit, the rest black.
+    let ldr = out.ldr.expect("PNG pixels");
+    assert!(ldr
+        .chunks_exact(4)
+        .any(|p| p[0] > 0 || p[1] > 0 || p[2] > 0));
+    drop(r);
+    assert_silent(gpu);
+}

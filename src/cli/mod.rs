@@ -113,6 +113,12 @@ pub(crate) fn image_kind(path: &Path) -> Result<ImageKind> {
 
 fn render(a: RenderArgs) -> Result<()> {
     let kind = image_kind(&a.out)?;
+    if kind == ImageKind::Exr && a.component == Component::Neighbours {
+        bail!(
+            "{}: `--component neighbours` is a false-colour view, not light: write a .png",
+            a.out.display()
+        );
+    }
     let t0 = std::time::Instant::now();
     let scene = a.scene.load()?;
     let gpu = Gpu::headless().context("starting Vulkan")?;

@@ -38,6 +38,9 @@ pub fn reference(a: ReferenceArgs) -> Result<()> {
         bail!("--spp and --max-depth must be at least 1");
     }
     let kind = super::image_kind(&a.out)?;
+    if a.component == Component::Neighbours {
+        bail!("`--component neighbours` is a view of the real-time exchange; the reference has no neighbours");
+    }
     let scene = a.scene.load()?;
     let forest = Forest::build(&scene)?;
     let rs = ReferenceScene::new(&scene, &forest)?;

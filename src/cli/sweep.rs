@@ -154,6 +154,7 @@ fn name(c: Component) -> &'static str {
         Component::Sky => "sky",
         Component::Direct => "direct",
         Component::Indirect => "indirect",
+        Component::Neighbours => "neighbours",
     }
 }
 

@@ -23,6 +23,8 @@ pub struct IndirectPass {
     pub sorted: Buffer,
     /// `E_ind` per leaf: 2 × vec4 (front, back).
     pub e_ind: Buffer,
+    /// Senders within each element's radius (the false-colour view).
+    pub neighbour_count: Buffer,
     /// Exitance of the bounce in progress (only with more than one bounce).
     _ping_pong: Vec<Buffer>,
     pub push_grid: ([f32; 4], [u32; 3]),
@@ -55,6 +57,13 @@ impl IndirectPass {
             )
         };
         let e_ind = gpu_buffer("leaf indirect irradiance")?;
+        let neighbour_count = Buffer::new(
+            ctx,
+            "neighbours per element",
+            leaf_count as u64 * 4,
+            storage | vk::BufferUsageFlags::TRANSFER_SRC,
+            gpu_allocator::MemoryLocation::GpuOnly,
+        )?;
         let ping_pong = if bounces > 1 {
             vec![gpu_buffer("exitance ping")?, gpu_buffer("exitance pong")?]
         } else {
@@ -63,6 +72,7 @@ impl IndirectPass {
         let cs = vk::ShaderStageFlags::COMPUTE;
         let make = |b_in: &Buffer, b_out: Option<&Buffer>| -> GpuResult<Pipeline> {
             let mut bindings: Vec<_> = (0..6)
+                .chain([9])
                 .map(|b| (b, vk::DescriptorType::STORAGE_BUFFER, cs))
                 .collect();
             let mut writes = vec![
@@ -72,6 +82,7 @@ impl IndirectPass {
                 (3, Desc::Storage(&sorted)),
                 (4, Desc::Storage(b_in)),
                 (5, Desc::Storage(&e_ind)),
+                (9, Desc::Storage(&neighbour_count)),
             ];
             if let Some(out) = b_out {
                 bindings.extend((6..9).map(|b| (b, vk::DescriptorType::STORAGE_BUFFER, cs)));
@@ -118,6 +129,7 @@ impl IndirectPass {
             cell_start,
             sorted,
             e_ind,
+            neighbour_count,
             _ping_pong: ping_pong,
             push_grid,
         })

@@ -39,6 +39,7 @@ pub enum IndirectSource<'a> {
     PerLeaf {
         e_ind: &'a Buffer,
         b_direct: &'a Buffer,
+        neighbour_count: &'a Buffer,
     },
     /// The thesis's scheme: the kernel sum over the leaf's explicit neighbour list, per fragment.
     PerFragment {
@@ -184,7 +185,13 @@ impl ScenePass {
         bind_light_inputs(sun, sky, inputs, fs, &mut bindings, &mut writes);
         match &inputs.indirect {
             None => {}
-            Some(IndirectSource::PerLeaf { e_ind, b_direct }) => {
+            Some(IndirectSource::PerLeaf {
+                e_ind,
+                b_direct,
+                neighbour_count,
+            }) => {
+                bindings.push((8, vk::DescriptorType::STORAGE_BUFFER, fs));
+                writes.push((8, Desc::Storage(neighbour_count)));
                 bindings.push((6, vk::DescriptorType::STORAGE_BUFFER, fs));
                 writes.push((6, Desc::Storage(e_ind)));
                 bindings.push((7, vk::DescriptorType::STORAGE_BUFFER, fs));

@@ -39,6 +39,8 @@ pub struct FrameUniforms {
     /// x: patches per side; y: element index of patch (0, 0); z: 1 when the ground takes part in
     /// the exchange; w: the ground's material index.
     pub ground_ids: [u32; 4],
+    /// x: 1 when the indirect image shows neighbours per leaf in false colour; yzw unused.
+    pub display: [f32; 4],
 }
 
 /// One drawn instance (storage buffer, indexed by `gl_InstanceIndex`).
@@ -210,7 +212,8 @@ mod tests {
                 sky_sh,
                 sky_params,
                 ground_patches,
-                ground_ids
+                ground_ids,
+                display
             ]
         );
         check!(l, InstanceData, [model, ids]);

@@ -212,6 +212,7 @@ impl LeafExchange {
             (Some(p), _) => IndirectSource::PerLeaf {
                 e_ind: &p.e_ind,
                 b_direct: &self.b_direct,
+                neighbour_count: &p.neighbour_count,
             },
             (None, Some((offsets, lists))) => IndirectSource::PerFragment {
                 leaves: &self.leaves,
@@ -239,6 +240,17 @@ impl LeafExchange {
         if let Some(p) = &self.indirect {
             p.record(gpu, cmd, self.count, self.ground_push());
         }
+    }
+
+    /// Senders within each element's radius, as the indirect pass counted them (per-leaf mode).
+    pub fn read_neighbour_counts(&self, gpu: &Gpu) -> GpuResult<Option<Vec<u32>>> {
+        self.indirect
+            .as_ref()
+            .map(|p| {
+                util::read_device_buffer(gpu, &p.neighbour_count)
+                    .map(|b| bytemuck::cast_slice(&b).to_vec())
+            })
+            .transpose()
     }
 
     /// The ground-plane term's push constants: patch (0, 0) relative to the cloud origin, the grid.

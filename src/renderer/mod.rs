@@ -37,6 +37,8 @@ pub enum Component {
     Sky,
     Direct,
     Indirect,
+    /// False colour of the neighbours each leaf gathers from (a view, not light; PNG only).
+    Neighbours,
 }
 
 impl Component {
@@ -47,7 +49,7 @@ impl Component {
             Component::Sun => 1,
             Component::Sky => 2,
             Component::Direct => 3,
-            Component::Indirect => 4,
+            Component::Indirect | Component::Neighbours => 4,
         }
     }
 }
@@ -621,6 +623,12 @@ impl Renderer {
     pub fn render(&mut self, gpu: &Gpu, req: FrameRequest) -> GpuResult<FrameOutput> {
         let t0 = Instant::now();
         let (w, h) = (self.width, self.height);
+        // The false-colour neighbour view replaces the indirect image for this frame.
+        let display = (req.ldr == Some(Component::Neighbours)) as u32 as f32;
+        if self.uniforms.display[0] != display {
+            self.uniforms.display[0] = display;
+            self.frame.write(0, bytemuck::bytes_of(&self.uniforms))?;
+        }
         if req.ldr.is_some() && self.tonemap.is_none() {
             if let Some(sp) = &self.scene {
                 self.tonemap = Some(TonemapPass::new(
@@ -690,7 +698,13 @@ impl Renderer {
                 }
                 if let (Some(c), Some(tm)) = (req.ldr, &self.tonemap) {
                     timed(&mut ts, "tonemap", &mut || {
-                        tm.record(gpu, cmd, c.mask(), self.exposure)
+                        // Colours, not radiance: the neighbour view is shown at exposure 1.
+                        let e = if c == Component::Neighbours {
+                            1.0
+                        } else {
+                            self.exposure
+                        };
+                        tm.record(gpu, cmd, c.mask(), e)
                     });
                 }
                 if req.float_components {

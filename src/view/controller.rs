@@ -349,6 +349,7 @@ impl Controller {
             Component::Sky => "sky",
             Component::Direct => "direct",
             Component::Indirect => "indirect",
+            Component::Neighbours => "neighbours",
         };
         let sun = if self.has_sun {
             format!(

@@ -134,6 +134,7 @@ fn key_of(code: KeyCode) -> Option<Key> {
         KeyCode::Digit2 => Key::Show(Component::Sky),
         KeyCode::Digit3 => Key::Show(Component::Indirect),
         KeyCode::Digit4 => Key::Show(Component::Total),
+        KeyCode::Digit5 => Key::Show(Component::Neighbours),
         KeyCode::F12 => Key::Screenshot,
         KeyCode::Escape => Key::Quit,
         _ => return None,
