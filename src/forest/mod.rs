@@ -10,7 +10,7 @@
 
 pub mod canopy;
 pub mod leaf_texture;
-mod obj;
+pub mod obj;
 mod placement;
 mod tree;
 

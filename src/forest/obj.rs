@@ -28,7 +28,7 @@ const MIN_LEAF_AREA: f64 = 1e-12;
 
 /// Loads an OBJ species (see the module documentation). Never panics on bad input: every
 /// problem is a [`ForestError::Obj`] naming the file and what is wrong with it.
-pub(super) fn load(
+pub fn load(
     path: &Path,
     leaf_material: &str,
     scale: f64,
