@@ -230,7 +230,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
     if a.json {
         println!("{}", serde_json::to_string_pretty(&doc)?);
     }
-    Ok(())
+    super::finish(gpu)
 }
 
 fn point_json(p: &Point) -> Value {

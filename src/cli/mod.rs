@@ -173,6 +173,22 @@ fn render(a: RenderArgs) -> Result<()> {
             ))?
         );
     }
+    finish(gpu)
+}
+
+/// Releases the device and fails if Vulkan reported anything on the way (validation messages
+/// when `SYLVA_VALIDATION=1`, allocations still alive at teardown): a command that leaks does not
+/// exit 0.
+pub(crate) fn finish(gpu: Gpu) -> Result<()> {
+    let log = gpu.message_log();
     drop(gpu);
+    let messages = log.lock().unwrap_or_else(|p| p.into_inner());
+    if !messages.is_empty() {
+        bail!(
+            "Vulkan reported {} problem(s):\n{}",
+            messages.len(),
+            messages.join("\n")
+        );
+    }
     Ok(())
 }

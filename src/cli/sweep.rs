@@ -144,7 +144,8 @@ pub fn run(a: SweepArgs) -> Result<()> {
         );
         points.push(p);
     }
-    write(&a.out, &points, &reference.stats, &gpu.device_name())
+    write(&a.out, &points, &reference.stats, &gpu.device_name())?;
+    super::finish(gpu)
 }
 
 fn name(c: Component) -> &'static str {
