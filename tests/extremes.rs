@@ -3,24 +3,12 @@
 
 use glam::{DVec3, Vec3};
 use sylva::forest::Forest;
-use sylva::gpu::{Gpu, GpuOptions};
+mod common;
+
+use common::{assert_silent, validated_gpu as gpu};
+use sylva::gpu::Gpu;
 use sylva::renderer::{Component, ComponentImages, FrameRequest, Renderer};
 use sylva::scene::Scene;
-
-fn gpu() -> Gpu {
-    Gpu::new(&GpuOptions {
-        validation: true,
-        ..Default::default()
-    })
-    .expect("Vulkan with validation")
-}
-
-fn assert_silent(gpu: Gpu) {
-    let log = gpu.message_log();
-    drop(gpu);
-    let m = log.lock().unwrap();
-    assert!(m.is_empty(), "validation messages:\n{}", m.join("\n"));
-}
 
 /// A small two-species stand of the default's species (fast on lavapipe).
 fn stand(extra: &str, overrides: &[&str]) -> Scene {

@@ -6,7 +6,10 @@ use glam::{DVec3, Vec3};
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
 use sylva::forest::Forest;
-use sylva::gpu::{Gpu, GpuOptions};
+mod common;
+
+use common::{assert_silent, validated_gpu as gpu};
+use sylva::gpu::Gpu;
 use sylva::indirect::{oracle, KernelSettings};
 use sylva::renderer::{Component, FrameRequest, Renderer};
 use sylva::scene::Scene;
@@ -61,22 +64,6 @@ fn write_species(dir: &Path, species: &[Vec<TestLeaf>]) -> String {
 
 const CAMERA: &str =
     "[camera]\neye = [0.0, 3.0, 12.0]\ntarget = [0.0, 1.5, 0.0]\nwidth = 48\nheight = 36\n";
-
-fn gpu() -> Gpu {
-    Gpu::new(&GpuOptions {
-        validation: true,
-        ..Default::default()
-    })
-    .expect("Vulkan device with validation layer")
-}
-
-/// Asserts the validation layer said nothing, after the GPU and everything on it is gone.
-fn assert_silent(gpu: Gpu) {
-    let log = gpu.message_log();
-    drop(gpu);
-    let msgs = log.lock().unwrap();
-    assert!(msgs.is_empty(), "validation messages:\n{}", msgs.join("\n"));
-}
 
 fn scene(dir: &Path, body: &str, overrides: &[&str]) -> Scene {
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();

@@ -40,16 +40,30 @@ pub fn default_forest(overrides: &[&str]) -> Scene {
 /// it every resource), and returns `f`'s result with every message the validation layer or the
 /// allocator's leak check logged.
 pub fn run_validated<R>(f: impl FnOnce(&Gpu) -> R) -> (R, Vec<String>) {
-    let gpu = Gpu::new(&GpuOptions {
-        validation: true,
-        ..Default::default()
-    })
-    .unwrap_or_else(|e| panic!("cannot create a validated Vulkan device: {e}"));
+    let gpu = validated_gpu();
     let log = gpu.message_log();
     let result = f(&gpu);
     drop(gpu);
     let messages = log.lock().unwrap_or_else(|p| p.into_inner()).clone();
     (result, messages)
+}
+
+/// A GPU with the Khronos validation layer on, for tests that keep one across many frames; end
+/// them with [`assert_silent`].
+pub fn validated_gpu() -> Gpu {
+    Gpu::new(&GpuOptions {
+        validation: true,
+        ..Default::default()
+    })
+    .unwrap_or_else(|e| panic!("cannot create a validated Vulkan device: {e}"))
+}
+
+/// Drops `gpu` (and with it everything on it) and fails when validation or teardown logged anything.
+pub fn assert_silent(gpu: Gpu) {
+    let log = gpu.message_log();
+    drop(gpu);
+    let messages = log.lock().unwrap_or_else(|p| p.into_inner()).clone();
+    assert_no_messages(&messages);
 }
 
 /// Fails the test when the validation layer / teardown logged anything.
