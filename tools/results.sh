@@ -44,6 +44,17 @@ if auto:
     print(f"Auto σ ({', '.join(f'{s:.2f}' for s in auto[0]['kernel_sigma'] if s)} m) total RMSE {a:.4f}; "
           f"best point σ = {best['settings'].get('indirect.sigma')} with {b:.4f} ({100*(a-b)/b:+.1f} %).")
 PY
+# Equal quality: the path tracer's own error against spp, beside the approximation's.
+{
+  echo
+  echo "## Equal quality: the approximation against the path tracer's own convergence"
+  echo
+  echo "\`bash tools/equal_quality.sh $W $H $SPP 0.25\` (both against one $SPP-spp reference; seconds include setup):"
+  echo
+  bash tools/equal_quality.sh "$W" "$H" "$SPP" 0.25
+  echo
+  echo "The row of the reference whose RMSE matches the approximation's gives the equal-quality time."
+} >> docs/results.md
 # The EXRs are inputs of the figures, not figures: keep the folder light.
 rm -f "$OUT"/*.exr
 echo "wrote docs/results.md"
