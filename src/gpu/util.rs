@@ -17,6 +17,21 @@ pub fn image_barrier(
     old: vk::ImageLayout,
     new: vk::ImageLayout,
 ) {
+    image_barrier_raw(dev, cmd, image.raw, image.full_range(), src, dst, old, new);
+}
+
+/// [`image_barrier`] for an image this layer does not own (a swapchain image), on `range`.
+#[allow(clippy::too_many_arguments)]
+pub fn image_barrier_raw(
+    dev: &ash::Device,
+    cmd: vk::CommandBuffer,
+    image: vk::Image,
+    range: vk::ImageSubresourceRange,
+    src: (vk::PipelineStageFlags2, vk::AccessFlags2),
+    dst: (vk::PipelineStageFlags2, vk::AccessFlags2),
+    old: vk::ImageLayout,
+    new: vk::ImageLayout,
+) {
     let b = [vk::ImageMemoryBarrier2::default()
         .src_stage_mask(src.0)
         .src_access_mask(src.1)
@@ -26,10 +41,10 @@ pub fn image_barrier(
         .new_layout(new)
         .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
         .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-        .image(image.raw)
-        .subresource_range(image.full_range())];
+        .image(image)
+        .subresource_range(range)];
     let dep = vk::DependencyInfo::default().image_memory_barriers(&b);
-    // SAFETY: recording command buffer; the image is live and the range inside it.
+    // SAFETY: recording command buffer; the caller's image is live and the range inside it.
     unsafe { dev.cmd_pipeline_barrier2(cmd, &dep) };
 }
 

@@ -12,6 +12,7 @@
 //! on it has signalled), one render-finished semaphore per swapchain image (re-used only when that
 //! image is acquired again, so its previous present has consumed it).
 
+use crate::gpu::util;
 use crate::gpu::{Buffer, Context, Gpu, GpuError, GpuResult, Image, ImageDesc, VkCall};
 use ash::vk;
 use gpu_allocator::MemoryLocation;
@@ -88,26 +89,15 @@ fn barrier(
     old: vk::ImageLayout,
     new: vk::ImageLayout,
 ) {
-    let b = [vk::ImageMemoryBarrier2::default()
-        .src_stage_mask(src.0)
-        .src_access_mask(src.1)
-        .dst_stage_mask(dst.0)
-        .dst_access_mask(dst.1)
-        .old_layout(old)
-        .new_layout(new)
-        .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-        .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
-        .image(image)
-        .subresource_range(vk::ImageSubresourceRange {
-            aspect_mask: vk::ImageAspectFlags::COLOR,
-            base_mip_level: 0,
-            level_count: 1,
-            base_array_layer: 0,
-            layer_count: 1,
-        })];
-    let dep = vk::DependencyInfo::default().image_memory_barriers(&b);
-    // SAFETY: recording command buffer; the image is live.
-    unsafe { dev.cmd_pipeline_barrier2(cmd, &dep) };
+    // One colour level and layer: the swapchain images and the staging image are plain 2D.
+    let range = vk::ImageSubresourceRange {
+        aspect_mask: vk::ImageAspectFlags::COLOR,
+        base_mip_level: 0,
+        level_count: 1,
+        base_array_layer: 0,
+        layer_count: 1,
+    };
+    util::image_barrier_raw(dev, cmd, image, range, src, dst, old, new);
 }
 
 const LAYERS: vk::ImageSubresourceLayers = vk::ImageSubresourceLayers {
