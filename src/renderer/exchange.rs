@@ -108,12 +108,20 @@ impl LeafExchange {
             }
             _ => (None, Vec::new()),
         };
-        let elements: Vec<crate::forest::LeafElement> = forest
-            .leaves
-            .iter()
-            .cloned()
-            .chain(patch_elements)
-            .collect();
+        // Without ground patches the leaf cloud is used as it is (no copy of a million leaves).
+        let elements: std::borrow::Cow<[crate::forest::LeafElement]> = if patch_elements.is_empty()
+        {
+            std::borrow::Cow::Borrowed(&forest.leaves)
+        } else {
+            std::borrow::Cow::Owned(
+                forest
+                    .leaves
+                    .iter()
+                    .cloned()
+                    .chain(patch_elements)
+                    .collect(),
+            )
+        };
         let count = elements.len() as u32;
         let origin = elements
             .iter()
