@@ -56,13 +56,21 @@ fn variants() -> Vec<Variant> {
             ));
         }
     }
-    for next in 0..2 {
-        v.push((
-            "indirect.comp",
-            format!("indirect.comp/next{next}"),
-            vec![("NEXT_BOUNCE".into(), next.to_string())],
-        ));
+    // The exchange: neighbours from the grid (tree 0), the octree pair by pair (1) or with far
+    // aggregates (2); the last bounce writes no next exitance.
+    for tree in 0..3 {
+        for next in 0..2 {
+            v.push((
+                "indirect.comp",
+                format!("indirect.comp/tree{tree}_next{next}"),
+                vec![
+                    ("TREE".into(), tree.to_string()),
+                    ("NEXT_BOUNCE".into(), next.to_string()),
+                ],
+            ));
+        }
     }
+    v.push(plain("node_exitance.comp"));
     // Tone map: which component images exist (indirect needs a light).
     for (sun, sky, ind) in [
         (1, 0, 0),

@@ -53,6 +53,43 @@ void gather_add(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, uint i, uint skip) {
 }
 #endif
 
+#ifdef EXCHANGE_NODES
+// |x| ≈ C0 + C2 x² (degree-2 Legendre projection), as src/indirect/tree.rs ABS_C0/ABS_C2.
+const float ABS_C0 = 3.0 / 16.0;
+const float ABS_C2 = 15.0 / 16.0;
+
+// Adds octree node `nd` (far slot `slot` of node_exitance[]) as one sender: the centroid's distance
+// and direction, the directional description of what its senders emit, clamped to what its
+// brightest sender could send (src/indirect/tree.rs aggregate_term).
+void gather_aggregate(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, NodeGpu nd, uint slot) {
+    vec3 r = nd.centroid_mean.xyz - c_l;
+    float d2 = dot(r, r);
+    if (d2 >= k.y) return;
+    g.neighbours += 1u;
+    float dl = dot(n_l, r);
+    if (d2 == 0.0 || dl == 0.0) return;
+    float d = sqrt(d2);
+    vec3 w = -r / d;
+    vec3 ww = w * w, wx = 2.0 * vec3(w.x * w.y, w.x * w.z, w.y * w.z);
+    float geometry = ABS_C0 * nd.box_hi.w + ABS_C2 * (dot(nd.tensor_diag.xyz, ww) + dot(nd.tensor_off.xyz, wx));
+    vec3 t = node_exitance[slot].t[0].rgb * ww.x + node_exitance[slot].t[1].rgb * ww.y
+           + node_exitance[slot].t[2].rgb * ww.z + node_exitance[slot].t[3].rgb * wx.x
+           + node_exitance[slot].t[4].rgb * wx.y + node_exitance[slot].t[5].rgb * wx.z;
+    vec3 v = node_exitance[slot].v[0].rgb * w.x + node_exitance[slot].v[1].rgb * w.y
+           + node_exitance[slot].v[2].rgb * w.z;
+    vec3 sent = ABS_C0 * node_exitance[slot].s.rgb + ABS_C2 * t + v;
+    sent = clamp(sent, vec3(0.0), node_exitance[slot].b_max.rgb * geometry);
+    float shared_factor = kernel_weight(k, d2) * abs(dl) / (d * (PI * d2 + nd.centroid_mean.w));
+    if (dl > 0.0) {
+        g.e_front += PI * shared_factor * sent;
+        g.f_front += shared_factor * geometry;
+    } else {
+        g.e_back += PI * shared_factor * sent;
+        g.f_back += shared_factor * geometry;
+    }
+}
+#endif
+
 #ifdef GROUND_B
 // The ground's exitance under p (bilinear between patch centres; `origin`: centre of patch (0, 0)
 // in p's frame, w the patch edge; `ids` as ExchangePush.ground_ids); zero outside the square.

@@ -1,16 +1,27 @@
 #version 460
-// Indirect light per leaf (eq. 4-22, DESIGN §2): each leaf gathers, over the 27 grid cells around
-// it (the cells within its radius), the exitance its neighbours send toward each of its faces, through the kernel and the disk
-// form factor, bounded per face. One dispatch per bounce (Jacobi): with NEXT_BOUNCE the pass also
-// writes the exitance for the next bounce, B_next = B_direct + f·E_ind.
+// Indirect light per element (eq. 4-22, DESIGN §2): each element gathers the exitance its
+// neighbours send toward each of its faces, through the kernel and the disk form factor, bounded
+// per face. TREE 0: the neighbours come from the uniform grid's cells within the radius (every pair,
+// the oracle mode); TREE 1: from a walk of the far field's octree, pair by pair (near ≥ cutoff);
+// TREE 2: the walk sends far nodes as one (gather_aggregate, node_exitance.comp's sums). One
+// dispatch per bounce (Jacobi): with NEXT_BOUNCE the pass also writes the exitance for the next
+// bounce, B_next = B_direct + f·E_ind.
 #include "shared.glsl"
 
 layout(local_size_x = 64) in;
 layout(push_constant) uniform PushBlock { ExchangePush push; };
 layout(std430, set = 0, binding = 0) readonly buffer Leaves { LeafGpu leaves[]; };
 layout(std430, set = 0, binding = 1) readonly buffer Kernels { KernelGpu kernels[]; };
+#if TREE == 0
 layout(std430, set = 0, binding = 2) readonly buffer CellStart { uint cell_start[]; };
+#else
+layout(std430, set = 0, binding = 2) readonly buffer Nodes { NodeGpu nodes[]; };
+#endif
 layout(std430, set = 0, binding = 3) readonly buffer Sorted { uint sorted_leaves[]; };
+#if TREE == 2
+layout(std430, set = 0, binding = 10) readonly buffer NodeExitance { NodeExitanceGpu node_exitance[]; };
+#define EXCHANGE_NODES 1
+#endif
 layout(std430, set = 0, binding = 4) readonly buffer ExitanceIn { vec4 b_in[]; };
 layout(std430, set = 0, binding = 5) writeonly buffer LeafIndirect { vec4 e_ind[]; };
 #if NEXT_BOUNCE
@@ -38,6 +49,7 @@ void main() {
     bool is_ground = ground_on && species == push.ground_ids.w;
     uint skip = ground_on && !is_ground ? push.ground_ids.w : 0xFFFFFFFFu;
     if (k.y > 0.0) {
+#if TREE == 0
         // Cells are half the largest radius: visit the cells within this leaf's radius only
         // (box-to-point distance), about 3× fewer candidates than the 27 cells of radius size.
         ivec3 dims = ivec3(push.grid_dims.xyz);
@@ -59,6 +71,40 @@ void main() {
                         if (i != l) gather_add(g_sum, c, n, k, i, skip);
                     }
                 }
+#else
+        // The octree walk of src/indirect/tree.rs ExchangeTree::walk: skip nodes beyond the
+        // cutoff, send far nodes that look small as one, open the others down to buckets.
+        vec4 far_field = kernels[species].far_field;
+        uint node = 0u;
+        while (node < push.grid_dims.x) {
+            vec4 box_lo = nodes[node].box_lo, box_hi = nodes[node].box_hi;
+            uvec4 links = nodes[node].links;
+            vec3 gap = max(max(box_lo.xyz - c, c - box_hi.xyz), vec3(0.0));
+            float gap2 = dot(gap, gap);
+            if (gap2 >= k.y) {
+                node = links.z;
+                continue;
+            }
+#if TREE == 2
+            vec3 diag = box_hi.xyz - box_lo.xyz;
+            if (links.w != 0xFFFFFFFFu && gap2 >= far_field.x && gap2 > 0.0
+                && dot(diag, diag) <= far_field.y * gap2) {
+                gather_aggregate(g_sum, c, n, k, nodes[node], links.w);
+                node = links.z;
+                continue;
+            }
+#endif
+            if (box_lo.w != 0.0) {
+                for (uint j = links.x; j < links.y; ++j) {
+                    uint i = sorted_leaves[j];
+                    if (i != l) gather_add(g_sum, c, n, k, i, skip);
+                }
+                node = links.z;
+            } else {
+                node += 1u;
+            }
+        }
+#endif
         if (ground_on && !is_ground) gather_ground_plane(g_sum, c, n, push.ground_origin, push.ground_ids);
         gather_end(g_sum);
     }

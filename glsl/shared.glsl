@@ -53,14 +53,33 @@ struct LeafGpu {
 
 // The kernel of one species (the receiving leaf's).
 struct KernelGpu {
-    vec4 params; // x: σ; y: neighbour radius² (0: no indirect for this species); z: 0 gaussian,
-                 // 1 laplacian; w: 1/(2σ²) (gaussian) or 1/σ (laplacian)
+    vec4 params;    // x: σ; y: neighbour radius² (0: no indirect for this species); z: 0 gaussian,
+                    // 1 laplacian; w: 1/(2σ²) (gaussian) or 1/σ (laplacian)
+    vec4 far_field; // x: near radius² (m²); y: opening²; zw unused (the octree walk's criterion)
+};
+
+// One node of the far field's octree (src/indirect/tree.rs TreeNode), depth-first order.
+struct NodeGpu {
+    vec4 box_lo;        // xyz: box min of the senders' centres (cloud frame); w: 1 for a bucket
+    vec4 box_hi;        // xyz: box max; w: Σ A
+    vec4 centroid_mean; // xyz: area-weighted centroid; w: mean sender area
+    vec4 tensor_diag;   // Σ A n nᵀ: xx, yy, zz; w unused
+    vec4 tensor_off;    // Σ A n nᵀ: xy, xz, yz; w unused
+    uvec4 links;        // x, y: senders sorted[x..y]; z: node after the subtree; w: far slot or ~0
+};
+
+// What a node's senders emit (src/indirect/tree.rs NodeExitance), per far slot, per bounce.
+struct NodeExitanceGpu {
+    vec4 s;     // rgb: Σ A S, S = (B_front + B_back)/2
+    vec4 t[6];  // rgb: Σ A S n nᵀ as xx, yy, zz, xy, xz, yz
+    vec4 v[3];  // rgb: Σ A D n_x, n_y, n_z, D = (B_front − B_back)/2
+    vec4 b_max; // rgb: the largest exitance of any of the senders' faces
 };
 
 // Push constants of the per-leaf passes.
 struct ExchangePush {
     vec4 grid_origin;     // xyz: grid min corner relative to the cloud origin; w: cell size (m)
-    uvec4 grid_dims;      // xyz: cells per axis; w: leaf count
+    uvec4 grid_dims;      // xyz: cells per axis (x: octree nodes with a far field); w: elements
     vec4 cloud_to_camera; // xyz: cloud origin − eye (camera-relative lookups); w unused
     vec4 ground_origin;   // xyz: centre of ground patch (0, 0), cloud-relative; w: patch edge (m)
     uvec4 ground_ids;     // x: patches per side; y: element of patch (0, 0); z: 1 if exchanged; w: material

@@ -291,6 +291,34 @@ pub enum Desc<'a> {
     StorageImage(&'a Image),
 }
 
+impl Desc<'_> {
+    pub fn descriptor_type(&self) -> vk::DescriptorType {
+        match self {
+            Desc::Uniform(_) => vk::DescriptorType::UNIFORM_BUFFER,
+            Desc::Storage(_) => vk::DescriptorType::STORAGE_BUFFER,
+            Desc::Sampled(..) => vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+            Desc::StorageImage(_) => vk::DescriptorType::STORAGE_IMAGE,
+        }
+    }
+}
+
+/// A compute pipeline of `variant` whose set holds exactly `writes` (the layout is derived from
+/// them, so the two cannot disagree) and `P` as push constants.
+pub fn compute_pipeline<P>(
+    ctx: &Arc<Context>,
+    variant: &str,
+    writes: &[(u32, Desc)],
+) -> GpuResult<Pipeline> {
+    let cs = vk::ShaderStageFlags::COMPUTE;
+    let bindings: Vec<_> = writes
+        .iter()
+        .map(|(b, d)| (*b, d.descriptor_type(), cs))
+        .collect();
+    let layout = make_layout(ctx, &bindings, std::mem::size_of::<P>() as u32, cs)?;
+    write_set(ctx, layout.set, writes);
+    Pipeline::compute(ctx, variant, layout)
+}
+
 /// Writes `(binding, descriptor)` pairs into `set`.
 pub fn write_set(ctx: &Context, set: vk::DescriptorSet, items: &[(u32, Desc)]) {
     let buffers: Vec<[vk::DescriptorBufferInfo; 1]> = items
@@ -326,20 +354,11 @@ pub fn write_set(ctx: &Context, set: vk::DescriptorSet, items: &[(u32, Desc)]) {
         .map(|(k, (binding, d))| {
             let w = vk::WriteDescriptorSet::default()
                 .dst_set(set)
-                .dst_binding(*binding);
+                .dst_binding(*binding)
+                .descriptor_type(d.descriptor_type());
             match d {
-                Desc::Uniform(_) => w
-                    .descriptor_type(vk::DescriptorType::UNIFORM_BUFFER)
-                    .buffer_info(&buffers[k]),
-                Desc::Storage(_) => w
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-                    .buffer_info(&buffers[k]),
-                Desc::Sampled(..) => w
-                    .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
-                    .image_info(&images[k]),
-                Desc::StorageImage(_) => w
-                    .descriptor_type(vk::DescriptorType::STORAGE_IMAGE)
-                    .image_info(&images[k]),
+                Desc::Uniform(_) | Desc::Storage(_) => w.buffer_info(&buffers[k]),
+                Desc::Sampled(..) | Desc::StorageImage(_) => w.image_info(&images[k]),
             }
         })
         .collect();

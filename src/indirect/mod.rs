@@ -12,8 +12,10 @@
 
 pub mod grid;
 pub mod oracle;
+pub mod tree;
 
 pub use grid::{NeighbourGrid, NeighbourLists};
+pub use tree::{ExchangeTree, FarField};
 
 use crate::forest::{Forest, LeafElement};
 use crate::scene::{Indirect, Kernel, Scene, Sigma};
@@ -41,6 +43,9 @@ pub struct SpeciesKernel {
     pub kernel_sigma: f64,
     /// Neighbours count within `cutoff · σ` (m).
     pub radius: f64,
+    /// Senders are summed pair by pair within `near · σ` (m, at most `radius`); beyond it octree
+    /// aggregates send (`radius` when the scene has no far field).
+    pub near_radius: f64,
 }
 
 /// The exchange as a scene asks for it, resolved per species. `None` when the scene has no
@@ -53,6 +58,8 @@ pub struct KernelSettings {
     pub bounces: u32,
     /// The ground's patches take part in the exchange (element material `species.len() - 1`).
     pub ground: bool,
+    /// Far field from octree aggregates (`None`: every pair within the cutoff, the oracle mode).
+    pub far_field: Option<FarField>,
 }
 
 impl KernelSettings {
@@ -80,11 +87,13 @@ impl KernelSettings {
                 // A radius below a thousandth of the leaves' size reaches no neighbour: it behaves
                 // as σ = 0 (no exchange at all, the ground-plane term included).
                 let radius = sigma * ind.cutoff;
+                let near_radius = ind.near.map_or(radius, |n| (n * sigma).min(radius));
                 (radius > MIN_RADIUS_PER_LEAF_SIZE * leaf_size && radius.is_finite()).then_some(
                     SpeciesKernel {
                         kind,
                         kernel_sigma: sigma,
                         radius,
+                        near_radius,
                     },
                 )
             })
@@ -93,6 +102,10 @@ impl KernelSettings {
             species,
             bounces: ind.bounces,
             ground: false,
+            far_field: ind.near.map(|near| FarField {
+                near,
+                opening: ind.opening,
+            }),
         };
         if !settings.species.iter().any(Option::is_some) {
             return None;
@@ -115,6 +128,17 @@ impl KernelSettings {
             settings.ground = true;
         }
         Some(settings)
+    }
+
+    /// Whether the far field can aggregate anything: some near radius is shorter than its cutoff
+    /// (otherwise the octree walk is the exact sum and no aggregate is ever read).
+    pub fn aggregates(&self) -> bool {
+        self.far_field.is_some()
+            && self
+                .species
+                .iter()
+                .flatten()
+                .any(|k| k.near_radius < k.radius)
     }
 
     /// The largest neighbour radius (the grid's cell size).

@@ -1,7 +1,8 @@
 //! The exchange summed over all pairs, in double precision, with no grid: the reference the GPU
 //! passes are tested against (eq. 4-22 with the disk form factor and the energy bound).
 
-use super::{form_factor, kernel_weight, leaf_exitance, Face, KernelSettings};
+use super::tree::{aggregate_term, node_exitance, pair_term, NodeExitance, Visit};
+use super::{form_factor, kernel_weight, leaf_exitance, ExchangeTree, Face, KernelSettings};
 use crate::forest::LeafElement;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
@@ -51,7 +52,8 @@ pub fn ground_view_factor(n_face: DVec3) -> f64 {
 }
 
 /// `E_ind` per element and face (front, back) after `settings.bounces` Jacobi iterations, starting
-/// from the direct exitance `b_direct` (per element and face, radiance).
+/// from the direct exitance `b_direct` (per element and face, radiance). With a far field
+/// (`settings.far_field`) the gather walks the octree of [`ExchangeTree`] as the GPU does.
 pub fn leaf_indirect(
     leaves: &[LeafElement],
     optics: &[LeafOptics],
@@ -59,10 +61,11 @@ pub fn leaf_indirect(
     b_direct: &[[Vec3; 2]],
     ground: Option<&GroundTerm>,
 ) -> Vec<[Vec3; 2]> {
+    let tree = exchange_tree(leaves, settings, ground);
     let mut b = b_direct.to_vec();
     let mut e = vec![[Vec3::ZERO; 2]; leaves.len()];
     for _ in 0..settings.bounces {
-        e = gather(leaves, settings, &b, ground);
+        e = gather(leaves, settings, &b, ground, tree.as_ref());
         b = leaves
             .iter()
             .zip(&e)
@@ -76,15 +79,45 @@ pub fn leaf_indirect(
     }
     e
 }
-/// One gather: `E_ind(l, face) = π Σ_i B_i(→l) F_li`, rescaled so that `Σ_i F_li ≤ 1` per face.
+
+/// The octree of the far field over the elements that send pair by pair (all but the ground's
+/// patches, which send through the ground-plane term), when the settings ask for one.
+pub fn exchange_tree(
+    leaves: &[LeafElement],
+    settings: &KernelSettings,
+    ground: Option<&GroundTerm>,
+) -> Option<ExchangeTree> {
+    let skip = ground.map(|g| g.material);
+    settings.far_field.map(|f| {
+        ExchangeTree::build(
+            leaves,
+            |e| Some(e.species) != skip,
+            settings
+                .aggregates()
+                .then(|| f.opening * settings.max_radius()),
+        )
+    })
+}
+
 /// One gather: `E_ind(l, face) = π Σ_i B_i(→l) F_li` (plus the ground plane's `π B_g F_g` for
 /// elements other than the ground), rescaled so that the form factors sum to at most 1 per face.
+/// Without a tree every pair is visited; with one, the octree walk sums pairs in the near field
+/// and aggregates beyond it (`tree::aggregate_term`).
 pub fn gather(
     leaves: &[LeafElement],
     settings: &KernelSettings,
     b: &[[Vec3; 2]],
     ground: Option<&GroundTerm>,
+    tree: Option<&ExchangeTree>,
 ) -> Vec<[Vec3; 2]> {
+    let far = tree.map(|t| {
+        let x: Vec<NodeExitance> = t
+            .far_nodes
+            .par_iter()
+            .map(|&n| node_exitance(t, &t.nodes[n as usize], leaves, b))
+            .collect();
+        (t, x)
+    });
     leaves
         .par_iter()
         .enumerate()
@@ -95,25 +128,37 @@ pub fn gather(
             let n_l = l.normal.as_dvec3();
             let mut e = [DVec3::ZERO; 2];
             let mut f_sum = [0.0f64; 2];
+            let mut add = |t: Option<(Face, f64, DVec3)>| {
+                if let Some((face, f, irradiance)) = t {
+                    e[face as usize] += irradiance;
+                    f_sum[face as usize] += f;
+                }
+            };
             let skip = ground
                 .filter(|g| l.species != g.material)
                 .map(|g| g.material);
-            for (ii, i) in leaves.iter().enumerate() {
-                if ii == li || Some(i.species) == skip {
-                    continue;
+            match &far {
+                None => {
+                    for (ii, i) in leaves.iter().enumerate() {
+                        if ii != li && Some(i.species) != skip {
+                            add(pair_term(l, i, &b[ii], &k));
+                        }
+                    }
                 }
-                let Some((rf, ef, f, d2)) =
-                    form_factor(l.centre, n_l, i.centre, i.normal.as_dvec3(), i.area as f64)
-                else {
-                    continue;
-                };
-                if d2 >= k.radius * k.radius {
-                    continue;
+                Some((t, x)) => {
+                    let far_field = settings.far_field.expect("a tree has far-field settings");
+                    let (r2, n2) = (k.radius * k.radius, k.near_radius * k.near_radius);
+                    t.walk(far_field, l.centre, r2, n2, |v| match v {
+                        Visit::Pair(i) if i as usize != li => {
+                            add(pair_term(l, &leaves[i as usize], &b[i as usize], &k))
+                        }
+                        Visit::Pair(_) => {}
+                        Visit::Aggregate(node) => {
+                            let xn = &x[node.far_slot as usize];
+                            add(aggregate_term(node, xn, l.centre, n_l, &k))
+                        }
+                    });
                 }
-                let w = kernel_weight(k.kind, k.kernel_sigma, d2) * f;
-                let bi = b[ii][ef as usize].as_dvec3();
-                e[rf as usize] += std::f64::consts::PI * bi * w;
-                f_sum[rf as usize] += w;
             }
             if let (Some(g), Some(_)) = (ground, skip) {
                 if l.centre.y > g.patches.first_centre.y {

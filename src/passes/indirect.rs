@@ -1,12 +1,16 @@
-//! Indirect light per leaf (compute, eq. 4-22 with DESIGN §2's fixes): every leaf gathers over the
-//! 27 neighbour-grid cells around it; one dispatch per bounce (Jacobi, ping-pong exitance buffers).
+//! Indirect light per element (compute, eq. 4-22 with DESIGN §2's fixes): every element gathers
+//! from the neighbour grid's cells within its radius (every pair) or from a walk of the far
+//! field's octree (pairs near, aggregates far); one dispatch per bounce (Jacobi, ping-pong
+//! exitance buffers), each preceded by the far field's aggregation when there is one.
 //! Runs only when the light or the kernel changes; the forward pass fetches `E_ind` by leaf id.
 
-use super::shared::ExchangePush;
+use super::far_field::FarFieldPass;
+use super::shared::{ExchangePush, NodeGpu};
 use crate::gpu::util::{self, Desc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult};
-use crate::indirect::NeighbourGrid;
+use crate::indirect::{ExchangeTree, NeighbourGrid};
 use ash::vk;
+use glam::DVec3;
 
 /// What the exchange reads besides the grid.
 pub struct ExchangeInputs<'a> {
@@ -16,36 +20,76 @@ pub struct ExchangeInputs<'a> {
     pub b_direct: &'a Buffer,
 }
 
+/// Where the exchange finds each element's senders.
+pub enum Neighbours<'a> {
+    /// Every pair within the cutoff from a uniform grid (the oracle mode); `origin`: the grid's
+    /// min corner relative to the cloud origin.
+    Grid {
+        grid: &'a NeighbourGrid,
+        origin: [f32; 3],
+    },
+    /// The far field's octree; `cloud_origin`: the world position the leaf buffer is relative to.
+    Tree {
+        tree: &'a ExchangeTree,
+        cloud_origin: DVec3,
+    },
+}
+
 pub struct IndirectPass {
     /// One pipeline per dispatch of the bounce chain (each with its own in/out bindings).
     dispatches: Vec<Pipeline>,
-    pub cell_start: Buffer,
-    pub sorted: Buffer,
+    /// The grid's cell starts or the octree's nodes.
+    _structure: Buffer,
+    /// Element indices by grid cell or in Morton order.
+    _sorted: Buffer,
+    /// The far field's aggregates, when some node can send as one.
+    far_field: Option<FarFieldPass>,
     /// `E_ind` per leaf: 2 × vec4 (front, back).
     pub e_ind: Buffer,
-    /// Senders within each element's radius (the false-colour view).
+    /// Senders within each element's radius, pairs and aggregates (the false-colour view).
     pub neighbour_count: Buffer,
     /// Exitance of the bounce in progress (only with more than one bounce).
     _ping_pong: Vec<Buffer>,
-    pub push_grid: ([f32; 4], [u32; 3]),
+    push_grid: ([f32; 4], [u32; 3]),
 }
 
 impl IndirectPass {
-    /// `grid_origin_rel`: the grid's min corner relative to the cloud origin.
     pub fn new(
         gpu: &Gpu,
-        grid: &NeighbourGrid,
-        grid_origin_rel: [f32; 3],
+        neighbours: &Neighbours,
         inputs: &ExchangeInputs,
         leaf_count: u32,
         bounces: u32,
     ) -> GpuResult<IndirectPass> {
         let ctx = &gpu.ctx;
         let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
-        let cell_start =
-            util::device_buffer(gpu, "neighbour grid cell starts", &grid.cell_start, storage)?;
-        let sorted =
-            util::device_buffer(gpu, "neighbour grid sorted leaves", &grid.sorted, storage)?;
+        let (structure, sorted, push_grid, far_nodes) = match neighbours {
+            Neighbours::Grid { grid, origin } => (
+                util::device_buffer(gpu, "neighbour grid cell starts", &grid.cell_start, storage)?,
+                util::device_buffer(gpu, "neighbour grid sorted leaves", &grid.sorted, storage)?,
+                (
+                    [origin[0], origin[1], origin[2], grid.cell as f32],
+                    grid.dims,
+                ),
+                None,
+            ),
+            Neighbours::Tree { tree, cloud_origin } => (
+                util::device_buffer(
+                    gpu,
+                    "far-field octree",
+                    &node_data(tree, *cloud_origin),
+                    storage,
+                )?,
+                util::device_buffer(gpu, "far-field sorted senders", &tree.sorted, storage)?,
+                ([0.0; 4], [tree.nodes.len() as u32, 0, 0]),
+                (!tree.far_nodes.is_empty()).then_some(&tree.far_nodes),
+            ),
+        };
+        let variant = match (neighbours, far_nodes) {
+            (Neighbours::Grid { .. }, _) => 0,
+            (Neighbours::Tree { .. }, None) => 1,
+            (Neighbours::Tree { .. }, Some(_)) => 2,
+        };
         let slots = 2 * leaf_count as u64 * 16;
         let gpu_buffer = |name: &str| {
             Buffer::new(
@@ -69,65 +113,57 @@ impl IndirectPass {
         } else {
             Vec::new()
         };
-        let cs = vk::ShaderStageFlags::COMPUTE;
-        let make = |b_in: &Buffer, b_out: Option<&Buffer>| -> GpuResult<Pipeline> {
-            let mut bindings: Vec<_> = (0..6)
-                .chain([9])
-                .map(|b| (b, vk::DescriptorType::STORAGE_BUFFER, cs))
-                .collect();
-            let mut writes = vec![
-                (0, Desc::Storage(inputs.leaves)),
-                (1, Desc::Storage(inputs.kernels)),
-                (2, Desc::Storage(&cell_start)),
-                (3, Desc::Storage(&sorted)),
-                (4, Desc::Storage(b_in)),
-                (5, Desc::Storage(&e_ind)),
-                (9, Desc::Storage(&neighbour_count)),
-            ];
-            if let Some(out) = b_out {
-                bindings.extend((6..9).map(|b| (b, vk::DescriptorType::STORAGE_BUFFER, cs)));
-                writes.push((6, Desc::Storage(inputs.b_direct)));
-                writes.push((7, Desc::Storage(out)));
-                writes.push((8, Desc::Storage(inputs.materials)));
-            }
-            let layout = util::make_layout(
-                ctx,
-                &bindings,
-                std::mem::size_of::<ExchangePush>() as u32,
-                cs,
-            )?;
-            util::write_set(ctx, layout.set, &writes);
-            Pipeline::compute(
-                ctx,
-                &format!("indirect.comp/next{}", b_out.is_some() as u32),
-                layout,
-            )
-        };
         // Bounce 1 reads B_direct; bounce k > 1 reads what bounce k − 1 wrote; only the last
         // bounce's E_ind is kept.
-        let mut dispatches = Vec::new();
-        let mut b_in = inputs.b_direct;
-        for k in 0..bounces {
-            let last = k + 1 == bounces;
-            let out = (!last).then(|| &ping_pong[(k % 2) as usize]);
-            dispatches.push(make(b_in, out)?);
-            if let Some(o) = out {
-                b_in = o;
-            }
-        }
-        let push_grid = (
-            [
-                grid_origin_rel[0],
-                grid_origin_rel[1],
-                grid_origin_rel[2],
-                grid.cell as f32,
-            ],
-            grid.dims,
-        );
+        let chain: Vec<(&Buffer, Option<&Buffer>)> = (0..bounces as usize)
+            .map(|k| {
+                let b_in = if k == 0 {
+                    inputs.b_direct
+                } else {
+                    &ping_pong[(k - 1) % 2]
+                };
+                let out = (k + 1 < bounces as usize).then(|| &ping_pong[k % 2]);
+                (b_in, out)
+            })
+            .collect();
+        let far_field = far_nodes
+            .map(|far| {
+                let b_ins: Vec<&Buffer> = chain.iter().map(|(b, _)| *b).collect();
+                FarFieldPass::new(gpu, inputs.leaves, &structure, &sorted, far, &b_ins)
+            })
+            .transpose()?;
+        let dispatches = chain
+            .iter()
+            .map(|&(b_in, b_out)| {
+                let mut writes = vec![
+                    (0, Desc::Storage(inputs.leaves)),
+                    (1, Desc::Storage(inputs.kernels)),
+                    (2, Desc::Storage(&structure)),
+                    (3, Desc::Storage(&sorted)),
+                    (4, Desc::Storage(b_in)),
+                    (5, Desc::Storage(&e_ind)),
+                    (9, Desc::Storage(&neighbour_count)),
+                ];
+                if let Some(out) = b_out {
+                    writes.push((6, Desc::Storage(inputs.b_direct)));
+                    writes.push((7, Desc::Storage(out)));
+                    writes.push((8, Desc::Storage(inputs.materials)));
+                }
+                if let Some(f) = &far_field {
+                    writes.push((10, Desc::Storage(&f.node_exitance)));
+                }
+                util::compute_pipeline::<ExchangePush>(
+                    ctx,
+                    &format!("indirect.comp/tree{variant}_next{}", b_out.is_some() as u32),
+                    &writes,
+                )
+            })
+            .collect::<GpuResult<Vec<_>>>()?;
         Ok(IndirectPass {
             dispatches,
-            cell_start,
-            sorted,
+            _structure: structure,
+            _sorted: sorted,
+            far_field,
             e_ind,
             neighbour_count,
             _ping_pong: ping_pong,
@@ -151,7 +187,10 @@ impl IndirectPass {
             ground_origin: ground.0,
             ground_ids: ground.1,
         };
-        for p in &self.dispatches {
+        for (k, p) in self.dispatches.iter().enumerate() {
+            if let Some(f) = &self.far_field {
+                f.record(gpu, cmd, k);
+            }
             p.bind(cmd);
             p.push(cmd, vk::ShaderStageFlags::COMPUTE, &push);
             // SAFETY: recording; the inputs were written by the previous dispatch, made visible
@@ -178,4 +217,25 @@ impl IndirectPass {
             );
         }
     }
+}
+
+/// The octree's nodes as `glsl/indirect.comp` reads them, relative to the cloud origin.
+fn node_data(tree: &ExchangeTree, cloud_origin: DVec3) -> Vec<NodeGpu> {
+    tree.nodes
+        .iter()
+        .map(|n| {
+            let rel = |p: DVec3| (p - cloud_origin).as_vec3();
+            let t = n.tensor.map(|v| v as f32);
+            NodeGpu {
+                box_lo: rel(n.lo).extend(n.leaf as u32 as f32).to_array(),
+                box_hi: rel(n.hi).extend(n.area as f32).to_array(),
+                centroid_mean: rel(n.centroid)
+                    .extend((n.area / n.count.max(1) as f64) as f32)
+                    .to_array(),
+                tensor_diag: [t[0], t[1], t[2], 0.0],
+                tensor_off: [t[3], t[4], t[5], 0.0],
+                links: [n.start, n.end, n.skip, n.far_slot],
+            }
+        })
+        .collect()
 }

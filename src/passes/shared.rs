@@ -103,6 +103,36 @@ pub struct KernelGpu {
     /// x: `σ`; y: neighbour radius² (0: no indirect for the species); z: 0 Gaussian, 1 Laplacian;
     /// w: `1/(2σ²)` (Gaussian) or `1/σ` (Laplacian).
     pub params: [f32; 4],
+    /// x: near radius² (m²); y: opening² (the octree walk's criterion, `FarField::accepts`).
+    pub far_field: [f32; 4],
+}
+
+/// One node of the far field's octree (`indirect::tree::TreeNode`), depth-first order.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct NodeGpu {
+    /// xyz: box min of the senders' centres (cloud frame); w: 1 for a bucket.
+    pub box_lo: [f32; 4],
+    /// xyz: box max; w: `Σ A`.
+    pub box_hi: [f32; 4],
+    /// xyz: area-weighted centroid; w: mean sender area.
+    pub centroid_mean: [f32; 4],
+    /// `Σ A n nᵀ`: xx, yy, zz; w unused.
+    pub tensor_diag: [f32; 4],
+    /// `Σ A n nᵀ`: xy, xz, yz; w unused.
+    pub tensor_off: [f32; 4],
+    /// x, y: senders `sorted[x..y]`; z: the node after the subtree; w: far slot or `u32::MAX`.
+    pub links: [u32; 4],
+}
+
+/// What a node's senders emit (`indirect::tree::NodeExitance`), written by `node_exitance.comp`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct NodeExitanceGpu {
+    pub s: [f32; 4],
+    pub t: [[f32; 4]; 6],
+    pub v: [[f32; 4]; 3],
+    pub b_max: [f32; 4],
 }
 
 /// Push constants of the per-leaf passes.
@@ -111,7 +141,8 @@ pub struct KernelGpu {
 pub struct ExchangePush {
     /// xyz: grid min corner relative to the cloud origin; w: cell size (m).
     pub grid_origin: [f32; 4],
-    /// xyz: cells per axis; w: leaf count.
+    /// xyz: cells per axis (with a far field x: octree nodes, and for `node_exitance.comp`
+    /// y: far slots); w: element count.
     pub grid_dims: [u32; 4],
     /// xyz: cloud origin − eye, for camera-relative lookups; w unused.
     pub cloud_to_camera: [f32; 4],
@@ -225,7 +256,20 @@ mod tests {
         check!(l, DrawPush, [alpha_tested, pad]);
         check!(l, TonemapPush, [width, height, component_mask, exposure]);
         check!(l, LeafGpu, [centre_area, normal_species]);
-        check!(l, KernelGpu, [params]);
+        check!(l, KernelGpu, [params, far_field]);
+        check!(
+            l,
+            NodeGpu,
+            [
+                box_lo,
+                box_hi,
+                centroid_mean,
+                tensor_diag,
+                tensor_off,
+                links
+            ]
+        );
+        check!(l, NodeExitanceGpu, [s, t, v, b_max]);
         check!(
             l,
             ExchangePush,
@@ -237,6 +281,6 @@ mod tests {
                 ground_ids
             ]
         );
-        assert_eq!(l.len(), 8, "every struct of shared.glsl is checked here");
+        assert_eq!(l.len(), 10, "every struct of shared.glsl is checked here");
     }
 }

@@ -6,8 +6,8 @@ use super::{span, CpuSpan, RenderError};
 use crate::forest::Forest;
 use crate::gpu::util;
 use crate::gpu::{Buffer, Gpu, GpuResult};
-use crate::indirect::{KernelKind, KernelSettings, NeighbourGrid, NeighbourLists};
-use crate::passes::indirect::{ExchangeInputs, IndirectPass};
+use crate::indirect::{ExchangeTree, KernelKind, KernelSettings, NeighbourGrid, NeighbourLists};
+use crate::passes::indirect::{ExchangeInputs, IndirectPass, Neighbours};
 use crate::passes::leaf_direct::LeafDirectPass;
 use crate::passes::scene::{IndirectSource, SceneInputs, SkyShading, SunShading};
 use crate::passes::shared::{ExchangePush, KernelGpu, LeafGpu};
@@ -34,12 +34,20 @@ pub struct LeafExchange {
     /// per-leaf).
     pub neighbours_per_leaf: f64,
     pub grid_cells: usize,
+    pub far_field: Option<FarFieldFigures>,
     leaves: Buffer,
     kernels: Buffer,
     pub b_direct: Buffer,
     direct: LeafDirectPass,
     pub indirect: Option<IndirectPass>,
     lists: Option<(Buffer, Buffer)>,
+}
+
+/// The far field's octree: its nodes and how many of them can send as one.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct FarFieldFigures {
+    pub nodes: usize,
+    pub aggregates: usize,
 }
 
 /// The exchange's figures for `--json` and traces.
@@ -49,8 +57,12 @@ pub struct ExchangeFigures {
     /// σ per species (m); null for a species without indirect light.
     pub kernel_sigma: Vec<Option<f64>>,
     pub bounces: u32,
+    /// Mean terms an element sums: senders within its radius (exact), or pairs plus aggregates
+    /// (far field).
     pub neighbours_per_leaf: f64,
     pub grid_cells: usize,
+    /// The octree of the far field (`indirect.near` set).
+    pub far_field: Option<FarFieldFigures>,
     /// Elements of each class in the exchange.
     pub leaf_elements: u32,
     pub ground_elements: u32,
@@ -72,6 +84,7 @@ impl LeafExchange {
             bounces: self.settings.bounces,
             neighbours_per_leaf: self.neighbours_per_leaf,
             grid_cells: self.grid_cells,
+            far_field: self.far_field,
             leaf_elements: self.ground_first,
             ground_elements: self.count - self.ground_first,
         }
@@ -147,39 +160,92 @@ impl LeafExchange {
             gpu_allocator::MemoryLocation::GpuOnly,
         )?;
         let direct = LeafDirectPass::new(gpu, sun, sky, inputs, &leaves, materials, &b_direct)?;
-        let grid = span(spans, "neighbour grid", || {
-            NeighbourGrid::build(&elements, settings.max_radius())
-        });
         let radius_of = |species: u32| settings.species[species as usize].map_or(0.0, |k| k.radius);
-        let (indirect, lists, neighbours_per_leaf) = match mode {
+        let mut far_field = None;
+        let (indirect, lists, neighbours_per_leaf, grid_cells) = match mode {
             IndirectMode::PerLeaf => {
-                let rel = (grid.origin - origin).as_vec3().to_array();
                 let inputs = ExchangeInputs {
                     leaves: &leaves,
                     kernels: &kernels,
                     materials,
                     b_direct: &b_direct,
                 };
-                let pass = IndirectPass::new(gpu, &grid, rel, &inputs, count, settings.bounces)?;
                 let step = (elements.len() / NEIGHBOUR_SAMPLE).max(1);
                 let sampled: Vec<usize> = (0..elements.len()).step_by(step).collect();
-                let total: usize = sampled
-                    .iter()
-                    .map(|&l| {
-                        let me = &elements[l];
-                        let r = radius_of(me.species);
-                        let mut n = 0;
-                        grid.for_each_candidate(me.centre, r, |i| {
-                            n += (i as usize != l
-                                && (elements[i as usize].centre - me.centre).length_squared()
-                                    < r * r) as usize
+                let (pass, sampled_terms, cells) = match settings.far_field {
+                    None => {
+                        let grid = span(spans, "neighbour grid", || {
+                            NeighbourGrid::build(&elements, settings.max_radius())
                         });
-                        n
-                    })
-                    .sum();
-                (Some(pass), None, total as f64 / sampled.len().max(1) as f64)
+                        let rel = (grid.origin - origin).as_vec3().to_array();
+                        let neighbours = Neighbours::Grid {
+                            grid: &grid,
+                            origin: rel,
+                        };
+                        let pass =
+                            IndirectPass::new(gpu, &neighbours, &inputs, count, settings.bounces)?;
+                        let terms: usize = sampled
+                            .iter()
+                            .map(|&l| {
+                                let me = &elements[l];
+                                let r = radius_of(me.species);
+                                let mut n = 0;
+                                grid.for_each_candidate(me.centre, r, |i| {
+                                    n += (i as usize != l
+                                        && (elements[i as usize].centre - me.centre)
+                                            .length_squared()
+                                            < r * r)
+                                        as usize
+                                });
+                                n
+                            })
+                            .sum();
+                        (pass, terms, grid.cell_count())
+                    }
+                    Some(far) => {
+                        let tree = span(spans, "far-field octree", || {
+                            ExchangeTree::build(
+                                &elements,
+                                |e| !settings.ground || e.species != ground_material,
+                                settings
+                                    .aggregates()
+                                    .then(|| far.opening * settings.max_radius()),
+                            )
+                        });
+                        let neighbours = Neighbours::Tree {
+                            tree: &tree,
+                            cloud_origin: origin,
+                        };
+                        let pass =
+                            IndirectPass::new(gpu, &neighbours, &inputs, count, settings.bounces)?;
+                        let terms: usize = sampled
+                            .iter()
+                            .map(|&l| {
+                                let me = &elements[l];
+                                let Some(k) = settings.species[me.species as usize] else {
+                                    return 0;
+                                };
+                                tree.walk_terms(&elements, far, &k, l as u32)
+                            })
+                            .sum();
+                        far_field = Some(FarFieldFigures {
+                            nodes: tree.nodes.len(),
+                            aggregates: tree.far_nodes.len(),
+                        });
+                        (pass, terms, 0)
+                    }
+                };
+                (
+                    Some(pass),
+                    None,
+                    sampled_terms as f64 / sampled.len().max(1) as f64,
+                    cells,
+                )
             }
             IndirectMode::PerFragment => {
+                let grid = span(spans, "neighbour grid", || {
+                    NeighbourGrid::build(&elements, settings.max_radius())
+                });
                 let limit =
                     (gpu.ctx.properties.limits.max_storage_buffer_range as u64 / 4).min(1 << 28);
                 let l = span(spans, "neighbour lists", || {
@@ -192,7 +258,7 @@ impl LeafExchange {
                 let offsets =
                     util::device_buffer(gpu, "neighbour list offsets", &l.offsets, storage)?;
                 let list = util::device_buffer(gpu, "neighbour lists", &list, storage)?;
-                (None, Some((offsets, list)), mean)
+                (None, Some((offsets, list)), mean, grid.cell_count())
             }
         };
         Ok(LeafExchange {
@@ -204,7 +270,8 @@ impl LeafExchange {
             settings,
             mode,
             neighbours_per_leaf,
-            grid_cells: grid.cell_count(),
+            grid_cells,
+            far_field,
             leaves,
             kernels,
             b_direct,
@@ -303,15 +370,25 @@ fn kernel_data(settings: &KernelSettings) -> Vec<KernelGpu> {
         .species
         .iter()
         .map(|k| match k {
-            None => KernelGpu { params: [0.0; 4] },
+            None => KernelGpu {
+                params: [0.0; 4],
+                far_field: [0.0; 4],
+            },
             Some(k) => {
                 let s = k.kernel_sigma;
                 let (kind, w) = match k.kind {
                     KernelKind::Gaussian => (0.0, 1.0 / (2.0 * s * s)),
                     KernelKind::Laplacian => (1.0, 1.0 / s),
                 };
+                let opening = settings.far_field.map_or(0.0, |f| f.opening);
                 KernelGpu {
                     params: [s as f32, (k.radius * k.radius) as f32, kind, w as f32],
+                    far_field: [
+                        (k.near_radius * k.near_radius) as f32,
+                        (opening * opening) as f32,
+                        0.0,
+                        0.0,
+                    ],
                 }
             }
         })

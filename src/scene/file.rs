@@ -111,6 +111,8 @@ pub struct IndirectFile {
     pub cutoff: Option<f64>,
     pub bounces: Option<i64>,
     pub mode: Option<String>,
+    pub near: Option<SigmaFile>,
+    pub opening: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize, Default)]

@@ -163,6 +163,11 @@ pub struct Indirect {
     pub cutoff: f64,
     pub bounces: u32,
     pub mode: IndirectMode,
+    /// The far field (DESIGN §2 "Forest scale"): `None` (`near = "all"`) sums every pair within
+    /// the cutoff; `Some(near)` sums pairs within `near · σ` and octree aggregates beyond it.
+    pub near: Option<f64>,
+    /// Barnes–Hut opening: an aggregate's size over its distance (with `near`).
+    pub opening: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -511,7 +511,27 @@ impl Validator<'_> {
                 ))
             }
         };
+        let near = match d.near {
+            None => None,
+            Some(SigmaFile::Number(v)) => Some(self.non_negative("indirect.near", v)?),
+            Some(SigmaFile::Word(w)) if w == "all" => None,
+            Some(SigmaFile::Word(w)) => {
+                return Err(self.invalid(
+                    "indirect.near",
+                    format!("expected a number (in units of σ) or \"all\", got `{w}`"),
+                ))
+            }
+        };
+        let opening = self.positive("indirect.opening", d.opening.unwrap_or(0.5))?;
+        if near.is_some() && mode == IndirectMode::PerFragment {
+            return Err(self.invalid(
+                "indirect.near",
+                "the per-fragment baseline (the thesis's lists) has no far field; use `indirect.mode = \"per-leaf\"` or `indirect.near = \"all\"`".to_string(),
+            ));
+        }
         Ok(Indirect {
+            near,
+            opening,
             kernel,
             sigma,
             cutoff: self.non_negative("indirect.cutoff", d.cutoff.unwrap_or(3.0))?,

@@ -1,0 +1,47 @@
+#version 460
+// The far field's aggregates for one bounce (src/indirect/tree.rs node_exitance): for every octree
+// node that a receiver may send as one (a far slot), the sums of the directional description of
+// what its senders emit, from the exitance B of the bounce in progress: Σ A S, Σ A S n nᵀ,
+// Σ A D n with S = (B_front + B_back)/2, D = (B_front − B_back)/2, and the brightest face.
+#include "shared.glsl"
+
+layout(local_size_x = 64) in;
+layout(push_constant) uniform PushBlock { ExchangePush push; };
+layout(std430, set = 0, binding = 0) readonly buffer Leaves { LeafGpu leaves[]; };
+layout(std430, set = 0, binding = 1) readonly buffer Nodes { NodeGpu nodes[]; };
+layout(std430, set = 0, binding = 2) readonly buffer Sorted { uint sorted_leaves[]; };
+layout(std430, set = 0, binding = 3) readonly buffer FarNodes { uint far_nodes[]; };
+layout(std430, set = 0, binding = 4) readonly buffer ExitanceIn { vec4 b_in[]; };
+layout(std430, set = 0, binding = 5) writeonly buffer NodeExitance { NodeExitanceGpu node_exitance[]; };
+
+void main() {
+    uint slot = gl_GlobalInvocationID.x;
+    // grid_dims.y: far slots (the dispatch is rounded up to whole groups).
+    if (slot >= push.grid_dims.y) return;
+    uvec4 links = nodes[far_nodes[slot]].links;
+    vec3 s = vec3(0.0), b_max = vec3(0.0);
+    vec3 t[6] = vec3[6](vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0));
+    vec3 v[3] = vec3[3](vec3(0.0), vec3(0.0), vec3(0.0));
+    for (uint j = links.x; j < links.y; ++j) {
+        uint i = sorted_leaves[j];
+        float a = leaves[i].centre_area.w;
+        vec3 n = leaves[i].normal_species.xyz;
+        vec3 bf = b_in[2u * i].rgb, bb = b_in[2u * i + 1u].rgb;
+        vec3 si = 0.5 * a * (bf + bb), di = 0.5 * a * (bf - bb);
+        s += si;
+        t[0] += si * (n.x * n.x);
+        t[1] += si * (n.y * n.y);
+        t[2] += si * (n.z * n.z);
+        t[3] += si * (n.x * n.y);
+        t[4] += si * (n.x * n.z);
+        t[5] += si * (n.y * n.z);
+        v[0] += di * n.x;
+        v[1] += di * n.y;
+        v[2] += di * n.z;
+        b_max = max(b_max, max(bf, bb));
+    }
+    node_exitance[slot].s = vec4(s, 0.0);
+    for (int c = 0; c < 6; ++c) node_exitance[slot].t[c] = vec4(t[c], 0.0);
+    for (int c = 0; c < 3; ++c) node_exitance[slot].v[c] = vec4(v[c], 0.0);
+    node_exitance[slot].b_max = vec4(b_max, 0.0);
+}

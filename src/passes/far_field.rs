@@ -1,0 +1,92 @@
+//! The far field's aggregates (compute, `glsl/node_exitance.comp`): before each bounce of the
+//! hierarchical exchange, every octree node that a receiver may send as one sums what its senders
+//! emit into its directional description (`indirect::tree::node_exitance` is the CPU oracle).
+//! Exists only when the scene's near radius is shorter than its cutoff.
+
+use super::shared::{ExchangePush, NodeExitanceGpu};
+use crate::gpu::util::{self, Desc, Pipeline};
+use crate::gpu::{Buffer, Gpu, GpuResult};
+use ash::vk;
+
+pub struct FarFieldPass {
+    /// One pipeline per exitance input of the bounce chain (B_direct, then the ping-pong buffers).
+    dispatches: Vec<Pipeline>,
+    /// `NodeExitanceGpu` per far slot.
+    pub node_exitance: Buffer,
+    _far_nodes: Buffer,
+    slots: u32,
+}
+
+impl FarFieldPass {
+    /// `far_nodes`: the node of each far slot; `inputs`: the exitance each bounce reads.
+    pub fn new(
+        gpu: &Gpu,
+        leaves: &Buffer,
+        nodes: &Buffer,
+        sorted: &Buffer,
+        far_nodes: &[u32],
+        inputs: &[&Buffer],
+    ) -> GpuResult<FarFieldPass> {
+        let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        let far_buffer = util::device_buffer(gpu, "far-field nodes", far_nodes, storage)?;
+        let node_exitance = Buffer::new(
+            &gpu.ctx,
+            "far-field node exitance",
+            (far_nodes.len() * std::mem::size_of::<NodeExitanceGpu>()) as u64,
+            storage,
+            gpu_allocator::MemoryLocation::GpuOnly,
+        )?;
+        let dispatches = inputs
+            .iter()
+            .map(|b_in| {
+                util::compute_pipeline::<ExchangePush>(
+                    &gpu.ctx,
+                    "node_exitance.comp",
+                    &[
+                        (0, Desc::Storage(leaves)),
+                        (1, Desc::Storage(nodes)),
+                        (2, Desc::Storage(sorted)),
+                        (3, Desc::Storage(&far_buffer)),
+                        (4, Desc::Storage(b_in)),
+                        (5, Desc::Storage(&node_exitance)),
+                    ],
+                )
+            })
+            .collect::<GpuResult<Vec<_>>>()?;
+        Ok(FarFieldPass {
+            dispatches,
+            node_exitance,
+            _far_nodes: far_buffer,
+            slots: far_nodes.len() as u32,
+        })
+    }
+
+    /// Sums the aggregates from exitance input `bounce`, visible to the exchange's next dispatch.
+    pub fn record(&self, gpu: &Gpu, cmd: vk::CommandBuffer, bounce: usize) {
+        let p = &self.dispatches[bounce];
+        let push = ExchangePush {
+            grid_dims: [0, self.slots, 0, 0],
+            ..bytemuck::Zeroable::zeroed()
+        };
+        p.bind(cmd);
+        p.push(cmd, vk::ShaderStageFlags::COMPUTE, &push);
+        // SAFETY: recording; the input exitance was made visible by the barrier that follows
+        // the dispatch that wrote it (leaf-direct or the previous bounce).
+        unsafe {
+            gpu.device()
+                .cmd_dispatch(cmd, self.slots.div_ceil(64), 1, 1)
+        };
+        util::memory_barrier(
+            gpu.device(),
+            cmd,
+            (
+                vk::PipelineStageFlags2::COMPUTE_SHADER,
+                vk::AccessFlags2::SHADER_STORAGE_WRITE,
+            ),
+            (
+                vk::PipelineStageFlags2::COMPUTE_SHADER,
+                vk::AccessFlags2::SHADER_STORAGE_READ,
+            ),
+        );
+    }
+}
