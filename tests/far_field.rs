@@ -81,47 +81,153 @@ fn errors(exact: &[[Vec3; 2]], approx: &[[Vec3; 2]]) -> Vec<f64> {
         .collect()
 }
 
+/// Mean and largest of the per-leaf errors.
+fn mean_max(e: &[f64]) -> (f64, f64) {
+    (
+        e.iter().sum::<f64>() / e.len() as f64,
+        e.iter().copied().fold(0.0, f64::max),
+    )
+}
+
+const OPTICS: [(Vec3, Vec3); 1] = [(Vec3::splat(0.4), Vec3::splat(0.4))];
+
+/// The stated bound of the far field at the default opening (0.7) and near radius (0.25 σ):
+/// per-leaf relative error at most 2 %, 0.5 % on average, for σ from 0.2 to 5 m.
+/// (Measured: mean ≤ 0.22 %, worst 0.9 %, on two 3000-leaf crowns, `cargo test --release --test
+/// far_field -- --nocapture`.)
 #[test]
-fn explore() {
+fn far_field_error_is_within_the_stated_bound_on_random_crowns() {
     let (leaves, b) = crowns(2, 3000, 1);
-    let optics = vec![(Vec3::splat(0.4), Vec3::splat(0.4))];
+    let mut aggregated_somewhere = false;
     for sigma in [0.2, 0.5, 1.0, 2.0, 5.0] {
-        let exact = oracle::leaf_indirect(&leaves, &optics, &settings(sigma, None), &b, None);
-        for (near, opening) in [(0.0, 0.5), (0.0, 0.7), (0.25, 0.7), (0.5, 0.7), (0.0, 1.0)] {
-            let far = FarField { near, opening };
-            let t0 = std::time::Instant::now();
-            let h = oracle::leaf_indirect(&leaves, &optics, &settings(sigma, Some(far)), &b, None);
-            let dt = t0.elapsed().as_secs_f64();
-            let mut e = errors(&exact, &h);
-            e.sort_by(f64::total_cmp);
-            let mean = e.iter().sum::<f64>() / e.len() as f64;
-            let tree = oracle::exchange_tree(&leaves, &settings(sigma, Some(far)), None).unwrap();
-            let (mut pairs, mut aggs, mut exact_pairs) = (0usize, 0usize, 0usize);
-            let r = 3.0 * sigma;
-            for l in leaves.iter().step_by(50) {
-                tree.walk(
-                    far,
-                    l.centre,
-                    r * r,
-                    (near * sigma).min(r).powi(2),
-                    |v| match v {
-                        sylva::indirect::tree::Visit::Pair(_) => pairs += 1,
-                        sylva::indirect::tree::Visit::Aggregate(_) => aggs += 1,
-                    },
-                );
-                exact_pairs += leaves
-                    .iter()
-                    .filter(|o| (o.centre - l.centre).length_squared() < r * r)
-                    .count();
-            }
-            let m = leaves.len().div_ceil(50) as f64;
-            println!(
-                "  exact {:.0} pairs; walk {:.0} pairs + {:.0} aggregates",
-                exact_pairs as f64 / m,
-                pairs as f64 / m,
-                aggs as f64 / m
+        let exact = oracle::leaf_indirect(&leaves, &OPTICS, &settings(sigma, None), &b, None);
+        let far = FarField {
+            near: 0.25,
+            opening: 0.7,
+        };
+        let s = settings(sigma, Some(far));
+        let h = oracle::leaf_indirect(&leaves, &OPTICS, &s, &b, None);
+        let (mean, max) = mean_max(&errors(&exact, &h));
+        let tree = oracle::exchange_tree(&leaves, &s, None).expect("a far field");
+        let k = s.species[0].expect("kernel");
+        let terms: usize = (0..leaves.len() as u32)
+            .step_by(50)
+            .map(|l| tree.walk_terms(&leaves, far, &k, l))
+            .sum();
+        println!(
+            "σ {sigma}: mean {mean:.2e}, worst {max:.2e}, {:.0} terms per leaf, {} aggregates",
+            terms as f64 / leaves.len().div_ceil(50) as f64,
+            tree.far_nodes.len()
+        );
+        aggregated_somewhere |= mean > 0.0;
+        assert!(
+            mean <= 0.005 && max <= 0.02,
+            "σ = {sigma}: mean {mean:e}, worst {max:e}"
+        );
+    }
+    assert!(
+        aggregated_somewhere,
+        "no aggregate was ever used: the test proves nothing"
+    );
+}
+
+#[test]
+fn a_near_radius_covering_the_cutoff_is_the_exact_sum() {
+    let (leaves, b) = crowns(1, 2000, 2);
+    for sigma in [0.3, 1.0, 4.0] {
+        let exact = oracle::leaf_indirect(&leaves, &OPTICS, &settings(sigma, None), &b, None);
+        let far = FarField {
+            near: 3.0,
+            opening: 0.7,
+        };
+        let s = settings(sigma, Some(far));
+        assert!(!s.aggregates());
+        let tree = oracle::exchange_tree(&leaves, &s, None).unwrap();
+        assert!(
+            tree.far_nodes.is_empty(),
+            "no aggregate is built when none can be used"
+        );
+        let h = oracle::leaf_indirect(&leaves, &OPTICS, &s, &b, None);
+        let (_, max) = mean_max(&errors(&exact, &h));
+        // Only the order of the f64 sums differs.
+        assert!(max < 1e-6, "σ = {sigma}: {max:e}");
+    }
+}
+
+#[test]
+fn aggregates_keep_the_energy_bound_and_huge_sigma_finite() {
+    // Per face, what the gather returns never exceeds π × the brightest exitance (Σ F ≤ 1 and no
+    // aggregate sends more than its brightest sender), σ → ∞ included; there the far field
+    // stays within its bound of the exact all-pairs sum.
+    let (leaves, b) = crowns(2, 1500, 3);
+    let b_max = b
+        .iter()
+        .flat_map(|f| f.iter())
+        .map(|v| v.max_element())
+        .fold(0.0f32, f32::max) as f64;
+    for sigma in [0.5, 3.0, 1e6] {
+        let far = FarField {
+            near: 0.0,
+            opening: 1.0,
+        };
+        let s = settings(sigma, Some(far));
+        let h = oracle::gather(
+            &leaves,
+            &s,
+            &b,
+            None,
+            oracle::exchange_tree(&leaves, &s, None).as_ref(),
+        );
+        for e in h.iter().flat_map(|f| f.iter()) {
+            assert!(e.is_finite());
+            assert!(
+                e.max_element() as f64 <= std::f64::consts::PI * b_max * (1.0 + 1e-6),
+                "σ = {sigma}: {e} exceeds π B_max = {}",
+                std::f64::consts::PI * b_max
             );
-            println!("σ {sigma} near {near} θ {opening}: mean {mean:.2e} p99 {:.2e} max {:.2e} ({dt:.2}s)", e[e.len() * 99 / 100], e[e.len() - 1]);
         }
     }
+    // (A near radius in units of σ covers everything at σ = 1e6: the far field starts at once.)
+    let exact = oracle::leaf_indirect(&leaves, &OPTICS, &settings(1e6, None), &b, None);
+    let far = Some(FarField {
+        near: 0.0,
+        opening: 0.7,
+    });
+    let h = oracle::leaf_indirect(&leaves, &OPTICS, &settings(1e6, far), &b, None);
+    let (mean, max) = mean_max(&errors(&exact, &h));
+    assert!(
+        mean > 0.0 && mean <= 0.005 && max <= 0.02,
+        "σ = 1e6: mean {mean:e}, worst {max:e}"
+    );
+}
+
+#[test]
+fn multi_bounce_power_stays_below_incident_power_times_the_largest_albedo() {
+    // Three bounces through the far field: the power the exchange returns to the leaves
+    // (Σ A (E_front + E_back)) never exceeds the direct power they emit (Σ A π (B_f + B_b))
+    // times the geometric series of the largest albedo ρ + τ.
+    let (leaves, b) = crowns(1, 2500, 4);
+    let albedo = 0.8f64;
+    let mut s = settings(
+        1.0,
+        Some(FarField {
+            near: 0.0,
+            opening: 1.0,
+        }),
+    );
+    s.bounces = 3;
+    let e = oracle::leaf_indirect(&leaves, &OPTICS, &s, &b, None);
+    let power = |v: &[[Vec3; 2]], l: &[LeafElement]| -> f64 {
+        v.iter()
+            .zip(l)
+            .map(|(f, l)| l.area as f64 * (f[0] + f[1]).element_sum() as f64)
+            .sum()
+    };
+    let emitted = std::f64::consts::PI * power(&b, &leaves);
+    let received = power(&e, &leaves);
+    let series: f64 = (0..3).map(|k| albedo.powi(k)).sum();
+    assert!(
+        received > 0.0 && received <= emitted * series,
+        "{received} vs {emitted} × {series}"
+    );
 }

@@ -177,12 +177,15 @@ fn gpu_exchange_matches_the_cpu_oracle() {
         write_species(&dir, &species)
     );
     let gpu = gpu();
-    for (sigma, bounces, kernel) in [
-        (0.05, 1, "gaussian"),
-        (0.3, 2, "gaussian"),
-        (1.0, 3, "laplacian"),
-        (5.0, 1, "gaussian"),
-        (20.0, 2, "laplacian"),
+    // near = all: the grid, every pair (the oracle mode); a number: the far field's octree walk.
+    for (sigma, bounces, kernel, near) in [
+        (0.05, 1, "gaussian", "all"),
+        (0.3, 2, "gaussian", "all"),
+        (0.3, 2, "gaussian", "0.25"),
+        (1.0, 3, "laplacian", "all"),
+        (1.0, 3, "laplacian", "0"),
+        (5.0, 1, "gaussian", "all"),
+        (20.0, 2, "laplacian", "all"),
     ] {
         let sc = scene(
             &dir,
@@ -191,6 +194,7 @@ fn gpu_exchange_matches_the_cpu_oracle() {
                 &format!("indirect.sigma={sigma}"),
                 &format!("indirect.bounces={bounces}"),
                 &format!("indirect.kernel={kernel}"),
+                &format!("indirect.near={near}"),
             ],
         );
         let r = run(&gpu, &sc);
@@ -200,7 +204,7 @@ fn gpu_exchange_matches_the_cpu_oracle() {
         let err = max_relative_error(r.e_ind.as_deref().expect("per-leaf E_ind"), &cpu);
         assert!(
             err < 1e-4,
-            "σ = {sigma}, {bounces} bounce(s), {kernel}: GPU vs oracle relative error {err:e}"
+            "σ = {sigma}, {bounces} bounce(s), {kernel}, near {near}: GPU vs oracle relative error {err:e}"
         );
     }
     assert_silent(gpu);
@@ -632,5 +636,79 @@ fn neighbour_view_counts_what_the_exchange_gathers() {
         .chunks_exact(4)
         .any(|p| p[0] > 0 || p[1] > 0 || p[2] > 0));
     drop(r);
+    assert_silent(gpu);
+}
+
+#[test]
+fn gpu_far_field_matches_its_oracle_with_ground_patches() {
+    // The octree walk on the GPU (pairs near, aggregates far, node aggregates summed per bounce)
+    // against the same walk on the CPU, leaves and ground patches mixed; near radius covering the
+    // cutoff: pair by pair through the octree, equal to the all-pairs oracle.
+    let dir = temp_dir("far-field");
+    let mut leaves = random_cloud(1500, 51, 3.0);
+    leaves.extend(random_cloud(800, 52, 2.0));
+    let body = format!(
+        "{CAMERA}[sun]\nelevation_deg = 50.0\nazimuth_deg = 30.0\nirradiance = [3.0, 3.0, 3.0]\n\
+         [sky]\nmodel = \"uniform\"\nradiance = [0.3, 0.4, 0.6]\n[ground]\nsize = 6.0\nalbedo = [0.3, 0.3, 0.3]\npatch_size = 0.5\n{}",
+        write_species(&dir, &[leaves])
+    );
+    let gpu = gpu();
+    for (sigma, near, opening, bounces) in [
+        (0.4, "0", 1.0, 2),
+        (1.0, "0.25", 0.7, 1),
+        (5.0, "0", 0.5, 2),
+        (1.0, "3", 0.7, 2),
+    ] {
+        let sc = scene(
+            &dir,
+            &body,
+            &[
+                &format!("indirect.sigma={sigma}"),
+                &format!("indirect.near={near}"),
+                &format!("indirect.opening={opening}"),
+                &format!("indirect.bounces={bounces}"),
+            ],
+        );
+        let r = run(&gpu, &sc);
+        let settings = r.settings.expect("exchange");
+        assert!(settings.ground && settings.far_field.is_some());
+        let ground = r.forest.ground.as_ref().unwrap();
+        let (grid, patches) = ground.patches(sc.species.len() as u32);
+        let n_leaves = r.forest.leaves.len();
+        let elements: Vec<_> = r.forest.leaves.iter().cloned().chain(patches).collect();
+        let mut optics = optics(&sc);
+        optics.push((ground.albedo, Vec3::ZERO));
+        let term = oracle::GroundTerm {
+            patches: grid,
+            first: n_leaves,
+            material: sc.species.len() as u32,
+        };
+        let gpu_e = r.e_ind.expect("E_ind");
+        let cpu = oracle::leaf_indirect(&elements, &optics, &settings, &r.b_direct, Some(&term));
+        let err = max_relative_error(&gpu_e, &cpu);
+        assert!(
+            err < 1e-4,
+            "σ = {sigma}, near {near}: GPU vs its oracle {err:e}"
+        );
+        let mut exact_settings = settings.clone();
+        exact_settings.far_field = None;
+        let exact = oracle::leaf_indirect(
+            &elements,
+            &optics,
+            &exact_settings,
+            &r.b_direct,
+            Some(&term),
+        );
+        let vs_exact = max_relative_error(&gpu_e, &exact);
+        if settings.aggregates() {
+            // The aggregates were used (the walk differs from the exact sum), within their bound.
+            assert!(
+                vs_exact > 1e-5 && vs_exact < 0.02,
+                "σ = {sigma}: vs exact {vs_exact:e}"
+            );
+        } else {
+            assert!(vs_exact < 1e-4, "near ≥ cutoff: vs exact {vs_exact:e}");
+        }
+    }
     assert_silent(gpu);
 }

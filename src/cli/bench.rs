@@ -4,6 +4,7 @@
 
 use crate::forest::Forest;
 use crate::gpu::Gpu;
+use crate::metrics;
 use crate::renderer::{Component, FrameRequest, Renderer};
 use crate::scene::Scene;
 use anyhow::{Context as _, Result};
@@ -44,6 +45,11 @@ pub struct BenchArgs {
     /// Indirect modes to compare side by side (`indirect.mode`), e.g. `per-leaf,per-fragment`.
     #[arg(long, value_delimiter = ',')]
     pub mode: Vec<String>,
+    /// Near radii to compare side by side (`indirect.near`, in σ; `all` is the exact sum), e.g.
+    /// `all,0.25`. With `all` among them, every point reports its indirect image's error against
+    /// the exact sum of the same forest and σ.
+    #[arg(long, value_delimiter = ',')]
+    pub near: Vec<String>,
     /// Folder for the sweep's table (Markdown, CSV) and plot (SVG).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -69,6 +75,13 @@ pub fn percentiles(v: &[f64]) -> (f64, f64, f64) {
 /// One measured point.
 struct Point {
     mode: String,
+    /// `indirect.near` as given (`all`: the exact sum).
+    near: String,
+    /// Device memory of the exchange (bytes).
+    exchange_bytes: Option<u64>,
+    /// Relative RMSE of the indirect image against the exact sum's (same forest and σ).
+    error_vs_exact: Option<f64>,
+    indirect: Option<Vec<glam::Vec3>>,
     trees: usize,
     leaves: usize,
     sigma: Option<f64>,
@@ -124,8 +137,28 @@ fn measure(gpu: &Gpu, scene: &Scene, a: &BenchArgs) -> Result<Point> {
         }
     }
     let x = r.exchange.as_ref().map(|x| x.figures());
+    // The indirect image (the light is cached: only the forward pass runs again).
+    let indirect = if a.near.is_empty() {
+        None
+    } else {
+        let out = r.render(
+            gpu,
+            FrameRequest {
+                ldr: None,
+                float_components: true,
+            },
+        )?;
+        out.components.map(|c| c.get(Component::Indirect))
+    };
     Ok(Point {
         mode: x.as_ref().map_or("none".into(), |x| x.mode.to_string()),
+        near: match scene.indirect.near {
+            None => "all".into(),
+            Some(n) => format!("{n} (opening {})", scene.indirect.opening),
+        },
+        exchange_bytes: x.as_ref().map(|x| x.memory_bytes),
+        error_vs_exact: None,
+        indirect,
         trees: forest.instances.len(),
         leaves: forest.leaves.len(),
         sigma: x
@@ -161,14 +194,26 @@ pub fn run(a: BenchArgs) -> Result<()> {
     } else {
         a.mode.iter().map(|m| Some(m.as_str())).collect()
     };
+    let nears: Vec<Option<&str>> = if a.near.is_empty() {
+        vec![None]
+    } else {
+        a.near.iter().map(|m| Some(m.as_str())).collect()
+    };
+    let variants: Vec<(Option<&str>, Option<&str>)> = modes
+        .iter()
+        .flat_map(|m| nears.iter().map(move |n| (*m, *n)))
+        .collect();
     let mut points = Vec::new();
     for s in &sigmas {
         for t in &trees {
             let first = points.len();
-            for m in &modes {
+            for (m, n) in &variants {
                 let mut set = a.scene.set.clone();
                 if let Some(m) = m {
                     set.push(format!("indirect.mode={m}"));
+                }
+                if let Some(n) = n {
+                    set.push(format!("indirect.near={n}"));
                 }
                 if let Some(t) = t {
                     set.push(format!("forest.count={t}"));
@@ -180,22 +225,35 @@ pub fn run(a: BenchArgs) -> Result<()> {
                     Some(p) => Scene::load(p, &set)?,
                     None => Scene::default_forest(&set)?,
                 };
-                let p = measure(&gpu, &scene, &a)?;
+                let mut p = measure(&gpu, &scene, &a)?;
+                let exact = points[first..]
+                    .iter()
+                    .find(|q: &&Point| q.near == "all")
+                    .and_then(|q| q.indirect.as_ref());
+                if let (Some(e), Some(img)) = (exact, &p.indirect) {
+                    let (w, h) = (scene.camera.width, scene.camera.height);
+                    p.error_vs_exact = Some(metrics::compare(img, e, w, h)?.relative_rmse);
+                }
                 if !a.json {
                     print_point(&p);
                 }
                 points.push(p);
             }
             if !a.json && points.len() - first > 1 {
-                let base = points[first].frame_ms.0;
+                let base = &points[first];
                 for p in &points[first + 1..] {
                     println!(
-                        "  frame-time ratio {} / {}: {:.2}×",
+                        "  frame-time ratio {} near {} / {} near {}: {:.2}×",
                         p.mode,
-                        points[first].mode,
-                        p.frame_ms.0 / base
+                        p.near,
+                        base.mode,
+                        base.near,
+                        p.frame_ms.0 / base.frame_ms.0
                     );
                 }
+            }
+            for p in &mut points[first..] {
+                p.indirect = None;
             }
         }
     }
@@ -237,6 +295,9 @@ fn point_json(p: &Point) -> Value {
     let trio = |(m, lo, hi): (f64, f64, f64)| json!({"median": m, "p5": lo, "p95": hi});
     json!({
         "mode": p.mode,
+        "near": p.near,
+        "exchange_bytes": p.exchange_bytes,
+        "indirect_relative_rmse_vs_exact": p.error_vs_exact,
         "trees": p.trees,
         "leaves": p.leaves,
         "sigma": p.sigma,
@@ -250,15 +311,19 @@ fn point_json(p: &Point) -> Value {
 
 fn print_point(p: &Point) {
     println!(
-        "{}: {} trees, {} leaves, σ {}, {} neighbours/leaf: frame {:.2} ms (p5 {:.2}, p95 {:.2})",
+        "{} near {}: {} trees, {} leaves, σ {}, {} terms/leaf: frame {:.2} ms (p5 {:.2}, p95 {:.2}), exchange {:.1} MiB, indirect vs exact {}",
         p.mode,
+        p.near,
         p.trees,
         p.leaves,
         p.sigma.map_or("-".into(), |s| format!("{s}")),
         p.neighbours.map_or("-".into(), |n| format!("{n:.0}")),
         p.frame_ms.0,
         p.frame_ms.1,
-        p.frame_ms.2
+        p.frame_ms.2,
+        p.exchange_bytes.unwrap_or(0) as f64 / (1 << 20) as f64,
+        p.error_vs_exact
+            .map_or("-".into(), |e| format!("{:.3} % relative RMSE", 100.0 * e))
     );
     let setup: Vec<String> = p
         .cpu_spans
@@ -274,20 +339,39 @@ fn print_point(p: &Point) {
 fn write_sweep(dir: &std::path::Path, points: &[Point], doc: &Value) -> Result<()> {
     std::fs::create_dir_all(dir)
         .with_context(|| format!("{}: cannot create the folder", dir.display()))?;
-    let mut md = String::from("| mode | trees | leaves | σ | neighbours/leaf | frame ms (median) | p5 | p95 |\n|---|---|---|---|---|---|---|---|\n");
+    let mut md = String::from("| mode | near | trees | leaves | σ | terms/leaf | frame ms (median) | p5 | p95 | indirect ms | exchange MiB | indirect rel. RMSE vs exact |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     let mut csv = String::from(
-        "mode,trees,leaves,sigma,neighbours_per_leaf,frame_ms_median,frame_ms_p5,frame_ms_p95\n",
+        "mode,near,trees,leaves,sigma,neighbours_per_leaf,frame_ms_median,frame_ms_p5,frame_ms_p95,indirect_ms,exchange_bytes,indirect_relative_rmse_vs_exact\n",
     );
     for p in points {
         let s = p.sigma.map_or(String::new(), |s| s.to_string());
         let n = p.neighbours.map_or(String::new(), |n| format!("{n:.0}"));
+        let ind = p
+            .passes
+            .get("indirect")
+            .map_or(String::new(), |v| format!("{:.1}", v.0));
+        let mib = p.exchange_bytes.map_or(String::new(), |b| {
+            format!("{:.1}", b as f64 / (1 << 20) as f64)
+        });
+        let err = p
+            .error_vs_exact
+            .map_or(String::new(), |e| format!("{e:.5}"));
         md += &format!(
-            "| {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} |\n",
-            p.mode, p.trees, p.leaves, s, n, p.frame_ms.0, p.frame_ms.1, p.frame_ms.2
+            "| {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {ind} | {mib} | {err} |\n",
+            p.mode, p.near, p.trees, p.leaves, s, n, p.frame_ms.0, p.frame_ms.1, p.frame_ms.2
         );
         csv += &format!(
-            "{},{},{},{},{},{:.4},{:.4},{:.4}\n",
-            p.mode, p.trees, p.leaves, s, n, p.frame_ms.0, p.frame_ms.1, p.frame_ms.2
+            "{},{},{},{},{},{},{:.4},{:.4},{:.4},{ind},{},{err}\n",
+            p.mode,
+            p.near.replace(',', ";"),
+            p.trees,
+            p.leaves,
+            s,
+            n,
+            p.frame_ms.0,
+            p.frame_ms.1,
+            p.frame_ms.2,
+            p.exchange_bytes.unwrap_or(0)
         );
     }
     let w = |name: &str, text: &str| {
@@ -300,22 +384,38 @@ fn write_sweep(dir: &std::path::Path, points: &[Point], doc: &Value) -> Result<(
     plot_scaling(&dir.join("bench.svg"), points)
 }
 
-/// Frame time against tree count, one line per (σ, mode) (thesis Figure 5-1).
+/// Frame time against tree count (thesis Figure 5-1), or against σ when only σ varies, one line
+/// per (σ, mode, near).
 fn plot_scaling(path: &std::path::Path, points: &[Point]) -> Result<()> {
     use plotters::prelude::*;
+    let by_sigma = points.iter().all(|p| p.trees == points[0].trees)
+        && points.iter().any(|p| p.sigma != points[0].sigma);
+    let x_of = |p: &Point| {
+        if by_sigma {
+            p.sigma.unwrap_or(0.0)
+        } else {
+            p.trees as f64
+        }
+    };
     let mut series: BTreeMap<String, Vec<(f64, f64)>> = BTreeMap::new();
     for p in points {
-        let key = format!(
-            "σ = {} m, {}",
-            p.sigma.map_or("-".into(), |s| s.to_string()),
-            p.mode
-        );
-        series
-            .entry(key)
-            .or_default()
-            .push((p.trees as f64, p.frame_ms.0));
+        let near = if p.near == "all" {
+            String::new()
+        } else {
+            format!(", near {}", p.near)
+        };
+        let key = if by_sigma {
+            format!("{}{near}", p.mode)
+        } else {
+            format!(
+                "σ = {} m, {}{near}",
+                p.sigma.map_or("-".into(), |s| s.to_string()),
+                p.mode
+            )
+        };
+        series.entry(key).or_default().push((x_of(p), p.frame_ms.0));
     }
-    let x_max = points.iter().map(|p| p.trees as f64).fold(1.0, f64::max) * 1.05;
+    let x_max = points.iter().map(x_of).fold(1e-3, f64::max) * 1.05;
     let y_max = points.iter().map(|p| p.frame_ms.0).fold(1e-3, f64::max) * 1.1;
     let root = SVGBackend::new(path, (800, 500)).into_drawing_area();
     let err = |e: &dyn std::fmt::Display| {
@@ -323,7 +423,14 @@ fn plot_scaling(path: &std::path::Path, points: &[Point]) -> Result<()> {
     };
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let mut chart = ChartBuilder::on(&root)
-        .caption("Frame time against forest size", ("sans-serif", 22))
+        .caption(
+            if by_sigma {
+                "Frame time against σ"
+            } else {
+                "Frame time against forest size"
+            },
+            ("sans-serif", 22),
+        )
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(60)
@@ -331,7 +438,7 @@ fn plot_scaling(path: &std::path::Path, points: &[Point]) -> Result<()> {
         .map_err(|e| err(&e))?;
     chart
         .configure_mesh()
-        .x_desc("trees")
+        .x_desc(if by_sigma { "σ (m)" } else { "trees" })
         .y_desc("frame time (ms, median)")
         .draw()
         .map_err(|e| err(&e))?;

@@ -61,6 +61,11 @@ impl FarFieldPass {
         })
     }
 
+    /// Device memory this pass holds (bytes).
+    pub fn bytes(&self) -> u64 {
+        self.node_exitance.size + self._far_nodes.size
+    }
+
     /// Sums the aggregates from exitance input `bounce`, visible to the exchange's next dispatch.
     pub fn record(&self, gpu: &Gpu, cmd: vk::CommandBuffer, bounce: usize) {
         let p = &self.dispatches[bounce];

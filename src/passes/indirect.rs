@@ -171,6 +171,17 @@ impl IndirectPass {
         })
     }
 
+    /// Device memory this pass holds (bytes): its neighbour structure, outputs, bounce buffers and
+    /// far-field aggregates.
+    pub fn bytes(&self) -> u64 {
+        self._structure.size
+            + self._sorted.size
+            + self.e_ind.size
+            + self.neighbour_count.size
+            + self._ping_pong.iter().map(|b| b.size).sum::<u64>()
+            + self.far_field.as_ref().map_or(0, |f| f.bytes())
+    }
+
     /// `ground`: the ground-plane term's (`ground_origin`, `ground_ids`) of [`ExchangePush`].
     pub fn record(
         &self,

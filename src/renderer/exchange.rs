@@ -63,6 +63,9 @@ pub struct ExchangeFigures {
     pub grid_cells: usize,
     /// The octree of the far field (`indirect.near` set).
     pub far_field: Option<FarFieldFigures>,
+    /// Device memory of the exchange (bytes): elements, kernels, exitance, neighbour structure,
+    /// outputs and aggregates.
+    pub memory_bytes: u64,
     /// Elements of each class in the exchange.
     pub leaf_elements: u32,
     pub ground_elements: u32,
@@ -85,6 +88,11 @@ impl LeafExchange {
             neighbours_per_leaf: self.neighbours_per_leaf,
             grid_cells: self.grid_cells,
             far_field: self.far_field,
+            memory_bytes: self.leaves.size
+                + self.kernels.size
+                + self.b_direct.size
+                + self.indirect.as_ref().map_or(0, |p| p.bytes())
+                + self.lists.as_ref().map_or(0, |(o, l)| o.size + l.size),
             leaf_elements: self.ground_first,
             ground_elements: self.count - self.ground_first,
         }

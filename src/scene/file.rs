@@ -95,7 +95,7 @@ pub struct ForestFile {
     pub min_spacing: Option<f64>,
 }
 
-/// `sigma` is a number or the string "auto".
+/// `sigma` is a number or the string "auto" (and `near` a number or "all").
 #[derive(Debug, Clone, Deserialize)]
 #[serde(untagged)]
 pub enum SigmaFile {

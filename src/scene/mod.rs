@@ -155,6 +155,11 @@ pub enum IndirectMode {
     PerFragment,
 }
 
+/// `indirect.near` of a per-leaf exchange unless the scene says otherwise (units of σ).
+pub const DEFAULT_NEAR: f64 = 0.25;
+/// `indirect.opening` unless the scene says otherwise.
+pub const DEFAULT_OPENING: f64 = 0.7;
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Indirect {
     pub kernel: Kernel,

@@ -511,18 +511,23 @@ impl Validator<'_> {
                 ))
             }
         };
-        let near = match d.near {
-            None => None,
-            Some(SigmaFile::Number(v)) => Some(self.non_negative("indirect.near", v)?),
-            Some(SigmaFile::Word(w)) if w == "all" => None,
-            Some(SigmaFile::Word(w)) => {
+        // Per leaf, the far field is on by default (0.25 σ, opening 0.7: 0.2 % mean per-leaf error,
+        // tests/far_field.rs); the per-fragment baseline is the thesis's scheme, every pair.
+        let default_near = match mode {
+            IndirectMode::PerLeaf => SigmaFile::Number(DEFAULT_NEAR),
+            IndirectMode::PerFragment => SigmaFile::Word("all".into()),
+        };
+        let near = match d.near.clone().unwrap_or(default_near) {
+            SigmaFile::Number(v) => Some(self.non_negative("indirect.near", v)?),
+            SigmaFile::Word(w) if w == "all" => None,
+            SigmaFile::Word(w) => {
                 return Err(self.invalid(
                     "indirect.near",
                     format!("expected a number (in units of σ) or \"all\", got `{w}`"),
                 ))
             }
         };
-        let opening = self.positive("indirect.opening", d.opening.unwrap_or(0.5))?;
+        let opening = self.positive("indirect.opening", d.opening.unwrap_or(DEFAULT_OPENING))?;
         if near.is_some() && mode == IndirectMode::PerFragment {
             return Err(self.invalid(
                 "indirect.near",

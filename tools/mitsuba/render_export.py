@@ -361,7 +361,7 @@ def main():
     warm_s = None
     if a.warmup:
         t = time.perf_counter()
-        dr.eval(mi.render(scene, spp=1, seed=a.seed + 0x9E3779B9 % 2**31))
+        dr.eval(mi.render(scene, spp=1, seed=(a.seed + 0x9E3779B9) % 2**31))
         warm_s = time.perf_counter() - t
     t = time.perf_counter()
     img = mi.render(scene, spp=a.spp, seed=a.seed)

@@ -65,7 +65,7 @@ ts = sorted(r["stats"]["seconds"] for r in tr_)
 tmi = sorted(m["seconds"] for m in tm_)
 r0 = min(tr_, key=lambda r: r["stats"]["seconds"])
 samples = r0["image"]["width"] * r0["image"]["height"] * tspp
-print(f"| sylva reference | {ts[0]:.2f} / {ts[len(ts) // 2]:.2f} | {samples / ts[0]:,.0f} | {r0['stats']['rays_per_second']:,.0f} | {r0['stats']['rays'] / samples:.2f} | 2 (rayon) |")
+print(f"| sylva reference | {ts[0]:.2f} / {ts[len(ts) // 2]:.2f} | {samples / ts[0]:,.0f} | {r0['stats']['rays_per_second']:,.0f} | {r0['stats']['rays'] / samples:.2f} | {os.cpu_count()} (rayon) |")
 m0 = tm_[0]
 print(f"| {m0['renderer']} | {tmi[0]:.2f} / {tmi[len(tmi) // 2]:.2f} | {samples / tmi[0]:,.0f} | – | – | {m0['threads']} |")
 print(
