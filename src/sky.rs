@@ -123,8 +123,14 @@ impl SkyRadiance {
         }
         out.par_chunks_mut(w).enumerate().for_each(|(j, row)| {
             let theta = equirect_row_theta(j as u32, height);
+            // The horizon row (θ = π/2, which rounds below the horizon in f32) holds the limit
+            // from above: a bilinear lookup just above the horizon must not fade to black.
+            let horizon = 2 * j + 1 == h;
             for (i, px) in row.iter_mut().enumerate() {
-                let d = equirect_direction(equirect_column_u(i as u32, width), theta);
+                let mut d = equirect_direction(equirect_column_u(i as u32, width), theta);
+                if horizon {
+                    d = Vec3::new(d.x, 1e-6, d.z).normalize();
+                }
                 let l = self.radiance(d);
                 *px = [l.x, l.y, l.z, 1.0];
             }
@@ -594,6 +600,20 @@ impl SkySh {
 mod tests {
     use super::*;
     use std::path::PathBuf;
+
+    #[test]
+    fn the_baked_horizon_row_is_the_limit_from_above() {
+        // Found by the Mitsuba cross-check: θ = π/2 rounds below the horizon in f32, which made
+        // the horizon row black and every lookup in the last half-degree of sky too dark.
+        let l = Vec3::new(0.1, 0.2, 0.3);
+        let img = SkyRadiance::Uniform(l).bake_equirect(16, 257);
+        for j in [127usize, 128] {
+            for px in &img[j * 16..(j + 1) * 16] {
+                assert_eq!(Vec3::new(px[0], px[1], px[2]), l, "row {j}");
+            }
+        }
+        assert!(img[129 * 16..].iter().all(|p| p[..3] == [0.0; 3]));
+    }
 
     fn lum(c: Vec3) -> f32 {
         0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
