@@ -945,7 +945,9 @@ mod tests {
             for i in 0..w {
                 let p = img[(j * w + i) as usize];
                 assert_eq!(p[3], 1.0);
-                let expect = if d.y > 0.0 { l } else { Vec3::ZERO };
+                // The horizon row holds the limit from above.
+                let horizon = 2 * j + 1 == h;
+                let expect = if d.y > 0.0 || horizon { l } else { Vec3::ZERO };
                 assert_eq!(Vec3::new(p[0], p[1], p[2]), expect, "row {j} col {i}");
             }
         }

@@ -35,6 +35,16 @@ pub struct SweepArgs {
     /// `render.shadow_map` values (texels per side).
     #[arg(long, value_delimiter = ',')]
     pub shadow_map: Vec<String>,
+    /// `indirect.near` values (the far field's near radius in σ; `all`: the exact sum). Points
+    /// with a number are also scored against the `all` point of the same other settings.
+    #[arg(long, value_delimiter = ',')]
+    pub near: Vec<String>,
+    /// `indirect.opening` values (the far field's aggregate size over distance).
+    #[arg(long, value_delimiter = ',')]
+    pub opening: Vec<String>,
+    /// `indirect.ground` values (`true,false`: with and without the ground in the exchange).
+    #[arg(long, value_delimiter = ',')]
+    pub ground: Vec<String>,
     /// Samples per pixel of the reference.
     #[arg(long, default_value_t = 256)]
     pub spp: u32,
@@ -64,6 +74,11 @@ struct Point {
     sigma: Vec<Option<f64>>,
     /// Per component: (rmse, ssim).
     metrics: Vec<(Component, f64, f64)>,
+    /// The indirect image (kept until the far-field points are scored against the exact sum).
+    indirect: Vec<glam::Vec3>,
+    /// Relative RMSE of the indirect image against the exact sum's (`indirect.near = all`, the
+    /// same other settings), for far-field points.
+    vs_exact: Option<f64>,
 }
 
 pub fn run(a: SweepArgs) -> Result<()> {
@@ -74,6 +89,9 @@ pub fn run(a: SweepArgs) -> Result<()> {
         ("indirect.bounces", &a.bounces),
         ("render.sun_visibility", &a.sun_visibility),
         ("render.shadow_map", &a.shadow_map),
+        ("indirect.near", &a.near),
+        ("indirect.opening", &a.opening),
+        ("indirect.ground", &a.ground),
     ]
     .into_iter()
     .filter(|(_, v)| !v.is_empty())
@@ -144,6 +162,32 @@ pub fn run(a: SweepArgs) -> Result<()> {
         );
         points.push(p);
     }
+    // The far field's cost in accuracy, against the exact sum rather than assumed.
+    let others = |p: &Point| -> Vec<(String, String)> {
+        p.settings
+            .iter()
+            .filter(|(k, _)| k != "indirect.near" && k != "indirect.opening")
+            .cloned()
+            .collect()
+    };
+    let near_of = |p: &Point| {
+        p.settings
+            .iter()
+            .find(|(k, _)| k == "indirect.near")
+            .map(|(_, v)| v.clone())
+    };
+    for i in 0..points.len() {
+        if near_of(&points[i]).is_none_or(|n| n == "all") {
+            continue;
+        }
+        let exact = points
+            .iter()
+            .find(|q| near_of(q).as_deref() == Some("all") && others(q) == others(&points[i]));
+        if let Some(e) = exact {
+            let m = metrics::compare(&points[i].indirect, &e.indirect, w, h)?;
+            points[i].vs_exact = Some(m.relative_rmse);
+        }
+    }
     write(&a.out, &points, &reference.stats, &gpu.device_name())?;
     super::finish(gpu)
 }
@@ -208,6 +252,8 @@ fn measure(
             .map(|x| x.figures().kernel_sigma)
             .unwrap_or_default(),
         metrics: m,
+        indirect: imgs.get(Component::Indirect),
+        vs_exact: None,
     })
 }
 
@@ -242,9 +288,14 @@ fn write(
         csv += &format!(",{0}_rmse,{0}_ssim", name(c));
         md += &format!(" {0} RMSE | {0} SSIM |", name(c));
     }
+    let far = points.iter().any(|p| p.vs_exact.is_some());
+    if far {
+        csv += ",indirect_relative_rmse_vs_exact";
+        md += " indirect rel. RMSE vs exact |";
+    }
     csv += ",pareto\n";
     md += " Pareto |\n|";
-    md += &"---|".repeat(keys.len() + 2 + 2 * COMPONENTS.len());
+    md += &"---|".repeat(keys.len() + 2 + 2 * COMPONENTS.len() + far as usize);
     md += "\n";
     let mut json_points = Vec::new();
     for (p, on_front) in points.iter().zip(&front) {
@@ -255,6 +306,11 @@ fn write(
             csv += &format!(",{rmse:.5},{ssim:.4}");
             md += &format!(" {rmse:.4} | {ssim:.3} |");
         }
+        if far {
+            let e = p.vs_exact.map_or(String::new(), |e| format!("{e:.5}"));
+            csv += &format!(",{e}");
+            md += &format!(" {e} |");
+        }
         csv += &format!(",{on_front}\n");
         md += &format!(" {} |\n", if *on_front { "★" } else { "" });
         json_points.push(json!({
@@ -263,6 +319,7 @@ fn write(
             "frame_ms": p.frame_ms,
             "gpu_ms": p.gpu_ms.iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
             "metrics": p.metrics.iter().map(|(c, r, s)| (name(*c).to_string(), json!({"rmse": r, "ssim": s}))).collect::<serde_json::Map<_, _>>(),
+            "indirect_relative_rmse_vs_exact": p.vs_exact,
             "pareto": on_front,
         }));
     }

@@ -66,7 +66,10 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
             }
             let mut obj = String::from("# sylva-export/1, world space, metres, Y up\n");
             let with_uv = kind == "leaf" && geo.alpha_tested;
+            // Bark is shaded with its smooth vertex normals (leaves with their flat face normal).
+            let with_normals = kind == "bark";
             for inst in &insts {
+                let normal_matrix = inst.transform.matrix3.inverse().transpose();
                 for v in &geo.vertices {
                     let p = inst
                         .transform
@@ -74,6 +77,11 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
                     let _ = writeln!(obj, "v {} {} {}", p.x, p.y, p.z);
                     if with_uv {
                         let _ = writeln!(obj, "vt {} {}", v.uv[0], 1.0 - v.uv[1]);
+                    }
+                    if with_normals {
+                        let n = (normal_matrix * glam::Vec3::from(v.normal).as_dvec3())
+                            .normalize_or_zero();
+                        let _ = writeln!(obj, "vn {} {} {}", n.x, n.y, n.z);
                     }
                 }
             }
@@ -84,6 +92,8 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
                         [t[0] as usize, t[1] as usize, t[2] as usize].map(|i| k * nv + i + 1);
                     if with_uv {
                         let _ = writeln!(obj, "f {a}/{a} {b}/{b} {c}/{c}");
+                    } else if with_normals {
+                        let _ = writeln!(obj, "f {a}//{a} {b}//{b} {c}//{c}");
                     } else {
                         let _ = writeln!(obj, "f {a} {b} {c}");
                     }

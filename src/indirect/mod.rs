@@ -117,7 +117,7 @@ impl KernelSettings {
             .ground
             .as_ref()
             .is_some_and(|g| g.albedo.max_element() > 0.0);
-        if ground_reflects && ind.mode == crate::scene::IndirectMode::PerLeaf {
+        if ground_reflects && ind.ground && ind.mode == crate::scene::IndirectMode::PerLeaf {
             let widest = settings
                 .species
                 .iter()

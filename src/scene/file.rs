@@ -113,6 +113,7 @@ pub struct IndirectFile {
     pub mode: Option<String>,
     pub near: Option<SigmaFile>,
     pub opening: Option<f64>,
+    pub ground: Option<bool>,
 }
 
 #[derive(Debug, Clone, Deserialize, Default)]

@@ -173,6 +173,9 @@ pub struct Indirect {
     pub near: Option<f64>,
     /// Barnes–Hut opening: an aggregate's size over its distance (with `near`).
     pub opening: f64,
+    /// The ground's patches join the exchange (per leaf, when the ground reflects); `false`
+    /// leaves the exchange to the leaves alone, as the thesis (to measure what the ground adds).
+    pub ground: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -537,6 +537,7 @@ impl Validator<'_> {
         Ok(Indirect {
             near,
             opening,
+            ground: d.ground.unwrap_or(true),
             kernel,
             sigma,
             cutoff: self.non_negative("indirect.cutoff", d.cutoff.unwrap_or(3.0))?,
