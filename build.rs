@@ -10,7 +10,14 @@ type Variant = (&'static str, String, Vec<(String, String)>);
 fn variants() -> Vec<Variant> {
     let mut v = Vec::new();
     let plain = |f: &'static str| (f, f.to_string(), Vec::new());
-    v.push(plain("scene.vert"));
+    // Bark vertices fetch their exchange element's E_ind (BARK_IND 1) when bark is exchanged.
+    for bark in 0..2 {
+        v.push((
+            "scene.vert",
+            format!("scene.vert/bark{bark}"),
+            vec![("BARK_IND".into(), bark.to_string())],
+        ));
+    }
     v.push(plain("shadow.vert"));
     v.push(plain("shadow.frag"));
     v.push(plain("sky.vert"));
@@ -30,7 +37,8 @@ fn variants() -> Vec<Variant> {
     }
     // Forward shading and per-leaf direct light: sun visibility 0 = no sun, 1 = unoccluded,
     // 2 = shadow map, 3 = density, 4 = hybrid; sky 0 = none, 1 = sky without visibility, 2 = sky
-    // with canopy visibility; indirect 0 = none, 1 = per leaf, 2 = per fragment.
+    // with canopy visibility; indirect 0 = none, 1 = per leaf, 2 = per fragment, 3 = per leaf with
+    // bark elements (paired with scene.vert/bark1).
     for sun in 0..5 {
         for sky in 0..3 {
             if sun == 0 && sky == 0 {
@@ -40,7 +48,7 @@ fn variants() -> Vec<Variant> {
                 ("SUN_MODE".to_string(), sun.to_string()),
                 ("SKY_MODE".to_string(), sky.to_string()),
             ];
-            for ind in 0..3 {
+            for ind in 0..4 {
                 let mut d = modes.clone();
                 d.push(("IND_MODE".into(), ind.to_string()));
                 v.push((

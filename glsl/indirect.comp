@@ -114,7 +114,9 @@ void main() {
 #if NEXT_BOUNCE
     MaterialData m = materials[species];
     vec3 rr = m.leaf_reflectance.rgb, rt = m.leaf_transmittance.rgb;
-    b_out[2u * l] = b_direct[2u * l] + vec4((rr * g_sum.e_front + rt * g_sum.e_back) / PI, 0.0);
-    b_out[2u * l + 1u] = b_direct[2u * l + 1u] + vec4((rr * g_sum.e_back + rt * g_sum.e_front) / PI, 0.0);
+    // A one-sided element (ground, bark) neither receives nor sends on its inner face.
+    vec3 e_back = m.albedo.w > 0.5 ? vec3(0.0) : g_sum.e_back;
+    b_out[2u * l] = b_direct[2u * l] + vec4((rr * g_sum.e_front + rt * e_back) / PI, 0.0);
+    b_out[2u * l + 1u] = b_direct[2u * l + 1u] + vec4((rr * e_back + rt * g_sum.e_front) / PI, 0.0);
 #endif
 }

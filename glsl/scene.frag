@@ -4,7 +4,8 @@
 // Variants (build.rs): SUN_MODE 0 no sun, 1 unoccluded, 2 shadow map, 3 density, 4 hybrid;
 // SKY_MODE 0 no sky, 1 sky unoccluded, 2 sky with canopy visibility; IND_MODE 0 no indirect,
 // 1 per-leaf (E_ind fetched by leaf id), 2 per-fragment (the thesis: the kernel sum over the
-// leaf's neighbour list evaluated here, for every pixel).
+// leaf's neighbour list evaluated here, for every pixel), 3 per-leaf with bark elements (their
+// E_ind interpolated from scene.vert/bark1).
 #include "shared.glsl"
 
 layout(push_constant) uniform PushBlock { DrawPush push; };
@@ -18,7 +19,7 @@ layout(set = 0, binding = 4) uniform sampler2DArrayShadow shadow_map;
 // r: leaf-area density u_L (m²/m³); g: sky visibility (cosine-weighted transmittance).
 layout(set = 0, binding = 5) uniform sampler3D canopy;
 #endif
-#if IND_MODE == 1
+#if IND_MODE == 1 || IND_MODE == 3
 layout(std430, set = 0, binding = 6) readonly buffer LeafIndirect { vec4 e_ind[]; };
 layout(std430, set = 0, binding = 7) readonly buffer DirectExitance { vec4 b_direct[]; };
 layout(std430, set = 0, binding = 8) readonly buffer NeighbourCount { uint neighbour_count[]; };
@@ -42,6 +43,10 @@ layout(location = 1) in vec3 v_normal;
 layout(location = 2) in vec2 v_uv;
 layout(location = 3) flat in uint v_leaf;
 layout(location = 4) flat in uint v_material;
+#if IND_MODE == 3
+layout(location = 5) in vec3 v_bark_e; // bark in the exchange: E_ind on its outer face
+layout(location = 6) flat in uint v_bark;
+#endif
 
 #if SUN_MODE >= 1
 layout(location = 0) out vec4 out_sun;
@@ -90,7 +95,7 @@ void main() {
 #if IND_MODE >= 1
     vec3 e_front = vec3(0.0), e_back = vec3(0.0);
     if (is_leaf) {
-#if IND_MODE == 1
+#if IND_MODE == 1 || IND_MODE == 3
         e_front = e_ind[2u * v_leaf].rgb;
         e_back = e_ind[2u * v_leaf + 1u].rgb;
 #else
@@ -106,7 +111,7 @@ void main() {
         e_back = g.e_back;
 #endif
     }
-#if IND_MODE == 1
+#if IND_MODE == 1 || IND_MODE == 3
     if (!is_leaf && frame.ground_ids.z == 1u && v_material == frame.ground_ids.w) {
         // The ground: bilinear between the patch centres (no blocky grid), upper face only.
         float n_side = float(frame.ground_ids.x);
@@ -123,8 +128,15 @@ void main() {
         e_front = mix(mix(e00, e10, t.x), mix(e01, e11, t.x), t.y);
         e_back = vec3(0.0);
         eye_on_front = true; // the ground's albedo applies to its upper face's light
+#if IND_MODE == 3
+    } else if (!is_leaf && v_bark == 1u) {
+        // Bark in the exchange: its vertices' E_ind (leaves, ground plane, other bark), smooth.
+        e_front = v_bark_e;
+        e_back = vec3(0.0);
+        eye_on_front = true;
+#endif
     } else if (!is_leaf && frame.ground_ids.z == 1u) {
-        // Bark: the ground bounce onto the face the eye sees (the ground as a plane below).
+        // Bark outside the exchange: the ground bounce onto the face the eye sees.
         vec4 origin = frame.ground_patches;
         if (v_position.y > origin.y) {
             e_front = PI * ground_plane_exitance(v_position, origin, frame.ground_ids) * ground_view_factor(n_eye);
@@ -138,7 +150,7 @@ void main() {
     out_indirect = vec4(f_same * e_eye_ind + f_other * e_other_ind, 1.0);
     if (frame.display.x > 0.5) {
         // The false-colour view: neighbours per leaf (black elsewhere).
-#if IND_MODE == 1
+#if IND_MODE == 1 || IND_MODE == 3
         uint n_count = is_leaf ? neighbour_count[v_leaf] : 0u;
 #else
         uint n_count = is_leaf ? list_offsets[v_leaf + 1u] - list_offsets[v_leaf] : 0u;

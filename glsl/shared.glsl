@@ -24,7 +24,7 @@ struct FrameUniforms {
 
 struct InstanceData {
     mat4 model;
-    uvec4 ids;
+    uvec4 ids; // x: first leaf id; y: material; z: bark element − gl_VertexIndex; w: 1 if bark exchanged
 };
 
 struct MaterialData {

@@ -1,6 +1,7 @@
 //! The component split and the image's basic algebra on the default forest (issue 2):
 //! `total = sun + sky (+ indirect)` per pixel from the EXR components the CLI writes, linearity in
-//! `sun.irradiance` from ×1e-5 to ×1e5, and bit-for-bit determinism. Small images keep it fast.
+//! `sun.irradiance` from ×2^-17 to ×2^17 (exactly), and bit-for-bit determinism. Small images
+//! keep it fast.
 
 mod common;
 
@@ -179,10 +180,12 @@ fn linear_deviation(label: &str, img: &[Vec3], base: &[Vec3], scale: f32) -> (f3
 
 #[test]
 fn image_is_linear_in_sun_irradiance() {
-    // Float error only. A direct pixel is a short product of f32 factors with E_sun (a few ulp); an
-    // indirect one is a sum of a few hundred such products, whose rounding walk is typically
-    // ~√n ulp. 1e-5 relative is ~170 ulp of f32: float error, with room, and nothing more.
-    const REL: f32 = 1e-5;
+    // Exactly linear: the irradiance is scaled by powers of two (2^±17, about 1e∓5), which every
+    // f32 operation carries through without a rounding of its own (no under- or overflow at these
+    // magnitudes), so any deviation is a real non-linearity (a clamp, an epsilon, a threshold), not
+    // float noise. (A non-power-of-two scale changes the rounding of every step, which the
+    // rasteriser's attribute interpolation on sub-pixel bark triangles amplifies to ~3e-4.)
+    const REL: f32 = 0.0;
     let base_frame = sun_only(1.0);
     assert!(
         base_frame
@@ -202,7 +205,7 @@ fn image_is_linear_in_sun_irradiance() {
             img.len()
         );
     }
-    for scale in [1e-5, 1e5] {
+    for scale in [2f64.powi(-17), 2f64.powi(17)] {
         let frame = sun_only(scale);
         for (c, b) in components.iter().zip(&base) {
             let label = format!("{c:?}, sun.irradiance ×{scale:e}");

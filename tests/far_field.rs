@@ -4,7 +4,7 @@
 use glam::{DVec3, Vec3};
 use rand::{Rng, SeedableRng};
 use sylva::forest::LeafElement;
-use sylva::indirect::{oracle, FarField, KernelKind, KernelSettings, SpeciesKernel};
+use sylva::indirect::{oracle, FarField, KernelKind, KernelSettings, LeafOptics, SpeciesKernel};
 
 /// `crowns` ellipsoidal crowns of `per_crown` leaves (uniform in the ellipsoid, isotropic normals,
 /// areas 0.005–0.015 m²) 6 m apart, with random direct exitance per face.
@@ -62,6 +62,7 @@ fn settings(sigma: f64, far: Option<FarField>) -> KernelSettings {
         })],
         bounces: 1,
         ground: false,
+        bark: false,
         far_field: far,
     }
 }
@@ -89,7 +90,10 @@ fn mean_max(e: &[f64]) -> (f64, f64) {
     )
 }
 
-const OPTICS: [(Vec3, Vec3); 1] = [(Vec3::splat(0.4), Vec3::splat(0.4))];
+/// One two-sided species, ρ_r = ρ_t = 0.4.
+fn optics() -> Vec<LeafOptics> {
+    vec![LeafOptics::two_sided(Vec3::splat(0.4), Vec3::splat(0.4))]
+}
 
 /// The stated bound of the far field at the default opening (0.7) and near radius (0.25 σ):
 /// per-leaf relative error at most 2 %, 0.5 % on average, for σ from 0.2 to 5 m.
@@ -100,13 +104,13 @@ fn far_field_error_is_within_the_stated_bound_on_random_crowns() {
     let (leaves, b) = crowns(2, 3000, 1);
     let mut aggregated_somewhere = false;
     for sigma in [0.2, 0.5, 1.0, 2.0, 5.0] {
-        let exact = oracle::leaf_indirect(&leaves, &OPTICS, &settings(sigma, None), &b, None);
+        let exact = oracle::leaf_indirect(&leaves, &optics(), &settings(sigma, None), &b, None);
         let far = FarField {
             near: 0.25,
             opening: 0.7,
         };
         let s = settings(sigma, Some(far));
-        let h = oracle::leaf_indirect(&leaves, &OPTICS, &s, &b, None);
+        let h = oracle::leaf_indirect(&leaves, &optics(), &s, &b, None);
         let (mean, max) = mean_max(&errors(&exact, &h));
         let tree = oracle::exchange_tree(&leaves, &s, None).expect("a far field");
         let k = s.species[0].expect("kernel");
@@ -135,7 +139,7 @@ fn far_field_error_is_within_the_stated_bound_on_random_crowns() {
 fn a_near_radius_covering_the_cutoff_is_the_exact_sum() {
     let (leaves, b) = crowns(1, 2000, 2);
     for sigma in [0.3, 1.0, 4.0] {
-        let exact = oracle::leaf_indirect(&leaves, &OPTICS, &settings(sigma, None), &b, None);
+        let exact = oracle::leaf_indirect(&leaves, &optics(), &settings(sigma, None), &b, None);
         let far = FarField {
             near: 3.0,
             opening: 0.7,
@@ -147,7 +151,7 @@ fn a_near_radius_covering_the_cutoff_is_the_exact_sum() {
             tree.far_nodes.is_empty(),
             "no aggregate is built when none can be used"
         );
-        let h = oracle::leaf_indirect(&leaves, &OPTICS, &s, &b, None);
+        let h = oracle::leaf_indirect(&leaves, &optics(), &s, &b, None);
         let (_, max) = mean_max(&errors(&exact, &h));
         // Only the order of the f64 sums differs.
         assert!(max < 1e-6, "σ = {sigma}: {max:e}");
@@ -188,12 +192,12 @@ fn aggregates_keep_the_energy_bound_and_huge_sigma_finite() {
         }
     }
     // (A near radius in units of σ covers everything at σ = 1e6: the far field starts at once.)
-    let exact = oracle::leaf_indirect(&leaves, &OPTICS, &settings(1e6, None), &b, None);
+    let exact = oracle::leaf_indirect(&leaves, &optics(), &settings(1e6, None), &b, None);
     let far = Some(FarField {
         near: 0.0,
         opening: 0.7,
     });
-    let h = oracle::leaf_indirect(&leaves, &OPTICS, &settings(1e6, far), &b, None);
+    let h = oracle::leaf_indirect(&leaves, &optics(), &settings(1e6, far), &b, None);
     let (mean, max) = mean_max(&errors(&exact, &h));
     assert!(
         mean > 0.0 && mean <= 0.005 && max <= 0.02,
@@ -216,7 +220,7 @@ fn multi_bounce_power_stays_below_incident_power_times_the_largest_albedo() {
         }),
     );
     s.bounces = 3;
-    let e = oracle::leaf_indirect(&leaves, &OPTICS, &s, &b, None);
+    let e = oracle::leaf_indirect(&leaves, &optics(), &s, &b, None);
     let power = |v: &[[Vec3; 2]], l: &[LeafElement]| -> f64 {
         v.iter()
             .zip(l)

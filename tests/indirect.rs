@@ -10,7 +10,7 @@ mod common;
 
 use common::{assert_silent, validated_gpu as gpu};
 use sylva::gpu::Gpu;
-use sylva::indirect::{oracle, KernelSettings};
+use sylva::indirect::{oracle, ExchangeElements, KernelSettings, LeafOptics};
 use sylva::renderer::{Component, FrameRequest, Renderer};
 use sylva::scene::Scene;
 
@@ -117,7 +117,7 @@ fn optics(scene: &Scene) -> Vec<oracle::LeafOptics> {
     scene
         .species
         .iter()
-        .map(|s| (s.leaf_reflectance, s.leaf_transmittance))
+        .map(|s| oracle::LeafOptics::two_sided(s.leaf_reflectance, s.leaf_transmittance))
         .collect()
 }
 
@@ -562,7 +562,7 @@ fn ground_patches_join_the_exchange_and_match_the_oracle() {
     let n_leaves = r.forest.leaves.len();
     let elements: Vec<_> = r.forest.leaves.iter().cloned().chain(patches).collect();
     let mut optics = optics(&sc);
-    optics.push((ground.albedo, Vec3::ZERO));
+    optics.push(oracle::LeafOptics::one_sided(ground.albedo));
     let gpu_e = r.e_ind.expect("E_ind");
     assert_eq!(gpu_e.len(), elements.len());
     let term = oracle::GroundTerm {
@@ -677,7 +677,7 @@ fn gpu_far_field_matches_its_oracle_with_ground_patches() {
         let n_leaves = r.forest.leaves.len();
         let elements: Vec<_> = r.forest.leaves.iter().cloned().chain(patches).collect();
         let mut optics = optics(&sc);
-        optics.push((ground.albedo, Vec3::ZERO));
+        optics.push(oracle::LeafOptics::one_sided(ground.albedo));
         let term = oracle::GroundTerm {
             patches: grid,
             first: n_leaves,
@@ -710,5 +710,68 @@ fn gpu_far_field_matches_its_oracle_with_ground_patches() {
             assert!(vs_exact < 1e-4, "near ≥ cutoff: vs exact {vs_exact:e}");
         }
     }
+    assert_silent(gpu);
+}
+
+#[test]
+fn bark_joins_the_exchange_and_matches_the_oracle() {
+    // Procedural trees (bark albedo > 0) on a small ground: leaves, ground patches and bark
+    // vertices exchange light; the GPU matches the oracle over the same elements (the exact sum
+    // and the far field), the bark receives light and shows it in the indirect image.
+    let gpu = gpu();
+    let base = [
+        "forest.count=2",
+        "forest.area=[8,8]",
+        "species.oak.leaves=1200",
+        "species.pine.leaves=900",
+        "ground.size=16",
+        "ground.patch_size=0.5",
+        "indirect.sigma=0.5",
+        "indirect.bounces=2",
+        "camera.width=64",
+        "camera.height=48",
+        "camera.eye=[0,4,16]",
+        "camera.target=[0,3,0]",
+    ];
+    let load = |extra: &[&str]| {
+        let set: Vec<String> = base.iter().chain(extra).map(|s| s.to_string()).collect();
+        Scene::default_forest(&set).expect("default forest")
+    };
+    for near in ["all", "0.25"] {
+        let sc = load(&[&format!("indirect.near={near}")]);
+        let r = run(&gpu, &sc);
+        let settings = r.settings.expect("exchange");
+        assert!(settings.bark && settings.ground);
+        let x = ExchangeElements::new(&r.forest, &settings);
+        let bark_first = x.bark_first as usize;
+        assert!(x.elements.len() > bark_first, "bark elements exist");
+        let (grid, first) = x.ground.clone().expect("ground patches");
+        let term = oracle::GroundTerm {
+            patches: grid,
+            first: first as usize,
+            material: sc.species.len() as u32,
+        };
+        let optics = LeafOptics::of_exchange(&sc, &settings);
+        let gpu_e = r.e_ind.expect("E_ind");
+        assert_eq!(gpu_e.len(), x.elements.len());
+        let cpu = oracle::leaf_indirect(&x.elements, &optics, &settings, &r.b_direct, Some(&term));
+        let err = max_relative_error(&gpu_e, &cpu);
+        assert!(err < 1e-4, "near {near}: GPU vs oracle with bark {err:e}");
+        // The bark's outer faces receive light; one-sided, they send nothing from the inside.
+        assert!(gpu_e[bark_first..].iter().any(|e| e[0].max_element() > 0.0));
+        assert!(r.b_direct[bark_first..].iter().all(|b| b[1] == Vec3::ZERO));
+    }
+    // Without bark in the exchange the trunks get only the ground bounce: less indirect light.
+    let with: f64 = run(&gpu, &load(&[]))
+        .indirect
+        .iter()
+        .map(|p| p.element_sum() as f64)
+        .sum();
+    let without: f64 = run(&gpu, &load(&["indirect.bark=false"]))
+        .indirect
+        .iter()
+        .map(|p| p.element_sum() as f64)
+        .sum();
+    assert!(with > without, "bark adds light: {with} vs {without}");
     assert_silent(gpu);
 }

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# What the ground adds to the exchange (issue 8): the indirect and total metrics against the path
-# tracer with and without the ground's patches in the exchange (`indirect.ground`), on the default
+# What the ground and the bark add to the exchange (issue 8): the indirect and total metrics against
+# the path tracer with and without the ground's patches (`indirect.ground`) and the bark's vertices
+# (`indirect.bark`) in the exchange, on the default
 # forest (ground albedo 0.25/0.22/0.18) and on the same forest standing on a black ground (nothing
 # for the ground term to add: the thesis's leaf-only setting). Writes docs/ground/ (sweep outputs
 # per forest) and docs/ground.md. Usage: bash tools/ground_sweep.sh [WIDTH HEIGHT SPP]
@@ -11,23 +12,24 @@ S=${SYLVA:-target/release/sylva}
 [ -x "$S" ] || cargo build --release -q
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 SIZE=(--set camera.width=$W --set camera.height=$H)
-"$S" sweep "${SIZE[@]}" --sigma 1,auto --ground true,false --spp "$SPP" --frames 1 --out docs/ground/default
-"$S" sweep "${SIZE[@]}" --set ground.albedo=[0,0,0] --sigma 1,auto --spp "$SPP" --frames 1 --out docs/ground/black-ground
+"$S" sweep "${SIZE[@]}" --sigma 1,auto --ground true,false --bark true,false --spp "$SPP" --frames 1 --out docs/ground/default
+"$S" sweep "${SIZE[@]}" --set ground.albedo=[0,0,0] --sigma 1,auto --bark true,false --spp "$SPP" --frames 1 --out docs/ground/black-ground
 python3 - "$W" "$H" "$SPP" > docs/ground.md <<'PY'
 import json, sys
 w, h, spp = sys.argv[1:]
-print("# What the ground adds to the light exchange\n")
+print("# What the ground and the bark add to the light exchange\n")
 print(f"`bash tools/ground_sweep.sh` ({w}×{h}, reference {spp} spp): `sylva sweep` against `sylva reference` "
-      "with the ground's patches in the exchange (`indirect.ground = true`, the default) and without (the thesis's "
-      "leaf-only exchange), on the default forest and on the same forest on a black ground.\n")
+      "with the ground's patches and the bark's vertices in the exchange (`indirect.ground`, `indirect.bark`: true by "
+      "default) and without (both false: the thesis's leaf-only exchange), on the default forest and on the same forest "
+      "on a black ground.\n")
 for name, title in [("default", "Default forest (ground albedo 0.25, 0.22, 0.18)"),
                     ("black-ground", "The same forest on a black ground (`ground.albedo = [0, 0, 0]`)")]:
     sw = json.load(open(f"docs/ground/{name}/sweep.json"))
     print(f"## {title}\n")
-    print("| σ | ground in the exchange | frame ms | indirect RMSE | indirect SSIM | total RMSE | total SSIM |\n|---|---|---|---|---|---|---|")
+    print("| σ | ground in the exchange | bark in the exchange | frame ms | indirect RMSE | indirect SSIM | total RMSE | total SSIM |\n|---|---|---|---|---|---|---|---|")
     for p in sw["points"]:
         s = p["settings"]; m = p["metrics"]
-        print(f"| {s.get('indirect.sigma')} | {s.get('indirect.ground', 'true (no ground light)')} | {p['frame_ms']:.0f} | "
+        print(f"| {s.get('indirect.sigma')} | {s.get('indirect.ground', '(black: nothing to add)')} | {s.get('indirect.bark')} | {p['frame_ms']:.0f} | "
               f"{m['indirect']['rmse']:.4f} | {m['indirect']['ssim']:.3f} | {m['total']['rmse']:.4f} | {m['total']['ssim']:.3f} |")
     print()
 PY

@@ -55,6 +55,19 @@ PY
   echo
   echo "The row of the reference whose RMSE matches the approximation's gives the equal-quality time."
 } >> docs/results.md
-# The EXRs are inputs of the figures, not figures: keep the folder light.
-rm -f "$OUT"/*.exr
+# The far field's axes (issue 9): near radius and opening at σ = 1, against the path tracer and
+# against the exact sum (`near = all`).
+$S sweep "${SIZE[@]}" --sigma 1 --near all,0.25 --opening 0.5,0.7,1 --spp "$SPP" --frames 1 --out "$OUT/far-field"
+{
+  echo
+  echo "## The far field's axes (\`sylva sweep --sigma 1 --near all,0.25 --opening 0.5,0.7,1\`)"
+  echo
+  echo "The last column is the far field's own cost in accuracy: the relative RMSE of its indirect image against the exact sum's (\`near = all\`; the opening does not apply to it)."
+  echo
+  cat "$OUT/far-field/sweep.md"
+  echo
+  echo "![error against time](results/far-field/sweep.svg)"
+} >> docs/results.md
+# The EXRs are inputs of the figures, not figures: keep the folders light.
+rm -f "$OUT"/*.exr "$OUT"/far-field/*.exr
 echo "wrote docs/results.md"

@@ -45,6 +45,9 @@ pub struct SweepArgs {
     /// `indirect.ground` values (`true,false`: with and without the ground in the exchange).
     #[arg(long, value_delimiter = ',')]
     pub ground: Vec<String>,
+    /// `indirect.bark` values (`true,false`: with and without the bark in the exchange).
+    #[arg(long, value_delimiter = ',')]
+    pub bark: Vec<String>,
     /// Samples per pixel of the reference.
     #[arg(long, default_value_t = 256)]
     pub spp: u32,
@@ -92,6 +95,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
         ("indirect.near", &a.near),
         ("indirect.opening", &a.opening),
         ("indirect.ground", &a.ground),
+        ("indirect.bark", &a.bark),
     ]
     .into_iter()
     .filter(|(_, v)| !v.is_empty())

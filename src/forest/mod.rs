@@ -59,6 +59,50 @@ pub struct SpeciesGeometry {
     pub alpha_tested: bool,
 }
 
+impl SpeciesGeometry {
+    /// Reorders the vertices so that the bark's come first (vertex `k < bark_vertex_count()` is
+    /// bark element `k` of every instance: `glsl/scene.vert` finds it from `gl_VertexIndex`).
+    pub fn bark_first(mut self) -> SpeciesGeometry {
+        let mut order: Vec<u32> = (0..self.vertices.len() as u32).collect();
+        order.sort_by_key(|&i| self.vertices[i as usize].leaf != BARK);
+        let mut new_index = vec![0u32; order.len()];
+        for (new, &old) in order.iter().enumerate() {
+            new_index[old as usize] = new as u32;
+        }
+        self.vertices = order.iter().map(|&i| self.vertices[i as usize]).collect();
+        for i in self
+            .leaf_indices
+            .iter_mut()
+            .chain(self.bark_indices.iter_mut())
+        {
+            *i = new_index[*i as usize];
+        }
+        self
+    }
+
+    /// Bark vertices (the first ones, see [`SpeciesGeometry::bark_first`]).
+    pub fn bark_vertex_count(&self) -> usize {
+        self.vertices.partition_point(|v| v.leaf == BARK)
+    }
+
+    /// The bark's area around each bark vertex: a third of each bark triangle's area to each of
+    /// its corners (tree-local m²; Σ = the bark's area).
+    pub fn bark_vertex_areas(&self) -> Vec<f64> {
+        let mut a = vec![0.0; self.bark_vertex_count()];
+        for t in self.bark_indices.chunks_exact(3) {
+            let p = [t[0], t[1], t[2]]
+                .map(|i| Vec3::from(self.vertices[i as usize].position).as_dvec3());
+            let area = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
+            for &i in t {
+                if let Some(v) = a.get_mut(i as usize) {
+                    *v += area / 3.0;
+                }
+            }
+        }
+        a
+    }
+}
+
 /// One placed tree.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Instance {
@@ -70,12 +114,6 @@ pub struct Instance {
     pub scale: f64,
     /// Global id of this instance's first leaf in `Forest::leaves`.
     pub leaf_base: u32,
-}
-
-/// Class of a surface element in the light exchange (leaves now; ground and bark join later).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ElementClass {
-    Leaf,
 }
 
 /// One world-space leaf of the cloud the indirect pass reads (thesis §4.6: centre, normal, area).
@@ -150,6 +188,56 @@ pub struct Forest {
     pub warnings: Vec<String>,
 }
 
+/// The bark's elements of the light exchange: one per bark vertex of every instance whose species
+/// `takes_part`, at the vertex (world space), along its smooth normal, with its share of the bark's
+/// area ([`SpeciesGeometry::bark_vertex_areas`]) — what `render` shades bark with, interpolated
+/// between the vertices like the ground between its patches.
+#[derive(Debug, Clone, Default)]
+pub struct BarkElements {
+    pub elements: Vec<LeafElement>,
+    /// Per instance: the index (within `elements`) of its first bark vertex's element, or `None`
+    /// when its species does not take part.
+    pub first: Vec<Option<u32>>,
+}
+
+impl Forest {
+    /// The bark's elements, material `material(species)` (see [`BarkElements`]).
+    pub fn bark_elements(
+        &self,
+        takes_part: impl Fn(u32) -> bool,
+        material: impl Fn(u32) -> u32,
+    ) -> BarkElements {
+        let areas: Vec<Vec<f64>> = self
+            .species
+            .iter()
+            .map(SpeciesGeometry::bark_vertex_areas)
+            .collect();
+        let mut out = BarkElements::default();
+        for (k, inst) in self.instances.iter().enumerate() {
+            if !takes_part(inst.species) {
+                out.first.push(None);
+                continue;
+            }
+            out.first.push(Some(out.elements.len() as u32));
+            let geo = &self.species[inst.species as usize];
+            let rot = inst.transform.matrix3 * (1.0 / inst.scale);
+            for (v, &a) in geo.vertices.iter().zip(&areas[inst.species as usize]) {
+                let p = Vec3::from(v.position).as_dvec3();
+                out.elements.push(LeafElement {
+                    centre: inst.transform.transform_point3(p),
+                    normal: (rot * Vec3::from(v.normal).as_dvec3())
+                        .normalize_or(DVec3::Y)
+                        .as_vec3(),
+                    area: (a * inst.scale * inst.scale) as f32,
+                    species: material(inst.species),
+                    instance: k as u32,
+                });
+            }
+        }
+        out
+    }
+}
+
 /// Largest CPU leaf cloud [`Forest::build`] accepts (the GPU's share is checked by the renderer
 /// against the device's memory).
 pub const MAX_LEAF_CLOUD_BYTES: u64 = 8 << 30;
@@ -195,7 +283,10 @@ impl Forest {
                     scale,
                 } => obj::load(path, leaf_material, *scale, &mut warnings),
             })
-            .collect::<Result<Vec<_>, _>>()?;
+            .collect::<Result<Vec<_>, _>>()?
+            .into_iter()
+            .map(SpeciesGeometry::bark_first)
+            .collect::<Vec<_>>();
         let placements = placement::place(scene)?;
         // Refuse, before allocating it, a leaf cloud that cannot fit in memory.
         let leaf_total: u64 = placements

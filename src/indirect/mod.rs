@@ -10,10 +10,12 @@
 //! neighbour lists ([`NeighbourLists`]) and a brute-force all-pairs gather ([`oracle`]). The same
 //! formulas are written once more, in `glsl/exchange.glsl`; tests check one against the other.
 
+pub mod elements;
 pub mod grid;
 pub mod oracle;
 pub mod tree;
 
+pub use elements::{ExchangeElements, LeafOptics};
 pub use grid::{NeighbourGrid, NeighbourLists};
 pub use tree::{ExchangeTree, FarField};
 
@@ -52,12 +54,14 @@ pub struct SpeciesKernel {
 /// indirect light at all (kernel `none`, σ = 0, cutoff 0, no leaves or no bounces).
 #[derive(Debug, Clone, PartialEq)]
 pub struct KernelSettings {
-    /// Per material index of the exchange's elements: the species, then the ground when it takes
-    /// part (see [`KernelSettings::ground`]).
+    /// Per material index of the exchange's elements (see [`ExchangeMaterials`]): the species'
+    /// leaves, then the ground when it takes part, then each species' bark when any bark does.
     pub species: Vec<Option<SpeciesKernel>>,
     pub bounces: u32,
-    /// The ground's patches take part in the exchange (element material `species.len() - 1`).
+    /// The ground's patches take part in the exchange (element material `ground_material`).
     pub ground: bool,
+    /// Bark elements take part (materials `bark_material(s)`, `None` kernels for black bark).
+    pub bark: bool,
     /// Far field from octree aggregates (`None`: every pair within the cutoff, the oracle mode).
     pub far_field: Option<FarField>,
 }
@@ -98,10 +102,12 @@ impl KernelSettings {
                 )
             })
             .collect();
+        let species_count = species.len() as u32;
         let mut settings = KernelSettings {
             species,
             bounces: ind.bounces,
             ground: false,
+            bark: false,
             far_field: ind.near.map(|near| FarField {
                 near,
                 opening: ind.opening,
@@ -117,15 +123,32 @@ impl KernelSettings {
             .ground
             .as_ref()
             .is_some_and(|g| g.albedo.max_element() > 0.0);
-        if ground_reflects && ind.ground && ind.mode == crate::scene::IndirectMode::PerLeaf {
-            let widest = settings
-                .species
-                .iter()
-                .flatten()
-                .copied()
-                .max_by(|a, b| a.radius.total_cmp(&b.radius));
-            settings.species.push(widest);
-            settings.ground = true;
+        let per_leaf = ind.mode == crate::scene::IndirectMode::PerLeaf;
+        let widest = settings
+            .species
+            .iter()
+            .flatten()
+            .copied()
+            .max_by(|a, b| a.radius.total_cmp(&b.radius));
+        let ground = ground_reflects && ind.ground && per_leaf;
+        settings.species.push(if ground { widest } else { None });
+        settings.ground = ground;
+        // Bark joins for the species whose bark reflects (DESIGN §2 "Ground and bark"), with its
+        // species' kernel; the slot of the ground stays (empty) so that materials keep their ids.
+        let bark_reflects = |s: usize| {
+            scene.species[s].bark_albedo.max_element() > 0.0
+                && forest.instances.iter().any(|i| i.species as usize == s)
+                && forest.species[s].bark_vertex_count() > 0
+        };
+        if ind.bark && per_leaf && (0..species_count as usize).any(bark_reflects) {
+            for s in 0..species_count as usize {
+                let k = settings.species[s];
+                settings.species.push(k.filter(|_| bark_reflects(s)));
+            }
+            settings.bark = true;
+        }
+        if !settings.ground && !settings.bark {
+            settings.species.truncate(species_count as usize);
         }
         Some(settings)
     }
@@ -148,6 +171,27 @@ impl KernelSettings {
             .flatten()
             .map(|k| k.radius)
             .fold(0.0, f64::max)
+    }
+}
+
+/// Material indices of the exchange's elements (and of `MaterialData`): leaves of species `s` are
+/// `s`, the ground is `species`, the bark of species `s` is `species + 1 + s`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ExchangeMaterials {
+    pub species: u32,
+}
+
+impl ExchangeMaterials {
+    pub fn ground(&self) -> u32 {
+        self.species
+    }
+
+    pub fn bark(&self, species: u32) -> u32 {
+        self.species + 1 + species
+    }
+
+    pub fn is_bark(&self, material: u32) -> bool {
+        material > self.species
     }
 }
 

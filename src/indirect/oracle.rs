@@ -7,8 +7,7 @@ use crate::forest::LeafElement;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
-/// Optical properties per species: `(ρ_r, ρ_t)`.
-pub type LeafOptics = (Vec3, Vec3);
+pub use super::LeafOptics;
 
 /// The ground in the exchange: its patch grid, the element index of patch (0, 0) and its material.
 /// Leaves take the ground's light from the ground plane (`glsl/exchange.glsl`
@@ -71,8 +70,10 @@ pub fn leaf_indirect(
             .zip(&e)
             .zip(b_direct)
             .map(|((l, e), bd)| {
-                let (rho_r, rho_t) = optics[l.species as usize];
-                let bi = leaf_exitance(rho_r, rho_t, *e);
+                let o = optics[l.species as usize];
+                // A one-sided element (ground, bark) neither receives nor sends on its inner face.
+                let e = if o.one_sided { [e[0], Vec3::ZERO] } else { *e };
+                let bi = leaf_exitance(o.reflectance, o.transmittance, e);
                 [bd[0] + bi[0], bd[1] + bi[1]]
             })
             .collect();

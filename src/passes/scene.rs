@@ -40,6 +40,8 @@ pub enum IndirectSource<'a> {
         e_ind: &'a Buffer,
         b_direct: &'a Buffer,
         neighbour_count: &'a Buffer,
+        /// Bark vertices are elements: the vertex shader fetches their `E_ind`.
+        bark: bool,
     },
     /// The thesis's scheme: the kernel sum over the leaf's explicit neighbour list, per fragment.
     PerFragment {
@@ -54,7 +56,8 @@ pub enum IndirectSource<'a> {
 impl IndirectSource<'_> {
     fn mode(&self) -> u32 {
         match self {
-            IndirectSource::PerLeaf { .. } => 1,
+            IndirectSource::PerLeaf { bark: false, .. } => 1,
+            IndirectSource::PerLeaf { bark: true, .. } => 3,
             IndirectSource::PerFragment { .. } => 2,
         }
     }
@@ -189,10 +192,12 @@ impl ScenePass {
                 e_ind,
                 b_direct,
                 neighbour_count,
+                bark,
             }) => {
                 bindings.push((8, vk::DescriptorType::STORAGE_BUFFER, fs));
                 writes.push((8, Desc::Storage(neighbour_count)));
-                bindings.push((6, vk::DescriptorType::STORAGE_BUFFER, fs));
+                let stages = if *bark { vs | fs } else { fs };
+                bindings.push((6, vk::DescriptorType::STORAGE_BUFFER, stages));
                 writes.push((6, Desc::Storage(e_ind)));
                 bindings.push((7, vk::DescriptorType::STORAGE_BUFFER, fs));
                 writes.push((7, Desc::Storage(b_direct)));
@@ -227,11 +232,16 @@ impl ScenePass {
             "scene.frag/sun{}_sky{}_ind{}",
             sun as u32, sky as u32, ind_mode
         );
+        let bark = matches!(
+            inputs.indirect,
+            Some(IndirectSource::PerLeaf { bark: true, .. })
+        );
+        let vertex = format!("scene.vert/bark{}", bark as u32);
         let pipeline = util::graphics_pipeline(
             ctx,
             layout,
             &GraphicsDesc {
-                vertex: "scene.vert",
+                vertex: &vertex,
                 fragment: Some(&variant),
                 vertex_input: Some((VERTEX_STRIDE, VERTEX_ATTRIBUTES)),
                 color_formats: &formats,

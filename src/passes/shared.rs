@@ -49,7 +49,8 @@ pub struct FrameUniforms {
 pub struct InstanceData {
     /// Tree-local → camera-relative world (rotation about Y, uniform scale, translation).
     pub model: [[f32; 4]; 4],
-    /// x: global id of the instance's first leaf; y: material index; zw: 0.
+    /// x: global id of the instance's first leaf; y: material index; z: exchange element of a bark
+    /// vertex minus `gl_VertexIndex` (mod 2³²); w: 1 when its bark is in the exchange.
     pub ids: [u32; 4],
 }
 

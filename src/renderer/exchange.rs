@@ -6,7 +6,10 @@ use super::{span, CpuSpan, RenderError};
 use crate::forest::Forest;
 use crate::gpu::util;
 use crate::gpu::{Buffer, Gpu, GpuResult};
-use crate::indirect::{ExchangeTree, KernelKind, KernelSettings, NeighbourGrid, NeighbourLists};
+use crate::indirect::{
+    ExchangeElements, ExchangeMaterials, ExchangeTree, KernelKind, KernelSettings, NeighbourGrid,
+    NeighbourLists,
+};
 use crate::passes::indirect::{ExchangeInputs, IndirectPass, Neighbours};
 use crate::passes::leaf_direct::LeafDirectPass;
 use crate::passes::scene::{IndirectSource, SceneInputs, SkyShading, SunShading};
@@ -28,6 +31,11 @@ pub struct LeafExchange {
     pub ground_patches: Option<crate::forest::GroundPatches>,
     pub ground_first: u32,
     pub ground_material: u32,
+    /// Elements `bark_first..count` are bark vertices.
+    pub bark_first: u32,
+    /// Per forest instance: the element of its first bark vertex (`None`: its bark is not in the
+    /// exchange).
+    pub bark_instances: Vec<Option<u32>>,
     pub settings: KernelSettings,
     pub mode: IndirectMode,
     /// Mean number of leaves within a leaf's radius (exact for per-fragment lists, sampled for
@@ -69,6 +77,7 @@ pub struct ExchangeFigures {
     /// Elements of each class in the exchange.
     pub leaf_elements: u32,
     pub ground_elements: u32,
+    pub bark_elements: u32,
 }
 
 impl LeafExchange {
@@ -94,7 +103,8 @@ impl LeafExchange {
                 + self.indirect.as_ref().map_or(0, |p| p.bytes())
                 + self.lists.as_ref().map_or(0, |(o, l)| o.size + l.size),
             leaf_elements: self.ground_first,
-            ground_elements: self.count - self.ground_first,
+            ground_elements: self.bark_first - self.ground_first,
+            bark_elements: self.count - self.bark_first,
         }
     }
 
@@ -121,28 +131,17 @@ impl LeafExchange {
         }
         // The exchange's elements: the leaves (their ids are the forward pass's leaf ids), then the
         // ground's patches when the ground takes part.
-        let ground_material = forest.species.len() as u32;
-        let (ground_patches, patch_elements) = match (&forest.ground, settings.ground) {
-            (Some(g), true) => {
-                let (grid, elements) = g.patches(ground_material);
-                (Some(grid), elements)
-            }
-            _ => (None, Vec::new()),
-        };
-        // Without ground patches the leaf cloud is used as it is (no copy of a million leaves).
-        let elements: std::borrow::Cow<[crate::forest::LeafElement]> = if patch_elements.is_empty()
-        {
-            std::borrow::Cow::Borrowed(&forest.leaves)
-        } else {
-            std::borrow::Cow::Owned(
-                forest
-                    .leaves
-                    .iter()
-                    .cloned()
-                    .chain(patch_elements)
-                    .collect(),
-            )
-        };
+        let ground_material = ExchangeMaterials {
+            species: forest.species.len() as u32,
+        }
+        .ground();
+        let ExchangeElements {
+            elements,
+            ground,
+            bark_first,
+            bark_instances,
+        } = ExchangeElements::new(forest, &settings);
+        let ground_patches = ground.map(|(g, _)| g);
         let count = elements.len() as u32;
         let origin = elements
             .iter()
@@ -275,6 +274,8 @@ impl LeafExchange {
             ground_patches,
             ground_first: forest.leaves.len() as u32,
             ground_material,
+            bark_first,
+            bark_instances,
             settings,
             mode,
             neighbours_per_leaf,
@@ -296,6 +297,7 @@ impl LeafExchange {
                 e_ind: &p.e_ind,
                 b_direct: &self.b_direct,
                 neighbour_count: &p.neighbour_count,
+                bark: self.count > self.bark_first,
             },
             (None, Some((offsets, lists))) => IndirectSource::PerFragment {
                 leaves: &self.leaves,

@@ -6,6 +6,7 @@ use crate::gpu::{Buffer, Gpu, GpuResult, Image, ImageDesc, Sampler};
 use crate::passes::shared::{DrawPush, InstanceData, MaterialData};
 use crate::scene::Scene;
 use ash::vk;
+use bytemuck::Zeroable;
 use glam::{DAffine3, DVec3};
 
 /// One instanced indexed draw.
@@ -32,6 +33,10 @@ pub struct SceneGeometry {
     pub ground_draw: Option<DrawRange>,
     /// World transforms in the order of the instance buffer (grouped by species), ground last.
     world: Vec<(DAffine3, [u32; 4])>,
+    /// Per instance-buffer slot: the forest instance (`None` for the ground).
+    slot_instance: Vec<Option<usize>>,
+    /// Per species: the index of its first vertex in the vertex buffer.
+    species_vertex_offset: Vec<i32>,
 }
 
 fn mat4_rel(t: &DAffine3, eye: DVec3) -> [[f32; 4]; 4] {
@@ -48,20 +53,25 @@ impl SceneGeometry {
         let mut indices: Vec<u32> = Vec::new();
         let mut world = Vec::new();
         let (mut leaf_draws, mut bark_draws) = (Vec::new(), Vec::new());
+        let mut slot_instance = Vec::new();
+        let mut species_vertex_offset = vec![0; forest.species.len()];
         for (s, geo) in forest.species.iter().enumerate() {
             let insts: Vec<_> = forest
                 .instances
                 .iter()
-                .filter(|i| i.species as usize == s)
+                .enumerate()
+                .filter(|(_, i)| i.species as usize == s)
                 .collect();
             if insts.is_empty() {
                 continue;
             }
             let first_instance = world.len() as u32;
-            for i in &insts {
+            for (k, i) in &insts {
                 world.push((i.transform, [i.leaf_base, s as u32, 0, 0]));
+                slot_instance.push(Some(*k));
             }
             let vertex_offset = vertices.len() as i32;
+            species_vertex_offset[s] = vertex_offset;
             vertices.extend_from_slice(&geo.vertices);
             for (list, out, alpha) in [
                 (&geo.leaf_indices, &mut leaf_draws, geo.alpha_tested),
@@ -114,6 +124,7 @@ impl SceneGeometry {
             });
             let first_instance = world.len() as u32;
             world.push((DAffine3::IDENTITY, [0, material, 0, 0]));
+            slot_instance.push(None);
             DrawRange {
                 first_index,
                 index_count: 6,
@@ -123,6 +134,18 @@ impl SceneGeometry {
                 alpha_tested: false,
             }
         });
+        // The exchange's bark materials (`ExchangeMaterials::bark`): one-sided reflectors of the
+        // bark's albedo, after the ground's slot (empty without a ground).
+        if materials.len() == forest.species.len() {
+            materials.push(MaterialData::zeroed());
+        }
+        for sp in &scene.species {
+            materials.push(MaterialData {
+                leaf_reflectance: sp.bark_albedo.extend(0.0).to_array(),
+                leaf_transmittance: [0.0; 4],
+                albedo: sp.bark_albedo.extend(1.0).to_array(),
+            });
+        }
         let vbuf = util::device_buffer(
             gpu,
             "scene vertices",
@@ -183,7 +206,30 @@ impl SceneGeometry {
             bark_draws,
             ground_draw,
             world,
+            slot_instance,
+            species_vertex_offset,
         })
+    }
+
+    /// Points the bark vertices of the instances whose bark is in the exchange at their elements:
+    /// `first_element(instance)` is the exchange index of the instance's first bark vertex.
+    /// `glsl/scene.vert` finds a bark vertex's element as `ids.z + gl_VertexIndex` (mod 2³², the
+    /// vertex offset folded in) when `ids.w = 1`. Takes effect at the next [`Self::set_eye`].
+    pub fn set_bark_elements(&mut self, first_element: impl Fn(usize) -> Option<u32>) {
+        for (slot, inst) in self.slot_instance.iter().enumerate() {
+            let ids = &mut self.world[slot].1;
+            match inst.and_then(&first_element) {
+                Some(e) => {
+                    let offset = self.species_vertex_offset[ids[1] as usize];
+                    ids[2] = e.wrapping_sub(offset as u32);
+                    ids[3] = 1;
+                }
+                None => {
+                    ids[2] = 0;
+                    ids[3] = 0;
+                }
+            }
+        }
     }
 
     /// Rewrites the camera-relative instance transforms (call when the eye moves, before recording).

@@ -462,6 +462,9 @@ impl Renderer {
             uniforms,
             frame,
             geometry: {
+                if let Some(x) = &exchange {
+                    geometry.set_bark_elements(|k| x.bark_instances.get(k).copied().flatten());
+                }
                 geometry.set_eye(cam.eye)?;
                 geometry
             },

@@ -114,6 +114,7 @@ pub struct IndirectFile {
     pub near: Option<SigmaFile>,
     pub opening: Option<f64>,
     pub ground: Option<bool>,
+    pub bark: Option<bool>,
 }
 
 #[derive(Debug, Clone, Deserialize, Default)]

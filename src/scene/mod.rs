@@ -176,6 +176,8 @@ pub struct Indirect {
     /// The ground's patches join the exchange (per leaf, when the ground reflects); `false`
     /// leaves the exchange to the leaves alone, as the thesis (to measure what the ground adds).
     pub ground: bool,
+    /// The bark's elements join the exchange (per leaf, for species whose bark reflects).
+    pub bark: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

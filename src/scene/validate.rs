@@ -538,6 +538,7 @@ impl Validator<'_> {
             near,
             opening,
             ground: d.ground.unwrap_or(true),
+            bark: d.bark.unwrap_or(true),
             kernel,
             sigma,
             cutoff: self.non_negative("indirect.cutoff", d.cutoff.unwrap_or(3.0))?,
