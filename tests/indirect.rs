@@ -775,3 +775,130 @@ fn bark_joins_the_exchange_and_matches_the_oracle() {
     assert!(with > without, "bark adds light: {with} vs {without}");
     assert_silent(gpu);
 }
+
+/// One horizontal leaf of edge `size` at height `h` above a ground of albedo `a` (patch 0.5 m), lit
+/// by a zenith sun `E` only; `x` the leaf's horizontal position.
+fn leaf_over_ground(dir: &Path, size: f64, h: f64, x: f64, a: f64, sigma: f64) -> (Scene, Run) {
+    let leaves = vec![TestLeaf {
+        centre: DVec3::new(x, h, x),
+        normal: DVec3::Y,
+        size,
+    }];
+    let body = format!(
+        "{CAMERA}[sun]\nelevation_deg = 90.0\nazimuth_deg = 0.0\nirradiance = [2.0, 2.0, 2.0]\n\
+         [ground]\nsize = 30.0\nalbedo = [{a}, {a}, {a}]\npatch_size = 0.5\n{}",
+        write_species(dir, &[leaves])
+    );
+    let sc = scene(
+        dir,
+        &body,
+        &[&format!("indirect.sigma={sigma}"), "render.shadow_map=4096"],
+    );
+    let gpu = gpu();
+    let r = run(&gpu, &sc);
+    assert_silent(gpu);
+    (sc, r)
+}
+
+#[test]
+fn a_leaf_over_a_bright_ground_receives_its_bounce_on_its_lower_face() {
+    // Closed form: a small horizontal leaf 1 m over an (effectively infinite) ground of albedo a
+    // under a zenith sun E, no other leaf: its lower face sees the whole ground (view factor
+    // (1 − n·ŷ)/2 = 1 for n = −ŷ), which sends a E/π (the leaf sits between patch centres, so
+    // none of the four it interpolates, 0.35 m away, is in its shadow): E_back = π (a E/π) · 1 = a E; the
+    // upper face sees no ground (view factor 0) and nothing else: E_front = 0.
+    let dir = temp_dir("leaf-over-ground");
+    let (a, e) = (0.4f32, 2.0f32);
+    let (_, r) = leaf_over_ground(&dir, 0.05, 1.0, 0.0, a as f64, 0.5);
+    let x = r.e_ind.expect("a leaf and the ground exchange");
+    let want = a * e;
+    let got = x[0];
+    assert!(
+        (got[1] - Vec3::splat(want)).abs().max_element() < 1e-4 * want,
+        "lower face {} vs a·E = {want}",
+        got[1]
+    );
+    assert_eq!(
+        got[0],
+        Vec3::ZERO,
+        "the upper face sees no ground and no leaf"
+    );
+}
+
+#[test]
+fn the_ground_under_a_large_leaf_is_darkened_and_lit_by_its_form_factor() {
+    // A 1 m × 1 m leaf 2 m over the ground under a zenith sun E: the patch right below is in its
+    // shadow (direct exitance 0, the open ground a E/π) and receives the light the leaf
+    // transmits downward, B = ρ_t E/π, through the kernel and the disk form factor:
+    // E_ind = π B k(d) A / (π d² + A) with d = 2 m, A = 1 m², both cosines 1.
+    let dir = temp_dir("ground-under-leaf");
+    let (a, e, h, sigma) = (0.3f64, 2.0f64, 2.0f64, 1.5f64);
+    let (sc, r) = leaf_over_ground(&dir, 1.0, h, 0.0, a, sigma);
+    let settings = r.settings.expect("exchange");
+    let ground = r.forest.ground.as_ref().unwrap();
+    let (grid, _) = ground.patches(sc.species.len() as u32);
+    // The patch whose centre is nearest (0, 0): centres at first_centre + patch · (i, j).
+    let q = (-grid.first_centre.x / grid.patch).round() as usize;
+    let below = r.forest.leaves.len() + q * grid.n as usize + q;
+    let c = grid.first_centre + DVec3::new(q as f64, 0.0, q as f64) * grid.patch;
+    assert!(
+        c.x.abs() < 0.3 && c.z.abs() < 0.3,
+        "patch {c} is under the leaf"
+    );
+    let open = r.forest.leaves.len() + q * grid.n as usize + q + 6; // 3 m from the leaf
+    let b = &r.b_direct;
+    assert_eq!(
+        b[below][0],
+        Vec3::ZERO,
+        "the patch under the leaf is in its shadow"
+    );
+    let lit = (a * e / std::f64::consts::PI) as f32;
+    assert!(
+        (b[open][0] - Vec3::splat(lit)).abs().max_element() < 1e-5,
+        "{}",
+        b[open][0]
+    );
+    let tau = sc.species[0].leaf_transmittance.as_dvec3();
+    let d = (r.forest.leaves[0].centre - c).length();
+    let area = r.forest.leaves[0].area as f64;
+    let k = settings.species[0].unwrap().kernel_sigma;
+    let ff = (-(d * d) / (2.0 * k * k)).exp() * area / (std::f64::consts::PI * d * d + area);
+    // Both cosines: the patch centre is (almost) straight below the leaf's centre.
+    let cos = (h / d).powi(2);
+    let want = tau * e * ff * cos;
+    let got = r.e_ind.expect("E_ind")[below][0].as_dvec3();
+    assert!(
+        (got - want).abs().max_element() < 1e-4 * want.max_element(),
+        "ground under the leaf: {got} vs {want}"
+    );
+}
+
+#[test]
+fn all_black_elements_give_exactly_zero_indirect() {
+    // Leaves, bark and ground of zero reflectance: the exchange has nothing to send.
+    let gpu = gpu();
+    let sc = Scene::default_forest(&[
+        "camera.width=48".to_string(),
+        "camera.height=36".to_string(),
+        "forest.count=2".to_string(),
+        "species.oak.leaves=800".to_string(),
+        "species.pine.leaves=600".to_string(),
+        "species.oak.leaf_reflectance=[0,0,0]".to_string(),
+        "species.oak.leaf_transmittance=[0,0,0]".to_string(),
+        "species.pine.leaf_reflectance=[0,0,0]".to_string(),
+        "species.pine.leaf_transmittance=[0,0,0]".to_string(),
+        "species.oak.bark_albedo=[0,0,0]".to_string(),
+        "species.pine.bark_albedo=[0,0,0]".to_string(),
+        "ground.albedo=[0,0,0]".to_string(),
+    ])
+    .expect("scene");
+    let r = run(&gpu, &sc);
+    assert!(r.settings.is_some(), "the exchange still runs");
+    assert!(r
+        .e_ind
+        .unwrap()
+        .iter()
+        .all(|f| f[0] == Vec3::ZERO && f[1] == Vec3::ZERO));
+    assert!(r.indirect.iter().all(|p| *p == Vec3::ZERO));
+    assert_silent(gpu);
+}

@@ -76,7 +76,7 @@ impl KernelSettings {
             Kernel::Laplacian => KernelKind::Laplacian,
         };
         // (the scene validates cutoff ≥ 0 and finite)
-        if ind.bounces == 0 || forest.leaves.len() < 2 || ind.cutoff <= 0.0 {
+        if ind.bounces == 0 || forest.leaves.is_empty() || ind.cutoff <= 0.0 {
             return None;
         }
         let leaf_size = (forest.leaves.iter().map(|l| l.area as f64).sum::<f64>()
@@ -149,6 +149,10 @@ impl KernelSettings {
         }
         if !settings.ground && !settings.bark {
             settings.species.truncate(species_count as usize);
+            // A lone leaf with nothing else in the exchange has nobody to exchange with.
+            if forest.leaves.len() < 2 {
+                return None;
+            }
         }
         Some(settings)
     }

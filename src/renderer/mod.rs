@@ -572,6 +572,13 @@ impl Renderer {
         if let (Some(sun), Some(shadow), Some((lo, hi))) =
             (&scene.sun, &self.shadow, forest.tree_bounds())
         {
+            // The map must reach down to the ground (y = 0), which receives the trees' shadows
+            // even where no tree stands on it (leaves above the ground, not rooted in it).
+            let lo = if forest.ground.is_some() {
+                lo.min(DVec3::new(lo.x, 0.0, lo.z))
+            } else {
+                lo
+            };
             let d = sun.direction();
             let centre = (lo + hi) * 0.5 - eye;
             let radius = (hi - lo).length() * 0.5 + 0.1;
