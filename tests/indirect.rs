@@ -121,6 +121,31 @@ fn optics(scene: &Scene) -> Vec<oracle::LeafOptics> {
         .collect()
 }
 
+/// The exchange's elements as the renderer uploads them, their optics and the ground term, for the
+/// oracle (the scene must have a ground in the exchange).
+fn exchange_of(
+    forest: &Forest,
+    sc: &Scene,
+    settings: &KernelSettings,
+) -> (
+    Vec<sylva::forest::LeafElement>,
+    Vec<LeafOptics>,
+    oracle::GroundTerm,
+) {
+    let x = ExchangeElements::new(forest, settings);
+    let (patches, first) = x.ground.clone().expect("the ground is in the exchange");
+    let term = oracle::GroundTerm {
+        patches,
+        first: first as usize,
+        material: sc.species.len() as u32,
+    };
+    (
+        x.elements.into_owned(),
+        LeafOptics::of_exchange(sc, settings),
+        term,
+    )
+}
+
 /// Random leaves in a box of side `size` around (0, 1.5, 0), random orientations.
 fn random_cloud(n: usize, seed: u64, size: f64) -> Vec<TestLeaf> {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
@@ -557,19 +582,10 @@ fn ground_patches_join_the_exchange_and_match_the_oracle() {
     let r = run(&gpu, &sc);
     let settings = r.settings.expect("exchange");
     assert!(settings.ground, "the ground takes part");
-    let ground = r.forest.ground.as_ref().unwrap();
-    let (grid, patches) = ground.patches(sc.species.len() as u32);
     let n_leaves = r.forest.leaves.len();
-    let elements: Vec<_> = r.forest.leaves.iter().cloned().chain(patches).collect();
-    let mut optics = optics(&sc);
-    optics.push(oracle::LeafOptics::one_sided(ground.albedo));
+    let (elements, optics, term) = exchange_of(&r.forest, &sc, &settings);
     let gpu_e = r.e_ind.expect("E_ind");
     assert_eq!(gpu_e.len(), elements.len());
-    let term = oracle::GroundTerm {
-        patches: grid,
-        first: n_leaves,
-        material: sc.species.len() as u32,
-    };
     let cpu = oracle::leaf_indirect(&elements, &optics, &settings, &r.b_direct, Some(&term));
     let err = max_relative_error(&gpu_e, &cpu);
     assert!(err < 1e-4, "GPU vs oracle with ground patches: {err:e}");
@@ -672,17 +688,7 @@ fn gpu_far_field_matches_its_oracle_with_ground_patches() {
         let r = run(&gpu, &sc);
         let settings = r.settings.expect("exchange");
         assert!(settings.ground && settings.far_field.is_some());
-        let ground = r.forest.ground.as_ref().unwrap();
-        let (grid, patches) = ground.patches(sc.species.len() as u32);
-        let n_leaves = r.forest.leaves.len();
-        let elements: Vec<_> = r.forest.leaves.iter().cloned().chain(patches).collect();
-        let mut optics = optics(&sc);
-        optics.push(oracle::LeafOptics::one_sided(ground.albedo));
-        let term = oracle::GroundTerm {
-            patches: grid,
-            first: n_leaves,
-            material: sc.species.len() as u32,
-        };
+        let (elements, optics, term) = exchange_of(&r.forest, &sc, &settings);
         let gpu_e = r.e_ind.expect("E_ind");
         let cpu = oracle::leaf_indirect(&elements, &optics, &settings, &r.b_direct, Some(&term));
         let err = max_relative_error(&gpu_e, &cpu);
@@ -742,19 +748,12 @@ fn bark_joins_the_exchange_and_matches_the_oracle() {
         let r = run(&gpu, &sc);
         let settings = r.settings.expect("exchange");
         assert!(settings.bark && settings.ground);
-        let x = ExchangeElements::new(&r.forest, &settings);
-        let bark_first = x.bark_first as usize;
-        assert!(x.elements.len() > bark_first, "bark elements exist");
-        let (grid, first) = x.ground.clone().expect("ground patches");
-        let term = oracle::GroundTerm {
-            patches: grid,
-            first: first as usize,
-            material: sc.species.len() as u32,
-        };
-        let optics = LeafOptics::of_exchange(&sc, &settings);
+        let bark_first = ExchangeElements::new(&r.forest, &settings).bark_first as usize;
+        let (elements, optics, term) = exchange_of(&r.forest, &sc, &settings);
+        assert!(elements.len() > bark_first, "bark elements exist");
         let gpu_e = r.e_ind.expect("E_ind");
-        assert_eq!(gpu_e.len(), x.elements.len());
-        let cpu = oracle::leaf_indirect(&x.elements, &optics, &settings, &r.b_direct, Some(&term));
+        assert_eq!(gpu_e.len(), elements.len());
+        let cpu = oracle::leaf_indirect(&elements, &optics, &settings, &r.b_direct, Some(&term));
         let err = max_relative_error(&gpu_e, &cpu);
         assert!(err < 1e-4, "near {near}: GPU vs oracle with bark {err:e}");
         // The bark's outer faces receive light; one-sided, they send nothing from the inside.

@@ -179,38 +179,20 @@ impl LeafExchange {
                 };
                 let step = (elements.len() / NEIGHBOUR_SAMPLE).max(1);
                 let sampled: Vec<usize> = (0..elements.len()).step_by(step).collect();
-                let (pass, sampled_terms, cells) = match settings.far_field {
+                let mut grid_built = None;
+                let mut tree_built = None;
+                let neighbours = match settings.far_field {
                     None => {
-                        let grid = span(spans, "neighbour grid", || {
+                        let grid = grid_built.insert(span(spans, "neighbour grid", || {
                             NeighbourGrid::build(&elements, settings.max_radius())
-                        });
-                        let rel = (grid.origin - origin).as_vec3().to_array();
-                        let neighbours = Neighbours::Grid {
-                            grid: &grid,
-                            origin: rel,
-                        };
-                        let pass =
-                            IndirectPass::new(gpu, &neighbours, &inputs, count, settings.bounces)?;
-                        let terms: usize = sampled
-                            .iter()
-                            .map(|&l| {
-                                let me = &elements[l];
-                                let r = radius_of(me.species);
-                                let mut n = 0;
-                                grid.for_each_candidate(me.centre, r, |i| {
-                                    n += (i as usize != l
-                                        && (elements[i as usize].centre - me.centre)
-                                            .length_squared()
-                                            < r * r)
-                                        as usize
-                                });
-                                n
-                            })
-                            .sum();
-                        (pass, terms, grid.cell_count())
+                        }));
+                        Neighbours::Grid {
+                            origin: (grid.origin - origin).as_vec3().to_array(),
+                            grid,
+                        }
                     }
-                    Some(far) => {
-                        let tree = span(spans, "far-field octree", || {
+                    Some(far) => Neighbours::Tree {
+                        tree: tree_built.insert(span(spans, "far-field octree", || {
                             ExchangeTree::build(
                                 &elements,
                                 |e| !settings.ground || e.species != ground_material,
@@ -218,30 +200,22 @@ impl LeafExchange {
                                     .aggregates()
                                     .then(|| far.opening * settings.max_radius()),
                             )
-                        });
-                        let neighbours = Neighbours::Tree {
-                            tree: &tree,
-                            cloud_origin: origin,
-                        };
-                        let pass =
-                            IndirectPass::new(gpu, &neighbours, &inputs, count, settings.bounces)?;
-                        let terms: usize = sampled
-                            .iter()
-                            .map(|&l| {
-                                let me = &elements[l];
-                                let Some(k) = settings.species[me.species as usize] else {
-                                    return 0;
-                                };
-                                tree.walk_terms(&elements, far, &k, l as u32)
-                            })
-                            .sum();
-                        far_field = Some(FarFieldFigures {
-                            nodes: tree.nodes.len(),
-                            aggregates: tree.far_nodes.len(),
-                        });
-                        (pass, terms, 0)
-                    }
+                        })),
+                        cloud_origin: origin,
+                    },
                 };
+                let pass = IndirectPass::new(gpu, &neighbours, &inputs, count, settings.bounces)?;
+                let sampled_terms: usize = sampled
+                    .iter()
+                    .map(|&l| terms_of(&neighbours, &elements, &settings, l))
+                    .sum();
+                if let Some(tree) = &tree_built {
+                    far_field = Some(FarFieldFigures {
+                        nodes: tree.nodes.len(),
+                        aggregates: tree.far_nodes.len(),
+                    });
+                }
+                let cells = grid_built.as_ref().map_or(0, NeighbourGrid::cell_count);
                 (
                     Some(pass),
                     None,
@@ -368,6 +342,36 @@ impl LeafExchange {
             .transpose()?
             .map(faces);
         Ok((b, e))
+    }
+}
+
+/// The terms element `l` sums (the `neighbours_per_leaf` figure): senders within its radius for
+/// the exact sum, pairs plus aggregates for the far field.
+fn terms_of(
+    neighbours: &Neighbours,
+    elements: &[crate::forest::LeafElement],
+    settings: &KernelSettings,
+    l: usize,
+) -> usize {
+    let me = &elements[l];
+    let Some(k) = settings.species[me.species as usize] else {
+        return 0;
+    };
+    match neighbours {
+        Neighbours::Grid { grid, .. } => {
+            let r2 = k.radius * k.radius;
+            let mut n = 0;
+            grid.for_each_candidate(me.centre, k.radius, |i| {
+                n += (i as usize != l
+                    && (elements[i as usize].centre - me.centre).length_squared() < r2)
+                    as usize
+            });
+            n
+        }
+        Neighbours::Tree { tree, .. } => {
+            let far = settings.far_field.expect("a tree has far-field settings");
+            tree.walk_terms(elements, far, &k, l as u32)
+        }
     }
 }
 
