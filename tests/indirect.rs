@@ -759,6 +759,25 @@ fn bark_joins_the_exchange_and_matches_the_oracle() {
         // The bark's outer faces receive light; one-sided, they send nothing from the inside.
         assert!(gpu_e[bark_first..].iter().any(|e| e[0].max_element() > 0.0));
         assert!(r.b_direct[bark_first..].iter().all(|b| b[1] == Vec3::ZERO));
+        // Energy: what the first bounce delivers to all elements, Σ A (E_front + E_back), never
+        // exceeds the power their direct exitance sends, π Σ A (B_front + B_back).
+        {
+            let power = |v: &[[Vec3; 2]]| -> f64 {
+                v.iter()
+                    .zip(elements.iter())
+                    .map(|(f, e)| e.area as f64 * (f[0] + f[1]).element_sum() as f64)
+                    .sum()
+            };
+            let mut first = settings.clone();
+            first.bounces = 1;
+            let e1 = oracle::leaf_indirect(&elements, &optics, &first, &r.b_direct, Some(&term));
+            let (received, sent) = (power(&e1), std::f64::consts::PI * power(&r.b_direct));
+            println!(
+                "near {near}: first bounce receives {:.3} of the direct power",
+                received / sent
+            );
+            assert!(received > 0.0 && received <= sent, "{received} > {sent}");
+        }
     }
     // Without bark in the exchange the trunks get only the ground bounce: less indirect light.
     let with: f64 = run(&gpu, &load(&[]))
