@@ -20,7 +20,7 @@ pub use grid::{NeighbourGrid, NeighbourLists};
 pub use tree::{ExchangeTree, FarField};
 
 use crate::forest::{Forest, LeafElement};
-use crate::scene::{Indirect, Kernel, Scene, Sigma};
+use crate::scene::{GroundSigma, Indirect, Kernel, Scene, Sigma};
 use glam::{DVec3, Vec3};
 
 /// `G` of the spherical leaf-angle distribution: the mean projected leaf area per unit leaf area.
@@ -131,7 +131,28 @@ impl KernelSettings {
             .copied()
             .max_by(|a, b| a.radius.total_cmp(&b.radius));
         let ground = ground_reflects && ind.ground && per_leaf;
-        settings.species.push(if ground { widest } else { None });
+        // The ground gathers with its own σ (`indirect.ground_sigma`, DESIGN §2 "Ground and
+        // bark"): by default the canopy's height, since between the crowns and the ground there
+        // is open air, not the foliage the leaves' σ stands for.
+        let canopy_height = forest.leaves.iter().map(|l| l.centre.y).fold(0.0, f64::max);
+        let ground_kernel = widest.map(|w| {
+            let sigma = match ind.ground_sigma {
+                GroundSigma::Widest => return w,
+                GroundSigma::Auto if canopy_height > 0.0 => canopy_height,
+                GroundSigma::Auto => return w,
+                GroundSigma::Fixed(s) => s,
+            };
+            let radius = sigma * ind.cutoff;
+            SpeciesKernel {
+                kind: w.kind,
+                kernel_sigma: sigma,
+                radius,
+                near_radius: ind.near.map_or(radius, |n| (n * sigma).min(radius)),
+            }
+        });
+        settings
+            .species
+            .push(if ground { ground_kernel } else { None });
         settings.ground = ground;
         // Bark joins for the species whose bark reflects (DESIGN §2 "Ground and bark"), with its
         // species' kernel; the slot of the ground stays (empty) so that materials keep their ids.

@@ -115,6 +115,7 @@ pub struct IndirectFile {
     pub opening: Option<f64>,
     pub ground: Option<bool>,
     pub bark: Option<bool>,
+    pub ground_sigma: Option<SigmaFile>,
 }
 
 #[derive(Debug, Clone, Deserialize, Default)]

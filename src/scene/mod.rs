@@ -155,6 +155,18 @@ pub enum IndirectMode {
     PerFragment,
 }
 
+/// σ of the ground's gather from the canopy (`indirect.ground_sigma`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GroundSigma {
+    /// The canopy's height above the ground (the highest leaf): between the crowns and the
+    /// ground there is open air, not foliage, so the ground sees crowns about as far away as
+    /// they are high.
+    Auto,
+    /// The widest species kernel (the leaves' own σ).
+    Widest,
+    Fixed(f64),
+}
+
 /// `indirect.near` of a per-leaf exchange unless the scene says otherwise (units of σ).
 pub const DEFAULT_NEAR: f64 = 0.25;
 /// `indirect.opening` unless the scene says otherwise.
@@ -178,6 +190,8 @@ pub struct Indirect {
     pub ground: bool,
     /// The bark's elements join the exchange (per leaf, for species whose bark reflects).
     pub bark: bool,
+    /// σ of the ground patches' gather.
+    pub ground_sigma: GroundSigma,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

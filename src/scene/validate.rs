@@ -538,6 +538,20 @@ impl Validator<'_> {
             near,
             opening,
             ground: d.ground.unwrap_or(true),
+            ground_sigma: match d.ground_sigma {
+                None => GroundSigma::Auto,
+                Some(SigmaFile::Number(v)) => {
+                    GroundSigma::Fixed(self.positive("indirect.ground_sigma", v)?)
+                }
+                Some(SigmaFile::Word(w)) if w == "auto" => GroundSigma::Auto,
+                Some(SigmaFile::Word(w)) if w == "widest" => GroundSigma::Widest,
+                Some(SigmaFile::Word(w)) => {
+                    return Err(self.invalid(
+                        "indirect.ground_sigma",
+                        format!("expected a number (m), \"auto\" or \"widest\", got `{w}`"),
+                    ))
+                }
+            },
             bark: d.bark.unwrap_or(true),
             kernel,
             sigma,
