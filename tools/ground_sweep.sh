@@ -12,7 +12,7 @@ S=${SYLVA:-target/release/sylva}
 [ -x "$S" ] || cargo build --release -q
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 SIZE=(--set camera.width=$W --set camera.height=$H)
-"$S" sweep "${SIZE[@]}" --sigma 1,auto --ground true,false --bark true,false --spp "$SPP" --frames 1 --out docs/ground/default
+"$S" sweep "${SIZE[@]}" --sigma auto --ground true,false --bark true,false --ground-sigma auto,widest --spp "$SPP" --frames 1 --out docs/ground/default
 "$S" sweep "${SIZE[@]}" --set ground.albedo=[0,0,0] --sigma 1,auto --bark true,false --spp "$SPP" --frames 1 --out docs/ground/black-ground
 python3 - "$W" "$H" "$SPP" > docs/ground.md <<'PY'
 import json, sys
@@ -26,11 +26,22 @@ for name, title in [("default", "Default forest (ground albedo 0.25, 0.22, 0.18)
                     ("black-ground", "The same forest on a black ground (`ground.albedo = [0, 0, 0]`)")]:
     sw = json.load(open(f"docs/ground/{name}/sweep.json"))
     print(f"## {title}\n")
-    print("| σ | ground in the exchange | bark in the exchange | frame ms | indirect RMSE | indirect SSIM | total RMSE | total SSIM |\n|---|---|---|---|---|---|---|---|")
+    print("| σ | ground in the exchange | ground σ | bark in the exchange | frame ms | indirect RMSE | indirect SSIM | total RMSE | total SSIM |\n|---|---|---|---|---|---|---|---|---|")
     for p in sw["points"]:
         s = p["settings"]; m = p["metrics"]
-        print(f"| {s.get('indirect.sigma')} | {s.get('indirect.ground', '(black: nothing to add)')} | {s.get('indirect.bark')} | {p['frame_ms']:.0f} | "
+        if s.get("indirect.ground") == "false" and s.get("indirect.ground_sigma") == "widest":
+            continue  # the ground's σ does not apply without the ground
+        gs = s.get("indirect.ground_sigma", "–") if s.get("indirect.ground") != "false" else "–"
+        print(f"| {s.get('indirect.sigma')} | {s.get('indirect.ground', '(black: nothing to add)')} | {gs} | {s.get('indirect.bark')} | {p['frame_ms']:.0f} | "
               f"{m['indirect']['rmse']:.4f} | {m['indirect']['ssim']:.3f} | {m['total']['rmse']:.4f} | {m['total']['ssim']:.3f} |")
     print()
+    pts = [p for p in sw["points"] if not (p["settings"].get("indirect.ground") == "false" and p["settings"].get("indirect.ground_sigma") == "widest")]
+    best = min(pts, key=lambda p: p["metrics"]["indirect"]["rmse"])
+    base = [p for p in pts if p["settings"].get("indirect.ground", "false") == "false" and p["settings"].get("indirect.bark") == "false"]
+    desc = lambda p: ", ".join(f"{k.split('.')[-1]} = {v}" for k, v in p["settings"].items())
+    print(f"Best indirect RMSE here: {best['metrics']['indirect']['rmse']:.4f} (SSIM {best['metrics']['indirect']['ssim']:.3f}) with {desc(best)}"
+          + (f"; leaves only: {min(b['metrics']['indirect']['rmse'] for b in base):.4f}." if base else ".") + "\n")
 PY
+# The EXRs are inputs of the tables, not figures: keep the folders light.
+rm -f docs/ground/*/*.exr
 echo "wrote docs/ground.md"

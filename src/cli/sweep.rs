@@ -48,6 +48,9 @@ pub struct SweepArgs {
     /// `indirect.bark` values (`true,false`: with and without the bark in the exchange).
     #[arg(long, value_delimiter = ',')]
     pub bark: Vec<String>,
+    /// `indirect.ground_sigma` values (`auto`, `widest` or metres).
+    #[arg(long, value_delimiter = ',')]
+    pub ground_sigma: Vec<String>,
     /// Samples per pixel of the reference.
     #[arg(long, default_value_t = 256)]
     pub spp: u32,
@@ -96,6 +99,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
         ("indirect.opening", &a.opening),
         ("indirect.ground", &a.ground),
         ("indirect.bark", &a.bark),
+        ("indirect.ground_sigma", &a.ground_sigma),
     ]
     .into_iter()
     .filter(|(_, v)| !v.is_empty())
