@@ -57,12 +57,14 @@ PY
 } >> docs/results.md
 # The far field's axes (issue 9): near radius and opening at σ = 1, against the path tracer and
 # against the exact sum (`near = all`).
-$S sweep "${SIZE[@]}" --sigma 1 --near all,0.25 --opening 0.5,0.7,1 --spp "$SPP" --frames 1 --out "$OUT/far-field"
+# (ground_sigma = widest: with the canopy-high ground σ the exact sum visits ~96 k senders per ground
+# patch, more than lavapipe's 65,535 loop iterations per invocation, and would be cut short.)
+$S sweep "${SIZE[@]}" --set indirect.ground_sigma=widest --sigma 1 --near all,0.25 --opening 0.5,0.7,1 --spp "$SPP" --frames 1 --out "$OUT/far-field"
 {
   echo
-  echo "## The far field's axes (\`sylva sweep --sigma 1 --near all,0.25 --opening 0.5,0.7,1\`)"
+  echo "## The far field's axes (\`sylva sweep --set indirect.ground_sigma=widest --sigma 1 --near all,0.25 --opening 0.5,0.7,1\`)"
   echo
-  echo "The last column is the far field's own cost in accuracy: the relative RMSE of its indirect image against the exact sum's (\`near = all\`; the opening does not apply to it)."
+  echo "The last column is the far field's own cost in accuracy: the relative RMSE of its indirect image against the exact sum's (\`near = all\`; the opening does not apply to it). The ground gathers with the leaves' σ here: with its default canopy-high σ the exact sum would visit ~96 k senders per ground patch, beyond the 65,535 loop iterations llvmpipe runs per shader invocation (it ends longer loops silently), while the far field visits ~550 terms."
   echo
   cat "$OUT/far-field/sweep.md"
   echo

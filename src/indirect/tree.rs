@@ -36,6 +36,11 @@ pub const BUCKET: usize = 8;
 /// be approximate.
 pub const MIN_AGGREGATE: u32 = 16;
 
+/// A node with more senders is opened rather than aggregated: one GPU thread sums an aggregate's
+/// senders (`glsl/node_exitance.comp`), and some drivers end a shader's loops after 65,535
+/// iterations (llvmpipe), which a larger node would cut short.
+pub const MAX_AGGREGATE: u32 = 32_768;
+
 /// `|x| ≈ C0 + C2 x²`: the projection of `|x|` on the Legendre polynomials of degree ≤ 2
 /// (`|x| = P0/2 + 5/8 P2 + …`).
 pub const ABS_C0: f64 = 3.0 / 16.0;
@@ -111,7 +116,7 @@ pub struct ExchangeTree {
 
 impl ExchangeTree {
     /// Builds the octree over the elements `senders` selects. Only nodes that some receiver could
-    /// accept get an aggregate slot: at least [`MIN_AGGREGATE`] senders and a diagonal of at
+    /// accept get an aggregate slot: [`MIN_AGGREGATE`] to [`MAX_AGGREGATE`] senders and a diagonal of at
     /// most `max_aggregate` (`opening · largest radius`: a larger node is never accepted within
     /// the cutoff; `None`: no aggregates, the walk is the exact sum).
     pub fn build(
@@ -154,7 +159,7 @@ impl ExchangeTree {
         tree.node(elements, &codes, 0, codes.len(), MORTON_BITS as i32 - 1);
         let max_size2 = max_aggregate.map_or(-1.0, |s| s * s);
         for (k, n) in tree.nodes.iter_mut().enumerate() {
-            if n.count >= MIN_AGGREGATE && n.size2() <= max_size2 {
+            if (MIN_AGGREGATE..=MAX_AGGREGATE).contains(&n.count) && n.size2() <= max_size2 {
                 n.far_slot = tree.far_nodes.len() as u32;
                 tree.far_nodes.push(k as u32);
             }

@@ -216,6 +216,9 @@ impl LeafExchange {
                     });
                 }
                 let cells = grid_built.as_ref().map_or(0, NeighbourGrid::cell_count);
+                if let Some(grid) = &grid_built {
+                    warn_loop_limit(gpu, &scene.source, grid, &elements, &settings);
+                }
                 (
                     Some(pass),
                     None,
@@ -342,6 +345,40 @@ impl LeafExchange {
             .transpose()?
             .map(faces);
         Ok((b, e))
+    }
+}
+
+/// Iterations after which llvmpipe ends a shader invocation's loops (gallivm's loop limiter).
+const LLVMPIPE_LOOP_LIMIT: usize = 65_535;
+
+/// Warns when an exact-sum receiver would visit more candidates than llvmpipe runs loop
+/// iterations (the driver then ends the loop early, silently): the far field
+/// (`indirect.near` a number) visits far fewer.
+fn warn_loop_limit(
+    gpu: &Gpu,
+    source: &str,
+    grid: &NeighbourGrid,
+    elements: &[crate::forest::LeafElement],
+    settings: &KernelSettings,
+) {
+    if !gpu.device_name().contains("llvmpipe") {
+        return;
+    }
+    let worst = elements
+        .iter()
+        .step_by((elements.len() / NEIGHBOUR_SAMPLE).max(1))
+        .filter_map(|e| {
+            let k = settings.species[e.species as usize]?;
+            let mut n = 0usize;
+            grid.for_each_candidate(e.centre, k.radius, |_| n += 1);
+            Some(n)
+        })
+        .max()
+        .unwrap_or(0);
+    if worst > LLVMPIPE_LOOP_LIMIT {
+        tracing::warn!(
+            "{source}: the exact sum visits up to {worst} candidates per element, more than the {LLVMPIPE_LOOP_LIMIT} loop iterations llvmpipe runs per shader invocation: its sums are cut short; use the far field (`indirect.near` a number) or a smaller radius"
+        );
     }
 }
 
