@@ -50,6 +50,20 @@ pub struct SpeciesKernel {
     pub near_radius: f64,
 }
 
+impl SpeciesKernel {
+    /// The kernel of σ `sigma` under `[indirect]`: radius `cutoff · σ`, near radius `near · σ`
+    /// (at most the radius; the radius itself without a far field).
+    pub fn new(kind: KernelKind, sigma: f64, ind: &Indirect) -> SpeciesKernel {
+        let radius = sigma * ind.cutoff;
+        SpeciesKernel {
+            kind,
+            kernel_sigma: sigma,
+            radius,
+            near_radius: ind.near.map_or(radius, |n| (n * sigma).min(radius)),
+        }
+    }
+}
+
 /// The exchange as a scene asks for it, resolved per species. `None` when the scene has no
 /// indirect light at all (kernel `none`, σ = 0, cutoff 0, no leaves or no bounces).
 #[derive(Debug, Clone, PartialEq)]
@@ -90,16 +104,9 @@ impl KernelSettings {
                 };
                 // A radius below a thousandth of the leaves' size reaches no neighbour: it behaves
                 // as σ = 0 (no exchange at all, the ground-plane term included).
-                let radius = sigma * ind.cutoff;
-                let near_radius = ind.near.map_or(radius, |n| (n * sigma).min(radius));
-                (radius > MIN_RADIUS_PER_LEAF_SIZE * leaf_size && radius.is_finite()).then_some(
-                    SpeciesKernel {
-                        kind,
-                        kernel_sigma: sigma,
-                        radius,
-                        near_radius,
-                    },
-                )
+                let k = SpeciesKernel::new(kind, sigma, ind);
+                (k.radius > MIN_RADIUS_PER_LEAF_SIZE * leaf_size && k.radius.is_finite())
+                    .then_some(k)
             })
             .collect();
         let species_count = species.len() as u32;
@@ -142,13 +149,7 @@ impl KernelSettings {
                 GroundSigma::Auto => return w,
                 GroundSigma::Fixed(s) => s,
             };
-            let radius = sigma * ind.cutoff;
-            SpeciesKernel {
-                kind: w.kind,
-                kernel_sigma: sigma,
-                radius,
-                near_radius: ind.near.map_or(radius, |n| (n * sigma).min(radius)),
-            }
+            SpeciesKernel::new(w.kind, sigma, ind)
         });
         settings
             .species
@@ -213,10 +214,6 @@ impl ExchangeMaterials {
 
     pub fn bark(&self, species: u32) -> u32 {
         self.species + 1 + species
-    }
-
-    pub fn is_bark(&self, material: u32) -> bool {
-        material > self.species
     }
 }
 

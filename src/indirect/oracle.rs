@@ -2,7 +2,7 @@
 //! passes are tested against (eq. 4-22 with the disk form factor and the energy bound).
 
 use super::tree::{aggregate_term, node_exitance, pair_term, NodeExitance, Visit};
-use super::{form_factor, kernel_weight, leaf_exitance, ExchangeTree, Face, KernelSettings};
+use super::{leaf_exitance, ExchangeTree, Face, KernelSettings};
 use crate::forest::LeafElement;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
@@ -193,16 +193,8 @@ pub fn form_factor_sums(leaves: &[LeafElement], settings: &KernelSettings) -> Ve
                     if ii == li {
                         continue;
                     }
-                    if let Some((rf, _, f, d2)) = form_factor(
-                        l.centre,
-                        l.normal.as_dvec3(),
-                        i.centre,
-                        i.normal.as_dvec3(),
-                        i.area as f64,
-                    ) {
-                        if d2 < k.radius * k.radius {
-                            s[rf as usize] += kernel_weight(k.kind, k.kernel_sigma, d2) * f;
-                        }
+                    if let Some((rf, f, _)) = pair_term(l, i, &[Vec3::ZERO; 2], &k) {
+                        s[rf as usize] += f;
                     }
                 }
             }
