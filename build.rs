@@ -66,20 +66,25 @@ fn variants() -> Vec<Variant> {
     }
     // The exchange: neighbours from the grid (tree 0), the octree pair by pair (1) or with far
     // aggregates (2); the last bounce writes no next exitance.
+    // With the ground in the exchange (GROUND 1) the other elements take its light through the
+    // ground-plane term.
     for tree in 0..3 {
         for next in 0..2 {
-            v.push((
-                "indirect.comp",
-                format!("indirect.comp/tree{tree}_next{next}"),
-                vec![
-                    ("TREE".into(), tree.to_string()),
-                    ("NEXT_BOUNCE".into(), next.to_string()),
-                ],
-            ));
+            for ground in 0..2 {
+                v.push((
+                    "indirect.comp",
+                    format!("indirect.comp/tree{tree}_next{next}_ground{ground}"),
+                    vec![
+                        ("TREE".into(), tree.to_string()),
+                        ("NEXT_BOUNCE".into(), next.to_string()),
+                        ("GROUND".into(), ground.to_string()),
+                    ],
+                ));
+            }
         }
     }
     v.push(plain("node_exitance.comp"));
-    // Tone map: which component images exist (indirect needs a light).
+    // Supersample resolve and tone map: which component images exist (indirect needs a light).
     for (sun, sky, ind) in [
         (1, 0, 0),
         (0, 1, 0),
@@ -88,15 +93,17 @@ fn variants() -> Vec<Variant> {
         (0, 1, 1),
         (1, 1, 1),
     ] {
-        v.push((
-            "tonemap.comp",
-            format!("tonemap.comp/sun{sun}_sky{sky}_ind{ind}"),
-            vec![
-                ("HAS_SUN".into(), sun.to_string()),
-                ("HAS_SKY".into(), sky.to_string()),
-                ("HAS_IND".into(), ind.to_string()),
-            ],
-        ));
+        for file in ["resolve.comp", "tonemap.comp"] {
+            v.push((
+                file,
+                format!("{file}/sun{sun}_sky{sky}_ind{ind}"),
+                vec![
+                    ("HAS_SUN".into(), sun.to_string()),
+                    ("HAS_SKY".into(), sky.to_string()),
+                    ("HAS_IND".into(), ind.to_string()),
+                ],
+            ));
+        }
     }
     v
 }

@@ -113,16 +113,39 @@ float ground_view_factor(vec3 n_face) {
     return 0.5 * (1.0 - n_face.y);
 }
 
-// The ground bounce onto an element above the ground at p (normal n): the ground as a plane of its
-// local exitance, visibility-free like the kernel (DESIGN §2 "Ground and bark").
-void gather_ground_plane(inout Gather g, vec3 p, vec3 n, vec4 origin, uvec4 ids) {
-    if (p.y <= origin.y) return;
-    vec3 b = ground_plane_exitance(p, origin, ids);
+// Direction k of the ground-plane quadrature: 16 cosine-weighted about −Y on a Fibonacci spiral
+// (src/forest/canopy.rs ground_directions: sin²θ = (k + ½)/16, azimuth k golden angles).
+const uint GROUND_DIRECTIONS = 16u;
+vec3 ground_direction(uint k) {
+    float u = (float(k) + 0.5) / float(GROUND_DIRECTIONS);
+    float phi = PI * (3.0 - sqrt(5.0)) * float(k);
+    float sin_t = sqrt(u);
+    return vec3(sin_t * cos(phi), -sqrt(1.0 - u), sin_t * sin(phi));
+}
+
+// The ground bounce onto an element above the ground at p (normal n), visibility-free like the
+// kernel except for the canopy below (DESIGN §2 "Ground and bark"; src/indirect/oracle.rs
+// GroundTerm::plane_term): along each quadrature direction k the ground's exitance where the
+// direction meets it, times the canopy's transmittance `view` holds for it (8 bits each); each
+// face takes the mean through its view factor of the ground plane.
+void gather_ground_plane(inout Gather g, vec3 p, vec3 n, uvec4 view, vec4 origin, uvec4 ids) {
+    float h = p.y - origin.y;
+    if (h <= 0.0) return;
+    vec3 b = vec3(0.0);
+    float v = 0.0;
+    for (uint k = 0u; k < GROUND_DIRECTIONS; ++k) {
+        float t = float((view[k / 4u] >> (8u * (k % 4u))) & 0xFFu) / 255.0;
+        vec3 d = ground_direction(k);
+        b += t * ground_plane_exitance(p + d * (h / -d.y), origin, ids);
+        v += t;
+    }
+    b /= float(GROUND_DIRECTIONS);
+    v /= float(GROUND_DIRECTIONS);
     float ff = ground_view_factor(n), fb = ground_view_factor(-n);
     g.e_front += PI * b * ff;
-    g.f_front += ff;
+    g.f_front += v * ff;
     g.e_back += PI * b * fb;
-    g.f_back += fb;
+    g.f_back += v * fb;
 }
 #endif
 

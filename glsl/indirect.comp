@@ -5,7 +5,8 @@
 // the oracle mode); TREE 1: from a walk of the far field's octree, pair by pair (near ≥ cutoff);
 // TREE 2: the walk sends far nodes as one (gather_aggregate, node_exitance.comp's sums). One
 // dispatch per bounce (Jacobi): with NEXT_BOUNCE the pass also writes the exitance for the next
-// bounce, B_next = B_direct + f·E_ind.
+// bounce, B_next = B_direct + f·E_ind. GROUND 1: the ground's patches are elements; the others take
+// its light through the ground-plane term, seen through the canopy below them (binding 11).
 #include "shared.glsl"
 
 layout(local_size_x = 64) in;
@@ -31,6 +32,9 @@ layout(std430, set = 0, binding = 8) readonly buffer Materials { MaterialData ma
 #endif
 
 layout(std430, set = 0, binding = 9) writeonly buffer NeighbourCount { uint neighbour_count[]; };
+#if GROUND
+layout(std430, set = 0, binding = 11) readonly buffer GroundViews { uvec4 ground_views[]; };
+#endif
 
 #define EXCHANGE_B(slot) b_in[slot]
 #define GROUND_B(k) b_in[2u * (k)].rgb
@@ -45,7 +49,7 @@ void main() {
     vec4 k = kernels[species].params;
     Gather g_sum = gather_begin();
     // Leaves (and bark) take the ground's light from the ground plane term, not pair by pair.
-    bool ground_on = push.ground_ids.z == 1u;
+    const bool ground_on = GROUND == 1;
     bool is_ground = ground_on && species == push.ground_ids.w;
     uint skip = ground_on && !is_ground ? push.ground_ids.w : 0xFFFFFFFFu;
     if (k.y > 0.0) {
@@ -105,7 +109,9 @@ void main() {
             }
         }
 #endif
-        if (ground_on && !is_ground) gather_ground_plane(g_sum, c, n, push.ground_origin, push.ground_ids);
+#if GROUND
+        if (!is_ground) gather_ground_plane(g_sum, c, n, ground_views[l], push.ground_origin, push.ground_ids);
+#endif
         gather_end(g_sum);
     }
     neighbour_count[l] = g_sum.neighbours;

@@ -45,6 +45,13 @@ struct TonemapPush {
     float exposure;
 };
 
+struct ResolvePush {
+    uint width;
+    uint height;
+    uint factor;
+    uint pad;
+};
+
 // One leaf of the exchange (storage buffer, indexed by the global leaf id).
 struct LeafGpu {
     vec4 centre_area;    // xyz: centre relative to the cloud origin (m); w: visible area A (m²)

@@ -53,9 +53,11 @@ position = [0.0, 0.0, 0.0]
 }
 
 /// Renders the one-leaf scene and checks every pixel the leaf covers against `want`: the central
-/// 16 × 16 pixels must all show the leaf, every leaf pixel (every non-zero one: off the leaf there
-/// is no sky and no ground) must be within 1 % — so the leaf shadows itself nowhere in the shadow
-/// map — and the leaf must cover about the pixels its size predicts. Returns the largest error.
+/// 16 × 16 pixels must all show the leaf at `want` within 1 %; every leaf pixel (every non-zero one:
+/// off the leaf there is no sky and no ground) must be `want` times its coverage, the same in every
+/// channel (within 1 %) and never above 1 — so the leaf shadows itself nowhere in the shadow map,
+/// and the edge pixels average the supersamples (`render.supersample`) — and the coverage must add
+/// up to about the pixels the leaf's size predicts. Returns the largest error.
 fn check_one_leaf(label: &str, camera_y: f64, sun_elevation_deg: f64, want: Vec3) -> f32 {
     let frame = render(&scene(&one_leaf_scene(camera_y, sun_elevation_deg)));
     assert_eq!(frame.trees, 1);
@@ -83,42 +85,48 @@ fn check_one_leaf(label: &str, camera_y: f64, sun_elevation_deg: f64, want: Vec3
     );
     assert_eq!(sun, total, "{label}: with only a sun, total = sun");
 
+    let mut worst: Option<(f32, usize)> = None;
+    let mut note = |e: f32, i: usize| {
+        if worst.is_none_or(|(w, _)| e > w || !e.is_finite()) {
+            worst = Some((e, i));
+        }
+    };
     for y in h / 2 - 8..h / 2 + 8 {
         for x in w / 2 - 8..w / 2 + 8 {
-            let p = sun[idx(w, x, y)];
+            let i = idx(w, x, y);
             assert!(
-                p != Vec3::ZERO,
+                sun[i] != Vec3::ZERO,
                 "{label}: pixel ({x}, {y}) at the image centre does not show the leaf"
             );
+            note(rel_err(sun[i], want), i);
         }
     }
-    let mut worst: Option<(f32, usize)> = None;
-    let mut covered = 0usize;
+    let mut coverage_sum = 0.0f64;
     for (i, p) in sun.iter().enumerate() {
         if *p == Vec3::ZERO {
             continue;
         }
-        covered += 1;
-        let e = rel_err(*p, want);
-        if worst.is_none_or(|(w, _)| e > w || !e.is_finite()) {
-            worst = Some((e, i));
-        }
+        // The pixel's coverage, from its brightest channel; every channel must agree with it.
+        let coverage = (*p / want).max_element();
+        coverage_sum += coverage as f64;
+        note(rel_err(*p, want * coverage.min(1.0)), i);
+        note((coverage - 1.0).max(0.0), i);
     }
     let worst = worst.expect("the leaf covers the image centre");
     // Leaf area in pixels: 1 m at 2.5 m, the image spanning 2·2.5·tan(22.5°) m over 64 pixels.
     let expected = (64.0 / (5.0 * (22.5f64).to_radians().tan())).powi(2);
     assert!(
-        (covered as f64 - expected).abs() < 0.15 * expected,
-        "{label}: the leaf covers {covered} pixels, expected about {expected:.0}"
+        (coverage_sum - expected).abs() < 0.15 * expected,
+        "{label}: the leaf covers {coverage_sum:.1} pixels, expected about {expected:.0}"
     );
     let (x, y) = (worst.1 as u32 % w, worst.1 as u32 / w);
     println!(
-        "{label}: {covered} leaf pixels, want {want}, worst relative error {:.3e} at ({x}, {y}) = {}",
+        "{label}: {coverage_sum:.1} leaf pixels, want {want}, worst relative error {:.3e} at ({x}, {y}) = {}",
         worst.0, sun[worst.1]
     );
     assert!(
         worst.0 <= TOLERANCE,
-        "{label}: leaf pixel ({x}, {y}) = {} but the closed form is {want} (relative error {:.3e} > 1 %)",
+        "{label}: leaf pixel ({x}, {y}) = {} but the closed form is {want} times its coverage (relative error {:.3e} > 1 %)",
         sun[worst.1],
         worst.0
     );

@@ -242,3 +242,71 @@ fn two_renders_are_identical_bit_for_bit() {
         }
     }
 }
+
+/// `render.supersample = s` shades s × s samples per pixel and averages them: every component of
+/// a 32 × 24 image at s = 3 is the 3 × 3 box mean of the same view rendered at 96 × 72 with one
+/// sample per pixel (the forward pass rasterises the same samples in both). Rounding of the
+/// nine-term sum is all that may differ.
+#[test]
+fn supersampled_image_is_the_box_mean_of_its_samples() {
+    let (w, h, s) = (32u32, 24u32, 3u32);
+    let light = ["indirect.sigma=0.25"];
+    let size = |w: u32, h: u32, s: u32| {
+        [
+            format!("camera.width={w}"),
+            format!("camera.height={h}"),
+            format!("render.supersample={s}"),
+        ]
+    };
+    let frames: Vec<Frame> = with_gpu(|gpu| {
+        [size(w, h, s), size(w * s, h * s, 1)]
+            .iter()
+            .map(|sz| {
+                let set: Vec<&str> = light
+                    .iter()
+                    .copied()
+                    .chain(sz.iter().map(String::as_str))
+                    .collect();
+                render_on(gpu, &default_forest(&set))
+            })
+            .collect()
+    });
+    let (resolved, samples) = (&frames[0], &frames[1]);
+    assert!(
+        resolved.passes.contains(&"resolve"),
+        "{:?}",
+        resolved.passes
+    );
+    assert!(!samples.passes.contains(&"resolve"), "{:?}", samples.passes);
+    for c in ALL_COMPONENTS {
+        let (a, b) = (resolved.get(c), samples.get(c));
+        let mut edge_pixels = 0;
+        for y in 0..h {
+            for x in 0..w {
+                let mut sum = Vec3::ZERO;
+                let mut lo = Vec3::splat(f32::INFINITY);
+                let mut hi = Vec3::splat(f32::NEG_INFINITY);
+                for j in 0..s {
+                    for i in 0..s {
+                        let v = b[idx(w * s, x * s + i, y * s + j)];
+                        sum += v;
+                        lo = lo.min(v);
+                        hi = hi.max(v);
+                    }
+                }
+                let mean = sum / (s * s) as f32;
+                let got = a[idx(w, x, y)];
+                let err = (got - mean).abs().max_element();
+                assert!(
+                    err <= 1e-6 * mean.max_element().max(1e-6),
+                    "{c:?}: pixel ({x}, {y}) = {got}, the mean of its samples is {mean}"
+                );
+                edge_pixels += ((hi - lo).max_element() > 0.5 * hi.max_element()) as u32;
+            }
+        }
+        // The test means something: the pixels differ from their samples somewhere (edges).
+        if a.iter().any(|p| *p != Vec3::ZERO) {
+            assert!(edge_pixels > 0, "{c:?}: no pixel mixes different samples");
+        }
+    }
+}

@@ -64,6 +64,7 @@ fn settings(sigma: f64, far: Option<FarField>) -> KernelSettings {
         ground: false,
         bark: false,
         far_field: far,
+        extinction: 0.5,
     }
 }
 

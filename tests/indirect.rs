@@ -138,6 +138,7 @@ fn exchange_of(
         patches,
         first: first as usize,
         material: sc.species.len() as u32,
+        views: x.ground_views.clone(),
     };
     (
         x.elements.into_owned(),
@@ -525,6 +526,7 @@ fn camera_moves_reuse_the_light_and_light_changes_rerun_it() {
             "indirect",
             "forward",
             "sky",
+            "resolve",
             "readback"
         ]
     );
@@ -532,7 +534,7 @@ fn camera_moves_reuse_the_light_and_light_changes_rerun_it() {
     let f2 = r.render(&gpu, req).unwrap();
     assert_eq!(
         f2.passes,
-        ["forward", "sky", "readback"],
+        ["forward", "sky", "resolve", "readback"],
         "a camera move re-uses the light"
     );
     r.set_light(&gpu, &relit, &forest).unwrap();

@@ -98,6 +98,7 @@ fn render_trace_has_one_event_per_pass_that_ran() {
             "indirect",
             "forward",
             "sky",
+            "resolve",
             "tonemap"
         ]
     );
@@ -194,5 +195,77 @@ fn camera_only_frames_have_no_per_leaf_passes() {
     assert!(
         gpu.iter().any(|g| g.0 == "leaf-direct" && g.3 == 0),
         "the first frame lights the leaves"
+    );
+}
+
+/// `sweep --reference DIR` scores against the reference an earlier sweep saved instead of path
+/// tracing again (the same figures, point for point), with the approximation's own settings free
+/// to differ; a reference of another scene is refused, naming the file.
+#[test]
+fn sweep_reuses_a_saved_reference_and_refuses_another_scenes() {
+    let (a, b) = (dir("sweep-a"), dir("sweep-b"));
+    let size = [
+        "--set",
+        "camera.width=24",
+        "--set",
+        "camera.height=18",
+        "--set",
+        "forest.count=2",
+    ];
+    let sweep = |out: &PathBuf, extra: &[&str]| -> Value {
+        let mut args = vec!["sweep", "--sigma", "0.25", "--frames", "1", "--out"];
+        args.push(out.to_str().unwrap());
+        args.extend(size);
+        args.extend(extra);
+        sylva(&args);
+        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap()
+    };
+    let first = sweep(&a, &["--spp", "2"]);
+    let again = sweep(
+        &b,
+        &[
+            "--reference",
+            a.to_str().unwrap(),
+            "--set",
+            "indirect.bounces=2",
+        ],
+    );
+    assert_eq!(
+        first["reference"], again["reference"],
+        "the saved reference's figures"
+    );
+    for c in ["sun", "sky"] {
+        // Direct light does not depend on the bounces: the same image against the same reference.
+        assert_eq!(
+            first["points"][0]["metrics"][c], again["points"][0]["metrics"][c],
+            "{c}"
+        );
+    }
+    assert!(
+        b.join("reference-total.exr").exists(),
+        "the output holds its reference"
+    );
+
+    let out = Command::new(env!("CARGO_BIN_EXE_sylva"))
+        .args(["sweep", "--sigma", "0.25", "--frames", "1", "--reference"])
+        .arg(&a)
+        .arg("--out")
+        .arg(&b)
+        .args(size)
+        .args(["--set", "ground.albedo=[0.1,0.1,0.1]"])
+        .env(
+            "XDG_RUNTIME_DIR",
+            std::env::var("XDG_RUNTIME_DIR").unwrap_or("/tmp".into()),
+        )
+        .output()
+        .expect("run sylva");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success(),
+        "another scene's reference was accepted"
+    );
+    assert!(
+        stderr.contains("reference.json") && stderr.contains("ground.albedo"),
+        "the message names the file and what differs: {stderr}"
     );
 }

@@ -51,6 +51,14 @@ pub struct SweepArgs {
     /// `indirect.ground_sigma` values (`auto`, `widest` or metres).
     #[arg(long, value_delimiter = ',')]
     pub ground_sigma: Vec<String>,
+    /// `render.supersample` values (samples per pixel side of the forward pass).
+    #[arg(long, value_delimiter = ',')]
+    pub supersample: Vec<String>,
+    /// Re-use the reference an earlier sweep wrote into this folder (`reference.json` and
+    /// `reference-*.exr`) instead of path tracing one; it must be of the same scene, `--set`s and
+    /// size. A converged reference is costly: render it once, score many sweeps against it.
+    #[arg(long, conflicts_with_all = ["spp", "seed"])]
+    pub reference: Option<PathBuf>,
     /// Samples per pixel of the reference.
     #[arg(long, default_value_t = 256)]
     pub spp: u32,
@@ -64,6 +72,9 @@ pub struct SweepArgs {
     #[arg(long)]
     pub out: PathBuf,
 }
+
+/// One image per component, as `(component, pixels)`.
+type ComponentImages = Vec<(Component, Vec<glam::Vec3>)>;
 
 const COMPONENTS: [Component; 4] = [
     Component::Sun,
@@ -95,6 +106,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
         ("indirect.bounces", &a.bounces),
         ("render.sun_visibility", &a.sun_visibility),
         ("render.shadow_map", &a.shadow_map),
+        ("render.supersample", &a.supersample),
         ("indirect.near", &a.near),
         ("indirect.opening", &a.opening),
         ("indirect.ground", &a.ground),
@@ -121,22 +133,23 @@ pub fn run(a: SweepArgs) -> Result<()> {
     let (w, h) = (base.camera.width, base.camera.height);
     let forest = Forest::build(&base)?;
 
-    eprintln!("reference: {} spp at {w}×{h} …", a.spp);
-    let reference = ReferenceScene::new(&base, &forest)?.render(&ReferenceOptions {
-        spp: a.spp,
-        seed: a.seed,
-        max_depth: 64,
-        progress: true,
-    })?;
-    let refs: Vec<(Component, Vec<glam::Vec3>)> =
-        COMPONENTS.iter().map(|&c| (c, reference.get(c))).collect();
-    for (c, img) in &refs {
-        super::output::write_exr(
-            &a.out.join(format!("reference-{}.exr", name(*c))),
-            w,
-            h,
-            img,
-        )?;
+    let (stats, refs) = match &a.reference {
+        Some(dir) => load_reference(dir, &a.scene, w, h)?,
+        None => {
+            eprintln!("reference: {} spp at {w}×{h} …", a.spp);
+            let reference = ReferenceScene::new(&base, &forest)?.render(&ReferenceOptions {
+                spp: a.spp,
+                seed: a.seed,
+                max_depth: 64,
+                progress: true,
+            })?;
+            let refs = COMPONENTS.iter().map(|&c| (c, reference.get(c))).collect();
+            (reference.stats, refs)
+        }
+    };
+    // The output folder holds the reference its points were scored against.
+    if a.reference.as_deref() != Some(a.out.as_path()) {
+        save_reference(&a.out, &a.scene, w, h, &stats, &refs)?;
     }
 
     // Every combination of the axes (the first axis varies slowest).
@@ -196,7 +209,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
             points[i].vs_exact = Some(m.relative_rmse);
         }
     }
-    write(&a.out, &points, &reference.stats, &gpu.device_name())?;
+    write(&a.out, &points, &stats, &gpu.device_name())?;
     super::finish(gpu)
 }
 
@@ -277,6 +290,80 @@ fn pareto(points: &[Point]) -> Vec<bool> {
             })
         })
         .collect()
+}
+
+/// What a saved reference was rendered from: the scene, its `--set`s and the image size. The
+/// approximation's own settings (`indirect.*`, `render.*`) do not change the ground truth and are
+/// left out.
+fn reference_key(scene: &super::SceneArgs, w: u32, h: u32) -> Value {
+    let set: Vec<&String> = scene
+        .set
+        .iter()
+        .filter(|s| {
+            !s.trim_start().starts_with("indirect.") && !s.trim_start().starts_with("render.")
+        })
+        .collect();
+    json!({
+        "scene": scene.scene.as_ref().map(|p| p.display().to_string()),
+        "set": set,
+        "width": w,
+        "height": h,
+    })
+}
+
+/// Writes `reference.json` (what it was rendered from, its figures) and `reference-*.exr`.
+fn save_reference(
+    dir: &Path,
+    scene: &super::SceneArgs,
+    w: u32,
+    h: u32,
+    stats: &crate::reference::ReferenceStats,
+    refs: &ComponentImages,
+) -> Result<()> {
+    for (c, img) in refs {
+        super::output::write_exr(&dir.join(format!("reference-{}.exr", name(*c))), w, h, img)?;
+    }
+    let file = dir.join("reference.json");
+    let doc = json!({"rendered_from": reference_key(scene, w, h), "stats": stats});
+    std::fs::write(&file, serde_json::to_string_pretty(&doc)? + "\n")
+        .with_context(|| format!("{}: cannot write", file.display()))
+}
+
+/// Reads a reference [`save_reference`] wrote, refusing one of another scene or size.
+fn load_reference(
+    dir: &Path,
+    scene: &super::SceneArgs,
+    w: u32,
+    h: u32,
+) -> Result<(crate::reference::ReferenceStats, ComponentImages)> {
+    let file = dir.join("reference.json");
+    let text = std::fs::read_to_string(&file)
+        .with_context(|| format!("{}: cannot read the saved reference", file.display()))?;
+    let doc: Value = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a saved reference (JSON)", file.display()))?;
+    let want = reference_key(scene, w, h);
+    if doc["rendered_from"] != want {
+        bail!(
+            "{}: rendered from {}, but this sweep is {}; render the reference again (--spp)",
+            file.display(),
+            doc["rendered_from"],
+            want
+        );
+    }
+    let stats = serde_json::from_value(doc["stats"].clone())
+        .with_context(|| format!("{}: no reference figures (`stats`)", file.display()))?;
+    let mut refs = Vec::new();
+    for c in COMPONENTS {
+        let path = dir.join(format!("reference-{}.exr", name(c)));
+        let (rw, rh, img) = metrics::read_exr(&path)?;
+        if (rw, rh) != (w, h) {
+            bail!("{}: {rw}×{rh}, the sweep is {w}×{h}", path.display());
+        }
+        refs.push((c, img));
+    }
+    let stats: crate::reference::ReferenceStats = stats;
+    eprintln!("reference: {} spp from {}", stats.spp, dir.display());
+    Ok((stats, refs))
 }
 
 fn write(

@@ -1,7 +1,8 @@
 //! The canopy as a participating medium: a grid of leaf-area density `u_L` (m²/m³) over the trees,
 //! for the statistical sun visibility `Att = exp(−K ∫ u_L ds)` (eq. 4-8) and a sky visibility
 //! per cell (the cosine-weighted transmittance toward the upper hemisphere, eq. 4-11's `V`
-//! approximated by the same medium).
+//! approximated by the same medium), and per exchange element the transmittance toward the ground
+//! below (the ground-plane term's visibility, DESIGN §2 "Ground and bark").
 
 use super::LeafElement;
 use glam::DVec3;
@@ -12,6 +13,9 @@ use rayon::prelude::*;
 const CELLS_LONGEST: f64 = 96.0;
 /// Directions of the sky-visibility quadrature (Fibonacci, cosine-weighted about +Y).
 const SKY_DIRECTIONS: usize = 32;
+/// Directions of the ground-plane quadrature (the same spiral, about −Y; `glsl/exchange.glsl`
+/// `ground_direction` mirrors [`ground_directions`]).
+pub const GROUND_DIRECTIONS: usize = 16;
 
 #[derive(Debug, Clone)]
 pub struct CanopyField {
@@ -94,6 +98,37 @@ impl CanopyField {
         depth
     }
 
+    /// The transmittance `exp(−K ∫ u_L ds)` from an element at `p` (of area `own_area`) along
+    /// each of the [`ground_directions`] to the edge of the field: how much of the ground each
+    /// direction of the ground-plane quadrature sees through the canopy, the same medium as eq.
+    /// 4-8's `Att`. The element's own area is not in its way.
+    pub fn ground_transmittances(
+        &self,
+        p: DVec3,
+        own_area: f64,
+        extinction: f64,
+    ) -> [f64; GROUND_DIRECTIONS] {
+        let own = index_of(self.origin, self.cell, self.dims, p);
+        let own_density = own_area / (self.cell * self.cell * self.cell);
+        let max_t = self.extent().length() + self.cell;
+        ground_directions().map(|d| {
+            let (mut t, mut depth) = (0.5 * self.cell, 0.0);
+            while t < max_t {
+                let q = p + d * t;
+                match index_of(self.origin, self.cell, self.dims, q) {
+                    Some(i) if Some(i) == own => {
+                        depth += (self.density[i] as f64 - own_density).max(0.0) * self.cell
+                    }
+                    Some(i) => depth += self.density[i] as f64 * self.cell,
+                    None if self.contains(q) => {}
+                    None => break,
+                }
+                t += self.cell;
+            }
+            (-extinction * depth).exp()
+        })
+    }
+
     fn contains(&self, p: DVec3) -> bool {
         let r = (p - self.origin) / self.cell;
         r.x >= 0.0
@@ -107,7 +142,7 @@ impl CanopyField {
     /// Cosine-weighted upper-hemisphere transmittance at every cell centre. Computed on a grid
     /// half as fine (visibility varies over crowns, not leaves) and trilinearly upsampled.
     fn sky_visibility_field(&self, extinction: f64) -> Vec<f32> {
-        let dirs = sky_directions();
+        let dirs = hemisphere_directions(SKY_DIRECTIONS, 1.0);
         let coarse = [
             self.dims[0].div_ceil(2).max(1),
             self.dims[1].div_ceil(2).max(1),
@@ -183,19 +218,25 @@ fn trilinear(v: &[f32], d: [u32; 3], x: f64, y: f64, z: f64) -> f32 {
     lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz) as f32
 }
 
-/// Cosine-weighted directions about +Y on a Fibonacci spiral (deterministic).
-fn sky_directions() -> Vec<DVec3> {
+/// The ground-plane quadrature's directions: [`GROUND_DIRECTIONS`] cosine-weighted about −Y.
+pub fn ground_directions() -> [DVec3; GROUND_DIRECTIONS] {
+    std::array::from_fn(|i| hemisphere_direction(i, GROUND_DIRECTIONS, -1.0))
+}
+
+/// `n` cosine-weighted directions about `up`·Y (`up` = ±1) on a Fibonacci spiral (deterministic).
+fn hemisphere_directions(n: usize, up: f64) -> Vec<DVec3> {
+    (0..n).map(|i| hemisphere_direction(i, n, up)).collect()
+}
+
+/// Direction `i` of [`hemisphere_directions`]: `sin²θ = (i + ½)/n` (cosine-weighted), azimuth
+/// `i` golden angles.
+fn hemisphere_direction(i: usize, n: usize, up: f64) -> DVec3 {
     let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
-    (0..SKY_DIRECTIONS)
-        .map(|i| {
-            // Cosine-weighted: sin²θ uniform in [0,1).
-            let u = (i as f64 + 0.5) / SKY_DIRECTIONS as f64;
-            let sin_t = u.sqrt();
-            let cos_t = (1.0 - u).sqrt();
-            let phi = golden * i as f64;
-            DVec3::new(sin_t * phi.cos(), cos_t, sin_t * phi.sin())
-        })
-        .collect()
+    let u = (i as f64 + 0.5) / n as f64;
+    let sin_t = u.sqrt();
+    let cos_t = (1.0 - u).sqrt();
+    let phi = golden * i as f64;
+    DVec3::new(sin_t * phi.cos(), up * cos_t, sin_t * phi.sin())
 }
 
 #[cfg(test)]
@@ -285,5 +326,81 @@ mod tests {
             (depth - lai).abs() < 0.05 * lai,
             "mean optical depth {depth} vs LAI {lai}"
         );
+    }
+
+    /// One leaf per cell of a slab `y ∈ [2, 4)` m over a 9.6 m square, each holding `u · cell³` of
+    /// area (density `u`); the field spans the slab, the air down to the ground at y = 0 and up
+    /// to y = 6.
+    fn slab_field(u: f64) -> CanopyField {
+        let side = 9.6;
+        let cell = side / CELLS_LONGEST; // the field's own cell for these bounds
+        let mut leaves = Vec::new();
+        let n = (side / cell).round() as i32;
+        for i in 0..n {
+            for j in 0..(2.0 / cell).round() as i32 {
+                for k in 0..n {
+                    let c = DVec3::new(i as f64 + 0.5, j as f64 + 0.5, k as f64 + 0.5) * cell;
+                    leaves.push(leaf(c + DVec3::Y * 2.0, (u * cell * cell * cell) as f32));
+                }
+            }
+        }
+        CanopyField::build(
+            &leaves,
+            (DVec3::ZERO, DVec3::new(side, 6.0, side)),
+            0.5,
+            false,
+        )
+    }
+
+    #[test]
+    fn ground_directions_are_unit_downward_and_cosine_weighted() {
+        let d = ground_directions();
+        for v in &d {
+            assert!((v.length() - 1.0).abs() < 1e-12 && v.y < 0.0, "{v}");
+        }
+        // Cosine-weighted about −Y: E[cos θ] = 2/3 (the quadrature's midpoint rule in sin²θ).
+        let mean_cos = d.iter().map(|v| -v.y).sum::<f64>() / d.len() as f64;
+        assert!((mean_cos - 2.0 / 3.0).abs() < 0.01, "{mean_cos}");
+    }
+
+    /// Through a uniform slab of density `u` and thickness `t` below, direction k sees the ground
+    /// with `exp(−K u t / cos θ_k)` (Beer–Lambert): the march samples the density one cell length
+    /// apart along the ray, so its optical depth is within one sample's `u · cell` of the closed
+    /// form.
+    #[test]
+    fn ground_transmittance_through_a_uniform_slab_is_beer_lambert() {
+        let (u, k) = (1.5, 0.5);
+        let field = slab_field(u);
+        let p = DVec3::new(4.8, 5.0, 4.8); // 1 m above the slab, over its centre
+        let t = field.ground_transmittances(p, 0.0, k);
+        for (i, d) in ground_directions().iter().enumerate() {
+            // Rays leaving the slab's side before its bottom cross less of it: skip them.
+            let reach = 3.0 * d.x.hypot(d.z) / -d.y;
+            if reach > 4.5 {
+                continue;
+            }
+            let depth = u * 2.0 / -d.y;
+            let got = -t[i].ln() / k;
+            let step = u * field.cell * (1.0 + 1e-6);
+            assert!(
+                (got - depth).abs() <= step,
+                "direction {i} ({d}): optical depth {got:.4}, Beer–Lambert {depth:.4} (± {step:.4})"
+            );
+        }
+        // Clear air: nothing in the way.
+        let empty = CanopyField::build(&[], (DVec3::ZERO, DVec3::splat(9.6)), k, false);
+        assert!(empty
+            .ground_transmittances(p, 0.0, k)
+            .iter()
+            .all(|&t| t == 1.0));
+    }
+
+    /// A lone leaf is not in its own way, however small its cell.
+    #[test]
+    fn a_leaf_does_not_shadow_its_own_view_of_the_ground() {
+        let l = leaf(DVec3::new(0.0, 1.0, 0.0), 0.0025);
+        let field = CanopyField::build(&[l], (l.centre - 0.025, l.centre + 0.025), 0.5, false);
+        let t = field.ground_transmittances(l.centre, l.area as f64, 0.5);
+        assert!(t.iter().all(|&t| (t - 1.0).abs() < 1e-9), "{t:?}");
     }
 }

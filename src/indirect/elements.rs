@@ -4,9 +4,11 @@
 //! rebuild it from here.
 
 use super::{ExchangeMaterials, KernelSettings};
+use crate::forest::canopy::{CanopyField, GROUND_DIRECTIONS};
 use crate::forest::{BarkElements, Forest, GroundPatches, LeafElement};
 use crate::scene::Scene;
 use glam::Vec3;
+use rayon::prelude::*;
 use std::borrow::Cow;
 
 /// Optical properties of one material of the exchange.
@@ -65,6 +67,34 @@ pub struct ExchangeElements<'a> {
     pub bark_first: u32,
     /// Per forest instance: the element of its first bark vertex.
     pub bark_instances: Vec<Option<u32>>,
+    /// Per element, with the ground in the exchange: how much of the ground each direction of the
+    /// ground-plane quadrature sees through the canopy ([`CanopyField::ground_transmittances`];
+    /// clear for the ground's own patches, which do not take the term). Empty without the ground.
+    pub ground_views: Vec<GroundView>,
+}
+
+/// The transmittances of [`CanopyField::ground_transmittances`], 8 bits each, four per word (the
+/// GPU's `uvec4`, `glsl/exchange.glsl` `gather_ground_plane`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GroundView(pub [u32; 4]);
+
+impl GroundView {
+    /// Every direction clear.
+    pub const CLEAR: GroundView = GroundView([u32::MAX; 4]);
+
+    pub fn new(t: &[f64; GROUND_DIRECTIONS]) -> GroundView {
+        let mut w = [0u32; 4];
+        for (k, t) in t.iter().enumerate() {
+            w[k / 4] |= ((t.clamp(0.0, 1.0) * 255.0).round() as u32) << (8 * (k % 4));
+        }
+        GroundView(w)
+    }
+
+    /// Transmittance along direction `k`.
+    pub fn transmittance(&self, k: usize) -> f64 {
+        ((self.0[k / 4] >> (8 * (k % 4))) & 0xFF) as f64 / 255.0
+    }
 }
 
 impl<'a> ExchangeElements<'a> {
@@ -109,9 +139,36 @@ impl<'a> ExchangeElements<'a> {
                     .collect(),
             )
         };
+        let ground_views = match (&ground, forest.tree_bounds()) {
+            (Some(_), Some(bounds)) => {
+                let canopy = CanopyField::build(&forest.leaves, bounds, settings.extinction, false);
+                let first_patch = forest.leaves.len();
+                elements
+                    .par_iter()
+                    .enumerate()
+                    .map(|(i, e)| {
+                        // The field holds the leaves' area: a leaf is not in its own way, bark is
+                        // not in the field.
+                        let own_area = if i < first_patch { e.area as f64 } else { 0.0 };
+                        if (first_patch..bark_first as usize).contains(&i) {
+                            GroundView::CLEAR
+                        } else {
+                            GroundView::new(&canopy.ground_transmittances(
+                                e.centre,
+                                own_area,
+                                settings.extinction,
+                            ))
+                        }
+                    })
+                    .collect()
+            }
+            (Some(_), None) => vec![GroundView::CLEAR; elements.len()],
+            (None, _) => Vec::new(),
+        };
         ExchangeElements {
             elements,
             ground,
+            ground_views,
             bark_first,
             bark_instances: bark
                 .first

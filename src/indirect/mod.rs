@@ -15,7 +15,7 @@ pub mod grid;
 pub mod oracle;
 pub mod tree;
 
-pub use elements::{ExchangeElements, LeafOptics};
+pub use elements::{ExchangeElements, GroundView, LeafOptics};
 pub use grid::{NeighbourGrid, NeighbourLists};
 pub use tree::{ExchangeTree, FarField};
 
@@ -78,6 +78,9 @@ pub struct KernelSettings {
     pub bark: bool,
     /// Far field from octree aggregates (`None`: every pair within the cutoff, the oracle mode).
     pub far_field: Option<FarField>,
+    /// `K` of eq. 4-8 (`render.extinction`): the canopy between an element and the ground
+    /// attenuates the ground-plane term ([`crate::forest::canopy::CanopyField::ground_transmittances`]).
+    pub extinction: f64,
 }
 
 impl KernelSettings {
@@ -119,6 +122,7 @@ impl KernelSettings {
                 near,
                 opening: ind.opening,
             }),
+            extinction: scene.render.extinction,
         };
         if !settings.species.iter().any(Option::is_some) {
             return None;

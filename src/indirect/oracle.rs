@@ -3,6 +3,7 @@
 
 use super::tree::{aggregate_term, node_exitance, pair_term, NodeExitance, Visit};
 use super::{leaf_exitance, ExchangeTree, Face, KernelSettings};
+use crate::forest::canopy::{ground_directions, GROUND_DIRECTIONS};
 use crate::forest::LeafElement;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
@@ -17,6 +18,9 @@ pub struct GroundTerm {
     pub patches: crate::forest::GroundPatches,
     pub first: usize,
     pub material: u32,
+    /// Per element: the ground-plane quadrature's transmittances through the canopy
+    /// ([`super::ExchangeElements::ground_views`]).
+    pub views: Vec<super::GroundView>,
 }
 
 impl GroundTerm {
@@ -42,6 +46,33 @@ impl GroundTerm {
             lerp(at(i0, j1), at(i1, j1), tx),
             tz,
         )
+    }
+}
+
+impl GroundTerm {
+    /// The ground-plane term at `p` (DESIGN §2 "Ground and bark"; `glsl/exchange.glsl`
+    /// `gather_ground_plane`): the mean over the [`ground_directions`] of the ground's exitance
+    /// where each meets the ground times the canopy's transmittance along it (`view`), and the
+    /// mean transmittance; `None` at or below the ground. A face takes `π · exitance · ff` of
+    /// irradiance and `transmittance · ff` of form factor, `ff` its [`ground_view_factor`].
+    pub fn plane_term(
+        &self,
+        p: DVec3,
+        view: &super::GroundView,
+        b: &[[Vec3; 2]],
+    ) -> Option<(DVec3, f64)> {
+        let h = p.y - self.patches.first_centre.y;
+        if h <= 0.0 {
+            return None;
+        }
+        let (mut exitance, mut transmittance) = (DVec3::ZERO, 0.0);
+        for (k, d) in ground_directions().iter().enumerate() {
+            let t = view.transmittance(k);
+            exitance += t * self.exitance(p + *d * (h / -d.y), b);
+            transmittance += t;
+        }
+        let n = GROUND_DIRECTIONS as f64;
+        Some((exitance / n, transmittance / n))
     }
 }
 
@@ -162,12 +193,11 @@ pub fn gather(
                 }
             }
             if let (Some(g), Some(_)) = (ground, skip) {
-                if l.centre.y > g.patches.first_centre.y {
-                    let bg = g.exitance(l.centre, b);
+                if let Some((bg, v)) = g.plane_term(l.centre, &g.views[li], b) {
                     for (face, n) in [(0, n_l), (1, -n_l)] {
                         let f = ground_view_factor(n);
                         e[face] += std::f64::consts::PI * bg * f;
-                        f_sum[face] += f;
+                        f_sum[face] += v * f;
                     }
                 }
             }

@@ -18,6 +18,9 @@ pub struct ExchangeInputs<'a> {
     pub kernels: &'a Buffer,
     pub materials: &'a Buffer,
     pub b_direct: &'a Buffer,
+    /// Per element, the ground-plane quadrature's transmittances through the canopy
+    /// (`GroundView`); present exactly when the ground is in the exchange.
+    pub ground_views: Option<&'a Buffer>,
 }
 
 /// Where the exchange finds each element's senders.
@@ -152,9 +155,16 @@ impl IndirectPass {
                 if let Some(f) = &far_field {
                     writes.push((10, Desc::Storage(&f.node_exitance)));
                 }
+                if let Some(v) = inputs.ground_views {
+                    writes.push((11, Desc::Storage(v)));
+                }
                 util::compute_pipeline::<ExchangePush>(
                     ctx,
-                    &format!("indirect.comp/tree{variant}_next{}", b_out.is_some() as u32),
+                    &format!(
+                        "indirect.comp/tree{variant}_next{}_ground{}",
+                        b_out.is_some() as u32,
+                        inputs.ground_views.is_some() as u32
+                    ),
                     &writes,
                 )
             })

@@ -4,6 +4,7 @@
 pub mod far_field;
 pub mod indirect;
 pub mod leaf_direct;
+pub mod resolve;
 pub mod scene;
 pub mod shadow;
 pub mod shared;

@@ -87,6 +87,16 @@ pub struct TonemapPush {
     pub exposure: f32,
 }
 
+/// Push constants of `glsl/resolve.comp`: the output size and the samples per pixel side.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct ResolvePush {
+    pub width: u32,
+    pub height: u32,
+    pub factor: u32,
+    pub pad: u32,
+}
+
 /// One leaf of the exchange (storage buffer indexed by the global leaf id).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
@@ -256,6 +266,7 @@ mod tests {
         );
         check!(l, DrawPush, [alpha_tested, pad]);
         check!(l, TonemapPush, [width, height, component_mask, exposure]);
+        check!(l, ResolvePush, [width, height, factor, pad]);
         check!(l, LeafGpu, [centre_area, normal_species]);
         check!(l, KernelGpu, [params, far_field]);
         check!(
@@ -282,6 +293,6 @@ mod tests {
                 ground_ids
             ]
         );
-        assert_eq!(l.len(), 10, "every struct of shared.glsl is checked here");
+        assert_eq!(l.len(), 11, "every struct of shared.glsl is checked here");
     }
 }

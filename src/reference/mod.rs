@@ -88,7 +88,7 @@ impl Default for ReferenceOptions {
 }
 
 /// Figures of one reference render.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ReferenceStats {
     pub spp: u32,
     /// Rays traced: camera, bounce and shadow rays (sun and sky).

@@ -49,6 +49,9 @@ pub struct LeafExchange {
     direct: LeafDirectPass,
     pub indirect: Option<IndirectPass>,
     lists: Option<(Buffer, Buffer)>,
+    /// Per element, the ground-plane quadrature's transmittances through the canopy (with the
+    /// ground).
+    ground_views: Option<Buffer>,
 }
 
 /// The far field's octree: its nodes and how many of them can send as one.
@@ -101,7 +104,8 @@ impl LeafExchange {
                 + self.kernels.size
                 + self.b_direct.size
                 + self.indirect.as_ref().map_or(0, |p| p.bytes())
-                + self.lists.as_ref().map_or(0, |(o, l)| o.size + l.size),
+                + self.lists.as_ref().map_or(0, |(o, l)| o.size + l.size)
+                + self.ground_views.as_ref().map_or(0, |v| v.size),
             leaf_elements: self.ground_first,
             ground_elements: self.bark_first - self.ground_first,
             bark_elements: self.count - self.bark_first,
@@ -140,7 +144,10 @@ impl LeafExchange {
             ground,
             bark_first,
             bark_instances,
-        } = ExchangeElements::new(forest, &settings);
+            ground_views,
+        } = span(spans, "exchange elements", || {
+            ExchangeElements::new(forest, &settings)
+        });
         let ground_patches = ground.map(|(g, _)| g);
         let count = elements.len() as u32;
         let origin = elements
@@ -167,6 +174,9 @@ impl LeafExchange {
             gpu_allocator::MemoryLocation::GpuOnly,
         )?;
         let direct = LeafDirectPass::new(gpu, sun, sky, inputs, &leaves, materials, &b_direct)?;
+        let ground_views = (!ground_views.is_empty())
+            .then(|| util::device_buffer(gpu, "ground-plane views", &ground_views, storage))
+            .transpose()?;
         let radius_of = |species: u32| settings.species[species as usize].map_or(0.0, |k| k.radius);
         let mut far_field = None;
         let (indirect, lists, neighbours_per_leaf, grid_cells) = match mode {
@@ -176,6 +186,7 @@ impl LeafExchange {
                     kernels: &kernels,
                     materials,
                     b_direct: &b_direct,
+                    ground_views: ground_views.as_ref(),
                 };
                 let step = (elements.len() / NEIGHBOUR_SAMPLE).max(1);
                 let sampled: Vec<usize> = (0..elements.len()).step_by(step).collect();
@@ -264,6 +275,7 @@ impl LeafExchange {
             direct,
             indirect,
             lists,
+            ground_views,
         })
     }
 

@@ -14,6 +14,7 @@ use crate::gpu::{
     Buffer, Gpu, GpuError, GpuResult, Image, ImageDesc, PassTiming, Sampler, TimestampPool,
 };
 use crate::indirect::KernelSettings;
+use crate::passes::resolve::ResolvePass;
 use crate::passes::scene::{SceneInputs, ScenePass, SkyShading, SunShading};
 use crate::passes::shadow::{ShadowLayer, ShadowPass};
 use crate::passes::shared::FrameUniforms;
@@ -123,8 +124,11 @@ pub struct Renderer {
     shadow: Option<ShadowPass>,
     canopy: Option<(Image, Sampler)>,
     sky: Option<SkyPass>,
-    scene: Option<ScenePass>,
+    // Declared before the forward pass whose images they read, so they are destroyed first.
     tonemap: Option<TonemapPass>,
+    /// Averages the forward pass's samples into the output images (`render.supersample` > 1).
+    resolve: Option<ResolvePass>,
+    scene: Option<ScenePass>,
     readback: Vec<Buffer>,
     timestamps: Option<TimestampPool>,
     /// Setup spans, in order.
@@ -254,10 +258,20 @@ impl Renderer {
         let mut spans = Vec::new();
         let cam = &scene.camera;
         let (width, height) = (cam.width, cam.height);
+        let factor = scene.render.supersample;
         let max2d = gpu.ctx.properties.limits.max_image_dimension2_d;
         if width > max2d || height > max2d {
             return Err(GpuError::Limit(format!(
                 "camera {width}×{height} exceeds this device's largest image ({max2d} per side)"
+            ))
+            .into());
+        }
+        if (width.max(height) as u64) * factor as u64 > max2d as u64 {
+            return Err(GpuError::Limit(format!(
+                "{}: camera {width}×{height} with render.supersample = {factor} needs {}×{} samples, beyond this device's largest image ({max2d} per side); lower render.supersample",
+                scene.source,
+                width as u64 * factor as u64,
+                height as u64 * factor as u64
             ))
             .into());
         }
@@ -439,13 +453,17 @@ impl Renderer {
             }
             Some(ScenePass::new(
                 gpu,
-                width,
-                height,
+                width * factor,
+                height * factor,
                 sun_shading,
                 sky_shading,
                 &geometry,
                 &inputs,
             )?)
+        };
+        let resolve = match &scene_pass {
+            Some(sp) if factor > 1 => Some(ResolvePass::new(gpu, sp, width, height, factor)?),
+            _ => None,
         };
         let timestamps = TimestampPool::new(gpu, 16)?;
         if timestamps.is_none() {
@@ -472,6 +490,7 @@ impl Renderer {
             canopy,
             sky,
             scene: scene_pass,
+            resolve,
             tonemap: None,
             readback: Vec::new(),
             timestamps,
@@ -639,19 +658,11 @@ impl Renderer {
             self.uniforms.display[0] = display;
             self.frame.write(0, bytemuck::bytes_of(&self.uniforms))?;
         }
-        if req.ldr.is_some() && self.tonemap.is_none() {
-            if let Some(sp) = &self.scene {
-                self.tonemap = Some(TonemapPass::new(
-                    gpu,
-                    sp.sun.as_ref(),
-                    sp.sky.as_ref(),
-                    sp.indirect.as_ref(),
-                    w,
-                    h,
-                )?);
-            }
+        if req.ldr.is_some() && self.tonemap.is_none() && self.scene.is_some() {
+            let [sun, sky, indirect] = self.output_images();
+            self.tonemap = Some(TonemapPass::new(gpu, sun, sky, indirect, w, h)?);
         }
-        let n_targets = self.scene.as_ref().map_or(0, |s| s.targets().len());
+        let n_targets = self.output_images().iter().flatten().count();
         if req.float_components && self.readback.len() != n_targets {
             self.readback = (0..n_targets)
                 .map(|i| {
@@ -706,6 +717,9 @@ impl Renderer {
                 if let Some(t) = ts.as_mut() {
                     t.end(cmd, forward);
                 }
+                if let Some(r) = &self.resolve {
+                    timed(&mut ts, "resolve", &mut || r.record(gpu, cmd));
+                }
                 if let (Some(c), Some(tm)) = (req.ldr, &self.tonemap) {
                     timed(&mut ts, "tonemap", &mut || {
                         // Colours, not radiance: the neighbour view is shown at exposure 1.
@@ -719,7 +733,8 @@ impl Renderer {
                 }
                 if req.float_components {
                     timed(&mut ts, "readback", &mut || {
-                        for img in scene.targets() {
+                        let outputs = self.output_images();
+                        for img in outputs.iter().flatten() {
                             util::image_barrier(
                                 dev,
                                 cmd,
@@ -728,6 +743,7 @@ impl Renderer {
                                     vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT
                                         | vk::PipelineStageFlags2::COMPUTE_SHADER,
                                     vk::AccessFlags2::COLOR_ATTACHMENT_WRITE
+                                        | vk::AccessFlags2::SHADER_STORAGE_WRITE
                                         | vk::AccessFlags2::SHADER_STORAGE_READ,
                                 ),
                                 (
@@ -738,7 +754,7 @@ impl Renderer {
                                 vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
                             );
                         }
-                        for (img, buf) in scene.targets().iter().zip(&self.readback) {
+                        for (img, buf) in outputs.iter().flatten().zip(&self.readback) {
                             let region = [vk::BufferImageCopy {
                                 buffer_offset: 0,
                                 buffer_row_length: 0,
@@ -849,6 +865,9 @@ impl Renderer {
             if self.sky.is_some() {
                 p.push("sky");
             }
+            if self.resolve.is_some() {
+                p.push("resolve");
+            }
             if req.ldr.is_some() {
                 p.push("tonemap");
             }
@@ -857,6 +876,23 @@ impl Renderer {
             }
         }
         p
+    }
+
+    /// The output component images (sun, sky, indirect; each when the scene has that light): the
+    /// resolved ones when supersampled, the forward pass's own otherwise.
+    fn output_images(&self) -> [Option<&Image>; 3] {
+        match (&self.resolve, &self.scene) {
+            (Some(r), _) => [r.sun.as_ref(), r.sky.as_ref(), r.indirect.as_ref()],
+            (None, Some(s)) => [s.sun.as_ref(), s.sky.as_ref(), s.indirect.as_ref()],
+            (None, None) => [None, None, None],
+        }
+    }
+
+    /// Samples per pixel side of the forward pass (`render.supersample`).
+    pub fn supersample(&self) -> u32 {
+        self.scene
+            .as_ref()
+            .map_or(1, |s| s.width / self.width.max(1))
     }
 
     /// Cells of the canopy field, when the scene needs one.

@@ -124,4 +124,5 @@ pub struct RenderFile {
     pub shadow_map: Option<i64>,
     pub sun_visibility: Option<String>,
     pub extinction: Option<f64>,
+    pub supersample: Option<i64>,
 }

@@ -210,6 +210,9 @@ pub struct RenderSettings {
     pub sun_visibility: SunVisibility,
     /// `K` of eq. 4-8 (for a spherical leaf-angle distribution `G = 0.5`).
     pub extinction: f64,
+    /// Samples per pixel side: the forward pass shades `s × s` samples on a regular grid in each
+    /// pixel and averages them (a box filter over the pixel, the path tracer's pixel filter).
+    pub supersample: u32,
 }
 
 /// A validated scene. Every number is finite and within its documented range.

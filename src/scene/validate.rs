@@ -4,6 +4,10 @@ use super::file::*;
 use super::*;
 use serde::Deserialize;
 
+/// `render.supersample` when the scene does not say: 4 × 4 samples per pixel (docs/results.md
+/// measures 1, 2 and 4 against the path tracer).
+pub const DEFAULT_SUPERSAMPLE: i64 = 4;
+
 /// One clear message naming the file and the key or position of the problem.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
@@ -582,6 +586,12 @@ impl Validator<'_> {
             )? as u32,
             sun_visibility,
             extinction: self.non_negative("render.extinction", r.extinction.unwrap_or(0.5))?,
+            supersample: self.range_int(
+                "render.supersample",
+                r.supersample.unwrap_or(DEFAULT_SUPERSAMPLE),
+                1,
+                8,
+            )? as u32,
         })
     }
 }

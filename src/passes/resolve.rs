@@ -1,0 +1,138 @@
+//! Supersample resolve (`render.supersample` > 1): the forward pass shades `s × s` samples per
+//! pixel into component images `s` times the output's size; this pass averages each pixel's
+//! samples into output-sized component images (a box filter over the pixel, as the path tracer
+//! filters its samples). Only built when `s > 1`: at `s = 1` the forward pass's images are the
+//! output.
+
+use super::scene::{ScenePass, COMPONENT_FORMAT};
+use super::shared::ResolvePush;
+use crate::gpu::util::{self, Desc, Pipeline};
+use crate::gpu::{Gpu, GpuResult, Image, ImageDesc};
+use ash::vk;
+
+pub struct ResolvePass {
+    pipeline: Pipeline,
+    pub sun: Option<Image>,
+    pub sky: Option<Image>,
+    pub indirect: Option<Image>,
+    width: u32,
+    height: u32,
+    factor: u32,
+}
+
+impl ResolvePass {
+    /// Output images of `width × height` for each component image of `samples`, which is
+    /// `factor` times that size.
+    pub fn new(
+        gpu: &Gpu,
+        samples: &ScenePass,
+        width: u32,
+        height: u32,
+        factor: u32,
+    ) -> GpuResult<ResolvePass> {
+        debug_assert_eq!(
+            (samples.width, samples.height),
+            (width * factor, height * factor)
+        );
+        let ctx = &gpu.ctx;
+        let usage = vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_SRC;
+        let output = |src: &Option<Image>, name: &str| -> GpuResult<Option<Image>> {
+            src.as_ref()
+                .map(|_| {
+                    Image::new(
+                        ctx,
+                        name,
+                        ImageDesc::d2(width, height, COMPONENT_FORMAT, usage),
+                    )
+                })
+                .transpose()
+        };
+        let sun = output(&samples.sun, "sun component (resolved)")?;
+        let sky = output(&samples.sky, "sky component (resolved)")?;
+        let indirect = output(&samples.indirect, "indirect component (resolved)")?;
+        let mut writes = Vec::new();
+        for (binding, src, dst) in [
+            (0, &samples.sun, &sun),
+            (1, &samples.sky, &sky),
+            (2, &samples.indirect, &indirect),
+        ] {
+            if let (Some(s), Some(d)) = (src, dst) {
+                writes.push((binding, Desc::StorageImage(s)));
+                writes.push((binding + 3, Desc::StorageImage(d)));
+            }
+        }
+        let variant = format!(
+            "resolve.comp/sun{}_sky{}_ind{}",
+            sun.is_some() as u32,
+            sky.is_some() as u32,
+            indirect.is_some() as u32
+        );
+        let pipeline = util::compute_pipeline::<ResolvePush>(ctx, &variant, &writes)?;
+        Ok(ResolvePass {
+            pipeline,
+            sun,
+            sky,
+            indirect,
+            width,
+            height,
+            factor,
+        })
+    }
+
+    /// The resolved component images in attachment order (sun, sky, indirect).
+    pub fn outputs(&self) -> Vec<&Image> {
+        self.sun
+            .iter()
+            .chain(self.sky.iter())
+            .chain(self.indirect.iter())
+            .collect()
+    }
+
+    /// Records the resolve. The samples are in GENERAL (forward pass end); the outputs are left in
+    /// GENERAL for the tone map and the read-back.
+    pub fn record(&self, gpu: &Gpu, cmd: vk::CommandBuffer) {
+        let dev = gpu.device();
+        for img in self.outputs() {
+            // The previous frame's tone map or read-back is done with it; its contents are not kept.
+            util::image_barrier(
+                dev,
+                cmd,
+                img,
+                (
+                    vk::PipelineStageFlags2::COMPUTE_SHADER | vk::PipelineStageFlags2::COPY,
+                    vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::TRANSFER_READ,
+                ),
+                (
+                    vk::PipelineStageFlags2::COMPUTE_SHADER,
+                    vk::AccessFlags2::SHADER_STORAGE_WRITE,
+                ),
+                vk::ImageLayout::UNDEFINED,
+                vk::ImageLayout::GENERAL,
+            );
+        }
+        self.pipeline.bind(cmd);
+        let push = ResolvePush {
+            width: self.width,
+            height: self.height,
+            factor: self.factor,
+            pad: 0,
+        };
+        self.pipeline
+            .push(cmd, vk::ShaderStageFlags::COMPUTE, &push);
+        // SAFETY: recording, pipeline and set bound; samples in GENERAL (forward pass end), outputs
+        // transitioned to GENERAL above.
+        unsafe { dev.cmd_dispatch(cmd, self.width.div_ceil(8), self.height.div_ceil(8), 1) };
+        util::memory_barrier(
+            dev,
+            cmd,
+            (
+                vk::PipelineStageFlags2::COMPUTE_SHADER,
+                vk::AccessFlags2::SHADER_STORAGE_WRITE,
+            ),
+            (
+                vk::PipelineStageFlags2::COMPUTE_SHADER | vk::PipelineStageFlags2::COPY,
+                vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::TRANSFER_READ,
+            ),
+        );
+    }
+}
