@@ -29,8 +29,10 @@ float kernel_weight(vec4 k, float d2) {
 // / (π d² + A_i), written as k A_i |n_l·r||n_i·r| / (d² (π d² + A_i)). Senders in the receiver's
 // plane or coincident with it (d = 0) add nothing.
 // Senders of species `skip` add nothing (the ground, whose light reaches the leaves through
-// gather_ground_plane instead; 0xFFFFFFFF skips none).
-void gather_add(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, uint i, uint skip) {
+// gather_ground_plane instead; 0xFFFFFFFF skips none). `to_ground`: the receiver is a ground patch,
+// which sees each sender through the canopy below it: SENDER_GROUND_VIEW(i) weights the term
+// (the includer defines it with the ground in the exchange).
+void gather_add(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, uint i, uint skip, bool to_ground) {
     LeafGpu s = leaves[i];
     if (uint(s.normal_species.w) == skip) return;
     vec3 r = s.centre_area.xyz - c_l;
@@ -42,6 +44,9 @@ void gather_add(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, uint i, uint skip) {
     if (dl == 0.0 || di == 0.0 || d2 == 0.0) return;
     float a = s.centre_area.w;
     float w = kernel_weight(k, d2) * a * abs(dl * di) / (d2 * (PI * d2 + a));
+#ifdef SENDER_GROUND_VIEW
+    if (to_ground) w *= SENDER_GROUND_VIEW(i);
+#endif
     vec3 b = EXCHANGE_B(2u * i + (di > 0.0 ? 0u : 1u)).rgb;
     if (dl > 0.0) {
         g.e_front += PI * b * w;
@@ -60,8 +65,9 @@ const float ABS_C2 = 15.0 / 16.0;
 
 // Adds octree node `nd` (far slot `slot` of node_exitance[]) as one sender: the centroid's distance
 // and direction, the directional description of what its senders emit, clamped to what its
-// brightest sender could send (src/indirect/tree.rs aggregate_term).
-void gather_aggregate(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, NodeGpu nd, uint slot) {
+// brightest sender could send (src/indirect/tree.rs aggregate_term). `weight` scales the whole term
+// (a ground patch's receiver: the senders' mean view of the ground, ExchangeTree::far_means).
+void gather_aggregate(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, NodeGpu nd, uint slot, float weight) {
     vec3 r = nd.centroid_mean.xyz - c_l;
     float d2 = dot(r, r);
     if (d2 >= k.y) return;
@@ -79,7 +85,7 @@ void gather_aggregate(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, NodeGpu nd, ui
            + node_exitance[slot].v[2].rgb * w.z;
     vec3 sent = ABS_C0 * node_exitance[slot].s.rgb + ABS_C2 * t + v;
     sent = clamp(sent, vec3(0.0), node_exitance[slot].b_max.rgb * geometry);
-    float shared_factor = kernel_weight(k, d2) * abs(dl) / (d * (PI * d2 + nd.centroid_mean.w));
+    float shared_factor = weight * kernel_weight(k, d2) * abs(dl) / (d * (PI * d2 + nd.centroid_mean.w));
     if (dl > 0.0) {
         g.e_front += PI * shared_factor * sent;
         g.f_front += shared_factor * geometry;

@@ -34,6 +34,13 @@ layout(std430, set = 0, binding = 8) readonly buffer Materials { MaterialData ma
 layout(std430, set = 0, binding = 9) writeonly buffer NeighbourCount { uint neighbour_count[]; };
 #if GROUND
 layout(std430, set = 0, binding = 11) readonly buffer GroundViews { uvec4 ground_views[]; };
+// Per element, its mean view of the ground (GroundView::mean); per far-field slot, its senders'
+// area-weighted mean (ExchangeTree::far_means): the ground's patches see senders through them.
+layout(std430, set = 0, binding = 12) readonly buffer GroundViewMeans { float ground_view_mean[]; };
+#if TREE == 2
+layout(std430, set = 0, binding = 13) readonly buffer FarGroundViews { float far_ground_view[]; };
+#endif
+#define SENDER_GROUND_VIEW(i) ground_view_mean[i]
 #endif
 
 #define EXCHANGE_B(slot) b_in[slot]
@@ -72,7 +79,7 @@ void main() {
                     uint cid = uint(x + dims.x * (y + dims.y * z));
                     for (uint j = cell_start[cid]; j < cell_start[cid + 1u]; ++j) {
                         uint i = sorted_leaves[j];
-                        if (i != l) gather_add(g_sum, c, n, k, i, skip);
+                        if (i != l) gather_add(g_sum, c, n, k, i, skip, is_ground);
                     }
                 }
 #else
@@ -93,7 +100,12 @@ void main() {
             vec3 diag = box_hi.xyz - box_lo.xyz;
             if (links.w != 0xFFFFFFFFu && gap2 >= far_field.x && gap2 > 0.0
                 && dot(diag, diag) <= far_field.y * gap2) {
-                gather_aggregate(g_sum, c, n, k, nodes[node], links.w);
+#if GROUND
+                float weight = is_ground ? far_ground_view[links.w] : 1.0;
+#else
+                float weight = 1.0;
+#endif
+                gather_aggregate(g_sum, c, n, k, nodes[node], links.w, weight);
                 node = links.z;
                 continue;
             }
@@ -101,7 +113,7 @@ void main() {
             if (box_lo.w != 0.0) {
                 for (uint j = links.x; j < links.y; ++j) {
                     uint i = sorted_leaves[j];
-                    if (i != l) gather_add(g_sum, c, n, k, i, skip);
+                    if (i != l) gather_add(g_sum, c, n, k, i, skip, is_ground);
                 }
                 node = links.z;
             } else {

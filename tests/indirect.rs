@@ -881,12 +881,12 @@ fn the_ground_under_a_large_leaf_is_darkened_and_lit_by_its_form_factor() {
     let tau = sc.species[0].leaf_transmittance.as_dvec3();
     let d = (r.forest.leaves[0].centre - c).length();
     let area = r.forest.leaves[0].area as f64;
-    // The ground gathers with its own kernel (`indirect.ground_sigma`, by default the canopy's
-    // height: 2 m here).
+    // The ground gathers with its own kernel (`indirect.ground_sigma`, by default twice the
+    // canopy's height: 4 m here); the lone leaf's view of the ground is clear (weight 1).
     let k = settings.species[sc.species.len()].unwrap().kernel_sigma;
     assert!(
-        (k - h).abs() < 1e-3,
-        "ground σ {k} is the canopy's height {h}"
+        (k - 2.0 * h).abs() < 1e-3,
+        "ground σ {k} is twice the canopy's height {h}"
     );
     let ff = (-(d * d) / (2.0 * k * k)).exp() * area / (std::f64::consts::PI * d * d + area);
     // Both cosines: the patch centre is (almost) straight below the leaf's centre.

@@ -95,6 +95,17 @@ impl GroundView {
     pub fn transmittance(&self, k: usize) -> f64 {
         ((self.0[k / 4] >> (8 * (k % 4))) & 0xFF) as f64 / 255.0
     }
+
+    /// The mean over the directions: the element's cosine-weighted visibility of the ground below
+    /// (as f32, the value the GPU reads).
+    pub fn mean(&self) -> f32 {
+        let sum: u32 = self
+            .0
+            .iter()
+            .map(|w| w.to_le_bytes().iter().map(|&b| b as u32).sum::<u32>())
+            .sum();
+        (sum as f64 / (255.0 * GROUND_DIRECTIONS as f64)) as f32
+    }
 }
 
 impl<'a> ExchangeElements<'a> {

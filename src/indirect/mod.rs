@@ -143,13 +143,15 @@ impl KernelSettings {
             .max_by(|a, b| a.radius.total_cmp(&b.radius));
         let ground = ground_reflects && ind.ground && per_leaf;
         // The ground gathers with its own σ (`indirect.ground_sigma`, DESIGN §2 "Ground and
-        // bark"): by default the canopy's height, since between the crowns and the ground there
-        // is open air, not the foliage the leaves' σ stands for.
+        // bark"): by default twice the canopy's height. Between the crowns and the ground there
+        // is open air, not the foliage the leaves' σ stands for, and each sender's view of the
+        // ground through the canopy weights its term (`GroundSigma::Auto`).
         let canopy_height = forest.leaves.iter().map(|l| l.centre.y).fold(0.0, f64::max);
+        let auto_ground_sigma = 2.0 * canopy_height;
         let ground_kernel = widest.map(|w| {
             let sigma = match ind.ground_sigma {
                 GroundSigma::Widest => return w,
-                GroundSigma::Auto if canopy_height > 0.0 => canopy_height,
+                GroundSigma::Auto if canopy_height > 0.0 => auto_ground_sigma,
                 GroundSigma::Auto => return w,
                 GroundSigma::Fixed(s) => s,
             };

@@ -148,7 +148,8 @@ pub fn gather(
             .par_iter()
             .map(|&n| node_exitance(t, &t.nodes[n as usize], leaves, b))
             .collect();
-        (t, x)
+        let v = ground.map_or_else(Vec::new, |g| t.far_means(leaves, |i| g.views[i].mean()));
+        (t, x, v)
     });
     leaves
         .par_iter()
@@ -160,12 +161,16 @@ pub fn gather(
             let n_l = l.normal.as_dvec3();
             let mut e = [DVec3::ZERO; 2];
             let mut f_sum = [0.0f64; 2];
-            let mut add = |t: Option<(Face, f64, DVec3)>| {
+            // The ground's patches see each sender through the canopy below it (reciprocity with
+            // the ground-plane term): its view of the ground weights its term.
+            let to_ground = ground.filter(|g| l.species == g.material);
+            let mut add = |t: Option<(Face, f64, DVec3)>, weight: f64| {
                 if let Some((face, f, irradiance)) = t {
-                    e[face as usize] += irradiance;
-                    f_sum[face as usize] += f;
+                    e[face as usize] += weight * irradiance;
+                    f_sum[face as usize] += weight * f;
                 }
             };
+            let sender_weight = |i: usize| to_ground.map_or(1.0, |g| g.views[i].mean() as f64);
             let skip = ground
                 .filter(|g| l.species != g.material)
                 .map(|g| g.material);
@@ -173,21 +178,27 @@ pub fn gather(
                 None => {
                     for (ii, i) in leaves.iter().enumerate() {
                         if ii != li && Some(i.species) != skip {
-                            add(pair_term(l, i, &b[ii], &k));
+                            add(pair_term(l, i, &b[ii], &k), sender_weight(ii));
                         }
                     }
                 }
-                Some((t, x)) => {
+                Some((t, x, far_views)) => {
                     let far_field = settings.far_field.expect("a tree has far-field settings");
                     let (r2, n2) = (k.radius * k.radius, k.near_radius * k.near_radius);
                     t.walk(far_field, l.centre, r2, n2, |v| match v {
-                        Visit::Pair(i) if i as usize != li => {
-                            add(pair_term(l, &leaves[i as usize], &b[i as usize], &k))
-                        }
+                        Visit::Pair(i) if i as usize != li => add(
+                            pair_term(l, &leaves[i as usize], &b[i as usize], &k),
+                            sender_weight(i as usize),
+                        ),
                         Visit::Pair(_) => {}
                         Visit::Aggregate(node) => {
-                            let xn = &x[node.far_slot as usize];
-                            add(aggregate_term(node, xn, l.centre, n_l, &k))
+                            let slot = node.far_slot as usize;
+                            let weight = if to_ground.is_some() {
+                                far_views[slot] as f64
+                            } else {
+                                1.0
+                            };
+                            add(aggregate_term(node, &x[slot], l.centre, n_l, &k), weight)
                         }
                     });
                 }

@@ -341,6 +341,27 @@ fn morton(x: u64, y: u64, z: u64) -> u64 {
     spread(x) | spread(y) << 1 | spread(z) << 2
 }
 
+impl ExchangeTree {
+    /// Per far-field aggregate slot, the area-weighted mean of `value` over the node's senders:
+    /// what one sender of the aggregate stands for (the ground's receivers weight each sender by
+    /// its view of the ground, [`super::GroundView::mean`]).
+    pub fn far_means(&self, elements: &[LeafElement], value: impl Fn(usize) -> f32) -> Vec<f32> {
+        self.far_nodes
+            .iter()
+            .map(|&n| {
+                let node = &self.nodes[n as usize];
+                let (mut sum, mut area) = (0.0f64, 0.0f64);
+                for &i in &self.sorted[node.start as usize..node.end as usize] {
+                    let a = elements[i as usize].area as f64;
+                    sum += a * value(i as usize) as f64;
+                    area += a;
+                }
+                (if area > 0.0 { sum / area } else { 1.0 }) as f32
+            })
+            .collect()
+    }
+}
+
 /// What a node's senders emit, as the directional description of the module docs: `Σ A S`,
 /// `Σ A S n nᵀ`, `Σ A D n` and the largest exitance of any face (per channel).
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -18,9 +18,20 @@ pub struct ExchangeInputs<'a> {
     pub kernels: &'a Buffer,
     pub materials: &'a Buffer,
     pub b_direct: &'a Buffer,
-    /// Per element, the ground-plane quadrature's transmittances through the canopy
-    /// (`GroundView`); present exactly when the ground is in the exchange.
-    pub ground_views: Option<&'a Buffer>,
+    /// Present exactly when the ground is in the exchange.
+    pub ground: Option<GroundViewInputs<'a>>,
+}
+
+/// How each element sees the ground through the canopy (`indirect::GroundView`): the ground-plane
+/// term's quadrature for the elements above the ground, and the weights of the senders the
+/// ground's patches gather (reciprocity).
+pub struct GroundViewInputs<'a> {
+    /// Per element, the quadrature's transmittances (`GroundView`).
+    pub views: &'a Buffer,
+    /// Per element, `GroundView::mean`.
+    pub means: &'a Buffer,
+    /// Per far-field aggregate slot, `ExchangeTree::far_means` of `means` (with aggregates).
+    pub far_means: Option<&'a Buffer>,
 }
 
 /// Where the exchange finds each element's senders.
@@ -155,15 +166,22 @@ impl IndirectPass {
                 if let Some(f) = &far_field {
                     writes.push((10, Desc::Storage(&f.node_exitance)));
                 }
-                if let Some(v) = inputs.ground_views {
-                    writes.push((11, Desc::Storage(v)));
+                if let Some(g) = &inputs.ground {
+                    writes.push((11, Desc::Storage(g.views)));
+                    writes.push((12, Desc::Storage(g.means)));
+                    if far_field.is_some() {
+                        let far = g
+                            .far_means
+                            .expect("aggregates come with their senders' ground views");
+                        writes.push((13, Desc::Storage(far)));
+                    }
                 }
                 util::compute_pipeline::<ExchangePush>(
                     ctx,
                     &format!(
                         "indirect.comp/tree{variant}_next{}_ground{}",
                         b_out.is_some() as u32,
-                        inputs.ground_views.is_some() as u32
+                        inputs.ground.is_some() as u32
                     ),
                     &writes,
                 )

@@ -7,10 +7,10 @@ use crate::forest::Forest;
 use crate::gpu::util;
 use crate::gpu::{Buffer, Gpu, GpuResult};
 use crate::indirect::{
-    ExchangeElements, ExchangeMaterials, ExchangeTree, KernelKind, KernelSettings, NeighbourGrid,
-    NeighbourLists,
+    ExchangeElements, ExchangeMaterials, ExchangeTree, GroundView, KernelKind, KernelSettings,
+    NeighbourGrid, NeighbourLists,
 };
-use crate::passes::indirect::{ExchangeInputs, IndirectPass, Neighbours};
+use crate::passes::indirect::{ExchangeInputs, GroundViewInputs, IndirectPass, Neighbours};
 use crate::passes::leaf_direct::LeafDirectPass;
 use crate::passes::scene::{IndirectSource, SceneInputs, SkyShading, SunShading};
 use crate::passes::shared::{ExchangePush, KernelGpu, LeafGpu};
@@ -49,9 +49,9 @@ pub struct LeafExchange {
     direct: LeafDirectPass,
     pub indirect: Option<IndirectPass>,
     lists: Option<(Buffer, Buffer)>,
-    /// Per element, the ground-plane quadrature's transmittances through the canopy (with the
-    /// ground).
-    ground_views: Option<Buffer>,
+    /// With the ground: per element its view of the ground through the canopy (`GroundView`),
+    /// their means, and per far-field slot its senders' mean.
+    ground_buffers: Vec<Buffer>,
 }
 
 /// The far field's octree: its nodes and how many of them can send as one.
@@ -105,7 +105,7 @@ impl LeafExchange {
                 + self.b_direct.size
                 + self.indirect.as_ref().map_or(0, |p| p.bytes())
                 + self.lists.as_ref().map_or(0, |(o, l)| o.size + l.size)
-                + self.ground_views.as_ref().map_or(0, |v| v.size),
+                + self.ground_buffers.iter().map(|b| b.size).sum::<u64>(),
             leaf_elements: self.ground_first,
             ground_elements: self.bark_first - self.ground_first,
             bark_elements: self.count - self.bark_first,
@@ -174,20 +174,27 @@ impl LeafExchange {
             gpu_allocator::MemoryLocation::GpuOnly,
         )?;
         let direct = LeafDirectPass::new(gpu, sun, sky, inputs, &leaves, materials, &b_direct)?;
-        let ground_views = (!ground_views.is_empty())
-            .then(|| util::device_buffer(gpu, "ground-plane views", &ground_views, storage))
-            .transpose()?;
+        // With the ground: each element's view of it through the canopy, and its mean.
+        let mut ground_buffers = Vec::new();
+        if !ground_views.is_empty() {
+            let means: Vec<f32> = ground_views.iter().map(GroundView::mean).collect();
+            ground_buffers.push(util::device_buffer(
+                gpu,
+                "ground views",
+                &ground_views,
+                storage,
+            )?);
+            ground_buffers.push(util::device_buffer(
+                gpu,
+                "ground view means",
+                &means,
+                storage,
+            )?);
+        }
         let radius_of = |species: u32| settings.species[species as usize].map_or(0.0, |k| k.radius);
         let mut far_field = None;
         let (indirect, lists, neighbours_per_leaf, grid_cells) = match mode {
             IndirectMode::PerLeaf => {
-                let inputs = ExchangeInputs {
-                    leaves: &leaves,
-                    kernels: &kernels,
-                    materials,
-                    b_direct: &b_direct,
-                    ground_views: ground_views.as_ref(),
-                };
                 let step = (elements.len() / NEIGHBOUR_SAMPLE).max(1);
                 let sampled: Vec<usize> = (0..elements.len()).step_by(step).collect();
                 let mut grid_built = None;
@@ -214,6 +221,31 @@ impl LeafExchange {
                         })),
                         cloud_origin: origin,
                     },
+                };
+                // The ground's patches weight an aggregate by its senders' mean view of the ground.
+                if let (Neighbours::Tree { tree, .. }, false) =
+                    (&neighbours, ground_views.is_empty())
+                {
+                    if !tree.far_nodes.is_empty() {
+                        let far = tree.far_means(&elements, |i| ground_views[i].mean());
+                        ground_buffers.push(util::device_buffer(
+                            gpu,
+                            "far-field ground view means",
+                            &far,
+                            storage,
+                        )?);
+                    }
+                }
+                let inputs = ExchangeInputs {
+                    leaves: &leaves,
+                    kernels: &kernels,
+                    materials,
+                    b_direct: &b_direct,
+                    ground: (!ground_buffers.is_empty()).then(|| GroundViewInputs {
+                        views: &ground_buffers[0],
+                        means: &ground_buffers[1],
+                        far_means: ground_buffers.get(2),
+                    }),
                 };
                 let pass = IndirectPass::new(gpu, &neighbours, &inputs, count, settings.bounces)?;
                 let sampled_terms: usize = sampled
@@ -275,7 +307,7 @@ impl LeafExchange {
             direct,
             indirect,
             lists,
-            ground_views,
+            ground_buffers,
         })
     }
 

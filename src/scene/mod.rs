@@ -158,9 +158,10 @@ pub enum IndirectMode {
 /// σ of the ground's gather from the canopy (`indirect.ground_sigma`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum GroundSigma {
-    /// The canopy's height above the ground (the highest leaf): between the crowns and the
-    /// ground there is open air, not foliage, so the ground sees crowns about as far away as
-    /// they are high.
+    /// Twice the canopy's height above the ground (the highest leaf). On the ground's paths the
+    /// canopy's own transmittance stands in for visibility (each sender is weighted by its view of
+    /// the ground, `indirect::GroundView`), so the kernel only bounds the reach: at σ = 2H it is
+    /// ≥ 0.88 within a canopy height and fades out senders several heights away.
     Auto,
     /// The widest species kernel (the leaves' own σ).
     Widest,
