@@ -269,3 +269,34 @@ fn sweep_reuses_a_saved_reference_and_refuses_another_scenes() {
         "the message names the file and what differs: {stderr}"
     );
 }
+
+/// DESIGN §5's own example, `--set indirect.mode=per-fragment`, works on the default forest (2
+/// bounces): the thesis's baseline does one bounce, and says so.
+#[test]
+fn per_fragment_on_the_default_forest_runs_one_bounce_and_says_so() {
+    let d = dir("per-fragment");
+    let out = Command::new(env!("CARGO_BIN_EXE_sylva"))
+        .args([
+            "render",
+            "--set",
+            "indirect.mode=per-fragment",
+            "--json",
+            "--out",
+        ])
+        .arg(d.join("pf.png"))
+        .args(["--set", "camera.width=32", "--set", "camera.height=24"])
+        .args(["--set", "indirect.sigma=0.25"])
+        .env("SYLVA_VALIDATION", "1")
+        .env(
+            "XDG_RUNTIME_DIR",
+            std::env::var("XDG_RUNTIME_DIR").unwrap_or("/tmp".into()),
+        )
+        .output()
+        .expect("run sylva");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("does one bounce"), "the warning: {stderr}");
+    let figures: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(figures["indirect"]["mode"], "per-fragment");
+    assert_eq!(figures["indirect"]["bounces"], 1);
+}

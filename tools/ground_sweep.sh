@@ -5,15 +5,26 @@
 # forest (ground albedo 0.25/0.22/0.18) and on the same forest standing on a black ground (nothing
 # for the ground term to add: the thesis's leaf-only setting). Writes docs/ground/ (sweep outputs
 # per forest) and docs/ground.md. Usage: bash tools/ground_sweep.sh [WIDTH HEIGHT SPP]
+# References are cached in target/reference/ (shared with tools/results.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-W=${1:-320}; H=${2:-240}; SPP=${3:-256}
+W=${1:-320}; H=${2:-240}; SPP=${3:-4096}
 S=${SYLVA:-target/release/sylva}
 [ -x "$S" ] || cargo build --release -q
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 SIZE=(--set camera.width=$W --set camera.height=$H)
-"$S" sweep "${SIZE[@]}" --sigma auto --ground true,false --bark true,false --ground-sigma auto,widest --spp "$SPP" --frames 1 --out docs/ground/default
-"$S" sweep "${SIZE[@]}" --set ground.albedo=[0,0,0] --sigma 1,auto --bark true,false --spp "$SPP" --frames 1 --out docs/ground/black-ground
+# sweep NAME CACHE ARGS…: against the cached reference when there is one, else rendering and caching it.
+sweep() {
+  local out=docs/ground/$1 ref=target/reference/$2-${W}x${H}-${SPP}; shift 2
+  if [ -f "$ref/reference.json" ]; then
+    "$S" sweep "${SIZE[@]}" "$@" --reference "$ref" --frames 1 --out "$out"
+  else
+    "$S" sweep "${SIZE[@]}" "$@" --spp "$SPP" --frames 1 --out "$out"
+    mkdir -p "$ref" && cp "$out"/reference-*.exr "$out"/reference.json "$ref"/
+  fi
+}
+sweep default default --sigma auto --ground true,false --bark true,false --ground-sigma auto,widest
+sweep black-ground black-ground --set ground.albedo=[0,0,0] --sigma 1,auto --bark true,false
 python3 - "$W" "$H" "$SPP" > docs/ground.md <<'PY'
 import json, sys
 w, h, spp = sys.argv[1:]
@@ -43,5 +54,5 @@ for name, title in [("default", "Default forest (ground albedo 0.25, 0.22, 0.18)
           + (f"; leaves only: {min(b['metrics']['indirect']['rmse'] for b in base):.4f}." if base else ".") + "\n")
 PY
 # The EXRs are inputs of the tables, not figures: keep the folders light.
-rm -f docs/ground/*/*.exr
+rm -f docs/ground/*/*.exr docs/ground/*/reference.json
 echo "wrote docs/ground.md"

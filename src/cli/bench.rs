@@ -297,6 +297,7 @@ fn point_json(p: &Point) -> Value {
         "mode": p.mode,
         "near": p.near,
         "exchange_bytes": p.exchange_bytes,
+        "exchange": p.exchange,
         "indirect_relative_rmse_vs_exact": p.error_vs_exact,
         "trees": p.trees,
         "leaves": p.leaves,

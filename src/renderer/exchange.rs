@@ -49,6 +49,8 @@ pub struct LeafExchange {
     direct: LeafDirectPass,
     pub indirect: Option<IndirectPass>,
     lists: Option<(Buffer, Buffer)>,
+    /// What the exchange could not do as the scene asked (and did instead).
+    pub warnings: Vec<String>,
     /// With the ground: per element its view of the ground through the canopy (`GroundView`),
     /// their means, and per far-field slot its senders' mean.
     ground_buffers: Vec<Buffer>,
@@ -127,11 +129,14 @@ impl LeafExchange {
         spans: &mut Vec<CpuSpan>,
     ) -> Result<LeafExchange, RenderError> {
         let mode = scene.indirect.mode;
+        let mut warnings = Vec::new();
+        let mut settings = settings;
         if mode == IndirectMode::PerFragment && settings.bounces > 1 {
-            return Err(RenderError::Settings(format!(
+            warnings.push(format!(
                 "{}: `indirect.bounces` = {}: the per-fragment baseline (the thesis's scheme) does one bounce; use `indirect.mode = \"per-leaf\"` for more",
                 scene.source, settings.bounces
-            )));
+            ));
+            settings.bounces = 1;
         }
         // The exchange's elements: the leaves (their ids are the forward pass's leaf ids), then the
         // ground's patches when the ground takes part.
@@ -308,6 +313,7 @@ impl LeafExchange {
             indirect,
             lists,
             ground_buffers,
+            warnings,
         })
     }
 

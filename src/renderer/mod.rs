@@ -248,7 +248,12 @@ pub fn render_once(gpu: &Gpu, scene: &Scene, req: FrameRequest) -> Result<Render
         leaves: forest.leaves.len(),
         triangles: forest.triangle_count(),
         cpu_spans,
-        warnings: forest.warnings.clone(),
+        warnings: forest
+            .warnings
+            .iter()
+            .chain(renderer.exchange.iter().flat_map(|x| &x.warnings))
+            .cloned()
+            .collect(),
         exchange: renderer.exchange.as_ref().map(LeafExchange::figures),
     })
 }

@@ -30,9 +30,9 @@ pub enum Key {
     CutoffDown,
     /// gaussian → laplacian → none → gaussian.
     NextKernel,
-    /// 1 → 2 → 3 → 4 → 1 bounces.
+    /// 1 → 2 → 3 → 4 → 1 bounces (per-leaf; the per-fragment baseline does one).
     NextBounces,
-    /// per-leaf ↔ per-fragment.
+    /// per-leaf ↔ per-fragment (which sets one bounce).
     ToggleMode,
     Show(Component),
     Screenshot,
@@ -222,6 +222,8 @@ impl Controller {
                         };
                         self.changes.rebuild = true;
                     }
+                    // The per-fragment baseline (the thesis's scheme) does one bounce.
+                    Key::NextBounces if self.mode == IndirectMode::PerFragment => {}
                     Key::NextBounces => {
                         self.bounces = self.bounces % 4 + 1;
                         self.changes.rebuild = true;
@@ -231,6 +233,9 @@ impl Controller {
                             IndirectMode::PerLeaf => IndirectMode::PerFragment,
                             IndirectMode::PerFragment => IndirectMode::PerLeaf,
                         };
+                        if self.mode == IndirectMode::PerFragment {
+                            self.bounces = 1;
+                        }
                         self.changes.rebuild = true;
                     }
                     Key::Show(c) => self.component = c,
@@ -553,10 +558,14 @@ mod tests {
         assert_eq!(c.cutoff, 3.5);
         press(&mut c, Key::NextKernel);
         assert_eq!(c.kernel, Kernel::Laplacian);
+        assert_eq!(c.bounces, 2, "the default forest's bounces");
         press(&mut c, Key::NextBounces);
-        assert_eq!(c.bounces, 2);
+        assert_eq!(c.bounces, 3);
         press(&mut c, Key::ToggleMode);
         assert_eq!(c.mode, IndirectMode::PerFragment);
+        assert_eq!(c.bounces, 1, "the per-fragment baseline does one bounce");
+        press(&mut c, Key::NextBounces);
+        assert_eq!(c.bounces, 1, "… and stays at one");
         let ch = c.take_changes();
         assert!(ch.rebuild && !ch.light && !ch.view);
         let mut s2 = s.clone();
@@ -564,12 +573,13 @@ mod tests {
         assert_eq!(s2.indirect.sigma, Sigma::Fixed(0.8));
         assert_eq!(s2.indirect.cutoff, 3.5);
         assert_eq!(s2.indirect.kernel, Kernel::Laplacian);
-        assert_eq!(s2.indirect.bounces, 2);
+        assert_eq!(s2.indirect.bounces, 1);
         assert_eq!(s2.indirect.mode, IndirectMode::PerFragment);
-        for _ in 0..3 {
+        press(&mut c, Key::ToggleMode);
+        for want in [2, 3, 4, 1] {
             press(&mut c, Key::NextBounces);
+            assert_eq!(c.bounces, want, "bounces wrap 1..=4");
         }
-        assert_eq!(c.bounces, 1, "bounces wrap 1..=4");
     }
 
     #[test]
