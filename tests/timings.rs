@@ -12,17 +12,19 @@ fn dir(name: &str) -> PathBuf {
     d
 }
 
+/// The `sylva` binary with the validation layer on.
+fn command() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_sylva"));
+    c.env("SYLVA_VALIDATION", "1").env(
+        "XDG_RUNTIME_DIR",
+        std::env::var("XDG_RUNTIME_DIR").unwrap_or("/tmp".into()),
+    );
+    c
+}
+
 /// Runs `sylva args…`, asserts success and a silent validation layer, returns stdout.
 fn sylva(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_sylva"))
-        .args(args)
-        .env("SYLVA_VALIDATION", "1")
-        .env(
-            "XDG_RUNTIME_DIR",
-            std::env::var("XDG_RUNTIME_DIR").unwrap_or("/tmp".into()),
-        )
-        .output()
-        .expect("run sylva");
+    let out = command().args(args).output().expect("run sylva");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "sylva {args:?} failed:\n{stderr}");
     assert!(

@@ -14,7 +14,7 @@ OUT=docs/bench-elements
 mkdir -p "$OUT"
 for g in false true; do
   for b in false true; do
-    "$S" bench --motion light --frames 2 --warmup 1 --set camera.width=$W --set camera.height=$H \
+    "$S" bench --motion light --frames 3 --warmup 1 --set camera.width=$W --set camera.height=$H \
       --set indirect.ground=$g --set indirect.bark=$b --json > "$OUT/bench-ground-$g-bark-$b.json"
   done
 done

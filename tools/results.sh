@@ -56,6 +56,9 @@ print(f"\nThesis anchor for the indirect component at σ = 1: RMSE 0.036, SSIM 0
       f"and bark light included). The reference's own noise: an independent {int(spp)//4}-spp run (seed 2) scores RMSE "
       f"{n['rmse']:.4f} against it; with noise variance ∝ 1/spp the reference's own share is ≈ {n['rmse']/5**0.5:.4f} "
       f"(RMSE / √5), in quadrature in each indirect figure here.\n")
+print("What the ground's patches and the bark's vertices add to the exchange, on this forest and on the same forest on a "
+      "black ground, with and without each: `docs/ground.md` (`bash tools/ground_sweep.sh`); how the ground terms were "
+      "arrived at: `docs/indirect.md`.\n")
 print("## Sweep over σ (`sylva sweep --sigma 0.25,0.5,1,auto`)\n")
 print(open(f"{out}/sweep.md").read())
 print("\n![error against time](results/sweep.svg)\n")

@@ -264,7 +264,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         "motion": format!("{:?}", a.motion).to_lowercase(),
         "frames": a.frames,
         "warmup": a.warmup,
-        "image": { "width": base.camera.width, "height": base.camera.height },
+        "image": { "width": base.camera.width, "height": base.camera.height, "supersample": base.render.supersample },
         "points": points.iter().map(point_json).collect::<Vec<Value>>(),
     });
     if let (Some(path), Some(p)) = (&a.timings, points.last()) {

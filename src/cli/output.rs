@@ -46,7 +46,7 @@ pub fn run_json(
         "device": device,
         "out": out.display().to_string(),
         "component": component,
-        "image": { "width": scene.camera.width, "height": scene.camera.height },
+        "image": { "width": scene.camera.width, "height": scene.camera.height, "supersample": scene.render.supersample },
         "trees": run.trees,
         "leaves": run.leaves,
         "triangles": run.triangles,

@@ -893,13 +893,6 @@ impl Renderer {
         }
     }
 
-    /// Samples per pixel side of the forward pass (`render.supersample`).
-    pub fn supersample(&self) -> u32 {
-        self.scene
-            .as_ref()
-            .map_or(1, |s| s.width / self.width.max(1))
-    }
-
     /// Cells of the canopy field, when the scene needs one.
     pub fn canopy_dims(&self) -> Option<[u32; 3]> {
         self.canopy.as_ref().map(|(i, _)| {
