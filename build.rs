@@ -67,7 +67,7 @@ fn variants() -> Vec<Variant> {
     // The exchange: neighbours from the grid (tree 0), the octree pair by pair (1) or with far
     // aggregates (2); the last bounce writes no next exitance.
     // With the ground in the exchange (GROUND 1) the other elements take its light through the
-    // ground-plane term.
+    // ground-plane term, and its patches weight each sender by the sender's view of the ground.
     for tree in 0..3 {
         for next in 0..2 {
             for ground in 0..2 {

@@ -6,7 +6,8 @@
 // TREE 2: the walk sends far nodes as one (gather_aggregate, node_exitance.comp's sums). One
 // dispatch per bounce (Jacobi): with NEXT_BOUNCE the pass also writes the exitance for the next
 // bounce, B_next = B_direct + f·E_ind. GROUND 1: the ground's patches are elements; the others take
-// its light through the ground-plane term, seen through the canopy below them (binding 11).
+// its light through the ground-plane term, seen through the canopy below them (binding 11), and the
+// patches see each sender through the canopy below it (bindings 12, 13).
 #include "shared.glsl"
 
 layout(local_size_x = 64) in;

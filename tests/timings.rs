@@ -27,11 +27,16 @@ fn sylva(args: &[&str]) -> String {
     let out = command().args(args).output().expect("run sylva");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "sylva {args:?} failed:\n{stderr}");
+    assert_no_validation(&stderr);
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Fails on any message of the validation layer in `stderr`.
+fn assert_no_validation(stderr: &str) {
     assert!(
         !stderr.contains("Validation") && !stderr.contains("VALIDATION"),
         "validation messages:\n{stderr}"
     );
-    String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
 /// A GPU event: (name, ts, dur, frame index).
@@ -248,17 +253,13 @@ fn sweep_reuses_a_saved_reference_and_refuses_another_scenes() {
         "the output holds its reference"
     );
 
-    let out = Command::new(env!("CARGO_BIN_EXE_sylva"))
+    let out = command()
         .args(["sweep", "--sigma", "0.25", "--frames", "1", "--reference"])
         .arg(&a)
         .arg("--out")
         .arg(&b)
         .args(size)
         .args(["--set", "ground.albedo=[0.1,0.1,0.1]"])
-        .env(
-            "XDG_RUNTIME_DIR",
-            std::env::var("XDG_RUNTIME_DIR").unwrap_or("/tmp".into()),
-        )
         .output()
         .expect("run sylva");
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -266,6 +267,7 @@ fn sweep_reuses_a_saved_reference_and_refuses_another_scenes() {
         !out.status.success(),
         "another scene's reference was accepted"
     );
+    assert_no_validation(&stderr);
     assert!(
         stderr.contains("reference.json") && stderr.contains("ground.albedo"),
         "the message names the file and what differs: {stderr}"
@@ -277,7 +279,7 @@ fn sweep_reuses_a_saved_reference_and_refuses_another_scenes() {
 #[test]
 fn per_fragment_on_the_default_forest_runs_one_bounce_and_says_so() {
     let d = dir("per-fragment");
-    let out = Command::new(env!("CARGO_BIN_EXE_sylva"))
+    let out = command()
         .args([
             "render",
             "--set",
@@ -288,15 +290,11 @@ fn per_fragment_on_the_default_forest_runs_one_bounce_and_says_so() {
         .arg(d.join("pf.png"))
         .args(["--set", "camera.width=32", "--set", "camera.height=24"])
         .args(["--set", "indirect.sigma=0.25"])
-        .env("SYLVA_VALIDATION", "1")
-        .env(
-            "XDG_RUNTIME_DIR",
-            std::env::var("XDG_RUNTIME_DIR").unwrap_or("/tmp".into()),
-        )
         .output()
         .expect("run sylva");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
+    assert_no_validation(&stderr);
     assert!(stderr.contains("does one bounce"), "the warning: {stderr}");
     let figures: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(figures["indirect"]["mode"], "per-fragment");

@@ -350,7 +350,7 @@ fn load_reference(
             want
         );
     }
-    let stats = serde_json::from_value(doc["stats"].clone())
+    let stats: crate::reference::ReferenceStats = serde_json::from_value(doc["stats"].clone())
         .with_context(|| format!("{}: no reference figures (`stats`)", file.display()))?;
     let mut refs = Vec::new();
     for c in COMPONENTS {
@@ -361,7 +361,6 @@ fn load_reference(
         }
         refs.push((c, img));
     }
-    let stats: crate::reference::ReferenceStats = stats;
     eprintln!("reference: {} spp from {}", stats.spp, dir.display());
     Ok((stats, refs))
 }

@@ -142,13 +142,21 @@ pub fn gather(
     ground: Option<&GroundTerm>,
     tree: Option<&ExchangeTree>,
 ) -> Vec<[Vec3; 2]> {
+    // Each element's mean view of the ground: the weight of its terms on the ground's patches.
+    let view_means: Vec<f32> = ground.map_or_else(Vec::new, |g| {
+        g.views.iter().map(super::GroundView::mean).collect()
+    });
     let far = tree.map(|t| {
         let x: Vec<NodeExitance> = t
             .far_nodes
             .par_iter()
             .map(|&n| node_exitance(t, &t.nodes[n as usize], leaves, b))
             .collect();
-        let v = ground.map_or_else(Vec::new, |g| t.far_means(leaves, |i| g.views[i].mean()));
+        let v = if view_means.is_empty() {
+            Vec::new()
+        } else {
+            t.far_means(leaves, |i| view_means[i])
+        };
         (t, x, v)
     });
     leaves
@@ -170,7 +178,13 @@ pub fn gather(
                     f_sum[face as usize] += weight * f;
                 }
             };
-            let sender_weight = |i: usize| to_ground.map_or(1.0, |g| g.views[i].mean() as f64);
+            let sender_weight = |i: usize| {
+                if to_ground.is_some() {
+                    view_means[i] as f64
+                } else {
+                    1.0
+                }
+            };
             let skip = ground
                 .filter(|g| l.species != g.material)
                 .map(|g| g.material);

@@ -51,9 +51,30 @@ pub struct LeafExchange {
     lists: Option<(Buffer, Buffer)>,
     /// What the exchange could not do as the scene asked (and did instead).
     pub warnings: Vec<String>,
-    /// With the ground: per element its view of the ground through the canopy (`GroundView`),
-    /// their means, and per far-field slot its senders' mean.
-    ground_buffers: Vec<Buffer>,
+    /// With the ground: how each element sees it through the canopy.
+    ground_views: Option<GroundViewBuffers>,
+}
+
+/// The buffers of [`GroundViewInputs`]: per element its view of the ground through the canopy
+/// (`GroundView`) and that view's mean; per far-field slot its senders' mean (with aggregates).
+struct GroundViewBuffers {
+    views: Buffer,
+    means: Buffer,
+    far_means: Option<Buffer>,
+}
+
+impl GroundViewBuffers {
+    fn inputs(&self) -> GroundViewInputs<'_> {
+        GroundViewInputs {
+            views: &self.views,
+            means: &self.means,
+            far_means: self.far_means.as_ref(),
+        }
+    }
+
+    fn bytes(&self) -> u64 {
+        self.views.size + self.means.size + self.far_means.as_ref().map_or(0, |b| b.size)
+    }
 }
 
 /// The far field's octree: its nodes and how many of them can send as one.
@@ -107,7 +128,10 @@ impl LeafExchange {
                 + self.b_direct.size
                 + self.indirect.as_ref().map_or(0, |p| p.bytes())
                 + self.lists.as_ref().map_or(0, |(o, l)| o.size + l.size)
-                + self.ground_buffers.iter().map(|b| b.size).sum::<u64>(),
+                + self
+                    .ground_views
+                    .as_ref()
+                    .map_or(0, GroundViewBuffers::bytes),
             leaf_elements: self.ground_first,
             ground_elements: self.bark_first - self.ground_first,
             bark_elements: self.count - self.bark_first,
@@ -180,22 +204,16 @@ impl LeafExchange {
         )?;
         let direct = LeafDirectPass::new(gpu, sun, sky, inputs, &leaves, materials, &b_direct)?;
         // With the ground: each element's view of it through the canopy, and its mean.
-        let mut ground_buffers = Vec::new();
-        if !ground_views.is_empty() {
-            let means: Vec<f32> = ground_views.iter().map(GroundView::mean).collect();
-            ground_buffers.push(util::device_buffer(
-                gpu,
-                "ground views",
-                &ground_views,
-                storage,
-            )?);
-            ground_buffers.push(util::device_buffer(
-                gpu,
-                "ground view means",
-                &means,
-                storage,
-            )?);
-        }
+        let view_means: Vec<f32> = ground_views.iter().map(GroundView::mean).collect();
+        let mut ground_buffers = if ground_views.is_empty() {
+            None
+        } else {
+            Some(GroundViewBuffers {
+                views: util::device_buffer(gpu, "ground views", &ground_views, storage)?,
+                means: util::device_buffer(gpu, "ground view means", &view_means, storage)?,
+                far_means: None,
+            })
+        };
         let radius_of = |species: u32| settings.species[species as usize].map_or(0.0, |k| k.radius);
         let mut far_field = None;
         let (indirect, lists, neighbours_per_leaf, grid_cells) = match mode {
@@ -228,12 +246,12 @@ impl LeafExchange {
                     },
                 };
                 // The ground's patches weight an aggregate by its senders' mean view of the ground.
-                if let (Neighbours::Tree { tree, .. }, false) =
-                    (&neighbours, ground_views.is_empty())
+                if let (Neighbours::Tree { tree, .. }, Some(g)) =
+                    (&neighbours, ground_buffers.as_mut())
                 {
                     if !tree.far_nodes.is_empty() {
-                        let far = tree.far_means(&elements, |i| ground_views[i].mean());
-                        ground_buffers.push(util::device_buffer(
+                        let far = tree.far_means(&elements, |i| view_means[i]);
+                        g.far_means = Some(util::device_buffer(
                             gpu,
                             "far-field ground view means",
                             &far,
@@ -246,11 +264,7 @@ impl LeafExchange {
                     kernels: &kernels,
                     materials,
                     b_direct: &b_direct,
-                    ground: (!ground_buffers.is_empty()).then(|| GroundViewInputs {
-                        views: &ground_buffers[0],
-                        means: &ground_buffers[1],
-                        far_means: ground_buffers.get(2),
-                    }),
+                    ground: ground_buffers.as_ref().map(GroundViewBuffers::inputs),
                 };
                 let pass = IndirectPass::new(gpu, &neighbours, &inputs, count, settings.bounces)?;
                 let sampled_terms: usize = sampled
@@ -312,7 +326,7 @@ impl LeafExchange {
             direct,
             indirect,
             lists,
-            ground_buffers,
+            ground_views: ground_buffers,
             warnings,
         })
     }
