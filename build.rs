@@ -68,22 +68,33 @@ fn variants() -> Vec<Variant> {
     // aggregates (2); the last bounce writes no next exitance.
     // With the ground in the exchange (GROUND 1) the other elements take its light through the
     // ground-plane term, and its patches weight each sender by the sender's view of the ground.
-    for tree in 0..3 {
+    // Grouped receivers (tree 3, and 4 with aggregates) share one interaction list per group.
+    // Grouped receivers run LANES invocations per group of 32: 8 on a CPU device (each holds
+    // 4 receivers, so a sender it loads serves 4), 32 elsewhere (one receiver each).
+    for tree in 0..5 {
         for next in 0..2 {
             for ground in 0..2 {
-                v.push((
-                    "indirect.comp",
-                    format!("indirect.comp/tree{tree}_next{next}_ground{ground}"),
-                    vec![
+                let lanes: &[u32] = if tree >= 3 { &[8, 32] } else { &[0] };
+                for &l in lanes {
+                    let mut d = vec![
                         ("TREE".into(), tree.to_string()),
                         ("NEXT_BOUNCE".into(), next.to_string()),
                         ("GROUND".into(), ground.to_string()),
-                    ],
-                ));
+                    ];
+                    let mut name = format!("indirect.comp/tree{tree}_next{next}_ground{ground}");
+                    if l > 0 {
+                        d.push(("LANES".into(), format!("{l}u")));
+                        name += &format!("_lanes{l}");
+                    }
+                    v.push(("indirect.comp", name, d));
+                }
             }
         }
     }
     v.push(plain("node_exitance.comp"));
+    // The roofline's kernels (`sylva bench --roofline`).
+    v.push(plain("roofline_fma.comp"));
+    v.push(plain("roofline_copy.comp"));
     // Supersample resolve and tone map: which component images exist (indirect needs a light).
     for (sun, sky, ind) in [
         (1, 0, 0),

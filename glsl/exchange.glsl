@@ -19,19 +19,67 @@ Gather gather_begin() {
     return Gather(vec3(0.0), vec3(0.0), 0.0, 0.0, 0u);
 }
 
-#ifdef EXCHANGE_B
+#if defined(EXCHANGE_B) || defined(EXCHANGE_VALUES)
 // k(d) for d² < radius² (params of KernelGpu).
 float kernel_weight(vec4 k, float d2) {
     return k.z == 0.0 ? exp(-d2 * k.w) : exp(-sqrt(d2) * k.w);
 }
 
-// Adds sender i to the receiver at c_l with normal n_l (kernel k): F_li = k(d) A_i |cos θ_i||cos θ_l|
-// / (π d² + A_i), written as k A_i |n_l·r||n_i·r| / (d² (π d² + A_i)). Senders in the receiver's
-// plane or coincident with it (d = 0) add nothing.
-// Senders of species `skip` add nothing (the ground, whose light reaches the leaves through
-// gather_ground_plane instead; 0xFFFFFFFF skips none). `to_ground`: the receiver is a ground patch,
-// which sees each sender through the canopy below it: SENDER_GROUND_VIEW(i) weights the term
-// (the includer defines it with the ground in the exchange).
+// F_li of sender i (area a) for a receiver at distance² d2 with dl = n_l·r, di = −n_i·r under
+// kernel k: k(d) A_i |cos θ_i||cos θ_l| / (π d² + A_i), written as k A_i |n_l·r||n_i·r| /
+// (d² (π d² + A_i)); `pair_weight` below: the same from the positions and normals, 0 beyond the
+// cutoff, in either plane, or coincident (d = 0).
+// `within`: the sender lies within the cutoff (the neighbour count); `sender_front`: the face of
+// i that looks at l is its front; `to_front`: l receives on its front face.
+float disk_form_factor(vec4 k, float d2, float a, float dl, float di) {
+    return kernel_weight(k, d2) * a * abs(dl * di) / (d2 * (PI * d2 + a));
+}
+
+// The same, branch-free (the grouped exchange evaluates every sender of its list for every
+// receiver: lanes never diverge).
+float pair_weight(vec3 c_l, vec3 n_l, vec4 k, vec3 c_i, float a, vec3 n_i,
+                  out bool within, out bool sender_front, out bool to_front) {
+    vec3 r = c_i - c_l;
+    float d2 = dot(r, r);
+    float dl = dot(n_l, r);
+    float di = -dot(n_i, r);
+    within = d2 < k.y;
+    sender_front = di > 0.0;
+    to_front = dl > 0.0;
+    bool ok = within && dl != 0.0 && di != 0.0 && d2 != 0.0;
+    float w = disk_form_factor(k, d2, a, dl, di);
+    return ok ? w : 0.0;
+}
+
+// Adds irradiance π b w and form factor w to the receiving face.
+void gather_weighted(inout Gather g, float w, vec3 b, bool to_front) {
+    float front = to_front ? w : 0.0;
+    float back = w - front;
+    g.e_front += PI * b * front;
+    g.f_front += front;
+    g.e_back += PI * b * back;
+    g.f_back += back;
+}
+
+// One sender given by value (the grouped exchange broadcasts senders across a subgroup): its
+// pair term times `weight` (a ground patch's view of the sender through the canopy, or 1).
+// `is_self`: the receiver itself, which adds nothing and is not counted.
+void gather_pair(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, vec4 centre_area, vec3 n_i,
+                 vec3 b_front, vec3 b_back, float weight, bool is_self) {
+    bool within, sender_front, to_front;
+    float w = pair_weight(c_l, n_l, k, centre_area.xyz, centre_area.w, n_i, within, sender_front, to_front);
+    g.neighbours += within && !is_self ? 1u : 0u;
+    gather_weighted(g, is_self ? 0.0 : weight * w, sender_front ? b_front : b_back, to_front);
+}
+#endif
+
+#ifdef EXCHANGE_B
+// Adds sender i of leaves[] to the receiver at c_l with normal n_l (kernel k), loading only the
+// exitance of the face that looks at the receiver. Senders of species `skip` add nothing (the
+// ground, whose light reaches the leaves through gather_ground_plane instead; 0xFFFFFFFF skips
+// none). `to_ground`: the receiver is a ground patch, which sees each sender through the canopy
+// below it: SENDER_GROUND_VIEW(i) weights the term (the includer defines it with the ground in
+// the exchange).
 void gather_add(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, uint i, uint skip, bool to_ground) {
     LeafGpu s = leaves[i];
     if (uint(s.normal_species.w) == skip) return;
@@ -42,8 +90,7 @@ void gather_add(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, uint i, uint skip, b
     float dl = dot(n_l, r);
     float di = -dot(s.normal_species.xyz, r);
     if (dl == 0.0 || di == 0.0 || d2 == 0.0) return;
-    float a = s.centre_area.w;
-    float w = kernel_weight(k, d2) * a * abs(dl * di) / (d2 * (PI * d2 + a));
+    float w = disk_form_factor(k, d2, s.centre_area.w, dl, di);
 #ifdef SENDER_GROUND_VIEW
     if (to_ground) w *= SENDER_GROUND_VIEW(i);
 #endif
@@ -58,17 +105,20 @@ void gather_add(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, uint i, uint skip, b
 }
 #endif
 
-#ifdef EXCHANGE_NODES
+#if defined(EXCHANGE_NODES) || defined(EXCHANGE_VALUES)
 // |x| ≈ C0 + C2 x² (degree-2 Legendre projection), as src/indirect/tree.rs ABS_C0/ABS_C2.
 const float ABS_C0 = 3.0 / 16.0;
 const float ABS_C2 = 15.0 / 16.0;
 
-// Adds octree node `nd` (far slot `slot` of node_exitance[]) as one sender: the centroid's distance
-// and direction, the directional description of what its senders emit, clamped to what its
-// brightest sender could send (src/indirect/tree.rs aggregate_term). `weight` scales the whole term
-// (a ground patch's receiver: the senders' mean view of the ground, ExchangeTree::far_means).
-void gather_aggregate(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, NodeGpu nd, uint slot, float weight) {
-    vec3 r = nd.centroid_mean.xyz - c_l;
+// An octree node sent as one, given by value: `centroid_mean` (centroid, mean sender area),
+// `area` Σ A, the tensor Σ A n nᵀ (diagonal, off-diagonal), and its exitance sums `x`
+// (node_exitance.comp). The centroid's distance and direction, the directional description of
+// what its senders emit, clamped to what its brightest sender could send (src/indirect/tree.rs
+// aggregate_term). `weight` scales the whole term (a ground patch's receiver: the senders' mean
+// view of the ground, ExchangeTree::far_means).
+void gather_node(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, vec4 centroid_mean, float area,
+                 vec3 tensor_diag, vec3 tensor_off, NodeExitanceGpu x, float weight) {
+    vec3 r = centroid_mean.xyz - c_l;
     float d2 = dot(r, r);
     if (d2 >= k.y) return;
     g.neighbours += 1u;
@@ -77,15 +127,13 @@ void gather_aggregate(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, NodeGpu nd, ui
     float d = sqrt(d2);
     vec3 w = -r / d;
     vec3 ww = w * w, wx = 2.0 * vec3(w.x * w.y, w.x * w.z, w.y * w.z);
-    float geometry = ABS_C0 * nd.box_hi.w + ABS_C2 * (dot(nd.tensor_diag.xyz, ww) + dot(nd.tensor_off.xyz, wx));
-    vec3 t = node_exitance[slot].t[0].rgb * ww.x + node_exitance[slot].t[1].rgb * ww.y
-           + node_exitance[slot].t[2].rgb * ww.z + node_exitance[slot].t[3].rgb * wx.x
-           + node_exitance[slot].t[4].rgb * wx.y + node_exitance[slot].t[5].rgb * wx.z;
-    vec3 v = node_exitance[slot].v[0].rgb * w.x + node_exitance[slot].v[1].rgb * w.y
-           + node_exitance[slot].v[2].rgb * w.z;
-    vec3 sent = ABS_C0 * node_exitance[slot].s.rgb + ABS_C2 * t + v;
-    sent = clamp(sent, vec3(0.0), node_exitance[slot].b_max.rgb * geometry);
-    float shared_factor = weight * kernel_weight(k, d2) * abs(dl) / (d * (PI * d2 + nd.centroid_mean.w));
+    float geometry = ABS_C0 * area + ABS_C2 * (dot(tensor_diag, ww) + dot(tensor_off, wx));
+    vec3 t = x.t[0].rgb * ww.x + x.t[1].rgb * ww.y + x.t[2].rgb * ww.z + x.t[3].rgb * wx.x
+           + x.t[4].rgb * wx.y + x.t[5].rgb * wx.z;
+    vec3 v = x.v[0].rgb * w.x + x.v[1].rgb * w.y + x.v[2].rgb * w.z;
+    vec3 sent = ABS_C0 * x.s.rgb + ABS_C2 * t + v;
+    sent = clamp(sent, vec3(0.0), x.b_max.rgb * geometry);
+    float shared_factor = weight * kernel_weight(k, d2) * abs(dl) / (d * (PI * d2 + centroid_mean.w));
     if (dl > 0.0) {
         g.e_front += PI * shared_factor * sent;
         g.f_front += shared_factor * geometry;
@@ -93,6 +141,17 @@ void gather_aggregate(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, NodeGpu nd, ui
         g.e_back += PI * shared_factor * sent;
         g.f_back += shared_factor * geometry;
     }
+}
+#endif
+
+#ifdef EXCHANGE_NODES
+// Adds octree node `nd` (far slot `slot` of node_exitance[]) as one sender (gather_node).
+void gather_aggregate(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, NodeGpu nd, uint slot, float weight) {
+    // (beyond the cutoff: nothing, before the exitance is loaded)
+    vec3 r = nd.centroid_mean.xyz - c_l;
+    if (dot(r, r) >= k.y) return;
+    gather_node(g, c_l, n_l, k, nd.centroid_mean, nd.box_hi.w, nd.tensor_diag.xyz,
+                nd.tensor_off.xyz, node_exitance[slot], weight);
 }
 #endif
 

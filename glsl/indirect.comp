@@ -8,9 +8,20 @@
 // bounce, B_next = B_direct + f·E_ind. GROUND 1: the ground's patches are elements; the others take
 // its light through the ground-plane term, seen through the canopy below them (binding 11), and the
 // patches see each sender through the canopy below it (bindings 12, 13).
+// TREE 3 and 4: grouped receivers (src/indirect/groups.rs): one workgroup per group of
+// GROUP_SIZE receivers sharing one interaction list (pair ranges of the octree's Morton order, and
+// with TREE 4 aggregates). Each invocation holds RPT receivers of its group in registers and runs
+// the whole list once, so every sender it loads serves RPT receivers (register tiling, as N-body
+// codes do); LANES × RPT = GROUP_SIZE.
 #include "shared.glsl"
 
+#if TREE >= 3
+#define GROUP_SIZE 32u
+#define RPT (GROUP_SIZE / LANES)
+layout(local_size_x = LANES) in;
+#else
 layout(local_size_x = 64) in;
+#endif
 layout(push_constant) uniform PushBlock { ExchangePush push; };
 layout(std430, set = 0, binding = 0) readonly buffer Leaves { LeafGpu leaves[]; };
 layout(std430, set = 0, binding = 1) readonly buffer Kernels { KernelGpu kernels[]; };
@@ -20,9 +31,34 @@ layout(std430, set = 0, binding = 2) readonly buffer CellStart { uint cell_start
 layout(std430, set = 0, binding = 2) readonly buffer Nodes { NodeGpu nodes[]; };
 #endif
 layout(std430, set = 0, binding = 3) readonly buffer Sorted { uint sorted_leaves[]; };
-#if TREE == 2
+#if TREE == 2 || TREE == 4
 layout(std430, set = 0, binding = 10) readonly buffer NodeExitance { NodeExitanceGpu node_exitance[]; };
 #define EXCHANGE_NODES 1
+#endif
+#if TREE >= 3
+layout(std430, set = 0, binding = 14) readonly buffer GroupOrder { uint group_order[]; };
+layout(std430, set = 0, binding = 15) readonly buffer Groups { uvec4 groups[]; };
+layout(std430, set = 0, binding = 16) readonly buffer Ranges { uvec2 ranges[]; };
+#if TREE == 4
+layout(std430, set = 0, binding = 17) readonly buffer GroupAggregates { uint group_aggregates[]; };
+#endif
+// The senders of the pair ranges, read through the texture path (uniform texel buffers over
+// the same buffers): Morton order, the leaf cloud (2 texels per element), this bounce's exitance
+// (2 per element) and, with the ground, each element's mean view of the ground.
+layout(set = 0, binding = 18) uniform samplerBuffer leaf_texels;
+layout(set = 0, binding = 19) uniform usamplerBuffer sorted_texels;
+layout(set = 0, binding = 20) uniform samplerBuffer exitance_texels;
+#if GROUND
+layout(set = 0, binding = 21) uniform samplerBuffer view_texels;
+#endif
+#if TREE == 4
+// The group's aggregates, by far slot: 3 texels of geometry (centroid and mean sender area; the
+// tensor's diagonal and Σ A; its off-diagonal and the senders' mean view of the ground) and the
+// 11 texels of the slot's NodeExitanceGpu.
+layout(set = 0, binding = 22) uniform samplerBuffer far_geometry_texels;
+layout(set = 0, binding = 23) uniform samplerBuffer far_exitance_texels;
+#endif
+#define EXCHANGE_VALUES 1
 #endif
 layout(std430, set = 0, binding = 4) readonly buffer ExitanceIn { vec4 b_in[]; };
 layout(std430, set = 0, binding = 5) writeonly buffer LeafIndirect { vec4 e_ind[]; };
@@ -38,7 +74,7 @@ layout(std430, set = 0, binding = 11) readonly buffer GroundViews { uvec4 ground
 // Per element, its mean view of the ground (GroundView::mean); per far-field slot, its senders'
 // area-weighted mean (ExchangeTree::far_means): the ground's patches see senders through them.
 layout(std430, set = 0, binding = 12) readonly buffer GroundViewMeans { float ground_view_mean[]; };
-#if TREE == 2
+#if TREE == 2 || TREE == 4
 layout(std430, set = 0, binding = 13) readonly buffer FarGroundViews { float far_ground_view[]; };
 #endif
 #define SENDER_GROUND_VIEW(i) ground_view_mean[i]
@@ -48,6 +84,94 @@ layout(std430, set = 0, binding = 13) readonly buffer FarGroundViews { float far
 #define GROUND_B(k) b_in[2u * (k)].rgb
 #include "exchange.glsl"
 
+// The ground-plane term, the energy bound and the outputs of receiver l (its centre c, normal n,
+// species, kernel k) from what it gathered.
+void finish(uint l, vec3 c, vec3 n, uint species, vec4 k, bool is_ground, Gather g_sum) {
+    if (k.y > 0.0) {
+#if GROUND
+        if (!is_ground) gather_ground_plane(g_sum, c, n, ground_views[l], push.ground_origin, push.ground_ids);
+#endif
+        gather_end(g_sum);
+    }
+    neighbour_count[l] = g_sum.neighbours;
+    e_ind[2u * l] = vec4(g_sum.e_front, 0.0);
+    e_ind[2u * l + 1u] = vec4(g_sum.e_back, 0.0);
+#if NEXT_BOUNCE
+    MaterialData m = materials[species];
+    vec3 rr = m.leaf_reflectance.rgb, rt = m.leaf_transmittance.rgb;
+    // A one-sided element (ground, bark) neither receives nor sends on its inner face.
+    vec3 e_back = m.albedo.w > 0.5 ? vec3(0.0) : g_sum.e_back;
+    b_out[2u * l] = b_direct[2u * l] + vec4((rr * g_sum.e_front + rt * e_back) / PI, 0.0);
+    b_out[2u * l + 1u] = b_direct[2u * l + 1u] + vec4((rr * e_back + rt * g_sum.e_front) / PI, 0.0);
+#endif
+}
+
+#if TREE >= 3
+// The group's interaction list (src/indirect/groups.rs ReceiverGroups::visit): every pair range
+// and aggregate, each sender loaded once and evaluated for this invocation's RPT receivers. A
+// padding slot (no receiver) computes for the group's first receiver and writes nothing.
+void main() {
+    uint group = gl_WorkGroupID.x;
+    uint id[RPT];
+    bool valid[RPT];
+    vec3 c[RPT], n[RPT];
+    vec4 k[RPT];
+    uint species[RPT];
+    bool is_ground[RPT];
+    Gather g[RPT];
+    for (uint q = 0u; q < RPT; ++q) {
+        uint l = group_order[group * GROUP_SIZE + q * LANES + gl_LocalInvocationID.x];
+        valid[q] = l != 0xFFFFFFFFu;
+        id[q] = valid[q] ? l : group_order[group * GROUP_SIZE];
+        LeafGpu me = leaves[id[q]];
+        c[q] = me.centre_area.xyz;
+        n[q] = me.normal_species.xyz;
+        species[q] = uint(me.normal_species.w);
+        k[q] = kernels[species[q]].params;
+        is_ground[q] = GROUND == 1 && species[q] == push.ground_ids.w;
+        g[q] = gather_begin();
+    }
+    uvec4 grp = groups[group];
+    for (uint r = grp.x; r < grp.x + grp.y; ++r) {
+        uvec2 range = ranges[r];
+        for (uint j = range.x; j < range.y; ++j) {
+            uint i = texelFetch(sorted_texels, int(j)).x;
+            vec4 centre_area = texelFetch(leaf_texels, int(2u * i));
+            vec3 normal = texelFetch(leaf_texels, int(2u * i + 1u)).xyz;
+            vec3 bf = texelFetch(exitance_texels, int(2u * i)).rgb;
+            vec3 bb = texelFetch(exitance_texels, int(2u * i + 1u)).rgb;
+#if GROUND
+            // (a group never mixes materials: only the ground's groups read the views)
+            float view = is_ground[0] ? texelFetch(view_texels, int(i)).x : 1.0;
+#else
+            float view = 1.0;
+#endif
+            for (uint q = 0u; q < RPT; ++q)
+                gather_pair(g[q], c[q], n[q], k[q], centre_area, normal, bf, bb,
+                            is_ground[q] ? view : 1.0, i == id[q]);
+        }
+    }
+#if TREE == 4
+    for (uint a = grp.z; a < grp.z + grp.w; ++a) {
+        int slot = int(group_aggregates[a]);
+        vec4 centroid_mean = texelFetch(far_geometry_texels, 3 * slot);
+        vec4 diag_area = texelFetch(far_geometry_texels, 3 * slot + 1);
+        vec4 off_view = texelFetch(far_geometry_texels, 3 * slot + 2);
+        NodeExitanceGpu x;
+        int e = 11 * slot;
+        x.s = texelFetch(far_exitance_texels, e);
+        for (int c6 = 0; c6 < 6; ++c6) x.t[c6] = texelFetch(far_exitance_texels, e + 1 + c6);
+        for (int c3 = 0; c3 < 3; ++c3) x.v[c3] = texelFetch(far_exitance_texels, e + 7 + c3);
+        x.b_max = texelFetch(far_exitance_texels, e + 10);
+        for (uint q = 0u; q < RPT; ++q)
+            gather_node(g[q], c[q], n[q], k[q], centroid_mean, diag_area.w, diag_area.xyz,
+                        off_view.xyz, x, is_ground[q] ? off_view.w : 1.0);
+    }
+#endif
+    for (uint q = 0u; q < RPT; ++q)
+        if (valid[q]) finish(id[q], c[q], n[q], species[q], k[q], is_ground[q], g[q]);
+}
+#else
 void main() {
     uint l = gl_GlobalInvocationID.x;
     if (l >= push.grid_dims.w) return;
@@ -122,20 +246,7 @@ void main() {
             }
         }
 #endif
-#if GROUND
-        if (!is_ground) gather_ground_plane(g_sum, c, n, ground_views[l], push.ground_origin, push.ground_ids);
-#endif
-        gather_end(g_sum);
     }
-    neighbour_count[l] = g_sum.neighbours;
-    e_ind[2u * l] = vec4(g_sum.e_front, 0.0);
-    e_ind[2u * l + 1u] = vec4(g_sum.e_back, 0.0);
-#if NEXT_BOUNCE
-    MaterialData m = materials[species];
-    vec3 rr = m.leaf_reflectance.rgb, rt = m.leaf_transmittance.rgb;
-    // A one-sided element (ground, bark) neither receives nor sends on its inner face.
-    vec3 e_back = m.albedo.w > 0.5 ? vec3(0.0) : g_sum.e_back;
-    b_out[2u * l] = b_direct[2u * l] + vec4((rr * g_sum.e_front + rt * e_back) / PI, 0.0);
-    b_out[2u * l + 1u] = b_direct[2u * l + 1u] + vec4((rr * e_back + rt * g_sum.e_front) / PI, 0.0);
-#endif
+    finish(l, c, n, species, k, is_ground, g_sum);
 }
+#endif

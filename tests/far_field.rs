@@ -96,44 +96,85 @@ fn optics() -> Vec<LeafOptics> {
     vec![LeafOptics::two_sided(Vec3::splat(0.4), Vec3::splat(0.4))]
 }
 
-/// The stated bound of the far field at the default opening (0.7) and near radius (0.25 σ):
-/// per-leaf relative error at most 2 %, 0.5 % on average, for σ from 0.2 to 5 m.
-/// (Measured: mean ≤ 0.22 %, worst 0.9 %, on two 3000-leaf crowns, `cargo test --release --test
-/// far_field -- --nocapture`.)
+/// The stated bounds of the far field on random crowns, for σ from 0.2 to 5 m, per-leaf relative
+/// error of the gathered irradiance against the exact sum:
+/// - the defaults (grouped receivers, near 0.25 σ, opening 1.4, aggregates of ≥ 4 senders):
+///   1 % on average; the worst leaf within 35 % at σ = 0.2 m (a leaf with a few neighbours, next
+///   to a small aggregate), 12 % at 0.5 m, 7 % from 1 m on (measured: 32 %, 11 %, 6.1 %);
+/// - the per-receiver walk of earlier versions (near 0.25 σ, opening 0.7, ≥ 16 senders): at
+///   most 2 %, 0.5 % on average.
+///
+/// (Measured: `cargo test --release --test far_field -- --nocapture`.)
 #[test]
 fn far_field_error_is_within_the_stated_bound_on_random_crowns() {
     let (leaves, b) = crowns(2, 3000, 1);
-    let mut aggregated_somewhere = false;
-    for sigma in [0.2, 0.5, 1.0, 2.0, 5.0] {
-        let exact = oracle::leaf_indirect(&leaves, &optics(), &settings(sigma, None), &b, None);
-        let far = FarField {
-            near: 0.25,
-            opening: 0.7,
-        };
-        let s = settings(sigma, Some(far));
-        let h = oracle::leaf_indirect(&leaves, &optics(), &s, &b, None);
-        let (mean, max) = mean_max(&errors(&exact, &h));
-        let tree = oracle::exchange_tree(&leaves, &s, None).expect("a far field");
-        let k = s.species[0].expect("kernel");
-        let terms: usize = (0..leaves.len() as u32)
-            .step_by(50)
-            .map(|l| tree.walk_terms(&leaves, far, &k, l))
-            .sum();
-        println!(
-            "σ {sigma}: mean {mean:.2e}, worst {max:.2e}, {:.0} terms per leaf, {} aggregates",
-            terms as f64 / leaves.len().div_ceil(50) as f64,
-            tree.far_nodes.len()
-        );
-        aggregated_somewhere |= mean > 0.0;
+    let defaults = FarField {
+        near: 0.25,
+        opening: 1.4,
+        grouped: true,
+        min_aggregate: 4,
+    };
+    let single = FarField {
+        near: 0.25,
+        opening: 0.7,
+        grouped: false,
+        min_aggregate: 16,
+    };
+    // (worst-leaf bound per σ of 0.2, 0.5 and ≥ 1 m)
+    for (far, mean_bound, max_bounds) in [
+        (defaults, 0.01, [0.35, 0.12, 0.07]),
+        (single, 0.005, [0.02; 3]),
+    ] {
+        let mut aggregated_somewhere = false;
+        for sigma in [0.2, 0.5, 1.0, 2.0, 5.0] {
+            let max_bound = max_bounds[if sigma < 0.3 {
+                0
+            } else if sigma < 1.0 {
+                1
+            } else {
+                2
+            }];
+            let exact = oracle::leaf_indirect(&leaves, &optics(), &settings(sigma, None), &b, None);
+            let s = settings(sigma, Some(far));
+            let h = oracle::leaf_indirect(&leaves, &optics(), &s, &b, None);
+            let (mean, max) = mean_max(&errors(&exact, &h));
+            let tree = oracle::exchange_tree(&leaves, &s, None).expect("a far field");
+            println!(
+                "{far:?}, σ {sigma}: mean {mean:.2e}, worst {max:.2e}, {:.0} terms per leaf, {} aggregates",
+                terms_per_leaf(&leaves, &s, &tree, far),
+                tree.far_nodes.len()
+            );
+            aggregated_somewhere |= mean > 0.0;
+            assert!(
+                mean <= mean_bound && max <= max_bound,
+                "{far:?}, σ = {sigma}: mean {mean:e}, worst {max:e}"
+            );
+        }
         assert!(
-            mean <= 0.005 && max <= 0.02,
-            "σ = {sigma}: mean {mean:e}, worst {max:e}"
+            aggregated_somewhere,
+            "no aggregate was ever used: the test proves nothing"
         );
     }
-    assert!(
-        aggregated_somewhere,
-        "no aggregate was ever used: the test proves nothing"
-    );
+}
+
+/// Terms a leaf evaluates: its group's list (grouped receivers) or its own walk, mean over leaves.
+fn terms_per_leaf(
+    leaves: &[LeafElement],
+    s: &KernelSettings,
+    tree: &sylva::indirect::ExchangeTree,
+    far: FarField,
+) -> f64 {
+    if far.grouped {
+        let g = sylva::indirect::ReceiverGroups::build(leaves, s, tree, far);
+        (g.pair_terms + g.aggregate_terms()) as f64 / leaves.len() as f64
+    } else {
+        let k = s.species[0].expect("kernel");
+        (0..leaves.len() as u32)
+            .step_by(50)
+            .map(|l| tree.walk_terms(leaves, far, &k, l))
+            .sum::<usize>() as f64
+            / leaves.len().div_ceil(50) as f64
+    }
 }
 
 #[test]
@@ -144,6 +185,8 @@ fn a_near_radius_covering_the_cutoff_is_the_exact_sum() {
         let far = FarField {
             near: 3.0,
             opening: 0.7,
+            grouped: false,
+            min_aggregate: 16,
         };
         let s = settings(sigma, Some(far));
         assert!(!s.aggregates());
@@ -174,6 +217,8 @@ fn aggregates_keep_the_energy_bound_and_huge_sigma_finite() {
         let far = FarField {
             near: 0.0,
             opening: 1.0,
+            grouped: false,
+            min_aggregate: 16,
         };
         let s = settings(sigma, Some(far));
         let h = oracle::gather(
@@ -197,6 +242,8 @@ fn aggregates_keep_the_energy_bound_and_huge_sigma_finite() {
     let far = Some(FarField {
         near: 0.0,
         opening: 0.7,
+        grouped: false,
+        min_aggregate: 16,
     });
     let h = oracle::leaf_indirect(&leaves, &optics(), &settings(1e6, far), &b, None);
     let (mean, max) = mean_max(&errors(&exact, &h));
@@ -218,6 +265,8 @@ fn multi_bounce_power_stays_below_incident_power_times_the_largest_albedo() {
         Some(FarField {
             near: 0.0,
             opening: 1.0,
+            grouped: false,
+            min_aggregate: 16,
         }),
     );
     s.bounces = 3;
@@ -235,4 +284,38 @@ fn multi_bounce_power_stays_below_incident_power_times_the_largest_albedo() {
         received > 0.0 && received <= emitted * series,
         "{received} vs {emitted} × {series}"
     );
+}
+
+/// The far field's accuracy against its cost on random crowns, per setting (a measurement, not a
+/// check): `cargo test --release --test far_field -- --ignored --nocapture far_field_trade`.
+#[test]
+#[ignore]
+fn far_field_trade() {
+    let (leaves, b) = crowns(2, 3000, 1);
+    for sigma in [1.0, 2.0] {
+        let exact = oracle::leaf_indirect(&leaves, &optics(), &settings(sigma, None), &b, None);
+        for min_aggregate in [16, 4] {
+            for opening in [0.7, 1.0, 1.4, 2.0] {
+                for grouped in [false, true] {
+                    let far = FarField {
+                        near: 0.25,
+                        opening,
+                        grouped,
+                        min_aggregate,
+                    };
+                    let s = settings(sigma, Some(far));
+                    let h = oracle::leaf_indirect(&leaves, &optics(), &s, &b, None);
+                    let (mean, max) = mean_max(&errors(&exact, &h));
+                    let tree = oracle::exchange_tree(&leaves, &s, None).expect("a far field");
+                    println!(
+                        "| {sigma} | {min_aggregate} | {opening} | {} | {:.0} | {:.3} | {:.2} |",
+                        if grouped { "grouped" } else { "single" },
+                        terms_per_leaf(&leaves, &s, &tree, far),
+                        100.0 * mean,
+                        100.0 * max
+                    );
+                }
+            }
+        }
+    }
 }

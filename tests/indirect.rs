@@ -203,13 +203,15 @@ fn gpu_exchange_matches_the_cpu_oracle() {
         write_species(&dir, &species)
     );
     let gpu = gpu();
-    // near = all: the grid, every pair (the oracle mode); a number: the far field's octree walk.
+    // near = all: the grid, every pair (the oracle mode); a number: the far field's octree, walked
+    // per group of receivers (the default) or per receiver ("single").
     for (sigma, bounces, kernel, near) in [
         (0.05, 1, "gaussian", "all"),
         (0.3, 2, "gaussian", "all"),
         (0.3, 2, "gaussian", "0.25"),
         (1.0, 3, "laplacian", "all"),
         (1.0, 3, "laplacian", "0"),
+        (1.0, 2, "laplacian", "0 single"),
         (5.0, 1, "gaussian", "all"),
         (20.0, 2, "laplacian", "all"),
     ] {
@@ -220,7 +222,12 @@ fn gpu_exchange_matches_the_cpu_oracle() {
                 &format!("indirect.sigma={sigma}"),
                 &format!("indirect.bounces={bounces}"),
                 &format!("indirect.kernel={kernel}"),
-                &format!("indirect.near={near}"),
+                &format!("indirect.near={}", near.trim_end_matches(" single")),
+                if near.ends_with("single") {
+                    "indirect.receivers=single"
+                } else {
+                    "indirect.receivers=grouped"
+                },
             ],
         );
         let r = run(&gpu, &sc);
@@ -439,7 +446,12 @@ fn per_fragment_baseline_matches_per_leaf() {
          [sky]\nmodel = \"uniform\"\nradiance = [0.3, 0.4, 0.6]\n{}",
         write_species(&dir, &[random_cloud(600, 13, 3.0), random_cloud(300, 14, 2.0)])
     );
-    let a = run(&gpu, &scene(&dir, &body, &["indirect.sigma=0.4"])).indirect;
+    // (per leaf, the exact sum: the far field's aggregates are what the thesis's lists lack)
+    let a = run(
+        &gpu,
+        &scene(&dir, &body, &["indirect.sigma=0.4", "indirect.near=all"]),
+    )
+    .indirect;
     let b = run(
         &gpu,
         &scene(
@@ -611,7 +623,8 @@ fn neighbour_view_counts_what_the_exchange_gathers() {
         write_species(&dir, &[random_cloud(500, 41, 2.0), random_cloud(300, 42, 1.5)])
     );
     let gpu = gpu();
-    let sc = scene(&dir, &body, &["indirect.sigma=0.3"]);
+    // (the exact sum: with the far field an aggregate counts as one term)
+    let sc = scene(&dir, &body, &["indirect.sigma=0.3", "indirect.near=all"]);
     let forest = Forest::build(&sc).unwrap();
     let mut r = Renderer::new(&gpu, &sc, &forest).unwrap();
     let out = r
@@ -671,12 +684,26 @@ fn gpu_far_field_matches_its_oracle_with_ground_patches() {
         write_species(&dir, &[leaves])
     );
     let gpu = gpu();
-    for (sigma, near, opening, bounces) in [
-        (0.4, "0", 1.0, 2),
-        (1.0, "0.25", 0.7, 1),
-        (5.0, "0", 0.5, 2),
-        (1.0, "3", 0.7, 2),
+    // Receivers one by one (their own walks, aggregates of ≥ 16 senders as in earlier versions)
+    // and in groups (one list per group, indirect::groups; the default ≥ 4), each against the
+    // exact sum within its stated bound (tests/far_field.rs: per element 2 %, and 35 % below
+    // σ = 0.5 m, 12 % below 1 m, 7 % above for the defaults).
+    for (sigma, near, opening, bounces, receivers) in [
+        (0.4, "0", 1.0, 2, "single"),
+        (1.0, "0.25", 0.7, 1, "single"),
+        (5.0, "0", 0.5, 2, "single"),
+        (1.0, "3", 0.7, 2, "single"),
+        (0.4, "0", 1.4, 2, "grouped"),
+        (1.0, "0.25", 1.4, 1, "grouped"),
+        (5.0, "0", 0.5, 2, "grouped"),
+        (1.0, "3", 0.7, 2, "grouped"),
     ] {
+        let (min_aggregate, bound) = match (receivers, sigma) {
+            ("single", _) => (16, 0.02),
+            (_, s) if s < 0.5 => (4, 0.35),
+            (_, s) if s < 1.0 => (4, 0.12),
+            _ => (4, 0.07),
+        };
         let sc = scene(
             &dir,
             &body,
@@ -685,6 +712,8 @@ fn gpu_far_field_matches_its_oracle_with_ground_patches() {
                 &format!("indirect.near={near}"),
                 &format!("indirect.opening={opening}"),
                 &format!("indirect.bounces={bounces}"),
+                &format!("indirect.receivers={receivers}"),
+                &format!("indirect.min_aggregate={min_aggregate}"),
             ],
         );
         let r = run(&gpu, &sc);
@@ -696,7 +725,7 @@ fn gpu_far_field_matches_its_oracle_with_ground_patches() {
         let err = max_relative_error(&gpu_e, &cpu);
         assert!(
             err < 1e-4,
-            "σ = {sigma}, near {near}: GPU vs its oracle {err:e}"
+            "σ = {sigma}, near {near}, {receivers}: GPU vs its oracle {err:e}"
         );
         let mut exact_settings = settings.clone();
         exact_settings.far_field = None;
@@ -711,8 +740,8 @@ fn gpu_far_field_matches_its_oracle_with_ground_patches() {
         if settings.aggregates() {
             // The aggregates were used (the walk differs from the exact sum), within their bound.
             assert!(
-                vs_exact > 1e-5 && vs_exact < 0.02,
-                "σ = {sigma}: vs exact {vs_exact:e}"
+                vs_exact > 1e-5 && vs_exact < bound,
+                "σ = {sigma}, {receivers}: vs exact {vs_exact:e}"
             );
         } else {
             assert!(vs_exact < 1e-4, "near ≥ cutoff: vs exact {vs_exact:e}");

@@ -50,6 +50,15 @@ pub struct BenchArgs {
     /// the exact sum of the same forest and σ.
     #[arg(long, value_delimiter = ',')]
     pub near: Vec<String>,
+    /// Named sets of overrides compared side by side, each `NAME:key=value;key=value`, e.g.
+    /// `--variant 'before:indirect.receivers=single;indirect.min_aggregate=16' --variant after:`.
+    /// Every point reports its ratio to the first variant's.
+    #[arg(long = "variant", value_name = "NAME:SETS")]
+    pub variants: Vec<String>,
+    /// Measure the device's FMA rate and memory bandwidth first (`gpu::roofline`) and report each
+    /// point's exchange against them.
+    #[arg(long)]
+    pub roofline: bool,
     /// Folder for the sweep's table (Markdown, CSV) and plot (SVG).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -74,6 +83,8 @@ pub fn percentiles(v: &[f64]) -> (f64, f64, f64) {
 
 /// One measured point.
 struct Point {
+    /// The `--variant` name (empty without variants).
+    variant: String,
     mode: String,
     /// `indirect.near` as given (`all`: the exact sum).
     near: String,
@@ -92,6 +103,37 @@ struct Point {
     cpu_spans: Vec<crate::renderer::CpuSpan>,
     frames: Vec<(f64, Vec<crate::gpu::PassTiming>)>,
     exchange: Option<crate::renderer::exchange::ExchangeFigures>,
+    /// The exchange against the roofline (`--roofline`).
+    roofline: Option<Value>,
+}
+
+/// Flops of one pair term (`glsl/exchange.glsl` `pair_weight` + `gather_weighted`, counting an
+/// FMA as 2 and `exp` as 1): the difference, 3 dot products, the kernel, the disk form factor
+/// and its division, and the 8 accumulations.
+const FLOPS_PER_PAIR_TERM: f64 = 45.0;
+
+/// The exchange's terms per second (each receiver's evaluation of one pair or aggregate, every
+/// bounce), their flops against the FMA peak.
+fn exchange_roofline(p: &Point, r: crate::gpu::roofline::Roofline) -> Value {
+    let Some(x) = &p.exchange else {
+        return json!(null);
+    };
+    let elements = (x.leaf_elements + x.ground_elements + x.bark_elements) as f64;
+    let per_element = x
+        .far_field
+        .and_then(|f| f.list_terms_per_element)
+        .unwrap_or(x.neighbours_per_leaf);
+    let ms = p.passes.get("indirect").map_or(f64::NAN, |v| v.0);
+    let terms_per_s = per_element * elements * x.bounces as f64 / (ms * 1e-3);
+    let gflops = terms_per_s * FLOPS_PER_PAIR_TERM * 1e-9;
+    json!({
+        "device_fma_gflops": r.fma_gflops,
+        "device_bandwidth_gbs": r.bandwidth_gbs,
+        "terms_per_element": per_element,
+        "terms_per_second": terms_per_s,
+        "exchange_gflops": gflops,
+        "fraction_of_fma_peak": gflops / r.fma_gflops,
+    })
 }
 
 fn measure(gpu: &Gpu, scene: &Scene, a: &BenchArgs) -> Result<Point> {
@@ -151,6 +193,7 @@ fn measure(gpu: &Gpu, scene: &Scene, a: &BenchArgs) -> Result<Point> {
         out.components.map(|c| c.get(Component::Indirect))
     };
     Ok(Point {
+        variant: String::new(),
         mode: x.as_ref().map_or("none".into(), |x| x.mode.to_string()),
         near: match scene.indirect.near {
             None => "all".into(),
@@ -173,12 +216,28 @@ fn measure(gpu: &Gpu, scene: &Scene, a: &BenchArgs) -> Result<Point> {
         cpu_spans,
         frames,
         exchange: x,
+        roofline: None,
     })
 }
 
 pub fn run(a: BenchArgs) -> Result<()> {
     let base = a.scene.load()?;
     let gpu = Gpu::headless().context("starting Vulkan")?;
+    let roofline = if a.roofline {
+        eprintln!("bench: measuring the roofline …");
+        let r = crate::gpu::roofline::Roofline::measure(&gpu).context("measuring the roofline")?;
+        if !a.json {
+            println!(
+                "roofline on {}: FMA {:.1} GFLOP/s, memory {:.1} GB/s",
+                gpu.device_name(),
+                r.fma_gflops,
+                r.bandwidth_gbs
+            );
+        }
+        Some(r)
+    } else {
+        None
+    };
     let trees: Vec<Option<u32>> = if a.trees.is_empty() {
         vec![None]
     } else {
@@ -199,16 +258,29 @@ pub fn run(a: BenchArgs) -> Result<()> {
     } else {
         a.near.iter().map(|m| Some(m.as_str())).collect()
     };
-    let variants: Vec<(Option<&str>, Option<&str>)> = modes
-        .iter()
-        .flat_map(|m| nears.iter().map(move |n| (*m, *n)))
-        .collect();
+    let named: Vec<Variant> = if a.variants.is_empty() {
+        vec![(String::new(), Vec::new())]
+    } else {
+        a.variants
+            .iter()
+            .map(|v| parse_variant(v))
+            .collect::<Result<_>>()?
+    };
+    let mut variants: Vec<(&Variant, Option<&str>, Option<&str>)> = Vec::new();
+    for v in &named {
+        for m in &modes {
+            for n in &nears {
+                variants.push((v, *m, *n));
+            }
+        }
+    }
     let mut points = Vec::new();
     for s in &sigmas {
         for t in &trees {
             let first = points.len();
-            for (m, n) in &variants {
+            for ((name, sets), m, n) in &variants {
                 let mut set = a.scene.set.clone();
+                set.extend(sets.iter().cloned());
                 if let Some(m) = m {
                     set.push(format!("indirect.mode={m}"));
                 }
@@ -225,7 +297,18 @@ pub fn run(a: BenchArgs) -> Result<()> {
                     Some(p) => Scene::load(p, &set)?,
                     None => Scene::default_forest(&set)?,
                 };
+                eprintln!(
+                    "bench: point {}{} …",
+                    points.len() - first + 1,
+                    if name.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" ({name})")
+                    }
+                );
                 let mut p = measure(&gpu, &scene, &a)?;
+                p.variant = name.clone();
+                p.roofline = roofline.map(|r| exchange_roofline(&p, r));
                 let exact = points[first..]
                     .iter()
                     .find(|q: &&Point| q.near == "all")
@@ -243,12 +326,15 @@ pub fn run(a: BenchArgs) -> Result<()> {
                 let base = &points[first];
                 for p in &points[first + 1..] {
                     println!(
-                        "  frame-time ratio {} near {} / {} near {}: {:.2}×",
+                        "  frame-time ratio {}{} near {} / {}{} near {}: {:.2}× (speed-up {:.2}×)",
+                        label(p),
                         p.mode,
                         p.near,
+                        label(base),
                         base.mode,
                         base.near,
-                        p.frame_ms.0 / base.frame_ms.0
+                        p.frame_ms.0 / base.frame_ms.0,
+                        base.frame_ms.0 / p.frame_ms.0
                     );
                 }
             }
@@ -265,6 +351,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         "frames": a.frames,
         "warmup": a.warmup,
         "image": { "width": base.camera.width, "height": base.camera.height, "supersample": base.render.supersample },
+        "roofline": roofline,
         "points": points.iter().map(point_json).collect::<Vec<Value>>(),
     });
     if let (Some(path), Some(p)) = (&a.timings, points.last()) {
@@ -291,9 +378,42 @@ pub fn run(a: BenchArgs) -> Result<()> {
     super::finish(gpu)
 }
 
+/// A `--variant`: its name and its `--set`s.
+type Variant = (String, Vec<String>);
+
+/// `NAME:key=value;key=value` of `--variant` into the name and its `--set`s.
+fn parse_variant(v: &str) -> Result<Variant> {
+    let (name, sets) = v.split_once(':').with_context(|| {
+        format!("--variant {v}: expected NAME:key=value;key=value (the sets may be empty)")
+    })?;
+    if name.is_empty() {
+        anyhow::bail!("--variant {v}: the variant needs a name before the colon");
+    }
+    let sets: Vec<String> = sets
+        .split(';')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(str::to_string)
+        .collect();
+    if let Some(bad) = sets.iter().find(|s| !s.contains('=')) {
+        anyhow::bail!("--variant {v}: `{bad}` is not key=value");
+    }
+    Ok((name.to_string(), sets))
+}
+
+/// `NAME: ` of a point's variant, or nothing.
+fn label(p: &Point) -> String {
+    if p.variant.is_empty() {
+        String::new()
+    } else {
+        format!("{}: ", p.variant)
+    }
+}
+
 fn point_json(p: &Point) -> Value {
     let trio = |(m, lo, hi): (f64, f64, f64)| json!({"median": m, "p5": lo, "p95": hi});
     json!({
+        "variant": p.variant,
         "mode": p.mode,
         "near": p.near,
         "exchange_bytes": p.exchange_bytes,
@@ -307,12 +427,14 @@ fn point_json(p: &Point) -> Value {
         "gpu_ms": p.passes.iter().map(|(k, v)| (k.clone(), trio(*v))).collect::<serde_json::Map<_, _>>(),
         "cpu_ms": p.cpu_spans.iter().map(|c| (c.name.clone(), json!(c.ms))).collect::<serde_json::Map<_, _>>(),
         "leaves_per_second_indirect": p.passes.get("indirect").map(|v| p.leaves as f64 / (v.0 * 1e-3)),
+        "roofline": p.roofline,
     })
 }
 
 fn print_point(p: &Point) {
     println!(
-        "{} near {}: {} trees, {} leaves, σ {}, {} terms/leaf: frame {:.2} ms (p5 {:.2}, p95 {:.2}), exchange {:.1} MiB, indirect vs exact {}",
+        "{}{} near {}: {} trees, {} leaves, σ {}, {} terms/leaf: frame {:.2} ms (p5 {:.2}, p95 {:.2}), exchange {:.1} MiB, indirect vs exact {}",
+        label(p),
         p.mode,
         p.near,
         p.trees,
@@ -335,14 +457,23 @@ fn print_point(p: &Point) {
     for (name, (m, lo, hi)) in &p.passes {
         println!("  {name:<12} {m:>10.3} ms  (p5 {lo:.3}, p95 {hi:.3})");
     }
+    if let Some(r) = p.roofline.as_ref().filter(|r| !r.is_null()) {
+        println!(
+            "  exchange: {:.0} terms/element, {:.3e} terms/s, {:.2} GFLOP/s = {:.1} % of the FMA peak",
+            r["terms_per_element"].as_f64().unwrap_or(0.0),
+            r["terms_per_second"].as_f64().unwrap_or(0.0),
+            r["exchange_gflops"].as_f64().unwrap_or(0.0),
+            100.0 * r["fraction_of_fma_peak"].as_f64().unwrap_or(0.0)
+        );
+    }
 }
 
 fn write_sweep(dir: &std::path::Path, points: &[Point], doc: &Value) -> Result<()> {
     std::fs::create_dir_all(dir)
         .with_context(|| format!("{}: cannot create the folder", dir.display()))?;
-    let mut md = String::from("| mode | near | trees | leaves | σ | terms/leaf | frame ms (median) | p5 | p95 | indirect ms | exchange MiB | indirect rel. RMSE vs exact |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    let mut md = String::from("| variant | mode | near | trees | leaves | σ | terms/leaf | frame ms (median) | p5 | p95 | indirect ms | exchange MiB | indirect rel. RMSE vs exact |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     let mut csv = String::from(
-        "mode,near,trees,leaves,sigma,neighbours_per_leaf,frame_ms_median,frame_ms_p5,frame_ms_p95,indirect_ms,exchange_bytes,indirect_relative_rmse_vs_exact\n",
+        "variant,mode,near,trees,leaves,sigma,neighbours_per_leaf,frame_ms_median,frame_ms_p5,frame_ms_p95,indirect_ms,exchange_bytes,indirect_relative_rmse_vs_exact\n",
     );
     for p in points {
         let s = p.sigma.map_or(String::new(), |s| s.to_string());
@@ -358,11 +489,13 @@ fn write_sweep(dir: &std::path::Path, points: &[Point], doc: &Value) -> Result<(
             .error_vs_exact
             .map_or(String::new(), |e| format!("{e:.5}"));
         md += &format!(
-            "| {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {ind} | {mib} | {err} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {ind} | {mib} | {err} |\n",
+            p.variant,
             p.mode, p.near, p.trees, p.leaves, s, n, p.frame_ms.0, p.frame_ms.1, p.frame_ms.2
         );
         csv += &format!(
-            "{},{},{},{},{},{},{:.4},{:.4},{:.4},{ind},{},{err}\n",
+            "{},{},{},{},{},{},{},{:.4},{:.4},{:.4},{ind},{},{err}\n",
+            p.variant,
             p.mode,
             p.near.replace(',', ";"),
             p.trees,
@@ -406,10 +539,11 @@ fn plot_scaling(path: &std::path::Path, points: &[Point]) -> Result<()> {
             format!(", near {}", p.near)
         };
         let key = if by_sigma {
-            format!("{}{near}", p.mode)
+            format!("{}{}{near}", label(p), p.mode)
         } else {
             format!(
-                "σ = {} m, {}{near}",
+                "{}σ = {} m, {}{near}",
+                label(p),
                 p.sigma.map_or("-".into(), |s| s.to_string()),
                 p.mode
             )

@@ -6,6 +6,7 @@
 //! resource can never outlive the device it was made on.
 
 mod resources;
+pub mod roofline;
 pub mod shaders;
 mod timestamps;
 pub mod util;
@@ -15,7 +16,7 @@ use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
 use std::ffi::{c_void, CStr, CString};
 use std::sync::{Arc, Mutex};
 
-pub use resources::{Buffer, Image, ImageDesc, Sampler};
+pub use resources::{Buffer, Image, ImageDesc, Sampler, TexelView};
 pub use timestamps::{PassTiming, TimestampPool};
 
 /// A Vulkan or allocator failure, naming the call (or the resource) that failed.

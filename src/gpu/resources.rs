@@ -127,6 +127,39 @@ impl Drop for Buffer {
     }
 }
 
+/// A formatted view of a buffer (created with `UNIFORM_TEXEL_BUFFER` usage) that shaders read
+/// with `texelFetch`: read-only data through the texture path instead of storage-buffer loads.
+pub struct TexelView {
+    ctx: Arc<Context>,
+    pub raw: vk::BufferView,
+}
+
+impl TexelView {
+    /// The whole of `buffer` as texels of `format`.
+    pub fn new(ctx: &Arc<Context>, buffer: &Buffer, format: vk::Format) -> GpuResult<TexelView> {
+        let info = vk::BufferViewCreateInfo::default()
+            .buffer(buffer.raw)
+            .format(format)
+            .offset(0)
+            .range(vk::WHOLE_SIZE);
+        // SAFETY: the buffer is alive and was created with UNIFORM_TEXEL_BUFFER usage (the
+        // validation layer checks it); the view is destroyed before the buffer by its owner.
+        let raw =
+            unsafe { ctx.device.create_buffer_view(&info, None) }.call("vkCreateBufferView")?;
+        Ok(TexelView {
+            ctx: ctx.clone(),
+            raw,
+        })
+    }
+}
+
+impl Drop for TexelView {
+    fn drop(&mut self) {
+        // SAFETY: owners wait for the GPU (fence) before dropping resources it may still use.
+        unsafe { self.ctx.device.destroy_buffer_view(self.raw, None) };
+    }
+}
+
 /// What an image is: enough to re-create it, or describe it in messages.
 #[derive(Debug, Clone, Copy)]
 pub struct ImageDesc {

@@ -289,6 +289,8 @@ pub enum Desc<'a> {
     Storage(&'a Buffer),
     Sampled(&'a Image, vk::Sampler, vk::ImageLayout),
     StorageImage(&'a Image),
+    /// A uniform texel buffer (`samplerBuffer` / `usamplerBuffer`).
+    Texels(&'a crate::gpu::TexelView),
 }
 
 impl Desc<'_> {
@@ -298,6 +300,7 @@ impl Desc<'_> {
             Desc::Storage(_) => vk::DescriptorType::STORAGE_BUFFER,
             Desc::Sampled(..) => vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
             Desc::StorageImage(_) => vk::DescriptorType::STORAGE_IMAGE,
+            Desc::Texels(_) => vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
         }
     }
 }
@@ -348,6 +351,13 @@ pub fn write_set(ctx: &Context, set: vk::DescriptorSet, items: &[(u32, Desc)]) {
             _ => [vk::DescriptorImageInfo::default()],
         })
         .collect();
+    let views: Vec<[vk::BufferView; 1]> = items
+        .iter()
+        .map(|(_, d)| match d {
+            Desc::Texels(v) => [v.raw],
+            _ => [vk::BufferView::null()],
+        })
+        .collect();
     let writes: Vec<_> = items
         .iter()
         .enumerate()
@@ -359,6 +369,7 @@ pub fn write_set(ctx: &Context, set: vk::DescriptorSet, items: &[(u32, Desc)]) {
             match d {
                 Desc::Uniform(_) | Desc::Storage(_) => w.buffer_info(&buffers[k]),
                 Desc::Sampled(..) | Desc::StorageImage(_) => w.image_info(&images[k]),
+                Desc::Texels(_) => w.texel_buffer_view(&views[k]),
             }
         })
         .collect();

@@ -12,12 +12,14 @@
 
 pub mod elements;
 pub mod grid;
+pub mod groups;
 pub mod oracle;
 pub mod tree;
 
 pub use elements::{ExchangeElements, GroundView, LeafOptics};
 pub use grid::{NeighbourGrid, NeighbourLists};
-pub use tree::{ExchangeTree, FarField};
+pub use groups::ReceiverGroups;
+pub use tree::{AggregateSizes, ExchangeTree, FarField};
 
 use crate::forest::{Forest, LeafElement};
 use crate::scene::{GroundSigma, Indirect, Kernel, Scene, Sigma};
@@ -121,6 +123,8 @@ impl KernelSettings {
             far_field: ind.near.map(|near| FarField {
                 near,
                 opening: ind.opening,
+                grouped: ind.grouped,
+                min_aggregate: ind.min_aggregate,
             }),
             extinction: scene.render.extinction,
         };
@@ -155,7 +159,12 @@ impl KernelSettings {
                 GroundSigma::Auto => return w,
                 GroundSigma::Fixed(s) => s,
             };
-            SpeciesKernel::new(w.kind, sigma, ind)
+            // Its near radius stays the canopy's: the near field guards the aggregates' geometry
+            // (a node close to its size away), which the ground's wide kernel does not change.
+            SpeciesKernel {
+                near_radius: w.near_radius,
+                ..SpeciesKernel::new(w.kind, sigma, ind)
+            }
         });
         settings
             .species
@@ -194,6 +203,16 @@ impl KernelSettings {
                 .iter()
                 .flatten()
                 .any(|k| k.near_radius < k.radius)
+    }
+
+    /// Which octree nodes may send as one (`None` when none can: [`Self::aggregates`]): at most
+    /// `opening · largest radius` across, at least `indirect.min_aggregate` senders.
+    pub fn aggregate_sizes(&self) -> Option<AggregateSizes> {
+        let far = self.far_field?;
+        self.aggregates().then(|| AggregateSizes {
+            max_diagonal: far.opening * self.max_radius(),
+            min_senders: far.min_aggregate,
+        })
     }
 
     /// The largest neighbour radius (the grid's cell size).

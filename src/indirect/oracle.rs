@@ -120,13 +120,11 @@ pub fn exchange_tree(
     ground: Option<&GroundTerm>,
 ) -> Option<ExchangeTree> {
     let skip = ground.map(|g| g.material);
-    settings.far_field.map(|f| {
+    settings.far_field.map(|_| {
         ExchangeTree::build(
             leaves,
             |e| Some(e.species) != skip,
-            settings
-                .aggregates()
-                .then(|| f.opening * settings.max_radius()),
+            settings.aggregate_sizes(),
         )
     })
 }
@@ -157,7 +155,13 @@ pub fn gather(
         } else {
             t.far_means(leaves, |i| view_means[i])
         };
-        (t, x, v)
+        // Grouped receivers walk the octree once per group (`groups::ReceiverGroups`).
+        let groups = settings.far_field.filter(|f| f.grouped).map(|f| {
+            let g = super::ReceiverGroups::build(leaves, settings, t, f);
+            let of = g.group_of(leaves.len());
+            (g, of)
+        });
+        (t, x, v, groups)
     });
     leaves
         .par_iter()
@@ -196,10 +200,10 @@ pub fn gather(
                         }
                     }
                 }
-                Some((t, x, far_views)) => {
+                Some((t, x, far_views, groups)) => {
                     let far_field = settings.far_field.expect("a tree has far-field settings");
                     let (r2, n2) = (k.radius * k.radius, k.near_radius * k.near_radius);
-                    t.walk(far_field, l.centre, r2, n2, |v| match v {
+                    let visit = |v: Visit| match v {
                         Visit::Pair(i) if i as usize != li => add(
                             pair_term(l, &leaves[i as usize], &b[i as usize], &k),
                             sender_weight(i as usize),
@@ -214,7 +218,11 @@ pub fn gather(
                             };
                             add(aggregate_term(node, &x[slot], l.centre, n_l, &k), weight)
                         }
-                    });
+                    };
+                    match groups {
+                        Some((g, of)) => g.visit(t, of[li] as usize, visit),
+                        None => t.walk(far_field, l.centre, r2, n2, visit),
+                    }
                 }
             }
             if let (Some(g), Some(_)) = (ground, skip) {

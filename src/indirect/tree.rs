@@ -32,10 +32,6 @@ use glam::{DVec3, Vec3};
 /// Senders per leaf bucket of the octree (a bucket is summed pair by pair when it is opened).
 pub const BUCKET: usize = 8;
 
-/// A node with fewer senders is always summed pair by pair: its aggregate would cost as much and
-/// be approximate.
-pub const MIN_AGGREGATE: u32 = 16;
-
 /// A node with more senders is opened rather than aggregated: one GPU thread sums an aggregate's
 /// senders (`glsl/node_exitance.comp`), and some drivers end a shader's loops after 65,535
 /// iterations (llvmpipe), which a larger node would cut short.
@@ -47,14 +43,28 @@ pub const ABS_C0: f64 = 3.0 / 16.0;
 pub const ABS_C2: f64 = 15.0 / 16.0;
 
 /// Bits per axis of the Morton codes the octree is built from.
-const MORTON_BITS: u32 = 21;
+pub(super) const MORTON_BITS: u32 = 21;
 
 /// The far-field settings of a scene: `indirect.near` (in units of the receiver's σ) and
-/// `indirect.opening` (a node's size over its distance).
+/// `indirect.opening` (a node's size over its distance), walked per receiver or per group of
+/// receivers (`indirect.receivers`, [`super::groups`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FarField {
     pub near: f64,
     pub opening: f64,
+    /// Receivers share one walk per group ([`super::groups::ReceiverGroups`]); `false`: each
+    /// receiver walks the octree alone.
+    pub grouped: bool,
+    /// Nodes of fewer senders never send as one (`indirect.min_aggregate`).
+    pub min_aggregate: u32,
+}
+
+/// Which octree nodes get an aggregate: at most `max_diagonal` across (a larger node is never
+/// accepted within the cutoff) and `min_senders` to [`MAX_AGGREGATE`] senders.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AggregateSizes {
+    pub max_diagonal: f64,
+    pub min_senders: u32,
 }
 
 impl FarField {
@@ -116,13 +126,12 @@ pub struct ExchangeTree {
 
 impl ExchangeTree {
     /// Builds the octree over the elements `senders` selects. Only nodes that some receiver could
-    /// accept get an aggregate slot: [`MIN_AGGREGATE`] to [`MAX_AGGREGATE`] senders and a diagonal of at
-    /// most `max_aggregate` (`opening · largest radius`: a larger node is never accepted within
-    /// the cutoff; `None`: no aggregates, the walk is the exact sum).
+    /// accept get an aggregate slot ([`AggregateSizes`]; `None`: no aggregates, the walk is the
+    /// exact sum).
     pub fn build(
         elements: &[LeafElement],
         senders: impl Fn(&LeafElement) -> bool,
-        max_aggregate: Option<f64>,
+        aggregates: Option<AggregateSizes>,
     ) -> ExchangeTree {
         let ids: Vec<u32> = (0..elements.len() as u32)
             .filter(|&i| senders(&elements[i as usize]))
@@ -157,9 +166,11 @@ impl ExchangeTree {
         tree.sorted = coded.iter().map(|&(_, i)| i).collect();
         let codes: Vec<u64> = coded.iter().map(|&(c, _)| c).collect();
         tree.node(elements, &codes, 0, codes.len(), MORTON_BITS as i32 - 1);
-        let max_size2 = max_aggregate.map_or(-1.0, |s| s * s);
+        let (max_size2, min) = aggregates.map_or((-1.0, u32::MAX), |a| {
+            (a.max_diagonal * a.max_diagonal, a.min_senders.max(1))
+        });
         for (k, n) in tree.nodes.iter_mut().enumerate() {
-            if (MIN_AGGREGATE..=MAX_AGGREGATE).contains(&n.count) && n.size2() <= max_size2 {
+            if (min..=MAX_AGGREGATE).contains(&n.count) && n.size2() <= max_size2 {
                 n.far_slot = tree.far_nodes.len() as u32;
                 tree.far_nodes.push(k as u32);
             }
@@ -329,7 +340,7 @@ fn quadratic<T: Copy + std::ops::Mul<f64, Output = T> + std::ops::Add<Output = T
         + t[5] * (2.0 * w.y * w.z)
 }
 
-fn morton(x: u64, y: u64, z: u64) -> u64 {
+pub(super) fn morton(x: u64, y: u64, z: u64) -> u64 {
     fn spread(mut v: u64) -> u64 {
         v &= (1 << MORTON_BITS) - 1;
         v = (v | v << 32) & 0x1f00000000ffff;
@@ -508,8 +519,17 @@ mod tests {
         let far = FarField {
             near: 1.0,
             opening: 0.5,
+            grouped: false,
+            min_aggregate: 16,
         };
-        let t = ExchangeTree::build(&e, |_| true, Some(far.opening * 3.0));
+        let t = ExchangeTree::build(
+            &e,
+            |_| true,
+            Some(AggregateSizes {
+                max_diagonal: far.opening * 3.0,
+                min_senders: 16,
+            }),
+        );
         let mut seen = vec![0u32; e.len()];
         for n in t.nodes.iter().filter(|n| n.leaf) {
             for &i in &t.sorted[n.start as usize..n.end as usize] {
@@ -540,6 +560,8 @@ mod tests {
         let far = FarField {
             near: 10.0,
             opening: 0.5,
+            grouped: false,
+            min_aggregate: 16,
         };
         let t = ExchangeTree::build(&e, |_| true, None);
         let p = DVec3::new(2.0, 1.5, 2.0);

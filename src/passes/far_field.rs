@@ -33,7 +33,8 @@ impl FarFieldPass {
             &gpu.ctx,
             "far-field node exitance",
             (far_nodes.len() * std::mem::size_of::<NodeExitanceGpu>()) as u64,
-            storage,
+            // (grouped receivers read it through a texel view)
+            storage | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
             gpu_allocator::MemoryLocation::GpuOnly,
         )?;
         let dispatches = inputs

@@ -7,8 +7,8 @@
 use super::far_field::FarFieldPass;
 use super::shared::{ExchangePush, NodeGpu};
 use crate::gpu::util::{self, Desc, Pipeline};
-use crate::gpu::{Buffer, Gpu, GpuResult};
-use crate::indirect::{ExchangeTree, NeighbourGrid};
+use crate::gpu::{Buffer, Gpu, GpuResult, TexelView};
+use crate::indirect::{ExchangeTree, NeighbourGrid, ReceiverGroups};
 use ash::vk;
 use glam::DVec3;
 
@@ -20,6 +20,9 @@ pub struct ExchangeInputs<'a> {
     pub b_direct: &'a Buffer,
     /// Present exactly when the ground is in the exchange.
     pub ground: Option<GroundViewInputs<'a>>,
+    /// With the ground and aggregates: per far slot, its senders' mean view of the ground (the
+    /// values of `GroundViewInputs::far_means`).
+    pub far_views: Option<&'a [f32]>,
 }
 
 /// How each element sees the ground through the canopy (`indirect::GroundView`): the ground-plane
@@ -43,9 +46,11 @@ pub enum Neighbours<'a> {
         origin: [f32; 3],
     },
     /// The far field's octree; `cloud_origin`: the world position the leaf buffer is relative to.
+    /// With `groups`, receivers walk it per group (`indirect::groups`) instead of one by one.
     Tree {
         tree: &'a ExchangeTree,
         cloud_origin: DVec3,
+        groups: Option<&'a ReceiverGroups>,
     },
 }
 
@@ -64,7 +69,16 @@ pub struct IndirectPass {
     pub neighbour_count: Buffer,
     /// Exitance of the bounce in progress (only with more than one bounce).
     _ping_pong: Vec<Buffer>,
+    /// Grouped receivers: their order, groups, pair ranges and aggregates.
+    _groups: Vec<Buffer>,
+    /// Grouped receivers read the senders through texel views of the leaf cloud, the Morton
+    /// order, each bounce's exitance and the ground views.
+    _texels: Vec<TexelView>,
+    /// Grouped receivers with aggregates: the far slots' geometry and the two texel views.
+    _far_geometry: Option<(Buffer, [TexelView; 2])>,
     push_grid: ([f32; 4], [u32; 3]),
+    /// Workgroups per dispatch.
+    workgroups: u32,
 }
 
 impl IndirectPass {
@@ -87,30 +101,71 @@ impl IndirectPass {
                 ),
                 None,
             ),
-            Neighbours::Tree { tree, cloud_origin } => (
+            Neighbours::Tree {
+                tree, cloud_origin, ..
+            } => (
                 util::device_buffer(
                     gpu,
                     "far-field octree",
                     &node_data(tree, *cloud_origin),
                     storage,
                 )?,
-                util::device_buffer(gpu, "far-field sorted senders", &tree.sorted, storage)?,
+                util::device_buffer(
+                    gpu,
+                    "far-field sorted senders",
+                    &tree.sorted,
+                    storage | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
+                )?,
                 ([0.0; 4], [tree.nodes.len() as u32, 0, 0]),
                 (!tree.far_nodes.is_empty()).then_some(&tree.far_nodes),
             ),
         };
-        let variant = match (neighbours, far_nodes) {
-            (Neighbours::Grid { .. }, _) => 0,
-            (Neighbours::Tree { .. }, None) => 1,
-            (Neighbours::Tree { .. }, Some(_)) => 2,
+        let groups = match neighbours {
+            Neighbours::Tree { groups, .. } => *groups,
+            Neighbours::Grid { .. } => None,
         };
+        let variant = match (neighbours, far_nodes, groups) {
+            (Neighbours::Grid { .. }, _, _) => 0,
+            (Neighbours::Tree { .. }, None, None) => 1,
+            (Neighbours::Tree { .. }, Some(_), None) => 2,
+            (Neighbours::Tree { .. }, None, Some(_)) => 3,
+            (Neighbours::Tree { .. }, Some(_), Some(_)) => 4,
+        };
+        // A storage buffer may not be empty: one padding entry for an empty list.
+        let non_empty = |v: &[u32]| if v.is_empty() { vec![0] } else { v.to_vec() };
+        let group_buffers = match groups {
+            None => Vec::new(),
+            Some(g) => {
+                let ranges: Vec<u32> = g.ranges.iter().flatten().copied().collect();
+                let heads: Vec<u32> = g.groups.iter().flatten().copied().collect();
+                vec![
+                    util::device_buffer(gpu, "receiver group order", &g.order, storage)?,
+                    util::device_buffer(gpu, "receiver groups", &heads, storage)?,
+                    util::device_buffer(
+                        gpu,
+                        "receiver group ranges",
+                        &non_empty(&ranges),
+                        storage,
+                    )?,
+                    util::device_buffer(
+                        gpu,
+                        "receiver group aggregates",
+                        &non_empty(&g.aggregates),
+                        storage,
+                    )?,
+                ]
+            }
+        };
+        let workgroups = groups.map_or(leaf_count.div_ceil(64), |g| g.groups.len() as u32);
         let slots = 2 * leaf_count as u64 * 16;
         let gpu_buffer = |name: &str| {
             Buffer::new(
                 ctx,
                 name,
                 slots,
-                storage | vk::BufferUsageFlags::TRANSFER_SRC,
+                storage
+                    | vk::BufferUsageFlags::TRANSFER_SRC
+                    | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
                 gpu_allocator::MemoryLocation::GpuOnly,
             )
         };
@@ -146,9 +201,50 @@ impl IndirectPass {
                 FarFieldPass::new(gpu, inputs.leaves, &structure, &sorted, far, &b_ins)
             })
             .transpose()?;
+        // Texel views for grouped receivers: leaf cloud, Morton order, ground views, then one per
+        // bounce input.
+        let rgba = vk::Format::R32G32B32A32_SFLOAT;
+        let mut texels = Vec::new();
+        if groups.is_some() {
+            texels.push(TexelView::new(ctx, inputs.leaves, rgba)?);
+            texels.push(TexelView::new(ctx, &sorted, vk::Format::R32_UINT)?);
+            if let Some(g) = &inputs.ground {
+                texels.push(TexelView::new(ctx, g.means, vk::Format::R32_SFLOAT)?);
+            }
+            for (b_in, _) in &chain {
+                texels.push(TexelView::new(ctx, b_in, rgba)?);
+            }
+        }
+        let fixed_texels = if inputs.ground.is_some() { 3 } else { 2 };
+        // Grouped receivers with aggregates: each far slot's geometry as 3 texels, and its
+        // exitance sums through a texel view.
+        let far_geometry = match (groups, neighbours, &far_field) {
+            (
+                Some(_),
+                Neighbours::Tree {
+                    tree, cloud_origin, ..
+                },
+                Some(f),
+            ) => {
+                let data = far_geometry(tree, *cloud_origin, inputs.far_views);
+                let buffer = util::device_buffer(
+                    gpu,
+                    "far-field slot geometry",
+                    &data,
+                    storage | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
+                )?;
+                let views = [
+                    TexelView::new(ctx, &buffer, rgba)?,
+                    TexelView::new(ctx, &f.node_exitance, rgba)?,
+                ];
+                Some((buffer, views))
+            }
+            _ => None,
+        };
         let dispatches = chain
             .iter()
-            .map(|&(b_in, b_out)| {
+            .enumerate()
+            .map(|(bounce, &(b_in, b_out))| {
                 let mut writes = vec![
                     (0, Desc::Storage(inputs.leaves)),
                     (1, Desc::Storage(inputs.kernels)),
@@ -166,6 +262,24 @@ impl IndirectPass {
                 if let Some(f) = &far_field {
                     writes.push((10, Desc::Storage(&f.node_exitance)));
                 }
+                if let [order, heads, ranges, aggregates] = group_buffers.as_slice() {
+                    writes.push((14, Desc::Storage(order)));
+                    writes.push((15, Desc::Storage(heads)));
+                    writes.push((16, Desc::Storage(ranges)));
+                    if far_field.is_some() {
+                        writes.push((17, Desc::Storage(aggregates)));
+                    }
+                    writes.push((18, Desc::Texels(&texels[0])));
+                    writes.push((19, Desc::Texels(&texels[1])));
+                    writes.push((20, Desc::Texels(&texels[fixed_texels + bounce])));
+                    if inputs.ground.is_some() {
+                        writes.push((21, Desc::Texels(&texels[2])));
+                    }
+                }
+                if let Some((_, [geometry, exitance])) = &far_geometry {
+                    writes.push((22, Desc::Texels(geometry)));
+                    writes.push((23, Desc::Texels(exitance)));
+                }
                 if let Some(g) = &inputs.ground {
                     writes.push((11, Desc::Storage(g.views)));
                     writes.push((12, Desc::Storage(g.means)));
@@ -176,10 +290,15 @@ impl IndirectPass {
                         writes.push((13, Desc::Storage(far)));
                     }
                 }
+                let lanes = if groups.is_none() {
+                    String::new()
+                } else {
+                    format!("_lanes{}", group_lanes(gpu))
+                };
                 util::compute_pipeline::<ExchangePush>(
                     ctx,
                     &format!(
-                        "indirect.comp/tree{variant}_next{}_ground{}",
+                        "indirect.comp/tree{variant}_next{}_ground{}{lanes}",
                         b_out.is_some() as u32,
                         inputs.ground.is_some() as u32
                     ),
@@ -195,7 +314,11 @@ impl IndirectPass {
             e_ind,
             neighbour_count,
             _ping_pong: ping_pong,
+            _groups: group_buffers,
+            _texels: texels,
+            _far_geometry: far_geometry,
             push_grid,
+            workgroups,
         })
     }
 
@@ -207,6 +330,8 @@ impl IndirectPass {
             + self.e_ind.size
             + self.neighbour_count.size
             + self._ping_pong.iter().map(|b| b.size).sum::<u64>()
+            + self._groups.iter().map(|b| b.size).sum::<u64>()
+            + self._far_geometry.as_ref().map_or(0, |(b, _)| b.size)
             + self.far_field.as_ref().map_or(0, |f| f.bytes())
     }
 
@@ -234,10 +359,7 @@ impl IndirectPass {
             p.push(cmd, vk::ShaderStageFlags::COMPUTE, &push);
             // SAFETY: recording; the inputs were written by the previous dispatch, made visible
             // by the barrier below (or by the leaf-direct pass's barrier for the first).
-            unsafe {
-                gpu.device()
-                    .cmd_dispatch(cmd, leaf_count.div_ceil(64), 1, 1)
-            };
+            unsafe { gpu.device().cmd_dispatch(cmd, self.workgroups, 1, 1) };
             util::memory_barrier(
                 gpu.device(),
                 cmd,
@@ -258,6 +380,37 @@ impl IndirectPass {
             );
         }
     }
+}
+
+/// Invocations per receiver group (`glsl/indirect.comp` LANES): on a CPU device each invocation is
+/// a SIMD lane and memory loads are scalar per lane, so 8 invocations each hold 4 of the group's
+/// 32 receivers and every sender loaded serves 4 of them; a GPU runs one receiver per invocation.
+pub fn group_lanes(gpu: &Gpu) -> u32 {
+    if gpu.ctx.properties.device_type == vk::PhysicalDeviceType::CPU {
+        8
+    } else {
+        32
+    }
+}
+
+/// Per far slot, what `glsl/indirect.comp` (TREE 4) reads of its node: (centroid relative to the
+/// cloud origin, mean sender area), (tensor diagonal, Σ A), (tensor off-diagonal, the senders'
+/// mean view of the ground or 1).
+fn far_geometry(tree: &ExchangeTree, cloud_origin: DVec3, views: Option<&[f32]>) -> Vec<[f32; 4]> {
+    tree.far_nodes
+        .iter()
+        .enumerate()
+        .flat_map(|(slot, &node)| {
+            let n = &tree.nodes[node as usize];
+            let t = n.tensor.map(|v| v as f32);
+            let c = (n.centroid - cloud_origin).as_vec3();
+            [
+                [c.x, c.y, c.z, (n.area / n.count.max(1) as f64) as f32],
+                [t[0], t[1], t[2], n.area as f32],
+                [t[3], t[4], t[5], views.map_or(1.0, |v| v[slot])],
+            ]
+        })
+        .collect()
 }
 
 /// The octree's nodes as `glsl/indirect.comp` reads them, relative to the cloud origin.

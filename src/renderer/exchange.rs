@@ -6,9 +6,10 @@ use super::{span, CpuSpan, RenderError};
 use crate::forest::Forest;
 use crate::gpu::util;
 use crate::gpu::{Buffer, Gpu, GpuResult};
+use crate::indirect::tree::Visit;
 use crate::indirect::{
     ExchangeElements, ExchangeMaterials, ExchangeTree, GroundView, KernelKind, KernelSettings,
-    NeighbourGrid, NeighbourLists,
+    NeighbourGrid, NeighbourLists, ReceiverGroups,
 };
 use crate::passes::indirect::{ExchangeInputs, GroundViewInputs, IndirectPass, Neighbours};
 use crate::passes::leaf_direct::LeafDirectPass;
@@ -77,11 +78,23 @@ impl GroundViewBuffers {
     }
 }
 
-/// The far field's octree: its nodes and how many of them can send as one.
+/// The far field's octree: its nodes and how many of them can send as one; with grouped
+/// receivers, the groups and what their lists hold.
 #[derive(Debug, Clone, Copy, serde::Serialize)]
 pub struct FarFieldFigures {
     pub nodes: usize,
     pub aggregates: usize,
+    /// `indirect.receivers`: "grouped" or "single".
+    pub receivers: &'static str,
+    /// Receiver groups (grouped receivers).
+    pub groups: Option<usize>,
+    /// Terms each receiver evaluates from its group's list (pairs in the ranges plus aggregates,
+    /// in or beyond its own cutoff), mean over receivers: the work the GPU does per element.
+    pub list_terms_per_element: Option<f64>,
+    /// Of those, the aggregates.
+    pub list_aggregates_per_element: Option<f64>,
+    /// Bytes of the groups' lists (order, groups, ranges, aggregates).
+    pub list_bytes: Option<u64>,
 }
 
 /// The exchange's figures for `--json` and traces.
@@ -190,8 +203,10 @@ impl LeafExchange {
                 normal_species: l.normal.extend(l.species as f32).to_array(),
             })
             .collect();
+        // (Texel usage: grouped receivers read senders through texel views, `IndirectPass`.)
+        let texels = vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER;
         let leaves = span(spans, "upload leaf cloud", || {
-            util::device_buffer(gpu, "leaf cloud", &leaf_data, storage)
+            util::device_buffer(gpu, "leaf cloud", &leaf_data, storage | texels)
         })?;
         let kernels =
             util::device_buffer(gpu, "species kernels", &kernel_data(&settings), storage)?;
@@ -199,7 +214,7 @@ impl LeafExchange {
             &gpu.ctx,
             "leaf direct exitance",
             2 * count as u64 * 16,
-            storage | vk::BufferUsageFlags::TRANSFER_SRC,
+            storage | vk::BufferUsageFlags::TRANSFER_SRC | texels,
             gpu_allocator::MemoryLocation::GpuOnly,
         )?;
         let direct = LeafDirectPass::new(gpu, sun, sky, inputs, &leaves, materials, &b_direct)?;
@@ -210,7 +225,12 @@ impl LeafExchange {
         } else {
             Some(GroundViewBuffers {
                 views: util::device_buffer(gpu, "ground views", &ground_views, storage)?,
-                means: util::device_buffer(gpu, "ground view means", &view_means, storage)?,
+                means: util::device_buffer(
+                    gpu,
+                    "ground view means",
+                    &view_means,
+                    storage | texels,
+                )?,
                 far_means: None,
             })
         };
@@ -222,6 +242,7 @@ impl LeafExchange {
                 let sampled: Vec<usize> = (0..elements.len()).step_by(step).collect();
                 let mut grid_built = None;
                 let mut tree_built = None;
+                let mut groups_built: Option<ReceiverGroups> = None;
                 let neighbours = match settings.far_field {
                     None => {
                         let grid = grid_built.insert(span(spans, "neighbour grid", || {
@@ -232,29 +253,38 @@ impl LeafExchange {
                             grid,
                         }
                     }
-                    Some(far) => Neighbours::Tree {
-                        tree: tree_built.insert(span(spans, "far-field octree", || {
-                            ExchangeTree::build(
-                                &elements,
-                                |e| !settings.ground || e.species != ground_material,
-                                settings
-                                    .aggregates()
-                                    .then(|| far.opening * settings.max_radius()),
-                            )
-                        })),
-                        cloud_origin: origin,
-                    },
+                    Some(far) => {
+                        let tree: &ExchangeTree =
+                            tree_built.insert(span(spans, "far-field octree", || {
+                                ExchangeTree::build(
+                                    &elements,
+                                    |e| !settings.ground || e.species != ground_material,
+                                    settings.aggregate_sizes(),
+                                )
+                            }));
+                        let groups = far.grouped.then(|| {
+                            &*groups_built.insert(span(spans, "receiver groups", || {
+                                ReceiverGroups::build(&elements, &settings, tree, far)
+                            }))
+                        });
+                        Neighbours::Tree {
+                            tree,
+                            cloud_origin: origin,
+                            groups,
+                        }
+                    }
                 };
                 // The ground's patches weight an aggregate by its senders' mean view of the ground.
+                let mut far_views = None;
                 if let (Neighbours::Tree { tree, .. }, Some(g)) =
                     (&neighbours, ground_buffers.as_mut())
                 {
                     if !tree.far_nodes.is_empty() {
-                        let far = tree.far_means(&elements, |i| view_means[i]);
+                        let far = far_views.insert(tree.far_means(&elements, |i| view_means[i]));
                         g.far_means = Some(util::device_buffer(
                             gpu,
                             "far-field ground view means",
-                            &far,
+                            far,
                             storage,
                         )?);
                     }
@@ -265,16 +295,33 @@ impl LeafExchange {
                     materials,
                     b_direct: &b_direct,
                     ground: ground_buffers.as_ref().map(GroundViewBuffers::inputs),
+                    far_views: far_views.as_deref(),
                 };
                 let pass = IndirectPass::new(gpu, &neighbours, &inputs, count, settings.bounces)?;
+                let group_of = match &neighbours {
+                    Neighbours::Tree {
+                        groups: Some(g), ..
+                    } => Some(g.group_of(elements.len())),
+                    _ => None,
+                };
                 let sampled_terms: usize = sampled
                     .iter()
-                    .map(|&l| terms_of(&neighbours, &elements, &settings, l))
+                    .map(|&l| terms_of(&neighbours, group_of.as_deref(), &elements, &settings, l))
                     .sum();
                 if let Some(tree) = &tree_built {
+                    let g = groups_built.as_ref();
+                    let receivers = g.map_or(0, ReceiverGroups::receiver_count);
                     far_field = Some(FarFieldFigures {
                         nodes: tree.nodes.len(),
                         aggregates: tree.far_nodes.len(),
+                        receivers: if g.is_some() { "grouped" } else { "single" },
+                        groups: g.map(|g| g.groups.len()),
+                        list_terms_per_element: g.map(|g| {
+                            (g.pair_terms + g.aggregate_terms()) as f64 / receivers.max(1) as f64
+                        }),
+                        list_aggregates_per_element: g
+                            .map(|g| g.aggregate_terms() as f64 / receivers.max(1) as f64),
+                        list_bytes: g.map(ReceiverGroups::bytes),
                     });
                 }
                 let cells = grid_built.as_ref().map_or(0, NeighbourGrid::cell_count);
@@ -450,6 +497,7 @@ fn warn_loop_limit(
 /// the exact sum, pairs plus aggregates for the far field.
 fn terms_of(
     neighbours: &Neighbours,
+    group_of: Option<&[u32]>,
     elements: &[crate::forest::LeafElement],
     settings: &KernelSettings,
     l: usize,
@@ -466,6 +514,26 @@ fn terms_of(
                 n += (i as usize != l
                     && (elements[i as usize].centre - me.centre).length_squared() < r2)
                     as usize
+            });
+            n
+        }
+        Neighbours::Tree {
+            tree,
+            groups: Some(groups),
+            ..
+        } => {
+            let g = group_of.expect("grouped receivers come with their groups")[l] as usize;
+            let r2 = k.radius * k.radius;
+            let mut n = 0;
+            groups.visit(tree, g, |v| match v {
+                Visit::Pair(i) => {
+                    n += (i as usize != l
+                        && (elements[i as usize].centre - me.centre).length_squared() < r2)
+                        as usize
+                }
+                Visit::Aggregate(node) => {
+                    n += ((node.centroid - me.centre).length_squared() < r2) as usize
+                }
             });
             n
         }

@@ -113,6 +113,8 @@ pub struct IndirectFile {
     pub mode: Option<String>,
     pub near: Option<SigmaFile>,
     pub opening: Option<f64>,
+    pub receivers: Option<String>,
+    pub min_aggregate: Option<i64>,
     pub ground: Option<bool>,
     pub bark: Option<bool>,
     pub ground_sigma: Option<SigmaFile>,

@@ -171,7 +171,10 @@ pub enum GroundSigma {
 /// `indirect.near` of a per-leaf exchange unless the scene says otherwise (units of σ).
 pub const DEFAULT_NEAR: f64 = 0.25;
 /// `indirect.opening` unless the scene says otherwise.
-pub const DEFAULT_OPENING: f64 = 0.7;
+pub const DEFAULT_OPENING: f64 = 1.4;
+/// `indirect.min_aggregate` unless the scene says otherwise: octree nodes of fewer senders are
+/// always summed pair by pair (docs/indirect.md "Grouped receivers" measures the trade).
+pub const DEFAULT_MIN_AGGREGATE: u32 = 4;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Indirect {
@@ -186,6 +189,11 @@ pub struct Indirect {
     pub near: Option<f64>,
     /// Barnes–Hut opening: an aggregate's size over its distance (with `near`).
     pub opening: f64,
+    /// With the far field: receivers walk the octree in groups that share one interaction list
+    /// (`indirect.receivers = "grouped"`, the default) or one by one (`"single"`).
+    pub grouped: bool,
+    /// With the far field: octree nodes of fewer senders are always summed pair by pair.
+    pub min_aggregate: u32,
     /// The ground's patches join the exchange (per leaf, when the ground reflects); `false`
     /// leaves the exchange to the leaves alone, as the thesis (to measure what the ground adds).
     pub ground: bool,

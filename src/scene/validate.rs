@@ -538,9 +538,31 @@ impl Validator<'_> {
                 "the per-fragment baseline (the thesis's lists) has no far field; use `indirect.mode = \"per-leaf\"` or `indirect.near = \"all\"`".to_string(),
             ));
         }
+        let grouped = match d.receivers.as_deref().unwrap_or("grouped") {
+            "grouped" => true,
+            "single" => false,
+            o => {
+                return Err(self.invalid(
+                    "indirect.receivers",
+                    format!("unknown receivers `{o}` (expected grouped or single)"),
+                ))
+            }
+        };
+        let min_aggregate = match d.min_aggregate {
+            None => super::DEFAULT_MIN_AGGREGATE,
+            Some(v) if (1..=u32::MAX as i64).contains(&v) => v as u32,
+            Some(v) => {
+                return Err(self.invalid(
+                    "indirect.min_aggregate",
+                    format!("expected a sender count of at least 1, got {v}"),
+                ))
+            }
+        };
         Ok(Indirect {
             near,
             opening,
+            grouped,
+            min_aggregate,
             ground: d.ground.unwrap_or(true),
             ground_sigma: match d.ground_sigma {
                 None => GroundSigma::Auto,
