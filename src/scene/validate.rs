@@ -699,6 +699,36 @@ mod tests {
     }
 
     #[test]
+    fn far_field_receivers_and_aggregate_size_are_checked() {
+        let s = parse_str("", &[]).unwrap();
+        assert!(s.indirect.grouped);
+        assert_eq!(
+            s.indirect.min_aggregate,
+            super::super::DEFAULT_MIN_AGGREGATE
+        );
+        let s = parse_str(
+            "",
+            &["indirect.receivers=single", "indirect.min_aggregate=16"],
+        )
+        .unwrap();
+        assert!(!s.indirect.grouped);
+        assert_eq!(s.indirect.min_aggregate, 16);
+        let e = parse_str("[indirect]\nreceivers = 'both'\n", &[])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("indirect.receivers") && e.contains("both"),
+            "{e}"
+        );
+        for bad in ["0", "-3", "2.5"] {
+            let e = parse_str(&format!("[indirect]\nmin_aggregate = {bad}\n"), &[])
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("min_aggregate"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
     fn override_of_unknown_key_is_rejected() {
         let e = parse_str("", &["camera.fov=3"]).unwrap_err().to_string();
         assert!(e.contains("--set") && e.contains("fov"), "{e}");
