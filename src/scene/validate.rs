@@ -720,12 +720,17 @@ mod tests {
             e.contains("indirect.receivers") && e.contains("both"),
             "{e}"
         );
-        for bad in ["0", "-3", "2.5"] {
+        for bad in ["0", "-3"] {
             let e = parse_str(&format!("[indirect]\nmin_aggregate = {bad}\n"), &[])
                 .unwrap_err()
                 .to_string();
-            assert!(e.contains("min_aggregate"), "{bad}: {e}");
+            assert!(e.contains("indirect.min_aggregate"), "{bad}: {e}");
         }
+        // Not an integer: the parser's type error, at its line (as for every integer key).
+        let e = parse_str("[indirect]\nmin_aggregate = 2.5\n", &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(":2:") && e.contains("2.5"), "{e}");
     }
 
     #[test]
