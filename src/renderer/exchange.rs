@@ -262,6 +262,20 @@ impl LeafExchange {
                                     settings.aggregate_sizes(),
                                 )
                             }));
+                        // Grouped receivers read the senders and aggregates through texel views,
+                        // which a device bounds (at least 65,536 texels): past it, one by one.
+                        let texels = (2 * elements.len()).max(11 * tree.far_nodes.len()) as u64;
+                        let limit = gpu.ctx.properties.limits.max_texel_buffer_elements as u64;
+                        if far.grouped && texels > limit {
+                            warnings.push(format!(
+                                "{}: `indirect.receivers = \"grouped\"` needs {texels} texels per view, more than this device's {limit}: the receivers walk the far field one by one",
+                                scene.source
+                            ));
+                            if let Some(f) = settings.far_field.as_mut() {
+                                f.grouped = false;
+                            }
+                        }
+                        let far = settings.far_field.expect("a far field");
                         let groups = far.grouped.then(|| {
                             &*groups_built.insert(span(spans, "receiver groups", || {
                                 ReceiverGroups::build(&elements, &settings, tree, far)
