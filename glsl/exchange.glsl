@@ -61,8 +61,8 @@ void gather_weighted(inout Gather g, float w, vec3 b, bool to_front) {
     g.f_back += back;
 }
 
-// One sender given by value (the grouped exchange broadcasts senders across a subgroup): its
-// pair term times `weight` (a ground patch's view of the sender through the canopy, or 1).
+// One sender given by value (the grouped exchange fetches a sender once for several receivers):
+// its pair term times `weight` (a ground patch's view of the sender through the canopy, or 1).
 // `is_self`: the receiver itself, which adds nothing and is not counted.
 void gather_pair(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, vec4 centre_area, vec3 n_i,
                  vec3 b_front, vec3 b_back, float weight, bool is_self) {

@@ -31,7 +31,7 @@ layout(std430, set = 0, binding = 2) readonly buffer CellStart { uint cell_start
 layout(std430, set = 0, binding = 2) readonly buffer Nodes { NodeGpu nodes[]; };
 #endif
 layout(std430, set = 0, binding = 3) readonly buffer Sorted { uint sorted_leaves[]; };
-#if TREE == 2 || TREE == 4
+#if TREE == 2
 layout(std430, set = 0, binding = 10) readonly buffer NodeExitance { NodeExitanceGpu node_exitance[]; };
 #define EXCHANGE_NODES 1
 #endif
@@ -74,7 +74,7 @@ layout(std430, set = 0, binding = 11) readonly buffer GroundViews { uvec4 ground
 // Per element, its mean view of the ground (GroundView::mean); per far-field slot, its senders'
 // area-weighted mean (ExchangeTree::far_means): the ground's patches see senders through them.
 layout(std430, set = 0, binding = 12) readonly buffer GroundViewMeans { float ground_view_mean[]; };
-#if TREE == 2 || TREE == 4
+#if TREE == 2
 layout(std430, set = 0, binding = 13) readonly buffer FarGroundViews { float far_ground_view[]; };
 #endif
 #define SENDER_GROUND_VIEW(i) ground_view_mean[i]

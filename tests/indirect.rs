@@ -205,15 +205,15 @@ fn gpu_exchange_matches_the_cpu_oracle() {
     let gpu = gpu();
     // near = all: the grid, every pair (the oracle mode); a number: the far field's octree, walked
     // per group of receivers (the default) or per receiver ("single").
-    for (sigma, bounces, kernel, near) in [
-        (0.05, 1, "gaussian", "all"),
-        (0.3, 2, "gaussian", "all"),
-        (0.3, 2, "gaussian", "0.25"),
-        (1.0, 3, "laplacian", "all"),
-        (1.0, 3, "laplacian", "0"),
-        (1.0, 2, "laplacian", "0 single"),
-        (5.0, 1, "gaussian", "all"),
-        (20.0, 2, "laplacian", "all"),
+    for (sigma, bounces, kernel, near, receivers) in [
+        (0.05, 1, "gaussian", "all", "grouped"),
+        (0.3, 2, "gaussian", "all", "grouped"),
+        (0.3, 2, "gaussian", "0.25", "grouped"),
+        (1.0, 3, "laplacian", "all", "grouped"),
+        (1.0, 3, "laplacian", "0", "grouped"),
+        (1.0, 2, "laplacian", "0", "single"),
+        (5.0, 1, "gaussian", "all", "grouped"),
+        (20.0, 2, "laplacian", "all", "grouped"),
     ] {
         let sc = scene(
             &dir,
@@ -222,12 +222,8 @@ fn gpu_exchange_matches_the_cpu_oracle() {
                 &format!("indirect.sigma={sigma}"),
                 &format!("indirect.bounces={bounces}"),
                 &format!("indirect.kernel={kernel}"),
-                &format!("indirect.near={}", near.trim_end_matches(" single")),
-                if near.ends_with("single") {
-                    "indirect.receivers=single"
-                } else {
-                    "indirect.receivers=grouped"
-                },
+                &format!("indirect.near={near}"),
+                &format!("indirect.receivers={receivers}"),
             ],
         );
         let r = run(&gpu, &sc);
@@ -237,7 +233,7 @@ fn gpu_exchange_matches_the_cpu_oracle() {
         let err = max_relative_error(r.e_ind.as_deref().expect("per-leaf E_ind"), &cpu);
         assert!(
             err < 1e-4,
-            "σ = {sigma}, {bounces} bounce(s), {kernel}, near {near}: GPU vs oracle relative error {err:e}"
+            "σ = {sigma}, {bounces} bounce(s), {kernel}, near {near}, {receivers}: GPU vs oracle relative error {err:e}"
         );
     }
     assert_silent(gpu);

@@ -19,16 +19,16 @@
 //! geometry only: they are built once per scene and re-used by every bounce and every re-light.
 //!
 //! Pair senders are stored as ranges of the octree's Morton order (a bucket's senders are
-//! contiguous, and consecutive buckets merge into one range), aggregates as node indices, so a
+//! contiguous, and consecutive buckets merge into one range), aggregates as far slots, so a
 //! group's list costs a few hundred words whatever the number of pairs it stands for.
 
-use super::tree::{morton, ExchangeTree, FarField, MORTON_BITS};
+use super::tree::{bounds, ExchangeTree, FarField, MortonFrame};
 use super::KernelSettings;
 use crate::forest::LeafElement;
 use glam::DVec3;
 use rayon::prelude::*;
 
-/// Receivers per group: one GPU workgroup (`glsl/indirect.comp`, TREE 3).
+/// Receivers per group: one GPU workgroup (`glsl/indirect.comp`, TREE 3 and 4).
 pub const GROUP: usize = 32;
 
 /// A padding slot of [`ReceiverGroups::order`] (a material's last group is not full).
@@ -62,18 +62,11 @@ impl ReceiverGroups {
         if elements.is_empty() {
             return ReceiverGroups::default();
         }
-        let (lo, hi) = elements.iter().fold(
-            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-            |(lo, hi), e| (lo.min(e.centre), hi.max(e.centre)),
-        );
-        let scale = ((1u64 << MORTON_BITS) - 1) as f64 / (hi - lo).max_element().max(1e-9);
+        let frame = MortonFrame::over(elements.iter().map(|e| e.centre));
         let mut keyed: Vec<(u32, u64, u32)> = elements
             .par_iter()
             .enumerate()
-            .map(|(i, e)| {
-                let q = ((e.centre - lo) * scale).round().as_u64vec3();
-                (e.species, morton(q.x, q.y, q.z), i as u32)
-            })
+            .map(|(i, e)| (e.species, frame.code(e.centre), i as u32))
             .collect();
         keyed.par_sort_unstable();
         // Cut into groups, starting a new group at every change of material.
@@ -188,10 +181,7 @@ fn group_list(
     else {
         return (Vec::new(), Vec::new(), 0);
     };
-    let (lo, hi) = members.iter().fold(
-        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-        |(lo, hi), e| (lo.min(e.centre), hi.max(e.centre)),
-    );
+    let (lo, hi) = bounds(members.iter().map(|e| e.centre));
     let (r2, near2) = (k.radius * k.radius, k.near_radius * k.near_radius);
     let mut ranges: Vec<[u32; 2]> = Vec::new();
     let mut aggregates = Vec::new();

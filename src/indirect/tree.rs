@@ -43,7 +43,7 @@ pub const ABS_C0: f64 = 3.0 / 16.0;
 pub const ABS_C2: f64 = 15.0 / 16.0;
 
 /// Bits per axis of the Morton codes the octree is built from.
-pub(super) const MORTON_BITS: u32 = 21;
+const MORTON_BITS: u32 = 21;
 
 /// The far-field settings of a scene: `indirect.near` (in units of the receiver's σ) and
 /// `indirect.opening` (a node's size over its distance), walked per receiver or per group of
@@ -144,23 +144,10 @@ impl ExchangeTree {
         if ids.is_empty() {
             return tree;
         }
-        let (lo, hi) = ids.iter().fold(
-            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-            |(lo, hi), &i| {
-                let c = elements[i as usize].centre;
-                (lo.min(c), hi.max(c))
-            },
-        );
-        let extent = (hi - lo).max_element().max(1e-9);
-        let scale = ((1u64 << MORTON_BITS) - 1) as f64 / extent;
+        let frame = MortonFrame::over(ids.iter().map(|&i| elements[i as usize].centre));
         let mut coded: Vec<(u64, u32)> = ids
             .iter()
-            .map(|&i| {
-                let q = ((elements[i as usize].centre - lo) * scale)
-                    .round()
-                    .as_u64vec3();
-                (morton(q.x, q.y, q.z), i)
-            })
+            .map(|&i| (frame.code(elements[i as usize].centre), i))
             .collect();
         coded.sort_unstable();
         tree.sorted = coded.iter().map(|&(_, i)| i).collect();
@@ -340,7 +327,38 @@ fn quadratic<T: Copy + std::ops::Mul<f64, Output = T> + std::ops::Add<Output = T
         + t[5] * (2.0 * w.y * w.z)
 }
 
-pub(super) fn morton(x: u64, y: u64, z: u64) -> u64 {
+/// The tight box of `points` (`lo`, `hi`; infinite when there are none).
+pub(super) fn bounds(points: impl Iterator<Item = DVec3>) -> (DVec3, DVec3) {
+    points.fold(
+        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+        |(lo, hi), p| (lo.min(p), hi.max(p)),
+    )
+}
+
+/// Morton codes of points quantised to [`MORTON_BITS`] per axis over a cube at the min corner of
+/// their box: the octree's order and the receiver groups' ([`super::groups`]).
+pub(super) struct MortonFrame {
+    lo: DVec3,
+    scale: f64,
+}
+
+impl MortonFrame {
+    pub(super) fn over(points: impl Iterator<Item = DVec3>) -> MortonFrame {
+        let (lo, hi) = bounds(points);
+        let extent = (hi - lo).max_element().max(1e-9);
+        MortonFrame {
+            lo,
+            scale: ((1u64 << MORTON_BITS) - 1) as f64 / extent,
+        }
+    }
+
+    pub(super) fn code(&self, p: DVec3) -> u64 {
+        let q = ((p - self.lo) * self.scale).round().as_u64vec3();
+        morton(q.x, q.y, q.z)
+    }
+}
+
+fn morton(x: u64, y: u64, z: u64) -> u64 {
     fn spread(mut v: u64) -> u64 {
         v &= (1 << MORTON_BITS) - 1;
         v = (v | v << 32) & 0x1f00000000ffff;

@@ -33,7 +33,8 @@ pub struct GroundViewInputs<'a> {
     pub views: &'a Buffer,
     /// Per element, `GroundView::mean`.
     pub means: &'a Buffer,
-    /// Per far-field aggregate slot, `ExchangeTree::far_means` of `means` (with aggregates).
+    /// Per far-field aggregate slot, `ExchangeTree::far_means` of `means` (with aggregates,
+    /// receivers one by one; grouped receivers take `ExchangeInputs::far_views`).
     pub far_means: Option<&'a Buffer>,
 }
 
@@ -259,7 +260,8 @@ impl IndirectPass {
                     writes.push((7, Desc::Storage(out)));
                     writes.push((8, Desc::Storage(inputs.materials)));
                 }
-                if let Some(f) = &far_field {
+                // (grouped receivers read the aggregates through texel views, bindings 22, 23)
+                if let (Some(f), None) = (&far_field, groups) {
                     writes.push((10, Desc::Storage(&f.node_exitance)));
                 }
                 if let [order, heads, ranges, aggregates] = group_buffers.as_slice() {
@@ -283,7 +285,7 @@ impl IndirectPass {
                 if let Some(g) = &inputs.ground {
                     writes.push((11, Desc::Storage(g.views)));
                     writes.push((12, Desc::Storage(g.means)));
-                    if far_field.is_some() {
+                    if far_field.is_some() && groups.is_none() {
                         let far = g
                             .far_means
                             .expect("aggregates come with their senders' ground views");

@@ -290,17 +290,20 @@ impl LeafExchange {
                 };
                 // The ground's patches weight an aggregate by its senders' mean view of the ground.
                 let mut far_views = None;
-                if let (Neighbours::Tree { tree, .. }, Some(g)) =
+                if let (Neighbours::Tree { tree, groups, .. }, Some(g)) =
                     (&neighbours, ground_buffers.as_mut())
                 {
                     if !tree.far_nodes.is_empty() {
                         let far = far_views.insert(tree.far_means(&elements, |i| view_means[i]));
-                        g.far_means = Some(util::device_buffer(
-                            gpu,
-                            "far-field ground view means",
-                            far,
-                            storage,
-                        )?);
+                        // (grouped receivers carry them in the far slots' geometry instead)
+                        if groups.is_none() {
+                            g.far_means = Some(util::device_buffer(
+                                gpu,
+                                "far-field ground view means",
+                                far,
+                                storage,
+                            )?);
+                        }
                     }
                 }
                 let inputs = ExchangeInputs {
