@@ -20,6 +20,7 @@ fn variants() -> Vec<Variant> {
     }
     v.push(plain("shadow.vert"));
     v.push(plain("shadow.frag"));
+    v.push(plain("scene_depth.frag"));
     v.push(plain("sky.vert"));
     // The sky background writes the sky component, attachment 1 when a sun image precedes it, and
     // zero into the indirect image when there is one.

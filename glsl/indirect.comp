@@ -81,7 +81,12 @@ layout(std430, set = 0, binding = 13) readonly buffer FarGroundViews { float far
 #endif
 
 #define EXCHANGE_B(slot) b_in[slot]
+#if TREE >= 3
+// The ground-plane term's lookups go through the texture path too (the same exitance).
+#define GROUND_B(k) texelFetch(exitance_texels, int(2u * (k))).rgb
+#else
 #define GROUND_B(k) b_in[2u * (k)].rgb
+#endif
 #include "exchange.glsl"
 
 // The ground-plane term, the energy bound and the outputs of receiver l (its centre c, normal n,

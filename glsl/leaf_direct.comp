@@ -36,8 +36,10 @@ void main() {
 #endif
 #if SKY_MODE >= 1
     float v = sky_visibility(p);
-    e_front += v * sh9_irradiance(frame.sky_sh, n);
-    e_back += v * sh9_irradiance(frame.sky_sh, -n);
+    vec3 sky_front, sky_back;
+    sh9_irradiance_both_faces(frame.sky_sh, n, sky_front, sky_back);
+    e_front += v * sky_front;
+    e_back += v * sky_back;
 #endif
     if (m.albedo.w > 0.5) e_back = vec3(0.0); // one-sided (the ground): nothing from below
     vec3 rr = m.leaf_reflectance.rgb, rt = m.leaf_transmittance.rgb;

@@ -32,8 +32,12 @@ float sun_attenuation(vec3 p) {
 #endif
 
 #if SUN_MODE >= 2
-// 3×3 PCF of one shadow-map layer (each tap a 2×2 hardware comparison). textureGrad with zero
-// gradients: the map has one level, and compute shaders have no implicit derivatives.
+// 3×3 PCF of one shadow-map layer: nine bilinear comparison taps one texel apart. In texel units
+// (sample at s = base + f) those weigh the texels base−1 … base+2 by (1 − f, 1, 1, f)/3 per axis;
+// two bilinear taps per axis give exactly that filter (the first over base−1, base at fraction
+// 1/(2 − f), weight (2 − f)/3; the second over base+1, base+2 at f/(1 + f), weight (1 + f)/3),
+// so four taps replace the nine. textureGrad with zero gradients: the map has one level, and
+// compute shaders have no implicit derivatives.
 float shadow_lit(vec3 p, vec3 n_sun, float layer) {
     vec3 q = p + n_sun * frame.shadow_params.x;
     vec4 c = frame.light_view_proj * vec4(q, 1.0);
@@ -42,11 +46,18 @@ float shadow_lit(vec3 p, vec3 n_sun, float layer) {
     if (any(lessThan(uv, vec2(0.0))) || any(greaterThan(uv, vec2(1.0))) || s.z <= 0.0 || s.z >= 1.0)
         return 1.0; // outside the map: nothing casts a shadow there
     float texel = frame.shadow_params.w;
-    float lit = 0.0;
-    for (int y = -1; y <= 1; ++y)
-        for (int x = -1; x <= 1; ++x)
-            lit += textureGrad(shadow_map, vec4(uv + vec2(x, y) * texel, layer, s.z), vec2(0.0), vec2(0.0));
-    return lit / 9.0;
+    vec2 st = uv / texel - 0.5;
+    vec2 base = floor(st);
+    vec2 f = st - base;
+    // Tap positions (texel units, + 0.5 → uv) and weights per axis.
+    vec2 pos_a = base - 1.0 + 1.0 / (2.0 - f), pos_b = base + 1.0 + f / (1.0 + f);
+    vec2 w_a = (2.0 - f) / 3.0, w_b = (1.0 + f) / 3.0;
+    vec2 uv_a = (pos_a + 0.5) * texel, uv_b = (pos_b + 0.5) * texel;
+    float lit = w_a.x * w_a.y * textureGrad(shadow_map, vec4(uv_a.x, uv_a.y, layer, s.z), vec2(0.0), vec2(0.0))
+              + w_b.x * w_a.y * textureGrad(shadow_map, vec4(uv_b.x, uv_a.y, layer, s.z), vec2(0.0), vec2(0.0))
+              + w_a.x * w_b.y * textureGrad(shadow_map, vec4(uv_a.x, uv_b.y, layer, s.z), vec2(0.0), vec2(0.0))
+              + w_b.x * w_b.y * textureGrad(shadow_map, vec4(uv_b.x, uv_b.y, layer, s.z), vec2(0.0), vec2(0.0));
+    return lit;
 }
 #endif
 

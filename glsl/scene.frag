@@ -8,10 +8,8 @@
 // E_ind interpolated from scene.vert/bark1).
 #include "shared.glsl"
 
-layout(push_constant) uniform PushBlock { DrawPush push; };
 layout(set = 0, binding = 0) uniform FrameBlock { FrameUniforms frame; };
 layout(std430, set = 0, binding = 2) readonly buffer Materials { MaterialData materials[]; };
-layout(set = 0, binding = 3) uniform sampler2D leaf_alpha;
 #if SUN_MODE >= 2
 layout(set = 0, binding = 4) uniform sampler2DArrayShadow shadow_map;
 #endif
@@ -38,9 +36,9 @@ layout(std430, set = 0, binding = 10) readonly buffer Lists { uint neighbour_lis
 
 #include "lighting.glsl"
 
-layout(location = 0) in vec3 v_position;
-layout(location = 1) in vec3 v_normal;
-layout(location = 2) in vec2 v_uv;
+// Shading inputs at the centroid of the covered samples (never extrapolated off the triangle).
+layout(location = 0) centroid in vec3 v_position;
+layout(location = 1) centroid in vec3 v_normal;
 layout(location = 3) flat in uint v_leaf;
 layout(location = 4) flat in uint v_material;
 #if IND_MODE == 3
@@ -65,8 +63,9 @@ layout(location = IND_LOCATION) out vec4 out_indirect;
 #endif
 
 void main() {
+    // The depth pre-pass (scene_depth.frag) cut the leaves by their alpha: only the visible
+    // surface's samples pass the EQUAL depth test, and nothing here discards (early depth test).
     bool is_leaf = v_leaf != BARK;
-    if (is_leaf && push.alpha_tested != 0u && texture(leaf_alpha, v_uv).r < 0.5) discard;
 
     vec3 n = normalize(v_normal);
     // The camera is at the origin (camera-relative positions): the eye sees the face toward it.
@@ -87,8 +86,8 @@ void main() {
 #endif
 
 #if SKY_MODE >= 1
-    vec3 e_eye = sh9_irradiance(frame.sky_sh, n_eye);
-    vec3 e_other = sh9_irradiance(frame.sky_sh, -n_eye);
+    vec3 e_eye, e_other;
+    sh9_irradiance_both_faces(frame.sky_sh, n_eye, e_eye, e_other);
     out_sky = vec4(sky_visibility(v_position) * (f_same * e_eye + f_other * e_other), 1.0);
 #endif
 

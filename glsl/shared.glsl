@@ -2,6 +2,7 @@
 // passes::shared::tests::shared_layout_matches_glsl). Only 16-byte members or explicit padding.
 #ifndef SYLVA_SHARED_GLSL
 #define SYLVA_SHARED_GLSL
+#extension GL_EXT_control_flow_attributes : require
 
 #define PI 3.14159265358979
 #define BARK 0xFFFFFFFFu
@@ -105,15 +106,17 @@ vec3 neighbour_colour(uint n) {
 }
 
 // Irradiance from band-0..2 SH of the sky radiance (Ramamoorthi & Hanrahan 2001, clamped-cosine
-// convolution A0 = π, A1 = 2π/3, A2 = π/4); mirrors sky::sh9_irradiance.
-vec3 sh9_irradiance(vec4 sh[9], vec3 n) {
+// convolution A0 = π, A1 = 2π/3, A2 = π/4) at n and at −n together (mirrors sky::sh9_irradiance):
+// the degree-1 band is odd in n, bands 0 and 2 even, so E(±n) = even ± odd.
+void sh9_irradiance_both_faces(vec4 sh[9], vec3 n, out vec3 e_n, out vec3 e_minus_n) {
     const float A0 = PI, A1 = 2.0 * PI / 3.0, A2 = PI / 4.0;
-    vec3 e = A0 * 0.282095 * sh[0].rgb
-           + A1 * 0.488603 * (n.y * sh[1].rgb + n.z * sh[2].rgb + n.x * sh[3].rgb)
-           + A2 * (1.092548 * (n.x * n.y * sh[4].rgb + n.y * n.z * sh[5].rgb + n.x * n.z * sh[7].rgb)
-                 + 0.315392 * (3.0 * n.z * n.z - 1.0) * sh[6].rgb
-                 + 0.546274 * (n.x * n.x - n.y * n.y) * sh[8].rgb);
-    return max(e, vec3(0.0));
+    vec3 even = A0 * 0.282095 * sh[0].rgb
+              + A2 * (1.092548 * (n.x * n.y * sh[4].rgb + n.y * n.z * sh[5].rgb + n.x * n.z * sh[7].rgb)
+                    + 0.315392 * (3.0 * n.z * n.z - 1.0) * sh[6].rgb
+                    + 0.546274 * (n.x * n.x - n.y * n.y) * sh[8].rgb);
+    vec3 odd = A1 * 0.488603 * (n.y * sh[1].rgb + n.z * sh[2].rgb + n.x * sh[3].rgb);
+    e_n = max(even + odd, vec3(0.0));
+    e_minus_n = max(even - odd, vec3(0.0));
 }
 
 #endif

@@ -170,6 +170,8 @@ pub struct ImageDesc {
     pub view_type: vk::ImageViewType,
     pub layers: u32,
     pub aspect: vk::ImageAspectFlags,
+    /// Samples per texel: `TYPE_1` except for multisampled attachments.
+    pub samples: vk::SampleCountFlags,
 }
 
 impl ImageDesc {
@@ -191,7 +193,13 @@ impl ImageDesc {
             view_type: vk::ImageViewType::TYPE_2D,
             layers: 1,
             aspect,
+            samples: vk::SampleCountFlags::TYPE_1,
         }
+    }
+
+    /// The same image with `samples` samples per texel (a multisampled attachment).
+    pub fn multisampled(self, samples: vk::SampleCountFlags) -> Self {
+        Self { samples, ..self }
     }
 }
 
@@ -227,7 +235,7 @@ impl Image {
             .extent(desc.extent)
             .mip_levels(1)
             .array_layers(desc.layers)
-            .samples(vk::SampleCountFlags::TYPE_1)
+            .samples(desc.samples)
             .tiling(vk::ImageTiling::OPTIMAL)
             .usage(desc.usage)
             .sharing_mode(vk::SharingMode::EXCLUSIVE)

@@ -487,7 +487,7 @@ pub fn device_buffer<T: bytemuck::Pod>(
 }
 
 /// What differs between the graphics pipelines of the passes (everything else is fixed:
-/// triangle lists, no culling — leaves are two-sided —, one sample, dynamic viewport/scissor).
+/// triangle lists, no culling — leaves are two-sided —, dynamic viewport/scissor).
 /// (location, format, offset) of one vertex attribute.
 pub type VertexAttribute = (u32, vk::Format, u32);
 
@@ -504,6 +504,10 @@ pub struct GraphicsDesc<'a> {
     pub depth_compare: vk::CompareOp,
     /// (constant, slope) depth bias, for shadow maps.
     pub depth_bias: Option<(f32, f32)>,
+    /// Rasterisation samples per pixel (`TYPE_1` unless the attachments are multisampled).
+    pub samples: vk::SampleCountFlags,
+    /// Values of the fragment shader's specialisation constants 0, 1, … (`constant_id`).
+    pub fragment_constants: &'a [u32],
 }
 
 /// A graphics pipeline for dynamic rendering (Vulkan 1.3).
@@ -518,12 +522,23 @@ pub fn graphics_pipeline(
         .stage(vk::ShaderStageFlags::VERTEX)
         .module(vs.raw)
         .name(c"main")];
+    let entries: Vec<_> = (0..d.fragment_constants.len() as u32)
+        .map(|i| vk::SpecializationMapEntry {
+            constant_id: i,
+            offset: 4 * i,
+            size: 4,
+        })
+        .collect();
+    let specialization = vk::SpecializationInfo::default()
+        .map_entries(&entries)
+        .data(bytemuck::cast_slice(d.fragment_constants));
     if let Some(fs) = &fs {
         stages.push(
             vk::PipelineShaderStageCreateInfo::default()
                 .stage(vk::ShaderStageFlags::FRAGMENT)
                 .module(fs.raw)
-                .name(c"main"),
+                .name(c"main")
+                .specialization_info(&specialization),
         );
     }
     let (bindings, attributes): (Vec<_>, Vec<_>) = match d.vertex_input {
@@ -565,7 +580,7 @@ pub fn graphics_pipeline(
         .depth_bias_constant_factor(bias_c)
         .depth_bias_slope_factor(bias_s);
     let multisample = vk::PipelineMultisampleStateCreateInfo::default()
-        .rasterization_samples(vk::SampleCountFlags::TYPE_1);
+        .rasterization_samples(d.samples);
     let depth = vk::PipelineDepthStencilStateCreateInfo::default()
         .depth_test_enable(true)
         .depth_write_enable(d.depth_write)

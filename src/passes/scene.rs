@@ -2,6 +2,12 @@
 //! `sky` (eq. 4-11) and `indirect` (eq. 4-22, per leaf or per fragment), each only when the scene
 //! has that light. The sky background is drawn into the
 //! same rendering scope by [`super::sky::SkyPass`].
+//!
+//! With `render.msaa = 4` the pass multisamples: depth and coverage are kept for four samples per
+//! shaded sample, the fragment shader runs once per pixel of the attachments and tests the leaf
+//! alpha at each of the four sample positions (its coverage mask), and the rendering scope
+//! resolves the samples' average into the component images (the box filter of
+//! [`super::resolve`] over the finer coverage grid).
 
 use super::shadow::ShadowPass;
 use super::shared::DrawPush;
@@ -113,20 +119,38 @@ pub fn bind_light_inputs<'a>(
 }
 
 pub struct ScenePass {
+    /// Depth pre-pass: the visible surfaces' depth, leaves cut by their alpha (scene_depth.frag).
+    depth_pipeline: Pipeline,
+    /// Shading of the samples whose depth equals the pre-pass's (scene.frag, no discard).
     pipeline: Pipeline,
     pub sun: Option<Image>,
     pub sky: Option<Image>,
     pub indirect: Option<Image>,
+    /// Multisampled colour attachments in attachment order, resolved into the component images
+    /// (empty with one sample).
+    multisampled: Vec<Image>,
     pub depth: Image,
     pub width: u32,
     pub height: u32,
+    /// Coverage samples per pixel of the attachments (1 or 4).
+    pub samples: u32,
+}
+
+/// The sample-count flag of `samples` (1 or 4) coverage samples.
+pub fn sample_count(samples: u32) -> vk::SampleCountFlags {
+    match samples {
+        4 => vk::SampleCountFlags::TYPE_4,
+        _ => vk::SampleCountFlags::TYPE_1,
+    }
 }
 
 impl ScenePass {
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         gpu: &Gpu,
         width: u32,
         height: u32,
+        samples: u32,
         sun: SunShading,
         sky: SkyShading,
         geometry: &SceneGeometry,
@@ -154,6 +178,28 @@ impl ScenePass {
             .is_some()
             .then(|| target("indirect component"))
             .transpose()?;
+        let flags = sample_count(samples);
+        let multisampled = if samples > 1 {
+            let n = sun_img.is_some() as usize + sky_img.is_some() as usize + ind_img.is_some() as usize;
+            (0..n)
+                .map(|i| {
+                    Image::new(
+                        ctx,
+                        &format!("component attachment {i} ({samples} samples)"),
+                        ImageDesc::d2(
+                            width,
+                            height,
+                            COMPONENT_FORMAT,
+                            vk::ImageUsageFlags::COLOR_ATTACHMENT
+                                | vk::ImageUsageFlags::TRANSIENT_ATTACHMENT,
+                        )
+                        .multisampled(flags),
+                    )
+                })
+                .collect::<GpuResult<Vec<_>>>()?
+        } else {
+            Vec::new()
+        };
         let depth = Image::new(
             ctx,
             "scene depth",
@@ -162,28 +208,67 @@ impl ScenePass {
                 height,
                 vk::Format::D32_SFLOAT,
                 vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
-            ),
+            )
+            .multisampled(flags),
         )?;
         let fs = vk::ShaderStageFlags::FRAGMENT;
         let vs = vk::ShaderStageFlags::VERTEX;
+        let depth_layout = util::make_layout(
+            ctx,
+            &[
+                (0, vk::DescriptorType::UNIFORM_BUFFER, vs),
+                (1, vk::DescriptorType::STORAGE_BUFFER, vs),
+                (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
+            ],
+            std::mem::size_of::<DrawPush>() as u32,
+            fs,
+        )?;
+        util::write_set(
+            ctx,
+            depth_layout.set,
+            &[
+                (0, Desc::Uniform(inputs.frame)),
+                (1, Desc::Storage(&geometry.instances)),
+                (
+                    3,
+                    Desc::Sampled(
+                        &geometry.leaf_texture,
+                        geometry.leaf_sampler.raw,
+                        vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                    ),
+                ),
+            ],
+        );
+        let n_targets =
+            sun_img.is_some() as usize + sky_img.is_some() as usize + ind_img.is_some() as usize;
+        let formats = vec![COMPONENT_FORMAT; n_targets];
+        let depth_pipeline = util::graphics_pipeline(
+            ctx,
+            depth_layout,
+            &GraphicsDesc {
+                vertex: "scene.vert/bark0",
+                fragment: Some("scene_depth.frag"),
+                vertex_input: Some((VERTEX_STRIDE, VERTEX_ATTRIBUTES)),
+                color_formats: &formats,
+                // Depth only: the component images are the shading pass's.
+                color_writes: &vec![vk::ColorComponentFlags::empty(); n_targets],
+                depth_format: vk::Format::D32_SFLOAT,
+                depth_write: true,
+                depth_compare: vk::CompareOp::LESS,
+                depth_bias: None,
+                samples: flags,
+                fragment_constants: &[samples],
+            },
+        )?;
         let mut bindings = vec![
             (0, vk::DescriptorType::UNIFORM_BUFFER, vs | fs),
             (1, vk::DescriptorType::STORAGE_BUFFER, vs),
             (2, vk::DescriptorType::STORAGE_BUFFER, fs),
-            (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
         ];
         let mut writes = vec![
             (0, Desc::Uniform(inputs.frame)),
             (1, Desc::Storage(&geometry.instances)),
             (2, Desc::Storage(&geometry.materials)),
-            (
-                3,
-                Desc::Sampled(
-                    &geometry.leaf_texture,
-                    geometry.leaf_sampler.raw,
-                    vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-                ),
-            ),
         ];
         bind_light_inputs(sun, sky, inputs, fs, &mut bindings, &mut writes);
         match &inputs.indirect {
@@ -223,9 +308,6 @@ impl ScenePass {
         }
         let layout = util::make_layout(ctx, &bindings, std::mem::size_of::<DrawPush>() as u32, fs)?;
         util::write_set(ctx, layout.set, &writes);
-        let n_targets =
-            sun_img.is_some() as usize + sky_img.is_some() as usize + ind_img.is_some() as usize;
-        let formats = vec![COMPONENT_FORMAT; n_targets];
         let masks = vec![vk::ColorComponentFlags::RGBA; n_targets];
         let ind_mode = inputs.indirect.as_ref().map_or(0, IndirectSource::mode);
         let variant = format!(
@@ -247,19 +329,25 @@ impl ScenePass {
                 color_formats: &formats,
                 color_writes: &masks,
                 depth_format: vk::Format::D32_SFLOAT,
-                depth_write: true,
-                depth_compare: vk::CompareOp::LESS,
+                // The pre-pass wrote the visible depth: shade exactly there, once.
+                depth_write: false,
+                depth_compare: vk::CompareOp::EQUAL,
                 depth_bias: None,
+                samples: flags,
+                fragment_constants: &[],
             },
         )?;
         Ok(ScenePass {
+            depth_pipeline,
             pipeline,
             sun: sun_img,
             sky: sky_img,
             indirect: ind_img,
+            multisampled,
             depth,
             width,
             height,
+            samples,
         })
     }
 
@@ -276,14 +364,18 @@ impl ScenePass {
     /// the sky background before [`Self::end`].
     pub fn begin_and_draw(&self, gpu: &Gpu, cmd: vk::CommandBuffer, geometry: &SceneGeometry) {
         let dev = gpu.device();
-        for t in self.targets() {
+        for t in self.targets().into_iter().chain(&self.multisampled) {
             util::image_barrier(
                 dev,
                 cmd,
                 t,
                 (
-                    vk::PipelineStageFlags2::COMPUTE_SHADER | vk::PipelineStageFlags2::COPY,
-                    vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::TRANSFER_READ,
+                    vk::PipelineStageFlags2::COMPUTE_SHADER
+                        | vk::PipelineStageFlags2::COPY
+                        | vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT,
+                    vk::AccessFlags2::SHADER_STORAGE_READ
+                        | vk::AccessFlags2::TRANSFER_READ
+                        | vk::AccessFlags2::COLOR_ATTACHMENT_WRITE,
                 ),
                 (
                     vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT,
@@ -313,17 +405,29 @@ impl ScenePass {
         let colors: Vec<_> = self
             .targets()
             .iter()
-            .map(|t| {
-                vk::RenderingAttachmentInfo::default()
-                    .image_view(t.view)
+            .enumerate()
+            .map(|(i, t)| {
+                let clear = vk::ClearValue {
+                    color: vk::ClearColorValue {
+                        float32: [0.0, 0.0, 0.0, 1.0],
+                    },
+                };
+                let info = vk::RenderingAttachmentInfo::default()
                     .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
                     .load_op(vk::AttachmentLoadOp::CLEAR)
-                    .store_op(vk::AttachmentStoreOp::STORE)
-                    .clear_value(vk::ClearValue {
-                        color: vk::ClearColorValue {
-                            float32: [0.0, 0.0, 0.0, 1.0],
-                        },
-                    })
+                    .clear_value(clear);
+                match self.multisampled.get(i) {
+                    // The samples' mean lands in the component image; the samples are dropped.
+                    Some(ms) => info
+                        .image_view(ms.view)
+                        .store_op(vk::AttachmentStoreOp::DONT_CARE)
+                        .resolve_mode(vk::ResolveModeFlags::AVERAGE)
+                        .resolve_image_view(t.view)
+                        .resolve_image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL),
+                    None => info
+                        .image_view(t.view)
+                        .store_op(vk::AttachmentStoreOp::STORE),
+                }
             })
             .collect();
         let depth = vk::RenderingAttachmentInfo::default()
@@ -350,11 +454,13 @@ impl ScenePass {
             .depth_attachment(&depth);
         // SAFETY: recording; attachments transitioned above.
         unsafe { dev.cmd_begin_rendering(cmd, &info) };
-        self.pipeline.bind(cmd);
         util::set_viewport(dev, cmd, self.width, self.height);
         geometry.bind_vertex_buffers(dev, cmd);
-        geometry.draw_trees(dev, cmd, &self.pipeline, true);
-        geometry.draw_ground(dev, cmd, &self.pipeline);
+        for pipeline in [&self.depth_pipeline, &self.pipeline] {
+            pipeline.bind(cmd);
+            geometry.draw_trees(dev, cmd, pipeline, true);
+            geometry.draw_ground(dev, cmd, pipeline);
+        }
     }
 
     /// Ends the rendering scope and leaves the targets in GENERAL for the tone map and read-back.

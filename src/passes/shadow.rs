@@ -97,6 +97,8 @@ impl ShadowPass {
                 depth_write: true,
                 depth_compare: vk::CompareOp::LESS,
                 depth_bias: Some((1.0, 1.5)),
+                samples: vk::SampleCountFlags::TYPE_1,
+                fragment_constants: &[],
             },
         )?;
         let sampler = Sampler::new(

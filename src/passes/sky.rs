@@ -15,7 +15,8 @@ pub struct SkyPass {
 impl SkyPass {
     /// `equirect` is RGBA32F, `width × height`, row 0 = zenith (DESIGN §5 mapping).
     /// `sun_target`: the scene pass also has a sun image (attachment 0); `indirect_target`: and an
-    /// indirect image after the sky's. The background writes zero into both.
+    /// indirect image after the sky's. The background writes zero into both. `samples`: the scene
+    /// pass's coverage samples per pixel.
     pub fn new(
         gpu: &Gpu,
         frame: &Buffer,
@@ -24,6 +25,7 @@ impl SkyPass {
         height: u32,
         sun_target: bool,
         indirect_target: bool,
+        samples: u32,
     ) -> GpuResult<SkyPass> {
         let ctx = &gpu.ctx;
         let texture = Image::new(
@@ -95,6 +97,8 @@ impl SkyPass {
                 // Only where the depth buffer still holds the clear value 1.0.
                 depth_compare: vk::CompareOp::LESS_OR_EQUAL,
                 depth_bias: None,
+                samples: super::scene::sample_count(samples),
+                fragment_constants: &[],
             },
         )?;
         Ok(SkyPass {

@@ -420,6 +420,7 @@ impl Renderer {
                     h,
                     sun_shading != SunShading::None,
                     kernel.is_some(),
+                    scene.render.msaa,
                 )?)
             }
         };
@@ -460,6 +461,7 @@ impl Renderer {
                 gpu,
                 width * factor,
                 height * factor,
+                scene.render.msaa,
                 sun_shading,
                 sky_shading,
                 &geometry,

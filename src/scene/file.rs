@@ -127,4 +127,5 @@ pub struct RenderFile {
     pub sun_visibility: Option<String>,
     pub extinction: Option<f64>,
     pub supersample: Option<i64>,
+    pub msaa: Option<i64>,
 }

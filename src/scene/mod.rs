@@ -222,6 +222,9 @@ pub struct RenderSettings {
     /// Samples per pixel side: the forward pass shades `s × s` samples on a regular grid in each
     /// pixel and averages them (a box filter over the pixel, the path tracer's pixel filter).
     pub supersample: u32,
+    /// Coverage samples per shaded sample (1 or 4): with 4, each of the `s × s` shaded samples
+    /// covers four depth and coverage samples (multisampling), the leaf alpha tested at each.
+    pub msaa: u32,
 }
 
 /// A validated scene. Every number is finite and within its documented range.

@@ -8,6 +8,9 @@ use serde::Deserialize;
 /// measures 1, 2 and 4 against the path tracer).
 pub const DEFAULT_SUPERSAMPLE: i64 = 4;
 
+/// `render.msaa` when the scene does not say: one coverage sample per shaded sample.
+pub const DEFAULT_MSAA: i64 = 1;
+
 /// One clear message naming the file and the key or position of the problem.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
@@ -614,6 +617,15 @@ impl Validator<'_> {
                 1,
                 8,
             )? as u32,
+            msaa: match r.msaa.unwrap_or(DEFAULT_MSAA) {
+                m @ (1 | 4) => m as u32,
+                m => {
+                    return Err(self.invalid(
+                        "render.msaa",
+                        format!("{m} coverage samples (expected 1 or 4)"),
+                    ))
+                }
+            },
         })
     }
 }
