@@ -11,10 +11,6 @@ layout(location = 3) in vec2 in_uv;
 layout(set = 0, binding = 0) uniform FrameBlock { FrameUniforms frame; };
 layout(std430, set = 0, binding = 1) readonly buffer Instances { InstanceData instances[]; };
 
-// The depth pre-pass and the shading pass (scene.vert/bark0 and bark1) must place every vertex
-// identically: the shading pass tests depth EQUAL.
-invariant gl_Position;
-
 layout(location = 0) out vec3 v_position;
 layout(location = 1) out vec3 v_normal;
 layout(location = 2) out vec2 v_uv;

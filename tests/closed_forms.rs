@@ -57,9 +57,21 @@ position = [0.0, 0.0, 0.0]
 /// off the leaf there is no sky and no ground) must be `want` times its coverage, the same in every
 /// channel (within 1 %) and never above 1 — so the leaf shadows itself nowhere in the shadow map,
 /// and the edge pixels average the supersamples (`render.supersample`) — and the coverage must add
-/// up to about the pixels the leaf's size predicts. Returns the largest error.
+/// up to about the pixels the leaf's size predicts. Returns the largest error. `extra`: TOML
+/// appended to the scene (e.g. a `[render]` table).
 fn check_one_leaf(label: &str, camera_y: f64, sun_elevation_deg: f64, want: Vec3) -> f32 {
-    let frame = render(&scene(&one_leaf_scene(camera_y, sun_elevation_deg)));
+    check_one_leaf_with(label, camera_y, sun_elevation_deg, want, "")
+}
+
+fn check_one_leaf_with(
+    label: &str,
+    camera_y: f64,
+    sun_elevation_deg: f64,
+    want: Vec3,
+    extra: &str,
+) -> f32 {
+    let text = one_leaf_scene(camera_y, sun_elevation_deg) + extra;
+    let frame = render(&scene(&text));
     assert_eq!(frame.trees, 1);
     assert_eq!(frame.leaves, 1, "one_leaf.obj is one leaf");
     assert!(frame.warnings.is_empty(), "{:?}", frame.warnings);
@@ -159,6 +171,23 @@ fn leaf_under_oblique_sun_scales_with_cosine() {
         30.0,
         RHO_T / PI * E_SUN * 0.5,
     );
+}
+
+/// The same closed form with multisampling (`render.msaa = 4`, four coverage samples per shaded
+/// sample, resolved by the rendering scope): the leaf's inside is exact, its edge pixels are
+/// `want` times their coverage, and the coverage adds up to the leaf's area — at one shaded
+/// sample per pixel and with 2 × 2 supersampling on top.
+#[test]
+fn leaf_under_zenith_sun_with_multisampling() {
+    for s in [1, 2] {
+        check_one_leaf_with(
+            &format!("from above, msaa 4, supersample {s}"),
+            5.5,
+            90.0,
+            RHO_R / PI * E_SUN,
+            &format!("\n[render]\nmsaa = 4\nsupersample = {s}\n"),
+        );
+    }
 }
 
 #[test]

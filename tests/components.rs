@@ -310,3 +310,55 @@ fn supersampled_image_is_the_box_mean_of_its_samples() {
         }
     }
 }
+
+/// `render.msaa = 4`: four coverage samples per shaded sample, the leaf alpha tested at each.
+/// Against 4 × 4 supersampling (16 shaded samples per pixel) on the default forest, coverage is
+/// what matters at leaf edges, so:
+/// - 2 × 2 supersampling with 4 coverage samples each (16 coverage, 4 shaded) must be clearly
+///   closer to it than 2 × 2 alone (measured SSIM 0.969 against 0.930 at 96 × 72);
+/// - one shaded sample with 4 coverage samples must be clearly closer to it than one sample per
+///   pixel (0.927 against 0.838): were the alpha test per pixel, the alpha-cut leaves would keep
+///   the one-sample edges;
+/// - the images' mean radiance stays that of the 16-sample image (coverage is unbiased).
+#[test]
+fn multisampled_coverage_approaches_the_supersampled_image() {
+    let variants = [(4, 1), (2, 4), (2, 1), (1, 4), (1, 1)];
+    let frames: Vec<Frame> = with_gpu(|gpu| {
+        variants
+            .iter()
+            .map(|(s, m)| {
+                let (ss, ms) = (
+                    format!("render.supersample={s}"),
+                    format!("render.msaa={m}"),
+                );
+                let set: Vec<&str> = FAST
+                    .iter()
+                    .copied()
+                    .chain([ss.as_str(), ms.as_str()])
+                    .collect();
+                render_on(gpu, &default_forest(&set))
+            })
+            .collect()
+    });
+    let (w, h) = (frames[0].width(), frames[0].height());
+    let truth = frames[0].get(Component::Total);
+    let mean = |img: &[Vec3]| img.iter().map(|p| p.element_sum() as f64).sum::<f64>();
+    let ssim: Vec<f64> = frames
+        .iter()
+        .map(|f| {
+            let m =
+                sylva::metrics::compare(&f.get(Component::Total), &truth, w, h).expect("same size");
+            m.ssim
+        })
+        .collect();
+    for ((s, m), (f, q)) in variants.iter().zip(frames.iter().zip(&ssim)) {
+        let ratio = mean(&f.get(Component::Total)) / mean(&truth);
+        println!("supersample {s}, msaa {m}: SSIM {q:.4} against 4 × 4, mean ratio {ratio:.4}");
+        assert!(
+            (ratio - 1.0).abs() < 0.01,
+            "supersample {s}, msaa {m}: mean radiance {ratio:.4} × the 4 × 4 image's"
+        );
+    }
+    assert!(ssim[1] > ssim[2] + 0.02, "{ssim:?}");
+    assert!(ssim[3] > ssim[4] + 0.05, "{ssim:?}");
+}

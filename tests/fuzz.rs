@@ -40,6 +40,7 @@ const KEYS: &[(&str, &str)] = &[
     ("indirect", "bark"),
     ("indirect", "ground_sigma"),
     ("render", "supersample"),
+    ("render", "msaa"),
     ("render", "shadow_map"),
     ("render", "sun_visibility"),
     ("render", "extinction"),

@@ -291,9 +291,12 @@ impl Gpu {
         let queue_info = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(queue_family)
             .queue_priorities(&priorities)];
+        // maintenance4 (required of every Vulkan 1.3 device): a vertex shader may write outputs
+        // the fragment shader does not read (the forward pass's depth pre-pass reads only uv).
         let mut f13 = vk::PhysicalDeviceVulkan13Features::default()
             .dynamic_rendering(true)
-            .synchronization2(true);
+            .synchronization2(true)
+            .maintenance4(true);
         let features = vk::PhysicalDeviceFeatures::default();
         let dev_ext: Vec<*const i8> = if options.surface_extensions.is_empty() {
             Vec::new()

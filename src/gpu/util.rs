@@ -579,8 +579,8 @@ pub fn graphics_pipeline(
         .depth_bias_enable(d.depth_bias.is_some())
         .depth_bias_constant_factor(bias_c)
         .depth_bias_slope_factor(bias_s);
-    let multisample = vk::PipelineMultisampleStateCreateInfo::default()
-        .rasterization_samples(d.samples);
+    let multisample =
+        vk::PipelineMultisampleStateCreateInfo::default().rasterization_samples(d.samples);
     let depth = vk::PipelineDepthStencilStateCreateInfo::default()
         .depth_test_enable(true)
         .depth_write_enable(d.depth_write)

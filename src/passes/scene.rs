@@ -180,7 +180,9 @@ impl ScenePass {
             .transpose()?;
         let flags = sample_count(samples);
         let multisampled = if samples > 1 {
-            let n = sun_img.is_some() as usize + sky_img.is_some() as usize + ind_img.is_some() as usize;
+            let n = sun_img.is_some() as usize
+                + sky_img.is_some() as usize
+                + ind_img.is_some() as usize;
             (0..n)
                 .map(|i| {
                     Image::new(
@@ -213,32 +215,44 @@ impl ScenePass {
         )?;
         let fs = vk::ShaderStageFlags::FRAGMENT;
         let vs = vk::ShaderStageFlags::VERTEX;
+        // The pre-pass runs the shading pass's own vertex shader: the same code places every
+        // vertex identically in both pipelines, which the EQUAL depth test needs.
+        let bark = matches!(
+            inputs.indirect,
+            Some(IndirectSource::PerLeaf { bark: true, .. })
+        );
+        let vertex = format!("scene.vert/bark{}", bark as u32);
+        let mut depth_bindings = vec![
+            (0, vk::DescriptorType::UNIFORM_BUFFER, vs),
+            (1, vk::DescriptorType::STORAGE_BUFFER, vs),
+            (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
+        ];
+        let mut depth_writes = vec![
+            (0, Desc::Uniform(inputs.frame)),
+            (1, Desc::Storage(&geometry.instances)),
+            (
+                3,
+                Desc::Sampled(
+                    &geometry.leaf_texture,
+                    geometry.leaf_sampler.raw,
+                    vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                ),
+            ),
+        ];
+        if let Some(IndirectSource::PerLeaf {
+            e_ind, bark: true, ..
+        }) = &inputs.indirect
+        {
+            depth_bindings.push((6, vk::DescriptorType::STORAGE_BUFFER, vs));
+            depth_writes.push((6, Desc::Storage(e_ind)));
+        }
         let depth_layout = util::make_layout(
             ctx,
-            &[
-                (0, vk::DescriptorType::UNIFORM_BUFFER, vs),
-                (1, vk::DescriptorType::STORAGE_BUFFER, vs),
-                (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
-            ],
+            &depth_bindings,
             std::mem::size_of::<DrawPush>() as u32,
             fs,
         )?;
-        util::write_set(
-            ctx,
-            depth_layout.set,
-            &[
-                (0, Desc::Uniform(inputs.frame)),
-                (1, Desc::Storage(&geometry.instances)),
-                (
-                    3,
-                    Desc::Sampled(
-                        &geometry.leaf_texture,
-                        geometry.leaf_sampler.raw,
-                        vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-                    ),
-                ),
-            ],
-        );
+        util::write_set(ctx, depth_layout.set, &depth_writes);
         let n_targets =
             sun_img.is_some() as usize + sky_img.is_some() as usize + ind_img.is_some() as usize;
         let formats = vec![COMPONENT_FORMAT; n_targets];
@@ -246,7 +260,7 @@ impl ScenePass {
             ctx,
             depth_layout,
             &GraphicsDesc {
-                vertex: "scene.vert/bark0",
+                vertex: &vertex,
                 fragment: Some("scene_depth.frag"),
                 vertex_input: Some((VERTEX_STRIDE, VERTEX_ATTRIBUTES)),
                 color_formats: &formats,
@@ -314,11 +328,6 @@ impl ScenePass {
             "scene.frag/sun{}_sky{}_ind{}",
             sun as u32, sky as u32, ind_mode
         );
-        let bark = matches!(
-            inputs.indirect,
-            Some(IndirectSource::PerLeaf { bark: true, .. })
-        );
-        let vertex = format!("scene.vert/bark{}", bark as u32);
         let pipeline = util::graphics_pipeline(
             ctx,
             layout,

@@ -746,6 +746,23 @@ mod tests {
     }
 
     #[test]
+    fn msaa_is_one_or_four_coverage_samples() {
+        let s = parse_str("", &[]).unwrap();
+        assert_eq!(s.render.msaa as i64, super::DEFAULT_MSAA);
+        let s = parse_str("[render]\nmsaa = 4\n", &[]).unwrap();
+        assert_eq!(s.render.msaa, 4);
+        for bad in ["0", "2", "8", "-4"] {
+            let e = parse_str("", &[&format!("render.msaa={bad}")])
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("render.msaa") && e.contains("expected 1 or 4"),
+                "{bad}: {e}"
+            );
+        }
+    }
+
+    #[test]
     fn override_of_unknown_key_is_rejected() {
         let e = parse_str("", &["camera.fov=3"]).unwrap_err().to_string();
         assert!(e.contains("--set") && e.contains("fov"), "{e}");
