@@ -6,6 +6,16 @@ use crate::gpu::util::{self, Desc, GraphicsDesc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult, Image, ImageDesc, Sampler};
 use ash::vk;
 
+/// The scene pass's attachments the background draws into: besides the sky image, a sun image
+/// before it and an indirect image after it (each written zero), with `samples` coverage samples
+/// per pixel.
+#[derive(Debug, Clone, Copy)]
+pub struct SkyTargets {
+    pub sun: bool,
+    pub indirect: bool,
+    pub samples: u32,
+}
+
 pub struct SkyPass {
     pipeline: Pipeline,
     pub texture: Image,
@@ -14,19 +24,15 @@ pub struct SkyPass {
 
 impl SkyPass {
     /// `equirect` is RGBA32F, `width × height`, row 0 = zenith (DESIGN §5 mapping).
-    /// `sun_target`: the scene pass also has a sun image (attachment 0); `indirect_target`: and an
-    /// indirect image after the sky's. The background writes zero into both. `samples`: the scene
-    /// pass's coverage samples per pixel.
     pub fn new(
         gpu: &Gpu,
         frame: &Buffer,
         equirect: &[[f32; 4]],
         width: u32,
         height: u32,
-        sun_target: bool,
-        indirect_target: bool,
-        samples: u32,
+        targets: SkyTargets,
     ) -> GpuResult<SkyPass> {
+        let (sun_target, indirect_target) = (targets.sun, targets.indirect);
         let ctx = &gpu.ctx;
         let texture = Image::new(
             ctx,
@@ -97,7 +103,7 @@ impl SkyPass {
                 // Only where the depth buffer still holds the clear value 1.0.
                 depth_compare: vk::CompareOp::LESS_OR_EQUAL,
                 depth_bias: None,
-                samples: super::scene::sample_count(samples),
+                samples: super::scene::sample_count(targets.samples),
                 fragment_constants: &[],
             },
         )?;

@@ -19,6 +19,7 @@ use crate::passes::scene::{SceneInputs, ScenePass, SkyShading, SunShading};
 use crate::passes::shadow::{ShadowLayer, ShadowPass};
 use crate::passes::shared::FrameUniforms;
 use crate::passes::sky::SkyPass;
+use crate::passes::sky::SkyTargets;
 use crate::passes::tonemap::TonemapPass;
 use crate::scene::{Scene, SunVisibility};
 use crate::sky::{SkyRadiance, SkySh};
@@ -418,9 +419,11 @@ impl Renderer {
                     &bake,
                     w,
                     h,
-                    sun_shading != SunShading::None,
-                    kernel.is_some(),
-                    scene.render.msaa,
+                    SkyTargets {
+                        sun: sun_shading != SunShading::None,
+                        indirect: kernel.is_some(),
+                        samples: scene.render.msaa,
+                    },
                 )?)
             }
         };
