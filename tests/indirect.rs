@@ -953,3 +953,77 @@ fn all_black_elements_give_exactly_zero_indirect() {
     assert!(r.indirect.iter().all(|p| *p == Vec3::ZERO));
     assert_silent(gpu);
 }
+
+/// Progressive bounces (the window's mode, `Renderer::set_progressive_bounces`): after a light
+/// change frame k runs bounce k of the exchange, so frame k's indirect light is the k-bounce
+/// render's, and the frame after the last bounce is the one-shot render itself (the same
+/// dispatches on the same buffers, bit for bit); then frames re-use it, until the light moves.
+#[test]
+fn progressive_bounces_converge_to_the_one_shot_frame() {
+    let gpu = gpu();
+    let req = FrameRequest {
+        ldr: None,
+        float_components: true,
+    };
+    let with = |extra: &[&str]| {
+        let mut sets: Vec<String> = ["camera.width=64", "camera.height=48", "indirect.sigma=0.25"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        sets.extend(extra.iter().map(|s| s.to_string()));
+        Scene::default_forest(&sets).expect("default scene")
+    };
+    let scene = with(&["indirect.bounces=3"]);
+    let forest = Forest::build(&scene).unwrap();
+    let one_shot = |sc: &Scene| {
+        let mut r = Renderer::new(&gpu, sc, &forest).unwrap();
+        r.render(&gpu, req).unwrap().components.unwrap()
+    };
+    let mut r = Renderer::new(&gpu, &scene, &forest).unwrap();
+    r.set_progressive_bounces(true);
+    for k in 1..=3usize {
+        let f = r.render(&gpu, req).unwrap();
+        assert_eq!(r.exchange_progress(), (k, 3), "after frame {k}");
+        let light = if k == 1 {
+            vec!["shadow", "leaf-direct", "indirect"]
+        } else {
+            vec!["indirect"]
+        };
+        assert_eq!(f.passes[..light.len()], light[..], "frame {k}");
+        let got = f.components.unwrap();
+        let want = one_shot(&with(&[&format!("indirect.bounces={k}")]));
+        let (g, w) = (got.get(Component::Indirect), want.get(Component::Indirect));
+        let peak = w.iter().map(|p| p.max_element()).fold(0.0, f32::max);
+        assert!(peak > 0.0, "bounce {k}: the indirect light is not black");
+        let worst = g
+            .iter()
+            .zip(&w)
+            .map(|(a, b)| (*a - *b).abs().max_element())
+            .fold(0.0, f32::max);
+        assert!(
+            worst <= 1e-5 * peak,
+            "frame {k}: differs from the {k}-bounce render by {worst} (peak {peak})"
+        );
+        if k == 3 {
+            for c in [Component::Sun, Component::Sky, Component::Indirect] {
+                assert!(
+                    got.get(c) == want.get(c),
+                    "{c:?}: the converged frame is the one-shot render"
+                );
+            }
+        }
+    }
+    let f = r.render(&gpu, req).unwrap();
+    assert!(!f.passes.contains(&"indirect"), "converged: {:?}", f.passes);
+    r.set_light(
+        &gpu,
+        &with(&["indirect.bounces=3", "sun.elevation_deg=60"]),
+        &forest,
+    )
+    .unwrap();
+    let f = r.render(&gpu, req).unwrap();
+    assert_eq!(f.passes[..3], ["shadow", "leaf-direct", "indirect"]);
+    assert_eq!(r.exchange_progress(), (1, 3), "a light change starts over");
+    drop(r);
+    assert_silent(gpu);
+}

@@ -337,13 +337,22 @@ impl IndirectPass {
             + self.far_field.as_ref().map_or(0, |f| f.bytes())
     }
 
-    /// `ground`: the ground-plane term's (`ground_origin`, `ground_ids`) of [`ExchangePush`].
+    /// Dispatches of the bounce chain (one per bounce).
+    pub fn dispatch_count(&self) -> usize {
+        self.dispatches.len()
+    }
+
+    /// Records the bounce chain's dispatches `bounces` (all of `0..dispatch_count()` for a whole
+    /// exchange; a later range continues a chain whose earlier dispatches ran in earlier
+    /// submissions, whose outputs these buffers still hold). `ground`: the ground-plane term's
+    /// (`ground_origin`, `ground_ids`) of [`ExchangePush`].
     pub fn record(
         &self,
         gpu: &Gpu,
         cmd: vk::CommandBuffer,
         leaf_count: u32,
         ground: ([f32; 4], [u32; 4]),
+        bounces: std::ops::Range<usize>,
     ) {
         let (origin, dims) = self.push_grid;
         let push = ExchangePush {
@@ -354,6 +363,9 @@ impl IndirectPass {
             ground_ids: ground.1,
         };
         for (k, p) in self.dispatches.iter().enumerate() {
+            if !bounces.contains(&k) {
+                continue;
+            }
             if let Some(f) = &self.far_field {
                 f.record(gpu, cmd, k);
             }

@@ -426,10 +426,21 @@ impl LeafExchange {
         self.direct.record(gpu, cmd, &push);
     }
 
-    pub fn record_indirect(&self, gpu: &Gpu, cmd: vk::CommandBuffer) {
+    /// Records the bounces `bounces` of the exchange (`0..bounce_dispatches()`: all of it).
+    pub fn record_indirect(
+        &self,
+        gpu: &Gpu,
+        cmd: vk::CommandBuffer,
+        bounces: std::ops::Range<usize>,
+    ) {
         if let Some(p) = &self.indirect {
-            p.record(gpu, cmd, self.count, self.ground_push());
+            p.record(gpu, cmd, self.count, self.ground_push(), bounces);
         }
+    }
+
+    /// Dispatches of the exchange's bounce chain (0 without an indirect pass).
+    pub fn bounce_dispatches(&self) -> usize {
+        self.indirect.as_ref().map_or(0, |p| p.dispatch_count())
     }
 
     /// Senders within each element's radius, as the indirect pass counted them (per-leaf mode).

@@ -141,6 +141,11 @@ pub struct Renderer {
     canopy_origin: Option<DVec3>,
     /// The light changed since the shadow map and the per-leaf passes last ran.
     lighting_dirty: bool,
+    /// Progressive bounces (`set_progressive_bounces`): after a light change each frame runs one
+    /// more bounce of the exchange, instead of all of them in the first frame.
+    progressive_bounces: bool,
+    /// Bounce dispatches of the current light already run.
+    bounces_done: usize,
 }
 
 fn span<T>(spans: &mut Vec<CpuSpan>, name: &str, f: impl FnOnce() -> T) -> T {
@@ -510,6 +515,8 @@ impl Renderer {
             exchange,
             canopy_origin,
             lighting_dirty: true,
+            progressive_bounces: false,
+            bounces_done: 0,
         };
         r.set_camera(scene, forest, canopy_origin)?;
         Ok(r)
@@ -687,6 +694,7 @@ impl Renderer {
                 .collect::<GpuResult<_>>()?;
         }
         let dev = gpu.device();
+        let bounces = self.pending_bounces();
         let mut ts = self.timestamps.take();
         let res = gpu.submit_and_wait(|cmd| {
             if let Some(t) = ts.as_mut() {
@@ -710,10 +718,12 @@ impl Renderer {
                     timed(&mut ts, "leaf-direct", &mut || {
                         x.record_direct(gpu, cmd, self.eye)
                     });
-                    if x.indirect.is_some() {
-                        timed(&mut ts, "indirect", &mut || x.record_indirect(gpu, cmd));
-                    }
                 }
+            }
+            if let (Some(x), false) = (&self.exchange, bounces.is_empty()) {
+                timed(&mut ts, "indirect", &mut || {
+                    x.record_indirect(gpu, cmd, bounces.clone())
+                });
             }
             if let Some(scene) = &self.scene {
                 // The sky background draws inside the forward pass's rendering scope: its span
@@ -811,6 +821,7 @@ impl Renderer {
         res?;
         let passes = self.frame_passes(req);
         self.lighting_dirty = false;
+        self.bounces_done = bounces.end;
         let frame_ms = t0.elapsed().as_secs_f64() * 1e3;
         let n = (w * h) as usize;
         let ldr = match req.ldr {
@@ -856,6 +867,43 @@ impl Renderer {
         })
     }
 
+    /// With `on`, a light change no longer runs every bounce of the exchange in its first frame:
+    /// each frame runs the next one (the shadow map and the direct light in the first), so that a
+    /// window stays responsive while the light converges. The frame after the last bounce is the
+    /// one-shot frame: the same dispatches on the same buffers, spread over several submissions.
+    pub fn set_progressive_bounces(&mut self, on: bool) {
+        self.progressive_bounces = on;
+    }
+
+    /// (bounces run, bounces of the exchange) for the current light; equal once it converged.
+    pub fn exchange_progress(&self) -> (usize, usize) {
+        let n = self
+            .exchange
+            .as_ref()
+            .map_or(0, LeafExchange::bounce_dispatches);
+        (self.bounces_done.min(n), n)
+    }
+
+    /// The bounce dispatches the next frame runs: all of them after a light change, or with
+    /// progressive bounces the next one until the chain is done.
+    fn pending_bounces(&self) -> std::ops::Range<usize> {
+        let n = self
+            .exchange
+            .as_ref()
+            .map_or(0, LeafExchange::bounce_dispatches);
+        let start = if self.lighting_dirty {
+            0
+        } else {
+            self.bounces_done.min(n)
+        };
+        let end = if self.progressive_bounces {
+            (start + 1).min(n)
+        } else {
+            n
+        };
+        start..end
+    }
+
     /// Names of the passes the next frame runs, in order.
     pub fn frame_passes(&self, req: FrameRequest) -> Vec<&'static str> {
         let mut p = Vec::new();
@@ -863,12 +911,12 @@ impl Renderer {
             if self.shadow.is_some() {
                 p.push("shadow");
             }
-            if let Some(x) = &self.exchange {
+            if self.exchange.is_some() {
                 p.push("leaf-direct");
-                if x.indirect.is_some() {
-                    p.push("indirect");
-                }
             }
+        }
+        if !self.pending_bounces().is_empty() {
+            p.push("indirect");
         }
         if self.scene.is_some() {
             p.push("forward");

@@ -238,6 +238,9 @@ impl App {
         self.controller.apply(&mut s.scene);
         let t = Instant::now();
         let mut r = Renderer::new(&s.gpu, &s.scene, &s.forest)?;
+        // When the sun moves, one bounce of the exchange per frame: the window stays responsive
+        // and the image converges to the one-shot render within `indirect.bounces` frames.
+        r.set_progressive_bounces(true);
         if self.report.renderer_builds == 0 {
             self.report.cpu_spans.append(&mut r.cpu_spans);
             self.report.exchange = r.exchange.as_ref().map(|x| x.figures());
@@ -464,8 +467,12 @@ impl App {
                     .join(" ")
             })
             .unwrap_or_default();
+        let converging = match s.renderer.as_ref().map(Renderer::exchange_progress) {
+            Some((done, n)) if done < n => format!(" | light converging: bounce {done}/{n}"),
+            _ => String::new(),
+        };
         let title = format!(
-            "sylva — {fps:.1} fps | GPU ms: {} | {} leaves | {}",
+            "sylva — {fps:.1} fps | GPU ms: {} | {} leaves | {}{converging}",
             if passes.is_empty() { "n/a" } else { &passes },
             self.report.leaves,
             self.controller.describe()
