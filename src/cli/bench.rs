@@ -1,6 +1,8 @@
 //! `sylva bench`: renders frames while the camera and/or the light move and reports per-pass GPU
 //! times (median, p5, p95) and frame times; with `--trees` / `--sigma` lists, sweeps forest size and
-//! kernel radius (thesis Figure 5-1) and writes a table and an SVG plot.
+//! kernel radius (thesis Figure 5-1) and writes a table and an SVG plot. The points compared at one
+//! σ and tree count (variants, modes, near radii) render their frames in turn, frame by frame, so
+//! that their ratios are measured under the same machine conditions.
 
 use crate::forest::Forest;
 use crate::gpu::Gpu;
@@ -136,88 +138,126 @@ fn exchange_roofline(p: &Point, r: crate::gpu::roofline::Roofline) -> Value {
     })
 }
 
-fn measure(gpu: &Gpu, scene: &Scene, a: &BenchArgs) -> Result<Point> {
-    let t = std::time::Instant::now();
-    let forest = Forest::build(scene)?;
-    let forest_ms = t.elapsed().as_secs_f64() * 1e3;
-    let mut r = Renderer::new(gpu, scene, &forest)?;
-    let mut cpu_spans = vec![crate::renderer::CpuSpan {
-        name: "forest".into(),
-        ms: forest_ms,
-    }];
-    cpu_spans.append(&mut r.cpu_spans);
-    let mut frames = Vec::new();
-    let req = FrameRequest {
-        ldr: Some(Component::Total),
-        float_components: false,
-    };
-    let mut sc = scene.clone();
-    let orbit = sc.camera.eye - sc.camera.target;
-    let (mut frame_ms, mut passes) = (Vec::new(), BTreeMap::<String, Vec<f64>>::new());
-    for f in 0..a.warmup + a.frames {
+/// One point being measured: its renderer and what its frames have recorded so far. The points
+/// of one group (the variants, modes and near radii compared at one σ and tree count) are
+/// measured frame by frame in turn, so that a drift of the machine's speed during the run (a
+/// shared or throttled CPU) weighs on each of them alike, not on whichever ran last.
+struct Measurement {
+    forest: Forest,
+    scene: Scene,
+    /// The scene as moved by the frames so far.
+    moved: Scene,
+    orbit: glam::DVec3,
+    r: Renderer,
+    cpu_spans: Vec<crate::renderer::CpuSpan>,
+    frames: Vec<(f64, Vec<crate::gpu::PassTiming>)>,
+    frame_ms: Vec<f64>,
+    passes: BTreeMap<String, Vec<f64>>,
+}
+
+impl Measurement {
+    fn new(gpu: &Gpu, scene: &Scene) -> Result<Measurement> {
+        let t = std::time::Instant::now();
+        let forest = Forest::build(scene)?;
+        let forest_ms = t.elapsed().as_secs_f64() * 1e3;
+        let mut r = Renderer::new(gpu, scene, &forest)?;
+        let mut cpu_spans = vec![crate::renderer::CpuSpan {
+            name: "forest".into(),
+            ms: forest_ms,
+        }];
+        cpu_spans.append(&mut r.cpu_spans);
+        Ok(Measurement {
+            forest,
+            scene: scene.clone(),
+            moved: scene.clone(),
+            orbit: scene.camera.eye - scene.camera.target,
+            r,
+            cpu_spans,
+            frames: Vec::new(),
+            frame_ms: Vec::new(),
+            passes: BTreeMap::new(),
+        })
+    }
+
+    /// Frame `f` (the first `a.warmup` are not recorded): the camera and/or the light moved, then
+    /// one frame rendered and tone-mapped.
+    fn frame(&mut self, gpu: &Gpu, a: &BenchArgs, f: usize) -> Result<()> {
+        let sc = &mut self.moved;
         if f > 0 {
             let t = f as f64;
             if matches!(a.motion, Motion::Camera | Motion::Both) {
                 let rot = glam::DQuat::from_rotation_y(0.05 * t);
-                sc.camera.eye = sc.camera.target + rot * orbit;
-                r.set_view(&sc, &forest)?;
+                sc.camera.eye = sc.camera.target + rot * self.orbit;
+                self.r.set_view(sc, &self.forest)?;
             }
             if matches!(a.motion, Motion::Light | Motion::Both) {
                 if let Some(sun) = sc.sun.as_mut() {
-                    sun.azimuth_deg = scene.sun.as_ref().map_or(0.0, |s| s.azimuth_deg) + 3.0 * t;
+                    sun.azimuth_deg =
+                        self.scene.sun.as_ref().map_or(0.0, |s| s.azimuth_deg) + 3.0 * t;
                 }
-                r.set_light(gpu, &sc, &forest)?;
+                self.r.set_light(gpu, sc, &self.forest)?;
             }
         }
-        let out = r.render(gpu, req)?;
+        let req = FrameRequest {
+            ldr: Some(Component::Total),
+            float_components: false,
+        };
+        let out = self.r.render(gpu, req)?;
         if f >= a.warmup {
-            frame_ms.push(out.frame_ms);
-            frames.push((out.frame_ms, out.gpu_passes.clone()));
+            self.frame_ms.push(out.frame_ms);
+            self.frames.push((out.frame_ms, out.gpu_passes.clone()));
             for p in &out.gpu_passes {
-                passes.entry(p.name.clone()).or_default().push(p.ms);
+                self.passes.entry(p.name.clone()).or_default().push(p.ms);
             }
         }
+        Ok(())
     }
-    let x = r.exchange.as_ref().map(|x| x.figures());
-    // The indirect image (the light is cached: only the forward pass runs again).
-    let indirect = if a.near.is_empty() {
-        None
-    } else {
-        let out = r.render(
-            gpu,
-            FrameRequest {
-                ldr: None,
-                float_components: true,
+
+    /// The point's figures after its frames (and its indirect image when near radii are compared).
+    fn finish(mut self, gpu: &Gpu, a: &BenchArgs) -> Result<Point> {
+        let x = self.r.exchange.as_ref().map(|x| x.figures());
+        // The indirect image (the light is cached: only the forward pass runs again).
+        let indirect = if a.near.is_empty() {
+            None
+        } else {
+            let out = self.r.render(
+                gpu,
+                FrameRequest {
+                    ldr: None,
+                    float_components: true,
+                },
+            )?;
+            out.components.map(|c| c.get(Component::Indirect))
+        };
+        let scene = &self.scene;
+        Ok(Point {
+            variant: String::new(),
+            mode: x.as_ref().map_or("none".into(), |x| x.mode.to_string()),
+            near: match scene.indirect.near {
+                None => "all".into(),
+                Some(n) => format!("{n} (opening {})", scene.indirect.opening),
             },
-        )?;
-        out.components.map(|c| c.get(Component::Indirect))
-    };
-    Ok(Point {
-        variant: String::new(),
-        mode: x.as_ref().map_or("none".into(), |x| x.mode.to_string()),
-        near: match scene.indirect.near {
-            None => "all".into(),
-            Some(n) => format!("{n} (opening {})", scene.indirect.opening),
-        },
-        exchange_bytes: x.as_ref().map(|x| x.memory_bytes),
-        error_vs_exact: None,
-        indirect,
-        trees: forest.instances.len(),
-        leaves: forest.leaves.len(),
-        sigma: x
-            .as_ref()
-            .and_then(|x| x.kernel_sigma.iter().flatten().next().copied()),
-        neighbours: x.as_ref().map(|x| x.neighbours_per_leaf),
-        frame_ms: percentiles(&frame_ms),
-        passes: passes
-            .into_iter()
-            .map(|(k, v)| (k, percentiles(&v)))
-            .collect(),
-        cpu_spans,
-        frames,
-        exchange: x,
-        roofline: None,
-    })
+            exchange_bytes: x.as_ref().map(|x| x.memory_bytes),
+            error_vs_exact: None,
+            indirect,
+            trees: self.forest.instances.len(),
+            leaves: self.forest.leaves.len(),
+            sigma: x
+                .as_ref()
+                .and_then(|x| x.kernel_sigma.iter().flatten().next().copied()),
+            neighbours: x.as_ref().map(|x| x.neighbours_per_leaf),
+            frame_ms: percentiles(&self.frame_ms),
+            passes: self
+                .passes
+                .into_iter()
+                .map(|(k, v)| (k, percentiles(&v)))
+                .collect(),
+            cpu_spans: self.cpu_spans,
+            frames: self.frames,
+            exchange: x,
+            roofline: None,
+        })
+    }
 }
 
 pub fn run(a: BenchArgs) -> Result<()> {
@@ -278,6 +318,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
     for s in &sigmas {
         for t in &trees {
             let first = points.len();
+            let mut group = Vec::new();
             for ((name, sets), m, n) in &variants {
                 let mut set = a.scene.set.clone();
                 set.extend(sets.iter().cloned());
@@ -298,23 +339,38 @@ pub fn run(a: BenchArgs) -> Result<()> {
                     None => Scene::default_forest(&set)?,
                 };
                 eprintln!(
-                    "bench: point {}{} …",
-                    points.len() - first + 1,
+                    "bench: point {}{}: setup …",
+                    group.len() + 1,
                     if name.is_empty() {
                         String::new()
                     } else {
                         format!(" ({name})")
                     }
                 );
-                let mut p = measure(&gpu, &scene, &a)?;
-                p.variant = name.clone();
+                group.push((name.clone(), Measurement::new(&gpu, &scene)?));
+            }
+            // Frame by frame, each point in turn (see `Measurement`).
+            for f in 0..a.warmup + a.frames {
+                eprintln!(
+                    "bench: frame {}/{} of {} points …",
+                    f + 1,
+                    a.warmup + a.frames,
+                    group.len()
+                );
+                for (_, m) in &mut group {
+                    m.frame(&gpu, &a, f)?;
+                }
+            }
+            for (name, m) in group {
+                let (w, h) = (m.scene.camera.width, m.scene.camera.height);
+                let mut p = m.finish(&gpu, &a)?;
+                p.variant = name;
                 p.roofline = roofline.map(|r| exchange_roofline(&p, r));
                 let exact = points[first..]
                     .iter()
                     .find(|q: &&Point| q.near == "all")
                     .and_then(|q| q.indirect.as_ref());
                 if let (Some(e), Some(img)) = (exact, &p.indirect) {
-                    let (w, h) = (scene.camera.width, scene.camera.height);
                     p.error_vs_exact = Some(metrics::compare(img, e, w, h)?.relative_rmse);
                 }
                 if !a.json {
