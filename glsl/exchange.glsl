@@ -198,7 +198,12 @@ void gather_ground_plane(inout Gather g, vec3 p, vec3 n, uvec4 view, vec4 origin
     if (h <= 0.0) return;
     vec3 b = vec3(0.0);
     float v = 0.0;
-    [[unroll]] for (uint k = 0u; k < GROUND_DIRECTIONS; ++k) {
+    // Unrolled for the grouped receivers (llvmpipe keeps the loop otherwise and indexes `view`
+    // dynamically: the term cost 46 % of the grouped exchange; 17 % unrolled).
+#ifdef GROUND_PLANE_UNROLLED
+    [[unroll]]
+#endif
+    for (uint k = 0u; k < GROUND_DIRECTIONS; ++k) {
         float t = float((view[k / 4u] >> (8u * (k % 4u))) & 0xFFu) / 255.0;
         vec3 d = ground_direction(k);
         b += t * ground_plane_exitance(p + d * (h / -d.y), origin, ids);

@@ -84,6 +84,7 @@ layout(std430, set = 0, binding = 13) readonly buffer FarGroundViews { float far
 #if TREE >= 3
 // The ground-plane term's lookups go through the texture path too (the same exitance).
 #define GROUND_B(k) texelFetch(exitance_texels, int(2u * (k))).rgb
+#define GROUND_PLANE_UNROLLED 1
 #else
 #define GROUND_B(k) b_in[2u * (k)].rgb
 #endif
