@@ -490,6 +490,17 @@ fn default_forest_shows_indirect_light_on_its_leaves() {
     assert_silent(gpu);
 }
 
+/// The brightest channel of `want` and the largest per-channel difference of `got` from it.
+fn peak_and_worst(got: &[Vec3], want: &[Vec3]) -> (f32, f32) {
+    let peak = want.iter().map(|p| p.max_element()).fold(0.0, f32::max);
+    let worst = got
+        .iter()
+        .zip(want)
+        .map(|(a, b)| (*a - *b).abs().max_element())
+        .fold(0.0, f32::max);
+    (peak, worst)
+}
+
 #[test]
 fn camera_moves_reuse_the_light_and_light_changes_rerun_it() {
     let dir = temp_dir("cache");
@@ -555,14 +566,8 @@ fn camera_moves_reuse_the_light_and_light_changes_rerun_it() {
         let got = frame.components.unwrap();
         let want = fresh(sc);
         for c in [Component::Sun, Component::Sky, Component::Indirect] {
-            let (g, w) = (got.get(c), want.get(c));
-            let peak = w.iter().map(|p| p.max_element()).fold(0.0, f32::max);
+            let (peak, worst) = peak_and_worst(&got.get(c), &want.get(c));
             assert!(peak > 0.0, "{c:?} is not black");
-            let worst = g
-                .iter()
-                .zip(&w)
-                .map(|(a, b)| (*a - *b).abs().max_element())
-                .fold(0.0, f32::max);
             assert!(
                 worst <= 1e-4 * peak,
                 "{c:?}: cached frame differs from a fresh render by {worst} (peak {peak})"
@@ -992,14 +997,11 @@ fn progressive_bounces_converge_to_the_one_shot_frame() {
         assert_eq!(f.passes[..light.len()], light[..], "frame {k}");
         let got = f.components.unwrap();
         let want = one_shot(&with(&[&format!("indirect.bounces={k}")]));
-        let (g, w) = (got.get(Component::Indirect), want.get(Component::Indirect));
-        let peak = w.iter().map(|p| p.max_element()).fold(0.0, f32::max);
+        let (peak, worst) = peak_and_worst(
+            &got.get(Component::Indirect),
+            &want.get(Component::Indirect),
+        );
         assert!(peak > 0.0, "bounce {k}: the indirect light is not black");
-        let worst = g
-            .iter()
-            .zip(&w)
-            .map(|(a, b)| (*a - *b).abs().max_element())
-            .fold(0.0, f32::max);
         assert!(
             worst <= 1e-5 * peak,
             "frame {k}: differs from the {k}-bounce render by {worst} (peak {peak})"
