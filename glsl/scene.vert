@@ -26,7 +26,10 @@ layout(std430, set = 0, binding = 6) readonly buffer LeafIndirect { vec4 e_ind[]
 
 void main() {
     InstanceData inst = instances[gl_InstanceIndex];
-    vec4 world = inst.model * vec4(in_position, 1.0);
+    // `precise` (no contraction into FMAs, no reassociation): the depth pre-pass and the shading
+    // pass run this shader in two pipelines, and the shading pass tests depth EQUAL, so both must
+    // compute every position identically whatever the compiler makes of the rest of each.
+    precise vec4 world = inst.model * vec4(in_position, 1.0);
     v_position = world.xyz;
     // Rotation about Y and uniform scale only: the upper 3×3 maps normals up to a scale.
     v_normal = normalize(mat3(inst.model) * in_normal);
@@ -41,5 +44,6 @@ void main() {
         v_bark = 1u;
     }
 #endif
-    gl_Position = frame.view_proj * world;
+    precise vec4 clip = frame.view_proj * world;
+    gl_Position = clip;
 }
