@@ -36,14 +36,14 @@ $S compare "$OUT/noise-indirect.exr" "$REF/reference-indirect.exr" --json > "$OU
 # What antialiasing and bounces buy, at σ = 1.
 $S sweep "${SIZE[@]}" --sigma 1 --supersample 1,2,4 --reference "$REF" --frames 1 --out "$OUT/supersample"
 $S sweep "${SIZE[@]}" --sigma 1 --bounces 1,2,3 --reference "$REF" --frames 1 --out "$OUT/bounces"
-python3 - "$OUT" "$W" "$H" "$SPP" > docs/results.md <<'PY'
+python3 - "$OUT" "$W" "$H" "$SPP" "$(git rev-parse --short HEAD)" > docs/results.md <<'PY'
 import json, sys
-out, w, h, spp = sys.argv[1:]
+out, w, h, spp, commit = sys.argv[1:]
 sw = json.load(open(f"{out}/sweep.json"))
 print("# Results: the approximation against the path-traced ground truth\n")
 print(f"Default forest (2 bounces, ground and bark in the exchange, 4 × 4 supersampling), {w}×{h}, reference {spp} spp "
       f"({sw['reference']['rays_per_second']/1e6:.2f} M rays/s, {sw['reference']['seconds']:.0f} s), approximation on "
-      f"{sw['device']}. Regenerate with `bash tools/results.sh`.\n")
+      f"{sw['device']}, commit {commit}. Regenerate with `bash tools/results.sh`.\n")
 print("## Per component at the defaults, σ = 1 (thesis Figures 5-2 to 5-4)\n")
 print("Columns: approximation (`sylva render`), reference (`sylva reference`), error heat map (`sylva compare --heatmap`, "
       "inferno scale 0 → 0.25 of display value). Both images at the metric's exposure 0.18 / mean luminance of the reference.\n")
