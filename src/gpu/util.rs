@@ -510,6 +510,14 @@ pub struct GraphicsDesc<'a> {
     pub fragment_constants: &'a [u32],
 }
 
+/// The sample-count flag of `samples` (1 or 4) samples per pixel.
+pub fn sample_count(samples: u32) -> vk::SampleCountFlags {
+    match samples {
+        4 => vk::SampleCountFlags::TYPE_4,
+        _ => vk::SampleCountFlags::TYPE_1,
+    }
+}
+
 /// A graphics pipeline for dynamic rendering (Vulkan 1.3).
 pub fn graphics_pipeline(
     ctx: &Arc<Context>,

@@ -132,16 +132,6 @@ pub struct ScenePass {
     pub depth: Image,
     pub width: u32,
     pub height: u32,
-    /// Coverage samples per pixel of the attachments (1 or 4).
-    pub samples: u32,
-}
-
-/// The sample-count flag of `samples` (1 or 4) coverage samples.
-pub fn sample_count(samples: u32) -> vk::SampleCountFlags {
-    match samples {
-        4 => vk::SampleCountFlags::TYPE_4,
-        _ => vk::SampleCountFlags::TYPE_1,
-    }
 }
 
 impl ScenePass {
@@ -178,12 +168,11 @@ impl ScenePass {
             .is_some()
             .then(|| target("indirect component"))
             .transpose()?;
-        let flags = sample_count(samples);
+        let n_targets =
+            sun_img.is_some() as usize + sky_img.is_some() as usize + ind_img.is_some() as usize;
+        let flags = util::sample_count(samples);
         let multisampled = if samples > 1 {
-            let n = sun_img.is_some() as usize
-                + sky_img.is_some() as usize
-                + ind_img.is_some() as usize;
-            (0..n)
+            (0..n_targets)
                 .map(|i| {
                     Image::new(
                         ctx,
@@ -253,8 +242,6 @@ impl ScenePass {
             fs,
         )?;
         util::write_set(ctx, depth_layout.set, &depth_writes);
-        let n_targets =
-            sun_img.is_some() as usize + sky_img.is_some() as usize + ind_img.is_some() as usize;
         let formats = vec![COMPONENT_FORMAT; n_targets];
         let depth_pipeline = util::graphics_pipeline(
             ctx,
@@ -356,7 +343,6 @@ impl ScenePass {
             depth,
             width,
             height,
-            samples,
         })
     }
 

@@ -32,7 +32,6 @@ impl SkyPass {
         height: u32,
         targets: SkyTargets,
     ) -> GpuResult<SkyPass> {
-        let (sun_target, indirect_target) = (targets.sun, targets.indirect);
         let ctx = &gpu.ctx;
         let texture = Image::new(
             ctx,
@@ -82,12 +81,12 @@ impl SkyPass {
         );
         let formats: Vec<vk::Format> = vec![
             super::scene::COMPONENT_FORMAT;
-            1 + sun_target as usize + indirect_target as usize
+            1 + targets.sun as usize + targets.indirect as usize
         ];
         let masks = vec![vk::ColorComponentFlags::RGBA; formats.len()];
         let variant = format!(
             "sky.frag/loc{}_ind{}",
-            sun_target as u32, indirect_target as u32
+            targets.sun as u32, targets.indirect as u32
         );
         let pipeline = util::graphics_pipeline(
             ctx,
@@ -103,7 +102,7 @@ impl SkyPass {
                 // Only where the depth buffer still holds the clear value 1.0.
                 depth_compare: vk::CompareOp::LESS_OR_EQUAL,
                 depth_bias: None,
-                samples: super::scene::sample_count(targets.samples),
+                samples: util::sample_count(targets.samples),
                 fragment_constants: &[],
             },
         )?;
