@@ -16,6 +16,12 @@ const SKY_DIRECTIONS: usize = 32;
 /// Directions of the ground-plane quadrature (the same spiral, about −Y; `glsl/exchange.glsl`
 /// `ground_direction` mirrors [`ground_directions`]).
 pub const GROUND_DIRECTIONS: usize = 16;
+/// Ground views are held in 8 bits (`indirect::GroundView`): below half a step a transmittance
+/// is stored as 0, so the march toward the ground stops there.
+pub const GROUND_VIEW_FLOOR: f64 = 0.5 / 255.0;
+/// The sky-visibility march stops below this transmittance (a direction that adds < 1e-6 of the
+/// mean).
+const SKY_VIEW_FLOOR: f64 = 1e-6;
 
 #[derive(Debug, Clone)]
 pub struct CanopyField {
@@ -83,60 +89,59 @@ impl CanopyField {
     /// Optical depth `∫ u_L ds` from `p` along `dir` to the edge of the field, stepping one cell,
     /// starting half a cell out (the leaf's own cell holds its own area).
     pub fn optical_depth(&self, p: DVec3, dir: DVec3) -> f64 {
-        let mut t = 0.5 * self.cell;
-        let mut depth = 0.0;
-        let max_t = self.extent().length() + self.cell;
-        while t < max_t {
-            let q = p + dir * t;
-            match index_of(self.origin, self.cell, self.dims, q) {
-                Some(i) => depth += self.density[i] as f64 * self.cell,
-                None if self.contains(q) => {}
-                None => break,
-            }
-            t += self.cell;
-        }
-        depth
+        self.march(p, dir, None, f64::INFINITY)
     }
 
     /// The transmittance `exp(−K ∫ u_L ds)` from an element at `p` (of area `own_area`) along
     /// each of the [`ground_directions`] to the edge of the field: how much of the ground each
     /// direction of the ground-plane quadrature sees through the canopy, the same medium as eq.
-    /// 4-8's `Att`. The element's own area is not in its way.
+    /// 4-8's `Att`. The element's own area is not in its way. A march stops once the
+    /// transmittance is below [`GROUND_VIEW_FLOOR`] (what the GPU's 8 bits hold as 0).
     pub fn ground_transmittances(
         &self,
         p: DVec3,
         own_area: f64,
         extinction: f64,
     ) -> [f64; GROUND_DIRECTIONS] {
-        let own = index_of(self.origin, self.cell, self.dims, p);
-        let own_density = own_area / (self.cell * self.cell * self.cell);
-        let max_t = self.extent().length() + self.cell;
-        ground_directions().map(|d| {
-            let (mut t, mut depth) = (0.5 * self.cell, 0.0);
-            while t < max_t {
-                let q = p + d * t;
-                match index_of(self.origin, self.cell, self.dims, q) {
-                    Some(i) if Some(i) == own => {
-                        depth += (self.density[i] as f64 - own_density).max(0.0) * self.cell
-                    }
-                    Some(i) => depth += self.density[i] as f64 * self.cell,
-                    None if self.contains(q) => {}
-                    None => break,
-                }
-                t += self.cell;
-            }
-            (-extinction * depth).exp()
-        })
+        let own = index_of(self.origin, self.cell, self.dims, p).map(|i| (i, own_area));
+        let max_depth = -GROUND_VIEW_FLOOR.ln() / extinction.max(1e-12);
+        ground_directions().map(|d| (-extinction * self.march(p, d, own, max_depth)).exp())
     }
 
-    fn contains(&self, p: DVec3) -> bool {
-        let r = (p - self.origin) / self.cell;
-        r.x >= 0.0
-            && r.y >= 0.0
-            && r.z >= 0.0
-            && r.x < self.dims[0] as f64
-            && r.y < self.dims[1] as f64
-            && r.z < self.dims[2] as f64
+    /// `∫ u_L ds` along `p + t·dir`, sampled one cell apart from `t = cell/2` until the first
+    /// sample outside the field or until the depth exceeds `max_depth`; `own`: a cell and an area
+    /// taken out of that cell's density (an element is not in its own way).
+    ///
+    /// The samples are taken in cell units (`r = (p − origin)/cell + (k + ½)·dir`), so a step is
+    /// three multiply-adds and an index: this march is most of the scene's CPU setup (the sky
+    /// visibility field, every element's ground view).
+    fn march(&self, p: DVec3, dir: DVec3, own: Option<(usize, f64)>, max_depth: f64) -> f64 {
+        let r0 = (p - self.origin) / self.cell;
+        let [nx, ny, nz] = self.dims.map(|n| n as f64);
+        let (sx, sxy) = (self.dims[0] as usize, self.dims[0] as usize * self.dims[1] as usize);
+        let own_density = own.map(|(i, a)| (i, a / (self.cell * self.cell * self.cell)));
+        // Samples at t = (k + ½)·cell < |extent| + cell: past that the ray has left the box.
+        let steps = ((self.extent().length() / self.cell + 1.0) - 0.5).ceil().max(0.0) as usize;
+        let mut sum = 0.0;
+        let limit = max_depth / self.cell;
+        for k in 0..steps {
+            let r = r0 + dir * (k as f64 + 0.5);
+            if !(r.x >= 0.0 && r.y >= 0.0 && r.z >= 0.0 && r.x < nx && r.y < ny && r.z < nz) {
+                break;
+            }
+            let i = r.x as usize + sx * r.y as usize + sxy * r.z as usize;
+            let mut u = self.density[i] as f64;
+            if let Some((own, own_u)) = own_density {
+                if own == i {
+                    u = (u - own_u).max(0.0);
+                }
+            }
+            sum += u;
+            if sum > limit {
+                break;
+            }
+        }
+        sum * self.cell
     }
 
     /// Cosine-weighted upper-hemisphere transmittance at every cell centre. Computed on a grid
@@ -149,6 +154,7 @@ impl CanopyField {
             self.dims[2].div_ceil(2).max(1),
         ];
         let ccell = self.cell * 2.0;
+        let max_depth = -SKY_VIEW_FLOOR.ln() / extinction.max(1e-12);
         let cvis: Vec<f32> = (0..coarse[0] as usize * coarse[1] as usize * coarse[2] as usize)
             .into_par_iter()
             .map(|i| {
@@ -156,7 +162,7 @@ impl CanopyField {
                 let p = self.origin + (DVec3::new(x as f64, y as f64, z as f64) + 0.5) * ccell;
                 let t: f64 = dirs
                     .iter()
-                    .map(|d| (-extinction * self.optical_depth(p, *d)).exp())
+                    .map(|d| (-extinction * self.march(p, *d, None, max_depth)).exp())
                     .sum();
                 (t / dirs.len() as f64) as f32
             })
