@@ -1,20 +1,27 @@
 #version 460
 // Supersample resolve: each output pixel is the mean of its factor × factor samples, a box filter
-// over the pixel (the path tracer's pixel filter, reference/mod.rs), per component image.
+// over the pixel (the path tracer's pixel filter, reference/mod.rs), per component image, into
+// float32 pixels.
 #include "shared.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(push_constant) uniform PushBlock { ResolvePush push; };
+// HALF_SAMPLES: the samples are half floats (src/passes/scene.rs sample_format).
+#if HALF_SAMPLES
+#define SAMPLES_FORMAT rgba16f
+#else
+#define SAMPLES_FORMAT rgba32f
+#endif
 #if HAS_SUN
-layout(set = 0, binding = 0, rgba32f) uniform readonly image2D sun_samples;
+layout(set = 0, binding = 0, SAMPLES_FORMAT) uniform readonly image2D sun_samples;
 layout(set = 0, binding = 3, rgba32f) uniform writeonly image2D sun_pixels;
 #endif
 #if HAS_SKY
-layout(set = 0, binding = 1, rgba32f) uniform readonly image2D sky_samples;
+layout(set = 0, binding = 1, SAMPLES_FORMAT) uniform readonly image2D sky_samples;
 layout(set = 0, binding = 4, rgba32f) uniform writeonly image2D sky_pixels;
 #endif
 #if HAS_IND
-layout(set = 0, binding = 2, rgba32f) uniform readonly image2D indirect_samples;
+layout(set = 0, binding = 2, SAMPLES_FORMAT) uniform readonly image2D indirect_samples;
 layout(set = 0, binding = 5, rgba32f) uniform writeonly image2D indirect_pixels;
 #endif
 

@@ -22,6 +22,11 @@ const RHO_T: Vec3 = Vec3::new(0.2, 0.1, 0.05);
 /// as the only tree; no sky, no ground. `camera_y` is the eye height: the camera looks straight at
 /// the leaf's centre (down from above, up from below) from 2.5 m away.
 fn one_leaf_scene(camera_y: f64, sun_elevation_deg: f64) -> String {
+    one_leaf_scene_under(camera_y, sun_elevation_deg, E_SUN)
+}
+
+/// [`one_leaf_scene`] under a sun of irradiance `e_sun`.
+fn one_leaf_scene_under(camera_y: f64, sun_elevation_deg: f64, e_sun: Vec3) -> String {
     format!(
         r#"
 [camera]
@@ -48,7 +53,7 @@ leaf_transmittance = [{}, {}, {}]
 species = "one-leaf"
 position = [0.0, 0.0, 0.0]
 "#,
-        E_SUN.x, E_SUN.y, E_SUN.z, RHO_R.x, RHO_R.y, RHO_R.z, RHO_T.x, RHO_T.y, RHO_T.z
+        e_sun.x, e_sun.y, e_sun.z, RHO_R.x, RHO_R.y, RHO_R.z, RHO_T.x, RHO_T.y, RHO_T.z
     )
 }
 
@@ -70,8 +75,16 @@ fn check_one_leaf_with(
     want: Vec3,
     extra: &str,
 ) -> f32 {
-    let text = one_leaf_scene(camera_y, sun_elevation_deg) + extra;
-    let frame = render(&scene(&text));
+    check_one_leaf_text(
+        label,
+        &(one_leaf_scene(camera_y, sun_elevation_deg) + extra),
+        want,
+    )
+}
+
+/// [`check_one_leaf_with`] for the scene `text` (a one-leaf scene).
+fn check_one_leaf_text(label: &str, text: &str, want: Vec3) -> f32 {
+    let frame = render(&scene(text));
     assert_eq!(frame.trees, 1);
     assert_eq!(frame.leaves, 1, "one_leaf.obj is one leaf");
     assert!(frame.warnings.is_empty(), "{:?}", frame.warnings);
@@ -186,6 +199,22 @@ fn leaf_under_zenith_sun_with_multisampling() {
             90.0,
             RHO_R / PI * E_SUN,
             &format!("\n[render]\nmsaa = 4\nsupersample = {s}\n"),
+        );
+    }
+}
+
+/// Supersampled samples are half floats only when every radiance of the scene fits them
+/// (`passes::scene::sample_format`): under a sun a million times brighter the leaf's radiance
+/// (~2.5e5) is beyond half floats' 65,504 and the closed form still holds, scaled.
+#[test]
+fn leaf_under_a_million_fold_sun_keeps_its_closed_form() {
+    let scale = 1.0e6;
+    for s in [1, 2] {
+        check_one_leaf_text(
+            &format!("from above, sun × 1e6, supersample {s}"),
+            &(one_leaf_scene_under(5.5, 90.0, E_SUN * scale)
+                + &format!("\n[render]\nsupersample = {s}\n")),
+            RHO_R / PI * E_SUN * scale,
         );
     }
 }

@@ -118,10 +118,15 @@ impl CanopyField {
     fn march(&self, p: DVec3, dir: DVec3, own: Option<(usize, f64)>, max_depth: f64) -> f64 {
         let r0 = (p - self.origin) / self.cell;
         let [nx, ny, nz] = self.dims.map(|n| n as f64);
-        let (sx, sxy) = (self.dims[0] as usize, self.dims[0] as usize * self.dims[1] as usize);
+        let (sx, sxy) = (
+            self.dims[0] as usize,
+            self.dims[0] as usize * self.dims[1] as usize,
+        );
         let own_density = own.map(|(i, a)| (i, a / (self.cell * self.cell * self.cell)));
         // Samples at t = (k + ½)·cell < |extent| + cell: past that the ray has left the box.
-        let steps = ((self.extent().length() / self.cell + 1.0) - 0.5).ceil().max(0.0) as usize;
+        let steps = ((self.extent().length() / self.cell + 1.0) - 0.5)
+            .ceil()
+            .max(0.0) as usize;
         let mut sum = 0.0;
         let limit = max_depth / self.cell;
         for k in 0..steps {

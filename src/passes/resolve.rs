@@ -62,10 +62,11 @@ impl ResolvePass {
             }
         }
         let variant = format!(
-            "resolve.comp/sun{}_sky{}_ind{}",
+            "resolve.comp/sun{}_sky{}_ind{}_half{}",
             sun.is_some() as u32,
             sky.is_some() as u32,
-            indirect.is_some() as u32
+            indirect.is_some() as u32,
+            (samples.format == super::scene::HALF_SAMPLE_FORMAT) as u32
         );
         let pipeline = util::compute_pipeline::<ResolvePush>(ctx, &variant, &writes)?;
         Ok(ResolvePass {

@@ -20,6 +20,27 @@ use ash::vk;
 /// Format of the component images: linear radiance, float32 (EXR output is float32 too).
 pub const COMPONENT_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 
+/// Format of supersampled component samples when every radiance of the scene fits it
+/// ([`sample_format`]): half floats, resolved into float32 pixels. Half the bytes the forward pass
+/// writes and the resolve reads (−25 % forward time on lavapipe at 4 × 4 supersampling,
+/// docs/performance.md); relative rounding ≤ 2⁻¹¹ per sample, far below the reference's noise.
+pub const HALF_SAMPLE_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
+
+/// Radiance bounds up to which [`HALF_SAMPLE_FORMAT`] holds samples (its largest finite value is
+/// 65,504; the margin covers the bound's own approximations).
+pub const HALF_SAMPLE_LIMIT: f64 = 1.0e4;
+
+/// The format of the pass's attachments: float32 when they are the output pixels themselves (no
+/// supersampling) or when `radiance_bound` (the scene's largest possible radiance) would not fit
+/// half floats; half floats otherwise.
+pub fn sample_format(supersampled: bool, radiance_bound: f64) -> vk::Format {
+    if supersampled && radiance_bound <= HALF_SAMPLE_LIMIT {
+        HALF_SAMPLE_FORMAT
+    } else {
+        COMPONENT_FORMAT
+    }
+}
+
 /// How the sun's visibility is evaluated in this variant (build.rs `SUN_MODE`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SunShading {
@@ -132,6 +153,8 @@ pub struct ScenePass {
     pub depth: Image,
     pub width: u32,
     pub height: u32,
+    /// Format of the component images ([`sample_format`]).
+    pub format: vk::Format,
 }
 
 impl ScenePass {
@@ -141,6 +164,7 @@ impl ScenePass {
         width: u32,
         height: u32,
         samples: u32,
+        format: vk::Format,
         sun: SunShading,
         sky: SkyShading,
         geometry: &SceneGeometry,
@@ -150,13 +174,8 @@ impl ScenePass {
         let usage = vk::ImageUsageFlags::COLOR_ATTACHMENT
             | vk::ImageUsageFlags::STORAGE
             | vk::ImageUsageFlags::TRANSFER_SRC;
-        let target = |name: &str| {
-            Image::new(
-                ctx,
-                name,
-                ImageDesc::d2(width, height, COMPONENT_FORMAT, usage),
-            )
-        };
+        let target =
+            |name: &str| Image::new(ctx, name, ImageDesc::d2(width, height, format, usage));
         let sun_img = (sun != SunShading::None)
             .then(|| target("sun component"))
             .transpose()?;
@@ -180,7 +199,7 @@ impl ScenePass {
                         ImageDesc::d2(
                             width,
                             height,
-                            COMPONENT_FORMAT,
+                            format,
                             vk::ImageUsageFlags::COLOR_ATTACHMENT
                                 | vk::ImageUsageFlags::TRANSIENT_ATTACHMENT,
                         )
@@ -242,7 +261,7 @@ impl ScenePass {
             fs,
         )?;
         util::write_set(ctx, depth_layout.set, &depth_writes);
-        let formats = vec![COMPONENT_FORMAT; n_targets];
+        let formats = vec![format; n_targets];
         let depth_pipeline = util::graphics_pipeline(
             ctx,
             depth_layout,
@@ -343,6 +362,7 @@ impl ScenePass {
             depth,
             width,
             height,
+            format,
         })
     }
 
@@ -479,6 +499,22 @@ impl ScenePass {
                 vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
                 vk::ImageLayout::GENERAL,
             );
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn samples_are_half_floats_only_when_supersampled_and_in_range() {
+        assert_eq!(sample_format(true, 100.0), HALF_SAMPLE_FORMAT);
+        assert_eq!(sample_format(true, HALF_SAMPLE_LIMIT), HALF_SAMPLE_FORMAT);
+        // The output pixels themselves, or radiance half floats would not hold.
+        assert_eq!(sample_format(false, 100.0), COMPONENT_FORMAT);
+        for bound in [2.0 * HALF_SAMPLE_LIMIT, f64::INFINITY, f64::NAN] {
+            assert_eq!(sample_format(true, bound), COMPONENT_FORMAT, "{bound}");
         }
     }
 }

@@ -14,6 +14,8 @@ pub struct SkyTargets {
     pub sun: bool,
     pub indirect: bool,
     pub samples: u32,
+    /// The scene pass's attachment format (`scene::sample_format`).
+    pub format: vk::Format,
 }
 
 pub struct SkyPass {
@@ -79,10 +81,8 @@ impl SkyPass {
                 ),
             ],
         );
-        let formats: Vec<vk::Format> = vec![
-            super::scene::COMPONENT_FORMAT;
-            1 + targets.sun as usize + targets.indirect as usize
-        ];
+        let formats: Vec<vk::Format> =
+            vec![targets.format; 1 + targets.sun as usize + targets.indirect as usize];
         let masks = vec![vk::ColorComponentFlags::RGBA; formats.len()];
         let variant = format!(
             "sky.frag/loc{}_ind{}",

@@ -15,7 +15,7 @@ use crate::gpu::{
 };
 use crate::indirect::KernelSettings;
 use crate::passes::resolve::ResolvePass;
-use crate::passes::scene::{SceneInputs, ScenePass, SkyShading, SunShading};
+use crate::passes::scene::{sample_format, SceneInputs, ScenePass, SkyShading, SunShading};
 use crate::passes::shadow::{ShadowLayer, ShadowPass};
 use crate::passes::shared::FrameUniforms;
 use crate::passes::sky::{SkyPass, SkyTargets};
@@ -235,6 +235,32 @@ pub struct RenderRun {
 }
 
 /// Builds the forest, the frame graph, and renders one frame.
+/// The largest radiance a component sample can hold ([`sample_format`]): the sky's brightest
+/// texel (the background), or what a surface sends under the sun and the whole sky after every
+/// bounce, `(E_sun + π L_sky) / π · 1/(1 − a)` with `a` the largest albedo of any material (ρ + τ
+/// of a leaf); infinite when `a ≥ 1`.
+fn radiance_bound(scene: &Scene, sky_peak: f64) -> f64 {
+    let e_sun = scene
+        .sun
+        .as_ref()
+        .map_or(0.0, |s| s.irradiance.max_element() as f64);
+    let a = scene.species.iter().fold(
+        scene
+            .ground
+            .as_ref()
+            .map_or(0.0, |g| g.albedo.max_element()),
+        |a, s| {
+            a.max((s.leaf_reflectance + s.leaf_transmittance).max_element())
+                .max(s.bark_albedo.max_element())
+        },
+    ) as f64;
+    if a >= 1.0 {
+        return f64::INFINITY;
+    }
+    let pi = std::f64::consts::PI;
+    sky_peak.max((e_sun + pi * sky_peak) / pi / (1.0 - a))
+}
+
 pub fn render_once(gpu: &Gpu, scene: &Scene, req: FrameRequest) -> Result<RenderRun, RenderError> {
     let t = Instant::now();
     let forest = Forest::build(scene)?;
@@ -408,6 +434,8 @@ impl Renderer {
         };
 
         // Sky: SH for irradiance, equirect bake for the background.
+        let supersampled = factor > 1;
+        let mut sky_peak = 0.0;
         let sky = match &scene.sky {
             None => None,
             Some(sky_desc) => {
@@ -416,6 +444,10 @@ impl Renderer {
                 uniforms.sky_sh = SkySh::from_sh9(&sh).coeffs;
                 let (w, h) = bake_size(&radiance);
                 let bake = span(&mut spans, "sky bake", || radiance.bake_equirect(w, h));
+                sky_peak = bake
+                    .iter()
+                    .flat_map(|t| t[..3].iter())
+                    .fold(0.0f64, |m, &v| m.max(v as f64));
                 uniforms.sky_params = [h as f32, 1.0, 0.0, 0.0];
                 Some(SkyPass::new(
                     gpu,
@@ -427,6 +459,7 @@ impl Renderer {
                         sun: sun_shading != SunShading::None,
                         indirect: kernel.is_some(),
                         samples: scene.render.msaa,
+                        format: sample_format(supersampled, radiance_bound(scene, sky_peak)),
                     },
                 )?)
             }
@@ -469,6 +502,7 @@ impl Renderer {
                 width * factor,
                 height * factor,
                 scene.render.msaa,
+                sample_format(supersampled, radiance_bound(scene, sky_peak)),
                 sun_shading,
                 sky_shading,
                 &geometry,
