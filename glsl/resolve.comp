@@ -32,7 +32,7 @@ layout(set = 0, binding = 5, rgba32f) uniform writeonly image2D indirect_pixels;
         for (uint j = 0u; j < push.factor; ++j)                                   \
             for (uint i = 0u; i < push.factor; ++i)                               \
                 sum += imageLoad(samples, ivec2(p * push.factor + uvec2(i, j)));  \
-        imageStore(pixels, ivec2(p), sum / float(push.factor * push.factor));     \
+        imageStore(pixels, ivec2(p), sum / (float(push.factor * push.factor) * push.sample_scale)); \
     }
 
 void main() {

@@ -18,6 +18,8 @@ pub struct ResolvePass {
     width: u32,
     height: u32,
     factor: u32,
+    /// The samples' scale (`scene::SampleFormat::scale`), divided out.
+    sample_scale: f32,
 }
 
 impl ResolvePass {
@@ -66,7 +68,7 @@ impl ResolvePass {
             sun.is_some() as u32,
             sky.is_some() as u32,
             indirect.is_some() as u32,
-            (samples.format == super::scene::HALF_SAMPLE_FORMAT) as u32
+            samples.samples_format.is_half() as u32
         );
         let pipeline = util::compute_pipeline::<ResolvePush>(ctx, &variant, &writes)?;
         Ok(ResolvePass {
@@ -77,6 +79,7 @@ impl ResolvePass {
             width,
             height,
             factor,
+            sample_scale: samples.samples_format.scale,
         })
     }
 
@@ -116,7 +119,7 @@ impl ResolvePass {
             width: self.width,
             height: self.height,
             factor: self.factor,
-            pad: 0,
+            sample_scale: self.sample_scale,
         };
         self.pipeline
             .push(cmd, vk::ShaderStageFlags::COMPUTE, &push);

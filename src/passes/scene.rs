@@ -20,24 +20,58 @@ use ash::vk;
 /// Format of the component images: linear radiance, float32 (EXR output is float32 too).
 pub const COMPONENT_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 
-/// Format of supersampled component samples when every radiance of the scene fits it
-/// ([`sample_format`]): half floats, resolved into float32 pixels. Half the bytes the forward pass
-/// writes and the resolve reads (−25 % forward time on lavapipe at 4 × 4 supersampling,
-/// docs/performance.md); relative rounding ≤ 2⁻¹¹ per sample, far below the reference's noise.
+/// Format of supersampled component samples ([`SampleFormat::for_scene`]): half floats, resolved
+/// into float32 pixels. Half the bytes the forward pass writes and the resolve reads
+/// (docs/performance.md "Half-float samples"). Each sample is converted with at most one ulp of
+/// error, 2⁻¹⁰ relative (Vulkan lets the conversion round toward zero, as llvmpipe does: the
+/// image is then up to 0.1 % darker), far below the reference's noise.
 pub const HALF_SAMPLE_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
 
-/// Radiance bounds up to which [`HALF_SAMPLE_FORMAT`] holds samples (its largest finite value is
-/// 65,504; the margin covers the bound's own approximations).
+/// The largest scaled radiance a half-float sample is given (its largest finite value is 65,504).
 pub const HALF_SAMPLE_LIMIT: f64 = 1.0e4;
 
-/// The format of the pass's attachments: float32 when they are the output pixels themselves (no
-/// supersampling) or when `radiance_bound` (the scene's largest possible radiance) would not fit
-/// half floats; half floats otherwise.
-pub fn sample_format(supersampled: bool, radiance_bound: f64) -> vk::Format {
-    if supersampled && radiance_bound <= HALF_SAMPLE_LIMIT {
-        HALF_SAMPLE_FORMAT
-    } else {
-        COMPONENT_FORMAT
+/// How the forward pass stores its component samples.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SampleFormat {
+    pub format: vk::Format,
+    /// The power of two the samples are multiplied by (the resolve divides it out): it brings the
+    /// scene's largest possible radiance to at most [`HALF_SAMPLE_LIMIT`], so half floats neither
+    /// overflow under a bright sun nor lose their precision to subnormals under a faint one.
+    /// 1 with float32.
+    pub scale: f32,
+}
+
+impl SampleFormat {
+    /// Float32 when the samples are the output pixels themselves (no supersampling) or when the
+    /// scene's radiance bound is not a finite positive number; half floats with a power-of-two
+    /// scale otherwise.
+    pub fn for_scene(supersampled: bool, radiance_bound: f64) -> SampleFormat {
+        let float32 = SampleFormat {
+            format: COMPONENT_FORMAT,
+            scale: 1.0,
+        };
+        if !supersampled || !radiance_bound.is_finite() || radiance_bound < 0.0 {
+            return float32;
+        }
+        if radiance_bound == 0.0 {
+            return SampleFormat {
+                format: HALF_SAMPLE_FORMAT,
+                scale: 1.0,
+            };
+        }
+        // (f32's normal exponents; a bound beyond them is not a radiance this renderer holds)
+        let exponent = (HALF_SAMPLE_LIMIT / radiance_bound).log2().floor();
+        if !(-120.0..=120.0).contains(&exponent) {
+            return float32;
+        }
+        SampleFormat {
+            format: HALF_SAMPLE_FORMAT,
+            scale: 2f32.powi(exponent as i32),
+        }
+    }
+
+    pub fn is_half(&self) -> bool {
+        self.format == HALF_SAMPLE_FORMAT
     }
 }
 
@@ -153,8 +187,8 @@ pub struct ScenePass {
     pub depth: Image,
     pub width: u32,
     pub height: u32,
-    /// Format of the component images ([`sample_format`]).
-    pub format: vk::Format,
+    /// Format and scale of the component images.
+    pub samples_format: SampleFormat,
 }
 
 impl ScenePass {
@@ -164,13 +198,14 @@ impl ScenePass {
         width: u32,
         height: u32,
         samples: u32,
-        format: vk::Format,
+        samples_format: SampleFormat,
         sun: SunShading,
         sky: SkyShading,
         geometry: &SceneGeometry,
         inputs: &SceneInputs,
     ) -> GpuResult<ScenePass> {
         let ctx = &gpu.ctx;
+        let format = samples_format.format;
         let usage = vk::ImageUsageFlags::COLOR_ATTACHMENT
             | vk::ImageUsageFlags::STORAGE
             | vk::ImageUsageFlags::TRANSFER_SRC;
@@ -362,7 +397,7 @@ impl ScenePass {
             depth,
             width,
             height,
-            format,
+            samples_format,
         })
     }
 
@@ -508,13 +543,28 @@ mod tests {
     use super::*;
 
     #[test]
-    fn samples_are_half_floats_only_when_supersampled_and_in_range() {
-        assert_eq!(sample_format(true, 100.0), HALF_SAMPLE_FORMAT);
-        assert_eq!(sample_format(true, HALF_SAMPLE_LIMIT), HALF_SAMPLE_FORMAT);
-        // The output pixels themselves, or radiance half floats would not hold.
-        assert_eq!(sample_format(false, 100.0), COMPONENT_FORMAT);
-        for bound in [2.0 * HALF_SAMPLE_LIMIT, f64::INFINITY, f64::NAN] {
-            assert_eq!(sample_format(true, bound), COMPONENT_FORMAT, "{bound}");
+    fn samples_are_scaled_half_floats_when_supersampled_and_bounded() {
+        for bound in [1e-12, 3.0e-5, 1.0, 100.0, HALF_SAMPLE_LIMIT, 7.0e9] {
+            let f = SampleFormat::for_scene(true, bound);
+            assert!(f.is_half(), "{bound}");
+            // A power of two that brings the bound within (limit/2, limit].
+            assert_eq!(f.scale.log2().fract(), 0.0, "{bound}: {}", f.scale);
+            let scaled = bound * f.scale as f64;
+            assert!(
+                scaled <= HALF_SAMPLE_LIMIT && scaled > 0.5 * HALF_SAMPLE_LIMIT,
+                "{bound}: scaled to {scaled}"
+            );
+        }
+        assert_eq!(SampleFormat::for_scene(true, 0.0).scale, 1.0);
+        // The output pixels themselves, or no bound at all: float32, unscaled.
+        for (supersampled, bound) in [
+            (false, 100.0),
+            (true, f64::INFINITY),
+            (true, f64::NAN),
+            (true, 1e300),
+        ] {
+            let f = SampleFormat::for_scene(supersampled, bound);
+            assert_eq!((f.format, f.scale), (COMPONENT_FORMAT, 1.0), "{bound}");
         }
     }
 }

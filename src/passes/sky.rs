@@ -14,7 +14,7 @@ pub struct SkyTargets {
     pub sun: bool,
     pub indirect: bool,
     pub samples: u32,
-    /// The scene pass's attachment format (`scene::sample_format`).
+    /// The scene pass's attachment format (`scene::SampleFormat`).
     pub format: vk::Format,
 }
 

@@ -15,7 +15,7 @@ use crate::gpu::{
 };
 use crate::indirect::KernelSettings;
 use crate::passes::resolve::ResolvePass;
-use crate::passes::scene::{sample_format, SceneInputs, ScenePass, SkyShading, SunShading};
+use crate::passes::scene::{SampleFormat, SceneInputs, ScenePass, SkyShading, SunShading};
 use crate::passes::shadow::{ShadowLayer, ShadowPass};
 use crate::passes::shared::FrameUniforms;
 use crate::passes::sky::{SkyPass, SkyTargets};
@@ -104,6 +104,9 @@ pub struct FrameOutput {
     pub frame_ms: f64,
     /// The passes this frame ran, in order (the light-dependent ones only after a light change).
     pub passes: Vec<&'static str>,
+    /// The scale of the half-float component samples the pixels were resolved from
+    /// (`passes::scene::SampleFormat`); `None` when the samples were float32.
+    pub half_sample_scale: Option<f32>,
 }
 
 /// A CPU-side span of setup work (scene build, uploads …).
@@ -235,7 +238,7 @@ pub struct RenderRun {
 }
 
 /// Builds the forest, the frame graph, and renders one frame.
-/// The largest radiance a component sample can hold ([`sample_format`]): the sky's brightest
+/// The largest radiance a component sample can hold ([`SampleFormat::for_scene`]): the sky's brightest
 /// texel (the background), or what a surface sends under the sun and the whole sky after every
 /// bounce, `(E_sun + π L_sky) / π · 1/(1 − a)` with `a` the largest albedo of any material (ρ + τ
 /// of a leaf); infinite when `a ≥ 1`.
@@ -459,11 +462,19 @@ impl Renderer {
                         sun: sun_shading != SunShading::None,
                         indirect: kernel.is_some(),
                         samples: scene.render.msaa,
-                        format: sample_format(supersampled, radiance_bound(scene, sky_peak)),
+                        format: SampleFormat::for_scene(
+                            supersampled,
+                            radiance_bound(scene, sky_peak),
+                        )
+                        .format,
                     },
                 )?)
             }
         };
+
+        // The component samples' format and scale (the sky pass above draws into the same).
+        let samples_format = SampleFormat::for_scene(supersampled, radiance_bound(scene, sky_peak));
+        uniforms.display[1] = samples_format.scale;
 
         let mut exchange = None;
         let scene_pass = if !lit {
@@ -502,7 +513,7 @@ impl Renderer {
                 width * factor,
                 height * factor,
                 scene.render.msaa,
-                sample_format(supersampled, radiance_bound(scene, sky_peak)),
+                samples_format,
                 sun_shading,
                 sky_shading,
                 &geometry,
@@ -897,6 +908,12 @@ impl Renderer {
             gpu_passes,
             frame_ms,
             passes,
+            half_sample_scale: self
+                .scene
+                .as_ref()
+                .map(|s| s.samples_format)
+                .filter(SampleFormat::is_half)
+                .map(|f| f.scale),
         })
     }
 
