@@ -42,14 +42,17 @@ pub struct SampleFormat {
 }
 
 impl SampleFormat {
+    /// Float32 samples, unscaled.
+    pub const FLOAT32: SampleFormat = SampleFormat {
+        format: COMPONENT_FORMAT,
+        scale: 1.0,
+    };
+
     /// Float32 when the samples are the output pixels themselves (no supersampling) or when the
     /// scene's radiance bound is not a finite positive number; half floats with a power-of-two
     /// scale otherwise.
     pub fn for_scene(supersampled: bool, radiance_bound: f64) -> SampleFormat {
-        let float32 = SampleFormat {
-            format: COMPONENT_FORMAT,
-            scale: 1.0,
-        };
+        let float32 = SampleFormat::FLOAT32;
         if !supersampled || !radiance_bound.is_finite() || radiance_bound < 0.0 {
             return float32;
         }

@@ -20,7 +20,7 @@ use crate::passes::shadow::{ShadowLayer, ShadowPass};
 use crate::passes::shared::FrameUniforms;
 use crate::passes::sky::{SkyPass, SkyTargets};
 use crate::passes::tonemap::TonemapPass;
-use crate::scene::{Scene, SunVisibility};
+use crate::scene::{SamplePrecision, Scene, SunVisibility};
 use crate::sky::{SkyRadiance, SkySh};
 use ash::vk;
 use exchange::LeafExchange;
@@ -264,6 +264,17 @@ fn radiance_bound(scene: &Scene, sky_peak: f64) -> f64 {
     sky_peak.max((e_sun + pi * sky_peak) / pi / (1.0 - a))
 }
 
+/// The component samples' format: `render.sample_precision`, with half floats where
+/// [`SampleFormat::for_scene`] finds them safe for [`radiance_bound`].
+fn sample_format(scene: &Scene, supersampled: bool, sky_peak: f64) -> SampleFormat {
+    match scene.render.sample_precision {
+        SamplePrecision::Half => {
+            SampleFormat::for_scene(supersampled, radiance_bound(scene, sky_peak))
+        }
+        SamplePrecision::Float => SampleFormat::FLOAT32,
+    }
+}
+
 pub fn render_once(gpu: &Gpu, scene: &Scene, req: FrameRequest) -> Result<RenderRun, RenderError> {
     let t = Instant::now();
     let forest = Forest::build(scene)?;
@@ -462,18 +473,14 @@ impl Renderer {
                         sun: sun_shading != SunShading::None,
                         indirect: kernel.is_some(),
                         samples: scene.render.msaa,
-                        format: SampleFormat::for_scene(
-                            supersampled,
-                            radiance_bound(scene, sky_peak),
-                        )
-                        .format,
+                        format: sample_format(scene, supersampled, sky_peak).format,
                     },
                 )?)
             }
         };
 
         // The component samples' format and scale (the sky pass above draws into the same).
-        let samples_format = SampleFormat::for_scene(supersampled, radiance_bound(scene, sky_peak));
+        let samples_format = sample_format(scene, supersampled, sky_peak);
         uniforms.display[1] = samples_format.scale;
 
         let mut exchange = None;

@@ -128,4 +128,5 @@ pub struct RenderFile {
     pub extinction: Option<f64>,
     pub supersample: Option<i64>,
     pub msaa: Option<i64>,
+    pub sample_precision: Option<String>,
 }
