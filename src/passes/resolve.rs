@@ -18,8 +18,9 @@ pub struct ResolvePass {
     width: u32,
     height: u32,
     factor: u32,
-    /// The samples' scale (`scene::SampleFormat::scale`), divided out.
-    sample_scale: f32,
+    /// The samples' scale (`scene::SampleFormat::scale`), divided out; it follows the light
+    /// (`Renderer::set_light`).
+    pub sample_scale: f32,
 }
 
 impl ResolvePass {

@@ -49,8 +49,9 @@ impl SampleFormat {
     };
 
     /// Float32 when the samples are the output pixels themselves (no supersampling) or when the
-    /// scene's radiance bound is not a finite positive number; half floats with a power-of-two
-    /// scale otherwise.
+    /// scene's radiance bound is not a finite non-negative number (a material of albedo ≥ 1);
+    /// half floats with a power-of-two scale otherwise. The format therefore depends on the
+    /// materials and the sampling, never on the light, whose changes move the scale only.
     pub fn for_scene(supersampled: bool, radiance_bound: f64) -> SampleFormat {
         let float32 = SampleFormat::FLOAT32;
         if !supersampled || !radiance_bound.is_finite() || radiance_bound < 0.0 {
@@ -62,11 +63,12 @@ impl SampleFormat {
                 scale: 1.0,
             };
         }
-        // (f32's normal exponents; a bound beyond them is not a radiance this renderer holds)
-        let exponent = (HALF_SAMPLE_LIMIT / radiance_bound).log2().floor();
-        if !(-120.0..=120.0).contains(&exponent) {
-            return float32;
-        }
+        // Within f32's normal exponents: a bound beyond 2¹²⁰ · 10⁴ is no radiance float32 holds
+        // either, and one below 2⁻¹²⁰ · 10⁴ still scales to a normal half float.
+        let exponent = (HALF_SAMPLE_LIMIT / radiance_bound)
+            .log2()
+            .floor()
+            .clamp(-120.0, 120.0);
         SampleFormat {
             format: HALF_SAMPLE_FORMAT,
             scale: 2f32.powi(exponent as i32),
@@ -547,7 +549,7 @@ mod tests {
 
     #[test]
     fn samples_are_scaled_half_floats_when_supersampled_and_bounded() {
-        for bound in [1e-12, 3.0e-5, 1.0, 100.0, HALF_SAMPLE_LIMIT, 7.0e9] {
+        for bound in [1e-12, 3.0e-5, 1.0, 100.0, HALF_SAMPLE_LIMIT, 7.0e9, 1e30] {
             let f = SampleFormat::for_scene(true, bound);
             assert!(f.is_half(), "{bound}");
             // A power of two that brings the bound within (limit/2, limit].
@@ -560,12 +562,7 @@ mod tests {
         }
         assert_eq!(SampleFormat::for_scene(true, 0.0).scale, 1.0);
         // The output pixels themselves, or no bound at all: float32, unscaled.
-        for (supersampled, bound) in [
-            (false, 100.0),
-            (true, f64::INFINITY),
-            (true, f64::NAN),
-            (true, 1e300),
-        ] {
+        for (supersampled, bound) in [(false, 100.0), (true, f64::INFINITY), (true, f64::NAN)] {
             let f = SampleFormat::for_scene(supersampled, bound);
             assert_eq!((f.format, f.scale), (COMPONENT_FORMAT, 1.0), "{bound}");
         }

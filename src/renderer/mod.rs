@@ -148,6 +148,16 @@ pub struct Renderer {
     progressive_bounces: bool,
     /// Bounce dispatches of the current light already run.
     bounces_done: usize,
+    /// The brightest texel of the sky's bake (0 without a sky): with the sun, what bounds the
+    /// radiance the component samples hold ([`radiance_bound`]).
+    sky_peak: f64,
+}
+
+/// The brightest channel of an equirect bake.
+fn bake_peak(bake: &[[f32; 4]]) -> f64 {
+    bake.iter()
+        .flat_map(|t| t[..3].iter())
+        .fold(0.0f64, |m, &v| m.max(v as f64))
 }
 
 fn span<T>(spans: &mut Vec<CpuSpan>, name: &str, f: impl FnOnce() -> T) -> T {
@@ -458,10 +468,7 @@ impl Renderer {
                 uniforms.sky_sh = SkySh::from_sh9(&sh).coeffs;
                 let (w, h) = bake_size(&radiance);
                 let bake = span(&mut spans, "sky bake", || radiance.bake_equirect(w, h));
-                sky_peak = bake
-                    .iter()
-                    .flat_map(|t| t[..3].iter())
-                    .fold(0.0f64, |m, &v| m.max(v as f64));
+                sky_peak = bake_peak(&bake);
                 uniforms.sky_params = [h as f32, 1.0, 0.0, 0.0];
                 Some(SkyPass::new(
                     gpu,
@@ -568,6 +575,7 @@ impl Renderer {
             lighting_dirty: true,
             progressive_bounces: false,
             bounces_done: 0,
+            sky_peak,
         };
         r.set_camera(scene, forest, canopy_origin)?;
         Ok(r)
@@ -608,8 +616,26 @@ impl Renderer {
                 let radiance = SkyRadiance::from_scene(sky_desc, scene.sun.as_ref())?;
                 self.uniforms.sky_sh = SkySh::from_sh9(&radiance.project_sh9()).coeffs;
                 let (w, h) = bake_size(&radiance);
-                sky_pass.upload(gpu, &radiance.bake_equirect(w, h))?;
+                let bake = radiance.bake_equirect(w, h);
+                self.sky_peak = bake_peak(&bake);
+                sky_pass.upload(gpu, &bake)?;
             }
+        }
+        // The samples' scale follows the light (their format does not: it depends on the
+        // materials and the sampling only).
+        if let Some(sp) = &mut self.scene {
+            let f = sample_format(scene, self.resolve.is_some(), self.sky_peak);
+            if f.format != sp.samples_format.format {
+                return Err(RenderError::Settings(format!(
+                    "{}: the new light's radiance needs other component samples than this renderer's; build a new one",
+                    scene.source
+                )));
+            }
+            sp.samples_format = f;
+            if let Some(r) = &mut self.resolve {
+                r.sample_scale = f.scale;
+            }
+            self.uniforms.display[1] = f.scale;
         }
         self.lighting_dirty = true;
         Ok(self.set_camera(scene, forest, self.canopy_origin)?)
