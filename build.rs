@@ -105,24 +105,15 @@ fn variants() -> Vec<Variant> {
         (0, 1, 1),
         (1, 1, 1),
     ] {
-        let has = vec![
-            ("HAS_SUN".to_string(), sun.to_string()),
-            ("HAS_SKY".to_string(), sky.to_string()),
-            ("HAS_IND".to_string(), ind.to_string()),
-        ];
-        v.push((
-            "tonemap.comp",
-            format!("tonemap.comp/sun{sun}_sky{sky}_ind{ind}"),
-            has.clone(),
-        ));
-        // The resolve reads float32 or half-float samples (src/passes/scene.rs sample_format).
-        for half in 0..2 {
-            let mut d = has.clone();
-            d.push(("HALF_SAMPLES".into(), half.to_string()));
+        for file in ["resolve.comp", "tonemap.comp"] {
             v.push((
-                "resolve.comp",
-                format!("resolve.comp/sun{sun}_sky{sky}_ind{ind}_half{half}"),
-                d,
+                file,
+                format!("{file}/sun{sun}_sky{sky}_ind{ind}"),
+                vec![
+                    ("HAS_SUN".into(), sun.to_string()),
+                    ("HAS_SKY".into(), sky.to_string()),
+                    ("HAS_IND".into(), ind.to_string()),
+                ],
             ));
         }
     }

@@ -1,27 +1,20 @@
 #version 460
 // Supersample resolve: each output pixel is the mean of its factor × factor samples, a box filter
-// over the pixel (the path tracer's pixel filter, reference/mod.rs), per component image, into
-// float32 pixels.
+// over the pixel (the path tracer's pixel filter, reference/mod.rs), per component image.
 #include "shared.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(push_constant) uniform PushBlock { ResolvePush push; };
-// HALF_SAMPLES: the samples are half floats (src/passes/scene.rs sample_format).
-#if HALF_SAMPLES
-#define SAMPLES_FORMAT rgba16f
-#else
-#define SAMPLES_FORMAT rgba32f
-#endif
 #if HAS_SUN
-layout(set = 0, binding = 0, SAMPLES_FORMAT) uniform readonly image2D sun_samples;
+layout(set = 0, binding = 0, rgba32f) uniform readonly image2D sun_samples;
 layout(set = 0, binding = 3, rgba32f) uniform writeonly image2D sun_pixels;
 #endif
 #if HAS_SKY
-layout(set = 0, binding = 1, SAMPLES_FORMAT) uniform readonly image2D sky_samples;
+layout(set = 0, binding = 1, rgba32f) uniform readonly image2D sky_samples;
 layout(set = 0, binding = 4, rgba32f) uniform writeonly image2D sky_pixels;
 #endif
 #if HAS_IND
-layout(set = 0, binding = 2, SAMPLES_FORMAT) uniform readonly image2D indirect_samples;
+layout(set = 0, binding = 2, rgba32f) uniform readonly image2D indirect_samples;
 layout(set = 0, binding = 5, rgba32f) uniform writeonly image2D indirect_pixels;
 #endif
 
@@ -32,7 +25,7 @@ layout(set = 0, binding = 5, rgba32f) uniform writeonly image2D indirect_pixels;
         for (uint j = 0u; j < push.factor; ++j)                                   \
             for (uint i = 0u; i < push.factor; ++i)                               \
                 sum += imageLoad(samples, ivec2(p * push.factor + uvec2(i, j)));  \
-        imageStore(pixels, ivec2(p), sum / (float(push.factor * push.factor) * push.sample_scale)); \
+        imageStore(pixels, ivec2(p), sum / float(push.factor * push.factor));     \
     }
 
 void main() {

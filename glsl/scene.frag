@@ -82,13 +82,13 @@ void main() {
     vec3 f = cos_s >= 0.0 ? f_same : f_other;
     // The lit face's normal: shadow lookups step toward the sun off the surface.
     vec3 n_sun = cos_s >= 0.0 ? n_eye : -n_eye;
-    out_sun = vec4(f * sun_visibility(v_position, n_sun) * frame.sun_irradiance.rgb * abs(cos_s) * frame.display.y, 1.0);
+    out_sun = vec4(f * sun_visibility(v_position, n_sun) * frame.sun_irradiance.rgb * abs(cos_s), 1.0);
 #endif
 
 #if SKY_MODE >= 1
     vec3 e_eye, e_other;
     sh9_irradiance_both_faces(frame.sky_sh, n_eye, e_eye, e_other);
-    out_sky = vec4(sky_visibility(v_position) * (f_same * e_eye + f_other * e_other) * frame.display.y, 1.0);
+    out_sky = vec4(sky_visibility(v_position) * (f_same * e_eye + f_other * e_other), 1.0);
 #endif
 
 #if IND_MODE >= 1
@@ -156,6 +156,5 @@ void main() {
 #endif
         out_indirect = vec4(is_leaf ? neighbour_colour(n_count) : vec3(0.0), 1.0);
     }
-    out_indirect.rgb *= frame.display.y;
 #endif
 }

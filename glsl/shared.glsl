@@ -20,7 +20,7 @@ struct FrameUniforms {
     vec4 sky_params;
     vec4 ground_patches; // xyz: camera-relative centre of patch (0, 0); w: patch edge (m)
     uvec4 ground_ids;    // x: patches per side; y: element of patch (0, 0); z: 1 if exchanged; w: material
-    vec4 display;        // x: 1 → the indirect image shows neighbours per leaf in false colour; y: sample scale
+    vec4 display;        // x: 1 → the indirect image shows neighbours per leaf in false colour
 };
 
 struct InstanceData {
@@ -50,7 +50,7 @@ struct ResolvePush {
     uint width;
     uint height;
     uint factor;
-    float sample_scale; // the samples' scale (src/passes/scene.rs SampleFormat), divided out
+    uint pad;
 };
 
 // One leaf of the exchange (storage buffer, indexed by the global leaf id).

@@ -33,6 +33,5 @@ void main() {
     float u = fract(atan(d.x, -d.z) / (2.0 * PI));
     float h = frame.sky_params.x;
     float v = (acos(clamp(d.y, -1.0, 1.0)) / PI * (h - 1.0) + 0.5) / h;
-    // (scaled as every component sample: src/passes/scene.rs SampleFormat)
-    out_sky = vec4(textureLod(sky_equirect, vec2(u, v), 0.0).rgb * frame.display.y, 1.0);
+    out_sky = vec4(textureLod(sky_equirect, vec2(u, v), 0.0).rgb, 1.0);
 }

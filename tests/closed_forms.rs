@@ -203,9 +203,8 @@ fn leaf_under_zenith_sun_with_multisampling() {
     }
 }
 
-/// Supersampled samples are half floats only when every radiance of the scene fits them
-/// (`passes::scene::sample_format`): under a sun a million times brighter the leaf's radiance
-/// (~2.5e5) is beyond half floats' 65,504 and the closed form still holds, scaled.
+/// Far from unit light: under a sun a million times brighter the leaf's radiance (~2.5e5, beyond
+/// what a half float holds) keeps its closed form, scaled, with and without supersampling.
 #[test]
 fn leaf_under_a_million_fold_sun_keeps_its_closed_form() {
     let scale = 1.0e6;

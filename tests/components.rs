@@ -278,9 +278,6 @@ fn supersampled_image_is_the_box_mean_of_its_samples() {
         resolved.passes
     );
     assert!(!samples.passes.contains(&"resolve"), "{:?}", samples.passes);
-    // The default forest's supersamples are half floats (its radiance is bounded); the pixels
-    // without supersampling are the float32 samples themselves.
-    assert!(resolved.half_sample_scale.is_some() && samples.half_sample_scale.is_none());
     for c in ALL_COMPONENTS {
         let (a, b) = (resolved.get(c), samples.get(c));
         let mut edge_pixels = 0;
@@ -300,31 +297,8 @@ fn supersampled_image_is_the_box_mean_of_its_samples() {
                 let mean = sum / (s * s) as f32;
                 let got = a[idx(w, x, y)];
                 let err = (got - mean).abs().max_element();
-                // Float32 arithmetic, plus, with half-float samples, each stored sample's
-                // conversion (round to nearest or toward zero, as the implementation chooses): at
-                // most one ulp, 2⁻¹⁰ of it (normal halves) or a subnormal step, 2⁻²⁴, scaled; a
-                // sum of components (total, direct) adds up its parts' roundings.
-                let storage = resolved.half_sample_scale.map_or(0.0, |k| {
-                    let parts: &[Component] = match c {
-                        Component::Total => &[Component::Sun, Component::Sky, Component::Indirect],
-                        Component::Direct => &[Component::Sun, Component::Sky],
-                        _ => std::slice::from_ref(&c),
-                    };
-                    parts
-                        .iter()
-                        .map(|&p| {
-                            let img = samples.get(p);
-                            let largest = (0..s * s)
-                                .map(|q| {
-                                    img[idx(w * s, x * s + q % s, y * s + q / s)].max_element()
-                                })
-                                .fold(0.0f32, f32::max);
-                            2f32.powi(-10) * largest + 2f32.powi(-24) / k
-                        })
-                        .sum::<f32>()
-                });
                 assert!(
-                    err <= 1e-6 * mean.max_element().max(1e-6) + storage,
+                    err <= 1e-6 * mean.max_element().max(1e-6),
                     "{c:?}: pixel ({x}, {y}) = {got}, the mean of its samples is {mean}"
                 );
                 edge_pixels += ((hi - lo).max_element() > 0.5 * hi.max_element()) as u32;

@@ -41,7 +41,6 @@ const KEYS: &[(&str, &str)] = &[
     ("indirect", "ground_sigma"),
     ("render", "supersample"),
     ("render", "msaa"),
-    ("render", "sample_precision"),
     ("render", "shadow_map"),
     ("render", "sun_visibility"),
     ("render", "extinction"),

@@ -501,92 +501,80 @@ fn peak_and_worst(got: &[Vec3], want: &[Vec3]) -> (f32, f32) {
     (peak, worst)
 }
 
-/// With float32 samples a cached frame equals a fresh render within float rounding (1e-4 of the
-/// peak); with half-float samples (the default) within that plus one half-float ulp of the peak
-/// (2⁻¹⁰: a sample a float rounding away from a conversion boundary lands one ulp apart), which
-/// also checks that a light change moves the samples' scale as a fresh render would set it.
 #[test]
 fn camera_moves_reuse_the_light_and_light_changes_rerun_it() {
     let dir = temp_dir("cache");
     let gpu = gpu();
-    for (precision, ulp) in [("float", 0.0), ("half", 2f32.powi(-10))] {
-        let precision = format!("render.sample_precision={precision}");
-        let body = format!(
+    let body = format!(
         "{CAMERA}[sun]\nelevation_deg = 40.0\nazimuth_deg = 135.0\nirradiance = [3.0, 2.9, 2.7]\n\
          [sky]\nmodel = \"preetham\"\nturbidity = 3.0\n[ground]\nsize = 20.0\nalbedo = [0.2, 0.2, 0.2]\n{}",
         write_species(&dir, &[random_cloud(400, 21, 2.5)])
     );
-        let req = FrameRequest {
-            ldr: None,
-            float_components: true,
-        };
-        let first = scene(&dir, &body, &["indirect.sigma=0.5", &precision]);
-        let moved = scene(
-            &dir,
-            &body,
-            &[
-                "indirect.sigma=0.5",
-                "camera.eye=[4.0, 2.0, 9.0]",
-                &precision,
-            ],
-        );
-        let relit = scene(
-            &dir,
-            &body,
-            &[
-                "indirect.sigma=0.5",
-                "camera.eye=[4.0, 2.0, 9.0]",
-                "sun.elevation_deg=65",
-                "sun.azimuth_deg=200",
-                &precision,
-            ],
-        );
-        let forest = Forest::build(&first).unwrap();
-        let fresh = |sc: &Scene| {
-            let mut r = Renderer::new(&gpu, sc, &forest).unwrap();
-            r.render(&gpu, req).unwrap().components.unwrap()
-        };
-        let mut r = Renderer::new(&gpu, &first, &forest).unwrap();
-        let f1 = r.render(&gpu, req).unwrap();
-        assert_eq!(
-            f1.passes,
-            [
-                "shadow",
-                "leaf-direct",
-                "indirect",
-                "forward",
-                "sky",
-                "resolve",
-                "readback"
-            ]
-        );
-        r.set_view(&moved, &forest).unwrap();
-        let f2 = r.render(&gpu, req).unwrap();
-        assert_eq!(
-            f2.passes,
-            ["forward", "sky", "resolve", "readback"],
-            "a camera move re-uses the light"
-        );
-        r.set_light(&gpu, &relit, &forest).unwrap();
-        let f3 = r.render(&gpu, req).unwrap();
-        assert_eq!(
-            f3.passes, f1.passes,
-            "a light change re-runs the light-dependent passes"
-        );
-        for (frame, sc) in [(f2, &moved), (f3, &relit)] {
-            let got = frame.components.unwrap();
-            let want = fresh(sc);
-            for c in [Component::Sun, Component::Sky, Component::Indirect] {
-                let (peak, worst) = peak_and_worst(&got.get(c), &want.get(c));
-                assert!(peak > 0.0, "{c:?} is not black");
-                assert!(
-                worst <= (1e-4 + ulp) * peak,
-                "{precision}, {c:?}: cached frame differs from a fresh render by {worst} (peak {peak})"
+    let req = FrameRequest {
+        ldr: None,
+        float_components: true,
+    };
+    let first = scene(&dir, &body, &["indirect.sigma=0.5"]);
+    let moved = scene(
+        &dir,
+        &body,
+        &["indirect.sigma=0.5", "camera.eye=[4.0, 2.0, 9.0]"],
+    );
+    let relit = scene(
+        &dir,
+        &body,
+        &[
+            "indirect.sigma=0.5",
+            "camera.eye=[4.0, 2.0, 9.0]",
+            "sun.elevation_deg=65",
+            "sun.azimuth_deg=200",
+        ],
+    );
+    let forest = Forest::build(&first).unwrap();
+    let fresh = |sc: &Scene| {
+        let mut r = Renderer::new(&gpu, sc, &forest).unwrap();
+        r.render(&gpu, req).unwrap().components.unwrap()
+    };
+    let mut r = Renderer::new(&gpu, &first, &forest).unwrap();
+    let f1 = r.render(&gpu, req).unwrap();
+    assert_eq!(
+        f1.passes,
+        [
+            "shadow",
+            "leaf-direct",
+            "indirect",
+            "forward",
+            "sky",
+            "resolve",
+            "readback"
+        ]
+    );
+    r.set_view(&moved, &forest).unwrap();
+    let f2 = r.render(&gpu, req).unwrap();
+    assert_eq!(
+        f2.passes,
+        ["forward", "sky", "resolve", "readback"],
+        "a camera move re-uses the light"
+    );
+    r.set_light(&gpu, &relit, &forest).unwrap();
+    let f3 = r.render(&gpu, req).unwrap();
+    assert_eq!(
+        f3.passes, f1.passes,
+        "a light change re-runs the light-dependent passes"
+    );
+    for (frame, sc) in [(f2, &moved), (f3, &relit)] {
+        let got = frame.components.unwrap();
+        let want = fresh(sc);
+        for c in [Component::Sun, Component::Sky, Component::Indirect] {
+            let (peak, worst) = peak_and_worst(&got.get(c), &want.get(c));
+            assert!(peak > 0.0, "{c:?} is not black");
+            assert!(
+                worst <= 1e-4 * peak,
+                "{c:?}: cached frame differs from a fresh render by {worst} (peak {peak})"
             );
-            }
         }
-        drop(r);
     }
+    drop(r);
     assert_silent(gpu);
 }
 

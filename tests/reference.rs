@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use sylva::forest::Forest;
 use sylva::reference::{ReferenceImages, ReferenceOptions, ReferenceScene};
 use sylva::renderer::Component;
-use sylva::scene::{SamplePrecision, Scene};
+use sylva::scene::Scene;
 
 /// Standard errors a mean may be off by.
 const SIGMAS: f64 = 5.0;
@@ -667,10 +667,7 @@ fn reference_agrees_with_render_where_the_approximation_is_exact() {
         ("ground", ground_scene(&sky)),
     ];
     for (label, text) in cases {
-        let mut scene = load(&text, &dir);
-        // Float32 samples: the render's values are then exact up to float rounding (half-float
-        // samples add up to one of their ulps, 2⁻¹⁰; tests/components.rs bounds that).
-        scene.render.sample_precision = SamplePrecision::Float;
+        let scene = load(&text, &dir);
         let frame = common::render(&scene);
         let (r, _) = two_seeds(&scene, 32);
         let (w, h) = (scene.camera.width as usize, scene.camera.height as usize);

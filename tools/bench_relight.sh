@@ -3,8 +3,7 @@
 # run per table, on this machine's device, with the device's roofline:
 # - the default forest at 640×480, every frame re-lit (the sun turns): the per-receiver walk of
 #   earlier versions (`indirect.receivers = "single"`, opening 0.7, aggregates of ≥ 16 senders)
-#   with their float32 samples (`render.sample_precision = "float"`) against the defaults
-#   (grouped receivers, opening 1.4, aggregates of ≥ 4, half-float samples);
+#   against the defaults (grouped receivers, opening 1.4, aggregates of ≥ 4);
 # - the thesis's per-fragment scheme against per-leaf, leaves only, like for like (σ = 0.25 so
 #   that its explicit lists fit, one bounce, no ground or bark in the exchange).
 # Writes docs/bench-relight/{relight,per-fragment}.json and prints Markdown tables.
@@ -17,7 +16,7 @@ S=${SYLVA:-target/release/sylva}
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 OUT=docs/bench-relight
 mkdir -p "$OUT"
-BEFORE='before:indirect.receivers=single;indirect.opening=0.7;indirect.min_aggregate=16;render.sample_precision=float'
+BEFORE='before:indirect.receivers=single;indirect.opening=0.7;indirect.min_aggregate=16'
 "$S" bench --motion light --frames "$FRAMES" --warmup 1 --roofline \
   --variant "$BEFORE" --variant 'after:' --json > "$OUT/relight.json"
 "$S" bench --motion light --frames "$FRAMES" --warmup 1 \

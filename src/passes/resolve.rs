@@ -18,9 +18,6 @@ pub struct ResolvePass {
     width: u32,
     height: u32,
     factor: u32,
-    /// The samples' scale (`scene::SampleFormat::scale`), divided out; it follows the light
-    /// (`Renderer::set_light`).
-    pub sample_scale: f32,
 }
 
 impl ResolvePass {
@@ -65,11 +62,10 @@ impl ResolvePass {
             }
         }
         let variant = format!(
-            "resolve.comp/sun{}_sky{}_ind{}_half{}",
+            "resolve.comp/sun{}_sky{}_ind{}",
             sun.is_some() as u32,
             sky.is_some() as u32,
-            indirect.is_some() as u32,
-            samples.samples_format.is_half() as u32
+            indirect.is_some() as u32
         );
         let pipeline = util::compute_pipeline::<ResolvePush>(ctx, &variant, &writes)?;
         Ok(ResolvePass {
@@ -80,7 +76,6 @@ impl ResolvePass {
             width,
             height,
             factor,
-            sample_scale: samples.samples_format.scale,
         })
     }
 
@@ -120,7 +115,7 @@ impl ResolvePass {
             width: self.width,
             height: self.height,
             factor: self.factor,
-            sample_scale: self.sample_scale,
+            pad: 0,
         };
         self.pipeline
             .push(cmd, vk::ShaderStageFlags::COMPUTE, &push);

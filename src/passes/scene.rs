@@ -20,66 +20,6 @@ use ash::vk;
 /// Format of the component images: linear radiance, float32 (EXR output is float32 too).
 pub const COMPONENT_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
 
-/// Format of supersampled component samples ([`SampleFormat::for_scene`]): half floats, resolved
-/// into float32 pixels. Half the bytes the forward pass writes and the resolve reads
-/// (docs/performance.md "Half-float samples"). Each sample is converted with at most one ulp of
-/// error, 2⁻¹⁰ relative (Vulkan lets the conversion round toward zero, as llvmpipe does: the
-/// image is then up to 0.1 % darker), far below the reference's noise.
-pub const HALF_SAMPLE_FORMAT: vk::Format = vk::Format::R16G16B16A16_SFLOAT;
-
-/// The largest scaled radiance a half-float sample is given (its largest finite value is 65,504).
-pub const HALF_SAMPLE_LIMIT: f64 = 1.0e4;
-
-/// How the forward pass stores its component samples.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SampleFormat {
-    pub format: vk::Format,
-    /// The power of two the samples are multiplied by (the resolve divides it out): it brings the
-    /// scene's largest possible radiance to at most [`HALF_SAMPLE_LIMIT`], so half floats neither
-    /// overflow under a bright sun nor lose their precision to subnormals under a faint one.
-    /// 1 with float32.
-    pub scale: f32,
-}
-
-impl SampleFormat {
-    /// Float32 samples, unscaled.
-    pub const FLOAT32: SampleFormat = SampleFormat {
-        format: COMPONENT_FORMAT,
-        scale: 1.0,
-    };
-
-    /// Float32 when the samples are the output pixels themselves (no supersampling) or when the
-    /// scene's radiance bound is not a finite non-negative number (a material of albedo ≥ 1);
-    /// half floats with a power-of-two scale otherwise. The format therefore depends on the
-    /// materials and the sampling, never on the light, whose changes move the scale only.
-    pub fn for_scene(supersampled: bool, radiance_bound: f64) -> SampleFormat {
-        let float32 = SampleFormat::FLOAT32;
-        if !supersampled || !radiance_bound.is_finite() || radiance_bound < 0.0 {
-            return float32;
-        }
-        if radiance_bound == 0.0 {
-            return SampleFormat {
-                format: HALF_SAMPLE_FORMAT,
-                scale: 1.0,
-            };
-        }
-        // Within f32's normal exponents: a bound beyond 2¹²⁰ · 10⁴ is no radiance float32 holds
-        // either, and one below 2⁻¹²⁰ · 10⁴ still scales to a normal half float.
-        let exponent = (HALF_SAMPLE_LIMIT / radiance_bound)
-            .log2()
-            .floor()
-            .clamp(-120.0, 120.0);
-        SampleFormat {
-            format: HALF_SAMPLE_FORMAT,
-            scale: 2f32.powi(exponent as i32),
-        }
-    }
-
-    pub fn is_half(&self) -> bool {
-        self.format == HALF_SAMPLE_FORMAT
-    }
-}
-
 /// How the sun's visibility is evaluated in this variant (build.rs `SUN_MODE`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SunShading {
@@ -192,8 +132,6 @@ pub struct ScenePass {
     pub depth: Image,
     pub width: u32,
     pub height: u32,
-    /// Format and scale of the component images.
-    pub samples_format: SampleFormat,
 }
 
 impl ScenePass {
@@ -203,19 +141,22 @@ impl ScenePass {
         width: u32,
         height: u32,
         samples: u32,
-        samples_format: SampleFormat,
         sun: SunShading,
         sky: SkyShading,
         geometry: &SceneGeometry,
         inputs: &SceneInputs,
     ) -> GpuResult<ScenePass> {
         let ctx = &gpu.ctx;
-        let format = samples_format.format;
         let usage = vk::ImageUsageFlags::COLOR_ATTACHMENT
             | vk::ImageUsageFlags::STORAGE
             | vk::ImageUsageFlags::TRANSFER_SRC;
-        let target =
-            |name: &str| Image::new(ctx, name, ImageDesc::d2(width, height, format, usage));
+        let target = |name: &str| {
+            Image::new(
+                ctx,
+                name,
+                ImageDesc::d2(width, height, COMPONENT_FORMAT, usage),
+            )
+        };
         let sun_img = (sun != SunShading::None)
             .then(|| target("sun component"))
             .transpose()?;
@@ -239,7 +180,7 @@ impl ScenePass {
                         ImageDesc::d2(
                             width,
                             height,
-                            format,
+                            COMPONENT_FORMAT,
                             vk::ImageUsageFlags::COLOR_ATTACHMENT
                                 | vk::ImageUsageFlags::TRANSIENT_ATTACHMENT,
                         )
@@ -301,7 +242,7 @@ impl ScenePass {
             fs,
         )?;
         util::write_set(ctx, depth_layout.set, &depth_writes);
-        let formats = vec![format; n_targets];
+        let formats = vec![COMPONENT_FORMAT; n_targets];
         let depth_pipeline = util::graphics_pipeline(
             ctx,
             depth_layout,
@@ -402,7 +343,6 @@ impl ScenePass {
             depth,
             width,
             height,
-            samples_format,
         })
     }
 
@@ -539,32 +479,6 @@ impl ScenePass {
                 vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
                 vk::ImageLayout::GENERAL,
             );
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn samples_are_scaled_half_floats_when_supersampled_and_bounded() {
-        for bound in [1e-12, 3.0e-5, 1.0, 100.0, HALF_SAMPLE_LIMIT, 7.0e9, 1e30] {
-            let f = SampleFormat::for_scene(true, bound);
-            assert!(f.is_half(), "{bound}");
-            // A power of two that brings the bound within (limit/2, limit].
-            assert_eq!(f.scale.log2().fract(), 0.0, "{bound}: {}", f.scale);
-            let scaled = bound * f.scale as f64;
-            assert!(
-                scaled <= HALF_SAMPLE_LIMIT && scaled > 0.5 * HALF_SAMPLE_LIMIT,
-                "{bound}: scaled to {scaled}"
-            );
-        }
-        assert_eq!(SampleFormat::for_scene(true, 0.0).scale, 1.0);
-        // The output pixels themselves, or no bound at all: float32, unscaled.
-        for (supersampled, bound) in [(false, 100.0), (true, f64::INFINITY), (true, f64::NAN)] {
-            let f = SampleFormat::for_scene(supersampled, bound);
-            assert_eq!((f.format, f.scale), (COMPONENT_FORMAT, 1.0), "{bound}");
         }
     }
 }

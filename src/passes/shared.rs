@@ -39,8 +39,7 @@ pub struct FrameUniforms {
     /// x: patches per side; y: element index of patch (0, 0); z: 1 when the ground takes part in
     /// the exchange; w: the ground's material index.
     pub ground_ids: [u32; 4],
-    /// x: 1 when the indirect image shows neighbours per leaf in false colour; y: the scale the
-    /// component samples are written with (`passes::scene::SampleFormat::scale`); zw unused.
+    /// x: 1 when the indirect image shows neighbours per leaf in false colour; yzw unused.
     pub display: [f32; 4],
 }
 
@@ -88,15 +87,14 @@ pub struct TonemapPush {
     pub exposure: f32,
 }
 
-/// Push constants of `glsl/resolve.comp`: the output size, the samples per pixel side and the
-/// scale the samples were stored with (`passes::scene::SampleFormat`).
+/// Push constants of `glsl/resolve.comp`: the output size and the samples per pixel side.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub struct ResolvePush {
     pub width: u32,
     pub height: u32,
     pub factor: u32,
-    pub sample_scale: f32,
+    pub pad: u32,
 }
 
 /// One leaf of the exchange (storage buffer indexed by the global leaf id).
@@ -268,7 +266,7 @@ mod tests {
         );
         check!(l, DrawPush, [alpha_tested, pad]);
         check!(l, TonemapPush, [width, height, component_mask, exposure]);
-        check!(l, ResolvePush, [width, height, factor, sample_scale]);
+        check!(l, ResolvePush, [width, height, factor, pad]);
         check!(l, LeafGpu, [centre_area, normal_species]);
         check!(l, KernelGpu, [params, far_field]);
         check!(

@@ -14,8 +14,6 @@ pub struct SkyTargets {
     pub sun: bool,
     pub indirect: bool,
     pub samples: u32,
-    /// The scene pass's attachment format (`scene::SampleFormat`).
-    pub format: vk::Format,
 }
 
 pub struct SkyPass {
@@ -81,8 +79,10 @@ impl SkyPass {
                 ),
             ],
         );
-        let formats: Vec<vk::Format> =
-            vec![targets.format; 1 + targets.sun as usize + targets.indirect as usize];
+        let formats: Vec<vk::Format> = vec![
+            super::scene::COMPONENT_FORMAT;
+            1 + targets.sun as usize + targets.indirect as usize
+        ];
         let masks = vec![vk::ColorComponentFlags::RGBA; formats.len()];
         let variant = format!(
             "sky.frag/loc{}_ind{}",

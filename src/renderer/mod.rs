@@ -15,12 +15,12 @@ use crate::gpu::{
 };
 use crate::indirect::KernelSettings;
 use crate::passes::resolve::ResolvePass;
-use crate::passes::scene::{SampleFormat, SceneInputs, ScenePass, SkyShading, SunShading};
+use crate::passes::scene::{SceneInputs, ScenePass, SkyShading, SunShading};
 use crate::passes::shadow::{ShadowLayer, ShadowPass};
 use crate::passes::shared::FrameUniforms;
 use crate::passes::sky::{SkyPass, SkyTargets};
 use crate::passes::tonemap::TonemapPass;
-use crate::scene::{SamplePrecision, Scene, SunVisibility};
+use crate::scene::{Scene, SunVisibility};
 use crate::sky::{SkyRadiance, SkySh};
 use ash::vk;
 use exchange::LeafExchange;
@@ -104,9 +104,6 @@ pub struct FrameOutput {
     pub frame_ms: f64,
     /// The passes this frame ran, in order (the light-dependent ones only after a light change).
     pub passes: Vec<&'static str>,
-    /// The scale of the half-float component samples the pixels were resolved from
-    /// (`passes::scene::SampleFormat`); `None` when the samples were float32.
-    pub half_sample_scale: Option<f32>,
 }
 
 /// A CPU-side span of setup work (scene build, uploads …).
@@ -148,16 +145,6 @@ pub struct Renderer {
     progressive_bounces: bool,
     /// Bounce dispatches of the current light already run.
     bounces_done: usize,
-    /// The brightest texel of the sky's bake (0 without a sky): with the sun, what bounds the
-    /// radiance the component samples hold ([`radiance_bound`]).
-    sky_peak: f64,
-}
-
-/// The brightest channel of an equirect bake.
-fn bake_peak(bake: &[[f32; 4]]) -> f64 {
-    bake.iter()
-        .flat_map(|t| t[..3].iter())
-        .fold(0.0f64, |m, &v| m.max(v as f64))
 }
 
 fn span<T>(spans: &mut Vec<CpuSpan>, name: &str, f: impl FnOnce() -> T) -> T {
@@ -248,43 +235,6 @@ pub struct RenderRun {
 }
 
 /// Builds the forest, the frame graph, and renders one frame.
-/// The largest radiance a component sample can hold ([`SampleFormat::for_scene`]): the sky's brightest
-/// texel (the background), or what a surface sends under the sun and the whole sky after every
-/// bounce, `(E_sun + π L_sky) / π · 1/(1 − a)` with `a` the largest albedo of any material (ρ + τ
-/// of a leaf); infinite when `a ≥ 1`.
-fn radiance_bound(scene: &Scene, sky_peak: f64) -> f64 {
-    let e_sun = scene
-        .sun
-        .as_ref()
-        .map_or(0.0, |s| s.irradiance.max_element() as f64);
-    let a = scene.species.iter().fold(
-        scene
-            .ground
-            .as_ref()
-            .map_or(0.0, |g| g.albedo.max_element()),
-        |a, s| {
-            a.max((s.leaf_reflectance + s.leaf_transmittance).max_element())
-                .max(s.bark_albedo.max_element())
-        },
-    ) as f64;
-    if a >= 1.0 {
-        return f64::INFINITY;
-    }
-    let pi = std::f64::consts::PI;
-    sky_peak.max((e_sun + pi * sky_peak) / pi / (1.0 - a))
-}
-
-/// The component samples' format: `render.sample_precision`, with half floats where
-/// [`SampleFormat::for_scene`] finds them safe for [`radiance_bound`].
-fn sample_format(scene: &Scene, supersampled: bool, sky_peak: f64) -> SampleFormat {
-    match scene.render.sample_precision {
-        SamplePrecision::Half => {
-            SampleFormat::for_scene(supersampled, radiance_bound(scene, sky_peak))
-        }
-        SamplePrecision::Float => SampleFormat::FLOAT32,
-    }
-}
-
 pub fn render_once(gpu: &Gpu, scene: &Scene, req: FrameRequest) -> Result<RenderRun, RenderError> {
     let t = Instant::now();
     let forest = Forest::build(scene)?;
@@ -458,8 +408,6 @@ impl Renderer {
         };
 
         // Sky: SH for irradiance, equirect bake for the background.
-        let supersampled = factor > 1;
-        let mut sky_peak = 0.0;
         let sky = match &scene.sky {
             None => None,
             Some(sky_desc) => {
@@ -468,7 +416,6 @@ impl Renderer {
                 uniforms.sky_sh = SkySh::from_sh9(&sh).coeffs;
                 let (w, h) = bake_size(&radiance);
                 let bake = span(&mut spans, "sky bake", || radiance.bake_equirect(w, h));
-                sky_peak = bake_peak(&bake);
                 uniforms.sky_params = [h as f32, 1.0, 0.0, 0.0];
                 Some(SkyPass::new(
                     gpu,
@@ -480,15 +427,10 @@ impl Renderer {
                         sun: sun_shading != SunShading::None,
                         indirect: kernel.is_some(),
                         samples: scene.render.msaa,
-                        format: sample_format(scene, supersampled, sky_peak).format,
                     },
                 )?)
             }
         };
-
-        // The component samples' format and scale (the sky pass above draws into the same).
-        let samples_format = sample_format(scene, supersampled, sky_peak);
-        uniforms.display[1] = samples_format.scale;
 
         let mut exchange = None;
         let scene_pass = if !lit {
@@ -527,7 +469,6 @@ impl Renderer {
                 width * factor,
                 height * factor,
                 scene.render.msaa,
-                samples_format,
                 sun_shading,
                 sky_shading,
                 &geometry,
@@ -575,7 +516,6 @@ impl Renderer {
             lighting_dirty: true,
             progressive_bounces: false,
             bounces_done: 0,
-            sky_peak,
         };
         r.set_camera(scene, forest, canopy_origin)?;
         Ok(r)
@@ -616,26 +556,8 @@ impl Renderer {
                 let radiance = SkyRadiance::from_scene(sky_desc, scene.sun.as_ref())?;
                 self.uniforms.sky_sh = SkySh::from_sh9(&radiance.project_sh9()).coeffs;
                 let (w, h) = bake_size(&radiance);
-                let bake = radiance.bake_equirect(w, h);
-                self.sky_peak = bake_peak(&bake);
-                sky_pass.upload(gpu, &bake)?;
+                sky_pass.upload(gpu, &radiance.bake_equirect(w, h))?;
             }
-        }
-        // The samples' scale follows the light (their format does not: it depends on the
-        // materials and the sampling only).
-        if let Some(sp) = &mut self.scene {
-            let f = sample_format(scene, self.resolve.is_some(), self.sky_peak);
-            if f.format != sp.samples_format.format {
-                return Err(RenderError::Settings(format!(
-                    "{}: the new light's radiance needs other component samples than this renderer's; build a new one",
-                    scene.source
-                )));
-            }
-            sp.samples_format = f;
-            if let Some(r) = &mut self.resolve {
-                r.sample_scale = f.scale;
-            }
-            self.uniforms.display[1] = f.scale;
         }
         self.lighting_dirty = true;
         Ok(self.set_camera(scene, forest, self.canopy_origin)?)
@@ -941,12 +863,6 @@ impl Renderer {
             gpu_passes,
             frame_ms,
             passes,
-            half_sample_scale: self
-                .scene
-                .as_ref()
-                .map(|s| s.samples_format)
-                .filter(SampleFormat::is_half)
-                .map(|f| f.scale),
         })
     }
 

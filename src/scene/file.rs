@@ -128,5 +128,4 @@ pub struct RenderFile {
     pub extinction: Option<f64>,
     pub supersample: Option<i64>,
     pub msaa: Option<i64>,
-    pub sample_precision: Option<String>,
 }

@@ -225,18 +225,6 @@ pub struct RenderSettings {
     /// Coverage samples per shaded sample (1 or 4): with 4, each of the `s × s` shaded samples
     /// covers four depth and coverage samples (multisampling), the leaf alpha tested at each.
     pub msaa: u32,
-    /// How supersampled component samples are stored before the resolve (`render.sample_precision`).
-    pub sample_precision: SamplePrecision,
-}
-
-/// How the forward pass stores supersampled component samples (`render.sample_precision`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SamplePrecision {
-    /// Half floats scaled by a power of two to the scene's radiance bound (the default; float32
-    /// when the scene has no finite bound).
-    Half,
-    /// Float32 throughout.
-    Float,
 }
 
 /// A validated scene. Every number is finite and within its documented range.

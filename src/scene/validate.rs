@@ -626,16 +626,6 @@ impl Validator<'_> {
                     ))
                 }
             },
-            sample_precision: match r.sample_precision.as_deref().unwrap_or("half") {
-                "half" => SamplePrecision::Half,
-                "float" => SamplePrecision::Float,
-                o => {
-                    return Err(self.invalid(
-                        "render.sample_precision",
-                        format!("unknown sample precision `{o}` (expected half or float)"),
-                    ))
-                }
-            },
         })
     }
 }
@@ -753,21 +743,6 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains(":2:") && e.contains("2.5"), "{e}");
-    }
-
-    #[test]
-    fn sample_precision_is_half_or_float() {
-        let s = parse_str("", &[]).unwrap();
-        assert_eq!(s.render.sample_precision, SamplePrecision::Half);
-        let s = parse_str("[render]\nsample_precision = 'float'\n", &[]).unwrap();
-        assert_eq!(s.render.sample_precision, SamplePrecision::Float);
-        let e = parse_str("", &["render.sample_precision=double"])
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains("render.sample_precision") && e.contains("double"),
-            "{e}"
-        );
     }
 
     #[test]

@@ -94,8 +94,6 @@ pub struct Frame {
     pub leaves: usize,
     pub trees: usize,
     pub warnings: Vec<String>,
-    /// The scale of the half-float samples the pixels were resolved from; `None`: float32.
-    pub half_sample_scale: Option<f32>,
     messages: Vec<String>,
 }
 
@@ -138,7 +136,6 @@ pub fn render_on(gpu: &Gpu, scene: &Scene) -> Frame {
         },
     )
     .unwrap_or_else(|e| panic!("render failed: {e}"));
-    let half_sample_scale = run.output.half_sample_scale;
     let images = run
         .output
         .components
@@ -153,7 +150,6 @@ pub fn render_on(gpu: &Gpu, scene: &Scene) -> Frame {
         leaves: run.leaves,
         trees: run.trees,
         warnings: run.warnings,
-        half_sample_scale,
         messages: Vec::new(),
     }
 }
