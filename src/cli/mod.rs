@@ -46,7 +46,7 @@ pub enum Command {
 /// Options every command that reads a scene shares.
 #[derive(Args, Debug, Clone)]
 pub struct SceneArgs {
-    /// Scene file (TOML, DESIGN §5); the embedded default forest when omitted.
+    /// Scene file (TOML, docs/scene.md); the embedded default forest when omitted.
     pub scene: Option<PathBuf>,
     /// Override any scene key: `--set indirect.sigma=2 --set sun.irradiance=[3,3,3]`.
     #[arg(long = "set", value_name = "KEY=VALUE")]

@@ -1,4 +1,4 @@
-//! The scene file as written (DESIGN §5): serde structs that mirror the TOML one to one.
+//! The scene file as written (docs/scene.md): serde structs that mirror the TOML one to one.
 //! Every table rejects unknown keys; validation and defaults live in `scene::validate`.
 
 use serde::Deserialize;
@@ -128,4 +128,106 @@ pub struct RenderFile {
     pub extinction: Option<f64>,
     pub supersample: Option<i64>,
     pub msaa: Option<i64>,
+}
+
+/// The tables of a scene file and the keys each accepts, from the serde structs themselves
+/// (what `deny_unknown_fields` checks against): `(table, keys)` for every table of
+/// [`SceneFile`] (`species` and `tree` are arrays of tables). (The parser's own errors list the
+/// keys a table accepts; the documentation test checks docs/scene.md against these.)
+#[cfg(test)]
+pub fn scene_keys() -> Vec<(&'static str, &'static [&'static str])> {
+    let tables = fields_of::<SceneFile>();
+    tables
+        .iter()
+        .map(|&t| {
+            let keys = match t {
+                "camera" => fields_of::<CameraFile>(),
+                "sun" => fields_of::<SunFile>(),
+                "sky" => fields_of::<SkyFile>(),
+                "ground" => fields_of::<GroundFile>(),
+                "species" => fields_of::<SpeciesFile>(),
+                "tree" => fields_of::<TreeFile>(),
+                "forest" => fields_of::<ForestFile>(),
+                "indirect" => fields_of::<IndirectFile>(),
+                "render" => fields_of::<RenderFile>(),
+                other => panic!("scene_keys: table `{other}` of SceneFile has no entry here"),
+            };
+            (t, keys)
+        })
+        .collect()
+}
+
+/// The field names a derived `Deserialize` struct accepts: a deserializer that records what
+/// `deserialize_struct` is asked for and stops there.
+#[cfg(test)]
+fn fields_of<T: serde::de::DeserializeOwned>() -> &'static [&'static str] {
+    use serde::de::{Error, Visitor};
+    struct Recorder(std::cell::Cell<&'static [&'static str]>);
+    impl<'de> serde::Deserializer<'de> for &Recorder {
+        type Error = serde::de::value::Error;
+        fn deserialize_any<V: Visitor<'de>>(self, _: V) -> Result<V::Value, Self::Error> {
+            Err(Self::Error::custom("not a struct"))
+        }
+        fn deserialize_struct<V: Visitor<'de>>(
+            self,
+            _name: &'static str,
+            fields: &'static [&'static str],
+            _visitor: V,
+        ) -> Result<V::Value, Self::Error> {
+            self.0.set(fields);
+            Err(Self::Error::custom("fields recorded"))
+        }
+        serde::forward_to_deserialize_any! {
+            bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes byte_buf
+            option unit unit_struct newtype_struct seq tuple tuple_struct map enum identifier
+            ignored_any
+        }
+    }
+    let r = Recorder(std::cell::Cell::new(&[]));
+    let _ = T::deserialize(&r);
+    r.0.get()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// docs/scene.md documents every key the parser accepts, as `` `table.key` ``, and names no
+    /// key the parser would refuse.
+    #[test]
+    fn every_scene_key_is_documented_and_every_documented_key_exists() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/scene.md");
+        let doc = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+        let keys = scene_keys();
+        assert!(keys.len() >= 9 && keys.iter().all(|(_, k)| !k.is_empty()));
+        let mut missing = Vec::new();
+        for (table, names) in &keys {
+            for name in names.iter() {
+                if !doc.contains(&format!("`{table}.{name}`")) {
+                    missing.push(format!("{table}.{name}"));
+                }
+            }
+        }
+        assert!(missing.is_empty(), "{path} does not document {missing:?}");
+        // Every backticked `table.key` of a known table names a real key.
+        let mut unknown = Vec::new();
+        for token in doc.split('`').skip(1).step_by(2) {
+            let Some((table, key)) = token.split_once('.') else {
+                continue;
+            };
+            let Some((_, names)) = keys.iter().find(|(t, _)| *t == table) else {
+                continue;
+            };
+            let key = key.split(['=', ' ', '[']).next().unwrap_or_default();
+            let is_word =
+                !key.is_empty() && key.chars().all(|c| c.is_ascii_lowercase() || c == '_');
+            if is_word && !names.contains(&key) {
+                unknown.push(token.to_string());
+            }
+        }
+        assert!(
+            unknown.is_empty(),
+            "{path} names keys the parser does not accept: {unknown:?}"
+        );
+    }
 }

@@ -1,4 +1,4 @@
-//! Scene description: the TOML scene file of DESIGN §5, parsed, overridden with `--set`, validated.
+//! Scene description: the TOML scene file of docs/scene.md, parsed, overridden with `--set`, validated.
 //!
 //! `scene` knows nothing of Vulkan or of geometry: it turns user input into a [`Scene`] whose every
 //! value is finite and in range, or into one [`SceneError`] that names the file and the key.
@@ -73,7 +73,7 @@ pub struct Ground {
     pub size: f64,
     pub albedo: Vec3,
     /// Edge (m) of the ground patches that take part in the light exchange (an extension of
-    /// DESIGN §5: `[ground] patch_size`, default 0.5).
+    /// docs/scene.md: `ground.patch_size`, default 0.5).
     pub patch_size: f64,
 }
 
