@@ -1,4 +1,4 @@
-// The leaf-to-leaf exchange term (eq. 4-22 with DESIGN §2's fixes); mirrors
+// The leaf-to-leaf exchange term (eq. 4-22 with the fixes of docs/lighting.md); mirrors
 // src/indirect/mod.rs (`form_factor`, `kernel_weight`) and src/indirect/oracle.rs (`gather`).
 // The includer declares `leaves[]` (LeafGpu) and defines EXCHANGE_B(i) → vec4 exitance of slot i
 // (slot 2·leaf for the front face, 2·leaf + 1 for the back) for the pair terms, and/or
@@ -189,7 +189,7 @@ vec3 ground_direction(uint k) {
 }
 
 // The ground bounce onto an element above the ground at p (normal n), visibility-free like the
-// kernel except for the canopy below (DESIGN §2 "Ground and bark"; src/indirect/oracle.rs
+// kernel except for the canopy below (docs/lighting.md "Ground and bark"; src/indirect/oracle.rs
 // GroundTerm::plane_term): along each quadrature direction k the ground's exitance where the
 // direction meets it, times the canopy's transmittance `view` holds for it (8 bits each); each
 // face takes the mean through its view factor of the ground plane.
@@ -219,7 +219,7 @@ void gather_ground_plane(inout Gather g, vec3 p, vec3 n, uvec4 view, vec4 origin
 }
 #endif
 
-// The energy bound (DESIGN §2 fix 2): a face never receives more than its hemisphere allows.
+// The energy bound (docs/lighting.md "Fix 2: the energy bound"): a face never receives more than its hemisphere allows.
 void gather_end(inout Gather g) {
     if (g.f_front > 1.0) g.e_front /= g.f_front;
     if (g.f_back > 1.0) g.e_back /= g.f_back;

@@ -1,5 +1,5 @@
 #version 460
-// Indirect light per element (eq. 4-22, DESIGN §2): each element gathers the exitance its
+// Indirect light per element (eq. 4-22, docs/lighting.md): each element gathers the exitance its
 // neighbours send toward each of its faces, through the kernel and the disk form factor, bounded
 // per face. TREE 0: the neighbours come from the uniform grid's cells within the radius (every pair,
 // the oracle mode); TREE 1: from a walk of the far field's octree, pair by pair (near ≥ cutoff);

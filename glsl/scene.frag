@@ -1,6 +1,6 @@
 #version 460
 // Forward shading of leaves, bark and ground: L_sun (eq. 4-9), L_sky (eq. 4-11) per pixel and
-// L_ind = (ρ_r E_ind(eye side) + ρ_t E_ind(other side))/π of the leaf (DESIGN §2).
+// L_ind = (ρ_r E_ind(eye side) + ρ_t E_ind(other side))/π of the leaf (docs/lighting.md).
 // Variants (build.rs): SUN_MODE 0 no sun, 1 unoccluded, 2 shadow map, 3 density, 4 hybrid;
 // SKY_MODE 0 no sky, 1 sky unoccluded, 2 sky with canopy visibility; IND_MODE 0 no indirect,
 // 1 per-leaf (E_ind fetched by leaf id), 2 per-fragment (the thesis: the kernel sum over the

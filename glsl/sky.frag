@@ -25,11 +25,11 @@ void main() {
 #endif
     vec4 far = frame.inv_view_proj * vec4(v_ndc, 1.0, 1.0);
     vec3 d = normalize(far.xyz / far.w);
-    if (d.y <= 0.0) { // zero below the horizon (DESIGN §2): beyond the ground square is black
+    if (d.y <= 0.0) { // zero below the horizon (docs/lighting.md): beyond the ground square is black
         out_sky = vec4(0.0, 0.0, 0.0, 1.0);
         return;
     }
-    // DESIGN §5 equirect mapping: u = atan2(x, −z)/2π, row j at θ = j·π/(H−1).
+    // Equirect mapping (docs/lighting.md "Sky"): u = atan2(x, −z)/2π, row j at θ = j·π/(H−1).
     float u = fract(atan(d.x, -d.z) / (2.0 * PI));
     float h = frame.sky_params.x;
     float v = (acos(clamp(d.y, -1.0, 1.0)) / PI * (h - 1.0) + 0.5) / h;

@@ -1,5 +1,5 @@
 #version 460
-// Sum of the requested components × exposure, clamped, sRGB-encoded, packed RGBA8 (DESIGN §4).
+// Sum of the requested components × exposure, clamped, sRGB-encoded, packed RGBA8 (docs/lighting.md "Conventions").
 #include "shared.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;

@@ -1,14 +1,14 @@
-//! Sky radiance on the CPU: the three sky models of the scene file (DESIGN §2, §5), their
+//! Sky radiance on the CPU: the three sky models of the scene file (docs/lighting.md "Sky", docs/scene.md), their
 //! equirectangular bake for the GPU sky-background pass, and their projection to band-2 spherical
 //! harmonics for irradiance.
 //!
-//! Conventions (DESIGN §4): Y up, −Z north, +X east; a direction passed to [`SkyRadiance::radiance`]
+//! Conventions (docs/lighting.md "Conventions"): Y up, −Z north, +X east; a direction passed to [`SkyRadiance::radiance`]
 //! points away from the viewer, toward the sky. The sky's radiance is exactly zero for `dir.y ≤ 0`
 //! (below the horizon nothing but the ground is lit, and beyond the ground square is black).
 //! Radiometric units are relative: a white Lambertian patch facing a sun of irradiance π has
 //! radiance 1.
 //!
-//! Equirect mapping (DESIGN §5, the one Mitsuba 3 uses): for a unit direction `d`,
+//! Equirect mapping (docs/lighting.md "Sky", the one Mitsuba 3 uses): for a unit direction `d`,
 //! `u = atan2(d.x, −d.z)/(2π)` wrapped to [0, 1), `θ = acos(d.y)` (`v = θ/π`, 0 at the zenith);
 //! column `i` of a `W × H` image is centred at `u = (i + 0.5)/W` (wrapping horizontally), row `j` at
 //! `θ = j·π/(H − 1)`: row 0 is exactly the zenith, row `H − 1` the nadir. [`equirect_direction`] and
@@ -113,7 +113,7 @@ impl SkyRadiance {
         }
     }
 
-    /// Bakes the model into a `width × height` RGBA32F equirect image with the DESIGN §5 mapping
+    /// Bakes the model into a `width × height` RGBA32F equirect image with the equirect mapping of docs/lighting.md "Sky"
     /// (alpha 1), row-major, row 0 = zenith: what the GPU sky-background pass samples.
     pub fn bake_equirect(&self, width: u32, height: u32) -> Vec<[f32; 4]> {
         let (w, h) = (width as usize, height as usize);
@@ -241,7 +241,7 @@ pub fn equirect_row_theta(j: u32, height: u32) -> f32 {
     }
 }
 
-/// A linear-radiance equirect image (DESIGN §5 mapping), row-major, row 0 = zenith.
+/// A linear-radiance equirect image (equirect mapping of docs/lighting.md "Sky"), row-major, row 0 = zenith.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EquirectImage {
     pub width: u32,
@@ -314,7 +314,7 @@ impl EquirectImage {
         self.pixels[j as usize * self.width as usize + i as usize]
     }
 
-    /// Bilinear lookup along the DESIGN §5 mapping, for any direction (no horizon cut: that is
+    /// Bilinear lookup along the equirect mapping of docs/lighting.md "Sky", for any direction (no horizon cut: that is
     /// [`SkyRadiance::radiance`]'s job). Wraps in u, clamps in θ. At the poles every column is the
     /// same direction and the lookup takes the columns around the direction's (arbitrary) u: the
     /// first and last rows of a well-formed image are constant.
@@ -928,7 +928,7 @@ mod tests {
                 ));
             }
         }
-        // The sun direction of DESIGN §4 has the azimuth as u.
+        // The sun direction of docs/lighting.md "Conventions" has the azimuth as u.
         let d = sun(30.0, 135.0).direction().as_vec3();
         let (u, theta) = equirect_coords(d);
         assert!((u - 135.0 / 360.0).abs() < 1e-6 && (theta.to_degrees() - 60.0).abs() < 1e-4);

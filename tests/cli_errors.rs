@@ -1,4 +1,4 @@
-//! Bad scene input through the real binary (issue 2; DESIGN §5, §6): a missing file, TOML syntax
+//! Bad scene input through the real binary (issue 2; docs/cli.md): a missing file, TOML syntax
 //! errors, unknown keys, `ρ_r + ρ_t > 1`, negative or zero sizes, NaN and infinities, bad `--set`
 //! arguments, missing or malformed OBJ files. Each must exit non-zero with one message on stderr
 //! that names the file and the key (or the problem), write no image, and never panic. Plus the
@@ -408,7 +408,7 @@ fn missing_and_malformed_obj_files() {
     assert_clean_failure("malformed OBJ", &run, &out, &["bad.obj"]);
 }
 
-/// sRGB transfer function of one channel, to 8 bits (DESIGN §4: PNG = sRGB(clamp(e · L))).
+/// sRGB transfer function of one channel, to 8 bits (docs/lighting.md "Conventions": PNG = sRGB(clamp(e · L))).
 fn srgb8(linear: f32) -> u8 {
     let c = linear.clamp(0.0, 1.0);
     let v = if c <= 0.0031308 {

@@ -247,7 +247,7 @@ fn sun_below_horizon_gives_zero_sun_and_finite_images() {
             sky.iter().all(|p| p.min_element() >= 0.0),
             "sun at {elevation}°: negative sky radiance"
         );
-        // No sun work for a sun that lights nothing (DESIGN §3: only what the scene requires).
+        // No sun work for a sun that lights nothing (only what the scene requires).
         assert!(
             !frame.passes.contains(&"shadow"),
             "sun at {elevation}°: passes {:?}",
@@ -357,7 +357,7 @@ position = [22.0, 0.0, 22.0]
     );
 }
 
-/// Beyond the list: the visible sky background belongs to the sky component (DESIGN §2)
+/// Beyond the list: the visible sky background belongs to the sky component (docs/lighting.md)
 /// and is the sky's radiance.
 #[test]
 fn uniform_sky_background_has_radiance_l() {

@@ -82,7 +82,7 @@ fn total_is_sun_plus_sky_plus_indirect_in_the_exr_components() {
     let mut imgs = Vec::new();
     for c in names {
         let out = dir.join(format!("{c}.exr"));
-        // An exposure other than 1: EXR is linear radiance, with no exposure (DESIGN §4).
+        // An exposure other than 1: EXR is linear radiance, with no exposure (docs/lighting.md "Conventions").
         cli_render(c, &out, &["camera.exposure=4"]);
         let (w, h, px) = read_exr(&out);
         assert_eq!((w, h), (96, 72), "{c}.exr");

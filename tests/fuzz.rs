@@ -7,7 +7,7 @@ use proptest::prelude::*;
 use std::path::Path;
 use sylva::scene::Scene;
 
-/// Keys of the scene file (DESIGN §5), so that random documents reach the validator, not only the
+/// Keys of the scene file (docs/scene.md), so that random documents reach the validator, not only the
 /// TOML parser.
 const KEYS: &[(&str, &str)] = &[
     ("camera", "eye"),

@@ -1,4 +1,4 @@
-//! `compare` (DESIGN §5 "Metrics"), the error heat map and the EXR reader (issue 4): an image
+//! `compare` (docs/metrics.md), the error heat map and the EXR reader (issue 4): an image
 //! against itself is RMSE 0, SSIM 1; a fixed pair of small images matches scikit-image's SSIM and
 //! numpy's RMSE / relative RMSE (`tests/data/metrics/pair.json`, written once by
 //! `tools/ssim_expected.py`); the metrics are scale-free; bad input is an error, not a panic.

@@ -126,3 +126,33 @@ fn camera_looking_at_itself() {
         "[camera]\neye = [1.0, 2.0, 3.0]\ntarget = [1.0, 2.0, 3.0]\n[sun]\nelevation_deg = 40.0\n";
     fails("eye-target", scene, &[], &[], &["scene.toml", "camera"]);
 }
+
+/// A reader that stops early (`sylva render --json | head -c 1`): the data written into a closed
+/// pipe ends the command quietly and successfully, as for any Unix tool, without a panic.
+#[test]
+fn a_closed_standard_output_ends_the_command_quietly() {
+    use std::process::Stdio;
+    let d = dir("pipe");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sylva"))
+        .args(["render", "--json", "--out"])
+        .arg(d.join("out.png"))
+        .args(["--set", "camera.width=16", "--set", "camera.height=12"])
+        .env(
+            "XDG_RUNTIME_DIR",
+            std::env::var("XDG_RUNTIME_DIR").unwrap_or("/tmp".into()),
+        )
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("run sylva");
+    // Close the read end before sylva writes its JSON.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("wait for sylva");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() && !stderr.contains("panicked"),
+        "status {:?}, stderr: {stderr}",
+        out.status
+    );
+    assert!(d.join("out.png").exists(), "the image is still written");
+}

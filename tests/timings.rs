@@ -274,8 +274,8 @@ fn sweep_reuses_a_saved_reference_and_refuses_another_scenes() {
     );
 }
 
-/// DESIGN §5's own example, `--set indirect.mode=per-fragment`, works on the default forest (2
-/// bounces): the thesis's baseline does one bounce, and says so.
+/// `--set indirect.mode=per-fragment` (with σ small enough for its lists, as docs/scene.md's
+/// example) works on the default forest (2 bounces): the thesis's baseline does one bounce, and says so.
 #[test]
 fn per_fragment_on_the_default_forest_runs_one_bounce_and_says_so() {
     let d = dir("per-fragment");

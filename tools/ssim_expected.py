@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Writes tests/data/metrics/pair.json: a fixed pair of small linear-RGB images and the metrics that
-DESIGN §5 defines for them, computed with scikit-image (the SSIM) and numpy (the rest), so that
+docs/metrics.md defines for them, computed with scikit-image (the SSIM) and numpy (the rest), so that
 tests/metrics.rs can check `sylva::metrics::compare` against an independent implementation.
 
 Run once (the output is committed):  python3 -m venv /tmp/v && /tmp/v/bin/pip install scikit-image

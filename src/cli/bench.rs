@@ -267,7 +267,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         eprintln!("bench: measuring the roofline …");
         let r = crate::gpu::roofline::Roofline::measure(&gpu).context("measuring the roofline")?;
         if !a.json {
-            println!(
+            out!(
                 "roofline on {}: FMA {:.1} GFLOP/s, memory {:.1} GB/s",
                 gpu.device_name(),
                 r.fma_gflops,
@@ -374,14 +374,14 @@ pub fn run(a: BenchArgs) -> Result<()> {
                     p.error_vs_exact = Some(metrics::compare(img, e, w, h)?.relative_rmse);
                 }
                 if !a.json {
-                    print_point(&p);
+                    print_point(&p)?;
                 }
                 points.push(p);
             }
             if !a.json && points.len() - first > 1 {
                 let base = &points[first];
                 for p in &points[first + 1..] {
-                    println!(
+                    out!(
                         "  frame-time ratio {}{} near {} / {}{} near {}: {:.2}× (speed-up {:.2}×)",
                         label(p),
                         p.mode,
@@ -429,7 +429,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         write_sweep(dir, &points, &doc)?;
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&doc)?);
+        out!("{}", serde_json::to_string_pretty(&doc)?);
     }
     super::finish(gpu)
 }
@@ -487,8 +487,8 @@ fn point_json(p: &Point) -> Value {
     })
 }
 
-fn print_point(p: &Point) {
-    println!(
+fn print_point(p: &Point) -> Result<()> {
+    out!(
         "{}{} near {}: {} trees, {} leaves, σ {}, {} terms/leaf: frame {:.2} ms (p5 {:.2}, p95 {:.2}), exchange {:.1} MiB, indirect vs exact {}",
         label(p),
         p.mode,
@@ -509,12 +509,12 @@ fn print_point(p: &Point) {
         .iter()
         .map(|c| format!("{} {:.1} ms", c.name, c.ms))
         .collect();
-    println!("  setup: {}", setup.join(", "));
+    out!("  setup: {}", setup.join(", "));
     for (name, (m, lo, hi)) in &p.passes {
-        println!("  {name:<12} {m:>10.3} ms  (p5 {lo:.3}, p95 {hi:.3})");
+        out!("  {name:<12} {m:>10.3} ms  (p5 {lo:.3}, p95 {hi:.3})");
     }
     if let Some(r) = p.roofline.as_ref().filter(|r| !r.is_null()) {
-        println!(
+        out!(
             "  exchange: {:.0} terms/element, {:.3e} terms/s, {:.2} GFLOP/s = {:.1} % of the FMA peak",
             r["terms_per_element"].as_f64().unwrap_or(0.0),
             r["terms_per_second"].as_f64().unwrap_or(0.0),
@@ -522,6 +522,7 @@ fn print_point(p: &Point) {
             100.0 * r["fraction_of_fma_peak"].as_f64().unwrap_or(0.0)
         );
     }
+    Ok(())
 }
 
 fn write_sweep(dir: &std::path::Path, points: &[Point], doc: &Value) -> Result<()> {

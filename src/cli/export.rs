@@ -1,4 +1,4 @@
-//! `sylva export [SCENE] --out DIR`: the `sylva-export/1` folder (DESIGN §5).
+//! `sylva export [SCENE] --out DIR`: the `sylva-export/1` folder (docs/export.md).
 
 use crate::forest::Forest;
 use anyhow::Result;
@@ -21,7 +21,7 @@ pub fn run(a: ExportArgs) -> Result<()> {
     let forest = Forest::build(&scene)?;
     let f = crate::export::export(&scene, &forest, &a.out)?;
     if a.json {
-        println!(
+        out!(
             "{}",
             serde_json::to_string_pretty(
                 &serde_json::json!({"command": "export", "out": a.out.display().to_string(), "figures": f})

@@ -1,4 +1,15 @@
-//! The `sylva` command line (DESIGN §5). Errors reach the user as one message; never a panic.
+//! The `sylva` command line (docs/cli.md). Errors reach the user as one message; never a panic.
+
+/// `println!` for the command's data on standard output, returning the write's error to the
+/// caller (`?`) instead of panicking: a reader that has gone (`sylva render --json | head`) ends
+/// the command through [`run`]'s callers, which treat a broken pipe as success, with every Vulkan
+/// object released on the way out.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*)?
+    }};
+}
 
 mod bench;
 mod export;
@@ -161,7 +172,7 @@ fn render(a: RenderArgs) -> Result<()> {
         .write(t)?;
     }
     if a.json {
-        println!(
+        out!(
             "{}",
             serde_json::to_string_pretty(&output::run_json(
                 &device,

@@ -116,7 +116,7 @@ impl Trace<'_> {
     }
 }
 
-/// `exposure · radiance`, clamped, sRGB-encoded RGBA8 (DESIGN §4), on the CPU (the GPU path is
+/// `exposure · radiance`, clamped, sRGB-encoded RGBA8 (docs/lighting.md "Conventions"), on the CPU (the GPU path is
 /// the tone-map pass; this one is for CPU-made images such as the reference).
 pub fn to_srgb8(img: &[Vec3], exposure: f32) -> Vec<u8> {
     img.iter()

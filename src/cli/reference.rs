@@ -1,4 +1,4 @@
-//! `sylva reference` (the path-traced ground truth) and `sylva compare` (DESIGN §5 metrics).
+//! `sylva reference` (the path-traced ground truth) and `sylva compare` (docs/metrics.md).
 
 use super::output;
 use crate::forest::Forest;
@@ -71,7 +71,7 @@ pub fn reference(a: ReferenceArgs) -> Result<()> {
             "image": { "width": w, "height": h },
             "stats": imgs.stats,
         });
-        println!("{}", serde_json::to_string_pretty(&doc)?);
+        out!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         eprintln!(
             "{}: {} spp, {:.2} s, {:.2} M rays/s",
@@ -129,7 +129,7 @@ pub fn compare(a: CompareArgs) -> Result<()> {
             .with_context(|| format!("{}: heat map", hm.display()))?;
     }
     if a.json {
-        println!(
+        out!(
             "{}",
             serde_json::to_string_pretty(&json!({
                 "a": a.a.display().to_string(),
@@ -141,9 +141,11 @@ pub fn compare(a: CompareArgs) -> Result<()> {
             }))?
         );
     } else {
-        println!(
+        out!(
             "RMSE {:.5}  SSIM {:.4}  relative RMSE {:.5}",
-            m.rmse, m.ssim, m.relative_rmse
+            m.rmse,
+            m.ssim,
+            m.relative_rmse
         );
     }
     Ok(())

@@ -88,7 +88,7 @@ pub fn run(a: ViewArgs) -> Result<()> {
     if a.json {
         let ms: Vec<f64> = report.frame_times.iter().map(|f| f.0).collect();
         let (median, p5, p95) = super::bench::percentiles(&ms);
-        println!(
+        out!(
             "{}",
             serde_json::to_string_pretty(&serde_json::json!({
                 "command": "view",

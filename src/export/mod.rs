@@ -1,4 +1,4 @@
-//! `sylva-export/1` (DESIGN §5): the scene as any renderer can read it — `scene.json`, world-space
+//! `sylva-export/1` (docs/export.md): the scene as any renderer can read it — `scene.json`, world-space
 //! OBJ meshes of exactly the triangles `render` draws, the leaf alpha texture and the sky image.
 //!
 //! Materials are per species (`leaf_<name>`, `bark_<name>`) plus `ground`; each mesh names its

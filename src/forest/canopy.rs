@@ -2,7 +2,7 @@
 //! for the statistical sun visibility `Att = exp(−K ∫ u_L ds)` (eq. 4-8) and a sky visibility
 //! per cell (the cosine-weighted transmittance toward the upper hemisphere, eq. 4-11's `V`
 //! approximated by the same medium), and per exchange element the transmittance toward the ground
-//! below (the ground-plane term's visibility, DESIGN §2 "Ground and bark").
+//! below (the ground-plane term's visibility, docs/lighting.md "Ground and bark").
 
 use super::LeafElement;
 use glam::DVec3;

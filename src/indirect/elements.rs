@@ -1,4 +1,4 @@
-//! The exchange's elements (DESIGN §2 "Ground and bark"): the leaves, then the ground's patches,
+//! The exchange's elements (docs/lighting.md "Ground and bark"): the leaves, then the ground's patches,
 //! then the bark's vertices, with their optical properties per material
 //! ([`ExchangeMaterials`]). The renderer uploads exactly this list; the oracle and the tests
 //! rebuild it from here.

@@ -1,4 +1,4 @@
-//! Indirect light between leaves (thesis §4.6, eq. 4-20..4-22, with the fixes of DESIGN §2).
+//! Indirect light between leaves (thesis §4.6, eq. 4-20..4-22, with the fixes of docs/lighting.md).
 //!
 //! The visibility between two leaves is replaced by a radial kernel `k(d)`; each leaf gathers the
 //! radiance its neighbours send toward it through the disk form factor
@@ -131,7 +131,7 @@ impl KernelSettings {
         if !settings.species.iter().any(Option::is_some) {
             return None;
         }
-        // The ground joins the exchange (DESIGN §2 "Ground and bark") when it reflects anything;
+        // The ground joins the exchange (docs/lighting.md "Ground and bark") when it reflects anything;
         // the thesis's per-fragment baseline exchanges between leaves only. Its patches gather with
         // the widest species kernel: they see whole crowns above them.
         let ground_reflects = forest
@@ -146,7 +146,7 @@ impl KernelSettings {
             .copied()
             .max_by(|a, b| a.radius.total_cmp(&b.radius));
         let ground = ground_reflects && ind.ground && per_leaf;
-        // The ground gathers with its own σ (`indirect.ground_sigma`, DESIGN §2 "Ground and
+        // The ground gathers with its own σ (`indirect.ground_sigma`, docs/lighting.md "Ground and
         // bark"): by default twice the canopy's height. Between the crowns and the ground there
         // is open air, not the foliage the leaves' σ stands for, and each sender's view of the
         // ground through the canopy weights its term (`GroundSigma::Auto`).
@@ -170,7 +170,7 @@ impl KernelSettings {
             .species
             .push(if ground { ground_kernel } else { None });
         settings.ground = ground;
-        // Bark joins for the species whose bark reflects (DESIGN §2 "Ground and bark"), with its
+        // Bark joins for the species whose bark reflects (docs/lighting.md "Ground and bark"), with its
         // species' kernel; the slot of the ground stays (empty) so that materials keep their ids.
         let bark_reflects = |s: usize| {
             scene.species[s].bark_albedo.max_element() > 0.0
@@ -259,7 +259,7 @@ pub enum Face {
 }
 
 /// One sender's contribution to a receiver: the receiving face of `l`, the emitting face of `i`
-/// and the disk form factor `F_li` without the kernel (DESIGN §2 fix 1):
+/// and the disk form factor `F_li` without the kernel (docs/lighting.md "Fix 1: the disk form factor"):
 /// `A_i |cos θ_i||cos θ_l| / (π d² + A_i)`. `None` when `i` lies in the plane of `l` or of itself
 /// (coincident leaves included: they exchange nothing, and nothing divides by zero).
 pub fn form_factor(
@@ -292,8 +292,8 @@ pub fn leaf_exitance(reflectance: Vec3, transmittance: Vec3, e: [Vec3; 2]) -> [V
     ]
 }
 
-/// Automatic σ for one species: the mean free path `ℓ = 1/(G·u_L)` in its crowns (DESIGN §2,
-/// "Choosing σ"), with `u_L` the leaf-area density of a crown: the species' total leaf area of one
+/// Automatic σ for one species: the mean free path `ℓ = 1/(G·u_L)` in its crowns
+/// (docs/lighting.md "Choosing σ"), with `u_L` the leaf-area density of a crown: the species' total leaf area of one
 /// tree over the volume of the crown's ellipsoid. The ellipsoid's semi-axes come from the spread of
 /// the leaf centres (a uniform solid ellipsoid of semi-axis `a` has variance `a²/5` along it), so a
 /// few stray leaves do not inflate it as a bounding box would. `None` when the species has no

@@ -50,7 +50,7 @@ impl GroundTerm {
 }
 
 impl GroundTerm {
-    /// The ground-plane term at `p` (DESIGN §2 "Ground and bark"; `glsl/exchange.glsl`
+    /// The ground-plane term at `p` (docs/lighting.md "Ground and bark"; `glsl/exchange.glsl`
     /// `gather_ground_plane`): the mean over the [`ground_directions`] of the ground's exitance
     /// where each meets the ground times the canopy's transmittance along it (`view`), and the
     /// mean transmittance; `None` at or below the ground. A face takes `π · exitance · ff` of

@@ -1,4 +1,4 @@
-//! The hierarchical exchange (DESIGN §2 "Forest scale"): the near field pair by pair, the far field
+//! The hierarchical exchange (docs/lighting.md "Forest scale"): the near field pair by pair, the far field
 //! from aggregates of an octree over the senders.
 //!
 //! At the σ that matches the ground truth, the kernel's cutoff covers whole crowns (thousands of

@@ -1,4 +1,4 @@
-//! Image metrics of DESIGN §5 ("Metrics"), the error heat map, and an EXR reader.
+//! Image metrics of docs/metrics.md, the error heat map, and an EXR reader.
 //!
 //! Both images of a comparison go through the same display transform before RMSE and SSIM:
 //! multiplied by one exposure `e = 0.18 / mean luminance(B)` — `B` the reference, luminance

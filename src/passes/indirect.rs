@@ -1,4 +1,4 @@
-//! Indirect light per element (compute, eq. 4-22 with DESIGN §2's fixes): every element gathers
+//! Indirect light per element (compute, eq. 4-22 with the fixes of docs/lighting.md): every element gathers
 //! from the neighbour grid's cells within its radius (every pair) or from a walk of the far
 //! field's octree (pairs near, aggregates far); one dispatch per bounce (Jacobi, ping-pong
 //! exitance buffers), each preceded by the far field's aggregation when there is one.

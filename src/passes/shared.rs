@@ -19,7 +19,7 @@ pub struct FrameUniforms {
     pub inv_view_proj: [[f32; 4]; 4],
     /// Camera-relative world → sun clip space (xy in [-1,1], depth in [0,1]).
     pub light_view_proj: [[f32; 4]; 4],
-    /// xyz: unit direction toward the sun (DESIGN §4); w unused.
+    /// xyz: unit direction toward the sun (docs/lighting.md "Conventions"); w unused.
     pub sun_direction: [f32; 4],
     /// rgb: `E_sun` (eq. 4-9); w unused.
     pub sun_irradiance: [f32; 4],
@@ -101,7 +101,7 @@ pub struct ResolvePush {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub struct LeafGpu {
-    /// xyz: centre relative to the cloud origin (m); w: visible area `A` (m², DESIGN §2).
+    /// xyz: centre relative to the cloud origin (m); w: visible area `A` (m², docs/lighting.md).
     pub centre_area: [f32; 4],
     /// xyz: unit front normal; w: species index (an exact small integer).
     pub normal_species: [f32; 4],

@@ -1,5 +1,5 @@
 //! Sky background: where no surface was drawn the camera sees the sky's radiance (part of the
-//! `sky` component, DESIGN §2). Reads an equirect bake of the sky model (`sky::SkyRadiance`,
+//! `sky` component, docs/lighting.md). Reads an equirect bake of the sky model (`sky::SkyRadiance`,
 //! the one CPU implementation of each model) in the scene pass's rendering scope.
 
 use crate::gpu::util::{self, Desc, GraphicsDesc, Pipeline};
@@ -23,7 +23,7 @@ pub struct SkyPass {
 }
 
 impl SkyPass {
-    /// `equirect` is RGBA32F, `width × height`, row 0 = zenith (DESIGN §5 mapping).
+    /// `equirect` is RGBA32F, `width × height`, row 0 = zenith (equirect mapping of docs/lighting.md "Sky").
     pub fn new(
         gpu: &Gpu,
         frame: &Buffer,

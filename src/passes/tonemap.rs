@@ -1,4 +1,4 @@
-//! Tone map (DESIGN §4): `exposure · radiance` of the requested components, clamped to [0,1],
+//! Tone map (docs/lighting.md "Conventions"): `exposure · radiance` of the requested components, clamped to [0,1],
 //! sRGB-encoded, packed RGBA8 into a host-visible buffer for the PNG.
 
 use super::shared::TonemapPush;

@@ -5,7 +5,7 @@
 //! every instance, alpha-tested leaves cut where the leaf texture's alpha is below 0.5, and the
 //! ground square) is flattened into one BVH (a CWBVH from the `obvhs` crate, built over
 //! camera-relative `f32` triangles; the ground square is intersected analytically beside it).
-//! Materials (DESIGN §2):
+//! Materials (docs/lighting.md):
 //! - leaves: two-sided Lambertian, reflectance `ρ_r` back to the side the light came from and
 //!   diffuse transmittance `ρ_t` to the other side;
 //! - bark and ground: Lambertian albedo `a`, both faces (nothing transmitted).
@@ -22,7 +22,7 @@
 //! cut by Russian roulette from the fourth vertex on (survival = the throughput's largest
 //! channel, at most 0.95) and at [`ReferenceOptions::max_depth`] surface vertices.
 //!
-//! # Components (the same meaning as `render`'s, DESIGN §2)
+//! # Components (the same meaning as `render`'s, docs/lighting.md)
 //! - `sun`: sun light arriving straight at the first surface the camera sees (the sun NEE at the
 //!   first hit), reflected or transmitted to the eye;
 //! - `sky`: sky light arriving straight at that first surface (the sky NEE and the BSDF-sampled

@@ -2,7 +2,7 @@
 //! tabulated from the sky model on a (θ, φ) grid, mixed with a little uniform-hemisphere density
 //! so that no direction the sky lights has zero probability.
 //!
-//! Cells are `Δθ × Δφ` in the DESIGN §5 angles (θ from the zenith, φ = 2πu from north toward east,
+//! Cells are `Δθ × Δφ` in the equirect angles of docs/lighting.md "Sky" (θ from the zenith, φ = 2πu from north toward east,
 //! via [`crate::sky::equirect_direction`]). A cell's weight is the largest channel of the radiance,
 //! maximised over a 3 × 3 grid of points in it, times its solid angle; inside a cell directions
 //! are uniform in solid angle. `pdf` is the exact density of `sample`, so the estimator stays

@@ -29,7 +29,7 @@ use glam::{DMat4, DVec3, Mat4, Vec3};
 use gpu_allocator::MemoryLocation;
 use std::time::Instant;
 
-/// Which light an image shows (DESIGN §2 components).
+/// Which light an image shows (docs/lighting.md "Components").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Component {

@@ -28,7 +28,7 @@ pub struct Camera {
     pub exposure: f64,
 }
 
-/// Directional sun (eq. 4-9): irradiance `E_sun` on a plane facing it, direction from angles (DESIGN §4).
+/// Directional sun (eq. 4-9): irradiance `E_sun` on a plane facing it, direction from angles (docs/lighting.md "Conventions").
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sun {
     pub elevation_deg: f64,
@@ -37,7 +37,7 @@ pub struct Sun {
 }
 
 impl Sun {
-    /// Unit direction *toward* the sun: `(cos el·sin az, sin el, −cos el·cos az)` (DESIGN §4).
+    /// Unit direction *toward* the sun: `(cos el·sin az, sin el, −cos el·cos az)` (docs/lighting.md "Conventions").
     pub fn direction(&self) -> DVec3 {
         let (el, az) = (
             self.elevation_deg.to_radians(),
@@ -57,7 +57,7 @@ pub enum SkyModel {
     Preetham { turbidity: f64 },
     /// Constant radiance over the upper hemisphere.
     Uniform { radiance: Vec3 },
-    /// Equirectangular image (DESIGN §5 mapping), radiance = pixel · scale.
+    /// Equirectangular image (equirect mapping of docs/lighting.md "Sky"), radiance = pixel · scale.
     Equirect { file: PathBuf },
 }
 
@@ -184,7 +184,7 @@ pub struct Indirect {
     pub cutoff: f64,
     pub bounces: u32,
     pub mode: IndirectMode,
-    /// The far field (DESIGN §2 "Forest scale"): `None` (`near = "all"`) sums every pair within
+    /// The far field (docs/lighting.md "Forest scale"): `None` (`near = "all"`) sums every pair within
     /// the cutoff; `Some(near)` sums pairs within `near · σ` and octree aggregates beyond it.
     pub near: Option<f64>,
     /// Barnes–Hut opening: an aggregate's size over its distance (with `near`).

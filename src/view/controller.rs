@@ -129,7 +129,7 @@ fn held_index(k: Key) -> Option<usize> {
     })
 }
 
-/// Unit view direction for a heading and pitch (DESIGN §4 axes: −Z north, +X east, Y up).
+/// Unit view direction for a heading and pitch (docs/lighting.md "Conventions" axes: −Z north, +X east, Y up).
 pub fn direction(yaw_deg: f64, pitch_deg: f64) -> DVec3 {
     let (y, p) = (yaw_deg.to_radians(), pitch_deg.to_radians());
     DVec3::new(p.cos() * y.sin(), p.sin(), -p.cos() * y.cos())

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Render a `sylva-export/1` folder (DESIGN §5) with Mitsuba 3 on the CPU.
+"""Render a `sylva-export/1` folder (docs/export.md) with Mitsuba 3 on the CPU.
 
 Purpose: an independent renderer for cross-checking `sylva reference` (issue 4). The export's
 scene is rebuilt as the equivalent Mitsuba 3 scene:
@@ -15,7 +15,7 @@ scene is rebuilt as the equivalent Mitsuba 3 scene:
   - bark and ground: `twosided` `diffuse` with the exported albedo (Mitsuba's smooth vertex
     normals, recomputed from the OBJ's shared vertices, on bark);
 - sun: `directional` with the exported irradiance, travelling along −direction;
-- sky: `envmap` of the exported equirect image (DESIGN §5's mapping is Mitsuba's: checked by
+- sky: `envmap` of the exported equirect image (the equirect mapping of docs/lighting.md "Sky" is Mitsuba's: checked by
   `tools/mitsuba/selftest.py`); a uniform sky becomes an envmap that is the radiance above the
   horizon and zero below it (sylva's sky is zero below the horizon; a `constant` emitter is not);
 - integrator: `volpath` (with no media it is a path tracer; unlike `path` it lets shadow rays
@@ -65,7 +65,7 @@ def _pick_libllvm():
 
 # ---------------------------------------------------------------------------------------------
 # The leaf BSDF: two-sided Lambertian reflection ρ_r (back to the side the light came from) and
-# Lambertian transmission ρ_t (to the other side), as sylva's (DESIGN §2, src/reference).
+# Lambertian transmission ρ_t (to the other side), as sylva's (docs/lighting.md, src/reference).
 # ---------------------------------------------------------------------------------------------
 
 
@@ -163,7 +163,7 @@ SKY_REFINE = 16
 
 
 def sky_envmap(np, img, refine=SKY_REFINE):
-    """The equirect image (H × W × 3, DESIGN §5 mapping: row j at θ = jπ/(H − 1)) that Mitsuba's
+    """The equirect image (H × W × 3, equirect mapping of docs/lighting.md "Sky": row j at θ = jπ/(H − 1)) that Mitsuba's
     `envmap` should see so that its bilinear lookup gives sylva's sky: sylva's
     `SkyRadiance::radiance` is the bilinear lookup above the horizon and exactly 0 at and below it
     (`d.y <= 0`); an envmap has no horizon cut and blends the last row above the horizon with the

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Checks of the sylva-export/1 → Mitsuba 3 conversion in tools/mitsuba/render_export.py.
 
-1. Sky orientation: Mitsuba's `envmap` lookup against DESIGN §5's equirect mapping (u =
+1. Sky orientation: Mitsuba's `envmap` lookup against the equirect mapping of docs/lighting.md "Sky" (u =
    atan2(d.x, −d.z)/2π, column i centred at (i + 0.5)/W, row j at θ = jπ/(H − 1)), with an image
    whose red channel is the column index and green the row index (bilinear interpolation of a
    linear ramp is exact, so the lookup must return the fractional (column, row) of the direction);
@@ -65,7 +65,7 @@ def sky_checks(mi, dr, np):
     dirs = [design_direction((x + 0.5) / w, y * math.pi / (h - 1)) for x, y in pts]
     got = envmap_eval(mi, dr, em, dirs)
     err = max(max(abs(g[0] - x), abs(g[1] - y)) for g, (x, y) in zip(got, pts))
-    check("envmap follows DESIGN §5 (column centre (i+0.5)/W, row j at jπ/(H−1))", err < 1e-3, f"max error {err:.2e} texels")
+    check("envmap follows the equirect mapping (column centre (i+0.5)/W, row j at jπ/(H−1))", err < 1e-3, f"max error {err:.2e} texels")
     # A known direction: the texel at (u = 0.25 → +x, θ = π/2 − ...) is east of the viewer.
     d = design_direction(0.25, math.pi / 4)
     check("u = 0.25 is +x", d[0] > 0.7 and abs(d[2]) < 1e-9)
