@@ -474,3 +474,38 @@ fn tiny_scene_renders_to_png() {
         }
     }
 }
+
+/// `reference --component` offers only the light components a path tracer has: the false-colour
+/// neighbours view is refused by the argument parser, before any work, and not listed.
+#[test]
+fn reference_offers_only_light_components() {
+    let d = std::env::temp_dir().join(format!("sylva-cli-refcomp-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let out = d.join("r.exr");
+    let run = sylva(
+        &[
+            "reference",
+            "--spp",
+            "1",
+            "--component",
+            "neighbours",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &d,
+    );
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("possible values") && stderr.contains("indirect"),
+        "{stderr}"
+    );
+    let listed = stderr
+        .lines()
+        .find(|l| l.contains("possible values"))
+        .unwrap_or_default();
+    assert!(!listed.contains("neighbours"), "{listed}");
+    assert!(!out.exists(), "nothing written");
+    let help = sylva(&["reference", "--help"], &d);
+    assert!(!String::from_utf8_lossy(&help.stdout).contains("neighbours"));
+}

@@ -300,3 +300,35 @@ fn per_fragment_on_the_default_forest_runs_one_bounce_and_says_so() {
     assert_eq!(figures["indirect"]["mode"], "per-fragment");
     assert_eq!(figures["indirect"]["bounces"], 1);
 }
+
+/// `bench` says what `render` says: the per-fragment baseline's one-bounce warning reaches stderr
+/// (it used to be swallowed, so a 2-bounce scene silently ran one).
+#[test]
+fn bench_prints_the_exchange_warnings() {
+    let out = command()
+        .args([
+            "bench",
+            "--frames",
+            "1",
+            "--warmup",
+            "0",
+            "--mode",
+            "per-fragment",
+        ])
+        .args(["--set", "camera.width=16", "--set", "camera.height=12"])
+        .args([
+            "--set",
+            "indirect.sigma=0.25",
+            "--set",
+            "indirect.bounces=2",
+        ])
+        .output()
+        .expect("run sylva");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert_no_validation(&stderr);
+    assert!(
+        stderr.contains("warning:") && stderr.contains("does one bounce"),
+        "the warning: {stderr}"
+    );
+}

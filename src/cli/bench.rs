@@ -161,6 +161,7 @@ impl Measurement {
         let forest = Forest::build(scene)?;
         let forest_ms = t.elapsed().as_secs_f64() * 1e3;
         let mut r = Renderer::new(gpu, scene, &forest)?;
+        super::print_warnings(super::renderer_warnings(&forest, &r));
         let mut cpu_spans = vec![crate::renderer::CpuSpan {
             name: "forest".into(),
             ms: forest_ms,

@@ -19,6 +19,7 @@ pub struct ExportArgs {
 pub fn run(a: ExportArgs) -> Result<()> {
     let scene = a.scene.load()?;
     let forest = Forest::build(&scene)?;
+    super::print_warnings(&forest.warnings);
     let f = crate::export::export(&scene, &forest, &a.out)?;
     if a.json {
         out!(

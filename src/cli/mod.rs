@@ -122,6 +122,25 @@ pub(crate) fn image_kind(path: &Path) -> Result<ImageKind> {
     }
 }
 
+/// Prints warnings (the forest's, the exchange's) to stderr, one `warning: …` line each (after a
+/// bench or sweep point's own progress line, which names the point).
+pub(crate) fn print_warnings<'a>(warnings: impl IntoIterator<Item = &'a String>) {
+    for w in warnings {
+        eprintln!("warning: {w}");
+    }
+}
+
+/// The forest's warnings and those of `renderer`'s exchange.
+pub(crate) fn renderer_warnings<'a>(
+    forest: &'a crate::forest::Forest,
+    renderer: &'a crate::renderer::Renderer,
+) -> impl Iterator<Item = &'a String> {
+    forest
+        .warnings
+        .iter()
+        .chain(renderer.exchange.iter().flat_map(|x| &x.warnings))
+}
+
 fn render(a: RenderArgs) -> Result<()> {
     let kind = image_kind(&a.out)?;
     if kind == ImageKind::Exr && a.component == Component::Neighbours {
@@ -138,9 +157,7 @@ fn render(a: RenderArgs) -> Result<()> {
         float_components: kind == ImageKind::Exr,
     };
     let run = render_once(&gpu, &scene, req)?;
-    for w in &run.warnings {
-        eprintln!("warning: {w}");
-    }
+    print_warnings(&run.warnings);
     let (w, h) = (scene.camera.width, scene.camera.height);
     match kind {
         ImageKind::Png => {

@@ -9,6 +9,29 @@ use anyhow::{bail, Context as _, Result};
 use serde_json::json;
 use std::path::PathBuf;
 
+/// The light components a path tracer can show (`render`'s, without its false-colour neighbours
+/// view: the reference has no exchange).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LightComponent {
+    Total,
+    Sun,
+    Sky,
+    Direct,
+    Indirect,
+}
+
+impl From<LightComponent> for Component {
+    fn from(c: LightComponent) -> Component {
+        match c {
+            LightComponent::Total => Component::Total,
+            LightComponent::Sun => Component::Sun,
+            LightComponent::Sky => Component::Sky,
+            LightComponent::Direct => Component::Direct,
+            LightComponent::Indirect => Component::Indirect,
+        }
+    }
+}
+
 #[derive(clap::Args, Debug)]
 pub struct ReferenceArgs {
     #[command(flatten)]
@@ -20,8 +43,8 @@ pub struct ReferenceArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Which light the image shows (the same split as `render`).
-    #[arg(long, value_enum, default_value_t = Component::Total)]
-    pub component: Component,
+    #[arg(long, value_enum, default_value_t = LightComponent::Total)]
+    pub component: LightComponent,
     /// Seed of the random streams (the same seed gives the same image).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -38,11 +61,10 @@ pub fn reference(a: ReferenceArgs) -> Result<()> {
         bail!("--spp and --max-depth must be at least 1");
     }
     let kind = super::image_kind(&a.out)?;
-    if a.component == Component::Neighbours {
-        bail!("`--component neighbours` is a view of the real-time exchange; the reference has no neighbours");
-    }
+    let component = Component::from(a.component);
     let scene = a.scene.load()?;
     let forest = Forest::build(&scene)?;
+    super::print_warnings(&forest.warnings);
     let rs = ReferenceScene::new(&scene, &forest)?;
     let opts = ReferenceOptions {
         spp: a.spp,
@@ -51,7 +73,7 @@ pub fn reference(a: ReferenceArgs) -> Result<()> {
         progress: !a.json,
     };
     let imgs = rs.render(&opts)?;
-    let img = imgs.get(a.component);
+    let img = imgs.get(component);
     let (w, h) = (scene.camera.width, scene.camera.height);
     match kind {
         super::ImageKind::Exr => output::write_exr(&a.out, w, h, &img)?,
@@ -67,7 +89,7 @@ pub fn reference(a: ReferenceArgs) -> Result<()> {
             "command": "reference",
             "scene": scene.source,
             "out": a.out.display().to_string(),
-            "component": a.component,
+            "component": component,
             "image": { "width": w, "height": h },
             "stats": imgs.stats,
         });

@@ -132,6 +132,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
     let base = load(&[])?;
     let (w, h) = (base.camera.width, base.camera.height);
     let forest = Forest::build(&base)?;
+    super::print_warnings(&forest.warnings);
 
     let (stats, refs) = match &a.reference {
         Some(dir) => load_reference(dir, &a.scene, w, h)?,
@@ -234,6 +235,7 @@ fn measure(
 ) -> Result<Point> {
     let (w, h) = (scene.camera.width, scene.camera.height);
     let mut r = Renderer::new(gpu, scene, forest)?;
+    super::print_warnings(r.exchange.iter().flat_map(|x| &x.warnings));
     let req = FrameRequest {
         ldr: None,
         float_components: true,
