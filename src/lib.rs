@@ -12,6 +12,7 @@ pub mod gpu;
 pub mod indirect;
 pub mod metrics;
 pub mod passes;
+pub mod random;
 pub mod reference;
 pub mod renderer;
 pub mod scene;

@@ -1,13 +1,11 @@
 use clap::Parser;
 
 fn main() -> std::process::ExitCode {
-    let filter = tracing_subscriber::EnvFilter::try_from_env("SYLVA_LOG")
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    let cli = sylva::cli::Cli::parse();
     tracing_subscriber::fmt()
-        .with_env_filter(filter)
+        .with_env_filter(cli.log_filter())
         .with_writer(std::io::stderr)
         .init();
-    let cli = sylva::cli::Cli::parse();
     match sylva::cli::run(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         // The reader of standard output has gone (`sylva render --json | head`): nothing is left

@@ -91,10 +91,11 @@ impl SkyRadiance {
                 sky.scale,
             )),
             SkyModel::Uniform { radiance } => SkyRadiance::Uniform(*radiance * sky.scale as f32),
-            SkyModel::Equirect { file } => {
+            SkyModel::Equirect { file, rotation_deg } => {
                 let mut image = EquirectImage::load(file)?;
                 let s = sky.scale as f32;
                 image.pixels.iter_mut().for_each(|p| *p *= s);
+                image.rotation_deg = *rotation_deg;
                 SkyRadiance::Equirect(image)
             }
         })
@@ -247,6 +248,9 @@ pub struct EquirectImage {
     pub width: u32,
     pub height: u32,
     pub pixels: Vec<Vec3>,
+    /// The image turned about the vertical by this much, from north toward east (`sky.rotation_deg`):
+    /// its column u = 0 lies at azimuth `rotation_deg`. [`EquirectImage::lookup`] applies it.
+    pub rotation_deg: f64,
 }
 
 impl EquirectImage {
@@ -306,7 +310,21 @@ impl EquirectImage {
             width,
             height,
             pixels,
+            rotation_deg: 0.0,
         })
+    }
+
+    /// `dir` in the image's own frame: turned back by `rotation_deg` about +Y. Azimuth runs from
+    /// north (−Z) toward east (+X), so a world direction at azimuth β reads the image at β − rotation.
+    fn unrotate(&self, dir: Vec3) -> Vec3 {
+        if self.rotation_deg == 0.0 {
+            return dir;
+        }
+        let (sin, cos) = self.rotation_deg.to_radians().sin_cos();
+        let (sin, cos) = (sin as f32, cos as f32);
+        // (east, north) components: (d.x, −d.z); rotate them by −rotation.
+        let (east, north) = (dir.x, -dir.z);
+        Vec3::new(east * cos - north * sin, dir.y, -(north * cos + east * sin))
     }
 
     /// Pixel `(i, j)` (column, row).
@@ -322,7 +340,7 @@ impl EquirectImage {
         if self.width == 0 || self.height == 0 {
             return Vec3::ZERO;
         }
-        let (u, theta) = equirect_coords(dir);
+        let (u, theta) = equirect_coords(self.unrotate(dir));
         let (w, h) = (self.width as i64, self.height as i64);
         let x = u as f64 * w as f64 - 0.5;
         let x0 = x.floor();
@@ -764,6 +782,7 @@ mod tests {
                 width: 2,
                 height: 2,
                 pixels: vec![Vec3::ONE; 4],
+                rotation_deg: 30.0,
             }),
         ];
         for sky in &skies {
@@ -962,6 +981,7 @@ mod tests {
             width: w,
             height: h,
             pixels: baked.iter().map(|p| Vec3::new(p[0], p[1], p[2])).collect(),
+            rotation_deg: 0.0,
         };
         for j in 1..h / 2 {
             for i in (0..w).step_by(7) {
@@ -979,7 +999,10 @@ mod tests {
     fn missing_file_is_named() {
         let path = std::env::temp_dir().join("sylva-sky-test-no-such-sky.exr");
         let sky = Sky {
-            model: SkyModel::Equirect { file: path.clone() },
+            model: SkyModel::Equirect {
+                file: path.clone(),
+                rotation_deg: 0.0,
+            },
             scale: 1.0,
         };
         let err = SkyRadiance::from_scene(&sky, None).unwrap_err();
@@ -994,6 +1017,67 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("sylva-sky-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         dir.join(name)
+    }
+
+    #[test]
+    fn a_radiance_hdr_sky_is_read_as_linear_radiance() {
+        let (w, h) = (6u32, 4u32);
+        let value = |i: u32, j: u32| Vec3::new(0.02 + i as f32, 40.0 * j as f32 + 0.5, 3.0);
+        let img = image::Rgb32FImage::from_fn(w, h, |i, j| image::Rgb(value(i, j).to_array()));
+        let path = scratch("sky.hdr");
+        img.save(&path).unwrap();
+        let loaded = EquirectImage::load(&path).unwrap();
+        assert_eq!((loaded.width, loaded.height), (w, h));
+        for j in 0..h {
+            for i in 0..w {
+                // RGBE keeps 8 bits of mantissa per channel under a shared exponent: a channel
+                // far below the brightest one loses its low bits, one channel near it has < 1 %.
+                let (a, b) = (loaded.pixel(i, j), value(i, j));
+                let tolerance = b.max_element() / 128.0;
+                assert!(
+                    (a - b).abs().max_element() <= tolerance,
+                    "({i},{j}): {a} vs {b} (not sRGB-decoded, not clamped)"
+                );
+            }
+        }
+        std::fs::remove_file(&path).ok();
+    }
+
+    #[test]
+    fn sky_rotation_turns_the_image_from_north_toward_east() {
+        // One bright column: column 0, centred on azimuth 360°/16 = 22.5°.
+        let (w, h) = (8u32, 5u32);
+        let bright = Vec3::new(5.0, 4.0, 3.0);
+        let pixels = (0..w * h)
+            .map(|k| if k % w == 0 { bright } else { Vec3::splat(0.1) })
+            .collect();
+        let mut img = EquirectImage {
+            width: w,
+            height: h,
+            pixels,
+            rotation_deg: 0.0,
+        };
+        let at = |azimuth_deg: f32| equirect_direction(azimuth_deg / 360.0, 1.0);
+        let near = |a: Vec3, b: Vec3| (a - b).abs().max_element() < 1e-4;
+        assert!(near(img.lookup(at(22.5)), bright));
+        img.rotation_deg = 90.0;
+        assert!(
+            near(img.lookup(at(112.5)), bright),
+            "turned 90° toward east"
+        );
+        assert!(near(img.lookup(at(22.5)), Vec3::splat(0.1)));
+        img.rotation_deg = -450.0; // a whole turn and a quarter back: the same as −90°
+        assert!(near(img.lookup(at(292.5)), bright));
+        // East is +X: the sun's azimuth convention (docs/lighting.md "Conventions").
+        img.rotation_deg = 67.5;
+        let east = Vec3::new(1.0, 0.3, 0.0).normalize();
+        assert!(near(img.lookup(east), bright));
+    }
+
+    #[test]
+    fn sky_rotation_needs_an_equirect_sky() {
+        let err = crate::scene::Scene::default_forest(&["sky.rotation_deg=30".into()]).unwrap_err();
+        assert!(err.to_string().contains("sky.rotation_deg"), "{err}");
     }
 
     #[test]
@@ -1027,7 +1111,10 @@ mod tests {
         }
         // Through the scene, with scale, and cut at the horizon.
         let sky = Sky {
-            model: SkyModel::Equirect { file: path.clone() },
+            model: SkyModel::Equirect {
+                file: path.clone(),
+                rotation_deg: 0.0,
+            },
             scale: 2.0,
         };
         let s = SkyRadiance::from_scene(&sky, None).unwrap();

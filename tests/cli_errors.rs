@@ -509,3 +509,135 @@ fn reference_offers_only_light_components() {
     let help = sylva(&["reference", "--help"], &d);
     assert!(!String::from_utf8_lossy(&help.stdout).contains("neighbours"));
 }
+
+/// The output names `compare` writes are checked before it reads anything: a heat map that is not
+/// a `.png` is refused (naming it once) and leaves no file; `--heatmap-max` must be a finite
+/// number above 0 (a syntax error, status 2), where it used to fall back to 0.25 silently.
+#[test]
+fn compare_checks_its_outputs_before_any_work() {
+    let d = temp_dir("compare-names");
+    let run = sylva(
+        &[
+            "compare",
+            "missing-a.exr",
+            "missing-b.exr",
+            "--heatmap",
+            "h.jpg",
+        ],
+        &d,
+    );
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("h.jpg") && stderr.contains(".png"),
+        "{stderr}"
+    );
+    assert_eq!(
+        stderr.matches("h.jpg").count(),
+        1,
+        "the path once: {stderr}"
+    );
+    assert!(
+        !stderr.contains("missing-a"),
+        "checked before reading: {stderr}"
+    );
+    assert!(!d.join("h.jpg").exists());
+    for bad in ["0", "-1", "NaN", "inf"] {
+        let run = sylva(&["compare", "a.exr", "b.exr", "--heatmap-max", bad], &d);
+        assert_eq!(run.status.code(), Some(2), "--heatmap-max {bad}");
+    }
+}
+
+/// `--frames 0` is an error for `bench` and `sweep` (it used to report zeros, or time one frame
+/// silently), and the sweep creates no output folder for it.
+#[test]
+fn zero_frames_is_an_error() {
+    let d = temp_dir("zero-frames");
+    let run = sylva(&["bench", "--frames", "0"], &d);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("--frames 0"), "{stderr}");
+    let run = sylva(
+        &["sweep", "--sigma", "1", "--frames", "0", "--out", "swept"],
+        &d,
+    );
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("--frames 0"), "{stderr}");
+    assert!(!d.join("swept").exists(), "no folder for a refused sweep");
+}
+
+/// `--device` names the Vulkan device; one that matches nothing is an error that lists the
+/// devices there are (it used to be ignored without a word), and writes nothing. `--threads 0`
+/// is a syntax error.
+#[test]
+fn an_unknown_device_is_named_with_the_devices_there_are() {
+    let d = temp_dir("device");
+    let run = sylva(&["--device", "no-such-gpu", "render", "--out", "x.png"], &d);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("no-such-gpu") && stderr.contains("the devices are: "),
+        "{stderr}"
+    );
+    assert!(!d.join("x.png").exists());
+    // The flag is global: after the command too.
+    let run = sylva(&["render", "--out", "x.png", "--device", "nor-this"], &d);
+    assert!(String::from_utf8_lossy(&run.stderr).contains("nor-this"));
+    assert_eq!(
+        sylva(&["--threads", "0", "render", "--out", "x.png"], &d)
+            .status
+            .code(),
+        Some(2)
+    );
+}
+
+/// A start that fails part-way (here: after the instance and the validation messenger, at the
+/// device choice) destroys what it created: the process has no Vulkan instance left.
+#[test]
+fn a_failed_start_releases_its_instance() {
+    use sylva::gpu::{live_instances, Gpu, GpuOptions};
+    let before = live_instances();
+    let err = Gpu::new(&GpuOptions {
+        validation: true,
+        device: Some("no-such-gpu".into()),
+        ..Default::default()
+    })
+    .err()
+    .expect("no device is called that");
+    assert!(err.to_string().contains("no-such-gpu"), "{err}");
+    assert_eq!(live_instances(), before, "the instance was destroyed");
+}
+
+/// `--quiet` silences progress and summaries on stderr, nothing else: the files are the same.
+#[test]
+fn quiet_silences_progress_only() {
+    let d = temp_dir("quiet");
+    let small = ["--set", "camera.width=16", "--set", "camera.height=12"];
+    let mut loud = vec!["export", "--out", "loud"];
+    loud.extend(small);
+    let run = sylva(&loud, &d);
+    assert!(run.status.success());
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(stderr.contains("triangles"), "the summary: {stderr}");
+    let mut quiet = vec!["-q", "export", "--out", "quiet"];
+    quiet.extend(small);
+    let run = sylva(&quiet, &d);
+    assert!(run.status.success());
+    assert_eq!(
+        String::from_utf8_lossy(&run.stderr),
+        "",
+        "nothing on stderr"
+    );
+    assert_eq!(
+        std::fs::read(d.join("loud/scene.json")).unwrap(),
+        std::fs::read(d.join("quiet/scene.json")).unwrap()
+    );
+    assert_eq!(
+        sylva(&["-q", "-v", "export", "--out", "x"], &d)
+            .status
+            .code(),
+        Some(2),
+        "--quiet and --verbose conflict"
+    );
+}

@@ -2,9 +2,10 @@
 //! `indirect::oracle`): the far field's error is measured, not assumed.
 
 use glam::{DVec3, Vec3};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use sylva::forest::LeafElement;
 use sylva::indirect::{oracle, FarField, KernelKind, KernelSettings, LeafOptics, SpeciesKernel};
+use sylva::random::Draw;
 
 /// `crowns` ellipsoidal crowns of `per_crown` leaves (uniform in the ellipsoid, isotropic normals,
 /// areas 0.005–0.015 m²) 6 m apart, with random direct exitance per face.
@@ -16,14 +17,14 @@ fn crowns(crowns: usize, per_crown: usize, seed: u64) -> (Vec<LeafElement>, Vec<
         let semi = DVec3::new(2.5, 2.0, 2.5);
         while leaves.len() < (c + 1) * per_crown {
             let u = DVec3::new(
-                rng.gen_range(-1.0..1.0),
-                rng.gen_range(-1.0..1.0),
-                rng.gen_range(-1.0..1.0),
+                rng.uniform(-1.0..1.0),
+                rng.uniform(-1.0..1.0),
+                rng.uniform(-1.0..1.0),
             );
             let n = Vec3::new(
-                rng.gen_range(-1.0..1.0),
-                rng.gen_range(-1.0..1.0),
-                rng.gen_range(-1.0..1.0),
+                rng.uniform(-1.0..1.0),
+                rng.uniform(-1.0..1.0),
+                rng.uniform(-1.0..1.0),
             );
             if u.length_squared() > 1.0 || n.length_squared() > 1.0 || n.length_squared() < 0.01 {
                 continue;
@@ -31,7 +32,7 @@ fn crowns(crowns: usize, per_crown: usize, seed: u64) -> (Vec<LeafElement>, Vec<
             leaves.push(LeafElement {
                 centre: centre + u * semi,
                 normal: n.normalize(),
-                area: rng.gen_range(0.005..0.015),
+                area: rng.uniform(0.005..0.015),
                 species: 0,
                 instance: c as u32,
             });
@@ -41,11 +42,11 @@ fn crowns(crowns: usize, per_crown: usize, seed: u64) -> (Vec<LeafElement>, Vec<
         .iter()
         .map(|_| {
             let f = Vec3::new(
-                rng.gen_range(0.0..1.0),
-                rng.gen_range(0.0..1.0),
-                rng.gen_range(0.0..1.0),
+                rng.uniform(0.0..1.0),
+                rng.uniform(0.0..1.0),
+                rng.uniform(0.0..1.0),
             );
-            [f, f * rng.gen_range(0.0..1.0)]
+            [f, f * rng.uniform(0.0..1.0)]
         })
         .collect();
     (leaves, b)

@@ -3,9 +3,10 @@
 //! with the Khronos validation layer and fails on any message.
 
 use glam::{DVec3, Vec3};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use std::path::{Path, PathBuf};
 use sylva::forest::Forest;
+use sylva::random::Draw;
 mod common;
 
 use common::{assert_silent, validated_gpu as gpu};
@@ -153,22 +154,22 @@ fn random_cloud(n: usize, seed: u64, size: f64) -> Vec<TestLeaf> {
     (0..n)
         .map(|_| {
             let c = DVec3::new(
-                rng.gen_range(-0.5..0.5),
-                rng.gen_range(-0.5..0.5),
-                rng.gen_range(-0.5..0.5),
+                rng.uniform(-0.5..0.5),
+                rng.uniform(-0.5..0.5),
+                rng.uniform(-0.5..0.5),
             ) * size
                 + DVec3::new(0.0, 1.5, 0.0);
             let n = DVec3::new(
-                rng.gen_range(-1.0..1.0),
-                rng.gen_range(-1.0..1.0),
-                rng.gen_range(-1.0..1.0),
+                rng.uniform(-1.0..1.0),
+                rng.uniform(-1.0..1.0),
+                rng.uniform(-1.0..1.0),
             )
             .try_normalize()
             .unwrap_or(DVec3::Y);
             TestLeaf {
                 centre: c,
                 normal: n,
-                size: rng.gen_range(0.05..0.2),
+                size: rng.uniform(0.05..0.2),
             }
         })
         .collect()

@@ -253,6 +253,21 @@ fn sweep_reuses_a_saved_reference_and_refuses_another_scenes() {
         "the output holds its reference"
     );
 
+    // The same scene asked for with the sets in another order: the same reference.
+    let c = dir("sweep-c");
+    let mut reordered = vec!["sweep", "--sigma", "0.25", "--frames", "1", "--reference"];
+    reordered.push(a.to_str().unwrap());
+    reordered.extend(["--out", c.to_str().unwrap()]);
+    reordered.extend([
+        "--set",
+        "forest.count=2",
+        "--set",
+        "camera.height=18",
+        "--set",
+        "camera.width=24",
+    ]);
+    sylva(&reordered);
+
     let out = command()
         .args(["sweep", "--sigma", "0.25", "--frames", "1", "--reference"])
         .arg(&a)
@@ -331,4 +346,34 @@ fn bench_prints_the_exchange_warnings() {
         stderr.contains("warning:") && stderr.contains("does one bounce"),
         "the warning: {stderr}"
     );
+}
+
+/// `bench --near 0.25,all`: the far-field point is scored against the exact sum even though the
+/// exact point comes after it (it used to need `all` first), the exact point scores 0 against
+/// itself, and the frame-time ratio to the group's first point is in the JSON (it was text only).
+#[test]
+fn bench_scores_every_near_radius_against_the_exact_sum_wherever_it_stands() {
+    let mut args = vec![
+        "bench", "--frames", "1", "--warmup", "0", "--near", "0.25,all", "--json",
+    ];
+    args.extend(["--set", "forest.count=1"]);
+    args.extend(SMALL);
+    let doc: Value = serde_json::from_str(&sylva(&args)).expect("bench JSON");
+    let points = doc["points"].as_array().expect("points");
+    assert_eq!(points.len(), 2);
+    assert_ne!(points[0]["near"], "all");
+    let far = points[0]["indirect_relative_rmse_vs_exact"]
+        .as_f64()
+        .expect("the far-field point is scored");
+    assert!(
+        far > 0.0 && far < 0.5,
+        "a far field close to the exact sum: {far}"
+    );
+    assert_eq!(points[1]["indirect_relative_rmse_vs_exact"], 0.0);
+    assert!(points[0]["frame_time_ratio_to_first"].is_null());
+    let ratio = points[1]["frame_time_ratio_to_first"]
+        .as_f64()
+        .expect("the second point's ratio");
+    let median = |p: &Value| p["frame_ms"]["median"].as_f64().unwrap();
+    assert!((ratio - median(&points[1]) / median(&points[0])).abs() < 1e-9);
 }

@@ -29,7 +29,7 @@ pub enum Motion {
 pub struct BenchArgs {
     #[command(flatten)]
     pub scene: super::SceneArgs,
-    /// Frames measured per point.
+    /// Frames measured per point (at least 1).
     #[arg(long, default_value_t = 10)]
     pub frames: usize,
     /// Frames rendered first and not measured.
@@ -49,12 +49,13 @@ pub struct BenchArgs {
     pub mode: Vec<String>,
     /// Near radii to compare side by side (`indirect.near`, in σ; `all` is the exact sum), e.g.
     /// `all,0.25`. With `all` among them, every point reports its indirect image's error against
-    /// the exact sum of the same forest and σ.
+    /// the exact sum of the same forest, σ, variant and mode (wherever `all` is in the list).
     #[arg(long, value_delimiter = ',')]
     pub near: Vec<String>,
     /// Named sets of overrides compared side by side, each `NAME:key=value;key=value`, e.g.
     /// `--variant 'before:indirect.receivers=single;indirect.min_aggregate=16' --variant after:`.
-    /// Every point reports its ratio to the first variant's.
+    /// Every point reports its frame-time ratio to its group's first point (text, JSON, CSV and
+    /// Markdown).
     #[arg(long = "variant", value_name = "NAME:SETS")]
     pub variants: Vec<String>,
     /// Measure the device's FMA rate and memory bandwidth first (`gpu::roofline`) and report each
@@ -92,8 +93,11 @@ struct Point {
     near: String,
     /// Device memory of the exchange (bytes).
     exchange_bytes: Option<u64>,
-    /// Relative RMSE of the indirect image against the exact sum's (same forest and σ).
+    /// Relative RMSE of the indirect image against the exact sum's (same forest, σ, variant and
+    /// mode).
     error_vs_exact: Option<f64>,
+    /// Median frame time over the group's first point's (`None` for that first point).
+    frame_ratio_to_first: Option<f64>,
     indirect: Option<Vec<glam::Vec3>>,
     trees: usize,
     leaves: usize,
@@ -240,6 +244,7 @@ impl Measurement {
             },
             exchange_bytes: x.as_ref().map(|x| x.memory_bytes),
             error_vs_exact: None,
+            frame_ratio_to_first: None,
             indirect,
             trees: self.forest.instances.len(),
             leaves: self.forest.leaves.len(),
@@ -262,10 +267,13 @@ impl Measurement {
 }
 
 pub fn run(a: BenchArgs) -> Result<()> {
+    if a.frames == 0 {
+        anyhow::bail!("--frames 0: a bench point needs at least one measured frame");
+    }
     let base = a.scene.load()?;
-    let gpu = Gpu::headless().context("starting Vulkan")?;
+    let gpu = super::headless_gpu()?;
     let roofline = if a.roofline {
-        eprintln!("bench: measuring the roofline …");
+        progress!("bench: measuring the roofline …");
         let r = crate::gpu::roofline::Roofline::measure(&gpu).context("measuring the roofline")?;
         if !a.json {
             out!(
@@ -339,7 +347,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
                     Some(p) => Scene::load(p, &set)?,
                     None => Scene::default_forest(&set)?,
                 };
-                eprintln!(
+                progress!(
                     "bench: point {}{}: setup …",
                     group.len() + 1,
                     if name.is_empty() {
@@ -352,7 +360,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
             }
             // Frame by frame, each point in turn (see `Measurement`).
             for f in 0..a.warmup + a.frames {
-                eprintln!(
+                progress!(
                     "bench: frame {}/{} of {} points …",
                     f + 1,
                     a.warmup + a.frames,
@@ -362,18 +370,36 @@ pub fn run(a: BenchArgs) -> Result<()> {
                     m.frame(&gpu, &a, f)?;
                 }
             }
+            let mut finished = Vec::with_capacity(group.len());
             for (name, m) in group {
-                let (w, h) = (m.scene.camera.width, m.scene.camera.height);
+                let size = (m.scene.camera.width, m.scene.camera.height);
                 let mut p = m.finish(&gpu, &a)?;
                 p.variant = name;
                 p.roofline = roofline.map(|r| exchange_roofline(&p, r));
-                let exact = points[first..]
-                    .iter()
-                    .find(|q: &&Point| q.near == "all")
-                    .and_then(|q| q.indirect.as_ref());
-                if let (Some(e), Some(img)) = (exact, &p.indirect) {
-                    p.error_vs_exact = Some(metrics::compare(img, e, w, h)?.relative_rmse);
-                }
+                finished.push((p, size));
+            }
+            // Each point against the exact sum (`near = all`) of its own variant and mode, wherever
+            // that point stands in the list.
+            let errors = finished
+                .iter()
+                .map(|(p, (w, h))| {
+                    let exact = finished
+                        .iter()
+                        .map(|(q, _)| q)
+                        .find(|q| q.near == "all" && q.variant == p.variant && q.mode == p.mode)
+                        .and_then(|q| q.indirect.as_ref());
+                    match (exact, &p.indirect) {
+                        (Some(e), Some(img)) => {
+                            Ok(Some(metrics::compare(img, e, *w, *h)?.relative_rmse))
+                        }
+                        _ => Ok(None),
+                    }
+                })
+                .collect::<Result<Vec<_>>>()?;
+            let group_first_ms = finished.first().map(|(p, _)| p.frame_ms.0);
+            for (i, ((mut p, _), error)) in finished.into_iter().zip(errors).enumerate() {
+                p.error_vs_exact = error;
+                p.frame_ratio_to_first = group_first_ms.filter(|_| i > 0).map(|b| p.frame_ms.0 / b);
                 if !a.json {
                     print_point(&p)?;
                 }
@@ -481,6 +507,7 @@ fn point_json(p: &Point) -> Value {
         "sigma": p.sigma,
         "neighbours_per_leaf": p.neighbours,
         "frame_ms": trio(p.frame_ms),
+        "frame_time_ratio_to_first": p.frame_ratio_to_first,
         "gpu_ms": p.passes.iter().map(|(k, v)| (k.clone(), trio(*v))).collect::<serde_json::Map<_, _>>(),
         "cpu_ms": p.cpu_spans.iter().map(|c| (c.name.clone(), json!(c.ms))).collect::<serde_json::Map<_, _>>(),
         "leaves_per_second_indirect": p.passes.get("indirect").map(|v| p.leaves as f64 / (v.0 * 1e-3)),
@@ -529,9 +556,9 @@ fn print_point(p: &Point) -> Result<()> {
 fn write_sweep(dir: &std::path::Path, points: &[Point], doc: &Value) -> Result<()> {
     std::fs::create_dir_all(dir)
         .with_context(|| format!("{}: cannot create the folder", dir.display()))?;
-    let mut md = String::from("| variant | mode | near | trees | leaves | σ | terms/leaf | frame ms (median) | p5 | p95 | indirect ms | exchange MiB | indirect rel. RMSE vs exact |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    let mut md = String::from("| variant | mode | near | trees | leaves | σ | terms/leaf | frame ms (median) | p5 | p95 | frame ratio to first | indirect ms | exchange MiB | indirect rel. RMSE vs exact |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     let mut csv = String::from(
-        "variant,mode,near,trees,leaves,sigma,neighbours_per_leaf,frame_ms_median,frame_ms_p5,frame_ms_p95,indirect_ms,exchange_bytes,indirect_relative_rmse_vs_exact\n",
+        "variant,mode,near,trees,leaves,sigma,neighbours_per_leaf,frame_ms_median,frame_ms_p5,frame_ms_p95,frame_time_ratio_to_first,indirect_ms,exchange_bytes,indirect_relative_rmse_vs_exact\n",
     );
     for p in points {
         let s = p.sigma.map_or(String::new(), |s| s.to_string());
@@ -546,16 +573,19 @@ fn write_sweep(dir: &std::path::Path, points: &[Point], doc: &Value) -> Result<(
         let err = p
             .error_vs_exact
             .map_or(String::new(), |e| format!("{e:.5}"));
+        let ratio = p
+            .frame_ratio_to_first
+            .map_or(String::new(), |r| format!("{r:.3}"));
         md += &format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {ind} | {mib} | {err} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {ratio} | {ind} | {mib} | {err} |\n",
             p.variant,
             p.mode, p.near, p.trees, p.leaves, s, n, p.frame_ms.0, p.frame_ms.1, p.frame_ms.2
         );
         csv += &format!(
-            "{},{},{},{},{},{},{},{:.4},{:.4},{:.4},{ind},{},{err}\n",
-            p.variant,
+            "{},{},{},{},{},{},{},{:.4},{:.4},{:.4},{ratio},{ind},{},{err}\n",
+            csv_field(&p.variant),
             p.mode,
-            p.near.replace(',', ";"),
+            csv_field(&p.near),
             p.trees,
             p.leaves,
             s,
@@ -574,6 +604,16 @@ fn write_sweep(dir: &std::path::Path, points: &[Point], doc: &Value) -> Result<(
     w("bench.csv", &csv)?;
     w("bench.json", &serde_json::to_string_pretty(doc)?)?;
     plot_scaling(&dir.join("bench.svg"), points)
+}
+
+/// A CSV field (RFC 4180): quoted, with its quotes doubled, when it holds a comma, a quote or a
+/// line break.
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
 }
 
 /// Frame time against tree count (thesis Figure 5-1), or against σ when only σ varies, one line
@@ -656,4 +696,16 @@ fn plot_scaling(path: &std::path::Path, points: &[Point]) -> Result<()> {
         .map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_fields_with_commas_or_quotes_are_quoted() {
+        assert_eq!(csv_field("after"), "after");
+        assert_eq!(csv_field("a,b"), "\"a,b\"");
+        assert_eq!(csv_field("say \"hi\""), "\"say \"\"hi\"\"\"");
+    }
 }

@@ -29,7 +29,7 @@ pub fn run(a: ExportArgs) -> Result<()> {
             )?
         );
     } else {
-        eprintln!(
+        progress!(
             "{}: {} triangles ({} leaf), leaf area {:.2} m²",
             a.out.display(),
             f.triangles,

@@ -4,6 +4,16 @@
 /// caller (`?`) instead of panicking: a reader that has gone (`sylva render --json | head`) ends
 /// the command through [`run`]'s callers, which treat a broken pipe as success, with every Vulkan
 /// object released on the way out.
+/// `eprintln!` for progress (lines that say what is under way, summaries of what was written):
+/// silent with `--quiet`. Warnings and errors do not go through it.
+macro_rules! progress {
+    ($($arg:tt)*) => {{
+        if $crate::cli::show_progress() {
+            eprintln!($($arg)*);
+        }
+    }};
+}
+
 macro_rules! out {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
@@ -34,6 +44,65 @@ use std::path::{Path, PathBuf};
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
+    /// Run on the Vulkan device whose name contains NAME (case-insensitive), e.g. `llvmpipe`;
+    /// an error, listing the devices, if none does. Overrides `SYLVA_DEVICE`.
+    #[arg(long, global = true, value_name = "NAME")]
+    pub device: Option<String>,
+    /// Worker threads for the CPU work (path tracer, forest and exchange set-up). Default: one
+    /// per core, or `RAYON_NUM_THREADS`.
+    #[arg(long, global = true, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    pub threads: Option<u32>,
+    /// No progress on stderr (lines, bars, summaries); warnings and errors still print.
+    #[arg(long, short, global = true, conflicts_with = "verbose")]
+    pub quiet: bool,
+    /// More log on stderr: `-v` info, `-vv` debug, `-vvv` trace. Overrides `SYLVA_LOG`.
+    #[arg(long, short, global = true, action = clap::ArgAction::Count)]
+    pub verbose: u8,
+}
+
+impl Cli {
+    /// The `tracing` filter for the log on stderr: from `-v`, else `SYLVA_LOG`, else `warn`.
+    pub fn log_filter(&self) -> tracing_subscriber::EnvFilter {
+        use tracing_subscriber::EnvFilter;
+        match self.verbose {
+            0 => match std::env::var("SYLVA_LOG") {
+                Ok(v) if !v.is_empty() => EnvFilter::try_new(&v).unwrap_or_else(|e| {
+                    eprintln!("warning: SYLVA_LOG={v} is not a log filter ({e}); using `warn`");
+                    EnvFilter::new("warn")
+                }),
+                _ => EnvFilter::new("warn"),
+            },
+            1 => EnvFilter::new("info"),
+            2 => EnvFilter::new("debug"),
+            _ => EnvFilter::new("trace"),
+        }
+    }
+}
+
+/// `--quiet`: set once by [`run`], read by [`progress!`] and the path tracer's bar.
+static QUIET: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// `--device`, set once by [`run`].
+static DEVICE: std::sync::OnceLock<Option<String>> = std::sync::OnceLock::new();
+
+/// True unless `--quiet`.
+pub(crate) fn show_progress() -> bool {
+    !QUIET.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Vulkan options of this run: validation from `SYLVA_VALIDATION`, the device from `--device`,
+/// else `SYLVA_DEVICE`.
+pub(crate) fn gpu_options() -> crate::gpu::GpuOptions {
+    let mut o = crate::gpu::GpuOptions::from_env();
+    if let Some(Some(d)) = DEVICE.get() {
+        o.device = Some(d.clone());
+    }
+    o
+}
+
+/// A headless device for this run ([`gpu_options`]).
+pub(crate) fn headless_gpu() -> Result<Gpu> {
+    Gpu::new(&gpu_options()).context("starting Vulkan")
 }
 
 #[derive(Subcommand, Debug)]
@@ -92,6 +161,14 @@ pub struct RenderArgs {
 }
 
 pub fn run(cli: Cli) -> Result<()> {
+    QUIET.store(cli.quiet, std::sync::atomic::Ordering::Relaxed);
+    let _ = DEVICE.set(cli.device.clone());
+    if let Some(n) = cli.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n as usize)
+            .build_global()
+            .with_context(|| format!("--threads {n}: cannot start the worker threads"))?;
+    }
     match cli.command {
         Command::Render(a) => render(a),
         Command::Bench(a) => bench::run(a),
@@ -107,6 +184,18 @@ pub fn run(cli: Cli) -> Result<()> {
 pub(crate) enum ImageKind {
     Png,
     Exr,
+}
+
+/// For outputs that are always PNG (`view --screenshot`, `compare --heatmap`, …): `what` names the
+/// output in the error.
+pub(crate) fn require_png(path: &Path, what: &str) -> Result<()> {
+    match path.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("png") => Ok(()),
+        _ => bail!(
+            "{}: {what} is a PNG: the name must end in .png",
+            path.display()
+        ),
+    }
 }
 
 pub(crate) fn image_kind(path: &Path) -> Result<ImageKind> {
@@ -151,7 +240,7 @@ fn render(a: RenderArgs) -> Result<()> {
     }
     let t0 = std::time::Instant::now();
     let scene = a.scene.load()?;
-    let gpu = Gpu::headless().context("starting Vulkan")?;
+    let gpu = headless_gpu()?;
     let req = FrameRequest {
         ldr: (kind == ImageKind::Png).then_some(a.component),
         float_components: kind == ImageKind::Exr,

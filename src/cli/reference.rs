@@ -5,7 +5,7 @@ use crate::forest::Forest;
 use crate::metrics;
 use crate::reference::{ReferenceOptions, ReferenceScene};
 use crate::renderer::Component;
-use anyhow::{bail, Context as _, Result};
+use anyhow::{bail, Result};
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -70,7 +70,7 @@ pub fn reference(a: ReferenceArgs) -> Result<()> {
         spp: a.spp,
         seed: a.seed,
         max_depth: a.max_depth,
-        progress: !a.json,
+        progress: !a.json && super::show_progress(),
     };
     let imgs = rs.render(&opts)?;
     let img = imgs.get(component);
@@ -95,7 +95,7 @@ pub fn reference(a: ReferenceArgs) -> Result<()> {
         });
         out!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
-        eprintln!(
+        progress!(
             "{}: {} spp, {:.2} s, {:.2} M rays/s",
             a.out.display(),
             imgs.stats.spp,
@@ -108,17 +108,18 @@ pub fn reference(a: ReferenceArgs) -> Result<()> {
 
 #[derive(clap::Args, Debug)]
 pub struct CompareArgs {
-    /// The image under test (EXR, linear radiance).
+    /// The image under test: an EXR of linear radiance. A PNG is read too (sRGB-decoded), but
+    /// it holds the clamped display image, so the metrics then measure that, not the radiance.
     pub a: PathBuf,
-    /// The reference (EXR, linear radiance).
+    /// The reference, read as A is.
     pub b: PathBuf,
-    /// Write a false-colour per-pixel error heat map (PNG).
+    /// Write a false-colour per-pixel error heat map (a .png).
     #[arg(long)]
     pub heatmap: Option<PathBuf>,
-    /// Upper end of the heat map's scale (display-value error), default 0.25.
-    #[arg(long)]
+    /// Upper end of the heat map's scale (display-value error, finite and > 0), default 0.25.
+    #[arg(long, value_parser = positive_finite)]
     pub heatmap_max: Option<f32>,
-    /// Write A as the metric sees it (exposure 0.18 / mean luminance of B, clamp, sRGB) to a PNG.
+    /// Write A as the metric sees it (exposure 0.18 / mean luminance of B, clamp, sRGB) to a .png.
     #[arg(long)]
     pub png_a: Option<PathBuf>,
     /// Write B the same way.
@@ -129,7 +130,27 @@ pub struct CompareArgs {
     pub json: bool,
 }
 
+/// `--heatmap-max`: a finite number above zero.
+fn positive_finite(s: &str) -> std::result::Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(_) => Err(format!("{s} is not a finite number above 0")),
+        Err(e) => Err(format!("{s}: {e}")),
+    }
+}
+
 pub fn compare(a: CompareArgs) -> Result<()> {
+    // Every output name is checked before any work, so that a bad one costs nothing and leaves
+    // no file behind.
+    for (what, path) in [
+        ("the heat map", &a.heatmap),
+        ("--png-a", &a.png_a),
+        ("--png-b", &a.png_b),
+    ] {
+        if let Some(p) = path {
+            super::require_png(p, what)?;
+        }
+    }
     let (wa, ha, ia) = metrics::read_exr(&a.a)?;
     let (wb, hb, ib) = metrics::read_exr(&a.b)?;
     if (wa, ha) != (wb, hb) {
@@ -147,8 +168,7 @@ pub fn compare(a: CompareArgs) -> Result<()> {
     }
     if let Some(hm) = &a.heatmap {
         let rgba = metrics::error_heatmap(&ia, &ib, wa, ha, a.heatmap_max)?;
-        output::write_png(hm, wa, ha, &rgba)
-            .with_context(|| format!("{}: heat map", hm.display()))?;
+        output::write_png(hm, wa, ha, &rgba)?;
     }
     if a.json {
         out!(

@@ -65,7 +65,7 @@ pub struct SweepArgs {
     /// Seed of the reference.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Frames timed per point (the light re-computed each time); the median is reported.
+    /// Frames timed per point (at least 1; the light re-computed each time); the median is reported.
     #[arg(long, default_value_t = 2)]
     pub frames: usize,
     /// Output folder: sweep.csv, sweep.json, sweep.md, sweep.svg, reference-*.exr.
@@ -119,8 +119,9 @@ pub fn run(a: SweepArgs) -> Result<()> {
     if axes.is_empty() {
         bail!("give at least one axis, e.g. --sigma 0.25,0.5,1,auto");
     }
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("{}: cannot create the folder", a.out.display()))?;
+    if a.frames == 0 {
+        bail!("--frames 0: a sweep point needs at least one timed frame");
+    }
     let load = |extra: &[String]| -> Result<Scene> {
         let mut set = a.scene.set.clone();
         set.extend(extra.iter().cloned());
@@ -134,23 +135,33 @@ pub fn run(a: SweepArgs) -> Result<()> {
     let forest = Forest::build(&base)?;
     super::print_warnings(&forest.warnings);
 
+    let make_out = || {
+        std::fs::create_dir_all(&a.out)
+            .with_context(|| format!("{}: cannot create the folder", a.out.display()))
+    };
+    if a.reference.is_none() {
+        make_out()?; // before the reference's minutes, not after
+    }
     let (stats, refs) = match &a.reference {
-        Some(dir) => load_reference(dir, &a.scene, w, h)?,
+        Some(dir) => load_reference(dir, &base, &a.scene)?,
         None => {
-            eprintln!("reference: {} spp at {w}×{h} …", a.spp);
+            progress!("reference: {} spp at {w}×{h} …", a.spp);
             let reference = ReferenceScene::new(&base, &forest)?.render(&ReferenceOptions {
                 spp: a.spp,
                 seed: a.seed,
                 max_depth: 64,
-                progress: true,
+                progress: super::show_progress(),
             })?;
             let refs = COMPONENTS.iter().map(|&c| (c, reference.get(c))).collect();
             (reference.stats, refs)
         }
     };
+    // With `--reference`, created once the scene and the saved reference are known good: a
+    // refused reference leaves nothing behind.
+    make_out()?;
     // The output folder holds the reference its points were scored against.
     if a.reference.as_deref() != Some(a.out.as_path()) {
-        save_reference(&a.out, &a.scene, w, h, &stats, &refs)?;
+        save_reference(&a.out, &base, &a.scene, &stats, &refs)?;
     }
 
     // Every combination of the axes (the first axis varies slowest).
@@ -167,13 +178,13 @@ pub fn run(a: SweepArgs) -> Result<()> {
             })
             .collect();
     }
-    let gpu = Gpu::headless().context("starting Vulkan")?;
+    let gpu = super::headless_gpu()?;
     let mut points = Vec::new();
     for combo in combos {
         let set: Vec<String> = combo.iter().map(|(k, v)| format!("{k}={v}")).collect();
         let scene = load(&set)?;
         let p = measure(&gpu, &scene, &forest, &refs, a.frames, combo)?;
-        eprintln!(
+        progress!(
             "{}: {:.1} ms, total RMSE {:.4} SSIM {:.3}, indirect RMSE {:.4} SSIM {:.3}",
             set.join(" "),
             p.frame_ms,
@@ -245,7 +256,7 @@ fn measure(
     let mut out = r.render(gpu, req)?;
     let mut times = Vec::new();
     let mut gpu_ms: Vec<(String, Vec<f64>)> = Vec::new();
-    for _ in 0..frames.max(1) {
+    for _ in 0..frames {
         r.set_light(gpu, scene, forest)?;
         out = r.render(gpu, req)?;
         times.push(out.frame_ms);
@@ -297,8 +308,28 @@ fn pareto(points: &[Point]) -> Vec<bool> {
 /// What a saved reference was rendered from: the scene, its `--set`s and the image size. The
 /// approximation's own settings (`indirect.*`, `render.*`) do not change the ground truth and are
 /// left out.
-fn reference_key(scene: &super::SceneArgs, w: u32, h: u32) -> Value {
-    let set: Vec<&String> = scene
+fn reference_key(scene: &Scene, args: &super::SceneArgs) -> Value {
+    // What the path tracer reads: the camera, the lights, the ground and the trees, as validated
+    // (so the order of `--set`s, the spelling of the scene's path and an unchanged edit do not
+    // matter, and any edit that changes the light does). `indirect.*` and `render.*` are the
+    // approximation's and do not enter.
+    let reads = format!(
+        "{:?}",
+        (
+            &scene.camera,
+            &scene.sun,
+            &scene.sky,
+            &scene.ground,
+            &scene.species,
+            &scene.trees,
+            &scene.forest
+        )
+    );
+    let fingerprint = reads.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
+    });
+    // The `--set`s the reference could depend on, for the reader of a refusal (not compared).
+    let set: Vec<&String> = args
         .set
         .iter()
         .filter(|s| {
@@ -306,27 +337,28 @@ fn reference_key(scene: &super::SceneArgs, w: u32, h: u32) -> Value {
         })
         .collect();
     json!({
-        "scene": scene.scene.as_ref().map(|p| p.display().to_string()),
+        "scene": scene.source,
         "set": set,
-        "width": w,
-        "height": h,
+        "fingerprint": format!("{fingerprint:016x}"),
+        "width": scene.camera.width,
+        "height": scene.camera.height,
     })
 }
 
 /// Writes `reference.json` (what it was rendered from, its figures) and `reference-*.exr`.
 fn save_reference(
     dir: &Path,
-    scene: &super::SceneArgs,
-    w: u32,
-    h: u32,
+    scene: &Scene,
+    args: &super::SceneArgs,
     stats: &crate::reference::ReferenceStats,
     refs: &ComponentImages,
 ) -> Result<()> {
+    let (w, h) = (scene.camera.width, scene.camera.height);
     for (c, img) in refs {
         super::output::write_exr(&dir.join(format!("reference-{}.exr", name(*c))), w, h, img)?;
     }
     let file = dir.join("reference.json");
-    let doc = json!({"rendered_from": reference_key(scene, w, h), "stats": stats});
+    let doc = json!({"rendered_from": reference_key(scene, args), "stats": stats});
     std::fs::write(&file, serde_json::to_string_pretty(&doc)? + "\n")
         .with_context(|| format!("{}: cannot write", file.display()))
 }
@@ -334,17 +366,21 @@ fn save_reference(
 /// Reads a reference [`save_reference`] wrote, refusing one of another scene or size.
 fn load_reference(
     dir: &Path,
-    scene: &super::SceneArgs,
-    w: u32,
-    h: u32,
+    scene: &Scene,
+    args: &super::SceneArgs,
 ) -> Result<(crate::reference::ReferenceStats, ComponentImages)> {
     let file = dir.join("reference.json");
     let text = std::fs::read_to_string(&file)
         .with_context(|| format!("{}: cannot read the saved reference", file.display()))?;
     let doc: Value = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a saved reference (JSON)", file.display()))?;
-    let want = reference_key(scene, w, h);
-    if doc["rendered_from"] != want {
+    let want = reference_key(scene, args);
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    // The scene's name and the `--set`s are for the reader; the fingerprint and the size decide.
+    if ["fingerprint", "width", "height"]
+        .iter()
+        .any(|k| doc["rendered_from"][k] != want[k])
+    {
         bail!(
             "{}: rendered from {}, but this sweep is {}; render the reference again (--spp)",
             file.display(),
@@ -363,7 +399,7 @@ fn load_reference(
         }
         refs.push((c, img));
     }
-    eprintln!("reference: {} spp from {}", stats.spp, dir.display());
+    progress!("reference: {} spp from {}", stats.spp, dir.display());
     Ok((stats, refs))
 }
 
@@ -492,4 +528,44 @@ fn plot(path: &Path, points: &[Point], front: &[bool]) -> Result<()> {
         .map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn key(set: &[&str]) -> Value {
+        let args = crate::cli::SceneArgs {
+            scene: None,
+            set: set.iter().map(|s| s.to_string()).collect(),
+        };
+        let scene = args.load().expect("scene");
+        reference_key(&scene, &args)
+    }
+
+    /// A saved reference is matched by what the path tracer reads, not by how it was asked for.
+    #[test]
+    fn the_reference_key_is_the_scene_the_tracer_reads() {
+        let a = key(&["camera.width=40", "sun.elevation_deg=30"]);
+        let b = key(&["sun.elevation_deg=30", "camera.width=40"]);
+        assert_eq!(a["fingerprint"], b["fingerprint"], "the order of the sets");
+        let c = key(&[
+            "camera.width=40",
+            "sun.elevation_deg=30",
+            "indirect.sigma=2",
+        ]);
+        assert_eq!(
+            a["fingerprint"], c["fingerprint"],
+            "indirect.* is the approximation's"
+        );
+        let d = key(&["camera.width=40", "sun.elevation_deg=31"]);
+        assert_ne!(a["fingerprint"], d["fingerprint"], "a change of the light");
+        let e = key(&["camera.width=40", "sun.elevation_deg=30", "forest.seed=3"]);
+        assert_ne!(a["fingerprint"], e["fingerprint"], "another forest");
+        // The default scene already has sun.elevation_deg = 40: setting it changes nothing.
+        assert_eq!(
+            key(&[])["fingerprint"],
+            key(&["sun.elevation_deg=40"])["fingerprint"]
+        );
+    }
 }

@@ -38,9 +38,7 @@ pub struct ViewArgs {
 
 pub fn run(a: ViewArgs) -> Result<()> {
     if let Some(s) = &a.screenshot {
-        if super::image_kind(s)? != super::ImageKind::Png {
-            bail!("{}: the screenshot must be a .png", s.display());
-        }
+        super::require_png(s, "the screenshot")?;
     }
     let mut scene = a.scene.load()?;
     for (v, name) in [(a.width, "--width"), (a.height, "--height")] {
@@ -58,14 +56,15 @@ pub fn run(a: ViewArgs) -> Result<()> {
         (None, Some(_)) => Some(1),
         (f, _) => f,
     };
-    let validation = crate::gpu::GpuOptions::from_env().validation;
+    let gpu = super::gpu_options();
     let report = view::run(ViewOptions {
         scene: scene.clone(),
         present_mode: a.present_mode,
         frames,
         screenshot: a.screenshot.clone(),
         stress_resize: a.stress_resize,
-        validation,
+        validation: gpu.validation,
+        device: gpu.device,
     })?;
     if let Some(t) = &a.timings {
         super::output::Trace {

@@ -400,3 +400,57 @@ impl Forest {
         trees + if self.ground.is_some() { 2 } else { 0 }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// FNV-1a over the bits of everything a seed decides: tree placements, every species' mesh and
+    /// every world-space leaf.
+    fn fingerprint(forest: &Forest) -> u64 {
+        let mut h = 0xcbf2_9ce4_8422_2325u64;
+        let mut eat = |bits: u64| {
+            for byte in bits.to_le_bytes() {
+                h = (h ^ byte as u64).wrapping_mul(0x100_0000_01b3);
+            }
+        };
+        for inst in &forest.instances {
+            eat(inst.species as u64);
+            for c in inst.transform.to_cols_array() {
+                eat(c.to_bits());
+            }
+        }
+        for species in &forest.species {
+            for v in &species.vertices {
+                for c in v.position.iter().chain(&v.normal) {
+                    eat(c.to_bits() as u64);
+                }
+            }
+        }
+        for leaf in &forest.leaves {
+            eat(leaf.centre.x.to_bits() ^ leaf.centre.y.to_bits().rotate_left(21));
+            eat(leaf.centre.z.to_bits() ^ (leaf.area.to_bits() as u64).rotate_left(7));
+        }
+        h
+    }
+
+    /// A seed names one forest in every release (docs/scene.md): the default forest and a second
+    /// seed still build exactly the forests recorded before sylva moved to rand 0.10 (whose own
+    /// samplers differ from 0.8's; `crate::random` keeps the old draws).
+    #[test]
+    fn every_seed_keeps_its_forest() {
+        let mut got = Vec::new();
+        for overrides in [
+            vec![],
+            vec!["forest.seed=3".into(), "species.0.seed=5".into()],
+        ] {
+            let scene = Scene::default_forest(&overrides).expect("default scene");
+            let forest = Forest::build(&scene).expect("default forest");
+            got.push((forest.leaves.len(), fingerprint(&forest)));
+        }
+        assert_eq!(got, RECORDED);
+    }
+
+    const RECORDED: [(usize, u64); 2] =
+        [(62500, 13695685515992018907), (62500, 4575336451961511213)];
+}

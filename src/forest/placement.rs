@@ -9,9 +9,10 @@
 //! with `forest.seed`, so a scene always gives the same forest.
 
 use super::ForestError;
+use crate::random::Draw;
 use crate::scene::Scene;
 use glam::DVec3;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use std::collections::HashMap;
 
@@ -114,8 +115,8 @@ pub(super) fn place(scene: &Scene) -> Result<Vec<Placement>, ForestError> {
             ));
         }
         attempts += 1;
-        let x = (rng.gen::<f64>() - 0.5) * width;
-        let z = (rng.gen::<f64>() - 0.5) * depth;
+        let x = (rng.unit_f64() - 0.5) * width;
+        let z = (rng.unit_f64() - 0.5) * depth;
         let position = DVec3::new(x, 0.0, z);
         if !grid.is_free(position) {
             failures_in_a_row += 1;
@@ -123,9 +124,9 @@ pub(super) fn place(scene: &Scene) -> Result<Vec<Placement>, ForestError> {
         }
         failures_in_a_row = 0;
         grid.insert(position);
-        let species = forest.species[rng.gen_range(0..forest.species.len())];
-        let rotation_deg = rng.gen_range(0.0..360.0);
-        let scale = rng.gen_range(SCALE_RANGE);
+        let species = forest.species[rng.index(forest.species.len())];
+        let rotation_deg = rng.uniform(0.0..360.0);
+        let scale = rng.uniform_inclusive(SCALE_RANGE);
         out.push(Placement {
             species,
             position,

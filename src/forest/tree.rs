@@ -30,9 +30,10 @@
 //! quad once the [leaf texture](super::LeafTexture) has cut it out.
 
 use super::{LocalLeaf, SpeciesGeometry, Vertex, BARK};
+use crate::random::Draw;
 use crate::scene::TreeShape;
 use glam::{DQuat, DVec3};
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use std::f64::consts::{PI, TAU};
 
@@ -166,8 +167,8 @@ struct Skeleton {
 }
 
 fn random_unit(rng: &mut Pcg64) -> DVec3 {
-    let z: f64 = rng.gen_range(-1.0..=1.0);
-    let phi = rng.gen_range(0.0..TAU);
+    let z: f64 = rng.uniform_inclusive(-1.0..=1.0);
+    let phi = rng.uniform(0.0..TAU);
     let s = (1.0 - z * z).max(0.0).sqrt();
     DVec3::new(s * phi.cos(), z, s * phi.sin())
 }
@@ -224,7 +225,7 @@ fn straight_branch(
     radii.push(r0);
     for k in 1..=segments {
         let f = k as f64 / segments as f64;
-        let off = random_perpendicular(rng, dir) * (wobble * length * rng.gen_range(0.0..1.0));
+        let off = random_perpendicular(rng, dir) * (wobble * length * rng.uniform(0.0..1.0));
         points.push(start + dir * (length * f) + off);
         radii.push(r0 + (r1 - r0) * f);
     }
@@ -252,12 +253,11 @@ fn broadleaf(rng: &mut Pcg64, h: f64, leaf_size: f64) -> Skeleton {
 
     // Trunk: a vertical first segment (so the base ring lies flat on the ground), then a gentle
     // random bend up to the fork; slightly flared base.
-    let fork_y = h * rng.gen_range(0.35..0.45);
+    let fork_y = h * rng.uniform(0.35..0.45);
     let r0 = 0.03 * h;
     let r_fork = 0.72 * r0;
-    let bend_phi = rng.gen_range(0.0..TAU);
-    let bend =
-        DVec3::new(bend_phi.cos(), 0.0, bend_phi.sin()) * (0.03 * h * rng.gen_range(0.3..1.0));
+    let bend_phi = rng.uniform(0.0..TAU);
+    let bend = DVec3::new(bend_phi.cos(), 0.0, bend_phi.sin()) * (0.03 * h * rng.uniform(0.3..1.0));
     let fractions = [0.0, 0.12, 0.4, 0.7, 1.0];
     let trunk_pts: Vec<DVec3> = fractions
         .iter()
@@ -279,13 +279,13 @@ fn broadleaf(rng: &mut Pcg64, h: f64, leaf_size: f64) -> Skeleton {
     });
 
     // Main limbs, spread evenly around the trunk.
-    let n_limbs = rng.gen_range(3..=5usize);
-    let phase = rng.gen_range(0.0..TAU);
+    let n_limbs = rng.integer(3..=5);
+    let phase = rng.uniform(0.0..TAU);
     let r_limb = 1.3 * r_fork / (n_limbs as f64).sqrt();
     for i in 0..n_limbs {
         let step = TAU / n_limbs as f64;
-        let phi = phase + step * i as f64 + rng.gen_range(-0.25..0.25) * step;
-        let theta = rng.gen_range(25.0f64..55.0).to_radians();
+        let phi = phase + step * i as f64 + rng.uniform(-0.25..0.25) * step;
+        let theta = rng.uniform(25.0f64..55.0).to_radians();
         let dir = (DVec3::new(
             theta.sin() * phi.cos(),
             theta.cos(),
@@ -293,7 +293,7 @@ fn broadleaf(rng: &mut Pcg64, h: f64, leaf_size: f64) -> Skeleton {
         ) + 0.3 * trunk_dir)
             .normalize();
         let reach = to_ellipsoid_surface(fork, dir, centre, radii);
-        let len = (rng.gen_range(0.55..0.7) * reach).max(0.1 * h);
+        let len = (rng.uniform(0.55..0.7) * reach).max(0.1 * h);
         let limb = straight_branch(rng, fork, dir, len, 3, r_limb, 0.45 * r_limb, 0.025, 6);
         for t in [0.6, 0.8, 1.0] {
             let (p, r, _) = limb.at(t);
@@ -301,22 +301,22 @@ fn broadleaf(rng: &mut Pcg64, h: f64, leaf_size: f64) -> Skeleton {
         }
 
         // Branches off the limb; the last one continues it from its tip.
-        let n_br = rng.gen_range(3..=5usize);
+        let n_br = rng.integer(3..=5);
         for j in 0..n_br {
             let t = if j + 1 == n_br {
                 1.0
             } else {
-                rng.gen_range(0.35..0.95)
+                rng.uniform(0.35..0.95)
             };
             let (p, r_parent, pdir) = limb.at(t);
-            let angle = rng.gen_range(30.0f64..60.0).to_radians();
+            let angle = rng.uniform(30.0f64..60.0).to_radians();
             let mut d = deviate(rng, pdir, angle);
             d = (d + 0.4 * outward(p)).normalize_or(pdir);
             if d.y < -0.3 {
                 d = DVec3::new(d.x, -0.3, d.z).normalize_or(DVec3::Y);
             }
             let reach = to_ellipsoid_surface(p, d, centre, radii);
-            let len = (rng.gen_range(0.5..0.75) * reach).clamp(0.06 * h, 0.9 * len);
+            let len = (rng.uniform(0.5..0.75) * reach).clamp(0.06 * h, 0.9 * len);
             let r_br = 0.65 * r_parent;
             let branch = straight_branch(rng, p, d, len, 2, r_br, 0.4 * r_br, 0.04, 6);
             for t in [0.3, 0.55, 0.8, 1.0] {
@@ -336,14 +336,14 @@ fn broadleaf(rng: &mut Pcg64, h: f64, leaf_size: f64) -> Skeleton {
     }
 
     // Twigs: from target points in the crown's outer shell back to the nearest anchor.
-    let n_twigs = rng.gen_range(110..=140usize);
+    let n_twigs = rng.integer(110..=140);
     for _ in 0..n_twigs {
         let mut u = random_unit(rng);
         if u.y < -0.55 {
             // A flatter underside.
             u = DVec3::new(u.x, -0.55, u.z).normalize_or(DVec3::NEG_Y);
         }
-        let target = centre + radii * u * rng.gen_range(0.62..0.95);
+        let target = centre + radii * u * rng.uniform(0.62..0.95);
         let (p, r_parent) = anchors
             .iter()
             .copied()
@@ -404,33 +404,33 @@ fn conifer(rng: &mut Pcg64, h: f64, leaf_size: f64) -> Skeleton {
         sides: 8,
     });
 
-    let y0 = h * rng.gen_range(0.18..0.28);
+    let y0 = h * rng.uniform(0.18..0.28);
     let y_top = 0.95 * h;
-    let l_max = 0.21 * h * rng.gen_range(0.95..1.05);
-    let n_whorls = rng.gen_range(12..=15usize);
+    let l_max = 0.21 * h * rng.uniform(0.95..1.05);
+    let n_whorls = rng.integer(12..=15);
     let golden = PI * (3.0 - 5.0f64.sqrt());
     let needle_spread = |branch_len: f64| 0.6 * leaf_size + 0.08 * branch_len;
     let mut y_last = y0;
     for k in 0..n_whorls {
-        let y = y0 + (y_top - y0) * (k as f64 + rng.gen_range(-0.3..0.3)) / n_whorls as f64;
+        let y = y0 + (y_top - y0) * (k as f64 + rng.uniform(-0.3..0.3)) / n_whorls as f64;
         let y = y.clamp(y0, y_top);
         y_last = y_last.max(y);
         let cone = (h - y) / (h - y0);
-        let n_br = rng.gen_range(4..=6usize);
-        let phase = k as f64 * golden + rng.gen_range(0.0..TAU);
+        let n_br = rng.integer(4..=6);
+        let phase = k as f64 * golden + rng.uniform(0.0..TAU);
         for i in 0..n_br {
-            let phi = phase + TAU * (i as f64 + rng.gen_range(-0.2..0.2)) / n_br as f64;
+            let phi = phase + TAU * (i as f64 + rng.uniform(-0.2..0.2)) / n_br as f64;
             let horizontal = DVec3::new(phi.cos(), 0.0, phi.sin());
-            let len = l_max * cone * rng.gen_range(0.85..1.1);
+            let len = l_max * cone * rng.uniform(0.85..1.1);
             let len = len.max(0.02 * h);
             // Three segments, starting near horizontal and drooping further at each node.
-            let mut elevation = rng.gen_range(-5.0f64..10.0).to_radians();
+            let mut elevation = rng.uniform(-5.0f64..10.0).to_radians();
             let r_b = 0.45 * stem_r(y);
             let mut p = DVec3::new(0.0, y, 0.0);
             let mut points = vec![p];
             let mut radii = vec![r_b];
             for s in 1..=3 {
-                elevation -= rng.gen_range(5.0f64..10.0).to_radians();
+                elevation -= rng.uniform(5.0f64..10.0).to_radians();
                 let d = horizontal * elevation.cos() + DVec3::Y * elevation.sin();
                 p += d * (len / 3.0);
                 points.push(p);
@@ -453,13 +453,13 @@ fn conifer(rng: &mut Pcg64, h: f64, leaf_size: f64) -> Skeleton {
             // Two side branchlets, one either side, in the branch's (nearly horizontal) plane.
             if len > 0.06 * h {
                 for side in [-1.0, 1.0] {
-                    let t = rng.gen_range(0.3..0.8);
+                    let t = rng.uniform(0.3..0.8);
                     let (q, r_parent, pdir) = branch.at(t);
                     let up = (DVec3::Y - pdir * pdir.y).normalize_or(DVec3::Y);
-                    let angle = side * rng.gen_range(35.0f64..60.0).to_radians();
+                    let angle = side * rng.uniform(35.0f64..60.0).to_radians();
                     let d =
                         (DQuat::from_axis_angle(up, angle) * pdir - 0.15 * up).normalize_or(pdir);
-                    let b_len = 0.4 * len * (1.1 - t) * rng.gen_range(0.8..1.2);
+                    let b_len = 0.4 * len * (1.1 - t) * rng.uniform(0.8..1.2);
                     let r_bl = 0.5 * r_parent;
                     let bl = straight_branch(rng, q, d, b_len, 1, r_bl, 0.3 * r_bl, 0.0, 5);
                     sites.push(LeafSite {
@@ -586,17 +586,17 @@ fn grow_leaves(
     let style = &skeleton.style;
     for index in 0..count {
         let site = if total > 0.0 {
-            let x = rng.gen_range(0.0..total);
+            let x = rng.uniform(0.0..total);
             let k = cumulative.partition_point(|&c| c <= x);
             &skeleton.sites[k.min(skeleton.sites.len() - 1)]
         } else {
-            &skeleton.sites[rng.gen_range(0..skeleton.sites.len())]
+            &skeleton.sites[rng.index(skeleton.sites.len())]
         };
         // Petiole: near a point of the twig, biased toward its tip.
         let along_twig = (site.b - site.a).normalize_or(DVec3::Y);
-        let s: f64 = rng.gen_range(0.0f64..1.0).powf(0.7);
+        let s: f64 = rng.uniform(0.0f64..1.0).powf(0.7);
         let offset_dir = random_unit(rng);
-        let offset = offset_dir * (site.spread * rng.gen_range(0.0f64..1.0).sqrt());
+        let offset = offset_dir * (site.spread * rng.uniform(0.0f64..1.0).sqrt());
         let petiole = site.a.lerp(site.b, s) + offset;
 
         let out = style.outward.at(petiole);

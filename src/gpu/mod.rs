@@ -31,6 +31,8 @@ pub enum GpuError {
     Loader(String),
     #[error("no Vulkan device with a graphics+compute queue and Vulkan 1.3 (dynamic rendering, synchronization2) was found")]
     NoDevice,
+    #[error("no Vulkan device's name contains `{wanted}` (--device / SYLVA_DEVICE); the devices are: {available}")]
+    NoMatchingDevice { wanted: String, available: String },
     #[error("GPU memory for {what}: {source}")]
     Alloc {
         what: String,
@@ -62,14 +64,19 @@ pub struct GpuOptions {
     pub validation: bool,
     /// Instance extensions a presentation surface needs (from `ash-window`); none when headless.
     pub surface_extensions: Vec<&'static CStr>,
+    /// Run on the device whose name contains this (case-insensitive); an error if none does.
+    /// `None`: the best device by type.
+    pub device: Option<String>,
 }
 
 impl GpuOptions {
-    /// Validation on when `SYLVA_VALIDATION=1` (or in tests, which set it explicitly).
+    /// Validation on when `SYLVA_VALIDATION=1` (or in tests, which set it explicitly); the
+    /// device from `SYLVA_DEVICE` (a name substring) when set and not empty.
     pub fn from_env() -> Self {
         Self {
             validation: std::env::var("SYLVA_VALIDATION").is_ok_and(|v| v == "1"),
             surface_extensions: Vec::new(),
+            device: std::env::var("SYLVA_DEVICE").ok().filter(|d| !d.is_empty()),
         }
     }
 }
@@ -85,11 +92,7 @@ pub struct Context {
     pub device: ash::Device,
     pub properties: vk::PhysicalDeviceProperties,
     allocator: Mutex<Option<Allocator>>,
-    debug: Option<(
-        ash::ext::debug_utils::Instance,
-        vk::DebugUtilsMessengerEXT,
-        *mut MessageLog,
-    )>,
+    debug: Option<Messenger>,
     debug_device: Option<ash::ext::debug_utils::Device>,
     log: MessageLog,
 }
@@ -133,6 +136,68 @@ impl Context {
     }
 }
 
+/// The debug messenger, its loader and the `MessageLog` box it writes to.
+type Messenger = (
+    ash::ext::debug_utils::Instance,
+    vk::DebugUtilsMessengerEXT,
+    *mut MessageLog,
+);
+
+/// Vulkan instances this process has created and not yet destroyed (tests check that a failed
+/// start releases its instance).
+static LIVE_INSTANCES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// Number of live Vulkan instances of this process (every `Gpu`, and any start under way).
+pub fn live_instances() -> usize {
+    LIVE_INSTANCES.load(std::sync::atomic::Ordering::SeqCst)
+}
+
+/// What [`Gpu::new`] has created before a [`Context`] owns it: destroyed in order (device →
+/// messenger → instance) if the start fails part-way, so that no failure path leaks.
+struct Starting {
+    instance: Option<ash::Instance>,
+    messenger: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
+    /// The messenger's `MessageLog` box, also the user data of the messenger chained to the
+    /// instance's creation: freed after the instance.
+    user: Option<*mut MessageLog>,
+    device: Option<ash::Device>,
+}
+
+impl Starting {
+    /// Hands everything over (to a `Context`): nothing is destroyed here any more.
+    fn disarm(&mut self) -> Option<Messenger> {
+        self.instance = None;
+        self.device = None;
+        let user = self.user.take();
+        self.messenger
+            .take()
+            .zip(user)
+            .map(|((utils, messenger), user)| (utils, messenger, user))
+    }
+}
+
+impl Drop for Starting {
+    fn drop(&mut self) {
+        // SAFETY: on a failed start nothing else was created from the device or the instance
+        // (the allocator, if made, was dropped first); children go before parents.
+        unsafe {
+            if let Some(device) = self.device.take() {
+                device.destroy_device(None);
+            }
+            if let Some((utils, messenger)) = self.messenger.take() {
+                utils.destroy_debug_utils_messenger(messenger, None);
+            }
+            if let Some(instance) = self.instance.take() {
+                instance.destroy_instance(None);
+                LIVE_INSTANCES.fetch_sub(1, std::sync::atomic::Ordering::SeqCst);
+            }
+            if let Some(user) = self.user.take() {
+                drop(Box::from_raw(user));
+            }
+        }
+    }
+}
+
 impl Drop for Context {
     fn drop(&mut self) {
         // SAFETY: the last Arc is gone, so no resource or command buffer of this device is alive;
@@ -160,11 +225,16 @@ impl Drop for Context {
                 drop(alloc);
             }
             self.device.destroy_device(None);
-            if let Some((utils, messenger, user)) = self.debug.take() {
+            let user = self.debug.take().map(|(utils, messenger, user)| {
                 utils.destroy_debug_utils_messenger(messenger, None);
+                user
+            });
+            self.instance.destroy_instance(None);
+            LIVE_INSTANCES.fetch_sub(1, std::sync::atomic::Ordering::SeqCst);
+            // Last: the messenger chained to the instance's creation writes to it until now.
+            if let Some(user) = user {
                 drop(Box::from_raw(user));
             }
-            self.instance.destroy_instance(None);
         }
     }
 }
@@ -274,19 +344,26 @@ impl Gpu {
                 });
             }
         };
-        let debug = if options.validation {
+        LIVE_INSTANCES.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        let mut starting = Starting {
+            instance: Some(instance.clone()),
+            messenger: None,
+            user: options.validation.then_some(user),
+            device: None,
+        };
+        if options.validation {
             let utils = ash::ext::debug_utils::Instance::new(&entry, &instance);
             // SAFETY: instance is live; the user data box outlives the messenger (freed in Drop).
             let messenger = unsafe { utils.create_debug_utils_messenger(&messenger_info, None) }
                 .call("vkCreateDebugUtilsMessengerEXT")?;
-            Some((utils, messenger, user))
+            starting.messenger = Some((utils, messenger));
         } else {
             // SAFETY: never handed to a messenger.
             drop(unsafe { Box::from_raw(user) });
-            None
-        };
+        }
 
-        let (physical, queue_family, properties) = Self::pick_device(&instance)?;
+        let (physical, queue_family, properties) =
+            Self::pick_device(&instance, options.device.as_deref())?;
         let priorities = [1.0f32];
         let queue_info = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(queue_family)
@@ -309,23 +386,9 @@ impl Gpu {
             .enabled_extension_names(&dev_ext)
             .push_next(&mut f13);
         // SAFETY: physical device enumerated from this instance; pointers outlive the call.
-        let device = match unsafe { instance.create_device(physical, &dinfo, None) } {
-            Ok(d) => d,
-            Err(e) => {
-                // SAFETY: nothing else was created from the instance.
-                unsafe {
-                    if let Some((u, m, p)) = debug {
-                        u.destroy_debug_utils_messenger(m, None);
-                        drop(Box::from_raw(p));
-                    }
-                    instance.destroy_instance(None);
-                }
-                return Err(GpuError::Vk {
-                    call: "vkCreateDevice",
-                    result: e,
-                });
-            }
-        };
+        let device =
+            unsafe { instance.create_device(physical, &dinfo, None) }.call("vkCreateDevice")?;
+        starting.device = Some(device.clone());
         let allocator = Allocator::new(&AllocatorCreateDesc {
             instance: instance.clone(),
             device: device.clone(),
@@ -338,6 +401,8 @@ impl Gpu {
             what: "allocator".into(),
             source,
         })?;
+        // From here the context owns (and its Drop destroys) the device and the instance.
+        let debug = starting.disarm();
         let debug_device = options
             .validation
             .then(|| ash::ext::debug_utils::Device::new(&instance, &device));
@@ -376,13 +441,17 @@ impl Gpu {
         })
     }
 
+    /// The device to run on: the best by type (discrete > integrated > virtual > CPU), or the
+    /// one whose name contains `wanted` (case-insensitive), which must exist.
     fn pick_device(
         instance: &ash::Instance,
+        wanted: Option<&str>,
     ) -> GpuResult<(vk::PhysicalDevice, u32, vk::PhysicalDeviceProperties)> {
         // SAFETY: plain queries on a live instance.
         let devices =
             unsafe { instance.enumerate_physical_devices() }.call("vkEnumeratePhysicalDevices")?;
         let mut best: Option<(i32, vk::PhysicalDevice, u32, vk::PhysicalDeviceProperties)> = None;
+        let mut usable = Vec::new();
         for pd in devices {
             // SAFETY: `pd` was enumerated from this instance.
             let (props, families, f13) = unsafe {
@@ -404,28 +473,34 @@ impl Gpu {
             let Some(qf) = families.iter().position(|f| f.queue_flags.contains(want)) else {
                 continue;
             };
-            // Prefer real GPUs; lavapipe (CPU) last. SYLVA_DEVICE=substring picks by name.
+            // Prefer real GPUs; lavapipe (CPU) last.
             let name = props
                 .device_name_as_c_str()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default();
-            let mut score = match props.device_type {
+            let matches = wanted.is_none_or(|w| name.to_lowercase().contains(&w.to_lowercase()));
+            usable.push(name);
+            if !matches {
+                continue;
+            }
+            let score = match props.device_type {
                 vk::PhysicalDeviceType::DISCRETE_GPU => 4,
                 vk::PhysicalDeviceType::INTEGRATED_GPU => 3,
                 vk::PhysicalDeviceType::VIRTUAL_GPU => 2,
                 _ => 1,
             };
-            if let Ok(want) = std::env::var("SYLVA_DEVICE") {
-                if name.to_lowercase().contains(&want.to_lowercase()) {
-                    score += 100;
-                }
-            }
             if best.as_ref().is_none_or(|b| score > b.0) {
                 best = Some((score, pd, qf as u32, props));
             }
         }
-        best.map(|(_, pd, qf, p)| (pd, qf, p))
-            .ok_or(GpuError::NoDevice)
+        match (best, wanted) {
+            (Some((_, pd, qf, p)), _) => Ok((pd, qf, p)),
+            (None, Some(w)) if !usable.is_empty() => Err(GpuError::NoMatchingDevice {
+                wanted: w.to_string(),
+                available: usable.join(", "),
+            }),
+            (None, _) => Err(GpuError::NoDevice),
+        }
     }
 
     pub fn device(&self) -> &ash::Device {

@@ -193,17 +193,18 @@ impl NeighbourLists {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::random::Draw;
     use glam::Vec3;
-    use rand::{Rng, SeedableRng};
+    use rand::SeedableRng;
 
     fn cloud(n: usize, seed: u64, size: f64) -> Vec<LeafElement> {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
         (0..n)
             .map(|_| LeafElement {
                 centre: DVec3::new(
-                    rng.gen_range(0.0..size),
-                    rng.gen_range(0.0..size),
-                    rng.gen_range(0.0..size),
+                    rng.uniform(0.0..size),
+                    rng.uniform(0.0..size),
+                    rng.uniform(0.0..size),
                 ),
                 normal: Vec3::Y,
                 area: 0.01,

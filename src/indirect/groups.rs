@@ -216,16 +216,17 @@ fn group_list(
 mod tests {
     use super::*;
     use crate::indirect::{KernelKind, SpeciesKernel};
-    use rand::{Rng, SeedableRng};
+    use crate::random::Draw;
+    use rand::SeedableRng;
 
     fn cloud(n: usize) -> Vec<LeafElement> {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
         (0..n)
             .map(|i| LeafElement {
                 centre: DVec3::new(
-                    rng.gen_range(0.0..6.0),
-                    rng.gen_range(0.0..3.0),
-                    rng.gen_range(0.0..6.0),
+                    rng.uniform(0.0..6.0),
+                    rng.uniform(0.0..3.0),
+                    rng.uniform(0.0..6.0),
                 ),
                 normal: glam::Vec3::Y,
                 area: 0.01,

@@ -375,14 +375,15 @@ mod tests {
     #[test]
     fn mean_free_path_of_a_uniform_ball() {
         // Leaves filling a ball of radius 2 with density u_L: ℓ = 1/(0.5 u_L).
-        use rand::{Rng, SeedableRng};
+        use crate::random::Draw;
+        use rand::SeedableRng;
         let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
         let mut leaves = Vec::new();
         while leaves.len() < 20000 {
             let p = DVec3::new(
-                rng.gen_range(-2.0..2.0),
-                rng.gen_range(-2.0..2.0),
-                rng.gen_range(-2.0..2.0),
+                rng.uniform(-2.0..2.0),
+                rng.uniform(-2.0..2.0),
+                rng.uniform(-2.0..2.0),
             );
             if p.length() < 2.0 {
                 leaves.push(LeafElement {

@@ -499,14 +499,15 @@ pub fn pair_term(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::{Rng, SeedableRng};
+    use crate::random::Draw;
+    use rand::SeedableRng;
 
-    fn random_normal(rng: &mut impl Rng) -> Vec3 {
+    fn random_normal(rng: &mut impl Draw) -> Vec3 {
         loop {
             let v = Vec3::new(
-                rng.gen_range(-1.0..1.0),
-                rng.gen_range(-1.0..1.0),
-                rng.gen_range(-1.0..1.0),
+                rng.uniform(-1.0..1.0),
+                rng.uniform(-1.0..1.0),
+                rng.uniform(-1.0..1.0),
             );
             if v.length_squared() > 0.01 && v.length_squared() <= 1.0 {
                 return v.normalize();
@@ -519,12 +520,12 @@ mod tests {
         (0..n)
             .map(|_| LeafElement {
                 centre: DVec3::new(
-                    rng.gen_range(0.0..4.0),
-                    rng.gen_range(0.0..3.0),
-                    rng.gen_range(0.0..4.0),
+                    rng.uniform(0.0..4.0),
+                    rng.uniform(0.0..3.0),
+                    rng.uniform(0.0..4.0),
                 ),
                 normal: random_normal(&mut rng),
-                area: rng.gen_range(0.002..0.02),
+                area: rng.uniform(0.002..0.02),
                 species: 0,
                 instance: 0,
             })

@@ -51,8 +51,9 @@ use crate::scene::Scene;
 use crate::sky::{SkyError, SkyRadiance};
 use geometry::{Hit, SceneGeometry, NO_PRIM};
 use glam::{DVec3, Vec3};
-use rand::Rng;
 use rand_pcg::Pcg32;
+
+use crate::random::Draw;
 use rayon::prelude::*;
 use sky_sampler::SkySampler;
 use std::f32::consts::PI;
@@ -301,7 +302,7 @@ impl ReferenceScene {
                     let pixel = (y * w + x) as u64;
                     let mut rng = pixel_rng(opts.seed, opts.spp, pixel);
                     for _ in 0..opts.spp {
-                        let (jx, jy): (f32, f32) = (rng.gen(), rng.gen());
+                        let (jx, jy): (f32, f32) = (rng.unit_f32(), rng.unit_f32());
                         let s = self.trace(
                             x as f32 + jx,
                             y as f32 + jy,
@@ -399,7 +400,8 @@ impl ReferenceScene {
 
             // Sky: light sampling, MIS-weighted against BSDF sampling.
             if let Some((sky, sampler)) = &self.sky {
-                let (wi, pdf_light) = sampler.sample(rng.gen(), rng.gen(), rng.gen());
+                let (wi, pdf_light) =
+                    sampler.sample(rng.unit_f32(), rng.unit_f32(), rng.unit_f32());
                 if pdf_light > 0.0 {
                     if let Some((f, cos)) = frame.eval(&m, wi) {
                         let l = sky.radiance(wi);
@@ -422,14 +424,15 @@ impl ReferenceScene {
             }
 
             // Continue the path by sampling the BSDF.
-            let Some((wi, weight, pdf_bsdf)) = frame.sample(&m, rng.gen(), rng.gen(), rng.gen())
+            let Some((wi, weight, pdf_bsdf)) =
+                frame.sample(&m, rng.unit_f32(), rng.unit_f32(), rng.unit_f32())
             else {
                 break;
             };
             throughput *= weight;
             if depth >= RR_START_DEPTH {
                 let q = throughput.max_element().min(0.95);
-                if q.is_nan() || q <= 0.0 || rng.gen::<f32>() >= q {
+                if q.is_nan() || q <= 0.0 || rng.unit_f32() >= q {
                     break;
                 }
                 throughput /= q;
@@ -620,11 +623,10 @@ fn cosine_sample(n: Vec3, u1: f32, u2: f32) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
+    use rand::{Rng, SeedableRng};
 
     #[test]
     fn camera_matches_the_rasteriser_projection() {
-        use glam::DMat4;
         let scene = Scene::default_forest(&[
             "camera.width=64".to_string(),
             "camera.height=48".to_string(),
@@ -640,9 +642,17 @@ mod tests {
         };
         let cam = CameraRays::new(&scene, &forest);
         let c = &scene.camera;
-        let view = DMat4::look_at_rh(DVec3::ZERO, c.target - c.eye, c.up);
-        let mut proj = DMat4::perspective_rh(c.vfov_deg.to_radians(), 64.0 / 48.0, 0.05, 100.0);
-        proj.y_axis.y *= -1.0;
+        let view = glam::dcamera::rh::view::look_to_mat4(
+            DVec3::ZERO,
+            (c.target - c.eye).normalize(),
+            c.up.normalize(),
+        );
+        let proj = glam::dcamera::rh::proj::vulkan::perspective(
+            c.vfov_deg.to_radians(),
+            64.0 / 48.0,
+            0.05,
+            100.0,
+        );
         let vp = proj * view;
         for (x, y) in [(0.0, 0.0), (64.0, 48.0), (10.5, 40.25), (32.0, 24.0)] {
             let (d, _) = cam.ray(x, y);
@@ -675,7 +685,9 @@ mod tests {
         let mut rng = Pcg32::seed_from_u64(1);
         let (mut sum, n) = (Vec3::ZERO, 100_000);
         for _ in 0..n {
-            if let Some((wi, weight, pdf)) = frame.sample(&m, rng.gen(), rng.gen(), rng.gen()) {
+            if let Some((wi, weight, pdf)) =
+                frame.sample(&m, rng.unit_f32(), rng.unit_f32(), rng.unit_f32())
+            {
                 let (f, cos) = frame.eval(&m, wi).unwrap();
                 assert!((frame.pdf(&m, wi) - pdf).abs() < 1e-4 * pdf.max(1.0));
                 assert!((f * cos / pdf - weight).abs().max_element() < 1e-4);
@@ -692,11 +704,11 @@ mod tests {
 
     #[test]
     fn pixel_streams_differ() {
-        let a: u32 = pixel_rng(1, 4, 0).gen();
-        let b: u32 = pixel_rng(1, 4, 1).gen();
-        let c: u32 = pixel_rng(2, 4, 0).gen();
-        let d: u32 = pixel_rng(1, 8, 0).gen();
+        let a: u32 = pixel_rng(1, 4, 0).next_u32();
+        let b: u32 = pixel_rng(1, 4, 1).next_u32();
+        let c: u32 = pixel_rng(2, 4, 0).next_u32();
+        let d: u32 = pixel_rng(1, 8, 0).next_u32();
         assert!(a != b && a != c && b != c && a != d);
-        assert_eq!(a, pixel_rng(1, 4, 0).gen::<u32>());
+        assert_eq!(a, pixel_rng(1, 4, 0).next_u32());
     }
 }

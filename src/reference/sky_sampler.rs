@@ -188,9 +188,10 @@ fn find_interval(cdf: &[f32], u: f32) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::random::Draw;
     use crate::sky::Preetham;
     use glam::DVec3;
-    use rand::{Rng, SeedableRng};
+    use rand::SeedableRng;
 
     /// The density integrates to 1 over the hemisphere, and the sample histogram follows it.
     #[test]
@@ -220,7 +221,7 @@ mod tests {
             let n = 200_000;
             let mut est = 0.0f64;
             for _ in 0..n {
-                let (d, pdf) = s.sample(rng.gen(), rng.gen(), rng.gen());
+                let (d, pdf) = s.sample(rng.unit_f32(), rng.unit_f32(), rng.unit_f32());
                 assert!(d.y > 0.0 && pdf > 0.0 && (d.length() - 1.0).abs() < 1e-4);
                 assert!((s.pdf(d) - pdf).abs() <= 1e-4 * pdf);
                 est += (sky.radiance(d).y * d.y / pdf) as f64;

@@ -25,7 +25,8 @@ use crate::sky::{SkyRadiance, SkySh};
 use ash::vk;
 use exchange::LeafExchange;
 use geometry::SceneGeometry;
-use glam::{DMat4, DVec3, Mat4, Vec3};
+use glam::dcamera::rh as camera;
+use glam::{DVec3, Mat4, Vec3};
 use gpu_allocator::MemoryLocation;
 use std::time::Instant;
 
@@ -593,14 +594,18 @@ impl Renderer {
             + 1.0;
         // Near plane: 5 cm, or closer to keep depth precision reasonable for huge scenes.
         let near = (far * 1e-5).clamp(1e-3, 0.05);
-        let view = DMat4::look_at_rh(DVec3::ZERO, cam.target - eye, cam.up);
-        let mut proj = DMat4::perspective_rh(
+        let view = camera::view::look_to_mat4(
+            DVec3::ZERO,
+            (cam.target - eye).normalize(),
+            cam.up.normalize(),
+        );
+        // Vulkan clip space: depth in [0, 1], +Y down.
+        let proj = camera::proj::vulkan::perspective(
             cam.vfov_deg.to_radians(),
             cam.width as f64 / cam.height as f64,
             near,
             far,
         );
-        proj.y_axis.y *= -1.0; // Vulkan clip space: +Y down
         let vp = proj * view;
         self.uniforms.view_proj = vp.as_mat4().to_cols_array_2d();
         self.uniforms.inv_view_proj = vp.inverse().as_mat4().to_cols_array_2d();
@@ -618,7 +623,7 @@ impl Renderer {
             let centre = (lo + hi) * 0.5 - eye;
             let radius = (hi - lo).length() * 0.5 + 0.1;
             let up = if d.y.abs() > 0.99 { DVec3::Z } else { DVec3::Y };
-            let lview = DMat4::look_at_rh(centre + d * radius * 2.0, centre, up);
+            let lview = camera::view::look_at_mat4(centre + d * radius * 2.0, centre, up);
             let (mut mn, mut mx) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
             for i in 0..8 {
                 let c = DVec3::new(
@@ -631,7 +636,8 @@ impl Renderer {
                 mx = mx.max(p);
             }
             let pad = 0.05 * (mx - mn).max_element() + 0.01;
-            let lproj = DMat4::orthographic_rh(
+            // The shadow map is sampled with +Y up (no flip), depth in [0, 1].
+            let lproj = camera::proj::directx::orthographic(
                 mn.x - pad,
                 mx.x + pad,
                 mn.y - pad,

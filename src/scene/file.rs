@@ -46,6 +46,7 @@ pub struct SkyFile {
     pub turbidity: Option<f64>,
     pub radiance: Option<[f64; 3]>,
     pub file: Option<String>,
+    pub rotation_deg: Option<f64>,
     pub scale: Option<f64>,
 }
 

@@ -57,8 +57,10 @@ pub enum SkyModel {
     Preetham { turbidity: f64 },
     /// Constant radiance over the upper hemisphere.
     Uniform { radiance: Vec3 },
-    /// Equirectangular image (equirect mapping of docs/lighting.md "Sky"), radiance = pixel · scale.
-    Equirect { file: PathBuf },
+    /// Equirectangular image (equirect mapping of docs/lighting.md "Sky"), radiance = pixel · scale,
+    /// turned `rotation_deg` about the vertical, from north toward east (the image's north,
+    /// u = 0, then lies at azimuth `rotation_deg`).
+    Equirect { file: PathBuf, rotation_deg: f64 },
 }
 
 #[derive(Debug, Clone, PartialEq)]

@@ -354,6 +354,12 @@ impl Validator<'_> {
     }
 
     fn sky(&self, s: SkyFile, base_dir: &Path) -> Result<Sky, SceneError> {
+        if s.rotation_deg.is_some() && s.model.as_deref() != Some("equirect") {
+            return Err(self.invalid(
+                "sky.rotation_deg",
+                "turns an equirect image; this sky has none (set `sky.model = \"equirect\"`)",
+            ));
+        }
         let model = match s.model.as_deref().unwrap_or("preetham") {
             "preetham" => {
                 let t = self.finite("sky.turbidity", s.turbidity.unwrap_or(3.0))?;
@@ -378,6 +384,7 @@ impl Validator<'_> {
                     .ok_or_else(|| self.invalid("sky.file", "model = \"equirect\" needs a file"))?;
                 SkyModel::Equirect {
                     file: base_dir.join(f),
+                    rotation_deg: self.finite("sky.rotation_deg", s.rotation_deg.unwrap_or(0.0))?,
                 }
             }
             other => {

@@ -45,6 +45,8 @@ pub struct ViewOptions {
     pub stress_resize: Option<u32>,
     /// Validation layer on.
     pub validation: bool,
+    /// The Vulkan device (a name substring, [`GpuOptions::device`]).
+    pub device: Option<String>,
 }
 
 /// Figures of a view session.
@@ -107,6 +109,8 @@ struct App {
     stress: Option<Stress>,
     shots: u32,
     started: Instant,
+    /// Warnings already printed: a rebuild (a new σ, a new size) prints only new ones.
+    warned: std::collections::BTreeSet<String>,
 }
 
 fn key_of(code: KeyCode) -> Option<Key> {
@@ -144,7 +148,7 @@ fn key_of(code: KeyCode) -> Option<Key> {
 /// One-line help printed at start.
 pub const KEYS_HELP: &str = "drag mouse: look | WASD/QE: fly | wheel: speed | F: frame forest | \
 arrows: sun | T: time of day | [ ]: σ ÷/× 1.25 | , .: cutoff | K: kernel | B: bounces | \
-M: per-leaf/per-fragment | 1 sun 2 sky 3 indirect 4 total | F12: screenshot | Esc: quit";
+M: per-leaf/per-fragment | 1 sun 2 sky 3 indirect 4 total 5 neighbours | F12: screenshot | Esc: quit";
 
 impl App {
     fn fail(&mut self, el: &ActiveEventLoop, e: anyhow::Error) {
@@ -175,6 +179,7 @@ impl App {
         let gpu = Gpu::new(&GpuOptions {
             validation: self.opts.validation,
             surface_extensions,
+            device: self.opts.device.clone(),
         })
         .context("starting Vulkan")?;
         self.log = Some(gpu.message_log());
@@ -198,7 +203,9 @@ impl App {
             ms: t.elapsed().as_secs_f64() * 1e3,
         });
         for w in &forest.warnings {
-            eprintln!("warning: {w}");
+            if self.warned.insert(w.clone()) {
+                eprintln!("warning: {w}");
+            }
         }
         self.report.trees = forest.instances.len();
         self.report.leaves = forest.leaves.len();
@@ -241,6 +248,12 @@ impl App {
         // When the sun moves, one bounce of the exchange per frame: the window stays responsive
         // and the image converges to the one-shot render within `indirect.bounces` frames.
         r.set_progressive_bounces(true);
+        // The exchange's warnings, as every command prints them.
+        for w in r.exchange.iter().flat_map(|x| &x.warnings) {
+            if self.warned.insert(w.clone()) {
+                eprintln!("warning: {w}");
+            }
+        }
         if self.report.renderer_builds == 0 {
             self.report.cpu_spans.append(&mut r.cpu_spans);
             self.report.exchange = r.exchange.as_ref().map(|x| x.figures());
@@ -589,6 +602,7 @@ pub fn run(opts: ViewOptions) -> Result<ViewReport> {
         stress: None,
         shots: 0,
         started,
+        warned: Default::default(),
     };
     let ran = event_loop.run_app(&mut app);
     drop(app.session.take());
