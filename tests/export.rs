@@ -70,3 +70,84 @@ fn export_round_trip_keeps_triangles_and_leaf_area() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The exported normals are the ones sylva shades with (docs/export.md): each bark vertex's `vn`
+/// is its species' smooth normal carried by its tree's transform (`normalize(M⁻ᵀ n)`), unit
+/// length; leaf and ground meshes carry none (their face normal is the shading normal).
+#[test]
+fn exported_normals_are_the_shading_normals() {
+    let scene = Scene::default_forest(&[
+        "species.oak.leaves=300".into(),
+        "species.pine.leaves=300".into(),
+        "forest.count=3".into(),
+    ])
+    .unwrap();
+    let forest = Forest::build(&scene).unwrap();
+    let dir = std::env::temp_dir().join(format!("sylva-export-normals-{}", std::process::id()));
+    sylva::export::export(&scene, &forest, &dir).expect("export");
+    let mut bark_meshes = 0;
+    for (si, species) in scene.species.iter().enumerate() {
+        let geo = &forest.species[si];
+        let insts: Vec<_> = forest
+            .instances
+            .iter()
+            .filter(|i| i.species as usize == si)
+            .collect();
+        let load = |name: &str| {
+            let file = dir.join(name);
+            let (models, _) = tobj::load_obj(&file, &tobj::LoadOptions::default())
+                .unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+            models
+        };
+        if insts.is_empty() {
+            continue;
+        }
+        for m in load(&format!("leaf_{}.obj", species.name)) {
+            assert!(m.mesh.normals.is_empty(), "leaves carry no vn");
+        }
+        if geo.bark_indices.is_empty() {
+            continue;
+        }
+        bark_meshes += 1;
+        // The `vn` lines in file order (an OBJ loader keeps only the vertices faces use), one per
+        // `v` line: every instance's copy of every species vertex.
+        let file = dir.join(format!("bark_{}.obj", species.name));
+        let text = std::fs::read_to_string(&file).unwrap();
+        let normals: Vec<f64> = text
+            .lines()
+            .filter_map(|l| l.strip_prefix("vn "))
+            .flat_map(|l| l.split_whitespace().map(|x| x.parse::<f64>().unwrap()))
+            .collect();
+        let positions = text.lines().filter(|l| l.starts_with("v ")).count();
+        assert_eq!(positions, insts.len() * geo.vertices.len());
+        assert!(
+            load(&format!("bark_{}.obj", species.name))
+                .iter()
+                .all(|m| !m.mesh.normals.is_empty()),
+            "a loader sees the bark's vn"
+        );
+        assert_eq!(normals.len(), 3 * insts.len() * geo.vertices.len());
+        for (k, inst) in insts.iter().enumerate() {
+            let to_world = inst.transform.matrix3.inverse().transpose();
+            for (i, v) in geo.vertices.iter().enumerate() {
+                let want = (to_world * glam::Vec3::from(v.normal).as_dvec3()).normalize();
+                let at = 3 * (k * geo.vertices.len() + i);
+                let got = glam::DVec3::new(normals[at], normals[at + 1], normals[at + 2]);
+                assert!(
+                    (got.length() - 1.0).abs() < 1e-5 && (got - want).length() < 1e-5,
+                    "tree {k} vertex {i}: {got} vs {want}"
+                );
+            }
+        }
+    }
+    assert!(bark_meshes >= 1, "the default species have bark");
+    for m in {
+        let file = dir.join("ground.obj");
+        tobj::load_obj(&file, &tobj::LoadOptions::default())
+            .unwrap_or_else(|e| panic!("{}: {e}", file.display()))
+            .0
+    } {
+        assert!(m.mesh.normals.is_empty(), "the ground carries no vn");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

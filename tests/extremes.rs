@@ -215,3 +215,45 @@ fn two_hundred_relit_frames_do_not_grow_gpu_memory() {
     );
     assert_silent(gpu);
 }
+
+/// A pipeline that fails to build (here: a shader variant that was never compiled) releases the
+/// descriptor set layout, pipeline layout and pool made for it: the validation layer's object
+/// tracker, which reports every object still alive when the device is destroyed, stays silent.
+/// So does an image that is too large to create.
+#[test]
+fn failed_pipelines_and_images_release_what_they_made() {
+    use ash::vk;
+    use sylva::gpu::util::{make_layout, Pipeline};
+    let gpu = gpu();
+    let layout = make_layout(
+        &gpu.ctx,
+        &[
+            (
+                0,
+                vk::DescriptorType::STORAGE_BUFFER,
+                vk::ShaderStageFlags::COMPUTE,
+            ),
+            (
+                1,
+                vk::DescriptorType::UNIFORM_BUFFER,
+                vk::ShaderStageFlags::COMPUTE,
+            ),
+        ],
+        16,
+        vk::ShaderStageFlags::COMPUTE,
+    )
+    .expect("layout");
+    let err = Pipeline::compute(&gpu.ctx, "no-such-shader.comp/x", layout)
+        .err()
+        .expect("the variant does not exist");
+    assert!(err.to_string().contains("no-such-shader"), "{err}");
+    let too_big = sylva::gpu::ImageDesc::d2(
+        1 << 20,
+        4,
+        vk::Format::R8G8B8A8_UNORM,
+        vk::ImageUsageFlags::SAMPLED,
+    );
+    assert!(sylva::gpu::Image::new(&gpu.ctx, "too big", too_big).is_err());
+    assert_eq!(gpu.ctx.live_allocations(), 0);
+    assert_silent(gpu);
+}

@@ -7,49 +7,23 @@ use proptest::prelude::*;
 use std::path::Path;
 use sylva::scene::Scene;
 
-/// Keys of the scene file (docs/scene.md), so that random documents reach the validator, not only the
-/// TOML parser.
-const KEYS: &[(&str, &str)] = &[
-    ("camera", "eye"),
-    ("camera", "target"),
-    ("camera", "up"),
-    ("camera", "vfov_deg"),
-    ("camera", "width"),
-    ("camera", "height"),
-    ("camera", "exposure"),
-    ("sun", "elevation_deg"),
-    ("sun", "azimuth_deg"),
-    ("sun", "irradiance"),
-    ("sky", "model"),
-    ("sky", "turbidity"),
-    ("sky", "radiance"),
-    ("sky", "scale"),
-    ("ground", "size"),
-    ("ground", "albedo"),
-    ("ground", "patch_size"),
-    ("indirect", "kernel"),
-    ("indirect", "sigma"),
-    ("indirect", "cutoff"),
-    ("indirect", "bounces"),
-    ("indirect", "mode"),
-    ("indirect", "near"),
-    ("indirect", "opening"),
-    ("indirect", "min_aggregate"),
-    ("indirect", "receivers"),
-    ("indirect", "ground"),
-    ("indirect", "bark"),
-    ("indirect", "ground_sigma"),
-    ("render", "supersample"),
-    ("render", "msaa"),
-    ("render", "shadow_map"),
-    ("render", "sun_visibility"),
-    ("render", "extinction"),
-    ("forest", "count"),
-    ("forest", "area"),
-    ("forest", "seed"),
-    ("forest", "min_spacing"),
-    ("forest", "species"),
-];
+/// Every key of the scene file (docs/scene.md), as the parser itself lists them, so that random
+/// documents reach the validator, not only the TOML parser — and a key added later is fuzzed
+/// without anyone remembering to list it here.
+static KEYS: std::sync::LazyLock<Vec<(&str, &str)>> = std::sync::LazyLock::new(|| {
+    sylva::scene::scene_keys()
+        .into_iter()
+        .flat_map(|(table, keys)| keys.iter().map(move |&k| (table, k)))
+        .collect()
+});
+
+/// `table.key` as `--set` addresses it: the first element of an array table.
+fn set_key(table: &str, key: &str) -> String {
+    match table {
+        "species" | "tree" => format!("{table}.0.{key}"),
+        _ => format!("{table}.{key}"),
+    }
+}
 
 /// A TOML value of any shape: numbers at the extremes, NaN, strings, arrays of mixed length.
 fn value() -> impl Strategy<Value = String> {
@@ -88,9 +62,15 @@ fn document() -> impl Strategy<Value = String> {
             let (t, key) = KEYS[k];
             tables.entry(t).or_default().push(format!("{key} = {v}"));
         }
-        let mut doc = String::from(
-            "[[species]]\nname = \"oak\"\ngenerator = \"procedural\"\nleaves = 10\nheight = 3.0\n",
+        // One species (and one tree, when a tree key was drawn) that the drawn keys then change.
+        let species = tables.remove("species").unwrap_or_default();
+        let mut doc = format!(
+            "[[species]]\nname = \"oak\"\ngenerator = \"procedural\"\nleaves = 10\nheight = 3.0\n{}\n",
+            species.join("\n")
         );
+        if let Some(tree) = tables.remove("tree") {
+            doc += &format!("[[tree]]\nspecies = \"oak\"\n{}\n", tree.join("\n"));
+        }
         for (t, lines) in tables {
             doc += &format!("[{t}]\n{}\n", lines.join("\n"));
         }
@@ -110,7 +90,7 @@ proptest! {
 
     #[test]
     fn scene_validator_never_panics_on_values(doc in document(), set in prop::option::of((0..KEYS.len(), value()))) {
-        let overrides: Vec<String> = set.into_iter().map(|(k, v)| format!("{}.{}={v}", KEYS[k].0, KEYS[k].1)).collect();
+        let overrides: Vec<String> = set.into_iter().map(|(k, v)| format!("{}={v}", set_key(KEYS[k].0, KEYS[k].1))).collect();
         match Scene::from_toml(&doc, "fuzz.toml", Path::new("."), &overrides) {
             Ok(s) => {
                 // Whatever validates is finite and in range.
@@ -174,5 +154,22 @@ proptest! {
             }
             Err(e) => prop_assert!(e.to_string().contains("t.obj"), "error does not name the file: {e}"),
         }
+    }
+}
+
+#[test]
+fn the_fuzzed_keys_are_every_key_the_parser_accepts() {
+    for key in [
+        ("indirect", "near"),
+        ("indirect", "opening"),
+        ("indirect", "ground"),
+        ("indirect", "bark"),
+        ("indirect", "ground_sigma"),
+        ("render", "supersample"),
+        ("sky", "rotation_deg"),
+        ("species", "leaf_size"),
+        ("tree", "position"),
+    ] {
+        assert!(KEYS.contains(&key), "{key:?} is not fuzzed");
     }
 }

@@ -2,7 +2,9 @@
 //! `render` image of the same scene and camera, the validation layer stays silent, and a run that
 //! resizes the window 50 times (minimising and restoring it) keeps rendering.
 //!
-//! Skips (with a notice) only when there is neither a `DISPLAY` nor `xvfb-run`.
+//! Needs a display: `DISPLAY`, or `xvfb-run` (which `tools/setup` installs). Without either the
+//! tests fail, so that CI cannot pass them unrun; `SYLVA_SKIP_WINDOW_TESTS=1` is the explicit
+//! opt-out (with a notice) for a machine that cannot open windows.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -32,7 +34,8 @@ fn has_xvfb_run() -> bool {
 }
 
 /// A command that runs `sylva view …` with a display: directly when `DISPLAY` is set, else under
-/// `xvfb-run -a`; `None` (after a notice) when neither is possible.
+/// `xvfb-run -a`; `None` (after a notice) only with `SYLVA_SKIP_WINDOW_TESTS=1`. With neither a
+/// display nor the opt-out, it panics: the test fails.
 fn view_command(args: &[&str]) -> Option<Command> {
     let mut cmd = if std::env::var_os("DISPLAY").is_some_and(|d| !d.is_empty()) {
         Command::new(sylva())
@@ -40,9 +43,14 @@ fn view_command(args: &[&str]) -> Option<Command> {
         let mut c = Command::new("xvfb-run");
         c.args(["-a", "-s", "-screen 0 1024x768x24", sylva()]);
         c
-    } else {
-        eprintln!("NOTICE: skipping the window tests: DISPLAY is unset and xvfb-run is missing");
+    } else if std::env::var("SYLVA_SKIP_WINDOW_TESTS").is_ok_and(|v| v == "1") {
+        eprintln!("NOTICE: skipping the window tests (SYLVA_SKIP_WINDOW_TESTS=1)");
         return None;
+    } else {
+        panic!(
+            "the window tests need a display: DISPLAY is unset and xvfb-run is missing \
+             (run tools/setup, or set SYLVA_SKIP_WINDOW_TESTS=1 to skip them on purpose)"
+        );
     };
     cmd.arg("view").args(args).env("SYLVA_VALIDATION", "1");
     if std::env::var_os("XDG_RUNTIME_DIR").is_none() {

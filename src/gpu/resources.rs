@@ -52,20 +52,22 @@ impl Buffer {
                 });
             }
         };
-        // SAFETY: memory satisfies the buffer's requirements; bound once.
-        unsafe {
-            ctx.device
-                .bind_buffer_memory(raw, allocation.memory(), allocation.offset())
-        }
-        .call("vkBindBufferMemory")?;
-        ctx.set_name(raw, name);
-        Ok(Buffer {
+        // Owned from here: a failure below drops it, which destroys the buffer and frees the memory.
+        let buffer = Buffer {
             ctx: ctx.clone(),
             raw,
             size,
             name: name.to_string(),
             allocation: Some(allocation),
-        })
+        };
+        if let Some(a) = &buffer.allocation {
+            // SAFETY: the allocation's memory is live (freed only by `buffer`'s Drop) and
+            // satisfies the buffer's requirements; bound once.
+            unsafe { ctx.device.bind_buffer_memory(raw, a.memory(), a.offset()) }
+                .call("vkBindBufferMemory")?;
+        }
+        ctx.set_name(raw, name);
+        Ok(buffer)
     }
 
     /// A host-visible buffer filled with `data`.
@@ -264,13 +266,8 @@ impl Image {
                 });
             }
         };
-        // SAFETY: memory satisfies the image's requirements; bound once.
-        unsafe {
-            ctx.device
-                .bind_image_memory(raw, allocation.memory(), allocation.offset())
-        }
-        .call("vkBindImageMemory")?;
-        ctx.set_name(raw, name);
+        // Owned from here: a failure below (binding, a view) drops it, which destroys the views
+        // made so far and the image and frees the memory (destroying a null view is a no-op).
         let mut image = Image {
             ctx: ctx.clone(),
             raw,
@@ -280,6 +277,13 @@ impl Image {
             name: name.to_string(),
             allocation: Some(allocation),
         };
+        if let Some(a) = &image.allocation {
+            // SAFETY: the allocation's memory is live (freed only by `image`'s Drop) and
+            // satisfies the image's requirements; bound once.
+            unsafe { ctx.device.bind_image_memory(raw, a.memory(), a.offset()) }
+                .call("vkBindImageMemory")?;
+        }
+        ctx.set_name(raw, name);
         image.view = image.make_view(desc.view_type, 0, desc.layers)?;
         if desc.layers > 1 {
             for l in 0..desc.layers {

@@ -119,9 +119,9 @@ impl TimestampPool {
             )
         }
         .call("vkGetQueryPoolResults")?;
-        let first = data[0] & self.valid_mask;
-        let to_ms =
-            |t: u64| (t & self.valid_mask).wrapping_sub(first) as f64 * self.period_ns * 1e-6;
+        let first = data[0];
+        let tick_ms = self.period_ns * 1e-6;
+        let to_ms = |t: u64| ticks_between(first, t, self.valid_mask) as f64 * tick_ms;
         Ok(self
             .names
             .iter()
@@ -131,18 +131,39 @@ impl TimestampPool {
                 PassTiming {
                     name: name.to_string(),
                     start_ms: to_ms(a),
-                    ms: ((b & self.valid_mask).wrapping_sub(a & self.valid_mask)) as f64
-                        * self.period_ns
-                        * 1e-6,
+                    ms: ticks_between(a, b, self.valid_mask) as f64 * tick_ms,
                 }
             })
             .collect())
     }
 }
 
+/// Ticks from timestamp `a` to a later `b` on a counter of `valid_mask`'s bits, across a wrap:
+/// the difference modulo 2^bits. (Masking each value first and then subtracting gives a huge
+/// number when the counter wrapped between them.)
+fn ticks_between(a: u64, b: u64, valid_mask: u64) -> u64 {
+    b.wrapping_sub(a) & valid_mask
+}
+
 impl Drop for TimestampPool {
     fn drop(&mut self) {
         // SAFETY: owners wait for the GPU before dropping.
         unsafe { self.ctx.device.destroy_query_pool(self.pool, None) };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ticks_between;
+
+    #[test]
+    fn a_counter_wrap_between_two_timestamps_keeps_the_duration() {
+        let mask = (1u64 << 36) - 1;
+        assert_eq!(ticks_between(100, 250, mask), 150);
+        // 6 ticks before the wrap to 10 ticks after it.
+        assert_eq!(ticks_between(mask - 5, 10, mask), 16);
+        // Bits above the valid ones (undefined per the spec) do not matter.
+        assert_eq!(ticks_between(0xdead << 36 | 7, 0xbeef << 36 | 9, mask), 2);
+        assert_eq!(ticks_between(u64::MAX - 1, 3, u64::MAX), 5);
     }
 }

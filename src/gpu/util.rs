@@ -104,12 +104,28 @@ pub struct Pipeline {
     pub bind_point: vk::PipelineBindPoint,
 }
 
-/// The layout half of a [`Pipeline`]: set layout, pipeline layout, pool and set.
+/// The layout half of a [`Pipeline`]: set layout, pipeline layout, pool and set. It destroys
+/// what it holds unless a [`Pipeline`] takes it over, so that a pipeline that fails to build (a
+/// missing shader, a failed create call) leaks nothing.
 pub struct Layout {
+    ctx: Arc<Context>,
     pub set_layout: vk::DescriptorSetLayout,
     pub layout: vk::PipelineLayout,
     pub pool: vk::DescriptorPool,
     pub set: vk::DescriptorSet,
+}
+
+impl Drop for Layout {
+    fn drop(&mut self) {
+        // SAFETY: a layout no pipeline took over was never bound; destroying a null handle is a
+        // no-op; the set goes with its pool; children before parents.
+        unsafe {
+            let d = &self.ctx.device;
+            d.destroy_descriptor_pool(self.pool, None);
+            d.destroy_pipeline_layout(self.layout, None);
+            d.destroy_descriptor_set_layout(self.set_layout, None);
+        }
+    }
 }
 
 /// Creates a descriptor set layout from `(binding, type, stages)`, its pool, one set, and a
@@ -121,6 +137,14 @@ pub fn make_layout(
     push_stages: vk::ShaderStageFlags,
 ) -> GpuResult<Layout> {
     let dev = &ctx.device;
+    // Filled in as the parts are made: an error drops it with what exists so far.
+    let mut out = Layout {
+        ctx: ctx.clone(),
+        set_layout: vk::DescriptorSetLayout::null(),
+        layout: vk::PipelineLayout::null(),
+        pool: vk::DescriptorPool::null(),
+        set: vk::DescriptorSet::null(),
+    };
     let b: Vec<_> = bindings
         .iter()
         .map(|&(binding, ty, stages)| {
@@ -133,20 +157,20 @@ pub fn make_layout(
         .collect();
     let info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&b);
     // SAFETY: valid create info.
-    let set_layout = unsafe { dev.create_descriptor_set_layout(&info, None) }
+    out.set_layout = unsafe { dev.create_descriptor_set_layout(&info, None) }
         .call("vkCreateDescriptorSetLayout")?;
     let ranges = [vk::PushConstantRange {
         stage_flags: push_stages,
         offset: 0,
         size: push_bytes,
     }];
-    let set_layouts = [set_layout];
+    let set_layouts = [out.set_layout];
     let mut pinfo = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
     if push_bytes > 0 {
         pinfo = pinfo.push_constant_ranges(&ranges);
     }
     // SAFETY: valid create info.
-    let layout =
+    out.layout =
         unsafe { dev.create_pipeline_layout(&pinfo, None) }.call("vkCreatePipelineLayout")?;
     let mut sizes: Vec<vk::DescriptorPoolSize> = Vec::new();
     for &(_, ty, _) in bindings {
@@ -158,45 +182,47 @@ pub fn make_layout(
             }),
         }
     }
-    let (pool, set) = if sizes.is_empty() {
-        (vk::DescriptorPool::null(), vk::DescriptorSet::null())
-    } else {
+    if !sizes.is_empty() {
         let pool_info = vk::DescriptorPoolCreateInfo::default()
             .max_sets(1)
             .pool_sizes(&sizes);
         // SAFETY: valid create info.
-        let pool = unsafe { dev.create_descriptor_pool(&pool_info, None) }
+        out.pool = unsafe { dev.create_descriptor_pool(&pool_info, None) }
             .call("vkCreateDescriptorPool")?;
         let alloc = vk::DescriptorSetAllocateInfo::default()
-            .descriptor_pool(pool)
+            .descriptor_pool(out.pool)
             .set_layouts(&set_layouts);
         // SAFETY: the pool was sized for exactly this set.
-        let set =
+        out.set =
             unsafe { dev.allocate_descriptor_sets(&alloc) }.call("vkAllocateDescriptorSets")?[0];
-        (pool, set)
-    };
-    Ok(Layout {
-        set_layout,
-        layout,
-        pool,
-        set,
-    })
+    }
+    Ok(out)
 }
 
 impl Pipeline {
+    /// Takes `layout` over: the pipeline destroys its parts from now on.
     pub fn from_parts(
         ctx: &Arc<Context>,
-        layout: Layout,
+        mut layout: Layout,
         pipeline: vk::Pipeline,
         bind_point: vk::PipelineBindPoint,
     ) -> Pipeline {
+        let take = |l: &mut Layout| {
+            let parts = (l.layout, l.set_layout, l.pool, l.set);
+            l.layout = vk::PipelineLayout::null();
+            l.set_layout = vk::DescriptorSetLayout::null();
+            l.pool = vk::DescriptorPool::null();
+            l.set = vk::DescriptorSet::null();
+            parts
+        };
+        let (layout, set_layout, pool, set) = take(&mut layout);
         Pipeline {
             ctx: ctx.clone(),
             pipeline,
-            layout: layout.layout,
-            set_layout: layout.set_layout,
-            pool: layout.pool,
-            set: layout.set,
+            layout,
+            set_layout,
+            pool,
+            set,
             bind_point,
         }
     }

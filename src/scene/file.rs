@@ -135,7 +135,6 @@ pub struct RenderFile {
 /// (what `deny_unknown_fields` checks against): `(table, keys)` for every table of
 /// [`SceneFile`] (`species` and `tree` are arrays of tables). (The parser's own errors list the
 /// keys a table accepts; the documentation test checks docs/scene.md against these.)
-#[cfg(test)]
 pub fn scene_keys() -> Vec<(&'static str, &'static [&'static str])> {
     let tables = fields_of::<SceneFile>();
     tables
@@ -160,7 +159,6 @@ pub fn scene_keys() -> Vec<(&'static str, &'static [&'static str])> {
 
 /// The field names a derived `Deserialize` struct accepts: a deserializer that records what
 /// `deserialize_struct` is asked for and stops there.
-#[cfg(test)]
 fn fields_of<T: serde::de::DeserializeOwned>() -> &'static [&'static str] {
     use serde::de::{Error, Visitor};
     struct Recorder(std::cell::Cell<&'static [&'static str]>);

@@ -4,6 +4,8 @@
 //! value is finite and in range, or into one [`SceneError`] that names the file and the key.
 
 mod file;
+
+pub use file::scene_keys;
 mod validate;
 
 use glam::{DVec3, Vec3};
