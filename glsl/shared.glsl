@@ -44,6 +44,8 @@ struct TonemapPush {
     uint height;
     uint component_mask;
     float exposure;
+    uint curve;  // 0 clamp, 1 filmic (display::ToneCurve)
+    uint pad[3];
 };
 
 struct ResolvePush {

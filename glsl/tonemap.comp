@@ -1,5 +1,6 @@
 #version 460
-// Sum of the requested components × exposure, clamped, sRGB-encoded, packed RGBA8 (docs/lighting.md "Conventions").
+// Sum of the requested components × exposure, through the tone curve (clamp or filmic), sRGB-encoded,
+// packed RGBA8 (docs/lighting.md "Display"; the CPU oracle is src/display.rs).
 #include "shared.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
@@ -14,6 +15,12 @@ layout(set = 0, binding = 1, rgba32f) uniform readonly image2D sky_image;
 layout(set = 0, binding = 2, rgba32f) uniform readonly image2D indirect_image;
 #endif
 layout(std430, set = 0, binding = 3) writeonly buffer Pixels { uint pixels[]; };
+
+// Narkowicz 2015 ACES fit (display::filmic).
+vec3 filmic(vec3 x) {
+    x = max(x, vec3(0.0));
+    return clamp(x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14), 0.0, 1.0);
+}
 
 float srgb(float c) {
     return c <= 0.0031308 ? 12.92 * c : 1.055 * pow(c, 1.0 / 2.4) - 0.055;
@@ -32,7 +39,8 @@ void main() {
 #if HAS_IND
     if ((push.component_mask & 4u) != 0u) c += imageLoad(indirect_image, ivec2(p)).rgb;
 #endif
-    c = clamp(c * push.exposure, 0.0, 1.0);
+    c *= push.exposure;
+    c = push.curve == 1u ? filmic(c) : clamp(c, 0.0, 1.0);
     uvec3 b = uvec3(round(vec3(srgb(c.r), srgb(c.g), srgb(c.b)) * 255.0));
     pixels[p.y * push.width + p.x] = b.r | (b.g << 8) | (b.b << 16) | (255u << 24);
 }

@@ -6,6 +6,7 @@
 //! per pass) → `renderer` (the frame graph) → `cli`.
 
 pub mod cli;
+pub mod display;
 pub mod export;
 pub mod forest;
 pub mod gpu;

@@ -641,3 +641,63 @@ fn quiet_silences_progress_only() {
         "--quiet and --verbose conflict"
     );
 }
+
+/// The display transform on the GPU against its closed form (docs/lighting.md "Display"): open
+/// ground of albedo a under a uniform sky L, rendered with `camera.display = "filmic"` and
+/// `camera.metering = "incident"`. The horizontal irradiance is π L, so the metered exposure is
+/// e = exposure · π / Y(π L) and every pixel is sRGB(filmic(e · a · L)), computed by
+/// `sylva::display` (the CPU oracle).
+#[test]
+fn filmic_display_with_incident_metering_is_its_closed_form() {
+    use sylva::display::{encode, metered_exposure, Metering, ToneCurve};
+    let dir = temp_dir("filmic");
+    let scene = dir.join("scene.toml");
+    std::fs::write(
+        &scene,
+        with(
+            &with(
+                &with(VALID, "camera", "display", "\"filmic\""),
+                "camera",
+                "metering",
+                "\"incident\"",
+            ),
+            "camera",
+            "exposure",
+            "1.5",
+        ),
+    )
+    .unwrap();
+    let out = dir.join("filmic.png");
+    let run = Command::new(env!("CARGO_BIN_EXE_sylva"))
+        .args([
+            "render",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .env("SYLVA_VALIDATION", "1")
+        .env("SYLVA_LOG", "warn")
+        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
+        .output()
+        .expect("run sylva");
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(stderr.trim().is_empty(), "{stderr}");
+    let sky = glam::Vec3::new(0.5, 0.8, 1.2);
+    let albedo = glam::Vec3::new(0.25, 0.5, 0.75);
+    let e = metered_exposure(1.5, Metering::Incident, std::f32::consts::PI * sky);
+    let [r, g, b] = encode(albedo * sky, e, ToneCurve::Filmic);
+    let clamp = encode(albedo * sky, e, ToneCurve::Clamp);
+    assert_ne!([r, g, b], clamp, "the curve is visible in this scene");
+    let img = image::open(&out).unwrap().into_rgba8();
+    for (x, y, p) in img.enumerate_pixels() {
+        for (c, want) in [r, g, b, 255].into_iter().enumerate() {
+            assert!(
+                (p.0[c] as i32 - want as i32).abs() <= 1,
+                "pixel ({x}, {y}) = {:?}, expected {:?} (±1)",
+                p.0,
+                [r, g, b, 255]
+            );
+        }
+    }
+}

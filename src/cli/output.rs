@@ -116,14 +116,13 @@ impl Trace<'_> {
     }
 }
 
-/// `exposure · radiance`, clamped, sRGB-encoded RGBA8 (docs/lighting.md "Conventions"), on the CPU (the GPU path is
-/// the tone-map pass; this one is for CPU-made images such as the reference).
-pub fn to_srgb8(img: &[Vec3], exposure: f32) -> Vec<u8> {
+/// RGBA8 of linear radiance through [`crate::display::encode`] (exposure, tone curve, sRGB) on
+/// the CPU: the tone-map pass's twin, for CPU-made images such as the reference.
+pub fn to_srgb8(img: &[Vec3], exposure: f32, curve: crate::display::ToneCurve) -> Vec<u8> {
     img.iter()
         .flat_map(|p| {
-            let c = (*p * exposure).clamp(Vec3::ZERO, Vec3::ONE);
-            let e = |v: f32| (crate::metrics::srgb_encode(v as f64) * 255.0).round() as u8;
-            [e(c.x), e(c.y), e(c.z), 255]
+            let [r, g, b] = crate::display::encode(*p, exposure, curve);
+            [r, g, b, 255]
         })
         .collect()
 }

@@ -5,6 +5,7 @@ use crate::forest::Forest;
 use crate::metrics;
 use crate::reference::{ReferenceOptions, ReferenceScene};
 use crate::renderer::Component;
+use crate::sky::SkyRadiance;
 use anyhow::{bail, Result};
 use serde_json::json;
 use std::path::PathBuf;
@@ -77,12 +78,18 @@ pub fn reference(a: ReferenceArgs) -> Result<()> {
     let (w, h) = (scene.camera.width, scene.camera.height);
     match kind {
         super::ImageKind::Exr => output::write_exr(&a.out, w, h, &img)?,
-        super::ImageKind::Png => output::write_png(
-            &a.out,
-            w,
-            h,
-            &output::to_srgb8(&img, scene.camera.exposure as f32),
-        )?,
+        super::ImageKind::Png => {
+            // The display transform `render` applies (docs/lighting.md "Display"), metered on
+            // the same light.
+            let sky = match &scene.sky {
+                Some(s) => Some(SkyRadiance::from_scene(s, scene.sun.as_ref())?.project_sh9()),
+                None => None,
+            };
+            let e = crate::display::horizontal_irradiance(scene.sun.as_ref(), sky.as_ref());
+            let c = &scene.camera;
+            let exposure = crate::display::metered_exposure(c.exposure, c.metering, e);
+            output::write_png(&a.out, w, h, &output::to_srgb8(&img, exposure, c.display))?
+        }
     }
     if a.json {
         let doc = json!({
@@ -163,7 +170,12 @@ pub fn compare(a: CompareArgs) -> Result<()> {
     let m = metrics::compare(&ia, &ib, wa, ha)?;
     for (path, img) in [(&a.png_a, &ia), (&a.png_b, &ib)] {
         if let Some(p) = path {
-            output::write_png(p, wa, ha, &output::to_srgb8(img, m.exposure as f32))?;
+            output::write_png(
+                p,
+                wa,
+                ha,
+                &output::to_srgb8(img, m.exposure as f32, crate::display::ToneCurve::Clamp),
+            )?;
         }
     }
     if let Some(hm) = &a.heatmap {

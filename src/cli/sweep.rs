@@ -313,10 +313,17 @@ fn reference_key(scene: &Scene, args: &super::SceneArgs) -> Value {
     // (so the order of `--set`s, the spelling of the scene's path and an unchanged edit do not
     // matter, and any edit that changes the light does). `indirect.*` and `render.*` are the
     // approximation's and do not enter.
+    // The PNG display settings do not change the linear reference either.
+    let camera = crate::scene::Camera {
+        exposure: 1.0,
+        display: Default::default(),
+        metering: Default::default(),
+        ..scene.camera.clone()
+    };
     let reads = format!(
         "{:?}",
         (
-            &scene.camera,
+            &camera,
             &scene.sun,
             &scene.sky,
             &scene.ground,

@@ -92,14 +92,7 @@ pub fn exposure_for(reference: &[Vec3]) -> f64 {
     }
 }
 
-/// The sRGB transfer function (IEC 61966-2-1) of a value in [0, 1].
-pub fn srgb_encode(c: f64) -> f64 {
-    if c <= 0.003_130_8 {
-        12.92 * c
-    } else {
-        1.055 * c.powf(1.0 / 2.4) - 0.055
-    }
-}
+pub use crate::display::srgb_encode;
 
 /// `exposure · radiance`, clamped to [0, 1], sRGB-encoded: the display values the metrics compare.
 pub fn display(img: &[Vec3], exposure: f64) -> Vec<[f64; 3]> {

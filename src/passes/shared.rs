@@ -85,6 +85,9 @@ pub struct TonemapPush {
     /// Bit 0 sun, bit 1 sky, bit 2 indirect.
     pub component_mask: u32,
     pub exposure: f32,
+    /// `display::ToneCurve::code`: 0 clamp, 1 filmic.
+    pub curve: u32,
+    pub pad: [u32; 3],
 }
 
 /// Push constants of `glsl/resolve.comp`: the output size and the samples per pixel side.
@@ -265,7 +268,11 @@ mod tests {
             [leaf_reflectance, leaf_transmittance, albedo]
         );
         check!(l, DrawPush, [alpha_tested, pad]);
-        check!(l, TonemapPush, [width, height, component_mask, exposure]);
+        check!(
+            l,
+            TonemapPush,
+            [width, height, component_mask, exposure, curve, pad]
+        );
         check!(l, ResolvePush, [width, height, factor, pad]);
         check!(l, LeafGpu, [centre_area, normal_species]);
         check!(l, KernelGpu, [params, far_field]);

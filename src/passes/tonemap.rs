@@ -1,5 +1,6 @@
-//! Tone map (docs/lighting.md "Conventions"): `exposure · radiance` of the requested components, clamped to [0,1],
-//! sRGB-encoded, packed RGBA8 into a host-visible buffer for the PNG.
+//! Tone map (docs/lighting.md "Display"): `exposure · radiance` of the requested components through
+//! the tone curve (clamp or filmic), sRGB-encoded, packed RGBA8 into a host-visible buffer for the
+//! PNG. `crate::display` is its CPU oracle.
 
 use super::shared::TonemapPush;
 use crate::gpu::util::{self, Desc, Pipeline};
@@ -68,13 +69,22 @@ impl TonemapPass {
         })
     }
 
-    pub fn record(&self, gpu: &Gpu, cmd: vk::CommandBuffer, component_mask: u32, exposure: f32) {
+    pub fn record(
+        &self,
+        gpu: &Gpu,
+        cmd: vk::CommandBuffer,
+        component_mask: u32,
+        exposure: f32,
+        curve: crate::display::ToneCurve,
+    ) {
         self.pipeline.bind(cmd);
         let push = TonemapPush {
             width: self.width,
             height: self.height,
             component_mask,
             exposure,
+            curve: curve.code(),
+            pad: [0; 3],
         };
         self.pipeline
             .push(cmd, vk::ShaderStageFlags::COMPUTE, &push);

@@ -118,7 +118,11 @@ pub struct Renderer {
     pub width: u32,
     pub height: u32,
     eye: DVec3,
+    /// The PNG exposure: `camera.exposure`, metered when `camera.metering = "incident"`
+    /// (follows the light: [`Renderer::set_light`]).
     exposure: f32,
+    /// The PNG tone curve (`camera.display`).
+    curve: crate::display::ToneCurve,
     uniforms: FrameUniforms,
     frame: Buffer,
     geometry: SceneGeometry,
@@ -221,6 +225,19 @@ fn bake_size(radiance: &SkyRadiance) -> (u32, u32) {
         SkyRadiance::Equirect(img) => (img.width, img.height),
         _ => (512, 257),
     }
+}
+
+/// The PNG exposure of `scene` lit as `uniforms` say (the sun's irradiance as the frame uses it,
+/// the sky's SH): docs/lighting.md "Display".
+fn metered_exposure(scene: &Scene, uniforms: &FrameUniforms) -> f32 {
+    let sky = scene.sky.as_ref().map(|_| {
+        SkySh {
+            coeffs: uniforms.sky_sh,
+        }
+        .to_sh9()
+    });
+    let e = crate::display::horizontal_irradiance(scene.sun.as_ref(), sky.as_ref());
+    crate::display::metered_exposure(scene.camera.exposure, scene.camera.metering, e)
 }
 
 /// A rendered frame and the figures of the run.
@@ -491,7 +508,8 @@ impl Renderer {
             width,
             height,
             eye: cam.eye,
-            exposure: cam.exposure as f32,
+            exposure: metered_exposure(scene, &uniforms),
+            curve: cam.display,
             uniforms,
             frame,
             geometry: {
@@ -560,6 +578,7 @@ impl Renderer {
                 sky_pass.upload(gpu, &radiance.bake_equirect(w, h))?;
             }
         }
+        self.exposure = metered_exposure(scene, &self.uniforms);
         self.lighting_dirty = true;
         Ok(self.set_camera(scene, forest, self.canopy_origin)?)
     }
@@ -747,13 +766,13 @@ impl Renderer {
                 }
                 if let (Some(c), Some(tm)) = (req.ldr, &self.tonemap) {
                     timed(&mut ts, "tonemap", &mut || {
-                        // Colours, not radiance: the neighbour view is shown at exposure 1.
-                        let e = if c == Component::Neighbours {
-                            1.0
+                        // Colours, not radiance: the neighbour view is shown as is.
+                        let (e, curve) = if c == Component::Neighbours {
+                            (1.0, crate::display::ToneCurve::Clamp)
                         } else {
-                            self.exposure
+                            (self.exposure, self.curve)
                         };
-                        tm.record(gpu, cmd, c.mask(), e)
+                        tm.record(gpu, cmd, c.mask(), e, curve)
                     });
                 }
                 if req.float_components {

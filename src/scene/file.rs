@@ -29,6 +29,8 @@ pub struct CameraFile {
     pub width: Option<i64>,
     pub height: Option<i64>,
     pub exposure: Option<f64>,
+    pub display: Option<String>,
+    pub metering: Option<String>,
 }
 
 #[derive(Debug, Clone, Deserialize, Default)]

@@ -28,6 +28,10 @@ pub struct Camera {
     pub width: u32,
     pub height: u32,
     pub exposure: f64,
+    /// The PNG tone curve (`camera.display`; docs/lighting.md "Display").
+    pub display: crate::display::ToneCurve,
+    /// How the PNG exposure is chosen (`camera.metering`).
+    pub metering: crate::display::Metering,
 }
 
 /// Directional sun (eq. 4-9): irradiance `E_sun` on a plane facing it, direction from angles (docs/lighting.md "Conventions").

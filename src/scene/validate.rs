@@ -2,6 +2,7 @@
 
 use super::file::*;
 use super::*;
+use crate::display::{Metering, ToneCurve};
 use serde::Deserialize;
 
 /// `render.supersample` when the scene does not say: 4 × 4 samples per pixel (docs/results.md
@@ -331,6 +332,26 @@ impl Validator<'_> {
             width,
             height,
             exposure: self.positive("camera.exposure", c.exposure.unwrap_or(1.0))?,
+            display: match c.display.as_deref().unwrap_or("clamp") {
+                "clamp" => ToneCurve::Clamp,
+                "filmic" => ToneCurve::Filmic,
+                other => {
+                    return Err(self.invalid(
+                        "camera.display",
+                        format!("unknown tone curve `{other}` (expected clamp or filmic)"),
+                    ))
+                }
+            },
+            metering: match c.metering.as_deref().unwrap_or("manual") {
+                "manual" => Metering::Manual,
+                "incident" => Metering::Incident,
+                other => {
+                    return Err(self.invalid(
+                        "camera.metering",
+                        format!("unknown metering `{other}` (expected manual or incident)"),
+                    ))
+                }
+            },
         })
     }
 
