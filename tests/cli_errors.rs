@@ -701,3 +701,17 @@ fn filmic_display_with_incident_metering_is_its_closed_form() {
         }
     }
 }
+
+/// `bench --sigma` takes what `indirect.sigma` takes (numbers or `auto`, as `sweep --sigma`); a bad
+/// value is refused by the scene's validation, naming the key.
+#[test]
+fn bench_sigma_is_validated_as_the_scene_key() {
+    let d = temp_dir("bench-sigma");
+    let run = sylva(&["bench", "--sigma", "bogus", "--frames", "1"], &d);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("indirect.sigma") && stderr.contains("auto"),
+        "{stderr}"
+    );
+}

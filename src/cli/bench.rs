@@ -41,9 +41,9 @@ pub struct BenchArgs {
     /// Tree counts to sweep (`forest.count`), e.g. `1,2,4,8`.
     #[arg(long, value_delimiter = ',')]
     pub trees: Vec<u32>,
-    /// Kernel radii to sweep (`indirect.sigma`), e.g. `0.25,0.5,1`.
+    /// Kernel radii to sweep (`indirect.sigma`, m, or `auto`), e.g. `0.25,0.5,1,auto`.
     #[arg(long, value_delimiter = ',')]
-    pub sigma: Vec<f64>,
+    pub sigma: Vec<String>,
     /// Indirect modes to compare side by side (`indirect.mode`), e.g. `per-leaf,per-fragment`.
     #[arg(long, value_delimiter = ',')]
     pub mode: Vec<String>,
@@ -292,10 +292,11 @@ pub fn run(a: BenchArgs) -> Result<()> {
     } else {
         a.trees.iter().copied().map(Some).collect()
     };
-    let sigmas: Vec<Option<f64>> = if a.sigma.is_empty() {
+    // Numbers or `auto`: the scene's validation names a bad one (`indirect.sigma`).
+    let sigmas: Vec<Option<&str>> = if a.sigma.is_empty() {
         vec![None]
     } else {
-        a.sigma.iter().copied().map(Some).collect()
+        a.sigma.iter().map(|s| Some(s.as_str())).collect()
     };
     let modes: Vec<Option<&str>> = if a.mode.is_empty() {
         vec![None]
