@@ -20,6 +20,18 @@ fn sylva(args: &[&str], dir: &Path) -> Output {
         .expect("run sylva")
 }
 
+/// Runs `sylva args…` in `dir`, asserts that it fails with status 1 and that stderr holds every
+/// needle; returns stderr.
+fn refused(args: &[&str], dir: &Path, needles: &[&str]) -> String {
+    let run = sylva(args, dir);
+    let stderr = String::from_utf8_lossy(&run.stderr).into_owned();
+    assert_eq!(run.status.code(), Some(1), "sylva {args:?}: {stderr}");
+    for n in needles {
+        assert!(stderr.contains(n), "sylva {args:?}: no `{n}` in: {stderr}");
+    }
+    stderr
+}
+
 /// A valid little scene (ground and uniform sky, no trees) the error cases break one key of.
 const VALID: &str = r#"
 [camera]
@@ -516,7 +528,7 @@ fn reference_offers_only_light_components() {
 #[test]
 fn compare_checks_its_outputs_before_any_work() {
     let d = temp_dir("compare-names");
-    let run = sylva(
+    let stderr = refused(
         &[
             "compare",
             "missing-a.exr",
@@ -525,12 +537,7 @@ fn compare_checks_its_outputs_before_any_work() {
             "h.jpg",
         ],
         &d,
-    );
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert_eq!(run.status.code(), Some(1), "{stderr}");
-    assert!(
-        stderr.contains("h.jpg") && stderr.contains(".png"),
-        "{stderr}"
+        &["h.jpg", ".png"],
     );
     assert_eq!(
         stderr.matches("h.jpg").count(),
@@ -553,17 +560,12 @@ fn compare_checks_its_outputs_before_any_work() {
 #[test]
 fn zero_frames_is_an_error() {
     let d = temp_dir("zero-frames");
-    let run = sylva(&["bench", "--frames", "0"], &d);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert_eq!(run.status.code(), Some(1), "{stderr}");
-    assert!(stderr.contains("--frames 0"), "{stderr}");
-    let run = sylva(
+    refused(&["bench", "--frames", "0"], &d, &["--frames 0"]);
+    refused(
         &["sweep", "--sigma", "1", "--frames", "0", "--out", "swept"],
         &d,
+        &["--frames 0"],
     );
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert_eq!(run.status.code(), Some(1), "{stderr}");
-    assert!(stderr.contains("--frames 0"), "{stderr}");
     assert!(!d.join("swept").exists(), "no folder for a refused sweep");
 }
 
@@ -573,17 +575,18 @@ fn zero_frames_is_an_error() {
 #[test]
 fn an_unknown_device_is_named_with_the_devices_there_are() {
     let d = temp_dir("device");
-    let run = sylva(&["--device", "no-such-gpu", "render", "--out", "x.png"], &d);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert_eq!(run.status.code(), Some(1), "{stderr}");
-    assert!(
-        stderr.contains("no-such-gpu") && stderr.contains("the devices are: "),
-        "{stderr}"
+    refused(
+        &["--device", "no-such-gpu", "render", "--out", "x.png"],
+        &d,
+        &["no-such-gpu", "the devices are: "],
     );
     assert!(!d.join("x.png").exists());
     // The flag is global: after the command too.
-    let run = sylva(&["render", "--out", "x.png", "--device", "nor-this"], &d);
-    assert!(String::from_utf8_lossy(&run.stderr).contains("nor-this"));
+    refused(
+        &["render", "--out", "x.png", "--device", "nor-this"],
+        &d,
+        &["nor-this"],
+    );
     assert_eq!(
         sylva(&["--threads", "0", "render", "--out", "x.png"], &d)
             .status
@@ -707,11 +710,9 @@ fn filmic_display_with_incident_metering_is_its_closed_form() {
 #[test]
 fn bench_sigma_is_validated_as_the_scene_key() {
     let d = temp_dir("bench-sigma");
-    let run = sylva(&["bench", "--sigma", "bogus", "--frames", "1"], &d);
-    let stderr = String::from_utf8_lossy(&run.stderr);
-    assert_eq!(run.status.code(), Some(1), "{stderr}");
-    assert!(
-        stderr.contains("indirect.sigma") && stderr.contains("auto"),
-        "{stderr}"
+    refused(
+        &["bench", "--sigma", "bogus", "--frames", "1"],
+        &d,
+        &["indirect.sigma", "auto"],
     );
 }
