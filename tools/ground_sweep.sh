@@ -16,7 +16,7 @@ SIZE=(--set camera.width=$W --set camera.height=$H)
 # sweep NAME CACHE ARGS…: against the cached reference when there is one, else rendering and caching it.
 sweep() {
   local out=docs/ground/$1 ref=target/reference/$2-${W}x${H}-${SPP}; shift 2
-  if [ -f "$ref/reference.json" ]; then
+  if grep -qs '"fingerprint"' "$ref/reference.json"; then # (an unfingerprinted cache: rendered again)
     "$S" sweep "${SIZE[@]}" "$@" --reference "$ref" --frames 1 --out "$out"
   else
     "$S" sweep "${SIZE[@]}" "$@" --spp "$SPP" --frames 1 --out "$out"

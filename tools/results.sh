@@ -15,7 +15,8 @@ S=target/release/sylva
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 SIZE=(--set camera.width=$W --set camera.height=$H)
 REF=target/reference/default-${W}x${H}-${SPP}
-if [ -f "$REF/reference.json" ]; then
+# A cache saved before references were fingerprinted (no "fingerprint") is rendered again.
+if grep -qs '"fingerprint"' "$REF/reference.json"; then
   $S sweep "${SIZE[@]}" --sigma 0.25,0.5,1,auto --reference "$REF" --frames 1 --out "$OUT"
 else
   # The sweep renders the reference once (reference-*.exr, reference.json) and every point against it.
