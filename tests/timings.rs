@@ -193,6 +193,14 @@ fn camera_only_frames_have_no_per_leaf_passes() {
     sylva(&args);
     let (frames, gpu) = events(&trace);
     assert_eq!(frames.len(), 3);
+    // `total_ms` is the whole command, as for `render`: more than the frames it traced (µs).
+    let doc: Value = serde_json::from_str(&std::fs::read_to_string(&trace).unwrap()).unwrap();
+    let total_ms = doc["metadata"]["total_ms"].as_f64().expect("total_ms");
+    let frames_ms: f64 = frames.iter().map(|f| f.1).sum::<f64>() / 1e3;
+    assert!(
+        total_ms > frames_ms,
+        "total {total_ms} ms, frames {frames_ms} ms"
+    );
     for (name, _, _, frame) in &gpu {
         if ["shadow", "leaf-direct", "indirect"].contains(&name.as_str()) {
             assert_eq!(*frame, 0, "{name} ran in camera-only frame {frame}");

@@ -270,6 +270,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
     if a.frames == 0 {
         anyhow::bail!("--frames 0: a bench point needs at least one measured frame");
     }
+    let t0 = std::time::Instant::now();
     let base = a.scene.load()?;
     let gpu = super::headless_gpu()?;
     let roofline = if a.roofline {
@@ -449,7 +450,8 @@ pub fn run(a: BenchArgs) -> Result<()> {
             trees: p.trees,
             leaves: p.leaves,
             exchange: p.exchange.as_ref(),
-            total_ms: p.frames.iter().map(|f| f.0).sum(),
+            // As for `render`: the whole command so far (every point, not only the traced one).
+            total_ms: t0.elapsed().as_secs_f64() * 1e3,
         }
         .write(path)?;
     }
