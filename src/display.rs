@@ -63,6 +63,16 @@ pub fn srgb_encode(c: f64) -> f64 {
     }
 }
 
+/// The sRGB transfer function decoded (IEC 61966-2-1): an 8/16-bit image's value in [0, 1] to
+/// linear. The one decoder of sky images and of PNGs read for the metrics.
+pub fn srgb_decode(c: f32) -> f32 {
+    if c <= 0.040_45 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
 /// Rec. 709 luminance of linear RGB.
 pub fn luminance(c: Vec3) -> f32 {
     0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z

@@ -286,7 +286,11 @@ impl EquirectImage {
         let mut pixels = Vec::with_capacity(width as usize * height as usize);
         for (x, y, p) in rgb.enumerate_pixels() {
             let v = Vec3::from(p.0);
-            let v = if linear { v } else { v.map(srgb_to_linear) };
+            let v = if linear {
+                v
+            } else {
+                v.map(crate::display::srgb_decode)
+            };
             let value = || format!("[{}, {}, {}]", v.x, v.y, v.z);
             if !v.is_finite() {
                 return Err(SkyError::NonFinite {
@@ -359,15 +363,6 @@ impl EquirectImage {
         let top = self.pixel(i0, j0).lerp(self.pixel(i1, j0), fx);
         let bottom = self.pixel(i0, j1).lerp(self.pixel(i1, j1), fx);
         top.lerp(bottom, fy)
-    }
-}
-
-/// The sRGB transfer function, decoded (IEC 61966-2-1).
-fn srgb_to_linear(c: f32) -> f32 {
-    if c <= 0.04045 {
-        c / 12.92
-    } else {
-        ((c + 0.055) / 1.055).powf(2.4)
     }
 }
 

@@ -92,7 +92,7 @@ pub fn exposure_for(reference: &[Vec3]) -> f64 {
     }
 }
 
-pub use crate::display::srgb_encode;
+pub use crate::display::{srgb_decode, srgb_encode};
 
 /// `exposure · radiance`, clamped to [0, 1], sRGB-encoded: the display values the metrics compare.
 pub fn display(img: &[Vec3], exposure: f64) -> Vec<[f64; 3]> {
@@ -350,14 +350,6 @@ pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<Vec3>), MetricsError> {
         })
         .collect();
     Ok((w, h, pixels))
-}
-
-fn srgb_decode(c: f32) -> f32 {
-    if c <= 0.040_45 {
-        c / 12.92
-    } else {
-        ((c + 0.055) / 1.055).powf(2.4)
-    }
 }
 
 #[cfg(test)]
