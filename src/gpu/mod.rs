@@ -364,6 +364,14 @@ impl Gpu {
 
         let (physical, queue_family, properties) =
             Self::pick_device(&instance, options.device.as_deref())?;
+        tracing::info!(
+            "Vulkan device: {} (validation {})",
+            properties
+                .device_name_as_c_str()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            if options.validation { "on" } else { "off" }
+        );
         let priorities = [1.0f32];
         let queue_info = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(queue_family)

@@ -155,9 +155,11 @@ pub struct Renderer {
 fn span<T>(spans: &mut Vec<CpuSpan>, name: &str, f: impl FnOnce() -> T) -> T {
     let t = Instant::now();
     let r = f();
+    let ms = t.elapsed().as_secs_f64() * 1e3;
+    tracing::debug!("set-up span `{name}`: {ms:.1} ms");
     spans.push(CpuSpan {
         name: name.into(),
-        ms: t.elapsed().as_secs_f64() * 1e3,
+        ms,
     });
     r
 }
@@ -264,6 +266,14 @@ pub fn render_once(gpu: &Gpu, scene: &Scene, req: FrameRequest) -> Result<Render
         ms: forest_ms,
     }];
     cpu_spans.append(&mut renderer.cpu_spans);
+    tracing::info!(
+        "{}: {} trees, {} leaves; the frame ran {} in {:.1} ms",
+        scene.source,
+        forest.instances.len(),
+        forest.leaves.len(),
+        output.passes.join(", "),
+        output.frame_ms
+    );
     Ok(RenderRun {
         passes: output.passes.clone(),
         output,
