@@ -10,6 +10,7 @@ pub mod display;
 pub mod export;
 pub mod forest;
 pub mod gpu;
+pub mod image_files;
 pub mod indirect;
 pub mod metrics;
 pub mod passes;

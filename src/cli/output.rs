@@ -9,17 +9,7 @@ use glam::Vec3;
 use serde_json::{json, Value};
 use std::path::Path;
 
-pub fn write_png(path: &Path, w: u32, h: u32, rgba: &[u8]) -> Result<()> {
-    image::save_buffer(path, rgba, w, h, image::ExtendedColorType::Rgba8)
-        .with_context(|| format!("{}: cannot write PNG", path.display()))
-}
-
-pub fn write_exr(path: &Path, w: u32, h: u32, rgb: &[Vec3]) -> Result<()> {
-    let data: Vec<f32> = rgb.iter().flat_map(|p| p.to_array()).collect();
-    let img = image::Rgb32FImage::from_raw(w, h, data).context("image size mismatch")?;
-    img.save_with_format(path, image::ImageFormat::OpenExr)
-        .with_context(|| format!("{}: cannot write EXR", path.display()))
-}
+pub use crate::image_files::{write_exr, write_png};
 
 pub fn run_json(
     device: &str,

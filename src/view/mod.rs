@@ -280,7 +280,7 @@ impl App {
             let path = PathBuf::from(format!("sylva-view-{:03}.png", self.shots));
             self.shots += 1;
             if let Some((w, h, px)) = self.session.as_ref().and_then(|s| s.last_pixels.as_ref()) {
-                write_png(&path, *w, *h, px)?;
+                crate::image_files::write_png(&path, *w, *h, px)?;
                 eprintln!("screenshot: {}", path.display());
                 self.report.screenshots.push(path);
             }
@@ -377,7 +377,7 @@ impl App {
             // The presented image read back from the swapchain, or (when it cannot be read)
             // the pixels that were copied onto it.
             let (sw, sh, spx) = shot.unwrap_or_else(|| s.last_pixels.clone().expect("set"));
-            write_png(&path, sw, sh, &spx)?;
+            crate::image_files::write_png(&path, sw, sh, &spx)?;
             self.report.screenshots.push(path);
         }
         self.update_title();
@@ -574,11 +574,6 @@ impl ApplicationHandler for App {
             s.window.request_redraw();
         }
     }
-}
-
-fn write_png(path: &std::path::Path, w: u32, h: u32, rgba: &[u8]) -> Result<()> {
-    image::save_buffer(path, rgba, w, h, image::ExtendedColorType::Rgba8)
-        .with_context(|| format!("{}: cannot write PNG", path.display()))
 }
 
 /// Opens the window and runs until it is closed (or `frames` are done). Everything Vulkan is
