@@ -1,9 +1,5 @@
 //! The `sylva` command line (docs/cli.md). Errors reach the user as one message; never a panic.
 
-/// `println!` for the command's data on standard output, returning the write's error to the
-/// caller (`?`) instead of panicking: a reader that has gone (`sylva render --json | head`) ends
-/// the command through [`run`]'s callers, which treat a broken pipe as success, with every Vulkan
-/// object released on the way out.
 /// `eprintln!` for progress (lines that say what is under way, summaries of what was written):
 /// silent with `--quiet`. Warnings and errors do not go through it.
 macro_rules! progress {
@@ -14,6 +10,10 @@ macro_rules! progress {
     }};
 }
 
+/// `println!` for the command's data on standard output, returning the write's error to the
+/// caller (`?`) instead of panicking: a reader that has gone (`sylva render --json | head`) ends
+/// the command through [`run`]'s callers, which treat a broken pipe as success, with every Vulkan
+/// object released on the way out.
 macro_rules! out {
     ($($arg:tt)*) => {{
         use std::io::Write as _;

@@ -5,7 +5,6 @@ use crate::forest::Forest;
 use crate::metrics;
 use crate::reference::{ReferenceOptions, ReferenceScene};
 use crate::renderer::Component;
-use crate::sky::SkyRadiance;
 use anyhow::{bail, Result};
 use serde_json::json;
 use std::path::PathBuf;
@@ -81,14 +80,10 @@ pub fn reference(a: ReferenceArgs) -> Result<()> {
         super::ImageKind::Png => {
             // The display transform `render` applies (docs/lighting.md "Display"), metered on
             // the same light.
-            let sky = match &scene.sky {
-                Some(s) => Some(SkyRadiance::from_scene(s, scene.sun.as_ref())?.project_sh9()),
-                None => None,
-            };
-            let e = crate::display::horizontal_irradiance(scene.sun.as_ref(), sky.as_ref());
-            let c = &scene.camera;
-            let exposure = crate::display::metered_exposure(c.exposure, c.metering, e);
-            output::write_png(&a.out, w, h, &output::to_srgb8(&img, exposure, c.display))?
+            let exposure =
+                crate::display::scene_exposure(&scene, || rs.sky().map(|s| s.project_sh9()));
+            let png = output::to_srgb8(&img, exposure, scene.camera.display);
+            output::write_png(&a.out, w, h, &png)?
         }
     }
     if a.json {

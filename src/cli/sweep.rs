@@ -156,9 +156,11 @@ pub fn run(a: SweepArgs) -> Result<()> {
             (reference.stats, refs)
         }
     };
-    // With `--reference`, created once the scene and the saved reference are known good: a
-    // refused reference leaves nothing behind.
-    make_out()?;
+    if a.reference.is_some() {
+        // Created once the scene and the saved reference are known good: a refused reference
+        // leaves nothing behind.
+        make_out()?;
+    }
     // The output folder holds the reference its points were scored against.
     if a.reference.as_deref() != Some(a.out.as_path()) {
         save_reference(&a.out, &base, &a.scene, &stats, &refs)?;
@@ -305,15 +307,13 @@ fn pareto(points: &[Point]) -> Vec<bool> {
         .collect()
 }
 
-/// What a saved reference was rendered from: the scene, its `--set`s and the image size. The
-/// approximation's own settings (`indirect.*`, `render.*`) do not change the ground truth and are
-/// left out.
+/// What a saved reference was rendered from: a fingerprint of what the path tracer reads of the
+/// validated scene (the camera, the lights, the ground and the trees), so that the order of the
+/// `--set`s, the spelling of the scene's path and an unchanged edit do not matter and any edit
+/// that changes the light does, and the image size. The approximation's own settings
+/// (`indirect.*`, `render.*`) and the PNG display keys do not change the linear ground truth and
+/// are left out. The scene's name and its `--set`s go along for the reader of a refusal.
 fn reference_key(scene: &Scene, args: &super::SceneArgs) -> Value {
-    // What the path tracer reads: the camera, the lights, the ground and the trees, as validated
-    // (so the order of `--set`s, the spelling of the scene's path and an unchanged edit do not
-    // matter, and any edit that changes the light does). `indirect.*` and `render.*` are the
-    // approximation's and do not enter.
-    // The PNG display settings do not change the linear reference either.
     let camera = crate::scene::Camera {
         exposure: 1.0,
         display: Default::default(),
@@ -335,7 +335,6 @@ fn reference_key(scene: &Scene, args: &super::SceneArgs) -> Value {
     let fingerprint = reads.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
         (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
     });
-    // The `--set`s the reference could depend on, for the reader of a refusal (not compared).
     let set: Vec<&String> = args
         .set
         .iter()

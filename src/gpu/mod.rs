@@ -136,6 +136,14 @@ impl Context {
     }
 }
 
+/// A physical device's name, for choosing it and for reports.
+fn name_of(properties: &vk::PhysicalDeviceProperties) -> String {
+    properties
+        .device_name_as_c_str()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|_| "unknown device".into())
+}
+
 /// The debug messenger, its loader and the `MessageLog` box it writes to.
 type Messenger = (
     ash::ext::debug_utils::Instance,
@@ -366,10 +374,7 @@ impl Gpu {
             Self::pick_device(&instance, options.device.as_deref())?;
         tracing::info!(
             "Vulkan device: {} (validation {})",
-            properties
-                .device_name_as_c_str()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default(),
+            name_of(&properties),
             if options.validation { "on" } else { "off" }
         );
         let priorities = [1.0f32];
@@ -482,10 +487,7 @@ impl Gpu {
                 continue;
             };
             // Prefer real GPUs; lavapipe (CPU) last.
-            let name = props
-                .device_name_as_c_str()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default();
+            let name = name_of(&props);
             let matches = wanted.is_none_or(|w| name.to_lowercase().contains(&w.to_lowercase()));
             usable.push(name);
             if !matches {
@@ -517,11 +519,7 @@ impl Gpu {
 
     /// Device name and driver version, for reports.
     pub fn device_name(&self) -> String {
-        self.ctx
-            .properties
-            .device_name_as_c_str()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|_| "unknown device".into())
+        name_of(&self.ctx.properties)
     }
 
     /// Driver version as the device reports it (vendor-encoded; shown as Vulkan's major.minor.patch)

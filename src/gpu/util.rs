@@ -93,20 +93,17 @@ impl Drop for ShaderModule {
     }
 }
 
-/// A pipeline with its layouts and one descriptor set, destroyed together.
+/// A pipeline with its layouts and one descriptor set, destroyed together: the pipeline by its
+/// `Drop`, then (field drop) its [`Layout`].
 pub struct Pipeline {
-    ctx: Arc<Context>,
     pub pipeline: vk::Pipeline,
-    pub layout: vk::PipelineLayout,
-    pub set_layout: vk::DescriptorSetLayout,
-    pub pool: vk::DescriptorPool,
-    pub set: vk::DescriptorSet,
+    pub layout: Layout,
     pub bind_point: vk::PipelineBindPoint,
 }
 
-/// The layout half of a [`Pipeline`]: set layout, pipeline layout, pool and set. It destroys
-/// what it holds unless a [`Pipeline`] takes it over, so that a pipeline that fails to build (a
-/// missing shader, a failed create call) leaks nothing.
+/// The layout half of a [`Pipeline`]: set layout, pipeline layout, pool and set, destroyed when
+/// it drops, so that a pipeline that fails to build (a missing shader, a failed create call)
+/// leaks nothing.
 pub struct Layout {
     ctx: Arc<Context>,
     pub set_layout: vk::DescriptorSetLayout,
@@ -117,8 +114,9 @@ pub struct Layout {
 
 impl Drop for Layout {
     fn drop(&mut self) {
-        // SAFETY: a layout no pipeline took over was never bound; destroying a null handle is a
-        // no-op; the set goes with its pool; children before parents.
+        // SAFETY: owners wait for the GPU before dropping, and a pipeline drops its layout after
+        // destroying itself; destroying a null handle is a no-op; the set goes with its pool;
+        // children before parents.
         unsafe {
             let d = &self.ctx.device;
             d.destroy_descriptor_pool(self.pool, None);
@@ -200,29 +198,15 @@ pub fn make_layout(
 }
 
 impl Pipeline {
-    /// Takes `layout` over: the pipeline destroys its parts from now on.
+    /// The pipeline owns `layout` from now on.
     pub fn from_parts(
-        ctx: &Arc<Context>,
-        mut layout: Layout,
+        layout: Layout,
         pipeline: vk::Pipeline,
         bind_point: vk::PipelineBindPoint,
     ) -> Pipeline {
-        let take = |l: &mut Layout| {
-            let parts = (l.layout, l.set_layout, l.pool, l.set);
-            l.layout = vk::PipelineLayout::null();
-            l.set_layout = vk::DescriptorSetLayout::null();
-            l.pool = vk::DescriptorPool::null();
-            l.set = vk::DescriptorSet::null();
-            parts
-        };
-        let (layout, set_layout, pool, set) = take(&mut layout);
         Pipeline {
-            ctx: ctx.clone(),
             pipeline,
             layout,
-            set_layout,
-            pool,
-            set,
             bind_point,
         }
     }
@@ -248,7 +232,6 @@ impl Pipeline {
         })?[0];
         ctx.set_name(pipeline, variant);
         Ok(Self::from_parts(
-            ctx,
             layout,
             pipeline,
             vk::PipelineBindPoint::COMPUTE,
@@ -259,18 +242,10 @@ impl Pipeline {
     pub fn bind(&self, cmd: vk::CommandBuffer) {
         // SAFETY: recording command buffer; the set was fully written before recording.
         unsafe {
-            self.ctx
-                .device
-                .cmd_bind_pipeline(cmd, self.bind_point, self.pipeline);
-            if self.set != vk::DescriptorSet::null() {
-                self.ctx.device.cmd_bind_descriptor_sets(
-                    cmd,
-                    self.bind_point,
-                    self.layout,
-                    0,
-                    &[self.set],
-                    &[],
-                );
+            let (d, l) = (&self.layout.ctx.device, &self.layout);
+            d.cmd_bind_pipeline(cmd, self.bind_point, self.pipeline);
+            if l.set != vk::DescriptorSet::null() {
+                d.cmd_bind_descriptor_sets(cmd, self.bind_point, l.layout, 0, &[l.set], &[]);
             }
         }
     }
@@ -283,9 +258,9 @@ impl Pipeline {
     ) {
         // SAFETY: the layout declares a push range of at least size_of::<T>() for `stages`.
         unsafe {
-            self.ctx.device.cmd_push_constants(
+            self.layout.ctx.device.cmd_push_constants(
                 cmd,
-                self.layout,
+                self.layout.layout,
                 stages,
                 0,
                 bytemuck::bytes_of(data),
@@ -296,16 +271,8 @@ impl Pipeline {
 
 impl Drop for Pipeline {
     fn drop(&mut self) {
-        // SAFETY: owners wait for the GPU before dropping; children before parents.
-        unsafe {
-            let d = &self.ctx.device;
-            d.destroy_pipeline(self.pipeline, None);
-            d.destroy_pipeline_layout(self.layout, None);
-            if self.pool != vk::DescriptorPool::null() {
-                d.destroy_descriptor_pool(self.pool, None);
-            }
-            d.destroy_descriptor_set_layout(self.set_layout, None);
-        }
+        // SAFETY: owners wait for the GPU before dropping; the layout (a field) goes after.
+        unsafe { self.layout.ctx.device.destroy_pipeline(self.pipeline, None) };
     }
 }
 
@@ -653,7 +620,6 @@ pub fn graphics_pipeline(
     })?[0];
     ctx.set_name(pipeline, d.fragment.unwrap_or(d.vertex));
     Ok(Pipeline::from_parts(
-        ctx,
         layout,
         pipeline,
         vk::PipelineBindPoint::GRAPHICS,

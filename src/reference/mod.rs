@@ -229,6 +229,11 @@ struct Sample {
 type Acc = [[f64; 3]; 3];
 
 impl ReferenceScene {
+    /// The sky the tracer lights with (as loaded and scaled), if the scene has one.
+    pub fn sky(&self) -> Option<&SkyRadiance> {
+        self.sky.as_ref().map(|(s, _)| s)
+    }
+
     /// Flattens the forest into a BVH and tabulates the sky. `forest` must be
     /// `Forest::build(scene)`.
     pub fn new(scene: &Scene, forest: &Forest) -> Result<ReferenceScene, ReferenceError> {

@@ -229,17 +229,15 @@ fn bake_size(radiance: &SkyRadiance) -> (u32, u32) {
     }
 }
 
-/// The PNG exposure of `scene` lit as `uniforms` say (the sun's irradiance as the frame uses it,
-/// the sky's SH): docs/lighting.md "Display".
+/// The PNG exposure of `scene` lit as `uniforms` say (the sky's SH as the frame uses it):
+/// docs/lighting.md "Display".
 fn metered_exposure(scene: &Scene, uniforms: &FrameUniforms) -> f32 {
-    let sky = scene.sky.as_ref().map(|_| {
-        SkySh {
+    crate::display::scene_exposure(scene, || {
+        let sh = SkySh {
             coeffs: uniforms.sky_sh,
-        }
-        .to_sh9()
-    });
-    let e = crate::display::horizontal_irradiance(scene.sun.as_ref(), sky.as_ref());
-    crate::display::metered_exposure(scene.camera.exposure, scene.camera.metering, e)
+        };
+        scene.sky.as_ref().map(|_| sh.to_sh9())
+    })
 }
 
 /// A rendered frame and the figures of the run.

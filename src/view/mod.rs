@@ -150,6 +150,19 @@ pub const KEYS_HELP: &str = "drag mouse: look | WASD/QE: fly | wheel: speed | F:
 arrows: sun | T: time of day | [ ]: σ ÷/× 1.25 | , .: cutoff | K: kernel | B: bounces | \
 M: per-leaf/per-fragment | 1 sun 2 sky 3 indirect 4 total 5 neighbours | F12: screenshot | Esc: quit";
 
+/// Prints each warning not in `warned` yet (`warning: …` on stderr) and remembers it: a rebuild
+/// prints only new ones.
+fn warn_once<'a>(
+    warned: &mut std::collections::BTreeSet<String>,
+    warnings: impl IntoIterator<Item = &'a String>,
+) {
+    for w in warnings {
+        if warned.insert(w.clone()) {
+            eprintln!("warning: {w}");
+        }
+    }
+}
+
 impl App {
     fn fail(&mut self, el: &ActiveEventLoop, e: anyhow::Error) {
         if self.error.is_none() {
@@ -202,11 +215,7 @@ impl App {
             name: "forest".into(),
             ms: t.elapsed().as_secs_f64() * 1e3,
         });
-        for w in &forest.warnings {
-            if self.warned.insert(w.clone()) {
-                eprintln!("warning: {w}");
-            }
-        }
+        warn_once(&mut self.warned, &forest.warnings);
         self.report.trees = forest.instances.len();
         self.report.leaves = forest.leaves.len();
         let size = window.inner_size();
@@ -249,11 +258,10 @@ impl App {
         // and the image converges to the one-shot render within `indirect.bounces` frames.
         r.set_progressive_bounces(true);
         // The exchange's warnings, as every command prints them.
-        for w in r.exchange.iter().flat_map(|x| &x.warnings) {
-            if self.warned.insert(w.clone()) {
-                eprintln!("warning: {w}");
-            }
-        }
+        warn_once(
+            &mut self.warned,
+            r.exchange.iter().flat_map(|x| &x.warnings),
+        );
         if self.report.renderer_builds == 0 {
             self.report.cpu_spans.append(&mut r.cpu_spans);
             self.report.exchange = r.exchange.as_ref().map(|x| x.figures());
