@@ -157,11 +157,12 @@ void gather_aggregate(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, NodeGpu nd, ui
 
 #ifdef GROUND_B
 // The ground's exitance under p (bilinear between patch centres; `origin`: centre of patch (0, 0)
-// in p's frame, w the patch edge; `ids` as ExchangePush.ground_ids); zero outside the square.
-vec3 ground_plane_exitance(vec3 p, vec4 origin, uvec4 ids) {
+// in p's frame, w the patch edge; `ids` as ExchangePush.ground_ids); outside the square `beyond`,
+// the open ground's (zero for a square ground).
+vec3 ground_plane_exitance(vec3 p, vec4 origin, uvec4 ids, vec3 beyond) {
     float n = float(ids.x);
     vec2 q = (p.xz - origin.xz) / origin.w;
-    if (any(lessThan(q, vec2(-0.5))) || any(greaterThan(q, vec2(n - 0.5)))) return vec3(0.0);
+    if (any(lessThan(q, vec2(-0.5))) || any(greaterThan(q, vec2(n - 0.5)))) return beyond;
     q = clamp(q, vec2(0.0), vec2(n - 1.0));
     uvec2 i0 = uvec2(floor(q));
     uvec2 i1 = min(i0 + 1u, uvec2(ids.x - 1u));
@@ -193,7 +194,7 @@ vec3 ground_direction(uint k) {
 // GroundTerm::plane_term): along each quadrature direction k the ground's exitance where the
 // direction meets it, times the canopy's transmittance `view` holds for it (8 bits each); each
 // face takes the mean through its view factor of the ground plane.
-void gather_ground_plane(inout Gather g, vec3 p, vec3 n, uvec4 view, vec4 origin, uvec4 ids) {
+void gather_ground_plane(inout Gather g, vec3 p, vec3 n, uvec4 view, vec4 origin, uvec4 ids, vec3 beyond) {
     float h = p.y - origin.y;
     if (h <= 0.0) return;
     vec3 b = vec3(0.0);
@@ -206,7 +207,7 @@ void gather_ground_plane(inout Gather g, vec3 p, vec3 n, uvec4 view, vec4 origin
     for (uint k = 0u; k < GROUND_DIRECTIONS; ++k) {
         float t = float((view[k / 4u] >> (8u * (k % 4u))) & 0xFFu) / 255.0;
         vec3 d = ground_direction(k);
-        b += t * ground_plane_exitance(p + d * (h / -d.y), origin, ids);
+        b += t * ground_plane_exitance(p + d * (h / -d.y), origin, ids, beyond);
         v += t;
     }
     b /= float(GROUND_DIRECTIONS);

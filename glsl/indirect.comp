@@ -95,7 +95,7 @@ layout(std430, set = 0, binding = 13) readonly buffer FarGroundViews { float far
 void finish(uint l, vec3 c, vec3 n, uint species, vec4 k, bool is_ground, Gather g_sum) {
     if (k.y > 0.0) {
 #if GROUND
-        if (!is_ground) gather_ground_plane(g_sum, c, n, ground_views[l], push.ground_origin, push.ground_ids);
+        if (!is_ground) gather_ground_plane(g_sum, c, n, ground_views[l], push.ground_origin, push.ground_ids, push.ground_beyond.rgb);
 #endif
         gather_end(g_sum);
     }

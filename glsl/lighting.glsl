@@ -43,8 +43,11 @@ float shadow_lit(vec3 p, vec3 n_sun, float layer) {
     vec4 c = frame.light_view_proj * vec4(q, 1.0);
     vec3 s = c.xyz / c.w;
     vec2 uv = s.xy * 0.5 + 0.5;
-    if (any(lessThan(uv, vec2(0.0))) || any(greaterThan(uv, vec2(1.0))) || s.z <= 0.0 || s.z >= 1.0)
-        return 1.0; // outside the map: nothing casts a shadow there
+    if (any(lessThan(uv, vec2(0.0))) || any(greaterThan(uv, vec2(1.0))) || s.z <= 0.0)
+        return 1.0; // outside the map, or nearer the sun than any caster: nothing shadows it
+    // Beyond the map's far plane (an infinite ground past the trees): behind every caster, so it
+    // is compared at the far plane itself.
+    s.z = min(s.z, 1.0);
     float texel = frame.shadow_params.w;
     vec2 st = uv / texel - 0.5;
     vec2 base = floor(st);

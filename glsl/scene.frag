@@ -115,6 +115,9 @@ void main() {
         // The ground: bilinear between the patch centres (no blocky grid), upper face only.
         float n_side = float(frame.ground_ids.x);
         vec2 q = (v_position.xz - frame.ground_patches.xz) / frame.ground_patches.w;
+        // Beyond the square (an infinite ground) no patch gathers: no indirect light there, as
+        // the ground-plane term's `beyond` carries none.
+        bool beyond = any(lessThan(q, vec2(-0.5))) || any(greaterThan(q, vec2(n_side - 0.5)));
         q = clamp(q, vec2(0.0), vec2(n_side - 1.0));
         uvec2 i0 = uvec2(floor(q));
         uvec2 i1 = min(i0 + 1u, uvec2(frame.ground_ids.x - 1u));
@@ -124,7 +127,7 @@ void main() {
         vec3 e10 = e_ind[2u * (first + i0.y * n_row + i1.x)].rgb;
         vec3 e01 = e_ind[2u * (first + i1.y * n_row + i0.x)].rgb;
         vec3 e11 = e_ind[2u * (first + i1.y * n_row + i1.x)].rgb;
-        e_front = mix(mix(e00, e10, t.x), mix(e01, e11, t.x), t.y);
+        e_front = beyond ? vec3(0.0) : mix(mix(e00, e10, t.x), mix(e01, e11, t.x), t.y);
         e_back = vec3(0.0);
         eye_on_front = true; // the ground's albedo applies to its upper face's light
 #if IND_MODE == 3
@@ -138,7 +141,7 @@ void main() {
         // Bark outside the exchange: the ground bounce onto the face the eye sees.
         vec4 origin = frame.ground_patches;
         if (v_position.y > origin.y) {
-            e_front = PI * ground_plane_exitance(v_position, origin, frame.ground_ids) * ground_view_factor(n_eye);
+            e_front = PI * ground_plane_exitance(v_position, origin, frame.ground_ids, frame.ground_beyond.rgb) * ground_view_factor(n_eye);
         }
         e_back = vec3(0.0);
         eye_on_front = true;

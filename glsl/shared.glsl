@@ -20,6 +20,7 @@ struct FrameUniforms {
     vec4 sky_params;
     vec4 ground_patches; // xyz: camera-relative centre of patch (0, 0); w: patch edge (m)
     uvec4 ground_ids;    // x: patches per side; y: element of patch (0, 0); z: 1 if exchanged; w: material
+    vec4 ground_beyond;  // rgb: exitance (radiance) of the ground beyond the square (0 for a square)
     vec4 display;        // x: 1 → the indirect image shows neighbours per leaf in false colour
 };
 
@@ -93,6 +94,7 @@ struct ExchangePush {
     vec4 cloud_to_camera; // xyz: cloud origin − eye (camera-relative lookups); w unused
     vec4 ground_origin;   // xyz: centre of ground patch (0, 0), cloud-relative; w: patch edge (m)
     uvec4 ground_ids;     // x: patches per side; y: element of patch (0, 0); z: 1 if exchanged; w: material
+    vec4 ground_beyond;   // rgb: exitance (radiance) of the ground beyond the square (0 for a square)
 };
 
 // False colour for a neighbour count: log scale, 1 → blue, ~100 → green, ≥ 10000 → red.

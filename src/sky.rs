@@ -4,7 +4,7 @@
 //!
 //! Conventions (docs/lighting.md "Conventions"): Y up, −Z north, +X east; a direction passed to [`SkyRadiance::radiance`]
 //! points away from the viewer, toward the sky. The sky's radiance is exactly zero for `dir.y ≤ 0`
-//! (below the horizon nothing but the ground is lit, and beyond the ground square is black).
+//! (below the horizon nothing but the ground is lit, and beyond a square ground is black; an infinite ground covers the rest).
 //! Radiometric units are relative: a white Lambertian patch facing a sun of irradiance π has
 //! radiance 1.
 //!

@@ -325,6 +325,38 @@ fn ground_alone_under_uniform_sky_has_radiance_albedo_times_l() {
     );
 }
 
+/// `ground.extent = "infinite"`: the plane beyond the square is the same open ground, a·L under
+/// the uniform sky, out to the horizon; a square ground leaves the world beyond it black.
+#[test]
+fn an_infinite_ground_reaches_the_horizon_and_a_square_ends() {
+    // From 2 m above a 1 m square, 30° down: the view spans 7.5°–52.5° below the horizon, ground
+    // 1.5 m to 15 m away, every pixel beyond the square.
+    let (eye, target) = ([0.0, 2.0, 0.0], [0.0, 1.5, -0.866_025]);
+    let text = ground_scene(eye, target, "").replace("size = 60.0", "size = 1.0");
+    let square = render(&scene(&text));
+    assert!(
+        square
+            .get(Component::Total)
+            .iter()
+            .all(|p| *p == Vec3::ZERO),
+        "beyond a square ground the world is black"
+    );
+    let infinite = render(&scene(
+        &text.replace("size = 1.0", "size = 1.0\nextent = \"infinite\""),
+    ));
+    check_uniform(
+        "ground beyond its square",
+        &infinite.get(Component::Sky),
+        infinite.width(),
+        ALBEDO * L_SKY,
+    );
+    assert_eq!(
+        infinite.get(Component::Total),
+        infinite.get(Component::Sky),
+        "no sun, no indirect light beyond the square"
+    );
+}
+
 #[test]
 fn ground_far_from_a_tree_sees_the_whole_sky() {
     // One small tree in a corner of the ground, well out of the view: the ground under the camera

@@ -135,11 +135,17 @@ fn exchange_of(
 ) {
     let x = ExchangeElements::new(forest, settings);
     let (patches, first) = x.ground.clone().expect("the ground is in the exchange");
+    let sky_sh9 = sc.sky.as_ref().map(|s| {
+        sylva::sky::SkyRadiance::from_scene(s, sc.sun.as_ref())
+            .expect("sky")
+            .project_sh9()
+    });
     let term = oracle::GroundTerm {
         patches,
         first: first as usize,
         material: sc.species.len() as u32,
         views: x.ground_views.clone(),
+        beyond: sylva::indirect::open_ground_exitance(sc, sky_sh9.as_ref()).as_dvec3(),
     };
     (
         x.elements.into_owned(),
@@ -594,6 +600,30 @@ fn ground_patches_join_the_exchange_and_match_the_oracle() {
         write_species(&dir, &[leaves])
     );
     let gpu = gpu();
+    // A square ground, and one that reaches the horizon: grazing directions of the ground-plane
+    // term leave the 6 m square and meet the open ground beyond it.
+    for extent in ["infinite", "square"] {
+        let sc = scene(
+            &dir,
+            &body,
+            &[
+                "indirect.sigma=0.6",
+                "indirect.bounces=2",
+                &format!("ground.extent={extent}"),
+            ],
+        );
+        let r = run(&gpu, &sc);
+        let settings = r.settings.expect("exchange");
+        let (elements, optics, term) = exchange_of(&r.forest, &sc, &settings);
+        assert_eq!(term.beyond == DVec3::ZERO, extent == "square");
+        let gpu_e = r.e_ind.expect("E_ind");
+        let cpu = oracle::leaf_indirect(&elements, &optics, &settings, &r.b_direct, Some(&term));
+        let err = max_relative_error(&gpu_e, &cpu);
+        assert!(
+            err < 1e-4,
+            "{extent} ground: GPU vs oracle with ground patches: {err:e}"
+        );
+    }
     let sc = scene(&dir, &body, &["indirect.sigma=0.6", "indirect.bounces=2"]);
     let r = run(&gpu, &sc);
     let settings = r.settings.expect("exchange");
@@ -874,6 +904,47 @@ fn a_leaf_over_a_bright_ground_receives_its_bounce_on_its_lower_face() {
         Vec3::ZERO,
         "the upper face sees no ground and no leaf"
     );
+}
+
+#[test]
+fn a_leaf_over_a_small_square_sees_the_open_ground_beyond_it_when_the_ground_is_infinite() {
+    // Closed form: a small horizontal leaf 3 m above the centre of a 2 m ground square under a
+    // zenith sun E, no sky. With `ground.extent = "infinite"` the plane beyond the square is open
+    // ground of exitance a E/π like the square's unshadowed patches, so the lower face takes the
+    // whole ground's light, E_back = a E (view factor 1). With a square ground only the
+    // quadrature's two steepest directions (tan θ · 3 m < 1 m) meet the ground: E_back = a E · 2/16.
+    let dir = temp_dir("leaf-over-open-ground");
+    let (a, e) = (0.4f32, 2.0f32);
+    let leaves = vec![TestLeaf {
+        centre: DVec3::new(0.0, 3.0, 0.0),
+        normal: DVec3::Y,
+        size: 0.05,
+    }];
+    let body = format!(
+        "{CAMERA}[sun]\nelevation_deg = 90.0\nazimuth_deg = 0.0\nirradiance = [{e}, {e}, {e}]\n\
+         [ground]\nsize = 2.0\nalbedo = [{a}, {a}, {a}]\npatch_size = 0.5\n{}",
+        write_species(&dir, &[leaves])
+    );
+    let gpu = gpu();
+    for (extent, want) in [("infinite", a * e), ("square", a * e * 2.0 / 16.0)] {
+        let sc = scene(
+            &dir,
+            &body,
+            &[
+                "indirect.sigma=0.5",
+                "render.shadow_map=4096",
+                &format!("ground.extent={extent}"),
+            ],
+        );
+        let r = run(&gpu, &sc);
+        let got = r.e_ind.expect("a leaf and the ground exchange")[0];
+        assert!(
+            (got[1] - Vec3::splat(want)).abs().max_element() < 1e-4 * want,
+            "{extent} ground: lower face {} vs {want}",
+            got[1]
+        );
+    }
+    assert_silent(gpu);
 }
 
 #[test]

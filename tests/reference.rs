@@ -311,6 +311,46 @@ fn ground_under_uniform_sky_has_radiance_albedo_times_l_and_no_indirect() {
     );
 }
 
+/// An infinite ground (`ground.extent = "infinite"`) seen toward the horizon, every pixel beyond its
+/// 1 m square: the same closed form `a·L`, no indirect light; a square ground: black there.
+#[test]
+fn an_infinite_ground_reaches_the_horizon_and_a_square_ends() {
+    let sky = format!(
+        "[sky]\nmodel = \"uniform\"\nradiance = [{}, {}, {}]\n",
+        L_SKY.x, L_SKY.y, L_SKY.z
+    );
+    // From 2 m, 30° down: 7.5°–52.5° below the horizon, ground 1.5 m to 15 m away.
+    let text = camera(
+        [0.0, 2.0, 0.0],
+        [0.0, 1.5, -0.866_025],
+        [0.0, 1.0, 0.0],
+        64,
+        48,
+    ) + &sky
+        + &format!(
+            "[ground]\nsize = 1.0\nalbedo = [{}, {}, {}]\n",
+            ALBEDO.x, ALBEDO.y, ALBEDO.z
+        );
+    let all: Vec<usize> = (0..64 * 48).collect();
+    let (square, _) = two_seeds(&load(&text, Path::new(".")), 4);
+    for c in [Component::Sun, Component::Sky, Component::Indirect] {
+        assert!(square.all_zero(c), "{c:?}: beyond a square ground is black");
+    }
+    let infinite = text.replace("size = 1.0", "size = 1.0\nextent = \"infinite\"");
+    let (r, _) = two_seeds(&load(&infinite, Path::new(".")), 16);
+    r.check(
+        "ground beyond its square",
+        Component::Sky,
+        &all,
+        ALBEDO * L_SKY,
+    );
+    assert!(r.all_zero(Component::Sun));
+    assert!(
+        r.all_zero(Component::Indirect),
+        "an open plane cannot light itself"
+    );
+}
+
 /// The ground alone under a sky that is not uniform: `a/π · E_sky(up)`, with `E_sky(up)` from the
 /// sky's brute-force quadrature (its discretisation error estimated by halving the grid and
 /// added). Two skies: Preetham, and an equirect image with a small patch 200× brighter than the

@@ -122,9 +122,18 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
     }
     figures.leaf_area = forest.leaves.iter().map(|l| l.area as f64).sum();
     if let Some(g) = &forest.ground {
-        let h = g.size * 0.5;
-        put("ground.obj", format!("# sylva-export/1 ground, y = 0\nv {} 0 {}\nv {h} 0 {}\nv {h} 0 {h}\nv {} 0 {h}\nf 1 2 3\nf 1 3 4\n", -h, -h, -h, -h).as_bytes())?;
-        figures.triangles += 2;
+        // The rasteriser's mesh: the square's two triangles, and for an infinite ground the
+        // rings out to the horizon (docs/export.md "ground.obj").
+        let (positions, triangles) = g.mesh();
+        let mut obj = String::from("# sylva-export/1 ground, y = 0\n");
+        for p in &positions {
+            obj += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+        }
+        for t in &triangles {
+            obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+        }
+        put("ground.obj", obj.as_bytes())?;
+        figures.triangles += triangles.len();
         materials.insert("ground".into(), json!({"albedo": g.albedo.to_array()}));
         meshes.push(json!({"file": "ground.obj", "material": "ground"}));
     }

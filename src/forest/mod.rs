@@ -14,6 +14,7 @@ pub mod obj;
 mod placement;
 mod tree;
 
+pub use crate::scene::GroundExtent;
 use crate::scene::{Scene, SpeciesSource};
 use glam::{DAffine3, DMat3, DVec3, Vec3};
 
@@ -131,7 +132,13 @@ pub struct GroundSquare {
     pub size: f64,
     pub albedo: Vec3,
     pub patch_size: f64,
+    /// Whether the plane ends at the square or reaches the horizon (docs/scene.md `ground.extent`).
+    pub extent: GroundExtent,
 }
+
+/// Half the side of the outermost ring of an infinite ground's mesh (m): seen from 1 km up, the
+/// gap it leaves below the horizon is 0.006°, under a pixel of any usual camera.
+pub const GROUND_HORIZON_HALF: f64 = 1e7;
 
 /// Most ground patches along one side of the square.
 const MAX_PATCHES_PER_SIDE: u32 = 512;
@@ -146,6 +153,37 @@ pub struct GroundPatches {
 }
 
 impl GroundSquare {
+    /// The ground's triangles (world space, y = 0): the square's two and, for an infinite
+    /// ground, square rings around it, each twice as wide as the one inside it, out to
+    /// [`GROUND_HORIZON_HALF`]. A triangle's size grows with its distance from the square, so
+    /// the `f32` rounding of positions interpolated across it stays as small, relative to the
+    /// distance, as on the square (one 10,000 km quad would blur shadows at the square's edge by
+    /// metres). What the rasteriser draws and the export writes; the path tracer intersects the
+    /// plane itself.
+    pub fn mesh(&self) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+        let corners = |h: f64| {
+            let h = h as f32;
+            [[-h, 0.0, -h], [h, 0.0, -h], [h, 0.0, h], [-h, 0.0, h]]
+        };
+        let mut h = 0.5 * self.size;
+        let mut positions = corners(h).to_vec();
+        let mut triangles = vec![[0, 1, 2], [0, 2, 3]];
+        if self.extent == GroundExtent::Infinite {
+            while h < GROUND_HORIZON_HALF {
+                h = (2.0 * h).min(GROUND_HORIZON_HALF);
+                let inner = positions.len() as u32 - 4;
+                let outer = inner + 4;
+                positions.extend(corners(h));
+                for i in 0..4 {
+                    let j = (i + 1) % 4;
+                    triangles.push([inner + i, outer + i, outer + j]);
+                    triangles.push([inner + i, outer + j, inner + j]);
+                }
+            }
+        }
+        (positions, triangles)
+    }
+
     /// The patch grid and one surface element per patch (normal +Y, one-sided), with
     /// `species = material` (the ground's material index) and `instance = u32::MAX`.
     pub fn patches(&self, material: u32) -> (GroundPatches, Vec<LeafElement>) {
@@ -344,6 +382,7 @@ impl Forest {
                 size: g.size,
                 albedo: g.albedo,
                 patch_size: g.patch_size,
+                extent: g.extent,
             }),
             leaf_texture,
             warnings,
@@ -387,7 +426,8 @@ impl Forest {
         (lo.x <= hi.x).then_some((lo, hi))
     }
 
-    /// Total number of drawn triangles (leaves and bark, all instances; the ground is 2).
+    /// Total number of drawn triangles (leaves and bark, all instances, and the ground's
+    /// [`GroundSquare::mesh`]: 2 for a square).
     pub fn triangle_count(&self) -> usize {
         let trees: usize = self
             .instances
@@ -397,7 +437,7 @@ impl Forest {
                 (g.leaf_indices.len() + g.bark_indices.len()) / 3
             })
             .sum();
-        trees + if self.ground.is_some() { 2 } else { 0 }
+        trees + self.ground.as_ref().map_or(0, |g| g.mesh().1.len())
     }
 }
 
@@ -432,6 +472,46 @@ mod tests {
             eat(leaf.centre.z.to_bits() ^ (leaf.area.to_bits() as u64).rotate_left(7));
         }
         h
+    }
+
+    /// The infinite ground's mesh tiles the square of half-side [`GROUND_HORIZON_HALF`] exactly
+    /// (areas add up, every triangle non-degenerate and upward-flat on y = 0), starts with the
+    /// square's two triangles, and no triangle is larger than a few times its distance from the
+    /// square's centre (the precision argument of [`GroundSquare::mesh`]).
+    #[test]
+    fn the_infinite_ground_mesh_tiles_the_plane_to_the_horizon() {
+        let mut g = GroundSquare {
+            size: 60.0,
+            albedo: Vec3::splat(0.2),
+            patch_size: 0.5,
+            extent: GroundExtent::Square,
+        };
+        let area = |p: &[[f32; 3]], t: &[u32; 3]| {
+            let v = |i: u32| Vec3::from(p[i as usize]).as_dvec3();
+            0.5 * (v(t[1]) - v(t[0])).cross(v(t[2]) - v(t[0])).length()
+        };
+        let (p, t) = g.mesh();
+        assert_eq!((p.len(), t.len()), (4, 2));
+        assert!((t.iter().map(|t| area(&p, t)).sum::<f64>() - 3600.0).abs() < 1e-9);
+        g.extent = GroundExtent::Infinite;
+        let (p, t) = g.mesh();
+        assert_eq!(&t[..2], &[[0, 1, 2], [0, 2, 3]]);
+        assert!(p.iter().all(|v| v[1] == 0.0));
+        let total: f64 = t.iter().map(|t| area(&p, t)).sum();
+        let want = (2.0 * GROUND_HORIZON_HALF).powi(2);
+        assert!((total - want).abs() < 1e-6 * want, "{total} vs {want}");
+        for tri in &t[2..] {
+            assert!(area(&p, tri) > 0.0);
+            let v: Vec<DVec3> = tri
+                .iter()
+                .map(|&i| Vec3::from(p[i as usize]).as_dvec3())
+                .collect();
+            let near = v.iter().map(|c| c.length()).fold(f64::INFINITY, f64::min);
+            let edge = (0..3)
+                .map(|k| (v[k] - v[(k + 1) % 3]).length())
+                .fold(0.0, f64::max);
+            assert!(edge <= 4.0 * near, "edge {edge} at distance {near}");
+        }
     }
 
     /// A seed names one forest in every release (docs/scene.md): the default forest and a second

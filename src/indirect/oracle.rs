@@ -21,16 +21,18 @@ pub struct GroundTerm {
     /// Per element: the ground-plane quadrature's transmittances through the canopy
     /// ([`super::ExchangeElements::ground_views`]).
     pub views: Vec<super::GroundView>,
+    /// The exitance of the ground beyond the square ([`super::open_ground_exitance`]).
+    pub beyond: DVec3,
 }
 
 impl GroundTerm {
-    /// Bilinear exitance of the ground's upper faces under `p` (zero outside the square).
+    /// Bilinear exitance of the ground's upper faces under `p` (`beyond` outside the square).
     fn exitance(&self, p: DVec3, b: &[[Vec3; 2]]) -> DVec3 {
         let g = &self.patches;
         let n = g.n as f64;
         let q = glam::DVec2::new(p.x - g.first_centre.x, p.z - g.first_centre.z) / g.patch;
         if q.x < -0.5 || q.y < -0.5 || q.x > n - 0.5 || q.y > n - 0.5 {
-            return DVec3::ZERO;
+            return self.beyond;
         }
         let q = q.clamp(glam::DVec2::ZERO, glam::DVec2::splat(n - 1.0));
         let (i0, j0) = (q.x.floor() as usize, q.y.floor() as usize);

@@ -13,6 +13,15 @@ use ash::vk;
 use glam::DVec3;
 
 /// What the exchange reads besides the grid.
+/// The ground-plane term's members of [`ExchangePush`] (`ground_origin`, `ground_ids`,
+/// `ground_beyond`), zero without a ground in the exchange.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct GroundPlanePush {
+    pub origin: [f32; 4],
+    pub ids: [u32; 4],
+    pub beyond: [f32; 4],
+}
+
 pub struct ExchangeInputs<'a> {
     pub leaves: &'a Buffer,
     pub kernels: &'a Buffer,
@@ -345,13 +354,13 @@ impl IndirectPass {
     /// Records the bounce chain's dispatches `bounces` (all of `0..dispatch_count()` for a whole
     /// exchange; a later range continues a chain whose earlier dispatches ran in earlier
     /// submissions, whose outputs these buffers still hold). `ground`: the ground-plane term's
-    /// (`ground_origin`, `ground_ids`) of [`ExchangePush`].
+    /// members of [`ExchangePush`].
     pub fn record(
         &self,
         gpu: &Gpu,
         cmd: vk::CommandBuffer,
         leaf_count: u32,
-        ground: ([f32; 4], [u32; 4]),
+        ground: &GroundPlanePush,
         bounces: std::ops::Range<usize>,
     ) {
         let (origin, dims) = self.push_grid;
@@ -359,8 +368,9 @@ impl IndirectPass {
             grid_origin: origin,
             grid_dims: [dims[0], dims[1], dims[2], leaf_count],
             cloud_to_camera: [0.0; 4],
-            ground_origin: ground.0,
-            ground_ids: ground.1,
+            ground_origin: ground.origin,
+            ground_ids: ground.ids,
+            ground_beyond: ground.beyond,
         };
         for (k, p) in self.dispatches.iter().enumerate() {
             if !bounces.contains(&k) {

@@ -255,7 +255,8 @@ impl ScenePass {
                 color_writes: &vec![vk::ColorComponentFlags::empty(); n_targets],
                 depth_format: vk::Format::D32_SFLOAT,
                 depth_write: true,
-                depth_compare: vk::CompareOp::LESS,
+                // Reversed Z (the camera's infinite reversed projection): nearer is greater.
+                depth_compare: vk::CompareOp::GREATER,
                 depth_bias: None,
                 samples: flags,
                 fragment_constants: &[samples],
@@ -431,8 +432,9 @@ impl ScenePass {
             .load_op(vk::AttachmentLoadOp::CLEAR)
             .store_op(vk::AttachmentStoreOp::DONT_CARE)
             .clear_value(vk::ClearValue {
+                // Reversed Z: 0 is infinitely far.
                 depth_stencil: vk::ClearDepthStencilValue {
-                    depth: 1.0,
+                    depth: 0.0,
                     stencil: 0,
                 },
             });

@@ -39,6 +39,9 @@ pub struct FrameUniforms {
     /// x: patches per side; y: element index of patch (0, 0); z: 1 when the ground takes part in
     /// the exchange; w: the ground's material index.
     pub ground_ids: [u32; 4],
+    /// rgb: exitance (radiance) of the ground beyond the square (open ground under the sun and
+    /// the sky, `ground.extent = "infinite"`; zero for a square); w unused.
+    pub ground_beyond: [f32; 4],
     /// x: 1 when the indirect image shows neighbours per leaf in false colour; yzw unused.
     pub display: [f32; 4],
 }
@@ -165,6 +168,9 @@ pub struct ExchangePush {
     /// x: patches per side; y: element of patch (0, 0); z: 1 when the ground is exchanged;
     /// w: the ground's material index.
     pub ground_ids: [u32; 4],
+    /// rgb: exitance (radiance) of the ground beyond the square, as
+    /// [`FrameUniforms::ground_beyond`]; w unused.
+    pub ground_beyond: [f32; 4],
 }
 
 #[cfg(test)]
@@ -258,6 +264,7 @@ mod tests {
                 sky_params,
                 ground_patches,
                 ground_ids,
+                ground_beyond,
                 display
             ]
         );
@@ -297,7 +304,8 @@ mod tests {
                 grid_dims,
                 cloud_to_camera,
                 ground_origin,
-                ground_ids
+                ground_ids,
+                ground_beyond
             ]
         );
         assert_eq!(l.len(), 11, "every struct of shared.glsl is checked here");

@@ -99,8 +99,9 @@ impl SkyPass {
                 color_writes: &masks,
                 depth_format: vk::Format::D32_SFLOAT,
                 depth_write: false,
-                // Only where the depth buffer still holds the clear value 1.0.
-                depth_compare: vk::CompareOp::LESS_OR_EQUAL,
+                // Only where the depth buffer still holds the clear value 0 (reversed Z:
+                // infinitely far), which every surface drawn at a finite distance exceeds.
+                depth_compare: vk::CompareOp::GREATER_OR_EQUAL,
                 depth_bias: None,
                 samples: util::sample_count(targets.samples),
                 fragment_constants: &[],

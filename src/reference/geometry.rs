@@ -70,11 +70,14 @@ pub struct SceneGeometry {
     pub materials: Vec<Material>,
     texture: LeafTexture,
     ground: Option<GroundPlane>,
+    /// Triangles of the ground's mesh in `render` ([`crate::forest::GroundSquare::mesh`]).
+    ground_triangles: usize,
     /// Seconds the flattening and the BVH build took.
     pub build_seconds: f64,
 }
 
-/// The ground square (camera-relative): `y = y`, `|x − centre.x| ≤ half`, `|z − centre.y| ≤ half`.
+/// The ground square (camera-relative): `y = y`, `|x − centre.x| ≤ half`, `|z − centre.y| ≤ half`;
+/// `half` is infinite for a ground that reaches the horizon (`ground.extent = "infinite"`).
 #[derive(Debug, Clone, Copy)]
 struct GroundPlane {
     y: f32,
@@ -177,7 +180,10 @@ impl SceneGeometry {
             GroundPlane {
                 y: (-origin.y) as f32,
                 centre: Vec2::new((-origin.x) as f32, (-origin.z) as f32),
-                half: (g.size * 0.5) as f32,
+                half: match g.extent {
+                    crate::forest::GroundExtent::Square => (g.size * 0.5) as f32,
+                    crate::forest::GroundExtent::Infinite => f32::INFINITY,
+                },
                 material,
             }
         });
@@ -236,13 +242,15 @@ impl SceneGeometry {
             materials,
             texture: forest.leaf_texture.clone(),
             ground,
+            ground_triangles: forest.ground.as_ref().map_or(0, |g| g.mesh().1.len()),
             build_seconds: start.elapsed().as_secs_f64(),
         }
     }
 
-    /// Number of triangles drawn: those in the BVH, plus the ground square's two.
+    /// Number of triangles `render` draws: those in the BVH, plus the ground's mesh (the plane
+    /// this intersects analytically).
     pub fn triangle_count(&self) -> usize {
-        self.tris.len() + if self.ground.is_some() { 2 } else { 0 }
+        self.tris.len() + self.ground_triangles
     }
 
     /// Möller–Trumbore, with the leaf alpha test: `(t, b1, b2)` of a hit in `(tmin, tmax)`.
@@ -309,9 +317,12 @@ impl SceneGeometry {
         if hit.primitive_id == obvhs::ray::INVALID_ID {
             let g = self.ground.as_ref()?;
             let t = ground_t?;
+            // On the plane exactly: a hit far out on an infinite ground would otherwise sit
+            // `t · ε` off it, and its next ray could start below it.
+            let p = origin + dir * t;
             return Some(Hit {
                 prim: GROUND_PRIM,
-                position: origin + dir * t,
+                position: Vec3::new(p.x, g.y, p.z),
                 geometric_normal: Vec3::Y,
                 shading_normal: Vec3::Y,
                 material: g.material,

@@ -11,7 +11,9 @@ use crate::indirect::{
     ExchangeElements, ExchangeMaterials, ExchangeTree, GroundView, KernelKind, KernelSettings,
     NeighbourGrid, NeighbourLists, ReceiverGroups,
 };
-use crate::passes::indirect::{ExchangeInputs, GroundViewInputs, IndirectPass, Neighbours};
+use crate::passes::indirect::{
+    ExchangeInputs, GroundPlanePush, GroundViewInputs, IndirectPass, Neighbours,
+};
 use crate::passes::leaf_direct::LeafDirectPass;
 use crate::passes::scene::{IndirectSource, SceneInputs, SkyShading, SunShading};
 use crate::passes::shared::{ExchangePush, KernelGpu, LeafGpu};
@@ -422,6 +424,7 @@ impl LeafExchange {
             cloud_to_camera: (self.origin - eye).as_vec3().extend(0.0).to_array(),
             ground_origin: [0.0; 4],
             ground_ids: [0; 4],
+            ground_beyond: [0.0; 4],
         };
         self.direct.record(gpu, cmd, &push);
     }
@@ -432,9 +435,16 @@ impl LeafExchange {
         gpu: &Gpu,
         cmd: vk::CommandBuffer,
         bounces: std::ops::Range<usize>,
+        ground_beyond: [f32; 4],
     ) {
         if let Some(p) = &self.indirect {
-            p.record(gpu, cmd, self.count, self.ground_push(), bounces);
+            p.record(
+                gpu,
+                cmd,
+                self.count,
+                &self.ground_push(ground_beyond),
+                bounces,
+            );
         }
     }
 
@@ -454,16 +464,18 @@ impl LeafExchange {
             .transpose()
     }
 
-    /// The ground-plane term's push constants: patch (0, 0) relative to the cloud origin, the grid.
-    pub fn ground_push(&self) -> ([f32; 4], [u32; 4]) {
+    /// The ground-plane term's push constants: patch (0, 0) relative to the cloud origin, the
+    /// grid, and the exitance of the ground beyond the square (`FrameUniforms::ground_beyond`).
+    pub fn ground_push(&self, beyond: [f32; 4]) -> GroundPlanePush {
         match &self.ground_patches {
-            None => ([0.0; 4], [0; 4]),
+            None => GroundPlanePush::default(),
             Some(g) => {
                 let o = (g.first_centre - self.origin).as_vec3();
-                (
-                    [o.x, o.y, o.z, g.patch as f32],
-                    [g.n, self.ground_first, 1, self.ground_material],
-                )
+                GroundPlanePush {
+                    origin: [o.x, o.y, o.z, g.patch as f32],
+                    ids: [g.n, self.ground_first, 1, self.ground_material],
+                    beyond,
+                }
             }
         }
     }

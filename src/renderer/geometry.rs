@@ -101,19 +101,17 @@ impl SceneGeometry {
             })
             .collect();
         let ground_draw = forest.ground.as_ref().map(|g| {
-            let h = (g.size * 0.5) as f32;
             let base = vertices.len() as i32;
-            let n = [0.0, 1.0, 0.0];
-            for (x, z) in [(-h, -h), (h, -h), (h, h), (-h, h)] {
-                vertices.push(Vertex {
-                    position: [x, 0.0, z],
-                    leaf: BARK,
-                    normal: n,
-                    uv: [0.0; 2],
-                });
-            }
+            let (positions, triangles) = g.mesh();
+            vertices.extend(positions.into_iter().map(|position| Vertex {
+                position,
+                leaf: BARK,
+                normal: [0.0, 1.0, 0.0],
+                uv: [0.0; 2],
+            }));
             let first_index = indices.len() as u32;
-            indices.extend_from_slice(&[0, 1, 2, 0, 2, 3]);
+            indices.extend(triangles.iter().flatten());
+            let index_count = indices.len() as u32 - first_index;
             let material = materials.len() as u32;
             // As an element of the exchange the ground is a one-sided reflector (albedo.w = 1):
             // ρ_r = a, ρ_t = 0, nothing received from below.
@@ -127,7 +125,7 @@ impl SceneGeometry {
             slot_instance.push(None);
             DrawRange {
                 first_index,
-                index_count: 6,
+                index_count,
                 vertex_offset: base,
                 first_instance,
                 instance_count: 1,

@@ -240,6 +240,18 @@ fn metered_exposure(scene: &Scene, uniforms: &FrameUniforms) -> f32 {
     })
 }
 
+/// `FrameUniforms::ground_beyond`: [`crate::indirect::open_ground_exitance`] of the scene, its
+/// sky through the SH the frame uploads.
+fn ground_beyond(scene: &Scene, uniforms: &FrameUniforms) -> [f32; 4] {
+    let sh = SkySh {
+        coeffs: uniforms.sky_sh,
+    };
+    let sky = scene.sky.as_ref().map(|_| sh.to_sh9());
+    crate::indirect::open_ground_exitance(scene, sky.as_ref())
+        .extend(0.0)
+        .to_array()
+}
+
 /// A rendered frame and the figures of the run.
 pub struct RenderRun {
     pub output: FrameOutput,
@@ -505,6 +517,7 @@ impl Renderer {
             Some(sp) if factor > 1 => Some(ResolvePass::new(gpu, sp, width, height, factor)?),
             _ => None,
         };
+        uniforms.ground_beyond = ground_beyond(scene, &uniforms);
         let timestamps = TimestampPool::new(gpu, 16)?;
         if timestamps.is_none() {
             tracing::warn!(
@@ -587,6 +600,7 @@ impl Renderer {
             }
         }
         self.exposure = metered_exposure(scene, &self.uniforms);
+        self.uniforms.ground_beyond = ground_beyond(scene, &self.uniforms);
         self.lighting_dirty = true;
         Ok(self.set_camera(scene, forest, self.canopy_origin)?)
     }
@@ -619,19 +633,20 @@ impl Renderer {
             .unwrap_or(100.0)
             * 1.05
             + 1.0;
-        // Near plane: 5 cm, or closer to keep depth precision reasonable for huge scenes.
+        // Near plane: 5 cm, or closer for a camera close to a small scene. The far plane is at
+        // infinity (an infinite ground reaches the horizon) with reversed Z, whose float depth
+        // keeps the same relative precision at every distance.
         let near = (far * 1e-5).clamp(1e-3, 0.05);
         let view = camera::view::look_to_mat4(
             DVec3::ZERO,
             (cam.target - eye).normalize(),
             cam.up.normalize(),
         );
-        // Vulkan clip space: depth in [0, 1], +Y down.
-        let proj = camera::proj::vulkan::perspective(
+        // Vulkan clip space: depth in [0, 1] (1 at the near plane, 0 at infinity), +Y down.
+        let proj = camera::proj::vulkan::perspective_infinite_reverse(
             cam.vfov_deg.to_radians(),
             cam.width as f64 / cam.height as f64,
             near,
-            far,
         );
         let vp = proj * view;
         self.uniforms.view_proj = vp.as_mat4().to_cols_array_2d();
@@ -754,7 +769,7 @@ impl Renderer {
             }
             if let (Some(x), false) = (&self.exchange, bounces.is_empty()) {
                 timed(&mut ts, "indirect", &mut || {
-                    x.record_indirect(gpu, cmd, bounces.clone())
+                    x.record_indirect(gpu, cmd, bounces.clone(), self.uniforms.ground_beyond)
                 });
             }
             if let Some(scene) = &self.scene {

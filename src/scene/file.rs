@@ -58,6 +58,7 @@ pub struct GroundFile {
     pub size: Option<f64>,
     pub albedo: Option<[f64; 3]>,
     pub patch_size: Option<f64>,
+    pub extent: Option<String>,
 }
 
 #[derive(Debug, Clone, Deserialize, Default)]

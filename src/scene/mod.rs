@@ -83,6 +83,18 @@ pub struct Ground {
     /// Edge (m) of the ground patches that take part in the light exchange (an extension of
     /// docs/scene.md: `ground.patch_size`, default 0.5).
     pub patch_size: f64,
+    /// Where the ground plane ends (docs/scene.md `ground.extent`).
+    pub extent: GroundExtent,
+}
+
+/// How far the ground plane reaches (docs/lighting.md "Ground and bark").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GroundExtent {
+    /// The square of side `size` and nothing beyond it: the world beyond is black.
+    Square,
+    /// The plane y = 0 to the horizon, with the ground's albedo everywhere; the square of side
+    /// `size` is the part that takes part in the light exchange.
+    Infinite,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -430,6 +430,16 @@ impl Validator<'_> {
                 Some(1.0),
             )?,
             patch_size: self.positive("ground.patch_size", g.patch_size.unwrap_or(0.5))?,
+            extent: match g.extent.as_deref().unwrap_or("square") {
+                "square" => GroundExtent::Square,
+                "infinite" => GroundExtent::Infinite,
+                other => {
+                    return Err(self.invalid(
+                        "ground.extent",
+                        format!("unknown extent `{other}` (expected square or infinite)"),
+                    ))
+                }
+            },
         })
     }
 
