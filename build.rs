@@ -10,12 +10,17 @@ type Variant = (&'static str, String, Vec<(String, String)>);
 fn variants() -> Vec<Variant> {
     let mut v = Vec::new();
     let plain = |f: &'static str| (f, f.to_string(), Vec::new());
-    // Bark vertices fetch their exchange element's E_ind (BARK_IND 1) when bark is exchanged.
-    for bark in 0..2 {
+    // Leaves fetch their E_ind per vertex (LEAF_IND 1) in per-leaf mode, bark vertices their
+    // exchange element's (BARK_IND 1) when bark is exchanged: ind0 (no per-leaf E_ind), ind1
+    // (leaves), ind3 (leaves and bark), as scene.frag's IND_MODE.
+    for (name, leaf, bark) in [("ind0", 0, 0), ("ind1", 1, 0), ("ind3", 1, 1)] {
         v.push((
             "scene.vert",
-            format!("scene.vert/bark{bark}"),
-            vec![("BARK_IND".into(), bark.to_string())],
+            format!("scene.vert/{name}"),
+            vec![
+                ("LEAF_IND".into(), leaf.to_string()),
+                ("BARK_IND".into(), bark.to_string()),
+            ],
         ));
     }
     v.push(plain("shadow.vert"));
@@ -39,7 +44,7 @@ fn variants() -> Vec<Variant> {
     // Forward shading and per-leaf direct light: sun visibility 0 = no sun, 1 = unoccluded,
     // 2 = shadow map, 3 = density, 4 = hybrid; sky 0 = none, 1 = sky without visibility, 2 = sky
     // with canopy visibility; indirect 0 = none, 1 = per leaf, 2 = per fragment, 3 = per leaf with
-    // bark elements (paired with scene.vert/bark1).
+    // bark elements (paired with scene.vert/ind3).
     for sun in 0..5 {
         for sky in 0..3 {
             if sun == 0 && sky == 0 {

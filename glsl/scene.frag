@@ -5,7 +5,7 @@
 // SKY_MODE 0 no sky, 1 sky unoccluded, 2 sky with canopy visibility; IND_MODE 0 no indirect,
 // 1 per-leaf (E_ind fetched by leaf id), 2 per-fragment (the thesis: the kernel sum over the
 // leaf's neighbour list evaluated here, for every pixel), 3 per-leaf with bark elements (their
-// E_ind interpolated from scene.vert/bark1).
+// E_ind interpolated from scene.vert/ind3).
 #include "shared.glsl"
 
 layout(set = 0, binding = 0) uniform FrameBlock { FrameUniforms frame; };
@@ -45,6 +45,16 @@ layout(location = 4) flat in uint v_material;
 layout(location = 5) in vec3 v_bark_e; // bark in the exchange: E_ind on its outer face
 layout(location = 6) flat in uint v_bark;
 #endif
+// Computed once per vertex (scene.vert): the material's f, a leaf's sky irradiance on its front
+// and back faces and, per leaf, its E_ind on both.
+layout(location = 7) flat in vec3 v_f_same;
+layout(location = 8) flat in vec3 v_f_other;
+layout(location = 9) in vec3 v_sky_front;
+layout(location = 10) in vec3 v_sky_back;
+#if IND_MODE == 1 || IND_MODE == 3
+layout(location = 11) flat in vec3 v_e_front;
+layout(location = 12) flat in vec3 v_e_back;
+#endif
 
 #if SUN_MODE >= 1
 layout(location = 0) out vec4 out_sun;
@@ -71,10 +81,9 @@ void main() {
     // The camera is at the origin (camera-relative positions): the eye sees the face toward it.
     bool eye_on_front = dot(n, -v_position) >= 0.0;
     vec3 n_eye = eye_on_front ? n : -n;
-    MaterialData m = materials[v_material];
     // f for light arriving on the eye's side (reflection) and on the other side (transmission).
-    vec3 f_same = (is_leaf ? m.leaf_reflectance.rgb : m.albedo.rgb) / PI;
-    vec3 f_other = is_leaf ? m.leaf_transmittance.rgb / PI : vec3(0.0);
+    vec3 f_same = v_f_same;
+    vec3 f_other = v_f_other;
 
 #if SUN_MODE >= 1
     vec3 w_s = frame.sun_direction.xyz;
@@ -87,7 +96,12 @@ void main() {
 
 #if SKY_MODE >= 1
     vec3 e_eye, e_other;
-    sh9_irradiance_both_faces(frame.sky_sh, n_eye, e_eye, e_other);
+    if (is_leaf) {
+        e_eye = eye_on_front ? v_sky_front : v_sky_back;
+        e_other = eye_on_front ? v_sky_back : v_sky_front;
+    } else {
+        sh9_irradiance_both_faces(frame.sky_sh, n_eye, e_eye, e_other);
+    }
     out_sky = vec4(sky_visibility(v_position) * (f_same * e_eye + f_other * e_other), 1.0);
 #endif
 
@@ -95,8 +109,8 @@ void main() {
     vec3 e_front = vec3(0.0), e_back = vec3(0.0);
     if (is_leaf) {
 #if IND_MODE == 1 || IND_MODE == 3
-        e_front = e_ind[2u * v_leaf].rgb;
-        e_back = e_ind[2u * v_leaf + 1u].rgb;
+        e_front = v_e_front;
+        e_back = v_e_back;
 #else
         LeafGpu me = leaves[v_leaf];
         vec4 k = kernels[uint(me.normal_species.w)].params;

@@ -1,6 +1,10 @@
 #version 460
 // Trees (instanced) and ground: camera-relative world position, leaf id, material; with BARK_IND
-// the bark vertices' indirect irradiance from the exchange.
+// the bark vertices' indirect irradiance from the exchange. What is constant over a leaf is
+// computed here, once per vertex instead of once per shaded sample (4 × 4 per pixel), and handed
+// to scene.frag: the material's f (flat), a leaf's sky irradiance on both faces (the SH at its
+// normal, the same at its four vertices: exact for a planar leaf) and, with LEAF_IND, its E_ind
+// on both faces (flat, by leaf id).
 #include "shared.glsl"
 
 layout(location = 0) in vec3 in_position;
@@ -10,6 +14,7 @@ layout(location = 3) in vec2 in_uv;
 
 layout(set = 0, binding = 0) uniform FrameBlock { FrameUniforms frame; };
 layout(std430, set = 0, binding = 1) readonly buffer Instances { InstanceData instances[]; };
+layout(std430, set = 0, binding = 2) readonly buffer Materials { MaterialData materials[]; };
 
 layout(location = 0) out vec3 v_position;
 layout(location = 1) out vec3 v_normal;
@@ -21,7 +26,21 @@ layout(location = 4) flat out uint v_material;
 #if BARK_IND
 layout(location = 5) out vec3 v_bark_e;
 layout(location = 6) flat out uint v_bark;
+#endif
+#if LEAF_IND || BARK_IND
 layout(std430, set = 0, binding = 6) readonly buffer LeafIndirect { vec4 e_ind[]; };
+#endif
+// f for light arriving on the face the eye sees (reflection) and on the other (transmission).
+layout(location = 7) flat out vec3 v_f_same;
+layout(location = 8) flat out vec3 v_f_other;
+// A leaf's sky irradiance E_SH(n) and E_SH(−n), n its front normal (zero for bark and ground,
+// whose normals curve or whose triangles are large: scene.frag evaluates theirs per sample).
+layout(location = 9) out vec3 v_sky_front;
+layout(location = 10) out vec3 v_sky_back;
+#if LEAF_IND
+// A leaf's E_ind on its front and back faces (zero for bark and ground).
+layout(location = 11) flat out vec3 v_e_front;
+layout(location = 12) flat out vec3 v_e_back;
 #endif
 
 void main() {
@@ -36,6 +55,17 @@ void main() {
     v_uv = in_uv;
     v_leaf = in_leaf == BARK ? BARK : inst.ids.x + in_leaf;
     v_material = inst.ids.y;
+    bool is_leaf = in_leaf != BARK;
+    MaterialData m = materials[inst.ids.y];
+    v_f_same = (is_leaf ? m.leaf_reflectance.rgb : m.albedo.rgb) / PI;
+    v_f_other = is_leaf ? m.leaf_transmittance.rgb / PI : vec3(0.0);
+    v_sky_front = vec3(0.0);
+    v_sky_back = vec3(0.0);
+    if (is_leaf) sh9_irradiance_both_faces(frame.sky_sh, v_normal, v_sky_front, v_sky_back);
+#if LEAF_IND
+    v_e_front = is_leaf ? e_ind[2u * v_leaf].rgb : vec3(0.0);
+    v_e_back = is_leaf ? e_ind[2u * v_leaf + 1u].rgb : vec3(0.0);
+#endif
 #if BARK_IND
     v_bark_e = vec3(0.0);
     v_bark = 0u;

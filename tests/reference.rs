@@ -770,3 +770,57 @@ fn reference_agrees_with_render_where_the_approximation_is_exact() {
         }
     }
 }
+
+/// Distance is not a lighting change (docs/lighting.md "The reference path tracer"): a small
+/// stand seen at nadir from 2 km, 20 km and 200 km, each with the field of view that keeps the
+/// same 12 m footprint, gives the same mean radiance per component within the Monte Carlo
+/// noise (5 standard errors of the difference of the means, each measured from two seeds).
+/// Before the path tracer worked relative to the scene, a ray leaving a surface started
+/// `1e-5 × distance` off it (2 m at 200 km) and the camera's hit points carried the eye's
+/// rounding.
+#[test]
+fn far_cameras_see_the_same_light_as_near_ones() {
+    let text = sylva::scene::DEFAULT_SCENE;
+    let body = format!(
+        "{}[[tree]]\nspecies = \"oak\"\nposition = [0.0, 0.0, 0.0]\n{}",
+        &text[..text.find("[forest]").unwrap()],
+        &text[text.find("[indirect]").unwrap()..]
+    );
+    let all: Vec<usize> = (0..48 * 36).collect();
+    let mut means = Vec::new();
+    for d in [2e3, 2e4, 2e5] {
+        let vfov = 2.0 * (6.0f64 / d).atan().to_degrees();
+        let o: Vec<String> = [
+            "camera.width=48".to_string(),
+            "camera.height=36".to_string(),
+            format!("camera.eye=[0.0, {d}, 0.0]"),
+            "camera.target=[0.0, 0.0, 0.0]".to_string(),
+            "camera.up=[0.0, 0.0, -1.0]".to_string(),
+            format!("camera.vfov_deg={vfov}"),
+            "species.oak.leaves=3000".to_string(),
+        ]
+        .to_vec();
+        let scene = Scene::from_toml(&body, "far.toml", Path::new("."), &o).expect("scene");
+        let (r, _) = two_seeds(&scene, 16);
+        means.push((
+            d,
+            [Component::Sun, Component::Sky, Component::Indirect].map(|c| r.noise(c, &all)),
+        ));
+    }
+    let (d0, near) = &means[0];
+    for (d, far) in &means[1..] {
+        for (k, c) in ["sun", "sky", "indirect"].iter().enumerate() {
+            for ch in 0..3 {
+                let (a, b) = (near[k].mean[ch], far[k].mean[ch]);
+                let se = (near[k].se[ch].powi(2) + far[k].se[ch].powi(2)).sqrt();
+                println!("{c}[{ch}]: {d0} m {a:.5}, {d} m {b:.5} (se of the difference {se:.1e})");
+                assert!(a > 0.0, "{c} is lit");
+                assert!(
+                    (a - b).abs() <= 5.0 * se + 1e-4 * a,
+                    "{c}[{ch}]: {b} at {d} m vs {a} at {d0} m (5 se = {:.2e})",
+                    5.0 * se
+                );
+            }
+        }
+    }
+}

@@ -392,7 +392,7 @@ impl IndirectPass {
                     vk::AccessFlags2::SHADER_STORAGE_WRITE | vk::AccessFlags2::SHADER_STORAGE_READ,
                 ),
                 (
-                    // The vertex shader reads the bark vertices' E_ind (scene.vert/bark1).
+                    // The vertex shader reads the bark vertices' E_ind (scene.vert/ind3).
                     vk::PipelineStageFlags2::COMPUTE_SHADER
                         | vk::PipelineStageFlags2::VERTEX_SHADER
                         | vk::PipelineStageFlags2::FRAGMENT_SHADER

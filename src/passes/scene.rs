@@ -205,20 +205,25 @@ impl ScenePass {
         let fs = vk::ShaderStageFlags::FRAGMENT;
         let vs = vk::ShaderStageFlags::VERTEX;
         // The pre-pass runs the shading pass's own vertex shader: the same code places every
-        // vertex identically in both pipelines, which the EQUAL depth test needs.
-        let bark = matches!(
-            inputs.indirect,
-            Some(IndirectSource::PerLeaf { bark: true, .. })
-        );
-        let vertex = format!("scene.vert/bark{}", bark as u32);
+        // vertex identically in both pipelines, which the EQUAL depth test needs. Its variant
+        // follows the indirect mode (scene.vert: what it fetches per vertex), so both layouts
+        // hold the buffers it reads.
+        let ind_mode = inputs.indirect.as_ref().map_or(0, IndirectSource::mode);
+        let vertex = format!("scene.vert/ind{}", if ind_mode == 2 { 0 } else { ind_mode });
+        let per_leaf_e_ind = match &inputs.indirect {
+            Some(IndirectSource::PerLeaf { e_ind, .. }) => Some(*e_ind),
+            _ => None,
+        };
         let mut depth_bindings = vec![
             (0, vk::DescriptorType::UNIFORM_BUFFER, vs),
             (1, vk::DescriptorType::STORAGE_BUFFER, vs),
+            (2, vk::DescriptorType::STORAGE_BUFFER, vs),
             (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
         ];
         let mut depth_writes = vec![
             (0, Desc::Uniform(inputs.frame)),
             (1, Desc::Storage(&geometry.instances)),
+            (2, Desc::Storage(&geometry.materials)),
             (
                 3,
                 Desc::Sampled(
@@ -228,10 +233,7 @@ impl ScenePass {
                 ),
             ),
         ];
-        if let Some(IndirectSource::PerLeaf {
-            e_ind, bark: true, ..
-        }) = &inputs.indirect
-        {
+        if let Some(e_ind) = per_leaf_e_ind {
             depth_bindings.push((6, vk::DescriptorType::STORAGE_BUFFER, vs));
             depth_writes.push((6, Desc::Storage(e_ind)));
         }
@@ -265,7 +267,7 @@ impl ScenePass {
         let mut bindings = vec![
             (0, vk::DescriptorType::UNIFORM_BUFFER, vs | fs),
             (1, vk::DescriptorType::STORAGE_BUFFER, vs),
-            (2, vk::DescriptorType::STORAGE_BUFFER, fs),
+            (2, vk::DescriptorType::STORAGE_BUFFER, vs | fs),
         ];
         let mut writes = vec![
             (0, Desc::Uniform(inputs.frame)),
@@ -279,12 +281,11 @@ impl ScenePass {
                 e_ind,
                 b_direct,
                 neighbour_count,
-                bark,
+                ..
             }) => {
                 bindings.push((8, vk::DescriptorType::STORAGE_BUFFER, fs));
                 writes.push((8, Desc::Storage(neighbour_count)));
-                let stages = if *bark { vs | fs } else { fs };
-                bindings.push((6, vk::DescriptorType::STORAGE_BUFFER, stages));
+                bindings.push((6, vk::DescriptorType::STORAGE_BUFFER, vs | fs));
                 writes.push((6, Desc::Storage(e_ind)));
                 bindings.push((7, vk::DescriptorType::STORAGE_BUFFER, fs));
                 writes.push((7, Desc::Storage(b_direct)));
@@ -311,7 +312,6 @@ impl ScenePass {
         let layout = util::make_layout(ctx, &bindings, std::mem::size_of::<DrawPush>() as u32, fs)?;
         util::write_set(ctx, layout.set, &writes);
         let masks = vec![vk::ColorComponentFlags::RGBA; n_targets];
-        let ind_mode = inputs.indirect.as_ref().map_or(0, IndirectSource::mode);
         let variant = format!(
             "scene.frag/sun{}_sky{}_ind{}",
             sun as u32, sky as u32, ind_mode

@@ -1,9 +1,12 @@
 //! The path tracer's view of the scene: every triangle that `render` draws, flattened to world
-//! space (camera-relative, in `f32`), in a CWBVH (crate `obvhs`), with the ray queries the
-//! integrator needs — closest hit and any hit, both alpha-tested.
+//! space (relative to the scene's own centre, in `f32`), in a CWBVH (crate `obvhs`), with the ray
+//! queries the integrator needs — closest hit and any hit, both alpha-tested.
 //!
-//! Positions are made relative to the camera's eye in `f64` before they are rounded to `f32`, as
-//! the rasteriser does: a forest far from the origin keeps millimetre precision where it is seen.
+//! Positions are made relative to [`SceneGeometry::origin`], the centre of the scene's bounds, in
+//! `f64` before they are rounded to `f32`: a forest far from the world's origin, or seen from far
+//! away, keeps the precision of its own size (`f32` rounding relative to the scene's extent, not
+//! to its distance from the origin or from the eye). Camera rays start near the scene
+//! (`reference::CameraRays`), so their hit points are as precise.
 
 use crate::forest::{Forest, LeafTexture};
 use crate::scene::Scene;
@@ -59,8 +62,11 @@ pub struct Hit {
     pub material: u32,
 }
 
-/// Flattened, camera-relative scene geometry with its BVH.
+/// Flattened scene geometry relative to [`Self::origin`], with its BVH.
 pub struct SceneGeometry {
+    /// The frame's origin in world space: the centre of the forest's bounds (trees and ground
+    /// square), or the camera's target in an empty scene.
+    pub origin: DVec3,
     bvh: CwBvh,
     tris: Vec<Tri>,
     /// Per triangle (BVH order): whether the leaf alpha test applies (kept apart from `info`
@@ -76,7 +82,7 @@ pub struct SceneGeometry {
     pub build_seconds: f64,
 }
 
-/// The ground square (camera-relative): `y = y`, `|x − centre.x| ≤ half`, `|z − centre.y| ≤ half`;
+/// The ground square (relative to the frame's origin): `y = y`, `|x − centre.x| ≤ half`, `|z − centre.y| ≤ half`;
 /// `half` is infinite for a ground that reaches the horizon (`ground.extent = "infinite"`).
 #[derive(Debug, Clone, Copy)]
 struct GroundPlane {
@@ -111,10 +117,12 @@ pub const NO_PRIM: u32 = u32::MAX;
 
 impl SceneGeometry {
     /// Flattens every instance of every species (leaves and bark) and the ground square into
-    /// camera-relative triangles and builds the BVH.
+    /// triangles relative to the scene's centre and builds the BVH.
     pub fn build(scene: &Scene, forest: &Forest) -> SceneGeometry {
         let start = std::time::Instant::now();
-        let origin = scene.camera.eye;
+        let origin = forest
+            .bounds()
+            .map_or(scene.camera.target, |(lo, hi)| (lo + hi) * 0.5);
         let mut materials = Vec::new();
         // Per species: leaf material then bark material.
         for i in 0..forest.species.len() {
@@ -241,6 +249,7 @@ impl SceneGeometry {
             info,
             materials,
             texture: forest.leaf_texture.clone(),
+            origin,
             ground,
             ground_triangles: forest.ground.as_ref().map_or(0, |g| g.mesh().1.len()),
             build_seconds: start.elapsed().as_secs_f64(),

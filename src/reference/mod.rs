@@ -3,8 +3,9 @@
 //! # What it computes
 //! The scene's [`Forest`] (the same data the rasteriser draws: every leaf and bark triangle of
 //! every instance, alpha-tested leaves cut where the leaf texture's alpha is below 0.5, and the
-//! ground square) is flattened into one BVH (a CWBVH from the `obvhs` crate, built over
-//! camera-relative `f32` triangles; the ground square is intersected analytically beside it).
+//! ground square) is flattened into one BVH (a CWBVH from the `obvhs` crate, built over `f32`
+//! triangles relative to the scene's centre; the ground's plane is intersected analytically
+//! beside it).
 //! Materials (docs/lighting.md):
 //! - leaves: two-sided Lambertian, reflectance `ρ_r` back to the side the light came from and
 //!   diffuse transmittance `ρ_t` to the other side;
@@ -154,9 +155,17 @@ pub struct ReferenceScene {
     camera: CameraRays,
 }
 
-/// Primary-ray generation, matching the rasteriser's projection.
+/// Primary-ray generation, matching the rasteriser's projection. Rays are generated in the
+/// geometry's frame (relative to [`SceneGeometry::origin`]) and start where they enter the
+/// scene's bounds, the step from the eye taken in `f64`: an eye kilometres away gives the same
+/// hit points, to `f32` precision of the scene's own size, as a near one (docs/lighting.md "The
+/// reference path tracer").
 #[derive(Debug, Clone, Copy)]
 struct CameraRays {
+    /// The eye relative to the geometry's origin.
+    eye: DVec3,
+    /// The scene's bounds relative to the geometry's origin, when it has any geometry.
+    bounds: Option<(DVec3, DVec3)>,
     width: u32,
     height: u32,
     forward: Vec3,
@@ -168,7 +177,7 @@ struct CameraRays {
 }
 
 impl CameraRays {
-    fn new(scene: &Scene, forest: &Forest) -> CameraRays {
+    fn new(scene: &Scene, forest: &Forest, origin: DVec3) -> CameraRays {
         let cam = &scene.camera;
         let f = (cam.target - cam.eye).normalize_or(DVec3::NEG_Z);
         let r = f.cross(cam.up).normalize_or(DVec3::X);
@@ -193,6 +202,8 @@ impl CameraRays {
             + 1.0;
         let near = (far * 1e-5).clamp(1e-3, 0.05);
         CameraRays {
+            eye: cam.eye - origin,
+            bounds: forest.bounds().map(|(lo, hi)| (lo - origin, hi - origin)),
             width: cam.width,
             height: cam.height,
             forward: f.as_vec3(),
@@ -204,16 +215,32 @@ impl CameraRays {
         }
     }
 
-    /// Unit direction through the image point `(x, y)` in pixels (row 0 at the top), and the
-    /// ray's start `t` (at the near plane).
-    fn ray(&self, x: f32, y: f32) -> (Vec3, f32) {
+    /// The ray through the image point `(x, y)` in pixels (row 0 at the top): its origin, its
+    /// unit direction and its start `t` (at the near plane). The origin is the eye moved along
+    /// the ray, in `f64`, to just before the ray enters the scene's bounds (the eye itself when
+    /// it is inside them or the ray misses them).
+    fn ray(&self, x: f32, y: f32) -> (Vec3, Vec3, f32) {
         let ndc_x = 2.0 * x / self.width as f32 - 1.0;
         let ndc_y = 1.0 - 2.0 * y / self.height as f32;
         let d = (self.forward
             + self.right * (ndc_x * self.tan_half * self.aspect)
             + self.up * (ndc_y * self.tan_half))
             .normalize();
-        (d, self.near / d.dot(self.forward).max(1e-6))
+        let t_near = (self.near / d.dot(self.forward).max(1e-6)) as f64;
+        let t0 = self.bounds.map_or(0.0, |(lo, hi)| {
+            let dd = d.as_dvec3();
+            let (a, b) = ((lo - self.eye) / dd, (hi - self.eye) / dd);
+            let (enter, exit) = (a.min(b).max_element(), a.max(b).min_element());
+            // A margin of a thousandth of the box: the f32 origin rounds at the scene's scale.
+            let margin = 1e-3 * (hi - lo).length() + 1e-3;
+            if enter.is_finite() && exit >= enter.max(0.0) {
+                (enter - margin).max(0.0)
+            } else {
+                0.0
+            }
+        });
+        let origin = (self.eye + d.as_dvec3() * t0).as_vec3();
+        (origin, d, (t_near - t0).max(0.0) as f32)
     }
 }
 
@@ -250,11 +277,12 @@ impl ReferenceScene {
             .as_ref()
             .filter(|s| s.is_up())
             .map(|s| (s.direction().as_vec3().normalize(), s.irradiance));
+        let geometry = SceneGeometry::build(scene, forest);
         Ok(ReferenceScene {
-            geometry: SceneGeometry::build(scene, forest),
             sky,
             sun,
-            camera: CameraRays::new(scene, forest),
+            camera: CameraRays::new(scene, forest, geometry.origin),
+            geometry,
         })
     }
 
@@ -370,9 +398,9 @@ impl ReferenceScene {
     /// One camera path through the image point `(px, py)`.
     fn trace(&self, px: f32, py: f32, max_depth: u32, rng: &mut Pcg32, rays: &mut u64) -> Sample {
         let mut out = Sample::default();
-        let (dir, tmin) = self.camera.ray(px, py);
+        let (origin, dir, tmin) = self.camera.ray(px, py);
         *rays += 1;
-        let Some(mut hit) = self.geometry.intersect(Vec3::ZERO, dir, tmin, NO_PRIM) else {
+        let Some(mut hit) = self.geometry.intersect(origin, dir, tmin, NO_PRIM) else {
             if let Some((sky, _)) = &self.sky {
                 out.sky = sky.radiance(dir);
             }
@@ -508,8 +536,8 @@ fn power_heuristic(a: f32, b: f32) -> f32 {
     }
 }
 
-/// How far a ray leaving a surface starts off it: relative to the distance from the eye, where
-/// the `f32` camera-relative coordinates lose precision.
+/// How far a ray leaving a surface starts off it: relative to the distance from the geometry's
+/// origin (the scene's centre), where its `f32` coordinates lose precision.
 fn offset_scale(p: Vec3) -> f32 {
     1e-5 * (1.0 + p.abs().max_element())
 }
@@ -645,7 +673,7 @@ mod tests {
             leaf_texture: crate::forest::LeafTexture::generate(),
             warnings: vec![],
         };
-        let cam = CameraRays::new(&scene, &forest);
+        let cam = CameraRays::new(&scene, &forest, DVec3::ZERO);
         let c = &scene.camera;
         let view = glam::dcamera::rh::view::look_to_mat4(
             DVec3::ZERO,
@@ -660,7 +688,7 @@ mod tests {
         );
         let vp = proj * view;
         for (x, y) in [(0.0, 0.0), (64.0, 48.0), (10.5, 40.25), (32.0, 24.0)] {
-            let (d, _) = cam.ray(x, y);
+            let (_, d, _) = cam.ray(x, y);
             let clip = vp * d.as_dvec3().extend(1.0) * 10.0;
             let clip = clip.truncate() / clip.w;
             // Vulkan framebuffer coordinates: x right, y down.
@@ -715,5 +743,46 @@ mod tests {
         let d: u32 = pixel_rng(1, 8, 0).next_u32();
         assert!(a != b && a != c && b != c && a != d);
         assert_eq!(a, pixel_rng(1, 4, 0).next_u32());
+    }
+
+    /// A camera ray from an eye 20 km away starts just before the scene's bounds, on the eye's
+    /// own ray (the step taken in f64), and a ray that misses the bounds starts at the eye.
+    #[test]
+    fn far_camera_rays_start_at_the_scene() {
+        // The ground square is centred on the world's origin: so is the geometry's frame.
+        let o = DVec3::ZERO;
+        let scene = crate::scene::Scene::from_toml(
+            "[camera]\neye = [1.0, 20000.0, 2.0]\ntarget = [1.0, 0.0, 2.0]\n\
+             up = [0.0, 0.0, -1.0]\nvfov_deg = 0.015\nwidth = 64\nheight = 48\n\
+             [ground]\nsize = 10.0\n",
+            "test.toml",
+            std::path::Path::new("."),
+            &[],
+        )
+        .expect("scene");
+        let forest = Forest::build(&scene).expect("forest");
+        let geometry = SceneGeometry::build(&scene, &forest);
+        assert!((geometry.origin - o).length() < 1e-9);
+        let cam = CameraRays::new(&scene, &forest, geometry.origin);
+        let eye = scene.camera.eye - o;
+        for (x, y) in [(0.0, 0.0), (32.0, 24.0), (63.9, 47.9)] {
+            let (origin, d, tmin) = cam.ray(x, y);
+            let p = origin.as_dvec3();
+            // Just above the ground square (y = 0, ±5 m): its bounds are flat, so the ray enters
+            // them at the ground itself and starts a margin of about 1 cm before.
+            assert!(p.y > 0.0 && p.y < 0.05, "origin {p}");
+            assert!(p.x.abs() < 5.0 && p.z.abs() < 5.0, "origin {p}");
+            // On the eye's ray: the offset from the eye is parallel to d.
+            let (off, dd) = (p - eye, d.as_dvec3().normalize());
+            let miss = (off - dd * off.dot(dd)).length();
+            assert!(miss < 1e-5, "off the ray by {miss} m");
+            assert_eq!(tmin, 0.0);
+        }
+        // Looking away from the scene: the eye itself.
+        let mut up = scene.clone();
+        up.camera.target = up.camera.eye + DVec3::Y;
+        let cam = CameraRays::new(&up, &forest, geometry.origin);
+        let (origin, _, _) = cam.ray(32.0, 24.0);
+        assert!((origin.as_dvec3() - eye).length() < 1e-2);
     }
 }
