@@ -25,7 +25,7 @@ void main() {
     if (l >= push.grid_dims.w) return;
     LeafGpu leaf = leaves[l];
     vec3 n = leaf.normal_species.xyz;
-    vec3 p = leaf.centre_area.xyz + push.cloud_to_camera.xyz;
+    vec3 p = leaf.centre_area.xyz + push.cloud_to_frame.xyz;
     MaterialData m = materials[uint(leaf.normal_species.w)];
     vec3 e_front = vec3(0.0), e_back = vec3(0.0);
 #if SUN_MODE >= 1

@@ -65,7 +65,7 @@ float shadow_lit(vec3 p, vec3 n_sun, float layer) {
 #endif
 
 #if SUN_MODE >= 1
-// V·Att of eq. 4-9 at camera-relative p, for the face whose normal n_sun points to the sun.
+// V·Att of eq. 4-9 at p (in the frame of FrameUniforms), for the face whose normal n_sun points to the sun.
 float sun_visibility(vec3 p, vec3 n_sun) {
 #if SUN_MODE == 2
     return shadow_lit(p, n_sun, frame.shadow_params.y);
@@ -82,7 +82,7 @@ float sun_visibility(vec3 p, vec3 n_sun) {
 #endif
 
 #if SKY_MODE >= 1
-// The sky's V of eq. 4-11 at camera-relative p: 1 in the open, the canopy field's cosine-weighted
+// The sky's V of eq. 4-11 at p (in the frame): 1 in the open, the canopy field's cosine-weighted
 // transmittance among the trees.
 float sky_visibility(vec3 p) {
 #if SKY_MODE == 2

@@ -1,5 +1,5 @@
 #version 460
-// Trees (instanced) and ground: camera-relative world position, leaf id, material; with BARK_IND
+// Trees (instanced) and ground: world position in the frame (relative to the scene's centre), leaf id, material; with BARK_IND
 // the bark vertices' indirect irradiance from the exchange. What is constant over a leaf is
 // computed here, once per vertex instead of once per shaded sample (4 × 4 per pixel), and handed
 // to scene.frag: the material's f (flat), a leaf's sky irradiance on both faces (the SH at its

@@ -8,9 +8,10 @@
 #define BARK 0xFFFFFFFFu
 
 struct FrameUniforms {
-    mat4 view_proj;
-    mat4 inv_view_proj;
-    mat4 light_view_proj;
+    mat4 view_proj;         // frame → clip (positions relative to the frame's origin, the scene's centre)
+    mat4 inv_view_proj_eye; // clip → camera-relative point: camera-ray directions
+    mat4 light_view_proj;   // frame → sun clip space
+    vec4 eye_position;      // xyz: the eye in the frame
     vec4 sun_direction;
     vec4 sun_irradiance;
     vec4 canopy_origin;
@@ -18,7 +19,7 @@ struct FrameUniforms {
     vec4 shadow_params;
     vec4 sky_sh[9];
     vec4 sky_params;
-    vec4 ground_patches; // xyz: camera-relative centre of patch (0, 0); w: patch edge (m)
+    vec4 ground_patches; // xyz: centre of patch (0, 0) in the frame; w: patch edge (m)
     uvec4 ground_ids;    // x: patches per side; y: element of patch (0, 0); z: 1 if exchanged; w: material
     vec4 ground_beyond;  // rgb: exitance (radiance) of the ground beyond the square (0 for a square)
     vec4 display;        // x: 1 → the indirect image shows neighbours per leaf in false colour
@@ -91,7 +92,7 @@ struct NodeExitanceGpu {
 struct ExchangePush {
     vec4 grid_origin;     // xyz: grid min corner relative to the cloud origin; w: cell size (m)
     uvec4 grid_dims;      // xyz: cells per axis (x: octree nodes with a far field); w: elements
-    vec4 cloud_to_camera; // xyz: cloud origin − eye (camera-relative lookups); w unused
+    vec4 cloud_to_frame;  // xyz: cloud origin − frame origin (FrameUniforms lookups); w unused
     vec4 ground_origin;   // xyz: centre of ground patch (0, 0), cloud-relative; w: patch edge (m)
     uvec4 ground_ids;     // x: patches per side; y: element of patch (0, 0); z: 1 if exchanged; w: material
     vec4 ground_beyond;   // rgb: exitance (radiance) of the ground beyond the square (0 for a square)

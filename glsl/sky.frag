@@ -25,7 +25,7 @@ void main() {
 #endif
     // The pixel's point on the near plane (depth 1 with reversed Z; depth 0 is at infinity and
     // has w = 0), camera-relative: its direction is the ray's.
-    vec4 near = frame.inv_view_proj * vec4(v_ndc, 1.0, 1.0);
+    vec4 near = frame.inv_view_proj_eye * vec4(v_ndc, 1.0, 1.0);
     vec3 d = normalize(near.xyz / near.w);
     if (d.y <= 0.0) { // zero below the horizon (docs/lighting.md): beyond a square ground is black (an infinite one is drawn over it)
         out_sky = vec4(0.0, 0.0, 0.0, 1.0);

@@ -171,6 +171,64 @@ fn a_forest_far_from_the_origin_renders_like_a_centred_one() {
     assert_silent(gpu);
 }
 
+/// Distance is not a lighting change: the stand seen at nadir from 2 km, 20 km and 200 km, each
+/// with the field of view that keeps one 12 m footprint, renders the same light: each view's
+/// mean luminance per component within 1 % of the nearer one's and SSIM ≥ 0.99 against it (the
+/// parallax of a 10 m tree, 0.5 % of the footprint from 2 km, is most of what differs). Positions
+/// are relative to the scene's centre on the GPU (`Renderer::frame_origin`); camera-relative f32
+/// positions round to 1.6 cm at 200 km, coarser than a small tree's shadow-map texels.
+#[test]
+fn far_cameras_render_the_same_light_as_near_ones() {
+    let gpu = gpu();
+    let (w, h) = (128u32, 96u32);
+    let view = |d: f64| {
+        let vfov = 2.0 * (6.0f64 / d).atan().to_degrees();
+        stand(
+            "",
+            &[
+                &format!("camera.width={w}"),
+                &format!("camera.height={h}"),
+                &format!("camera.eye=[1.5, {d}, -1.0]"),
+                "camera.target=[1.5, 0.0, -1.0]",
+                "camera.up=[0.0, 0.0, -1.0]",
+                &format!("camera.vfov_deg={vfov}"),
+            ],
+        )
+    };
+    let mut nearer = (2e3, render(&gpu, &view(2e3)));
+    for d in [2e4, 2e5] {
+        let far = render(&gpu, &view(d));
+        for c in [Component::Sun, Component::Sky, Component::Indirect] {
+            let (a, b) = (nearer.1.get(c), far.get(c));
+            let (ma, mb) = (
+                sylva::metrics::mean_luminance(&a),
+                sylva::metrics::mean_luminance(&b),
+            );
+            let m = sylva::metrics::compare(&b, &a, w, h).expect("metrics");
+            println!(
+                "{c:?} at {d} m: mean {mb:.6} vs {ma:.6} at {} m ({:+.3} %), SSIM {:.4}",
+                nearer.0,
+                100.0 * (mb / ma - 1.0),
+                m.ssim
+            );
+            assert!(ma > 0.0, "{c:?} is lit");
+            assert!(
+                (mb / ma - 1.0).abs() <= 0.01,
+                "{c:?}: mean {mb} at {d} m vs {ma} at {} m",
+                nearer.0
+            );
+            assert!(
+                m.ssim >= 0.99,
+                "{c:?}: SSIM {} at {d} m against {} m",
+                m.ssim,
+                nearer.0
+            );
+        }
+        nearer = (d, far);
+    }
+    assert_silent(gpu);
+}
+
 #[test]
 fn two_hundred_relit_frames_do_not_grow_gpu_memory() {
     let gpu = gpu();

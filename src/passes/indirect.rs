@@ -367,7 +367,7 @@ impl IndirectPass {
         let push = ExchangePush {
             grid_origin: origin,
             grid_dims: [dims[0], dims[1], dims[2], leaf_count],
-            cloud_to_camera: [0.0; 4],
+            cloud_to_frame: [0.0; 4],
             ground_origin: ground.origin,
             ground_ids: ground.ids,
             ground_beyond: ground.beyond,

@@ -8,22 +8,26 @@ use bytemuck::{Pod, Zeroable};
 pub const BARK: u32 = crate::forest::BARK;
 
 /// Per-frame constants (uniform buffer, set 0 binding 0 of the scene and sky passes).
-/// All positions are camera-relative (the camera sits at the origin), so a forest far from the
-/// world origin renders exactly like a centred one.
+/// All positions are relative to the renderer's frame origin, the centre of the scene's bounds
+/// (`Renderer::frame_origin`), rounded to `f32` only after that subtraction in `f64`: a forest far
+/// from the world's origin, or seen from far away, keeps the precision of its own size.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub struct FrameUniforms {
-    /// Camera-relative world → clip.
+    /// Frame → clip (the eye's translation folded in, in `f64`, before the cast).
     pub view_proj: [[f32; 4]; 4],
-    /// Clip → camera-relative world direction (sky background).
-    pub inv_view_proj: [[f32; 4]; 4],
-    /// Camera-relative world → sun clip space (xy in [-1,1], depth in [0,1]).
+    /// Clip → camera-relative point (the eye at the origin): the camera rays' directions (sky
+    /// background), exact at any distance of the eye from the frame's origin.
+    pub inv_view_proj_eye: [[f32; 4]; 4],
+    /// Frame → sun clip space (xy in [-1,1], depth in [0,1]).
     pub light_view_proj: [[f32; 4]; 4],
+    /// xyz: the eye in the frame; w unused.
+    pub eye_position: [f32; 4],
     /// xyz: unit direction toward the sun (docs/lighting.md "Conventions"); w unused.
     pub sun_direction: [f32; 4],
     /// rgb: `E_sun` (eq. 4-9); w unused.
     pub sun_irradiance: [f32; 4],
-    /// xyz: camera-relative min corner of the canopy field; w: extinction `K` (eq. 4-8).
+    /// xyz: min corner of the canopy field in the frame; w: extinction `K` (eq. 4-8).
     pub canopy_origin: [f32; 4],
     /// xyz: 1 / extent of the canopy field (m⁻¹); w: its cell size (m), the march step.
     pub canopy_inv_extent: [f32; 4],
@@ -34,7 +38,7 @@ pub struct FrameUniforms {
     pub sky_sh: [[f32; 4]; 9],
     /// x: equirect sky texture height (rows), y: 1 if a sky texture is bound; zw unused.
     pub sky_params: [f32; 4],
-    /// Ground patches of the exchange: xyz camera-relative centre of patch (0, 0); w: patch edge (m).
+    /// Ground patches of the exchange: xyz centre of patch (0, 0) in the frame; w: patch edge (m).
     pub ground_patches: [f32; 4],
     /// x: patches per side; y: element index of patch (0, 0); z: 1 when the ground takes part in
     /// the exchange; w: the ground's material index.
@@ -50,7 +54,7 @@ pub struct FrameUniforms {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub struct InstanceData {
-    /// Tree-local → camera-relative world (rotation about Y, uniform scale, translation).
+    /// Tree-local → world in the frame (rotation about Y, uniform scale, translation).
     pub model: [[f32; 4]; 4],
     /// x: global id of the instance's first leaf; y: material index; z: exchange element of a bark
     /// vertex minus `gl_VertexIndex` (mod 2³²); w: 1 when its bark is in the exchange.
@@ -161,8 +165,9 @@ pub struct ExchangePush {
     /// xyz: cells per axis (with a far field x: octree nodes, and for `node_exitance.comp`
     /// y: far slots); w: element count.
     pub grid_dims: [u32; 4],
-    /// xyz: cloud origin − eye, for camera-relative lookups; w unused.
-    pub cloud_to_camera: [f32; 4],
+    /// xyz: cloud origin − frame origin, for the lookups of `FrameUniforms` (shadow map, canopy
+    /// field); w unused.
+    pub cloud_to_frame: [f32; 4],
     /// xyz: centre of ground patch (0, 0) relative to the cloud origin; w: patch edge (m).
     pub ground_origin: [f32; 4],
     /// x: patches per side; y: element of patch (0, 0); z: 1 when the ground is exchanged;
@@ -253,8 +258,9 @@ mod tests {
             FrameUniforms,
             [
                 view_proj,
-                inv_view_proj,
+                inv_view_proj_eye,
                 light_view_proj,
+                eye_position,
                 sun_direction,
                 sun_irradiance,
                 canopy_origin,
@@ -302,7 +308,7 @@ mod tests {
             [
                 grid_origin,
                 grid_dims,
-                cloud_to_camera,
+                cloud_to_frame,
                 ground_origin,
                 ground_ids,
                 ground_beyond

@@ -417,11 +417,15 @@ impl LeafExchange {
         }
     }
 
-    pub fn record_direct(&self, gpu: &Gpu, cmd: vk::CommandBuffer, eye: DVec3) {
+    /// Records the per-leaf direct light; `frame_origin`: the origin of `FrameUniforms`' positions.
+    pub fn record_direct(&self, gpu: &Gpu, cmd: vk::CommandBuffer, frame_origin: DVec3) {
         let push = ExchangePush {
             grid_origin: [0.0; 4],
             grid_dims: [0, 0, 0, self.count],
-            cloud_to_camera: (self.origin - eye).as_vec3().extend(0.0).to_array(),
+            cloud_to_frame: (self.origin - frame_origin)
+                .as_vec3()
+                .extend(0.0)
+                .to_array(),
             ground_origin: [0.0; 4],
             ground_ids: [0; 4],
             ground_beyond: [0.0; 4],

@@ -23,7 +23,7 @@ pub struct DrawRange {
 pub struct SceneGeometry {
     pub vertices: Buffer,
     pub indices: Buffer,
-    /// Host-visible: the camera-relative transforms are rewritten when the camera moves.
+    /// The instance transforms in the renderer's frame ([`Self::set_frame_origin`]).
     pub instances: Buffer,
     pub materials: Buffer,
     pub leaf_texture: Image,
@@ -39,11 +39,11 @@ pub struct SceneGeometry {
     species_vertex_offset: Vec<i32>,
 }
 
-fn mat4_rel(t: &DAffine3, eye: DVec3) -> [[f32; 4]; 4] {
+fn mat4_rel(t: &DAffine3, origin: DVec3) -> [[f32; 4]; 4] {
     let mut rel = *t;
-    // Subtract the eye in f64 before the cast: camera-relative vertex data keeps full precision
+    // Subtract the frame's origin in f64 before the cast: vertex data keeps full precision
     // for a forest far from the origin.
-    rel.translation -= eye;
+    rel.translation -= origin;
     glam::DMat4::from(rel).as_mat4().to_cols_array_2d()
 }
 
@@ -212,7 +212,7 @@ impl SceneGeometry {
     /// Points the bark vertices of the instances whose bark is in the exchange at their elements:
     /// `first_element(instance)` is the exchange index of the instance's first bark vertex.
     /// `glsl/scene.vert` finds a bark vertex's element as `ids.z + gl_VertexIndex` (mod 2³², the
-    /// vertex offset folded in) when `ids.w = 1`. Takes effect at the next [`Self::set_eye`].
+    /// vertex offset folded in) when `ids.w = 1`. Takes effect at the next [`Self::set_frame_origin`].
     pub fn set_bark_elements(&mut self, first_element: impl Fn(usize) -> Option<u32>) {
         for (slot, inst) in self.slot_instance.iter().enumerate() {
             let ids = &mut self.world[slot].1;
@@ -230,13 +230,14 @@ impl SceneGeometry {
         }
     }
 
-    /// Rewrites the camera-relative instance transforms (call when the eye moves, before recording).
-    pub fn set_eye(&mut self, eye: DVec3) -> GpuResult<()> {
+    /// Writes the instance transforms relative to the frame's origin `origin` (once: the camera
+    /// moves in the frame, through `FrameUniforms`).
+    pub fn set_frame_origin(&mut self, origin: DVec3) -> GpuResult<()> {
         let data: Vec<InstanceData> = self
             .world
             .iter()
             .map(|(t, ids)| InstanceData {
-                model: mat4_rel(t, eye),
+                model: mat4_rel(t, origin),
                 ids: *ids,
             })
             .collect();

@@ -26,7 +26,7 @@ use ash::vk;
 use exchange::LeafExchange;
 use geometry::SceneGeometry;
 use glam::dcamera::rh as camera;
-use glam::{DVec3, Mat4, Vec3};
+use glam::{DMat4, DVec3, Mat4, Vec3};
 use gpu_allocator::MemoryLocation;
 use std::time::Instant;
 
@@ -117,7 +117,12 @@ pub struct CpuSpan {
 pub struct Renderer {
     pub width: u32,
     pub height: u32,
-    eye: DVec3,
+    /// The origin of every position the GPU sees (`FrameUniforms`, instances, the exchange's
+    /// lookups): the centre of the forest's bounds, or the camera's target in an empty scene.
+    /// Positions are relative to it in `f64` before they are rounded to `f32`, so their precision
+    /// is the scene's size, whatever the distances to the world's origin and to the eye; the
+    /// camera moves in this frame (only `FrameUniforms` changes).
+    frame_origin: DVec3,
     /// The PNG exposure: `camera.exposure`, metered when `camera.metering = "incident"`
     /// (follows the light: [`Renderer::set_light`]).
     exposure: f32,
@@ -518,6 +523,9 @@ impl Renderer {
             _ => None,
         };
         uniforms.ground_beyond = ground_beyond(scene, &uniforms);
+        let frame_origin = forest
+            .bounds()
+            .map_or(cam.target, |(lo, hi)| (lo + hi) * 0.5);
         let timestamps = TimestampPool::new(gpu, 16)?;
         if timestamps.is_none() {
             tracing::warn!(
@@ -528,7 +536,7 @@ impl Renderer {
         let mut r = Renderer {
             width,
             height,
-            eye: cam.eye,
+            frame_origin,
             exposure: metered_exposure(scene, &uniforms),
             curve: cam.display,
             uniforms,
@@ -537,7 +545,7 @@ impl Renderer {
                 if let Some(x) = &exchange {
                     geometry.set_bark_elements(|k| x.bark_instances.get(k).copied().flatten());
                 }
-                geometry.set_eye(cam.eye)?;
+                geometry.set_frame_origin(frame_origin)?;
                 geometry
             },
             shadow,
@@ -605,7 +613,7 @@ impl Renderer {
         Ok(self.set_camera(scene, forest, self.canopy_origin)?)
     }
 
-    /// Camera-relative matrices for the scene's camera (and the sun's view of the trees).
+    /// The frame's matrices for the scene's camera (and the sun's view of the trees).
     fn set_camera(
         &mut self,
         scene: &Scene,
@@ -614,8 +622,7 @@ impl Renderer {
     ) -> GpuResult<()> {
         let cam = &scene.camera;
         let eye = cam.eye;
-        self.eye = eye;
-        self.geometry.set_eye(eye)?;
+        let origin = self.frame_origin;
         let bounds = forest.bounds();
         let far = bounds
             .map(|(lo, hi)| {
@@ -648,9 +655,14 @@ impl Renderer {
             cam.width as f64 / cam.height as f64,
             near,
         );
+        // Frame → clip: the eye's translation folded into the matrix in f64 (a point's error is
+        // then relative to its distance from the eye); the inverse for the camera rays keeps the
+        // eye at the origin, so their directions do not depend on how far the eye is.
         let vp = proj * view;
-        self.uniforms.view_proj = vp.as_mat4().to_cols_array_2d();
-        self.uniforms.inv_view_proj = vp.inverse().as_mat4().to_cols_array_2d();
+        let to_eye = DMat4::from_translation(origin - eye);
+        self.uniforms.view_proj = (vp * to_eye).as_mat4().to_cols_array_2d();
+        self.uniforms.inv_view_proj_eye = vp.inverse().as_mat4().to_cols_array_2d();
+        self.uniforms.eye_position = (eye - origin).as_vec3().extend(0.0).to_array();
         if let (Some(sun), Some(shadow), Some((lo, hi))) =
             (&scene.sun, &self.shadow, forest.tree_bounds())
         {
@@ -662,7 +674,7 @@ impl Renderer {
                 lo
             };
             let d = sun.direction();
-            let centre = (lo + hi) * 0.5 - eye;
+            let centre = (lo + hi) * 0.5 - origin;
             let radius = (hi - lo).length() * 0.5 + 0.1;
             let up = if d.y.abs() > 0.99 { DVec3::Z } else { DVec3::Y };
             let lview = camera::view::look_at_mat4(centre + d * radius * 2.0, centre, up);
@@ -672,7 +684,7 @@ impl Renderer {
                     if i & 1 == 0 { lo.x } else { hi.x },
                     if i & 2 == 0 { lo.y } else { hi.y },
                     if i & 4 == 0 { lo.z } else { hi.z },
-                ) - eye;
+                ) - origin;
                 let p = lview.transform_point3(c);
                 mn = mn.min(p);
                 mx = mx.max(p);
@@ -698,11 +710,11 @@ impl Renderer {
             .as_ref()
             .and_then(|x| x.ground_patches.as_ref())
         {
-            let rel = (g.first_centre - eye).as_vec3();
+            let rel = (g.first_centre - origin).as_vec3();
             self.uniforms.ground_patches = [rel.x, rel.y, rel.z, g.patch as f32];
         }
         if let Some(o) = canopy_origin {
-            let rel = (o - eye).as_vec3();
+            let rel = (o - origin).as_vec3();
             self.uniforms.canopy_origin = [rel.x, rel.y, rel.z, self.uniforms.canopy_origin[3]];
         }
         self.frame.write(0, bytemuck::bytes_of(&self.uniforms))
@@ -763,7 +775,7 @@ impl Renderer {
                 }
                 if let Some(x) = &self.exchange {
                     timed(&mut ts, "leaf-direct", &mut || {
-                        x.record_direct(gpu, cmd, self.eye)
+                        x.record_direct(gpu, cmd, self.frame_origin)
                     });
                 }
             }
