@@ -78,8 +78,10 @@ void main() {
     bool is_leaf = v_leaf != BARK;
 
     vec3 n = normalize(v_normal);
-    // The eye sees the face toward it (positions relative to the frame's origin).
-    bool eye_on_front = dot(n, frame.eye_position.xyz - v_position) >= 0.0;
+    // The eye sees the face toward it (positions relative to the frame's origin); an orthographic
+    // camera's rays all run along the view direction.
+    vec3 to_eye = frame.view_direction.w > 0.5 ? -frame.view_direction.xyz : frame.eye_position.xyz - v_position;
+    bool eye_on_front = dot(n, to_eye) >= 0.0;
     vec3 n_eye = eye_on_front ? n : -n;
     // f for light arriving on the eye's side (reflection) and on the other side (transmission).
     vec3 f_same = v_f_same;

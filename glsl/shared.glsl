@@ -12,6 +12,7 @@ struct FrameUniforms {
     mat4 inv_view_proj_eye; // clip → camera-relative point: camera-ray directions
     mat4 light_view_proj;   // frame → sun clip space
     vec4 eye_position;      // xyz: the eye in the frame
+    vec4 view_direction;    // xyz: unit view direction; w: 1 orthographic (rays along xyz), 0 perspective
     vec4 sun_direction;
     vec4 sun_irradiance;
     vec4 canopy_origin;

@@ -26,7 +26,8 @@ void main() {
     // The pixel's point on the near plane (depth 1 with reversed Z; depth 0 is at infinity and
     // has w = 0), camera-relative: its direction is the ray's.
     vec4 near = frame.inv_view_proj_eye * vec4(v_ndc, 1.0, 1.0);
-    vec3 d = normalize(near.xyz / near.w);
+    // An orthographic camera's rays are parallel: every pixel looks along the view direction.
+    vec3 d = frame.view_direction.w > 0.5 ? frame.view_direction.xyz : normalize(near.xyz / near.w);
     if (d.y <= 0.0) { // zero below the horizon (docs/lighting.md): beyond a square ground is black (an infinite one is drawn over it)
         out_sky = vec4(0.0, 0.0, 0.0, 1.0);
         return;

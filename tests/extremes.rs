@@ -176,28 +176,45 @@ fn a_forest_far_from_the_origin_renders_like_a_centred_one() {
 /// mean luminance per component within 1 % of the nearer one's and SSIM ≥ 0.99 against it (the
 /// parallax of a 10 m tree, 0.5 % of the footprint from 2 km, is most of what differs). Positions
 /// are relative to the scene's centre on the GPU (`Renderer::frame_origin`); camera-relative f32
-/// positions round to 1.6 cm at 200 km, coarser than a small tree's shadow-map texels.
+/// positions round to 1.6 cm at 200 km, coarser than a small tree's shadow-map texels. Last, an
+/// orthographic camera 30 m up with a 12 m view (`camera.projection = "orthographic"`) against the
+/// 200 km view, whose rays are parallel to within 0.002°.
 #[test]
 fn far_cameras_render_the_same_light_as_near_ones() {
     let gpu = gpu();
     let (w, h) = (128u32, 96u32);
+    // d > 0: a perspective camera d m up; 0: the orthographic one.
     let view = |d: f64| {
         let vfov = 2.0 * (6.0f64 / d).atan().to_degrees();
-        stand(
-            "",
-            &[
-                &format!("camera.width={w}"),
-                &format!("camera.height={h}"),
-                &format!("camera.eye=[1.5, {d}, -1.0]"),
-                "camera.target=[1.5, 0.0, -1.0]",
-                "camera.up=[0.0, 0.0, -1.0]",
-                &format!("camera.vfov_deg={vfov}"),
-            ],
-        )
+        let (eye, projection) = if d > 0.0 {
+            (d, format!("camera.vfov_deg={vfov}"))
+        } else {
+            (30.0, "camera.projection=orthographic".to_string())
+        };
+        let mut o = vec![
+            format!("camera.width={w}"),
+            format!("camera.height={h}"),
+            format!("camera.eye=[1.5, {eye}, -1.0]"),
+            "camera.target=[1.5, 0.0, -1.0]".to_string(),
+            "camera.up=[0.0, 0.0, -1.0]".to_string(),
+            projection,
+        ];
+        if d == 0.0 {
+            o.push("camera.view_size=12".to_string());
+        }
+        stand("", &o.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let name = |d: f64| {
+        if d > 0.0 {
+            format!("{d} m")
+        } else {
+            "orthographic".to_string()
+        }
     };
     let mut nearer = (2e3, render(&gpu, &view(2e3)));
-    for d in [2e4, 2e5] {
+    for d in [2e4, 2e5, 0.0] {
         let far = render(&gpu, &view(d));
+        let (here, there) = (name(d), name(nearer.0));
         for c in [Component::Sun, Component::Sky, Component::Indirect] {
             let (a, b) = (nearer.1.get(c), far.get(c));
             let (ma, mb) = (
@@ -206,22 +223,19 @@ fn far_cameras_render_the_same_light_as_near_ones() {
             );
             let m = sylva::metrics::compare(&b, &a, w, h).expect("metrics");
             println!(
-                "{c:?} at {d} m: mean {mb:.6} vs {ma:.6} at {} m ({:+.3} %), SSIM {:.4}",
-                nearer.0,
+                "{c:?} at {here}: mean {mb:.6} vs {ma:.6} at {there} ({:+.3} %), SSIM {:.4}",
                 100.0 * (mb / ma - 1.0),
                 m.ssim
             );
             assert!(ma > 0.0, "{c:?} is lit");
             assert!(
                 (mb / ma - 1.0).abs() <= 0.01,
-                "{c:?}: mean {mb} at {d} m vs {ma} at {} m",
-                nearer.0
+                "{c:?}: mean {mb} at {here} vs {ma} at {there}"
             );
             assert!(
                 m.ssim >= 0.99,
-                "{c:?}: SSIM {} at {d} m against {} m",
-                m.ssim,
-                nearer.0
+                "{c:?}: SSIM {} at {here} against {there}",
+                m.ssim
             );
         }
         nearer = (d, far);

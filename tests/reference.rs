@@ -773,8 +773,9 @@ fn reference_agrees_with_render_where_the_approximation_is_exact() {
 
 /// Distance is not a lighting change (docs/lighting.md "The reference path tracer"): a small
 /// stand seen at nadir from 2 km, 20 km and 200 km, each with the field of view that keeps the
-/// same 12 m footprint, gives the same mean radiance per component within the Monte Carlo
-/// noise (5 standard errors of the difference of the means, each measured from two seeds).
+/// same 12 m footprint, and by an orthographic camera with a 12 m view, gives the same mean
+/// radiance per component within the Monte Carlo noise (5 standard errors of the difference of
+/// the means, each measured from two seeds).
 /// Before the path tracer worked relative to the scene, a ray leaving a surface started
 /// `1e-5 × distance` off it (2 m at 200 km) and the camera's hit points carried the eye's
 /// rounding.
@@ -788,18 +789,24 @@ fn far_cameras_see_the_same_light_as_near_ones() {
     );
     let all: Vec<usize> = (0..48 * 36).collect();
     let mut means = Vec::new();
-    for d in [2e3, 2e4, 2e5] {
+    // d > 0: a perspective camera d m up; 0: an orthographic one 30 m up with a 12 m view.
+    for d in [2e3, 2e4, 2e5, 0.0] {
         let vfov = 2.0 * (6.0f64 / d).atan().to_degrees();
-        let o: Vec<String> = [
+        let mut o: Vec<String> = [
             "camera.width=48".to_string(),
             "camera.height=36".to_string(),
-            format!("camera.eye=[0.0, {d}, 0.0]"),
+            format!("camera.eye=[0.0, {}, 0.0]", if d > 0.0 { d } else { 30.0 }),
             "camera.target=[0.0, 0.0, 0.0]".to_string(),
             "camera.up=[0.0, 0.0, -1.0]".to_string(),
-            format!("camera.vfov_deg={vfov}"),
             "species.oak.leaves=3000".to_string(),
         ]
         .to_vec();
+        if d > 0.0 {
+            o.push(format!("camera.vfov_deg={vfov}"));
+        } else {
+            o.push("camera.projection=orthographic".to_string());
+            o.push("camera.view_size=12".to_string());
+        }
         let scene = Scene::from_toml(&body, "far.toml", Path::new("."), &o).expect("scene");
         let (r, _) = two_seeds(&scene, 16);
         means.push((
@@ -822,5 +829,74 @@ fn far_cameras_see_the_same_light_as_near_ones() {
                 );
             }
         }
+    }
+}
+
+/// The sun's hot spot: seen along the sun's own direction every visible surface is lit, so no
+/// shadow may show in either renderer. A stand under a zenith sun at nadir, through an
+/// orthographic camera and a perspective one 20 km up (the same 12 m footprint): `render`'s sun
+/// component (shadow map) and the reference's (exact shadow rays) agree, means within 1 % and
+/// SSIM ≥ 0.98.
+#[test]
+fn the_hot_spot_shows_no_shadow_in_either_renderer() {
+    let text = sylva::scene::DEFAULT_SCENE;
+    let body = format!(
+        "{}[[tree]]\nspecies = \"oak\"\nposition = [0.0, 0.0, 0.0]\n{}",
+        &text[..text.find("[forest]").unwrap()],
+        &text[text.find("[indirect]").unwrap()..]
+    );
+    for camera in [
+        vec![
+            "camera.eye=[0.0, 30.0, 0.0]".to_string(),
+            "camera.projection=orthographic".to_string(),
+            "camera.view_size=12".to_string(),
+        ],
+        vec![
+            "camera.eye=[0.0, 20000.0, 0.0]".to_string(),
+            format!(
+                "camera.vfov_deg={}",
+                2.0 * (6.0f64 / 2e4).atan().to_degrees()
+            ),
+        ],
+    ] {
+        let mut o: Vec<String> = [
+            "camera.width=96",
+            "camera.height=72",
+            "camera.target=[0.0, 0.0, 0.0]",
+            "camera.up=[0.0, 0.0, -1.0]",
+            "sun.elevation_deg=90",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        o.extend(camera.iter().cloned());
+        let scene = Scene::from_toml(&body, "hot-spot.toml", Path::new("."), &o).expect("scene");
+        let frame = common::render(&scene);
+        let raster = frame.get(Component::Sun);
+        let (r, _) = two_seeds(&scene, 16);
+        let traced: Vec<Vec3> =
+            r.a.get(Component::Sun)
+                .iter()
+                .zip(r.b.get(Component::Sun))
+                .map(|(a, b)| 0.5 * (*a + b))
+                .collect();
+        let (mr, mt) = (
+            sylva::metrics::mean_luminance(&raster),
+            sylva::metrics::mean_luminance(&traced),
+        );
+        let m = sylva::metrics::compare(&raster, &traced, 96, 72).expect("metrics");
+        println!(
+            "{}: render {mr:.5}, reference {mt:.5} ({:+.2} %), SSIM {:.4}",
+            camera[1],
+            100.0 * (mr / mt - 1.0),
+            m.ssim
+        );
+        assert!(mt > 0.0);
+        assert!(
+            (mr / mt - 1.0).abs() <= 0.01,
+            "{}: render's sun mean {mr} vs the reference's {mt}",
+            camera[1]
+        );
+        assert!(m.ssim >= 0.98, "{}: SSIM {}", camera[1], m.ssim);
     }
 }

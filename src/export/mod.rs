@@ -189,7 +189,10 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
         "format": "sylva-export/1",
         "units": "m",
         "up": [0, 1, 0],
-        "camera": {"eye": v(c.eye), "target": v(c.target), "up": v(c.up), "vfov_deg": c.vfov_deg, "width": c.width, "height": c.height},
+        "camera": match c.projection {
+            crate::scene::Projection::Perspective => json!({"eye": v(c.eye), "target": v(c.target), "up": v(c.up), "projection": "perspective", "vfov_deg": c.vfov_deg, "width": c.width, "height": c.height}),
+            crate::scene::Projection::Orthographic { height } => json!({"eye": v(c.eye), "target": v(c.target), "up": v(c.up), "projection": "orthographic", "view_size": height, "width": c.width, "height": c.height}),
+        },
         "sun": scene.sun.as_ref().filter(|s| s.is_up()).map(|s| json!({"direction": v(s.direction()), "irradiance": s.irradiance.to_array()})),
         "sky": sky,
         "materials": materials,

@@ -23,6 +23,9 @@ pub struct FrameUniforms {
     pub light_view_proj: [[f32; 4]; 4],
     /// xyz: the eye in the frame; w unused.
     pub eye_position: [f32; 4],
+    /// xyz: the unit view direction; w: 1 for an orthographic camera (every camera ray along
+    /// xyz), 0 for a perspective one (rays from `eye_position`).
+    pub view_direction: [f32; 4],
     /// xyz: unit direction toward the sun (docs/lighting.md "Conventions"); w unused.
     pub sun_direction: [f32; 4],
     /// rgb: `E_sun` (eq. 4-9); w unused.
@@ -261,6 +264,7 @@ mod tests {
                 inv_view_proj_eye,
                 light_view_proj,
                 eye_position,
+                view_direction,
                 sun_direction,
                 sun_irradiance,
                 canopy_origin,

@@ -299,11 +299,23 @@ impl SceneGeometry {
     /// The nearest opaque surface along `origin + t·dir`, `t ∈ (tmin, ∞)`, ignoring triangle
     /// `skip`.
     pub fn intersect(&self, origin: Vec3, dir: Vec3, tmin: f32, skip: u32) -> Option<Hit> {
+        self.intersect_within(origin, dir, tmin, f32::INFINITY, skip)
+    }
+
+    /// [`Self::intersect`] for `t ∈ (tmin, tmax)`.
+    pub fn intersect_within(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        tmin: f32,
+        tmax: f32,
+        skip: u32,
+    ) -> Option<Hit> {
         let ground_t = match &self.ground {
-            Some(g) if skip != GROUND_PRIM => g.intersect(origin, dir, tmin, f32::INFINITY),
+            Some(g) if skip != GROUND_PRIM => g.intersect(origin, dir, tmin, tmax),
             _ => None,
         };
-        let tmax = ground_t.unwrap_or(f32::INFINITY);
+        let tmax = ground_t.unwrap_or(tmax);
         let mut hit = RayHit::none();
         let mut bary = (0.0f32, 0.0f32);
         if !self.tris.is_empty() {

@@ -174,6 +174,10 @@ struct CameraRays {
     tan_half: f32,
     aspect: f32,
     near: f32,
+    /// Half the width and height (m) of an orthographic view (`None`: perspective).
+    ortho: Option<(f64, f64)>,
+    /// The rasteriser's far plane from the eye's plane (orthographic views end there).
+    far: f64,
 }
 
 impl CameraRays {
@@ -212,24 +216,50 @@ impl CameraRays {
             tan_half: (cam.vfov_deg.to_radians() * 0.5).tan() as f32,
             aspect: (cam.width as f64 / cam.height.max(1) as f64) as f32,
             near: near as f32,
+            ortho: match cam.projection {
+                crate::scene::Projection::Perspective => None,
+                crate::scene::Projection::Orthographic { height } => Some((
+                    0.5 * height * cam.width as f64 / cam.height.max(1) as f64,
+                    0.5 * height,
+                )),
+            },
+            far,
         }
     }
 
     /// The ray through the image point `(x, y)` in pixels (row 0 at the top): its origin, its
-    /// unit direction and its start `t` (at the near plane). The origin is the eye moved along
-    /// the ray, in `f64`, to just before the ray enters the scene's bounds (the eye itself when
-    /// it is inside them or the ray misses them).
-    fn ray(&self, x: f32, y: f32) -> (Vec3, Vec3, f32) {
+    /// unit direction and its start `t` (at the near plane). The origin is the eye (for an
+    /// orthographic camera, the pixel's point on the eye's plane) moved along the ray, in `f64`,
+    /// to just before the ray enters the scene's bounds (not moved when it is inside them or the
+    /// ray misses them), and the farthest `t` it sees: infinite, or an orthographic view's far
+    /// plane, where the rasteriser's view ends too.
+    fn ray(&self, x: f32, y: f32) -> (Vec3, Vec3, f32, f32) {
         let ndc_x = 2.0 * x / self.width as f32 - 1.0;
         let ndc_y = 1.0 - 2.0 * y / self.height as f32;
-        let d = (self.forward
-            + self.right * (ndc_x * self.tan_half * self.aspect)
-            + self.up * (ndc_y * self.tan_half))
-            .normalize();
-        let t_near = (self.near / d.dot(self.forward).max(1e-6)) as f64;
+        let (start, d, t_near) = match self.ortho {
+            // Parallel rays from the eye's plane (the rasteriser's near plane there).
+            Some((hw, hh)) => (
+                self.eye
+                    + self.right.as_dvec3() * (ndc_x as f64 * hw)
+                    + self.up.as_dvec3() * (ndc_y as f64 * hh),
+                self.forward,
+                0.0,
+            ),
+            None => {
+                let d = (self.forward
+                    + self.right * (ndc_x * self.tan_half * self.aspect)
+                    + self.up * (ndc_y * self.tan_half))
+                    .normalize();
+                (
+                    self.eye,
+                    d,
+                    (self.near / d.dot(self.forward).max(1e-6)) as f64,
+                )
+            }
+        };
         let t0 = self.bounds.map_or(0.0, |(lo, hi)| {
             let dd = d.as_dvec3();
-            let (a, b) = ((lo - self.eye) / dd, (hi - self.eye) / dd);
+            let (a, b) = ((lo - start) / dd, (hi - start) / dd);
             let (enter, exit) = (a.min(b).max_element(), a.max(b).min_element());
             // A margin of a thousandth of the box: the f32 origin rounds at the scene's scale.
             let margin = 1e-3 * (hi - lo).length() + 1e-3;
@@ -239,8 +269,12 @@ impl CameraRays {
                 0.0
             }
         });
-        let origin = (self.eye + d.as_dvec3() * t0).as_vec3();
-        (origin, d, (t_near - t0).max(0.0) as f32)
+        let origin = (start + d.as_dvec3() * t0).as_vec3();
+        let t_far = match self.ortho {
+            Some(_) => (self.far - t0) as f32,
+            None => f32::INFINITY,
+        };
+        (origin, d, (t_near - t0).max(0.0) as f32, t_far)
     }
 }
 
@@ -398,9 +432,12 @@ impl ReferenceScene {
     /// One camera path through the image point `(px, py)`.
     fn trace(&self, px: f32, py: f32, max_depth: u32, rng: &mut Pcg32, rays: &mut u64) -> Sample {
         let mut out = Sample::default();
-        let (origin, dir, tmin) = self.camera.ray(px, py);
+        let (origin, dir, tmin, tmax) = self.camera.ray(px, py);
         *rays += 1;
-        let Some(mut hit) = self.geometry.intersect(origin, dir, tmin, NO_PRIM) else {
+        let Some(mut hit) = self
+            .geometry
+            .intersect_within(origin, dir, tmin, tmax, NO_PRIM)
+        else {
             if let Some((sky, _)) = &self.sky {
                 out.sky = sky.radiance(dir);
             }
@@ -688,7 +725,7 @@ mod tests {
         );
         let vp = proj * view;
         for (x, y) in [(0.0, 0.0), (64.0, 48.0), (10.5, 40.25), (32.0, 24.0)] {
-            let (_, d, _) = cam.ray(x, y);
+            let (_, d, _, _) = cam.ray(x, y);
             let clip = vp * d.as_dvec3().extend(1.0) * 10.0;
             let clip = clip.truncate() / clip.w;
             // Vulkan framebuffer coordinates: x right, y down.
@@ -766,7 +803,7 @@ mod tests {
         let cam = CameraRays::new(&scene, &forest, geometry.origin);
         let eye = scene.camera.eye - o;
         for (x, y) in [(0.0, 0.0), (32.0, 24.0), (63.9, 47.9)] {
-            let (origin, d, tmin) = cam.ray(x, y);
+            let (origin, d, tmin, _) = cam.ray(x, y);
             let p = origin.as_dvec3();
             // Just above the ground square (y = 0, ±5 m): its bounds are flat, so the ray enters
             // them at the ground itself and starts a margin of about 1 cm before.
@@ -782,7 +819,7 @@ mod tests {
         let mut up = scene.clone();
         up.camera.target = up.camera.eye + DVec3::Y;
         let cam = CameraRays::new(&up, &forest, geometry.origin);
-        let (origin, _, _) = cam.ray(32.0, 24.0);
+        let (origin, _, _, _) = cam.ray(32.0, 24.0);
         assert!((origin.as_dvec3() - eye).length() < 1e-2);
     }
 }

@@ -20,7 +20,7 @@ use crate::passes::shadow::{ShadowLayer, ShadowPass};
 use crate::passes::shared::FrameUniforms;
 use crate::passes::sky::{SkyPass, SkyTargets};
 use crate::passes::tonemap::TonemapPass;
-use crate::scene::{Scene, SunVisibility};
+use crate::scene::{Projection, Scene, SunVisibility};
 use crate::sky::{SkyRadiance, SkySh};
 use ash::vk;
 use exchange::LeafExchange;
@@ -649,12 +649,21 @@ impl Renderer {
             (cam.target - eye).normalize(),
             cam.up.normalize(),
         );
-        // Vulkan clip space: depth in [0, 1] (1 at the near plane, 0 at infinity), +Y down.
-        let proj = camera::proj::vulkan::perspective_infinite_reverse(
-            cam.vfov_deg.to_radians(),
-            cam.width as f64 / cam.height as f64,
-            near,
-        );
+        let aspect = cam.width as f64 / cam.height as f64;
+        let proj = match cam.projection {
+            // Vulkan clip space: depth in [0, 1] (1 at the near plane, 0 at infinity), +Y down.
+            Projection::Perspective => camera::proj::vulkan::perspective_infinite_reverse(
+                cam.vfov_deg.to_radians(),
+                aspect,
+                near,
+            ),
+            // Parallel rays from the eye's plane to past the scene's farthest corner, reversed
+            // (depth 1 at the eye's plane, 0 at `far`); an infinite ground ends at `far`.
+            Projection::Orthographic { height } => {
+                let (hw, hh) = (0.5 * height * aspect, 0.5 * height);
+                camera::proj::vulkan::orthographic(-hw, hw, -hh, hh, far, 0.0)
+            }
+        };
         // Frame → clip: the eye's translation folded into the matrix in f64 (a point's error is
         // then relative to its distance from the eye); the inverse for the camera rays keeps the
         // eye at the origin, so their directions do not depend on how far the eye is.
@@ -663,6 +672,12 @@ impl Renderer {
         self.uniforms.view_proj = (vp * to_eye).as_mat4().to_cols_array_2d();
         self.uniforms.inv_view_proj_eye = vp.inverse().as_mat4().to_cols_array_2d();
         self.uniforms.eye_position = (eye - origin).as_vec3().extend(0.0).to_array();
+        let ortho = matches!(cam.projection, Projection::Orthographic { .. });
+        self.uniforms.view_direction = cam
+            .forward()
+            .as_vec3()
+            .extend(ortho as u32 as f32)
+            .to_array();
         if let (Some(sun), Some(shadow), Some((lo, hi))) =
             (&scene.sun, &self.shadow, forest.tree_bounds())
         {

@@ -31,6 +31,8 @@ pub struct CameraFile {
     pub exposure: Option<f64>,
     pub display: Option<String>,
     pub metering: Option<String>,
+    pub projection: Option<String>,
+    pub view_size: Option<f64>,
 }
 
 #[derive(Debug, Clone, Deserialize, Default)]

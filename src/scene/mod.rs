@@ -32,6 +32,25 @@ pub struct Camera {
     pub display: crate::display::ToneCurve,
     /// How the PNG exposure is chosen (`camera.metering`).
     pub metering: crate::display::Metering,
+    /// Perspective (`vfov_deg`) or orthographic (`camera.projection`).
+    pub projection: Projection,
+}
+
+/// The camera's projection (docs/scene.md `camera.projection`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Projection {
+    /// A pinhole at the eye with vertical field of view `vfov_deg`.
+    Perspective,
+    /// Parallel rays along the view direction through a `height` m tall view (its width
+    /// `height · width / height` pixels), centred on the eye's line of sight.
+    Orthographic { height: f64 },
+}
+
+impl Camera {
+    /// Unit view direction (eye → target).
+    pub fn forward(&self) -> DVec3 {
+        (self.target - self.eye).normalize()
+    }
 }
 
 /// Directional sun (eq. 4-9): irradiance `E_sun` on a plane facing it, direction from angles (docs/lighting.md "Conventions").

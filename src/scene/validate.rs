@@ -324,7 +324,32 @@ impl Validator<'_> {
         // ≥ 4096 rounded up; the GPU layer checks the device limit again.
         let width = self.range_int("camera.width", c.width.unwrap_or(640), 1, 16384)? as u32;
         let height = self.range_int("camera.height", c.height.unwrap_or(480), 1, 16384)? as u32;
+        let projection = match c.projection.as_deref().unwrap_or("perspective") {
+            "perspective" => {
+                if c.view_size.is_some() {
+                    return Err(self.invalid(
+                        "camera.view_size",
+                        "applies to camera.projection = \"orthographic\" only",
+                    ));
+                }
+                Projection::Perspective
+            }
+            // Default: the perspective view's height at the target's distance (the same framing).
+            "orthographic" => Projection::Orthographic {
+                height: match c.view_size {
+                    Some(v) => self.positive("camera.view_size", v)?,
+                    None => 2.0 * dir.length() * (vfov.to_radians() * 0.5).tan(),
+                },
+            },
+            other => {
+                return Err(self.invalid(
+                    "camera.projection",
+                    format!("unknown projection `{other}` (expected perspective or orthographic)"),
+                ))
+            }
+        };
         Ok(Camera {
+            projection,
             eye,
             target,
             up,
@@ -717,6 +742,35 @@ mod tests {
 
     #[test]
     fn nan_and_negative_rejected() {
+        let e = parse_str("[camera]\nview_size = 10.0\n", &[])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("camera.view_size") && e.contains("orthographic"),
+            "{e}"
+        );
+        let e = parse_str("[camera]\nprojection = \"fisheye\"\n", &[])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("camera.projection") && e.contains("fisheye"),
+            "{e}"
+        );
+        let e = parse_str(
+            "[camera]\nprojection = \"orthographic\"\nview_size = 0.0\n",
+            &[],
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("camera.view_size") && e.contains("> 0"), "{e}");
+        // The default view size frames what the perspective camera frames at the target.
+        let s = parse_str("[camera]\nprojection = \"orthographic\"\n", &[]).expect("valid");
+        let c = &s.camera;
+        let want = 2.0 * (c.target - c.eye).length() * (c.vfov_deg.to_radians() * 0.5).tan();
+        assert_eq!(
+            s.camera.projection,
+            Projection::Orthographic { height: want }
+        );
         let e = parse_str("[ground]\nsize = nan\n", &[])
             .unwrap_err()
             .to_string();

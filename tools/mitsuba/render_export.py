@@ -236,6 +236,8 @@ def build_scene_dict(mi, np, export_dir, spp=64, max_depth=64, integrator="volpa
     if doc.get("format") != "sylva-export/1":
         raise SystemExit(f"{export_dir}/scene.json: format is {doc.get('format')!r}, expected 'sylva-export/1'")
     cam = doc["camera"]
+    if cam.get("projection", "perspective") != "perspective":
+        raise SystemExit(f"{export_dir}/scene.json: an {cam['projection']} camera; this script renders perspective exports only")
     T = mi.ScalarTransform4f
     scene = {
         "type": "scene",
