@@ -772,8 +772,9 @@ fn reference_agrees_with_render_where_the_approximation_is_exact() {
 }
 
 /// Distance is not a lighting change (docs/lighting.md "The reference path tracer"): a small
-/// stand seen at nadir from 2 km, 20 km and 200 km, each with the field of view that keeps the
-/// same 12 m footprint, and by an orthographic camera with a 12 m view, gives the same mean
+/// stand and the default forest seen at nadir from 2 km, 20 km and 200 km, each with the field of
+/// view that keeps the same 12 m footprint, and by an orthographic camera with a 12 m view, give
+/// the same mean
 /// radiance per component within the Monte Carlo noise (5 standard errors of the difference of
 /// the means, each measured from two seeds).
 /// Before the path tracer worked relative to the scene, a ray leaving a surface started
@@ -782,11 +783,18 @@ fn reference_agrees_with_render_where_the_approximation_is_exact() {
 #[test]
 fn far_cameras_see_the_same_light_as_near_ones() {
     let text = sylva::scene::DEFAULT_SCENE;
-    let body = format!(
+    let oak = format!(
         "{}[[tree]]\nspecies = \"oak\"\nposition = [0.0, 0.0, 0.0]\n{}",
         &text[..text.find("[forest]").unwrap()],
         &text[text.find("[indirect]").unwrap()..]
     );
+    // One oak of 3,000 leaves, and the default forest itself.
+    for (body, leaves) in [(oak.as_str(), Some(3000)), (text, None)] {
+        far_means(body, leaves);
+    }
+}
+
+fn far_means(body: &str, oak_leaves: Option<u32>) {
     let all: Vec<usize> = (0..48 * 36).collect();
     let mut means = Vec::new();
     // d > 0: a perspective camera d m up; 0: an orthographic one 30 m up with a 12 m view.
@@ -798,16 +806,18 @@ fn far_cameras_see_the_same_light_as_near_ones() {
             format!("camera.eye=[0.0, {}, 0.0]", if d > 0.0 { d } else { 30.0 }),
             "camera.target=[0.0, 0.0, 0.0]".to_string(),
             "camera.up=[0.0, 0.0, -1.0]".to_string(),
-            "species.oak.leaves=3000".to_string(),
         ]
         .to_vec();
+        if let Some(n) = oak_leaves {
+            o.push(format!("species.oak.leaves={n}"));
+        }
         if d > 0.0 {
             o.push(format!("camera.vfov_deg={vfov}"));
         } else {
             o.push("camera.projection=orthographic".to_string());
             o.push("camera.view_size=12".to_string());
         }
-        let scene = Scene::from_toml(&body, "far.toml", Path::new("."), &o).expect("scene");
+        let scene = Scene::from_toml(body, "far.toml", Path::new("."), &o).expect("scene");
         let (r, _) = two_seeds(&scene, 16);
         means.push((
             d,
