@@ -771,6 +771,16 @@ fn reference_agrees_with_render_where_the_approximation_is_exact() {
     }
 }
 
+/// The default scene with its generated forest replaced by one oak at the origin.
+fn one_oak() -> String {
+    let text = sylva::scene::DEFAULT_SCENE;
+    format!(
+        "{}[[tree]]\nspecies = \"oak\"\nposition = [0.0, 0.0, 0.0]\n{}",
+        &text[..text.find("[forest]").unwrap()],
+        &text[text.find("[indirect]").unwrap()..]
+    )
+}
+
 /// Distance is not a lighting change (docs/lighting.md "The reference path tracer"): a small
 /// stand and the default forest seen at nadir from 2 km, 20 km and 200 km, each with the field of
 /// view that keeps the same 12 m footprint, and by an orthographic camera with a 12 m view, give
@@ -783,11 +793,7 @@ fn reference_agrees_with_render_where_the_approximation_is_exact() {
 #[test]
 fn far_cameras_see_the_same_light_as_near_ones() {
     let text = sylva::scene::DEFAULT_SCENE;
-    let oak = format!(
-        "{}[[tree]]\nspecies = \"oak\"\nposition = [0.0, 0.0, 0.0]\n{}",
-        &text[..text.find("[forest]").unwrap()],
-        &text[text.find("[indirect]").unwrap()..]
-    );
+    let oak = one_oak();
     // One oak of 3,000 leaves, and the default forest itself.
     for (body, leaves) in [(oak.as_str(), Some(3000)), (text, None)] {
         far_means(body, leaves);
@@ -849,12 +855,7 @@ fn far_means(body: &str, oak_leaves: Option<u32>) {
 /// SSIM ≥ 0.98.
 #[test]
 fn the_hot_spot_shows_no_shadow_in_either_renderer() {
-    let text = sylva::scene::DEFAULT_SCENE;
-    let body = format!(
-        "{}[[tree]]\nspecies = \"oak\"\nposition = [0.0, 0.0, 0.0]\n{}",
-        &text[..text.find("[forest]").unwrap()],
-        &text[text.find("[indirect]").unwrap()..]
-    );
+    let body = one_oak();
     for camera in [
         vec![
             "camera.eye=[0.0, 30.0, 0.0]".to_string(),

@@ -410,6 +410,13 @@ impl Forest {
         (lo.x <= hi.x).then_some((lo, hi))
     }
 
+    /// The origin both renderers measure positions from: the centre of [`Self::bounds`], or
+    /// `fallback` (the camera's target) in an empty scene. Positions relative to it keep the
+    /// scene's own precision in `f32`, wherever the scene and the eye are.
+    pub fn frame_origin(&self, fallback: DVec3) -> DVec3 {
+        self.bounds().map_or(fallback, |(lo, hi)| (lo + hi) * 0.5)
+    }
+
     /// World-space bounds of the trees alone (the leaf cloud and bark), or `None` without trees.
     pub fn tree_bounds(&self) -> Option<(DVec3, DVec3)> {
         let mut lo = DVec3::splat(f64::INFINITY);

@@ -120,9 +120,7 @@ impl SceneGeometry {
     /// triangles relative to the scene's centre and builds the BVH.
     pub fn build(scene: &Scene, forest: &Forest) -> SceneGeometry {
         let start = std::time::Instant::now();
-        let origin = forest
-            .bounds()
-            .map_or(scene.camera.target, |(lo, hi)| (lo + hi) * 0.5);
+        let origin = forest.frame_origin(scene.camera.target);
         let mut materials = Vec::new();
         // Per species: leaf material then bark material.
         for i in 0..forest.species.len() {

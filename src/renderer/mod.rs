@@ -236,23 +236,22 @@ fn bake_size(radiance: &SkyRadiance) -> (u32, u32) {
 
 /// The PNG exposure of `scene` lit as `uniforms` say (the sky's SH as the frame uses it):
 /// docs/lighting.md "Display".
+/// The sky's band-2 SH as the frame uploads it (`None` without a sky).
+fn uploaded_sky_sh9(scene: &Scene, uniforms: &FrameUniforms) -> Option<[Vec3; 9]> {
+    let sh = SkySh {
+        coeffs: uniforms.sky_sh,
+    };
+    scene.sky.as_ref().map(|_| sh.to_sh9())
+}
+
 fn metered_exposure(scene: &Scene, uniforms: &FrameUniforms) -> f32 {
-    crate::display::scene_exposure(scene, || {
-        let sh = SkySh {
-            coeffs: uniforms.sky_sh,
-        };
-        scene.sky.as_ref().map(|_| sh.to_sh9())
-    })
+    crate::display::scene_exposure(scene, || uploaded_sky_sh9(scene, uniforms))
 }
 
 /// `FrameUniforms::ground_beyond`: [`crate::indirect::open_ground_exitance`] of the scene, its
 /// sky through the SH the frame uploads.
 fn ground_beyond(scene: &Scene, uniforms: &FrameUniforms) -> [f32; 4] {
-    let sh = SkySh {
-        coeffs: uniforms.sky_sh,
-    };
-    let sky = scene.sky.as_ref().map(|_| sh.to_sh9());
-    crate::indirect::open_ground_exitance(scene, sky.as_ref())
+    crate::indirect::open_ground_exitance(scene, uploaded_sky_sh9(scene, uniforms).as_ref())
         .extend(0.0)
         .to_array()
 }
@@ -523,9 +522,7 @@ impl Renderer {
             _ => None,
         };
         uniforms.ground_beyond = ground_beyond(scene, &uniforms);
-        let frame_origin = forest
-            .bounds()
-            .map_or(cam.target, |(lo, hi)| (lo + hi) * 0.5);
+        let frame_origin = forest.frame_origin(cam.target);
         let timestamps = TimestampPool::new(gpu, 16)?;
         if timestamps.is_none() {
             tracing::warn!(
