@@ -15,7 +15,7 @@ use glam::Vec3;
 use std::f32::consts::PI;
 use std::path::{Path, PathBuf};
 use sylva::forest::Forest;
-use sylva::reference::{ReferenceImages, ReferenceOptions, ReferenceScene};
+use sylva::reference::{ReferenceImages, ReferenceOptions, ReferenceScene, SamplerKind};
 use sylva::renderer::Component;
 use sylva::scene::Scene;
 
@@ -75,6 +75,7 @@ fn opts(spp: u32, seed: u64) -> ReferenceOptions {
         seed,
         max_depth: 64,
         progress: false,
+        sampler: SamplerKind::Sobol,
     }
 }
 
@@ -570,9 +571,16 @@ fn seen_coverage(forest: &Forest, size: f64, distance: f64, n: usize) -> f32 {
 
 /// Mean square difference between two seeds of the default forest's total image, with its
 /// standard error (`std(d²)/√N`).
-fn seed_mse(rs: &ReferenceScene, spp: u32) -> (f64, f64) {
-    let a = rs.render(&opts(spp, 11)).unwrap().total();
-    let b = rs.render(&opts(spp, 12)).unwrap().total();
+fn seed_mse(rs: &ReferenceScene, spp: u32, sampler: SamplerKind) -> (f64, f64) {
+    let render = |seed: u64| {
+        rs.render(&ReferenceOptions {
+            sampler,
+            ..opts(spp, seed)
+        })
+        .unwrap()
+        .total()
+    };
+    let (a, b) = (render(11), render(12));
     let d2: Vec<f64> = a
         .iter()
         .zip(&b)
@@ -584,30 +592,70 @@ fn seed_mse(rs: &ReferenceScene, spp: u32) -> (f64, f64) {
     (mean, var.sqrt() / n.sqrt())
 }
 
-/// The reference converges: with 4× the samples the seed-to-seed RMSE halves (the MSE of a mean
-/// of `n` independent samples is `σ²/n` exactly), within the statistics of the MSE estimates.
-#[test]
-fn reference_converges_at_the_monte_carlo_rate() {
+/// `a / b` with its standard error from theirs.
+fn ratio((a, sa): (f64, f64), (b, sb): (f64, f64)) -> (f64, f64) {
+    let r = a / b;
+    (r, r * ((sa / a).powi(2) + (sb / b).powi(2)).sqrt())
+}
+
+fn small_default_forest() -> (Scene, Forest) {
     let scene = Scene::default_forest(&[
         "camera.width=80".to_string(),
         "camera.height=60".to_string(),
     ])
     .unwrap();
     let forest = Forest::build(&scene).unwrap();
+    (scene, forest)
+}
+
+/// The reference converges: with independent samples and 4× as many of them the seed-to-seed
+/// RMSE halves (the MSE of a mean of `n` independent samples is `σ²/n` exactly), within the
+/// statistics of the MSE estimates.
+#[test]
+fn reference_converges_at_the_monte_carlo_rate() {
+    let (scene, forest) = small_default_forest();
     let rs = ReferenceScene::new(&scene, &forest).unwrap();
-    let (m4, s4) = seed_mse(&rs, 4);
-    let (m16, s16) = seed_mse(&rs, 16);
-    let ratio = m4 / m16;
-    let se = ratio * ((s4 / m4).powi(2) + (s16 / m16).powi(2)).sqrt();
+    let m4 = seed_mse(&rs, 4, SamplerKind::Independent);
+    let m16 = seed_mse(&rs, 16, SamplerKind::Independent);
+    let (r, se) = ratio(m4, m16);
     println!(
-        "seed RMSE: {:.4e} at 4 spp, {:.4e} at 16 spp: RMSE ratio {:.3} (MSE ratio {ratio:.3} ± {se:.3})",
-        m4.sqrt(),
-        m16.sqrt(),
-        (m4 / m16).sqrt()
+        "independent: seed RMSE {:.4e} at 4 spp, {:.4e} at 16 spp (MSE ratio {r:.3} ± {se:.3})",
+        m4.0.sqrt(),
+        m16.0.sqrt()
     );
     assert!(
-        (ratio - 4.0).abs() <= SIGMAS * se,
-        "MSE ratio {ratio} is not 4 within {SIGMAS} standard errors ({se})"
+        (r - 4.0).abs() <= SIGMAS * se,
+        "MSE ratio {r} is not 4 within {SIGMAS} standard errors ({se})"
+    );
+}
+
+/// Stratified (Owen-scrambled Sobol) samples converge at least at the Monte Carlo rate and are
+/// less noisy than independent ones at the same count: on the default forest at 16 spp the
+/// seed-to-seed MSE is lower by more than its statistics allow by chance (its estimates are
+/// honest: two seeds are two independent scrambles). Printed with `--nocapture`.
+#[test]
+fn stratified_samples_are_less_noisy_than_independent_ones() {
+    let (scene, forest) = small_default_forest();
+    let rs = ReferenceScene::new(&scene, &forest).unwrap();
+    let s4 = seed_mse(&rs, 4, SamplerKind::Sobol);
+    let s16 = seed_mse(&rs, 16, SamplerKind::Sobol);
+    let i16 = seed_mse(&rs, 16, SamplerKind::Independent);
+    let (rate, rate_se) = ratio(s4, s16);
+    let (gain, gain_se) = ratio(i16, s16);
+    println!(
+        "sobol: seed RMSE {:.4e} at 4 spp, {:.4e} at 16 spp (MSE ratio {rate:.3} ± {rate_se:.3}); \
+         independent at 16 spp {:.4e}: MSE {gain:.3} ± {gain_se:.3} × sobol's",
+        s4.0.sqrt(),
+        s16.0.sqrt(),
+        i16.0.sqrt()
+    );
+    assert!(
+        rate >= 4.0 - SIGMAS * rate_se,
+        "Sobol's MSE ratio from 4 to 16 spp, {rate} ± {rate_se}, is below the Monte Carlo rate's 4"
+    );
+    assert!(
+        gain - SIGMAS * gain_se > 1.0,
+        "independent samples' MSE is only {gain} ± {gain_se} × Sobol's at 16 spp"
     );
 }
 

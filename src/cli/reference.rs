@@ -3,7 +3,7 @@
 use super::output;
 use crate::forest::Forest;
 use crate::metrics;
-use crate::reference::{ReferenceOptions, ReferenceScene};
+use crate::reference::{ReferenceOptions, ReferenceScene, SamplerKind};
 use crate::renderer::Component;
 use anyhow::{bail, Result};
 use serde_json::json;
@@ -51,6 +51,10 @@ pub struct ReferenceArgs {
     /// Most surface vertices on a path.
     #[arg(long, default_value_t = 64)]
     pub max_depth: u32,
+    /// Which numbers the paths draw: Owen-scrambled Sobol points (stratified across a pixel's
+    /// samples) or independent ones (earlier versions' sampler), docs/reference.md.
+    #[arg(long, value_enum, default_value_t = SamplerKind::Sobol)]
+    pub sampler: SamplerKind,
     /// Print one JSON object with the figures (rays per second …).
     #[arg(long)]
     pub json: bool,
@@ -71,6 +75,7 @@ pub fn reference(a: ReferenceArgs) -> Result<()> {
         seed: a.seed,
         max_depth: a.max_depth,
         progress: !a.json && super::show_progress(),
+        sampler: a.sampler,
     };
     let imgs = rs.render(&opts)?;
     let img = imgs.get(component);
@@ -93,6 +98,7 @@ pub fn reference(a: ReferenceArgs) -> Result<()> {
             "out": a.out.display().to_string(),
             "component": component,
             "image": { "width": w, "height": h },
+            "sampler": a.sampler.name(),
             "stats": imgs.stats,
         });
         out!("{}", serde_json::to_string_pretty(&doc)?);

@@ -151,6 +151,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
                 seed: a.seed,
                 max_depth: 64,
                 progress: super::show_progress(),
+                ..ReferenceOptions::default()
             })?;
             let refs = COMPONENTS.iter().map(|&c| (c, reference.get(c))).collect();
             (reference.stats, refs)

@@ -37,13 +37,16 @@
 //! view `vfov_deg`, aspect `width/height`, row 0 at the top. Each sample jitters uniformly inside
 //! its pixel (box filter), and camera rays start at the rasteriser's near plane.
 //!
-//! # Determinism
-//! Every pixel has its own random stream (PCG32 seeded from `(seed, spp, pixel index)`), so an
-//! image depends on the seed and the sample count alone, not on the number of threads or their
-//! schedule. Two renders that differ in seed *or* in spp are statistically independent (a 64-spp
-//! image is not a prefix of the 1024-spp one), so the error of one against another is honest.
+//! # Sampling and determinism
+//! Every pixel has its own sample stream ([`sampler`]: Owen-scrambled Sobol points by default,
+//! one 4-D set per event of a path; independent PCG32 numbers with [`SamplerKind::Independent`]),
+//! keyed by `(seed, spp, pixel index)`, so an image depends on the seed, the sample count and the
+//! sampler alone, not on the number of threads or their schedule. Two renders that differ in seed
+//! *or* in spp are statistically independent (a 64-spp image is not a prefix of the 1024-spp
+//! one), so the error of one against another is honest.
 
 mod geometry;
+pub mod sampler;
 pub mod sky_sampler;
 
 use crate::forest::Forest;
@@ -52,10 +55,9 @@ use crate::scene::Scene;
 use crate::sky::{SkyError, SkyRadiance};
 use geometry::{Hit, SceneGeometry, NO_PRIM};
 use glam::{DVec3, Vec3};
-use rand_pcg::Pcg32;
-
-use crate::random::Draw;
 use rayon::prelude::*;
+use sampler::PixelSampler;
+pub use sampler::SamplerKind;
 use sky_sampler::SkySampler;
 use std::f32::consts::PI;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -76,6 +78,8 @@ pub struct ReferenceOptions {
     pub max_depth: u32,
     /// Show a progress bar on stderr.
     pub progress: bool,
+    /// Which numbers the paths draw ([`sampler`]).
+    pub sampler: SamplerKind,
 }
 
 impl Default for ReferenceOptions {
@@ -85,6 +89,7 @@ impl Default for ReferenceOptions {
             seed: 0,
             max_depth: 64,
             progress: false,
+            sampler: SamplerKind::default(),
         }
     }
 }
@@ -367,9 +372,10 @@ impl ReferenceScene {
                 let mut row_dropped = 0u64;
                 for (x, px) in row.iter_mut().enumerate() {
                     let pixel = (y * w + x) as u64;
-                    let mut rng = pixel_rng(opts.seed, opts.spp, pixel);
-                    for _ in 0..opts.spp {
-                        let (jx, jy): (f32, f32) = (rng.unit_f32(), rng.unit_f32());
+                    let mut rng = PixelSampler::new(opts.sampler, opts.seed, opts.spp, pixel);
+                    for index in 0..opts.spp {
+                        rng.start(index);
+                        let [jx, jy] = rng.event2();
                         let s = self.trace(
                             x as f32 + jx,
                             y as f32 + jy,
@@ -430,7 +436,14 @@ impl ReferenceScene {
     }
 
     /// One camera path through the image point `(px, py)`.
-    fn trace(&self, px: f32, py: f32, max_depth: u32, rng: &mut Pcg32, rays: &mut u64) -> Sample {
+    fn trace(
+        &self,
+        px: f32,
+        py: f32,
+        max_depth: u32,
+        rng: &mut PixelSampler,
+        rays: &mut u64,
+    ) -> Sample {
         let mut out = Sample::default();
         let (origin, dir, tmin, tmax) = self.camera.ray(px, py);
         *rays += 1;
@@ -470,8 +483,8 @@ impl ReferenceScene {
 
             // Sky: light sampling, MIS-weighted against BSDF sampling.
             if let Some((sky, sampler)) = &self.sky {
-                let (wi, pdf_light) =
-                    sampler.sample(rng.unit_f32(), rng.unit_f32(), rng.unit_f32());
+                let [u0, u1, u2] = rng.event3();
+                let (wi, pdf_light) = sampler.sample(u0, u1, u2);
                 if pdf_light > 0.0 {
                     if let Some((f, cos)) = frame.eval(&m, wi) {
                         let l = sky.radiance(wi);
@@ -494,15 +507,14 @@ impl ReferenceScene {
             }
 
             // Continue the path by sampling the BSDF.
-            let Some((wi, weight, pdf_bsdf)) =
-                frame.sample(&m, rng.unit_f32(), rng.unit_f32(), rng.unit_f32())
-            else {
+            let [u0, u1, u2] = rng.event3();
+            let Some((wi, weight, pdf_bsdf)) = frame.sample(&m, u0, u1, u2) else {
                 break;
             };
             throughput *= weight;
             if depth >= RR_START_DEPTH {
                 let q = throughput.max_element().min(0.95);
-                if q.is_nan() || q <= 0.0 || rng.unit_f32() >= q {
+                if q.is_nan() || q <= 0.0 || rng.event1() >= q {
                     break;
                 }
                 throughput /= q;
@@ -547,20 +559,6 @@ pub fn render_reference(
     opts: &ReferenceOptions,
 ) -> Result<ReferenceImages, ReferenceError> {
     ReferenceScene::new(scene, forest)?.render(opts)
-}
-
-/// The random stream of one pixel: PCG32 seeded from a hash of `(seed, spp, pixel)`.
-fn pixel_rng(seed: u64, spp: u32, pixel: u64) -> Pcg32 {
-    let a = splitmix64(splitmix64(seed ^ 0x5851_f42d_4c95_7f2d) ^ spp as u64);
-    let b = splitmix64(a ^ pixel.wrapping_mul(0x9e37_79b9_7f4a_7c15));
-    Pcg32::new(b, splitmix64(b ^ pixel) | 1)
-}
-
-fn splitmix64(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
 }
 
 /// Power heuristic (β = 2) weight of the strategy with density `a` against `b`.
@@ -693,7 +691,9 @@ fn cosine_sample(n: Vec3, u1: f32, u2: f32) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::{Rng, SeedableRng};
+    use crate::random::Draw;
+    use rand::SeedableRng;
+    use rand_pcg::Pcg32;
 
     #[test]
     fn camera_matches_the_rasteriser_projection() {
@@ -774,12 +774,21 @@ mod tests {
 
     #[test]
     fn pixel_streams_differ() {
-        let a: u32 = pixel_rng(1, 4, 0).next_u32();
-        let b: u32 = pixel_rng(1, 4, 1).next_u32();
-        let c: u32 = pixel_rng(2, 4, 0).next_u32();
-        let d: u32 = pixel_rng(1, 8, 0).next_u32();
-        assert!(a != b && a != c && b != c && a != d);
-        assert_eq!(a, pixel_rng(1, 4, 0).next_u32());
+        for kind in [SamplerKind::Sobol, SamplerKind::Independent] {
+            let first = |seed: u64, spp: u32, pixel: u64| {
+                let mut s = PixelSampler::new(kind, seed, spp, pixel);
+                s.start(0);
+                s.event3()
+            };
+            let (a, b, c, d) = (
+                first(1, 4, 0),
+                first(1, 4, 1),
+                first(2, 4, 0),
+                first(1, 8, 0),
+            );
+            assert!(a != b && a != c && b != c && a != d, "{kind:?}");
+            assert_eq!(a, first(1, 4, 0), "{kind:?}");
+        }
     }
 
     /// A camera ray from an eye 20 km away starts just before the scene's bounds, on the eye's
