@@ -402,3 +402,131 @@ fn uniform_sky_background_has_radiance_l() {
         L_SKY,
     );
 }
+
+/// A large horizontal leaf casts its whole shadow (issue 16: "a 2 m × 2 m leaf 2 m above the
+/// ground under a 45° sun casts only a thin sliver of its shadow"). One square leaf of side
+/// `side` at height 2 m over a 40 m ground, the sun at `elevation` (azimuth 0: the sun towards −Z,
+/// shadows moved towards +Z by h / tan(elevation)), no sky; seen straight down by an
+/// orthographic camera (pixel centre ↔ ground point, 1/8 m per pixel, one sample per pixel).
+/// Every ground pixel whose centre lies inside the shadow's square (shrunk by 2 pixels for the
+/// shadow map's filter and bias) has no sun; every one outside it (grown by 2 pixels) has the
+/// open ground's `a·E·sin(e)/π`; the pixels that show the leaf itself are left out. Returns
+/// the shadowed pixels counted and predicted (area check, within the border pixels).
+fn large_leaf_shadow(side: f64, elevation: f64) -> (usize, f64) {
+    let h = 2.0;
+    let dir = temp_dir("large-leaf");
+    let s = side / 2.0;
+    std::fs::write(dir.join("leaf.mtl"), "newmtl Leaves\nKd 0.1 0.5 0.1\n").unwrap();
+    std::fs::write(
+        dir.join("leaf.obj"),
+        format!(
+            "mtllib leaf.mtl\nusemtl Leaves\nv {} {h} {s}\nv {s} {h} {s}\nv {s} {h} {}\nv {} {h} {}\nf 1 2 3\nf 1 3 4\n",
+            -s, -s, -s, -s
+        ),
+    )
+    .unwrap();
+    let (w, px) = (128u32, 0.125f64);
+    let text = format!(
+        r#"
+[camera]
+eye = [0.0, 30.0, 0.0]
+target = [0.0, 0.0, 0.0]
+up = [0.0, 0.0, -1.0]
+projection = "orthographic"
+view_size = {view}
+width = {w}
+height = {w}
+
+[sun]
+elevation_deg = {elevation}
+azimuth_deg = 0.0
+irradiance = [{}, {}, {}]
+
+[ground]
+size = 40.0
+albedo = [{}, {}, {}]
+
+[render]
+supersample = 1
+
+[[species]]
+name = "big-leaf"
+obj = "leaf.obj"
+leaf_material = "Leaves"
+
+[[tree]]
+species = "big-leaf"
+position = [0.0, 0.0, 0.0]
+"#,
+        E_SUN.x,
+        E_SUN.y,
+        E_SUN.z,
+        ALBEDO.x,
+        ALBEDO.y,
+        ALBEDO.z,
+        view = w as f64 * px,
+    );
+    let scene = sylva::scene::Scene::from_toml(&text, "large leaf", &dir, &[])
+        .unwrap_or_else(|e| panic!("{e}"));
+    let frame = render(&scene);
+    assert!(frame.warnings.is_empty(), "{:?}", frame.warnings);
+    let sun = frame.get(Component::Sun);
+    let lit = ALBEDO * E_SUN * (elevation.to_radians().sin() as f32) / PI;
+    let offset = h / elevation.to_radians().tan();
+    let margin = 2.0 * px;
+    let (mut shadowed, mut checked) = (0usize, 0usize);
+    for y in 0..w {
+        for x in 0..w {
+            // The pixel centre's ground point.
+            let gx = (x as f64 + 0.5 - w as f64 / 2.0) * px;
+            let gz = (y as f64 + 0.5 - w as f64 / 2.0) * px;
+            if gx.abs() < s + margin && gz.abs() < s + margin {
+                continue; // the leaf itself (or its edge) in front of the ground
+            }
+            let (dx, dz) = (gx.abs(), (gz - offset).abs());
+            let p = sun[idx(w, x, y)];
+            let label = format!(
+                "{side} m leaf, sun at {elevation}°: ground ({gx:.3}, {gz:.3}) pixel ({x}, {y})"
+            );
+            if dx < s - margin && dz < s - margin {
+                assert!(
+                    p.max_element() <= 0.01 * lit.max_element(),
+                    "{label} is in the shadow's square but has sun {p}"
+                );
+                checked += 1;
+            } else if dx > s + margin || dz > s + margin {
+                assert!(
+                    rel_err(p, lit) <= TOLERANCE,
+                    "{label} is outside the shadow but has sun {p}, not {lit}"
+                );
+                checked += 1;
+            }
+            if p.max_element() < 0.5 * lit.max_element() {
+                shadowed += 1;
+            }
+        }
+    }
+    assert!(checked > 0);
+    // The shadow's square z ∈ [offset − s, offset + s] beyond the leaf's own (z < s + margin).
+    let seen = ((offset + s) - (offset - s).max(s + margin)).max(0.0);
+    (shadowed, 2.0 * s * seen / (px * px))
+}
+
+#[test]
+fn large_leaves_cast_their_whole_shadow_at_every_elevation() {
+    for side in [0.5, 2.0, 5.0] {
+        for elevation in [30.0, 45.0, 60.0, 80.0] {
+            let (shadowed, predicted) = large_leaf_shadow(side, elevation);
+            // The border: the pixels along the shadow's edges (its perimeter in pixels) may
+            // fall either way.
+            let border = 4.0 * side / 0.125;
+            println!(
+                "{side} m leaf, sun at {elevation}°: {shadowed} shadowed pixels, {predicted:.0} predicted (± {border:.0})"
+            );
+            assert!(
+                (shadowed as f64 - predicted).abs() <= border,
+                "{side} m leaf, sun at {elevation}°: {shadowed} shadowed pixels, {predicted:.0} predicted"
+            );
+        }
+    }
+}

@@ -143,7 +143,14 @@ proptest! {
         let path = dir.join("t.obj");
         std::fs::write(&path, &text).unwrap();
         let mut warnings = Vec::new();
-        match sylva::forest::obj::load(&path, "Leaves", 1.0, &mut warnings) {
+        let leaves = sylva::scene::LeafMaterials::named("Leaves");
+        match sylva::forest::obj::load(
+            &path,
+            &leaves,
+            1.0,
+            sylva::scene::UpAxis::Y,
+            &mut warnings,
+        ) {
             Ok(g) => {
                 // Every leaf is finite with a positive area, and indices stay in range.
                 for l in &g.leaves {

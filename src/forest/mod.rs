@@ -319,7 +319,8 @@ impl Forest {
                     path,
                     leaf_material,
                     scale,
-                } => obj::load(path, leaf_material, *scale, &mut warnings),
+                    up,
+                } => obj::load(path, leaf_material, *scale, *up, &mut warnings),
             })
             .collect::<Result<Vec<_>, _>>()?
             .into_iter()

@@ -1,11 +1,17 @@
-//! Species from Wavefront OBJ files: leaves are the triangles of one named material.
+//! Species from Wavefront OBJ files: leaves are the triangles of the leaf materials.
 //!
 //! The file is read with `tobj` (triangulated, one index per vertex). Each triangle's material is
 //! the name, in the `.mtl` library, of its mesh's `usemtl`; when the library is missing or fails to
-//! load, no triangle has a known material (and, the leaf material being unknown, loading fails with
+//! load, no triangle has a known material (and, no leaf material being known, loading fails with
 //! a message that says so).
 //!
-//! - **Leaves.** Triangles whose material is `leaf_material` are grouped into leaves: a leaf is a
+//! - **Which materials are leaves** ([`LeafMaterials`], docs/scene.md `species.leaf_material`):
+//!   those whose name matches one of the given patterns (`*` for any run of characters, letter
+//!   case ignored), or, with no pattern given, those with an alpha map (`map_d`): what tree tools
+//!   export for leaf cards. When no triangle uses a leaf material the error lists the materials
+//!   found (and which have an alpha map). A leaf material's alpha map is not applied yet: its
+//!   leaves are opaque, and loading warns so.
+//! - **Leaves.** Leaf triangles are grouped into leaves: a leaf is a
 //!   connected patch of such triangles, two triangles being connected when they share a vertex
 //!   *position* (vertices with bit-identical coordinates are merged first, so a leaf whose faces
 //!   repeat their `v` lines is still one leaf). A leaf's centre is the area-weighted centroid of
@@ -16,9 +22,11 @@
 //! - **Bark.** Every other triangle, shaded with the file's normals where it has usable ones and
 //!   with its face normal otherwise.
 //!
-//! Positions are multiplied by `scale`. OBJ leaves are opaque: `alpha_tested = false`.
+//! Positions are multiplied by `scale`, and a Z-up file ([`UpAxis::Z`]) is turned to sylva's Y
+//! up: `(x, y, z) → (x, z, −y)`, normals alike. OBJ leaves are opaque: `alpha_tested = false`.
 
 use super::{ForestError, LocalLeaf, SpeciesGeometry, Vertex, BARK};
+use crate::scene::{LeafMaterials, UpAxis};
 use glam::{DVec3, Vec3};
 use std::collections::HashMap;
 use std::path::Path;
@@ -30,8 +38,9 @@ const MIN_LEAF_AREA: f64 = 1e-12;
 /// problem is a [`ForestError::Obj`] naming the file and what is wrong with it.
 pub fn load(
     path: &Path,
-    leaf_material: &str,
+    leaf_material: &LeafMaterials,
     scale: f64,
+    up: UpAxis,
     warnings: &mut Vec<String>,
 ) -> Result<SpeciesGeometry, ForestError> {
     let file = path.display().to_string();
@@ -72,6 +81,7 @@ pub fn load(
     let mut mesh = Gathered::default();
     let mut leaf_tris: Vec<[usize; 3]> = Vec::new();
     let mut bark_tris: Vec<[usize; 3]> = Vec::new();
+    let mut alpha_warned: Vec<String> = Vec::new();
     for model in &models {
         let m = &model.mesh;
         let name = &model.name;
@@ -100,7 +110,10 @@ pub fn load(
                     raw[2]
                 )));
             }
-            let p = DVec3::new(raw[0] as f64, raw[1] as f64, raw[2] as f64) * scale;
+            let p = to_y_up(
+                up,
+                DVec3::new(raw[0] as f64, raw[1] as f64, raw[2] as f64) * scale,
+            );
             if !p.is_finite() {
                 return Err(fail(format!(
                     "object `{name}`: vertex {} is not finite once scaled by {scale}",
@@ -110,10 +123,13 @@ pub fn load(
             mesh.positions.push(p);
             mesh.keys.push(raw.map(|x| (x + 0.0).to_bits()));
             mesh.normals.push(if has_normals {
-                DVec3::new(
-                    m.normals[3 * k] as f64,
-                    m.normals[3 * k + 1] as f64,
-                    m.normals[3 * k + 2] as f64,
+                to_y_up(
+                    up,
+                    DVec3::new(
+                        m.normals[3 * k] as f64,
+                        m.normals[3 * k + 1] as f64,
+                        m.normals[3 * k + 2] as f64,
+                    ),
                 )
                 .try_normalize()
             } else {
@@ -130,10 +146,21 @@ pub fn load(
                 "object `{name}`: a face has fewer than 3 vertices"
             )));
         }
-        let is_leaf = m
-            .material_id
-            .and_then(|id| materials.get(id))
-            .is_some_and(|mat| mat.name == leaf_material);
+        let material = m.material_id.and_then(|id| materials.get(id));
+        let is_leaf = material
+            .is_some_and(|mat| leaf_material.matches(&mat.name, mat.dissolve_texture.is_some()));
+        if let (true, Some(mat)) = (is_leaf, material) {
+            if let Some(alpha) = &mat.dissolve_texture {
+                if !alpha_warned.contains(&mat.name) {
+                    alpha_warned.push(mat.name.clone());
+                    warnings.push(format!(
+                        "{file}: leaf material `{}` has an alpha map (`map_d {alpha}`), which sylva \
+                         does not apply yet: its leaves are opaque, with their whole triangles' area",
+                        mat.name
+                    ));
+                }
+            }
+        }
         for t in m.indices.chunks_exact(3) {
             let mut tri = [0usize; 3];
             for (slot, &i) in tri.iter_mut().zip(t) {
@@ -167,12 +194,22 @@ pub fn load(
         } else {
             materials
                 .iter()
-                .map(|m| format!("`{}`", m.name))
+                .map(|m| match &m.dissolve_texture {
+                    Some(a) => format!("`{}` (alpha map `{a}`)", m.name),
+                    None => format!("`{}`", m.name),
+                })
                 .collect::<Vec<_>>()
                 .join(", ")
         };
+        let hint = match leaf_material {
+            LeafMaterials::AlphaMapped => {
+                "; name the leaves' material(s) with `species.leaf_material` (a name, a pattern with `*`, or a list)"
+            }
+            LeafMaterials::Named(_) => "",
+        };
         return Err(fail(format!(
-            "no triangles use the leaf material `{leaf_material}`; materials found: {found}"
+            "no triangles use {}; materials found: {found}{hint}",
+            leaf_material.describe()
         )));
     }
 
@@ -191,6 +228,14 @@ pub fn load(
         ));
     }
     Ok(geo)
+}
+
+/// A point or direction of a file with up axis `up` in sylva's Y-up frame.
+fn to_y_up(up: UpAxis, v: DVec3) -> DVec3 {
+    match up {
+        UpAxis::Y => v,
+        UpAxis::Z => DVec3::new(v.x, v.z, -v.y),
+    }
 }
 
 /// Human words for a `tobj` error.
@@ -459,13 +504,14 @@ f 13 14 15 16
 
     fn load_ok(dir: &Path, name: &str, scale: f64) -> (SpeciesGeometry, Vec<String>) {
         let mut w = Vec::new();
-        let g = load(&dir.join(name), "leaf", scale, &mut w).unwrap_or_else(|e| panic!("{e}"));
+        let g = load(&dir.join(name), &leaf(), scale, UpAxis::Y, &mut w)
+            .unwrap_or_else(|e| panic!("{e}"));
         (g, w)
     }
 
     fn load_err(dir: &Path, name: &str) -> String {
         let mut w = Vec::new();
-        match load(&dir.join(name), "leaf", 1.0, &mut w) {
+        match load(&dir.join(name), &leaf(), 1.0, UpAxis::Y, &mut w) {
             Err(e @ ForestError::Obj { .. }) => {
                 let text = e.to_string();
                 assert!(text.contains(name), "{text}");
@@ -473,6 +519,10 @@ f 13 14 15 16
             }
             other => panic!("expected an OBJ error, got {other:?}"),
         }
+    }
+
+    fn leaf() -> LeafMaterials {
+        LeafMaterials::named("leaf")
     }
 
     fn close(a: Vec3, b: Vec3) -> bool {
@@ -694,8 +744,128 @@ f 7 7 7
         );
         // A directory and a bad scale.
         let mut w = Vec::new();
-        assert!(load(&dir, "leaf", 1.0, &mut w).is_err());
-        assert!(load(&dir.join("bark.obj"), "leaf", f64::NAN, &mut w).is_err());
+        assert!(load(&dir, &leaf(), 1.0, UpAxis::Y, &mut w).is_err());
+        assert!(load(&dir.join("bark.obj"), &leaf(), f64::NAN, UpAxis::Y, &mut w).is_err());
         assert!(w.is_empty());
+    }
+
+    /// Tree tools name their materials their own way: a list of patterns (`*`, any case) picks
+    /// every leaf material, and each one's triangles become leaves.
+    #[test]
+    fn leaf_materials_are_chosen_by_name_patterns() {
+        let mtl = "newmtl Bark_Oak\nKd 0.3 0.2 0.1\nnewmtl Leaves_Oak\nKd 0.1 0.5 0.1\nnewmtl leaf.001\nKd 0.1 0.5 0.1\n";
+        let obj = TREE
+            .replace("mtllib tree.mtl", "mtllib named.mtl")
+            .replace("usemtl bark", "usemtl Bark_Oak")
+            .replacen("usemtl leaf", "usemtl Leaves_Oak", 1)
+            .replace("v 5 1 0\n", "usemtl leaf.001\nv 5 1 0\n");
+        let dir = write(&[("named.mtl", mtl), ("named.obj", &obj)]);
+        let mut w = Vec::new();
+        let both = LeafMaterials::Named(vec!["leaves*".into(), "LEAF.*".into()]);
+        let g = load(&dir.join("named.obj"), &both, 1.0, UpAxis::Y, &mut w).unwrap();
+        assert_eq!(g.leaves.len(), 2);
+        let one = LeafMaterials::named("*oak");
+        let g = load(&dir.join("named.obj"), &one, 1.0, UpAxis::Y, &mut w).unwrap();
+        // `Bark_Oak` matches too: its box (connected: one leaf) and the `Leaves_Oak` square.
+        assert_eq!(g.leaves.len(), 2);
+        assert!(
+            g.bark_indices.len() == 6,
+            "only the leaf.001 rectangle stays bark"
+        );
+        let none = LeafMaterials::named("needles*");
+        let e = load(&dir.join("named.obj"), &none, 1.0, UpAxis::Y, &mut w)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("`needles*`") && e.contains("`Leaves_Oak`") && e.contains("`leaf.001`"),
+            "{e}"
+        );
+        assert!(w.is_empty(), "{w:?}");
+    }
+
+    /// With no name given, the materials with an alpha map are the leaves (leaf cards), with a
+    /// warning that the map is not applied; with none, the error lists the materials and says
+    /// how to name them.
+    #[test]
+    fn without_a_name_the_alpha_mapped_materials_are_leaves() {
+        let mtl =
+            "newmtl bark\nKd 0.3 0.2 0.1\nnewmtl cards\nKd 0.1 0.5 0.1\nmap_d cards_alpha.png\n";
+        let obj = TREE
+            .replace("usemtl leaf", "usemtl cards")
+            .replace("tree.mtl", "cards.mtl");
+        let plain = TREE.replace("tree.mtl", "plain.mtl");
+        let dir = write(&[
+            ("cards.mtl", mtl),
+            ("cards.obj", &obj),
+            ("plain.mtl", MTL),
+            ("plain.obj", &plain),
+        ]);
+        let mut w = Vec::new();
+        let g = load(
+            &dir.join("cards.obj"),
+            &LeafMaterials::AlphaMapped,
+            1.0,
+            UpAxis::Y,
+            &mut w,
+        )
+        .unwrap();
+        assert_eq!(g.leaves.len(), 2);
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(
+            w[0].contains("`cards`") && w[0].contains("cards_alpha.png"),
+            "{w:?}"
+        );
+        let e = load(
+            &dir.join("plain.obj"),
+            &LeafMaterials::AlphaMapped,
+            1.0,
+            UpAxis::Y,
+            &mut w,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("plain.obj")
+                && e.contains("alpha map")
+                && e.contains("`leaf`")
+                && e.contains("species.leaf_material"),
+            "{e}"
+        );
+    }
+
+    /// A Z-up file is the Y-up one turned: the same leaves, bark and normals once loaded.
+    #[test]
+    fn a_z_up_file_loads_as_its_y_up_twin() {
+        // (X, Y, Z) of the Y-up file is (X, −Z, Y) in the Z-up one.
+        let z_up: String = TREE
+            .lines()
+            .map(|l| match l.strip_prefix("v ") {
+                Some(v) => {
+                    let c: Vec<f64> = v.split_whitespace().map(|x| x.parse().unwrap()).collect();
+                    format!("v {} {} {}\n", c[0], -c[2], c[1])
+                }
+                None => format!("{l}\n"),
+            })
+            .collect();
+        let dir = write(&[("tree.mtl", MTL), ("y.obj", TREE), ("z.obj", &z_up)]);
+        let mut w = Vec::new();
+        let y = load(&dir.join("y.obj"), &leaf(), 1.0, UpAxis::Y, &mut w).unwrap();
+        let z = load(&dir.join("z.obj"), &leaf(), 1.0, UpAxis::Z, &mut w).unwrap();
+        assert_eq!(y.leaves.len(), z.leaves.len());
+        for (a, b) in y.leaves.iter().zip(&z.leaves) {
+            assert!(
+                close(a.centre, b.centre) && close(a.normal, b.normal),
+                "{a:?} {b:?}"
+            );
+            assert!((a.area - b.area).abs() < 1e-6);
+        }
+        assert_eq!(y.vertices.len(), z.vertices.len());
+        for (a, b) in y.vertices.iter().zip(&z.vertices) {
+            assert!(close(Vec3::from(a.position), Vec3::from(b.position)));
+            assert!(close(Vec3::from(a.normal), Vec3::from(b.normal)));
+        }
+        // and read as Y up, the Z-up file's square leaf faces another way
+        let wrong = load(&dir.join("z.obj"), &leaf(), 1.0, UpAxis::Y, &mut w).unwrap();
+        assert!(!close(wrong.leaves[0].normal, y.leaves[0].normal));
     }
 }

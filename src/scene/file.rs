@@ -78,8 +78,19 @@ pub struct SpeciesFile {
     pub leaf_transmittance: Option<[f64; 3]>,
     pub bark_albedo: Option<[f64; 3]>,
     pub obj: Option<String>,
-    pub leaf_material: Option<String>,
+    /// One name (pattern) or a list of them.
+    pub leaf_material: Option<OneOrMany>,
     pub scale: Option<f64>,
+    /// "y" | "z".
+    pub up: Option<String>,
+}
+
+/// A string or an array of strings.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum OneOrMany {
+    One(String),
+    Many(Vec<String>),
 }
 
 #[derive(Debug, Clone, Deserialize, Default)]

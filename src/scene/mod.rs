@@ -135,9 +135,83 @@ pub enum SpeciesSource {
     },
     Obj {
         path: PathBuf,
-        leaf_material: String,
+        leaf_material: LeafMaterials,
         scale: f64,
+        up: UpAxis,
     },
+}
+
+/// Which materials of an OBJ species are its leaves (docs/scene.md `species.leaf_material`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LeafMaterials {
+    /// Materials whose name matches one of these patterns (`*` stands for any run of characters;
+    /// letter case does not matter).
+    Named(Vec<String>),
+    /// Materials with an alpha map (`map_d` in the .mtl), what tree tools give their leaf cards.
+    AlphaMapped,
+}
+
+impl LeafMaterials {
+    /// Exactly one name (or pattern).
+    pub fn named(pattern: &str) -> LeafMaterials {
+        LeafMaterials::Named(vec![pattern.to_string()])
+    }
+
+    /// Whether the material `name` (with an alpha map or not) holds leaves.
+    pub fn matches(&self, name: &str, alpha_mapped: bool) -> bool {
+        match self {
+            LeafMaterials::Named(patterns) => patterns.iter().any(|p| glob_match(p, name)),
+            LeafMaterials::AlphaMapped => alpha_mapped,
+        }
+    }
+
+    /// The rule in words, for messages.
+    pub fn describe(&self) -> String {
+        match self {
+            LeafMaterials::Named(p) => {
+                let names: Vec<String> = p.iter().map(|n| format!("`{n}`")).collect();
+                format!("the leaf material {}", names.join(" or "))
+            }
+            LeafMaterials::AlphaMapped => {
+                "a leaf material (none is named: leaves are the materials with an alpha map, `map_d`)"
+                    .to_string()
+            }
+        }
+    }
+}
+
+/// `pattern` against `text`, `*` matching any run of characters, case-insensitive.
+fn glob_match(pattern: &str, text: &str) -> bool {
+    let p: Vec<char> = pattern.to_lowercase().chars().collect();
+    let t: Vec<char> = text.to_lowercase().chars().collect();
+    // Greedy with backtracking to the last star (linear in practice).
+    let (mut i, mut j) = (0, 0);
+    let mut star: Option<(usize, usize)> = None;
+    while j < t.len() {
+        if i < p.len() && p[i] == '*' {
+            star = Some((i, j));
+            i += 1;
+        } else if i < p.len() && p[i] == t[j] {
+            i += 1;
+            j += 1;
+        } else if let Some((si, sj)) = star {
+            i = si + 1;
+            j = sj + 1;
+            star = Some((si, sj + 1));
+        } else {
+            return false;
+        }
+    }
+    p[i..].iter().all(|&c| c == '*')
+}
+
+/// The axis an OBJ file points up (`species.up`): sylva's is +Y; a Z-up file's (x, y, z) is
+/// read as (x, z, −y), a right-handed turn of −90° about X.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum UpAxis {
+    #[default]
+    Y,
+    Z,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -313,5 +387,25 @@ impl Scene {
     /// Species index by name.
     pub fn species_index(&self, name: &str) -> Option<usize> {
         self.species.iter().position(|s| s.name == name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn leaf_material_patterns_match_names_with_stars_in_any_case() {
+        let m = |p: &str, t: &str| glob_match(p, t);
+        assert!(m("leaf", "leaf") && m("leaf", "LEAF") && !m("leaf", "leaves"));
+        assert!(m("leaf*", "Leaf_Oak") && m("*oak", "Bark_Oak") && m("*af*", "leaf"));
+        assert!(m("l*f*k", "leaf_oak") && m("*", "") && m("**", "x"));
+        assert!(!m("leaf*", "oak_leaf") && !m("*oak", "oak_bark") && !m("a*b", "ac"));
+        assert!(m("*.001", "Material.001") && !m("*.001", "Material.002"));
+        let named = LeafMaterials::Named(vec!["needles".into(), "leaf*".into()]);
+        assert!(named.matches("Needles", false) && named.matches("leaf2", true));
+        assert!(!named.matches("bark", true));
+        assert!(LeafMaterials::AlphaMapped.matches("anything", true));
+        assert!(!LeafMaterials::AlphaMapped.matches("leaf", false));
     }
 }

@@ -476,10 +476,33 @@ impl Validator<'_> {
         let source = match (s.obj, s.generator.as_deref()) {
             (Some(obj), None | Some("obj")) => SpeciesSource::Obj {
                 path: base_dir.join(obj),
-                leaf_material: s.leaf_material.ok_or_else(|| {
-                    self.invalid(&k("leaf_material"), "an OBJ species needs leaf_material")
-                })?,
+                leaf_material: match s.leaf_material {
+                    None => LeafMaterials::AlphaMapped,
+                    Some(m) => {
+                        let names = match m {
+                            OneOrMany::One(n) => vec![n],
+                            OneOrMany::Many(v) => v,
+                        };
+                        if names.is_empty() || names.iter().any(|n| n.trim().is_empty()) {
+                            return Err(self.invalid(
+                                &k("leaf_material"),
+                                "must be a material name (or pattern) or a non-empty list of them, none empty",
+                            ));
+                        }
+                        LeafMaterials::Named(names)
+                    }
+                },
                 scale: self.positive(&k("scale"), s.scale.unwrap_or(1.0))?,
+                up: match s.up.as_deref().unwrap_or("y") {
+                    "y" | "Y" => UpAxis::Y,
+                    "z" | "Z" => UpAxis::Z,
+                    o => {
+                        return Err(self.invalid(
+                            &k("up"),
+                            format!("unknown axis `{o}` (expected \"y\" or \"z\")"),
+                        ))
+                    }
+                },
             },
             (Some(_), Some(g)) => {
                 return Err(self.invalid(&k("generator"), format!("`{g}` given together with obj")))
@@ -870,6 +893,48 @@ mod tests {
         match &s.species[0].source {
             SpeciesSource::Obj { path, .. } => assert_eq!(path, Path::new("/scenes/trees/a.obj")),
             o => panic!("{o:?}"),
+        }
+    }
+
+    #[test]
+    fn obj_leaf_materials_and_up_axis() {
+        let obj =
+            |extra: &str| parse_str(&format!("[[species]]\nname='t'\nobj='a.obj'\n{extra}"), &[]);
+        let source = |extra: &str| obj(extra).unwrap().species[0].source.clone();
+        match source("leaf_material='Leaf*'\n") {
+            SpeciesSource::Obj {
+                leaf_material, up, ..
+            } => {
+                assert_eq!(leaf_material, LeafMaterials::named("Leaf*"));
+                assert_eq!(up, UpAxis::Y);
+            }
+            o => panic!("{o:?}"),
+        }
+        match source("leaf_material=['a', 'b*']\nup='z'\n") {
+            SpeciesSource::Obj {
+                leaf_material, up, ..
+            } => {
+                assert_eq!(
+                    leaf_material,
+                    LeafMaterials::Named(vec!["a".into(), "b*".into()])
+                );
+                assert_eq!(up, UpAxis::Z);
+            }
+            o => panic!("{o:?}"),
+        }
+        match source("") {
+            SpeciesSource::Obj { leaf_material, .. } => {
+                assert_eq!(leaf_material, LeafMaterials::AlphaMapped)
+            }
+            o => panic!("{o:?}"),
+        }
+        for (bad, key) in [
+            ("leaf_material=[]\n", "species[0].leaf_material"),
+            ("leaf_material=['a', ' ']\n", "species[0].leaf_material"),
+            ("up='x'\n", "species[0].up"),
+        ] {
+            let e = obj(bad).unwrap_err().to_string();
+            assert!(e.contains(key), "{bad}: {e}");
         }
     }
 
