@@ -530,3 +530,26 @@ fn large_leaves_cast_their_whole_shadow_at_every_elevation() {
         }
     }
 }
+
+/// A leaf-cloud species (docs/scene.md `species.leaf_cloud`, RAMI's Z-up `radius x y z nx ny nz`
+/// lines): one horizontal disc of area 1 m² at the one-leaf scene's place, under a zenith sun,
+/// seen from above: the same closed form as the OBJ leaf, `ρ_r/π · E_sun`, and the same area.
+#[test]
+fn a_leaf_cloud_disc_under_zenith_sun_reflects_rho_r_over_pi() {
+    let dir = temp_dir("leaf-cloud");
+    let cloud = dir.join("disc.txt");
+    std::fs::write(
+        &cloud,
+        format!(
+            "# one disc of 1 m², Z up\n{} 0 0 3 0 0 1\n",
+            1.0 / std::f64::consts::PI.sqrt()
+        ),
+    )
+    .unwrap();
+    let text = one_leaf_scene(5.5, 90.0).replace(
+        "obj = \"one_leaf.obj\"\nleaf_material = \"Leaves\"",
+        &format!("leaf_cloud = {:?}\nup = \"z\"", cloud.display().to_string()),
+    );
+    assert!(text.contains("leaf_cloud"));
+    check_one_leaf_text("leaf-cloud disc from above", &text, RHO_R * E_SUN / PI);
+}

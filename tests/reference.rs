@@ -959,3 +959,37 @@ fn the_hot_spot_shows_no_shadow_in_either_renderer() {
         assert!(m.ssim >= 0.98, "{}: SSIM {}", camera[1], m.ssim);
     }
 }
+
+/// A leaf-cloud species in the path tracer: one horizontal disc of 1 m² (RAMI's Z-up line
+/// `radius x y z nx ny nz`) at the one-leaf scene's place, under an oblique sun, seen from above:
+/// `ρ_r/π · E_sun · sin(elevation)` at the disc's centre pixels, nothing around it.
+#[test]
+fn a_leaf_cloud_disc_reflects_rho_r_over_pi_times_the_cosine() {
+    let dir = scratch_dir("leaf-cloud");
+    std::fs::write(
+        dir.join("disc.txt"),
+        format!("{} 0 0 3 0 0 1\n", 1.0 / std::f64::consts::PI.sqrt()),
+    )
+    .unwrap();
+    let text = camera([0.0, 5.5, 0.0], [0.0, 3.0, 0.0], [0.0, 0.0, -1.0], 48, 48)
+        + &sun(60.0, E_SUN)
+        + &format!(
+            "[[species]]\nname = \"disc\"\nleaf_cloud = \"disc.txt\"\nup = \"z\"\n\
+             leaf_reflectance = [{}, {}, {}]\nleaf_transmittance = [{}, {}, {}]\n\n\
+             [[tree]]\nspecies = \"disc\"\nposition = [0.0, 0.0, 0.0]\n",
+            RHO_R.x, RHO_R.y, RHO_R.z, RHO_T.x, RHO_T.y, RHO_T.z
+        );
+    let scene = load(&text, &dir);
+    let (r, forest) = two_seeds(&scene, 8);
+    assert_eq!(forest.leaves.len(), 1);
+    // The disc (radius 0.56 m) spans ≈ 26 pixels across: the central 12 × 12 are all disc.
+    let cos = (60f32).to_radians().sin();
+    r.check(
+        "disc",
+        Component::Sun,
+        &centre(48, 48, 12),
+        RHO_R / PI * E_SUN * cos,
+    );
+    assert!(r.all_zero(Component::Indirect));
+    assert_eq!(r.a.get(Component::Sun)[0], Vec3::ZERO);
+}

@@ -9,6 +9,7 @@
 //! - the ground square, when the scene has one.
 
 pub mod canopy;
+pub mod leaf_cloud;
 pub mod leaf_texture;
 pub mod obj;
 mod placement;
@@ -284,6 +285,8 @@ pub const MAX_LEAF_CLOUD_BYTES: u64 = 8 << 30;
 pub enum ForestError {
     #[error("{file}: {message}")]
     Obj { file: String, message: String },
+    #[error("{file}: {message}")]
+    LeafCloud { file: String, message: String },
     #[error("{file}: `{key}`: {message}")]
     Scene {
         file: String,
@@ -321,6 +324,7 @@ impl Forest {
                     scale,
                     up,
                 } => obj::load(path, leaf_material, *scale, *up, &mut warnings),
+                SpeciesSource::LeafCloud { path, scale, up } => leaf_cloud::load(path, *scale, *up),
             })
             .collect::<Result<Vec<_>, _>>()?
             .into_iter()

@@ -110,10 +110,7 @@ pub fn load(
                     raw[2]
                 )));
             }
-            let p = to_y_up(
-                up,
-                DVec3::new(raw[0] as f64, raw[1] as f64, raw[2] as f64) * scale,
-            );
+            let p = up.to_y_up(DVec3::new(raw[0] as f64, raw[1] as f64, raw[2] as f64) * scale);
             if !p.is_finite() {
                 return Err(fail(format!(
                     "object `{name}`: vertex {} is not finite once scaled by {scale}",
@@ -123,14 +120,11 @@ pub fn load(
             mesh.positions.push(p);
             mesh.keys.push(raw.map(|x| (x + 0.0).to_bits()));
             mesh.normals.push(if has_normals {
-                to_y_up(
-                    up,
-                    DVec3::new(
-                        m.normals[3 * k] as f64,
-                        m.normals[3 * k + 1] as f64,
-                        m.normals[3 * k + 2] as f64,
-                    ),
-                )
+                up.to_y_up(DVec3::new(
+                    m.normals[3 * k] as f64,
+                    m.normals[3 * k + 1] as f64,
+                    m.normals[3 * k + 2] as f64,
+                ))
                 .try_normalize()
             } else {
                 None
@@ -228,14 +222,6 @@ pub fn load(
         ));
     }
     Ok(geo)
-}
-
-/// A point or direction of a file with up axis `up` in sylva's Y-up frame.
-fn to_y_up(up: UpAxis, v: DVec3) -> DVec3 {
-    match up {
-        UpAxis::Y => v,
-        UpAxis::Z => DVec3::new(v.x, v.z, -v.y),
-    }
 }
 
 /// Human words for a `tobj` error.

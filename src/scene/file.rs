@@ -83,6 +83,7 @@ pub struct SpeciesFile {
     pub scale: Option<f64>,
     /// "y" | "z".
     pub up: Option<String>,
+    pub leaf_cloud: Option<String>,
 }
 
 /// A string or an array of strings.

@@ -139,6 +139,12 @@ pub enum SpeciesSource {
         scale: f64,
         up: UpAxis,
     },
+    /// Disc leaves from a leaf-cloud file (`radius x y z nx ny nz` per line).
+    LeafCloud {
+        path: PathBuf,
+        scale: f64,
+        up: UpAxis,
+    },
 }
 
 /// Which materials of an OBJ species are its leaves (docs/scene.md `species.leaf_material`).
@@ -212,6 +218,16 @@ pub enum UpAxis {
     #[default]
     Y,
     Z,
+}
+
+impl UpAxis {
+    /// A point or direction of a file with this up axis in sylva's Y-up frame.
+    pub fn to_y_up(self, v: DVec3) -> DVec3 {
+        match self {
+            UpAxis::Y => v,
+            UpAxis::Z => DVec3::new(v.x, v.z, -v.y),
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]

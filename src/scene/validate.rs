@@ -473,10 +473,43 @@ impl Validator<'_> {
         if s.name.trim().is_empty() {
             return Err(self.invalid(&k("name"), "must not be empty"));
         }
-        let source = match (s.obj, s.generator.as_deref()) {
+        let up = match s.up.as_deref().unwrap_or("y") {
+            "y" | "Y" => UpAxis::Y,
+            "z" | "Z" => UpAxis::Z,
+            o => {
+                return Err(self.invalid(
+                    &k("up"),
+                    format!("unknown axis `{o}` (expected \"y\" or \"z\")"),
+                ))
+            }
+        };
+        if s.obj.is_some() && s.leaf_cloud.is_some() {
+            return Err(self.invalid(
+                &k("leaf_cloud"),
+                "given together with obj: a species is one or the other",
+            ));
+        }
+        if let Some(cloud) = &s.leaf_cloud {
+            if let Some(g) = s.generator.as_deref().filter(|g| *g != "leaf_cloud") {
+                return Err(self.invalid(
+                    &k("generator"),
+                    format!("`{g}` given together with leaf_cloud"),
+                ));
+            }
+            return self.species_with(
+                i,
+                &s,
+                SpeciesSource::LeafCloud {
+                    path: base_dir.join(cloud),
+                    scale: self.positive(&k("scale"), s.scale.unwrap_or(1.0))?,
+                    up,
+                },
+            );
+        }
+        let source = match (s.obj.clone(), s.generator.as_deref()) {
             (Some(obj), None | Some("obj")) => SpeciesSource::Obj {
                 path: base_dir.join(obj),
-                leaf_material: match s.leaf_material {
+                leaf_material: match s.leaf_material.clone() {
                     None => LeafMaterials::AlphaMapped,
                     Some(m) => {
                         let names = match m {
@@ -493,16 +526,7 @@ impl Validator<'_> {
                     }
                 },
                 scale: self.positive(&k("scale"), s.scale.unwrap_or(1.0))?,
-                up: match s.up.as_deref().unwrap_or("y") {
-                    "y" | "Y" => UpAxis::Y,
-                    "z" | "Z" => UpAxis::Z,
-                    o => {
-                        return Err(self.invalid(
-                            &k("up"),
-                            format!("unknown axis `{o}` (expected \"y\" or \"z\")"),
-                        ))
-                    }
-                },
+                up,
             },
             (Some(_), Some(g)) => {
                 return Err(self.invalid(&k("generator"), format!("`{g}` given together with obj")))
@@ -534,10 +558,23 @@ impl Validator<'_> {
             (None, Some(g)) => {
                 return Err(self.invalid(
                     &k("generator"),
-                    format!("unknown generator `{g}` (expected procedural, or give obj)"),
+                    format!(
+                        "unknown generator `{g}` (expected procedural, or give obj or leaf_cloud)"
+                    ),
                 ))
             }
         };
+        self.species_with(i, &s, source)
+    }
+
+    /// The species `s` with its `source` validated: its optical properties.
+    fn species_with(
+        &self,
+        i: usize,
+        s: &SpeciesFile,
+        source: SpeciesSource,
+    ) -> Result<Species, SceneError> {
+        let k = |n: &str| format!("species[{i}].{n}");
         let rr = self.colour(
             &k("leaf_reflectance"),
             s.leaf_reflectance.unwrap_or([0.10, 0.20, 0.06]),
@@ -559,7 +596,7 @@ impl Validator<'_> {
             ));
         }
         Ok(Species {
-            name: s.name,
+            name: s.name.clone(),
             source,
             leaf_reflectance: rr,
             leaf_transmittance: rt,
@@ -934,6 +971,37 @@ mod tests {
             ("up='x'\n", "species[0].up"),
         ] {
             let e = obj(bad).unwrap_err().to_string();
+            assert!(e.contains(key), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn leaf_cloud_species() {
+        let s = parse_str(
+            "[[species]]\nname='c'\nleaf_cloud='rami/hom.txt'\nup='z'\nscale=2\n",
+            &[],
+        )
+        .unwrap();
+        assert_eq!(
+            s.species[0].source,
+            SpeciesSource::LeafCloud {
+                path: Path::new("/scenes/rami/hom.txt").to_path_buf(),
+                scale: 2.0,
+                up: UpAxis::Z,
+            }
+        );
+        for (bad, key) in [
+            ("leaf_cloud='a.txt'\nobj='a.obj'\n", "species[0].leaf_cloud"),
+            (
+                "leaf_cloud='a.txt'\ngenerator='procedural'\n",
+                "species[0].generator",
+            ),
+            ("leaf_cloud='a.txt'\nup='q'\n", "species[0].up"),
+            ("leaf_cloud='a.txt'\nscale=0\n", "species[0].scale"),
+        ] {
+            let e = parse_str(&format!("[[species]]\nname='c'\n{bad}"), &[])
+                .unwrap_err()
+                .to_string();
             assert!(e.contains(key), "{bad}: {e}");
         }
     }
