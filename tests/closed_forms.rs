@@ -553,3 +553,54 @@ fn a_leaf_cloud_disc_under_zenith_sun_reflects_rho_r_over_pi() {
     assert!(text.contains("leaf_cloud"));
     check_one_leaf_text("leaf-cloud disc from above", &text, RHO_R * E_SUN / PI);
 }
+
+/// tests/data/one_leaf.obj's leaf as a glTF 2.0 file (written here: positions and indices in a
+/// `.bin` beside it), as tree tools export it: the same species, so the same image, pixel for
+/// pixel, as the OBJ twin's, and the same closed form `ρ_r/π · E_sun` seen from above.
+#[test]
+fn a_gltf_leaf_renders_like_its_obj_twin() {
+    let dir = temp_dir("gltf-leaf");
+    let positions: [[f32; 3]; 4] = [
+        [-0.5, 3.0, 0.5],
+        [0.5, 3.0, 0.5],
+        [0.5, 3.0, -0.5],
+        [-0.5, 3.0, -0.5],
+    ];
+    let indices: [u32; 6] = [0, 1, 2, 0, 2, 3];
+    let mut bin: Vec<u8> = positions
+        .iter()
+        .flatten()
+        .flat_map(|c| c.to_le_bytes())
+        .collect();
+    bin.extend(indices.iter().flat_map(|i| i.to_le_bytes()));
+    std::fs::write(dir.join("leaf.bin"), &bin).unwrap();
+    let gltf = format!(
+        r#"{{"asset": {{"version": "2.0"}}, "scene": 0, "scenes": [{{"nodes": [0]}}],
+  "nodes": [{{"mesh": 0}}],
+  "meshes": [{{"primitives": [{{"attributes": {{"POSITION": 0}}, "indices": 1, "material": 0}}]}}],
+  "materials": [{{"name": "Leaves"}}],
+  "buffers": [{{"uri": "leaf.bin", "byteLength": {}}}],
+  "bufferViews": [{{"buffer": 0, "byteOffset": 0, "byteLength": 48}},
+                  {{"buffer": 0, "byteOffset": 48, "byteLength": 24}}],
+  "accessors": [{{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3",
+                  "min": [-0.5, 3.0, -0.5], "max": [0.5, 3.0, 0.5]}},
+                {{"bufferView": 1, "componentType": 5125, "count": 6, "type": "SCALAR"}}]}}"#,
+        bin.len()
+    );
+    let path = dir.join("leaf.gltf");
+    std::fs::write(&path, gltf).unwrap();
+    let obj_text = one_leaf_scene(5.5, 90.0);
+    let gltf_text = obj_text.replace(
+        "obj = \"one_leaf.obj\"",
+        &format!("gltf = {:?}", path.display().to_string()),
+    );
+    assert!(gltf_text.contains("gltf ="));
+    let want = RHO_R / PI * E_SUN;
+    check_one_leaf_text("glTF leaf from above", &gltf_text, want);
+    let (a, b) = (render(&scene(&obj_text)), render(&scene(&gltf_text)));
+    assert_eq!(
+        a.get(Component::Total),
+        b.get(Component::Total),
+        "the OBJ and glTF twins render differently"
+    );
+}

@@ -9,8 +9,10 @@
 //! - the ground square, when the scene has one.
 
 pub mod canopy;
+pub mod gltf;
 pub mod leaf_cloud;
 pub mod leaf_texture;
+mod mesh;
 pub mod obj;
 mod placement;
 mod tree;
@@ -287,6 +289,8 @@ pub enum ForestError {
     Obj { file: String, message: String },
     #[error("{file}: {message}")]
     LeafCloud { file: String, message: String },
+    #[error("{file}: {message}")]
+    Gltf { file: String, message: String },
     #[error("{file}: `{key}`: {message}")]
     Scene {
         file: String,
@@ -324,6 +328,12 @@ impl Forest {
                     scale,
                     up,
                 } => obj::load(path, leaf_material, *scale, *up, &mut warnings),
+                SpeciesSource::Gltf {
+                    path,
+                    leaf_material,
+                    scale,
+                    up,
+                } => gltf::load(path, leaf_material, *scale, *up, &mut warnings),
                 SpeciesSource::LeafCloud { path, scale, up } => leaf_cloud::load(path, *scale, *up),
             })
             .collect::<Result<Vec<_>, _>>()?

@@ -84,6 +84,7 @@ pub struct SpeciesFile {
     /// "y" | "z".
     pub up: Option<String>,
     pub leaf_cloud: Option<String>,
+    pub gltf: Option<String>,
 }
 
 /// A string or an array of strings.

@@ -139,6 +139,13 @@ pub enum SpeciesSource {
         scale: f64,
         up: UpAxis,
     },
+    /// A glTF 2.0 file (`.gltf` or `.glb`), leaves chosen as for OBJ.
+    Gltf {
+        path: PathBuf,
+        leaf_material: LeafMaterials,
+        scale: f64,
+        up: UpAxis,
+    },
     /// Disc leaves from a leaf-cloud file (`radius x y z nx ny nz` per line).
     LeafCloud {
         path: PathBuf,

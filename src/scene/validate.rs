@@ -483,10 +483,15 @@ impl Validator<'_> {
                 ))
             }
         };
-        if s.obj.is_some() && s.leaf_cloud.is_some() {
+        let files = [
+            ("obj", s.obj.is_some()),
+            ("gltf", s.gltf.is_some()),
+            ("leaf_cloud", s.leaf_cloud.is_some()),
+        ];
+        if let [(a, _), (b, _), ..] = files.iter().filter(|f| f.1).collect::<Vec<_>>()[..] {
             return Err(self.invalid(
-                &k("leaf_cloud"),
-                "given together with obj: a species is one or the other",
+                &k(b),
+                format!("given together with {a}: a species comes from one file"),
             ));
         }
         if let Some(cloud) = &s.leaf_cloud {
@@ -506,25 +511,45 @@ impl Validator<'_> {
                 },
             );
         }
+        let leaf_material = || -> Result<LeafMaterials, SceneError> {
+            Ok(match s.leaf_material.clone() {
+                None => LeafMaterials::AlphaMapped,
+                Some(m) => {
+                    let names = match m {
+                        OneOrMany::One(n) => vec![n],
+                        OneOrMany::Many(v) => v,
+                    };
+                    if names.is_empty() || names.iter().any(|n| n.trim().is_empty()) {
+                        return Err(self.invalid(
+                            &k("leaf_material"),
+                            "must be a material name (or pattern) or a non-empty list of them, none empty",
+                        ));
+                    }
+                    LeafMaterials::Named(names)
+                }
+            })
+        };
+        if let Some(gltf) = &s.gltf {
+            if let Some(g) = s.generator.as_deref().filter(|g| *g != "gltf") {
+                return Err(
+                    self.invalid(&k("generator"), format!("`{g}` given together with gltf"))
+                );
+            }
+            return self.species_with(
+                i,
+                &s,
+                SpeciesSource::Gltf {
+                    path: base_dir.join(gltf),
+                    leaf_material: leaf_material()?,
+                    scale: self.positive(&k("scale"), s.scale.unwrap_or(1.0))?,
+                    up,
+                },
+            );
+        }
         let source = match (s.obj.clone(), s.generator.as_deref()) {
             (Some(obj), None | Some("obj")) => SpeciesSource::Obj {
                 path: base_dir.join(obj),
-                leaf_material: match s.leaf_material.clone() {
-                    None => LeafMaterials::AlphaMapped,
-                    Some(m) => {
-                        let names = match m {
-                            OneOrMany::One(n) => vec![n],
-                            OneOrMany::Many(v) => v,
-                        };
-                        if names.is_empty() || names.iter().any(|n| n.trim().is_empty()) {
-                            return Err(self.invalid(
-                                &k("leaf_material"),
-                                "must be a material name (or pattern) or a non-empty list of them, none empty",
-                            ));
-                        }
-                        LeafMaterials::Named(names)
-                    }
-                },
+                leaf_material: leaf_material()?,
                 scale: self.positive(&k("scale"), s.scale.unwrap_or(1.0))?,
                 up,
             },
@@ -982,6 +1007,20 @@ mod tests {
             &[],
         )
         .unwrap();
+        let g = parse_str(
+            "[[species]]\nname='g'\ngltf='t/a.glb'\nleaf_material='L*'\n",
+            &[],
+        )
+        .unwrap();
+        assert_eq!(
+            g.species[0].source,
+            SpeciesSource::Gltf {
+                path: Path::new("/scenes/t/a.glb").to_path_buf(),
+                leaf_material: LeafMaterials::named("L*"),
+                scale: 1.0,
+                up: UpAxis::Y,
+            }
+        );
         assert_eq!(
             s.species[0].source,
             SpeciesSource::LeafCloud {
@@ -992,6 +1031,11 @@ mod tests {
         );
         for (bad, key) in [
             ("leaf_cloud='a.txt'\nobj='a.obj'\n", "species[0].leaf_cloud"),
+            ("gltf='a.glb'\nobj='a.obj'\n", "species[0].gltf"),
+            (
+                "gltf='a.glb'\ngenerator='procedural'\n",
+                "species[0].generator",
+            ),
             (
                 "leaf_cloud='a.txt'\ngenerator='procedural'\n",
                 "species[0].generator",

@@ -1,0 +1,565 @@
+//! Species from glTF 2.0 files (`.gltf` with its buffers, or `.glb`), docs/scene.md
+//! `species.gltf`, read with the `gltf` crate.
+//!
+//! - **What is read**: the default scene (or the first one), every node's mesh with the node's
+//!   whole transform (translation, rotation, scale, matrix, down the node tree), the triangle
+//!   primitives' positions, normals and first texture coordinates. A mesh that several nodes use
+//!   is placed once per node. Other primitive modes (points, lines, strips), cameras, lights,
+//!   skins and morph targets are not drawn; a warning names the primitives left out.
+//! - **Which materials are leaves**: as for OBJ ([`LeafMaterials`]): the materials whose name
+//!   matches `species.leaf_material`, or, without it, the alpha-tested ones (`alphaMode` `MASK`
+//!   or `BLEND`: leaf cards). Their alpha is not applied yet (the leaves are opaque; a warning
+//!   says so). Every other triangle is bark. The leaves and bark are then built as for OBJ
+//!   (connected patches of leaf triangles are leaves).
+//! - glTF is Y up; `species.up = "z"` turns a file that is not, and `species.scale` applies.
+//! - Refused, with the file named: an unreadable or invalid file (the crate's validation, which
+//!   also refuses a file that *requires* an extension it does not support), missing buffers, no
+//!   triangle at all, accessors that claim more data than their buffers hold, more than
+//!   [`MAX_VERTICES`] vertices.
+
+use super::mesh::{self, Gathered};
+use super::{ForestError, SpeciesGeometry};
+use crate::scene::{LeafMaterials, UpAxis};
+use glam::{DMat3, DMat4, DVec3};
+use std::path::Path;
+
+/// Most vertices (over all placed primitives) a glTF species may have.
+pub const MAX_VERTICES: usize = 50_000_000;
+
+/// Loads a glTF species (see the module documentation).
+pub fn load(
+    path: &Path,
+    leaf_material: &LeafMaterials,
+    scale: f64,
+    up: UpAxis,
+    warnings: &mut Vec<String>,
+) -> Result<SpeciesGeometry, ForestError> {
+    let file = path.display().to_string();
+    let fail = |message: String| ForestError::Gltf {
+        file: file.clone(),
+        message,
+    };
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(fail(format!("scale {scale} must be positive and finite")));
+    }
+    let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read the glTF file: {e}")))?;
+    // (Validation refuses, among others, a file that requires an extension the crate does not
+    // support.)
+    let gltf = gltf::Gltf::from_slice(&bytes)
+        .map_err(|e| fail(format!("not a valid glTF 2.0 file: {e}")))?;
+    let buffers = gltf::import_buffers(&gltf.document, path.parent(), gltf.blob.clone())
+        .map_err(|e| fail(format!("cannot load its buffers: {e}")))?;
+    let doc = &gltf.document;
+    let Some(scene) = doc.default_scene().or_else(|| doc.scenes().next()) else {
+        return Err(fail("no scene: the file places no mesh".into()));
+    };
+
+    let mut placed = Placed::default();
+    let mut stack: Vec<(gltf::Node, DMat4)> = scene
+        .nodes()
+        .map(|n| (n, DMat4::from_scale(DVec3::splat(scale))))
+        .collect();
+    while let Some((node, parent)) = stack.pop() {
+        let world = parent * glam::Mat4::from_cols_array_2d(&node.transform().matrix()).as_dmat4();
+        if let Some(m) = node.mesh() {
+            for prim in m.primitives() {
+                placed
+                    .add(&prim, &buffers, world, up, leaf_material, warnings, &file)
+                    .map_err(&fail)?;
+            }
+        }
+        stack.extend(node.children().map(|c| (c, world)));
+    }
+    if placed.skipped_modes > 0 {
+        warnings.push(format!(
+            "{file}: {} primitive(s) are not triangles (points, lines or strips) and are not drawn",
+            placed.skipped_modes
+        ));
+    }
+    if placed.leaf_tris.is_empty() && placed.bark_tris.is_empty() {
+        return Err(fail(
+            "no triangles: the scene places no triangle mesh".into(),
+        ));
+    }
+    if placed.leaf_tris.is_empty() {
+        let found = if placed.materials.is_empty() {
+            "none".to_string()
+        } else {
+            placed.materials.join(", ")
+        };
+        let hint = match leaf_material {
+            LeafMaterials::AlphaMapped => {
+                "; name the leaves' material(s) with `species.leaf_material` (a name, a pattern with `*`, or a list)"
+            }
+            LeafMaterials::Named(_) => "",
+        };
+        return Err(fail(format!(
+            "no triangles use {}; materials found: {found}{hint}",
+            leaf_material.describe()
+        )));
+    }
+    mesh::species(
+        &placed.mesh,
+        &placed.leaf_tris,
+        &placed.bark_tris,
+        &file,
+        warnings,
+    )
+    .map_err(fail)
+}
+
+/// The triangles placed so far.
+#[derive(Default)]
+struct Placed {
+    mesh: Gathered,
+    leaf_tris: Vec<[usize; 3]>,
+    bark_tris: Vec<[usize; 3]>,
+    /// Material descriptions met (for the no-leaf error), and those already warned about.
+    materials: Vec<String>,
+    warned: Vec<usize>,
+    skipped_modes: usize,
+}
+
+impl Placed {
+    #[allow(clippy::too_many_arguments)]
+    fn add(
+        &mut self,
+        prim: &gltf::Primitive,
+        buffers: &[gltf::buffer::Data],
+        world: DMat4,
+        up: UpAxis,
+        leaves: &LeafMaterials,
+        warnings: &mut Vec<String>,
+        file: &str,
+    ) -> Result<(), String> {
+        if prim.mode() != gltf::mesh::Mode::Triangles {
+            self.skipped_modes += 1;
+            return Ok(());
+        }
+        // Every accessor must hold what it claims, before anything is read.
+        for (_, a) in prim.attributes() {
+            check_accessor(&a, buffers)?;
+        }
+        if let Some(a) = prim.indices() {
+            check_accessor(&a, buffers)?;
+        }
+        let material = prim.material();
+        let name = material.name().unwrap_or("");
+        let masked = material.alpha_mode() != gltf::material::AlphaMode::Opaque;
+        let label = match material.index() {
+            Some(i) if name.is_empty() => format!("material #{i}"),
+            _ if name.is_empty() => "the default material".to_string(),
+            _ => format!("`{name}`"),
+        };
+        let described = if masked {
+            format!("{label} (alphaMode {:?})", material.alpha_mode())
+        } else {
+            label.clone()
+        };
+        if !self.materials.contains(&described) {
+            self.materials.push(described);
+        }
+        let is_leaf = leaves.matches(name, masked);
+        if is_leaf && masked {
+            let key = material.index().unwrap_or(usize::MAX);
+            if !self.warned.contains(&key) {
+                self.warned.push(key);
+                warnings.push(format!(
+                    "{file}: leaf material {label} is alpha-tested (alphaMode {:?}), which sylva \
+                     does not apply yet: its leaves are opaque, with their whole triangles' area",
+                    material.alpha_mode()
+                ));
+            }
+        }
+
+        let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+        let Some(positions) = reader.read_positions() else {
+            return Err(format!("{} has no POSITION", prim_mesh_label(prim)));
+        };
+        let positions: Vec<[f32; 3]> = positions.collect();
+        let n = positions.len();
+        if self.mesh.positions.len() + n > MAX_VERTICES {
+            return Err(format!(
+                "more than {MAX_VERTICES} vertices once its meshes are placed"
+            ));
+        }
+        let normals: Option<Vec<[f32; 3]>> = reader
+            .read_normals()
+            .map(|it| it.collect::<Vec<_>>())
+            .filter(|v| v.len() == n);
+        let uvs: Option<Vec<[f32; 2]>> = reader
+            .read_tex_coords(0)
+            .map(|t| t.into_f32().collect::<Vec<_>>())
+            .filter(|v| v.len() == n);
+        let normal_matrix = DMat3::from_mat4(world).inverse().transpose();
+        let offset = self.mesh.positions.len();
+        for (k, raw) in positions.iter().enumerate() {
+            let p = up.to_y_up(world.transform_point3(DVec3::from(raw.map(|x| x as f64))));
+            if !p.is_finite() {
+                return Err(format!(
+                    "{}: vertex {k} is not finite once placed",
+                    prim_mesh_label(prim)
+                ));
+            }
+            self.mesh.positions.push(p);
+            self.mesh
+                .keys
+                .push(p.as_vec3().to_array().map(|x| (x + 0.0).to_bits()));
+            self.mesh.normals.push(normals.as_ref().and_then(|v| {
+                up.to_y_up(normal_matrix * DVec3::from(v[k].map(|x| x as f64)))
+                    .try_normalize()
+            }));
+            self.mesh
+                .uvs
+                .push(uvs.as_ref().map_or([0.0, 0.0], |v| v[k]));
+        }
+        let indices: Vec<u32> = match reader.read_indices() {
+            Some(i) => i.into_u32().collect(),
+            None => (0..n as u32).collect(),
+        };
+        if !indices.len().is_multiple_of(3) {
+            return Err(format!(
+                "{}: {} indices are not whole triangles",
+                prim_mesh_label(prim),
+                indices.len()
+            ));
+        }
+        // A mirroring transform turns the winding: keep each triangle's front where it was.
+        let mirrored = DMat3::from_mat4(world).determinant() < 0.0;
+        for t in indices.chunks_exact(3) {
+            let mut tri = [0usize; 3];
+            for (slot, &i) in tri.iter_mut().zip(t) {
+                if i as usize >= n {
+                    return Err(format!(
+                        "{}: index {i} out of range ({n} vertices)",
+                        prim_mesh_label(prim)
+                    ));
+                }
+                *slot = offset + i as usize;
+            }
+            if mirrored {
+                tri.swap(1, 2);
+            }
+            if is_leaf {
+                self.leaf_tris.push(tri);
+            } else {
+                self.bark_tris.push(tri);
+            }
+        }
+        Ok(())
+    }
+}
+
+fn prim_mesh_label(prim: &gltf::Primitive) -> String {
+    format!("primitive #{}", prim.index())
+}
+
+/// Refuses an accessor whose elements do not fit in its buffer view (or that has none).
+fn check_accessor(a: &gltf::Accessor, buffers: &[gltf::buffer::Data]) -> Result<(), String> {
+    let Some(view) = a.view() else {
+        return Err(format!(
+            "accessor {} has no buffer view (sparse accessors are not read)",
+            a.index()
+        ));
+    };
+    let element = a.size();
+    let stride = view.stride().unwrap_or(element);
+    let count = a.count();
+    let need = if count == 0 {
+        Some(0)
+    } else {
+        (count - 1)
+            .checked_mul(stride)
+            .and_then(|b| b.checked_add(element))
+            .and_then(|b| b.checked_add(a.offset()))
+    };
+    let data = buffers.get(view.buffer().index()).map_or(0, |d| d.0.len());
+    match need {
+        Some(need) if need <= view.length() && view.offset() + view.length() <= data => Ok(()),
+        _ => Err(format!(
+            "accessor {} claims {count} elements, more than its buffer view holds",
+            a.index()
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+    use serde_json::{json, Value};
+
+    /// One mesh of a test file: its material (name, alpha mask), positions, triangle indices.
+    struct TestMesh {
+        material: &'static str,
+        mask: bool,
+        positions: Vec<[f32; 3]>,
+        indices: Vec<u32>,
+    }
+
+    fn dir() -> std::path::PathBuf {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        static N: AtomicUsize = AtomicUsize::new(0);
+        let d = std::env::temp_dir().join(format!(
+            "sylva-gltf-{}-{}",
+            std::process::id(),
+            N.fetch_add(1, Ordering::Relaxed)
+        ));
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    /// Writes `name.gltf` + `name.bin`: the meshes, and `nodes` (JSON node objects whose
+    /// `mesh` indexes `meshes`), all roots of the one scene. `edit` may change the JSON.
+    fn write(
+        dir: &Path,
+        name: &str,
+        meshes: &[TestMesh],
+        nodes: Vec<Value>,
+        edit: impl FnOnce(&mut Value),
+    ) -> std::path::PathBuf {
+        let mut bin: Vec<u8> = Vec::new();
+        let (mut views, mut accessors, mut gl_meshes, mut materials) =
+            (vec![], vec![], vec![], vec![]);
+        for (k, m) in meshes.iter().enumerate() {
+            let p0 = bin.len();
+            for p in &m.positions {
+                for c in p {
+                    bin.extend(c.to_le_bytes());
+                }
+            }
+            let i0 = bin.len();
+            for i in &m.indices {
+                bin.extend(i.to_le_bytes());
+            }
+            let (lo, hi) =
+                m.positions
+                    .iter()
+                    .fold(([f32::MAX; 3], [f32::MIN; 3]), |(lo, hi), p| {
+                        (
+                            [lo[0].min(p[0]), lo[1].min(p[1]), lo[2].min(p[2])],
+                            [hi[0].max(p[0]), hi[1].max(p[1]), hi[2].max(p[2])],
+                        )
+                    });
+            views.push(json!({"buffer": 0, "byteOffset": p0, "byteLength": i0 - p0}));
+            views.push(json!({"buffer": 0, "byteOffset": i0, "byteLength": bin.len() - i0}));
+            accessors.push(json!({"bufferView": 2 * k, "componentType": 5126,
+                "count": m.positions.len(), "type": "VEC3", "min": lo, "max": hi}));
+            accessors.push(json!({"bufferView": 2 * k + 1, "componentType": 5125,
+                "count": m.indices.len(), "type": "SCALAR"}));
+            gl_meshes.push(json!({"primitives": [{"attributes": {"POSITION": 2 * k},
+                "indices": 2 * k + 1, "material": k}]}));
+            let mut mat = json!({"name": m.material});
+            if m.mask {
+                mat["alphaMode"] = json!("MASK");
+            }
+            materials.push(mat);
+        }
+        let roots: Vec<usize> = (0..nodes.len()).collect();
+        let mut doc = json!({
+            "asset": {"version": "2.0"},
+            "buffers": [{"uri": format!("{name}.bin"), "byteLength": bin.len()}],
+            "bufferViews": views, "accessors": accessors, "meshes": gl_meshes,
+            "materials": materials, "nodes": nodes,
+            "scenes": [{"nodes": roots}], "scene": 0
+        });
+        edit(&mut doc);
+        std::fs::write(dir.join(format!("{name}.bin")), bin).unwrap();
+        let path = dir.join(format!("{name}.gltf"));
+        std::fs::write(&path, serde_json::to_string(&doc).unwrap()).unwrap();
+        path
+    }
+
+    /// A quad (two triangles, counter-clockwise seen from +Y) of side `s` at height `y`.
+    fn quad(material: &'static str, mask: bool, s: f32, y: f32) -> TestMesh {
+        let h = s / 2.0;
+        TestMesh {
+            material,
+            mask,
+            positions: vec![[-h, y, h], [h, y, h], [h, y, -h], [-h, y, -h]],
+            indices: vec![0, 1, 2, 0, 2, 3],
+        }
+    }
+
+    fn trunk() -> TestMesh {
+        TestMesh {
+            material: "bark",
+            mask: false,
+            positions: vec![[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            indices: vec![0, 1, 2],
+        }
+    }
+
+    fn leaf() -> LeafMaterials {
+        LeafMaterials::named("leaf")
+    }
+
+    fn close(a: Vec3, b: Vec3) -> bool {
+        a.distance(b) < 1e-5
+    }
+
+    /// Node transforms down the tree place a mesh once per node: a leaf quad used by two nodes,
+    /// one moved, one turned on its side under a scaled parent.
+    #[test]
+    fn nodes_place_their_meshes_with_their_whole_transform() {
+        let d = dir();
+        let half_turn_x = [(0.5f32).sqrt(), 0.0, 0.0, (0.5f32).sqrt()]; // +90° about X
+        let path = write(
+            &d,
+            "nodes",
+            &[quad("leaf", false, 1.0, 0.0), trunk()],
+            vec![
+                json!({"mesh": 0, "translation": [5.0, 2.0, 0.0]}),
+                json!({"scale": [2.0, 2.0, 2.0], "children": [2]}),
+                json!({"mesh": 0, "rotation": half_turn_x, "translation": [0.0, 3.0, 0.0]}),
+                json!({"mesh": 1}),
+            ],
+            |doc| doc["scenes"][0]["nodes"] = json!([0, 1, 3]),
+        );
+        let mut w = Vec::new();
+        let g = load(&path, &leaf(), 1.0, UpAxis::Y, &mut w).unwrap();
+        assert!(w.is_empty(), "{w:?}");
+        assert_eq!(g.leaves.len(), 2);
+        let mut leaves = g.leaves.clone();
+        leaves.sort_by(|a, b| a.centre.x.total_cmp(&b.centre.x));
+        // Under the parent's scale 2: at (0, 6, 0), 2 m × 2 m, facing +Z (+Y turned about X).
+        assert!(
+            close(leaves[0].centre, Vec3::new(0.0, 6.0, 0.0)),
+            "{:?}",
+            leaves[0]
+        );
+        assert!(close(leaves[0].normal, Vec3::Z), "{:?}", leaves[0]);
+        assert!((leaves[0].area - 4.0).abs() < 1e-5);
+        assert!(close(leaves[1].centre, Vec3::new(5.0, 2.0, 0.0)));
+        assert!(close(leaves[1].normal, Vec3::Y) && (leaves[1].area - 1.0).abs() < 1e-6);
+        assert_eq!(g.bark_indices.len(), 3);
+    }
+
+    /// The same tree as OBJ and as glTF gives the same species; `species.scale` and `up` apply.
+    #[test]
+    fn a_gltf_tree_is_its_obj_twins_species() {
+        let d = dir();
+        std::fs::write(
+            d.join("t.mtl"),
+            "newmtl bark\nKd 0.3 0.2 0.1\nnewmtl leaf\nKd 0.1 0.5 0.1\n",
+        )
+        .unwrap();
+        std::fs::write(
+            d.join("t.obj"),
+            "mtllib t.mtl\nusemtl bark\nv 0 0 0\nv 0.1 0 0\nv 0 1 0\nf 1 2 3\n\
+             usemtl leaf\nv -0.5 2 0.5\nv 0.5 2 0.5\nv 0.5 2 -0.5\nv -0.5 2 -0.5\nf 1 2 3\nf 1 3 4\n"
+                .replace("f 1 2 3\nf 1 3 4", "f 4 5 6\nf 4 6 7")
+                .as_str(),
+        )
+        .unwrap();
+        let path = write(
+            &d,
+            "t",
+            &[trunk(), quad("leaf", false, 1.0, 2.0)],
+            vec![json!({"mesh": 0}), json!({"mesh": 1})],
+            |_| {},
+        );
+        let mut w = Vec::new();
+        for (scale, up) in [(1.0, UpAxis::Y), (2.5, UpAxis::Z)] {
+            let obj =
+                super::super::obj::load(&d.join("t.obj"), &leaf(), scale, up, &mut w).unwrap();
+            let gl = load(&path, &leaf(), scale, up, &mut w).unwrap();
+            assert_eq!(obj.leaves.len(), gl.leaves.len());
+            for (a, b) in obj.leaves.iter().zip(&gl.leaves) {
+                assert!(
+                    close(a.centre, b.centre) && close(a.normal, b.normal),
+                    "{a:?} {b:?}"
+                );
+                assert!((a.area - b.area).abs() < 1e-6);
+            }
+            assert_eq!(obj.bark_indices.len(), gl.bark_indices.len());
+        }
+        assert!(w.is_empty(), "{w:?}");
+    }
+
+    /// Without a name, the alpha-tested materials are the leaves (with a warning that their
+    /// alpha is not applied); with none, the error lists the materials.
+    #[test]
+    fn without_a_name_alpha_masked_materials_are_leaves() {
+        let d = dir();
+        let cards = write(
+            &d,
+            "cards",
+            &[trunk(), quad("Leaf_Cards", true, 1.0, 2.0)],
+            vec![json!({"mesh": 0}), json!({"mesh": 1})],
+            |_| {},
+        );
+        let mut w = Vec::new();
+        let g = load(&cards, &LeafMaterials::AlphaMapped, 1.0, UpAxis::Y, &mut w).unwrap();
+        assert_eq!(g.leaves.len(), 1);
+        assert!(
+            w.len() == 1 && w[0].contains("`Leaf_Cards`") && w[0].contains("Mask"),
+            "{w:?}"
+        );
+        let plain = write(
+            &d,
+            "plain",
+            &[trunk(), quad("foliage", false, 1.0, 2.0)],
+            vec![json!({"mesh": 0}), json!({"mesh": 1})],
+            |_| {},
+        );
+        let e = load(&plain, &LeafMaterials::AlphaMapped, 1.0, UpAxis::Y, &mut w)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("plain.gltf")
+                && e.contains("`foliage`")
+                && e.contains("species.leaf_material"),
+            "{e}"
+        );
+    }
+
+    /// Bad files fail with the file named and what is wrong, never a panic.
+    #[test]
+    fn bad_files_are_errors_naming_the_file() {
+        let d = dir();
+        let meshes = || [trunk(), quad("leaf", false, 1.0, 2.0)];
+        let nodes = || vec![json!({"mesh": 0}), json!({"mesh": 1})];
+        let mut cases: Vec<(std::path::PathBuf, &str)> = vec![
+            (d.join("missing.gltf"), "cannot read"),
+            (
+                write(&d, "ext", &meshes(), nodes(), |doc| {
+                    doc["extensionsUsed"] = json!(["EXT_made_up"]);
+                    doc["extensionsRequired"] = json!(["EXT_made_up"]);
+                }),
+                "\"EXT_made_up\": Unsupported extension",
+            ),
+            (
+                write(&d, "nomesh", &meshes(), nodes(), |doc| {
+                    doc["nodes"] = json!([{"name": "empty"}]);
+                    doc["scenes"][0]["nodes"] = json!([0]);
+                }),
+                "no triangles",
+            ),
+            (
+                write(&d, "huge", &meshes(), nodes(), |doc| {
+                    doc["accessors"][2]["count"] = json!(1_000_000_000u64);
+                }),
+                "claims 1000000000 elements",
+            ),
+            (
+                write(&d, "nobin", &meshes(), nodes(), |doc| {
+                    doc["buffers"][0]["uri"] = json!("gone.bin");
+                }),
+                "cannot load its buffers",
+            ),
+        ];
+        std::fs::write(d.join("garbage.glb"), b"glTF\x02\x00\x00\x00not really").unwrap();
+        cases.push((d.join("garbage.glb"), "not a valid glTF"));
+        std::fs::write(d.join("text.gltf"), "{ this is not json").unwrap();
+        cases.push((d.join("text.gltf"), "not a valid glTF"));
+        for (path, says) in cases {
+            let mut w = Vec::new();
+            let e = load(&path, &leaf(), 1.0, UpAxis::Y, &mut w)
+                .unwrap_err()
+                .to_string();
+            let name = path.file_name().unwrap().to_string_lossy().to_string();
+            assert!(e.contains(&name) && e.contains(says), "{name}: {e}");
+        }
+    }
+}

@@ -1,0 +1,230 @@
+//! Triangles to a species (the OBJ and glTF loaders' common part): leaf triangles grouped into
+//! leaves, the others bark (the rules are in `obj.rs`'s module documentation).
+
+use super::{LocalLeaf, SpeciesGeometry, Vertex, BARK};
+use glam::{DVec3, Vec3};
+use std::collections::HashMap;
+
+/// Leaf triangles with a smaller area (m², after scaling) are degenerate.
+pub(super) const MIN_LEAF_AREA: f64 = 1e-12;
+
+/// The species of `mesh`'s triangles `leaf_tris` (leaves) and `bark_tris` (bark); a warning in
+/// `warnings` (naming `file`) for skipped degenerate leaf triangles; an error when every leaf
+/// triangle is degenerate.
+pub(super) fn species(
+    mesh: &Gathered,
+    leaf_tris: &[[usize; 3]],
+    bark_tris: &[[usize; 3]],
+    file: &str,
+    warnings: &mut Vec<String>,
+) -> Result<SpeciesGeometry, String> {
+    let mut geo = SpeciesGeometry {
+        alpha_tested: false,
+        ..Default::default()
+    };
+    add_bark(&mut geo, mesh, bark_tris);
+    let skipped = add_leaves(&mut geo, mesh, leaf_tris)?;
+    if skipped > 0 {
+        warnings.push(format!(
+            "{file}: skipped {skipped} degenerate leaf triangle{} (area below {MIN_LEAF_AREA:e} m² \
+             or not finite) of {}",
+            if skipped == 1 { "" } else { "s" },
+            leaf_tris.len()
+        ));
+    }
+    Ok(geo)
+}
+
+/// All meshes of a file, concatenated (positions already scaled and turned Y up).
+#[derive(Default)]
+pub(super) struct Gathered {
+    pub positions: Vec<DVec3>,
+    /// Bit patterns of the raw coordinates (−0 folded onto +0), for merging equal positions.
+    pub keys: Vec<[u32; 3]>,
+    /// The file's unit normal at each vertex, where it has a usable one.
+    pub normals: Vec<Option<DVec3>>,
+    pub uvs: Vec<[f32; 2]>,
+}
+
+impl Gathered {
+    /// Twice the area times the unit normal: `(b − a) × (c − a)`.
+    fn cross(&self, t: [usize; 3]) -> DVec3 {
+        let [a, b, c] = t.map(|i| self.positions[i]);
+        (b - a).cross(c - a)
+    }
+}
+
+fn vertex(p: DVec3, normal: Vec3, leaf: u32, uv: [f32; 2]) -> Vertex {
+    Vertex {
+        position: p.as_vec3().to_array(),
+        leaf,
+        normal: normal.to_array(),
+        uv,
+    }
+}
+
+/// Bark: vertices with usable file normals are shared; a triangle lacking one gets three vertices
+/// of its own with its face normal (+Y for a degenerate triangle).
+fn add_bark(geo: &mut SpeciesGeometry, mesh: &Gathered, tris: &[[usize; 3]]) {
+    let mut shared: HashMap<usize, u32> = HashMap::new();
+    for &t in tris {
+        if t.iter().all(|&i| mesh.normals[i].is_some()) {
+            for i in t {
+                let k = *shared.entry(i).or_insert_with(|| {
+                    let n = mesh.normals[i].unwrap_or(DVec3::Y).as_vec3();
+                    geo.vertices.push(vertex(
+                        mesh.positions[i],
+                        n.normalize_or(Vec3::Y),
+                        BARK,
+                        mesh.uvs[i],
+                    ));
+                    geo.vertices.len() as u32 - 1
+                });
+                geo.bark_indices.push(k);
+            }
+        } else {
+            let n = mesh.cross(t).as_vec3().try_normalize().unwrap_or(Vec3::Y);
+            for i in t {
+                geo.bark_indices.push(geo.vertices.len() as u32);
+                geo.vertices
+                    .push(vertex(mesh.positions[i], n, BARK, mesh.uvs[i]));
+            }
+        }
+    }
+}
+
+/// Union–find over vertex ids, with path halving.
+struct Sets(Vec<usize>);
+
+impl Sets {
+    fn find(&mut self, mut x: usize) -> usize {
+        while self.0[x] != x {
+            self.0[x] = self.0[self.0[x]];
+            x = self.0[x];
+        }
+        x
+    }
+
+    fn union(&mut self, a: usize, b: usize) {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra != rb {
+            self.0[ra.max(rb)] = ra.min(rb);
+        }
+    }
+}
+
+/// Per-leaf sums while grouping.
+struct LeafSum {
+    area: f64,
+    weighted_centre: DVec3,
+    cross_sum: DVec3,
+    largest: (f64, DVec3),
+}
+
+/// Leaves from the leaf triangles; returns how many degenerate triangles were skipped.
+fn add_leaves(
+    geo: &mut SpeciesGeometry,
+    mesh: &Gathered,
+    tris: &[[usize; 3]],
+) -> Result<usize, String> {
+    // Drop degenerate triangles first, so that they neither make leaves nor join two.
+    let mut good: Vec<([usize; 3], DVec3, f64)> = Vec::with_capacity(tris.len());
+    for &t in tris {
+        let cross = mesh.cross(t);
+        let area = 0.5 * cross.length();
+        if area.is_finite() && area >= MIN_LEAF_AREA {
+            good.push((t, cross, area));
+        }
+    }
+    let skipped = tris.len() - good.len();
+    if good.is_empty() {
+        return Err(format!(
+            "all {} triangles with the leaf material are degenerate (area below {MIN_LEAF_AREA:e} \
+             m² or not finite)",
+            tris.len()
+        ));
+    }
+
+    // Merge vertices at identical positions, then connect each triangle's corners.
+    let n = mesh.positions.len();
+    let mut canonical = vec![usize::MAX; n];
+    let mut by_position: HashMap<[u32; 3], usize> = HashMap::new();
+    let mut sets = Sets((0..n).collect());
+    for (t, _, _) in &good {
+        for &i in t {
+            if canonical[i] == usize::MAX {
+                canonical[i] = *by_position.entry(mesh.keys[i]).or_insert(i);
+            }
+        }
+        sets.union(canonical[t[0]], canonical[t[1]]);
+        sets.union(canonical[t[0]], canonical[t[2]]);
+    }
+
+    // Leaves are numbered in the order of their first triangle.
+    let mut leaf_of_root: HashMap<usize, u32> = HashMap::new();
+    let mut sums: Vec<LeafSum> = Vec::new();
+    let mut tri_leaf = Vec::with_capacity(good.len());
+    for (t, cross, area) in &good {
+        let root = sets.find(canonical[t[0]]);
+        let next = sums.len();
+        let leaf = *leaf_of_root.entry(root).or_insert(next as u32);
+        if leaf as usize == next {
+            if next >= BARK as usize {
+                return Err("too many leaves (more than 2^32 − 1)".into());
+            }
+            sums.push(LeafSum {
+                area: 0.0,
+                weighted_centre: DVec3::ZERO,
+                cross_sum: DVec3::ZERO,
+                largest: (0.0, DVec3::Y),
+            });
+        }
+        let s = &mut sums[leaf as usize];
+        let centroid = t.iter().map(|&i| mesh.positions[i]).sum::<DVec3>() / 3.0;
+        s.area += area;
+        s.weighted_centre += centroid * *area;
+        s.cross_sum += *cross;
+        if *area > s.largest.0 {
+            s.largest = (*area, *cross / (2.0 * area));
+        }
+        tri_leaf.push(leaf);
+    }
+
+    let normals: Vec<Vec3> = sums
+        .iter()
+        .map(|s| {
+            // |Σ cross| is at most 2·area; "nearly cancels" is relative to that.
+            let n = if s.cross_sum.length() > 1e-6 * 2.0 * s.area {
+                s.cross_sum.normalize()
+            } else {
+                s.largest.1
+            };
+            n.as_vec3().try_normalize().unwrap_or(Vec3::Y)
+        })
+        .collect();
+    geo.leaves
+        .extend(sums.iter().zip(&normals).map(|(s, &normal)| LocalLeaf {
+            centre: (s.weighted_centre / s.area).as_vec3(),
+            normal,
+            area: s.area as f32,
+        }));
+
+    // Each merged vertex belongs to exactly one leaf, so one leaf vertex per merged vertex.
+    let mut emitted = vec![u32::MAX; n];
+    for ((t, _, _), &leaf) in good.iter().zip(&tri_leaf) {
+        for &i in t {
+            let c = canonical[i];
+            if emitted[c] == u32::MAX {
+                emitted[c] = geo.vertices.len() as u32;
+                geo.vertices.push(vertex(
+                    mesh.positions[c],
+                    normals[leaf as usize],
+                    leaf,
+                    mesh.uvs[c],
+                ));
+            }
+            geo.leaf_indices.push(emitted[c]);
+        }
+    }
+    Ok(skipped)
+}
