@@ -2,11 +2,27 @@
 //! leaves, the others bark (the rules are in `obj.rs`'s module documentation).
 
 use super::{LocalLeaf, SpeciesGeometry, Vertex, BARK};
+use crate::scene::LeafMaterials;
 use glam::{DVec3, Vec3};
 use std::collections::HashMap;
 
 /// Leaf triangles with a smaller area (m², after scaling) are degenerate.
 pub(super) const MIN_LEAF_AREA: f64 = 1e-12;
+
+/// The error of a file none of whose triangles uses a leaf material, `found` listing the
+/// materials it has.
+pub(super) fn no_leaves(leaf_material: &LeafMaterials, found: &str) -> String {
+    let hint = match leaf_material {
+        LeafMaterials::AlphaMapped => {
+            "; name the leaves' material(s) with `species.leaf_material` (a name, a pattern with `*`, or a list)"
+        }
+        LeafMaterials::Named(_) => "",
+    };
+    format!(
+        "no triangles use {}; materials found: {found}{hint}",
+        leaf_material.describe()
+    )
+}
 
 /// The species of `mesh`'s triangles `leaf_tris` (leaves) and `bark_tris` (bark); a warning in
 /// `warnings` (naming `file`) for skipped degenerate leaf triangles; an error when every leaf

@@ -192,16 +192,7 @@ pub fn load(
                 .collect::<Vec<_>>()
                 .join(", ")
         };
-        let hint = match leaf_material {
-            LeafMaterials::AlphaMapped => {
-                "; name the leaves' material(s) with `species.leaf_material` (a name, a pattern with `*`, or a list)"
-            }
-            LeafMaterials::Named(_) => "",
-        };
-        return Err(fail(format!(
-            "no triangles use {}; materials found: {found}{hint}",
-            leaf_material.describe()
-        )));
+        return Err(fail(mesh::no_leaves(leaf_material, &found)));
     }
 
     mesh::species(&mesh, &leaf_tris, &bark_tris, &file, warnings).map_err(fail)
