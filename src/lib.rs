@@ -6,6 +6,7 @@
 //! per pass) → `renderer` (the frame graph) → `cli`.
 
 pub mod cli;
+pub mod component;
 pub mod display;
 pub mod export;
 pub mod forest;

@@ -142,6 +142,31 @@ impl SceneArgs {
     }
 }
 
+/// `render --component` (a [`Component`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ComponentArg {
+    Total,
+    Sun,
+    Sky,
+    Direct,
+    Indirect,
+    /// False colour of the neighbours each leaf gathers from (a view, not light; PNG only).
+    Neighbours,
+}
+
+impl From<ComponentArg> for Component {
+    fn from(c: ComponentArg) -> Component {
+        match c {
+            ComponentArg::Total => Component::Total,
+            ComponentArg::Sun => Component::Sun,
+            ComponentArg::Sky => Component::Sky,
+            ComponentArg::Direct => Component::Direct,
+            ComponentArg::Indirect => Component::Indirect,
+            ComponentArg::Neighbours => Component::Neighbours,
+        }
+    }
+}
+
 #[derive(Args, Debug)]
 pub struct RenderArgs {
     #[command(flatten)]
@@ -150,8 +175,8 @@ pub struct RenderArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Which light the image shows.
-    #[arg(long, value_enum, default_value_t = Component::Total)]
-    pub component: Component,
+    #[arg(long, value_enum, default_value_t = ComponentArg::Total)]
+    pub component: ComponentArg,
     /// Print one JSON object with the figures of the run.
     #[arg(long)]
     pub json: bool,
@@ -232,7 +257,8 @@ pub(crate) fn renderer_warnings<'a>(
 
 fn render(a: RenderArgs) -> Result<()> {
     let kind = image_kind(&a.out)?;
-    if kind == ImageKind::Exr && a.component == Component::Neighbours {
+    let component = Component::from(a.component);
+    if kind == ImageKind::Exr && component == Component::Neighbours {
         bail!(
             "{}: `--component neighbours` is a false-colour view, not light: write a .png",
             a.out.display()
@@ -242,7 +268,7 @@ fn render(a: RenderArgs) -> Result<()> {
     let scene = a.scene.load()?;
     let gpu = headless_gpu()?;
     let req = FrameRequest {
-        ldr: (kind == ImageKind::Png).then_some(a.component),
+        ldr: (kind == ImageKind::Png).then_some(component),
         float_components: kind == ImageKind::Exr,
     };
     let run = render_once(&gpu, &scene, req)?;
@@ -258,7 +284,7 @@ fn render(a: RenderArgs) -> Result<()> {
                 .components
                 .as_ref()
                 .context("float components were requested")?;
-            output::write_exr(&a.out, w, h, &imgs.get(a.component))?;
+            output::write_exr(&a.out, w, h, &imgs.get(component))?;
         }
     }
     let total_ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -281,12 +307,7 @@ fn render(a: RenderArgs) -> Result<()> {
         out!(
             "{}",
             serde_json::to_string_pretty(&output::run_json(
-                &device,
-                &scene,
-                &run,
-                &a.out,
-                a.component,
-                total_ms
+                &device, &scene, &run, &a.out, component, total_ms
             ))?
         );
     }

@@ -32,6 +32,22 @@ impl From<LightComponent> for Component {
     }
 }
 
+/// `--sampler` (`reference::SamplerKind`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SamplerArg {
+    Sobol,
+    Independent,
+}
+
+impl From<SamplerArg> for SamplerKind {
+    fn from(s: SamplerArg) -> SamplerKind {
+        match s {
+            SamplerArg::Sobol => SamplerKind::Sobol,
+            SamplerArg::Independent => SamplerKind::Independent,
+        }
+    }
+}
+
 #[derive(clap::Args, Debug)]
 pub struct ReferenceArgs {
     #[command(flatten)]
@@ -53,8 +69,8 @@ pub struct ReferenceArgs {
     pub max_depth: u32,
     /// Which numbers the paths draw: Owen-scrambled Sobol points (stratified across a pixel's
     /// samples) or independent ones (earlier versions' sampler), docs/reference.md.
-    #[arg(long, value_enum, default_value_t = SamplerKind::Sobol)]
-    pub sampler: SamplerKind,
+    #[arg(long, value_enum, default_value_t = SamplerArg::Sobol)]
+    pub sampler: SamplerArg,
     /// Print one JSON object with the figures (rays per second …).
     #[arg(long)]
     pub json: bool,
@@ -75,7 +91,7 @@ pub fn reference(a: ReferenceArgs) -> Result<()> {
         seed: a.seed,
         max_depth: a.max_depth,
         progress: !a.json && super::show_progress(),
-        sampler: a.sampler,
+        sampler: a.sampler.into(),
     };
     let imgs = rs.render(&opts)?;
     let img = imgs.get(component);
@@ -98,7 +114,7 @@ pub fn reference(a: ReferenceArgs) -> Result<()> {
             "out": a.out.display().to_string(),
             "component": component,
             "image": { "width": w, "height": h },
-            "sampler": a.sampler.name(),
+            "sampler": SamplerKind::from(a.sampler).name(),
             "stats": imgs.stats,
         });
         out!("{}", serde_json::to_string_pretty(&doc)?);

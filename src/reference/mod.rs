@@ -49,8 +49,8 @@ mod geometry;
 pub mod sampler;
 pub mod sky_sampler;
 
+use crate::component::Component;
 use crate::forest::Forest;
-use crate::renderer::Component;
 use crate::scene::Scene;
 use crate::sky::{SkyError, SkyRadiance};
 use geometry::{Hit, SceneGeometry, NO_PRIM};

@@ -20,7 +20,7 @@ use crate::random::Draw;
 use rand_pcg::Pcg32;
 
 /// Which numbers the path tracer draws (`sylva reference --sampler`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum SamplerKind {
     /// Owen-scrambled Sobol points, one 4-D set per event (stratified across a pixel's samples).
     #[default]

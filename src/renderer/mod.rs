@@ -30,31 +30,7 @@ use glam::{DMat4, DVec3, Mat4, Vec3};
 use gpu_allocator::MemoryLocation;
 use std::time::Instant;
 
-/// Which light an image shows (docs/lighting.md "Components").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Component {
-    Total,
-    Sun,
-    Sky,
-    Direct,
-    Indirect,
-    /// False colour of the neighbours each leaf gathers from (a view, not light; PNG only).
-    Neighbours,
-}
-
-impl Component {
-    /// Bit 0 sun, bit 1 sky, bit 2 indirect.
-    pub fn mask(self) -> u32 {
-        match self {
-            Component::Total => 7,
-            Component::Sun => 1,
-            Component::Sky => 2,
-            Component::Direct => 3,
-            Component::Indirect | Component::Neighbours => 4,
-        }
-    }
-}
+pub use crate::component::Component;
 
 /// Linear radiance per component, row 0 at the top; `None` for a light the scene does not have
 /// (its image is zero everywhere).
