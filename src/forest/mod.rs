@@ -432,6 +432,31 @@ impl Forest {
         self.bounds().map_or(fallback, |(lo, hi)| (lo + hi) * 0.5)
     }
 
+    /// The depth range both renderers' cameras at `eye` use: `far` = the farthest corner of
+    /// [`Self::bounds`] from the eye, plus 5 % and 1 m (100 m without bounds; where an
+    /// orthographic view ends), `near` = `far · 10⁻⁵` within [1 mm, 5 cm] (5 cm, or closer for a
+    /// camera close to a small scene).
+    pub fn view_depth_range(&self, eye: DVec3) -> (f64, f64) {
+        let far = self
+            .bounds()
+            .map(|(lo, hi)| {
+                (0..8)
+                    .map(|i| {
+                        let c = DVec3::new(
+                            if i & 1 == 0 { lo.x } else { hi.x },
+                            if i & 2 == 0 { lo.y } else { hi.y },
+                            if i & 4 == 0 { lo.z } else { hi.z },
+                        );
+                        (c - eye).length()
+                    })
+                    .fold(0.0f64, f64::max)
+            })
+            .unwrap_or(100.0)
+            * 1.05
+            + 1.0;
+        ((far * 1e-5).clamp(1e-3, 0.05), far)
+    }
+
     /// World-space bounds of the trees alone (the leaf cloud and bark), or `None` without trees.
     pub fn tree_bounds(&self) -> Option<(DVec3, DVec3)> {
         let mut lo = DVec3::splat(f64::INFINITY);

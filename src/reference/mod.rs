@@ -191,25 +191,8 @@ impl CameraRays {
         let f = (cam.target - cam.eye).normalize_or(DVec3::NEG_Z);
         let r = f.cross(cam.up).normalize_or(DVec3::X);
         let u = r.cross(f);
-        // The rasteriser's near plane (renderer::set_camera).
-        let far = forest
-            .bounds()
-            .map(|(lo, hi)| {
-                (0..8)
-                    .map(|i| {
-                        let c = DVec3::new(
-                            if i & 1 == 0 { lo.x } else { hi.x },
-                            if i & 2 == 0 { lo.y } else { hi.y },
-                            if i & 4 == 0 { lo.z } else { hi.z },
-                        );
-                        (c - cam.eye).length()
-                    })
-                    .fold(0.0f64, f64::max)
-            })
-            .unwrap_or(100.0)
-            * 1.05
-            + 1.0;
-        let near = (far * 1e-5).clamp(1e-3, 0.05);
+        // The rasteriser's depth range (Forest::view_depth_range).
+        let (near, far) = forest.view_depth_range(cam.eye);
         CameraRays {
             eye: cam.eye - origin,
             bounds: forest.bounds().map(|(lo, hi)| (lo - origin, hi - origin)),

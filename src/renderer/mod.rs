@@ -596,27 +596,11 @@ impl Renderer {
         let cam = &scene.camera;
         let eye = cam.eye;
         let origin = self.frame_origin;
-        let bounds = forest.bounds();
-        let far = bounds
-            .map(|(lo, hi)| {
-                let mut f: f64 = 0.0;
-                for i in 0..8 {
-                    let c = DVec3::new(
-                        if i & 1 == 0 { lo.x } else { hi.x },
-                        if i & 2 == 0 { lo.y } else { hi.y },
-                        if i & 4 == 0 { lo.z } else { hi.z },
-                    );
-                    f = f.max((c - eye).length());
-                }
-                f
-            })
-            .unwrap_or(100.0)
-            * 1.05
-            + 1.0;
-        // Near plane: 5 cm, or closer for a camera close to a small scene. The far plane is at
+        // Near plane: 5 cm, or closer for a camera close to a small scene (Forest::
+        // view_depth_range, shared with the path tracer). The perspective far plane is at
         // infinity (an infinite ground reaches the horizon) with reversed Z, whose float depth
-        // keeps the same relative precision at every distance.
-        let near = (far * 1e-5).clamp(1e-3, 0.05);
+        // keeps the same relative precision at every distance; `far` ends an orthographic view.
+        let (near, far) = forest.view_depth_range(eye);
         let view = camera::view::look_to_mat4(
             DVec3::ZERO,
             (cam.target - eye).normalize(),
