@@ -483,33 +483,20 @@ impl Validator<'_> {
                 ))
             }
         };
-        let files = [
-            ("obj", s.obj.is_some()),
-            ("gltf", s.gltf.is_some()),
-            ("leaf_cloud", s.leaf_cloud.is_some()),
-        ];
-        if let [(a, _), (b, _), ..] = files.iter().filter(|f| f.1).collect::<Vec<_>>()[..] {
+        // A species comes from at most one file, whose kind a `generator` may repeat.
+        let files: Vec<(&str, &String)> = [
+            ("obj", &s.obj),
+            ("gltf", &s.gltf),
+            ("leaf_cloud", &s.leaf_cloud),
+        ]
+        .into_iter()
+        .filter_map(|(kind, f)| f.as_ref().map(|f| (kind, f)))
+        .collect();
+        if let [(a, _), (b, _), ..] = files[..] {
             return Err(self.invalid(
                 &k(b),
                 format!("given together with {a}: a species comes from one file"),
             ));
-        }
-        if let Some(cloud) = &s.leaf_cloud {
-            if let Some(g) = s.generator.as_deref().filter(|g| *g != "leaf_cloud") {
-                return Err(self.invalid(
-                    &k("generator"),
-                    format!("`{g}` given together with leaf_cloud"),
-                ));
-            }
-            return self.species_with(
-                i,
-                &s,
-                SpeciesSource::LeafCloud {
-                    path: base_dir.join(cloud),
-                    scale: self.positive(&k("scale"), s.scale.unwrap_or(1.0))?,
-                    up,
-                },
-            );
         }
         let leaf_material = || -> Result<LeafMaterials, SceneError> {
             Ok(match s.leaf_material.clone() {
@@ -529,32 +516,34 @@ impl Validator<'_> {
                 }
             })
         };
-        if let Some(gltf) = &s.gltf {
-            if let Some(g) = s.generator.as_deref().filter(|g| *g != "gltf") {
+        let scale = || self.positive(&k("scale"), s.scale.unwrap_or(1.0));
+        let source = match (files.first(), s.generator.as_deref()) {
+            (Some((kind, _)), Some(g)) if g != *kind => {
                 return Err(
-                    self.invalid(&k("generator"), format!("`{g}` given together with gltf"))
-                );
+                    self.invalid(&k("generator"), format!("`{g}` given together with {kind}"))
+                )
             }
-            return self.species_with(
-                i,
-                &s,
-                SpeciesSource::Gltf {
-                    path: base_dir.join(gltf),
-                    leaf_material: leaf_material()?,
-                    scale: self.positive(&k("scale"), s.scale.unwrap_or(1.0))?,
-                    up,
-                },
-            );
-        }
-        let source = match (s.obj.clone(), s.generator.as_deref()) {
-            (Some(obj), None | Some("obj")) => SpeciesSource::Obj {
-                path: base_dir.join(obj),
-                leaf_material: leaf_material()?,
-                scale: self.positive(&k("scale"), s.scale.unwrap_or(1.0))?,
-                up,
-            },
-            (Some(_), Some(g)) => {
-                return Err(self.invalid(&k("generator"), format!("`{g}` given together with obj")))
+            (Some((kind, file)), _) => {
+                let path = base_dir.join(file);
+                match *kind {
+                    "obj" => SpeciesSource::Obj {
+                        path,
+                        leaf_material: leaf_material()?,
+                        scale: scale()?,
+                        up,
+                    },
+                    "gltf" => SpeciesSource::Gltf {
+                        path,
+                        leaf_material: leaf_material()?,
+                        scale: scale()?,
+                        up,
+                    },
+                    _ => SpeciesSource::LeafCloud {
+                        path,
+                        scale: scale()?,
+                        up,
+                    },
+                }
             }
             (None, None | Some("procedural")) => {
                 let shape = match s.shape.as_deref().unwrap_or("broadleaf") {
@@ -584,22 +573,11 @@ impl Validator<'_> {
                 return Err(self.invalid(
                     &k("generator"),
                     format!(
-                        "unknown generator `{g}` (expected procedural, or give obj or leaf_cloud)"
+                        "unknown generator `{g}` (expected procedural, or give obj, gltf or leaf_cloud)"
                     ),
                 ))
             }
         };
-        self.species_with(i, &s, source)
-    }
-
-    /// The species `s` with its `source` validated: its optical properties.
-    fn species_with(
-        &self,
-        i: usize,
-        s: &SpeciesFile,
-        source: SpeciesSource,
-    ) -> Result<Species, SceneError> {
-        let k = |n: &str| format!("species[{i}].{n}");
         let rr = self.colour(
             &k("leaf_reflectance"),
             s.leaf_reflectance.unwrap_or([0.10, 0.20, 0.06]),
@@ -621,7 +599,7 @@ impl Validator<'_> {
             ));
         }
         Ok(Species {
-            name: s.name.clone(),
+            name: s.name,
             source,
             leaf_reflectance: rr,
             leaf_transmittance: rt,
