@@ -165,7 +165,7 @@ impl Placed {
 
         let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
         let Some(positions) = reader.read_positions() else {
-            return Err(format!("{} has no POSITION", prim_mesh_label(prim)));
+            return Err(format!("{} has no POSITION", primitive_label(prim)));
         };
         let positions: Vec<[f32; 3]> = positions.collect();
         let n = positions.len();
@@ -189,7 +189,7 @@ impl Placed {
             if !p.is_finite() {
                 return Err(format!(
                     "{}: vertex {k} is not finite once placed",
-                    prim_mesh_label(prim)
+                    primitive_label(prim)
                 ));
             }
             self.mesh.positions.push(p);
@@ -211,7 +211,7 @@ impl Placed {
         if !indices.len().is_multiple_of(3) {
             return Err(format!(
                 "{}: {} indices are not whole triangles",
-                prim_mesh_label(prim),
+                primitive_label(prim),
                 indices.len()
             ));
         }
@@ -223,7 +223,7 @@ impl Placed {
                 if i as usize >= n {
                     return Err(format!(
                         "{}: index {i} out of range ({n} vertices)",
-                        prim_mesh_label(prim)
+                        primitive_label(prim)
                     ));
                 }
                 *slot = offset + i as usize;
@@ -241,7 +241,7 @@ impl Placed {
     }
 }
 
-fn prim_mesh_label(prim: &gltf::Primitive) -> String {
+fn primitive_label(prim: &gltf::Primitive) -> String {
     format!("primitive #{}", prim.index())
 }
 
@@ -438,9 +438,7 @@ mod tests {
         std::fs::write(
             d.join("t.obj"),
             "mtllib t.mtl\nusemtl bark\nv 0 0 0\nv 0.1 0 0\nv 0 1 0\nf 1 2 3\n\
-             usemtl leaf\nv -0.5 2 0.5\nv 0.5 2 0.5\nv 0.5 2 -0.5\nv -0.5 2 -0.5\nf 1 2 3\nf 1 3 4\n"
-                .replace("f 1 2 3\nf 1 3 4", "f 4 5 6\nf 4 6 7")
-                .as_str(),
+             usemtl leaf\nv -0.5 2 0.5\nv 0.5 2 0.5\nv 0.5 2 -0.5\nv -0.5 2 -0.5\nf 4 5 6\nf 4 6 7\n",
         )
         .unwrap();
         let path = write(
