@@ -113,29 +113,34 @@ impl CanopyField {
     /// taken out of that cell's density (an element is not in its own way).
     ///
     /// The samples are taken in cell units (`r = (p − origin)/cell + (k + ½)·dir`), so a step is
-    /// three multiply-adds and an index: this march is most of the scene's CPU setup (the sky
+    /// three integer adds and an index: this march is most of the scene's CPU setup (the sky
     /// visibility field, every element's ground view).
     fn march(&self, p: DVec3, dir: DVec3, own: Option<(usize, f64)>, max_depth: f64) -> f64 {
-        let r0 = (p - self.origin) / self.cell;
-        let [nx, ny, nz] = self.dims.map(|n| n as f64);
-        let (sx, sxy) = (
-            self.dims[0] as usize,
-            self.dims[0] as usize * self.dims[1] as usize,
-        );
-        let own_density = own.map(|(i, a)| (i, a / (self.cell * self.cell * self.cell)));
+        // The samples walk in 32.32 fixed point (cell units): three integer adds per step, the
+        // cell index from the integer parts, the bounds check one unsigned compare per axis (a
+        // negative coordinate wraps above the field). The positions differ from the exact
+        // `r0 + (k + ½)·dir` by under 2⁻³² cell per step.
+        const ONE: f64 = (1u64 << 32) as f64;
+        let r0 = (p - self.origin) / self.cell + dir * 0.5;
+        let fixed = |x: f64| (x * ONE) as i64;
+        let (mut x, mut y, mut z) = (fixed(r0.x), fixed(r0.y), fixed(r0.z));
+        let (dx, dy, dz) = (fixed(dir.x), fixed(dir.y), fixed(dir.z));
+        let [nx, ny, nz] = self.dims.map(|n| n as u64);
+        let (sx, sxy) = (nx as usize, (nx * ny) as usize);
+        let own_density = own.map(|(i, a)| (i, (a / (self.cell * self.cell * self.cell)) as f32));
         // Samples at t = (k + ½)·cell < |extent| + cell: past that the ray has left the box.
         let steps = ((self.extent().length() / self.cell + 1.0) - 0.5)
             .ceil()
             .max(0.0) as usize;
-        let mut sum = 0.0;
-        let limit = max_depth / self.cell;
-        for k in 0..steps {
-            let r = r0 + dir * (k as f64 + 0.5);
-            if !(r.x >= 0.0 && r.y >= 0.0 && r.z >= 0.0 && r.x < nx && r.y < ny && r.z < nz) {
+        let mut sum = 0.0f32;
+        let limit = (max_depth / self.cell).min(f32::MAX as f64) as f32;
+        for _ in 0..steps {
+            let (cx, cy, cz) = ((x as u64) >> 32, (y as u64) >> 32, (z as u64) >> 32);
+            if cx >= nx || cy >= ny || cz >= nz {
                 break;
             }
-            let i = r.x as usize + sx * r.y as usize + sxy * r.z as usize;
-            let mut u = self.density[i] as f64;
+            let i = cx as usize + sx * cy as usize + sxy * cz as usize;
+            let mut u = self.density[i];
             if let Some((own, own_u)) = own_density {
                 if own == i {
                     u = (u - own_u).max(0.0);
@@ -145,8 +150,11 @@ impl CanopyField {
             if sum > limit {
                 break;
             }
+            x = x.wrapping_add(dx);
+            y = y.wrapping_add(dy);
+            z = z.wrapping_add(dz);
         }
-        sum * self.cell
+        sum as f64 * self.cell
     }
 
     /// Cosine-weighted upper-hemisphere transmittance at every cell centre. Computed on a grid
