@@ -3,9 +3,9 @@
 #include "shared.glsl"
 
 layout(push_constant) uniform PushBlock { DrawPush push; };
-layout(set = 0, binding = 3) uniform sampler2D leaf_alpha;
+layout(set = 0, binding = 3) uniform sampler2DArray leaf_alpha;
 layout(location = 0) in vec2 v_uv;
 
 void main() {
-    if (push.alpha_tested != 0u && texture(leaf_alpha, v_uv).r < 0.5) discard;
+    if (push.alpha_tested != 0u && texture(leaf_alpha, vec3(v_uv, float(push.alpha_layer))).r < 0.5) discard;
 }

@@ -39,7 +39,8 @@ struct MaterialData {
 
 struct DrawPush {
     uint alpha_tested;
-    uint pad[3];
+    uint alpha_layer;
+    uint pad[2];
 };
 
 struct TonemapPush {

@@ -604,3 +604,125 @@ fn a_gltf_leaf_renders_like_its_obj_twin() {
         "the OBJ and glTF twins render differently"
     );
 }
+
+/// A leaf card (issue 16): one 2 m × 2 m quad, 3 m above a 40 m ground, whose `map_d` is an
+/// 8 × 8 pattern with an opaque fraction `c` (2 × 2 checks plus one column: 36/64), under a 45°
+/// sun, seen straight down by an orthographic camera. Horizontal card, horizontal ground: the
+/// sun's parallel projection keeps areas, so the light the card takes from the ground is exactly
+/// its opaque area's, `c · L² · a E sin(e)/π`: summed over the ground pixels (the card's own
+/// footprint left out; its shadow lies beside it), `Σ (1 − sun/lit) px² = c L²` within 1 % in the
+/// rasteriser and in the path tracer; the card's exchange element has area `c L²`.
+#[test]
+fn a_leaf_cards_alpha_casts_exactly_its_opaque_shadow() {
+    let dir = temp_dir("leaf-card");
+    let (side, h, elevation) = (2.0f64, 3.0f64, 45.0f64);
+    let s = side / 2.0;
+    let opaque = |x: u32, y: u32| (x / 2 + y / 2).is_multiple_of(2) || x == 7;
+    let count = (0..64).filter(|&i| opaque(i % 8, i / 8)).count();
+    let c = count as f64 / 64.0;
+    image::GrayImage::from_fn(8, 8, |x, y| {
+        image::Luma([if opaque(x, y) { 255 } else { 0 }])
+    })
+    .save(dir.join("card.png"))
+    .unwrap();
+    std::fs::write(
+        dir.join("card.mtl"),
+        "newmtl Cards\nKd 0.1 0.5 0.1\nmap_d card.png\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("card.obj"),
+        format!(
+            "mtllib card.mtl\nusemtl Cards\nv {a} {h} {s}\nv {s} {h} {s}\nv {s} {h} {a}\nv {a} {h} {a}\n\
+             vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n",
+            a = -s
+        ),
+    )
+    .unwrap();
+    let (w, px) = (200u32, 0.04f64);
+    let offset = h / elevation.to_radians().tan();
+    let text = format!(
+        r#"
+[camera]
+eye = [0.0, 30.0, {zc}]
+target = [0.0, 0.0, {zc}]
+up = [0.0, 0.0, -1.0]
+projection = "orthographic"
+view_size = {view}
+width = {w}
+height = {w}
+
+[sun]
+elevation_deg = {elevation}
+azimuth_deg = 0.0
+irradiance = [{}, {}, {}]
+
+[ground]
+size = 40.0
+albedo = [{}, {}, {}]
+
+[[species]]
+name = "card"
+obj = "card.obj"
+
+[[tree]]
+species = "card"
+position = [0.0, 0.0, 0.0]
+"#,
+        E_SUN.x,
+        E_SUN.y,
+        E_SUN.z,
+        ALBEDO.x,
+        ALBEDO.y,
+        ALBEDO.z,
+        zc = offset / 2.0,
+        view = w as f64 * px,
+    );
+    let scene = sylva::scene::Scene::from_toml(&text, "leaf card", &dir, &[])
+        .unwrap_or_else(|e| panic!("{e}"));
+    let forest = sylva::forest::Forest::build(&scene).unwrap();
+    assert!(forest.warnings.is_empty(), "{:?}", forest.warnings);
+    let area = forest.leaves[0].area as f64;
+    assert!(
+        (area - c * side * side).abs() < 1e-4,
+        "exchange area {area} vs opaque area {}",
+        c * side * side
+    );
+    let lit = ALBEDO * E_SUN * (elevation.to_radians().sin() as f32) / PI;
+    let margin = 2.0 * px;
+    let shadow_area = |sun: &[Vec3]| {
+        let mut missing = 0.0f64;
+        for y in 0..w {
+            for x in 0..w {
+                let gx = (x as f64 + 0.5 - w as f64 / 2.0) * px;
+                let gz = (y as f64 + 0.5 - w as f64 / 2.0) * px + offset / 2.0;
+                if gx.abs() < s + margin && gz.abs() < s + margin {
+                    continue; // the card itself in front of the ground
+                }
+                missing += (1.0 - sun[idx(w, x, y)].y / lit.y) as f64;
+            }
+        }
+        missing * px * px
+    };
+    let want = c * side * side;
+    let frame = render(&scene);
+    let raster = shadow_area(&frame.get(Component::Sun));
+    let rs = sylva::reference::ReferenceScene::new(&scene, &forest).unwrap();
+    let traced = rs
+        .render(&sylva::reference::ReferenceOptions {
+            spp: 16,
+            seed: 1,
+            max_depth: 1,
+            progress: false,
+            sampler: sylva::reference::SamplerKind::Sobol,
+        })
+        .unwrap();
+    let path = shadow_area(&traced.sun);
+    println!("card with opaque fraction {c}: shadow {raster:.4} m² (render), {path:.4} m² (reference), closed form {want:.4} m²");
+    for (who, got) in [("render", raster), ("reference", path)] {
+        assert!(
+            (got - want).abs() <= 0.01 * want,
+            "{who}: the card's shadow takes {got:.4} m² of sun, its opaque area is {want:.4} m²"
+        );
+    }
+}

@@ -62,7 +62,7 @@ fn export_round_trip_keeps_triangles_and_leaf_area() {
         "the exported triangles are the drawn ones"
     );
     assert_eq!(triangles, figures.triangles);
-    let visible = leaf_area * forest.leaf_texture.coverage() as f64;
+    let visible = leaf_area * forest.leaf_textures[0].coverage() as f64;
     let cloud: f64 = forest.leaves.iter().map(|l| l.area as f64).sum();
     assert!(
         (visible - cloud).abs() < 1e-4 * cloud,

@@ -149,6 +149,7 @@ proptest! {
             &leaves,
             1.0,
             sylva::scene::UpAxis::Y,
+            0.5,
             &mut warnings,
         ) {
             Ok(g) => {

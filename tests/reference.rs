@@ -474,7 +474,7 @@ fn furnace_between_two_plates_sums_the_geometric_series() {
 }
 
 /// Alpha-tested leaves are cut by the leaf texture, for camera rays and for shadow rays. An OBJ
-/// quad (uv 0..1) made alpha-tested, seen straight on so that it fills the view, shows on average
+/// quad (uv 0..1) whose material's `map_d` is the procedural leaf's silhouette, seen straight on so that it fills the view, shows on average
 /// `c · ρ_r E/π` (`c` the opaque fraction of the texels in view: camera rays through transparent
 /// texels see the black background); an opaque leaf under it, seen from below, receives `1 − c`
 /// of the zenith sun (shadow rays pass the transparent texels, over the same texels).
@@ -485,6 +485,17 @@ fn alpha_tested_leaves_are_cut_for_camera_and_shadow_rays() {
     let (size, distance) = (0.8, 0.95);
     write_quad_obj(&dir, "top", size, 3.5, "Leaves");
     write_quad_obj(&dir, "bottom", 2.0, 3.0, "Leaves");
+    // The top quad's material cut by the procedural leaf's silhouette, as an image (`map_d`).
+    let leaf = sylva::forest::LeafTexture::generate();
+    image::GrayImage::from_raw(leaf.size, leaf.size, leaf.alpha.clone())
+        .unwrap()
+        .save(dir.join("leaf.png"))
+        .unwrap();
+    std::fs::write(
+        dir.join("top.mtl"),
+        "newmtl Leaves\nKd 0.5 0.5 0.5\nmap_d leaf.png\n",
+    )
+    .unwrap();
     let species_text =
         species("top", "top.obj", RHO_R, RHO_T) + &species("bottom", "bottom.obj", RHO_R, RHO_T);
     for (label, camera_y, target_y) in [
@@ -502,7 +513,8 @@ fn alpha_tested_leaves_are_cut_for_camera_and_shadow_rays() {
         let scene = load(&text, &dir);
         let mut forest = Forest::build(&scene).unwrap();
         let top = scene.species_index("top").unwrap();
-        forest.species[top].alpha_tested = true;
+        assert!(forest.species[top].alpha_tested());
+        assert_eq!(forest.leaf_textures, vec![leaf.clone()]);
         if label == "above" {
             // Only the alpha quad: nothing behind it.
             forest.instances.retain(|i| i.species as usize == top);
@@ -523,7 +535,7 @@ fn alpha_tested_leaves_are_cut_for_camera_and_shadow_rays() {
         println!(
             "alpha {label}: opaque fraction in view {seen:.5} (quadrature error {quad_err:.1e}), \
              texture coverage {:.5}",
-            forest.leaf_texture.coverage()
+            leaf.coverage()
         );
         assert!(
             (0.3..0.8).contains(&seen),
@@ -554,13 +566,14 @@ fn alpha_tested_leaves_are_cut_for_camera_and_shadow_rays() {
 fn seen_coverage(forest: &Forest, size: f64, distance: f64, n: usize) -> f32 {
     let half = distance * (22.5f64).to_radians().tan();
     assert!(half < size / 2.0, "the quad fills the view");
-    let t = &forest.leaf_texture;
+    let t = &forest.leaf_textures[0];
     let mut opaque = 0usize;
     for j in 0..n {
         for i in 0..n {
             let x = (-1.0 + 2.0 * (i as f64 + 0.5) / n as f64) * half;
             let z = (-1.0 + 2.0 * (j as f64 + 0.5) / n as f64) * half;
-            let (u, v) = ((x / size + 0.5) as f32, (-z / size + 0.5) as f32);
+            // (The OBJ's `vt` v runs up the image: the texture's v is 1 − vt's.)
+            let (u, v) = ((x / size + 0.5) as f32, (z / size + 0.5) as f32);
             if t.opaque(u, v) {
                 opaque += 1;
             }

@@ -49,7 +49,8 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
         leaf_triangles: 0,
         leaf_area: 0.0,
     };
-    let any_alpha = forest.species.iter().any(|s| s.alpha_tested);
+    // The alpha textures the exported leaves use (layers of `Forest::leaf_textures`).
+    let mut layers_used: Vec<u32> = Vec::new();
     for (si, sp) in scene.species.iter().enumerate() {
         let geo = &forest.species[si];
         let insts: Vec<_> = forest
@@ -60,12 +61,27 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
         if insts.is_empty() {
             continue;
         }
-        for (kind, indices) in [("leaf", &geo.leaf_indices), ("bark", &geo.bark_indices)] {
+        // The leaves in one part per alpha run (each with its texture), the bark in one.
+        let mut parts: Vec<(&str, &[u32], Option<u32>, String)> = Vec::new();
+        let runs = geo.leaf_alpha.len();
+        for (k, run) in geo.leaf_alpha.iter().enumerate() {
+            let range = run.indices.start as usize..run.indices.end as usize;
+            let name = match runs {
+                1 => sp.name.clone(),
+                _ => format!("{}_{k}", sp.name),
+            };
+            parts.push(("leaf", &geo.leaf_indices[range], run.texture, name));
+        }
+        if geo.leaf_alpha.is_empty() {
+            parts.push(("leaf", &geo.leaf_indices, None, sp.name.clone()));
+        }
+        parts.push(("bark", &geo.bark_indices, None, sp.name.clone()));
+        for (kind, indices, texture, part_name) in parts {
             if indices.is_empty() {
                 continue;
             }
             let mut obj = String::from("# sylva-export/1, world space, metres, Y up\n");
-            let with_uv = kind == "leaf" && geo.alpha_tested;
+            let with_uv = texture.is_some();
             // Bark is shaded with its smooth vertex normals (leaves with their flat face normal).
             let with_normals = kind == "bark";
             for inst in &insts {
@@ -101,14 +117,17 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
             }
             let n_tri = indices.len() / 3 * insts.len();
             figures.triangles += n_tri;
-            let file = format!("{kind}_{}.obj", sp.name);
+            let file = format!("{kind}_{part_name}.obj");
             put(&file, obj.as_bytes())?;
             let material = format!("{kind}_{}", sp.name);
             let mut mesh = json!({"file": file, "material": material});
             if kind == "leaf" {
                 figures.leaf_triangles += n_tri;
-                if with_uv {
-                    mesh["opacity"] = json!("leaf_alpha.png");
+                if let Some(layer) = texture {
+                    mesh["opacity"] = json!(alpha_file(layer));
+                    if !layers_used.contains(&layer) {
+                        layers_used.push(layer);
+                    }
                 }
                 materials.insert(
                     material,
@@ -137,8 +156,9 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
         materials.insert("ground".into(), json!({"albedo": g.albedo.to_array()}));
         meshes.push(json!({"file": "ground.obj", "material": "ground"}));
     }
-    if any_alpha {
-        let t = &forest.leaf_texture;
+    for &layer in &layers_used {
+        let t = &forest.leaf_textures[layer as usize];
+        let name = alpha_file(layer);
         let mut png = Vec::new();
         image::write_buffer_with_format(
             &mut std::io::Cursor::new(&mut png),
@@ -149,10 +169,10 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
             image::ImageFormat::Png,
         )
         .map_err(|e| ExportError::Write {
-            file: dir.join("leaf_alpha.png").display().to_string(),
+            file: dir.join(&name).display().to_string(),
             message: e.to_string(),
         })?;
-        put("leaf_alpha.png", &png)?;
+        put(&name, &png)?;
     }
     let sky: Value = match &scene.sky {
         None => Value::Null,
@@ -203,4 +223,13 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
         serde_json::to_string_pretty(&doc).expect("JSON").as_bytes(),
     )?;
     Ok(figures)
+}
+
+/// The exported PNG of alpha texture `layer`: `leaf_alpha.png` for the first (the procedural
+/// leaf's, in a scene with procedural trees), `leaf_alpha_<layer>.png` for the others.
+fn alpha_file(layer: u32) -> String {
+    match layer {
+        0 => "leaf_alpha.png".into(),
+        k => format!("leaf_alpha_{k}.png"),
+    }
 }

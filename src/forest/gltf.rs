@@ -8,19 +8,22 @@
 //!   skins and morph targets are not drawn; a warning names the primitives left out.
 //! - **Which materials are leaves**: as for OBJ ([`LeafMaterials`]): the materials whose name
 //!   matches `species.leaf_material`, or, without it, the alpha-tested ones (`alphaMode` `MASK`
-//!   or `BLEND`: leaf cards). Their alpha is not applied yet (the leaves are opaque; a warning
-//!   says so). Every other triangle is bark. The leaves and bark are then built as for OBJ
-//!   (connected patches of leaf triangles are leaves).
+//!   or `BLEND`: leaf cards). A leaf material with `alphaMode` `MASK` or `BLEND` is cut by the
+//!   alpha of its `baseColorTexture` (times its `baseColorFactor`'s alpha) at its `alphaCutoff`
+//!   (0.5 when absent; `BLEND` is tested like `MASK`), or at `species.alpha_cutoff` when given;
+//!   docs/assets.md "Leaf cards". Every other triangle is bark. The leaves and bark are then
+//!   built as for OBJ (connected patches of leaf triangles are leaves).
 //! - glTF is Y up; `species.up = "z"` turns a file that is not, and `species.scale` applies.
 //! - Refused, with the file named: an unreadable or invalid file (the crate's validation, which
 //!   also refuses a file that *requires* an extension it does not support), missing buffers, no
 //!   triangle at all, accessors that claim more data than their buffers hold, more than
 //!   [`MAX_VERTICES`] vertices.
 
-use super::mesh::{self, Gathered};
-use super::{ForestError, SpeciesGeometry};
+use super::mesh::{self, Gathered, LeafTriangle};
+use super::{AlphaSource, ForestError, LeafTexture, SpeciesGeometry};
 use crate::scene::{LeafMaterials, UpAxis};
 use glam::{DMat3, DMat4, DVec3};
+use std::collections::HashMap;
 use std::path::Path;
 
 /// Most vertices (over all placed primitives) a glTF species may have.
@@ -32,6 +35,7 @@ pub fn load(
     leaf_material: &LeafMaterials,
     scale: f64,
     up: UpAxis,
+    alpha_cutoff: Option<f64>,
     warnings: &mut Vec<String>,
 ) -> Result<SpeciesGeometry, ForestError> {
     let file = path.display().to_string();
@@ -54,7 +58,11 @@ pub fn load(
         return Err(fail("no scene: the file places no mesh".into()));
     };
 
-    let mut placed = Placed::default();
+    let mut placed = Placed {
+        base: path.parent().map(Path::to_path_buf),
+        alpha_cutoff,
+        ..Default::default()
+    };
     let mut stack: Vec<(gltf::Node, DMat4)> = scene
         .nodes()
         .map(|n| (n, DMat4::from_scale(DVec3::splat(scale))))
@@ -64,7 +72,7 @@ pub fn load(
         if let Some(m) = node.mesh() {
             for prim in m.primitives() {
                 placed
-                    .add(&prim, &buffers, world, up, leaf_material, warnings, &file)
+                    .add(&prim, &buffers, world, up, leaf_material)
                     .map_err(&fail)?;
             }
         }
@@ -92,6 +100,7 @@ pub fn load(
     mesh::species(
         &placed.mesh,
         &placed.leaf_tris,
+        std::mem::take(&mut placed.textures),
         &placed.bark_tris,
         &file,
         warnings,
@@ -103,16 +112,20 @@ pub fn load(
 #[derive(Default)]
 struct Placed {
     mesh: Gathered,
-    leaf_tris: Vec<[usize; 3]>,
+    leaf_tris: Vec<LeafTriangle>,
     bark_tris: Vec<[usize; 3]>,
-    /// Material descriptions met (for the no-leaf error), and those already warned about.
+    /// Material descriptions met (for the no-leaf error).
     materials: Vec<String>,
-    warned: Vec<usize>,
     skipped_modes: usize,
+    /// The file's directory (external images), the species' alpha cutoff.
+    base: Option<std::path::PathBuf>,
+    alpha_cutoff: Option<f64>,
+    /// The leaf materials' alpha textures, and which material (by index) has which.
+    textures: Vec<LeafTexture>,
+    material_texture: HashMap<Option<usize>, Option<u32>>,
 }
 
 impl Placed {
-    #[allow(clippy::too_many_arguments)]
     fn add(
         &mut self,
         prim: &gltf::Primitive,
@@ -120,8 +133,6 @@ impl Placed {
         world: DMat4,
         up: UpAxis,
         leaves: &LeafMaterials,
-        warnings: &mut Vec<String>,
-        file: &str,
     ) -> Result<(), String> {
         if prim.mode() != gltf::mesh::Mode::Triangles {
             self.skipped_modes += 1;
@@ -151,17 +162,20 @@ impl Placed {
             self.materials.push(described);
         }
         let is_leaf = leaves.matches(name, masked);
-        if is_leaf && masked {
-            let key = material.index().unwrap_or(usize::MAX);
-            if !self.warned.contains(&key) {
-                self.warned.push(key);
-                warnings.push(format!(
-                    "{file}: leaf material {label} is alpha-tested (alphaMode {:?}), which sylva \
-                     does not apply yet: its leaves are opaque, with their whole triangles' area",
-                    material.alpha_mode()
-                ));
+        let texture = match (
+            is_leaf && masked,
+            self.material_texture.get(&material.index()),
+        ) {
+            (false, _) => None,
+            (true, Some(t)) => *t,
+            (true, None) => {
+                let t = self
+                    .leaf_alpha(&material, buffers)
+                    .map_err(|e| format!("leaf material {label}: {e}"))?;
+                self.material_texture.insert(material.index(), t);
+                t
             }
-        }
+        };
 
         let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
         let Some(positions) = reader.read_positions() else {
@@ -232,13 +246,85 @@ impl Placed {
                 tri.swap(1, 2);
             }
             if is_leaf {
-                self.leaf_tris.push(tri);
+                self.leaf_tris.push(LeafTriangle {
+                    corners: tri,
+                    texture,
+                });
             } else {
                 self.bark_tris.push(tri);
             }
         }
         Ok(())
     }
+}
+
+impl Placed {
+    /// The alpha texture of an alpha-tested leaf material: its `baseColorTexture`'s alpha
+    /// times its `baseColorFactor`'s, tested at the cutoff (none without a texture with alpha).
+    fn leaf_alpha(
+        &mut self,
+        material: &gltf::Material,
+        buffers: &[gltf::buffer::Data],
+    ) -> Result<Option<u32>, String> {
+        let pbr = material.pbr_metallic_roughness();
+        let Some(info) = pbr.base_color_texture() else {
+            return Ok(None);
+        };
+        let source = info.texture().source();
+        let data = gltf::image::Data::from_source(source.source(), self.base.as_deref(), buffers)
+            .map_err(|e| format!("baseColorTexture image #{}: {e}", source.index()))?;
+        let image = dynamic_image(data).ok_or_else(|| {
+            format!(
+                "baseColorTexture image #{}: pixel data does not match its size",
+                source.index()
+            )
+        })?;
+        let cutoff = self
+            .alpha_cutoff
+            .unwrap_or(material.alpha_cutoff().unwrap_or(0.5) as f64);
+        // alpha · factor ≥ cutoff ⇔ alpha ≥ cutoff / factor (a zero factor cuts everything).
+        let factor = pbr.base_color_factor()[3] as f64;
+        let cutoff = if factor > 0.0 {
+            cutoff / factor
+        } else {
+            f64::INFINITY
+        };
+        Ok(
+            LeafTexture::from_image(&image, AlphaSource::Alpha, cutoff).map(|t| {
+                self.textures.push(t);
+                self.textures.len() as u32 - 1
+            }),
+        )
+    }
+}
+
+/// A decoded glTF image as an `image` crate image (8 bits per channel; 16-bit channels keep
+/// their high byte, float ones are clamped to [0, 1]); `None` when its pixels do not fill it.
+fn dynamic_image(data: gltf::image::Data) -> Option<image::DynamicImage> {
+    use gltf::image::Format;
+    use image::DynamicImage as D;
+    let (w, h) = (data.width, data.height);
+    let p = data.pixels;
+    let high = |p: &[u8]| p.chunks_exact(2).map(|c| c[1]).collect::<Vec<u8>>();
+    let float = |p: &[u8]| {
+        p.chunks_exact(4)
+            .map(|c| {
+                (f32::from_le_bytes([c[0], c[1], c[2], c[3]]).clamp(0.0, 1.0) * 255.0).round() as u8
+            })
+            .collect::<Vec<u8>>()
+    };
+    Some(match data.format {
+        Format::R8 => D::ImageLuma8(image::GrayImage::from_raw(w, h, p)?),
+        Format::R8G8 => D::ImageLumaA8(image::GrayAlphaImage::from_raw(w, h, p)?),
+        Format::R8G8B8 => D::ImageRgb8(image::RgbImage::from_raw(w, h, p)?),
+        Format::R8G8B8A8 => D::ImageRgba8(image::RgbaImage::from_raw(w, h, p)?),
+        Format::R16 => D::ImageLuma8(image::GrayImage::from_raw(w, h, high(&p))?),
+        Format::R16G16 => D::ImageLumaA8(image::GrayAlphaImage::from_raw(w, h, high(&p))?),
+        Format::R16G16B16 => D::ImageRgb8(image::RgbImage::from_raw(w, h, high(&p))?),
+        Format::R16G16B16A16 => D::ImageRgba8(image::RgbaImage::from_raw(w, h, high(&p))?),
+        Format::R32G32B32FLOAT => D::ImageRgb8(image::RgbImage::from_raw(w, h, float(&p))?),
+        Format::R32G32B32A32FLOAT => D::ImageRgba8(image::RgbaImage::from_raw(w, h, float(&p))?),
+    })
 }
 
 fn primitive_label(prim: &gltf::Primitive) -> String {
@@ -389,6 +475,92 @@ mod tests {
         a.distance(b) < 1e-5
     }
 
+    /// A `MASK` card with a `baseColorTexture` (texture coordinates in a buffer of their own,
+    /// the image a PNG beside the file): its leaf carries the opaque area the texture's alpha
+    /// times `baseColorFactor`'s alpha leaves at `alphaCutoff`; `species.alpha_cutoff`
+    /// overrides; a missing image is an error naming it.
+    #[test]
+    fn a_masked_card_is_cut_by_its_base_colour_alpha() {
+        let d = dir();
+        // Alpha 200 in the left quarter of columns, 100 elsewhere.
+        image::RgbaImage::from_fn(8, 8, |x, _| {
+            image::Rgba([40, 90, 30, if x < 2 { 200 } else { 100 }])
+        })
+        .save(d.join("card.png"))
+        .unwrap();
+        let uv: [[f32; 2]; 4] = [[0.0, 1.0], [1.0, 1.0], [1.0, 0.0], [0.0, 0.0]];
+        std::fs::write(
+            d.join("uv.bin"),
+            uv.iter()
+                .flatten()
+                .flat_map(|c| c.to_le_bytes())
+                .collect::<Vec<u8>>(),
+        )
+        .unwrap();
+        let textured = |image: &'static str, cutoff: f64, factor: f64| {
+            move |doc: &mut Value| {
+                doc["buffers"]
+                    .as_array_mut()
+                    .unwrap()
+                    .push(json!({"uri": "uv.bin", "byteLength": 32}));
+                let views = doc["bufferViews"].as_array_mut().unwrap();
+                views.push(json!({"buffer": 1, "byteOffset": 0, "byteLength": 32}));
+                let view = views.len() - 1;
+                let accessors = doc["accessors"].as_array_mut().unwrap();
+                accessors.push(
+                    json!({"bufferView": view, "componentType": 5126, "count": 4, "type": "VEC2"}),
+                );
+                let accessor = accessors.len() - 1;
+                doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = json!(accessor);
+                doc["images"] = json!([{"uri": image}]);
+                doc["textures"] = json!([{"source": 0}]);
+                doc["materials"][0]["alphaCutoff"] = json!(cutoff);
+                doc["materials"][0]["pbrMetallicRoughness"] = json!({
+                    "baseColorTexture": {"index": 0},
+                    "baseColorFactor": [1.0, 1.0, 1.0, factor]
+                });
+            }
+        };
+        let nodes = || vec![json!({"mesh": 0})];
+        let card = |name: &str, image: &'static str, cutoff: f64, factor: f64| {
+            write(
+                &d,
+                name,
+                &[quad("leaf", true, 2.0, 1.0)],
+                nodes(),
+                textured(image, cutoff, factor),
+            )
+        };
+        let mut w = Vec::new();
+        let area = |path: &Path, cutoff: Option<f64>| {
+            let g = load(path, &leaf(), 1.0, UpAxis::Y, cutoff, &mut Vec::new()).unwrap();
+            assert!(g.alpha_tested());
+            g.leaves[0].area
+        };
+        // 200/255 ≥ 0.5 > 100/255: a quarter of the 4 m² card.
+        assert!((area(&card("a", "card.png", 0.5, 1.0), None) - 1.0).abs() < 1e-5);
+        // Both above 0.3.
+        assert!((area(&card("b", "card.png", 0.3, 1.0), None) - 4.0).abs() < 1e-5);
+        // The factor halves the alpha: 100/255 < 0.5 everywhere.
+        assert_eq!(area(&card("c", "card.png", 0.3, 0.5), Some(0.5)), 0.0);
+        // species.alpha_cutoff overrides the material's.
+        assert!((area(&card("d", "card.png", 0.5, 1.0), Some(0.3)) - 4.0).abs() < 1e-5);
+        let e = load(
+            &card("e", "missing.png", 0.5, 1.0),
+            &leaf(),
+            1.0,
+            UpAxis::Y,
+            None,
+            &mut w,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("e.gltf") && e.contains("`leaf`") && e.contains("image"),
+            "{e}"
+        );
+    }
+
     /// Node transforms down the tree place a mesh once per node: a leaf quad used by two nodes,
     /// one moved, one turned on its side under a scaled parent.
     #[test]
@@ -408,7 +580,7 @@ mod tests {
             |doc| doc["scenes"][0]["nodes"] = json!([0, 1, 3]),
         );
         let mut w = Vec::new();
-        let g = load(&path, &leaf(), 1.0, UpAxis::Y, &mut w).unwrap();
+        let g = load(&path, &leaf(), 1.0, UpAxis::Y, None, &mut w).unwrap();
         assert!(w.is_empty(), "{w:?}");
         assert_eq!(g.leaves.len(), 2);
         let mut leaves = g.leaves.clone();
@@ -451,8 +623,8 @@ mod tests {
         let mut w = Vec::new();
         for (scale, up) in [(1.0, UpAxis::Y), (2.5, UpAxis::Z)] {
             let obj =
-                super::super::obj::load(&d.join("t.obj"), &leaf(), scale, up, &mut w).unwrap();
-            let gl = load(&path, &leaf(), scale, up, &mut w).unwrap();
+                super::super::obj::load(&d.join("t.obj"), &leaf(), scale, up, 0.5, &mut w).unwrap();
+            let gl = load(&path, &leaf(), scale, up, None, &mut w).unwrap();
             assert_eq!(obj.leaves.len(), gl.leaves.len());
             for (a, b) in obj.leaves.iter().zip(&gl.leaves) {
                 assert!(
@@ -466,8 +638,8 @@ mod tests {
         assert!(w.is_empty(), "{w:?}");
     }
 
-    /// Without a name, the alpha-tested materials are the leaves (with a warning that their
-    /// alpha is not applied); with none, the error lists the materials.
+    /// Without a name, the alpha-tested materials are the leaves; with none, the error lists
+    /// the materials.
     #[test]
     fn without_a_name_alpha_masked_materials_are_leaves() {
         let d = dir();
@@ -479,12 +651,18 @@ mod tests {
             |_| {},
         );
         let mut w = Vec::new();
-        let g = load(&cards, &LeafMaterials::AlphaMapped, 1.0, UpAxis::Y, &mut w).unwrap();
+        let g = load(
+            &cards,
+            &LeafMaterials::AlphaMapped,
+            1.0,
+            UpAxis::Y,
+            None,
+            &mut w,
+        )
+        .unwrap();
         assert_eq!(g.leaves.len(), 1);
-        assert!(
-            w.len() == 1 && w[0].contains("`Leaf_Cards`") && w[0].contains("Mask"),
-            "{w:?}"
-        );
+        // (Masked without a texture: nothing cuts it.)
+        assert!(!g.alpha_tested() && w.is_empty(), "{w:?}");
         let plain = write(
             &d,
             "plain",
@@ -492,9 +670,16 @@ mod tests {
             vec![json!({"mesh": 0}), json!({"mesh": 1})],
             |_| {},
         );
-        let e = load(&plain, &LeafMaterials::AlphaMapped, 1.0, UpAxis::Y, &mut w)
-            .unwrap_err()
-            .to_string();
+        let e = load(
+            &plain,
+            &LeafMaterials::AlphaMapped,
+            1.0,
+            UpAxis::Y,
+            None,
+            &mut w,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("plain.gltf")
                 && e.contains("`foliage`")
@@ -544,7 +729,7 @@ mod tests {
         cases.push((d.join("text.gltf"), "not a valid glTF"));
         for (path, says) in cases {
             let mut w = Vec::new();
-            let e = load(&path, &leaf(), 1.0, UpAxis::Y, &mut w)
+            let e = load(&path, &leaf(), 1.0, UpAxis::Y, None, &mut w)
                 .unwrap_err()
                 .to_string();
             let name = path.file_name().unwrap().to_string_lossy().to_string();

@@ -43,10 +43,7 @@ pub fn load(path: &Path, scale: f64, up: UpAxis) -> Result<SpeciesGeometry, Fore
     }
     let text = std::fs::read_to_string(path)
         .map_err(|e| fail(format!("cannot read the leaf-cloud file: {e}")))?;
-    let mut geo = SpeciesGeometry {
-        alpha_tested: false,
-        ..Default::default()
-    };
+    let mut geo = SpeciesGeometry::default();
     for (k, line) in text.lines().enumerate() {
         let line = line.trim();
         if line.is_empty() || line.starts_with('#') {
@@ -87,6 +84,11 @@ pub fn load(path: &Path, scale: f64, up: UpAxis) -> Result<SpeciesGeometry, Fore
             "no leaves: the file has no `radius x y z nx ny nz` line".into(),
         ));
     }
+    // Discs are opaque.
+    geo.leaf_alpha = vec![super::AlphaRun {
+        indices: 0..geo.leaf_indices.len() as u32,
+        texture: None,
+    }];
     Ok(geo)
 }
 

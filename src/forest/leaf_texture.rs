@@ -87,6 +87,198 @@ impl LeafTexture {
     }
 }
 
+/// Where an image's alpha comes from ([`LeafTexture::from_image`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AlphaSource {
+    /// The alpha channel when the image has one, its luminance otherwise: an MTL `map_d`.
+    AlphaOrLuminance,
+    /// The alpha channel only (`None` from an image without one): the alpha of an MTL `map_Kd`
+    /// or of a glTF `baseColorTexture`.
+    Alpha,
+}
+
+/// Largest side of an alpha texture: larger images are resampled down to it (nearest texel).
+pub const MAX_SIZE: u32 = 2048;
+
+/// The alpha test's default threshold: opaque where alpha ≥ 0.5 (glTF's `alphaCutoff` default).
+pub const DEFAULT_CUTOFF: f64 = 0.5;
+
+impl LeafTexture {
+    /// The binary mask of an image's alpha (`source`), opaque where alpha ≥ `cutoff` (in
+    /// `[0, 1]`), resampled (nearest texel) onto a square of the image's larger side (at most
+    /// [`MAX_SIZE`]): row 0 is the image's top row, which texture coordinate `v = 0` reads (the
+    /// Vulkan and glTF convention; an OBJ's `vt` is turned to it on loading). `None` when
+    /// `source` is [`AlphaSource::Alpha`] and the image has no alpha channel.
+    pub fn from_image(
+        image: &image::DynamicImage,
+        source: AlphaSource,
+        cutoff: f64,
+    ) -> Option<LeafTexture> {
+        let has_alpha = image.color().has_alpha();
+        if source == AlphaSource::Alpha && !has_alpha {
+            return None;
+        }
+        let (w, h) = (image.width().max(1), image.height().max(1));
+        let values: Vec<u8> = if has_alpha {
+            image.to_luma_alpha8().pixels().map(|p| p.0[1]).collect()
+        } else {
+            image.to_luma8().pixels().map(|p| p.0[0]).collect()
+        };
+        let size = w.max(h).min(MAX_SIZE);
+        // alpha ≥ cutoff on the 8-bit value: v/255 ≥ cutoff.
+        let threshold = (cutoff.max(0.0) * 255.0).ceil().min(256.0) as u32;
+        let n = size as usize;
+        let mut alpha = vec![0u8; n * n];
+        for y in 0..n {
+            let sy = ((y as u64 * h as u64) / size as u64) as usize;
+            for x in 0..n {
+                let sx = ((x as u64 * w as u64) / size as u64) as usize;
+                let v = values.get(sy * w as usize + sx).copied().unwrap_or(0);
+                alpha[y * n + x] = if v as u32 >= threshold { 255 } else { 0 };
+            }
+        }
+        Some(LeafTexture { size, alpha })
+    }
+
+    /// The same mask on `size × size` texels (nearest texel): exact when `size` is a multiple of
+    /// `self.size` (each texel repeated), within one source texel of its edges otherwise.
+    pub fn resampled(&self, size: u32) -> LeafTexture {
+        if size == self.size || self.size == 0 {
+            return self.clone();
+        }
+        let (n, m) = (size as usize, self.size as usize);
+        let mut alpha = vec![0u8; n * n];
+        for y in 0..n {
+            let sy = y * m / n;
+            for x in 0..n {
+                alpha[y * n + x] = self.alpha[sy * m + x * m / n];
+            }
+        }
+        LeafTexture { size, alpha }
+    }
+
+    /// The opaque fraction of a triangle with texture coordinates `uv`, and the barycentric
+    /// coordinates of its opaque part's centroid (the triangle's centroid when none of it is
+    /// opaque), exactly: the triangle is clipped (in uv) against every texel it overlaps, and
+    /// the opaque texels' pieces are summed — the region [`Self::opaque`] (the renderers'
+    /// nearest-texel test, coordinates clamped to the edge texels) calls opaque.
+    pub fn triangle_coverage(&self, uv: [[f32; 2]; 3]) -> (f64, [f64; 3]) {
+        let p = uv.map(|q| [q[0] as f64, q[1] as f64]);
+        let [a, b, c] = p;
+        let (e1, e2) = ([b[0] - a[0], b[1] - a[1]], [c[0] - a[0], c[1] - a[1]]);
+        let det = e1[0] * e2[1] - e2[0] * e1[1];
+        let total = 0.5 * det.abs();
+        let centre = [1.0 / 3.0; 3];
+        if self.size == 0 || !p.iter().flatten().all(|x| x.is_finite()) {
+            return (0.0, centre);
+        }
+        if total <= 1e-300 {
+            let u = (a[0] + b[0] + c[0]) / 3.0;
+            let v = (a[1] + b[1] + c[1]) / 3.0;
+            return (self.opaque(u as f32, v as f32) as u8 as f64, centre);
+        }
+        let n = self.size as usize;
+        let s = n as f64;
+        // The texel range the triangle overlaps (outside [0, 1] the edge texels, clamped).
+        let range = |k: usize| {
+            let lo = p.iter().map(|q| q[k]).fold(f64::INFINITY, f64::min);
+            let hi = p.iter().map(|q| q[k]).fold(f64::NEG_INFINITY, f64::max);
+            let at = |x: f64| ((x * s).floor().max(0.0) as usize).min(n - 1);
+            at(lo)..=at(hi)
+        };
+        // Texel i's interval along an axis; the edge texels reach out to infinity (clamping).
+        let bounds = |i: usize| {
+            let lo = if i == 0 {
+                f64::NEG_INFINITY
+            } else {
+                i as f64 / s
+            };
+            let hi = if i + 1 == n {
+                f64::INFINITY
+            } else {
+                (i + 1) as f64 / s
+            };
+            (lo, hi)
+        };
+        let (mut area, mut moment) = (0.0f64, [0.0f64; 2]);
+        let triangle = p.to_vec();
+        for y in range(1) {
+            let (v0, v1) = bounds(y);
+            let strip = clip(&clip(&triangle, 1, v0, true), 1, v1, false);
+            if strip.len() < 3 {
+                continue;
+            }
+            for x in range(0) {
+                if self.alpha[y * n + x] < 128 {
+                    continue;
+                }
+                let (u0, u1) = bounds(x);
+                let piece = clip(&clip(&strip, 0, u0, true), 0, u1, false);
+                let (a_piece, m) = polygon_moments(&piece);
+                area += a_piece;
+                moment[0] += m[0];
+                moment[1] += m[1];
+            }
+        }
+        if area <= 0.0 {
+            return (0.0, centre);
+        }
+        // The opaque centroid in uv, then in barycentric coordinates of the triangle.
+        let q = [moment[0] / area - a[0], moment[1] / area - a[1]];
+        let l1 = (q[0] * e2[1] - e2[0] * q[1]) / det;
+        let l2 = (e1[0] * q[1] - q[0] * e1[1]) / det;
+        ((area / total).min(1.0), [1.0 - l1 - l2, l1, l2])
+    }
+}
+
+/// The part of a convex polygon on one side of the line `coordinate[axis] = at`: above it
+/// (`keep_above`) or below it (Sutherland–Hodgman); an infinite `at` keeps everything.
+fn clip(poly: &[[f64; 2]], axis: usize, at: f64, keep_above: bool) -> Vec<[f64; 2]> {
+    if at.is_infinite() {
+        return poly.to_vec();
+    }
+    let inside = |q: &[f64; 2]| {
+        if keep_above {
+            q[axis] >= at
+        } else {
+            q[axis] <= at
+        }
+    };
+    let mut out = Vec::with_capacity(poly.len() + 2);
+    for (i, cur) in poly.iter().enumerate() {
+        let prev = &poly[(i + poly.len() - 1) % poly.len()];
+        let (ci, pi) = (inside(cur), inside(prev));
+        if ci != pi {
+            let t = (at - prev[axis]) / (cur[axis] - prev[axis]);
+            out.push([
+                prev[0] + t * (cur[0] - prev[0]),
+                prev[1] + t * (cur[1] - prev[1]),
+            ]);
+        }
+        if ci {
+            out.push(*cur);
+        }
+    }
+    out
+}
+
+/// A simple polygon's area and first moments (`area × centroid`), by the shoelace formula.
+fn polygon_moments(poly: &[[f64; 2]]) -> (f64, [f64; 2]) {
+    if poly.len() < 3 {
+        return (0.0, [0.0; 2]);
+    }
+    let (mut a2, mut mx, mut my) = (0.0, 0.0, 0.0);
+    for (i, p) in poly.iter().enumerate() {
+        let q = &poly[(i + 1) % poly.len()];
+        let cross = p[0] * q[1] - q[0] * p[1];
+        a2 += cross;
+        mx += (p[0] + q[0]) * cross;
+        my += (p[1] + q[1]) * cross;
+    }
+    let sign = a2.signum();
+    (0.5 * a2.abs(), [sign * mx / 6.0, sign * my / 6.0])
+}
+
 /// The silhouette: petiole stub plus blade, in quad coordinates.
 fn inside_leaf(u: f64, v: f64) -> bool {
     let x = (u - 0.5).abs();
@@ -115,6 +307,70 @@ mod tests {
     #[test]
     fn deterministic() {
         assert_eq!(LeafTexture::generate(), LeafTexture::generate());
+    }
+
+    /// An image's alpha (or luminance) becomes the mask its cutoff says, with row 0 the top.
+    #[test]
+    fn an_image_becomes_its_mask() {
+        let mut img = image::RgbaImage::new(4, 2);
+        for (x, y, p) in img.enumerate_pixels_mut() {
+            *p = image::Rgba([
+                255,
+                255,
+                255,
+                [0, 100, 128, 255][x as usize] / (y as u8 + 1),
+            ]);
+        }
+        let dynamic = image::DynamicImage::ImageRgba8(img);
+        let t = LeafTexture::from_image(&dynamic, AlphaSource::Alpha, 0.5).unwrap();
+        assert_eq!(t.size, 4);
+        // Rows 0–1 from image row 0, rows 2–3 from image row 1 (alpha halved).
+        assert_eq!(&t.alpha[0..4], &[0, 0, 255, 255]);
+        assert_eq!(&t.alpha[8..12], &[0, 0, 0, 0]);
+        let low = LeafTexture::from_image(&dynamic, AlphaSource::Alpha, 0.2).unwrap();
+        assert_eq!(&low.alpha[8..12], &[0, 0, 255, 255]);
+        let grey = image::DynamicImage::ImageLuma8(image::GrayImage::from_fn(2, 2, |x, _| {
+            image::Luma([if x == 0 { 0 } else { 200 }])
+        }));
+        assert!(LeafTexture::from_image(&grey, AlphaSource::Alpha, 0.5).is_none());
+        let t = LeafTexture::from_image(&grey, AlphaSource::AlphaOrLuminance, 0.5).unwrap();
+        assert_eq!(t.alpha, vec![0, 255, 0, 255]);
+    }
+
+    /// Resampling by a whole factor keeps every texel's test; the coverage of a triangle is the
+    /// opaque fraction of its footprint.
+    #[test]
+    fn resampling_and_triangle_coverage() {
+        let t = LeafTexture::generate();
+        let big = t.resampled(512);
+        for (u, v) in [
+            (0.5, 0.4),
+            (0.31, 0.77),
+            (0.02, 0.5),
+            (0.5, 0.01),
+            (0.9, 0.99),
+        ] {
+            assert_eq!(t.opaque(u, v), big.opaque(u, v), "({u}, {v})");
+        }
+        // The two triangles of the unit square cover exactly the texture's coverage.
+        let (f1, _) = t.triangle_coverage([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]);
+        let (f2, _) = t.triangle_coverage([[0.0, 0.0], [1.0, 1.0], [0.0, 1.0]]);
+        let whole = 0.5 * (f1 + f2);
+        assert!(
+            (whole - t.coverage() as f64).abs() < 1e-6,
+            "{whole} vs {}",
+            t.coverage()
+        );
+        // Left half opaque: a triangle over the square is half opaque, its opaque centroid left.
+        let half = LeafTexture {
+            size: 2,
+            alpha: vec![255, 0, 255, 0],
+        };
+        let (f, bary) = half.triangle_coverage([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]);
+        // The part of the triangle u + v ≤ 1 with u < ½ is ¾ of it.
+        assert!((f - 0.75).abs() < 1e-12, "{f}");
+        let u = bary[1]; // u of the opaque centroid (b = (1, 0))
+        assert!(u < 0.25, "{u}");
     }
 
     #[test]

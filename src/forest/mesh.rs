@@ -1,7 +1,7 @@
 //! Triangles to a species (the OBJ and glTF loaders' common part): leaf triangles grouped into
 //! leaves, the others bark (the rules are in `obj.rs`'s module documentation).
 
-use super::{LocalLeaf, SpeciesGeometry, Vertex, BARK};
+use super::{AlphaRun, LeafTexture, LocalLeaf, SpeciesGeometry, Vertex, BARK};
 use crate::scene::LeafMaterials;
 use glam::{DVec3, Vec3};
 use std::collections::HashMap;
@@ -29,13 +29,14 @@ pub(super) fn no_leaves(leaf_material: &LeafMaterials, found: &str) -> String {
 /// triangle is degenerate.
 pub(super) fn species(
     mesh: &Gathered,
-    leaf_tris: &[[usize; 3]],
+    leaf_tris: &[LeafTriangle],
+    textures: Vec<LeafTexture>,
     bark_tris: &[[usize; 3]],
     file: &str,
     warnings: &mut Vec<String>,
 ) -> Result<SpeciesGeometry, String> {
     let mut geo = SpeciesGeometry {
-        alpha_tested: false,
+        textures,
         ..Default::default()
     };
     add_bark(&mut geo, mesh, bark_tris);
@@ -49,6 +50,14 @@ pub(super) fn species(
         ));
     }
     Ok(geo)
+}
+
+/// A leaf triangle (indices into [`Gathered`]) and the alpha texture that cuts it (an index
+/// into the species' `textures`), if any.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct LeafTriangle {
+    pub corners: [usize; 3],
+    pub texture: Option<u32>,
 }
 
 /// All meshes of a file, concatenated (positions already scaled and turned Y up).
@@ -129,10 +138,13 @@ impl Sets {
     }
 }
 
-/// Per-leaf sums while grouping.
+/// Per-leaf sums while grouping: the geometric area and centroid, the opaque (alpha-cut) area
+/// and its centroid, the normals.
 struct LeafSum {
     area: f64,
     weighted_centre: DVec3,
+    opaque_area: f64,
+    opaque_centre: DVec3,
     cross_sum: DVec3,
     largest: (f64, DVec3),
 }
@@ -141,17 +153,20 @@ struct LeafSum {
 fn add_leaves(
     geo: &mut SpeciesGeometry,
     mesh: &Gathered,
-    tris: &[[usize; 3]],
+    tris: &[LeafTriangle],
 ) -> Result<usize, String> {
     // Drop degenerate triangles first, so that they neither make leaves nor join two.
-    let mut good: Vec<([usize; 3], DVec3, f64)> = Vec::with_capacity(tris.len());
-    for &t in tris {
+    let mut good: Vec<([usize; 3], DVec3, f64, Option<u32>)> = Vec::with_capacity(tris.len());
+    for tri in tris {
+        let t = tri.corners;
         let cross = mesh.cross(t);
         let area = 0.5 * cross.length();
         if area.is_finite() && area >= MIN_LEAF_AREA {
-            good.push((t, cross, area));
+            good.push((t, cross, area, tri.texture));
         }
     }
+    // The triangles of one texture together: one run (one draw) per texture.
+    good.sort_by_key(|g| g.3.map_or(0, |k| k as u64 + 1));
     let skipped = tris.len() - good.len();
     if good.is_empty() {
         return Err(format!(
@@ -166,7 +181,7 @@ fn add_leaves(
     let mut canonical = vec![usize::MAX; n];
     let mut by_position: HashMap<[u32; 3], usize> = HashMap::new();
     let mut sets = Sets((0..n).collect());
-    for (t, _, _) in &good {
+    for (t, _, _, _) in &good {
         for &i in t {
             if canonical[i] == usize::MAX {
                 canonical[i] = *by_position.entry(mesh.keys[i]).or_insert(i);
@@ -176,11 +191,14 @@ fn add_leaves(
         sets.union(canonical[t[0]], canonical[t[2]]);
     }
 
+    // Cards repeat their texture coordinates: each distinct (texture, uv) triangle's coverage
+    // is integrated once.
+    let mut coverage: HashMap<(u32, [u32; 6]), (f64, [f64; 3])> = HashMap::new();
     // Leaves are numbered in the order of their first triangle.
     let mut leaf_of_root: HashMap<usize, u32> = HashMap::new();
     let mut sums: Vec<LeafSum> = Vec::new();
     let mut tri_leaf = Vec::with_capacity(good.len());
-    for (t, cross, area) in &good {
+    for (t, cross, area, texture) in &good {
         let root = sets.find(canonical[t[0]]);
         let next = sums.len();
         let leaf = *leaf_of_root.entry(root).or_insert(next as u32);
@@ -191,14 +209,32 @@ fn add_leaves(
             sums.push(LeafSum {
                 area: 0.0,
                 weighted_centre: DVec3::ZERO,
+                opaque_area: 0.0,
+                opaque_centre: DVec3::ZERO,
                 cross_sum: DVec3::ZERO,
                 largest: (0.0, DVec3::Y),
             });
         }
         let s = &mut sums[leaf as usize];
-        let centroid = t.iter().map(|&i| mesh.positions[i]).sum::<DVec3>() / 3.0;
+        let corners = t.map(|i| mesh.positions[i]);
+        let centroid = corners.iter().sum::<DVec3>() / 3.0;
         s.area += area;
         s.weighted_centre += centroid * *area;
+        // The opaque part of a cut triangle: its coverage of the texture over the triangle's
+        // uv footprint, at the centroid of that part (docs/assets.md "Leaf cards").
+        let (fraction, bary) = match texture {
+            Some(k) => {
+                let uv = t.map(|i| mesh.uvs[i]);
+                let key = (*k, [0, 1, 2, 3, 4, 5].map(|j| uv[j / 2][j % 2].to_bits()));
+                *coverage
+                    .entry(key)
+                    .or_insert_with(|| geo.textures[*k as usize].triangle_coverage(uv))
+            }
+            None => (1.0, [1.0 / 3.0; 3]),
+        };
+        let opaque_centroid = corners[0] * bary[0] + corners[1] * bary[1] + corners[2] * bary[2];
+        s.opaque_area += area * fraction;
+        s.opaque_centre += opaque_centroid * (area * fraction);
         s.cross_sum += *cross;
         if *area > s.largest.0 {
             s.largest = (*area, *cross / (2.0 * area));
@@ -219,15 +255,31 @@ fn add_leaves(
         })
         .collect();
     geo.leaves
-        .extend(sums.iter().zip(&normals).map(|(s, &normal)| LocalLeaf {
-            centre: (s.weighted_centre / s.area).as_vec3(),
-            normal,
-            area: s.area as f32,
+        .extend(sums.iter().zip(&normals).map(|(s, &normal)| {
+            LocalLeaf {
+                // A leaf wholly cut away keeps its geometric centre (and no area).
+                centre: if s.opaque_area > 0.0 {
+                    s.opaque_centre / s.opaque_area
+                } else {
+                    s.weighted_centre / s.area
+                }
+                .as_vec3(),
+                normal,
+                area: s.opaque_area as f32,
+            }
         }));
 
     // Each merged vertex belongs to exactly one leaf, so one leaf vertex per merged vertex.
     let mut emitted = vec![u32::MAX; n];
-    for ((t, _, _), &leaf) in good.iter().zip(&tri_leaf) {
+    for ((t, _, _, texture), &leaf) in good.iter().zip(&tri_leaf) {
+        let at = geo.leaf_indices.len() as u32;
+        match geo.leaf_alpha.last_mut() {
+            Some(run) if run.texture == *texture => run.indices.end = at + 3,
+            _ => geo.leaf_alpha.push(AlphaRun {
+                indices: at..at + 3,
+                texture: *texture,
+            }),
+        }
         for &i in t {
             let c = canonical[i];
             if emitted[c] == u32::MAX {

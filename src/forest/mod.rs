@@ -21,7 +21,7 @@ pub use crate::scene::GroundExtent;
 use crate::scene::{Scene, SpeciesSource};
 use glam::{DAffine3, DMat3, DVec3, Vec3};
 
-pub use leaf_texture::LeafTexture;
+pub use leaf_texture::{AlphaSource, LeafTexture};
 
 /// Marks a vertex that belongs to bark, not to a leaf.
 pub const BARK: u32 = u32::MAX;
@@ -59,11 +59,39 @@ pub struct SpeciesGeometry {
     pub bark_indices: Vec<u32>,
     /// Leaves, indexed by `Vertex::leaf`.
     pub leaves: Vec<LocalLeaf>,
-    /// Leaves are quads cut by the leaf alpha texture (procedural species); OBJ leaves are opaque.
-    pub alpha_tested: bool,
+    /// The leaf triangles' alpha cut, in runs that cover `leaf_indices` in order: each run's
+    /// texture (an index into [`Forest::leaf_textures`] once the forest is built, into
+    /// `textures` before), or `None` for opaque leaves. Empty without leaves.
+    pub leaf_alpha: Vec<AlphaRun>,
+    /// The species' own alpha textures as its loader made them; [`Forest::build`] moves them
+    /// into [`Forest::leaf_textures`].
+    pub textures: Vec<LeafTexture>,
+}
+
+/// A run of leaf triangles cut by one alpha texture (or by none).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AlphaRun {
+    /// The run's range in `leaf_indices` (a multiple of 3 at both ends).
+    pub indices: std::ops::Range<u32>,
+    /// The texture's index, or `None`: opaque.
+    pub texture: Option<u32>,
 }
 
 impl SpeciesGeometry {
+    /// Whether any of its leaves is cut by an alpha texture.
+    pub fn alpha_tested(&self) -> bool {
+        self.leaf_alpha.iter().any(|r| r.texture.is_some())
+    }
+
+    /// The alpha texture of leaf triangle `t` (the `t`-th triple of `leaf_indices`).
+    pub fn leaf_triangle_texture(&self, t: usize) -> Option<u32> {
+        let i = 3 * t as u32;
+        self.leaf_alpha
+            .iter()
+            .find(|r| r.indices.contains(&i))
+            .and_then(|r| r.texture)
+    }
+
     /// Reorders the vertices so that the bark's come first (vertex `k < bark_vertex_count()` is
     /// bark element `k` of every instance: `glsl/scene.vert` finds it from `gl_VertexIndex`).
     pub fn bark_first(mut self) -> SpeciesGeometry {
@@ -224,7 +252,10 @@ pub struct Forest {
     pub instances: Vec<Instance>,
     pub leaves: Vec<LeafElement>,
     pub ground: Option<GroundSquare>,
-    pub leaf_texture: LeafTexture,
+    /// The leaves' alpha textures, all of one size (the largest species texture's; a smaller
+    /// one is resampled to it, [`LeafTexture::resampled`]): the layers of the rasteriser's
+    /// texture array, [`AlphaRun::texture`] indexes them.
+    pub leaf_textures: Vec<LeafTexture>,
     /// Warnings met while building (e.g. degenerate OBJ leaf triangles skipped).
     pub warnings: Vec<String>,
 }
@@ -279,6 +310,30 @@ impl Forest {
     }
 }
 
+/// Moves the species' alpha textures into one list of layers of one size (equal textures
+/// shared), renumbering the species' runs.
+fn gather_textures(species: &mut [SpeciesGeometry]) -> Vec<LeafTexture> {
+    let mut layers: Vec<LeafTexture> = Vec::new();
+    for geo in species.iter_mut() {
+        let own = std::mem::take(&mut geo.textures);
+        let global: Vec<u32> = own
+            .into_iter()
+            .map(|t| match layers.iter().position(|l| *l == t) {
+                Some(k) => k as u32,
+                None => {
+                    layers.push(t);
+                    layers.len() as u32 - 1
+                }
+            })
+            .collect();
+        for run in &mut geo.leaf_alpha {
+            run.texture = run.texture.map(|k| global[k as usize]);
+        }
+    }
+    let size = layers.iter().map(|t| t.size).max().unwrap_or(0);
+    layers.into_iter().map(|t| t.resampled(size)).collect()
+}
+
 /// Largest CPU leaf cloud [`Forest::build`] accepts (the GPU's share is checked by the renderer
 /// against the device's memory).
 pub const MAX_LEAF_CLOUD_BYTES: u64 = 8 << 30;
@@ -304,7 +359,7 @@ impl Forest {
     pub fn build(scene: &Scene) -> Result<Forest, ForestError> {
         let leaf_texture = LeafTexture::generate();
         let mut warnings = Vec::new();
-        let species = scene
+        let mut species = scene
             .species
             .iter()
             .map(|sp| match &sp.source {
@@ -327,19 +382,36 @@ impl Forest {
                     leaf_material,
                     scale,
                     up,
-                } => obj::load(path, leaf_material, *scale, *up, &mut warnings),
+                    alpha_cutoff,
+                } => obj::load(
+                    path,
+                    leaf_material,
+                    *scale,
+                    *up,
+                    alpha_cutoff.unwrap_or(leaf_texture::DEFAULT_CUTOFF),
+                    &mut warnings,
+                ),
                 SpeciesSource::Gltf {
                     path,
                     leaf_material,
                     scale,
                     up,
-                } => gltf::load(path, leaf_material, *scale, *up, &mut warnings),
+                    alpha_cutoff,
+                } => gltf::load(
+                    path,
+                    leaf_material,
+                    *scale,
+                    *up,
+                    *alpha_cutoff,
+                    &mut warnings,
+                ),
                 SpeciesSource::LeafCloud { path, scale, up } => leaf_cloud::load(path, *scale, *up),
             })
             .collect::<Result<Vec<_>, _>>()?
             .into_iter()
             .map(SpeciesGeometry::bark_first)
             .collect::<Vec<_>>();
+        let leaf_textures = gather_textures(&mut species);
         let placements = placement::place(scene)?;
         // Refuse, before allocating it, a leaf cloud that cannot fit in memory.
         let leaf_total: u64 = placements
@@ -399,7 +471,7 @@ impl Forest {
                 patch_size: g.patch_size,
                 extent: g.extent,
             }),
-            leaf_texture,
+            leaf_textures,
             warnings,
         })
     }

@@ -9,8 +9,13 @@
 //!   those whose name matches one of the given patterns (`*` for any run of characters, letter
 //!   case ignored), or, with no pattern given, those with an alpha map (`map_d`): what tree tools
 //!   export for leaf cards. When no triangle uses a leaf material the error lists the materials
-//!   found (and which have an alpha map). A leaf material's alpha map is not applied yet: its
-//!   leaves are opaque, and loading warns so.
+//!   found (and which have an alpha map).
+//! - **Leaf cards.** A leaf material's alpha — its `map_d` (the image's alpha channel, or its
+//!   luminance without one), else the alpha channel of its `map_Kd` — cuts its leaves where it
+//!   is below the cutoff (`species.alpha_cutoff`, 0.5): [`LeafTexture::from_image`], with the
+//!   texture paths relative to the OBJ's directory and the OBJ's `vt` turned to the textures'
+//!   rows (`v → 1 − v`). A leaf then carries only its opaque area, at that part's centroid
+//!   ([`LeafTexture::triangle_coverage`]).
 //! - **Leaves.** Leaf triangles are grouped into leaves: a leaf is a
 //!   connected patch of such triangles, two triangles being connected when they share a vertex
 //!   *position* (vertices with bit-identical coordinates are merged first, so a leaf whose faces
@@ -23,12 +28,13 @@
 //!   with its face normal otherwise.
 //!
 //! Positions are multiplied by `scale`, and a Z-up file ([`UpAxis::Z`]) is turned to sylva's Y
-//! up: `(x, y, z) → (x, z, −y)`, normals alike. OBJ leaves are opaque: `alpha_tested = false`.
+//! up: `(x, y, z) → (x, z, −y)`, normals alike.
 
-use super::mesh::{self, Gathered};
-use super::{ForestError, SpeciesGeometry};
+use super::mesh::{self, Gathered, LeafTriangle};
+use super::{AlphaSource, ForestError, LeafTexture, SpeciesGeometry};
 use crate::scene::{LeafMaterials, UpAxis};
 use glam::DVec3;
+use std::collections::HashMap;
 use std::path::Path;
 
 /// Loads an OBJ species (see the module documentation). Never panics on bad input: every
@@ -38,6 +44,7 @@ pub fn load(
     leaf_material: &LeafMaterials,
     scale: f64,
     up: UpAxis,
+    alpha_cutoff: f64,
     warnings: &mut Vec<String>,
 ) -> Result<SpeciesGeometry, ForestError> {
     let file = path.display().to_string();
@@ -76,9 +83,12 @@ pub fn load(
 
     // Gather every mesh into global arrays; triangles index them.
     let mut mesh = Gathered::default();
-    let mut leaf_tris: Vec<[usize; 3]> = Vec::new();
+    let mut leaf_tris: Vec<LeafTriangle> = Vec::new();
     let mut bark_tris: Vec<[usize; 3]> = Vec::new();
-    let mut alpha_warned: Vec<String> = Vec::new();
+    // Per material (by index): its alpha texture, once loaded.
+    let mut textures: Vec<LeafTexture> = Vec::new();
+    let mut material_texture: HashMap<usize, Option<u32>> = HashMap::new();
+    let dir = path.parent().unwrap_or(Path::new("."));
     for model in &models {
         let m = &model.mesh;
         let name = &model.name;
@@ -126,8 +136,9 @@ pub fn load(
             } else {
                 None
             });
+            // OBJ's v runs up the image, the textures' rows down it (LeafTexture).
             mesh.uvs.push(if has_uvs {
-                [m.texcoords[2 * k], m.texcoords[2 * k + 1]]
+                [m.texcoords[2 * k], 1.0 - m.texcoords[2 * k + 1]]
             } else {
                 [0.0, 0.0]
             });
@@ -140,18 +151,24 @@ pub fn load(
         let material = m.material_id.and_then(|id| materials.get(id));
         let is_leaf = material
             .is_some_and(|mat| leaf_material.matches(&mat.name, mat.dissolve_texture.is_some()));
-        if let (true, Some(mat)) = (is_leaf, material) {
-            if let Some(alpha) = &mat.dissolve_texture {
-                if !alpha_warned.contains(&mat.name) {
-                    alpha_warned.push(mat.name.clone());
-                    warnings.push(format!(
-                        "{file}: leaf material `{}` has an alpha map (`map_d {alpha}`), which sylva \
-                         does not apply yet: its leaves are opaque, with their whole triangles' area",
-                        mat.name
-                    ));
+        let texture = match (is_leaf, m.material_id, material) {
+            (true, Some(id), Some(mat)) => match material_texture.get(&id) {
+                Some(t) => *t,
+                None => {
+                    let t = leaf_alpha(mat, dir, alpha_cutoff, &mut textures).map_err(&fail)?;
+                    if t.is_some() && !has_uvs {
+                        return Err(fail(format!(
+                            "object `{name}`: leaf material `{}` has an alpha texture but the \
+                             object has no texture coordinates (`vt`)",
+                            mat.name
+                        )));
+                    }
+                    material_texture.insert(id, t);
+                    t
                 }
-            }
-        }
+            },
+            _ => None,
+        };
         for t in m.indices.chunks_exact(3) {
             let mut tri = [0usize; 3];
             for (slot, &i) in tri.iter_mut().zip(t) {
@@ -163,7 +180,10 @@ pub fn load(
                 *slot = offset + i as usize;
             }
             if is_leaf {
-                leaf_tris.push(tri);
+                leaf_tris.push(LeafTriangle {
+                    corners: tri,
+                    texture,
+                });
             } else {
                 bark_tris.push(tri);
             }
@@ -195,7 +215,46 @@ pub fn load(
         return Err(fail(mesh::no_leaves(leaf_material, &found)));
     }
 
-    mesh::species(&mesh, &leaf_tris, &bark_tris, &file, warnings).map_err(fail)
+    mesh::species(&mesh, &leaf_tris, textures, &bark_tris, &file, warnings).map_err(fail)
+}
+
+/// The alpha texture of leaf material `mat` (docs/assets.md "Leaf cards"): its `map_d` (the
+/// image's alpha, or its luminance when it has none), else the alpha channel of its `map_Kd`
+/// (none when that image has no alpha channel: opaque leaves). Texture paths are relative to
+/// the OBJ file's directory; a texture that is missing or not an image is an error naming it.
+fn leaf_alpha(
+    mat: &tobj::Material,
+    dir: &Path,
+    cutoff: f64,
+    textures: &mut Vec<LeafTexture>,
+) -> Result<Option<u32>, String> {
+    let (key, name, source) = match (&mat.dissolve_texture, &mat.diffuse_texture) {
+        (Some(d), _) => ("map_d", d, AlphaSource::AlphaOrLuminance),
+        (None, Some(kd)) => ("map_Kd", kd, AlphaSource::Alpha),
+        (None, None) => return Ok(None),
+    };
+    // `map_d -clamp on leaf.png`: the file is the last word after the options.
+    let file = if name.trim_start().starts_with('-') {
+        name.split_whitespace().last().unwrap_or(name)
+    } else {
+        name.trim()
+    };
+    let full = dir.join(file);
+    let image = image::open(&full).map_err(|e| {
+        format!(
+            "leaf material `{}`: `{key} {file}` ({}): {}",
+            mat.name,
+            full.display(),
+            match e {
+                image::ImageError::IoError(e) => format!("cannot read the texture: {e}"),
+                e => format!("not an image sylva reads: {e}"),
+            }
+        )
+    })?;
+    Ok(LeafTexture::from_image(&image, source, cutoff).map(|t| {
+        textures.push(t);
+        textures.len() as u32 - 1
+    }))
 }
 
 /// Human words for a `tobj` error.
@@ -272,14 +331,14 @@ f 13 14 15 16
 
     fn load_ok(dir: &Path, name: &str, scale: f64) -> (SpeciesGeometry, Vec<String>) {
         let mut w = Vec::new();
-        let g = load(&dir.join(name), &leaf(), scale, UpAxis::Y, &mut w)
+        let g = load(&dir.join(name), &leaf(), scale, UpAxis::Y, 0.5, &mut w)
             .unwrap_or_else(|e| panic!("{e}"));
         (g, w)
     }
 
     fn load_err(dir: &Path, name: &str) -> String {
         let mut w = Vec::new();
-        match load(&dir.join(name), &leaf(), 1.0, UpAxis::Y, &mut w) {
+        match load(&dir.join(name), &leaf(), 1.0, UpAxis::Y, 0.5, &mut w) {
             Err(e @ ForestError::Obj { .. }) => {
                 let text = e.to_string();
                 assert!(text.contains(name), "{text}");
@@ -302,7 +361,7 @@ f 13 14 15 16
         let dir = write(&[("tree.obj", TREE), ("tree.mtl", MTL)]);
         let (g, warnings) = load_ok(&dir, "tree.obj", 1.0);
         assert!(warnings.is_empty(), "{warnings:?}");
-        assert!(!g.alpha_tested);
+        assert!(!g.alpha_tested());
         assert_eq!(g.bark_indices.len(), 36);
         assert_eq!(g.leaf_indices.len(), 12);
         assert_eq!(g.leaves.len(), 2);
@@ -512,8 +571,16 @@ f 7 7 7
         );
         // A directory and a bad scale.
         let mut w = Vec::new();
-        assert!(load(&dir, &leaf(), 1.0, UpAxis::Y, &mut w).is_err());
-        assert!(load(&dir.join("bark.obj"), &leaf(), f64::NAN, UpAxis::Y, &mut w).is_err());
+        assert!(load(&dir, &leaf(), 1.0, UpAxis::Y, 0.5, &mut w).is_err());
+        assert!(load(
+            &dir.join("bark.obj"),
+            &leaf(),
+            f64::NAN,
+            UpAxis::Y,
+            0.5,
+            &mut w
+        )
+        .is_err());
         assert!(w.is_empty());
     }
 
@@ -530,10 +597,10 @@ f 7 7 7
         let dir = write(&[("named.mtl", mtl), ("named.obj", &obj)]);
         let mut w = Vec::new();
         let both = LeafMaterials::Named(vec!["leaves*".into(), "LEAF.*".into()]);
-        let g = load(&dir.join("named.obj"), &both, 1.0, UpAxis::Y, &mut w).unwrap();
+        let g = load(&dir.join("named.obj"), &both, 1.0, UpAxis::Y, 0.5, &mut w).unwrap();
         assert_eq!(g.leaves.len(), 2);
         let one = LeafMaterials::named("*oak");
-        let g = load(&dir.join("named.obj"), &one, 1.0, UpAxis::Y, &mut w).unwrap();
+        let g = load(&dir.join("named.obj"), &one, 1.0, UpAxis::Y, 0.5, &mut w).unwrap();
         // `Bark_Oak` matches too: its box (connected: one leaf) and the `Leaves_Oak` square.
         assert_eq!(g.leaves.len(), 2);
         assert!(
@@ -541,7 +608,7 @@ f 7 7 7
             "only the leaf.001 rectangle stays bark"
         );
         let none = LeafMaterials::named("needles*");
-        let e = load(&dir.join("named.obj"), &none, 1.0, UpAxis::Y, &mut w)
+        let e = load(&dir.join("named.obj"), &none, 1.0, UpAxis::Y, 0.5, &mut w)
             .unwrap_err()
             .to_string();
         assert!(
@@ -551,16 +618,13 @@ f 7 7 7
         assert!(w.is_empty(), "{w:?}");
     }
 
-    /// With no name given, the materials with an alpha map are the leaves (leaf cards), with a
-    /// warning that the map is not applied; with none, the error lists the materials and says
-    /// how to name them.
+    /// With no name given, the materials with an alpha map are the leaves (leaf cards); with
+    /// none, the error lists the materials and says how to name them.
     #[test]
     fn without_a_name_the_alpha_mapped_materials_are_leaves() {
         let mtl =
             "newmtl bark\nKd 0.3 0.2 0.1\nnewmtl cards\nKd 0.1 0.5 0.1\nmap_d cards_alpha.png\n";
-        let obj = TREE
-            .replace("usemtl leaf", "usemtl cards")
-            .replace("tree.mtl", "cards.mtl");
+        let obj = CARD.replace("card.mtl", "cards.mtl");
         let plain = TREE.replace("tree.mtl", "plain.mtl");
         let dir = write(&[
             ("cards.mtl", mtl),
@@ -568,26 +632,26 @@ f 7 7 7
             ("plain.mtl", MTL),
             ("plain.obj", &plain),
         ]);
+        write_alpha(&dir.join("cards_alpha.png"), 4, |x, _| x < 1);
         let mut w = Vec::new();
         let g = load(
             &dir.join("cards.obj"),
             &LeafMaterials::AlphaMapped,
             1.0,
             UpAxis::Y,
+            0.5,
             &mut w,
         )
         .unwrap();
-        assert_eq!(g.leaves.len(), 2);
-        assert_eq!(w.len(), 1, "{w:?}");
-        assert!(
-            w[0].contains("`cards`") && w[0].contains("cards_alpha.png"),
-            "{w:?}"
-        );
+        assert_eq!(g.leaves.len(), 1);
+        assert!(g.alpha_tested());
+        assert!(w.is_empty(), "{w:?}");
         let e = load(
             &dir.join("plain.obj"),
             &LeafMaterials::AlphaMapped,
             1.0,
             UpAxis::Y,
+            0.5,
             &mut w,
         )
         .unwrap_err()
@@ -597,6 +661,119 @@ f 7 7 7
                 && e.contains("alpha map")
                 && e.contains("`leaf`")
                 && e.contains("species.leaf_material"),
+            "{e}"
+        );
+    }
+
+    /// One 2 m × 1 m card (a quad with texture coordinates) of material `card`, `map_d card.png`.
+    const CARD: &str = "mtllib card.mtl
+o card
+usemtl cards
+v 0 1 0
+v 2 1 0
+v 2 2 0
+v 0 2 0
+vt 0 0
+vt 1 0
+vt 1 1
+vt 0 1
+f 1/1 2/2 3/3 4/4
+";
+
+    /// A grey PNG of `n × n` pixels, white (opaque) where `opaque(x, y)` (y = 0 the top row).
+    fn write_alpha(path: &Path, n: u32, opaque: impl Fn(u32, u32) -> bool) {
+        image::GrayImage::from_fn(n, n, |x, y| {
+            image::Luma([if opaque(x, y) { 255 } else { 0 }])
+        })
+        .save(path)
+        .unwrap();
+    }
+
+    /// A card's leaf carries the opaque part of its area, centred on that part; the texture's
+    /// rows run down the image while the OBJ's `v` runs up; the cutoff applies.
+    #[test]
+    fn a_cards_leaf_is_its_opaque_part() {
+        let mtl = "newmtl cards\nKd 0.1 0.5 0.1\nmap_d card.png\n";
+        let dir = write(&[("card.mtl", mtl), ("card.obj", CARD)]);
+        // The image's top quarter of rows opaque: the card's top (v near 1, y = 2 m).
+        write_alpha(&dir.join("card.png"), 8, |_, y| y < 2);
+        let mut w = Vec::new();
+        let g = load(
+            &dir.join("card.obj"),
+            &leaf_cards(),
+            1.0,
+            UpAxis::Y,
+            0.5,
+            &mut w,
+        )
+        .unwrap();
+        assert_eq!(g.leaves.len(), 1);
+        let l = g.leaves[0];
+        assert!((l.area - 0.5).abs() < 1e-5, "area {}", l.area);
+        assert!((l.centre.y - 1.875).abs() < 1e-5, "centre {}", l.centre);
+        assert!((l.centre.x - 1.0).abs() < 1e-5, "centre {}", l.centre);
+        assert_eq!(g.textures.len(), 1);
+        assert_eq!(g.leaf_alpha.len(), 1);
+        assert_eq!(g.leaf_triangle_texture(0), Some(0));
+        // A grey image at half: 128/255 ≥ 0.5 is opaque; at cutoff 0.6 it is not.
+        image::GrayImage::from_pixel(4, 4, image::Luma([128]))
+            .save(dir.join("card.png"))
+            .unwrap();
+        let g = load(
+            &dir.join("card.obj"),
+            &leaf_cards(),
+            1.0,
+            UpAxis::Y,
+            0.5,
+            &mut w,
+        )
+        .unwrap();
+        assert!((g.leaves[0].area - 2.0).abs() < 1e-4);
+        let g = load(
+            &dir.join("card.obj"),
+            &leaf_cards(),
+            1.0,
+            UpAxis::Y,
+            0.6,
+            &mut w,
+        )
+        .unwrap();
+        assert_eq!(g.leaves[0].area, 0.0);
+    }
+
+    fn leaf_cards() -> LeafMaterials {
+        LeafMaterials::named("cards")
+    }
+
+    /// A texture that is missing, not an image, or a textured leaf without `vt` lines: clear
+    /// errors naming the OBJ and the texture.
+    #[test]
+    fn bad_textures_are_named() {
+        let mtl = "newmtl cards\nKd 0.1 0.5 0.1\nmap_d card.png\n";
+        let no_uv: String = CARD
+            .lines()
+            .filter(|l| !l.starts_with("vt"))
+            .map(|l| format!("{}\n", l.replace("f 1/1 2/2 3/3 4/4", "f 1 2 3 4")))
+            .collect();
+        let dir = write(&[("card.mtl", mtl), ("card.obj", CARD), ("nouv.obj", &no_uv)]);
+        let mut w = Vec::new();
+        let err = |name: &str, w: &mut Vec<String>| {
+            load(&dir.join(name), &leaf_cards(), 1.0, UpAxis::Y, 0.5, w)
+                .unwrap_err()
+                .to_string()
+        };
+        let e = err("card.obj", &mut w);
+        assert!(
+            e.contains("card.obj") && e.contains("card.png") && e.contains("cannot read"),
+            "{e}"
+        );
+        std::fs::write(dir.join("card.png"), "not a png").unwrap();
+        let e = err("card.obj", &mut w);
+        assert!(e.contains("card.png") && e.contains("not an image"), "{e}");
+        write_alpha(&dir.join("card.png"), 2, |_, _| true);
+        let e = err("nouv.obj", &mut w);
+        assert!(
+            e.contains("nouv.obj") && e.contains("texture coordinates"),
             "{e}"
         );
     }
@@ -617,8 +794,8 @@ f 7 7 7
             .collect();
         let dir = write(&[("tree.mtl", MTL), ("y.obj", TREE), ("z.obj", &z_up)]);
         let mut w = Vec::new();
-        let y = load(&dir.join("y.obj"), &leaf(), 1.0, UpAxis::Y, &mut w).unwrap();
-        let z = load(&dir.join("z.obj"), &leaf(), 1.0, UpAxis::Z, &mut w).unwrap();
+        let y = load(&dir.join("y.obj"), &leaf(), 1.0, UpAxis::Y, 0.5, &mut w).unwrap();
+        let z = load(&dir.join("z.obj"), &leaf(), 1.0, UpAxis::Z, 0.5, &mut w).unwrap();
         assert_eq!(y.leaves.len(), z.leaves.len());
         for (a, b) in y.leaves.iter().zip(&z.leaves) {
             assert!(
@@ -633,7 +810,7 @@ f 7 7 7
             assert!(close(Vec3::from(a.normal), Vec3::from(b.normal)));
         }
         // and read as Y up, the Z-up file's square leaf faces another way
-        let wrong = load(&dir.join("z.obj"), &leaf(), 1.0, UpAxis::Y, &mut w).unwrap();
+        let wrong = load(&dir.join("z.obj"), &leaf(), 1.0, UpAxis::Y, 0.5, &mut w).unwrap();
         assert!(!close(wrong.leaves[0].normal, y.leaves[0].normal));
     }
 }

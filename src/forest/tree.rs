@@ -29,7 +29,7 @@
 //! with the leaf's index. [`LocalLeaf::area`] is `ℓ · 0.6 ℓ · coverage`, the visible part of the
 //! quad once the [leaf texture](super::LeafTexture) has cut it out.
 
-use super::{LocalLeaf, SpeciesGeometry, Vertex, BARK};
+use super::{AlphaRun, LeafTexture, LocalLeaf, SpeciesGeometry, Vertex, BARK};
 use crate::random::Draw;
 use crate::scene::TreeShape;
 use glam::{DQuat, DVec3};
@@ -66,10 +66,7 @@ pub(super) fn generate(
         TreeShape::Conifer => conifer(&mut rng, height, leaf_size),
     };
 
-    let mut geo = SpeciesGeometry {
-        alpha_tested: true,
-        ..Default::default()
-    };
+    let mut geo = SpeciesGeometry::default();
     let bark_vertices: usize = skeleton
         .branches
         .iter()
@@ -83,6 +80,12 @@ pub(super) fn generate(
         mesh_branch(&mut geo, branch);
     }
     grow_leaves(&mut rng, &mut geo, &skeleton, leaves, leaf_size, coverage);
+    // Every leaf quad is cut by the procedural leaf texture.
+    geo.leaf_alpha = vec![AlphaRun {
+        indices: 0..geo.leaf_indices.len() as u32,
+        texture: Some(0),
+    }];
+    geo.textures = vec![LeafTexture::generate()];
     geo
 }
 
@@ -675,7 +678,7 @@ mod tests {
 
     /// Structural invariants every generated species must satisfy.
     fn check_invariants(g: &SpeciesGeometry, leaves: u32, leaf_size: f64) {
-        assert!(g.alpha_tested);
+        assert!(g.alpha_tested());
         assert_eq!(g.leaves.len(), leaves as usize);
         assert_eq!(g.leaf_indices.len(), 6 * leaves as usize);
         assert_eq!(g.bark_indices.len() % 3, 0);

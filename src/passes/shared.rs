@@ -81,9 +81,11 @@ pub struct MaterialData {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub struct DrawPush {
-    /// 1 when the drawn leaves are cut by the leaf alpha texture.
+    /// 1 when the drawn leaves are cut by a leaf alpha texture.
     pub alpha_tested: u32,
-    pub pad: [u32; 3],
+    /// Which layer of the leaf alpha texture array cuts them.
+    pub alpha_layer: u32,
+    pub pad: [u32; 2],
 }
 
 /// Push constants of the tone-map pass.
@@ -284,7 +286,7 @@ mod tests {
             MaterialData,
             [leaf_reflectance, leaf_transmittance, albedo]
         );
-        check!(l, DrawPush, [alpha_tested, pad]);
+        check!(l, DrawPush, [alpha_tested, alpha_layer, pad]);
         check!(
             l,
             TonemapPush,

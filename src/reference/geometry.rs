@@ -45,8 +45,12 @@ struct TriInfo {
     /// Leaf-texture coordinates (alpha-tested leaves only).
     uvs: [Vec2; 3],
     material: u32,
-    alpha_tested: bool,
+    /// The alpha texture (layer of `Forest::leaf_textures`) that cuts it, or [`OPAQUE`].
+    alpha: u32,
 }
+
+/// [`TriInfo::alpha`] of a triangle no texture cuts.
+const OPAQUE: u32 = u32::MAX;
 
 /// A ray–surface intersection, with what shading needs.
 #[derive(Debug, Clone, Copy)]
@@ -69,12 +73,12 @@ pub struct SceneGeometry {
     pub origin: DVec3,
     bvh: CwBvh,
     tris: Vec<Tri>,
-    /// Per triangle (BVH order): whether the leaf alpha test applies (kept apart from `info`
-    /// to keep the intersection loop's memory traffic small).
-    alpha: Vec<bool>,
+    /// Per triangle (BVH order): the alpha texture that cuts it, or [`OPAQUE`] (kept apart from
+    /// `info` to keep the intersection loop's memory traffic small).
+    alpha: Vec<u32>,
     info: Vec<TriInfo>,
     pub materials: Vec<Material>,
-    texture: LeafTexture,
+    textures: Vec<LeafTexture>,
     ground: Option<GroundPlane>,
     /// Triangles of the ground's mesh in `render` ([`crate::forest::GroundSquare::mesh`]).
     ground_triangles: usize,
@@ -160,7 +164,7 @@ impl SceneGeometry {
                 })
                 .collect();
             for (indices, leaf) in [(&geo.leaf_indices, true), (&geo.bark_indices, false)] {
-                for t in indices.chunks_exact(3) {
+                for (k, t) in indices.chunks_exact(3).enumerate() {
                     let idx = [t[0] as usize, t[1] as usize, t[2] as usize];
                     if idx.iter().any(|&i| i >= world.len()) {
                         continue;
@@ -170,7 +174,10 @@ impl SceneGeometry {
                         normals: idx.map(|i| normals[i]),
                         uvs: idx.map(|i| Vec2::from(geo.vertices[i].uv)),
                         material: 2 * inst.species + if leaf { 0 } else { 1 },
-                        alpha_tested: leaf && geo.alpha_tested,
+                        alpha: match leaf {
+                            true => geo.leaf_triangle_texture(k).unwrap_or(OPAQUE),
+                            false => OPAQUE,
+                        },
                     });
                 }
             }
@@ -239,14 +246,14 @@ impl SceneGeometry {
             })
             .collect();
         let info: Vec<TriInfo> = order.iter().map(|&i| info[i]).collect();
-        let alpha = info.iter().map(|i| i.alpha_tested).collect();
+        let alpha = info.iter().map(|i| i.alpha).collect();
         SceneGeometry {
             bvh,
             tris,
             alpha,
             info,
             materials,
-            texture: forest.leaf_texture.clone(),
+            textures: forest.leaf_textures.clone(),
             origin,
             ground,
             ground_triangles: forest.ground.as_ref().map_or(0, |g| g.mesh().1.len()),
@@ -284,10 +291,11 @@ impl SceneGeometry {
         if !(t > ray.tmin && t < ray.tmax) {
             return None;
         }
-        if self.alpha[prim] {
+        let alpha = self.alpha[prim];
+        if alpha != OPAQUE {
             let info = &self.info[prim];
             let uv = info.uvs[0] * (1.0 - b1 - b2) + info.uvs[1] * b1 + info.uvs[2] * b2;
-            if !self.texture.opaque(uv.x, uv.y) {
+            if !self.textures[alpha as usize].opaque(uv.x, uv.y) {
                 return None;
             }
         }

@@ -690,7 +690,7 @@ mod tests {
             instances: vec![],
             leaves: vec![],
             ground: None,
-            leaf_texture: crate::forest::LeafTexture::generate(),
+            leaf_textures: vec![],
             warnings: vec![],
         };
         let cam = CameraRays::new(&scene, &forest, DVec3::ZERO);

@@ -1,6 +1,6 @@
 //! The forest's meshes, instances and materials on the GPU, shared by the shadow and scene passes.
 
-use crate::forest::{Forest, Vertex, BARK};
+use crate::forest::{AlphaRun, Forest, Vertex, BARK};
 use crate::gpu::util::{self, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult, Image, ImageDesc, Sampler};
 use crate::passes::shared::{DrawPush, InstanceData, MaterialData};
@@ -17,7 +17,8 @@ pub struct DrawRange {
     pub vertex_offset: i32,
     pub first_instance: u32,
     pub instance_count: u32,
-    pub alpha_tested: bool,
+    /// The layer of the leaf alpha texture array that cuts the drawn leaves, if any.
+    pub alpha_layer: Option<u32>,
 }
 
 pub struct SceneGeometry {
@@ -26,6 +27,7 @@ pub struct SceneGeometry {
     /// The instance transforms in the renderer's frame ([`Self::set_frame_origin`]).
     pub instances: Buffer,
     pub materials: Buffer,
+    /// `Forest::leaf_textures` as the layers of one R8 array (one clear texel without any).
     pub leaf_texture: Image,
     pub leaf_sampler: Sampler,
     pub leaf_draws: Vec<DrawRange>,
@@ -73,22 +75,37 @@ impl SceneGeometry {
             let vertex_offset = vertices.len() as i32;
             species_vertex_offset[s] = vertex_offset;
             vertices.extend_from_slice(&geo.vertices);
-            for (list, out, alpha) in [
-                (&geo.leaf_indices, &mut leaf_draws, geo.alpha_tested),
-                (&geo.bark_indices, &mut bark_draws, false),
-            ] {
-                if list.is_empty() {
-                    continue;
-                }
-                out.push(DrawRange {
-                    first_index: indices.len() as u32,
-                    index_count: list.len() as u32,
+            // One leaf draw per alpha run (per texture), one bark draw.
+            let first = indices.len() as u32;
+            indices.extend_from_slice(&geo.leaf_indices);
+            let whole = [AlphaRun {
+                indices: 0..geo.leaf_indices.len() as u32,
+                texture: None,
+            }];
+            let runs = match geo.leaf_alpha.is_empty() && !geo.leaf_indices.is_empty() {
+                true => &whole[..],
+                false => &geo.leaf_alpha[..],
+            };
+            for run in runs {
+                leaf_draws.push(DrawRange {
+                    first_index: first + run.indices.start,
+                    index_count: run.indices.len() as u32,
                     vertex_offset,
                     first_instance,
                     instance_count: insts.len() as u32,
-                    alpha_tested: alpha,
+                    alpha_layer: run.texture,
                 });
-                indices.extend_from_slice(list);
+            }
+            if !geo.bark_indices.is_empty() {
+                bark_draws.push(DrawRange {
+                    first_index: indices.len() as u32,
+                    index_count: geo.bark_indices.len() as u32,
+                    vertex_offset,
+                    first_instance,
+                    instance_count: insts.len() as u32,
+                    alpha_layer: None,
+                });
+                indices.extend_from_slice(&geo.bark_indices);
             }
         }
         let mut materials: Vec<MaterialData> = scene
@@ -129,7 +146,7 @@ impl SceneGeometry {
                 vertex_offset: base,
                 first_instance,
                 instance_count: 1,
-                alpha_tested: false,
+                alpha_layer: None,
             }
         });
         // The exchange's bark materials (`ExchangeMaterials::bark`): one-sided reflectors of the
@@ -169,18 +186,28 @@ impl SceneGeometry {
             vk::BufferUsageFlags::STORAGE_BUFFER,
             gpu_allocator::MemoryLocation::CpuToGpu,
         )?;
-        let tex = &forest.leaf_texture;
-        let leaf_texture = Image::new(
-            &gpu.ctx,
-            "leaf alpha texture",
-            ImageDesc::d2(
-                tex.size,
-                tex.size,
-                vk::Format::R8_UNORM,
-                vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
+        let (size, layers, texels) = match forest.leaf_textures.first() {
+            None => (1, 1, vec![0u8]),
+            Some(t) => (
+                t.size,
+                forest.leaf_textures.len() as u32,
+                forest
+                    .leaf_textures
+                    .iter()
+                    .flat_map(|t| t.alpha.iter().copied())
+                    .collect(),
             ),
-        )?;
-        util::upload_image(gpu, &leaf_texture, &tex.alpha)?;
+        };
+        let mut desc = ImageDesc::d2(
+            size,
+            size,
+            vk::Format::R8_UNORM,
+            vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
+        );
+        desc.layers = layers;
+        desc.view_type = vk::ImageViewType::TYPE_2D_ARRAY;
+        let leaf_texture = Image::new(&gpu.ctx, "leaf alpha textures", desc)?;
+        util::upload_image(gpu, &leaf_texture, &texels)?;
         // NEAREST: the alpha test must cut exactly the texels `LeafTexture::opaque` says (the
         // leaf area and the path tracer use the same cut).
         let leaf_sampler = Sampler::new(
@@ -264,8 +291,9 @@ impl SceneGeometry {
         r: &DrawRange,
     ) {
         let push = DrawPush {
-            alpha_tested: r.alpha_tested as u32,
-            pad: [0; 3],
+            alpha_tested: r.alpha_layer.is_some() as u32,
+            alpha_layer: r.alpha_layer.unwrap_or(0),
+            pad: [0; 2],
         };
         pipeline.push(cmd, stages, &push);
         // SAFETY: the ranges lie inside the bound vertex/index/instance buffers (built together).

@@ -85,6 +85,8 @@ pub struct SpeciesFile {
     pub up: Option<String>,
     pub leaf_cloud: Option<String>,
     pub gltf: Option<String>,
+    /// The alpha test's threshold in [0, 1] for textured leaves.
+    pub alpha_cutoff: Option<f64>,
 }
 
 /// A string or an array of strings.

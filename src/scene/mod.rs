@@ -138,6 +138,9 @@ pub enum SpeciesSource {
         leaf_material: LeafMaterials,
         scale: f64,
         up: UpAxis,
+        /// The leaves' alpha test: opaque where alpha ≥ this (`species.alpha_cutoff`; `None`:
+        /// 0.5).
+        alpha_cutoff: Option<f64>,
     },
     /// A glTF 2.0 file (`.gltf` or `.glb`), leaves chosen as for OBJ.
     Gltf {
@@ -145,6 +148,8 @@ pub enum SpeciesSource {
         leaf_material: LeafMaterials,
         scale: f64,
         up: UpAxis,
+        /// As for OBJ; `None`: each material's own `alphaCutoff` (0.5 when it has none).
+        alpha_cutoff: Option<f64>,
     },
     /// Disc leaves from a leaf-cloud file (`radius x y z nx ny nz` per line).
     LeafCloud {

@@ -517,6 +517,12 @@ impl Validator<'_> {
             })
         };
         let scale = || self.positive(&k("scale"), s.scale.unwrap_or(1.0));
+        let alpha_cutoff = match s.alpha_cutoff {
+            Some(c) if !(0.0..=1.0).contains(&c) => {
+                return Err(self.invalid(&k("alpha_cutoff"), format!("{c} is not in [0, 1]")))
+            }
+            c => c,
+        };
         let source = match (files.first(), s.generator.as_deref()) {
             (Some((kind, _)), Some(g)) if g != *kind => {
                 return Err(
@@ -531,12 +537,14 @@ impl Validator<'_> {
                         leaf_material: leaf_material()?,
                         scale: scale()?,
                         up,
+                        alpha_cutoff,
                     },
                     "gltf" => SpeciesSource::Gltf {
                         path,
                         leaf_material: leaf_material()?,
                         scale: scale()?,
                         up,
+                        alpha_cutoff,
                     },
                     _ => SpeciesSource::LeafCloud {
                         path,
@@ -997,6 +1005,7 @@ mod tests {
                 leaf_material: LeafMaterials::named("L*"),
                 scale: 1.0,
                 up: UpAxis::Y,
+                alpha_cutoff: None,
             }
         );
         assert_eq!(
@@ -1009,6 +1018,7 @@ mod tests {
         );
         for (bad, key) in [
             ("leaf_cloud='a.txt'\nobj='a.obj'\n", "species[0].leaf_cloud"),
+            ("obj='a.obj'\nalpha_cutoff=1.5\n", "species[0].alpha_cutoff"),
             ("gltf='a.glb'\nobj='a.obj'\n", "species[0].gltf"),
             (
                 "gltf='a.glb'\ngenerator='procedural'\n",
