@@ -115,6 +115,9 @@ pub enum Command {
     Reference(reference::ReferenceArgs),
     /// Compare an image with a reference: RMSE, SSIM, relative RMSE; optional error heat map.
     Compare(reference::CompareArgs),
+    /// A canopy plot's flux budget (albedo, absorbed, reaching the soil) by tracing the sun's
+    /// light through it, the ground square a periodic cell (CPU).
+    Fluxes(reference::FluxesArgs),
     /// The speed/accuracy trade: the approximation along axes against the reference, one run.
     Sweep(sweep::SweepArgs),
     /// Write the scene as a `sylva-export/1` folder (scene.json, world-space OBJ, sky image).
@@ -199,6 +202,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Bench(a) => bench::run(a),
         Command::Reference(a) => reference::reference(a),
         Command::Compare(a) => reference::compare(a),
+        Command::Fluxes(a) => reference::fluxes(a),
         Command::Sweep(a) => sweep::run(a),
         Command::Export(a) => export::run(a),
         Command::View(a) => view::run(a),

@@ -221,3 +221,69 @@ pub fn compare(a: CompareArgs) -> Result<()> {
     }
     Ok(())
 }
+
+#[derive(clap::Args, Debug)]
+pub struct FluxesArgs {
+    #[command(flatten)]
+    pub scene: super::SceneArgs,
+    /// Sun rays traced (split evenly over the three colour channels).
+    #[arg(long, default_value_t = 300_000)]
+    pub rays: u64,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Print the figures as JSON on stdout instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `sylva fluxes`: the plot's hemispherical flux budget by counting (docs/canopy.md).
+pub fn fluxes(a: FluxesArgs) -> Result<()> {
+    if a.rays == 0 {
+        bail!("--rays must be at least 1");
+    }
+    let scene = a.scene.load()?;
+    let forest = Forest::build(&scene)?;
+    for w in &forest.warnings {
+        eprintln!("warning: {w}");
+    }
+    let start = std::time::Instant::now();
+    let f = crate::reference::flux::trace(&scene, &forest, a.rays, a.seed)?;
+    let seconds = start.elapsed().as_secs_f64();
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json!({
+                "command": "fluxes",
+                "scene": scene.source,
+                "seed": a.seed,
+                "seconds": seconds,
+                "fluxes": f,
+            }))?
+        );
+        return Ok(());
+    }
+    println!(
+        "{}: periodic cell {} m, {} rays per channel, {seconds:.1} s (fractions of the incident sun flux, ± 1 standard error)",
+        scene.source, f.cell, f.rays_per_channel
+    );
+    println!("| | red | green | blue |\n|---|---|---|---|");
+    for (name, x) in [
+        ("albedo", &f.albedo),
+        ("absorbed by the leaves", &f.absorbed_by_leaves),
+        ("absorbed by the soil", &f.absorbed_by_soil),
+        ("reaching the soil", &f.reaching_soil),
+    ] {
+        let cells: Vec<String> = (0..3)
+            .map(|k| format!("{:.4} ± {:.4}", x.value[k], x.standard_error[k]))
+            .collect();
+        println!("| {name} | {} |", cells.join(" | "));
+    }
+    if f.truncated > 0 {
+        eprintln!(
+            "warning: {} rays reached {} interactions and were counted as absorbed by the leaves",
+            f.truncated,
+            crate::reference::flux::MAX_INTERACTIONS
+        );
+    }
+    Ok(())
+}

@@ -113,6 +113,14 @@ impl GroundPlane {
     }
 }
 
+/// `d` with any −0 component made +0: with a −0 component (the sun's direction at azimuth 0,
+/// negated) `obvhs`'s traversal missed every triangle (found by `tests/canopy.rs`, which
+/// traces such rays); `x + 0.0` is `x` for every other value.
+#[inline]
+fn positive_zeros(d: Vec3) -> Vec3 {
+    d + Vec3::ZERO
+}
+
 /// The ground's primitive id in [`Hit::prim`] (never a triangle's).
 pub const GROUND_PRIM: u32 = u32::MAX - 1;
 
@@ -317,6 +325,7 @@ impl SceneGeometry {
         tmax: f32,
         skip: u32,
     ) -> Option<Hit> {
+        let dir = positive_zeros(dir);
         let ground_t = match &self.ground {
             Some(g) if skip != GROUND_PRIM => g.intersect(origin, dir, tmin, tmax),
             _ => None,
@@ -374,6 +383,7 @@ impl SceneGeometry {
 
     /// Whether anything opaque lies along `origin + t·dir`, `t ∈ (0, ∞)`, ignoring `skip`.
     pub fn occluded(&self, origin: Vec3, dir: Vec3, skip: u32) -> bool {
+        let dir = positive_zeros(dir);
         if let Some(g) = &self.ground {
             if skip != GROUND_PRIM && g.intersect(origin, dir, 0.0, f32::INFINITY).is_some() {
                 return true;

@@ -45,6 +45,7 @@
 //! *or* in spp are statistically independent (a 64-spp image is not a prefix of the 1024-spp
 //! one), so the error of one against another is honest.
 
+pub mod flux;
 mod geometry;
 pub mod sampler;
 pub mod sky_sampler;
@@ -149,6 +150,8 @@ pub enum ReferenceError {
     Sky(#[from] SkyError),
     #[error("reference: {0}")]
     Options(String),
+    #[error("{file}: {message}")]
+    Fluxes { file: String, message: String },
 }
 
 /// A scene made ready for path tracing (BVH built, sky tabulated), to render several times.
@@ -662,7 +665,7 @@ impl LocalFrame {
 }
 
 /// Cosine-distributed unit direction about the unit normal `n`.
-fn cosine_sample(n: Vec3, u1: f32, u2: f32) -> Vec3 {
+pub(crate) fn cosine_sample(n: Vec3, u1: f32, u2: f32) -> Vec3 {
     let r = u1.sqrt();
     let phi = 2.0 * PI * u2;
     let (s, c) = phi.sin_cos();

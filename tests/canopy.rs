@@ -1,0 +1,209 @@
+//! Canopy radiative transfer with known answers (docs/canopy.md): the flux budget of periodic
+//! leaf-cloud plots counted by `sylva::reference::flux` against closed forms. CPU only.
+
+use glam::Vec3;
+use rand::SeedableRng;
+use rand_pcg::Pcg64;
+use std::path::{Path, PathBuf};
+use sylva::forest::Forest;
+use sylva::random::Draw;
+use sylva::reference::flux::{self, Fluxes};
+use sylva::scene::Scene;
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sylva-canopy-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A periodic plot: `n` horizontal discs of radius `r` (front face up) at uniform positions
+/// inside the cell `[−side/2, side/2)²` (at least `r` from its edges, so that no disc crosses
+/// into the next tile) and heights in `[1, 3)` m, written as a Y-up leaf-cloud file; the scene
+/// has the square ground of the cell, the sun at `zenith_deg`, no sky.
+fn plot(
+    dir: &Path,
+    n: usize,
+    r: f64,
+    side: f64,
+    (zenith_deg, azimuth_deg): (f64, f64),
+    optics: (f64, f64),
+    soil: f64,
+) -> Scene {
+    let mut rng = Pcg64::seed_from_u64(7);
+    let mut text = String::from("# radius x y z nx ny nz\n");
+    let h = side / 2.0 - r;
+    for _ in 0..n {
+        let (x, z) = (rng.uniform(-h..h), rng.uniform(-h..h));
+        let y = rng.uniform(1.0..3.0);
+        text += &format!("{r} {x} {y} {z} 0 1 0\n");
+    }
+    std::fs::write(dir.join("plot.txt"), text).unwrap();
+    let (rho, tau) = optics;
+    let toml = format!(
+        r#"
+[camera]
+eye = [0.0, 20.0, 0.01]
+target = [0.0, 0.0, 0.0]
+
+[sun]
+elevation_deg = {}
+azimuth_deg = {azimuth_deg}
+irradiance = [1.0, 1.0, 1.0]
+
+[ground]
+size = {side}
+albedo = [{soil}, {soil}, {soil}]
+
+[[species]]
+name = "plot"
+leaf_cloud = "plot.txt"
+leaf_reflectance = [{rho}, {rho}, {rho}]
+leaf_transmittance = [{tau}, {tau}, {tau}]
+
+[[tree]]
+species = "plot"
+position = [0.0, 0.0, 0.0]
+"#,
+        90.0 - zenith_deg
+    );
+    Scene::from_toml(&toml, "canopy plot", dir, &[]).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The fraction of the cell's ground that the leaves' triangles, projected along the sun's
+/// direction and wrapped around the torus, leave uncovered: `m × m` points (pure geometry: no
+/// ray tracing, no BVH).
+fn projected_gap_fraction(scene: &Scene, forest: &Forest, m: usize) -> f64 {
+    let side = scene.ground.as_ref().unwrap().size;
+    let to_sun = scene.sun.as_ref().unwrap().direction();
+    let mut covered = vec![false; m * m];
+    let cell = side / m as f64;
+    for inst in &forest.instances {
+        let geo = &forest.species[inst.species as usize];
+        for t in geo.leaf_indices.chunks_exact(3) {
+            // Each corner slid along the sun's direction down to y = 0, in cell units.
+            let q = [t[0], t[1], t[2]].map(|i| {
+                let p = inst
+                    .transform
+                    .transform_point3(Vec3::from(geo.vertices[i as usize].position).as_dvec3());
+                let g = p - to_sun * (p.y / to_sun.y);
+                [(g.x + side / 2.0) / cell, (g.z + side / 2.0) / cell]
+            });
+            let lo = [0, 1].map(|k| q.iter().map(|c| c[k]).fold(f64::INFINITY, f64::min));
+            let hi = [0, 1].map(|k| q.iter().map(|c| c[k]).fold(f64::NEG_INFINITY, f64::max));
+            let edge = |a: [f64; 2], b: [f64; 2], p: [f64; 2]| {
+                (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
+            };
+            for j in (lo[1] - 0.5).ceil() as i64..=(hi[1] - 0.5).floor() as i64 {
+                for i in (lo[0] - 0.5).ceil() as i64..=(hi[0] - 0.5).floor() as i64 {
+                    let p = [i as f64 + 0.5, j as f64 + 0.5];
+                    let e = [
+                        edge(q[0], q[1], p),
+                        edge(q[1], q[2], p),
+                        edge(q[2], q[0], p),
+                    ];
+                    let inside = e.iter().all(|&v| v >= 0.0) || e.iter().all(|&v| v <= 0.0);
+                    if inside {
+                        let (x, z) = (i.rem_euclid(m as i64), j.rem_euclid(m as i64));
+                        covered[z as usize * m + x as usize] = true;
+                    }
+                }
+            }
+        }
+    }
+    covered.iter().filter(|&&c| !c).count() as f64 / (m * m) as f64
+}
+
+fn fluxes(scene: &Scene, rays: u64) -> (Fluxes, Forest) {
+    let forest = Forest::build(scene).unwrap();
+    (flux::trace(scene, &forest, rays, 3).unwrap(), forest)
+}
+
+/// Black leaves over a black soil: the light reaching the soil is the canopy's gap fraction
+/// seen from the sun, whatever the sun's height — the leaves' own shadows on the torus,
+/// computed here by projecting their triangles (geometry, not ray tracing), which tests the
+/// periodic plot: a slanted ray crosses the cell's sides and must meet the next tile's leaves.
+/// The layer's gap fraction is Beer–Lambert's `exp(−LAI)` for horizontal leaves, within the
+/// spread of one random layout (`σ ≈ T √(LAI · a / A)` for leaves of area `a` in a cell `A`).
+#[test]
+fn a_black_canopy_transmits_its_gap_fraction_at_every_sun_height() {
+    let dir = scratch("black");
+    let (r, side): (f64, f64) = (0.1, 4.0);
+    let a = std::f64::consts::PI * r * r;
+    let lai = 1.0;
+    let n = (lai * side * side / a).round() as usize;
+    // (Azimuth 0 makes the rays' x exactly −0, which the BVH once missed.)
+    for (zenith, azimuth) in [(0.0, 30.0), (30.0, 30.0), (30.0, 0.0), (60.0, 30.0)] {
+        let scene = plot(&dir, n, r, side, (zenith, azimuth), (0.0, 0.0), 0.0);
+        let (f, forest) = fluxes(&scene, 90_000);
+        let gap = projected_gap_fraction(&scene, &forest, 1000);
+        let grid_error = (gap - projected_gap_fraction(&scene, &forest, 500)).abs();
+        let layer_lai = forest.leaves.iter().map(|l| l.area as f64).sum::<f64>() / (side * side);
+        let beer = (-layer_lai).exp();
+        let spread = beer * (layer_lai * a / (side * side)).sqrt();
+        println!(
+            "zenith {zenith}°, azimuth {azimuth}°: reaching the soil {:.4} ± {:.4}, projected gap fraction {gap:.4} (grid ± {grid_error:.1e}), Beer–Lambert exp(−{layer_lai:.3}) = {beer:.4} ± {spread:.4}",
+            f.reaching_soil.value[1], f.reaching_soil.standard_error[1]
+        );
+        for k in 0..3 {
+            let (t, se) = (f.reaching_soil.value[k], f.reaching_soil.standard_error[k]);
+            assert!(
+                (t - gap).abs() <= 4.0 * se + grid_error + 1e-3,
+                "zenith {zenith}°, channel {k}: {t} ± {se} of the light reaches the soil, the gap fraction is {gap}"
+            );
+            assert_eq!(
+                f.albedo.value[k], 0.0,
+                "black leaves and soil reflect nothing"
+            );
+            assert!(
+                (f.absorbed_by_soil.value[k] - t).abs() < 1e-12,
+                "a black soil absorbs what reaches it"
+            );
+        }
+        assert!(
+            (gap - beer).abs() <= 3.0 * spread,
+            "zenith {zenith}°: gap fraction {gap} is not Beer–Lambert's {beer} ± {spread}"
+        );
+        assert_eq!(f.truncated, 0);
+    }
+}
+
+/// The conservative canopy (RAMI's "purist corner"): leaves that reflect and transmit half each,
+/// a white soil, nothing absorbed anywhere: in the periodic plot every ray of sunlight leaves
+/// the canopy upward — the albedo is exactly 1 (a ray lost through a seam of the tiling, or
+/// through the ground, would never come back and be counted as absorbed).
+#[test]
+fn a_conservative_canopy_reflects_all_the_light() {
+    let dir = scratch("conservative");
+    let (r, side) = (0.1, 4.0);
+    let n = (2.0 * side * side / (std::f64::consts::PI * r * r)).round() as usize; // LAI 2
+    let scene = plot(&dir, n, r, side, (30.0, 30.0), (0.5, 0.5), 1.0);
+    let (f, _) = fluxes(&scene, 30_000);
+    println!(
+        "conservative canopy: albedo {:?}, reaching the soil {:?}",
+        f.albedo.value, f.reaching_soil.value
+    );
+    assert_eq!(f.truncated, 0);
+    for k in 0..3 {
+        assert_eq!(f.albedo.value[k], 1.0, "channel {k}: {:?}", f.albedo);
+        assert_eq!(f.absorbed_by_leaves.value[k], 0.0);
+        assert_eq!(f.absorbed_by_soil.value[k], 0.0);
+    }
+}
+
+/// A bare white-and-grey soil: albedo = the soil's albedo, by counting, within binomial noise;
+/// its budget adds up to 1.
+#[test]
+fn bare_soil_reflects_its_albedo() {
+    let dir = scratch("bare");
+    let scene = plot(&dir, 1, 0.001, 4.0, (40.0, 30.0), (0.0, 0.0), 0.3);
+    let (f, _) = fluxes(&scene, 60_000);
+    for k in 0..3 {
+        let (a, se) = (f.albedo.value[k], f.albedo.standard_error[k]);
+        assert!(
+            (a - 0.3).abs() <= 4.0 * se,
+            "channel {k}: albedo {a} ± {se}"
+        );
+        let sum = a + f.absorbed_by_leaves.value[k] + f.absorbed_by_soil.value[k];
+        assert!((sum - 1.0).abs() < 1e-12, "{sum}");
+    }
+}

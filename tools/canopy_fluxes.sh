@@ -1,0 +1,72 @@
+#!/usr/bin/env bash
+# Flux budgets of homogeneous disc-leaf canopies (docs/canopy.md): periodic 10 m plots of
+# discs (radius 5 cm, uniform random orientation, centres uniform in a 0.2–2.2 m layer), LAI 1
+# and 2, red-band-like optics (ρ 0.05, τ 0.015, soil 0.127), sun at 30° zenith; and the same
+# plots with black leaves and soil (the direct transmittance, against Beer–Lambert for a
+# spherical leaf-angle distribution, exp(−0.5 LAI / cos θ)). Writes docs/canopy-fluxes.json
+# and prints the table. Usage: bash tools/canopy_fluxes.sh [RAYS]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+RAYS=${1:-600000}
+T=$(mktemp -d)
+cargo build --release -q
+S=target/release/sylva
+for LAI in 1 2; do
+  python3 - "$T/lai$LAI.txt" "$LAI" <<'PY'
+import math, random, sys
+path, lai = sys.argv[1], float(sys.argv[2])
+side, r = 10.0, 0.05
+n = round(lai * side * side / (math.pi * r * r))
+rng = random.Random(1)
+with open(path, "w") as f:
+    f.write("# radius x y z nx ny nz (Y up)\n")
+    for _ in range(n):
+        h = side / 2 - r
+        x, z, y = rng.uniform(-h, h), rng.uniform(-h, h), rng.uniform(0.2, 2.2)
+        # Uniform on the sphere (a spherical leaf-angle distribution), front face random.
+        c = rng.uniform(-1, 1); p = rng.uniform(0, 2 * math.pi); s = math.sqrt(1 - c * c)
+        f.write(f"{r} {x:.6f} {y:.6f} {z:.6f} {s*math.cos(p):.6f} {c:.6f} {s*math.sin(p):.6f}\n")
+PY
+  for OPTICS in red black; do
+    if [[ $OPTICS == red ]]; then R=0.05; TR=0.015; SOIL=0.127; else R=0; TR=0; SOIL=0; fi
+    cat > "$T/lai$LAI-$OPTICS.toml" <<TOML
+[camera]
+eye = [0.0, 20.0, 0.01]
+target = [0.0, 0.0, 0.0]
+[sun]
+elevation_deg = 60.0
+azimuth_deg = 0.0
+irradiance = [1.0, 1.0, 1.0]
+[ground]
+size = 10.0
+albedo = [$SOIL, $SOIL, $SOIL]
+[[species]]
+name = "hom"
+leaf_cloud = "lai$LAI.txt"
+leaf_reflectance = [$R, $R, $R]
+leaf_transmittance = [$TR, $TR, $TR]
+[[tree]]
+species = "hom"
+position = [0.0, 0.0, 0.0]
+TOML
+    $S fluxes "$T/lai$LAI-$OPTICS.toml" --rays "$RAYS" --json > "$T/lai$LAI-$OPTICS.json"
+  done
+done
+python3 - "$T" "$(git rev-parse --short HEAD)" <<'PY'
+import json, math, sys
+t, commit = sys.argv[1], sys.argv[2]
+rows, out = [], {"commit": commit, "device": "CPU (sylva fluxes)", "plots": []}
+for lai in (1, 2):
+    red = json.load(open(f"{t}/lai{lai}-red.json")); black = json.load(open(f"{t}/lai{lai}-black.json"))
+    f, b = red["fluxes"], black["fluxes"]
+    beer = math.exp(-0.5 * lai / math.cos(math.radians(30)))
+    g = lambda x: f"{x['value'][1]:.4f} ± {x['standard_error'][1]:.4f}"
+    rows.append(f"| {lai} | {g(f['albedo'])} | {g(f['absorbed_by_leaves'])} | {g(f['absorbed_by_soil'])} | {g(f['reaching_soil'])} | {g(b['reaching_soil'])} | {beer:.4f} |")
+    out["plots"].append({"lai": lai, "red": red, "black": black, "beer_lambert_direct": beer})
+json.dump(out, open("docs/canopy-fluxes.json", "w"), indent=1)
+print(f"commit {commit}, {red['fluxes']['rays_per_channel']} rays per channel per plot (green channel shown; the optics are grey)\n")
+print("| LAI | albedo | absorbed by the leaves | absorbed by the soil | reaching the soil | black canopy: reaching the soil | Beer–Lambert exp(−G·LAI/μ₀), G = ½ |")
+print("|---|---|---|---|---|---|---|")
+print("\n".join(rows))
+PY
+rm -rf "$T"
