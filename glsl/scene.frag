@@ -9,6 +9,10 @@
 #include "shared.glsl"
 
 layout(set = 0, binding = 0) uniform FrameBlock { FrameUniforms frame; };
+layout(push_constant) uniform PushBlock { DrawPush push; };
+// The leaf textures: sRGB-encoded colour in rgb (the optics' pattern), the alpha mask in a
+// (scene_depth.frag).
+layout(set = 0, binding = 3) uniform sampler2DArray leaf_texture;
 layout(std430, set = 0, binding = 2) readonly buffer Materials { MaterialData materials[]; };
 #if SUN_MODE >= 2
 layout(set = 0, binding = 4) uniform sampler2DArrayShadow shadow_map;
@@ -39,6 +43,7 @@ layout(std430, set = 0, binding = 10) readonly buffer Lists { uint neighbour_lis
 // Shading inputs at the centroid of the covered samples (never extrapolated off the triangle).
 layout(location = 0) centroid in vec3 v_position;
 layout(location = 1) centroid in vec3 v_normal;
+layout(location = 2) centroid in vec2 v_uv;
 layout(location = 3) flat in uint v_leaf;
 layout(location = 4) flat in uint v_material;
 #if IND_MODE == 3
@@ -86,6 +91,17 @@ void main() {
     // f for light arriving on the eye's side (reflection) and on the other side (transmission).
     vec3 f_same = v_f_same;
     vec3 f_other = v_f_other;
+    if (push.colour_scale.w > 0.5) {
+        // A coloured leaf texture: the texel's colour over the texture's mean scales the
+        // species' optics (docs/assets.md "Leaf cards"; LeafTexture::tint).
+        // (Decoded here as src/display.rs srgb_decode does: the same linear colour as the path
+        // tracer's, where llvmpipe's sRGB formats decode by an approximation.)
+        vec3 c = texture(leaf_texture, vec3(v_uv, float(push.alpha_layer))).rgb;
+        vec3 linear = mix(pow((c + 0.055) / 1.055, vec3(2.4)), c / 12.92, lessThanEqual(c, vec3(0.04045)));
+        vec3 tint = linear * push.colour_scale.rgb;
+        f_same *= tint;
+        f_other *= tint;
+    }
 
 #if SUN_MODE >= 1
     vec3 w_s = frame.sun_direction.xyz;

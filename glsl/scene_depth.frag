@@ -21,7 +21,7 @@ int leaf_coverage() {
     int mask = 0;
     [[unroll]] for (int i = 0; i < 4; ++i) {
         vec2 o = positions[i] - 0.5;
-        if (texture(leaf_alpha, vec3(v_uv + du * o.x + dv * o.y, float(push.alpha_layer))).r >= 0.5) mask |= 1 << i;
+        if (texture(leaf_alpha, vec3(v_uv + du * o.x + dv * o.y, float(push.alpha_layer))).a >= 0.5) mask |= 1 << i;
     }
     return mask;
 }
@@ -34,7 +34,7 @@ void main() {
             int mask = leaf_coverage();
             if (mask == 0) discard;
             gl_SampleMask[0] = mask;
-        } else if (texture(leaf_alpha, vec3(v_uv, float(push.alpha_layer))).r < 0.5) {
+        } else if (texture(leaf_alpha, vec3(v_uv, float(push.alpha_layer))).a < 0.5) {
             discard;
         }
     }

@@ -7,5 +7,5 @@ layout(set = 0, binding = 3) uniform sampler2DArray leaf_alpha;
 layout(location = 0) in vec2 v_uv;
 
 void main() {
-    if (push.alpha_tested != 0u && texture(leaf_alpha, vec3(v_uv, float(push.alpha_layer))).r < 0.5) discard;
+    if (push.alpha_tested != 0u && texture(leaf_alpha, vec3(v_uv, float(push.alpha_layer))).a < 0.5) discard;
 }

@@ -41,6 +41,7 @@ struct DrawPush {
     uint alpha_tested;
     uint alpha_layer;
     uint pad[2];
+    vec4 colour_scale;
 };
 
 struct TonemapPush {

@@ -403,6 +403,52 @@ fn uniform_sky_background_has_radiance_l() {
     );
 }
 
+/// A scene seen straight down by an orthographic camera (`w × w` pixels of `px` m, centred on
+/// the ground point `(0, 0, z_centre)`, image up = −Z), the sun at `elevation` (azimuth 0, E_SUN)
+/// over a 40 m ground of albedo ALBEDO, no sky; `species` is the TOML of the species (and any
+/// `[render]`) whose one tree stands at the origin, named by its `name`.
+fn top_down_ground_scene(w: u32, px: f64, z_centre: f64, elevation: f64, species: &str) -> String {
+    let name = species
+        .split("name = \"")
+        .nth(1)
+        .and_then(|r| r.split('"').next())
+        .expect("the species has a name");
+    format!(
+        r#"
+[camera]
+eye = [0.0, 30.0, {z_centre}]
+target = [0.0, 0.0, {z_centre}]
+up = [0.0, 0.0, -1.0]
+projection = "orthographic"
+view_size = {view}
+width = {w}
+height = {w}
+
+[sun]
+elevation_deg = {elevation}
+azimuth_deg = 0.0
+irradiance = [{}, {}, {}]
+
+[ground]
+size = 40.0
+albedo = [{}, {}, {}]
+
+{species}
+
+[[tree]]
+species = "{name}"
+position = [0.0, 0.0, 0.0]
+"#,
+        E_SUN.x,
+        E_SUN.y,
+        E_SUN.z,
+        ALBEDO.x,
+        ALBEDO.y,
+        ALBEDO.z,
+        view = w as f64 * px,
+    )
+}
+
 /// A large horizontal leaf casts its whole shadow (issue 16: "a 2 m × 2 m leaf 2 m above the
 /// ground under a 45° sun casts only a thin sliver of its shadow"). One square leaf of side
 /// `side` at height 2 m over a 40 m ground, the sun at `elevation` (azimuth 0: the sun towards −Z,
@@ -426,45 +472,12 @@ fn large_leaf_shadow(side: f64, elevation: f64) -> (usize, f64) {
     )
     .unwrap();
     let (w, px) = (128u32, 0.125f64);
-    let text = format!(
-        r#"
-[camera]
-eye = [0.0, 30.0, 0.0]
-target = [0.0, 0.0, 0.0]
-up = [0.0, 0.0, -1.0]
-projection = "orthographic"
-view_size = {view}
-width = {w}
-height = {w}
-
-[sun]
-elevation_deg = {elevation}
-azimuth_deg = 0.0
-irradiance = [{}, {}, {}]
-
-[ground]
-size = 40.0
-albedo = [{}, {}, {}]
-
-[render]
-supersample = 1
-
-[[species]]
-name = "big-leaf"
-obj = "leaf.obj"
-leaf_material = "Leaves"
-
-[[tree]]
-species = "big-leaf"
-position = [0.0, 0.0, 0.0]
-"#,
-        E_SUN.x,
-        E_SUN.y,
-        E_SUN.z,
-        ALBEDO.x,
-        ALBEDO.y,
-        ALBEDO.z,
-        view = w as f64 * px,
+    let text = top_down_ground_scene(
+        w,
+        px,
+        0.0,
+        elevation,
+        "[render]\nsupersample = 1\n\n[[species]]\nname = \"big-leaf\"\nobj = \"leaf.obj\"\nleaf_material = \"Leaves\"",
     );
     let scene = sylva::scene::Scene::from_toml(&text, "large leaf", &dir, &[])
         .unwrap_or_else(|e| panic!("{e}"));
@@ -641,42 +654,12 @@ fn a_leaf_cards_alpha_casts_exactly_its_opaque_shadow() {
     .unwrap();
     let (w, px) = (200u32, 0.04f64);
     let offset = h / elevation.to_radians().tan();
-    let text = format!(
-        r#"
-[camera]
-eye = [0.0, 30.0, {zc}]
-target = [0.0, 0.0, {zc}]
-up = [0.0, 0.0, -1.0]
-projection = "orthographic"
-view_size = {view}
-width = {w}
-height = {w}
-
-[sun]
-elevation_deg = {elevation}
-azimuth_deg = 0.0
-irradiance = [{}, {}, {}]
-
-[ground]
-size = 40.0
-albedo = [{}, {}, {}]
-
-[[species]]
-name = "card"
-obj = "card.obj"
-
-[[tree]]
-species = "card"
-position = [0.0, 0.0, 0.0]
-"#,
-        E_SUN.x,
-        E_SUN.y,
-        E_SUN.z,
-        ALBEDO.x,
-        ALBEDO.y,
-        ALBEDO.z,
-        zc = offset / 2.0,
-        view = w as f64 * px,
+    let text = top_down_ground_scene(
+        w,
+        px,
+        offset / 2.0,
+        elevation,
+        "[[species]]\nname = \"card\"\nobj = \"card.obj\"",
     );
     let scene = sylva::scene::Scene::from_toml(&text, "leaf card", &dir, &[])
         .unwrap_or_else(|e| panic!("{e}"));
@@ -725,4 +708,124 @@ position = [0.0, 0.0, 0.0]
             "{who}: the card's shadow takes {got:.4} m² of sun, its opaque area is {want:.4} m²"
         );
     }
+}
+
+/// A coloured leaf card (issue 16: `map_Kd` colours): one opaque 2 m × 2 m quad whose `map_Kd`
+/// is two colours side by side, under a zenith sun, seen straight down. The texture gives the
+/// pattern and the species' optics the mean (docs/assets.md "Leaf cards"): a texel of linear
+/// colour `c` reflects `ρ_r · c / mean(c) · E/π`, so the card's mean is the plain leaf's `ρ_r E/π`
+/// and its left half `ρ_r · 2 c_A / (c_A + c_B) · E/π` — within 1 % in the rasteriser and in
+/// the path tracer.
+#[test]
+fn a_coloured_cards_texture_patterns_its_optics_around_the_species_mean() {
+    let dir = temp_dir("colour-card");
+    let (a, b) = ([200u8, 100, 50], [50u8, 150, 250]);
+    image::RgbImage::from_fn(2, 2, |x, _| image::Rgb(if x == 0 { a } else { b }))
+        .save(dir.join("colour.png"))
+        .unwrap();
+    std::fs::write(
+        dir.join("card.mtl"),
+        "newmtl Cards\nKd 0.1 0.5 0.1\nmap_Kd colour.png\n",
+    )
+    .unwrap();
+    let (s, h) = (1.0f64, 3.0f64);
+    std::fs::write(
+        dir.join("card.obj"),
+        format!(
+            "mtllib card.mtl\nusemtl Cards\nv {m} {h} {s}\nv {s} {h} {s}\nv {s} {h} {m}\nv {m} {h} {m}\n\
+             vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n",
+            m = -s
+        ),
+    )
+    .unwrap();
+    let (w, px) = (100u32, 0.025f64);
+    let text = format!(
+        r#"
+[camera]
+eye = [0.0, 30.0, 0.0]
+target = [0.0, 0.0, 0.0]
+up = [0.0, 0.0, -1.0]
+projection = "orthographic"
+view_size = {view}
+width = {w}
+height = {w}
+
+[sun]
+elevation_deg = 90.0
+azimuth_deg = 0.0
+irradiance = [{}, {}, {}]
+
+[[species]]
+name = "card"
+obj = "card.obj"
+leaf_material = "Cards"
+leaf_reflectance = [{}, {}, {}]
+leaf_transmittance = [{}, {}, {}]
+
+[[tree]]
+species = "card"
+position = [0.0, 0.0, 0.0]
+"#,
+        E_SUN.x,
+        E_SUN.y,
+        E_SUN.z,
+        RHO_R.x,
+        RHO_R.y,
+        RHO_R.z,
+        RHO_T.x,
+        RHO_T.y,
+        RHO_T.z,
+        view = w as f64 * px,
+    );
+    let scene = sylva::scene::Scene::from_toml(&text, "colour card", &dir, &[])
+        .unwrap_or_else(|e| panic!("{e}"));
+    let forest = sylva::forest::Forest::build(&scene).unwrap();
+    assert!(
+        (forest.leaves[0].area - 4.0).abs() < 1e-4,
+        "an opaque card keeps its area"
+    );
+    let lin = |c: [u8; 3]| Vec3::from(c.map(|v| sylva::display::srgb_decode(v as f32 / 255.0)));
+    let (la, lb) = (lin(a), lin(b));
+    let plain = RHO_R * E_SUN / PI;
+    let left_want = plain * 2.0 * la / (la + lb);
+    // The card spans 80 × 80 pixels in the middle; its left half away from the seam and edges.
+    let (lo, hi) = (w / 2 - 40, w / 2 + 40);
+    let check = |who: &str, sun: &[Vec3]| {
+        let (mut all, mut left, mut n_all, mut n_left) = (Vec3::ZERO, Vec3::ZERO, 0, 0);
+        for y in lo + 2..hi - 2 {
+            for x in lo + 2..hi - 2 {
+                let p = sun[idx(w, x, y)];
+                all += p;
+                n_all += 1;
+                if x < w / 2 - 2 {
+                    left += p;
+                    n_left += 1;
+                }
+            }
+        }
+        let (mean, left) = (all / n_all as f32, left / n_left as f32);
+        println!(
+            "{who}: card mean {mean} (plain leaf {plain}), left half {left} (want {left_want})"
+        );
+        assert!(
+            rel_err(mean, plain) <= TOLERANCE,
+            "{who}: the card's mean {mean} is not the species' {plain}"
+        );
+        assert!(
+            rel_err(left, left_want) <= TOLERANCE,
+            "{who}: the left half {left} is not {left_want}"
+        );
+    };
+    check("render", &render(&scene).get(Component::Sun));
+    let rs = sylva::reference::ReferenceScene::new(&scene, &forest).unwrap();
+    let traced = rs
+        .render(&sylva::reference::ReferenceOptions {
+            spp: 4,
+            seed: 1,
+            max_depth: 1,
+            progress: false,
+            sampler: sylva::reference::SamplerKind::Sobol,
+        })
+        .unwrap();
+    check("reference", &traced.sun);
 }

@@ -151,3 +151,78 @@ fn exported_normals_are_the_shading_normals() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Leaf cards carry their textures out (docs/export.md): a default-forest oak beside an imported
+/// card with an alpha map and a colour map — two textures, so two cut-out PNGs named by the
+/// meshes (`opacity`), and the card's colours (`colour`) as the file gave them.
+#[test]
+fn exported_cards_carry_their_cut_out_and_colours() {
+    let dir = std::env::temp_dir().join(format!("sylva-export-cards-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    image::RgbaImage::from_fn(4, 4, |x, y| {
+        image::Rgba([
+            60 * x as u8,
+            40 * y as u8,
+            200,
+            if x + y < 4 { 255 } else { 0 },
+        ])
+    })
+    .save(dir.join("card.png"))
+    .unwrap();
+    std::fs::write(
+        dir.join("card.mtl"),
+        "newmtl Cards\nKd 0.2 0.5 0.1\nmap_Kd card.png\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("card.obj"),
+        "mtllib card.mtl\nusemtl Cards\nv -1 2 1\nv 1 2 1\nv 1 2 -1\nv -1 2 -1\n\
+         vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n",
+    )
+    .unwrap();
+    let text = "[[species]]\nname = \"oak\"\nshape = \"broadleaf\"\nleaves = 200\n\n\
+                [[species]]\nname = \"card\"\nobj = \"card.obj\"\nleaf_material = \"Cards\"\n\n\
+                [[tree]]\nspecies = \"oak\"\nposition = [0.0, 0.0, 0.0]\n\n\
+                [[tree]]\nspecies = \"card\"\nposition = [5.0, 0.0, 0.0]\n";
+    let scene = Scene::from_toml(text, "cards", &dir, &[]).unwrap_or_else(|e| panic!("{e}"));
+    let forest = Forest::build(&scene).unwrap();
+    assert_eq!(forest.leaf_textures.len(), 2);
+    let out = dir.join("out");
+    sylva::export::export(&scene, &forest, &out).expect("export");
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("scene.json")).unwrap()).unwrap();
+    let mesh = |file: &str| {
+        doc["meshes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["file"] == file)
+            .unwrap_or_else(|| panic!("no mesh {file}"))
+            .clone()
+    };
+    assert_eq!(mesh("leaf_oak.obj")["opacity"], "leaf_alpha.png");
+    assert!(mesh("leaf_oak.obj").get("colour").is_none());
+    let card = mesh("leaf_card.obj");
+    assert_eq!(card["opacity"], "leaf_alpha_1.png");
+    assert_eq!(card["colour"], "leaf_colour_1.png");
+    let t = &forest.leaf_textures[1];
+    let alpha = image::open(out.join("leaf_alpha_1.png"))
+        .unwrap()
+        .to_luma8();
+    assert_eq!(alpha.as_raw(), &t.alpha);
+    let colour = image::open(out.join("leaf_colour_1.png"))
+        .unwrap()
+        .to_rgb8();
+    let want: Vec<u8> = t
+        .colour
+        .as_ref()
+        .unwrap()
+        .iter()
+        .flatten()
+        .copied()
+        .collect();
+    assert_eq!(colour.as_raw(), &want);
+    // The card's texture is the forest's size (the oak's 128²), its source pixel (1, 2) intact.
+    assert_eq!(t.size, 128);
+    assert_eq!(colour.get_pixel(32 + 5, 64 + 5).0, [60, 80, 200]);
+}

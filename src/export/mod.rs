@@ -125,6 +125,9 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
                 figures.leaf_triangles += n_tri;
                 if let Some(layer) = texture {
                     mesh["opacity"] = json!(alpha_file(layer));
+                    if forest.leaf_textures[layer as usize].colour.is_some() {
+                        mesh["colour"] = json!(colour_file(layer));
+                    }
                     if !layers_used.contains(&layer) {
                         layers_used.push(layer);
                     }
@@ -156,23 +159,39 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
         materials.insert("ground".into(), json!({"albedo": g.albedo.to_array()}));
         meshes.push(json!({"file": "ground.obj", "material": "ground"}));
     }
-    for &layer in &layers_used {
-        let t = &forest.leaf_textures[layer as usize];
-        let name = alpha_file(layer);
-        let mut png = Vec::new();
+    // The cut-out textures, and the coloured ones' colours (sRGB, as the files gave them).
+    let png = |name: &str, bytes: &[u8], size: u32, colour: image::ExtendedColorType| {
+        let mut out = Vec::new();
         image::write_buffer_with_format(
-            &mut std::io::Cursor::new(&mut png),
-            &t.alpha,
-            t.size,
-            t.size,
-            image::ExtendedColorType::L8,
+            &mut std::io::Cursor::new(&mut out),
+            bytes,
+            size,
+            size,
+            colour,
             image::ImageFormat::Png,
         )
         .map_err(|e| ExportError::Write {
-            file: dir.join(&name).display().to_string(),
+            file: dir.join(name).display().to_string(),
             message: e.to_string(),
         })?;
-        put(&name, &png)?;
+        put(name, &out)
+    };
+    for &layer in &layers_used {
+        let t = &forest.leaf_textures[layer as usize];
+        png(
+            &alpha_file(layer),
+            &t.alpha,
+            t.size,
+            image::ExtendedColorType::L8,
+        )?;
+        if let Some(colour) = &t.colour {
+            png(
+                &colour_file(layer),
+                bytemuck::cast_slice(colour),
+                t.size,
+                image::ExtendedColorType::Rgb8,
+            )?;
+        }
     }
     let sky: Value = match &scene.sky {
         None => Value::Null,
@@ -232,4 +251,9 @@ fn alpha_file(layer: u32) -> String {
         0 => "leaf_alpha.png".into(),
         k => format!("leaf_alpha_{k}.png"),
     }
+}
+
+/// The exported PNG of alpha texture `layer`'s colours (sRGB, `N × N`).
+fn colour_file(layer: u32) -> String {
+    format!("leaf_colour_{layer}.png")
 }

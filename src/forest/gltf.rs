@@ -162,15 +162,12 @@ impl Placed {
             self.materials.push(described);
         }
         let is_leaf = leaves.matches(name, masked);
-        let texture = match (
-            is_leaf && masked,
-            self.material_texture.get(&material.index()),
-        ) {
+        let texture = match (is_leaf, self.material_texture.get(&material.index())) {
             (false, _) => None,
             (true, Some(t)) => *t,
             (true, None) => {
                 let t = self
-                    .leaf_alpha(&material, buffers)
+                    .leaf_alpha(&material, masked, buffers)
                     .map_err(|e| format!("leaf material {label}: {e}"))?;
                 self.material_texture.insert(material.index(), t);
                 t
@@ -259,11 +256,13 @@ impl Placed {
 }
 
 impl Placed {
-    /// The alpha texture of an alpha-tested leaf material: its `baseColorTexture`'s alpha
-    /// times its `baseColorFactor`'s, tested at the cutoff (none without a texture with alpha).
+    /// The texture of a leaf material with a `baseColorTexture`: its colour, and, for an
+    /// alpha-tested (`masked`) material, its alpha times its `baseColorFactor`'s, tested at the
+    /// cutoff (opaque where the image has no alpha channel, or the material is not masked).
     fn leaf_alpha(
         &mut self,
         material: &gltf::Material,
+        masked: bool,
         buffers: &[gltf::buffer::Data],
     ) -> Result<Option<u32>, String> {
         let pbr = material.pbr_metallic_roughness();
@@ -289,12 +288,13 @@ impl Placed {
         } else {
             f64::INFINITY
         };
-        Ok(
-            LeafTexture::from_image(&image, AlphaSource::Alpha, cutoff).map(|t| {
-                self.textures.push(t);
-                self.textures.len() as u32 - 1
-            }),
-        )
+        let mask = match masked {
+            true => LeafTexture::from_image(&image, AlphaSource::Alpha, cutoff),
+            false => None,
+        }
+        .unwrap_or_else(|| LeafTexture::solid_for(&image));
+        self.textures.push(mask.with_colour(&image));
+        Ok(Some(self.textures.len() as u32 - 1))
     }
 }
 

@@ -17,13 +17,18 @@
 
 use std::f64::consts::PI;
 
-/// Binary leaf silhouette (see the module documentation for the layout).
+/// Binary leaf silhouette (see the module documentation for the layout), and the leaf's colour
+/// texture where it has one.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct LeafTexture {
     /// Width and height in texels.
     pub size: u32,
     /// `size × size` alpha values, `alpha[y * size + x]`, row 0 at `v ≈ 0`.
     pub alpha: Vec<u8>,
+    /// `size × size` sRGB-encoded colours in the same layout (an MTL `map_Kd`, a glTF
+    /// `baseColorTexture`): the pattern of the leaf's reflectance and transmittance around the
+    /// species' own (see [`LeafTexture::colour_scale`]).
+    pub colour: Option<Vec<[u8; 3]>>,
 }
 
 /// Texture resolution of [`LeafTexture::generate`].
@@ -54,7 +59,11 @@ impl LeafTexture {
                 }
             }
         }
-        LeafTexture { size: SIZE, alpha }
+        LeafTexture {
+            size: SIZE,
+            alpha,
+            colour: None,
+        }
     }
 
     /// Fraction of texels that are opaque (alpha ≥ 128): the visible fraction of a leaf quad.
@@ -137,7 +146,79 @@ impl LeafTexture {
                 alpha[y * n + x] = if v as u32 >= threshold { 255 } else { 0 };
             }
         }
-        Some(LeafTexture { size, alpha })
+        Some(LeafTexture {
+            size,
+            alpha,
+            colour: None,
+        })
+    }
+
+    /// A mask opaque everywhere, of the image's larger side (at most [`MAX_SIZE`]): a colour
+    /// texture without alpha.
+    pub fn solid_for(image: &image::DynamicImage) -> LeafTexture {
+        let size = image.width().max(image.height()).clamp(1, MAX_SIZE);
+        LeafTexture {
+            size,
+            alpha: vec![255; (size * size) as usize],
+            colour: None,
+        }
+    }
+
+    /// This mask with `image`'s colours, resampled (nearest texel) onto its texels.
+    pub fn with_colour(mut self, image: &image::DynamicImage) -> LeafTexture {
+        let rgb = image.to_rgb8();
+        let (w, h) = (rgb.width().max(1) as u64, rgb.height().max(1) as u64);
+        let n = self.size as u64;
+        let mut colour = Vec::with_capacity((n * n) as usize);
+        for y in 0..n {
+            for x in 0..n {
+                let (sx, sy) = ((x * w / n) as u32, (y * h / n) as u32);
+                colour.push(rgb.get_pixel_checked(sx, sy).map_or([0; 3], |p| p.0));
+            }
+        }
+        self.colour = Some(colour);
+        self
+    }
+
+    /// What multiplies a texel's linear colour into the factor of the species' reflectance and
+    /// transmittance there: `1 / mean colour` over the opaque texels (per channel; 0 where that
+    /// mean is 0), so that the texture gives the pattern and the species' optics its mean — the
+    /// light exchange, which sees a leaf as one element, keeps the species' own ρ and τ.
+    /// `None` without colour.
+    pub fn colour_scale(&self) -> Option<[f32; 3]> {
+        let colour = self.colour.as_ref()?;
+        let (mut sum, mut n) = ([0.0f64; 3], 0usize);
+        for (c, &a) in colour.iter().zip(&self.alpha) {
+            if a >= 128 {
+                for k in 0..3 {
+                    sum[k] += crate::display::srgb_decode(c[k] as f32 / 255.0) as f64;
+                }
+                n += 1;
+            }
+        }
+        Some(sum.map(|s| {
+            let mean = s / n.max(1) as f64;
+            if mean > 0.0 {
+                (1.0 / mean) as f32
+            } else {
+                0.0
+            }
+        }))
+    }
+
+    /// The factor of the species' optics at `(u, v)` (nearest texel, as [`Self::opaque`]): the
+    /// texel's linear colour times [`Self::colour_scale`]; 1 without colour. `scale` is
+    /// `self.colour_scale()`, passed in so that a caller computes it once.
+    pub fn tint(&self, u: f32, v: f32, scale: [f32; 3]) -> [f32; 3] {
+        let Some(colour) = &self.colour else {
+            return [1.0; 3];
+        };
+        if self.size == 0 {
+            return [1.0; 3];
+        }
+        let i = self.texel_coord(v) * self.size as usize + self.texel_coord(u);
+        let c = colour.get(i).copied().unwrap_or([0; 3]);
+        [0, 1, 2].map(|k| crate::display::srgb_decode(c[k] as f32 / 255.0) * scale[k])
     }
 
     /// The same mask on `size × size` texels (nearest texel): exact when `size` is a multiple of
@@ -147,14 +228,23 @@ impl LeafTexture {
             return self.clone();
         }
         let (n, m) = (size as usize, self.size as usize);
+        let source = |x: usize, y: usize| (y * m / n) * m + x * m / n;
         let mut alpha = vec![0u8; n * n];
         for y in 0..n {
-            let sy = y * m / n;
             for x in 0..n {
-                alpha[y * n + x] = self.alpha[sy * m + x * m / n];
+                alpha[y * n + x] = self.alpha[source(x, y)];
             }
         }
-        LeafTexture { size, alpha }
+        let colour = self.colour.as_ref().map(|c| {
+            (0..n * n)
+                .map(|i| c[source(i % n, i / n)])
+                .collect::<Vec<_>>()
+        });
+        LeafTexture {
+            size,
+            alpha,
+            colour,
+        }
     }
 
     /// The opaque fraction of a triangle with texture coordinates `uv`, and the barycentric
@@ -365,12 +455,60 @@ mod tests {
         let half = LeafTexture {
             size: 2,
             alpha: vec![255, 0, 255, 0],
+            colour: None,
         };
         let (f, bary) = half.triangle_coverage([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]);
         // The part of the triangle u + v ≤ 1 with u < ½ is ¾ of it.
         assert!((f - 0.75).abs() < 1e-12, "{f}");
         let u = bary[1]; // u of the opaque centroid (b = (1, 0))
         assert!(u < 0.25, "{u}");
+    }
+
+    /// A colour texture's tint averages to 1 over the opaque texels (the species' optics are the
+    /// mean), follows the texels, and is resampled with the mask.
+    #[test]
+    fn colour_tints_average_to_one_over_the_opaque_texels() {
+        let img = image::DynamicImage::ImageRgba8(image::RgbaImage::from_fn(4, 4, |x, y| {
+            let alpha = if y < 3 { 255 } else { 0 };
+            image::Rgba(if x < 2 {
+                [200, 50, 0, alpha]
+            } else {
+                [100, 150, 255, alpha]
+            })
+        }));
+        let t = LeafTexture::from_image(&img, AlphaSource::Alpha, 0.5)
+            .unwrap()
+            .with_colour(&img);
+        let scale = t.colour_scale().unwrap();
+        let mut mean = [0.0f32; 3];
+        let mut n = 0;
+        for y in 0..4 {
+            for x in 0..4 {
+                let (u, v) = ((x as f32 + 0.5) / 4.0, (y as f32 + 0.5) / 4.0);
+                if t.opaque(u, v) {
+                    let c = t.tint(u, v, scale);
+                    for k in 0..3 {
+                        mean[k] += c[k];
+                    }
+                    n += 1;
+                }
+            }
+        }
+        assert_eq!(n, 12);
+        // Blue is 0 on the left half: its mean is the right half's, over half the texels.
+        for (k, m) in mean.iter().enumerate() {
+            assert!(
+                (m / n as f32 - 1.0).abs() < 1e-5,
+                "channel {k}: {}",
+                m / n as f32
+            );
+        }
+        let left = t.tint(0.1, 0.1, scale);
+        assert!(left[0] > 1.0 && left[2] == 0.0, "{left:?}");
+        let big = t.resampled(8);
+        assert_eq!(big.tint(0.1, 0.1, scale), left);
+        assert_eq!(big.colour_scale(), t.colour_scale());
+        assert_eq!(LeafTexture::generate().tint(0.5, 0.5, [3.0; 3]), [1.0; 3]);
     }
 
     #[test]

@@ -218,41 +218,56 @@ pub fn load(
     mesh::species(&mesh, &leaf_tris, textures, &bark_tris, &file, warnings).map_err(fail)
 }
 
-/// The alpha texture of leaf material `mat` (docs/assets.md "Leaf cards"): its `map_d` (the
-/// image's alpha, or its luminance when it has none), else the alpha channel of its `map_Kd`
-/// (none when that image has no alpha channel: opaque leaves). Texture paths are relative to
-/// the OBJ file's directory; a texture that is missing or not an image is an error naming it.
+/// The texture of leaf material `mat` (docs/assets.md "Leaf cards"): its alpha from its `map_d`
+/// (the image's alpha, or its luminance when it has none), else from the alpha channel of its
+/// `map_Kd` (opaque when that image has none); its colour from its `map_Kd`. `None` without
+/// either map. Texture paths are relative to the OBJ file's directory; a texture that is missing
+/// or not an image is an error naming it.
 fn leaf_alpha(
     mat: &tobj::Material,
     dir: &Path,
     cutoff: f64,
     textures: &mut Vec<LeafTexture>,
 ) -> Result<Option<u32>, String> {
-    let (key, name, source) = match (&mat.dissolve_texture, &mat.diffuse_texture) {
-        (Some(d), _) => ("map_d", d, AlphaSource::AlphaOrLuminance),
-        (None, Some(kd)) => ("map_Kd", kd, AlphaSource::Alpha),
-        (None, None) => return Ok(None),
+    let open = |key: &str, name: &str| -> Result<image::DynamicImage, String> {
+        // `map_d -clamp on leaf.png`: the file is the last word after the options.
+        let file = if name.trim_start().starts_with('-') {
+            name.split_whitespace().last().unwrap_or(name)
+        } else {
+            name.trim()
+        };
+        let full = dir.join(file);
+        image::open(&full).map_err(|e| {
+            format!(
+                "leaf material `{}`: `{key} {file}` ({}): {}",
+                mat.name,
+                full.display(),
+                match e {
+                    image::ImageError::IoError(e) => format!("cannot read the texture: {e}"),
+                    e => format!("not an image sylva reads: {e}"),
+                }
+            )
+        })
     };
-    // `map_d -clamp on leaf.png`: the file is the last word after the options.
-    let file = if name.trim_start().starts_with('-') {
-        name.split_whitespace().last().unwrap_or(name)
-    } else {
-        name.trim()
+    let colour = match &mat.diffuse_texture {
+        Some(kd) => Some(open("map_Kd", kd)?),
+        None => None,
     };
-    let full = dir.join(file);
-    let image = image::open(&full).map_err(|e| {
-        format!(
-            "leaf material `{}`: `{key} {file}` ({}): {}",
-            mat.name,
-            full.display(),
-            match e {
-                image::ImageError::IoError(e) => format!("cannot read the texture: {e}"),
-                e => format!("not an image sylva reads: {e}"),
-            }
-        )
-    })?;
-    Ok(LeafTexture::from_image(&image, source, cutoff).map(|t| {
-        textures.push(t);
+    let mask = match (&mat.dissolve_texture, &colour) {
+        (Some(d), _) => {
+            LeafTexture::from_image(&open("map_d", d)?, AlphaSource::AlphaOrLuminance, cutoff)
+        }
+        (None, Some(kd)) => Some(
+            LeafTexture::from_image(kd, AlphaSource::Alpha, cutoff)
+                .unwrap_or_else(|| LeafTexture::solid_for(kd)),
+        ),
+        (None, None) => None,
+    };
+    Ok(mask.map(|m| {
+        textures.push(match &colour {
+            Some(kd) => m.with_colour(kd),
+            None => m,
+        });
         textures.len() as u32 - 1
     }))
 }

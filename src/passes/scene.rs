@@ -268,11 +268,20 @@ impl ScenePass {
             (0, vk::DescriptorType::UNIFORM_BUFFER, vs | fs),
             (1, vk::DescriptorType::STORAGE_BUFFER, vs),
             (2, vk::DescriptorType::STORAGE_BUFFER, vs | fs),
+            (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
         ];
         let mut writes = vec![
             (0, Desc::Uniform(inputs.frame)),
             (1, Desc::Storage(&geometry.instances)),
             (2, Desc::Storage(&geometry.materials)),
+            (
+                3,
+                Desc::Sampled(
+                    &geometry.leaf_texture,
+                    geometry.leaf_sampler.raw,
+                    vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                ),
+            ),
         ];
         bind_light_inputs(sun, sky, inputs, fs, &mut bindings, &mut writes);
         match &inputs.indirect {

@@ -83,9 +83,12 @@ pub struct MaterialData {
 pub struct DrawPush {
     /// 1 when the drawn leaves are cut by a leaf alpha texture.
     pub alpha_tested: u32,
-    /// Which layer of the leaf alpha texture array cuts them.
+    /// Which layer of the leaf texture array cuts them.
     pub alpha_layer: u32,
     pub pad: [u32; 2],
+    /// rgb: the layer's colour scale (`LeafTexture::colour_scale`); w: 1 when the layer has
+    /// colours (the forward pass tints the leaves' optics), 0 otherwise.
+    pub colour_scale: [f32; 4],
 }
 
 /// Push constants of the tone-map pass.
@@ -286,7 +289,7 @@ mod tests {
             MaterialData,
             [leaf_reflectance, leaf_transmittance, albedo]
         );
-        check!(l, DrawPush, [alpha_tested, alpha_layer, pad]);
+        check!(l, DrawPush, [alpha_tested, alpha_layer, pad, colour_scale]);
         check!(
             l,
             TonemapPush,

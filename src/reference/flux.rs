@@ -106,7 +106,6 @@ pub fn trace(
         .max(ground_y)
         + 1e-3 * (1.0 + cell);
     let down = -sun.direction().as_vec3().normalize();
-    let materials = &geometry.materials;
     let albedo = scene.ground.as_ref().map_or(Vec3::ZERO, |g| g.albedo);
     let per_channel = rays.div_ceil(3);
     let walks: Vec<(usize, Walk)> = (0..3 * per_channel)
@@ -129,10 +128,7 @@ pub fn trace(
                 },
                 start,
                 down,
-                |m| {
-                    let mat = materials[m as usize];
-                    (mat.reflect[channel], mat.transmit[channel])
-                },
+                channel,
                 albedo[channel],
                 &mut rng,
             );
@@ -223,14 +219,14 @@ impl Plot {
     }
 }
 
-/// One analog walk from `p` along `d`; `optics(material)` gives (ρ_r, ρ_t) of a leaf material
-/// in the walk's channel, `soil` the soil's albedo in it.
+/// One analog walk from `p` along `d` in colour channel `channel`; `soil` is the soil's albedo
+/// in it.
 fn walk(
     geometry: &SceneGeometry,
     plot: Plot,
     mut p: Vec3,
     mut d: Vec3,
-    optics: impl Fn(u32) -> (f32, f32),
+    channel: usize,
     soil: f32,
     rng: &mut Pcg32,
 ) -> Walk {
@@ -268,7 +264,8 @@ fn walk(
                     skip = GROUND_PRIM;
                     continue;
                 }
-                let (rho_r, rho_t) = optics(hit.material);
+                let m = geometry.material(&hit);
+                let (rho_r, rho_t) = (m.reflect[channel], m.transmit[channel]);
                 // The face the ray arrived on.
                 let n = if hit.geometric_normal.dot(d) < 0.0 {
                     hit.geometric_normal

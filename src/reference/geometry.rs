@@ -64,6 +64,9 @@ pub struct Hit {
     /// Unit interpolated vertex normal, turned to the geometric normal's hemisphere.
     pub shading_normal: Vec3,
     pub material: u32,
+    /// The optics' factor of a coloured leaf texture at the hit (`LeafTexture::tint`), 1
+    /// elsewhere: [`SceneGeometry::material`] applies it.
+    pub tint: Vec3,
 }
 
 /// Flattened scene geometry relative to [`Self::origin`], with its BVH.
@@ -79,6 +82,8 @@ pub struct SceneGeometry {
     info: Vec<TriInfo>,
     pub materials: Vec<Material>,
     textures: Vec<LeafTexture>,
+    /// Per texture: its colour scale, when it has colours (`LeafTexture::colour_scale`).
+    colour_scales: Vec<Option<[f32; 3]>>,
     ground: Option<GroundPlane>,
     /// Triangles of the ground's mesh in `render` ([`crate::forest::GroundSquare::mesh`]).
     ground_triangles: usize,
@@ -262,6 +267,11 @@ impl SceneGeometry {
             info,
             materials,
             textures: forest.leaf_textures.clone(),
+            colour_scales: forest
+                .leaf_textures
+                .iter()
+                .map(LeafTexture::colour_scale)
+                .collect(),
             origin,
             ground,
             ground_triangles: forest.ground.as_ref().map_or(0, |g| g.mesh().1.len()),
@@ -362,6 +372,7 @@ impl SceneGeometry {
                 geometric_normal: Vec3::Y,
                 shading_normal: Vec3::Y,
                 material: g.material,
+                tint: Vec3::ONE,
             });
         }
         let prim = hit.primitive_id as usize;
@@ -372,13 +383,32 @@ impl SceneGeometry {
         let ns = (info.normals[0] * (1.0 - b1 - b2) + info.normals[1] * b1 + info.normals[2] * b2)
             .normalize_or(ng);
         let ns = if ns.dot(ng) < 0.0 { -ns } else { ns };
+        let alpha = self.alpha[prim];
+        let tint = match self.colour_scales.get(alpha as usize) {
+            Some(Some(scale)) => {
+                let uv = info.uvs[0] * (1.0 - b1 - b2) + info.uvs[1] * b1 + info.uvs[2] * b2;
+                Vec3::from(self.textures[alpha as usize].tint(uv.x, uv.y, *scale))
+            }
+            _ => Vec3::ONE,
+        };
         Some(Hit {
             prim: hit.primitive_id,
             position: origin + dir * hit.t,
             geometric_normal: ng,
             shading_normal: ns,
             material: info.material,
+            tint,
         })
+    }
+
+    /// The optics at a hit: its material's, times a coloured leaf texture's tint there.
+    #[inline]
+    pub fn material(&self, hit: &Hit) -> Material {
+        let m = self.materials[hit.material as usize];
+        Material {
+            reflect: m.reflect * hit.tint,
+            transmit: m.transmit * hit.tint,
+        }
     }
 
     /// Whether anything opaque lies along `origin + t·dir`, `t ∈ (0, ∞)`, ignoring `skip`.

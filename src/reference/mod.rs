@@ -447,7 +447,7 @@ impl ReferenceScene {
         let mut depth = 0u32;
         loop {
             let first = depth == 0;
-            let m = self.geometry.materials[hit.material as usize];
+            let m = self.geometry.material(&hit);
             let frame = LocalFrame::new(&hit, dir);
             let eps = offset_scale(hit.position);
 
@@ -732,6 +732,7 @@ mod tests {
             geometric_normal: Vec3::Y,
             shading_normal: Vec3::Y,
             material: 0,
+            tint: Vec3::ONE,
         };
         let m = Material {
             reflect: Vec3::new(0.3, 0.4, 0.2),

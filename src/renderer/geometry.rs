@@ -17,8 +17,10 @@ pub struct DrawRange {
     pub vertex_offset: i32,
     pub first_instance: u32,
     pub instance_count: u32,
-    /// The layer of the leaf alpha texture array that cuts the drawn leaves, if any.
+    /// The layer of the leaf texture array that cuts the drawn leaves, if any.
     pub alpha_layer: Option<u32>,
+    /// That layer's [`crate::forest::LeafTexture::colour_scale`], when it has colours.
+    pub colour_scale: Option<[f32; 3]>,
 }
 
 pub struct SceneGeometry {
@@ -27,7 +29,8 @@ pub struct SceneGeometry {
     /// The instance transforms in the renderer's frame ([`Self::set_frame_origin`]).
     pub instances: Buffer,
     pub materials: Buffer,
-    /// `Forest::leaf_textures` as the layers of one R8 array (one clear texel without any).
+    /// `Forest::leaf_textures` as the layers of one RGBA8 array: the sRGB-encoded colour in rgb
+    /// (white without one), the mask in alpha (one clear texel without any texture).
     pub leaf_texture: Image,
     pub leaf_sampler: Sampler,
     pub leaf_draws: Vec<DrawRange>,
@@ -94,6 +97,9 @@ impl SceneGeometry {
                     first_instance,
                     instance_count: insts.len() as u32,
                     alpha_layer: run.texture,
+                    colour_scale: run
+                        .texture
+                        .and_then(|k| forest.leaf_textures[k as usize].colour_scale()),
                 });
             }
             if !geo.bark_indices.is_empty() {
@@ -104,6 +110,7 @@ impl SceneGeometry {
                     first_instance,
                     instance_count: insts.len() as u32,
                     alpha_layer: None,
+                    colour_scale: None,
                 });
                 indices.extend_from_slice(&geo.bark_indices);
             }
@@ -147,6 +154,7 @@ impl SceneGeometry {
                 first_instance,
                 instance_count: 1,
                 alpha_layer: None,
+                colour_scale: None,
             }
         });
         // The exchange's bark materials (`ExchangeMaterials::bark`): one-sided reflectors of the
@@ -186,22 +194,29 @@ impl SceneGeometry {
             vk::BufferUsageFlags::STORAGE_BUFFER,
             gpu_allocator::MemoryLocation::CpuToGpu,
         )?;
+        // sRGB colour (white without one) and the mask in alpha, layer after layer.
         let (size, layers, texels) = match forest.leaf_textures.first() {
-            None => (1, 1, vec![0u8]),
+            None => (1, 1, vec![0u8; 4]),
             Some(t) => (
                 t.size,
                 forest.leaf_textures.len() as u32,
                 forest
                     .leaf_textures
                     .iter()
-                    .flat_map(|t| t.alpha.iter().copied())
+                    .flat_map(|t| {
+                        t.alpha.iter().enumerate().flat_map(|(i, &a)| {
+                            let [r, g, b] = t.colour.as_ref().map_or([255; 3], |c| c[i]);
+                            [r, g, b, a]
+                        })
+                    })
                     .collect(),
             ),
         };
         let mut desc = ImageDesc::d2(
             size,
             size,
-            vk::Format::R8_UNORM,
+            // UNORM: scene.frag decodes the sRGB colour with the CPU's formula.
+            vk::Format::R8G8B8A8_UNORM,
             vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
         );
         desc.layers = layers;
@@ -294,6 +309,10 @@ impl SceneGeometry {
             alpha_tested: r.alpha_layer.is_some() as u32,
             alpha_layer: r.alpha_layer.unwrap_or(0),
             pad: [0; 2],
+            colour_scale: match r.colour_scale {
+                Some([x, y, z]) => [x, y, z, 1.0],
+                None => [0.0; 4],
+            },
         };
         pipeline.push(cmd, stages, &push);
         // SAFETY: the ranges lie inside the bound vertex/index/instance buffers (built together).
