@@ -10,7 +10,8 @@
 //!   matches `species.leaf_material`, or, without it, the alpha-tested ones (`alphaMode` `MASK`
 //!   or `BLEND`: leaf cards). A leaf material with `alphaMode` `MASK` or `BLEND` is cut by the
 //!   alpha of its `baseColorTexture` (times its `baseColorFactor`'s alpha) at its `alphaCutoff`
-//!   (0.5 when absent; `BLEND` is tested like `MASK`), or at `species.alpha_cutoff` when given;
+//!   (0.5 when absent; `BLEND` is tested like `MASK`), or at `species.alpha_cutoff` when given,
+//!   looked up with the texture's `texCoord` set moved by its `KHR_texture_transform`;
 //!   docs/assets.md "Leaf cards". Every other triangle is bark. The leaves and bark are then
 //!   built as for OBJ (connected patches of leaf triangles are leaves).
 //! - glTF is Y up; `species.up = "z"` turns a file that is not, and `species.scale` applies.
@@ -189,9 +190,33 @@ impl Placed {
             .read_normals()
             .map(|it| it.collect::<Vec<_>>())
             .filter(|v| v.len() == n);
+        // A textured leaf's coordinates: its texture's set, moved by KHR_texture_transform
+        // (`uv' = T · R · S · uv`, the extension's order) when the file has one.
+        let info = material.pbr_metallic_roughness().base_color_texture();
+        let (set, transform) = match (texture, &info) {
+            (Some(_), Some(info)) => match info.texture_transform() {
+                Some(t) => {
+                    let (sin, cos) = t.rotation().sin_cos();
+                    let ([sx, sy], [ox, oy]) = (t.scale(), t.offset());
+                    (
+                        t.tex_coord().unwrap_or(info.tex_coord()),
+                        Some([cos * sx, sin * sy, ox, -sin * sx, cos * sy, oy]),
+                    )
+                }
+                None => (info.tex_coord(), None),
+            },
+            _ => (0, None),
+        };
         let uvs: Option<Vec<[f32; 2]>> = reader
-            .read_tex_coords(0)
-            .map(|t| t.into_f32().collect::<Vec<_>>())
+            .read_tex_coords(set)
+            .map(|t| {
+                t.into_f32()
+                    .map(|[u, v]| match transform {
+                        Some(m) => [m[0] * u + m[1] * v + m[2], m[3] * u + m[4] * v + m[5]],
+                        None => [u, v],
+                    })
+                    .collect::<Vec<_>>()
+            })
             .filter(|v| v.len() == n);
         let normal_matrix = DMat3::from_mat4(world).inverse().transpose();
         let offset = self.mesh.positions.len();
@@ -545,6 +570,21 @@ mod tests {
         assert_eq!(area(&card("c", "card.png", 0.3, 0.5), Some(0.5)), 0.0);
         // species.alpha_cutoff overrides the material's.
         assert!((area(&card("d", "card.png", 0.5, 1.0), Some(0.3)) - 4.0).abs() < 1e-5);
+        // KHR_texture_transform: u scaled by ½ from the offset ¼ reads the texture's u ∈ [¼, ¾),
+        // whose first quarter of columns (u < ¼) is never read: the card is cut everywhere.
+        let moved = write(
+            &d,
+            "f",
+            &[quad("leaf", true, 2.0, 1.0)],
+            nodes(),
+            |doc: &mut Value| {
+                textured("card.png", 0.5, 1.0)(doc);
+                doc["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"]["extensions"] =
+                    json!({"KHR_texture_transform": {"offset": [0.25, 0.0], "scale": [0.5, 1.0]}});
+                doc["extensionsUsed"] = json!(["KHR_texture_transform"]);
+            },
+        );
+        assert_eq!(area(&moved, None), 0.0);
         let e = load(
             &card("e", "missing.png", 0.5, 1.0),
             &leaf(),
