@@ -5,13 +5,31 @@ use crate::view::{self, ViewOptions};
 use anyhow::{bail, Result};
 use std::path::PathBuf;
 
+/// `--present-mode` (a [`PresentMode`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PresentModeArg {
+    Fifo,
+    Mailbox,
+    Immediate,
+}
+
+impl From<PresentModeArg> for PresentMode {
+    fn from(m: PresentModeArg) -> PresentMode {
+        match m {
+            PresentModeArg::Fifo => PresentMode::Fifo,
+            PresentModeArg::Mailbox => PresentMode::Mailbox,
+            PresentModeArg::Immediate => PresentMode::Immediate,
+        }
+    }
+}
+
 #[derive(clap::Args, Debug)]
 pub struct ViewArgs {
     #[command(flatten)]
     pub scene: super::SceneArgs,
     /// Swapchain present mode (FIFO when the one asked for is not supported).
-    #[arg(long, value_enum, default_value_t = PresentMode::Fifo)]
-    pub present_mode: PresentMode,
+    #[arg(long, value_enum, default_value_t = PresentModeArg::Fifo)]
+    pub present_mode: PresentModeArg,
     /// Render this many frames, then exit (scripted runs, tests).
     #[arg(long, value_name = "N")]
     pub frames: Option<u64>,
@@ -59,7 +77,7 @@ pub fn run(a: ViewArgs) -> Result<()> {
     let gpu = super::gpu_options();
     let report = view::run(ViewOptions {
         scene: scene.clone(),
-        present_mode: a.present_mode,
+        present_mode: a.present_mode.into(),
         frames,
         screenshot: a.screenshot.clone(),
         stress_resize: a.stress_resize,

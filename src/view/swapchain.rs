@@ -18,8 +18,8 @@ use ash::vk;
 use gpu_allocator::MemoryLocation;
 use std::sync::Arc;
 
-/// Which present mode the user asked for (`--present-mode`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+/// Which present mode the user asked for (`sylva view --present-mode`, `cli::PresentModeArg`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PresentMode {
     Fifo,
     Mailbox,
