@@ -207,3 +207,82 @@ fn bare_soil_reflects_its_albedo() {
         assert!((sum - 1.0).abs() < 1e-12, "{sum}");
     }
 }
+
+/// A bare Lambertian soil's BRF is its albedo toward every view (the sun's light at the soil,
+/// then nothing else comes back: exactly `a`, up to the one tiny disc the plot must hold).
+#[test]
+fn a_bare_soils_brf_is_its_albedo_in_every_direction() {
+    let dir = scratch("bare-brf");
+    let scene = plot(&dir, 1, 0.001, 4.0, (40.0, 30.0), (0.0, 0.0), 0.3);
+    let forest = Forest::build(&scene).unwrap();
+    let p = flux::PeriodicPlot::new(&scene, &forest).unwrap();
+    let views = [(0.0, 0.0), (30.0, 90.0), (60.0, 200.0), (80.0, 10.0)];
+    for b in flux::brf(&p, &views, 3_000, 1) {
+        for k in 0..3 {
+            assert!(
+                (b.value[k] - 0.3).abs() < 1e-3,
+                "view {}°/{}°, channel {k}: BRF {}",
+                b.zenith_deg,
+                b.azimuth_deg,
+                b.value[k]
+            );
+        }
+    }
+}
+
+/// Helmholtz reciprocity: with the sun and the view swapped, a canopy's BRF is the same, within
+/// the two estimates' noise; and the BRF's cosine-weighted mean over all views (a backward,
+/// next-event estimator) is the albedo that `trace` counts (a forward, analog one).
+#[test]
+fn the_brf_is_reciprocal_and_integrates_to_the_counted_albedo() {
+    let dir = scratch("brf");
+    let (r, side) = (0.1, 4.0);
+    let n = (1.5 * side * side / (std::f64::consts::PI * r * r)).round() as usize; // LAI 1.5
+    let (s, v) = ((30.0, 0.0), (50.0, 120.0));
+    let optics = (0.4, 0.3);
+    let at_sun = |sun: (f64, f64)| {
+        let scene = plot(&dir, n, r, side, sun, optics, 0.3);
+        let forest = Forest::build(&scene).unwrap();
+        (
+            flux::PeriodicPlot::new(&scene, &forest).unwrap(),
+            scene,
+            forest,
+        )
+    };
+    let (plot_s, scene_s, forest_s) = at_sun(s);
+    let (plot_v, _, _) = at_sun(v);
+    let a = flux::brf(&plot_s, &[v], 60_000, 1)[0];
+    let b = flux::brf(&plot_v, &[s], 60_000, 2)[0];
+    println!(
+        "BRF sun {s:?} → view {v:?}: {:?} ± {:?}",
+        a.value, a.standard_error
+    );
+    println!(
+        "BRF sun {v:?} → view {s:?}: {:?} ± {:?}",
+        b.value, b.standard_error
+    );
+    for k in 0..3 {
+        let tol = 4.0 * a.standard_error[k].hypot(b.standard_error[k]);
+        assert!(
+            (a.value[k] - b.value[k]).abs() <= tol,
+            "channel {k}: {} vs {} (tolerance {tol})",
+            a.value[k],
+            b.value[k]
+        );
+    }
+    let by_brf = flux::brf_albedo(&plot_s, 60_000, 3);
+    let counted = flux::trace(&scene_s, &forest_s, 60_000, 4).unwrap().albedo;
+    println!(
+        "albedo: BRF integral {:?} ± {:?}, counted {:?} ± {:?}",
+        by_brf.value, by_brf.standard_error, counted.value, counted.standard_error
+    );
+    for k in 0..3 {
+        let tol = 4.0 * by_brf.standard_error[k].hypot(counted.standard_error[k]);
+        assert!(
+            (by_brf.value[k] - counted.value[k]).abs() <= tol,
+            "channel {k}: the BRF integrates to {} but {} is counted (tolerance {tol})",
+            by_brf.value[k],
+            counted.value[k]
+        );
+    }
+}

@@ -118,6 +118,9 @@ pub enum Command {
     /// A canopy plot's flux budget (albedo, absorbed, reaching the soil) by tracing the sun's
     /// light through it, the ground square a periodic cell (CPU).
     Fluxes(reference::FluxesArgs),
+    /// A canopy plot's bidirectional reflectance factor per view direction (CSV or JSON), the
+    /// ground square a periodic cell (CPU path tracing).
+    Brf(reference::BrfArgs),
     /// The speed/accuracy trade: the approximation along axes against the reference, one run.
     Sweep(sweep::SweepArgs),
     /// Write the scene as a `sylva-export/1` folder (scene.json, world-space OBJ, sky image).
@@ -203,6 +206,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Reference(a) => reference::reference(a),
         Command::Compare(a) => reference::compare(a),
         Command::Fluxes(a) => reference::fluxes(a),
+        Command::Brf(a) => reference::brf(a),
         Command::Sweep(a) => sweep::run(a),
         Command::Export(a) => export::run(a),
         Command::View(a) => view::run(a),

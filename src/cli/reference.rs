@@ -287,3 +287,121 @@ pub fn fluxes(a: FluxesArgs) -> Result<()> {
     }
     Ok(())
 }
+
+#[derive(clap::Args, Debug)]
+pub struct BrfArgs {
+    #[command(flatten)]
+    pub scene: super::SceneArgs,
+    /// View zenith angles in degrees: a list (`0,30,60`) or `FROM:TO:STEP` (`-75:75:15`); a
+    /// negative zenith looks from the opposite azimuth (the principal-plane convention).
+    #[arg(long, default_value = "-75:75:15", allow_hyphen_values = true)]
+    pub zenith: String,
+    /// View azimuths in degrees (a list), the sun's convention (docs/lighting.md).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0",
+        allow_hyphen_values = true
+    )]
+    pub azimuth: Vec<f64>,
+    /// Camera rays per direction (split evenly over the three colour channels).
+    #[arg(long, default_value_t = 30_000)]
+    pub rays: u64,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Print JSON on stdout instead of CSV.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `--zenith`: a list, or `FROM:TO:STEP` (inclusive of TO when the steps land on it).
+fn zenith_list(spec: &str) -> Result<Vec<f64>> {
+    let num = |s: &str| -> Result<f64> {
+        s.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| anyhow::anyhow!("--zenith: `{s}` is not a number"))
+    };
+    let out: Vec<f64> = match spec.split(':').collect::<Vec<_>>()[..] {
+        [a, b, step] => {
+            let (a, b, step) = (num(a)?, num(b)?, num(step)?);
+            if step <= 0.0 || b < a {
+                bail!("--zenith {spec}: FROM:TO:STEP needs FROM ≤ TO and STEP > 0");
+            }
+            let n = ((b - a) / step + 1e-9).floor() as usize;
+            if n > 10_000 {
+                bail!("--zenith {spec}: more than 10,000 directions");
+            }
+            (0..=n).map(|k| a + k as f64 * step).collect()
+        }
+        [_] => spec.split(',').map(num).collect::<Result<_>>()?,
+        _ => bail!("--zenith {spec}: a list (0,30,60) or FROM:TO:STEP (-75:75:15)"),
+    };
+    if let Some(z) = out.iter().find(|z| z.abs() >= 90.0) {
+        bail!("--zenith: {z}° is not above the horizon (|zenith| < 90°)");
+    }
+    Ok(out)
+}
+
+/// `sylva brf`: the plot's bidirectional reflectance factor per view direction (docs/canopy.md).
+pub fn brf(a: BrfArgs) -> Result<()> {
+    if a.rays == 0 {
+        bail!("--rays must be at least 1");
+    }
+    let zeniths = zenith_list(&a.zenith)?;
+    if let Some(az) = a.azimuth.iter().find(|x| !x.is_finite()) {
+        bail!("--azimuth: {az} is not finite");
+    }
+    let scene = a.scene.load()?;
+    let forest = Forest::build(&scene)?;
+    for w in &forest.warnings {
+        eprintln!("warning: {w}");
+    }
+    let start = std::time::Instant::now();
+    let plot = crate::reference::flux::PeriodicPlot::new(&scene, &forest)?;
+    let views: Vec<(f64, f64)> = a
+        .azimuth
+        .iter()
+        .flat_map(|&az| {
+            zeniths.iter().map(move |&z| {
+                if z < 0.0 {
+                    (-z, (az + 180.0).rem_euclid(360.0))
+                } else {
+                    (z, az)
+                }
+            })
+        })
+        .collect();
+    let brfs = crate::reference::flux::brf(&plot, &views, a.rays, a.seed);
+    let seconds = start.elapsed().as_secs_f64();
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json!({
+                "command": "brf",
+                "scene": scene.source,
+                "rays_per_direction": a.rays,
+                "seed": a.seed,
+                "seconds": seconds,
+                "brf": brfs,
+            }))?
+        );
+        return Ok(());
+    }
+    println!("zenith_deg,azimuth_deg,brf_r,brf_g,brf_b,se_r,se_g,se_b");
+    for b in &brfs {
+        println!(
+            "{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
+            b.zenith_deg,
+            b.azimuth_deg,
+            b.value[0],
+            b.value[1],
+            b.value[2],
+            b.standard_error[0],
+            b.standard_error[1],
+            b.standard_error[2]
+        );
+    }
+    Ok(())
+}

@@ -19,7 +19,7 @@
 //! Each ray walks in one colour channel (ray `i` in channel `i mod 3`), so every figure is per
 //! channel.
 
-use super::geometry::{SceneGeometry, GROUND_PRIM, NO_PRIM};
+use super::geometry::{Hit, SceneGeometry, GROUND_PRIM, NO_PRIM};
 use super::{cosine_sample, ReferenceError};
 use crate::forest::Forest;
 use crate::random::Draw;
@@ -51,7 +51,8 @@ pub struct Fluxes {
     pub reaching_soil: Fraction,
     /// Rays traced per channel.
     pub rays_per_channel: u64,
-    /// Rays that reached [`MAX_INTERACTIONS`] (counted as absorbed by the leaves).
+    /// Rays that reached [`MAX_INTERACTIONS`] interactions, or crossed as many cells without
+    /// meeting anything (counted as absorbed by the leaves).
     pub truncated: u64,
     /// Side of the periodic cell (m).
     pub cell: f64,
@@ -67,6 +68,110 @@ struct Walk {
     truncated: bool,
 }
 
+/// A scene made ready for the periodic-plot estimators: its geometry, its cell, the sun.
+pub struct PeriodicPlot {
+    geometry: SceneGeometry,
+    plot: Plot,
+    /// Unit direction toward the sun.
+    to_sun: Vec3,
+    soil: Vec3,
+    cell: f64,
+}
+
+impl PeriodicPlot {
+    /// The plot of `scene`: its `[ground]` square is the cell; it needs a `[sun]` above the
+    /// horizon and a square ground.
+    pub fn new(scene: &Scene, forest: &Forest) -> Result<PeriodicPlot, ReferenceError> {
+        let need = |what: &str| ReferenceError::Fluxes {
+            file: scene.source.clone(),
+            message: what.to_string(),
+        };
+        let sun = scene
+            .sun
+            .as_ref()
+            .filter(|s| s.elevation_deg > 0.0)
+            .ok_or_else(|| need("a periodic plot needs a `[sun]` above the horizon"))?;
+        let ground = scene
+            .ground
+            .as_ref()
+            .filter(|g| g.extent == crate::scene::GroundExtent::Square)
+            .ok_or_else(|| {
+                need("a periodic plot needs a square `[ground]`: its square is the plot's cell")
+            })?;
+        let geometry = SceneGeometry::build(scene, forest);
+        let origin = geometry.origin;
+        let cell = ground.size as f32;
+        // The cell in the geometry's frame: x, z ∈ [lo, lo + cell).
+        let lo = Vec2::new(
+            (-0.5 * ground.size - origin.x) as f32,
+            (-0.5 * ground.size - origin.z) as f32,
+        );
+        let ground_y = (-origin.y) as f32;
+        let top = forest
+            .tree_bounds()
+            .map_or(ground_y, |(_, hi)| (hi.y - origin.y) as f32)
+            .max(ground_y)
+            + 1e-3 * (1.0 + cell);
+        Ok(PeriodicPlot {
+            geometry,
+            plot: Plot {
+                lo,
+                cell,
+                top,
+                ground_y,
+            },
+            to_sun: sun.direction().as_vec3().normalize(),
+            soil: ground.albedo,
+            cell: ground.size,
+        })
+    }
+
+    /// A uniform point of the cell's top.
+    fn entry(&self, rng: &mut Pcg32) -> Vec3 {
+        let p = &self.plot;
+        Vec3::new(
+            p.lo.x + p.cell * rng.unit_f32(),
+            p.top,
+            p.lo.y + p.cell * rng.unit_f32(),
+        )
+    }
+
+    /// The next surface along `d` from `p` in the tiling (`skip` left out on the first
+    /// segment), or how the ray left.
+    fn next_hit(&self, mut p: Vec3, d: Vec3, mut skip: u32) -> Next {
+        for _ in 0..MAX_INTERACTIONS {
+            let (t_side, axis) = self.plot.side_distance(p, d);
+            let t_top = if d.y > 0.0 {
+                ((self.plot.top - p.y) / d.y).max(0.0)
+            } else {
+                f32::INFINITY
+            };
+            if let Some(hit) = self
+                .geometry
+                .intersect_within(p, d, 0.0, t_side.min(t_top), skip)
+            {
+                return Next::Hit(hit);
+            }
+            if t_top <= t_side {
+                return Next::Escaped;
+            }
+            // Through a side: on into the neighbouring tile, which is this one.
+            p = self.plot.wrap(p + d * t_side, d, axis);
+            skip = NO_PRIM;
+        }
+        Next::Lost
+    }
+}
+
+/// Where a ray goes next in the tiling.
+enum Next {
+    Hit(Hit),
+    /// Out of the canopy's top.
+    Escaped,
+    /// Through `MAX_INTERACTIONS` cells without meeting anything (a ray running along the cell).
+    Lost,
+}
+
 /// Traces `rays` sun rays (rounded up to a multiple of 3) through the periodic plot of `scene`
 /// (its `[ground]` square is the cell; it needs a `[sun]` above the horizon and a square ground).
 pub fn trace(
@@ -75,64 +180,16 @@ pub fn trace(
     rays: u64,
     seed: u64,
 ) -> Result<Fluxes, ReferenceError> {
-    let need = |what: &str| ReferenceError::Fluxes {
-        file: scene.source.clone(),
-        message: what.to_string(),
-    };
-    let sun = scene
-        .sun
-        .as_ref()
-        .filter(|s| s.elevation_deg > 0.0)
-        .ok_or_else(|| need("the fluxes need a `[sun]` above the horizon"))?;
-    let ground = scene
-        .ground
-        .as_ref()
-        .filter(|g| g.extent == crate::scene::GroundExtent::Square)
-        .ok_or_else(|| {
-            need("the fluxes need a square `[ground]`: its square is the periodic plot's cell")
-        })?;
-    let geometry = SceneGeometry::build(scene, forest);
-    let origin = geometry.origin;
-    let cell = ground.size as f32;
-    // The cell in the geometry's frame: x, z ∈ [lo, lo + cell).
-    let lo = Vec2::new(
-        (-0.5 * ground.size - origin.x) as f32,
-        (-0.5 * ground.size - origin.z) as f32,
-    );
-    let ground_y = (-origin.y) as f32;
-    let top = forest
-        .tree_bounds()
-        .map_or(ground_y, |(_, hi)| (hi.y - origin.y) as f32)
-        .max(ground_y)
-        + 1e-3 * (1.0 + cell);
-    let down = -sun.direction().as_vec3().normalize();
-    let albedo = scene.ground.as_ref().map_or(Vec3::ZERO, |g| g.albedo);
+    let plot = PeriodicPlot::new(scene, forest)?;
+    let down = -plot.to_sun;
     let per_channel = rays.div_ceil(3);
     let walks: Vec<(usize, Walk)> = (0..3 * per_channel)
         .into_par_iter()
         .map(|i| {
             let channel = (i % 3) as usize;
             let mut rng = Pcg32::seed_from_u64(seed ^ i.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            let start = Vec3::new(
-                lo.x + cell * rng.unit_f32(),
-                top,
-                lo.y + cell * rng.unit_f32(),
-            );
-            let walk = walk(
-                &geometry,
-                Plot {
-                    lo,
-                    cell,
-                    top,
-                    ground_y,
-                },
-                start,
-                down,
-                channel,
-                albedo[channel],
-                &mut rng,
-            );
-            (channel, walk)
+            let start = plot.entry(&mut rng);
+            (channel, walk(&plot, start, down, channel, &mut rng))
         })
         .collect();
     let mut counts = [[0u64; 4]; 3];
@@ -168,7 +225,7 @@ pub fn trace(
         },
         rays_per_channel: per_channel,
         truncated,
-        cell: ground.size,
+        cell: plot.cell,
     })
 }
 
@@ -219,74 +276,208 @@ impl Plot {
     }
 }
 
-/// One analog walk from `p` along `d` in colour channel `channel`; `soil` is the soil's albedo
-/// in it.
-fn walk(
-    geometry: &SceneGeometry,
-    plot: Plot,
-    mut p: Vec3,
-    mut d: Vec3,
-    channel: usize,
-    soil: f32,
-    rng: &mut Pcg32,
-) -> Walk {
+/// One analog walk from `p` along `d` in colour channel `channel`.
+fn walk(plot: &PeriodicPlot, mut p: Vec3, mut d: Vec3, channel: usize, rng: &mut Pcg32) -> Walk {
     let mut out = Walk::default();
     let mut skip = NO_PRIM;
     for _ in 0..MAX_INTERACTIONS {
-        let (t_side, axis) = plot.side_distance(p, d);
-        let t_top = if d.y > 0.0 {
-            ((plot.top - p.y) / d.y).max(0.0)
-        } else {
-            f32::INFINITY
-        };
-        let t_leave = t_side.min(t_top);
-        match geometry.intersect_within(p, d, 0.0, t_leave, skip) {
-            None if t_top <= t_side => {
+        let hit = match plot.next_hit(p, d, skip) {
+            Next::Hit(hit) => hit,
+            Next::Escaped => {
                 out.escaped = true;
                 return out;
             }
-            None => {
-                // Through a side: on into the neighbouring tile, which is this one.
-                p = plot.wrap(p + d * t_side, d, axis);
-                skip = NO_PRIM;
+            Next::Lost => break,
+        };
+        let u = rng.unit_f32();
+        if hit.prim == GROUND_PRIM {
+            out.arrivals += 1;
+            if u >= plot.soil[channel] {
+                out.soil = true;
+                return out;
             }
-            Some(hit) => {
-                let u = rng.unit_f32();
-                let eps = 1e-5 * (1.0 + hit.position.abs().max_element());
-                if hit.prim == GROUND_PRIM {
-                    out.arrivals += 1;
-                    if u >= soil {
-                        out.soil = true;
-                        return out;
-                    }
-                    d = cosine_sample(Vec3::Y, rng.unit_f32(), rng.unit_f32());
-                    p = Vec3::new(hit.position.x, plot.ground_y + eps, hit.position.z);
-                    skip = GROUND_PRIM;
-                    continue;
-                }
-                let m = geometry.material(&hit);
-                let (rho_r, rho_t) = (m.reflect[channel], m.transmit[channel]);
-                // The face the ray arrived on.
-                let n = if hit.geometric_normal.dot(d) < 0.0 {
-                    hit.geometric_normal
-                } else {
-                    -hit.geometric_normal
-                };
-                let side = if u < rho_r {
-                    n
-                } else if u < rho_r + rho_t {
-                    -n
-                } else {
-                    out.leaf = true;
-                    return out;
-                };
-                d = cosine_sample(side, rng.unit_f32(), rng.unit_f32());
-                p = hit.position + side * eps;
-                skip = hit.prim;
+        } else {
+            let m = plot.geometry.material(&hit);
+            if u >= m.reflect[channel] + m.transmit[channel] {
+                out.leaf = true;
+                return out;
             }
         }
+        let (next, leave) = bounce(plot, &hit, d, u, channel, rng);
+        (p, d, skip) = (leave, next, hit.prim);
     }
     out.truncated = true;
     out.leaf = true;
     out
+}
+
+/// The face of a hit that a ray travelling along `d` arrives on (the ground's upper face).
+fn arrival_face(hit: &Hit, d: Vec3) -> Vec3 {
+    if hit.prim == GROUND_PRIM || hit.geometric_normal.dot(d) < 0.0 {
+        hit.geometric_normal
+    } else {
+        -hit.geometric_normal
+    }
+}
+
+/// The scattered direction and the point it leaves from, for a ray along `d` that scatters
+/// (`u` < the surface's ρ_r + ρ_t in `channel`, or its albedo): reflected when `u < ρ_r`,
+/// transmitted otherwise, cosine-distributed about the face it leaves.
+fn bounce(
+    plot: &PeriodicPlot,
+    hit: &Hit,
+    d: Vec3,
+    u: f32,
+    channel: usize,
+    rng: &mut Pcg32,
+) -> (Vec3, Vec3) {
+    let n = arrival_face(hit, d);
+    let eps = 1e-5 * (1.0 + hit.position.abs().max_element());
+    let reflected = hit.prim == GROUND_PRIM || u < plot.geometry.material(hit).reflect[channel];
+    let side = if reflected { n } else { -n };
+    let next = cosine_sample(side, rng.unit_f32(), rng.unit_f32());
+    let leave = if hit.prim == GROUND_PRIM {
+        Vec3::new(hit.position.x, plot.plot.ground_y + eps, hit.position.z)
+    } else {
+        hit.position + side * eps
+    };
+    (next, leave)
+}
+
+/// The bidirectional reflectance factor of the plot toward one view direction, per channel,
+/// with its Monte Carlo standard error.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Brf {
+    /// View zenith and azimuth (degrees; azimuth as the sun's, docs/lighting.md).
+    pub zenith_deg: f64,
+    pub azimuth_deg: f64,
+    pub value: [f64; 3],
+    pub standard_error: [f64; 3],
+}
+
+/// The plot's BRF, `π L(v) / E_horizontal`, toward each `(zenith, azimuth)` of `views`
+/// (degrees, zenith < 90°), `rays` camera rays per direction (split over the channels): each
+/// ray enters the cell's top at a uniform point along `−v` and is path traced through the
+/// tiling — at every surface the sun's light through a periodic shadow ray, then an analog
+/// bounce (the walk of [`trace`]) — so that its radiance is the mean over the plot (an
+/// orthographic sensor over the whole cell).
+pub fn brf(plot: &PeriodicPlot, views: &[(f64, f64)], rays: u64, seed: u64) -> Vec<Brf> {
+    views
+        .iter()
+        .enumerate()
+        .map(|(k, &(zenith, azimuth))| {
+            let view = crate::scene::Sun {
+                elevation_deg: 90.0 - zenith,
+                azimuth_deg: azimuth,
+                irradiance: Vec3::ONE,
+            }
+            .direction()
+            .as_vec3()
+            .normalize();
+            let (value, standard_error) = brf_mean(
+                plot,
+                rays,
+                seed ^ (k as u64 + 1).wrapping_mul(0xA24B_AED4_963E_E407),
+                |_| view,
+            );
+            Brf {
+                zenith_deg: zenith,
+                azimuth_deg: azimuth,
+                value,
+                standard_error,
+            }
+        })
+        .collect()
+}
+
+/// The BRF's cosine-weighted mean over the upper hemisphere of views — the plot's albedo under
+/// this sun (`(1/π) ∫ BRF cos θ dω`), each ray's view drawn cosine-distributed: the same
+/// quantity [`trace`] counts, by an independent estimator.
+pub fn brf_albedo(plot: &PeriodicPlot, rays: u64, seed: u64) -> Fraction {
+    let (value, standard_error) = brf_mean(plot, rays, seed, |rng| {
+        cosine_sample(Vec3::Y, rng.unit_f32(), rng.unit_f32())
+    });
+    Fraction {
+        value,
+        standard_error,
+    }
+}
+
+/// Mean and standard error of `π L / E_h` over `rays` rays (ray `i` in channel `i mod 3`), the
+/// view of each drawn by `view`.
+fn brf_mean(
+    plot: &PeriodicPlot,
+    rays: u64,
+    seed: u64,
+    view: impl Fn(&mut Pcg32) -> Vec3 + Sync,
+) -> ([f64; 3], [f64; 3]) {
+    let per_channel = rays.div_ceil(3);
+    let samples: Vec<(usize, f64)> = (0..3 * per_channel)
+        .into_par_iter()
+        .map(|i| {
+            let channel = (i % 3) as usize;
+            let mut rng = Pcg32::seed_from_u64(seed ^ i.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            let v = view(&mut rng);
+            let start = plot.entry(&mut rng);
+            let l = radiance(plot, start, -v, channel, &mut rng);
+            (
+                channel,
+                std::f64::consts::PI * l as f64 / plot.to_sun.y as f64,
+            )
+        })
+        .collect();
+    let mut sums = [(0.0f64, 0.0f64); 3];
+    for (c, x) in samples {
+        sums[c].0 += x;
+        sums[c].1 += x * x;
+    }
+    let n = per_channel as f64;
+    let mean = sums.map(|(s, _)| s / n);
+    let se = sums.map(|(s, s2)| {
+        let m = s / n;
+        ((s2 / n - m * m).max(0.0) / (n - 1.0).max(1.0)).sqrt()
+    });
+    (mean, se)
+}
+
+/// Radiance (for a sun of unit irradiance) arriving back along a ray from `p` along `d`:
+/// the sun's light at each surface met (next-event estimation through the tiling), then an
+/// analog bounce, until absorption or escape.
+fn radiance(plot: &PeriodicPlot, mut p: Vec3, mut d: Vec3, channel: usize, rng: &mut Pcg32) -> f32 {
+    let mut l = 0.0;
+    let mut skip = NO_PRIM;
+    let s = plot.to_sun;
+    for _ in 0..MAX_INTERACTIONS {
+        let Next::Hit(hit) = plot.next_hit(p, d, skip) else {
+            return l;
+        };
+        let n = arrival_face(&hit, d);
+        let eps = 1e-5 * (1.0 + hit.position.abs().max_element());
+        let (rho_r, rho_t) = if hit.prim == GROUND_PRIM {
+            (plot.soil[channel], 0.0)
+        } else {
+            let m = plot.geometry.material(&hit);
+            (m.reflect[channel], m.transmit[channel])
+        };
+        // The sun on the face the ray arrived on (reflected) or on the other (transmitted).
+        let cs = n.dot(s);
+        let f = if cs > 0.0 { rho_r } else { rho_t };
+        if f > 0.0 && cs != 0.0 {
+            let from = if hit.prim == GROUND_PRIM {
+                Vec3::new(hit.position.x, plot.plot.ground_y + eps, hit.position.z)
+            } else {
+                hit.position + n * (eps * cs.signum())
+            };
+            if matches!(plot.next_hit(from, s, hit.prim), Next::Escaped) {
+                l += f / std::f32::consts::PI * cs.abs();
+            }
+        }
+        let u = rng.unit_f32();
+        if u >= rho_r + rho_t {
+            return l;
+        }
+        let (next, leave) = bounce(plot, &hit, d, u, channel, rng);
+        (p, d, skip) = (leave, next, hit.prim);
+    }
+    l
 }
