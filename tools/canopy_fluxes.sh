@@ -3,8 +3,9 @@
 # discs (radius 5 cm, uniform random orientation, centres uniform in a 0.2–2.2 m layer), LAI 1
 # and 2, red-band-like optics (ρ 0.05, τ 0.015, soil 0.127), sun at 30° zenith; and the same
 # plots with black leaves and soil (the direct transmittance, against Beer–Lambert for a
-# spherical leaf-angle distribution, exp(−0.5 LAI / cos θ)). Writes docs/canopy-fluxes.json
-# and prints the table. Usage: bash tools/canopy_fluxes.sh [RAYS]
+# spherical leaf-angle distribution, exp(−0.5 LAI / cos θ)); the red plots' BRF in the sun's
+# principal plane (RAYS/10 rays per direction). Writes docs/canopy-fluxes.json and prints the
+# tables. Usage: bash tools/canopy_fluxes.sh [RAYS]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RAYS=${1:-600000}
@@ -51,6 +52,8 @@ position = [0.0, 0.0, 0.0]
 TOML
     $S fluxes "$T/lai$LAI-$OPTICS.toml" --rays "$RAYS" --json > "$T/lai$LAI-$OPTICS.json"
   done
+  # The red canopy's BRF in the sun's principal plane (negative zenith: the forward side).
+  $S brf "$T/lai$LAI-red.toml" --zenith=-75:75:15 --azimuth 0 --rays "$((RAYS / 10))" --json > "$T/lai$LAI-brf.json"
 done
 python3 - "$T" "$(git rev-parse --short HEAD)" <<'PY'
 import json, math, sys
@@ -62,11 +65,20 @@ for lai in (1, 2):
     beer = math.exp(-0.5 * lai / math.cos(math.radians(30)))
     g = lambda x: f"{x['value'][1]:.4f} ± {x['standard_error'][1]:.4f}"
     rows.append(f"| {lai} | {g(f['albedo'])} | {g(f['absorbed_by_leaves'])} | {g(f['absorbed_by_soil'])} | {g(f['reaching_soil'])} | {g(b['reaching_soil'])} | {beer:.4f} |")
-    out["plots"].append({"lai": lai, "red": red, "black": black, "beer_lambert_direct": beer})
+    brf = json.load(open(f"{t}/lai{lai}-brf.json"))
+    out["plots"].append({"lai": lai, "red": red, "black": black, "beer_lambert_direct": beer, "brf_principal_plane": brf})
 json.dump(out, open("docs/canopy-fluxes.json", "w"), indent=1)
 print(f"commit {commit}, {red['fluxes']['rays_per_channel']} rays per channel per plot (green channel shown; the optics are grey)\n")
 print("| LAI | albedo | absorbed by the leaves | absorbed by the soil | reaching the soil | black canopy: reaching the soil | Beer–Lambert exp(−G·LAI/μ₀), G = ½ |")
 print("|---|---|---|---|---|---|---|")
 print("\n".join(rows))
+print("\nBRF in the principal plane (green; view zenith, negative = the sun's side... see docs/canopy.md):\n")
+print("| view zenith | " + " | ".join(f"LAI {p['lai']}" for p in out["plots"]) + " |")
+print("|---|" + "---|" * len(out["plots"]))
+dirs = out["plots"][0]["brf_principal_plane"]["brf"]
+for i, d in enumerate(dirs):
+    z = d["zenith_deg"] if d["azimuth_deg"] < 90 or d["azimuth_deg"] > 270 else -d["zenith_deg"]
+    cells = [f"{p['brf_principal_plane']['brf'][i]['value'][1]:.4f} ± {p['brf_principal_plane']['brf'][i]['standard_error'][1]:.4f}" for p in out["plots"]]
+    print(f"| {z:+.0f}° | " + " | ".join(cells) + " |")
 PY
 rm -rf "$T"
