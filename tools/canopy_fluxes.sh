@@ -72,7 +72,7 @@ print(f"commit {commit}, {red['fluxes']['rays_per_channel']} rays per channel pe
 print("| LAI | albedo | absorbed by the leaves | absorbed by the soil | reaching the soil | black canopy: reaching the soil | Beer–Lambert exp(−G·LAI/μ₀), G = ½ |")
 print("|---|---|---|---|---|---|---|")
 print("\n".join(rows))
-print("\nBRF in the principal plane (green; view zenith, negative = the sun's side... see docs/canopy.md):\n")
+print("\nBRF in the sun's principal plane (green channel; view zenith + on the sun's side, the hot spot at +30°, − on the forward side):\n")
 print("| view zenith | " + " | ".join(f"LAI {p['lai']}" for p in out["plots"]) + " |")
 print("|---|" + "---|" * len(out["plots"]))
 dirs = out["plots"][0]["brf_principal_plane"]["brf"]
