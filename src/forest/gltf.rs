@@ -218,6 +218,13 @@ impl Placed {
                     .collect::<Vec<_>>()
             })
             .filter(|v| v.len() == n);
+        if texture.is_some() && uvs.is_none() {
+            return Err(format!(
+                "{}: leaf material {label} has a baseColorTexture but the primitive has no \
+                 TEXCOORD_{set} for it",
+                primitive_label(prim)
+            ));
+        }
         let normal_matrix = DMat3::from_mat4(world).inverse().transpose();
         let offset = self.mesh.positions.len();
         for (k, raw) in positions.iter().enumerate() {
@@ -585,6 +592,24 @@ mod tests {
             },
         );
         assert_eq!(area(&moved, None), 0.0);
+        // A textured leaf material on a primitive without texture coordinates.
+        let no_uv = write(
+            &d,
+            "g",
+            &[quad("leaf", true, 2.0, 1.0)],
+            nodes(),
+            |doc: &mut Value| {
+                textured("card.png", 0.5, 1.0)(doc);
+                doc["meshes"][0]["primitives"][0]["attributes"]
+                    .as_object_mut()
+                    .unwrap()
+                    .remove("TEXCOORD_0");
+            },
+        );
+        let e = load(&no_uv, &leaf(), 1.0, UpAxis::Y, None, &mut w)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("g.gltf") && e.contains("TEXCOORD_0"), "{e}");
         let e = load(
             &card("e", "missing.png", 0.5, 1.0),
             &leaf(),
