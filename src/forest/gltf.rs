@@ -168,7 +168,7 @@ impl Placed {
             (true, Some(t)) => *t,
             (true, None) => {
                 let t = self
-                    .leaf_alpha(&material, masked, buffers)
+                    .leaf_texture(&material, masked, buffers)
                     .map_err(|e| format!("leaf material {label}: {e}"))?;
                 self.material_texture.insert(material.index(), t);
                 t
@@ -291,7 +291,7 @@ impl Placed {
     /// The texture of a leaf material with a `baseColorTexture`: its colour, and, for an
     /// alpha-tested (`masked`) material, its alpha times its `baseColorFactor`'s, tested at the
     /// cutoff (opaque where the image has no alpha channel, or the material is not masked).
-    fn leaf_alpha(
+    fn leaf_texture(
         &mut self,
         material: &gltf::Material,
         masked: bool,

@@ -14,8 +14,8 @@
 //!   luminance without one), else the alpha channel of its `map_Kd` — cuts its leaves where it
 //!   is below the cutoff (`species.alpha_cutoff`, 0.5): [`LeafTexture::from_image`], with the
 //!   texture paths relative to the OBJ's directory and the OBJ's `vt` turned to the textures'
-//!   rows (`v → 1 − v`). A leaf then carries only its opaque area, at that part's centroid
-//!   ([`LeafTexture::triangle_coverage`]).
+//!   rows (`v → 1 − v`); its `map_Kd` colours pattern the leaf's optics. A leaf then carries
+//!   only its opaque area, at that part's centroid ([`LeafTexture::triangle_coverage`]).
 //! - **Leaves.** Leaf triangles are grouped into leaves: a leaf is a
 //!   connected patch of such triangles, two triangles being connected when they share a vertex
 //!   *position* (vertices with bit-identical coordinates are merged first, so a leaf whose faces
@@ -152,21 +152,27 @@ pub fn load(
         let is_leaf = material
             .is_some_and(|mat| leaf_material.matches(&mat.name, mat.dissolve_texture.is_some()));
         let texture = match (is_leaf, m.material_id, material) {
-            (true, Some(id), Some(mat)) => match material_texture.get(&id) {
-                Some(t) => *t,
-                None => {
-                    let t = leaf_alpha(mat, dir, alpha_cutoff, &mut textures).map_err(&fail)?;
-                    if t.is_some() && !has_uvs {
-                        return Err(fail(format!(
-                            "object `{name}`: leaf material `{}` has an alpha texture but the \
-                             object has no texture coordinates (`vt`)",
-                            mat.name
-                        )));
+            (true, Some(id), Some(mat)) => {
+                let t = match material_texture.get(&id) {
+                    Some(t) => *t,
+                    None => {
+                        let t =
+                            leaf_texture(mat, dir, alpha_cutoff, &mut textures).map_err(&fail)?;
+                        material_texture.insert(id, t);
+                        t
                     }
-                    material_texture.insert(id, t);
-                    t
+                };
+                // (Every object of a textured material needs its coordinates, not only the
+                // first that loaded the texture.)
+                if t.is_some() && !has_uvs {
+                    return Err(fail(format!(
+                        "object `{name}`: leaf material `{}` has a texture but the object has \
+                         no texture coordinates (`vt`)",
+                        mat.name
+                    )));
                 }
-            },
+                t
+            }
             _ => None,
         };
         for t in m.indices.chunks_exact(3) {
@@ -223,7 +229,7 @@ pub fn load(
 /// `map_Kd` (opaque when that image has none); its colour from its `map_Kd`. `None` without
 /// either map. Texture paths are relative to the OBJ file's directory; a texture that is missing
 /// or not an image is an error naming it.
-fn leaf_alpha(
+fn leaf_texture(
     mat: &tobj::Material,
     dir: &Path,
     cutoff: f64,
@@ -789,6 +795,14 @@ f 1/1 2/2 3/3 4/4
         let e = err("nouv.obj", &mut w);
         assert!(
             e.contains("nouv.obj") && e.contains("texture coordinates"),
+            "{e}"
+        );
+        // A second object of the same (already loaded) material without `vt` is refused too.
+        let second = format!("{CARD}o bare\nusemtl cards\nv 0 3 0\nv 1 3 0\nv 1 4 0\nf 5 6 7\n");
+        std::fs::write(dir.join("second.obj"), second).unwrap();
+        let e = err("second.obj", &mut w);
+        assert!(
+            e.contains("`bare`") && e.contains("texture coordinates"),
             "{e}"
         );
     }
