@@ -241,11 +241,7 @@ pub fn fluxes(a: FluxesArgs) -> Result<()> {
     if a.rays == 0 {
         bail!("--rays must be at least 1");
     }
-    let scene = a.scene.load()?;
-    let forest = Forest::build(&scene)?;
-    for w in &forest.warnings {
-        eprintln!("warning: {w}");
-    }
+    let (scene, forest) = plot_scene(&a.scene)?;
     let start = std::time::Instant::now();
     let f = crate::reference::flux::trace(&scene, &forest, a.rays, a.seed)?;
     let seconds = start.elapsed().as_secs_f64();
@@ -353,11 +349,7 @@ pub fn brf(a: BrfArgs) -> Result<()> {
     if let Some(az) = a.azimuth.iter().find(|x| !x.is_finite()) {
         bail!("--azimuth: {az} is not finite");
     }
-    let scene = a.scene.load()?;
-    let forest = Forest::build(&scene)?;
-    for w in &forest.warnings {
-        eprintln!("warning: {w}");
-    }
+    let (scene, forest) = plot_scene(&a.scene)?;
     let start = std::time::Instant::now();
     let plot = crate::reference::flux::PeriodicPlot::new(&scene, &forest)?;
     let views: Vec<(f64, f64)> = a
@@ -404,4 +396,15 @@ pub fn brf(a: BrfArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The scene and forest of a periodic-plot command (`fluxes`, `brf`), the forest's warnings on
+/// stderr.
+fn plot_scene(args: &super::SceneArgs) -> Result<(crate::scene::Scene, Forest)> {
+    let scene = args.load()?;
+    let forest = Forest::build(&scene)?;
+    for w in &forest.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok((scene, forest))
 }

@@ -20,7 +20,7 @@
 //! channel.
 
 use super::geometry::{Hit, SceneGeometry, GROUND_PRIM, NO_PRIM};
-use super::{cosine_sample, ReferenceError};
+use super::{cosine_sample, offset_scale, ReferenceError};
 use crate::forest::Forest;
 use crate::random::Draw;
 use crate::scene::Scene;
@@ -182,16 +182,10 @@ pub fn trace(
 ) -> Result<Fluxes, ReferenceError> {
     let plot = PeriodicPlot::new(scene, forest)?;
     let down = -plot.to_sun;
-    let per_channel = rays.div_ceil(3);
-    let walks: Vec<(usize, Walk)> = (0..3 * per_channel)
-        .into_par_iter()
-        .map(|i| {
-            let channel = (i % 3) as usize;
-            let mut rng = Pcg32::seed_from_u64(seed ^ i.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            let start = plot.entry(&mut rng);
-            (channel, walk(&plot, start, down, channel, &mut rng))
-        })
-        .collect();
+    let (per_channel, walks) = per_channel_rays(rays, seed, |channel, rng| {
+        let start = plot.entry(rng);
+        walk(&plot, start, down, channel, rng)
+    });
     let mut counts = [[0u64; 4]; 3];
     let mut arrivals = [(0.0f64, 0.0f64); 3];
     let mut truncated = 0;
@@ -216,13 +210,7 @@ pub fn trace(
         albedo: binomial(0),
         absorbed_by_leaves: binomial(1),
         absorbed_by_soil: binomial(2),
-        reaching_soil: Fraction {
-            value: arrivals.map(|(s, _)| s / n),
-            standard_error: arrivals.map(|(s, s2)| {
-                let mean = s / n;
-                ((s2 / n - mean * mean).max(0.0) / (n - 1.0).max(1.0)).sqrt()
-            }),
-        },
+        reaching_soil: mean_and_error(arrivals, per_channel),
         rays_per_channel: per_channel,
         truncated,
         cell: plot.cell,
@@ -332,7 +320,7 @@ fn bounce(
     rng: &mut Pcg32,
 ) -> (Vec3, Vec3) {
     let n = arrival_face(hit, d);
-    let eps = 1e-5 * (1.0 + hit.position.abs().max_element());
+    let eps = offset_scale(hit.position);
     let reflected = hit.prim == GROUND_PRIM || u < plot.geometry.material(hit).reflect[channel];
     let side = if reflected { n } else { -n };
     let next = cosine_sample(side, rng.unit_f32(), rng.unit_f32());
@@ -411,33 +399,52 @@ fn brf_mean(
     seed: u64,
     view: impl Fn(&mut Pcg32) -> Vec3 + Sync,
 ) -> ([f64; 3], [f64; 3]) {
-    let per_channel = rays.div_ceil(3);
-    let samples: Vec<(usize, f64)> = (0..3 * per_channel)
-        .into_par_iter()
-        .map(|i| {
-            let channel = (i % 3) as usize;
-            let mut rng = Pcg32::seed_from_u64(seed ^ i.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            let v = view(&mut rng);
-            let start = plot.entry(&mut rng);
-            let l = radiance(plot, start, -v, channel, &mut rng);
-            (
-                channel,
-                std::f64::consts::PI * l as f64 / plot.to_sun.y as f64,
-            )
-        })
-        .collect();
+    let (per_channel, samples) = per_channel_rays(rays, seed, |channel, rng| {
+        let v = view(rng);
+        let start = plot.entry(rng);
+        let l = radiance(plot, start, -v, channel, rng);
+        std::f64::consts::PI * l as f64 / plot.to_sun.y as f64
+    });
     let mut sums = [(0.0f64, 0.0f64); 3];
     for (c, x) in samples {
         sums[c].0 += x;
         sums[c].1 += x * x;
     }
-    let n = per_channel as f64;
-    let mean = sums.map(|(s, _)| s / n);
-    let se = sums.map(|(s, s2)| {
-        let m = s / n;
-        ((s2 / n - m * m).max(0.0) / (n - 1.0).max(1.0)).sqrt()
-    });
-    (mean, se)
+    let f = mean_and_error(sums, per_channel);
+    (f.value, f.standard_error)
+}
+
+/// `rays` (rounded up to a multiple of 3) independent walks in parallel, walk `i` in colour
+/// channel `i mod 3` with its own seeded stream; the rays per channel and each walk's
+/// (channel, result).
+fn per_channel_rays<T: Send>(
+    rays: u64,
+    seed: u64,
+    f: impl Fn(usize, &mut Pcg32) -> T + Sync,
+) -> (u64, Vec<(usize, T)>) {
+    let per_channel = rays.div_ceil(3);
+    let out = (0..3 * per_channel)
+        .into_par_iter()
+        .map(|i| {
+            let channel = (i % 3) as usize;
+            let mut rng = Pcg32::seed_from_u64(seed ^ i.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            (channel, f(channel, &mut rng))
+        })
+        .collect();
+    (per_channel, out)
+}
+
+/// Per channel: the mean of `n` samples and its standard error, from their sums and sums of
+/// squares.
+fn mean_and_error(sums: [(f64, f64); 3], n: u64) -> Fraction {
+    let n = n as f64;
+    Fraction {
+        value: sums.map(|(s, _)| s / n),
+        standard_error: sums.map(|(s, s2)| {
+            let m = s / n;
+            ((s2 / n - m * m).max(0.0) / (n - 1.0).max(1.0)).sqrt()
+        }),
+    }
 }
 
 /// Radiance (for a sun of unit irradiance) arriving back along a ray from `p` along `d`:
@@ -452,7 +459,7 @@ fn radiance(plot: &PeriodicPlot, mut p: Vec3, mut d: Vec3, channel: usize, rng: 
             return l;
         };
         let n = arrival_face(&hit, d);
-        let eps = 1e-5 * (1.0 + hit.position.abs().max_element());
+        let eps = offset_scale(hit.position);
         let (rho_r, rho_t) = if hit.prim == GROUND_PRIM {
             (plot.soil[channel], 0.0)
         } else {
