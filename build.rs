@@ -81,18 +81,31 @@ fn variants() -> Vec<Variant> {
         for next in 0..2 {
             for ground in 0..2 {
                 let lanes: &[u32] = if tree >= 3 { &[8, 32] } else { &[0] };
+                // Grouped receivers may cache their pair weights (PAIR_CACHE 1 writes them
+                // while gathering, 2 reads them; docs/indirect.md "Cached pair weights").
+                let caches: &[u32] = if tree >= 3 { &[0, 1, 2] } else { &[0] };
                 for &l in lanes {
-                    let mut d = vec![
-                        ("TREE".into(), tree.to_string()),
-                        ("NEXT_BOUNCE".into(), next.to_string()),
-                        ("GROUND".into(), ground.to_string()),
-                    ];
-                    let mut name = format!("indirect.comp/tree{tree}_next{next}_ground{ground}");
-                    if l > 0 {
-                        d.push(("LANES".into(), format!("{l}u")));
-                        name += &format!("_lanes{l}");
+                    for &cache in caches {
+                        let mut d = vec![
+                            ("TREE".into(), tree.to_string()),
+                            ("NEXT_BOUNCE".into(), next.to_string()),
+                            ("GROUND".into(), ground.to_string()),
+                        ];
+                        let mut name =
+                            format!("indirect.comp/tree{tree}_next{next}_ground{ground}");
+                        if l > 0 {
+                            d.push(("LANES".into(), format!("{l}u")));
+                            name += &format!("_lanes{l}");
+                        }
+                        if cache > 0 {
+                            d.push(("PAIR_CACHE".into(), cache.to_string()));
+                            // One texel per invocation and term: its receivers' 16-bit codes.
+                            let format = if l == 8 { "rgba16ui" } else { "r16ui" };
+                            d.push(("PAIR_CODE_FORMAT".into(), format.into()));
+                            name += &format!("_cache{cache}");
+                        }
+                        v.push(("indirect.comp", name, d));
                     }
-                    v.push(("indirect.comp", name, d));
                 }
             }
         }

@@ -61,6 +61,31 @@ void gather_weighted(inout Gather g, float w, vec3 b, bool to_front) {
     g.f_back += back;
 }
 
+// A pair weight as 16 bits (src/indirect/mod.rs PairCode, docs/indirect.md "Cached pair weights"):
+// bit 15 the receiving face is the front, bit 14 the sending face is the front, bits 0–13 the
+// weight w ∈ [0, 2) as a float of 6 exponent bits (2^−63 … 2^0) and 8 mantissa bits, rounded to
+// nearest (relative error ≤ 2^−9); 0 is exactly 0.
+uint pair_code(float w, bool sender_front, bool to_front) {
+    int m = (int(floatBitsToUint(max(w, 0.0)) + (1u << 14)) >> 15) - (64 << 8);
+    uint bits = uint(clamp(m, 0, 0x3FFF));
+    return bits | (sender_front ? 0x4000u : 0u) | (to_front ? 0x8000u : 0u);
+}
+
+float pair_code_weight(uint code) {
+    uint m = code & 0x3FFFu;
+    return m == 0u ? 0.0 : uintBitsToFloat((m << 15) + (64u << 23));
+}
+
+// Adds a cached pair (its code) with the sender's exitance of both faces; the form factor is not
+// summed (the cache holds each receiver's sums, PairSums).
+void gather_code(inout Gather g, uint code, vec3 b_front, vec3 b_back) {
+    float w = pair_code_weight(code);
+    vec3 b = (code & 0x4000u) != 0u ? b_front : b_back;
+    float front = (code & 0x8000u) != 0u ? w : 0.0;
+    g.e_front += PI * b * front;
+    g.e_back += PI * b * (w - front);
+}
+
 // One sender given by value (the grouped exchange fetches a sender once for several receivers):
 // its pair term times `weight` (a ground patch's view of the sender through the canopy, or 1).
 // `is_self`: the receiver itself, which adds nothing and is not counted.
@@ -70,6 +95,18 @@ void gather_pair(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, vec4 centre_area, v
     float w = pair_weight(c_l, n_l, k, centre_area.xyz, centre_area.w, n_i, within, sender_front, to_front);
     g.neighbours += within && !is_self ? 1u : 0u;
     gather_weighted(g, is_self ? 0.0 : weight * w, sender_front ? b_front : b_back, to_front);
+}
+
+// gather_pair with the weight through its code (PAIR_CACHE 1: the gather that writes the cache
+// adds exactly what the cached gathers will): returns the code.
+uint gather_pair_coded(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, vec4 centre_area, vec3 n_i,
+                       vec3 b_front, vec3 b_back, float weight, bool is_self) {
+    bool within, sender_front, to_front;
+    float w = pair_weight(c_l, n_l, k, centre_area.xyz, centre_area.w, n_i, within, sender_front, to_front);
+    g.neighbours += within && !is_self ? 1u : 0u;
+    uint code = pair_code(is_self ? 0.0 : weight * w, sender_front, to_front);
+    gather_weighted(g, pair_code_weight(code), sender_front ? b_front : b_back, to_front);
+    return code;
 }
 #endif
 

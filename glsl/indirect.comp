@@ -15,6 +15,10 @@
 // codes do); LANES × RPT = GROUP_SIZE.
 #include "shared.glsl"
 
+#ifndef PAIR_CACHE
+#define PAIR_CACHE 0
+#endif
+
 #if TREE >= 3
 #define GROUP_SIZE 32u
 #define RPT (GROUP_SIZE / LANES)
@@ -60,6 +64,20 @@ layout(set = 0, binding = 23) uniform samplerBuffer far_exitance_texels;
 #endif
 #define EXCHANGE_VALUES 1
 #endif
+#if PAIR_CACHE
+// Cached pair weights (docs/indirect.md "Cached pair weights"): per group, from its first cached
+// term, per pair term of its list and per invocation, the codes of the invocation's RPT receivers
+// (one texel: PAIR_CODE_FORMAT); per receiver, its pair form factors' sums per face. PAIR_CACHE 1
+// gathers live and writes them, 2 reads them instead of evaluating the pairs.
+layout(std430, set = 0, binding = 26) readonly buffer PairOffsets { uint pair_offset[]; };
+#if PAIR_CACHE == 1
+layout(PAIR_CODE_FORMAT, set = 0, binding = 24) uniform writeonly uimageBuffer pair_codes_out;
+layout(std430, set = 0, binding = 25) writeonly buffer PairSums { vec2 pair_sums_out[]; };
+#else
+layout(set = 0, binding = 24) uniform usamplerBuffer pair_codes;
+layout(std430, set = 0, binding = 25) readonly buffer PairSums { vec2 pair_sums[]; };
+#endif
+#endif
 layout(std430, set = 0, binding = 4) readonly buffer ExitanceIn { vec4 b_in[]; };
 layout(std430, set = 0, binding = 5) writeonly buffer LeafIndirect { vec4 e_ind[]; };
 #if NEXT_BOUNCE
@@ -99,7 +117,10 @@ void finish(uint l, vec3 c, vec3 n, uint species, vec4 k, bool is_ground, Gather
 #endif
         gather_end(g_sum);
     }
+#if PAIR_CACHE != 2
+    // (geometry only: the cached gathers keep what the gather that built the cache wrote)
     neighbour_count[l] = g_sum.neighbours;
+#endif
     e_ind[2u * l] = vec4(g_sum.e_front, 0.0);
     e_ind[2u * l + 1u] = vec4(g_sum.e_back, 0.0);
 #if NEXT_BOUNCE
@@ -138,6 +159,27 @@ void main() {
         g[q] = gather_begin();
     }
     uvec4 grp = groups[group];
+#if PAIR_CACHE
+    uint term = pair_offset[group];
+#endif
+#if PAIR_CACHE == 2
+    for (uint r = grp.x; r < grp.x + grp.y; ++r) {
+        uvec2 range = ranges[r];
+        for (uint j = range.x; j < range.y; ++j) {
+            uint i = texelFetch(sorted_texels, int(j)).x;
+            vec3 bf = texelFetch(exitance_texels, int(2u * i)).rgb;
+            vec3 bb = texelFetch(exitance_texels, int(2u * i + 1u)).rgb;
+            uvec4 codes = texelFetch(pair_codes, int(term * LANES + gl_LocalInvocationID.x));
+            ++term;
+            for (uint q = 0u; q < RPT; ++q) gather_code(g[q], codes[q], bf, bb);
+        }
+    }
+    for (uint q = 0u; q < RPT; ++q) {
+        vec2 f = pair_sums[id[q]];
+        g[q].f_front = f.x;
+        g[q].f_back = f.y;
+    }
+#else
     for (uint r = grp.x; r < grp.x + grp.y; ++r) {
         uvec2 range = ranges[r];
         for (uint j = range.x; j < range.y; ++j) {
@@ -152,11 +194,25 @@ void main() {
 #else
             float view = 1.0;
 #endif
+#if PAIR_CACHE == 1
+            uvec4 codes = uvec4(0u);
+            for (uint q = 0u; q < RPT; ++q)
+                codes[q] = gather_pair_coded(g[q], c[q], n[q], k[q], centre_area, normal, bf, bb,
+                                             is_ground[q] ? view : 1.0, i == id[q]);
+            imageStore(pair_codes_out, int(term * LANES + gl_LocalInvocationID.x), codes);
+            ++term;
+#else
             for (uint q = 0u; q < RPT; ++q)
                 gather_pair(g[q], c[q], n[q], k[q], centre_area, normal, bf, bb,
                             is_ground[q] ? view : 1.0, i == id[q]);
+#endif
         }
     }
+#if PAIR_CACHE == 1
+    for (uint q = 0u; q < RPT; ++q)
+        if (valid[q]) pair_sums_out[id[q]] = vec2(g[q].f_front, g[q].f_back);
+#endif
+#endif
 #if TREE == 4
     for (uint a = grp.z; a < grp.z + grp.w; ++a) {
         int slot = int(group_aggregates[a]);

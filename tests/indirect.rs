@@ -11,7 +11,7 @@ mod common;
 
 use common::{assert_silent, validated_gpu as gpu};
 use sylva::gpu::Gpu;
-use sylva::indirect::{oracle, ExchangeElements, KernelSettings, LeafOptics};
+use sylva::indirect::{oracle, ExchangeElements, KernelSettings, LeafOptics, PairCode};
 use sylva::renderer::{Component, FrameRequest, Renderer};
 use sylva::scene::Scene;
 
@@ -182,6 +182,17 @@ fn random_cloud(n: usize, seed: u64, size: f64) -> Vec<TestLeaf> {
 }
 
 /// Largest |gpu − cpu| relative to the largest |cpu| value over all leaves, faces and channels.
+/// The GPU's error against the oracle (which evaluates every weight exactly, in f64): 1e-4, and
+/// with cached pair weights each weight within PairCode::RELATIVE_ERROR, so each face's sum and
+/// its energy bound within twice that per bounce.
+fn oracle_tolerance(cache: bool, bounces: u32) -> f64 {
+    if cache {
+        1e-4 + 2.0 * bounces as f64 * PairCode::RELATIVE_ERROR
+    } else {
+        1e-4
+    }
+}
+
 fn max_relative_error(gpu: &[[Vec3; 2]], cpu: &[[Vec3; 2]]) -> f64 {
     let scale = cpu
         .iter()
@@ -212,15 +223,18 @@ fn gpu_exchange_matches_the_cpu_oracle() {
     let gpu = gpu();
     // near = all: the grid, every pair (the oracle mode); a number: the far field's octree, walked
     // per group of receivers (the default) or per receiver ("single").
-    for (sigma, bounces, kernel, near, receivers) in [
-        (0.05, 1, "gaussian", "all", "grouped"),
-        (0.3, 2, "gaussian", "all", "grouped"),
-        (0.3, 2, "gaussian", "0.25", "grouped"),
-        (1.0, 3, "laplacian", "all", "grouped"),
-        (1.0, 3, "laplacian", "0", "grouped"),
-        (1.0, 2, "laplacian", "0", "single"),
-        (5.0, 1, "gaussian", "all", "grouped"),
-        (20.0, 2, "laplacian", "all", "grouped"),
+    // Grouped receivers evaluate their pair weights on every bounce or cache them.
+    for (sigma, bounces, kernel, near, receivers, cache) in [
+        (0.05, 1, "gaussian", "all", "grouped", false),
+        (0.3, 2, "gaussian", "all", "grouped", false),
+        (0.3, 2, "gaussian", "0.25", "grouped", false),
+        (0.3, 2, "gaussian", "0.25", "grouped", true),
+        (1.0, 3, "laplacian", "all", "grouped", false),
+        (1.0, 3, "laplacian", "0", "grouped", false),
+        (1.0, 3, "laplacian", "0", "grouped", true),
+        (1.0, 2, "laplacian", "0", "single", false),
+        (5.0, 1, "gaussian", "all", "grouped", false),
+        (20.0, 2, "laplacian", "all", "grouped", false),
     ] {
         let sc = scene(
             &dir,
@@ -231,6 +245,7 @@ fn gpu_exchange_matches_the_cpu_oracle() {
                 &format!("indirect.kernel={kernel}"),
                 &format!("indirect.near={near}"),
                 &format!("indirect.receivers={receivers}"),
+                &format!("indirect.cache={cache}"),
             ],
         );
         let r = run(&gpu, &sc);
@@ -239,8 +254,8 @@ fn gpu_exchange_matches_the_cpu_oracle() {
             oracle::leaf_indirect(&r.forest.leaves, &optics(&sc), &settings, &r.b_direct, None);
         let err = max_relative_error(r.e_ind.as_deref().expect("per-leaf E_ind"), &cpu);
         assert!(
-            err < 1e-4,
-            "σ = {sigma}, {bounces} bounce(s), {kernel}, near {near}, {receivers}: GPU vs oracle relative error {err:e}"
+            err < oracle_tolerance(cache, bounces),
+            "σ = {sigma}, {bounces} bounce(s), {kernel}, near {near}, {receivers}, cache {cache}: GPU vs oracle relative error {err:e}"
         );
     }
     assert_silent(gpu);
@@ -272,31 +287,39 @@ fn two_facing_leaves_exchange_through_the_disk_form_factor() {
             write_species(&dir, &[leaves])
         );
         let sigma = 0.5;
-        let sc = scene(
-            &dir,
-            &body,
-            &[&format!("indirect.sigma={sigma}"), "indirect.cutoff=10"],
-        );
-        let r = run(&gpu, &sc);
-        let e = r.e_ind.expect("per-leaf E_ind");
-        let tau = sc.species[0].leaf_transmittance;
-        let k = (-(d * d) / (2.0 * sigma * sigma)).exp();
-        let f = k * area / (std::f64::consts::PI * d * d + area);
-        let expected = tau.as_dvec3() * 2.0 * f;
-        // Leaf 1 (B) gathers on its front (its normal points at A).
-        let got = e[1][0].as_dvec3();
-        let rel = ((got - expected).abs() / expected).max_element();
-        assert!(
-            rel < 1e-4,
-            "d = {d}: E_ind {got} vs disk form factor {expected} (rel {rel:e})"
-        );
-        assert_eq!(e[1][1], Vec3::ZERO, "nothing reaches B's back face");
-        // B is shadowed and there is no sky: A receives nothing.
-        assert_eq!(
-            e[0],
-            [Vec3::ZERO; 2],
-            "B sends nothing (it is in A's shadow)"
-        );
+        // Pair weights evaluated on every bounce, and cached as 16-bit codes (within half a
+        // step of the code: PairCode::RELATIVE_ERROR).
+        for (cache, bound) in [(false, 1e-4), (true, 1e-4 + PairCode::RELATIVE_ERROR)] {
+            let sc = scene(
+                &dir,
+                &body,
+                &[
+                    &format!("indirect.sigma={sigma}"),
+                    "indirect.cutoff=10",
+                    &format!("indirect.cache={cache}"),
+                ],
+            );
+            let r = run(&gpu, &sc);
+            let e = r.e_ind.expect("per-leaf E_ind");
+            let tau = sc.species[0].leaf_transmittance;
+            let k = (-(d * d) / (2.0 * sigma * sigma)).exp();
+            let f = k * area / (std::f64::consts::PI * d * d + area);
+            let expected = tau.as_dvec3() * 2.0 * f;
+            // Leaf 1 (B) gathers on its front (its normal points at A).
+            let got = e[1][0].as_dvec3();
+            let rel = ((got - expected).abs() / expected).max_element();
+            assert!(
+                rel < bound,
+                "d = {d}, cache {cache}: E_ind {got} vs disk form factor {expected} (rel {rel:e})"
+            );
+            assert_eq!(e[1][1], Vec3::ZERO, "nothing reaches B's back face");
+            // B is shadowed and there is no sky: A receives nothing.
+            assert_eq!(
+                e[0],
+                [Vec3::ZERO; 2],
+                "B sends nothing (it is in A's shadow)"
+            );
+        }
     }
     assert_silent(gpu);
 }
@@ -352,7 +375,7 @@ fn huge_sigma_is_the_bounded_all_pairs_sum() {
         "{CAMERA}[sun]\nelevation_deg = 60.0\nazimuth_deg = 100.0\nirradiance = [3.0, 3.0, 3.0]\n{}",
         write_species(&dir, &[leaves])
     );
-    let sc = scene(&dir, &body, &["indirect.sigma=1e6"]);
+    let sc = scene(&dir, &body, &["indirect.sigma=1e6", "indirect.cache=false"]);
     let r = run(&gpu, &sc);
     let settings = r.settings.expect("exchange");
     let e = r.e_ind.expect("E_ind");
@@ -602,7 +625,7 @@ fn ground_patches_join_the_exchange_and_match_the_oracle() {
     let gpu = gpu();
     // A square ground, and one that reaches the horizon: grazing directions of the ground-plane
     // term leave the 6 m square and meet the open ground beyond it.
-    for extent in ["infinite", "square"] {
+    for (extent, cache) in [("infinite", false), ("square", false), ("infinite", true)] {
         let sc = scene(
             &dir,
             &body,
@@ -610,6 +633,7 @@ fn ground_patches_join_the_exchange_and_match_the_oracle() {
                 "indirect.sigma=0.6",
                 "indirect.bounces=2",
                 &format!("ground.extent={extent}"),
+                &format!("indirect.cache={cache}"),
             ],
         );
         let r = run(&gpu, &sc);
@@ -620,11 +644,19 @@ fn ground_patches_join_the_exchange_and_match_the_oracle() {
         let cpu = oracle::leaf_indirect(&elements, &optics, &settings, &r.b_direct, Some(&term));
         let err = max_relative_error(&gpu_e, &cpu);
         assert!(
-            err < 1e-4,
-            "{extent} ground: GPU vs oracle with ground patches: {err:e}"
+            err < oracle_tolerance(cache, 2),
+            "{extent} ground, cache {cache}: GPU vs oracle with ground patches: {err:e}"
         );
     }
-    let sc = scene(&dir, &body, &["indirect.sigma=0.6", "indirect.bounces=2"]);
+    let sc = scene(
+        &dir,
+        &body,
+        &[
+            "indirect.sigma=0.6",
+            "indirect.bounces=2",
+            "indirect.cache=false",
+        ],
+    );
     let r = run(&gpu, &sc);
     let settings = r.settings.expect("exchange");
     assert!(settings.ground, "the ground takes part");
@@ -720,15 +752,20 @@ fn gpu_far_field_matches_its_oracle_with_ground_patches() {
     // and in groups (one list per group, indirect::groups; the default ≥ 4), each against the
     // exact sum within its stated bound (tests/far_field.rs: per element 2 %, and 35 % below
     // σ = 0.5 m, 12 % below 1 m, 7 % above for the defaults).
-    for (sigma, near, opening, bounces, receivers) in [
-        (0.4, "0", 1.0, 2, "single"),
-        (1.0, "0.25", 0.7, 1, "single"),
-        (5.0, "0", 0.5, 2, "single"),
-        (1.0, "3", 0.7, 2, "single"),
-        (0.4, "0", 1.4, 2, "grouped"),
-        (1.0, "0.25", 1.4, 1, "grouped"),
-        (5.0, "0", 0.5, 2, "grouped"),
-        (1.0, "3", 0.7, 2, "grouped"),
+    // Grouped receivers with their pair weights evaluated on every bounce, and cached
+    // (`oracle_tolerance`).
+    for (sigma, near, opening, bounces, receivers, cache) in [
+        (0.4, "0", 1.0, 2, "single", false),
+        (1.0, "0.25", 0.7, 1, "single", false),
+        (5.0, "0", 0.5, 2, "single", false),
+        (1.0, "3", 0.7, 2, "single", false),
+        (0.4, "0", 1.4, 2, "grouped", false),
+        (1.0, "0.25", 1.4, 1, "grouped", false),
+        (5.0, "0", 0.5, 2, "grouped", false),
+        (1.0, "3", 0.7, 2, "grouped", false),
+        (0.4, "0", 1.4, 2, "grouped", true),
+        (1.0, "0.25", 1.4, 1, "grouped", true),
+        (1.0, "3", 0.7, 2, "grouped", true),
     ] {
         let (min_aggregate, bound) = match (receivers, sigma) {
             ("single", _) => (16, 0.02),
@@ -746,9 +783,11 @@ fn gpu_far_field_matches_its_oracle_with_ground_patches() {
                 &format!("indirect.bounces={bounces}"),
                 &format!("indirect.receivers={receivers}"),
                 &format!("indirect.min_aggregate={min_aggregate}"),
+                &format!("indirect.cache={cache}"),
             ],
         );
         let r = run(&gpu, &sc);
+        let tolerance = oracle_tolerance(cache, bounces);
         let settings = r.settings.expect("exchange");
         assert!(settings.ground && settings.far_field.is_some());
         let (elements, optics, term) = exchange_of(&r.forest, &sc, &settings);
@@ -756,8 +795,8 @@ fn gpu_far_field_matches_its_oracle_with_ground_patches() {
         let cpu = oracle::leaf_indirect(&elements, &optics, &settings, &r.b_direct, Some(&term));
         let err = max_relative_error(&gpu_e, &cpu);
         assert!(
-            err < 1e-4,
-            "σ = {sigma}, near {near}, {receivers}: GPU vs its oracle {err:e}"
+            err < tolerance,
+            "σ = {sigma}, near {near}, {receivers}, cache {cache}: GPU vs its oracle {err:e}"
         );
         let mut exact_settings = settings.clone();
         exact_settings.far_field = None;
@@ -776,9 +815,91 @@ fn gpu_far_field_matches_its_oracle_with_ground_patches() {
                 "σ = {sigma}, {receivers}: vs exact {vs_exact:e}"
             );
         } else {
-            assert!(vs_exact < 1e-4, "near ≥ cutoff: vs exact {vs_exact:e}");
+            assert!(vs_exact < tolerance, "near ≥ cutoff: vs exact {vs_exact:e}");
         }
     }
+    assert_silent(gpu);
+}
+
+#[test]
+fn cached_pair_weights_match_the_live_exchange_and_serve_every_relight() {
+    // Two small procedural trees with ground and bark, grouped receivers with aggregates, two
+    // bounces: the exchange with its pair weights cached (written by the first exchange, read by
+    // every later bounce and re-light) against the same exchange evaluating them on every bounce.
+    let gpu = gpu();
+    let load = |cache: bool, azimuth: f64| {
+        let set: Vec<String> = [
+            "forest.count=2",
+            "forest.area=[8,8]",
+            "species.oak.leaves=1200",
+            "species.pine.leaves=900",
+            "ground.size=16",
+            "ground.patch_size=0.5",
+            "indirect.sigma=0.5",
+            "indirect.bounces=2",
+            "camera.width=32",
+            "camera.height=24",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([
+            format!("indirect.cache={cache}"),
+            format!("sun.azimuth_deg={azimuth}"),
+        ])
+        .collect();
+        Scene::default_forest(&set).expect("default forest")
+    };
+    let req = FrameRequest {
+        ldr: None,
+        float_components: false,
+    };
+    let (first, turned) = (load(true, 30.0), load(true, 140.0));
+    let forest = Forest::build(&first).expect("forest");
+    let mut cached = Renderer::new(&gpu, &first, &forest).expect("renderer");
+    let mut live = Renderer::new(&gpu, &load(false, 30.0), &forest).expect("renderer");
+    let read = |r: &Renderer| {
+        let (_, e) = r.exchange.as_ref().unwrap().read_back(&gpu).unwrap();
+        e.expect("E_ind")
+    };
+    let mut frames = Vec::new();
+    for sc in [&first, &turned, &first] {
+        cached.set_light(&gpu, sc, &forest).unwrap();
+        cached.render(&gpu, req).unwrap();
+        frames.push(read(&cached));
+    }
+    live.render(&gpu, req).unwrap();
+    let want = read(&live);
+    // The first frame's exchange wrote the weights as it gathered, the third read them back for
+    // the same light: the same sums.
+    let again = max_relative_error(&frames[2], &frames[0]);
+    assert!(
+        again < 1e-6,
+        "re-lit from the cache: {again:e} from the frame that built it"
+    );
+    assert!(
+        max_relative_error(&frames[1], &frames[0]) > 1e-2,
+        "the light moved"
+    );
+    // Each weight within half a code step: each face's sum and its bound within twice that per
+    // bounce; and not equal (the codes are what ran).
+    let err = max_relative_error(&frames[0], &want);
+    assert!(
+        err > 0.0 && err < 2.0 * 2.0 * PairCode::RELATIVE_ERROR,
+        "cached vs live: {err:e}"
+    );
+    // Reported: the codes (2 bytes per receiver slot and pair term), the sums and offsets.
+    let figures = |r: &Renderer| r.exchange.as_ref().unwrap().figures();
+    let (c, l) = (figures(&cached), figures(&live));
+    let far = c.far_field.expect("a far field");
+    let bytes = far.pair_cache_bytes.expect("the weights are cached");
+    assert_eq!(l.far_field.expect("a far field").pair_cache_bytes, None);
+    assert_eq!(c.memory_bytes - l.memory_bytes, bytes);
+    println!(
+        "cached vs live {err:.2e}; cache {:.1} MiB for {} elements",
+        bytes as f64 / (1u64 << 20) as f64,
+        c.leaf_elements + c.ground_elements + c.bark_elements
+    );
+    drop((cached, live));
     assert_silent(gpu);
 }
 
@@ -806,9 +927,15 @@ fn bark_joins_the_exchange_and_matches_the_oracle() {
         let set: Vec<String> = base.iter().chain(extra).map(|s| s.to_string()).collect();
         Scene::default_forest(&set).expect("default forest")
     };
-    for near in ["all", "0.25"] {
-        let sc = load(&[&format!("indirect.near={near}")]);
+    // (near 0.25: grouped receivers, their pair weights evaluated on every bounce and cached,
+    // `oracle_tolerance`)
+    for (near, cache) in [("all", false), ("0.25", false), ("0.25", true)] {
+        let sc = load(&[
+            &format!("indirect.near={near}"),
+            &format!("indirect.cache={cache}"),
+        ]);
         let r = run(&gpu, &sc);
+        let tolerance = oracle_tolerance(cache, 2);
         let settings = r.settings.expect("exchange");
         assert!(settings.bark && settings.ground);
         let bark_first = ExchangeElements::new(&r.forest, &settings).bark_first as usize;
@@ -818,7 +945,10 @@ fn bark_joins_the_exchange_and_matches_the_oracle() {
         assert_eq!(gpu_e.len(), elements.len());
         let cpu = oracle::leaf_indirect(&elements, &optics, &settings, &r.b_direct, Some(&term));
         let err = max_relative_error(&gpu_e, &cpu);
-        assert!(err < 1e-4, "near {near}: GPU vs oracle with bark {err:e}");
+        assert!(
+            err < tolerance,
+            "near {near}, cache {cache}: GPU vs oracle with bark {err:e}"
+        );
         // The bark's outer faces receive light; one-sided, they send nothing from the inside.
         assert!(gpu_e[bark_first..].iter().any(|e| e[0].max_element() > 0.0));
         assert!(r.b_direct[bark_first..].iter().all(|b| b[1] == Vec3::ZERO));
@@ -995,8 +1125,9 @@ fn the_ground_under_a_large_leaf_is_darkened_and_lit_by_its_form_factor() {
     let cos = (h / d).powi(2);
     let want = tau * e * ff * cos;
     let got = r.e_ind.expect("E_ind")[below][0].as_dvec3();
+    // (one pair: its weight is cached as a 16-bit code, within PairCode::RELATIVE_ERROR)
     assert!(
-        (got - want).abs().max_element() < 1e-4 * want.max_element(),
+        (got - want).abs().max_element() < (1e-4 + PairCode::RELATIVE_ERROR) * want.max_element(),
         "ground under the leaf: {got} vs {want}"
     );
 }

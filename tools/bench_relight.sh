@@ -2,8 +2,9 @@
 # Re-lit frames before and after the grouped exchange (issue 14), side by side in one `sylva bench`
 # run per table, on this machine's device, with the device's roofline:
 # - the default forest at 640×480, every frame re-lit (the sun turns): the per-receiver walk of
-#   earlier versions (`indirect.receivers = "single"`, opening 0.7, aggregates of ≥ 16 senders)
-#   against the defaults (grouped receivers, opening 1.4, aggregates of ≥ 4);
+#   earlier versions (`indirect.receivers = "single"`, opening 0.7, aggregates of ≥ 16 senders),
+#   the grouped exchange evaluating its pair weights every bounce (`indirect.cache = false`) and
+#   the defaults (grouped receivers, opening 1.4, aggregates of ≥ 4, cached pair weights);
 # - the thesis's per-fragment scheme against per-leaf, leaves only, like for like (σ = 0.25 so
 #   that its explicit lists fit, one bounce, no ground or bark in the exchange).
 # Writes docs/bench-relight/{relight,per-fragment}.json and prints Markdown tables.
@@ -17,9 +18,11 @@ export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 OUT=docs/bench-relight
 mkdir -p "$OUT"
 BEFORE='before:indirect.receivers=single;indirect.opening=0.7;indirect.min_aggregate=16'
-"$S" bench --motion light --frames "$FRAMES" --warmup 1 --roofline \
-  --variant "$BEFORE" --variant 'after:' --json > "$OUT/relight.json"
-"$S" bench --motion light --frames "$FRAMES" --warmup 1 \
+# Two warm-up frames: the first exchange writes the cached pair weights, and the first that reads
+# them runs a shader variant llvmpipe compiles on its first dispatch.
+"$S" bench --motion light --frames "$FRAMES" --warmup 2 --roofline \
+  --variant "$BEFORE" --variant 'live:indirect.cache=false' --variant 'after:' --json > "$OUT/relight.json"
+"$S" bench --motion light --frames "$FRAMES" --warmup 2 \
   --set indirect.sigma=0.25 --set indirect.bounces=1 --set indirect.ground=false --set indirect.bark=false \
   --variant 'per-fragment:indirect.mode=per-fragment' --variant 'per-leaf:' --json > "$OUT/per-fragment.json"
 python3 - "$OUT" "$(git rev-parse --short HEAD)" <<'PY'
@@ -51,7 +54,10 @@ def table(name):
     r = [p.get("roofline") for p in pts]
     if all(r):
         print("| exchange terms/s | " + " | ".join(f"{x['terms_per_second']:.3g}" for x in r) + " |")
-        print("| fraction of the FMA peak | " + " | ".join(f"{100 * x['fraction_of_fma_peak']:.1f} %" for x in r) + " |")
+        pct = lambda v: "–" if v is None else f"{100 * v:.1f} %"
+        print("| fraction of the FMA peak | " + " | ".join(pct(x['fraction_of_fma_peak']) for x in r) + " |")
+        print("| cached weights read, GB/s | " + " | ".join("–" if x.get('pair_cache_gbs') is None else f"{x['pair_cache_gbs']:.2f}" for x in r) + " |")
+        print("| fraction of the copy bandwidth | " + " | ".join(pct(x.get('fraction_of_bandwidth')) for x in r) + " |")
         print(f"\nRoofline of {d['device']}: FMA {d['roofline']['fma_gflops']:.1f} GFLOP/s, "
               f"memory {d['roofline']['bandwidth_gbs']:.1f} GB/s (`sylva bench --roofline`).")
     print()

@@ -131,14 +131,22 @@ fn exchange_roofline(p: &Point, r: crate::gpu::roofline::Roofline) -> Value {
         .unwrap_or(x.neighbours_per_leaf);
     let ms = p.passes.get("indirect").map_or(f64::NAN, |v| v.0);
     let terms_per_s = per_element * elements * x.bounces as f64 / (ms * 1e-3);
-    let gflops = terms_per_s * FLOPS_PER_PAIR_TERM * 1e-9;
+    // Cached pair weights: a pair term reads its code instead of computing its weight, so the
+    // flop count above no longer describes it; what is read per bounce is (the cache's bytes).
+    let cache = x.far_field.and_then(|f| f.pair_cache_bytes);
+    let gflops = cache
+        .is_none()
+        .then(|| terms_per_s * FLOPS_PER_PAIR_TERM * 1e-9);
+    let cache_gbs = cache.map(|b| b as f64 * x.bounces as f64 / (ms * 1e-3) * 1e-9);
     json!({
         "device_fma_gflops": r.fma_gflops,
         "device_bandwidth_gbs": r.bandwidth_gbs,
         "terms_per_element": per_element,
         "terms_per_second": terms_per_s,
         "exchange_gflops": gflops,
-        "fraction_of_fma_peak": gflops / r.fma_gflops,
+        "fraction_of_fma_peak": gflops.map(|g| g / r.fma_gflops),
+        "pair_cache_gbs": cache_gbs,
+        "fraction_of_bandwidth": cache_gbs.map(|g| g / r.bandwidth_gbs),
     })
 }
 
@@ -545,13 +553,21 @@ fn print_point(p: &Point) -> Result<()> {
         out!("  {name:<12} {m:>10.3} ms  (p5 {lo:.3}, p95 {hi:.3})");
     }
     if let Some(r) = p.roofline.as_ref().filter(|r| !r.is_null()) {
-        out!(
-            "  exchange: {:.0} terms/element, {:.3e} terms/s, {:.2} GFLOP/s = {:.1} % of the FMA peak",
-            r["terms_per_element"].as_f64().unwrap_or(0.0),
-            r["terms_per_second"].as_f64().unwrap_or(0.0),
-            r["exchange_gflops"].as_f64().unwrap_or(0.0),
-            100.0 * r["fraction_of_fma_peak"].as_f64().unwrap_or(0.0)
-        );
+        let f = |k: &str| r[k].as_f64().unwrap_or(0.0);
+        let (terms, rate) = (f("terms_per_element"), f("terms_per_second"));
+        if r["pair_cache_gbs"].is_null() {
+            out!(
+                "  exchange: {terms:.0} terms/element, {rate:.3e} terms/s, {:.2} GFLOP/s = {:.1} % of the FMA peak",
+                f("exchange_gflops"),
+                100.0 * f("fraction_of_fma_peak")
+            );
+        } else {
+            out!(
+                "  exchange: {terms:.0} terms/element, {rate:.3e} terms/s, cached pair weights read at {:.2} GB/s = {:.1} % of the copy bandwidth",
+                f("pair_cache_gbs"),
+                100.0 * f("fraction_of_bandwidth")
+            );
+        }
     }
     Ok(())
 }

@@ -517,6 +517,35 @@ impl Gpu {
         &self.ctx.device
     }
 
+    /// Bytes of the largest device-local memory heap.
+    pub fn device_local_heap(&self) -> u64 {
+        // SAFETY: plain query on a live physical device.
+        let mem = unsafe {
+            self.ctx
+                .instance
+                .get_physical_device_memory_properties(self.ctx.physical)
+        };
+        mem.memory_heaps[..mem.memory_heap_count as usize]
+            .iter()
+            .filter(|h| h.flags.contains(vk::MemoryHeapFlags::DEVICE_LOCAL))
+            .map(|h| h.size)
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// The largest single allocation the device allows (Vulkan 1.1 `maxMemoryAllocationSize`).
+    pub fn max_allocation(&self) -> u64 {
+        let mut m3 = vk::PhysicalDeviceMaintenance3Properties::default();
+        let mut p2 = vk::PhysicalDeviceProperties2::default().push_next(&mut m3);
+        // SAFETY: plain query on a live physical device (Vulkan 1.1 core).
+        unsafe {
+            self.ctx
+                .instance
+                .get_physical_device_properties2(self.ctx.physical, &mut p2)
+        };
+        m3.max_memory_allocation_size
+    }
+
     /// Device name and driver version, for reports.
     pub fn device_name(&self) -> String {
         name_of(&self.ctx.properties)

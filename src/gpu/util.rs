@@ -284,6 +284,8 @@ pub enum Desc<'a> {
     StorageImage(&'a Image),
     /// A uniform texel buffer (`samplerBuffer` / `usamplerBuffer`).
     Texels(&'a crate::gpu::TexelView),
+    /// A storage texel buffer (`imageBuffer` / `uimageBuffer`).
+    StorageTexels(&'a crate::gpu::TexelView),
 }
 
 impl Desc<'_> {
@@ -294,6 +296,7 @@ impl Desc<'_> {
             Desc::Sampled(..) => vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
             Desc::StorageImage(_) => vk::DescriptorType::STORAGE_IMAGE,
             Desc::Texels(_) => vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
+            Desc::StorageTexels(_) => vk::DescriptorType::STORAGE_TEXEL_BUFFER,
         }
     }
 }
@@ -347,7 +350,7 @@ pub fn write_set(ctx: &Context, set: vk::DescriptorSet, items: &[(u32, Desc)]) {
     let views: Vec<[vk::BufferView; 1]> = items
         .iter()
         .map(|(_, d)| match d {
-            Desc::Texels(v) => [v.raw],
+            Desc::Texels(v) | Desc::StorageTexels(v) => [v.raw],
             _ => [vk::BufferView::null()],
         })
         .collect();
@@ -362,7 +365,7 @@ pub fn write_set(ctx: &Context, set: vk::DescriptorSet, items: &[(u32, Desc)]) {
             match d {
                 Desc::Uniform(_) | Desc::Storage(_) => w.buffer_info(&buffers[k]),
                 Desc::Sampled(..) | Desc::StorageImage(_) => w.image_info(&images[k]),
-                Desc::Texels(_) => w.texel_buffer_view(&views[k]),
+                Desc::Texels(_) | Desc::StorageTexels(_) => w.texel_buffer_view(&views[k]),
             }
         })
         .collect();

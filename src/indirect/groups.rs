@@ -123,6 +123,34 @@ impl ReceiverGroups {
             .sum()
     }
 
+    /// Pair terms of group `g`'s list: the senders in its ranges (each evaluated for all
+    /// [`GROUP`] receiver slots of the group).
+    pub fn list_pairs(&self, g: usize) -> u64 {
+        let [r0, rn, ..] = self.groups[g];
+        self.ranges[r0 as usize..(r0 + rn) as usize]
+            .iter()
+            .map(|r| (r[1] - r[0]) as u64)
+            .sum()
+    }
+
+    /// The cached pair weights' layout (docs/indirect.md "Cached pair weights"): per group, its
+    /// first term (the groups' pair terms one after the other), and the number of terms; each
+    /// term holds one [`super::PairCode`] per receiver slot of its group.
+    pub fn cache_offsets(&self) -> (Vec<u32>, u64) {
+        let mut offsets = Vec::with_capacity(self.groups.len());
+        let mut total = 0u64;
+        for g in 0..self.groups.len() {
+            offsets.push(u32::try_from(total).unwrap_or(u32::MAX));
+            total += self.list_pairs(g);
+        }
+        (offsets, total)
+    }
+
+    /// Bytes of the cached pair weights: 2 per receiver slot and pair term.
+    pub fn cache_bytes(&self) -> u64 {
+        self.cache_offsets().1 * GROUP as u64 * 2
+    }
+
     /// Bytes the lists take on the device (order, groups, ranges, aggregates).
     pub fn bytes(&self) -> u64 {
         (self.order.len() * 4 + self.groups.len() * 16 + self.ranges.len() * 8) as u64

@@ -250,6 +250,48 @@ pub fn kernel_weight(kind: KernelKind, sigma: f64, d2: f64) -> f64 {
     }
 }
 
+/// A pair weight as the cached exchange stores it (docs/indirect.md "Cached pair weights";
+/// `glsl/exchange.glsl` `pair_code`, which this mirrors bit for bit): bit 15 the receiving face is
+/// the front, bit 14 the sending face is the front, bits 0–13 the weight `w ∈ [0, 2)` as a float
+/// of 6 exponent bits (2⁻⁶³ … 2⁰) and 8 mantissa bits, rounded to nearest; 0 is exactly 0.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PairCode(pub u16);
+
+impl PairCode {
+    /// The largest relative error of a coded weight in its range: half a step of 8 mantissa bits.
+    pub const RELATIVE_ERROR: f64 = 1.0 / 512.0;
+
+    pub fn new(w: f32, sender_front: bool, to_front: bool) -> PairCode {
+        let bits = w.max(0.0).to_bits();
+        let m = (bits.wrapping_add(1 << 14) >> 15) as i64 - (64 << 8);
+        let m = m.clamp(0, 0x3FFF) as u16;
+        PairCode(m | (sender_front as u16) << 14 | (to_front as u16) << 15)
+    }
+
+    /// The weight the code stands for.
+    pub fn weight(self) -> f32 {
+        let m = (self.0 & 0x3FFF) as u32;
+        if m == 0 {
+            0.0
+        } else {
+            f32::from_bits((m << 15) + (64 << 23))
+        }
+    }
+
+    pub fn sender_front(self) -> bool {
+        self.0 & 0x4000 != 0
+    }
+
+    pub fn to_front(self) -> bool {
+        self.0 & 0x8000 != 0
+    }
+
+    /// `w` as the cache holds it (computed in `f32`, as the shader does).
+    pub fn quantise(w: f64) -> f64 {
+        PairCode::new(w as f32, false, false).weight() as f64
+    }
+}
+
 /// Which face of a two-sided element a direction leaves or reaches.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Face {
@@ -346,6 +388,42 @@ pub fn open_ground_exitance(scene: &Scene, sky_sh9: Option<&[Vec3; 9]>) -> Vec3 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pair_codes_keep_the_faces_and_the_weight_to_half_a_step() {
+        for (sf, tf) in [(false, false), (true, false), (false, true), (true, true)] {
+            let c = PairCode::new(0.3, sf, tf);
+            assert_eq!((c.sender_front(), c.to_front()), (sf, tf));
+        }
+        assert_eq!(PairCode::new(0.0, true, true).weight(), 0.0);
+        assert_eq!(PairCode::new(-1.0, false, false).weight(), 0.0);
+        assert_eq!(PairCode::new(1.0, false, false).weight(), 1.0);
+        assert_eq!(PairCode::new(0.25, false, false).weight(), 0.25);
+        // Below the range: 0; at its top: the largest code.
+        assert_eq!(PairCode::new(1e-20, false, false).weight(), 0.0);
+        assert!(PairCode::new(5.0, false, false).weight() < 2.0);
+        let mut worst = 0.0f64;
+        let mut bias = 0.0f64;
+        let n = 100_000;
+        for k in 0..n {
+            // log-uniform over 2^-40 … 1
+            let w = (2.0f64).powf(-40.0 * (k as f64 + 0.5) / n as f64);
+            let q = PairCode::quantise(w);
+            let rel = (q - w) / w;
+            worst = worst.max(rel.abs());
+            bias += rel;
+        }
+        assert!(
+            worst <= PairCode::RELATIVE_ERROR * 1.0001,
+            "worst {worst:e}"
+        );
+        assert!(
+            worst > PairCode::RELATIVE_ERROR * 0.9,
+            "the step is what it claims: {worst:e}"
+        );
+        // Rounding to nearest: no systematic error (the mean of a log-uniform set, a few 1e-6).
+        assert!((bias / n as f64).abs() < 2e-5, "bias {:e}", bias / n as f64);
+    }
 
     #[test]
     fn disk_form_factor_matches_the_thesis_far_away_and_stays_bounded_at_contact() {

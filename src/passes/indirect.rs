@@ -8,6 +8,7 @@ use super::far_field::FarFieldPass;
 use super::shared::{ExchangePush, NodeGpu};
 use crate::gpu::util::{self, Desc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult, TexelView};
+use crate::indirect::groups::GROUP;
 use crate::indirect::{ExchangeTree, NeighbourGrid, ReceiverGroups};
 use ash::vk;
 use glam::DVec3;
@@ -65,8 +66,16 @@ pub enum Neighbours<'a> {
 }
 
 pub struct IndirectPass {
-    /// One pipeline per dispatch of the bounce chain (each with its own in/out bindings).
+    /// One pipeline per dispatch of the bounce chain (each with its own in/out bindings); with
+    /// cached pair weights, the ones that read them.
     dispatches: Vec<Pipeline>,
+    /// Cached pair weights: the first dispatch's gather that writes them (run once, by the
+    /// scene's first exchange), and whether it has been recorded.
+    cache_build: Option<Pipeline>,
+    cache_built: std::cell::Cell<bool>,
+    /// Cached pair weights: the codes (and their texel view), each receiver's pair form factor
+    /// sums and each group's first term.
+    _cache: Option<(Buffer, TexelView, Buffer, Buffer)>,
     /// The grid's cell starts or the octree's nodes.
     _structure: Buffer,
     /// Element indices by grid cell or in Morton order.
@@ -98,6 +107,7 @@ impl IndirectPass {
         inputs: &ExchangeInputs,
         leaf_count: u32,
         bounces: u32,
+        cache: bool,
     ) -> GpuResult<IndirectPass> {
         let ctx = &gpu.ctx;
         let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
@@ -251,74 +261,129 @@ impl IndirectPass {
             }
             _ => None,
         };
+        // Cached pair weights (grouped receivers only): codes, pair sums, group offsets.
+        let lanes = group_lanes(gpu);
+        let cache = match groups {
+            Some(g) if cache => {
+                let (offsets, terms) = g.cache_offsets();
+                let format = pair_code_format(gpu).ok_or_else(|| {
+                    crate::gpu::GpuError::Limit(
+                        "cached pair weights need 16-bit unsigned storage and uniform texel buffers"
+                            .into(),
+                    )
+                })?;
+                let codes = Buffer::new(
+                    ctx,
+                    "cached pair weights",
+                    (terms * GROUP as u64 * 2).max(8),
+                    vk::BufferUsageFlags::STORAGE_TEXEL_BUFFER
+                        | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
+                    gpu_allocator::MemoryLocation::GpuOnly,
+                )?;
+                let view = TexelView::new(ctx, &codes, format)?;
+                let sums = Buffer::new(
+                    ctx,
+                    "cached pair form factor sums",
+                    leaf_count.max(1) as u64 * 8,
+                    storage,
+                    gpu_allocator::MemoryLocation::GpuOnly,
+                )?;
+                let offsets = util::device_buffer(gpu, "cached pair offsets", &offsets, storage)?;
+                Some((codes, view, sums, offsets))
+            }
+            _ => None,
+        };
+        let pipeline = |bounce: usize, b_in: &Buffer, b_out: Option<&Buffer>, cached: u32| {
+            let mut writes = vec![
+                (0, Desc::Storage(inputs.leaves)),
+                (1, Desc::Storage(inputs.kernels)),
+                (2, Desc::Storage(&structure)),
+                (3, Desc::Storage(&sorted)),
+                (4, Desc::Storage(b_in)),
+                (5, Desc::Storage(&e_ind)),
+                (9, Desc::Storage(&neighbour_count)),
+            ];
+            if let Some(out) = b_out {
+                writes.push((6, Desc::Storage(inputs.b_direct)));
+                writes.push((7, Desc::Storage(out)));
+                writes.push((8, Desc::Storage(inputs.materials)));
+            }
+            // (grouped receivers read the aggregates through texel views, bindings 22, 23)
+            if let (Some(f), None) = (&far_field, groups) {
+                writes.push((10, Desc::Storage(&f.node_exitance)));
+            }
+            if let [order, heads, ranges, aggregates] = group_buffers.as_slice() {
+                writes.push((14, Desc::Storage(order)));
+                writes.push((15, Desc::Storage(heads)));
+                writes.push((16, Desc::Storage(ranges)));
+                if far_field.is_some() {
+                    writes.push((17, Desc::Storage(aggregates)));
+                }
+                writes.push((18, Desc::Texels(&texels[0])));
+                writes.push((19, Desc::Texels(&texels[1])));
+                writes.push((20, Desc::Texels(&texels[fixed_texels + bounce])));
+                if inputs.ground.is_some() {
+                    writes.push((21, Desc::Texels(&texels[2])));
+                }
+            }
+            if let Some((_, [geometry, exitance])) = &far_geometry {
+                writes.push((22, Desc::Texels(geometry)));
+                writes.push((23, Desc::Texels(exitance)));
+            }
+            if let Some((_, view, sums, offsets)) = cache.as_ref().filter(|_| cached > 0) {
+                writes.push(if cached == 1 {
+                    (24, Desc::StorageTexels(view))
+                } else {
+                    (24, Desc::Texels(view))
+                });
+                writes.push((25, Desc::Storage(sums)));
+                writes.push((26, Desc::Storage(offsets)));
+            }
+            if let Some(g) = &inputs.ground {
+                writes.push((11, Desc::Storage(g.views)));
+                writes.push((12, Desc::Storage(g.means)));
+                if far_field.is_some() && groups.is_none() {
+                    let far = g
+                        .far_means
+                        .expect("aggregates come with their senders' ground views");
+                    writes.push((13, Desc::Storage(far)));
+                }
+            }
+            let lanes = if groups.is_none() {
+                String::new()
+            } else {
+                format!("_lanes{lanes}")
+            };
+            let cache = if cached > 0 {
+                format!("_cache{cached}")
+            } else {
+                String::new()
+            };
+            util::compute_pipeline::<ExchangePush>(
+                ctx,
+                &format!(
+                    "indirect.comp/tree{variant}_next{}_ground{}{lanes}{cache}",
+                    b_out.is_some() as u32,
+                    inputs.ground.is_some() as u32
+                ),
+                &writes,
+            )
+        };
+        let read_cache = if cache.is_some() { 2 } else { 0 };
         let dispatches = chain
             .iter()
             .enumerate()
-            .map(|(bounce, &(b_in, b_out))| {
-                let mut writes = vec![
-                    (0, Desc::Storage(inputs.leaves)),
-                    (1, Desc::Storage(inputs.kernels)),
-                    (2, Desc::Storage(&structure)),
-                    (3, Desc::Storage(&sorted)),
-                    (4, Desc::Storage(b_in)),
-                    (5, Desc::Storage(&e_ind)),
-                    (9, Desc::Storage(&neighbour_count)),
-                ];
-                if let Some(out) = b_out {
-                    writes.push((6, Desc::Storage(inputs.b_direct)));
-                    writes.push((7, Desc::Storage(out)));
-                    writes.push((8, Desc::Storage(inputs.materials)));
-                }
-                // (grouped receivers read the aggregates through texel views, bindings 22, 23)
-                if let (Some(f), None) = (&far_field, groups) {
-                    writes.push((10, Desc::Storage(&f.node_exitance)));
-                }
-                if let [order, heads, ranges, aggregates] = group_buffers.as_slice() {
-                    writes.push((14, Desc::Storage(order)));
-                    writes.push((15, Desc::Storage(heads)));
-                    writes.push((16, Desc::Storage(ranges)));
-                    if far_field.is_some() {
-                        writes.push((17, Desc::Storage(aggregates)));
-                    }
-                    writes.push((18, Desc::Texels(&texels[0])));
-                    writes.push((19, Desc::Texels(&texels[1])));
-                    writes.push((20, Desc::Texels(&texels[fixed_texels + bounce])));
-                    if inputs.ground.is_some() {
-                        writes.push((21, Desc::Texels(&texels[2])));
-                    }
-                }
-                if let Some((_, [geometry, exitance])) = &far_geometry {
-                    writes.push((22, Desc::Texels(geometry)));
-                    writes.push((23, Desc::Texels(exitance)));
-                }
-                if let Some(g) = &inputs.ground {
-                    writes.push((11, Desc::Storage(g.views)));
-                    writes.push((12, Desc::Storage(g.means)));
-                    if far_field.is_some() && groups.is_none() {
-                        let far = g
-                            .far_means
-                            .expect("aggregates come with their senders' ground views");
-                        writes.push((13, Desc::Storage(far)));
-                    }
-                }
-                let lanes = if groups.is_none() {
-                    String::new()
-                } else {
-                    format!("_lanes{}", group_lanes(gpu))
-                };
-                util::compute_pipeline::<ExchangePush>(
-                    ctx,
-                    &format!(
-                        "indirect.comp/tree{variant}_next{}_ground{}{lanes}",
-                        b_out.is_some() as u32,
-                        inputs.ground.is_some() as u32
-                    ),
-                    &writes,
-                )
-            })
+            .map(|(bounce, &(b_in, b_out))| pipeline(bounce, b_in, b_out, read_cache))
             .collect::<GpuResult<Vec<_>>>()?;
+        let cache_build = match (&cache, chain.first()) {
+            (Some(_), Some(&(b_in, b_out))) => Some(pipeline(0, b_in, b_out, 1)?),
+            _ => None,
+        };
         Ok(IndirectPass {
             dispatches,
+            cache_build,
+            cache_built: std::cell::Cell::new(false),
+            _cache: cache,
             _structure: structure,
             _sorted: sorted,
             far_field,
@@ -344,6 +409,14 @@ impl IndirectPass {
             + self._groups.iter().map(|b| b.size).sum::<u64>()
             + self._far_geometry.as_ref().map_or(0, |(b, _)| b.size)
             + self.far_field.as_ref().map_or(0, |f| f.bytes())
+            + self.pair_cache_bytes()
+    }
+
+    /// Device memory of the cached pair weights (codes, pair sums, offsets); 0 without them.
+    pub fn pair_cache_bytes(&self) -> u64 {
+        self._cache.as_ref().map_or(0, |(codes, _, sums, offsets)| {
+            codes.size + sums.size + offsets.size
+        })
     }
 
     /// Dispatches of the bounce chain (one per bounce).
@@ -379,10 +452,21 @@ impl IndirectPass {
             if let Some(f) = &self.far_field {
                 f.record(gpu, cmd, k);
             }
+            // The scene's first exchange writes the cached pair weights as it gathers; every
+            // later dispatch reads them (the barrier below orders the two).
+            let p = match &self.cache_build {
+                Some(build) if k == 0 && !self.cache_built.get() => {
+                    self.cache_built.set(true);
+                    build
+                }
+                _ => p,
+            };
             p.bind(cmd);
             p.push(cmd, vk::ShaderStageFlags::COMPUTE, &push);
             // SAFETY: recording; the inputs were written by the previous dispatch, made visible
-            // by the barrier below (or by the leaf-direct pass's barrier for the first).
+            // by the barrier below (or by the leaf-direct pass's barrier for the first); the
+            // cached pair weights by the dispatch that wrote them, in an earlier submission or
+            // before the barrier below.
             unsafe { gpu.device().cmd_dispatch(cmd, self.workgroups, 1, 1) };
             util::memory_barrier(
                 gpu.device(),
@@ -397,8 +481,10 @@ impl IndirectPass {
                         | vk::PipelineStageFlags2::VERTEX_SHADER
                         | vk::PipelineStageFlags2::FRAGMENT_SHADER
                         | vk::PipelineStageFlags2::COPY,
+                    // (the next bounce reads this one's exitance and the cached weights as texels)
                     vk::AccessFlags2::SHADER_STORAGE_READ
                         | vk::AccessFlags2::SHADER_STORAGE_WRITE
+                        | vk::AccessFlags2::SHADER_SAMPLED_READ
                         | vk::AccessFlags2::TRANSFER_READ,
                 ),
             );
@@ -415,6 +501,32 @@ pub fn group_lanes(gpu: &Gpu) -> u32 {
     } else {
         32
     }
+}
+
+/// The texel format of the cached pair weights on this device (one texel per invocation and term,
+/// its receivers' 16-bit codes: 4 on a CPU device, 1 elsewhere, [`group_lanes`]), if the device can
+/// write and read it as texel buffers.
+pub fn pair_code_format(gpu: &Gpu) -> Option<vk::Format> {
+    let format = if group_lanes(gpu) == 8 {
+        vk::Format::R16G16B16A16_UINT
+    } else {
+        vk::Format::R16_UINT
+    };
+    // SAFETY: plain query on a live physical device.
+    let features = unsafe {
+        gpu.ctx
+            .instance
+            .get_physical_device_format_properties(gpu.ctx.physical, format)
+    }
+    .buffer_features;
+    let need =
+        vk::FormatFeatureFlags::STORAGE_TEXEL_BUFFER | vk::FormatFeatureFlags::UNIFORM_TEXEL_BUFFER;
+    features.contains(need).then_some(format)
+}
+
+/// Texels of the cached pair weights for `terms` pair terms: one per invocation and term.
+pub fn pair_code_texels(gpu: &Gpu, terms: u64) -> u64 {
+    terms * group_lanes(gpu) as u64
 }
 
 /// Per far slot, what `glsl/indirect.comp` (TREE 4) reads of its node: (centroid relative to the

@@ -6,6 +6,7 @@ use super::{span, CpuSpan, RenderError};
 use crate::forest::Forest;
 use crate::gpu::util;
 use crate::gpu::{Buffer, Gpu, GpuResult};
+use crate::indirect::groups::GROUP;
 use crate::indirect::tree::Visit;
 use crate::indirect::{
     ExchangeElements, ExchangeMaterials, ExchangeTree, GroundView, KernelKind, KernelSettings,
@@ -97,6 +98,9 @@ pub struct FarFieldFigures {
     pub list_aggregates_per_element: Option<f64>,
     /// Bytes of the groups' lists (order, groups, ranges, aggregates).
     pub list_bytes: Option<u64>,
+    /// Bytes of the cached pair weights (codes, pair sums, offsets; docs/indirect.md "Cached
+    /// pair weights"), null when the pairs are evaluated on every bounce.
+    pub pair_cache_bytes: Option<u64>,
 }
 
 /// The exchange's figures for `--json` and traces.
@@ -245,6 +249,7 @@ impl LeafExchange {
                 let mut grid_built = None;
                 let mut tree_built = None;
                 let mut groups_built: Option<ReceiverGroups> = None;
+                let mut cached = false;
                 let neighbours = match settings.far_field {
                     None => {
                         let grid = grid_built.insert(span(spans, "neighbour grid", || {
@@ -283,6 +288,16 @@ impl LeafExchange {
                                 ReceiverGroups::build(&elements, &settings, tree, far)
                             }))
                         });
+                        // Grouped receivers cache their pair weights where the device allows.
+                        if let Some(g) = groups.filter(|_| scene.indirect.cache) {
+                            match pair_cache_refusal(gpu, g) {
+                                None => cached = true,
+                                Some(why) => warnings.push(format!(
+                                    "{}: the exchange evaluates its pair weights on every bounce: {why} (`indirect.cache = false` says so without this warning)",
+                                    scene.source
+                                )),
+                            }
+                        }
                         Neighbours::Tree {
                             tree,
                             cloud_origin: origin,
@@ -316,7 +331,8 @@ impl LeafExchange {
                     ground: ground_buffers.as_ref().map(GroundViewBuffers::inputs),
                     far_views: far_views.as_deref(),
                 };
-                let pass = IndirectPass::new(gpu, &neighbours, &inputs, count, settings.bounces)?;
+                let pass =
+                    IndirectPass::new(gpu, &neighbours, &inputs, count, settings.bounces, cached)?;
                 let group_of = match &neighbours {
                     Neighbours::Tree {
                         groups: Some(g), ..
@@ -341,6 +357,7 @@ impl LeafExchange {
                         list_aggregates_per_element: g
                             .map(|g| g.aggregate_terms() as f64 / receivers.max(1) as f64),
                         list_bytes: g.map(ReceiverGroups::bytes),
+                        pair_cache_bytes: cached.then(|| pass.pair_cache_bytes()),
                     });
                 }
                 let cells = grid_built.as_ref().map_or(0, NeighbourGrid::cell_count);
@@ -509,6 +526,38 @@ const LLVMPIPE_LOOP_LIMIT: usize = 65_535;
 /// Warns when an exact-sum receiver would visit more candidates than llvmpipe runs loop
 /// iterations (the driver then ends the loop early, silently): the far field
 /// (`indirect.near` a number) visits far fewer.
+/// Why the groups' pair weights cannot be cached on this device, if they cannot: they may take a
+/// quarter of the largest device-local heap and one allocation, and must fit one texel view
+/// (docs/indirect.md "Cached pair weights").
+fn pair_cache_refusal(gpu: &Gpu, groups: &ReceiverGroups) -> Option<String> {
+    let mib = |b: u64| b as f64 / (1u64 << 20) as f64;
+    let (_, terms) = groups.cache_offsets();
+    let bytes = groups.cache_bytes();
+    let budget = (gpu.device_local_heap() / 4).min(gpu.max_allocation());
+    let texels = crate::passes::indirect::pair_code_texels(gpu, terms);
+    let limit = gpu.ctx.properties.limits.max_texel_buffer_elements as u64;
+    if crate::passes::indirect::pair_code_format(gpu).is_none() {
+        Some(format!(
+            "{} cannot read and write 16-bit unsigned texel buffers",
+            gpu.device_name()
+        ))
+    } else if bytes > budget {
+        Some(format!(
+            "they would take {:.0} MiB, more than a quarter of {}'s memory or one allocation ({:.0} MiB)",
+            mib(bytes),
+            gpu.device_name(),
+            mib(budget)
+        ))
+    } else if texels > limit || terms * GROUP as u64 > i32::MAX as u64 {
+        Some(format!(
+            "they would take {texels} texels, more than one texel view of {} holds ({limit})",
+            gpu.device_name()
+        ))
+    } else {
+        None
+    }
+}
+
 fn warn_loop_limit(
     gpu: &Gpu,
     source: &str,

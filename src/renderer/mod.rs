@@ -160,18 +160,7 @@ fn check_device_memory(gpu: &Gpu, scene: &Scene, forest: &Forest) -> Result<(), 
         })
         .sum();
     let need = leaves * per_leaf + meshes;
-    // SAFETY: plain query on a live physical device.
-    let mem = unsafe {
-        gpu.ctx
-            .instance
-            .get_physical_device_memory_properties(gpu.ctx.physical)
-    };
-    let heap = mem.memory_heaps[..mem.memory_heap_count as usize]
-        .iter()
-        .filter(|h| h.flags.contains(vk::MemoryHeapFlags::DEVICE_LOCAL))
-        .map(|h| h.size)
-        .max()
-        .unwrap_or(0);
+    let heap = gpu.device_local_heap();
     // Leave a quarter of the heap to the images, the driver and everything else.
     if need > heap / 4 * 3 {
         return Err(GpuError::Limit(format!(

@@ -135,6 +135,7 @@ pub struct IndirectFile {
     pub near: Option<SigmaFile>,
     pub opening: Option<f64>,
     pub receivers: Option<String>,
+    pub cache: Option<bool>,
     pub min_aggregate: Option<i64>,
     pub ground: Option<bool>,
     pub bark: Option<bool>,

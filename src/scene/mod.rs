@@ -333,6 +333,9 @@ pub struct Indirect {
     /// With the far field: receivers walk the octree in groups that share one interaction list
     /// (`indirect.receivers = "grouped"`, the default) or one by one (`"single"`).
     pub grouped: bool,
+    /// With grouped receivers: their pair weights are computed once per scene and read back by
+    /// every later bounce and re-light (`indirect.cache`, docs/indirect.md "Cached pair weights").
+    pub cache: bool,
     /// With the far field: octree nodes of fewer senders are always summed pair by pair.
     pub min_aggregate: u32,
     /// The ground's patches join the exchange (per leaf, when the ground reflects); `false`

@@ -699,6 +699,7 @@ impl Validator<'_> {
             near,
             opening,
             grouped,
+            cache: d.cache.unwrap_or(true),
             min_aggregate,
             ground: d.ground.unwrap_or(true),
             ground_sigma: match d.ground_sigma {
