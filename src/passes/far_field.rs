@@ -90,8 +90,9 @@ impl FarFieldPass {
                 vk::AccessFlags2::SHADER_STORAGE_WRITE,
             ),
             (
+                // (grouped receivers read the sums as texels)
                 vk::PipelineStageFlags2::COMPUTE_SHADER,
-                vk::AccessFlags2::SHADER_STORAGE_READ,
+                vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::SHADER_SAMPLED_READ,
             ),
         );
     }

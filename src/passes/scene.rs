@@ -130,6 +130,9 @@ pub struct ScenePass {
     /// (empty with one sample).
     multisampled: Vec<Image>,
     pub depth: Image,
+    /// The depth image holds the visible depth of the view being drawn (kept from the last
+    /// frame, whose camera and geometry have not changed since): the pre-pass is skipped.
+    depth_kept: std::cell::Cell<bool>,
     pub width: u32,
     pub height: u32,
 }
@@ -351,9 +354,17 @@ impl ScenePass {
             indirect: ind_img,
             multisampled,
             depth,
+            depth_kept: std::cell::Cell::new(false),
             width,
             height,
         })
+    }
+
+    /// Whether the depth image still holds the visible depth of the view the next frame draws:
+    /// `true` after a frame completed and before the camera moves (the renderer says which), so
+    /// a frame that only re-lights skips the depth pre-pass.
+    pub fn keep_depth(&self, kept: bool) {
+        self.depth_kept.set(kept);
     }
 
     /// The component images in attachment order (sun, sky, indirect).
@@ -366,8 +377,11 @@ impl ScenePass {
     }
 
     /// Starts the rendering scope (clears the targets) and draws the scene; the caller may record
-    /// the sky background before [`Self::end`].
+    /// the sky background before [`Self::end`]. The depth pre-pass runs unless the depth image
+    /// still holds this view's depth ([`Self::keep_depth`]); either way the depth is stored for
+    /// the next frame.
     pub fn begin_and_draw(&self, gpu: &Gpu, cmd: vk::CommandBuffer, geometry: &SceneGeometry) {
+        let kept = self.depth_kept.get();
         let dev = gpu.device();
         for t in self.targets().into_iter().chain(&self.multisampled) {
             util::image_barrier(
@@ -404,7 +418,12 @@ impl ScenePass {
                 vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE
                     | vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_READ,
             ),
-            vk::ImageLayout::UNDEFINED,
+            // (a kept depth stays in the layout the last frame left it in)
+            if kept {
+                vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL
+            } else {
+                vk::ImageLayout::UNDEFINED
+            },
             vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL,
         );
         let colors: Vec<_> = self
@@ -438,8 +457,12 @@ impl ScenePass {
         let depth = vk::RenderingAttachmentInfo::default()
             .image_view(self.depth.view)
             .image_layout(vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL)
-            .load_op(vk::AttachmentLoadOp::CLEAR)
-            .store_op(vk::AttachmentStoreOp::DONT_CARE)
+            .load_op(if kept {
+                vk::AttachmentLoadOp::LOAD
+            } else {
+                vk::AttachmentLoadOp::CLEAR
+            })
+            .store_op(vk::AttachmentStoreOp::STORE)
             .clear_value(vk::ClearValue {
                 // Reversed Z: 0 is infinitely far.
                 depth_stencil: vk::ClearDepthStencilValue {
@@ -462,7 +485,12 @@ impl ScenePass {
         unsafe { dev.cmd_begin_rendering(cmd, &info) };
         util::set_viewport(dev, cmd, self.width, self.height);
         geometry.bind_vertex_buffers(dev, cmd);
-        for pipeline in [&self.depth_pipeline, &self.pipeline] {
+        let pipelines = if kept {
+            vec![&self.pipeline]
+        } else {
+            vec![&self.depth_pipeline, &self.pipeline]
+        };
+        for pipeline in pipelines {
             pipeline.bind(cmd);
             geometry.draw_trees(dev, cmd, pipeline, true);
             geometry.draw_ground(dev, cmd, pipeline);

@@ -615,7 +615,14 @@ impl Renderer {
         // eye at the origin, so their directions do not depend on how far the eye is.
         let vp = proj * view;
         let to_eye = DMat4::from_translation(origin - eye);
-        self.uniforms.view_proj = (vp * to_eye).as_mat4().to_cols_array_2d();
+        let view_proj = (vp * to_eye).as_mat4().to_cols_array_2d();
+        // A moved camera draws other depth: the next frame runs the depth pre-pass again.
+        if view_proj != self.uniforms.view_proj {
+            if let Some(s) = &self.scene {
+                s.keep_depth(false);
+            }
+        }
+        self.uniforms.view_proj = view_proj;
         self.uniforms.inv_view_proj_eye = vp.inverse().as_mat4().to_cols_array_2d();
         self.uniforms.eye_position = (eye - origin).as_vec3().extend(0.0).to_array();
         let ortho = matches!(cam.projection, Projection::Orthographic { .. });
@@ -841,6 +848,10 @@ impl Renderer {
         res?;
         let passes = self.frame_passes(req);
         self.lighting_dirty = false;
+        // The depth this frame drew serves the next one until the camera moves.
+        if let Some(s) = &self.scene {
+            s.keep_depth(true);
+        }
         self.bounces_done = bounces.end;
         let frame_ms = t0.elapsed().as_secs_f64() * 1e3;
         let n = (w * h) as usize;
