@@ -312,6 +312,15 @@ fn two_facing_leaves_exchange_through_the_disk_form_factor() {
                 rel < bound,
                 "d = {d}, cache {cache}: E_ind {got} vs disk form factor {expected} (rel {rel:e})"
             );
+            if cache {
+                // The shader's code is PairCode's: the weight it added is the coded closed form.
+                let coded = tau.as_dvec3() * 2.0 * PairCode::quantise(f);
+                let rel = ((got - coded).abs() / coded).max_element();
+                assert!(
+                    rel < 1e-5,
+                    "d = {d}: E_ind {got} vs the coded weight's {coded}"
+                );
+            }
             assert_eq!(e[1][1], Vec3::ZERO, "nothing reaches B's back face");
             // B is shadowed and there is no sky: A receives nothing.
             assert_eq!(

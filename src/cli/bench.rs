@@ -136,7 +136,7 @@ fn exchange_roofline(p: &Point, r: crate::gpu::roofline::Roofline) -> Value {
     let cache = x.far_field.and_then(|f| f.pair_cache_bytes);
     let gflops = cache
         .is_none()
-        .then(|| terms_per_s * FLOPS_PER_PAIR_TERM * 1e-9);
+        .then_some(terms_per_s * FLOPS_PER_PAIR_TERM * 1e-9);
     let cache_gbs = cache.map(|b| b as f64 * x.bounces as f64 / (ms * 1e-3) * 1e-9);
     json!({
         "device_fma_gflops": r.fma_gflops,
