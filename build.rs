@@ -111,6 +111,7 @@ fn variants() -> Vec<Variant> {
         }
     }
     v.push(plain("node_exitance.comp"));
+    v.push(plain("sender_exitance.comp"));
     // The roofline's kernels (`sylva bench --roofline`).
     v.push(plain("roofline_fma.comp"));
     v.push(plain("roofline_copy.comp"));

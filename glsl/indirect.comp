@@ -70,6 +70,15 @@ layout(set = 0, binding = 23) uniform samplerBuffer far_exitance_texels;
 // (one texel: PAIR_CODE_FORMAT); per receiver, its pair form factors' sums per face. PAIR_CACHE 1
 // gathers live and writes them, 2 reads them instead of evaluating the pairs.
 layout(std430, set = 0, binding = 26) readonly buffer PairOffsets { uint pair_offset[]; };
+// The senders' exitance in Morton order, both faces in one texel (sender_exitance.comp).
+layout(set = 0, binding = 28) uniform usamplerBuffer sender_texels;
+void sender_exitance(uint j, out vec3 b_front, out vec3 b_back) {
+    uvec4 p = texelFetch(sender_texels, int(j));
+    float m = uintBitsToFloat(p.w);
+    vec2 a = unpackHalf2x16(p.x) * m, b = unpackHalf2x16(p.y) * m, c = unpackHalf2x16(p.z) * m;
+    b_front = vec3(a, b.x);
+    b_back = vec3(b.y, c);
+}
 #if PAIR_CACHE == 1
 layout(PAIR_CODE_FORMAT, set = 0, binding = 24) uniform writeonly uimageBuffer pair_codes_out;
 layout(std430, set = 0, binding = 25) writeonly buffer PairSums { vec2 pair_sums_out[]; };
@@ -166,9 +175,8 @@ void main() {
     for (uint r = grp.x; r < grp.x + grp.y; ++r) {
         uvec2 range = ranges[r];
         for (uint j = range.x; j < range.y; ++j) {
-            uint i = texelFetch(sorted_texels, int(j)).x;
-            vec3 bf = texelFetch(exitance_texels, int(2u * i)).rgb;
-            vec3 bb = texelFetch(exitance_texels, int(2u * i + 1u)).rgb;
+            vec3 bf, bb;
+            sender_exitance(j, bf, bb);
             uvec4 codes = texelFetch(pair_codes, int(term * LANES + gl_LocalInvocationID.x));
             ++term;
             for (uint q = 0u; q < RPT; ++q) gather_code(g[q], codes[q], bf, bb);
@@ -186,8 +194,14 @@ void main() {
             uint i = texelFetch(sorted_texels, int(j)).x;
             vec4 centre_area = texelFetch(leaf_texels, int(2u * i));
             vec3 normal = texelFetch(leaf_texels, int(2u * i + 1u)).xyz;
+#if PAIR_CACHE == 1
+            // (what the cached gathers will read)
+            vec3 bf, bb;
+            sender_exitance(j, bf, bb);
+#else
             vec3 bf = texelFetch(exitance_texels, int(2u * i)).rgb;
             vec3 bb = texelFetch(exitance_texels, int(2u * i + 1u)).rgb;
+#endif
 #if GROUND
             // (a group never mixes materials: only the ground's groups read the views)
             float view = is_ground[0] ? texelFetch(view_texels, int(i)).x : 1.0;

@@ -11,7 +11,9 @@ mod common;
 
 use common::{assert_silent, validated_gpu as gpu};
 use sylva::gpu::Gpu;
-use sylva::indirect::{oracle, ExchangeElements, KernelSettings, LeafOptics, PairCode};
+use sylva::indirect::{
+    oracle, ExchangeElements, KernelSettings, LeafOptics, PairCode, SENDER_EXITANCE_ERROR,
+};
 use sylva::renderer::{Component, FrameRequest, Renderer};
 use sylva::scene::Scene;
 
@@ -184,10 +186,12 @@ fn random_cloud(n: usize, seed: u64, size: f64) -> Vec<TestLeaf> {
 /// Largest |gpu − cpu| relative to the largest |cpu| value over all leaves, faces and channels.
 /// The GPU's error against the oracle (which evaluates every weight exactly, in f64): 1e-4, and
 /// with cached pair weights each weight within PairCode::RELATIVE_ERROR, so each face's sum and
-/// its energy bound within twice that per bounce.
+/// its energy bound within twice that per bounce, and each sender's exitance within
+/// SENDER_EXITANCE_ERROR of its largest channel (at most the scale `max_relative_error` divides
+/// by) per bounce.
 fn oracle_tolerance(cache: bool, bounces: u32) -> f64 {
     if cache {
-        1e-4 + 2.0 * bounces as f64 * PairCode::RELATIVE_ERROR
+        1e-4 + bounces as f64 * (2.0 * PairCode::RELATIVE_ERROR + SENDER_EXITANCE_ERROR)
     } else {
         1e-4
     }
@@ -288,8 +292,9 @@ fn two_facing_leaves_exchange_through_the_disk_form_factor() {
         );
         let sigma = 0.5;
         // Pair weights evaluated on every bounce, and cached as 16-bit codes (within half a
-        // step of the code: PairCode::RELATIVE_ERROR).
-        for (cache, bound) in [(false, 1e-4), (true, 1e-4 + PairCode::RELATIVE_ERROR)] {
+        // step of the code, PairCode::RELATIVE_ERROR) with the sender's exitance as half floats
+        // of its largest channel (A's sunlit front: ρ E/π; it sends τ E/π from its back).
+        for cache in [false, true] {
             let sc = scene(
                 &dir,
                 &body,
@@ -302,6 +307,14 @@ fn two_facing_leaves_exchange_through_the_disk_form_factor() {
             let r = run(&gpu, &sc);
             let e = r.e_ind.expect("per-leaf E_ind");
             let tau = sc.species[0].leaf_transmittance;
+            let rho = sc.species[0].leaf_reflectance;
+            let half = SENDER_EXITANCE_ERROR * rho.max(tau).max_element() as f64
+                / tau.min_element() as f64;
+            let bound = if cache {
+                1e-4 + PairCode::RELATIVE_ERROR + half
+            } else {
+                1e-4
+            };
             let k = (-(d * d) / (2.0 * sigma * sigma)).exp();
             let f = k * area / (std::f64::consts::PI * d * d + area);
             let expected = tau.as_dvec3() * 2.0 * f;
@@ -317,7 +330,7 @@ fn two_facing_leaves_exchange_through_the_disk_form_factor() {
                 let coded = tau.as_dvec3() * 2.0 * PairCode::quantise(f);
                 let rel = ((got - coded).abs() / coded).max_element();
                 assert!(
-                    rel < 1e-5,
+                    rel < 1e-5 + half,
                     "d = {d}: E_ind {got} vs the coded weight's {coded}"
                 );
             }
@@ -889,11 +902,11 @@ fn cached_pair_weights_match_the_live_exchange_and_serve_every_relight() {
         max_relative_error(&frames[1], &frames[0]) > 1e-2,
         "the light moved"
     );
-    // Each weight within half a code step: each face's sum and its bound within twice that per
-    // bounce; and not equal (the codes are what ran).
+    // Within the cache's bounds (`oracle_tolerance`, less the oracle's own 1e-4); and not equal
+    // (the codes are what ran).
     let err = max_relative_error(&frames[0], &want);
     assert!(
-        err > 0.0 && err < 2.0 * 2.0 * PairCode::RELATIVE_ERROR,
+        err > 0.0 && err < oracle_tolerance(true, 2) - 1e-4,
         "cached vs live: {err:e}"
     );
     // Reported: the codes (2 bytes per receiver slot and pair term), the sums and offsets.
@@ -1134,9 +1147,13 @@ fn the_ground_under_a_large_leaf_is_darkened_and_lit_by_its_form_factor() {
     let cos = (h / d).powi(2);
     let want = tau * e * ff * cos;
     let got = r.e_ind.expect("E_ind")[below][0].as_dvec3();
-    // (one pair: its weight is cached as a 16-bit code, within PairCode::RELATIVE_ERROR)
+    // (one pair: its weight is cached as a 16-bit code, within PairCode::RELATIVE_ERROR, and the
+    // leaf's exitance as half floats of its largest channel, its front's ρ E/π)
+    let rho = sc.species[0].leaf_reflectance.as_dvec3();
+    let half = SENDER_EXITANCE_ERROR * rho.max(tau).max_element() / tau.min_element();
     assert!(
-        (got - want).abs().max_element() < (1e-4 + PairCode::RELATIVE_ERROR) * want.max_element(),
+        (got - want).abs().max_element()
+            < (1e-4 + PairCode::RELATIVE_ERROR + half) * want.max_element(),
         "ground under the leaf: {got} vs {want}"
     );
 }

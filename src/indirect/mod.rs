@@ -292,6 +292,10 @@ impl PairCode {
     }
 }
 
+/// The cached exchange's senders' exitance (`glsl/sender_exitance.comp`): each channel of both
+/// faces as a half float over the largest of the six, so within this fraction of the largest.
+pub const SENDER_EXITANCE_ERROR: f64 = 1.0 / 2048.0;
+
 /// Which face of a two-sided element a direction leaves or reaches.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Face {

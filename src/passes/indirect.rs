@@ -5,6 +5,7 @@
 //! Runs only when the light or the kernel changes; the forward pass fetches `E_ind` by leaf id.
 
 use super::far_field::FarFieldPass;
+use super::sender_exitance::SenderExitancePass;
 use super::shared::{ExchangePush, NodeGpu};
 use crate::gpu::util::{self, Desc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult, TexelView};
@@ -76,6 +77,8 @@ pub struct IndirectPass {
     /// Cached pair weights: the codes (and their texel view), each receiver's pair form factor
     /// sums and each group's first term.
     _cache: Option<(Buffer, TexelView, Buffer, Buffer)>,
+    /// Cached pair weights: the senders' exitance in Morton order, written before each bounce.
+    senders: Option<SenderExitancePass>,
     /// The grid's cell starts or the octree's nodes.
     _structure: Buffer,
     /// Element indices by grid cell or in Morton order.
@@ -293,6 +296,18 @@ impl IndirectPass {
             }
             _ => None,
         };
+        let senders = match (&cache, neighbours) {
+            (Some(_), Neighbours::Tree { tree, .. }) => {
+                let b_ins: Vec<&Buffer> = chain.iter().map(|(b, _)| *b).collect();
+                Some(SenderExitancePass::new(
+                    gpu,
+                    &sorted,
+                    tree.sorted.len() as u32,
+                    &b_ins,
+                )?)
+            }
+            _ => None,
+        };
         let pipeline = |bounce: usize, b_in: &Buffer, b_out: Option<&Buffer>, cached: u32| {
             let mut writes = vec![
                 (0, Desc::Storage(inputs.leaves)),
@@ -338,6 +353,9 @@ impl IndirectPass {
                 });
                 writes.push((25, Desc::Storage(sums)));
                 writes.push((26, Desc::Storage(offsets)));
+                if let Some(s) = &senders {
+                    writes.push((28, Desc::Texels(&s.texels)));
+                }
             }
             if let Some(g) = &inputs.ground {
                 writes.push((11, Desc::Storage(g.views)));
@@ -384,6 +402,7 @@ impl IndirectPass {
             cache_build,
             cache_built: std::cell::Cell::new(false),
             _cache: cache,
+            senders,
             _structure: structure,
             _sorted: sorted,
             far_field,
@@ -412,11 +431,12 @@ impl IndirectPass {
             + self.pair_cache_bytes()
     }
 
-    /// Device memory of the cached pair weights (codes, pair sums, offsets); 0 without them.
+    /// Device memory of the cached pair weights (codes, pair sums, offsets, the senders' packed
+    /// exitance); 0 without them.
     pub fn pair_cache_bytes(&self) -> u64 {
         self._cache.as_ref().map_or(0, |(codes, _, sums, offsets)| {
             codes.size + sums.size + offsets.size
-        })
+        }) + self.senders.as_ref().map_or(0, SenderExitancePass::bytes)
     }
 
     /// Dispatches of the bounce chain (one per bounce).
@@ -451,6 +471,9 @@ impl IndirectPass {
             }
             if let Some(f) = &self.far_field {
                 f.record(gpu, cmd, k);
+            }
+            if let Some(s) = &self.senders {
+                s.record(gpu, cmd, k);
             }
             // The scene's first exchange writes the cached pair weights as it gathers; every
             // later dispatch reads them (the barrier below orders the two).

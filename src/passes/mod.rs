@@ -6,6 +6,7 @@ pub mod indirect;
 pub mod leaf_direct;
 pub mod resolve;
 pub mod scene;
+pub mod sender_exitance;
 pub mod shadow;
 pub mod shared;
 pub mod sky;

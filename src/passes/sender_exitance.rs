@@ -1,0 +1,92 @@
+//! The cached exchange's senders (compute, `glsl/sender_exitance.comp`; docs/indirect.md "Cached
+//! pair weights"): before each bounce, the exitance of both faces of every sender in the octree's
+//! Morton order as one texel (half floats scaled by their largest channel), so that a cached pair
+//! term fetches its sender once and needs no Morton index. Exists only with cached pair weights.
+
+use super::shared::ExchangePush;
+use crate::gpu::util::{self, Desc, Pipeline};
+use crate::gpu::{Buffer, Gpu, GpuResult, TexelView};
+use ash::vk;
+
+pub struct SenderExitancePass {
+    /// One pipeline per exitance input of the bounce chain (B_direct, then the ping-pong buffers).
+    dispatches: Vec<Pipeline>,
+    /// One `uvec4` per sender in Morton order, and its texel view.
+    _senders: Buffer,
+    pub texels: TexelView,
+    count: u32,
+}
+
+impl SenderExitancePass {
+    /// `sorted`: the senders in Morton order (`ExchangeTree::sorted`, `count` of them);
+    /// `inputs`: the exitance each bounce reads.
+    pub fn new(
+        gpu: &Gpu,
+        sorted: &Buffer,
+        count: u32,
+        inputs: &[&Buffer],
+    ) -> GpuResult<SenderExitancePass> {
+        let senders = Buffer::new(
+            &gpu.ctx,
+            "cached exchange senders",
+            count.max(1) as u64 * 16,
+            vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
+            gpu_allocator::MemoryLocation::GpuOnly,
+        )?;
+        let texels = TexelView::new(&gpu.ctx, &senders, vk::Format::R32G32B32A32_UINT)?;
+        let dispatches = inputs
+            .iter()
+            .map(|b_in| {
+                util::compute_pipeline::<ExchangePush>(
+                    &gpu.ctx,
+                    "sender_exitance.comp",
+                    &[
+                        (0, Desc::Storage(sorted)),
+                        (1, Desc::Storage(b_in)),
+                        (2, Desc::Storage(&senders)),
+                    ],
+                )
+            })
+            .collect::<GpuResult<Vec<_>>>()?;
+        Ok(SenderExitancePass {
+            dispatches,
+            _senders: senders,
+            texels,
+            count,
+        })
+    }
+
+    /// Device memory this pass holds (bytes).
+    pub fn bytes(&self) -> u64 {
+        self._senders.size
+    }
+
+    /// Writes the senders from exitance input `bounce`, visible to the exchange's next dispatch.
+    pub fn record(&self, gpu: &Gpu, cmd: vk::CommandBuffer, bounce: usize) {
+        let p = &self.dispatches[bounce];
+        let push = ExchangePush {
+            grid_dims: [0, self.count, 0, 0],
+            ..bytemuck::Zeroable::zeroed()
+        };
+        p.bind(cmd);
+        p.push(cmd, vk::ShaderStageFlags::COMPUTE, &push);
+        // SAFETY: recording; the input exitance was made visible by the barrier that follows
+        // the dispatch that wrote it (leaf-direct or the previous bounce).
+        unsafe {
+            gpu.device()
+                .cmd_dispatch(cmd, self.count.div_ceil(64), 1, 1)
+        };
+        util::memory_barrier(
+            gpu.device(),
+            cmd,
+            (
+                vk::PipelineStageFlags2::COMPUTE_SHADER,
+                vk::AccessFlags2::SHADER_STORAGE_WRITE,
+            ),
+            (
+                vk::PipelineStageFlags2::COMPUTE_SHADER,
+                vk::AccessFlags2::SHADER_SAMPLED_READ,
+            ),
+        );
+    }
+}
