@@ -843,6 +843,19 @@ fn gpu_far_field_matches_its_oracle_with_ground_patches() {
     assert_silent(gpu);
 }
 
+/// Two small procedural trees (oak and pine) with bark on a small ground, two bounces at σ = 0.5 m:
+/// every class of element in the exchange.
+const TWO_TREES: [&str; 8] = [
+    "forest.count=2",
+    "forest.area=[8,8]",
+    "species.oak.leaves=1200",
+    "species.pine.leaves=900",
+    "ground.size=16",
+    "ground.patch_size=0.5",
+    "indirect.sigma=0.5",
+    "indirect.bounces=2",
+];
+
 #[test]
 fn cached_pair_weights_match_the_live_exchange_and_serve_every_relight() {
     // Two small procedural trees with ground and bark, grouped receivers with aggregates, two
@@ -850,25 +863,15 @@ fn cached_pair_weights_match_the_live_exchange_and_serve_every_relight() {
     // every later bounce and re-light) against the same exchange evaluating them on every bounce.
     let gpu = gpu();
     let load = |cache: bool, azimuth: f64| {
-        let set: Vec<String> = [
-            "forest.count=2",
-            "forest.area=[8,8]",
-            "species.oak.leaves=1200",
-            "species.pine.leaves=900",
-            "ground.size=16",
-            "ground.patch_size=0.5",
-            "indirect.sigma=0.5",
-            "indirect.bounces=2",
-            "camera.width=32",
-            "camera.height=24",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .chain([
-            format!("indirect.cache={cache}"),
-            format!("sun.azimuth_deg={azimuth}"),
-        ])
-        .collect();
+        let set: Vec<String> = TWO_TREES
+            .iter()
+            .chain(&["camera.width=32", "camera.height=24"])
+            .map(|s| s.to_string())
+            .chain([
+                format!("indirect.cache={cache}"),
+                format!("sun.azimuth_deg={azimuth}"),
+            ])
+            .collect();
         Scene::default_forest(&set).expect("default forest")
     };
     let req = FrameRequest {
@@ -931,20 +934,16 @@ fn bark_joins_the_exchange_and_matches_the_oracle() {
     // vertices exchange light; the GPU matches the oracle over the same elements (the exact sum
     // and the far field), the bark receives light and shows it in the indirect image.
     let gpu = gpu();
-    let base = [
-        "forest.count=2",
-        "forest.area=[8,8]",
-        "species.oak.leaves=1200",
-        "species.pine.leaves=900",
-        "ground.size=16",
-        "ground.patch_size=0.5",
-        "indirect.sigma=0.5",
-        "indirect.bounces=2",
-        "camera.width=64",
-        "camera.height=48",
-        "camera.eye=[0,4,16]",
-        "camera.target=[0,3,0]",
-    ];
+    let base: Vec<&str> = TWO_TREES
+        .iter()
+        .copied()
+        .chain([
+            "camera.width=64",
+            "camera.height=48",
+            "camera.eye=[0,4,16]",
+            "camera.target=[0,3,0]",
+        ])
+        .collect();
     let load = |extra: &[&str]| {
         let set: Vec<String> = base.iter().chain(extra).map(|s| s.to_string()).collect();
         Scene::default_forest(&set).expect("default forest")

@@ -67,33 +67,40 @@ impl FarFieldPass {
         self.node_exitance.size + self._far_nodes.size
     }
 
-    /// Sums the aggregates from exitance input `bounce`, visible to the exchange's next dispatch.
+    /// Sums the aggregates from exitance input `bounce`, visible to the exchange's next dispatch
+    /// (grouped receivers read the sums as texels).
     pub fn record(&self, gpu: &Gpu, cmd: vk::CommandBuffer, bounce: usize) {
-        let p = &self.dispatches[bounce];
-        let push = ExchangePush {
-            grid_dims: [0, self.slots, 0, 0],
-            ..bytemuck::Zeroable::zeroed()
-        };
-        p.bind(cmd);
-        p.push(cmd, vk::ShaderStageFlags::COMPUTE, &push);
-        // SAFETY: recording; the input exitance was made visible by the barrier that follows
-        // the dispatch that wrote it (leaf-direct or the previous bounce).
-        unsafe {
-            gpu.device()
-                .cmd_dispatch(cmd, self.slots.div_ceil(64), 1, 1)
-        };
-        util::memory_barrier(
-            gpu.device(),
-            cmd,
-            (
-                vk::PipelineStageFlags2::COMPUTE_SHADER,
-                vk::AccessFlags2::SHADER_STORAGE_WRITE,
-            ),
-            (
-                // (grouped receivers read the sums as texels)
-                vk::PipelineStageFlags2::COMPUTE_SHADER,
-                vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::SHADER_SAMPLED_READ,
-            ),
-        );
+        let read = vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::SHADER_SAMPLED_READ;
+        record_per_item(gpu, cmd, &self.dispatches[bounce], self.slots, read);
     }
+}
+
+/// Records one of the exchange's per-item passes (far slots, senders: `ExchangePush.grid_dims.y`
+/// items, 64 per workgroup) and makes what it wrote visible to the exchange's next dispatch as
+/// `read`.
+pub(super) fn record_per_item(
+    gpu: &Gpu,
+    cmd: vk::CommandBuffer,
+    p: &Pipeline,
+    items: u32,
+    read: vk::AccessFlags2,
+) {
+    let push = ExchangePush {
+        grid_dims: [0, items, 0, 0],
+        ..bytemuck::Zeroable::zeroed()
+    };
+    p.bind(cmd);
+    p.push(cmd, vk::ShaderStageFlags::COMPUTE, &push);
+    // SAFETY: recording; the input exitance was made visible by the barrier that follows the
+    // dispatch that wrote it (leaf-direct or the previous bounce).
+    unsafe { gpu.device().cmd_dispatch(cmd, items.div_ceil(64), 1, 1) };
+    util::memory_barrier(
+        gpu.device(),
+        cmd,
+        (
+            vk::PipelineStageFlags2::COMPUTE_SHADER,
+            vk::AccessFlags2::SHADER_STORAGE_WRITE,
+        ),
+        (vk::PipelineStageFlags2::COMPUTE_SHADER, read),
+    );
 }

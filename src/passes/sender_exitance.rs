@@ -3,6 +3,7 @@
 //! Morton order as one texel (half floats scaled by their largest channel), so that a cached pair
 //! term fetches its sender once and needs no Morton index. Exists only with cached pair weights.
 
+use super::far_field::record_per_item;
 use super::shared::ExchangePush;
 use crate::gpu::util::{self, Desc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult, TexelView};
@@ -63,30 +64,7 @@ impl SenderExitancePass {
 
     /// Writes the senders from exitance input `bounce`, visible to the exchange's next dispatch.
     pub fn record(&self, gpu: &Gpu, cmd: vk::CommandBuffer, bounce: usize) {
-        let p = &self.dispatches[bounce];
-        let push = ExchangePush {
-            grid_dims: [0, self.count, 0, 0],
-            ..bytemuck::Zeroable::zeroed()
-        };
-        p.bind(cmd);
-        p.push(cmd, vk::ShaderStageFlags::COMPUTE, &push);
-        // SAFETY: recording; the input exitance was made visible by the barrier that follows
-        // the dispatch that wrote it (leaf-direct or the previous bounce).
-        unsafe {
-            gpu.device()
-                .cmd_dispatch(cmd, self.count.div_ceil(64), 1, 1)
-        };
-        util::memory_barrier(
-            gpu.device(),
-            cmd,
-            (
-                vk::PipelineStageFlags2::COMPUTE_SHADER,
-                vk::AccessFlags2::SHADER_STORAGE_WRITE,
-            ),
-            (
-                vk::PipelineStageFlags2::COMPUTE_SHADER,
-                vk::AccessFlags2::SHADER_SAMPLED_READ,
-            ),
-        );
+        let read = vk::AccessFlags2::SHADER_SAMPLED_READ;
+        record_per_item(gpu, cmd, &self.dispatches[bounce], self.count, read);
     }
 }
