@@ -134,21 +134,27 @@ impl ReceiverGroups {
     }
 
     /// The cached pair weights' layout (docs/indirect.md "Cached pair weights"): per group, its
-    /// first term (the groups' pair terms one after the other), and the number of terms; each
-    /// term holds one [`super::PairCode`] per receiver slot of its group.
-    pub fn cache_offsets(&self) -> (Vec<u32>, u64) {
-        let mut offsets = Vec::with_capacity(self.groups.len());
+    /// first term (the groups' pair terms one after the other); each term holds one
+    /// [`super::PairCode`] per receiver slot of its group.
+    pub fn cache_offsets(&self) -> Vec<u32> {
         let mut total = 0u64;
-        for g in 0..self.groups.len() {
-            offsets.push(u32::try_from(total).unwrap_or(u32::MAX));
-            total += self.list_pairs(g);
-        }
-        (offsets, total)
+        (0..self.groups.len())
+            .map(|g| {
+                let first = u32::try_from(total).unwrap_or(u32::MAX);
+                total += self.list_pairs(g);
+                first
+            })
+            .collect()
     }
 
-    /// Bytes of the cached pair weights: 2 per receiver slot and pair term.
+    /// Pair terms of all groups' lists: the cached pair weights' terms.
+    pub fn cache_terms(&self) -> u64 {
+        (0..self.groups.len()).map(|g| self.list_pairs(g)).sum()
+    }
+
+    /// Bytes of the cached pair weights' codes: 2 per receiver slot and pair term.
     pub fn cache_bytes(&self) -> u64 {
-        self.cache_offsets().1 * GROUP as u64 * 2
+        self.cache_terms() * GROUP as u64 * 2
     }
 
     /// Bytes the lists take on the device (order, groups, ranges, aggregates).

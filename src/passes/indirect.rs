@@ -9,7 +9,6 @@ use super::sender_exitance::SenderExitancePass;
 use super::shared::{ExchangePush, NodeGpu};
 use crate::gpu::util::{self, Desc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult, TexelView};
-use crate::indirect::groups::GROUP;
 use crate::indirect::{ExchangeTree, NeighbourGrid, ReceiverGroups};
 use ash::vk;
 use glam::DVec3;
@@ -268,7 +267,7 @@ impl IndirectPass {
         let lanes = group_lanes(gpu);
         let cache = match groups {
             Some(g) if cache => {
-                let (offsets, terms) = g.cache_offsets();
+                let offsets = g.cache_offsets();
                 let format = pair_code_format(gpu).ok_or_else(|| {
                     crate::gpu::GpuError::Limit(
                         "cached pair weights need 16-bit unsigned storage and uniform texel buffers"
@@ -278,7 +277,7 @@ impl IndirectPass {
                 let codes = Buffer::new(
                     ctx,
                     "cached pair weights",
-                    (terms * GROUP as u64 * 2).max(8),
+                    g.cache_bytes().max(8),
                     vk::BufferUsageFlags::STORAGE_TEXEL_BUFFER
                         | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
                     gpu_allocator::MemoryLocation::GpuOnly,

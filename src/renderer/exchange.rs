@@ -523,15 +523,12 @@ impl LeafExchange {
 /// Iterations after which llvmpipe ends a shader invocation's loops (gallivm's loop limiter).
 const LLVMPIPE_LOOP_LIMIT: usize = 65_535;
 
-/// Warns when an exact-sum receiver would visit more candidates than llvmpipe runs loop
-/// iterations (the driver then ends the loop early, silently): the far field
-/// (`indirect.near` a number) visits far fewer.
 /// Why the groups' pair weights cannot be cached on this device, if they cannot: they may take a
 /// quarter of the largest device-local heap and one allocation, and must fit one texel view
 /// (docs/indirect.md "Cached pair weights").
 fn pair_cache_refusal(gpu: &Gpu, groups: &ReceiverGroups) -> Option<String> {
     let mib = |b: u64| b as f64 / (1u64 << 20) as f64;
-    let (_, terms) = groups.cache_offsets();
+    let terms = groups.cache_terms();
     let bytes = groups.cache_bytes();
     let budget = (gpu.device_local_heap() / 4).min(gpu.max_allocation());
     let texels = crate::passes::indirect::pair_code_texels(gpu, terms);
@@ -558,6 +555,9 @@ fn pair_cache_refusal(gpu: &Gpu, groups: &ReceiverGroups) -> Option<String> {
     }
 }
 
+/// Warns when an exact-sum receiver would visit more candidates than llvmpipe runs loop
+/// iterations (the driver then ends the loop early, silently): the far field
+/// (`indirect.near` a number) visits far fewer.
 fn warn_loop_limit(
     gpu: &Gpu,
     source: &str,
