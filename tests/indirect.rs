@@ -1010,7 +1010,16 @@ fn bark_joins_the_exchange_and_matches_the_oracle() {
 
 /// One horizontal leaf of edge `size` at height `h` above a ground of albedo `a` (patch 0.5 m), lit
 /// by a zenith sun `E` only; `x` the leaf's horizontal position.
-fn leaf_over_ground(dir: &Path, size: f64, h: f64, x: f64, a: f64, sigma: f64) -> (Scene, Run) {
+/// `cache`: `indirect.cache` (the pair weights cached as codes, or evaluated every bounce).
+fn leaf_over_ground(
+    dir: &Path,
+    size: f64,
+    h: f64,
+    x: f64,
+    a: f64,
+    sigma: f64,
+    cache: bool,
+) -> (Scene, Run) {
     let leaves = vec![TestLeaf {
         centre: DVec3::new(x, h, x),
         normal: DVec3::Y,
@@ -1024,7 +1033,11 @@ fn leaf_over_ground(dir: &Path, size: f64, h: f64, x: f64, a: f64, sigma: f64) -
     let sc = scene(
         dir,
         &body,
-        &[&format!("indirect.sigma={sigma}"), "render.shadow_map=4096"],
+        &[
+            &format!("indirect.sigma={sigma}"),
+            "render.shadow_map=4096",
+            &format!("indirect.cache={cache}"),
+        ],
     );
     let gpu = gpu();
     let r = run(&gpu, &sc);
@@ -1041,7 +1054,7 @@ fn a_leaf_over_a_bright_ground_receives_its_bounce_on_its_lower_face() {
     // upper face sees no ground (view factor 0) and nothing else: E_front = 0.
     let dir = temp_dir("leaf-over-ground");
     let (a, e) = (0.4f32, 2.0f32);
-    let (_, r) = leaf_over_ground(&dir, 0.05, 1.0, 0.0, a as f64, 0.5);
+    let (_, r) = leaf_over_ground(&dir, 0.05, 1.0, 0.0, a as f64, 0.5, true);
     let x = r.e_ind.expect("a leaf and the ground exchange");
     let want = a * e;
     let got = x[0];
@@ -1106,7 +1119,7 @@ fn the_ground_under_a_large_leaf_is_darkened_and_lit_by_its_form_factor() {
     // E_ind = π B k(d) A / (π d² + A) with d = 2 m, A = 1 m², both cosines 1.
     let dir = temp_dir("ground-under-leaf");
     let (a, e, h, sigma) = (0.3f64, 2.0f64, 2.0f64, 1.5f64);
-    let (sc, r) = leaf_over_ground(&dir, 1.0, h, 0.0, a, sigma);
+    let (sc, r) = leaf_over_ground(&dir, 1.0, h, 0.0, a, sigma, true);
     let settings = r.settings.expect("exchange");
     let ground = r.forest.ground.as_ref().unwrap();
     let (grid, _) = ground.patches(sc.species.len() as u32);
@@ -1154,6 +1167,13 @@ fn the_ground_under_a_large_leaf_is_darkened_and_lit_by_its_form_factor() {
         (got - want).abs().max_element()
             < (1e-4 + PairCode::RELATIVE_ERROR + half) * want.max_element(),
         "ground under the leaf: {got} vs {want}"
+    );
+    // The pair weight evaluated on every bounce: the closed form to 1e-4.
+    let (_, live) = leaf_over_ground(&dir, 1.0, h, 0.0, a, sigma, false);
+    let got = live.e_ind.expect("E_ind")[below][0].as_dvec3();
+    assert!(
+        (got - want).abs().max_element() < 1e-4 * want.max_element(),
+        "ground under the leaf, live weights: {got} vs {want}"
     );
 }
 
