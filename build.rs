@@ -54,14 +54,19 @@ fn variants() -> Vec<Variant> {
                 ("SUN_MODE".to_string(), sun.to_string()),
                 ("SKY_MODE".to_string(), sky.to_string()),
             ];
+            // TOTAL_ONLY 1: one image, the components' sum (passes::scene::Outputs::Total).
             for ind in 0..4 {
-                let mut d = modes.clone();
-                d.push(("IND_MODE".into(), ind.to_string()));
-                v.push((
-                    "scene.frag",
-                    format!("scene.frag/sun{sun}_sky{sky}_ind{ind}"),
-                    d,
-                ));
+                for total in 0..2 {
+                    let mut d = modes.clone();
+                    d.push(("IND_MODE".into(), ind.to_string()));
+                    d.push(("TOTAL_ONLY".into(), total.to_string()));
+                    let suffix = if total == 1 { "_total" } else { "" };
+                    v.push((
+                        "scene.frag",
+                        format!("scene.frag/sun{sun}_sky{sky}_ind{ind}{suffix}"),
+                        d,
+                    ));
+                }
             }
             v.push((
                 "leaf_direct.comp",
@@ -115,24 +120,14 @@ fn variants() -> Vec<Variant> {
     // The roofline's kernels (`sylva bench --roofline`).
     v.push(plain("roofline_fma.comp"));
     v.push(plain("roofline_copy.comp"));
-    // Supersample resolve and tone map: which component images exist (indirect needs a light).
-    for (sun, sky, ind) in [
-        (1, 0, 0),
-        (0, 1, 0),
-        (1, 1, 0),
-        (1, 0, 1),
-        (0, 1, 1),
-        (1, 1, 1),
-    ] {
+    // Supersample resolve and tone map: how many images the forward pass writes (one per light
+    // component, or their sum alone).
+    for images in 1..=3 {
         for file in ["resolve.comp", "tonemap.comp"] {
             v.push((
                 file,
-                format!("{file}/sun{sun}_sky{sky}_ind{ind}"),
-                vec![
-                    ("HAS_SUN".into(), sun.to_string()),
-                    ("HAS_SKY".into(), sky.to_string()),
-                    ("HAS_IND".into(), ind.to_string()),
-                ],
+                format!("{file}/images{images}"),
+                vec![("IMAGES".into(), images.to_string())],
             ));
         }
     }

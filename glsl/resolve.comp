@@ -1,21 +1,20 @@
 #version 460
 // Supersample resolve: each output pixel is the mean of its factor × factor samples, a box filter
-// over the pixel (the path tracer's pixel filter, reference/mod.rs), per component image.
+// over the pixel (the path tracer's pixel filter, reference/mod.rs), per image of the forward
+// pass (IMAGES of them: image i's samples at binding i, its pixels at binding 3 + i).
 #include "shared.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(push_constant) uniform PushBlock { ResolvePush push; };
-#if HAS_SUN
-layout(set = 0, binding = 0, rgba32f) uniform readonly image2D sun_samples;
-layout(set = 0, binding = 3, rgba32f) uniform writeonly image2D sun_pixels;
+layout(set = 0, binding = 0, rgba32f) uniform readonly image2D samples0;
+layout(set = 0, binding = 3, rgba32f) uniform writeonly image2D pixels0;
+#if IMAGES >= 2
+layout(set = 0, binding = 1, rgba32f) uniform readonly image2D samples1;
+layout(set = 0, binding = 4, rgba32f) uniform writeonly image2D pixels1;
 #endif
-#if HAS_SKY
-layout(set = 0, binding = 1, rgba32f) uniform readonly image2D sky_samples;
-layout(set = 0, binding = 4, rgba32f) uniform writeonly image2D sky_pixels;
-#endif
-#if HAS_IND
-layout(set = 0, binding = 2, rgba32f) uniform readonly image2D indirect_samples;
-layout(set = 0, binding = 5, rgba32f) uniform writeonly image2D indirect_pixels;
+#if IMAGES >= 3
+layout(set = 0, binding = 2, rgba32f) uniform readonly image2D samples2;
+layout(set = 0, binding = 5, rgba32f) uniform writeonly image2D pixels2;
 #endif
 
 // Mean of the samples of pixel p in `samples`, stored into `pixels`.
@@ -31,13 +30,11 @@ layout(set = 0, binding = 5, rgba32f) uniform writeonly image2D indirect_pixels;
 void main() {
     uvec2 p = gl_GlobalInvocationID.xy;
     if (p.x >= push.width || p.y >= push.height) return;
-#if HAS_SUN
-    RESOLVE(sun_samples, sun_pixels)
+    RESOLVE(samples0, pixels0)
+#if IMAGES >= 2
+    RESOLVE(samples1, pixels1)
 #endif
-#if HAS_SKY
-    RESOLVE(sky_samples, sky_pixels)
-#endif
-#if HAS_IND
-    RESOLVE(indirect_samples, indirect_pixels)
+#if IMAGES >= 3
+    RESOLVE(samples2, pixels2)
 #endif
 }

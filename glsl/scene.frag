@@ -5,7 +5,8 @@
 // SKY_MODE 0 no sky, 1 sky unoccluded, 2 sky with canopy visibility; IND_MODE 0 no indirect,
 // 1 per-leaf (E_ind fetched by leaf id), 2 per-fragment (the thesis: the kernel sum over the
 // leaf's neighbour list evaluated here, for every pixel), 3 per-leaf with bark elements (their
-// E_ind interpolated from scene.vert/ind3).
+// E_ind interpolated from scene.vert/ind3); TOTAL_ONLY 1 writes one image, the three's sum
+// (passes::scene::Outputs::Total), instead of one image per component.
 #include "shared.glsl"
 
 layout(set = 0, binding = 0) uniform FrameBlock { FrameUniforms frame; };
@@ -61,6 +62,9 @@ layout(location = 11) flat in vec3 v_e_front;
 layout(location = 12) flat in vec3 v_e_back;
 #endif
 
+#if TOTAL_ONLY
+layout(location = 0) out vec4 out_total;
+#else
 #if SUN_MODE >= 1
 layout(location = 0) out vec4 out_sun;
 #define SKY_LOCATION 1
@@ -76,6 +80,7 @@ layout(location = SKY_LOCATION) out vec4 out_sky;
 #if IND_MODE >= 1
 layout(location = IND_LOCATION) out vec4 out_indirect;
 #endif
+#endif
 
 void main() {
     // The depth pre-pass (scene_depth.frag) cut the leaves by their alpha: only the visible
@@ -89,6 +94,8 @@ void main() {
     bool eye_on_front = dot(n, to_eye) >= 0.0;
     vec3 n_eye = eye_on_front ? n : -n;
     // f for light arriving on the eye's side (reflection) and on the other side (transmission).
+    // Each component's radiance toward the eye (zero for a light the scene does not have).
+    vec3 l_sun = vec3(0.0), l_sky = vec3(0.0), l_ind = vec3(0.0);
     vec3 f_same = v_f_same;
     vec3 f_other = v_f_other;
     if (push.colour_scale.w > 0.5) {
@@ -109,7 +116,7 @@ void main() {
     vec3 f = cos_s >= 0.0 ? f_same : f_other;
     // The lit face's normal: shadow lookups step toward the sun off the surface.
     vec3 n_sun = cos_s >= 0.0 ? n_eye : -n_eye;
-    out_sun = vec4(f * sun_visibility(v_position, n_sun) * frame.sun_irradiance.rgb * abs(cos_s), 1.0);
+    l_sun = f * sun_visibility(v_position, n_sun) * frame.sun_irradiance.rgb * abs(cos_s);
 #endif
 
 #if SKY_MODE >= 1
@@ -120,7 +127,7 @@ void main() {
     } else {
         sh9_irradiance_both_faces(frame.sky_sh, n_eye, e_eye, e_other);
     }
-    out_sky = vec4(sky_visibility(v_position) * (f_same * e_eye + f_other * e_other), 1.0);
+    l_sky = sky_visibility(v_position) * (f_same * e_eye + f_other * e_other);
 #endif
 
 #if IND_MODE >= 1
@@ -181,7 +188,20 @@ void main() {
 #endif
     vec3 e_eye_ind = eye_on_front ? e_front : e_back;
     vec3 e_other_ind = eye_on_front ? e_back : e_front;
-    out_indirect = vec4(f_same * e_eye_ind + f_other * e_other_ind, 1.0);
+    l_ind = f_same * e_eye_ind + f_other * e_other_ind;
+#endif
+
+#if TOTAL_ONLY
+    out_total = vec4(l_sun + l_sky + l_ind, 1.0);
+#else
+#if SUN_MODE >= 1
+    out_sun = vec4(l_sun, 1.0);
+#endif
+#if SKY_MODE >= 1
+    out_sky = vec4(l_sky, 1.0);
+#endif
+#if IND_MODE >= 1
+    out_indirect = vec4(l_ind, 1.0);
     if (frame.display.x > 0.5) {
         // The false-colour view: neighbours per leaf (black elsewhere).
 #if IND_MODE == 1 || IND_MODE == 3
@@ -191,5 +211,6 @@ void main() {
 #endif
         out_indirect = vec4(is_leaf ? neighbour_colour(n_count) : vec3(0.0), 1.0);
     }
+#endif
 #endif
 }

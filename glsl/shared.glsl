@@ -47,7 +47,7 @@ struct DrawPush {
 struct TonemapPush {
     uint width;
     uint height;
-    uint component_mask;
+    uint image_mask;
     float exposure;
     uint curve;  // 0 clamp, 1 filmic (display::ToneCurve)
     uint pad[3];

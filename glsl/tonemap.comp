@@ -1,18 +1,18 @@
 #version 460
-// Sum of the requested components × exposure, through the tone curve (clamp or filmic), sRGB-encoded,
-// packed RGBA8 (docs/lighting.md "Display"; the CPU oracle is src/display.rs).
+// Sum of the requested images × exposure, through the tone curve (clamp or filmic), sRGB-encoded,
+// packed RGBA8 (docs/lighting.md "Display"; the CPU oracle is src/display.rs). The forward pass's
+// IMAGES images (each one light component, or their sum) at bindings 0 …; bit i of
+// `image_mask` adds image i.
 #include "shared.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(push_constant) uniform PushBlock { TonemapPush push; };
-#if HAS_SUN
-layout(set = 0, binding = 0, rgba32f) uniform readonly image2D sun_image;
+layout(set = 0, binding = 0, rgba32f) uniform readonly image2D image0;
+#if IMAGES >= 2
+layout(set = 0, binding = 1, rgba32f) uniform readonly image2D image1;
 #endif
-#if HAS_SKY
-layout(set = 0, binding = 1, rgba32f) uniform readonly image2D sky_image;
-#endif
-#if HAS_IND
-layout(set = 0, binding = 2, rgba32f) uniform readonly image2D indirect_image;
+#if IMAGES >= 3
+layout(set = 0, binding = 2, rgba32f) uniform readonly image2D image2;
 #endif
 layout(std430, set = 0, binding = 3) writeonly buffer Pixels { uint pixels[]; };
 
@@ -30,14 +30,12 @@ void main() {
     uvec2 p = gl_GlobalInvocationID.xy;
     if (p.x >= push.width || p.y >= push.height) return;
     vec3 c = vec3(0.0);
-#if HAS_SUN
-    if ((push.component_mask & 1u) != 0u) c += imageLoad(sun_image, ivec2(p)).rgb;
+    if ((push.image_mask & 1u) != 0u) c += imageLoad(image0, ivec2(p)).rgb;
+#if IMAGES >= 2
+    if ((push.image_mask & 2u) != 0u) c += imageLoad(image1, ivec2(p)).rgb;
 #endif
-#if HAS_SKY
-    if ((push.component_mask & 2u) != 0u) c += imageLoad(sky_image, ivec2(p)).rgb;
-#endif
-#if HAS_IND
-    if ((push.component_mask & 4u) != 0u) c += imageLoad(indirect_image, ivec2(p)).rgb;
+#if IMAGES >= 3
+    if ((push.image_mask & 4u) != 0u) c += imageLoad(image2, ivec2(p)).rgb;
 #endif
     c *= push.exposure;
     c = push.curve == 1u ? filmic(c) : clamp(c, 0.0, 1.0);

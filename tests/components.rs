@@ -9,7 +9,7 @@ use common::*;
 use glam::Vec3;
 use std::path::Path;
 use std::process::Command;
-use sylva::renderer::Component;
+use sylva::renderer::{Component, FrameRequest, Renderer};
 
 /// The default forest, kept fast on lavapipe: a small image, and σ = 0.25 m instead of 1 m for the
 /// indirect term (its cost grows with the neighbours per leaf: ~4100 at σ = 1, ~20 s a frame on
@@ -123,10 +123,17 @@ fn total_is_sun_plus_sky_plus_indirect_in_the_exr_components() {
     }
 
     // The EXR holds the very radiance the library renders, bit for bit (float32, no exposure,
-    // row 0 on top; the renderer is deterministic on one driver, across processes too).
+    // row 0 on top; the renderer is deterministic on one driver, across processes too). The
+    // total is drawn alone (`render --component total`: one image, the components' sum).
+    let (alone, _) = with_gpu(|gpu| render_alone(gpu, &default_forest(&FAST)));
+    if let Some(i) = (0..alone.len()).find(|&i| !same_bits(total[i], alone[i])) {
+        panic!(
+            "Total: EXR pixel {i} = {} but the library renders {}",
+            total[i], alone[i]
+        );
+    }
     let frame = render(&default_forest(&FAST));
     for (c, img) in [
-        (Component::Total, total),
         (Component::Sun, sun),
         (Component::Sky, sky),
         (Component::Indirect, indirect),
@@ -141,6 +148,104 @@ fn total_is_sun_plus_sky_plus_indirect_in_the_exr_components() {
             );
         }
     }
+}
+
+/// The total of `scene` drawn alone ([`Renderer::for_total`]), as float RGB and as the
+/// tone-mapped RGBA8 of the same frame.
+fn render_alone(gpu: &sylva::gpu::Gpu, scene: &sylva::scene::Scene) -> (Vec<Vec3>, Vec<u8>) {
+    let forest = sylva::forest::Forest::build(scene).expect("forest");
+    let mut r = Renderer::for_total(gpu, scene, &forest).expect("renderer");
+    let out = r
+        .render(
+            gpu,
+            FrameRequest {
+                ldr: Some(Component::Total),
+                float_components: true,
+            },
+        )
+        .expect("frame");
+    let images = out.components.expect("float images were requested");
+    assert!(
+        images.sun.is_none() && images.sky.is_none() && images.indirect.is_none(),
+        "the total alone is one image"
+    );
+    (
+        images.get(Component::Total),
+        out.ldr.expect("the tone-mapped total"),
+    )
+}
+
+/// The total drawn alone (one image of the forward pass, the components' sum per sample, then
+/// resolved and tone-mapped) is the sum of the component images, to float rounding, with
+/// supersampling, with multisampling and with neither; its tone-mapped bytes are those of the
+/// components' within one level of rounding. `render.outputs = "components"` keeps the images
+/// apart even for the total.
+#[test]
+fn the_total_drawn_alone_is_the_sum_of_the_component_images() {
+    with_gpu(|gpu| {
+        for (s, m) in [(4, 1), (1, 4), (1, 1)] {
+            let (ss, ms) = (
+                format!("render.supersample={s}"),
+                format!("render.msaa={m}"),
+            );
+            let set: Vec<&str> = FAST
+                .iter()
+                .copied()
+                .chain([ss.as_str(), ms.as_str()])
+                .collect();
+            let scene = default_forest(&set);
+            let forest = sylva::forest::Forest::build(&scene).expect("forest");
+            let mut r = Renderer::new(gpu, &scene, &forest).expect("renderer");
+            let out = r
+                .render(
+                    gpu,
+                    FrameRequest {
+                        ldr: Some(Component::Total),
+                        float_components: true,
+                    },
+                )
+                .expect("frame");
+            let parts = out.components.expect("float images");
+            assert!(parts.sun.is_some() && parts.sky.is_some() && parts.indirect.is_some());
+            let sum = parts.get(Component::Total);
+            let (alone, ldr) = render_alone(gpu, &scene);
+            let (e, i) = worst_rel(&alone, &sum, 1e-3);
+            println!("supersample {s}, msaa {m}: the total alone is within {e:.2e} of the sum");
+            assert!(
+                e <= 1e-5,
+                "supersample {s}, msaa {m}: pixel {i}: {} alone vs {} summed ({e:.2e})",
+                alone[i],
+                sum[i]
+            );
+            let sum_ldr = out.ldr.expect("tone-mapped");
+            let worst = ldr
+                .iter()
+                .zip(&sum_ldr)
+                .map(|(a, b)| a.abs_diff(*b))
+                .max()
+                .unwrap_or(0);
+            assert!(
+                worst <= 1,
+                "supersample {s}, msaa {m}: PNG bytes {worst} levels apart"
+            );
+            assert!(alone.iter().any(|p| p.max_element() > 0.0), "a lit image");
+        }
+        // `render.outputs = "components"`: one image per component even for the total.
+        let scene = default_forest(&[FAST.as_slice(), &["render.outputs=components"]].concat());
+        let forest = sylva::forest::Forest::build(&scene).expect("forest");
+        let mut r = Renderer::for_total(gpu, &scene, &forest).expect("renderer");
+        let out = r
+            .render(
+                gpu,
+                FrameRequest {
+                    ldr: None,
+                    float_components: true,
+                },
+            )
+            .expect("frame");
+        let c = out.components.expect("float images");
+        assert!(c.total.is_none() && c.sun.is_some() && c.indirect.is_some());
+    });
 }
 
 /// Renders the default forest without its sky (so only the sun lights it, directly and through

@@ -168,11 +168,18 @@ struct Measurement {
 }
 
 impl Measurement {
-    fn new(gpu: &Gpu, scene: &Scene) -> Result<Measurement> {
+    /// `total_only`: the frames need the total alone (no indirect image to compare).
+    fn new(gpu: &Gpu, scene: &Scene, total_only: bool) -> Result<Measurement> {
         let t = std::time::Instant::now();
         let forest = Forest::build(scene)?;
         let forest_ms = t.elapsed().as_secs_f64() * 1e3;
-        let mut r = Renderer::new(gpu, scene, &forest)?;
+        // The frames are tone-mapped totals: the total alone, unless the point's indirect image
+        // is compared with the exact sum's (`--near`).
+        let mut r = if total_only {
+            Renderer::for_total(gpu, scene, &forest)?
+        } else {
+            Renderer::new(gpu, scene, &forest)?
+        };
         super::print_warnings(super::renderer_warnings(&forest, &r));
         let mut cpu_spans = vec![crate::renderer::CpuSpan {
             name: "forest".into(),
@@ -366,7 +373,10 @@ pub fn run(a: BenchArgs) -> Result<()> {
                         format!(" ({name})")
                     }
                 );
-                group.push((name.clone(), Measurement::new(&gpu, &scene)?));
+                group.push((
+                    name.clone(),
+                    Measurement::new(&gpu, &scene, a.near.is_empty())?,
+                ));
             }
             // Frame by frame, each point in turn (see `Measurement`).
             for f in 0..a.warmup + a.frames {

@@ -29,7 +29,7 @@ mod sweep;
 mod view;
 
 use crate::gpu::Gpu;
-use crate::renderer::{render_once, Component, FrameRequest};
+use crate::renderer::{render_once, render_total_once, Component, FrameRequest};
 use crate::scene::Scene;
 use anyhow::{bail, Context as _, Result};
 use clap::{Args, Parser, Subcommand};
@@ -279,7 +279,12 @@ fn render(a: RenderArgs) -> Result<()> {
         ldr: (kind == ImageKind::Png).then_some(component),
         float_components: kind == ImageKind::Exr,
     };
-    let run = render_once(&gpu, &scene, req)?;
+    // The total alone needs one image of the forward pass, not one per component.
+    let run = if component == Component::Total {
+        render_total_once(&gpu, &scene, req)?
+    } else {
+        render_once(&gpu, &scene, req)?
+    };
     print_warnings(&run.warnings);
     let (w, h) = (scene.camera.width, scene.camera.height);
     match kind {

@@ -4,7 +4,7 @@
 //! filters its samples). Only built when `s > 1`: at `s = 1` the forward pass's images are the
 //! output.
 
-use super::scene::{ScenePass, COMPONENT_FORMAT};
+use super::scene::{mask_name, ForwardImage, ScenePass, COMPONENT_FORMAT};
 use super::shared::ResolvePush;
 use crate::gpu::util::{self, Desc, Pipeline};
 use crate::gpu::{Gpu, GpuResult, Image, ImageDesc};
@@ -12,9 +12,8 @@ use ash::vk;
 
 pub struct ResolvePass {
     pipeline: Pipeline,
-    pub sun: Option<Image>,
-    pub sky: Option<Image>,
-    pub indirect: Option<Image>,
+    /// One output per image of the forward pass, with its components, in the same order.
+    pub images: Vec<ForwardImage>,
     width: u32,
     height: u32,
     factor: u32,
@@ -36,56 +35,40 @@ impl ResolvePass {
         );
         let ctx = &gpu.ctx;
         let usage = vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_SRC;
-        let output = |src: &Option<Image>, name: &str| -> GpuResult<Option<Image>> {
-            src.as_ref()
-                .map(|_| {
-                    Image::new(
+        let images = samples
+            .images
+            .iter()
+            .map(|s| {
+                Ok(ForwardImage {
+                    mask: s.mask,
+                    image: Image::new(
                         ctx,
-                        name,
+                        &format!("{} (resolved)", mask_name(s.mask)),
                         ImageDesc::d2(width, height, COMPONENT_FORMAT, usage),
-                    )
+                    )?,
                 })
-                .transpose()
-        };
-        let sun = output(&samples.sun, "sun component (resolved)")?;
-        let sky = output(&samples.sky, "sky component (resolved)")?;
-        let indirect = output(&samples.indirect, "indirect component (resolved)")?;
+            })
+            .collect::<GpuResult<Vec<_>>>()?;
+        // Image i's samples at binding i, its pixels at binding 3 + i.
         let mut writes = Vec::new();
-        for (binding, src, dst) in [
-            (0, &samples.sun, &sun),
-            (1, &samples.sky, &sky),
-            (2, &samples.indirect, &indirect),
-        ] {
-            if let (Some(s), Some(d)) = (src, dst) {
-                writes.push((binding, Desc::StorageImage(s)));
-                writes.push((binding + 3, Desc::StorageImage(d)));
-            }
+        for (i, (s, d)) in samples.images.iter().zip(&images).enumerate() {
+            writes.push((i as u32, Desc::StorageImage(&s.image)));
+            writes.push((3 + i as u32, Desc::StorageImage(&d.image)));
         }
-        let variant = format!(
-            "resolve.comp/sun{}_sky{}_ind{}",
-            sun.is_some() as u32,
-            sky.is_some() as u32,
-            indirect.is_some() as u32
-        );
+        let variant = format!("resolve.comp/images{}", images.len());
         let pipeline = util::compute_pipeline::<ResolvePush>(ctx, &variant, &writes)?;
         Ok(ResolvePass {
             pipeline,
-            sun,
-            sky,
-            indirect,
+            images,
             width,
             height,
             factor,
         })
     }
 
-    /// The resolved component images in attachment order (sun, sky, indirect).
+    /// The resolved images in attachment order.
     pub fn outputs(&self) -> Vec<&Image> {
-        self.sun
-            .iter()
-            .chain(self.sky.iter())
-            .chain(self.indirect.iter())
-            .collect()
+        self.images.iter().map(|i| &i.image).collect()
     }
 
     /// Records the resolve. The samples are in GENERAL (forward pass end); the outputs are left in

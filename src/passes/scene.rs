@@ -1,7 +1,7 @@
 //! Forward shading of leaves, bark and ground into the component images: `sun` (eq. 4-9) and
 //! `sky` (eq. 4-11) and `indirect` (eq. 4-22, per leaf or per fragment), each only when the scene
-//! has that light. The sky background is drawn into the
-//! same rendering scope by [`super::sky::SkyPass`].
+//! has that light — or, with [`Outputs::Total`], into one image of their sum. The sky background
+//! is drawn into the same rendering scope by [`super::sky::SkyPass`].
 //!
 //! With `render.msaa = 4` the pass multisamples: depth and coverage are kept for four samples per
 //! shaded sample, the fragment shader runs once per pixel of the attachments and tests the leaf
@@ -69,6 +69,47 @@ impl IndirectSource<'_> {
     }
 }
 
+/// The images the forward pass writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outputs {
+    /// One image per light component the scene has (sun, sky, indirect).
+    Components,
+    /// One image of their sum: a frame that shows or saves only the total needs no more (a
+    /// third of the attachment writes per sample, of the resolve and of the tone map's reads).
+    Total,
+}
+
+/// One image of the forward pass (or of its resolve): the sum of the light components in `mask`
+/// (bits of [`crate::component::Component::mask`]: 1 sun, 2 sky, 4 indirect).
+pub struct ForwardImage {
+    pub mask: u32,
+    pub image: Image,
+}
+
+/// The component masks of the forward pass's images, in attachment order: each light the scene
+/// has (`sun`, `sky`, `indirect`) alone, or their sum in one image.
+pub fn output_masks(sun: bool, sky: bool, indirect: bool, outputs: Outputs) -> Vec<u32> {
+    let lights: Vec<u32> = [(sun, 1), (sky, 2), (indirect, 4)]
+        .into_iter()
+        .filter_map(|(has, bit)| has.then_some(bit))
+        .collect();
+    match outputs {
+        Outputs::Components => lights,
+        Outputs::Total if lights.is_empty() => Vec::new(),
+        Outputs::Total => vec![lights.iter().sum()],
+    }
+}
+
+/// The image name of a component mask (Vulkan object names, messages).
+pub fn mask_name(mask: u32) -> &'static str {
+    match mask {
+        1 => "sun component",
+        2 => "sky component",
+        4 => "indirect component",
+        _ => "total",
+    }
+}
+
 /// The textures and buffers the variant reads besides the geometry.
 pub struct SceneInputs<'a> {
     pub frame: &'a Buffer,
@@ -123,13 +164,15 @@ pub struct ScenePass {
     depth_pipeline: Pipeline,
     /// Shading of the samples whose depth equals the pre-pass's (scene.frag, no discard).
     pipeline: Pipeline,
-    pub sun: Option<Image>,
-    pub sky: Option<Image>,
-    pub indirect: Option<Image>,
+    /// The images in attachment order.
+    pub images: Vec<ForwardImage>,
     /// Multisampled colour attachments in attachment order, resolved into the component images
     /// (empty with one sample).
     multisampled: Vec<Image>,
     pub depth: Image,
+    /// Every sample is written by a surface or by the sky background (the sky pass draws where
+    /// no surface is): the images need no clear.
+    covered: bool,
     /// The depth image holds the visible depth of the view being drawn (kept from the last
     /// frame, whose camera and geometry have not changed since): the pre-pass is skipped.
     depth_kept: std::cell::Cell<bool>,
@@ -146,6 +189,7 @@ impl ScenePass {
         samples: u32,
         sun: SunShading,
         sky: SkyShading,
+        outputs: Outputs,
         geometry: &SceneGeometry,
         inputs: &SceneInputs,
     ) -> GpuResult<ScenePass> {
@@ -153,26 +197,25 @@ impl ScenePass {
         let usage = vk::ImageUsageFlags::COLOR_ATTACHMENT
             | vk::ImageUsageFlags::STORAGE
             | vk::ImageUsageFlags::TRANSFER_SRC;
-        let target = |name: &str| {
-            Image::new(
-                ctx,
-                name,
-                ImageDesc::d2(width, height, COMPONENT_FORMAT, usage),
-            )
-        };
-        let sun_img = (sun != SunShading::None)
-            .then(|| target("sun component"))
-            .transpose()?;
-        let sky_img = (sky != SkyShading::None)
-            .then(|| target("sky component"))
-            .transpose()?;
-        let ind_img = inputs
-            .indirect
-            .is_some()
-            .then(|| target("indirect component"))
-            .transpose()?;
-        let n_targets =
-            sun_img.is_some() as usize + sky_img.is_some() as usize + ind_img.is_some() as usize;
+        let images = output_masks(
+            sun != SunShading::None,
+            sky != SkyShading::None,
+            inputs.indirect.is_some(),
+            outputs,
+        )
+        .into_iter()
+        .map(|mask| {
+            Ok(ForwardImage {
+                mask,
+                image: Image::new(
+                    ctx,
+                    mask_name(mask),
+                    ImageDesc::d2(width, height, COMPONENT_FORMAT, usage),
+                )?,
+            })
+        })
+        .collect::<GpuResult<Vec<_>>>()?;
+        let n_targets = images.len();
         let flags = util::sample_count(samples);
         let multisampled = if samples > 1 {
             (0..n_targets)
@@ -325,8 +368,15 @@ impl ScenePass {
         util::write_set(ctx, layout.set, &writes);
         let masks = vec![vk::ColorComponentFlags::RGBA; n_targets];
         let variant = format!(
-            "scene.frag/sun{}_sky{}_ind{}",
-            sun as u32, sky as u32, ind_mode
+            "scene.frag/sun{}_sky{}_ind{}{}",
+            sun as u32,
+            sky as u32,
+            ind_mode,
+            if outputs == Outputs::Total {
+                "_total"
+            } else {
+                ""
+            }
         );
         let pipeline = util::graphics_pipeline(
             ctx,
@@ -349,9 +399,8 @@ impl ScenePass {
         Ok(ScenePass {
             depth_pipeline,
             pipeline,
-            sun: sun_img,
-            sky: sky_img,
-            indirect: ind_img,
+            images,
+            covered: sky != SkyShading::None,
             multisampled,
             depth,
             depth_kept: std::cell::Cell::new(false),
@@ -367,13 +416,9 @@ impl ScenePass {
         self.depth_kept.set(kept);
     }
 
-    /// The component images in attachment order (sun, sky, indirect).
+    /// The images in attachment order.
     pub fn targets(&self) -> Vec<&Image> {
-        self.sun
-            .iter()
-            .chain(self.sky.iter())
-            .chain(self.indirect.iter())
-            .collect()
+        self.images.iter().map(|i| &i.image).collect()
     }
 
     /// Starts the rendering scope (clears the targets) and draws the scene; the caller may record
@@ -438,7 +483,13 @@ impl ScenePass {
                 };
                 let info = vk::RenderingAttachmentInfo::default()
                     .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
-                    .load_op(vk::AttachmentLoadOp::CLEAR)
+                    // Every sample is written when the sky background fills what no surface
+                    // covers: nothing to clear.
+                    .load_op(if self.covered {
+                        vk::AttachmentLoadOp::DONT_CARE
+                    } else {
+                        vk::AttachmentLoadOp::CLEAR
+                    })
                     .clear_value(clear);
                 match self.multisampled.get(i) {
                     // The samples' mean lands in the component image; the samples are dropped.

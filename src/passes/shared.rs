@@ -97,8 +97,8 @@ pub struct DrawPush {
 pub struct TonemapPush {
     pub width: u32,
     pub height: u32,
-    /// Bit 0 sun, bit 1 sky, bit 2 indirect.
-    pub component_mask: u32,
+    /// Bit i adds the forward pass's image i (`TonemapPass::new`'s order).
+    pub image_mask: u32,
     pub exposure: f32,
     /// `display::ToneCurve::code`: 0 clamp, 1 filmic.
     pub curve: u32,
@@ -293,7 +293,7 @@ mod tests {
         check!(
             l,
             TonemapPush,
-            [width, height, component_mask, exposure, curve, pad]
+            [width, height, image_mask, exposure, curve, pad]
         );
         check!(l, ResolvePush, [width, height, factor, pad]);
         check!(l, LeafGpu, [centre_area, normal_species]);

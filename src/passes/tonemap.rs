@@ -1,4 +1,4 @@
-//! Tone map (docs/lighting.md "Display"): `exposure · radiance` of the requested components through
+//! Tone map (docs/lighting.md "Display"): `exposure · radiance` of the requested images through
 //! the tone curve (clamp or filmic), sRGB-encoded, packed RGBA8 into a host-visible buffer for the
 //! PNG. `crate::display` is its CPU oracle.
 
@@ -16,14 +16,8 @@ pub struct TonemapPass {
 }
 
 impl TonemapPass {
-    pub fn new(
-        gpu: &Gpu,
-        sun: Option<&Image>,
-        sky: Option<&Image>,
-        indirect: Option<&Image>,
-        width: u32,
-        height: u32,
-    ) -> GpuResult<TonemapPass> {
+    /// Tone maps sums of `images` (1 to 3: the forward pass's, in attachment order).
+    pub fn new(gpu: &Gpu, images: &[&Image], width: u32, height: u32) -> GpuResult<TonemapPass> {
         let ctx = &gpu.ctx;
         let pixels = Buffer::new(
             ctx,
@@ -35,17 +29,9 @@ impl TonemapPass {
         let cs = vk::ShaderStageFlags::COMPUTE;
         let mut bindings = vec![(3, vk::DescriptorType::STORAGE_BUFFER, cs)];
         let mut writes = vec![(3, Desc::Storage(&pixels))];
-        if let Some(s) = sun {
-            bindings.push((0, vk::DescriptorType::STORAGE_IMAGE, cs));
-            writes.push((0, Desc::StorageImage(s)));
-        }
-        if let Some(s) = sky {
-            bindings.push((1, vk::DescriptorType::STORAGE_IMAGE, cs));
-            writes.push((1, Desc::StorageImage(s)));
-        }
-        if let Some(s) = indirect {
-            bindings.push((2, vk::DescriptorType::STORAGE_IMAGE, cs));
-            writes.push((2, Desc::StorageImage(s)));
+        for (i, s) in images.iter().enumerate() {
+            bindings.push((i as u32, vk::DescriptorType::STORAGE_IMAGE, cs));
+            writes.push((i as u32, Desc::StorageImage(s)));
         }
         let layout = util::make_layout(
             ctx,
@@ -54,12 +40,7 @@ impl TonemapPass {
             cs,
         )?;
         util::write_set(ctx, layout.set, &writes);
-        let variant = format!(
-            "tonemap.comp/sun{}_sky{}_ind{}",
-            sun.is_some() as u32,
-            sky.is_some() as u32,
-            indirect.is_some() as u32
-        );
+        let variant = format!("tonemap.comp/images{}", images.len());
         let pipeline = Pipeline::compute(ctx, &variant, layout)?;
         Ok(TonemapPass {
             pipeline,
@@ -73,7 +54,7 @@ impl TonemapPass {
         &self,
         gpu: &Gpu,
         cmd: vk::CommandBuffer,
-        component_mask: u32,
+        image_mask: u32,
         exposure: f32,
         curve: crate::display::ToneCurve,
     ) {
@@ -81,7 +62,7 @@ impl TonemapPass {
         let push = TonemapPush {
             width: self.width,
             height: self.height,
-            component_mask,
+            image_mask,
             exposure,
             curve: curve.code(),
             pad: [0; 3],

@@ -15,12 +15,12 @@ use crate::gpu::{
 };
 use crate::indirect::KernelSettings;
 use crate::passes::resolve::ResolvePass;
-use crate::passes::scene::{SceneInputs, ScenePass, SkyShading, SunShading};
+use crate::passes::scene::{Outputs, SceneInputs, ScenePass, SkyShading, SunShading};
 use crate::passes::shadow::{ShadowLayer, ShadowPass};
 use crate::passes::shared::FrameUniforms;
 use crate::passes::sky::{SkyPass, SkyTargets};
 use crate::passes::tonemap::TonemapPass;
-use crate::scene::{Projection, Scene, SunVisibility};
+use crate::scene::{OutputImages, Projection, Scene, SunVisibility};
 use crate::sky::{SkyRadiance, SkySh};
 use ash::vk;
 use exchange::LeafExchange;
@@ -41,16 +41,31 @@ pub struct ComponentImages {
     pub sun: Option<Vec<[f32; 4]>>,
     pub sky: Option<Vec<[f32; 4]>>,
     pub indirect: Option<Vec<[f32; 4]>>,
+    /// The sum of every component, when the renderer drew it alone ([`Renderer::for_total`]);
+    /// then `sun`, `sky` and `indirect` are `None`.
+    pub total: Option<Vec<[f32; 4]>>,
 }
 
 impl ComponentImages {
     /// Sum of the components in `c`, RGB per pixel.
+    ///
+    /// # Panics
+    /// When the images hold the total alone ([`Renderer::for_total`]) and `c` is a part of it.
     pub fn get(&self, c: Component) -> Vec<Vec3> {
         let n = (self.width * self.height) as usize;
         let mut out = vec![Vec3::ZERO; n];
         let mask = c.mask();
-        for (bit, img) in [(1, &self.sun), (2, &self.sky), (4, &self.indirect)] {
-            if mask & bit != 0 {
+        assert!(
+            self.total.is_none() || mask == Component::Total.mask(),
+            "the renderer drew the total alone (Renderer::for_total): {c:?} is not among its images"
+        );
+        for (bit, img) in [
+            (1, &self.sun),
+            (2, &self.sky),
+            (4, &self.indirect),
+            (7, &self.total),
+        ] {
+            if mask & bit == bit {
                 if let Some(img) = img {
                     for (o, p) in out.iter_mut().zip(img) {
                         *o += Vec3::new(p[0], p[1], p[2]);
@@ -233,12 +248,32 @@ pub struct RenderRun {
     pub exchange: Option<exchange::ExchangeFigures>,
 }
 
-/// Builds the forest, the frame graph, and renders one frame.
+/// Builds the forest, the frame graph, and renders one frame (every component apart).
 pub fn render_once(gpu: &Gpu, scene: &Scene, req: FrameRequest) -> Result<RenderRun, RenderError> {
+    render_once_with(gpu, scene, req, Renderer::new)
+}
+
+/// [`render_once`] for a frame asked for the total alone ([`Renderer::for_total`]).
+pub fn render_total_once(
+    gpu: &Gpu,
+    scene: &Scene,
+    req: FrameRequest,
+) -> Result<RenderRun, RenderError> {
+    render_once_with(gpu, scene, req, Renderer::for_total)
+}
+
+type BuildRenderer = fn(&Gpu, &Scene, &Forest) -> Result<Renderer, RenderError>;
+
+fn render_once_with(
+    gpu: &Gpu,
+    scene: &Scene,
+    req: FrameRequest,
+    build: BuildRenderer,
+) -> Result<RenderRun, RenderError> {
     let t = Instant::now();
     let forest = Forest::build(scene)?;
     let forest_ms = t.elapsed().as_secs_f64() * 1e3;
-    let mut renderer = Renderer::new(gpu, scene, &forest)?;
+    let mut renderer = build(gpu, scene, &forest)?;
     let output = renderer.render(gpu, req)?;
     let mut cpu_spans = vec![CpuSpan {
         name: "forest".into(),
@@ -271,7 +306,28 @@ pub fn render_once(gpu: &Gpu, scene: &Scene, req: FrameRequest) -> Result<Render
 }
 
 impl Renderer {
+    /// A renderer whose frames give every light component (sun, sky, indirect) apart.
     pub fn new(gpu: &Gpu, scene: &Scene, forest: &Forest) -> Result<Renderer, RenderError> {
+        Self::build(gpu, scene, forest, Outputs::Components)
+    }
+
+    /// A renderer for frames that show or save the total alone: the forward pass writes one
+    /// image, the components' sum, unless `render.outputs = "components"` keeps one per
+    /// component (docs/scene.md). Its frames can only be asked for [`Component::Total`].
+    pub fn for_total(gpu: &Gpu, scene: &Scene, forest: &Forest) -> Result<Renderer, RenderError> {
+        let outputs = match scene.render.outputs {
+            OutputImages::Auto => Outputs::Total,
+            OutputImages::Components => Outputs::Components,
+        };
+        Self::build(gpu, scene, forest, outputs)
+    }
+
+    fn build(
+        gpu: &Gpu,
+        scene: &Scene,
+        forest: &Forest,
+        outputs: Outputs,
+    ) -> Result<Renderer, RenderError> {
         let mut spans = Vec::new();
         let cam = &scene.camera;
         let (width, height) = (cam.width, cam.height);
@@ -430,9 +486,10 @@ impl Renderer {
                     &bake,
                     w,
                     h,
+                    // With the total alone the background is its one image's.
                     SkyTargets {
-                        sun: sun_shading != SunShading::None,
-                        indirect: kernel.is_some(),
+                        sun: sun_shading != SunShading::None && outputs == Outputs::Components,
+                        indirect: kernel.is_some() && outputs == Outputs::Components,
                         samples: scene.render.msaa,
                     },
                 )?)
@@ -478,6 +535,7 @@ impl Renderer {
                 scene.render.msaa,
                 sun_shading,
                 sky_shading,
+                outputs,
                 &geometry,
                 &inputs,
             )?)
@@ -703,10 +761,11 @@ impl Renderer {
             self.frame.write(0, bytemuck::bytes_of(&self.uniforms))?;
         }
         if req.ldr.is_some() && self.tonemap.is_none() && self.scene.is_some() {
-            let [sun, sky, indirect] = self.output_images();
-            self.tonemap = Some(TonemapPass::new(gpu, sun, sky, indirect, w, h)?);
+            let images: Vec<&Image> = self.output_images().iter().map(|i| i.1).collect();
+            self.tonemap = Some(TonemapPass::new(gpu, &images, w, h)?);
         }
-        let n_targets = self.output_images().iter().flatten().count();
+        let image_mask = req.ldr.map_or(0, |c| self.image_mask(c));
+        let n_targets = self.output_images().len();
         if req.float_components && self.readback.len() != n_targets {
             self.readback = (0..n_targets)
                 .map(|i| {
@@ -775,13 +834,13 @@ impl Renderer {
                         } else {
                             (self.exposure, self.curve)
                         };
-                        tm.record(gpu, cmd, c.mask(), e, curve)
+                        tm.record(gpu, cmd, image_mask, e, curve)
                     });
                 }
                 if req.float_components {
                     timed(&mut ts, "readback", &mut || {
                         let outputs = self.output_images();
-                        for img in outputs.iter().flatten() {
+                        for (_, img) in &outputs {
                             util::image_barrier(
                                 dev,
                                 cmd,
@@ -801,7 +860,7 @@ impl Renderer {
                                 vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
                             );
                         }
-                        for (img, buf) in outputs.iter().flatten().zip(&self.readback) {
+                        for ((_, img), buf) in outputs.iter().zip(&self.readback) {
                             let region = [vk::BufferImageCopy {
                                 buffer_offset: 0,
                                 buffer_row_length: 0,
@@ -864,28 +923,25 @@ impl Renderer {
             }),
         };
         let components = if req.float_components {
-            let mut imgs = self.readback.iter().map(|b| -> GpuResult<Vec<[f32; 4]>> {
-                Ok(bytemuck::cast_slice::<u8, [f32; 4]>(&b.read()?[..n * 16]).to_vec())
-            });
-            let sun = match &self.scene {
-                Some(s) if s.sun.is_some() => imgs.next().transpose()?,
-                _ => None,
-            };
-            let sky = match &self.scene {
-                Some(s) if s.sky.is_some() => imgs.next().transpose()?,
-                _ => None,
-            };
-            let indirect = match &self.scene {
-                Some(s) if s.indirect.is_some() => imgs.next().transpose()?,
-                _ => None,
-            };
-            Some(ComponentImages {
+            let mut c = ComponentImages {
                 width: w,
                 height: h,
-                sun,
-                sky,
-                indirect,
-            })
+                sun: None,
+                sky: None,
+                indirect: None,
+                total: None,
+            };
+            let masks: Vec<u32> = self.output_images().iter().map(|i| i.0).collect();
+            for (mask, b) in masks.into_iter().zip(&self.readback) {
+                let img = bytemuck::cast_slice::<u8, [f32; 4]>(&b.read()?[..n * 16]).to_vec();
+                *match mask {
+                    1 => &mut c.sun,
+                    2 => &mut c.sky,
+                    4 => &mut c.indirect,
+                    _ => &mut c.total,
+                } = Some(img);
+            }
+            Some(c)
         } else {
             None
         };
@@ -967,14 +1023,37 @@ impl Renderer {
         p
     }
 
-    /// The output component images (sun, sky, indirect; each when the scene has that light): the
-    /// resolved ones when supersampled, the forward pass's own otherwise.
-    fn output_images(&self) -> [Option<&Image>; 3] {
-        match (&self.resolve, &self.scene) {
-            (Some(r), _) => [r.sun.as_ref(), r.sky.as_ref(), r.indirect.as_ref()],
-            (None, Some(s)) => [s.sun.as_ref(), s.sky.as_ref(), s.indirect.as_ref()],
-            (None, None) => [None, None, None],
+    /// The output images with their component masks, in attachment order (each light the scene
+    /// has, or their sum alone): the resolved ones when supersampled, the forward pass's own
+    /// otherwise.
+    fn output_images(&self) -> Vec<(u32, &Image)> {
+        let images = match (&self.resolve, &self.scene) {
+            (Some(r), _) => &r.images,
+            (None, Some(s)) => &s.images,
+            (None, None) => return Vec::new(),
+        };
+        images.iter().map(|i| (i.mask, &i.image)).collect()
+    }
+
+    /// The tone map's image mask for component `c`: bit i for each output image that `c`
+    /// includes.
+    ///
+    /// # Panics
+    /// When an image holds `c` only in part: a renderer built by [`Renderer::for_total`] asked for
+    /// a single component (a caller's mistake; the CLI asks such a renderer for the total only).
+    fn image_mask(&self, c: Component) -> u32 {
+        let want = c.mask();
+        let mut bits = 0;
+        for (i, (mask, _)) in self.output_images().iter().enumerate() {
+            assert!(
+                mask & want == 0 || mask & want == *mask,
+                "this renderer draws the total alone (Renderer::for_total): {c:?} is not among its images"
+            );
+            if mask & want != 0 {
+                bits |= 1 << i;
+            }
         }
+        bits
     }
 
     /// Cells of the canopy field, when the scene needs one.

@@ -150,6 +150,7 @@ pub struct RenderFile {
     pub extinction: Option<f64>,
     pub supersample: Option<i64>,
     pub msaa: Option<i64>,
+    pub outputs: Option<String>,
 }
 
 /// The tables of a scene file and the keys each accepts, from the serde structs themselves

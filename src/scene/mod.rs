@@ -369,6 +369,21 @@ pub struct RenderSettings {
     /// Coverage samples per shaded sample (1 or 4): with 4, each of the `s × s` shaded samples
     /// covers four depth and coverage samples (multisampling), the leaf alpha tested at each.
     pub msaa: u32,
+    /// Which images the forward pass writes.
+    pub outputs: OutputImages,
+}
+
+/// `render.outputs`: the forward pass's images (docs/scene.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum OutputImages {
+    /// One image per light component, or their sum alone when the command needs only the total
+    /// (`sylva render --component total`, `sylva bench`): a third of the forward pass's
+    /// attachment writes and of the resolve.
+    #[default]
+    Auto,
+    /// One image per light component (sun, sky, indirect) whatever the command needs: the
+    /// forward pass of earlier versions, kept to measure the difference.
+    Components,
 }
 
 /// A validated scene. Every number is finite and within its documented range.

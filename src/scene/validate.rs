@@ -752,6 +752,16 @@ impl Validator<'_> {
                 1,
                 8,
             )? as u32,
+            outputs: match r.outputs.as_deref().unwrap_or("auto") {
+                "auto" => OutputImages::Auto,
+                "components" => OutputImages::Components,
+                o => {
+                    return Err(self.invalid(
+                        "render.outputs",
+                        format!("unknown choice `{o}` (expected auto or components)"),
+                    ))
+                }
+            },
             msaa: match r.msaa.unwrap_or(DEFAULT_MSAA) {
                 m @ (1 | 4) => m as u32,
                 m => {
@@ -907,6 +917,21 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains(":2:") && e.contains("2.5"), "{e}");
+    }
+
+    #[test]
+    fn outputs_are_auto_or_components() {
+        let s = parse_str("", &[]).unwrap();
+        assert_eq!(s.render.outputs, OutputImages::Auto);
+        let s = parse_str("[render]\noutputs = \"components\"\n", &[]).unwrap();
+        assert_eq!(s.render.outputs, OutputImages::Components);
+        let e = parse_str("", &["render.outputs=total"])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("render.outputs") && e.contains("expected auto or components"),
+            "{e}"
+        );
     }
 
     #[test]
