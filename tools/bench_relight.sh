@@ -3,8 +3,11 @@
 # run per table, on this machine's device, with the device's roofline:
 # - the default forest at 640×480, every frame re-lit (the sun turns): the per-receiver walk of
 #   earlier versions (`indirect.receivers = "single"`, opening 0.7, aggregates of ≥ 16 senders),
-#   the grouped exchange evaluating its pair weights every bounce (`indirect.cache = false`) and
-#   the defaults (grouped receivers, opening 1.4, aggregates of ≥ 4, cached pair weights);
+#   the grouped exchange evaluating its pair weights every bounce (`indirect.cache = false`), the
+#   cached pair weights with one forward image per component (`render.outputs = "components"`,
+#   the previous version's defaults) and the defaults (grouped receivers, opening 1.4, aggregates
+#   of ≥ 4, cached pair weights, the total drawn alone); the first three draw one image per
+#   component, as earlier versions did;
 # - the thesis's per-fragment scheme against per-leaf, leaves only, like for like (σ = 0.25 so
 #   that its explicit lists fit, one bounce, no ground or bark in the exchange).
 # Writes docs/bench-relight/{relight,per-fragment}.json and prints Markdown tables.
@@ -17,11 +20,12 @@ S=${SYLVA:-target/release/sylva}
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 OUT=docs/bench-relight
 mkdir -p "$OUT"
-BEFORE='before:indirect.receivers=single;indirect.opening=0.7;indirect.min_aggregate=16'
+BEFORE='before:indirect.receivers=single;indirect.opening=0.7;indirect.min_aggregate=16;render.outputs=components'
 # Two warm-up frames: the first exchange writes the cached pair weights, and the first that reads
 # them runs a shader variant llvmpipe compiles on its first dispatch.
 "$S" bench --motion light --frames "$FRAMES" --warmup 2 --roofline \
-  --variant "$BEFORE" --variant 'live:indirect.cache=false' --variant 'after:' --json > "$OUT/relight.json"
+  --variant "$BEFORE" --variant 'live:indirect.cache=false;render.outputs=components' \
+  --variant 'cached:render.outputs=components' --variant 'after:' --json > "$OUT/relight.json"
 "$S" bench --motion light --frames "$FRAMES" --warmup 2 \
   --set indirect.sigma=0.25 --set indirect.bounces=1 --set indirect.ground=false --set indirect.bark=false \
   --variant 'per-fragment:indirect.mode=per-fragment' --variant 'per-leaf:' --json > "$OUT/per-fragment.json"
