@@ -26,6 +26,9 @@ layout(set = 0, binding = 5) uniform sampler3D canopy;
 layout(std430, set = 0, binding = 6) readonly buffer LeafIndirect { vec4 e_ind[]; };
 layout(std430, set = 0, binding = 7) readonly buffer DirectExitance { vec4 b_direct[]; };
 layout(std430, set = 0, binding = 8) readonly buffer NeighbourCount { uint neighbour_count[]; };
+// The same E_ind as texels: the ground's four patches per sample are read through the texture
+// path (on a CPU device a storage-buffer load at a varying index is a loop over the lanes).
+layout(set = 0, binding = 11) uniform samplerBuffer e_ind_texels;
 // The ground's exitance after the bounces: B_direct + a·E_ind/π of its patches.
 #define GROUND_B(k) (b_direct[2u * (k)].rgb + materials[frame.ground_ids.w].albedo.rgb / PI * e_ind[2u * (k)].rgb)
 #include "exchange.glsl"
@@ -82,12 +85,19 @@ layout(location = IND_LOCATION) out vec4 out_indirect;
 #endif
 #endif
 
+// The kind of surface this pipeline shades (renderer::geometry::Surface, specialization
+// constants): a CPU device runs both sides of every branch its lanes could take, so the code of
+// the other surfaces is compiled out instead of branched around.
+layout(constant_id = 0) const uint SURFACE = 0u; // 0 leaf, 1 bark, 2 ground
+layout(constant_id = 1) const uint COLOURED = 0u; // 1: a leaf texture with colours
+
 void main() {
     // The depth pre-pass (scene_depth.frag) cut the leaves by their alpha: only the visible
     // surface's samples pass the EQUAL depth test, and nothing here discards (early depth test).
-    bool is_leaf = v_leaf != BARK;
+    const bool is_leaf = SURFACE == 0u;
 
-    vec3 n = normalize(v_normal);
+    // (the ground's normal is +Y exactly: renderer::geometry draws it flat)
+    vec3 n = SURFACE == 2u ? vec3(0.0, 1.0, 0.0) : normalize(v_normal);
     // The eye sees the face toward it (positions relative to the frame's origin); an orthographic
     // camera's rays all run along the view direction.
     vec3 to_eye = frame.view_direction.w > 0.5 ? -frame.view_direction.xyz : frame.eye_position.xyz - v_position;
@@ -98,7 +108,7 @@ void main() {
     vec3 l_sun = vec3(0.0), l_sky = vec3(0.0), l_ind = vec3(0.0);
     vec3 f_same = v_f_same;
     vec3 f_other = v_f_other;
-    if (push.colour_scale.w > 0.5) {
+    if (COLOURED == 1u) {
         // A coloured leaf texture: the texel's colour over the texture's mean scales the
         // species' optics (docs/assets.md "Leaf cards"; LeafTexture::tint).
         // (Decoded here as src/display.rs srgb_decode does: the same linear colour as the path
@@ -124,6 +134,13 @@ void main() {
     if (is_leaf) {
         e_eye = eye_on_front ? v_sky_front : v_sky_back;
         e_other = eye_on_front ? v_sky_back : v_sky_front;
+    } else if (SURFACE == 2u) {
+        // The ground is flat (its normal +Y, renderer::geometry): the same two irradiances at
+        // every sample, the eye's side choosing which it sees.
+        vec3 e_up, e_down;
+        sh9_irradiance_both_faces(frame.sky_sh, vec3(0.0, 1.0, 0.0), e_up, e_down);
+        e_eye = eye_on_front ? e_up : e_down;
+        e_other = eye_on_front ? e_down : e_up;
     } else {
         sh9_irradiance_both_faces(frame.sky_sh, n_eye, e_eye, e_other);
     }
@@ -150,7 +167,7 @@ void main() {
 #endif
     }
 #if IND_MODE == 1 || IND_MODE == 3
-    if (!is_leaf && frame.ground_ids.z == 1u && v_material == frame.ground_ids.w) {
+    if (SURFACE == 2u && frame.ground_ids.z == 1u) {
         // The ground: bilinear between the patch centres (no blocky grid), upper face only.
         float n_side = float(frame.ground_ids.x);
         vec2 q = (v_position.xz - frame.ground_patches.xz) / frame.ground_patches.w;
@@ -162,21 +179,21 @@ void main() {
         uvec2 i1 = min(i0 + 1u, uvec2(frame.ground_ids.x - 1u));
         vec2 t = q - vec2(i0);
         uint n_row = frame.ground_ids.x, first = frame.ground_ids.y;
-        vec3 e00 = e_ind[2u * (first + i0.y * n_row + i0.x)].rgb;
-        vec3 e10 = e_ind[2u * (first + i0.y * n_row + i1.x)].rgb;
-        vec3 e01 = e_ind[2u * (first + i1.y * n_row + i0.x)].rgb;
-        vec3 e11 = e_ind[2u * (first + i1.y * n_row + i1.x)].rgb;
+        vec3 e00 = texelFetch(e_ind_texels, int(2u * (first + i0.y * n_row + i0.x))).rgb;
+        vec3 e10 = texelFetch(e_ind_texels, int(2u * (first + i0.y * n_row + i1.x))).rgb;
+        vec3 e01 = texelFetch(e_ind_texels, int(2u * (first + i1.y * n_row + i0.x))).rgb;
+        vec3 e11 = texelFetch(e_ind_texels, int(2u * (first + i1.y * n_row + i1.x))).rgb;
         e_front = beyond ? vec3(0.0) : mix(mix(e00, e10, t.x), mix(e01, e11, t.x), t.y);
         e_back = vec3(0.0);
         eye_on_front = true; // the ground's albedo applies to its upper face's light
 #if IND_MODE == 3
-    } else if (!is_leaf && v_bark == 1u) {
+    } else if (SURFACE == 1u && v_bark == 1u) {
         // Bark in the exchange: its vertices' E_ind (leaves, ground plane, other bark), smooth.
         e_front = v_bark_e;
         e_back = vec3(0.0);
         eye_on_front = true;
 #endif
-    } else if (!is_leaf && frame.ground_ids.z == 1u) {
+    } else if (SURFACE == 1u && frame.ground_ids.z == 1u) {
         // Bark outside the exchange: the ground bounce onto the face the eye sees.
         vec4 origin = frame.ground_patches;
         if (v_position.y > origin.y) {

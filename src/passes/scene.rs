@@ -13,8 +13,8 @@ use super::shadow::ShadowPass;
 use super::shared::DrawPush;
 use super::{VERTEX_ATTRIBUTES, VERTEX_STRIDE};
 use crate::gpu::util::{self, Desc, GraphicsDesc, Pipeline};
-use crate::gpu::{Buffer, Gpu, GpuResult, Image, ImageDesc, Sampler};
-use crate::renderer::geometry::SceneGeometry;
+use crate::gpu::{Buffer, Gpu, GpuResult, Image, ImageDesc, Sampler, TexelView};
+use crate::renderer::geometry::{SceneGeometry, Surface};
 use ash::vk;
 
 /// Format of the component images: linear radiance, float32 (EXR output is float32 too).
@@ -160,10 +160,15 @@ pub fn bind_light_inputs<'a>(
 }
 
 pub struct ScenePass {
-    /// Depth pre-pass: the visible surfaces' depth, leaves cut by their alpha (scene_depth.frag).
-    depth_pipeline: Pipeline,
-    /// Shading of the samples whose depth equals the pre-pass's (scene.frag, no discard).
-    pipeline: Pipeline,
+    /// Depth pre-pass: the visible surfaces' depth, leaves cut by their alpha (scene_depth.frag),
+    /// and the surfaces no alpha cuts with no fragment shader at all (their depth alone): one
+    /// pipeline each, when the scene draws such surfaces.
+    depth_cut: Option<Pipeline>,
+    depth_whole: Option<Pipeline>,
+    /// Shading of the samples whose depth equals the pre-pass's (scene.frag, no discard): one
+    /// pipeline per kind of surface the scene draws, specialized to it — a CPU device runs both
+    /// sides of every branch its lanes could take, so each surface runs only its own code.
+    shading: Vec<(Surface, Pipeline)>,
     /// The images in attachment order.
     pub images: Vec<ForwardImage>,
     /// Multisampled colour attachments in attachment order, resolved into the component images
@@ -173,6 +178,9 @@ pub struct ScenePass {
     /// Every sample is written by a surface or by the sky background (the sky pass draws where
     /// no surface is): the images need no clear.
     covered: bool,
+    /// Per-leaf `E_ind` as texels (binding 11: the ground's bilinear lookups), for the sets of
+    /// the shading pipelines (dropped after them: declared after `shading`).
+    _e_ind_texels: Option<TexelView>,
     /// The depth image holds the visible depth of the view being drawn (kept from the last
     /// frame, whose camera and geometry have not changed since): the pre-pass is skipped.
     depth_kept: std::cell::Cell<bool>,
@@ -283,33 +291,40 @@ impl ScenePass {
             depth_bindings.push((6, vk::DescriptorType::STORAGE_BUFFER, vs));
             depth_writes.push((6, Desc::Storage(e_ind)));
         }
-        let depth_layout = util::make_layout(
-            ctx,
-            &depth_bindings,
-            std::mem::size_of::<DrawPush>() as u32,
-            fs,
-        )?;
-        util::write_set(ctx, depth_layout.set, &depth_writes);
         let formats = vec![COMPONENT_FORMAT; n_targets];
-        let depth_pipeline = util::graphics_pipeline(
-            ctx,
-            depth_layout,
-            &GraphicsDesc {
-                vertex: &vertex,
-                fragment: Some("scene_depth.frag"),
-                vertex_input: Some((VERTEX_STRIDE, VERTEX_ATTRIBUTES)),
-                color_formats: &formats,
-                // Depth only: the component images are the shading pass's.
-                color_writes: &vec![vk::ColorComponentFlags::empty(); n_targets],
-                depth_format: vk::Format::D32_SFLOAT,
-                depth_write: true,
-                // Reversed Z (the camera's infinite reversed projection): nearer is greater.
-                depth_compare: vk::CompareOp::GREATER,
-                depth_bias: None,
-                samples: flags,
-                fragment_constants: &[samples],
-            },
-        )?;
+        let depth_pipeline = |fragment: Option<&str>| -> GpuResult<Pipeline> {
+            let layout = util::make_layout(
+                ctx,
+                &depth_bindings,
+                std::mem::size_of::<DrawPush>() as u32,
+                fs,
+            )?;
+            util::write_set(ctx, layout.set, &depth_writes);
+            util::graphics_pipeline(
+                ctx,
+                layout,
+                &GraphicsDesc {
+                    vertex: &vertex,
+                    fragment,
+                    vertex_input: Some((VERTEX_STRIDE, VERTEX_ATTRIBUTES)),
+                    color_formats: &formats,
+                    // Depth only: the component images are the shading pass's.
+                    color_writes: &vec![vk::ColorComponentFlags::empty(); n_targets],
+                    depth_format: vk::Format::D32_SFLOAT,
+                    depth_write: true,
+                    // Reversed Z (the camera's infinite reversed projection): nearer is greater.
+                    depth_compare: vk::CompareOp::GREATER,
+                    depth_bias: None,
+                    samples: flags,
+                    fragment_constants: &[samples],
+                },
+            )
+        };
+        let (cut, whole) = geometry.alpha_kinds();
+        let depth_cut = cut
+            .then(|| depth_pipeline(Some("scene_depth.frag")))
+            .transpose()?;
+        let depth_whole = whole.then(|| depth_pipeline(None)).transpose()?;
         let mut bindings = vec![
             (0, vk::DescriptorType::UNIFORM_BUFFER, vs | fs),
             (1, vk::DescriptorType::STORAGE_BUFFER, vs),
@@ -330,6 +345,13 @@ impl ScenePass {
             ),
         ];
         bind_light_inputs(sun, sky, inputs, fs, &mut bindings, &mut writes);
+        let e_ind_texels = per_leaf_e_ind
+            .map(|e| TexelView::new(ctx, e, vk::Format::R32G32B32A32_SFLOAT))
+            .transpose()?;
+        if let Some(t) = &e_ind_texels {
+            bindings.push((11, vk::DescriptorType::UNIFORM_TEXEL_BUFFER, fs));
+            writes.push((11, Desc::Texels(t)));
+        }
         match &inputs.indirect {
             None => {}
             Some(IndirectSource::PerLeaf {
@@ -364,8 +386,6 @@ impl ScenePass {
                 }
             }
         }
-        let layout = util::make_layout(ctx, &bindings, std::mem::size_of::<DrawPush>() as u32, fs)?;
-        util::write_set(ctx, layout.set, &writes);
         let masks = vec![vk::ColorComponentFlags::RGBA; n_targets];
         let variant = format!(
             "scene.frag/sun{}_sky{}_ind{}{}",
@@ -378,29 +398,41 @@ impl ScenePass {
                 ""
             }
         );
-        let pipeline = util::graphics_pipeline(
-            ctx,
-            layout,
-            &GraphicsDesc {
-                vertex: &vertex,
-                fragment: Some(&variant),
-                vertex_input: Some((VERTEX_STRIDE, VERTEX_ATTRIBUTES)),
-                color_formats: &formats,
-                color_writes: &masks,
-                depth_format: vk::Format::D32_SFLOAT,
-                // The pre-pass wrote the visible depth: shade exactly there, once.
-                depth_write: false,
-                depth_compare: vk::CompareOp::EQUAL,
-                depth_bias: None,
-                samples: flags,
-                fragment_constants: &[],
-            },
-        )?;
+        let shading = geometry
+            .surfaces()
+            .into_iter()
+            .map(|surface| {
+                let layout =
+                    util::make_layout(ctx, &bindings, std::mem::size_of::<DrawPush>() as u32, fs)?;
+                util::write_set(ctx, layout.set, &writes);
+                let pipeline = util::graphics_pipeline(
+                    ctx,
+                    layout,
+                    &GraphicsDesc {
+                        vertex: &vertex,
+                        fragment: Some(&variant),
+                        vertex_input: Some((VERTEX_STRIDE, VERTEX_ATTRIBUTES)),
+                        color_formats: &formats,
+                        color_writes: &masks,
+                        depth_format: vk::Format::D32_SFLOAT,
+                        // The pre-pass wrote the visible depth: shade exactly there, once.
+                        depth_write: false,
+                        depth_compare: vk::CompareOp::EQUAL,
+                        depth_bias: None,
+                        samples: flags,
+                        fragment_constants: &surface.constants(),
+                    },
+                )?;
+                Ok((surface, pipeline))
+            })
+            .collect::<GpuResult<Vec<_>>>()?;
         Ok(ScenePass {
-            depth_pipeline,
-            pipeline,
+            depth_cut,
+            depth_whole,
+            shading,
             images,
             covered: sky != SkyShading::None,
+            _e_ind_texels: e_ind_texels,
             multisampled,
             depth,
             depth_kept: std::cell::Cell::new(false),
@@ -536,16 +568,24 @@ impl ScenePass {
         unsafe { dev.cmd_begin_rendering(cmd, &info) };
         util::set_viewport(dev, cmd, self.width, self.height);
         geometry.bind_vertex_buffers(dev, cmd);
-        let pipelines = if kept {
-            vec![&self.pipeline]
-        } else {
-            vec![&self.depth_pipeline, &self.pipeline]
-        };
-        for pipeline in pipelines {
-            pipeline.bind(cmd);
-            geometry.draw_trees(dev, cmd, pipeline, true);
-            geometry.draw_ground(dev, cmd, pipeline);
+        if !kept {
+            geometry.draw_surfaces(dev, cmd, |_, cut| {
+                let p = if cut {
+                    &self.depth_cut
+                } else {
+                    &self.depth_whole
+                };
+                p.as_ref().expect("a depth pipeline per kind of draw")
+            });
         }
+        geometry.draw_surfaces(dev, cmd, |s, _| {
+            &self
+                .shading
+                .iter()
+                .find(|(k, _)| *k == s)
+                .expect("a shading pipeline per surface the geometry draws")
+                .1
+        });
     }
 
     /// Ends the rendering scope and leaves the targets in GENERAL for the tone map and read-back.

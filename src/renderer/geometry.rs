@@ -23,6 +23,30 @@ pub struct DrawRange {
     pub colour_scale: Option<[f32; 3]>,
 }
 
+/// The kinds of surface the forward pass shades with code of their own (the specialization
+/// constants of `glsl/scene.frag`, in this order: `SURFACE`, `COLOURED`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Surface {
+    Leaf,
+    /// A leaf whose texture has colours ([`DrawRange::colour_scale`]).
+    ColouredLeaf,
+    Bark,
+    Ground,
+}
+
+impl Surface {
+    /// `glsl/scene.frag`'s specialization constants: `SURFACE` (0 leaf, 1 bark, 2 ground) and
+    /// `COLOURED`.
+    pub fn constants(self) -> [u32; 2] {
+        match self {
+            Surface::Leaf => [0, 0],
+            Surface::ColouredLeaf => [0, 1],
+            Surface::Bark => [1, 0],
+            Surface::Ground => [2, 0],
+        }
+    }
+}
+
 pub struct SceneGeometry {
     pub vertices: Buffer,
     pub indices: Buffer,
@@ -351,5 +375,55 @@ impl SceneGeometry {
         if let Some(r) = &self.ground_draw {
             Self::draw(dev, cmd, pipeline, vk::ShaderStageFlags::FRAGMENT, r);
         }
+    }
+
+    /// Every draw with the kind of surface it covers, in drawing order (bark, leaves, ground).
+    fn surface_draws(&self) -> impl Iterator<Item = (Surface, &DrawRange)> {
+        let leaf = |r: &DrawRange| match r.colour_scale {
+            Some(_) => Surface::ColouredLeaf,
+            None => Surface::Leaf,
+        };
+        self.bark_draws
+            .iter()
+            .map(|r| (Surface::Bark, r))
+            .chain(self.leaf_draws.iter().map(move |r| (leaf(r), r)))
+            .chain(self.ground_draw.iter().map(|r| (Surface::Ground, r)))
+    }
+
+    /// The kinds of surface this scene draws, each once.
+    pub fn surfaces(&self) -> Vec<Surface> {
+        let mut kinds: Vec<Surface> = Vec::new();
+        for (s, _) in self.surface_draws() {
+            if !kinds.contains(&s) {
+                kinds.push(s);
+            }
+        }
+        kinds
+    }
+
+    /// Draws every surface (bark, leaves, ground) with the pipeline `pipeline` gives for its kind
+    /// and whether its leaf alpha cuts it, bound (with its set) whenever it changes.
+    pub fn draw_surfaces<'a>(
+        &self,
+        dev: &ash::Device,
+        cmd: vk::CommandBuffer,
+        pipeline: impl Fn(Surface, bool) -> &'a Pipeline,
+    ) {
+        let mut bound: Option<&Pipeline> = None;
+        for (s, r) in self.surface_draws() {
+            let p = pipeline(s, r.alpha_layer.is_some());
+            if !bound.is_some_and(|b| std::ptr::eq(b, p)) {
+                p.bind(cmd);
+                bound = Some(p);
+            }
+            Self::draw(dev, cmd, p, vk::ShaderStageFlags::FRAGMENT, r);
+        }
+    }
+
+    /// Whether some draw is cut by a leaf alpha, and whether some is not.
+    pub fn alpha_kinds(&self) -> (bool, bool) {
+        let cut = self.surface_draws().any(|(_, r)| r.alpha_layer.is_some());
+        let whole = self.surface_draws().any(|(_, r)| r.alpha_layer.is_none());
+        (cut, whole)
     }
 }
