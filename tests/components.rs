@@ -9,7 +9,7 @@ use common::*;
 use glam::Vec3;
 use std::path::Path;
 use std::process::Command;
-use sylva::renderer::{Component, FrameRequest, Renderer};
+use sylva::renderer::{Component, Renderer};
 
 /// The default forest, kept fast on lavapipe: a small image, and σ = 0.25 m instead of 1 m for the
 /// indirect term (its cost grows with the neighbours per leaf: ~4100 at σ = 1, ~20 s a frame on
@@ -150,20 +150,24 @@ fn total_is_sun_plus_sky_plus_indirect_in_the_exr_components() {
     }
 }
 
+/// The [`FAST`] default forest with `render.supersample = s` and `render.msaa = m`.
+fn sampled_forest(s: u32, m: u32) -> sylva::scene::Scene {
+    let (ss, ms) = (
+        format!("render.supersample={s}"),
+        format!("render.msaa={m}"),
+    );
+    let set: Vec<&str> = FAST
+        .iter()
+        .copied()
+        .chain([ss.as_str(), ms.as_str()])
+        .collect();
+    default_forest(&set)
+}
+
 /// The total of `scene` drawn alone ([`Renderer::for_total`]), as float RGB and as the
 /// tone-mapped RGBA8 of the same frame.
 fn render_alone(gpu: &sylva::gpu::Gpu, scene: &sylva::scene::Scene) -> (Vec<Vec3>, Vec<u8>) {
-    let forest = sylva::forest::Forest::build(scene).expect("forest");
-    let mut r = Renderer::for_total(gpu, scene, &forest).expect("renderer");
-    let out = r
-        .render(
-            gpu,
-            FrameRequest {
-                ldr: Some(Component::Total),
-                float_components: true,
-            },
-        )
-        .expect("frame");
+    let (_, _, out) = first_frame(gpu, scene, Renderer::for_total, Some(Component::Total));
     let images = out.components.expect("float images were requested");
     assert!(
         images.sun.is_none() && images.sky.is_none() && images.indirect.is_none(),
@@ -184,27 +188,8 @@ fn render_alone(gpu: &sylva::gpu::Gpu, scene: &sylva::scene::Scene) -> (Vec<Vec3
 fn the_total_drawn_alone_is_the_sum_of_the_component_images() {
     with_gpu(|gpu| {
         for (s, m) in [(4, 1), (1, 4), (1, 1)] {
-            let (ss, ms) = (
-                format!("render.supersample={s}"),
-                format!("render.msaa={m}"),
-            );
-            let set: Vec<&str> = FAST
-                .iter()
-                .copied()
-                .chain([ss.as_str(), ms.as_str()])
-                .collect();
-            let scene = default_forest(&set);
-            let forest = sylva::forest::Forest::build(&scene).expect("forest");
-            let mut r = Renderer::new(gpu, &scene, &forest).expect("renderer");
-            let out = r
-                .render(
-                    gpu,
-                    FrameRequest {
-                        ldr: Some(Component::Total),
-                        float_components: true,
-                    },
-                )
-                .expect("frame");
+            let scene = sampled_forest(s, m);
+            let (_, _, out) = first_frame(gpu, &scene, Renderer::new, Some(Component::Total));
             let parts = out.components.expect("float images");
             assert!(parts.sun.is_some() && parts.sky.is_some() && parts.indirect.is_some());
             let sum = parts.get(Component::Total);
@@ -232,17 +217,7 @@ fn the_total_drawn_alone_is_the_sum_of_the_component_images() {
         }
         // `render.outputs = "components"`: one image per component even for the total.
         let scene = default_forest(&[FAST.as_slice(), &["render.outputs=components"]].concat());
-        let forest = sylva::forest::Forest::build(&scene).expect("forest");
-        let mut r = Renderer::for_total(gpu, &scene, &forest).expect("renderer");
-        let out = r
-            .render(
-                gpu,
-                FrameRequest {
-                    ldr: None,
-                    float_components: true,
-                },
-            )
-            .expect("frame");
+        let (_, _, out) = first_frame(gpu, &scene, Renderer::for_total, None);
         let c = out.components.expect("float images");
         assert!(c.total.is_none() && c.sun.is_some() && c.indirect.is_some());
     });
@@ -431,18 +406,7 @@ fn multisampled_coverage_approaches_the_supersampled_image() {
     let frames: Vec<Frame> = with_gpu(|gpu| {
         variants
             .iter()
-            .map(|(s, m)| {
-                let (ss, ms) = (
-                    format!("render.supersample={s}"),
-                    format!("render.msaa={m}"),
-                );
-                let set: Vec<&str> = FAST
-                    .iter()
-                    .copied()
-                    .chain([ss.as_str(), ms.as_str()])
-                    .collect();
-                render_on(gpu, &default_forest(&set))
-            })
+            .map(|(s, m)| render_on(gpu, &sampled_forest(*s, *m)))
             .collect()
     });
     let (w, h) = (frames[0].width(), frames[0].height());

@@ -37,17 +37,7 @@ fn stand(extra: &str, overrides: &[&str]) -> Scene {
 }
 
 fn render(gpu: &Gpu, scene: &Scene) -> ComponentImages {
-    let forest = Forest::build(scene).expect("forest");
-    let mut r = Renderer::new(gpu, scene, &forest).expect("renderer");
-    let out = r
-        .render(
-            gpu,
-            FrameRequest {
-                ldr: Some(Component::Total),
-                float_components: true,
-            },
-        )
-        .expect("frame");
+    let (_, _, out) = common::first_frame(gpu, scene, Renderer::new, Some(Component::Total));
     let imgs = out.components.expect("components");
     for c in [Component::Sun, Component::Sky, Component::Indirect] {
         assert!(

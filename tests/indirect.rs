@@ -84,17 +84,7 @@ struct Run {
 }
 
 fn run(gpu: &Gpu, scene: &Scene) -> Run {
-    let forest = Forest::build(scene).expect("forest");
-    let mut r = Renderer::new(gpu, scene, &forest).expect("renderer");
-    let out = r
-        .render(
-            gpu,
-            FrameRequest {
-                ldr: None,
-                float_components: true,
-            },
-        )
-        .expect("frame");
+    let (forest, r, out) = common::first_frame(gpu, scene, Renderer::new, None);
     let imgs = out.components.expect("components");
     for c in [Component::Sun, Component::Sky, Component::Indirect] {
         assert!(

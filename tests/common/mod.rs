@@ -7,9 +7,38 @@
 
 use glam::Vec3;
 use std::path::{Path, PathBuf};
+use sylva::forest::Forest;
 use sylva::gpu::{Gpu, GpuOptions};
-use sylva::renderer::{render_once, Component, ComponentImages, FrameRequest};
+use sylva::renderer::{
+    render_once, Component, ComponentImages, FrameOutput, FrameRequest, RenderError, Renderer,
+};
 use sylva::scene::Scene;
+
+/// How a test builds its renderer: [`Renderer::new`] (every component apart) or
+/// [`Renderer::for_total`] (the total drawn alone).
+pub type BuildRenderer = fn(&Gpu, &Scene, &Forest) -> Result<Renderer, RenderError>;
+
+/// The forest of `scene`, a renderer `build` makes of it and its first frame, with the float
+/// images and, when `ldr` says, that component tone-mapped.
+pub fn first_frame(
+    gpu: &Gpu,
+    scene: &Scene,
+    build: BuildRenderer,
+    ldr: Option<Component>,
+) -> (Forest, Renderer, FrameOutput) {
+    let forest = Forest::build(scene).expect("forest");
+    let mut r = build(gpu, scene, &forest).expect("renderer");
+    let out = r
+        .render(
+            gpu,
+            FrameRequest {
+                ldr,
+                float_components: true,
+            },
+        )
+        .expect("frame");
+    (forest, r, out)
+}
 
 /// `tests/data`, where the small test assets live (OBJ species …).
 pub fn data_dir() -> PathBuf {
