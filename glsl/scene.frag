@@ -103,9 +103,9 @@ void main() {
     vec3 to_eye = frame.view_direction.w > 0.5 ? -frame.view_direction.xyz : frame.eye_position.xyz - v_position;
     bool eye_on_front = dot(n, to_eye) >= 0.0;
     vec3 n_eye = eye_on_front ? n : -n;
-    // f for light arriving on the eye's side (reflection) and on the other side (transmission).
     // Each component's radiance toward the eye (zero for a light the scene does not have).
     vec3 l_sun = vec3(0.0), l_sky = vec3(0.0), l_ind = vec3(0.0);
+    // f for light arriving on the eye's side (reflection) and on the other side (transmission).
     vec3 f_same = v_f_same;
     vec3 f_other = v_f_other;
     if (COLOURED == 1u) {
