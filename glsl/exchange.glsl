@@ -157,11 +157,14 @@ void gather_node(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, vec4 centroid_mean,
                  vec3 tensor_diag, vec3 tensor_off, NodeExitanceGpu x, float weight) {
     vec3 r = centroid_mean.xyz - c_l;
     float d2 = dot(r, r);
-    if (d2 >= k.y) return;
-    g.neighbours += 1u;
+    bool within = d2 < k.y;
+    g.neighbours += within ? 1u : 0u;
     float dl = dot(n_l, r);
-    if (d2 == 0.0 || dl == 0.0) return;
-    float d = sqrt(d2);
+    // Straight-line code with the excluded cases selected to zero (a CPU device runs both sides
+    // of a branch, and an early return is one): beyond the cutoff, at the node's centroid, or in
+    // the receiver's plane the node adds nothing.
+    bool adds = within && d2 != 0.0 && dl != 0.0;
+    float d = sqrt(adds ? d2 : 1.0);
     vec3 w = -r / d;
     vec3 ww = w * w, wx = 2.0 * vec3(w.x * w.y, w.x * w.z, w.y * w.z);
     float geometry = ABS_C0 * area + ABS_C2 * (dot(tensor_diag, ww) + dot(tensor_off, wx));
@@ -169,15 +172,13 @@ void gather_node(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, vec4 centroid_mean,
            + x.t[4].rgb * wx.y + x.t[5].rgb * wx.z;
     vec3 v = x.v[0].rgb * w.x + x.v[1].rgb * w.y + x.v[2].rgb * w.z;
     vec3 sent = ABS_C0 * x.s.rgb + ABS_C2 * t + v;
-    sent = clamp(sent, vec3(0.0), x.b_max.rgb * geometry);
-    float shared_factor = weight * kernel_weight(k, d2) * abs(dl) / (d * (PI * d2 + centroid_mean.w));
-    if (dl > 0.0) {
-        g.e_front += PI * shared_factor * sent;
-        g.f_front += shared_factor * geometry;
-    } else {
-        g.e_back += PI * shared_factor * sent;
-        g.f_back += shared_factor * geometry;
-    }
+    sent = adds ? clamp(sent, vec3(0.0), x.b_max.rgb * geometry) : vec3(0.0);
+    float shared_factor = adds ? weight * kernel_weight(k, d2) * abs(dl) / (d * (PI * d2 + centroid_mean.w)) : 0.0;
+    float front = dl > 0.0 ? shared_factor : 0.0, back = shared_factor - front;
+    g.e_front += PI * front * sent;
+    g.f_front += front * geometry;
+    g.e_back += PI * back * sent;
+    g.f_back += back * geometry;
 }
 #endif
 
