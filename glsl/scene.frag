@@ -49,7 +49,6 @@ layout(location = 0) centroid in vec3 v_position;
 layout(location = 1) centroid in vec3 v_normal;
 layout(location = 2) centroid in vec2 v_uv;
 layout(location = 3) flat in uint v_leaf;
-layout(location = 4) flat in uint v_material;
 #if IND_MODE == 3
 layout(location = 5) in vec3 v_bark_e; // bark in the exchange: E_ind on its outer face
 layout(location = 6) flat in uint v_bark;

@@ -1,5 +1,5 @@
 #version 460
-// Trees (instanced) and ground: world position in the frame (relative to the scene's centre), leaf id, material; with BARK_IND
+// Trees (instanced) and ground: world position in the frame (relative to the scene's centre), leaf id; with BARK_IND
 // the bark vertices' indirect irradiance from the exchange. What is constant over a leaf is
 // computed here, once per vertex instead of once per shaded sample (4 × 4 per pixel), and handed
 // to scene.frag: the material's f (flat), a leaf's sky irradiance on both faces (the SH at its
@@ -20,7 +20,6 @@ layout(location = 0) out vec3 v_position;
 layout(location = 1) out vec3 v_normal;
 layout(location = 2) out vec2 v_uv;
 layout(location = 3) flat out uint v_leaf;
-layout(location = 4) flat out uint v_material;
 // Bark in the exchange (BARK_IND): the E_ind of this bark vertex's element (its outer face),
 // interpolated across the bark like the ground between its patches; v_bark = 1 where it applies.
 #if BARK_IND
@@ -54,7 +53,6 @@ void main() {
     v_normal = normalize(mat3(inst.model) * in_normal);
     v_uv = in_uv;
     v_leaf = in_leaf == BARK ? BARK : inst.ids.x + in_leaf;
-    v_material = inst.ids.y;
     bool is_leaf = in_leaf != BARK;
     MaterialData m = materials[inst.ids.y];
     v_f_same = (is_leaf ? m.leaf_reflectance.rgb : m.albedo.rgb) / PI;

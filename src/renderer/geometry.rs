@@ -371,12 +371,6 @@ impl SceneGeometry {
         }
     }
 
-    pub fn draw_ground(&self, dev: &ash::Device, cmd: vk::CommandBuffer, pipeline: &Pipeline) {
-        if let Some(r) = &self.ground_draw {
-            Self::draw(dev, cmd, pipeline, vk::ShaderStageFlags::FRAGMENT, r);
-        }
-    }
-
     /// Every draw with the kind of surface it covers, in drawing order (bark, leaves, ground).
     fn surface_draws(&self) -> impl Iterator<Item = (Surface, &DrawRange)> {
         let leaf = |r: &DrawRange| match r.colour_scale {

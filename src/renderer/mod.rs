@@ -262,7 +262,9 @@ pub fn render_total_once(
     render_once_with(gpu, scene, req, Renderer::for_total)
 }
 
-type BuildRenderer = fn(&Gpu, &Scene, &Forest) -> Result<Renderer, RenderError>;
+/// How a renderer is built: [`Renderer::new`] (every component apart) or [`Renderer::for_total`]
+/// (the total drawn alone).
+pub type BuildRenderer = fn(&Gpu, &Scene, &Forest) -> Result<Renderer, RenderError>;
 
 fn render_once_with(
     gpu: &Gpu,

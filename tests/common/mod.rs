@@ -10,13 +10,9 @@ use std::path::{Path, PathBuf};
 use sylva::forest::Forest;
 use sylva::gpu::{Gpu, GpuOptions};
 use sylva::renderer::{
-    render_once, Component, ComponentImages, FrameOutput, FrameRequest, RenderError, Renderer,
+    render_once, BuildRenderer, Component, ComponentImages, FrameOutput, FrameRequest, Renderer,
 };
 use sylva::scene::Scene;
-
-/// How a test builds its renderer: [`Renderer::new`] (every component apart) or
-/// [`Renderer::for_total`] (the total drawn alone).
-pub type BuildRenderer = fn(&Gpu, &Scene, &Forest) -> Result<Renderer, RenderError>;
 
 /// The forest of `scene`, a renderer `build` makes of it and its first frame, with the float
 /// images and, when `ldr` says, that component tone-mapped.
