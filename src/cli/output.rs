@@ -37,6 +37,7 @@ pub fn run_json(
         "out": out.display().to_string(),
         "component": component,
         "image": { "width": scene.camera.width, "height": scene.camera.height, "supersample": scene.render.supersample },
+        "shadow_map": run.shadow_map,
         "trees": run.trees,
         "leaves": run.leaves,
         "triangles": run.triangles,

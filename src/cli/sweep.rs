@@ -32,7 +32,7 @@ pub struct SweepArgs {
     /// `render.sun_visibility` values (`shadow-map`, `density`, `hybrid`).
     #[arg(long, value_delimiter = ',')]
     pub sun_visibility: Vec<String>,
-    /// `render.shadow_map` values (texels per side).
+    /// `render.shadow_map` values (texels per side, or auto).
     #[arg(long, value_delimiter = ',')]
     pub shadow_map: Vec<String>,
     /// `indirect.near` values (the far field's near radius in σ; `all`: the exact sum). Points

@@ -529,6 +529,19 @@ impl Forest {
         ((far * 1e-5).clamp(1e-3, 0.05), far)
     }
 
+    /// The median leaf's width, `√A` of its visible area (m; an alpha-cut card's opaque area), or
+    /// `None` without leaves: the size the sun's shadow map must resolve
+    /// ([`crate::scene::ShadowMapSize::Auto`]).
+    pub fn median_leaf_width(&self) -> Option<f64> {
+        let mut areas: Vec<f32> = self.leaves.iter().map(|l| l.area).collect();
+        if areas.is_empty() {
+            return None;
+        }
+        let mid = areas.len() / 2;
+        let (_, median, _) = areas.select_nth_unstable_by(mid, f32::total_cmp);
+        Some((*median as f64).max(0.0).sqrt())
+    }
+
     /// World-space bounds of the trees alone (the leaf cloud and bark), or `None` without trees.
     pub fn tree_bounds(&self) -> Option<(DVec3, DVec3)> {
         let mut lo = DVec3::splat(f64::INFINITY);

@@ -20,7 +20,7 @@ use crate::passes::shadow::{ShadowLayer, ShadowPass};
 use crate::passes::shared::FrameUniforms;
 use crate::passes::sky::{SkyPass, SkyTargets};
 use crate::passes::tonemap::TonemapPass;
-use crate::scene::{OutputImages, Projection, Scene, SunVisibility};
+use crate::scene::{OutputImages, Projection, Scene, ShadowMapSize, SunVisibility};
 use crate::sky::{SkyRadiance, SkySh};
 use ash::vk;
 use exchange::LeafExchange;
@@ -191,6 +191,55 @@ fn check_device_memory(gpu: &Gpu, scene: &Scene, forest: &Forest) -> Result<(), 
     Ok(())
 }
 
+/// Texels per median leaf width that `render.shadow_map = "auto"` gives the sun's shadow map: a
+/// leaf's shadow is rasterised into the map, so the map resolves the leaves' gaps only when a
+/// texel is a small fraction of a leaf (docs/lighting.md "Shadow map and PCF" has the measured
+/// error against the texels per leaf).
+pub const AUTO_SHADOW_TEXELS_PER_LEAF: f64 = 16.0;
+/// The least and the most texels per side `"auto"` chooses: below the least a map costs next to
+/// nothing; beyond the most the pass's cost grows with the texels (a quarter of a second at 8192
+/// on a CPU device) for little image; a scene can still set any size up to 16384.
+pub const AUTO_SHADOW_TEXELS: std::ops::RangeInclusive<u32> = 2048..=8192;
+
+/// Texels per side of the sun's shadow map for `render.shadow_map`. `Auto`: a texel of
+/// `1/AUTO_SHADOW_TEXELS_PER_LEAF` of the median leaf's width ([`Forest::median_leaf_width`])
+/// over the widest the map's fit can be, whatever the sun (the trees' bounds down to the ground,
+/// their diagonal, with the fit's 5 % pad on each side), rounded up to a multiple of 256 and kept
+/// within [`AUTO_SHADOW_TEXELS`], the device's largest image side and an eighth of its
+/// device-local heap for `layers` layers of 32-bit depth.
+pub fn shadow_map_texels(
+    size: ShadowMapSize,
+    forest: &Forest,
+    layers: u32,
+    max_side: u32,
+    heap_bytes: u64,
+) -> u32 {
+    let (lo, hi) = AUTO_SHADOW_TEXELS.into_inner();
+    let n = match size {
+        ShadowMapSize::Texels(n) => return n,
+        ShadowMapSize::Auto => match (forest.median_leaf_width(), forest.tree_bounds()) {
+            (Some(w), Some((a, b))) if w > 0.0 => {
+                let a = if forest.ground.is_some() {
+                    a.min(DVec3::new(a.x, 0.0, a.z))
+                } else {
+                    a
+                };
+                let extent = (b - a).length() * 1.1 + 0.02;
+                let n = (extent * AUTO_SHADOW_TEXELS_PER_LEAF / w)
+                    .ceil()
+                    .min(hi as f64) as u32;
+                n.div_ceil(256) * 256
+            }
+            _ => lo,
+        },
+    };
+    let mut n = n.clamp(lo, hi).min(max_side);
+    while n > 256 && layers as u64 * 4 * (n as u64).pow(2) > heap_bytes / 8 {
+        n /= 2;
+    }
+    n
+}
+
 /// Errors of building or rendering a frame.
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
@@ -246,6 +295,8 @@ pub struct RenderRun {
     pub cpu_spans: Vec<CpuSpan>,
     pub warnings: Vec<String>,
     pub exchange: Option<exchange::ExchangeFigures>,
+    /// Texels per side of the sun's shadow map, when the scene has one.
+    pub shadow_map: Option<u32>,
 }
 
 /// Builds the forest, the frame graph, and renders one frame (every component apart).
@@ -304,6 +355,7 @@ fn render_once_with(
             .cloned()
             .collect(),
         exchange: renderer.exchange.as_ref().map(LeafExchange::figures),
+        shadow_map: renderer.shadow_map_texels(),
     })
 }
 
@@ -443,13 +495,14 @@ impl Renderer {
                     SunShading::Density => vec![ShadowLayer::Opaque],
                     _ => vec![ShadowLayer::Full, ShadowLayer::Opaque],
                 };
-                Some(ShadowPass::new(
-                    gpu,
+                let texels = shadow_map_texels(
                     scene.render.shadow_map,
-                    layers,
-                    &frame,
-                    &geometry,
-                )?)
+                    forest,
+                    layers.len() as u32,
+                    gpu.ctx.properties.limits.max_image_dimension2_d,
+                    gpu.device_local_heap(),
+                );
+                Some(ShadowPass::new(gpu, texels, layers, &frame, &geometry)?)
             }
             _ => None,
         };
@@ -1058,6 +1111,11 @@ impl Renderer {
         bits
     }
 
+    /// Texels per side of the sun's shadow map, when the scene needs one.
+    pub fn shadow_map_texels(&self) -> Option<u32> {
+        self.shadow.as_ref().map(|s| s.resolution)
+    }
+
     /// Cells of the canopy field, when the scene needs one.
     pub fn canopy_dims(&self) -> Option<[u32; 3]> {
         self.canopy.as_ref().map(|(i, _)| {
@@ -1076,5 +1134,50 @@ impl FrameUniforms {
         u.shadow_params = [0.0, -1.0, -1.0, 0.0];
         u.view_proj = Mat4::IDENTITY.to_cols_array_2d();
         u
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `render.shadow_map = "auto"` keeps its documented rule on forests of different sizes: a
+    /// texel at most 1/16 of the median leaf's width over the widest fit unless the map is at its
+    /// most texels, a multiple of 256 within the range, the device's side and memory obeyed; an
+    /// explicit size is kept as given.
+    #[test]
+    fn the_auto_shadow_map_resolves_the_median_leaf() {
+        let heap = 1u64 << 34;
+        for count in [1, 3, 10] {
+            let scene = Scene::default_forest(&[format!("forest.count={count}")]).expect("scene");
+            let forest = Forest::build(&scene).expect("forest");
+            let w = forest.median_leaf_width().expect("leaves");
+            let (a, b) = forest.tree_bounds().expect("trees");
+            let extent = (b - DVec3::new(a.x, 0.0, a.z)).length() * 1.1 + 0.02;
+            let n = shadow_map_texels(ShadowMapSize::Auto, &forest, 1, 16384, heap);
+            assert!(
+                AUTO_SHADOW_TEXELS.contains(&n) && n.is_multiple_of(256),
+                "{count} trees: {n}"
+            );
+            let texel = extent / n as f64;
+            assert!(
+                texel <= w / AUTO_SHADOW_TEXELS_PER_LEAF || n == *AUTO_SHADOW_TEXELS.end(),
+                "{count} trees: texel {texel} m, leaf {w} m, {n} texels"
+            );
+            // The step below: one multiple of 256 fewer would not resolve the leaf.
+            if n > *AUTO_SHADOW_TEXELS.start() && n < *AUTO_SHADOW_TEXELS.end() {
+                assert!(extent / (n - 256) as f64 > w / AUTO_SHADOW_TEXELS_PER_LEAF);
+            }
+            println!("{count} trees: median leaf {w:.4} m, fit ≤ {extent:.1} m → {n} texels");
+            assert_eq!(
+                shadow_map_texels(ShadowMapSize::Auto, &forest, 1, 1024, heap),
+                1024
+            );
+            // Two layers of 32-bit depth within an eighth of a 256 MiB heap: 2048² · 4 · 2 = 32 MiB.
+            let small = shadow_map_texels(ShadowMapSize::Auto, &forest, 2, 16384, 256 << 20);
+            assert!(small <= 2048, "{small}");
+            let fixed = ShadowMapSize::Texels(777);
+            assert_eq!(shadow_map_texels(fixed, &forest, 2, 16384, heap), 777);
+        }
     }
 }

@@ -116,6 +116,14 @@ pub struct ForestFile {
     pub min_spacing: Option<f64>,
 }
 
+/// An integer count or a word (`render.shadow_map`: texels per side or "auto").
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum CountFile {
+    Number(i64),
+    Word(String),
+}
+
 /// `sigma` is a number or the string "auto" (and `near` a number or "all").
 #[derive(Debug, Clone, Deserialize)]
 #[serde(untagged)]
@@ -145,7 +153,7 @@ pub struct IndirectFile {
 #[derive(Debug, Clone, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct RenderFile {
-    pub shadow_map: Option<i64>,
+    pub shadow_map: Option<CountFile>,
     pub sun_visibility: Option<String>,
     pub extinction: Option<f64>,
     pub supersample: Option<i64>,

@@ -357,9 +357,20 @@ pub enum SunVisibility {
     Hybrid,
 }
 
+/// `render.shadow_map`: the sun's shadow map's texels per side (docs/scene.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ShadowMapSize {
+    /// Chosen from the forest: a texel a sixteenth of the median leaf's width over the widest
+    /// the map's fit can be (docs/lighting.md "Shadow map and PCF").
+    #[default]
+    Auto,
+    /// This many texels per side.
+    Texels(u32),
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct RenderSettings {
-    pub shadow_map: u32,
+    pub shadow_map: ShadowMapSize,
     pub sun_visibility: SunVisibility,
     /// `K` of eq. 4-8 (for a spherical leaf-angle distribution `G = 0.5`).
     pub extinction: f64,

@@ -738,12 +738,19 @@ impl Validator<'_> {
             }
         };
         Ok(RenderSettings {
-            shadow_map: self.range_int(
-                "render.shadow_map",
-                r.shadow_map.unwrap_or(2048),
-                16,
-                16384,
-            )? as u32,
+            shadow_map: match r.shadow_map {
+                None => ShadowMapSize::Auto,
+                Some(CountFile::Word(w)) if w == "auto" => ShadowMapSize::Auto,
+                Some(CountFile::Number(n)) => {
+                    ShadowMapSize::Texels(self.range_int("render.shadow_map", n, 16, 16384)? as u32)
+                }
+                Some(CountFile::Word(w)) => {
+                    return Err(self.invalid(
+                        "render.shadow_map",
+                        format!("expected texels per side (16 to 16384) or \"auto\", got `{w}`"),
+                    ))
+                }
+            },
             sun_visibility,
             extinction: self.non_negative("render.extinction", r.extinction.unwrap_or(0.5))?,
             supersample: self.range_int(
