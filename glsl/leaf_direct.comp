@@ -13,8 +13,11 @@ layout(std430, set = 0, binding = 2) readonly buffer Materials { MaterialData ma
 #if SUN_MODE >= 2
 layout(set = 0, binding = 4) uniform sampler2DArrayShadow shadow_map;
 #endif
-#if SUN_MODE >= 3 || SKY_MODE == 2
+#if SUN_MODE >= 3
 layout(set = 0, binding = 5) uniform sampler3D canopy;
+#endif
+#if SKY_MODE == 2
+layout(set = 0, binding = 12) uniform sampler3D sky_visibility_field;
 #endif
 layout(std430, set = 0, binding = 6) writeonly buffer DirectExitance { vec4 b_direct[]; };
 
@@ -35,11 +38,11 @@ void main() {
     if (cos_s >= 0.0) e_front += e_sun; else e_back += e_sun;
 #endif
 #if SKY_MODE >= 1
-    float v = sky_visibility(p);
     vec3 sky_front, sky_back;
     sh9_irradiance_both_faces(frame.sky_sh, n, sky_front, sky_back);
-    e_front += v * sky_front;
-    e_back += v * sky_back;
+    vec2 v = sky_visibility_both_faces(p, n);
+    e_front += v.x * sky_front;
+    e_back += v.y * sky_back;
 #endif
     if (m.albedo.w > 0.5) e_back = vec3(0.0); // one-sided (the ground): nothing from below
     vec3 rr = m.leaf_reflectance.rgb, rt = m.leaf_transmittance.rgb;

@@ -1,6 +1,7 @@
 // Direct-light visibility shared by the forward pass and the per-leaf direct pass (one
 // implementation of eq. 4-8/4-9's V·Att and of the sky visibility). The includer declares `frame`
-// and, per SUN_MODE/SKY_MODE, `shadow_map` (binding 4) and `canopy` (binding 5).
+// and, per SUN_MODE/SKY_MODE, `shadow_map` (binding 4), `canopy` (binding 5, the leaf-area
+// density) and `sky_visibility_field` (binding 12).
 #ifndef SYLVA_LIGHTING_GLSL
 #define SYLVA_LIGHTING_GLSL
 
@@ -82,14 +83,19 @@ float sun_visibility(vec3 p, vec3 n_sun) {
 #endif
 
 #if SKY_MODE >= 1
-// The sky's V of eq. 4-11 at p (in the frame): 1 in the open, the canopy field's cosine-weighted
-// transmittance among the trees.
-float sky_visibility(vec3 p) {
+// The sky's V of eq. 4-11 at p (in the frame) for the faces of normal n and −n: 1 in the open;
+// among the trees the canopy field's transmittance toward the sky, cosine-weighted about each
+// face's normal, V(±n) = w₀ ± w·n (forest::canopy::SkyVisibility, docs/lighting.md "Sky").
+vec2 sky_visibility_both_faces(vec3 p, vec3 n) {
 #if SKY_MODE == 2
     vec3 uvw = canopy_uvw(p);
-    if (inside_canopy(uvw)) return textureLod(canopy, uvw, 0.0).g;
+    if (inside_canopy(uvw)) {
+        vec4 w = textureLod(sky_visibility_field, uvw, 0.0);
+        float d = dot(w.yzw, n);
+        return clamp(vec2(w.x + d, w.x - d), 0.0, 1.0);
+    }
 #endif
-    return 1.0;
+    return vec2(1.0);
 }
 #endif
 

@@ -18,9 +18,13 @@ layout(std430, set = 0, binding = 2) readonly buffer Materials { MaterialData ma
 #if SUN_MODE >= 2
 layout(set = 0, binding = 4) uniform sampler2DArrayShadow shadow_map;
 #endif
-#if SUN_MODE >= 3 || SKY_MODE == 2
-// r: leaf-area density u_L (m²/m³); g: sky visibility (cosine-weighted transmittance).
+#if SUN_MODE >= 3
+// The canopy field's leaf-area density u_L (m²/m³).
 layout(set = 0, binding = 5) uniform sampler3D canopy;
+#endif
+#if SKY_MODE == 2
+// The canopy field's sky visibility per cell (forest::canopy::SkyVisibility).
+layout(set = 0, binding = 12) uniform sampler3D sky_visibility_field;
 #endif
 #if IND_MODE == 1 || IND_MODE == 3
 layout(std430, set = 0, binding = 6) readonly buffer LeafIndirect { vec4 e_ind[]; };
@@ -143,7 +147,9 @@ void main() {
     } else {
         sh9_irradiance_both_faces(frame.sky_sh, n_eye, e_eye, e_other);
     }
-    l_sky = sky_visibility(v_position) * (f_same * e_eye + f_other * e_other);
+    // Each face's sky through the canopy about its own normal: the eye's side and the other.
+    vec2 v = sky_visibility_both_faces(v_position, n_eye);
+    l_sky = f_same * (v.x * e_eye) + f_other * (v.y * e_other);
 #endif
 
 #if IND_MODE >= 1

@@ -86,11 +86,11 @@ PY
   echo
   echo "## Equal quality: the approximation against the path tracer's own convergence"
   echo
-  echo "\`bash tools/equal_quality.sh $W $H $REF/reference-total.exr 1\` (both against the $SPP-spp reference; seconds include setup):"
+  echo "\`bash tools/equal_quality.sh $W $H $REF/reference-total.exr 1\` (both against the $SPP-spp reference; the approximation at 4 × 4 and 8 × 8 samples per pixel, its other settings the defaults):"
   echo
   bash tools/equal_quality.sh "$W" "$H" "$REF/reference-total.exr" 1
   echo
-  echo "The row of the reference whose RMSE matches the approximation's gives the equal-quality time. On lavapipe both run on the same 2 CPU cores."
+  echo "Seconds are each command's wall clock, set-up included, for both renderers alike. The path tracer's time at the approximation's RMSE is interpolated between its two bracketing rows (log time against log RMSE); the last column is that time over the approximation's. On lavapipe both run on the same CPU cores."
 } >> docs/results.md
 # The far field's axes (issue 9): near radius and opening at σ = 1, against the path tracer and
 # against the exact sum (`near = all`).

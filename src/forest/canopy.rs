@@ -1,7 +1,8 @@
 //! The canopy as a participating medium: a grid of leaf-area density `u_L` (m²/m³) over the trees,
 //! for the statistical sun visibility `Att = exp(−K ∫ u_L ds)` (eq. 4-8) and a sky visibility
-//! per cell (the cosine-weighted transmittance toward the upper hemisphere, eq. 4-11's `V`
-//! approximated by the same medium), and per exchange element the transmittance toward the ground
+//! per cell (eq. 4-11's `V` approximated by the same medium: the transmittance toward the upper
+//! hemisphere, cosine-weighted about the receiving face's normal, as a linear function of that
+//! normal, [`SkyVisibility`]), and per exchange element the transmittance toward the ground
 //! below (the ground-plane term's visibility, docs/lighting.md "Ground and bark").
 
 use super::LeafElement;
@@ -11,7 +12,9 @@ use rayon::prelude::*;
 /// Cells along the longest side of the field. 96 keeps the default forest's cells at ~0.3 m
 /// (a few leaves wide, so the density is a density and not a leaf mask) and the field < 1 M cells.
 const CELLS_LONGEST: f64 = 96.0;
-/// Directions of the sky-visibility quadrature (Fibonacci, cosine-weighted about +Y).
+/// Directions of the sky-visibility quadrature (Fibonacci, uniform over the upper hemisphere,
+/// so that lobes about horizontal normals have as many as the zenith's; as many as the earlier
+/// cosine-weighted set had, so the march costs what it did).
 const SKY_DIRECTIONS: usize = 32;
 /// Directions of the ground-plane quadrature (the same spiral, about −Y; `glsl/exchange.glsl`
 /// `ground_direction` mirrors [`ground_directions`]).
@@ -33,7 +36,22 @@ pub struct CanopyField {
     /// `u_L` per cell, x fastest, then y, then z.
     pub density: Vec<f32>,
     /// Sky visibility per cell, when the scene has a sky.
-    pub sky_visibility: Option<Vec<f32>>,
+    pub sky_visibility: Option<Vec<SkyVisibility>>,
+}
+
+/// A cell's sky visibility as a function of the receiving face's normal `n`:
+/// `V(n) = clamp(w₀ + w·n, 0, 1)` (`[w₀, w_x, w_y, w_z]`, `glsl/lighting.glsl` `sky_visibility`).
+///
+/// `V(n)` stands for `∫ T(ω) max(n·ω, 0) dω / ∫ max(n·ω, 0) dω` over the upper hemisphere `ω_y > 0`
+/// (the sky the face sees, `T` the canopy's transmittance `exp(−K ∫ u_L ds)` toward `ω`). It is
+/// measured for five normals — up and the four horizontal axes — and fitted: `w₀ + w_y` is the
+/// upward value exactly, `w₀` the horizontal ones' mean, `w_x`, `w_z` half their differences
+/// along each axis. In the open every `T` is 1 and so is `V(n)`, for every normal.
+pub type SkyVisibility = [f32; 4];
+
+/// [`SkyVisibility`] at normal `n`.
+pub fn sky_visibility_at(v: SkyVisibility, n: DVec3) -> f64 {
+    (v[0] as f64 + v[1] as f64 * n.x + v[2] as f64 * n.y + v[3] as f64 * n.z).clamp(0.0, 1.0)
 }
 
 impl CanopyField {
@@ -157,10 +175,20 @@ impl CanopyField {
         sum as f64 * self.cell
     }
 
-    /// Cosine-weighted upper-hemisphere transmittance at every cell centre. Computed on a grid
-    /// half as fine (visibility varies over crowns, not leaves) and trilinearly upsampled.
-    fn sky_visibility_field(&self, extinction: f64) -> Vec<f32> {
-        let dirs = hemisphere_directions(SKY_DIRECTIONS, 1.0);
+    /// [`SkyVisibility`] at every cell centre. Computed on a grid half as fine (visibility varies
+    /// over crowns, not leaves) and trilinearly upsampled.
+    fn sky_visibility_field(&self, extinction: f64) -> Vec<SkyVisibility> {
+        let dirs = sky_directions();
+        // Per normal (up, +x, −x, +z, −z) each direction's weight max(n·ω, 0), normalised over
+        // the quadrature itself, so that a clear sky gives exactly 1.
+        let normals = [DVec3::Y, DVec3::X, -DVec3::X, DVec3::Z, -DVec3::Z];
+        let weights: Vec<[f64; 5]> = dirs
+            .iter()
+            .map(|d| normals.map(|n| n.dot(*d).max(0.0)))
+            .collect();
+        let sums = (0..5)
+            .map(|k| weights.iter().map(|w| w[k]).sum::<f64>())
+            .collect::<Vec<_>>();
         let coarse = [
             self.dims[0].div_ceil(2).max(1),
             self.dims[1].div_ceil(2).max(1),
@@ -168,18 +196,24 @@ impl CanopyField {
         ];
         let ccell = self.cell * 2.0;
         let max_depth = -SKY_VIEW_FLOOR.ln() / extinction.max(1e-12);
-        let cvis: Vec<f32> = (0..coarse[0] as usize * coarse[1] as usize * coarse[2] as usize)
-            .into_par_iter()
-            .map(|i| {
-                let (x, y, z) = unflatten(i, coarse);
-                let p = self.origin + (DVec3::new(x as f64, y as f64, z as f64) + 0.5) * ccell;
-                let t: f64 = dirs
-                    .iter()
-                    .map(|d| (-extinction * self.march(p, *d, None, max_depth)).exp())
-                    .sum();
-                (t / dirs.len() as f64) as f32
-            })
-            .collect();
+        let cvis: Vec<SkyVisibility> =
+            (0..coarse[0] as usize * coarse[1] as usize * coarse[2] as usize)
+                .into_par_iter()
+                .map(|i| {
+                    let (x, y, z) = unflatten(i, coarse);
+                    let p = self.origin + (DVec3::new(x as f64, y as f64, z as f64) + 0.5) * ccell;
+                    let mut v = [0.0f64; 5];
+                    for (d, w) in dirs.iter().zip(&weights) {
+                        let t = (-extinction * self.march(p, *d, None, max_depth)).exp();
+                        for k in 0..5 {
+                            v[k] += t * w[k];
+                        }
+                    }
+                    let v: Vec<f64> = (0..5).map(|k| v[k] / sums[k]).collect();
+                    let w0 = (v[1] + v[2] + v[3] + v[4]) / 4.0;
+                    [w0, (v[1] - v[2]) / 2.0, v[0] - w0, (v[3] - v[4]) / 2.0].map(|x| x as f32)
+                })
+                .collect();
         let n = self.density.len();
         (0..n)
             .into_par_iter()
@@ -187,13 +221,8 @@ impl CanopyField {
                 let (x, y, z) = unflatten(i, self.dims);
                 // Fine cell centre in coarse-cell units, minus half a cell for the sample grid.
                 let f = |v: u32, c: u32| ((v as f64 + 0.5) / 2.0 - 0.5).clamp(0.0, (c - 1) as f64);
-                trilinear(
-                    &cvis,
-                    coarse,
-                    f(x, coarse[0]),
-                    f(y, coarse[1]),
-                    f(z, coarse[2]),
-                )
+                let (fx, fy, fz) = (f(x, coarse[0]), f(y, coarse[1]), f(z, coarse[2]));
+                std::array::from_fn(|k| trilinear(|i| cvis[i][k], coarse, fx, fy, fz))
             })
             .collect()
     }
@@ -220,8 +249,10 @@ fn unflatten(i: usize, dims: [u32; 3]) -> (u32, u32, u32) {
     )
 }
 
-fn trilinear(v: &[f32], d: [u32; 3], x: f64, y: f64, z: f64) -> f32 {
-    let at = |x: u32, y: u32, z: u32| v[(x + d[0] * (y + d[1] * z)) as usize] as f64;
+/// Trilinear interpolation of the grid `v` (by flat index) of dimensions `d` at cell coordinates
+/// (x, y, z).
+fn trilinear(v: impl Fn(usize) -> f32, d: [u32; 3], x: f64, y: f64, z: f64) -> f32 {
+    let at = |x: u32, y: u32, z: u32| v((x + d[0] * (y + d[1] * z)) as usize) as f64;
     let (x0, y0, z0) = (x.floor() as u32, y.floor() as u32, z.floor() as u32);
     let (x1, y1, z1) = (
         (x0 + 1).min(d[0] - 1),
@@ -242,13 +273,22 @@ pub fn ground_directions() -> [DVec3; GROUND_DIRECTIONS] {
     std::array::from_fn(|i| hemisphere_direction(i, GROUND_DIRECTIONS, -1.0))
 }
 
-/// `n` cosine-weighted directions about `up`·Y (`up` = ±1) on a Fibonacci spiral (deterministic).
-fn hemisphere_directions(n: usize, up: f64) -> Vec<DVec3> {
-    (0..n).map(|i| hemisphere_direction(i, n, up)).collect()
+/// The sky-visibility quadrature: [`SKY_DIRECTIONS`] directions uniform in solid angle over the
+/// upper hemisphere (`cos θ = 1 − (i + ½)/n`), azimuth `i` golden angles.
+fn sky_directions() -> Vec<DVec3> {
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    (0..SKY_DIRECTIONS)
+        .map(|i| {
+            let cos_t = 1.0 - (i as f64 + 0.5) / SKY_DIRECTIONS as f64;
+            let sin_t = (1.0 - cos_t * cos_t).sqrt();
+            let phi = golden * i as f64;
+            DVec3::new(sin_t * phi.cos(), cos_t, sin_t * phi.sin())
+        })
+        .collect()
 }
 
-/// Direction `i` of [`hemisphere_directions`]: `sin²θ = (i + ½)/n` (cosine-weighted), azimuth
-/// `i` golden angles.
+/// Direction `i` of `n` cosine-weighted directions about `up`·Y (`up` = ±1) on a Fibonacci
+/// spiral (deterministic): `sin²θ = (i + ½)/n`, azimuth `i` golden angles.
 fn hemisphere_direction(i: usize, n: usize, up: f64) -> DVec3 {
     let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
     let u = (i as f64 + 0.5) / n as f64;
@@ -296,11 +336,72 @@ mod tests {
     #[test]
     fn empty_canopy_sees_the_whole_sky() {
         let f = CanopyField::build(&[], (DVec3::ZERO, DVec3::ONE), 0.5, true);
-        assert!(f
-            .sky_visibility
-            .unwrap()
-            .iter()
-            .all(|&v| (v - 1.0).abs() < 1e-6));
+        let normals = [DVec3::Y, -DVec3::Y, DVec3::X, DVec3::new(0.6, -0.48, 0.64)];
+        for v in f.sky_visibility.unwrap() {
+            for n in normals {
+                assert!((sky_visibility_at(v, n) - 1.0).abs() < 1e-6, "{v:?} at {n}");
+            }
+        }
+    }
+
+    /// Below a slab of foliage, a face sees the sky through it and, toward the horizon, past its
+    /// edge: `V(n)` (transmittance cosine-weighted about `n` over the upper hemisphere) against
+    /// the same integral by a fine midpoint quadrature over the slab's exact Beer–Lambert
+    /// transmittance, for a face looking up and faces looking sideways and tilted. The field's
+    /// own error: 32 directions, the density sampled one cell apart along each ray, the linear
+    /// fit in `n`.
+    #[test]
+    fn sky_visibility_below_a_slab_follows_the_face_normal() {
+        let (u, k) = (0.5, 0.5);
+        let mut field = slab_field(u);
+        field.sky_visibility = Some(field.sky_visibility_field(k));
+        let p = DVec3::new(4.8, 1.0, 4.8);
+        let v = field.sky_visibility.as_ref().unwrap()
+            [index_of(field.origin, field.cell, field.dims, p).expect("inside")];
+        // The slab y ∈ [2, 4), x, z ∈ [0, 9.6): the length of the ray from p along d inside it.
+        let inside = |d: DVec3| {
+            let (t0, t1) = ((2.0 - p.y) / d.y, (4.0 - p.y) / d.y);
+            let mut t_exit = t1;
+            for (o, c) in [(p.x, d.x), (p.z, d.z)] {
+                if c.abs() > 1e-12 {
+                    t_exit = t_exit.min(((if c > 0.0 { 9.6 } else { 0.0 }) - o) / c);
+                }
+            }
+            (t_exit - t0).max(0.0)
+        };
+        let closed = |n: DVec3| {
+            let (m, mut num, mut den) = (400, 0.0, 0.0);
+            for i in 0..m {
+                let cos_t = 1.0 - (i as f64 + 0.5) / m as f64; // uniform in solid angle
+                let sin_t = (1.0 - cos_t * cos_t).sqrt();
+                for j in 0..2 * m {
+                    let phi = std::f64::consts::TAU * (j as f64 + 0.5) / (2 * m) as f64;
+                    let d = DVec3::new(sin_t * phi.cos(), cos_t, sin_t * phi.sin());
+                    let w = n.dot(d).max(0.0);
+                    num += w * (-k * u * inside(d)).exp();
+                    den += w;
+                }
+            }
+            num / den
+        };
+        let tilted = DVec3::new(0.6, 0.48, 0.64).normalize();
+        for n in [DVec3::Y, DVec3::X, -DVec3::Z, tilted] {
+            let (got, want) = (sky_visibility_at(v, n), closed(n));
+            println!("n = {n:.2}: V {got:.4}, closed form {want:.4}");
+            assert!(
+                (got - want).abs() < 0.03,
+                "n = {n}: V {got:.4}, closed form {want:.4}"
+            );
+        }
+        // The sideways face sees the open horizon under the slab: more sky than the upward one
+        // (the earlier, normal-blind visibility gave every face the upward value), by the closed
+        // form's margin.
+        let side = sky_visibility_at(v, DVec3::X) - sky_visibility_at(v, DVec3::Y);
+        let want = closed(DVec3::X) - closed(DVec3::Y);
+        assert!(
+            want > 0.09 && (side - want).abs() < 0.02,
+            "side − up: {side:.4} vs {want:.4}"
+        );
     }
 
     #[test]

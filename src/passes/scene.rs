@@ -114,11 +114,15 @@ pub fn mask_name(mask: u32) -> &'static str {
 pub struct SceneInputs<'a> {
     pub frame: &'a Buffer,
     pub shadow: Option<&'a ShadowPass>,
-    pub canopy: Option<(&'a Image, &'a Sampler)>,
+    /// The canopy's leaf-area density (the density and hybrid sun modes).
+    pub canopy_density: Option<(&'a Image, &'a Sampler)>,
+    /// The canopy's sky visibility per cell (`SkyShading::CanopyVisibility`).
+    pub sky_visibility: Option<(&'a Image, &'a Sampler)>,
     pub indirect: Option<IndirectSource<'a>>,
 }
 
-/// The shadow map (binding 4) and the canopy field (binding 5), each when the variant reads it;
+/// The shadow map (binding 4), the canopy's density (binding 5) and its sky visibility (binding
+/// 12), each when the variant reads it;
 /// shared by the forward pass and the per-leaf direct pass (`glsl/lighting.glsl`).
 pub fn bind_light_inputs<'a>(
     sun: SunShading,
@@ -145,17 +149,27 @@ pub fn bind_light_inputs<'a>(
             ),
         ));
     }
-    if matches!(sun, SunShading::Density | SunShading::Hybrid)
-        || sky == SkyShading::CanopyVisibility
-    {
-        let (img, smp) = inputs
-            .canopy
-            .expect("canopy variants are built with a canopy field");
-        bindings.push((5, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, stages));
-        writes.push((
+    let grids = [
+        (
             5,
-            Desc::Sampled(img, smp.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL),
-        ));
+            matches!(sun, SunShading::Density | SunShading::Hybrid),
+            inputs.canopy_density,
+        ),
+        (
+            12,
+            sky == SkyShading::CanopyVisibility,
+            inputs.sky_visibility,
+        ),
+    ];
+    for (binding, read, grid) in grids {
+        if read {
+            let (img, smp) = grid.expect("canopy variants are built with the canopy's grids");
+            bindings.push((binding, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, stages));
+            writes.push((
+                binding,
+                Desc::Sampled(img, smp.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL),
+            ));
+        }
     }
 }
 

@@ -123,7 +123,7 @@ pub struct Renderer {
     frame: Buffer,
     geometry: SceneGeometry,
     shadow: Option<ShadowPass>,
-    canopy: Option<(Image, Sampler)>,
+    canopy: Option<CanopyImages>,
     sky: Option<SkyPass>,
     // Declared before the forward pass whose images they read, so they are destroyed first.
     tonemap: Option<TonemapPass>,
@@ -238,6 +238,25 @@ pub fn shadow_map_texels(
         n /= 2;
     }
     n
+}
+
+/// The canopy field on the device (`glsl/lighting.glsl`), each image only when a variant reads
+/// it: the leaf-area density (binding 5, the density and hybrid sun modes) and the sky
+/// visibility (binding 12, `forest::canopy::SkyVisibility` per cell), one grid and one sampler.
+struct CanopyImages {
+    density: Option<Image>,
+    sky_visibility: Option<Image>,
+    sampler: Sampler,
+}
+
+impl CanopyImages {
+    fn density(&self) -> Option<(&Image, &Sampler)> {
+        self.density.as_ref().map(|i| (i, &self.sampler))
+    }
+
+    fn sky_visibility(&self) -> Option<(&Image, &Sampler)> {
+        self.sky_visibility.as_ref().map(|i| (i, &self.sampler))
+    }
 }
 
 /// Errors of building or rendering a frame.
@@ -431,36 +450,50 @@ impl Renderer {
         )?;
 
         // Canopy field: only for the density sun modes and the sky's visibility.
-        let needs_canopy = has_trees
-            && (matches!(sun_shading, SunShading::Density | SunShading::Hybrid)
-                || sky_shading == SkyShading::CanopyVisibility);
-        let canopy = if needs_canopy {
+        let needs_density =
+            has_trees && matches!(sun_shading, SunShading::Density | SunShading::Hybrid);
+        let needs_sky_visibility = has_trees && sky_shading == SkyShading::CanopyVisibility;
+        let canopy = if needs_density || needs_sky_visibility {
             let bounds = forest.tree_bounds().expect("has_trees implies bounds");
             let field = span(&mut spans, "canopy field", || {
                 CanopyField::build(
                     &forest.leaves,
                     bounds,
                     scene.render.extinction,
-                    sky_shading == SkyShading::CanopyVisibility,
+                    needs_sky_visibility,
                 )
             });
-            let texels: Vec<[f32; 2]> = match &field.sky_visibility {
-                Some(v) => field.density.iter().zip(v).map(|(&d, &s)| [d, s]).collect(),
-                None => field.density.iter().map(|&d| [d, 1.0]).collect(),
-            };
             let [nx, ny, nz] = field.dims;
-            let mut desc = ImageDesc::d2(
-                nx,
-                ny,
-                vk::Format::R32G32_SFLOAT,
-                vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
-            );
-            desc.extent.depth = nz;
-            desc.image_type = vk::ImageType::TYPE_3D;
-            desc.view_type = vk::ImageViewType::TYPE_3D;
-            let image = Image::new(&gpu.ctx, "canopy field", desc)?;
-            span(&mut spans, "upload canopy", || {
-                util::upload_image(gpu, &image, bytemuck::cast_slice(&texels))
+            let grid = |name: &str, format: vk::Format, texels: &[u8]| -> GpuResult<Image> {
+                let mut desc = ImageDesc::d2(
+                    nx,
+                    ny,
+                    format,
+                    vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
+                );
+                desc.extent.depth = nz;
+                desc.image_type = vk::ImageType::TYPE_3D;
+                desc.view_type = vk::ImageViewType::TYPE_3D;
+                let image = Image::new(&gpu.ctx, name, desc)?;
+                util::upload_image(gpu, &image, texels)?;
+                Ok(image)
+            };
+            let (density, sky_visibility) = span(&mut spans, "upload canopy", || {
+                let density = needs_density
+                    .then(|| {
+                        let texels = bytemuck::cast_slice(&field.density);
+                        grid("canopy density", vk::Format::R32_SFLOAT, texels)
+                    })
+                    .transpose()?;
+                let sky_visibility = match &field.sky_visibility {
+                    Some(v) => Some(grid(
+                        "canopy sky visibility",
+                        vk::Format::R32G32B32A32_SFLOAT,
+                        bytemuck::cast_slice(v),
+                    )?),
+                    None => None,
+                };
+                GpuResult::Ok((density, sky_visibility))
             })?;
             let sampler = Sampler::new(
                 &gpu.ctx,
@@ -479,12 +512,17 @@ impl Renderer {
                 (1.0 / ext.z) as f32,
                 field.cell as f32,
             ];
-            Some((field.origin, image, sampler))
+            let images = CanopyImages {
+                density,
+                sky_visibility,
+                sampler,
+            };
+            Some((field.origin, images))
         } else {
             None
         };
         let canopy_origin = canopy.as_ref().map(|c| c.0);
-        let canopy = canopy.map(|(_, i, s)| (i, s));
+        let canopy = canopy.map(|(_, images)| images);
         uniforms.canopy_origin[3] = scene.render.extinction as f32;
 
         // Shadow map, fitted to the trees as seen from the sun.
@@ -558,7 +596,8 @@ impl Renderer {
             let mut inputs = SceneInputs {
                 frame: &frame,
                 shadow: shadow.as_ref(),
-                canopy: canopy.as_ref().map(|(i, s)| (i, s)),
+                canopy_density: canopy.as_ref().and_then(CanopyImages::density),
+                sky_visibility: canopy.as_ref().and_then(CanopyImages::sky_visibility),
                 indirect: None,
             };
             exchange = kernel
@@ -1118,7 +1157,8 @@ impl Renderer {
 
     /// Cells of the canopy field, when the scene needs one.
     pub fn canopy_dims(&self) -> Option<[u32; 3]> {
-        self.canopy.as_ref().map(|(i, _)| {
+        let c = self.canopy.as_ref()?;
+        c.density.as_ref().or(c.sky_visibility.as_ref()).map(|i| {
             [
                 i.desc.extent.width,
                 i.desc.extent.height,
