@@ -197,7 +197,7 @@ fn check_device_memory(gpu: &Gpu, scene: &Scene, forest: &Forest) -> Result<(), 
 /// error against the texels per leaf).
 pub const AUTO_SHADOW_TEXELS_PER_LEAF: f64 = 16.0;
 /// The least and the most texels per side `"auto"` chooses: below the least a map costs next to
-/// nothing; beyond the most the pass's cost grows with the texels (a quarter of a second at 8192
+/// nothing; beyond the most the pass's cost grows with the texels (a third of a second at 8192
 /// on a CPU device) for little image; a scene can still set any size up to 16384.
 pub const AUTO_SHADOW_TEXELS: std::ops::RangeInclusive<u32> = 2048..=8192;
 

@@ -117,19 +117,97 @@ pub struct ForestFile {
 }
 
 /// An integer count or a word (`render.shadow_map`: texels per side or "auto").
-#[derive(Debug, Clone, Deserialize)]
-#[serde(untagged)]
+#[derive(Debug, Clone)]
 pub enum CountFile {
     Number(i64),
     Word(String),
 }
 
 /// `sigma` is a number or the string "auto" (and `near` a number or "all").
-#[derive(Debug, Clone, Deserialize)]
-#[serde(untagged)]
+#[derive(Debug, Clone)]
 pub enum SigmaFile {
     Number(f64),
     Word(String),
+}
+
+/// A number or a word, with an error that says so (serde's untagged enums say only that no
+/// variant matched).
+struct NumberOrWord<T>(std::marker::PhantomData<T>, &'static str);
+
+impl<T: From<f64> + From<i64> + From<String>> serde::de::Visitor<'_> for NumberOrWord<T> {
+    type Value = T;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str(self.1)
+    }
+    fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<T, E> {
+        Ok(T::from(v))
+    }
+    fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<T, E> {
+        i64::try_from(v)
+            .map(T::from)
+            .map_err(|_| E::invalid_value(serde::de::Unexpected::Unsigned(v), &self))
+    }
+    fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<T, E> {
+        Ok(T::from(v))
+    }
+    fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<T, E> {
+        Ok(T::from(v.to_owned()))
+    }
+}
+
+impl From<i64> for CountFile {
+    fn from(v: i64) -> Self {
+        CountFile::Number(v)
+    }
+}
+impl From<f64> for CountFile {
+    /// A whole float is the integer; any other is kept as a word for the validator to refuse by
+    /// name.
+    fn from(v: f64) -> Self {
+        if v.fract() == 0.0 && v.abs() < 9.0e15 {
+            CountFile::Number(v as i64)
+        } else {
+            CountFile::Word(v.to_string())
+        }
+    }
+}
+impl From<String> for CountFile {
+    fn from(v: String) -> Self {
+        CountFile::Word(v)
+    }
+}
+impl<'de> Deserialize<'de> for CountFile {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(NumberOrWord(
+            std::marker::PhantomData,
+            "an integer or a word such as \"auto\"",
+        ))
+    }
+}
+
+impl From<i64> for SigmaFile {
+    fn from(v: i64) -> Self {
+        SigmaFile::Number(v as f64)
+    }
+}
+impl From<f64> for SigmaFile {
+    fn from(v: f64) -> Self {
+        SigmaFile::Number(v)
+    }
+}
+impl From<String> for SigmaFile {
+    fn from(v: String) -> Self {
+        SigmaFile::Word(v)
+    }
+}
+impl<'de> Deserialize<'de> for SigmaFile {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(NumberOrWord(
+            std::marker::PhantomData,
+            "a number or a word such as \"auto\"",
+        ))
+    }
 }
 
 #[derive(Debug, Clone, Deserialize, Default)]

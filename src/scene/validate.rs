@@ -942,6 +942,38 @@ mod tests {
     }
 
     #[test]
+    fn the_shadow_map_is_texels_or_auto() {
+        let s = parse_str("", &[]).unwrap();
+        assert_eq!(s.render.shadow_map, ShadowMapSize::Auto);
+        let s = parse_str("[render]\nshadow_map = 4096\n", &[]).unwrap();
+        assert_eq!(s.render.shadow_map, ShadowMapSize::Texels(4096));
+        let s = parse_str("[render]\nshadow_map = 1024\n", &["render.shadow_map=auto"]).unwrap();
+        assert_eq!(s.render.shadow_map, ShadowMapSize::Auto);
+        for (bad, says) in [
+            ("8", "must be in 16..=16384, got 8"),
+            ("99999", "must be in 16..=16384"),
+            (
+                "many",
+                "expected texels per side (16 to 16384) or \"auto\", got `many`",
+            ),
+            ("2048.5", "got `2048.5`"),
+            ("[1]", "expected an integer or a word such as \"auto\""),
+        ] {
+            let e = parse_str("", &[&format!("render.shadow_map={bad}")])
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("render.shadow_map") && e.contains(says),
+                "{bad}: {e}"
+            );
+        }
+        let e = parse_str("", &["indirect.sigma=[1]"])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("a number or a word such as \"auto\""), "{e}");
+    }
+
+    #[test]
     fn msaa_is_one_or_four_coverage_samples() {
         let s = parse_str("", &[]).unwrap();
         assert_eq!(s.render.msaa as i64, super::DEFAULT_MSAA);
