@@ -178,7 +178,8 @@ pub struct ImageDesc {
 
 impl ImageDesc {
     pub fn d2(width: u32, height: u32, format: vk::Format, usage: vk::ImageUsageFlags) -> Self {
-        let aspect = if format == vk::Format::D32_SFLOAT {
+        // The depth-only formats sylva uses (stencil formats would need their own aspect).
+        let aspect = if matches!(format, vk::Format::D32_SFLOAT | vk::Format::D16_UNORM) {
             vk::ImageAspectFlags::DEPTH
         } else {
             vk::ImageAspectFlags::COLOR

@@ -16,6 +16,13 @@ pub enum ShadowLayer {
     Opaque,
 }
 
+/// 16-bit depth: the fit spans the trees along the sun, so a step is 1/65,536 of that span — on
+/// any forest about an eighth of a texel of the fit's width, finer than the 1.5-texel normal offset
+/// the receivers take — and it halves the map's memory and write traffic (the shadow pass ≈ 20 %
+/// faster on llvmpipe at 8192 texels, the image within 3 × 10⁻⁵ of the 32-bit map's against the
+/// path tracer; docs/lighting.md "Shadow map and PCF").
+pub const SHADOW_DEPTH_FORMAT: vk::Format = vk::Format::D16_UNORM;
+
 pub struct ShadowPass {
     pipeline: Pipeline,
     pub map: Image,
@@ -37,7 +44,7 @@ impl ShadowPass {
         let mut desc = ImageDesc::d2(
             resolution,
             resolution,
-            vk::Format::D32_SFLOAT,
+            SHADOW_DEPTH_FORMAT,
             vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT | vk::ImageUsageFlags::SAMPLED,
         );
         desc.layers = layers.len() as u32;
@@ -82,7 +89,7 @@ impl ShadowPass {
             ],
         );
         // Depth bias: slope-scaled so that grazing leaves do not shadow themselves; the
-        // constant covers D32 quantisation. Together with the receiver's normal offset
+        // constant covers the depth format's quantisation. Together with the receiver's normal offset
         // (FrameUniforms::shadow_params.x) this removes acne on flat leaves.
         let pipeline = util::graphics_pipeline(
             ctx,
@@ -93,7 +100,7 @@ impl ShadowPass {
                 vertex_input: Some((VERTEX_STRIDE, SHADOW_VERTEX_ATTRIBUTES)),
                 color_formats: &[],
                 color_writes: &[],
-                depth_format: vk::Format::D32_SFLOAT,
+                depth_format: SHADOW_DEPTH_FORMAT,
                 depth_write: true,
                 depth_compare: vk::CompareOp::LESS,
                 depth_bias: Some((1.0, 1.5)),

@@ -206,7 +206,8 @@ pub const AUTO_SHADOW_TEXELS: std::ops::RangeInclusive<u32> = 2048..=8192;
 /// over the widest the map's fit can be, whatever the sun (the trees' bounds down to the ground,
 /// their diagonal, with the fit's 5 % pad on each side), rounded up to a multiple of 256 and kept
 /// within [`AUTO_SHADOW_TEXELS`], the device's largest image side and an eighth of its
-/// device-local heap for `layers` layers of 32-bit depth.
+/// device-local heap for `layers` layers of 16-bit depth
+/// ([`crate::passes::shadow::SHADOW_DEPTH_FORMAT`]).
 pub fn shadow_map_texels(
     size: ShadowMapSize,
     forest: &Forest,
@@ -234,7 +235,7 @@ pub fn shadow_map_texels(
         },
     };
     let mut n = n.clamp(lo, hi).min(max_side);
-    while n > 256 && layers as u64 * 4 * (n as u64).pow(2) > heap_bytes / 8 {
+    while n > 256 && layers as u64 * 2 * (n as u64).pow(2) > heap_bytes / 8 {
         n /= 2;
     }
     n
@@ -1213,8 +1214,8 @@ mod tests {
                 shadow_map_texels(ShadowMapSize::Auto, &forest, 1, 1024, heap),
                 1024
             );
-            // Two layers of 32-bit depth within an eighth of a 256 MiB heap: 2048² · 4 · 2 = 32 MiB.
-            let small = shadow_map_texels(ShadowMapSize::Auto, &forest, 2, 16384, 256 << 20);
+            // Two layers of 16-bit depth within an eighth of a 128 MiB heap: 2048² · 2 · 2 = 16 MiB.
+            let small = shadow_map_texels(ShadowMapSize::Auto, &forest, 2, 16384, 128 << 20);
             assert!(small <= 2048, "{small}");
             let fixed = ShadowMapSize::Texels(777);
             assert_eq!(shadow_map_texels(fixed, &forest, 2, 16384, heap), 777);
