@@ -18,9 +18,10 @@ pub enum ShadowLayer {
 
 /// 16-bit depth: the fit spans the trees along the sun, so a step is 1/65,536 of that span — on
 /// any forest about an eighth of a texel of the fit's width, finer than the 1.5-texel normal offset
-/// the receivers take — and it halves the map's memory and write traffic (the shadow pass ≈ 20 %
-/// faster on llvmpipe at 8192 texels, the image within 3 × 10⁻⁵ of the 32-bit map's against the
-/// path tracer; docs/lighting.md "Shadow map and PCF").
+/// the receivers take — and it halves the map's memory (128 MiB a layer at 8192 texels). On
+/// llvmpipe a re-lit frame's shadow pass takes what the 32-bit map's did; a one-shot render's first
+/// pass is faster (≈ 290 against 350–420 ms at 8192); the default forest's image moved by 2 × 10⁻⁵
+/// RMSE against the path tracer (docs/lighting.md "Shadow map and PCF").
 pub const SHADOW_DEPTH_FORMAT: vk::Format = vk::Format::D16_UNORM;
 
 pub struct ShadowPass {
