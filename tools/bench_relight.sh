@@ -52,6 +52,7 @@ def table(name):
         x = p["exchange"]; f = x.get("far_field") or {}
         return f.get("list_terms_per_element") or x["neighbours_per_leaf"]
     print("| terms per element | " + " | ".join(f"{terms(p):.0f}" for p in pts) + " |")
+    print("| shadow map texels | " + " | ".join(str(p.get("shadow_map") or "–") for p in pts) + " |")
     print("| exchange MiB | " + " | ".join(f"{p['exchange']['memory_bytes'] / 2**20:.1f}" for p in pts) + " |")
     el = [p["exchange"]["leaf_elements"] + p["exchange"]["ground_elements"] + p["exchange"]["bark_elements"] for p in pts]
     print("| exchange bytes per element | " + " | ".join(f"{p['exchange']['memory_bytes'] / e:.0f}" for p, e in zip(pts, el)) + " |")

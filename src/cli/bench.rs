@@ -109,6 +109,8 @@ struct Point {
     cpu_spans: Vec<crate::renderer::CpuSpan>,
     frames: Vec<(f64, Vec<crate::gpu::PassTiming>)>,
     exchange: Option<crate::renderer::exchange::ExchangeFigures>,
+    /// Texels per side of the sun's shadow map (`render.shadow_map`, resolved), when there is one.
+    shadow_map: Option<u32>,
     /// The exchange against the roofline (`--roofline`).
     roofline: Option<Value>,
 }
@@ -250,6 +252,7 @@ impl Measurement {
             out.components.map(|c| c.get(Component::Indirect))
         };
         let scene = &self.scene;
+        let shadow_map = self.r.shadow_map_texels();
         Ok(Point {
             variant: String::new(),
             mode: x.as_ref().map_or("none".into(), |x| x.mode.to_string()),
@@ -276,6 +279,7 @@ impl Measurement {
             cpu_spans: self.cpu_spans,
             frames: self.frames,
             exchange: x,
+            shadow_map,
             roofline: None,
         })
     }
@@ -522,6 +526,7 @@ fn point_json(p: &Point) -> Value {
         "near": p.near,
         "exchange_bytes": p.exchange_bytes,
         "exchange": p.exchange,
+        "shadow_map": p.shadow_map,
         "indirect_relative_rmse_vs_exact": p.error_vs_exact,
         "trees": p.trees,
         "leaves": p.leaves,
