@@ -251,6 +251,75 @@ struct CanopyImages {
 }
 
 impl CanopyImages {
+    /// Builds the canopy field over the trees (CPU, span `canopy field`) and uploads the grids
+    /// the frame's variants read (span `upload canopy`); the field comes back for its geometry.
+    fn build(
+        gpu: &Gpu,
+        scene: &Scene,
+        forest: &Forest,
+        needs_density: bool,
+        needs_sky_visibility: bool,
+        spans: &mut Vec<CpuSpan>,
+    ) -> GpuResult<(CanopyField, CanopyImages)> {
+        let bounds = forest.tree_bounds().expect("a canopy is built for trees");
+        let field = span(spans, "canopy field", || {
+            CanopyField::build(
+                &forest.leaves,
+                bounds,
+                scene.render.extinction,
+                needs_sky_visibility,
+            )
+        });
+        let [nx, ny, nz] = field.dims;
+        let grid = |name: &str, format: vk::Format, texels: &[u8]| -> GpuResult<Image> {
+            let mut desc = ImageDesc::d2(
+                nx,
+                ny,
+                format,
+                vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
+            );
+            desc.extent.depth = nz;
+            desc.image_type = vk::ImageType::TYPE_3D;
+            desc.view_type = vk::ImageViewType::TYPE_3D;
+            let image = Image::new(&gpu.ctx, name, desc)?;
+            util::upload_image(gpu, &image, texels)?;
+            Ok(image)
+        };
+        let (density, sky_visibility) = span(spans, "upload canopy", || {
+            let density = needs_density
+                .then(|| {
+                    let texels = bytemuck::cast_slice(&field.density);
+                    grid("canopy density", vk::Format::R32_SFLOAT, texels)
+                })
+                .transpose()?;
+            let sky_visibility = match &field.sky_visibility {
+                Some(v) => Some(grid(
+                    "canopy sky visibility",
+                    vk::Format::R32G32B32A32_SFLOAT,
+                    bytemuck::cast_slice(v),
+                )?),
+                None => None,
+            };
+            GpuResult::Ok((density, sky_visibility))
+        })?;
+        let sampler = Sampler::new(
+            &gpu.ctx,
+            "canopy sampler",
+            &vk::SamplerCreateInfo::default()
+                .mag_filter(vk::Filter::LINEAR)
+                .min_filter(vk::Filter::LINEAR)
+                .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+                .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+                .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE),
+        )?;
+        let images = CanopyImages {
+            density,
+            sky_visibility,
+            sampler,
+        };
+        Ok((field, images))
+    }
+
     fn density(&self) -> Option<(&Image, &Sampler)> {
         self.density.as_ref().map(|i| (i, &self.sampler))
     }
@@ -455,56 +524,13 @@ impl Renderer {
             has_trees && matches!(sun_shading, SunShading::Density | SunShading::Hybrid);
         let needs_sky_visibility = has_trees && sky_shading == SkyShading::CanopyVisibility;
         let canopy = if needs_density || needs_sky_visibility {
-            let bounds = forest.tree_bounds().expect("has_trees implies bounds");
-            let field = span(&mut spans, "canopy field", || {
-                CanopyField::build(
-                    &forest.leaves,
-                    bounds,
-                    scene.render.extinction,
-                    needs_sky_visibility,
-                )
-            });
-            let [nx, ny, nz] = field.dims;
-            let grid = |name: &str, format: vk::Format, texels: &[u8]| -> GpuResult<Image> {
-                let mut desc = ImageDesc::d2(
-                    nx,
-                    ny,
-                    format,
-                    vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
-                );
-                desc.extent.depth = nz;
-                desc.image_type = vk::ImageType::TYPE_3D;
-                desc.view_type = vk::ImageViewType::TYPE_3D;
-                let image = Image::new(&gpu.ctx, name, desc)?;
-                util::upload_image(gpu, &image, texels)?;
-                Ok(image)
-            };
-            let (density, sky_visibility) = span(&mut spans, "upload canopy", || {
-                let density = needs_density
-                    .then(|| {
-                        let texels = bytemuck::cast_slice(&field.density);
-                        grid("canopy density", vk::Format::R32_SFLOAT, texels)
-                    })
-                    .transpose()?;
-                let sky_visibility = match &field.sky_visibility {
-                    Some(v) => Some(grid(
-                        "canopy sky visibility",
-                        vk::Format::R32G32B32A32_SFLOAT,
-                        bytemuck::cast_slice(v),
-                    )?),
-                    None => None,
-                };
-                GpuResult::Ok((density, sky_visibility))
-            })?;
-            let sampler = Sampler::new(
-                &gpu.ctx,
-                "canopy sampler",
-                &vk::SamplerCreateInfo::default()
-                    .mag_filter(vk::Filter::LINEAR)
-                    .min_filter(vk::Filter::LINEAR)
-                    .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-                    .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-                    .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE),
+            let (field, images) = CanopyImages::build(
+                gpu,
+                scene,
+                forest,
+                needs_density,
+                needs_sky_visibility,
+                &mut spans,
             )?;
             let ext = field.extent();
             uniforms.canopy_inv_extent = [
@@ -513,11 +539,6 @@ impl Renderer {
                 (1.0 / ext.z) as f32,
                 field.cell as f32,
             ];
-            let images = CanopyImages {
-                density,
-                sky_visibility,
-                sampler,
-            };
             Some((field.origin, images))
         } else {
             None
