@@ -40,7 +40,8 @@ pub struct CanopyField {
 }
 
 /// A cell's sky visibility as a function of the receiving face's normal `n`:
-/// `V(n) = clamp(w₀ + w·n, 0, 1)` (`[w₀, w_x, w_y, w_z]`, `glsl/lighting.glsl` `sky_visibility`).
+/// `V(n) = clamp(w₀ + w·n, 0, 1)` (`[w₀, w_x, w_y, w_z]`, `glsl/lighting.glsl`
+/// `sky_visibility_both_faces`).
 ///
 /// `V(n)` stands for `∫ T(ω) max(n·ω, 0) dω / ∫ max(n·ω, 0) dω` over the upper hemisphere `ω_y > 0`
 /// (the sky the face sees, `T` the canopy's transmittance `exp(−K ∫ u_L ds)` toward `ω`). It is
