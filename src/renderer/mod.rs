@@ -123,7 +123,8 @@ pub struct Renderer {
     frame: Buffer,
     geometry: SceneGeometry,
     shadow: Option<ShadowPass>,
-    canopy: Option<CanopyImages>,
+    /// The canopy field's grids, held for the descriptor sets of the passes that sample them.
+    _canopy: Option<CanopyImages>,
     sky: Option<SkyPass>,
     // Declared before the forward pass whose images they read, so they are destroyed first.
     tonemap: Option<TonemapPass>,
@@ -191,6 +192,24 @@ fn check_device_memory(gpu: &Gpu, scene: &Scene, forest: &Forest) -> Result<(), 
     Ok(())
 }
 
+/// What the sun's shadow map is fitted to: the trees' bounds, reaching down to the ground
+/// (y = 0) when there is one, which receives the trees' shadows even where no tree stands on it
+/// (leaves above the ground, not rooted in it).
+fn shadow_fit_bounds(forest: &Forest) -> Option<(DVec3, DVec3)> {
+    let (lo, hi) = forest.tree_bounds()?;
+    let lo = if forest.ground.is_some() {
+        lo.min(DVec3::new(lo.x, 0.0, lo.z))
+    } else {
+        lo
+    };
+    Some((lo, hi))
+}
+
+/// The margin the shadow map's fit leaves on each side of a box `extent` wide (m).
+fn shadow_fit_pad(extent: f64) -> f64 {
+    0.05 * extent + 0.01
+}
+
 /// Texels per median leaf width that `render.shadow_map = "auto"` gives the sun's shadow map: a
 /// leaf's shadow is rasterised into the map, so the map resolves the leaves' gaps only when a
 /// texel is a small fraction of a leaf (docs/lighting.md "Shadow map and PCF" has the measured
@@ -218,14 +237,10 @@ pub fn shadow_map_texels(
     let (lo, hi) = AUTO_SHADOW_TEXELS.into_inner();
     let n = match size {
         ShadowMapSize::Texels(n) => return n,
-        ShadowMapSize::Auto => match (forest.median_leaf_width(), forest.tree_bounds()) {
+        ShadowMapSize::Auto => match (forest.median_leaf_width(), shadow_fit_bounds(forest)) {
             (Some(w), Some((a, b))) if w > 0.0 => {
-                let a = if forest.ground.is_some() {
-                    a.min(DVec3::new(a.x, 0.0, a.z))
-                } else {
-                    a
-                };
-                let extent = (b - a).length() * 1.1 + 0.02;
+                let diagonal = (b - a).length();
+                let extent = diagonal + 2.0 * shadow_fit_pad(diagonal);
                 let n = (extent * AUTO_SHADOW_TEXELS_PER_LEAF / w)
                     .ceil()
                     .min(hi as f64) as u32;
@@ -685,7 +700,7 @@ impl Renderer {
                 geometry
             },
             shadow,
-            canopy,
+            _canopy: canopy,
             sky,
             scene: scene_pass,
             resolve,
@@ -806,15 +821,8 @@ impl Renderer {
             .extend(ortho as u32 as f32)
             .to_array();
         if let (Some(sun), Some(shadow), Some((lo, hi))) =
-            (&scene.sun, &self.shadow, forest.tree_bounds())
+            (&scene.sun, &self.shadow, shadow_fit_bounds(forest))
         {
-            // The map must reach down to the ground (y = 0), which receives the trees' shadows
-            // even where no tree stands on it (leaves above the ground, not rooted in it).
-            let lo = if forest.ground.is_some() {
-                lo.min(DVec3::new(lo.x, 0.0, lo.z))
-            } else {
-                lo
-            };
             let d = sun.direction();
             let centre = (lo + hi) * 0.5 - origin;
             let radius = (hi - lo).length() * 0.5 + 0.1;
@@ -831,7 +839,7 @@ impl Renderer {
                 mn = mn.min(p);
                 mx = mx.max(p);
             }
-            let pad = 0.05 * (mx - mn).max_element() + 0.01;
+            let pad = shadow_fit_pad((mx - mn).max_element());
             // The shadow map is sampled with +Y up (no flip), depth in [0, 1].
             let lproj = camera::proj::directx::orthographic(
                 mn.x - pad,
@@ -1175,18 +1183,6 @@ impl Renderer {
     /// Texels per side of the sun's shadow map, when the scene needs one.
     pub fn shadow_map_texels(&self) -> Option<u32> {
         self.shadow.as_ref().map(|s| s.resolution)
-    }
-
-    /// Cells of the canopy field, when the scene needs one.
-    pub fn canopy_dims(&self) -> Option<[u32; 3]> {
-        let c = self.canopy.as_ref()?;
-        c.density.as_ref().or(c.sky_visibility.as_ref()).map(|i| {
-            [
-                i.desc.extent.width,
-                i.desc.extent.height,
-                i.desc.extent.depth,
-            ]
-        })
     }
 }
 
