@@ -52,8 +52,8 @@ for spp in [1, 2, 4, 8, 16, 32, 64, 128]:
     paths.append({"spp": spp, "seconds": secs, "rmse": r, "ssim": s})
 
 def reference_time(rmse):
-    """The path tracer's seconds at this RMSE (log-log between the bracketing rows), or None
-    beyond its last row."""
+    """The path tracer's seconds and spp at this RMSE (log-log between the bracketing rows), or
+    None outside its rows."""
     for a, b in zip(paths, paths[1:]):
         if a["rmse"] >= rmse >= b["rmse"]:
             f = math.log(a["rmse"] / rmse) / math.log(a["rmse"] / b["rmse"])
@@ -70,6 +70,8 @@ for a in approx:
         a["ratio"] = eq[0] / a["seconds"]
         at = f"{eq[0]:.2f} s ({eq[1]:.0f} spp)"
         ratio = f"**{a['ratio']:.1f}×**"
+    elif a["rmse"] > paths[0]["rmse"]:
+        at, ratio = f"below {paths[0]['spp']} spp", f"< {paths[0]['seconds'] / a['seconds']:.1f}×"
     else:
         at, ratio = f"beyond {paths[-1]['spp']} spp", f"> {paths[-1]['seconds'] / a['seconds']:.1f}×"
     print(f"| render (σ = {sigma}) | {a['supersample']} × {a['supersample']} | {a['seconds']:.2f} | "
