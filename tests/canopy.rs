@@ -286,3 +286,126 @@ fn the_brf_is_reciprocal_and_integrates_to_the_counted_albedo() {
         );
     }
 }
+
+/// A turbid ball for the measured kernel: `n` discs of radius `r` at uniform positions inside a
+/// ball of radius `radius` centred 4 m up, uniform (spherical) orientations; no ground, no sky.
+fn turbid_ball(dir: &Path, n: usize, r: f64, radius: f64, sigma: &str) -> Scene {
+    let mut rng = Pcg64::seed_from_u64(3);
+    let mut text = String::from("# radius x y z nx ny nz\n");
+    let inside = |rng: &mut Pcg64, k: f64| loop {
+        let v = [0; 3].map(|_| rng.uniform(-k..k));
+        let s = v.iter().map(|x| x * x).sum::<f64>();
+        if s <= k * k && s > 1e-4 * k * k {
+            return (v, s.sqrt());
+        }
+    };
+    for _ in 0..n {
+        let (p, _) = inside(&mut rng, radius);
+        let (m, len) = inside(&mut rng, 1.0);
+        text += &format!(
+            "{r} {} {} {} {} {} {}\n",
+            p[0],
+            p[1] + 4.0,
+            p[2],
+            m[0] / len,
+            m[1] / len,
+            m[2] / len
+        );
+    }
+    std::fs::write(dir.join("ball.txt"), text).unwrap();
+    let toml = format!(
+        r#"
+[camera]
+eye = [0.0, 4.0, 12.0]
+target = [0.0, 4.0, 0.0]
+
+[sun]
+elevation_deg = 40.0
+irradiance = [1.0, 1.0, 1.0]
+
+[[species]]
+name = "ball"
+leaf_cloud = "ball.txt"
+leaf_reflectance = [0.4, 0.4, 0.4]
+leaf_transmittance = [0.4, 0.4, 0.4]
+
+[[tree]]
+species = "ball"
+position = [0.0, 0.0, 0.0]
+
+[indirect]
+sigma = "{sigma}"
+"#
+    );
+    Scene::from_toml(&toml, "turbid ball", dir, &[]).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// `sigma = "auto"` traces each sampled leaf's hemisphere (`sylva::indirect::visibility`). In a
+/// turbid ball of small, randomly oriented leaves (mean free path `ℓ = 1/(G u_L)`, G = ½) the
+/// fraction of a leaf's cosine-weighted rays that meet another leaf, averaged over the leaves, is
+/// `1 − E[exp(−s/ℓ)]`, `s` the distance from a uniform point of the ball to its surface along a
+/// uniform direction, whose density is `p(s) = 3/(4R) (1 − s²/(4R²))` on `[0, 2R]` (the sphere's
+/// chord-length distribution). Then the solved σ must make the exchange's own gather — the
+/// oracle's `Σ F k` over *every* leaf, with the energy bound — equal that fraction, for both
+/// kernels (the measurement samples 384 leaves, so within their spread).
+#[test]
+fn the_measured_kernel_gathers_what_the_leaves_of_a_turbid_ball_see() {
+    use sylva::indirect::{oracle, KernelSettings};
+    let dir = scratch("ball");
+    let (radius, r, ell) = (2.0f64, 0.05f64, 1.0f64);
+    let volume = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+    let n = (volume / (0.5 * ell) / (std::f64::consts::PI * r * r)).round() as usize;
+    let steps = 4000;
+    let beer: f64 = (0..steps)
+        .map(|k| {
+            let s = (k as f64 + 0.5) / steps as f64 * 2.0 * radius;
+            3.0 / (4.0 * radius) * (1.0 - s * s / (4.0 * radius * radius)) * (-s / ell).exp()
+        })
+        .sum::<f64>()
+        * (2.0 * radius / steps as f64);
+    let expected = 1.0 - beer;
+    for (kernel, sigma_range) in [("gaussian", 0.3..1.5), ("laplacian", 0.5..3.0)] {
+        let mut scene = turbid_ball(&dir, n, r, radius, "auto");
+        scene.indirect.kernel = match kernel {
+            "gaussian" => sylva::scene::Kernel::Gaussian,
+            _ => sylva::scene::Kernel::Laplacian,
+        };
+        let forest = Forest::build(&scene).unwrap();
+        let settings = KernelSettings::resolve(&scene, &forest).expect("an exchange");
+        let m = &settings.measured[0];
+        let sigma = m.sigma.expect("a σ");
+        // The receivers' own spread: a leaf near the surface sees half as much as one inside.
+        let tolerance = 0.03;
+        println!(
+            "{kernel}: {n} leaves, measured hemisphere fraction {:.4} (closed form {expected:.4}), unoccluded Σ F {:.3}, σ {sigma:.3} m, {} rays",
+            m.measured_form_factor, m.unoccluded_form_factor, m.rays
+        );
+        assert!(
+            (m.measured_form_factor - expected).abs() < tolerance,
+            "{kernel}: the leaves see {} of their hemisphere, Beer–Lambert says {expected}",
+            m.measured_form_factor
+        );
+        assert!(
+            !m.capped && sigma_range.contains(&sigma),
+            "{kernel}: σ = {sigma}"
+        );
+        let sums = oracle::form_factor_sums(&forest.leaves, &settings);
+        let gathered = sums
+            .iter()
+            .map(|s| s[0].min(1.0) + s[1].min(1.0))
+            .sum::<f64>()
+            / (2 * sums.len()) as f64;
+        assert!(
+            (gathered - m.measured_form_factor).abs() < tolerance,
+            "{kernel}: at σ = {sigma} the exchange gathers {gathered} of form factor per face, the leaves see {}",
+            m.measured_form_factor
+        );
+        // The profile accounts for every hit and for the kernel's whole gather (before the bound).
+        let hits: f64 = m.profile.iter().map(|b| b.measured).sum();
+        assert!((hits - m.measured_form_factor).abs() < 1e-9);
+        assert!(m
+            .profile
+            .iter()
+            .all(|b| b.kernel >= 0.0 && b.d_max > b.d_min));
+    }
+}

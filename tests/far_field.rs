@@ -66,6 +66,7 @@ fn settings(sigma: f64, far: Option<FarField>) -> KernelSettings {
         bark: false,
         far_field: far,
         extinction: 0.5,
+        measured: Vec::new(),
     }
 }
 

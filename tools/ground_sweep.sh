@@ -24,7 +24,7 @@ sweep() {
   fi
 }
 sweep default default --sigma auto --ground true,false --bark true,false --ground-sigma auto,widest
-sweep black-ground black-ground --set ground.albedo=[0,0,0] --sigma 1,auto --bark true,false
+sweep black-ground black-ground --set ground.albedo=[0,0,0] --sigma 1,auto,mean-free-path --bark true,false
 python3 - "$W" "$H" "$SPP" > docs/ground.md <<'PY'
 import json, sys
 w, h, spp = sys.argv[1:]

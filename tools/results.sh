@@ -17,10 +17,10 @@ SIZE=(--set camera.width=$W --set camera.height=$H)
 REF=target/reference/default-${W}x${H}-${SPP}
 # A cache saved before references were fingerprinted (no "fingerprint") is rendered again.
 if grep -qs '"fingerprint"' "$REF/reference.json"; then
-  $S sweep "${SIZE[@]}" --sigma 0.25,0.5,1,auto --reference "$REF" --frames 1 --out "$OUT"
+  $S sweep "${SIZE[@]}" --sigma 0.25,0.5,1,auto,mean-free-path --reference "$REF" --frames 1 --out "$OUT"
 else
   # The sweep renders the reference once (reference-*.exr, reference.json) and every point against it.
-  $S sweep "${SIZE[@]}" --sigma 0.25,0.5,1,auto --spp "$SPP" --frames 1 --out "$OUT"
+  $S sweep "${SIZE[@]}" --sigma 0.25,0.5,1,auto,mean-free-path --spp "$SPP" --frames 1 --out "$OUT"
   mkdir -p "$REF" && cp "$OUT"/reference-*.exr "$OUT"/reference.json "$REF"/
 fi
 # Figures at the defaults (σ = 1): approximation, reference, heat map, per component.
@@ -60,7 +60,7 @@ print(f"\nThesis anchor for the indirect component at σ = 1: RMSE 0.036, SSIM 0
 print("What the ground's patches and the bark's vertices add to the exchange, on this forest and on the same forest on a "
       "black ground, with and without each: `docs/ground.md` (`bash tools/ground_sweep.sh`); how the ground terms were "
       "arrived at: `docs/indirect.md`.\n")
-print("## Sweep over σ (`sylva sweep --sigma 0.25,0.5,1,auto`)\n")
+print("## Sweep over σ (`sylva sweep --sigma 0.25,0.5,1,auto,mean-free-path`)\n")
 print(open(f"{out}/sweep.md").read())
 print("\n![error against time](results/sweep.svg)\n")
 pts = sw["points"]

@@ -208,15 +208,17 @@ pub fn compare(a: CompareArgs) -> Result<()> {
                 "rmse": m.rmse,
                 "ssim": m.ssim,
                 "relative_rmse": m.relative_rmse,
+                "mean_ratio": m.mean_ratio,
                 "exposure": m.exposure,
             }))?
         );
     } else {
         out!(
-            "RMSE {:.5}  SSIM {:.4}  relative RMSE {:.5}",
+            "RMSE {:.5}  SSIM {:.4}  relative RMSE {:.5}  mean ratio {:.4}",
             m.rmse,
             m.ssim,
-            m.relative_rmse
+            m.relative_rmse,
+            m.mean_ratio
         );
     }
     Ok(())

@@ -289,6 +289,7 @@ mod tests {
                 min_aggregate: 4,
             }),
             extinction: 0.5,
+            measured: Vec::new(),
         }
     }
 

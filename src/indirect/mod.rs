@@ -15,11 +15,13 @@ pub mod grid;
 pub mod groups;
 pub mod oracle;
 pub mod tree;
+pub mod visibility;
 
 pub use elements::{ExchangeElements, GroundView, LeafOptics};
 pub use grid::{NeighbourGrid, NeighbourLists};
 pub use groups::ReceiverGroups;
 pub use tree::{AggregateSizes, ExchangeTree, FarField};
+pub use visibility::KernelMeasurement;
 
 use crate::forest::{Forest, LeafElement};
 use crate::scene::{GroundSigma, Indirect, Kernel, Scene, Sigma};
@@ -83,10 +85,14 @@ pub struct KernelSettings {
     /// `K` of eq. 4-8 (`render.extinction`): the canopy between an element and the ground
     /// attenuates the ground-plane term ([`crate::forest::canopy::CanopyField::ground_transmittances`]).
     pub extinction: f64,
+    /// Per species, how `sigma = "auto"` measured its σ ([`visibility`]); empty for other σ.
+    pub measured: Vec<KernelMeasurement>,
 }
 
 impl KernelSettings {
-    /// Resolves `[indirect]` for `forest`; `sigma = "auto"` uses [`auto_sigma`] per species.
+    /// Resolves `[indirect]` for `forest`: `sigma = "auto"` measures each species' σ from the
+    /// canopy's visibility ([`visibility::measure`], through a BVH of the scene built here),
+    /// `"mean-free-path"` takes [`auto_sigma`].
     pub fn resolve(scene: &Scene, forest: &Forest) -> Option<KernelSettings> {
         let ind: &Indirect = &scene.indirect;
         let kind = match ind.kernel {
@@ -101,11 +107,19 @@ impl KernelSettings {
         let leaf_size = (forest.leaves.iter().map(|l| l.area as f64).sum::<f64>()
             / forest.leaves.len() as f64)
             .sqrt();
+        let measured = match ind.sigma {
+            Sigma::Auto => {
+                let geometry = crate::reference::geometry::SceneGeometry::build(scene, forest);
+                visibility::measure(forest, &geometry, kind, ind.cutoff)
+            }
+            _ => Vec::new(),
+        };
         let species: Vec<Option<SpeciesKernel>> = (0..forest.species.len())
             .map(|s| {
                 let sigma = match ind.sigma {
                     Sigma::Fixed(v) => v,
-                    Sigma::Auto => auto_sigma(forest, s as u32)?,
+                    Sigma::Auto => measured[s].sigma?,
+                    Sigma::MeanFreePath => auto_sigma(forest, s as u32)?,
                 };
                 // A radius below a thousandth of the leaves' size reaches no neighbour: it behaves
                 // as σ = 0 (no exchange at all, the ground-plane term included).
@@ -127,6 +141,7 @@ impl KernelSettings {
                 min_aggregate: ind.min_aggregate,
             }),
             extinction: scene.render.extinction,
+            measured,
         };
         if !settings.species.iter().any(Option::is_some) {
             return None;

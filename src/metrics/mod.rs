@@ -14,7 +14,10 @@
 //!   at least 5 from every border;
 //! - `relative_rmse`: on the linear radiance, no exposure,
 //!   `sqrt(mean((a − b)²)) / sqrt(mean(b²))` over all pixels and channels (0 when both are zero
-//!   everywhere, +∞ when only `b` is).
+//!   everywhere, +∞ when only `b` is);
+//! - `mean_ratio`: the mean luminance of `a` over that of `b`, on the linear radiance — a bias
+//!   (too bright above 1, too dark below) that RMSE and SSIM do not show by their sign (1 when
+//!   both are zero everywhere, +∞ when only `b` is).
 
 use glam::Vec3;
 use std::path::Path;
@@ -36,6 +39,7 @@ pub struct Metrics {
     pub rmse: f64,
     pub ssim: f64,
     pub relative_rmse: f64,
+    pub mean_ratio: f64,
     /// The exposure applied to both images before RMSE and SSIM.
     pub exposure: f64,
 }
@@ -142,10 +146,19 @@ pub fn compare(a: &[Vec3], b: &[Vec3], width: u32, height: u32) -> Result<Metric
     } else {
         0.0
     };
+    let (mean_a, mean_b) = (mean_luminance(a), mean_luminance(b));
+    let mean_ratio = if mean_b > 0.0 {
+        mean_a / mean_b
+    } else if mean_a > 0.0 {
+        f64::INFINITY
+    } else {
+        1.0
+    };
     Ok(Metrics {
         rmse,
         ssim,
         relative_rmse,
+        mean_ratio,
         exposure,
     })
 }

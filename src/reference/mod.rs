@@ -46,7 +46,7 @@
 //! one), so the error of one against another is honest.
 
 pub mod flux;
-mod geometry;
+pub mod geometry;
 pub mod sampler;
 pub mod sky_sampler;
 

@@ -123,6 +123,8 @@ pub struct ExchangeFigures {
     pub leaf_elements: u32,
     pub ground_elements: u32,
     pub bark_elements: u32,
+    /// Per species, the visibility measurement behind `sigma = "auto"` (empty otherwise).
+    pub kernel_fit: Vec<crate::indirect::KernelMeasurement>,
 }
 
 impl LeafExchange {
@@ -154,6 +156,7 @@ impl LeafExchange {
             leaf_elements: self.ground_first,
             ground_elements: self.bark_first - self.ground_first,
             bark_elements: self.count - self.bark_first,
+            kernel_fit: self.settings.measured.clone(),
         }
     }
 

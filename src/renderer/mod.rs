@@ -595,7 +595,10 @@ impl Renderer {
         // The exchange needs light to exchange and a kernel.
         let lit = sun_shading != SunShading::None || sky_shading != SkyShading::None;
         let kernel = if lit {
-            KernelSettings::resolve(scene, forest)
+            // (with `sigma = "auto"` most of this span is the visibility measurement)
+            span(&mut spans, "exchange kernel", || {
+                KernelSettings::resolve(scene, forest)
+            })
         } else {
             None
         };

@@ -286,8 +286,10 @@ pub enum Kernel {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Sigma {
     Fixed(f64),
-    /// Derived per species from the crown's mean free path.
+    /// Measured per species from the canopy's visibility (`indirect::visibility`).
     Auto,
+    /// Derived per species from the crown's mean free path `1/(G·u_L)`.
+    MeanFreePath,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

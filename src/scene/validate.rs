@@ -635,10 +635,11 @@ impl Validator<'_> {
             None => Sigma::Fixed(1.0),
             Some(SigmaFile::Number(v)) => Sigma::Fixed(self.non_negative("indirect.sigma", v)?),
             Some(SigmaFile::Word(w)) if w == "auto" => Sigma::Auto,
+            Some(SigmaFile::Word(w)) if w == "mean-free-path" => Sigma::MeanFreePath,
             Some(SigmaFile::Word(w)) => {
                 return Err(self.invalid(
                     "indirect.sigma",
-                    format!("expected a number or \"auto\", got `{w}`"),
+                    format!("expected a number, \"auto\" or \"mean-free-path\", got `{w}`"),
                 ))
             }
         };
@@ -971,6 +972,18 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("a number or a word such as \"auto\""), "{e}");
+        // σ's two automatic rules by name; any other word names both.
+        let s = parse_str("", &["indirect.sigma=mean-free-path"]).unwrap();
+        assert_eq!(s.indirect.sigma, Sigma::MeanFreePath);
+        let e = parse_str("", &["indirect.sigma=free-path"])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("indirect.sigma")
+                && e.contains("\"auto\" or \"mean-free-path\"")
+                && e.contains("free-path"),
+            "{e}"
+        );
     }
 
     #[test]

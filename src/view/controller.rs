@@ -337,6 +337,7 @@ impl Controller {
         let sigma = match (self.kernel, self.sigma) {
             (Kernel::None, _) => "no kernel".to_string(),
             (_, Sigma::Auto) => "σ auto".to_string(),
+            (_, Sigma::MeanFreePath) => "σ mean free path".to_string(),
             (_, Sigma::Fixed(s)) => format!("σ {s:.3} m"),
         };
         let kernel = match self.kernel {

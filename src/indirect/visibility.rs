@@ -1,0 +1,316 @@
+//! The kernel measured from the canopy's own geometry: `indirect.sigma = "auto"`
+//! (docs/lighting.md "Choosing σ").
+//!
+//! The exchange gathers `Σ_i F_li k(d_li)` of form factor on each face of a leaf, where the truth
+//! is the form factor of the leaves that face really sees, `Σ_i F_li V_li` — the fraction of its
+//! cosine-weighted hemisphere that meets a leaf. `sigma = "auto"` chooses each species' σ so that
+//! the two agree on average over the species' leaves:
+//!
+//! `Σ_l Σ_face min(1, Σ_{i : d_li < cutoff·σ} F_li k_σ(d_li)) = Σ_l Σ_face H_l,face`,
+//!
+//! the left side the exchange's own gather ([`super::form_factor`], its cutoff and energy bound:
+//! docs/lighting.md "Fix 1", "Fix 2"), `H` the hemisphere fraction measured by tracing
+//! cosine-distributed rays from random points of the leaf through the path tracer's BVH (every
+//! leaf alpha-tested and every bark triangle, as the rasteriser draws them). The receivers are a
+//! random sample of the species' leaves. The left side grows with σ, so the equation has one root,
+//! found by bisection. What it matches is the light the leaves gather when their neighbours are
+//! equally bright — the mean of the exchange, not the shape of a curve — and it takes in
+//! whatever the kernel stands in for: the occlusion between leaves (clumping, bark, the crown's
+//! shape) and the disk form factor's own error between near leaves, which a kernel fitted to the
+//! visibility `P(V | d)` alone would leave (docs/lighting.md "Choosing σ" has the figures).
+//! Reported beside σ: where the gathered form factor comes from, by distance, measured (the rays'
+//! first leaf hits) and as the exchange gathers it at that σ.
+
+use super::{kernel_weight, KernelKind};
+use crate::forest::{Forest, LeafElement};
+use crate::random::Draw;
+use crate::reference::geometry::{SceneGeometry, NO_PRIM};
+use glam::{DVec3, Vec3};
+use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
+
+/// Receiving leaves sampled per species.
+pub const RECEIVERS_PER_SPECIES: usize = 384;
+/// Rays traced per face of each receiver.
+pub const RAYS_PER_FACE: usize = 16;
+/// The form-factor histograms bin `d²` by its `f32` bits: the exponent and the top
+/// [`MANTISSA_BITS`] of the mantissa, eight bins per octave of `d²` (each ≈ 4.4 % wide in `d`), from
+/// [`SMALLEST_D2`] up (nearer pairs fall in the first bin) over [`DISTANCE_BINS`] bins (up to ≈ 10 km).
+const MANTISSA_BITS: u32 = 3;
+const SMALLEST_D2: f32 = 1e-6;
+const DISTANCE_BINS: usize = 8 * 48;
+/// Bins of the reported distance profile (log-spaced between the smallest leaf and the forest's
+/// extent).
+pub const PROFILE_BINS: usize = 16;
+/// The sampling's fixed seed: one forest always measures the same σ.
+const SEED: u64 = 0x0005_1C4A_2019;
+
+/// One distance bin of the reported profile: per receiving face, the form factor of the leaves
+/// hit in `[d_min, d_max)` (measured) and the exchange's `Σ F k` from there at the solved σ.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ProfileBin {
+    pub d_min: f64,
+    pub d_max: f64,
+    pub measured: f64,
+    pub kernel: f64,
+}
+
+/// One species' measurement.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct KernelMeasurement {
+    pub species: u32,
+    /// The σ at which the exchange gathers what the leaves see; `None` when the species has no
+    /// leaves or they see none.
+    pub sigma: Option<f64>,
+    /// σ reached the forest's extent before the exchange gathered as much as the leaves see.
+    pub capped: bool,
+    /// Mean over the sampled faces of the measured hemisphere fraction `H` (the right side).
+    pub measured_form_factor: f64,
+    /// Mean over the same faces of `Σ_i F_li` with no kernel (what the disk form factors give
+    /// with nothing in between).
+    pub unoccluded_form_factor: f64,
+    pub receivers: usize,
+    pub rays: usize,
+    pub profile: Vec<ProfileBin>,
+}
+
+/// Measures every species' σ (see the module's documentation); `geometry` is the scene's BVH
+/// ([`SceneGeometry::build`]), `cutoff` the exchange's `indirect.cutoff`.
+pub fn measure(
+    forest: &Forest,
+    geometry: &SceneGeometry,
+    kind: KernelKind,
+    cutoff: f64,
+) -> Vec<KernelMeasurement> {
+    let (lo, hi) = forest.leaves.iter().fold(
+        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+        |(lo, hi), l| (lo.min(l.centre), hi.max(l.centre)),
+    );
+    let smallest_leaf = forest
+        .leaves
+        .iter()
+        .map(|l| (l.area as f64).sqrt())
+        .fold(f64::INFINITY, f64::min);
+    let range = (smallest_leaf, (hi - lo).length());
+    // The senders as the inner loop reads them: positions relative to the leaves' lowest corner
+    // (f32 keeps 0.1 mm over a kilometre), normals, areas.
+    let senders: Vec<(Vec3, Vec3, f32)> = forest
+        .leaves
+        .iter()
+        .map(|l| ((l.centre - lo).as_vec3(), l.normal, l.area))
+        .collect();
+    let ctx = Context {
+        forest,
+        geometry,
+        senders: &senders,
+        corner: lo,
+        kind,
+        cutoff,
+        range,
+    };
+    (0..forest.species.len() as u32)
+        .map(|s| ctx.species(s))
+        .collect()
+}
+
+struct Context<'a> {
+    forest: &'a Forest,
+    geometry: &'a SceneGeometry,
+    senders: &'a [(Vec3, Vec3, f32)],
+    corner: DVec3,
+    kind: KernelKind,
+    cutoff: f64,
+    /// The smallest leaf's size and the leaves' extent (m).
+    range: (f64, f64),
+}
+
+/// What one receiver contributes, per face: the disk form factors of every sender binned over
+/// distance, and the distances of its rays' leaf hits.
+struct Receiver {
+    histogram: [Vec<f64>; 2],
+    hits: [Vec<f64>; 2],
+}
+
+/// Histogram bin of a squared distance (see [`MANTISSA_BITS`]).
+fn bin_of(d2: f32) -> usize {
+    let shift = 23 - MANTISSA_BITS;
+    ((d2.to_bits() >> shift).saturating_sub(SMALLEST_D2.to_bits() >> shift) as usize)
+        .min(DISTANCE_BINS - 1)
+}
+
+/// The middle of a bin (half a mantissa step above its lower edge), as a distance.
+fn bin_centre(b: usize) -> f64 {
+    let shift = 23 - MANTISSA_BITS;
+    let bits = ((b as u32 + (SMALLEST_D2.to_bits() >> shift)) << shift) | (1 << (shift - 1));
+    (f32::from_bits(bits) as f64).sqrt()
+}
+
+impl Context<'_> {
+    fn species(&self, species: u32) -> KernelMeasurement {
+        let leaves = &self.forest.leaves;
+        let own: Vec<usize> = (0..leaves.len())
+            .filter(|&i| leaves[i].species == species)
+            .collect();
+        let (d_min, d_max) = self.range;
+        if own.is_empty() || leaves.len() < 2 || !(d_max > d_min && d_min > 0.0) {
+            return KernelMeasurement {
+                species,
+                sigma: None,
+                capped: false,
+                measured_form_factor: 0.0,
+                unoccluded_form_factor: 0.0,
+                receivers: 0,
+                rays: 0,
+                profile: Vec::new(),
+            };
+        }
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(SEED ^ species as u64);
+        let picks: Vec<(usize, u64)> = (0..RECEIVERS_PER_SPECIES)
+            .map(|_| {
+                let k = ((rng.unit_f64() * own.len() as f64) as usize).min(own.len() - 1);
+                (own[k], rng.next_u64())
+            })
+            .collect();
+        let receivers: Vec<Receiver> = picks
+            .par_iter()
+            .map(|&(li, seed)| self.receiver(li, seed))
+            .collect();
+        let faces = 2.0 * receivers.len() as f64;
+        let measured: f64 = receivers
+            .iter()
+            .flat_map(|r| &r.hits)
+            .map(|h| h.len() as f64 / RAYS_PER_FACE as f64)
+            .sum();
+        let weights = |sigma: f64| -> Vec<f64> {
+            (0..DISTANCE_BINS)
+                .map(|b| {
+                    let d = bin_centre(b);
+                    match d < self.cutoff * sigma {
+                        true => kernel_weight(self.kind, sigma, d * d),
+                        false => 0.0,
+                    }
+                })
+                .collect()
+        };
+        // The exchange's gather at σ, summed over the sampled faces (cutoff and energy bound).
+        let gathered = |sigma: f64| -> f64 {
+            let k = weights(sigma);
+            receivers
+                .iter()
+                .flat_map(|r| &r.histogram)
+                .map(|h| h.iter().zip(&k).map(|(f, k)| f * k).sum::<f64>().min(1.0))
+                .sum()
+        };
+        let (mut lo, mut hi) = (d_min * 1e-3, d_max);
+        let capped = measured > 0.0 && gathered(hi) <= measured;
+        let sigma = if measured <= 0.0 {
+            None
+        } else if capped {
+            Some(hi)
+        } else {
+            // Bisection in log σ: 40 halvings take the bracket (nine decades) to 2·10⁻¹¹.
+            for _ in 0..40 {
+                let mid = (lo * hi).sqrt();
+                if gathered(mid) < measured {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            Some((lo * hi).sqrt())
+        };
+        // The profile: the measured hits and the kernel's gather (before the bound) per bin.
+        let (p_lo, p_hi) = (d_min.ln(), d_max.max(d_min * 1.01).ln());
+        let edge = |b: usize| (p_lo + b as f64 / PROFILE_BINS as f64 * (p_hi - p_lo)).exp();
+        let profile_bin = |d: f64| {
+            let t = (d.max(d_min).ln() - p_lo) / (p_hi - p_lo);
+            ((t * PROFILE_BINS as f64) as usize).min(PROFILE_BINS - 1)
+        };
+        let mut profile: Vec<ProfileBin> = (0..PROFILE_BINS)
+            .map(|b| ProfileBin {
+                d_min: edge(b),
+                d_max: edge(b + 1),
+                measured: 0.0,
+                kernel: 0.0,
+            })
+            .collect();
+        for d in receivers.iter().flat_map(|r| r.hits.iter().flatten()) {
+            profile[profile_bin(*d)].measured += 1.0 / (RAYS_PER_FACE as f64 * faces);
+        }
+        if let Some(sigma) = sigma {
+            let k = weights(sigma);
+            for h in receivers.iter().flat_map(|r| &r.histogram) {
+                for (b, (f, k)) in h.iter().zip(&k).enumerate() {
+                    profile[profile_bin(bin_centre(b))].kernel += f * k / faces;
+                }
+            }
+        }
+        KernelMeasurement {
+            species,
+            sigma,
+            capped,
+            measured_form_factor: measured / faces,
+            unoccluded_form_factor: receivers
+                .iter()
+                .flat_map(|r| &r.histogram)
+                .map(|h| h.iter().sum::<f64>())
+                .sum::<f64>()
+                / faces,
+            receivers: receivers.len(),
+            rays: receivers.len() * 2 * RAYS_PER_FACE,
+            profile,
+        }
+    }
+
+    fn receiver(&self, li: usize, seed: u64) -> Receiver {
+        let l = &self.forest.leaves[li];
+        let mut histogram = [vec![0.0; DISTANCE_BINS], vec![0.0; DISTANCE_BINS]];
+        let (p, n) = ((l.centre - self.corner).as_vec3(), l.normal);
+        for (ii, &(q, m, a)) in self.senders.iter().enumerate() {
+            // `form_factor` in f32: A |cos θ_i||cos θ_l| / (d² (π d² + A)).
+            let r = q - p;
+            let d2 = r.length_squared();
+            let (dl, di) = (n.dot(r), -m.dot(r));
+            if ii != li && dl != 0.0 && di != 0.0 && d2 > 0.0 {
+                let f = a * (dl * di).abs() / (d2 * (std::f32::consts::PI * d2 + a));
+                histogram[(dl < 0.0) as usize][bin_of(d2)] += f as f64;
+            }
+        }
+        let mut rng = rand_pcg::Pcg32::seed_from_u64(seed);
+        let hits = [1.0, -1.0].map(|side| {
+            let normal = side * l.normal.as_dvec3();
+            (0..RAYS_PER_FACE)
+                .filter_map(|_| {
+                    let origin = point_on_leaf(l, &mut rng) - self.geometry.origin;
+                    let dir = cosine_direction(normal, &mut rng);
+                    let tmin = 1e-4 * (l.area as f64).sqrt() as f32;
+                    let hit =
+                        self.geometry
+                            .intersect(origin.as_vec3(), dir.as_vec3(), tmin, NO_PRIM)?;
+                    self.geometry
+                        .leaf_species(&hit)
+                        .map(|_| (hit.position - origin.as_vec3()).length() as f64)
+                })
+                .collect()
+        });
+        Receiver { histogram, hits }
+    }
+}
+
+/// A uniform point of the leaf's disc (the exchange's model of a leaf: its area around its
+/// centre, in its plane).
+fn point_on_leaf(l: &LeafElement, rng: &mut impl Draw) -> DVec3 {
+    let (t, b) = l.normal.as_dvec3().any_orthonormal_pair();
+    let r = (l.area as f64 / std::f64::consts::PI).sqrt() * rng.unit_f64().sqrt();
+    let phi = 2.0 * std::f64::consts::PI * rng.unit_f64();
+    l.centre + r * (phi.cos() * t + phi.sin() * b)
+}
+
+/// A direction about `n` with density `cos θ / π` (Malley's method).
+fn cosine_direction(n: DVec3, rng: &mut impl Draw) -> DVec3 {
+    let (t, b) = n.any_orthonormal_pair();
+    let r = rng.unit_f64().sqrt();
+    let phi = 2.0 * std::f64::consts::PI * rng.unit_f64();
+    let z = (1.0 - r * r).max(0.0).sqrt();
+    (r * phi.cos() * t + r * phi.sin() * b + z * n).normalize()
+}

@@ -1,0 +1,109 @@
+#!/usr/bin/env bash
+# σ's rules on several forests (issue 19): the leaf-only exchange (black ground, one bounce) of
+# `indirect.sigma` = 1, auto (measured from the canopy, src/indirect/visibility.rs) and
+# mean-free-path, each against a one-bounce path-traced indirect image (`--max-depth 2`) of the
+# same forest: RMSE, SSIM, relative RMSE and the mean ratio (`sylva compare`). Forests: the
+# default one, small trees, dense crowns, sparse crowns with large leaves, and a turbid ball of
+# random leaves (a leaf cloud, mean free path 1 m). Writes docs/sigma.md.
+# Usage: bash tools/sigma_forests.sh [WIDTH HEIGHT SPP]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+W=${1:-200}; H=${2:-150}; SPP=${3:-256}
+S=${SYLVA:-target/release/sylva}
+[ -x "$S" ] || cargo build --release -q
+export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
+T=$(mktemp -d)
+trap 'rm -rf "$T"' EXIT
+SZ=(--set camera.width=$W --set camera.height=$H)
+BG=(--set ground.albedo=[0,0,0])
+# The turbid ball: 8,535 discs of radius 5 cm, uniform in a 2 m ball 4 m up, random orientations.
+python3 - "$T" <<'PY'
+import math, random, sys
+random.seed(3)
+t = sys.argv[1]
+with open(f"{t}/ball.txt", "w") as f:
+    f.write("# radius x y z nx ny nz\n")
+    for _ in range(8535):
+        while True:
+            p = [random.uniform(-2, 2) for _ in range(3)]
+            if sum(x * x for x in p) <= 4: break
+        while True:
+            n = [random.uniform(-1, 1) for _ in range(3)]
+            s = sum(x * x for x in n)
+            if 0.01 < s <= 1: break
+        s = math.sqrt(s)
+        f.write(f"0.05 {p[0]} {p[1] + 4} {p[2]} {n[0]/s} {n[1]/s} {n[2]/s}\n")
+with open(f"{t}/ball.toml", "w") as f:
+    f.write("""[camera]
+eye = [0.0, 4.0, 12.0]
+target = [0.0, 4.0, 0.0]
+[sun]
+elevation_deg = 40.0
+irradiance = [1.0, 1.0, 1.0]
+[[species]]
+name = "ball"
+leaf_cloud = "ball.txt"
+leaf_reflectance = [0.4, 0.4, 0.4]
+leaf_transmittance = [0.4, 0.4, 0.4]
+[[tree]]
+species = "ball"
+position = [0.0, 0.0, 0.0]
+""")
+PY
+ROWS="$T/rows.jsonl"
+run() { # NAME DESCRIPTION [SCENE] ARGS…
+  local name=$1 desc=$2; shift 2
+  local scene=()
+  if [[ ${1:-} == *.toml ]]; then scene=("$1"); shift; fi
+  "$S" reference "${scene[@]}" "${SZ[@]}" "$@" --component indirect --max-depth 2 --spp "$SPP" --out "$T/ref-$name.exr" -q
+  for sg in 1 auto mean-free-path; do
+    "$S" render "${scene[@]}" "${SZ[@]}" "$@" --set indirect.bounces=1 --set indirect.sigma=$sg \
+      --component indirect --out "$T/$name.exr" -q --json > "$T/$name.json"
+    "$S" compare "$T/$name.exr" "$T/ref-$name.exr" --json > "$T/$name-cmp.json"
+    python3 - "$name" "$desc" "$sg" "$T/$name.json" "$T/$name-cmp.json" >> "$ROWS" <<'PY'
+import json, sys
+name, desc, sg, r, c = sys.argv[1:]
+r = json.load(open(r)); c = json.load(open(c))
+ind = r["indirect"]
+fit = ind.get("kernel_fit") or []
+print(json.dumps({"name": name, "desc": desc, "sigma": sg, "kernel_sigma": ind["kernel_sigma"][:len(fit) or 2],
+                  "fit_ms": r["cpu_ms"].get("exchange kernel"), "leaves": r["leaves"], **c}))
+PY
+  done
+}
+run default "the default forest" "${BG[@]}"
+run small "small trees (3–4 m, leaves 7–8 cm)" "${BG[@]}" --set species.0.height=3 --set species.1.height=4 \
+  --set species.0.leaf_size=0.08 --set species.1.leaf_size=0.07 --set camera.eye=[1,2.5,13] \
+  --set camera.target=[0,1.6,0] --set forest.area=[12,10] --set forest.min_spacing=2
+run dense "dense crowns (20,000 / 16,000 leaves a tree, 4 trees)" "${BG[@]}" --set species.0.leaves=20000 \
+  --set species.1.leaves=16000 --set forest.count=4
+run sparse "sparse crowns, large leaves (2,500 / 2,000 leaves of 25 / 22 cm)" "${BG[@]}" --set species.0.leaves=2500 \
+  --set species.1.leaves=2000 --set species.0.leaf_size=0.25 --set species.1.leaf_size=0.22
+run ball "a turbid ball (leaf cloud, ℓ = 1 m, no bark)" "$T/ball.toml"
+COMMIT=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- src glsl || echo "+changes")
+DEVICE=$("$S" render "${SZ[@]}" --out "$T/d.exr" -q --json | python3 -c "import json,sys; print(json.load(sys.stdin)['device'])")
+python3 - "$ROWS" "$W" "$H" "$SPP" "$COMMIT" "$DEVICE" > docs/sigma.md <<'PY'
+import json, sys
+rows, w, h, spp, commit, device = sys.argv[1:]
+rows = [json.loads(l) for l in open(rows)]
+print("# σ on several forests\n")
+print(f"`bash tools/sigma_forests.sh` (commit {commit}, {device}; {w}×{h}): the leaf-to-leaf light alone — black ground, "
+      "one bounce (`indirect.bounces = 1`) — of each rule for `indirect.sigma`, against the path tracer's one-bounce "
+      f"indirect image of the same forest (`sylva reference --component indirect --max-depth 2 --spp {spp}`). "
+      "*Mean ratio* is the image's mean luminance over the reference's (1 = the right amount of light; "
+      "docs/metrics.md); the others are docs/metrics.md's. `auto` measures σ from the canopy "
+      "(docs/lighting.md \"Choosing σ\"); `mean-free-path` is the crown's `1/(G u_L)`; 1 is the default.\n")
+print("| forest | σ rule | σ per species (m) | mean ratio | RMSE | SSIM | relative RMSE | σ measured in (ms) |")
+print("|---|---|---|---|---|---|---|---|")
+for r in rows:
+    ks = ", ".join(f"{s:.2f}" if s else "–" for s in r["kernel_sigma"])
+    ms = f"{r['fit_ms']:.0f}" if r["sigma"] == "auto" and r["fit_ms"] else ""
+    print(f"| {r['desc']} | {r['sigma']} | {ks} | {r['mean_ratio']:.3f} | {r['rmse']:.4f} | {r['ssim']:.3f} | "
+          f"{r['relative_rmse']:.3f} | {ms} |")
+print()
+for rule in ["1", "auto", "mean-free-path"]:
+    m = [r["mean_ratio"] for r in rows if r["sigma"] == rule]
+    print(f"- σ = {rule}: mean ratio {min(m):.3f} … {max(m):.3f} over the {len(m)} forests.")
+print("\nThe σ measured in: the `exchange kernel` span of `sylva render --json` (the BVH build and the rays).")
+PY
+echo "wrote docs/sigma.md"
