@@ -347,7 +347,7 @@ sigma = "{sigma}"
 /// uniform direction, whose density is `p(s) = 3/(4R) (1 − s²/(4R²))` on `[0, 2R]` (the sphere's
 /// chord-length distribution). Then the solved σ must make the exchange's own gather — the
 /// oracle's `Σ F k` over *every* leaf, with the energy bound — equal that fraction, for both
-/// kernels (the measurement samples 384 leaves, so within their spread).
+/// kernels (the measurement samples a few hundred leaves, so within their spread).
 #[test]
 fn the_measured_kernel_gathers_what_the_leaves_of_a_turbid_ball_see() {
     use sylva::indirect::{oracle, KernelSettings};

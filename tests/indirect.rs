@@ -289,6 +289,7 @@ fn two_facing_leaves_exchange_through_the_disk_form_factor() {
                 &dir,
                 &body,
                 &[
+                    "indirect.kernel=gaussian",
                     &format!("indirect.sigma={sigma}"),
                     "indirect.cutoff=10",
                     &format!("indirect.cache={cache}"),

@@ -15,7 +15,7 @@ mkdir -p "$OUT"
 for g in false true; do
   for b in false true; do
     "$S" bench --motion light --frames 3 --warmup 1 --set camera.width=$W --set camera.height=$H \
-      --set indirect.ground=$g --set indirect.bark=$b --json > "$OUT/bench-ground-$g-bark-$b.json"
+      --set indirect.kernel=gaussian --set indirect.sigma=1 --set indirect.ground=$g --set indirect.bark=$b --json > "$OUT/bench-ground-$g-bark-$b.json"
   done
 done
 python3 - "$OUT" <<'PY'

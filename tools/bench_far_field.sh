@@ -10,11 +10,11 @@ cd "$(dirname "$0")/.."
 S=${1:-target/release/sylva}
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 small=(--set camera.width=320 --set camera.height=240)
-"$S" bench --motion light --frames 1 --warmup 1 --sigma 0.25,0.5,1,2 --near all,0.25 "${small[@]}" \
+"$S" bench --motion light --frames 1 --warmup 1 --set indirect.kernel=gaussian --sigma 0.25,0.5,1,2 --near all,0.25 "${small[@]}" \
   --out docs/bench-far-field-sigma
 # σ = 4 m: the exact sum takes minutes per frame here; the far field alone, and at σ = 2 for scale.
-"$S" bench --motion light --frames 1 --warmup 0 --sigma 4 --near 0.25 "${small[@]}" \
+"$S" bench --motion light --frames 1 --warmup 0 --set indirect.kernel=gaussian --sigma 4 --near 0.25 "${small[@]}" \
   --out docs/bench-far-field-sigma4
-"$S" bench --motion light --frames 1 --warmup 0 --trees 2,8,32,160 --sigma 0.5 --near all,0.25 \
+"$S" bench --motion light --frames 1 --warmup 0 --set indirect.kernel=gaussian --trees 2,8,32,160 --sigma 0.5 --near all,0.25 \
   --set forest.area=[220,220] --set ground.albedo=[0,0,0] --set camera.eye=[2,30,120] "${small[@]}" \
   --out docs/bench-far-field-scale

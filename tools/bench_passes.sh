@@ -14,7 +14,7 @@ S=${SYLVA:-target/release/sylva}
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 OUT=docs/bench-passes
 mkdir -p "$OUT"
-LIKE=(--set indirect.sigma=0.25 --set indirect.bounces=1 --set indirect.ground=false --set indirect.bark=false)
+LIKE=(--set indirect.kernel=gaussian --set indirect.sigma=0.25 --set indirect.bounces=1 --set indirect.ground=false --set indirect.bark=false)
 for motion in light camera; do
   name=$([ $motion = light ] && echo relit || echo camera)
   "$S" -q bench --motion $motion --frames "$FRAMES" --warmup 1 "${LIKE[@]}" \

@@ -23,11 +23,11 @@ mkdir -p "$OUT"
 BEFORE='before:indirect.receivers=single;indirect.opening=0.7;indirect.min_aggregate=16;render.outputs=components'
 # Two warm-up frames: the first exchange writes the cached pair weights, and the first that reads
 # them runs a shader variant llvmpipe compiles on its first dispatch.
-"$S" bench --motion light --frames "$FRAMES" --warmup 2 --roofline \
+"$S" bench --motion light --frames "$FRAMES" --warmup 2 --roofline --set indirect.kernel=gaussian --set indirect.sigma=1 \
   --variant "$BEFORE" --variant 'live:indirect.cache=false;render.outputs=components' \
   --variant 'cached:render.outputs=components' --variant 'after:' --json > "$OUT/relight.json"
 "$S" bench --motion light --frames "$FRAMES" --warmup 2 \
-  --set indirect.sigma=0.25 --set indirect.bounces=1 --set indirect.ground=false --set indirect.bark=false \
+  --set indirect.kernel=gaussian --set indirect.sigma=0.25 --set indirect.bounces=1 --set indirect.ground=false --set indirect.bark=false \
   --variant 'per-fragment:indirect.mode=per-fragment' --variant 'per-leaf:' --json > "$OUT/per-fragment.json"
 python3 - "$OUT" "$(git rev-parse --short HEAD)" <<'PY'
 import json, sys

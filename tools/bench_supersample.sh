@@ -14,7 +14,7 @@ OUT=docs/bench-supersample
 mkdir -p "$OUT"
 for s in 1 2 4; do
   # σ = 0.25 and one bounce: the per-fragment baseline's lists fit and it does one bounce.
-  "$S" bench --motion camera --frames 3 --warmup 1 --sigma 0.25 --mode per-leaf,per-fragment \
+  "$S" bench --motion camera --frames 3 --warmup 1 --set indirect.kernel=gaussian --sigma 0.25 --mode per-leaf,per-fragment \
     --set indirect.bounces=1 --set render.supersample=$s \
     --set camera.width=$W --set camera.height=$H --json > "$OUT/bench-supersample-$s.json"
 done

@@ -12,7 +12,7 @@
 # approximation's. Prints a Markdown table and the ratios; `EQ_JSON=file` also writes them as JSON.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-W=${1:-320}; H=${2:-240}; REF=${3:-256}; SIGMA=${4:-1}; SUPERSAMPLES=${5:-4 8}
+W=${1:-320}; H=${2:-240}; REF=${3:-256}; SIGMA=${4:-auto}; SUPERSAMPLES=${5:-4 8}
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT

@@ -23,7 +23,7 @@ else
   $S sweep "${SIZE[@]}" --sigma 0.25,0.5,1,auto,mean-free-path --spp "$SPP" --frames 1 --out "$OUT"
   mkdir -p "$REF" && cp "$OUT"/reference-*.exr "$OUT"/reference.json "$REF"/
 fi
-# Figures at the defaults (σ = 1): approximation, reference, heat map, per component.
+# Figures at the defaults (Laplacian kernel, σ measured: "auto"): approximation, reference, heat map, per component.
 for c in sun sky indirect total; do
   $S render "${SIZE[@]}" --component $c --out "$OUT/approx-$c.exr"
   $S compare "$OUT/approx-$c.exr" "$REF/reference-$c.exr" --heatmap "$OUT/heat-$c.png" --json > "$OUT/compare-$c.json"
@@ -34,9 +34,9 @@ done
 # reference's: its own noise is that RMSE / √5.
 $S reference "${SIZE[@]}" --spp $((SPP / 4)) --seed 2 --component indirect --out "$OUT/noise-indirect.exr" > /dev/null
 $S compare "$OUT/noise-indirect.exr" "$REF/reference-indirect.exr" --json > "$OUT/noise-indirect.json"
-# What antialiasing and bounces buy, at σ = 1.
-$S sweep "${SIZE[@]}" --sigma 1 --supersample 1,2,4 --reference "$REF" --frames 1 --out "$OUT/supersample"
-$S sweep "${SIZE[@]}" --sigma 1 --bounces 1,2,3 --reference "$REF" --frames 1 --out "$OUT/bounces"
+# What antialiasing and bounces buy, at the defaults.
+$S sweep "${SIZE[@]}" --supersample 1,2,4 --reference "$REF" --frames 1 --out "$OUT/supersample"
+$S sweep "${SIZE[@]}" --bounces 1,2,3 --reference "$REF" --frames 1 --out "$OUT/bounces"
 python3 - "$OUT" "$W" "$H" "$SPP" "$(git rev-parse --short HEAD)" > docs/results.md <<'PY'
 import json, sys
 out, w, h, spp, commit = sys.argv[1:]
@@ -45,7 +45,7 @@ print("# Results: the approximation against the path-traced ground truth\n")
 print(f"Default forest (2 bounces, ground and bark in the exchange, 4 × 4 supersampling), {w}×{h}, reference {spp} spp "
       f"({sw['reference']['rays_per_second']/1e6:.2f} M rays/s, {sw['reference']['seconds']:.0f} s), approximation on "
       f"{sw['device']}, commit {commit}. Regenerate with `bash tools/results.sh`.\n")
-print("## Per component at the defaults, σ = 1 (thesis Figures 5-2 to 5-4)\n")
+print("## Per component at the defaults: Laplacian kernel, σ = \"auto\" (thesis Figures 5-2 to 5-4)\n")
 print("Columns: approximation (`sylva render`), reference (`sylva reference`), error heat map (`sylva compare --heatmap`, "
       "inferno scale 0 → 0.25 of display value). Both images at the metric's exposure 0.18 / mean luminance of the reference.\n")
 print("| component | approximation | reference | error | RMSE | SSIM |\n|---|---|---|---|---|---|")
@@ -53,7 +53,7 @@ for c in ["sun", "sky", "indirect", "total"]:
     m = json.load(open(f"{out}/compare-{c}.json"))
     print(f"| {c} | ![](results/approx-{c}.png) | ![](results/reference-{c}.png) | ![](results/heat-{c}.png) | {m['rmse']:.4f} | {m['ssim']:.3f} |")
 n = json.load(open(f"{out}/noise-indirect.json"))
-print(f"\nThesis anchor for the indirect component at σ = 1: RMSE 0.036, SSIM 0.82 (issue 8 asks for them with the ground "
+print(f"\nThesis anchor for the indirect component: RMSE 0.036, SSIM 0.82 (issue 8 asks for them with the ground "
       f"and bark light included). The reference's own noise: an independent {int(spp)//4}-spp run (seed 2) scores RMSE "
       f"{n['rmse']:.4f} against it; with noise variance ∝ 1/spp the reference's own share is ≈ {n['rmse']/5**0.5:.4f} "
       f"(RMSE / √5), in quadrature in each indirect figure here.\n")
@@ -71,10 +71,10 @@ if auto:
     print(f"Auto σ ({', '.join(f'{s:.2f}' for s in auto[0]['kernel_sigma'] if s)} m; the ground's kernel is the last but "
           f"one) total RMSE {a:.4f}; best point σ = {best['settings'].get('indirect.sigma')} with {b:.4f} ({100*(a-b)/b:+.1f} %).\n")
 for name, title, note in [
-    ("supersample", "Supersampling (`sylva sweep --sigma 1 --supersample 1,2,4`)",
+    ("supersample", "Supersampling (`sylva sweep --supersample 1,2,4`)",
      "`render.supersample = s` shades s × s samples per pixel and averages them (a box filter, the path tracer's pixel filter). "
      "One sample per pixel aliases every leaf edge; that, not the lighting, is most of the error of the sun component."),
-    ("bounces", "Bounces (`sylva sweep --sigma 1 --bounces 1,2,3`)",
+    ("bounces", "Bounces (`sylva sweep --bounces 1,2,3`)",
      "Jacobi iterations of the exchange; each costs one more indirect dispatch (and far-field aggregation)."),
 ]:
     print(f"## {title}\n\n{note}\n")
@@ -86,9 +86,9 @@ PY
   echo
   echo "## Equal quality: the approximation against the path tracer's own convergence"
   echo
-  echo "\`bash tools/equal_quality.sh $W $H $REF/reference-total.exr 1\` (both against the $SPP-spp reference; the approximation at 4 × 4 and 8 × 8 samples per pixel, its other settings the defaults):"
+  echo "\`bash tools/equal_quality.sh $W $H $REF/reference-total.exr auto\` (both against the $SPP-spp reference; the approximation at 4 × 4 and 8 × 8 samples per pixel, its other settings the defaults):"
   echo
-  bash tools/equal_quality.sh "$W" "$H" "$REF/reference-total.exr" 1
+  bash tools/equal_quality.sh "$W" "$H" "$REF/reference-total.exr" auto
   echo
   echo "Seconds are each command's wall clock, set-up included, for both renderers alike. The path tracer's time at the approximation's RMSE is interpolated between its two bracketing rows (log time against log RMSE); the last column is that time over the approximation's. On lavapipe both run on the same CPU cores."
 } >> docs/results.md

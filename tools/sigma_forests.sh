@@ -51,22 +51,25 @@ position = [0.0, 0.0, 0.0]
 """)
 PY
 ROWS="$T/rows.jsonl"
+# kernel:σ pairs compared (RULES="gaussian:1 laplacian:auto" to choose).
+RULES=${RULES:-gaussian:1 gaussian:auto laplacian:auto gaussian:mean-free-path laplacian:mean-free-path}
 run() { # NAME DESCRIPTION [SCENE] ARGS…
   local name=$1 desc=$2; shift 2
   local scene=()
   if [[ ${1:-} == *.toml ]]; then scene=("$1"); shift; fi
   "$S" reference "${scene[@]}" "${SZ[@]}" "$@" --component indirect --max-depth 2 --spp "$SPP" --out "$T/ref-$name.exr" -q
-  for sg in 1 auto mean-free-path; do
-    "$S" render "${scene[@]}" "${SZ[@]}" "$@" --set indirect.bounces=1 --set indirect.sigma=$sg \
-      --component indirect --out "$T/$name.exr" -q --json > "$T/$name.json"
+  for rule in $RULES; do
+    local kernel=${rule%%:*} sg=${rule#*:}
+    "$S" render "${scene[@]}" "${SZ[@]}" "$@" --set indirect.bounces=1 --set indirect.kernel=$kernel \
+      --set indirect.sigma=$sg --component indirect --out "$T/$name.exr" -q --json > "$T/$name.json"
     "$S" compare "$T/$name.exr" "$T/ref-$name.exr" --json > "$T/$name-cmp.json"
-    python3 - "$name" "$desc" "$sg" "$T/$name.json" "$T/$name-cmp.json" >> "$ROWS" <<'PY'
+    python3 - "$name" "$desc" "$kernel" "$sg" "$T/$name.json" "$T/$name-cmp.json" >> "$ROWS" <<'PY'
 import json, sys
-name, desc, sg, r, c = sys.argv[1:]
+name, desc, kernel, sg, r, c = sys.argv[1:]
 r = json.load(open(r)); c = json.load(open(c))
 ind = r["indirect"]
 fit = ind.get("kernel_fit") or []
-print(json.dumps({"name": name, "desc": desc, "sigma": sg, "kernel_sigma": ind["kernel_sigma"][:len(fit) or 2],
+print(json.dumps({"name": name, "desc": desc, "kernel": kernel, "sigma": sg, "kernel_sigma": ind["kernel_sigma"][:len(fit) or 2],
                   "fit_ms": r["cpu_ms"].get("exchange kernel"), "leaves": r["leaves"], **c}))
 PY
   done
@@ -93,17 +96,20 @@ print(f"`bash tools/sigma_forests.sh` (commit {commit}, {device}; {w}×{h}): the
       "*Mean ratio* is the image's mean luminance over the reference's (1 = the right amount of light; "
       "docs/metrics.md); the others are docs/metrics.md's. `auto` measures σ from the canopy "
       "(docs/lighting.md \"Choosing σ\"); `mean-free-path` is the crown's `1/(G u_L)`; 1 is the default.\n")
-print("| forest | σ rule | σ per species (m) | mean ratio | RMSE | SSIM | relative RMSE | σ measured in (ms) |")
-print("|---|---|---|---|---|---|---|---|")
+print("| forest | kernel | σ rule | σ per species (m) | mean ratio | RMSE | SSIM | relative RMSE | σ measured in (ms) |")
+print("|---|---|---|---|---|---|---|---|---|")
 for r in rows:
     ks = ", ".join(f"{s:.2f}" if s else "–" for s in r["kernel_sigma"])
     ms = f"{r['fit_ms']:.0f}" if r["sigma"] == "auto" and r["fit_ms"] else ""
-    print(f"| {r['desc']} | {r['sigma']} | {ks} | {r['mean_ratio']:.3f} | {r['rmse']:.4f} | {r['ssim']:.3f} | "
+    print(f"| {r['desc']} | {r['kernel']} | {r['sigma']} | {ks} | {r['mean_ratio']:.3f} | {r['rmse']:.4f} | {r['ssim']:.3f} | "
           f"{r['relative_rmse']:.3f} | {ms} |")
 print()
-for rule in ["1", "auto", "mean-free-path"]:
-    m = [r["mean_ratio"] for r in rows if r["sigma"] == rule]
-    print(f"- σ = {rule}: mean ratio {min(m):.3f} … {max(m):.3f} over the {len(m)} forests.")
+print("| kernel | σ rule | mean ratio (lowest … highest) | RMSE (mean) | SSIM (mean) |\n|---|---|---|---|---|")
+for rule in dict.fromkeys((r["kernel"], r["sigma"]) for r in rows):
+    g = [r for r in rows if (r["kernel"], r["sigma"]) == rule]
+    m = [r["mean_ratio"] for r in g]
+    print(f"| {rule[0]} | {rule[1]} | {min(m):.3f} … {max(m):.3f} | {sum(r['rmse'] for r in g) / len(g):.4f} | "
+          f"{sum(r['ssim'] for r in g) / len(g):.3f} |")
 print("\nThe σ measured in: the `exchange kernel` span of `sylva render --json` (the BVH build and the rays).")
 PY
 echo "wrote docs/sigma.md"

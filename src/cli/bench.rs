@@ -41,7 +41,7 @@ pub struct BenchArgs {
     /// Tree counts to sweep (`forest.count`), e.g. `1,2,4,8`.
     #[arg(long, value_delimiter = ',')]
     pub trees: Vec<u32>,
-    /// Kernel radii to sweep (`indirect.sigma`, m, or `auto`), e.g. `0.25,0.5,1,auto`.
+    /// Kernel radii to sweep (`indirect.sigma`, m, `auto` or `mean-free-path`), e.g. `0.25,0.5,1,auto`.
     #[arg(long, value_delimiter = ',')]
     pub sigma: Vec<String>,
     /// Indirect modes to compare side by side (`indirect.mode`), e.g. `per-leaf,per-fragment`.

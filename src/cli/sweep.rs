@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 pub struct SweepArgs {
     #[command(flatten)]
     pub scene: super::SceneArgs,
-    /// `indirect.sigma` values (numbers or `auto`), e.g. `0.25,0.5,1,auto`.
+    /// `indirect.sigma` values (numbers, `auto` or `mean-free-path`), e.g. `0.25,0.5,1,auto`.
     #[arg(long, value_delimiter = ',')]
     pub sigma: Vec<String>,
     /// `indirect.cutoff` values.

@@ -176,9 +176,11 @@ impl KernelSettings {
             };
             // Its near radius stays the canopy's: the near field guards the aggregates' geometry
             // (a node close to its size away), which the ground's wide kernel does not change.
+            // Always a Gaussian: its flat top over the open air below the crowns (the canopy's
+            // attenuation is the ground views' part), whatever kernel the foliage uses.
             SpeciesKernel {
                 near_radius: w.near_radius,
-                ..SpeciesKernel::new(w.kind, sigma, ind)
+                ..SpeciesKernel::new(KernelKind::Gaussian, sigma, ind)
             }
         });
         settings

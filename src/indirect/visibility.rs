@@ -29,8 +29,11 @@ use glam::{DVec3, Vec3};
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
 
-/// Receiving leaves sampled per species.
-pub const RECEIVERS_PER_SPECIES: usize = 384;
+/// Receiving leaves sampled over the whole forest, shared among the species by their leaf counts,
+/// each species getting at least [`MIN_RECEIVERS`] (so the cost grows with the species, not with
+/// their leaves beyond the one sweep over the senders each receiver makes).
+pub const RECEIVERS: usize = 512;
+pub const MIN_RECEIVERS: usize = 128;
 /// Rays traced per face of each receiver.
 pub const RAYS_PER_FACE: usize = 16;
 /// The form-factor histograms bin `d²` by its `f32` bits: the exponent and the top
@@ -165,7 +168,8 @@ impl Context<'_> {
             };
         }
         let mut rng = rand_pcg::Pcg64::seed_from_u64(SEED ^ species as u64);
-        let picks: Vec<(usize, u64)> = (0..RECEIVERS_PER_SPECIES)
+        let share = (RECEIVERS as f64 * own.len() as f64 / leaves.len() as f64).round() as usize;
+        let picks: Vec<(usize, u64)> = (0..share.max(MIN_RECEIVERS))
             .map(|_| {
                 let k = ((rng.unit_f64() * own.len() as f64) as usize).min(own.len() - 1);
                 (own[k], rng.next_u64())

@@ -620,7 +620,7 @@ impl Validator<'_> {
     }
 
     fn indirect(&self, d: IndirectFile) -> Result<Indirect, SceneError> {
-        let kernel = match d.kernel.as_deref().unwrap_or("gaussian") {
+        let kernel = match d.kernel.as_deref().unwrap_or("laplacian") {
             "gaussian" => Kernel::Gaussian,
             "laplacian" => Kernel::Laplacian,
             "none" => Kernel::None,
@@ -632,7 +632,7 @@ impl Validator<'_> {
             }
         };
         let sigma = match d.sigma {
-            None => Sigma::Fixed(1.0),
+            None => Sigma::Auto,
             Some(SigmaFile::Number(v)) => Sigma::Fixed(self.non_negative("indirect.sigma", v)?),
             Some(SigmaFile::Word(w)) if w == "auto" => Sigma::Auto,
             Some(SigmaFile::Word(w)) if w == "mean-free-path" => Sigma::MeanFreePath,

@@ -548,7 +548,8 @@ mod tests {
     fn kernel_keys_ask_for_a_new_renderer() {
         let s = scene();
         let mut c = Controller::new(&s);
-        assert_eq!(c.sigma, Sigma::Fixed(1.0));
+        assert_eq!(c.sigma, Sigma::Auto, "the default forest's σ");
+        // From "auto" the keys start at 1 m.
         press(&mut c, Key::SigmaUp);
         assert_eq!(c.sigma, Sigma::Fixed(1.25));
         press(&mut c, Key::SigmaDown);
@@ -557,8 +558,10 @@ mod tests {
         assert!(c.take_changes().rebuild);
         press(&mut c, Key::CutoffUp);
         assert_eq!(c.cutoff, 3.5);
+        assert_eq!(c.kernel, Kernel::Laplacian, "the default forest's kernel");
         press(&mut c, Key::NextKernel);
-        assert_eq!(c.kernel, Kernel::Laplacian);
+        press(&mut c, Key::NextKernel);
+        assert_eq!(c.kernel, Kernel::Gaussian, "laplacian → none → gaussian");
         assert_eq!(c.bounces, 2, "the default forest's bounces");
         press(&mut c, Key::NextBounces);
         assert_eq!(c.bounces, 3);
@@ -573,7 +576,7 @@ mod tests {
         c.apply(&mut s2);
         assert_eq!(s2.indirect.sigma, Sigma::Fixed(0.8));
         assert_eq!(s2.indirect.cutoff, 3.5);
-        assert_eq!(s2.indirect.kernel, Kernel::Laplacian);
+        assert_eq!(s2.indirect.kernel, Kernel::Gaussian);
         assert_eq!(s2.indirect.bounces, 1);
         assert_eq!(s2.indirect.mode, IndirectMode::PerFragment);
         press(&mut c, Key::ToggleMode);
