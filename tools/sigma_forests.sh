@@ -95,7 +95,7 @@ print(f"`bash tools/sigma_forests.sh` (commit {commit}, {device}; {w}×{h}): the
       f"indirect image of the same forest (`sylva reference --component indirect --max-depth 2 --spp {spp}`). "
       "*Mean ratio* is the image's mean luminance over the reference's (1 = the right amount of light; "
       "docs/metrics.md); the others are docs/metrics.md's. `auto` measures σ from the canopy "
-      "(docs/lighting.md \"Choosing σ\"); `mean-free-path` is the crown's `1/(G u_L)`; 1 is the default.\n")
+      "(docs/lighting.md \"Choosing σ\"); `mean-free-path` is the crown's `1/(G u_L)`. The defaults are the Laplacian kernel with `auto`; the Gaussian at σ = 1 m was the default before it.\n")
 print("| forest | kernel | σ rule | σ per species (m) | mean ratio | RMSE | SSIM | relative RMSE | σ measured in (ms) |")
 print("|---|---|---|---|---|---|---|---|---|")
 for r in rows:
