@@ -109,7 +109,8 @@ impl KernelSettings {
             .sqrt();
         let measured = match ind.sigma {
             Sigma::Auto => {
-                let geometry = crate::reference::geometry::SceneGeometry::build(scene, forest);
+                let geometry =
+                    crate::reference::geometry::SceneGeometry::build_quick(scene, forest);
                 visibility::measure(forest, &geometry, kind, ind.cutoff)
             }
             _ => Vec::new(),

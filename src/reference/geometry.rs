@@ -136,6 +136,16 @@ impl SceneGeometry {
     /// Flattens every instance of every species (leaves and bark) and the ground square into
     /// triangles relative to the scene's centre and builds the BVH.
     pub fn build(scene: &Scene, forest: &Forest) -> SceneGeometry {
+        Self::build_with(scene, forest, BvhBuildParams::medium_build())
+    }
+
+    /// [`Self::build`] with a BVH built for a few thousand rays rather than millions: quicker to
+    /// build, slower to trace; the same hits (`indirect::visibility`).
+    pub fn build_quick(scene: &Scene, forest: &Forest) -> SceneGeometry {
+        Self::build_with(scene, forest, BvhBuildParams::very_fast_build())
+    }
+
+    fn build_with(scene: &Scene, forest: &Forest, params: BvhBuildParams) -> SceneGeometry {
         let start = std::time::Instant::now();
         let origin = forest.frame_origin(scene.camera.target);
         let mut materials = Vec::new();
@@ -235,11 +245,7 @@ impl SceneGeometry {
         let bvh = if obvhs_tris.is_empty() {
             CwBvh::default()
         } else {
-            build_cwbvh(
-                &obvhs_tris,
-                BvhBuildParams::medium_build(),
-                &mut Duration::default(),
-            )
+            build_cwbvh(&obvhs_tris, params, &mut Duration::default())
         };
         // Lay the triangles out in the BVH's primitive order: the leaves index them directly.
         let order: Vec<usize> = bvh
