@@ -32,7 +32,7 @@ print("# What the ground and the bark add to the light exchange\n")
 print(f"`bash tools/ground_sweep.sh` ({w}×{h}, reference {spp} spp): `sylva sweep` against `sylva reference` "
       "with the ground's patches and the bark's vertices in the exchange (`indirect.ground`, `indirect.bark`: true by "
       "default) and without (both false: the thesis's leaf-only exchange), on the default forest and on the same forest "
-      "on a black ground. Frame times are wall-clock re-lit frames on lavapipe, on 2 shared CPU cores: indicative only.\n")
+      "on a black ground, the kernel the default's (Laplacian; σ as the rows say). Frame times are wall-clock re-lit frames on lavapipe, on 2 shared CPU cores: indicative only.\n")
 for name, title in [("default", "Default forest (ground albedo 0.25, 0.22, 0.18)"),
                     ("black-ground", "The same forest on a black ground (`ground.albedo = [0, 0, 0]`)")]:
     sw = json.load(open(f"docs/ground/{name}/sweep.json"))
