@@ -70,6 +70,7 @@ r = json.load(open(r)); c = json.load(open(c))
 ind = r["indirect"]
 fit = ind.get("kernel_fit") or []
 print(json.dumps({"name": name, "desc": desc, "kernel": kernel, "sigma": sg, "kernel_sigma": ind["kernel_sigma"][:len(fit) or 2],
+                  "profile": fit[0]["profile"] if fit else None,
                   "fit_ms": r["cpu_ms"].get("exchange kernel"), "leaves": r["leaves"], **c}))
 PY
   done
@@ -111,5 +112,54 @@ for rule in dict.fromkeys((r["kernel"], r["sigma"]) for r in rows):
     print(f"| {rule[0]} | {rule[1]} | {min(m):.3f} … {max(m):.3f} | {sum(r['rmse'] for r in g) / len(g):.4f} | "
           f"{sum(r['ssim'] for r in g) / len(g):.3f} |")
 print("\nThe σ measured in: the `exchange kernel` span of `sylva render --json` (the BVH build and the rays).")
+# Where the gathered form factor comes from, by distance (the first species): traced, and as the
+# exchange gathers it at each kernel's measured σ (`indirect.kernel_fit`'s profile).
+import math, os
+os.makedirs("docs/sigma", exist_ok=True)
+print("\n## Where the light is gathered from\n")
+print("Per receiving face, the form factor of the leaves first hit at each distance (traced: *measured*) and the "
+      "exchange's `Σ F k` from there at the measured σ, for the first species, both kernels "
+      "(`render --json`'s `indirect.kernel_fit[0].profile`; log-spaced bins, so a bin's height is its share of the "
+      "gather). The traced curve's first bin, the leaves closer than about a leaf's size, holds about twice what the "
+      "disk form factor gives them; beyond it, the Laplacian follows the traced curve where the Gaussian falls short "
+      "of the far side of a crown.\n")
+names = list(dict.fromkeys(r["name"] for r in rows))
+for name in names:
+    by = {r["kernel"]: r for r in rows if r["name"] == name and r["sigma"] == "auto" and r["profile"]}
+    if not by:
+        continue
+    first = next(iter(by.values()))
+    bins = first["profile"]
+    xs = [math.log10(math.sqrt(b["d_min"] * b["d_max"])) for b in bins]
+    series = [("measured", "#000000", [b["measured"] for b in bins])]
+    series += [(f"{k} at σ = {by[k]['kernel_sigma'][0]:.2f} m", c, [b["kernel"] for b in by[k]["profile"]])
+               for k, c in [("laplacian", "#1f77b4"), ("gaussian", "#ff7f0e")] if k in by]
+    W, H, L, B = 520, 300, 60, 40
+    x0, x1 = min(xs), max(xs)
+    y1 = max(max(v) for _, _, v in series) * 1.1 or 1.0
+    px = lambda x: L + (x - x0) / (x1 - x0 or 1) * (W - L - 20)
+    py = lambda y: H - B - y / y1 * (H - B - 20)
+    svg = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="11">',
+           f'<rect width="{W}" height="{H}" fill="white"/>',
+           f'<line x1="{L}" y1="{H-B}" x2="{W-20}" y2="{H-B}" stroke="black"/>',
+           f'<line x1="{L}" y1="{H-B}" x2="{L}" y2="20" stroke="black"/>']
+    for e in range(math.floor(x0), math.ceil(x1) + 1):
+        for m in [1, 2, 5]:
+            x = e + math.log10(m)
+            if x0 <= x <= x1:
+                svg.append(f'<line x1="{px(x):.1f}" y1="{H-B}" x2="{px(x):.1f}" y2="{H-B+4}" stroke="black"/>'
+                           f'<text x="{px(x):.1f}" y="{H-B+16}" text-anchor="middle">{10**x:g}</text>')
+    for k in range(5):
+        y = y1 * k / 4
+        svg.append(f'<text x="{L-6}" y="{py(y)+4:.1f}" text-anchor="end">{y:.3f}</text>')
+    svg.append(f'<text x="{(L+W-20)/2}" y="{H-6}" text-anchor="middle">distance (m)</text>')
+    svg.append(f'<text x="14" y="{(H-B)/2}" text-anchor="middle" transform="rotate(-90 14 {(H-B)/2})">form factor per face in the bin</text>')
+    for i, (label, colour, ys) in enumerate(series):
+        pts = " ".join(f"{px(x):.1f},{py(y):.1f}" for x, y in zip(xs, ys))
+        svg.append(f'<polyline points="{pts}" fill="none" stroke="{colour}" stroke-width="{2.5 if i == 0 else 1.5}"/>')
+        svg.append(f'<text x="{W-30}" y="{34 + 14*i}" text-anchor="end" fill="{colour}">{label}</text>')
+    svg.append(f'<text x="{L+6}" y="14">{first["desc"]}</text></svg>')
+    open(f"docs/sigma/{name}.svg", "w").write("\n".join(svg))
+    print(f"![{first['desc']}](sigma/{name}.svg)\n")
 PY
 echo "wrote docs/sigma.md"
