@@ -121,8 +121,9 @@ print("Per receiving face, the form factor of the leaves first hit at each dista
       "exchange's `Σ F k` from there at the measured σ, for the first species, both kernels "
       "(`render --json`'s `indirect.kernel_fit[0].profile`; log-spaced bins, so a bin's height is its share of the "
       "gather). The traced curve's first bin, the leaves closer than about a leaf's size, holds about twice what the "
-      "disk form factor gives them; beyond it, the Laplacian follows the traced curve where the Gaussian falls short "
-      "of the far side of a crown.\n")
+      "disk form factor gives them, which the matched mean makes up for by gathering too much from a few tenths of a "
+      "metre to a metre; past the cutoff (3σ) the kernels gather nothing of the light the rays still find there "
+      "(other trees). The Laplacian's tail reaches further; neither has the traced curve's shape.\n")
 names = list(dict.fromkeys(r["name"] for r in rows))
 for name in names:
     by = {r["kernel"]: r for r in rows if r["name"] == name and r["sigma"] == "auto" and r["profile"]}
