@@ -90,7 +90,58 @@ fn metrics_are_scale_free() {
         assert!((s.rmse - m.rmse).abs() < 1e-5, "×{k}: {s:?} vs {m:?}");
         assert!((s.ssim - m.ssim).abs() < 1e-5, "×{k}: {s:?} vs {m:?}");
         assert!((s.relative_rmse - m.relative_rmse).abs() < 1e-5);
+        assert!((s.mean_ratio - m.mean_ratio).abs() < 1e-5);
     }
+}
+
+/// The mean ratio is the luminance-weighted mean of A over B's: A = c·B reads c, whatever the
+/// image; a pixel's channels weigh by the luminance coefficients; the black cases are 1 and +∞.
+#[test]
+fn the_mean_ratio_is_the_mean_luminance_of_a_over_b() {
+    let p = pair();
+    let mean = |img: &[Vec3]| {
+        img.iter()
+            .map(|v| 0.2126 * v.x as f64 + 0.7152 * v.y as f64 + 0.0722 * v.z as f64)
+            .sum::<f64>()
+    };
+    let m = compare(&p.a, &p.b, p.width, p.height).unwrap();
+    let want = mean(&p.a) / mean(&p.b);
+    assert!(
+        (m.mean_ratio - want).abs() < 1e-9 * want,
+        "{} vs {want}",
+        m.mean_ratio
+    );
+    for c in [0.5f32, 1.0, 1.25] {
+        let a: Vec<Vec3> = p.b.iter().map(|v| *v * c).collect();
+        let r = compare(&a, &p.b, p.width, p.height).unwrap().mean_ratio;
+        assert!((r - c as f64).abs() < 1e-6, "×{c}: {r}");
+    }
+    // Only the green channel brighter: the ratio moves by green's luminance share.
+    let flat = vec![Vec3::ONE; (p.width * p.height) as usize];
+    let green: Vec<Vec3> = flat.iter().map(|_| Vec3::new(1.0, 2.0, 1.0)).collect();
+    let r = compare(&green, &flat, p.width, p.height)
+        .unwrap()
+        .mean_ratio;
+    assert!((r - 1.7152).abs() < 1e-6, "{r}");
+    let black = vec![Vec3::ZERO; flat.len()];
+    assert_eq!(
+        compare(&black, &black, p.width, p.height)
+            .unwrap()
+            .mean_ratio,
+        1.0
+    );
+    assert_eq!(
+        compare(&flat, &black, p.width, p.height)
+            .unwrap()
+            .mean_ratio,
+        f64::INFINITY
+    );
+    assert_eq!(
+        compare(&black, &flat, p.width, p.height)
+            .unwrap()
+            .mean_ratio,
+        0.0
+    );
 }
 
 #[test]
