@@ -60,6 +60,9 @@ print(f"\nThesis anchor for the indirect component: RMSE 0.036, SSIM 0.82 (issue
 print("What the ground's patches and the bark's vertices add to the exchange, on this forest and on the same forest on a "
       "black ground, with and without each: `docs/ground.md` (`bash tools/ground_sweep.sh`); how the ground terms were "
       "arrived at: `docs/indirect.md`.\n")
+print("σ's rules (fixed, measured from the canopy, the mean free path; both kernels) on five forests, leaf-only light "
+      "against one-bounce references, with where each gathers its light from: `docs/sigma.md` "
+      "(`bash tools/sigma_forests.sh`).\n")
 print("## Sweep over σ (`sylva sweep --sigma 0.25,0.5,1,auto,mean-free-path`)\n")
 print(open(f"{out}/sweep.md").read())
 print("\n![error against time](results/sweep.svg)\n")
