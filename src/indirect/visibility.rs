@@ -21,11 +21,12 @@
 //! Reported beside σ: where the gathered form factor comes from, by distance, measured (the rays'
 //! first leaf hits) and as the exchange gathers it at that σ.
 
-use super::{kernel_weight, KernelKind};
+use super::{form_factor, kernel_weight, KernelKind};
 use crate::forest::{Forest, LeafElement};
 use crate::random::Draw;
+use crate::reference::cosine_sample;
 use crate::reference::geometry::{SceneGeometry, NO_PRIM};
-use glam::{DVec3, Vec3};
+use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
 
@@ -95,18 +96,9 @@ pub fn measure(
         .map(|l| (l.area as f64).sqrt())
         .fold(f64::INFINITY, f64::min);
     let range = (smallest_leaf, (hi - lo).length());
-    // The senders as the inner loop reads them: positions relative to the leaves' lowest corner
-    // (f32 keeps 0.1 mm over a kilometre), normals, areas.
-    let senders: Vec<(Vec3, Vec3, f32)> = forest
-        .leaves
-        .iter()
-        .map(|l| ((l.centre - lo).as_vec3(), l.normal, l.area))
-        .collect();
     let ctx = Context {
         forest,
         geometry,
-        senders: &senders,
-        corner: lo,
         kind,
         cutoff,
         range,
@@ -119,8 +111,6 @@ pub fn measure(
 struct Context<'a> {
     forest: &'a Forest,
     geometry: &'a SceneGeometry,
-    senders: &'a [(Vec3, Vec3, f32)],
-    corner: DVec3,
     kind: KernelKind,
     cutoff: f64,
     /// The smallest leaf's size and the leaves' extent (m).
@@ -269,15 +259,15 @@ impl Context<'_> {
     fn receiver(&self, li: usize, seed: u64) -> Receiver {
         let l = &self.forest.leaves[li];
         let mut histogram = [vec![0.0; DISTANCE_BINS], vec![0.0; DISTANCE_BINS]];
-        let (p, n) = ((l.centre - self.corner).as_vec3(), l.normal);
-        for (ii, &(q, m, a)) in self.senders.iter().enumerate() {
-            // `form_factor` in f32: A |cos θ_i||cos θ_l| / (d² (π d² + A)).
-            let r = q - p;
-            let d2 = r.length_squared();
-            let (dl, di) = (n.dot(r), -m.dot(r));
-            if ii != li && dl != 0.0 && di != 0.0 && d2 > 0.0 {
-                let f = a * (dl * di).abs() / (d2 * (std::f32::consts::PI * d2 + a));
-                histogram[(dl < 0.0) as usize][bin_of(d2)] += f as f64;
+        let n = l.normal.as_dvec3();
+        for (ii, i) in self.forest.leaves.iter().enumerate() {
+            if ii == li {
+                continue;
+            }
+            if let Some((face, _, f, d2)) =
+                form_factor(l.centre, n, i.centre, i.normal.as_dvec3(), i.area as f64)
+            {
+                histogram[face as usize][bin_of(d2 as f32)] += f;
             }
         }
         let mut rng = rand_pcg::Pcg32::seed_from_u64(seed);
@@ -286,11 +276,12 @@ impl Context<'_> {
             (0..RAYS_PER_FACE)
                 .filter_map(|_| {
                     let origin = point_on_leaf(l, &mut rng) - self.geometry.origin;
-                    let dir = cosine_direction(normal, &mut rng);
+                    let (u1, u2) = (rng.unit_f64() as f32, rng.unit_f64() as f32);
+                    let dir = cosine_sample(normal.as_vec3(), u1, u2);
                     let tmin = 1e-4 * (l.area as f64).sqrt() as f32;
-                    let hit =
-                        self.geometry
-                            .intersect(origin.as_vec3(), dir.as_vec3(), tmin, NO_PRIM)?;
+                    let hit = self
+                        .geometry
+                        .intersect(origin.as_vec3(), dir, tmin, NO_PRIM)?;
                     self.geometry
                         .leaf_species(&hit)
                         .map(|_| (hit.position - origin.as_vec3()).length() as f64)
@@ -308,13 +299,4 @@ fn point_on_leaf(l: &LeafElement, rng: &mut impl Draw) -> DVec3 {
     let r = (l.area as f64 / std::f64::consts::PI).sqrt() * rng.unit_f64().sqrt();
     let phi = 2.0 * std::f64::consts::PI * rng.unit_f64();
     l.centre + r * (phi.cos() * t + phi.sin() * b)
-}
-
-/// A direction about `n` with density `cos θ / π` (Malley's method).
-fn cosine_direction(n: DVec3, rng: &mut impl Draw) -> DVec3 {
-    let (t, b) = n.any_orthonormal_pair();
-    let r = rng.unit_f64().sqrt();
-    let phi = 2.0 * std::f64::consts::PI * rng.unit_f64();
-    let z = (1.0 - r * r).max(0.0).sqrt();
-    (r * phi.cos() * t + r * phi.sin() * b + z * n).normalize()
 }
