@@ -25,7 +25,14 @@ pub enum ShadowLayer {
 pub const SHADOW_DEPTH_FORMAT: vk::Format = vk::Format::D16_UNORM;
 
 pub struct ShadowPass {
-    pipeline: Pipeline,
+    /// Draws a leaf alpha cuts (shadow.frag's alpha test), built when the map holds some.
+    cut: Option<Pipeline>,
+    /// Draws no alpha cuts, with no fragment shader at all: depth alone, which the driver may test
+    /// and write before any shading. Only the pipelines the scene's draws need are built. On
+    /// llvmpipe the default forest's one-shot shadow pass (opaque leaf polygons, 8192 texels) read
+    /// 288 → 278 ms (medians of six runs alternating two builds), within this machine's noise:
+    /// the pass is the map's clear (≈ 120 ms, measured with no draws) and its rasterisation.
+    whole: Option<Pipeline>,
     pub map: Image,
     /// Comparison sampler (LESS_OR_EQUAL: lit when the receiver is not behind the stored depth).
     pub sampler: Sampler,
@@ -51,64 +58,75 @@ impl ShadowPass {
         desc.layers = layers.len() as u32;
         desc.view_type = vk::ImageViewType::TYPE_2D_ARRAY;
         let map = Image::new(ctx, "shadow map", desc)?;
-        let layout = util::make_layout(
-            ctx,
-            &[
-                (
-                    0,
-                    vk::DescriptorType::UNIFORM_BUFFER,
-                    vk::ShaderStageFlags::VERTEX,
-                ),
-                (
-                    1,
-                    vk::DescriptorType::STORAGE_BUFFER,
-                    vk::ShaderStageFlags::VERTEX,
-                ),
-                (
-                    3,
-                    vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
-                    vk::ShaderStageFlags::FRAGMENT,
-                ),
-            ],
-            std::mem::size_of::<DrawPush>() as u32,
-            vk::ShaderStageFlags::FRAGMENT,
-        )?;
-        util::write_set(
-            ctx,
-            layout.set,
-            &[
-                (0, Desc::Uniform(frame)),
-                (1, Desc::Storage(&geometry.instances)),
-                (
-                    3,
-                    Desc::Sampled(
-                        &geometry.leaf_texture,
-                        geometry.leaf_sampler.raw,
-                        vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-                    ),
-                ),
-            ],
-        );
         // Depth bias: slope-scaled so that grazing leaves do not shadow themselves; the
         // constant covers the depth format's quantisation. Together with the receiver's normal offset
         // (FrameUniforms::shadow_params.x) this removes acne on flat leaves.
-        let pipeline = util::graphics_pipeline(
-            ctx,
-            layout,
-            &GraphicsDesc {
-                vertex: "shadow.vert",
-                fragment: Some("shadow.frag"),
-                vertex_input: Some((VERTEX_STRIDE, SHADOW_VERTEX_ATTRIBUTES)),
-                color_formats: &[],
-                color_writes: &[],
-                depth_format: SHADOW_DEPTH_FORMAT,
-                depth_write: true,
-                depth_compare: vk::CompareOp::LESS,
-                depth_bias: Some((1.0, 1.5)),
-                samples: vk::SampleCountFlags::TYPE_1,
-                fragment_constants: &[],
-            },
-        )?;
+        let pipeline = |fragment: Option<&'static str>| -> GpuResult<Pipeline> {
+            let layout = util::make_layout(
+                ctx,
+                &[
+                    (
+                        0,
+                        vk::DescriptorType::UNIFORM_BUFFER,
+                        vk::ShaderStageFlags::VERTEX,
+                    ),
+                    (
+                        1,
+                        vk::DescriptorType::STORAGE_BUFFER,
+                        vk::ShaderStageFlags::VERTEX,
+                    ),
+                    (
+                        3,
+                        vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+                        vk::ShaderStageFlags::FRAGMENT,
+                    ),
+                ],
+                std::mem::size_of::<DrawPush>() as u32,
+                vk::ShaderStageFlags::FRAGMENT,
+            )?;
+            util::write_set(
+                ctx,
+                layout.set,
+                &[
+                    (0, Desc::Uniform(frame)),
+                    (1, Desc::Storage(&geometry.instances)),
+                    (
+                        3,
+                        Desc::Sampled(
+                            &geometry.leaf_texture,
+                            geometry.leaf_sampler.raw,
+                            vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+                        ),
+                    ),
+                ],
+            );
+            util::graphics_pipeline(
+                ctx,
+                layout,
+                &GraphicsDesc {
+                    vertex: "shadow.vert",
+                    fragment,
+                    vertex_input: Some((VERTEX_STRIDE, SHADOW_VERTEX_ATTRIBUTES)),
+                    color_formats: &[],
+                    color_writes: &[],
+                    depth_format: SHADOW_DEPTH_FORMAT,
+                    depth_write: true,
+                    depth_compare: vk::CompareOp::LESS,
+                    depth_bias: Some((1.0, 1.5)),
+                    samples: vk::SampleCountFlags::TYPE_1,
+                    fragment_constants: &[],
+                },
+            )
+        };
+        // Only the pipelines some layer's draws need.
+        let (mut cut, mut whole) = (false, false);
+        for layer in &layers {
+            let (c, w) = geometry.tree_alpha_kinds(*layer == ShadowLayer::Full);
+            cut |= c;
+            whole |= w;
+        }
+        let cut = cut.then(|| pipeline(Some("shadow.frag"))).transpose()?;
+        let whole = whole.then(|| pipeline(None)).transpose()?;
         let sampler = Sampler::new(
             ctx,
             "shadow comparison sampler",
@@ -122,7 +140,8 @@ impl ShadowPass {
                 .compare_op(vk::CompareOp::LESS_OR_EQUAL),
         )?;
         Ok(ShadowPass {
-            pipeline,
+            cut,
+            whole,
             map,
             sampler,
             layers,
@@ -187,10 +206,16 @@ impl ShadowPass {
                 .depth_attachment(&depth);
             // SAFETY: recording; the attachment is in DEPTH_ATTACHMENT_OPTIMAL (barrier above).
             unsafe { dev.cmd_begin_rendering(cmd, &info) };
-            self.pipeline.bind(cmd);
             util::set_viewport(dev, cmd, self.resolution, self.resolution);
             geometry.bind_vertex_buffers(dev, cmd);
-            geometry.draw_trees(dev, cmd, &self.pipeline, *layer == ShadowLayer::Full);
+            geometry.draw_trees(dev, cmd, *layer == ShadowLayer::Full, |alpha_cut| {
+                match alpha_cut {
+                    true => &self.cut,
+                    false => &self.whole,
+                }
+                .as_ref()
+                .expect("a shadow pipeline per kind of draw")
+            });
             // SAFETY: matches cmd_begin_rendering above.
             unsafe { dev.cmd_end_rendering(cmd) };
         }

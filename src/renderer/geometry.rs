@@ -352,23 +352,41 @@ impl SceneGeometry {
         };
     }
 
-    /// Draws bark, and leaves when `leaves`, with `pipeline` bound.
-    pub fn draw_trees(
+    /// Draws bark, and leaves when `leaves`, each with the pipeline `pipeline` gives for whether a
+    /// leaf alpha cuts it, bound whenever it changes.
+    pub fn draw_trees<'a>(
         &self,
         dev: &ash::Device,
         cmd: vk::CommandBuffer,
-        pipeline: &Pipeline,
         leaves: bool,
+        pipeline: impl Fn(bool) -> &'a Pipeline,
     ) {
-        let stages = vk::ShaderStageFlags::FRAGMENT;
-        for r in &self.bark_draws {
-            Self::draw(dev, cmd, pipeline, stages, r);
-        }
-        if leaves {
-            for r in &self.leaf_draws {
-                Self::draw(dev, cmd, pipeline, stages, r);
+        let mut bound: Option<&Pipeline> = None;
+        for r in self.tree_draws(leaves) {
+            let p = pipeline(r.alpha_layer.is_some());
+            if !bound.is_some_and(|b| std::ptr::eq(b, p)) {
+                p.bind(cmd);
+                bound = Some(p);
             }
+            Self::draw(dev, cmd, p, vk::ShaderStageFlags::FRAGMENT, r);
         }
+    }
+
+    /// The trees' draws: bark, then leaves when `leaves`.
+    fn tree_draws(&self, leaves: bool) -> impl Iterator<Item = &DrawRange> {
+        let leaf_draws = match leaves {
+            true => &self.leaf_draws[..],
+            false => &[],
+        };
+        self.bark_draws.iter().chain(leaf_draws)
+    }
+
+    /// Whether some tree draw (bark, and leaves when `leaves`) is cut by a leaf alpha, and whether
+    /// some is not.
+    pub fn tree_alpha_kinds(&self, leaves: bool) -> (bool, bool) {
+        let cut = self.tree_draws(leaves).any(|r| r.alpha_layer.is_some());
+        let whole = self.tree_draws(leaves).any(|r| r.alpha_layer.is_none());
+        (cut, whole)
     }
 
     /// Every draw with the kind of surface it covers, in drawing order (bark, leaves, ground).
