@@ -1006,3 +1006,73 @@ fn a_leaf_cloud_disc_reflects_rho_r_over_pi_times_the_cosine() {
     assert!(r.all_zero(Component::Indirect));
     assert_eq!(r.a.get(Component::Sun)[0], Vec3::ZERO);
 }
+
+/// `--classes`: a leaf quad and a bark quad over a square ground, seen from above: pixels inside
+/// the leaf are all leaf, inside the bark all bark, on the open ground all ground, beyond the
+/// ground's square none (the sky); every pixel's fractions are counts of its camera rays.
+#[test]
+fn the_class_image_says_which_surface_the_camera_rays_first_hit() {
+    let dir = scratch_dir("classes");
+    // Two horizontal 1.5 m quads 1 m up, the leaf centred at x = −1.5, the bark at x = +1.5.
+    let quad = |x: f64, first: usize| {
+        let (a, b) = (x - 0.75, x + 0.75);
+        format!(
+            "v {a} 1 0.75\nv {b} 1 0.75\nv {b} 1 -0.75\nv {a} 1 -0.75\nf {} {} {}\nf {} {} {}\n",
+            first,
+            first + 1,
+            first + 2,
+            first,
+            first + 2,
+            first + 3
+        )
+    };
+    let obj = format!(
+        "mtllib two.mtl\nusemtl Leaves\n{}usemtl Bark\n{}",
+        quad(-1.5, 1),
+        quad(1.5, 5)
+    );
+    std::fs::write(dir.join("two.obj"), obj).unwrap();
+    std::fs::write(
+        dir.join("two.mtl"),
+        "newmtl Leaves\nKd 0.5 0.5 0.5\nnewmtl Bark\nKd 0.3 0.3 0.3\n",
+    )
+    .unwrap();
+    let (w, h) = (64u32, 48u32);
+    let text = camera([0.0, 10.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, -1.0], w, h)
+        + &sun(60.0, Vec3::ONE)
+        + &species("two", "two.obj", Vec3::splat(0.4), Vec3::splat(0.4))
+        + "[ground]\nsize = 6.0\nalbedo = [0.2, 0.2, 0.2]\n";
+    let scene = load(&text, &dir);
+    let forest = Forest::build(&scene).unwrap();
+    let spp = 8;
+    let img = ReferenceScene::new(&scene, &forest)
+        .unwrap()
+        .render(&opts(spp, 1))
+        .unwrap();
+    let at = |x: u32, y: u32| img.classes[(y * w + x) as usize];
+    // Image right is +x, image up is −z; 9 m to the quads: a pixel is 0.155 m there.
+    assert_eq!(at(22, 24), Vec3::X, "inside the leaf");
+    assert_eq!(at(41, 24), Vec3::Y, "inside the bark");
+    assert_eq!(
+        at(32, 38),
+        Vec3::Z,
+        "the open ground, 2.5 m below the quads' row"
+    );
+    assert_eq!(at(0, 0), Vec3::ZERO, "beyond the ground's square: the sky");
+    for c in &img.classes {
+        let sum = c.x + c.y + c.z;
+        assert!(sum <= 1.0 + 1e-6, "fractions add up to at most 1: {c}");
+        for v in c.to_array() {
+            let k = v * spp as f32;
+            assert!((k - k.round()).abs() < 1e-4, "a count of camera rays: {c}");
+        }
+    }
+    let leaf_share = img.classes.iter().map(|c| c.x as f64).sum::<f64>();
+    let bark_share = img.classes.iter().map(|c| c.y as f64).sum::<f64>();
+    // Both quads cover the same number of pixels, within their edges' two-pixel rims.
+    assert!(
+        (leaf_share - bark_share).abs() < 0.1 * leaf_share,
+        "{leaf_share} against {bark_share}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -71,6 +71,10 @@ pub struct ReferenceArgs {
     /// samples) or independent ones (earlier versions' sampler), docs/reference.md.
     #[arg(long, value_enum, default_value_t = SamplerArg::Sobol)]
     pub sampler: SamplerArg,
+    /// Also write the surface classes the camera rays first hit (an EXR: per pixel the fraction
+    /// of leaves, bark and ground in R, G, B; the sky the rest), for `sylva compare --classes`.
+    #[arg(long)]
+    pub classes: Option<PathBuf>,
     /// Print one JSON object with the figures (rays per second …).
     #[arg(long)]
     pub json: bool,
@@ -81,6 +85,14 @@ pub fn reference(a: ReferenceArgs) -> Result<()> {
         bail!("--spp and --max-depth must be at least 1");
     }
     let kind = super::image_kind(&a.out)?;
+    if let Some(c) = &a.classes {
+        if super::image_kind(c)? != super::ImageKind::Exr {
+            bail!(
+                "{}: --classes writes an EXR (fractions, not a display image)",
+                c.display()
+            );
+        }
+    }
     let component = Component::from(a.component);
     let scene = a.scene.load()?;
     let forest = Forest::build(&scene)?;
@@ -106,6 +118,9 @@ pub fn reference(a: ReferenceArgs) -> Result<()> {
             let png = output::to_srgb8(&img, exposure, scene.camera.display);
             output::write_png(&a.out, w, h, &png)?
         }
+    }
+    if let Some(c) = &a.classes {
+        output::write_exr(c, w, h, &imgs.classes)?;
     }
     if a.json {
         let doc = json!({
@@ -149,6 +164,10 @@ pub struct CompareArgs {
     /// Write B the same way.
     #[arg(long)]
     pub png_b: Option<PathBuf>,
+    /// Also score each surface class (leaves, bark, ground) apart, by the class image `sylva
+    /// reference --classes` wrote for the same camera.
+    #[arg(long)]
+    pub classes: Option<PathBuf>,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -185,6 +204,19 @@ pub fn compare(a: CompareArgs) -> Result<()> {
         );
     }
     let m = metrics::compare(&ia, &ib, wa, ha)?;
+    let classes = match &a.classes {
+        None => None,
+        Some(path) => {
+            let (wc, hc, ic) = metrics::read_exr(path)?;
+            if (wc, hc) != (wa, ha) {
+                bail!(
+                    "{} is {wc}×{hc} but the images are {wa}×{ha}: the class image must come from the same camera",
+                    path.display()
+                );
+            }
+            Some(metrics::class_figures(&ia, &ib, &ic, wa, ha)?)
+        }
+    };
     for (path, img) in [(&a.png_a, &ia), (&a.png_b, &ib)] {
         if let Some(p) = path {
             output::write_png(
@@ -199,19 +231,27 @@ pub fn compare(a: CompareArgs) -> Result<()> {
         let rgba = metrics::error_heatmap(&ia, &ib, wa, ha, a.heatmap_max)?;
         output::write_png(hm, wa, ha, &rgba)?;
     }
+    let by_class = classes.map(|c| {
+        metrics::CLASSES
+            .iter()
+            .zip(c)
+            .map(|(name, f)| (name.to_string(), json!(f)))
+            .collect::<serde_json::Map<_, _>>()
+    });
     if a.json {
-        out!(
-            "{}",
-            serde_json::to_string_pretty(&json!({
-                "a": a.a.display().to_string(),
-                "b": a.b.display().to_string(),
-                "rmse": m.rmse,
-                "ssim": m.ssim,
-                "relative_rmse": m.relative_rmse,
-                "mean_ratio": m.mean_ratio,
-                "exposure": m.exposure,
-            }))?
-        );
+        let mut doc = json!({
+            "a": a.a.display().to_string(),
+            "b": a.b.display().to_string(),
+            "rmse": m.rmse,
+            "ssim": m.ssim,
+            "relative_rmse": m.relative_rmse,
+            "mean_ratio": m.mean_ratio,
+            "exposure": m.exposure,
+        });
+        if let Some(c) = by_class {
+            doc["classes"] = serde_json::Value::Object(c);
+        }
+        out!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         out!(
             "RMSE {:.5}  SSIM {:.4}  relative RMSE {:.5}  mean ratio {:.4}",
@@ -220,6 +260,14 @@ pub fn compare(a: CompareArgs) -> Result<()> {
             m.relative_rmse,
             m.mean_ratio
         );
+        for (name, f) in classes.iter().flat_map(|c| metrics::CLASSES.iter().zip(c)) {
+            out!(
+                "  {name}: coverage {:.3}  mean ratio {:.4}  relative RMSE {:.5}",
+                f.coverage,
+                f.mean_ratio,
+                f.relative_rmse
+            );
+        }
     }
     Ok(())
 }

@@ -163,6 +163,59 @@ pub fn compare(a: &[Vec3], b: &[Vec3], width: u32, height: u32) -> Result<Metric
     })
 }
 
+/// The surface classes of a class image (`sylva reference --classes`): its channels, in order.
+pub const CLASSES: [&str; 3] = ["leaves", "bark", "ground"];
+
+/// One surface class's figures (docs/metrics.md "Per surface class").
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ClassFigures {
+    /// The class's share of the image: the mean over the pixels of its fraction.
+    pub coverage: f64,
+    /// `Σ w Y(a) / Σ w Y(b)`, `w` the class's fraction of each pixel, `Y` luminance.
+    pub mean_ratio: f64,
+    /// `sqrt(Σ w |a − b|² / Σ w |b|²)` over the RGB channels.
+    pub relative_rmse: f64,
+}
+
+/// Figures of `a` against the reference `b` per surface class, each pixel weighted by its
+/// fraction of the class in `classes` (channel k: class [`CLASSES`]`[k]`; all three images
+/// `width × height`). A mixed pixel counts for each class by its fraction: at the edges between
+/// classes the figures mix the classes' light.
+pub fn class_figures(
+    a: &[Vec3],
+    b: &[Vec3],
+    classes: &[Vec3],
+    width: u32,
+    height: u32,
+) -> Result<[ClassFigures; 3], MetricsError> {
+    check(a, "image A", width, height)?;
+    check(b, "image B (the reference)", width, height)?;
+    check(classes, "the class image", width, height)?;
+    let y = |p: &Vec3| 0.2126 * p.x as f64 + 0.7152 * p.y as f64 + 0.0722 * p.z as f64;
+    let n = classes.len().max(1) as f64;
+    Ok([0, 1, 2].map(|k| {
+        let (mut w_sum, mut ya, mut yb, mut d2, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for ((p, q), c) in a.iter().zip(b).zip(classes) {
+            let w = c[k] as f64;
+            w_sum += w;
+            ya += w * y(p);
+            yb += w * y(q);
+            d2 += w * (*p - *q).as_dvec3().length_squared();
+            b2 += w * q.as_dvec3().length_squared();
+        }
+        let ratio = |x: f64, y: f64| match (x, y) {
+            (_, y) if y > 0.0 => x / y,
+            (x, _) if x > 0.0 => f64::INFINITY,
+            _ => 1.0,
+        };
+        ClassFigures {
+            coverage: w_sum / n,
+            mean_ratio: ratio(ya, yb),
+            relative_rmse: ratio(d2, b2).sqrt(),
+        }
+    }))
+}
+
 fn check(img: &[Vec3], which: &'static str, width: u32, height: u32) -> Result<(), MetricsError> {
     if img.len() != width as usize * height as usize {
         return Err(MetricsError::BadLength {
@@ -368,6 +421,40 @@ pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<Vec3>), MetricsError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn class_figures_weigh_each_pixel_by_its_class_fraction() {
+        // 12 × 12: the top half leaves, the bottom half ground, one column half bark half ground;
+        // A is the reference with the leaves 0.8× and the ground 1.25×.
+        let (w, h) = (12u32, 12u32);
+        let mut b = Vec::new();
+        let mut a = Vec::new();
+        let mut c = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                let v = Vec3::new(0.2, 0.3, 0.1) * (1.0 + x as f32 * 0.1);
+                let class = match (y < h / 2, x == 0) {
+                    (true, _) => Vec3::X,
+                    (false, false) => Vec3::Z,
+                    (false, true) => Vec3::new(0.0, 0.5, 0.5),
+                };
+                b.push(v);
+                c.push(class);
+                a.push(v * (0.8 * class.x + 1.25 * (class.y + class.z)));
+            }
+        }
+        let [leaves, bark, ground] = class_figures(&a, &b, &c, w, h).unwrap();
+        assert!((leaves.coverage - 0.5).abs() < 1e-12);
+        assert!((bark.coverage - 3.0 / 144.0).abs() < 1e-12);
+        assert!((leaves.mean_ratio - 0.8).abs() < 1e-6, "{leaves:?}");
+        assert!((ground.mean_ratio - 1.25).abs() < 1e-6, "{ground:?}");
+        assert!((bark.mean_ratio - 1.25).abs() < 1e-6, "{bark:?}");
+        assert!((leaves.relative_rmse - 0.2).abs() < 1e-6, "{leaves:?}");
+        // A class no pixel holds compares as equal; a size mismatch is an error.
+        let none = class_figures(&a, &b, &vec![Vec3::X; 144], w, h).unwrap();
+        assert_eq!((none[1].coverage, none[1].mean_ratio), (0.0, 1.0));
+        assert!(class_figures(&a, &b, &c[1..], w, h).is_err());
+    }
 
     #[test]
     fn kernel_is_normalised_and_matches_scipy() {

@@ -129,6 +129,14 @@ fn positive_zeros(d: Vec3) -> Vec3 {
 /// The ground's primitive id in [`Hit::prim`] (never a triangle's).
 pub const GROUND_PRIM: u32 = u32::MAX - 1;
 
+/// The kinds of surface the images are scored by (`sylva reference --classes`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SurfaceClass {
+    Leaf = 0,
+    Bark = 1,
+    Ground = 2,
+}
+
 /// No triangle: passed as `skip` when nothing is to be skipped.
 pub const NO_PRIM: u32 = u32::MAX;
 
@@ -414,6 +422,16 @@ impl SceneGeometry {
         Material {
             reflect: m.reflect * hit.tint,
             transmit: m.transmit * hit.tint,
+        }
+    }
+
+    /// What kind of surface `hit` is on (materials: the species' leaf then bark, in species
+    /// order, then the ground).
+    pub fn surface_class(&self, hit: &Hit) -> SurfaceClass {
+        match (hit.prim == GROUND_PRIM, hit.material.is_multiple_of(2)) {
+            (true, _) => SurfaceClass::Ground,
+            (false, true) => SurfaceClass::Leaf,
+            (false, false) => SurfaceClass::Bark,
         }
     }
 

@@ -120,6 +120,9 @@ pub struct ReferenceImages {
     pub sun: Vec<Vec3>,
     pub sky: Vec<Vec3>,
     pub indirect: Vec<Vec3>,
+    /// Per pixel, the fraction of its camera rays whose first surface is a leaf (x), bark (y) or
+    /// the ground (z); the rest saw the sky (docs/reference.md "Surface classes").
+    pub classes: Vec<Vec3>,
     pub stats: ReferenceStats,
 }
 
@@ -275,10 +278,13 @@ struct Sample {
     sun: Vec3,
     sky: Vec3,
     indirect: Vec3,
+    /// The camera ray's first surface (`None`: the sky).
+    class: Option<geometry::SurfaceClass>,
 }
 
-/// `[sun, sky, indirect]` accumulators of one pixel.
-type Acc = [[f64; 3]; 3];
+/// `[sun, sky, indirect, classes]` accumulators of one pixel (classes: camera rays whose first
+/// surface is a leaf, bark, the ground).
+type Acc = [[f64; 3]; 4];
 
 impl ReferenceScene {
     /// The sky the tracer lights with (as loaded and scaled), if the scene has one.
@@ -350,7 +356,7 @@ impl ReferenceScene {
         } else {
             indicatif::ProgressBar::hidden()
         };
-        let mut acc: Vec<Acc> = vec![[[0.0; 3]; 3]; w * h];
+        let mut acc: Vec<Acc> = vec![[[0.0; 3]; 4]; w * h];
         acc.par_chunks_mut(w.max(1))
             .enumerate()
             .for_each(|(y, row)| {
@@ -377,6 +383,9 @@ impl ReferenceScene {
                             a[0] += v.x as f64;
                             a[1] += v.y as f64;
                             a[2] += v.z as f64;
+                        }
+                        if let Some(c) = s.class {
+                            px[3][c as usize] += 1.0;
                         }
                     }
                 }
@@ -405,6 +414,7 @@ impl ReferenceScene {
             sun: image(0),
             sky: image(1),
             indirect: image(2),
+            classes: image(3),
             stats: ReferenceStats {
                 spp: opts.spp,
                 rays,
@@ -442,6 +452,7 @@ impl ReferenceScene {
             }
             return out;
         };
+        out.class = Some(self.geometry.surface_class(&hit));
         let mut dir = dir;
         let mut throughput = Vec3::ONE;
         let mut depth = 0u32;
