@@ -235,8 +235,10 @@ vec3 ground_direction(uint k) {
 void gather_ground_plane(inout Gather g, vec3 p, vec3 n, uvec4 view, vec4 origin, uvec4 ids, vec3 beyond) {
     float h = p.y - origin.y;
     if (h <= 0.0) return;
-    vec3 b = vec3(0.0);
-    float v = 0.0;
+    // Per face, each direction weighted by the face's cosine over the quadrature's (cos θ = −d.y):
+    // a tilted face sees the ground toward its horizon (src/indirect/oracle.rs GroundTerm::plane_term).
+    vec3 bf = vec3(0.0), bb = vec3(0.0);
+    float tf = 0.0, tb = 0.0, wf = 0.0, wb = 0.0;
     // Unrolled for the grouped receivers (llvmpipe keeps the loop otherwise and indexes `view`
     // dynamically: the term cost 46 % of the grouped exchange; 17 % unrolled).
 #ifdef GROUND_PLANE_UNROLLED
@@ -245,16 +247,22 @@ void gather_ground_plane(inout Gather g, vec3 p, vec3 n, uvec4 view, vec4 origin
     for (uint k = 0u; k < GROUND_DIRECTIONS; ++k) {
         float t = float((view[k / 4u] >> (8u * (k % 4u))) & 0xFFu) / 255.0;
         vec3 d = ground_direction(k);
-        b += t * ground_plane_exitance(p + d * (h / -d.y), origin, ids, beyond);
-        v += t;
+        vec3 b = t * ground_plane_exitance(p + d * (h / -d.y), origin, ids, beyond);
+        float c = dot(n, d) / -d.y;
+        float w_front = max(c, 0.0), w_back = max(-c, 0.0);
+        bf += w_front * b;
+        bb += w_back * b;
+        tf += w_front * t;
+        tb += w_back * t;
+        wf += w_front;
+        wb += w_back;
     }
-    b /= float(GROUND_DIRECTIONS);
-    v /= float(GROUND_DIRECTIONS);
-    float ff = ground_view_factor(n), fb = ground_view_factor(-n);
-    g.e_front += PI * b * ff;
-    g.f_front += v * ff;
-    g.e_back += PI * b * fb;
-    g.f_back += v * fb;
+    float ff = wf > 0.0 ? ground_view_factor(n) / wf : 0.0;
+    float fb = wb > 0.0 ? ground_view_factor(-n) / wb : 0.0;
+    g.e_front += PI * bf * ff;
+    g.f_front += tf * ff;
+    g.e_back += PI * bb * fb;
+    g.f_back += tb * fb;
 }
 #endif
 

@@ -63,6 +63,8 @@ print("What the ground's patches and the bark's vertices add to the exchange, on
 print("σ's rules (fixed, measured from the canopy, the mean free path; both kernels) on five forests, leaf-only light "
       "against one-bounce references, with where each gathers its light from: `docs/sigma.md` "
       "(`bash tools/sigma_forests.sh`).\n")
+print("The bounces on the same five forests, leaf-only and full light, against the path tracer's paths of as many "
+      "segments, scored per surface class (leaves, bark, ground): `docs/bounces.md` (`bash tools/bounce_forests.sh`).\n")
 print("## Sweep over σ (`sylva sweep --sigma 0.25,0.5,1,auto,mean-free-path`)\n")
 print(open(f"{out}/sweep.md").read())
 print("\n![error against time](results/sweep.svg)\n")

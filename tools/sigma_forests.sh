@@ -16,46 +16,14 @@ T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 SZ=(--set camera.width=$W --set camera.height=$H)
 BG=(--set ground.albedo=[0,0,0])
-# The turbid ball: 8,535 discs of radius 5 cm, uniform in a 2 m ball 4 m up, random orientations.
-python3 - "$T" <<'PY'
-import math, random, sys
-random.seed(3)
-t = sys.argv[1]
-with open(f"{t}/ball.txt", "w") as f:
-    f.write("# radius x y z nx ny nz\n")
-    for _ in range(8535):
-        while True:
-            p = [random.uniform(-2, 2) for _ in range(3)]
-            if sum(x * x for x in p) <= 4: break
-        while True:
-            n = [random.uniform(-1, 1) for _ in range(3)]
-            s = sum(x * x for x in n)
-            if 0.01 < s <= 1: break
-        s = math.sqrt(s)
-        f.write(f"0.05 {p[0]} {p[1] + 4} {p[2]} {n[0]/s} {n[1]/s} {n[2]/s}\n")
-with open(f"{t}/ball.toml", "w") as f:
-    f.write("""[camera]
-eye = [0.0, 4.0, 12.0]
-target = [0.0, 4.0, 0.0]
-[sun]
-elevation_deg = 40.0
-irradiance = [1.0, 1.0, 1.0]
-[[species]]
-name = "ball"
-leaf_cloud = "ball.txt"
-leaf_reflectance = [0.4, 0.4, 0.4]
-leaf_transmittance = [0.4, 0.4, 0.4]
-[[tree]]
-species = "ball"
-position = [0.0, 0.0, 0.0]
-""")
-PY
+. tools/forests.sh
+forests_setup "$T"
 ROWS="$T/rows.jsonl"
 # kernel:σ pairs compared (RULES="gaussian:1 laplacian:auto" to choose).
 RULES=${RULES:-gaussian:1 gaussian:auto laplacian:auto gaussian:mean-free-path laplacian:mean-free-path}
 run() { # NAME DESCRIPTION [SCENE] ARGS…
   local name=$1 desc=$2; shift 2
-  local scene=()
+  local scene=("${BG[@]}")
   if [[ ${1:-} == *.toml ]]; then scene=("$1"); shift; fi
   "$S" reference "${scene[@]}" "${SZ[@]}" "$@" --component indirect --max-depth 2 --spp "$SPP" --out "$T/ref-$name.exr" -q
   for rule in $RULES; do
@@ -75,15 +43,7 @@ print(json.dumps({"name": name, "desc": desc, "kernel": kernel, "sigma": sg, "ke
 PY
   done
 }
-run default "the default forest" "${BG[@]}"
-run small "small trees (3–4 m, leaves 7–8 cm)" "${BG[@]}" --set species.0.height=3 --set species.1.height=4 \
-  --set species.0.leaf_size=0.08 --set species.1.leaf_size=0.07 --set camera.eye=[1,2.5,13] \
-  --set camera.target=[0,1.6,0] --set forest.area=[12,10] --set forest.min_spacing=2
-run dense "dense crowns (20,000 / 16,000 leaves a tree, 4 trees)" "${BG[@]}" --set species.0.leaves=20000 \
-  --set species.1.leaves=16000 --set forest.count=4
-run sparse "sparse crowns, large leaves (2,500 / 2,000 leaves of 25 / 22 cm)" "${BG[@]}" --set species.0.leaves=2500 \
-  --set species.1.leaves=2000 --set species.0.leaf_size=0.25 --set species.1.leaf_size=0.22
-run ball "a turbid ball (leaf cloud, ℓ = 1 m, no bark)" "$T/ball.toml"
+forests run "$T"
 COMMIT=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- src glsl || echo "+changes")
 DEVICE=$("$S" render "${SZ[@]}" --out "$T/d.exr" -q --json | python3 -c "import json,sys; print(json.load(sys.stdin)['device'])")
 python3 - "$ROWS" "$W" "$H" "$SPP" "$COMMIT" "$DEVICE" > docs/sigma.md <<'PY'

@@ -3,7 +3,7 @@
 
 use super::tree::{aggregate_term, node_exitance, pair_term, NodeExitance, Visit};
 use super::{leaf_exitance, ExchangeTree, Face, KernelSettings};
-use crate::forest::canopy::{ground_directions, GROUND_DIRECTIONS};
+use crate::forest::canopy::ground_directions;
 use crate::forest::LeafElement;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
@@ -52,30 +52,50 @@ impl GroundTerm {
 }
 
 impl GroundTerm {
-    /// The ground-plane term at `p` (docs/lighting.md "Ground and bark"; `glsl/exchange.glsl`
-    /// `gather_ground_plane`): the mean over the [`ground_directions`] of the ground's exitance
-    /// where each meets the ground times the canopy's transmittance along it (`view`), and the
-    /// mean transmittance; `None` at or below the ground. A face takes `π · exitance · ff` of
-    /// irradiance and `transmittance · ff` of form factor, `ff` its [`ground_view_factor`].
+    /// The ground-plane term of the two faces of an element at `p` with front normal `n`
+    /// (docs/lighting.md "Ground and bark"; `glsl/exchange.glsl` `gather_ground_plane`), `None` at
+    /// or below the ground: per face, the ground's exitance where each of the
+    /// [`ground_directions`] meets the ground times the canopy's transmittance along it (`view`),
+    /// averaged with the face's own weight of that direction, `max(0, n_face·d) / cos θ_d` (the
+    /// face's cosine over the quadrature's, cosine-weighted about −Y: a tilted face sees the
+    /// ground toward its horizon, a downward one straight below), and the same mean of the
+    /// transmittance. A face takes `π · exitance · ff` of irradiance and `transmittance · ff` of
+    /// form factor, `ff` its [`ground_view_factor`]; a face whose weights are all 0 (it looks
+    /// up) takes nothing.
     pub fn plane_term(
         &self,
         p: DVec3,
+        n: DVec3,
         view: &super::GroundView,
         b: &[[Vec3; 2]],
-    ) -> Option<(DVec3, f64)> {
+    ) -> Option<[(DVec3, f64); 2]> {
         let h = p.y - self.patches.first_centre.y;
         if h <= 0.0 {
             return None;
         }
-        let (mut exitance, mut transmittance) = (DVec3::ZERO, 0.0);
+        // Per face: Σ w t B, Σ w t, Σ w.
+        let mut sums = [(DVec3::ZERO, 0.0, 0.0); 2];
         for (k, d) in ground_directions().iter().enumerate() {
             let t = view.transmittance(k);
-            exitance += t * self.exitance(p + *d * (h / -d.y), b);
-            transmittance += t;
+            let exitance = self.exitance(p + *d * (h / -d.y), b);
+            for (s, n_face) in sums.iter_mut().zip([n, -n]) {
+                let w = face_weight(n_face, *d);
+                s.0 += w * t * exitance;
+                s.1 += w * t;
+                s.2 += w;
+            }
         }
-        let n = GROUND_DIRECTIONS as f64;
-        Some((exitance / n, transmittance / n))
+        Some(sums.map(|(e, t, w)| match w > 0.0 {
+            true => (e / w, t / w),
+            false => (DVec3::ZERO, 0.0),
+        }))
     }
+}
+
+/// A face's weight of a ground-plane direction `d` (downward): its cosine `max(0, n_face·d)` over
+/// the quadrature's `cos θ = −d.y`.
+pub fn face_weight(n_face: DVec3, d: DVec3) -> f64 {
+    n_face.dot(d).max(0.0) / -d.y
 }
 
 /// `(1 − n·ŷ)/2`: the fraction of a face's hemisphere the ground plane below covers.
@@ -228,8 +248,8 @@ pub fn gather(
                 }
             }
             if let (Some(g), Some(_)) = (ground, skip) {
-                if let Some((bg, v)) = g.plane_term(l.centre, &g.views[li], b) {
-                    for (face, n) in [(0, n_l), (1, -n_l)] {
+                if let Some(faces) = g.plane_term(l.centre, n_l, &g.views[li], b) {
+                    for (face, (n, (bg, v))) in [n_l, -n_l].into_iter().zip(faces).enumerate() {
                         let f = ground_view_factor(n);
                         e[face] += std::f64::consts::PI * bg * f;
                         f_sum[face] += v * f;
@@ -266,4 +286,92 @@ pub fn form_factor_sums(leaves: &[LeafElement], settings: &KernelSettings) -> Ve
             s
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::forest::GroundPatches;
+
+    /// A 4 × 4 ground of 1 m patches centred on the origin, patch exitance `inside`, `beyond` past
+    /// it; the element list holds the patches first (`first = 0`).
+    fn ground(inside: f32, beyond: f64) -> (GroundTerm, Vec<[Vec3; 2]>) {
+        let term = GroundTerm {
+            patches: GroundPatches {
+                first_centre: DVec3::new(-1.5, 0.0, -1.5),
+                patch: 1.0,
+                n: 4,
+            },
+            first: 0,
+            material: 0,
+            views: Vec::new(),
+            beyond: DVec3::splat(beyond),
+        };
+        (term, vec![[Vec3::splat(inside), Vec3::ZERO]; 16])
+    }
+
+    #[test]
+    fn a_uniform_ground_sends_its_exitance_to_every_face_that_sees_it() {
+        // Whatever the face's tilt, a uniform clear ground is seen at its exitance over the whole
+        // view factor: the closed form π B (1 − n·ŷ)/2 of a tilted face over an open plane.
+        let (g, b) = ground(0.3, 0.3);
+        let s = std::f64::consts::FRAC_1_SQRT_2;
+        for n in [
+            -DVec3::Y,
+            DVec3::X,
+            DVec3::new(s, -s, 0.0),
+            DVec3::new(s, s, 0.0),
+        ] {
+            let faces = g
+                .plane_term(
+                    DVec3::new(0.2, 1.0, 0.1),
+                    n,
+                    &super::super::GroundView::CLEAR,
+                    &b,
+                )
+                .expect("above the ground");
+            for (face, (e, t)) in [n, -n].into_iter().zip(faces) {
+                if ground_view_factor(face) > 1e-9 && face.y < 0.99 {
+                    assert!(
+                        (e - DVec3::splat(0.3)).abs().max_element() < 1e-6,
+                        "{n}: {e}"
+                    );
+                    assert!((t - 1.0).abs() < 1e-12, "{n}: {t}");
+                }
+            }
+        }
+        // A face looking straight up sees no direction of the quadrature, and takes nothing.
+        let up = g.plane_term(DVec3::Y, DVec3::Y, &super::super::GroundView::CLEAR, &b);
+        assert_eq!(up.expect("above the ground")[0], (DVec3::ZERO, 0.0));
+    }
+
+    #[test]
+    fn a_tilted_face_sees_the_ground_toward_its_horizon() {
+        // A dark 4 m square under an element 1 m up, bright ground beyond it: a downward face sees
+        // mostly the square below; a vertical face, whichever way it looks, the far, bright ground.
+        let (g, b) = ground(0.0, 1.0);
+        let p = DVec3::new(0.0, 1.0, 0.0);
+        let clear = super::super::GroundView::CLEAR;
+        let down = g.plane_term(p, -DVec3::Y, &clear, &b).unwrap()[0].0.x;
+        let sides: Vec<f64> = (0..8)
+            .map(|k| {
+                let a = k as f64 * std::f64::consts::FRAC_PI_4;
+                g.plane_term(p, DVec3::new(a.cos(), 0.0, a.sin()), &clear, &b)
+                    .unwrap()[0]
+                    .0
+                    .x
+            })
+            .collect();
+        let side = sides.iter().sum::<f64>() / 8.0;
+        assert!(
+            side > 1.5 * down,
+            "vertical {side} ({sides:?}) against downward {down}"
+        );
+        // With the earlier weights (every direction alike) both faces saw what the downward one sees.
+        let tan: Vec<f64> = ground_directions()
+            .iter()
+            .map(|d| face_weight(DVec3::X, *d))
+            .collect();
+        assert!(tan.iter().any(|&w| w > 1.0) && tan.iter().any(|&w| w == 0.0));
+    }
 }
