@@ -372,6 +372,6 @@ mod tests {
             .iter()
             .map(|d| face_weight(DVec3::X, *d))
             .collect();
-        assert!(tan.iter().any(|&w| w > 1.0) && tan.iter().any(|&w| w == 0.0));
+        assert!(tan.iter().any(|&w| w > 1.0) && tan.contains(&0.0));
     }
 }
