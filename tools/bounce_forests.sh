@@ -54,8 +54,7 @@ PY
   done
 }
 forests run "$T"
-COMMIT=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- src glsl || echo "+changes")
-DEVICE=$("$S" render "${SZ[@]}" --out "$T/d.exr" -q --json | python3 -c "import json,sys; print(json.load(sys.stdin)['device'])")
+forests_stamp "$S" "$T" "${SZ[@]}"
 python3 - "$ROWS" "$W" "$H" "$SPP" "$COMMIT" "$DEVICE" > docs/bounces.md <<'PY'
 import json, sys
 rows, w, h, spp, commit, device = sys.argv[1:]

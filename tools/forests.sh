@@ -5,6 +5,15 @@
 #                      small trees, dense crowns, sparse crowns with large leaves (`--set` overrides
 #                      of the default scene) and the turbid ball (DIR/ball.toml, a leaf cloud of mean
 #                      free path 1 m with no ground and no bark).
+#   forests_stamp SYLVA DIR ARGS…  sets COMMIT (this commit, "+changes" when src/ or glsl/ differ
+#                      from it) and DEVICE (the device `SYLVA render ARGS…` runs on) for the doc.
+forests_stamp() {
+  local s=$1 dir=$2; shift 2
+  COMMIT=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- src glsl || echo "+changes")
+  DEVICE=$("$s" render "$@" --out "$dir/stamp.exr" -q --json |
+    python3 -c "import json,sys; print(json.load(sys.stdin)['device'])")
+}
+
 forests_setup() {
   # The turbid ball: 8,535 discs of radius 5 cm, uniform in a 2 m ball 4 m up, random orientations.
   python3 - "$1" <<'PY'
