@@ -217,14 +217,15 @@ float ground_view_factor(vec3 n_face) {
     return 0.5 * (1.0 - n_face.y);
 }
 
-// Direction k of the ground-plane quadrature: 16 cosine-weighted about −Y on a Fibonacci spiral
-// (src/forest/canopy.rs ground_directions: sin²θ = (k + ½)/16, azimuth k golden angles).
+// Direction k of the ground-plane quadrature: 16 uniform in solid angle over the lower
+// hemisphere on a Fibonacci spiral (src/forest/canopy.rs ground_directions: cos θ = 1 − (k + ½)/16
+// from −Y, azimuth k golden angles).
 const uint GROUND_DIRECTIONS = 16u;
 vec3 ground_direction(uint k) {
-    float u = (float(k) + 0.5) / float(GROUND_DIRECTIONS);
+    float cos_t = 1.0 - (float(k) + 0.5) / float(GROUND_DIRECTIONS);
     float phi = PI * (3.0 - sqrt(5.0)) * float(k);
-    float sin_t = sqrt(u);
-    return vec3(sin_t * cos(phi), -sqrt(1.0 - u), sin_t * sin(phi));
+    float sin_t = sqrt(1.0 - cos_t * cos_t);
+    return vec3(sin_t * cos(phi), -cos_t, sin_t * sin(phi));
 }
 
 // The ground bounce onto an element above the ground at p (normal n), visibility-free like the
@@ -235,8 +236,8 @@ vec3 ground_direction(uint k) {
 void gather_ground_plane(inout Gather g, vec3 p, vec3 n, uvec4 view, vec4 origin, uvec4 ids, vec3 beyond) {
     float h = p.y - origin.y;
     if (h <= 0.0) return;
-    // Per face, each direction weighted by the face's cosine over the quadrature's (cos θ = −d.y):
-    // a tilted face sees the ground toward its horizon (src/indirect/oracle.rs GroundTerm::plane_term).
+    // Per face, each direction (uniform in solid angle) weighted by the face's cosine to it: a
+    // tilted face sees the ground toward its horizon (src/indirect/oracle.rs GroundTerm::plane_term).
     vec3 bf = vec3(0.0), bb = vec3(0.0);
     float tf = 0.0, tb = 0.0, wf = 0.0, wb = 0.0;
     // Unrolled for the grouped receivers (llvmpipe keeps the loop otherwise and indexes `view`
@@ -248,7 +249,7 @@ void gather_ground_plane(inout Gather g, vec3 p, vec3 n, uvec4 view, vec4 origin
         float t = float((view[k / 4u] >> (8u * (k % 4u))) & 0xFFu) / 255.0;
         vec3 d = ground_direction(k);
         vec3 b = t * ground_plane_exitance(p + d * (h / -d.y), origin, ids, beyond);
-        float c = dot(n, d) / -d.y;
+        float c = dot(n, d);
         float w_front = max(c, 0.0), w_back = max(-c, 0.0);
         bf += w_front * b;
         bb += w_back * b;

@@ -1018,7 +1018,7 @@ fn leaf_over_ground(
     }];
     let body = format!(
         "{CAMERA}[sun]\nelevation_deg = 90.0\nazimuth_deg = 0.0\nirradiance = [2.0, 2.0, 2.0]\n\
-         [ground]\nsize = 30.0\nalbedo = [{a}, {a}, {a}]\npatch_size = 0.5\n{}",
+         [ground]\nsize = 30.0\nextent = \"infinite\"\nalbedo = [{a}, {a}, {a}]\npatch_size = 0.5\n{}",
         write_species(dir, &[leaves])
     );
     let sc = scene(
@@ -1038,7 +1038,7 @@ fn leaf_over_ground(
 
 #[test]
 fn a_leaf_over_a_bright_ground_receives_its_bounce_on_its_lower_face() {
-    // Closed form: a small horizontal leaf 1 m over an (effectively infinite) ground of albedo a
+    // Closed form: a small horizontal leaf 1 m over an infinite ground of albedo a
     // under a zenith sun E, no other leaf: its lower face sees the whole ground (view factor
     // (1 − n·ŷ)/2 = 1 for n = −ŷ), which sends a E/π (the leaf sits between patch centres, so
     // none of the four it interpolates, 0.35 m away, is in its shadow): E_back = π (a E/π) · 1 = a E; the
@@ -1067,7 +1067,9 @@ fn a_leaf_over_a_small_square_sees_the_open_ground_beyond_it_when_the_ground_is_
     // zenith sun E, no sky. With `ground.extent = "infinite"` the plane beyond the square is open
     // ground of exitance a E/π like the square's unshadowed patches, so the lower face takes the
     // whole ground's light, E_back = a E (view factor 1). With a square ground only the
-    // quadrature's two steepest directions (tan θ · 3 m < 1 m) meet the ground: E_back = a E · 2/16.
+    // quadrature's directions that meet the ground within the square (|x|, |z| < 1 m from 3 m up)
+    // bring its light, each by its weight for the downward face, its cosine:
+    // E_back = a E · Σ_inside cos θ_k / Σ_k cos θ_k.
     let dir = temp_dir("leaf-over-open-ground");
     let (a, e) = (0.4f32, 2.0f32);
     let leaves = vec![TestLeaf {
@@ -1080,8 +1082,16 @@ fn a_leaf_over_a_small_square_sees_the_open_ground_beyond_it_when_the_ground_is_
          [ground]\nsize = 2.0\nalbedo = [{a}, {a}, {a}]\npatch_size = 0.5\n{}",
         write_species(&dir, &[leaves])
     );
+    let d = sylva::forest::canopy::ground_directions();
+    let inside = |v: &DVec3| {
+        let x = *v * (3.0 / -v.y);
+        x.x.abs() < 1.0 && x.z.abs() < 1.0
+    };
+    let share = d.iter().filter(|v| inside(v)).map(|v| -v.y).sum::<f64>()
+        / d.iter().map(|v| -v.y).sum::<f64>();
+    assert!(share > 0.0 && share < 0.5, "{share}");
     let gpu = gpu();
-    for (extent, want) in [("infinite", a * e), ("square", a * e * 2.0 / 16.0)] {
+    for (extent, want) in [("infinite", a * e), ("square", a * e * share as f32)] {
         let sc = scene(
             &dir,
             &body,

@@ -269,32 +269,30 @@ fn trilinear(v: impl Fn(usize) -> f32, d: [u32; 3], x: f64, y: f64, z: f64) -> f
     lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz) as f32
 }
 
-/// The ground-plane quadrature's directions: [`GROUND_DIRECTIONS`] cosine-weighted about −Y.
+/// The ground-plane quadrature's directions: [`GROUND_DIRECTIONS`] uniform in solid angle over the
+/// lower hemisphere (`cos θ = 1 − (i + ½)/n` from −Y, azimuth `i` golden angles). Uniform rather
+/// than cosine-weighted about −Y: a tilted face weights its directions by its own cosine
+/// (`indirect::oracle::face_weight`), most near its horizon, and the uniform set reaches 88° from
+/// the nadir (a cosine-weighted set of 16, 80°): from a trunk's base it meets the ground 32 times
+/// its height away, past the trees' shade.
 pub fn ground_directions() -> [DVec3; GROUND_DIRECTIONS] {
-    std::array::from_fn(|i| hemisphere_direction(i, GROUND_DIRECTIONS, -1.0))
+    std::array::from_fn(|i| uniform_hemisphere_direction(i, GROUND_DIRECTIONS, -1.0))
 }
 
 /// The sky-visibility quadrature: [`SKY_DIRECTIONS`] directions uniform in solid angle over the
 /// upper hemisphere (`cos θ = 1 − (i + ½)/n`), azimuth `i` golden angles.
 fn sky_directions() -> Vec<DVec3> {
-    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
     (0..SKY_DIRECTIONS)
-        .map(|i| {
-            let cos_t = 1.0 - (i as f64 + 0.5) / SKY_DIRECTIONS as f64;
-            let sin_t = (1.0 - cos_t * cos_t).sqrt();
-            let phi = golden * i as f64;
-            DVec3::new(sin_t * phi.cos(), cos_t, sin_t * phi.sin())
-        })
+        .map(|i| uniform_hemisphere_direction(i, SKY_DIRECTIONS, 1.0))
         .collect()
 }
 
-/// Direction `i` of `n` cosine-weighted directions about `up`·Y (`up` = ±1) on a Fibonacci
-/// spiral (deterministic): `sin²θ = (i + ½)/n`, azimuth `i` golden angles.
-fn hemisphere_direction(i: usize, n: usize, up: f64) -> DVec3 {
+/// Direction `i` of `n` uniform in solid angle over the hemisphere about `up`·Y (`up` = ±1) on a
+/// Fibonacci spiral (deterministic): `cos θ = 1 − (i + ½)/n`, azimuth `i` golden angles.
+fn uniform_hemisphere_direction(i: usize, n: usize, up: f64) -> DVec3 {
     let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
-    let u = (i as f64 + 0.5) / n as f64;
-    let sin_t = u.sqrt();
-    let cos_t = (1.0 - u).sqrt();
+    let cos_t = 1.0 - (i as f64 + 0.5) / n as f64;
+    let sin_t = (1.0 - cos_t * cos_t).sqrt();
     let phi = golden * i as f64;
     DVec3::new(sin_t * phi.cos(), up * cos_t, sin_t * phi.sin())
 }
@@ -474,14 +472,24 @@ mod tests {
     }
 
     #[test]
-    fn ground_directions_are_unit_downward_and_cosine_weighted() {
+    fn ground_directions_are_unit_downward_and_uniform_in_solid_angle() {
         let d = ground_directions();
         for v in &d {
             assert!((v.length() - 1.0).abs() < 1e-12 && v.y < 0.0, "{v}");
         }
-        // Cosine-weighted about −Y: E[cos θ] = 2/3 (the quadrature's midpoint rule in sin²θ).
-        let mean_cos = d.iter().map(|v| -v.y).sum::<f64>() / d.len() as f64;
-        assert!((mean_cos - 2.0 / 3.0).abs() < 0.01, "{mean_cos}");
+        // Uniform in solid angle: E[cos θ] = 1/2 (exact for the midpoint rule in cos θ), and
+        // E[cos² θ] = 1/3 within the rule's 1/(12 n²).
+        let n = d.len() as f64;
+        let mean_cos = d.iter().map(|v| -v.y).sum::<f64>() / n;
+        assert!((mean_cos - 0.5).abs() < 1e-12, "{mean_cos}");
+        let mean_cos2 = d.iter().map(|v| v.y * v.y).sum::<f64>() / n;
+        assert!(
+            (mean_cos2 - 1.0 / 3.0).abs() <= 1.0 / (12.0 * n * n) + 1e-12,
+            "{mean_cos2}"
+        );
+        // The outermost direction is within 2° of the horizon.
+        let lowest = d.iter().map(|v| -v.y).fold(1.0, f64::min);
+        assert!(lowest.acos().to_degrees() > 88.0, "{lowest}");
     }
 
     /// Through a uniform slab of density `u` and thickness `t` below, direction k sees the ground

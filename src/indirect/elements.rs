@@ -96,15 +96,15 @@ impl GroundView {
         ((self.0[k / 4] >> (8 * (k % 4))) & 0xFF) as f64 / 255.0
     }
 
-    /// The mean over the directions: the element's cosine-weighted visibility of the ground below
-    /// (as f32, the value the GPU reads).
+    /// The element's cosine-weighted visibility of the ground below: the transmittances' mean
+    /// weighted by each direction's cosine to −Y (the directions are uniform in solid angle), as
+    /// f32, the value the GPU reads.
     pub fn mean(&self) -> f32 {
-        let sum: u32 = self
-            .0
-            .iter()
-            .map(|w| w.to_le_bytes().iter().map(|&b| b as u32).sum::<u32>())
-            .sum();
-        (sum as f64 / (255.0 * GROUND_DIRECTIONS as f64)) as f32
+        let d = crate::forest::canopy::ground_directions();
+        let (sum, weights) = (0..GROUND_DIRECTIONS).fold((0.0, 0.0), |(s, w), k| {
+            (s - d[k].y * self.transmittance(k), w - d[k].y)
+        });
+        (sum / weights) as f32
     }
 }
 

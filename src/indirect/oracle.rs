@@ -56,9 +56,9 @@ impl GroundTerm {
     /// (docs/lighting.md "Ground and bark"; `glsl/exchange.glsl` `gather_ground_plane`), `None` at
     /// or below the ground: per face, the ground's exitance where each of the
     /// [`ground_directions`] meets the ground times the canopy's transmittance along it (`view`),
-    /// averaged with the face's own weight of that direction, `max(0, n_face·d) / cos θ_d` (the
-    /// face's cosine over the quadrature's, cosine-weighted about −Y: a tilted face sees the
-    /// ground toward its horizon, a downward one straight below), and the same mean of the
+    /// averaged with the face's own weight of that direction, its cosine `max(0, n_face·d)` (the
+    /// directions are uniform in solid angle: a tilted face sees the ground toward its horizon, a
+    /// downward one mostly below), and the same mean of the
     /// transmittance. A face takes `π · exitance · ff` of irradiance and `transmittance · ff` of
     /// form factor, `ff` its [`ground_view_factor`]; a face whose weights are all 0 (it looks
     /// up) takes nothing.
@@ -92,10 +92,11 @@ impl GroundTerm {
     }
 }
 
-/// A face's weight of a ground-plane direction `d` (downward): its cosine `max(0, n_face·d)` over
-/// the quadrature's `cos θ = −d.y`.
+/// A face's weight of a ground-plane direction `d` (downward): its cosine `max(0, n_face·d)`, the
+/// quadrature's directions being uniform in solid angle
+/// ([`crate::forest::canopy::ground_directions`]).
 pub fn face_weight(n_face: DVec3, d: DVec3) -> f64 {
-    n_face.dot(d).max(0.0) / -d.y
+    n_face.dot(d).max(0.0)
 }
 
 /// `(1 − n·ŷ)/2`: the fraction of a face's hemisphere the ground plane below covers.
@@ -367,11 +368,13 @@ mod tests {
             side > 1.5 * down,
             "vertical {side} ({sides:?}) against downward {down}"
         );
-        // With the earlier weights (every direction alike) both faces saw what the downward one sees.
-        let tan: Vec<f64> = ground_directions()
-            .iter()
-            .map(|d| face_weight(DVec3::X, *d))
-            .collect();
-        assert!(tan.iter().any(|&w| w > 1.0) && tan.contains(&0.0));
+        // A vertical face weights the directions near its horizon most, a downward one those below.
+        let d = ground_directions();
+        let outer = d.iter().map(|d| -d.y).fold(1.0, f64::min);
+        let outermost = d.iter().find(|d| -d.y == outer).expect("a direction");
+        let side_of = DVec3::new(outermost.x, 0.0, outermost.z).normalize();
+        assert!(
+            face_weight(side_of, *outermost) > 0.99 && face_weight(-DVec3::Y, *outermost) < 0.05
+        );
     }
 }
