@@ -73,15 +73,39 @@ pub enum MetricsError {
     Read { file: String, message: String },
 }
 
+/// Luminance of a linear RGB pixel (Rec. 709 weights).
+fn luminance(p: &Vec3) -> f64 {
+    0.2126 * p.x as f64 + 0.7152 * p.y as f64 + 0.0722 * p.z as f64
+}
+
 /// Mean luminance of linear RGB pixels.
 pub fn mean_luminance(img: &[Vec3]) -> f64 {
     if img.is_empty() {
         return 0.0;
     }
-    img.iter()
-        .map(|p| 0.2126 * p.x as f64 + 0.7152 * p.y as f64 + 0.0722 * p.z as f64)
-        .sum::<f64>()
-        / img.len() as f64
+    img.iter().map(luminance).sum::<f64>() / img.len() as f64
+}
+
+/// `sqrt(diff2 / ref2)`: 0 when both are 0, +∞ when only the reference's is.
+fn relative_rmse_of(diff2: f64, ref2: f64) -> f64 {
+    if ref2 > 0.0 {
+        (diff2 / ref2).sqrt()
+    } else if diff2 > 0.0 {
+        f64::INFINITY
+    } else {
+        0.0
+    }
+}
+
+/// `a / b` of two mean luminances: 1 when both are 0, +∞ when only the reference's is.
+fn mean_ratio_of(a: f64, b: f64) -> f64 {
+    if b > 0.0 {
+        a / b
+    } else if a > 0.0 {
+        f64::INFINITY
+    } else {
+        1.0
+    }
 }
 
 /// The exposure [`compare`] applies: `0.18 / mean luminance(reference)`, 1 when that mean is not
@@ -139,21 +163,8 @@ pub fn compare(a: &[Vec3], b: &[Vec3], width: u32, height: u32) -> Result<Metric
             ref2 += y * y;
         }
     }
-    let relative_rmse = if ref2 > 0.0 {
-        (diff2 / ref2).sqrt()
-    } else if diff2 > 0.0 {
-        f64::INFINITY
-    } else {
-        0.0
-    };
-    let (mean_a, mean_b) = (mean_luminance(a), mean_luminance(b));
-    let mean_ratio = if mean_b > 0.0 {
-        mean_a / mean_b
-    } else if mean_a > 0.0 {
-        f64::INFINITY
-    } else {
-        1.0
-    };
+    let relative_rmse = relative_rmse_of(diff2, ref2);
+    let mean_ratio = mean_ratio_of(mean_luminance(a), mean_luminance(b));
     Ok(Metrics {
         rmse,
         ssim,
@@ -191,27 +202,21 @@ pub fn class_figures(
     check(a, "image A", width, height)?;
     check(b, "image B (the reference)", width, height)?;
     check(classes, "the class image", width, height)?;
-    let y = |p: &Vec3| 0.2126 * p.x as f64 + 0.7152 * p.y as f64 + 0.0722 * p.z as f64;
     let n = classes.len().max(1) as f64;
     Ok([0, 1, 2].map(|k| {
         let (mut w_sum, mut ya, mut yb, mut d2, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
         for ((p, q), c) in a.iter().zip(b).zip(classes) {
             let w = c[k] as f64;
             w_sum += w;
-            ya += w * y(p);
-            yb += w * y(q);
+            ya += w * luminance(p);
+            yb += w * luminance(q);
             d2 += w * (*p - *q).as_dvec3().length_squared();
             b2 += w * q.as_dvec3().length_squared();
         }
-        let ratio = |x: f64, y: f64| match (x, y) {
-            (_, y) if y > 0.0 => x / y,
-            (x, _) if x > 0.0 => f64::INFINITY,
-            _ => 1.0,
-        };
         ClassFigures {
             coverage: w_sum / n,
-            mean_ratio: ratio(ya, yb),
-            relative_rmse: ratio(d2, b2).sqrt(),
+            mean_ratio: mean_ratio_of(ya, yb),
+            relative_rmse: relative_rmse_of(d2, b2),
         }
     }))
 }
@@ -452,7 +457,10 @@ mod tests {
         assert!((leaves.relative_rmse - 0.2).abs() < 1e-6, "{leaves:?}");
         // A class no pixel holds compares as equal; a size mismatch is an error.
         let none = class_figures(&a, &b, &vec![Vec3::X; 144], w, h).unwrap();
-        assert_eq!((none[1].coverage, none[1].mean_ratio), (0.0, 1.0));
+        assert_eq!(
+            (none[1].coverage, none[1].mean_ratio, none[1].relative_rmse),
+            (0.0, 1.0, 0.0)
+        );
         assert!(class_figures(&a, &b, &c[1..], w, h).is_err());
     }
 

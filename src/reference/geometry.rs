@@ -438,7 +438,7 @@ impl SceneGeometry {
     /// The species whose leaf `hit` is on (`None` for bark and the ground): materials are the
     /// species' leaf then bark, in species order, then the ground.
     pub fn leaf_species(&self, hit: &Hit) -> Option<u32> {
-        (hit.prim != GROUND_PRIM && hit.material.is_multiple_of(2)).then_some(hit.material / 2)
+        (self.surface_class(hit) == SurfaceClass::Leaf).then_some(hit.material / 2)
     }
 
     /// Whether anything opaque lies along `origin + t·dir`, `t ∈ (0, ∞)`, ignoring `skip`.

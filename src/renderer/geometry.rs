@@ -361,9 +361,20 @@ impl SceneGeometry {
         leaves: bool,
         pipeline: impl Fn(bool) -> &'a Pipeline,
     ) {
+        Self::draw_each(dev, cmd, self.tree_draws(leaves), |_, cut| pipeline(cut));
+    }
+
+    /// Draws `draws` in order, each with the pipeline `pipeline` gives for its kind of surface
+    /// and whether a leaf alpha cuts it, bound (with its set) whenever it changes.
+    fn draw_each<'a, 'd>(
+        dev: &ash::Device,
+        cmd: vk::CommandBuffer,
+        draws: impl Iterator<Item = (Surface, &'d DrawRange)>,
+        pipeline: impl Fn(Surface, bool) -> &'a Pipeline,
+    ) {
         let mut bound: Option<&Pipeline> = None;
-        for r in self.tree_draws(leaves) {
-            let p = pipeline(r.alpha_layer.is_some());
+        for (s, r) in draws {
+            let p = pipeline(s, r.alpha_layer.is_some());
             if !bound.is_some_and(|b| std::ptr::eq(b, p)) {
                 p.bind(cmd);
                 bound = Some(p);
@@ -372,21 +383,16 @@ impl SceneGeometry {
         }
     }
 
-    /// The trees' draws: bark, then leaves when `leaves`.
-    fn tree_draws(&self, leaves: bool) -> impl Iterator<Item = &DrawRange> {
-        let leaf_draws = match leaves {
-            true => &self.leaf_draws[..],
-            false => &[],
-        };
-        self.bark_draws.iter().chain(leaf_draws)
+    /// The trees' draws (the ground's left out): bark, then leaves when `leaves`.
+    fn tree_draws(&self, leaves: bool) -> impl Iterator<Item = (Surface, &DrawRange)> {
+        self.surface_draws()
+            .filter(move |(s, _)| *s == Surface::Bark || (leaves && *s != Surface::Ground))
     }
 
     /// Whether some tree draw (bark, and leaves when `leaves`) is cut by a leaf alpha, and whether
     /// some is not.
     pub fn tree_alpha_kinds(&self, leaves: bool) -> (bool, bool) {
-        let cut = self.tree_draws(leaves).any(|r| r.alpha_layer.is_some());
-        let whole = self.tree_draws(leaves).any(|r| r.alpha_layer.is_none());
-        (cut, whole)
+        alpha_kinds_of(self.tree_draws(leaves))
     }
 
     /// Every draw with the kind of surface it covers, in drawing order (bark, leaves, ground).
@@ -421,21 +427,21 @@ impl SceneGeometry {
         cmd: vk::CommandBuffer,
         pipeline: impl Fn(Surface, bool) -> &'a Pipeline,
     ) {
-        let mut bound: Option<&Pipeline> = None;
-        for (s, r) in self.surface_draws() {
-            let p = pipeline(s, r.alpha_layer.is_some());
-            if !bound.is_some_and(|b| std::ptr::eq(b, p)) {
-                p.bind(cmd);
-                bound = Some(p);
-            }
-            Self::draw(dev, cmd, p, vk::ShaderStageFlags::FRAGMENT, r);
-        }
+        Self::draw_each(dev, cmd, self.surface_draws(), pipeline);
     }
 
     /// Whether some draw is cut by a leaf alpha, and whether some is not.
     pub fn alpha_kinds(&self) -> (bool, bool) {
-        let cut = self.surface_draws().any(|(_, r)| r.alpha_layer.is_some());
-        let whole = self.surface_draws().any(|(_, r)| r.alpha_layer.is_none());
-        (cut, whole)
+        alpha_kinds_of(self.surface_draws())
     }
+}
+
+/// Whether some of `draws` is cut by a leaf alpha, and whether some is not.
+fn alpha_kinds_of<'d>(draws: impl Iterator<Item = (Surface, &'d DrawRange)>) -> (bool, bool) {
+    draws.fold((false, false), |(cut, whole), (_, r)| {
+        (
+            cut || r.alpha_layer.is_some(),
+            whole || r.alpha_layer.is_none(),
+        )
+    })
 }
