@@ -4,8 +4,9 @@
 //! The per-receiver walk of the far field ([`ExchangeTree::walk`]) gives every receiver its own
 //! list of pairs and aggregates: on a GPU the lanes of one subgroup then load different senders
 //! and take different branches. Neighbouring receivers need almost the same senders, so the
-//! receivers are sorted by material and Morton code and cut into groups of [`GROUP`]; each group
-//! walks the octree once with its receivers' bounding box instead of a point:
+//! receivers of each material are split into compact groups of [`GROUP`] (a k-d split of their
+//! centres, [`split_into_groups`]); each group walks the octree once with its receivers' bounding
+//! box instead of a point:
 //!
 //! - a node whose box lies beyond the group's cutoff (box to box) is skipped whole;
 //! - a node that every receiver of the group would accept (box-to-box distance beyond the near
@@ -22,7 +23,7 @@
 //! contiguous, and consecutive buckets merge into one range), aggregates as far slots, so a
 //! group's list costs a few hundred words whatever the number of pairs it stands for.
 
-use super::tree::{bounds, ExchangeTree, FarField, MortonFrame};
+use super::tree::{bounds, ExchangeTree, FarField};
 use super::KernelSettings;
 use crate::forest::LeafElement;
 use glam::DVec3;
@@ -62,24 +63,18 @@ impl ReceiverGroups {
         if elements.is_empty() {
             return ReceiverGroups::default();
         }
-        let frame = MortonFrame::over(elements.iter().map(|e| e.centre));
-        let mut keyed: Vec<(u32, u64, u32)> = elements
-            .par_iter()
-            .enumerate()
-            .map(|(i, e)| (e.species, frame.code(e.centre), i as u32))
-            .collect();
-        keyed.par_sort_unstable();
-        // Cut into groups, starting a new group at every change of material.
+        let mut by_material: Vec<u32> = (0..elements.len() as u32).collect();
+        by_material.sort_by_key(|&i| elements[i as usize].species);
+        // Cut each material's receivers into compact groups (a group never mixes materials).
         let mut order = Vec::with_capacity(elements.len() + GROUP);
-        let mut s = 0;
-        while s < keyed.len() {
-            let material = keyed[s].0;
-            let run = keyed[s..].partition_point(|k| k.0 == material);
-            for chunk in keyed[s..s + run].chunks(GROUP) {
-                order.extend(chunk.iter().map(|k| k.2));
+        for run in by_material
+            .chunk_by_mut(|&a, &b| elements[a as usize].species == elements[b as usize].species)
+        {
+            split_into_groups(elements, run);
+            for chunk in run.chunks(GROUP) {
+                order.extend_from_slice(chunk);
                 order.extend(std::iter::repeat_n(NO_RECEIVER, GROUP - chunk.len()));
             }
-            s += run;
         }
         let lists: Vec<(Vec<[u32; 2]>, Vec<u32>, u64)> = order
             .par_chunks(GROUP)
@@ -193,6 +188,29 @@ impl ReceiverGroups {
         }
         g
     }
+}
+
+/// Orders `ids` so that its consecutive runs of [`GROUP`] are compact boxes: a k-d split of the
+/// receivers' centres along the longest axis of their box, at the multiple of [`GROUP`] nearest
+/// below the median, so that every group but the last is full. The group's box is what its list
+/// pays for (every sender within it and the near radius around it is summed pair by pair), and
+/// Morton-ordered runs of 32, cut wherever the curve jumps, spanned half as much again.
+fn split_into_groups(elements: &[LeafElement], ids: &mut [u32]) {
+    if ids.len() <= GROUP {
+        return;
+    }
+    let (lo, hi) = bounds(ids.iter().map(|&i| elements[i as usize].centre));
+    let axis = (hi - lo).max_position();
+    let cut = ids.len().div_ceil(GROUP) / 2 * GROUP;
+    ids.select_nth_unstable_by(cut, |&a, &b| {
+        let (a, b) = (elements[a as usize].centre, elements[b as usize].centre);
+        a[axis].total_cmp(&b[axis])
+    });
+    let (left, right) = ids.split_at_mut(cut);
+    rayon::join(
+        || split_into_groups(elements, left),
+        || split_into_groups(elements, right),
+    );
 }
 
 /// The walk of one group (see the module docs): its merged pair ranges, its aggregates and the
