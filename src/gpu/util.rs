@@ -213,24 +213,7 @@ impl Pipeline {
 
     /// A compute pipeline from one shader variant.
     pub fn compute(ctx: &Arc<Context>, variant: &str, layout: Layout) -> GpuResult<Pipeline> {
-        let module = ShaderModule::new(ctx, variant)?;
-        let stage = vk::PipelineShaderStageCreateInfo::default()
-            .stage(vk::ShaderStageFlags::COMPUTE)
-            .module(module.raw)
-            .name(c"main");
-        let info = [vk::ComputePipelineCreateInfo::default()
-            .stage(stage)
-            .layout(layout.layout)];
-        // SAFETY: valid create info; the module lives until after the call.
-        let pipeline = unsafe {
-            ctx.device
-                .create_compute_pipelines(vk::PipelineCache::null(), &info, None)
-        }
-        .map_err(|(_, e)| super::GpuError::Vk {
-            call: "vkCreateComputePipelines",
-            result: e,
-        })?[0];
-        ctx.set_name(pipeline, variant);
+        let pipeline = compile_compute(ctx, variant, layout.layout)?;
         Ok(Self::from_parts(
             layout,
             pipeline,
@@ -276,6 +259,80 @@ impl Drop for Pipeline {
     }
 }
 
+/// Compiles one compute shader variant against `layout`; the caller owns the pipeline.
+fn compile_compute(
+    ctx: &Arc<Context>,
+    variant: &str,
+    layout: vk::PipelineLayout,
+) -> GpuResult<vk::Pipeline> {
+    let module = ShaderModule::new(ctx, variant)?;
+    let stage = vk::PipelineShaderStageCreateInfo::default()
+        .stage(vk::ShaderStageFlags::COMPUTE)
+        .module(module.raw)
+        .name(c"main");
+    let info = [vk::ComputePipelineCreateInfo::default()
+        .stage(stage)
+        .layout(layout)];
+    // SAFETY: valid create info; the module lives until after the call.
+    let pipeline = unsafe {
+        ctx.device
+            .create_compute_pipelines(vk::PipelineCache::null(), &info, None)
+    }
+    .map_err(|(_, e)| super::GpuError::Vk {
+        call: "vkCreateComputePipelines",
+        result: e,
+    })?[0];
+    ctx.set_name(pipeline, variant);
+    Ok(pipeline)
+}
+
+/// A compute pipeline whose layout and descriptor set are made (and written) with the pass that
+/// owns it, and whose shader is compiled only when a frame first needs it ([`Self::compile`]):
+/// a variant that only some frames record costs nothing to the others (on a CPU device compiling
+/// a large shader takes tens of milliseconds).
+pub struct DeferredCompute {
+    ctx: Arc<Context>,
+    variant: String,
+    /// Exactly one of the two: the layout until the shader is compiled, then the pipeline that
+    /// holds it.
+    layout: Option<Layout>,
+    pipeline: Option<Pipeline>,
+}
+
+impl DeferredCompute {
+    /// The layout of `writes` (one set, written now) and `P`'s push constants; nothing compiled.
+    pub fn new<P>(ctx: &Arc<Context>, variant: &str, writes: &[(u32, Desc)]) -> GpuResult<Self> {
+        Ok(DeferredCompute {
+            ctx: ctx.clone(),
+            variant: variant.to_string(),
+            layout: Some(compute_layout::<P>(ctx, writes)?),
+            pipeline: None,
+        })
+    }
+
+    /// Compiles the shader if it is not yet (a failed compile can be tried again).
+    pub fn compile(&mut self) -> GpuResult<&Pipeline> {
+        if let Some(layout) = &self.layout {
+            let raw = compile_compute(&self.ctx, &self.variant, layout.layout)?;
+            let layout = self.layout.take().expect("checked above");
+            self.pipeline = Some(Pipeline::from_parts(
+                layout,
+                raw,
+                vk::PipelineBindPoint::COMPUTE,
+            ));
+        }
+        Ok(self
+            .pipeline
+            .as_ref()
+            .expect("a deferred pipeline holds its layout or its pipeline"))
+    }
+
+    /// The pipeline, once [`Self::compile`] has made it.
+    pub fn compiled(&self) -> Option<&Pipeline> {
+        self.pipeline.as_ref()
+    }
+}
+
 /// A descriptor write that is being assembled.
 pub enum Desc<'a> {
     Uniform(&'a Buffer),
@@ -308,6 +365,12 @@ pub fn compute_pipeline<P>(
     variant: &str,
     writes: &[(u32, Desc)],
 ) -> GpuResult<Pipeline> {
+    Pipeline::compute(ctx, variant, compute_layout::<P>(ctx, writes)?)
+}
+
+/// The layout of a compute pipeline reading `writes` (its one set written) with `P`'s push
+/// constants.
+fn compute_layout<P>(ctx: &Arc<Context>, writes: &[(u32, Desc)]) -> GpuResult<Layout> {
     let cs = vk::ShaderStageFlags::COMPUTE;
     let bindings: Vec<_> = writes
         .iter()
@@ -315,7 +378,7 @@ pub fn compute_pipeline<P>(
         .collect();
     let layout = make_layout(ctx, &bindings, std::mem::size_of::<P>() as u32, cs)?;
     write_set(ctx, layout.set, writes);
-    Pipeline::compute(ctx, variant, layout)
+    Ok(layout)
 }
 
 /// Writes `(binding, descriptor)` pairs into `set`.

@@ -7,11 +7,12 @@
 use super::far_field::FarFieldPass;
 use super::sender_exitance::SenderExitancePass;
 use super::shared::{ExchangePush, NodeGpu};
-use crate::gpu::util::{self, Desc, Pipeline};
+use crate::gpu::util::{self, DeferredCompute, Desc};
 use crate::gpu::{Buffer, Gpu, GpuResult, TexelView};
 use crate::indirect::{ExchangeTree, NeighbourGrid, ReceiverGroups};
 use ash::vk;
 use glam::DVec3;
+use rayon::prelude::*;
 
 /// What the exchange reads besides the grid.
 /// The ground-plane term's members of [`ExchangePush`] (`ground_origin`, `ground_ids`,
@@ -67,11 +68,13 @@ pub enum Neighbours<'a> {
 
 pub struct IndirectPass {
     /// One pipeline per dispatch of the bounce chain (each with its own in/out bindings); with
-    /// cached pair weights, the ones that read them.
-    dispatches: Vec<Pipeline>,
+    /// cached pair weights, the ones that read them. With the cache, the first is compiled by
+    /// [`Self::prepare`] before the first exchange that reads the cache (a re-light): a one-shot
+    /// render never compiles it.
+    dispatches: Vec<DeferredCompute>,
     /// Cached pair weights: the first dispatch's gather that writes them (run once, by the
     /// scene's first exchange), and whether it has been recorded.
-    cache_build: Option<Pipeline>,
+    cache_build: Option<DeferredCompute>,
     cache_built: std::cell::Cell<bool>,
     /// Cached pair weights: the codes (and their texel view), each receiver's pair form factor
     /// sums and each group's first term.
@@ -376,7 +379,7 @@ impl IndirectPass {
             } else {
                 String::new()
             };
-            util::compute_pipeline::<ExchangePush>(
+            DeferredCompute::new::<ExchangePush>(
                 ctx,
                 &format!(
                     "indirect.comp/tree{variant}_next{}_ground{}{lanes}{cache}",
@@ -387,15 +390,26 @@ impl IndirectPass {
             )
         };
         let read_cache = if cache.is_some() { 2 } else { 0 };
-        let dispatches = chain
+        let mut dispatches = chain
             .iter()
             .enumerate()
             .map(|(bounce, &(b_in, b_out))| pipeline(bounce, b_in, b_out, read_cache))
             .collect::<GpuResult<Vec<_>>>()?;
-        let cache_build = match (&cache, chain.first()) {
+        let mut cache_build = match (&cache, chain.first()) {
             (Some(_), Some(&(b_in, b_out))) => Some(pipeline(0, b_in, b_out, 1)?),
             _ => None,
         };
+        // What the scene's first exchange records, compiled side by side (compiling this shader
+        // is most of the pass's set-up on a CPU device): every dispatch but the first when the
+        // cache's builder stands in for it.
+        let skip = cache_build.is_some() as usize;
+        dispatches
+            .iter_mut()
+            .skip(skip)
+            .chain(cache_build.as_mut())
+            .collect::<Vec<_>>()
+            .into_par_iter()
+            .try_for_each(|p| p.compile().map(|_| ()))?;
         Ok(IndirectPass {
             dispatches,
             cache_build,
@@ -443,6 +457,18 @@ impl IndirectPass {
         self.dispatches.len()
     }
 
+    /// Compiles what recording `bounces` will need and is not compiled yet: the first dispatch
+    /// that reads the cached pair weights, once the scene's first exchange has written them.
+    pub fn prepare(&mut self, bounces: std::ops::Range<usize>) -> GpuResult<()> {
+        if self.cache_build.is_none() || self.cache_built.get() {
+            let (start, end) = (bounces.start, bounces.end.min(self.dispatches.len()));
+            for p in self.dispatches.get_mut(start..end).into_iter().flatten() {
+                p.compile()?;
+            }
+        }
+        Ok(())
+    }
+
     /// Records the bounce chain's dispatches `bounces` (all of `0..dispatch_count()` for a whole
     /// exchange; a later range continues a chain whose earlier dispatches ran in earlier
     /// submissions, whose outputs these buffers still hold). `ground`: the ground-plane term's
@@ -482,7 +508,9 @@ impl IndirectPass {
                     build
                 }
                 _ => p,
-            };
+            }
+            .compiled()
+            .expect("IndirectPass::prepare compiles every dispatch before it is recorded");
             p.bind(cmd);
             p.push(cmd, vk::ShaderStageFlags::COMPUTE, &push);
             // SAFETY: recording; the inputs were written by the previous dispatch, made visible

@@ -334,8 +334,10 @@ impl LeafExchange {
                     ground: ground_buffers.as_ref().map(GroundViewBuffers::inputs),
                     far_views: far_views.as_deref(),
                 };
-                let pass =
-                    IndirectPass::new(gpu, &neighbours, &inputs, count, settings.bounces, cached)?;
+                // (on a CPU device most of this span is compiling the exchange's shader variants)
+                let pass = span(spans, "exchange pass", || {
+                    IndirectPass::new(gpu, &neighbours, &inputs, count, settings.bounces, cached)
+                })?;
                 let group_of = match &neighbours {
                     Neighbours::Tree {
                         groups: Some(g), ..
@@ -451,6 +453,14 @@ impl LeafExchange {
             ground_beyond: [0.0; 4],
         };
         self.direct.record(gpu, cmd, &push);
+    }
+
+    /// Compiles what recording the bounces `bounces` will need (see [`IndirectPass::prepare`]).
+    pub fn prepare_indirect(&mut self, bounces: std::ops::Range<usize>) -> GpuResult<()> {
+        match &mut self.indirect {
+            Some(p) => p.prepare(bounces),
+            None => Ok(()),
+        }
     }
 
     /// Records the bounces `bounces` of the exchange (`0..bounce_dispatches()`: all of it).

@@ -908,6 +908,9 @@ impl Renderer {
         }
         let dev = gpu.device();
         let bounces = self.pending_bounces();
+        if let Some(x) = &mut self.exchange {
+            x.prepare_indirect(bounces.clone())?;
+        }
         let mut ts = self.timestamps.take();
         let res = gpu.submit_and_wait(|cmd| {
             if let Some(t) = ts.as_mut() {
