@@ -23,6 +23,12 @@ fn variants() -> Vec<Variant> {
             ],
         ));
     }
+    // The forward pass's depth pre-pass: the position and the uv alone.
+    v.push((
+        "scene.vert",
+        "scene.vert/depth".to_string(),
+        vec![("DEPTH_ONLY".into(), "1".into())],
+    ));
     v.push(plain("shadow.vert"));
     v.push(plain("shadow.frag"));
     v.push(plain("scene_depth.frag"));

@@ -42,12 +42,23 @@ layout(location = 11) flat out vec3 v_e_front;
 layout(location = 12) flat out vec3 v_e_back;
 #endif
 
+#ifndef DEPTH_ONLY
+#define DEPTH_ONLY 0
+#endif
+
 void main() {
     InstanceData inst = instances[gl_InstanceIndex];
-    // `precise` (no contraction into FMAs, no reassociation): the depth pre-pass and the shading
-    // pass run this shader in two pipelines, and the shading pass tests depth EQUAL, so both must
-    // compute every position identically whatever the compiler makes of the rest of each.
+    // `precise` (no contraction into FMAs, no reassociation): the depth pre-pass (DEPTH_ONLY 1)
+    // and the shading pass run this shader in two pipelines, and the shading pass tests depth
+    // EQUAL, so both must compute every position identically whatever the compiler makes of the
+    // rest of each: the same two `precise` expressions in both variants.
     precise vec4 world = inst.model * vec4(in_position, 1.0);
+#if DEPTH_ONLY
+    // The pre-pass needs the position and, for the leaves' alpha test, the uv: nothing else is
+    // computed or interpolated (on a CPU device the vertex stage runs on one thread, and every
+    // output is a plane equation per triangle).
+    v_uv = in_uv;
+#else
     v_position = world.xyz;
     // Rotation about Y and uniform scale only: the upper 3×3 maps normals up to a scale.
     v_normal = normalize(mat3(inst.model) * in_normal);
@@ -71,6 +82,7 @@ void main() {
         v_bark_e = e_ind[2u * (inst.ids.z + uint(gl_VertexIndex))].rgb;
         v_bark = 1u;
     }
+#endif
 #endif
     precise vec4 clip = frame.view_proj * world;
     gl_Position = clip;

@@ -23,6 +23,7 @@ pub const VERTEX_ATTRIBUTES: &[(u32, vk::Format, u32)] = &[
     (3, vk::Format::R32G32_SFLOAT, 28),
 ];
 
-/// The shadow pipeline reads positions and texture coordinates only.
+/// The shadow pipeline and the forward pass's depth pre-pass read positions and texture
+/// coordinates only.
 pub const SHADOW_VERTEX_ATTRIBUTES: &[(u32, vk::Format, u32)] =
     &[VERTEX_ATTRIBUTES[0], VERTEX_ATTRIBUTES[3]];

@@ -11,7 +11,7 @@
 
 use super::shadow::ShadowPass;
 use super::shared::DrawPush;
-use super::{VERTEX_ATTRIBUTES, VERTEX_STRIDE};
+use super::{SHADOW_VERTEX_ATTRIBUTES, VERTEX_ATTRIBUTES, VERTEX_STRIDE};
 use crate::gpu::util::{self, Desc, GraphicsDesc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult, Image, ImageDesc, Sampler, TexelView};
 use crate::renderer::geometry::{SceneGeometry, Surface};
@@ -272,26 +272,20 @@ impl ScenePass {
         )?;
         let fs = vk::ShaderStageFlags::FRAGMENT;
         let vs = vk::ShaderStageFlags::VERTEX;
-        // The pre-pass runs the shading pass's own vertex shader: the same code places every
-        // vertex identically in both pipelines, which the EQUAL depth test needs. Its variant
-        // follows the indirect mode (scene.vert: what it fetches per vertex), so both layouts
-        // hold the buffers it reads.
+        // The pre-pass runs the shading pass's vertex shader with its depth-only variant
+        // (scene.vert DEPTH_ONLY: the position and the uv): the same `precise` code places every
+        // vertex identically in both pipelines, which the EQUAL depth test needs. The shading
+        // pass's variant follows the indirect mode (what it fetches per vertex).
         let ind_mode = inputs.indirect.as_ref().map_or(0, IndirectSource::mode);
         let vertex = format!("scene.vert/ind{}", if ind_mode == 2 { 0 } else { ind_mode });
-        let per_leaf_e_ind = match &inputs.indirect {
-            Some(IndirectSource::PerLeaf { e_ind, .. }) => Some(*e_ind),
-            _ => None,
-        };
-        let mut depth_bindings = vec![
+        let depth_bindings = [
             (0, vk::DescriptorType::UNIFORM_BUFFER, vs),
             (1, vk::DescriptorType::STORAGE_BUFFER, vs),
-            (2, vk::DescriptorType::STORAGE_BUFFER, vs),
             (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
         ];
-        let mut depth_writes = vec![
+        let depth_writes = [
             (0, Desc::Uniform(inputs.frame)),
             (1, Desc::Storage(&geometry.instances)),
-            (2, Desc::Storage(&geometry.materials)),
             (
                 3,
                 Desc::Sampled(
@@ -301,10 +295,6 @@ impl ScenePass {
                 ),
             ),
         ];
-        if let Some(e_ind) = per_leaf_e_ind {
-            depth_bindings.push((6, vk::DescriptorType::STORAGE_BUFFER, vs));
-            depth_writes.push((6, Desc::Storage(e_ind)));
-        }
         let formats = vec![COMPONENT_FORMAT; n_targets];
         let depth_pipeline = |fragment: Option<&str>| -> GpuResult<Pipeline> {
             let layout = util::make_layout(
@@ -318,9 +308,9 @@ impl ScenePass {
                 ctx,
                 layout,
                 &GraphicsDesc {
-                    vertex: &vertex,
+                    vertex: "scene.vert/depth",
                     fragment,
-                    vertex_input: Some((VERTEX_STRIDE, VERTEX_ATTRIBUTES)),
+                    vertex_input: Some((VERTEX_STRIDE, SHADOW_VERTEX_ATTRIBUTES)),
                     color_formats: &formats,
                     // Depth only: the component images are the shading pass's.
                     color_writes: &vec![vk::ColorComponentFlags::empty(); n_targets],
@@ -359,9 +349,12 @@ impl ScenePass {
             ),
         ];
         bind_light_inputs(sun, sky, inputs, fs, &mut bindings, &mut writes);
-        let e_ind_texels = per_leaf_e_ind
-            .map(|e| TexelView::new(ctx, e, vk::Format::R32G32B32A32_SFLOAT))
-            .transpose()?;
+        let e_ind_texels = match &inputs.indirect {
+            Some(IndirectSource::PerLeaf { e_ind, .. }) => {
+                Some(TexelView::new(ctx, e_ind, vk::Format::R32G32B32A32_SFLOAT)?)
+            }
+            _ => None,
+        };
         if let Some(t) = &e_ind_texels {
             bindings.push((11, vk::DescriptorType::UNIFORM_TEXEL_BUFFER, fs));
             writes.push((11, Desc::Texels(t)));
