@@ -12,9 +12,21 @@ layout(location = 1) in uint in_leaf;
 layout(location = 2) in vec3 in_normal;
 layout(location = 3) in vec2 in_uv;
 
+#ifndef DEPTH_ONLY
+#define DEPTH_ONLY 0
+#endif
+
+// Per instance (binding 1, src/passes/mod.rs INSTANCE_ATTRIBUTES): InstanceData's model matrix
+// and, but for the pre-pass, its ids and material.
+layout(location = 4) in mat4 inst_model;
+#if !DEPTH_ONLY
+layout(location = 8) in uvec4 inst_ids;
+layout(location = 9) in vec4 inst_leaf_reflectance;
+layout(location = 10) in vec4 inst_leaf_transmittance;
+layout(location = 11) in vec4 inst_albedo;
+#endif
+
 layout(set = 0, binding = 0) uniform FrameBlock { FrameUniforms frame; };
-layout(std430, set = 0, binding = 1) readonly buffer Instances { InstanceData instances[]; };
-layout(std430, set = 0, binding = 2) readonly buffer Materials { MaterialData materials[]; };
 
 layout(location = 0) out vec3 v_position;
 layout(location = 1) out vec3 v_normal;
@@ -42,17 +54,12 @@ layout(location = 11) flat out vec3 v_e_front;
 layout(location = 12) flat out vec3 v_e_back;
 #endif
 
-#ifndef DEPTH_ONLY
-#define DEPTH_ONLY 0
-#endif
-
 void main() {
-    InstanceData inst = instances[gl_InstanceIndex];
     // `precise` (no contraction into FMAs, no reassociation): the depth pre-pass (DEPTH_ONLY 1)
     // and the shading pass run this shader in two pipelines, and the shading pass tests depth
     // EQUAL, so both must compute every position identically whatever the compiler makes of the
     // rest of each: the same two `precise` expressions in both variants.
-    precise vec4 world = inst.model * vec4(in_position, 1.0);
+    precise vec4 world = inst_model * vec4(in_position, 1.0);
 #if DEPTH_ONLY
     // The pre-pass needs the position and, for the leaves' alpha test, the uv: nothing else is
     // computed or interpolated (on a CPU device the vertex stage runs on one thread, and every
@@ -61,11 +68,11 @@ void main() {
 #else
     v_position = world.xyz;
     // Rotation about Y and uniform scale only: the upper 3×3 maps normals up to a scale.
-    v_normal = normalize(mat3(inst.model) * in_normal);
+    v_normal = normalize(mat3(inst_model) * in_normal);
     v_uv = in_uv;
-    v_leaf = in_leaf == BARK ? BARK : inst.ids.x + in_leaf;
+    v_leaf = in_leaf == BARK ? BARK : inst_ids.x + in_leaf;
     bool is_leaf = in_leaf != BARK;
-    MaterialData m = materials[inst.ids.y];
+    MaterialData m = MaterialData(inst_leaf_reflectance, inst_leaf_transmittance, inst_albedo);
     v_f_same = (is_leaf ? m.leaf_reflectance.rgb : m.albedo.rgb) / PI;
     v_f_other = is_leaf ? m.leaf_transmittance.rgb / PI : vec3(0.0);
     v_sky_front = vec3(0.0);
@@ -78,8 +85,8 @@ void main() {
 #if BARK_IND
     v_bark_e = vec3(0.0);
     v_bark = 0u;
-    if (in_leaf == BARK && inst.ids.w == 1u) {
-        v_bark_e = e_ind[2u * (inst.ids.z + uint(gl_VertexIndex))].rgb;
+    if (in_leaf == BARK && inst_ids.w == 1u) {
+        v_bark_e = e_ind[2u * (inst_ids.z + uint(gl_VertexIndex))].rgb;
         v_bark = 1u;
     }
 #endif

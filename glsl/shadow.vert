@@ -5,13 +5,14 @@
 layout(location = 0) in vec3 in_position;
 layout(location = 3) in vec2 in_uv;
 
+// Per instance (binding 1, src/passes/mod.rs INSTANCE_ATTRIBUTES): InstanceData's model matrix.
+layout(location = 4) in mat4 inst_model;
+
 layout(set = 0, binding = 0) uniform FrameBlock { FrameUniforms frame; };
-layout(std430, set = 0, binding = 1) readonly buffer Instances { InstanceData instances[]; };
 
 layout(location = 0) out vec2 v_uv;
 
 void main() {
-    InstanceData inst = instances[gl_InstanceIndex];
     v_uv = in_uv;
-    gl_Position = frame.light_view_proj * (inst.model * vec4(in_position, 1.0));
+    gl_Position = frame.light_view_proj * (inst_model * vec4(in_position, 1.0));
 }

@@ -26,9 +26,13 @@ struct FrameUniforms {
     vec4 display;        // x: 1 → the indirect image shows neighbours per leaf in false colour
 };
 
+// The vertex stage reads it as per-instance attributes (scene.vert, shadow.vert).
 struct InstanceData {
     mat4 model;
     uvec4 ids; // x: first leaf id; y: material; z: bark element − gl_VertexIndex; w: 1 if bark exchanged
+    vec4 leaf_reflectance; // the material at ids.y, copied
+    vec4 leaf_transmittance;
+    vec4 albedo;
 };
 
 struct MaterialData {

@@ -553,8 +553,10 @@ pub type VertexAttribute = (u32, vk::Format, u32);
 pub struct GraphicsDesc<'a> {
     pub vertex: &'a str,
     pub fragment: Option<&'a str>,
-    /// Vertex buffer layout: (stride, [(location, format, offset)]).
+    /// Vertex buffer layout (binding 0, per vertex): (stride, [(location, format, offset)]).
     pub vertex_input: Option<(u32, &'a [VertexAttribute])>,
+    /// Instance buffer layout (binding 1, per instance), the same way.
+    pub instance_input: Option<(u32, &'a [VertexAttribute])>,
     pub color_formats: &'a [vk::Format],
     /// One write mask per colour attachment (empty mask: the pipeline leaves it untouched).
     pub color_writes: &'a [vk::ColorComponentFlags],
@@ -608,27 +610,35 @@ pub fn graphics_pipeline(
                 .specialization_info(&specialization),
         );
     }
-    let (bindings, attributes): (Vec<_>, Vec<_>) = match d.vertex_input {
-        Some((stride, attrs)) => (
-            vec![vk::VertexInputBindingDescription {
-                binding: 0,
+    let inputs = [
+        (0, vk::VertexInputRate::VERTEX, d.vertex_input),
+        (1, vk::VertexInputRate::INSTANCE, d.instance_input),
+    ];
+    let bindings: Vec<_> = inputs
+        .iter()
+        .filter_map(|&(binding, input_rate, input)| {
+            input.map(|(stride, _)| vk::VertexInputBindingDescription {
+                binding,
                 stride,
-                input_rate: vk::VertexInputRate::VERTEX,
-            }],
-            attrs
-                .iter()
-                .map(
-                    |&(location, format, offset)| vk::VertexInputAttributeDescription {
+                input_rate,
+            })
+        })
+        .collect();
+    let attributes: Vec<_> = inputs
+        .iter()
+        .flat_map(|&(binding, _, input)| {
+            input.into_iter().flat_map(move |(_, attrs)| {
+                attrs.iter().map(move |&(location, format, offset)| {
+                    vk::VertexInputAttributeDescription {
                         location,
-                        binding: 0,
+                        binding,
                         format,
                         offset,
-                    },
-                )
-                .collect(),
-        ),
-        None => (Vec::new(), Vec::new()),
-    };
+                    }
+                })
+            })
+        })
+        .collect();
     let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
         .vertex_binding_descriptions(&bindings)
         .vertex_attribute_descriptions(&attributes);

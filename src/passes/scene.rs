@@ -11,7 +11,10 @@
 
 use super::shadow::ShadowPass;
 use super::shared::DrawPush;
-use super::{SHADOW_VERTEX_ATTRIBUTES, VERTEX_ATTRIBUTES, VERTEX_STRIDE};
+use super::{
+    INSTANCE_ATTRIBUTES, INSTANCE_MODEL_ATTRIBUTES, INSTANCE_STRIDE, SHADOW_VERTEX_ATTRIBUTES,
+    VERTEX_ATTRIBUTES, VERTEX_STRIDE,
+};
 use crate::gpu::util::{self, Desc, GraphicsDesc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult, Image, ImageDesc, Sampler, TexelView};
 use crate::renderer::geometry::{SceneGeometry, Surface};
@@ -280,12 +283,10 @@ impl ScenePass {
         let vertex = format!("scene.vert/ind{}", if ind_mode == 2 { 0 } else { ind_mode });
         let depth_bindings = [
             (0, vk::DescriptorType::UNIFORM_BUFFER, vs),
-            (1, vk::DescriptorType::STORAGE_BUFFER, vs),
             (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
         ];
         let depth_writes = [
             (0, Desc::Uniform(inputs.frame)),
-            (1, Desc::Storage(&geometry.instances)),
             (
                 3,
                 Desc::Sampled(
@@ -311,6 +312,7 @@ impl ScenePass {
                     vertex: "scene.vert/depth",
                     fragment,
                     vertex_input: Some((VERTEX_STRIDE, SHADOW_VERTEX_ATTRIBUTES)),
+                    instance_input: Some((INSTANCE_STRIDE, INSTANCE_MODEL_ATTRIBUTES)),
                     color_formats: &formats,
                     // Depth only: the component images are the shading pass's.
                     color_writes: &vec![vk::ColorComponentFlags::empty(); n_targets],
@@ -331,13 +333,11 @@ impl ScenePass {
         let depth_whole = whole.then(|| depth_pipeline(None)).transpose()?;
         let mut bindings = vec![
             (0, vk::DescriptorType::UNIFORM_BUFFER, vs | fs),
-            (1, vk::DescriptorType::STORAGE_BUFFER, vs),
-            (2, vk::DescriptorType::STORAGE_BUFFER, vs | fs),
+            (2, vk::DescriptorType::STORAGE_BUFFER, fs),
             (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
         ];
         let mut writes = vec![
             (0, Desc::Uniform(inputs.frame)),
-            (1, Desc::Storage(&geometry.instances)),
             (2, Desc::Storage(&geometry.materials)),
             (
                 3,
@@ -419,6 +419,7 @@ impl ScenePass {
                         vertex: &vertex,
                         fragment: Some(&variant),
                         vertex_input: Some((VERTEX_STRIDE, VERTEX_ATTRIBUTES)),
+                        instance_input: Some((INSTANCE_STRIDE, INSTANCE_ATTRIBUTES)),
                         color_formats: &formats,
                         color_writes: &masks,
                         depth_format: vk::Format::D32_SFLOAT,

@@ -3,7 +3,7 @@
 //! `opaque` (bark only, for the density modes).
 
 use super::shared::DrawPush;
-use super::{SHADOW_VERTEX_ATTRIBUTES, VERTEX_STRIDE};
+use super::{INSTANCE_MODEL_ATTRIBUTES, INSTANCE_STRIDE, SHADOW_VERTEX_ATTRIBUTES, VERTEX_STRIDE};
 use crate::gpu::util::{self, Desc, GraphicsDesc, Pipeline};
 use crate::gpu::{Gpu, GpuResult, Image, ImageDesc, Sampler};
 use crate::renderer::geometry::SceneGeometry;
@@ -71,11 +71,6 @@ impl ShadowPass {
                         vk::ShaderStageFlags::VERTEX,
                     ),
                     (
-                        1,
-                        vk::DescriptorType::STORAGE_BUFFER,
-                        vk::ShaderStageFlags::VERTEX,
-                    ),
-                    (
                         3,
                         vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
                         vk::ShaderStageFlags::FRAGMENT,
@@ -89,7 +84,6 @@ impl ShadowPass {
                 layout.set,
                 &[
                     (0, Desc::Uniform(frame)),
-                    (1, Desc::Storage(&geometry.instances)),
                     (
                         3,
                         Desc::Sampled(
@@ -107,6 +101,7 @@ impl ShadowPass {
                     vertex: "shadow.vert",
                     fragment,
                     vertex_input: Some((VERTEX_STRIDE, SHADOW_VERTEX_ATTRIBUTES)),
+                    instance_input: Some((INSTANCE_STRIDE, INSTANCE_MODEL_ATTRIBUTES)),
                     color_formats: &[],
                     color_writes: &[],
                     depth_format: SHADOW_DEPTH_FORMAT,

@@ -53,7 +53,8 @@ pub struct FrameUniforms {
     pub display: [f32; 4],
 }
 
-/// One drawn instance (storage buffer, indexed by `gl_InstanceIndex`).
+/// One drawn instance: the vertex stage's per-instance attributes (binding 1,
+/// `passes::INSTANCE_ATTRIBUTES`).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub struct InstanceData {
@@ -62,6 +63,11 @@ pub struct InstanceData {
     /// x: global id of the instance's first leaf; y: material index; z: exchange element of a bark
     /// vertex minus `gl_VertexIndex` (mod 2³²); w: 1 when its bark is in the exchange.
     pub ids: [u32; 4],
+    /// Its material (`MaterialData` at `ids.y`), copied: the vertex stage reads it as attributes
+    /// with the rest of the instance instead of loading it per vertex.
+    pub leaf_reflectance: [f32; 4],
+    pub leaf_transmittance: [f32; 4],
+    pub albedo: [f32; 4],
 }
 
 /// Optical properties per species (and one last entry for the ground).
@@ -283,7 +289,11 @@ mod tests {
                 display
             ]
         );
-        check!(l, InstanceData, [model, ids]);
+        check!(
+            l,
+            InstanceData,
+            [model, ids, leaf_reflectance, leaf_transmittance, albedo]
+        );
         check!(
             l,
             MaterialData,

@@ -95,6 +95,7 @@ impl SkyPass {
                 vertex: "sky.vert",
                 fragment: Some(&variant),
                 vertex_input: None,
+                instance_input: None,
                 color_formats: &formats,
                 color_writes: &masks,
                 depth_format: vk::Format::D32_SFLOAT,

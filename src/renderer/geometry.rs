@@ -53,6 +53,8 @@ pub struct SceneGeometry {
     /// The instance transforms in the renderer's frame ([`Self::set_frame_origin`]).
     pub instances: Buffer,
     pub materials: Buffer,
+    /// The same, on the host: each instance carries a copy of its own ([`InstanceData`]).
+    material_data: Vec<MaterialData>,
     /// `Forest::leaf_textures` as the layers of one RGBA8 array: the sRGB-encoded colour in rgb
     /// (white without one), the mask in alpha (one clear texel without any texture).
     pub leaf_texture: Image,
@@ -215,7 +217,7 @@ impl SceneGeometry {
             &gpu.ctx,
             "instances",
             (world.len().max(1) * std::mem::size_of::<InstanceData>()) as u64,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
+            vk::BufferUsageFlags::VERTEX_BUFFER,
             gpu_allocator::MemoryLocation::CpuToGpu,
         )?;
         // sRGB colour (white without one) and the mask in alpha, layer after layer.
@@ -264,6 +266,7 @@ impl SceneGeometry {
             indices: ibuf,
             instances,
             materials: mbuf,
+            material_data: materials,
             leaf_texture,
             leaf_sampler,
             leaf_draws,
@@ -302,9 +305,15 @@ impl SceneGeometry {
         let data: Vec<InstanceData> = self
             .world
             .iter()
-            .map(|(t, ids)| InstanceData {
-                model: mat4_rel(t, origin),
-                ids: *ids,
+            .map(|(t, ids)| {
+                let m = self.material_data[ids[1] as usize];
+                InstanceData {
+                    model: mat4_rel(t, origin),
+                    ids: *ids,
+                    leaf_reflectance: m.leaf_reflectance,
+                    leaf_transmittance: m.leaf_transmittance,
+                    albedo: m.albedo,
+                }
             })
             .collect();
         self.instances.write(0, bytemuck::cast_slice(&data))
@@ -317,7 +326,7 @@ impl SceneGeometry {
     pub fn bind_vertex_buffers(&self, dev: &ash::Device, cmd: vk::CommandBuffer) {
         // SAFETY: recording command buffer; buffers live as long as `self`.
         unsafe {
-            dev.cmd_bind_vertex_buffers(cmd, 0, &[self.vertices.raw], &[0]);
+            dev.cmd_bind_vertex_buffers(cmd, 0, &[self.vertices.raw, self.instances.raw], &[0, 0]);
             dev.cmd_bind_index_buffer(cmd, self.indices.raw, 0, vk::IndexType::UINT32);
         }
     }
