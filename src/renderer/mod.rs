@@ -538,15 +538,37 @@ impl Renderer {
         let needs_density =
             has_trees && matches!(sun_shading, SunShading::Density | SunShading::Hybrid);
         let needs_sky_visibility = has_trees && sky_shading == SkyShading::CanopyVisibility;
-        let canopy = if needs_density || needs_sky_visibility {
-            let (field, images) = CanopyImages::build(
-                gpu,
-                scene,
-                forest,
-                needs_density,
-                needs_sky_visibility,
-                &mut spans,
-            )?;
+        // The exchange needs light to exchange and a kernel. σ depends on the scene alone (with
+        // `sigma = "auto"` most of its span is the visibility measurement through a BVH of the
+        // scene), so it is resolved beside the canopy field's build: each has serial parts that
+        // would leave a core idle.
+        let lit = sun_shading != SunShading::None || sky_shading != SkyShading::None;
+        let mut kernel_spans = Vec::new();
+        let (canopy, kernel) = rayon::join(
+            || {
+                (needs_density || needs_sky_visibility).then(|| {
+                    CanopyImages::build(
+                        gpu,
+                        scene,
+                        forest,
+                        needs_density,
+                        needs_sky_visibility,
+                        &mut spans,
+                    )
+                })
+            },
+            || {
+                lit.then(|| {
+                    span(&mut kernel_spans, "exchange kernel", || {
+                        KernelSettings::resolve(scene, forest)
+                    })
+                })
+                .flatten()
+            },
+        );
+        spans.append(&mut kernel_spans);
+        let canopy = if let Some(built) = canopy {
+            let (field, images) = built?;
             let ext = field.extent();
             uniforms.canopy_inv_extent = [
                 (1.0 / ext.x) as f32,
@@ -591,17 +613,6 @@ impl Renderer {
             uniforms.shadow_params[2] = sp.layer_index(ShadowLayer::Opaque);
             uniforms.shadow_params[3] = 1.0 / sp.resolution as f32;
         }
-
-        // The exchange needs light to exchange and a kernel.
-        let lit = sun_shading != SunShading::None || sky_shading != SkyShading::None;
-        let kernel = if lit {
-            // (with `sigma = "auto"` most of this span is the visibility measurement)
-            span(&mut spans, "exchange kernel", || {
-                KernelSettings::resolve(scene, forest)
-            })
-        } else {
-            None
-        };
 
         // Sky: SH for irradiance, equirect bake for the background.
         let sky = match &scene.sky {
