@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Two builds of sylva side by side (issue 14): what a change that is not a setting costs or saves.
-# Builds the commits A and B (git worktrees under target/bench-builds/, one shared cargo target
-# directory, so the second build is incremental), then runs them in turn, ROUNDS times, on the
+# Builds the commits A and B (git worktrees and cargo target directories of their own under
+# target/bench-builds/, built from scratch: cargo's fingerprints do not name the worktree, so a
+# target directory shared with, or copied from, another checkout can keep another commit's binary
+# and call it fresh), then runs them in turn, ROUNDS times, on the
 # same machine so that its drift weighs on both alike:
 #   - a one-shot render of the default forest at 320×240 (wall clock of the whole command: process
 #     start, set-up, the frame, the EXR written; and `sylva render --json`'s frame and passes);
@@ -10,6 +12,8 @@
 # Prints a Markdown table of the medians over the rounds, B's over A's, and the device. Also checks
 # that the two builds' one-shot images agree (`sylva compare`: relative RMSE).
 # Usage: bash tools/bench_builds.sh A B [ROUNDS]   (A, B: anything `git rev-parse` takes)
+# The worktrees and builds stay for a later run (`rm -rf target/bench-builds && git worktree
+# prune` removes them).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 A=$(git rev-parse --short "${1:?usage: bench_builds.sh A B [ROUNDS]}")
@@ -17,16 +21,15 @@ B=$(git rev-parse --short "${2:?usage: bench_builds.sh A B [ROUNDS]}")
 ROUNDS=${3:-4}
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 DIR=target/bench-builds
-# (BENCH_TARGET_DIR: an existing cargo target directory to build in, e.g. to skip the dependencies)
-TARGET=$(realpath -m "${BENCH_TARGET_DIR:-$DIR/target}")
 mkdir -p "$DIR"
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 for rev in "$A" "$B"; do
   wt="$DIR/src-$rev"
   [ -d "$wt" ] || git worktree add -q --detach "$wt" "$rev"
-  (cd "$wt" && CARGO_TARGET_DIR="$TARGET" cargo build --release -q)
-  cp "$TARGET/release/sylva" "$DIR/sylva-$rev"
+  target=$(realpath -m "$DIR/target-$rev")
+  (cd "$wt" && CARGO_TARGET_DIR="$target" cargo build --release -q)
+  cp "$target/release/sylva" "$DIR/sylva-$rev"
 done
 python3 - "$T" "$A" "$B" "$ROUNDS" "$DIR" <<'PY'
 import json, statistics, subprocess, sys, time
