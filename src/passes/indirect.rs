@@ -460,13 +460,18 @@ impl IndirectPass {
     /// Compiles what recording `bounces` will need and is not compiled yet: the first dispatch
     /// that reads the cached pair weights, once the scene's first exchange has written them.
     pub fn prepare(&mut self, bounces: std::ops::Range<usize>) -> GpuResult<()> {
-        if self.cache_build.is_none() || self.cache_built.get() {
-            let (start, end) = (bounces.start, bounces.end.min(self.dispatches.len()));
-            for p in self.dispatches.get_mut(start..end).into_iter().flatten() {
-                p.compile()?;
+        for k in bounces.start..bounces.end.min(self.dispatches.len()) {
+            if !self.builds_cache(k) {
+                self.dispatches[k].compile()?;
             }
         }
         Ok(())
+    }
+
+    /// Whether dispatch `k` records the cache's builder instead of its own pipeline: the scene's
+    /// first exchange writes the cached pair weights as it gathers.
+    fn builds_cache(&self, k: usize) -> bool {
+        k == 0 && self.cache_build.is_some() && !self.cache_built.get()
     }
 
     /// Records the bounce chain's dispatches `bounces` (all of `0..dispatch_count()` for a whole
@@ -503,7 +508,7 @@ impl IndirectPass {
             // The scene's first exchange writes the cached pair weights as it gathers; every
             // later dispatch reads them (the barrier below orders the two).
             let p = match &self.cache_build {
-                Some(build) if k == 0 && !self.cache_built.get() => {
+                Some(build) if self.builds_cache(k) => {
                     self.cache_built.set(true);
                     build
                 }

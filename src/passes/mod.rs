@@ -25,15 +25,14 @@ pub const VERTEX_ATTRIBUTES: &[(u32, vk::Format, u32)] = &[
 
 /// The shadow pipeline and the forward pass's depth pre-pass read positions and texture
 /// coordinates only.
-pub const SHADOW_VERTEX_ATTRIBUTES: &[(u32, vk::Format, u32)] =
+pub const POSITION_UV_ATTRIBUTES: &[(u32, vk::Format, u32)] =
     &[VERTEX_ATTRIBUTES[0], VERTEX_ATTRIBUTES[3]];
 
 /// Per-instance layout of `shared::InstanceData` (binding 1, one element per instance): the model
 /// matrix's four columns (locations 4–7, a `mat4` input), its ids (location 8) and its material
-/// (locations 9–11). Instance data
-/// read as vertex attributes is fetched once per instance by the vertex stage's input path; read
-/// from a storage buffer at `gl_InstanceIndex` it was a load per vertex (on a CPU device, per
-/// SIMD lane).
+/// (locations 9–11). Instance data read as vertex attributes is fetched by the vertex stage's
+/// input path; read from a storage buffer at `gl_InstanceIndex` it was a load per vertex (on a
+/// CPU device, per SIMD lane).
 pub const INSTANCE_STRIDE: u32 = std::mem::size_of::<shared::InstanceData>() as u32;
 pub const INSTANCE_ATTRIBUTES: &[(u32, vk::Format, u32)] = &[
     (4, vk::Format::R32G32B32A32_SFLOAT, 0),

@@ -12,7 +12,7 @@
 use super::shadow::ShadowPass;
 use super::shared::DrawPush;
 use super::{
-    INSTANCE_ATTRIBUTES, INSTANCE_MODEL_ATTRIBUTES, INSTANCE_STRIDE, SHADOW_VERTEX_ATTRIBUTES,
+    INSTANCE_ATTRIBUTES, INSTANCE_MODEL_ATTRIBUTES, INSTANCE_STRIDE, POSITION_UV_ATTRIBUTES,
     VERTEX_ATTRIBUTES, VERTEX_STRIDE,
 };
 use crate::gpu::util::{self, Desc, GraphicsDesc, Pipeline};
@@ -311,7 +311,7 @@ impl ScenePass {
                 &GraphicsDesc {
                     vertex: "scene.vert/depth",
                     fragment,
-                    vertex_input: Some((VERTEX_STRIDE, SHADOW_VERTEX_ATTRIBUTES)),
+                    vertex_input: Some((VERTEX_STRIDE, POSITION_UV_ATTRIBUTES)),
                     instance_input: Some((INSTANCE_STRIDE, INSTANCE_MODEL_ATTRIBUTES)),
                     color_formats: &formats,
                     // Depth only: the component images are the shading pass's.

@@ -3,7 +3,7 @@
 //! `opaque` (bark only, for the density modes).
 
 use super::shared::DrawPush;
-use super::{INSTANCE_MODEL_ATTRIBUTES, INSTANCE_STRIDE, SHADOW_VERTEX_ATTRIBUTES, VERTEX_STRIDE};
+use super::{INSTANCE_MODEL_ATTRIBUTES, INSTANCE_STRIDE, POSITION_UV_ATTRIBUTES, VERTEX_STRIDE};
 use crate::gpu::util::{self, Desc, GraphicsDesc, Pipeline};
 use crate::gpu::{Gpu, GpuResult, Image, ImageDesc, Sampler};
 use crate::renderer::geometry::SceneGeometry;
@@ -100,7 +100,7 @@ impl ShadowPass {
                 &GraphicsDesc {
                     vertex: "shadow.vert",
                     fragment,
-                    vertex_input: Some((VERTEX_STRIDE, SHADOW_VERTEX_ATTRIBUTES)),
+                    vertex_input: Some((VERTEX_STRIDE, POSITION_UV_ATTRIBUTES)),
                     instance_input: Some((INSTANCE_STRIDE, INSTANCE_MODEL_ATTRIBUTES)),
                     color_formats: &[],
                     color_writes: &[],

@@ -50,7 +50,8 @@ impl Surface {
 pub struct SceneGeometry {
     pub vertices: Buffer,
     pub indices: Buffer,
-    /// The instance transforms in the renderer's frame ([`Self::set_frame_origin`]).
+    /// Per instance ([`InstanceData`], the vertex stage's binding 1): its transform in the
+    /// renderer's frame ([`Self::set_frame_origin`]), its ids and its material.
     pub instances: Buffer,
     pub materials: Buffer,
     /// The same, on the host: each instance carries a copy of its own ([`InstanceData`]).
