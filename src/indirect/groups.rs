@@ -342,6 +342,40 @@ mod tests {
     }
 
     #[test]
+    fn groups_are_full_but_one_per_material_and_compact() {
+        let e = cloud(4000);
+        let s = settings(0.25);
+        let t = ExchangeTree::build(&e, |_| true, s.aggregate_sizes());
+        let g = ReceiverGroups::build(&e, &s, &t, s.far_field.unwrap());
+        let mut partial = [0; 2];
+        let mut extent = [0.0; 2];
+        let mut count = [0; 2];
+        for k in 0..g.groups.len() {
+            let ids: Vec<u32> = g.receivers(k).collect();
+            let m = e[ids[0] as usize].species as usize;
+            partial[m] += (ids.len() < GROUP) as usize;
+            let (lo, hi) = bounds(ids.iter().map(|&i| e[i as usize].centre));
+            extent[m] += (hi - lo).max_element();
+            count[m] += 1;
+        }
+        assert!(
+            partial.iter().all(|&p| p <= 1),
+            "partial groups {partial:?}"
+        );
+        // Each material fills the 6 × 3 × 6 m box uniformly: a cube holding GROUP of its centres
+        // has side (GROUP / density)^⅓; a group's box is that cube's size, not the cloud's.
+        for m in 0..2 {
+            let n = e.iter().filter(|l| l.species as usize == m).count() as f64;
+            let cube = (GROUP as f64 * 108.0 / n).cbrt();
+            let mean = extent[m] / count[m] as f64;
+            assert!(
+                mean < 1.5 * cube,
+                "material {m}: mean extent {mean:.3} m, cube {cube:.3} m"
+            );
+        }
+    }
+
+    #[test]
     fn a_group_sums_every_sender_its_receivers_reach_once() {
         // Each receiver must see every sender within its cutoff exactly once, as a pair or inside
         // exactly one aggregate, and each aggregate must be one its own walk could accept.
