@@ -573,6 +573,26 @@ fn a_leaf_cloud_disc_under_zenith_sun_reflects_rho_r_over_pi() {
 #[test]
 fn a_gltf_leaf_renders_like_its_obj_twin() {
     let dir = temp_dir("gltf-leaf");
+    let path = write_gltf_leaf(&dir, r#"{"name": "Leaves"}"#, "");
+    let obj_text = one_leaf_scene(5.5, 90.0);
+    let gltf_text = obj_text.replace(
+        "obj = \"one_leaf.obj\"",
+        &format!("gltf = {:?}", path.display().to_string()),
+    );
+    assert!(gltf_text.contains("gltf ="));
+    let want = RHO_R / PI * E_SUN;
+    check_one_leaf_text("glTF leaf from above", &gltf_text, want);
+    let (a, b) = (render(&scene(&obj_text)), render(&scene(&gltf_text)));
+    assert_eq!(
+        a.get(Component::Total),
+        b.get(Component::Total),
+        "the OBJ and glTF twins render differently"
+    );
+}
+
+/// tests/data/one_leaf.obj's leaf as `leaf.gltf` + `leaf.bin` in `dir`, its one material the
+/// JSON object `material`; `top` is more top-level JSON members (each followed by a comma).
+fn write_gltf_leaf(dir: &std::path::Path, material: &str, top: &str) -> std::path::PathBuf {
     let positions: [[f32; 3]; 4] = [
         [-0.5, 3.0, 0.5],
         [0.5, 3.0, 0.5],
@@ -588,10 +608,10 @@ fn a_gltf_leaf_renders_like_its_obj_twin() {
     bin.extend(indices.iter().flat_map(|i| i.to_le_bytes()));
     std::fs::write(dir.join("leaf.bin"), &bin).unwrap();
     let gltf = format!(
-        r#"{{"asset": {{"version": "2.0"}}, "scene": 0, "scenes": [{{"nodes": [0]}}],
+        r#"{{"asset": {{"version": "2.0"}}, "scene": 0, "scenes": [{{"nodes": [0]}}], {top}
   "nodes": [{{"mesh": 0}}],
   "meshes": [{{"primitives": [{{"attributes": {{"POSITION": 0}}, "indices": 1, "material": 0}}]}}],
-  "materials": [{{"name": "Leaves"}}],
+  "materials": [{material}],
   "buffers": [{{"uri": "leaf.bin", "byteLength": {}}}],
   "bufferViews": [{{"buffer": 0, "byteOffset": 0, "byteLength": 48}},
                   {{"buffer": 0, "byteOffset": 48, "byteLength": 24}}],
@@ -602,19 +622,56 @@ fn a_gltf_leaf_renders_like_its_obj_twin() {
     );
     let path = dir.join("leaf.gltf");
     std::fs::write(&path, gltf).unwrap();
-    let obj_text = one_leaf_scene(5.5, 90.0);
-    let gltf_text = obj_text.replace(
-        "obj = \"one_leaf.obj\"",
-        &format!("gltf = {:?}", path.display().to_string()),
+    path
+}
+
+/// A glTF leaf whose material has `KHR_materials_diffuse_transmission` (factor t = 0.4, colour
+/// c_t = (0.5, 0.25, 1), base colour b = (0.3, 0.5, 0.1)), the file *requiring* the extension,
+/// the scene giving no leaf optics: the leaf reflects `(1 − t)·b` and transmits `t·c_t`, the
+/// extension's split of the diffuse light — under a zenith sun `(1 − t)·b/π · E_sun` seen from
+/// above and `t·c_t/π · E_sun` from below. With the scene's `leaf_reflectance` /
+/// `leaf_transmittance` given, the scene's optics are used instead.
+#[test]
+fn a_gltf_leafs_diffuse_transmission_gives_its_optics() {
+    let dir = temp_dir("gltf-transmission");
+    let path = write_gltf_leaf(
+        &dir,
+        r#"{"name": "Leaves", "pbrMetallicRoughness": {"baseColorFactor": [0.3, 0.5, 0.1, 1.0]},
+            "extensions": {"KHR_materials_diffuse_transmission": {"diffuseTransmissionFactor": 0.4,
+              "diffuseTransmissionColorFactor": [0.5, 0.25, 1.0]}}}"#,
+        r#""extensionsUsed": ["KHR_materials_diffuse_transmission"],
+           "extensionsRequired": ["KHR_materials_diffuse_transmission"],"#,
     );
-    assert!(gltf_text.contains("gltf ="));
-    let want = RHO_R / PI * E_SUN;
-    check_one_leaf_text("glTF leaf from above", &gltf_text, want);
-    let (a, b) = (render(&scene(&obj_text)), render(&scene(&gltf_text)));
-    assert_eq!(
-        a.get(Component::Total),
-        b.get(Component::Total),
-        "the OBJ and glTF twins render differently"
+    let (t, c_t, b) = (0.4, Vec3::new(0.5, 0.25, 1.0), Vec3::new(0.3, 0.5, 0.1));
+    let text = |camera_y: f64| {
+        let given = one_leaf_scene(camera_y, 90.0).replace(
+            "obj = \"one_leaf.obj\"",
+            &format!("gltf = {:?}", path.display().to_string()),
+        );
+        let from_file: String = given
+            .lines()
+            .filter(|l| !l.starts_with("leaf_reflectance") && !l.starts_with("leaf_transmittance"))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_ne!(given, from_file);
+        (given, from_file)
+    };
+    let (given, from_file) = text(5.5);
+    check_one_leaf_text(
+        "glTF leaf's own optics, from above",
+        &from_file,
+        (1.0 - t) * b / PI * E_SUN,
+    );
+    check_one_leaf_text(
+        "the scene's optics over the file's, from above",
+        &given,
+        RHO_R / PI * E_SUN,
+    );
+    let (_, from_file) = text(0.5);
+    check_one_leaf_text(
+        "glTF leaf's own optics, from below",
+        &from_file,
+        t * c_t / PI * E_SUN,
     );
 }
 

@@ -106,11 +106,11 @@ fn run(gpu: &Gpu, scene: &Scene) -> Run {
     }
 }
 
-fn optics(scene: &Scene) -> Vec<oracle::LeafOptics> {
-    scene
-        .species
+fn optics(forest: &Forest) -> Vec<oracle::LeafOptics> {
+    forest
+        .leaf_optics
         .iter()
-        .map(|s| oracle::LeafOptics::two_sided(s.leaf_reflectance, s.leaf_transmittance))
+        .map(|s| oracle::LeafOptics::two_sided(s.reflectance, s.transmittance))
         .collect()
 }
 
@@ -141,7 +141,7 @@ fn exchange_of(
     };
     (
         x.elements.into_owned(),
-        LeafOptics::of_exchange(sc, settings),
+        LeafOptics::of_exchange(sc, forest, settings),
         term,
     )
 }
@@ -244,8 +244,13 @@ fn gpu_exchange_matches_the_cpu_oracle() {
         );
         let r = run(&gpu, &sc);
         let settings = r.settings.expect("the scene has an exchange");
-        let cpu =
-            oracle::leaf_indirect(&r.forest.leaves, &optics(&sc), &settings, &r.b_direct, None);
+        let cpu = oracle::leaf_indirect(
+            &r.forest.leaves,
+            &optics(&r.forest),
+            &settings,
+            &r.b_direct,
+            None,
+        );
         let err = max_relative_error(r.e_ind.as_deref().expect("per-leaf E_ind"), &cpu);
         assert!(
             err < oracle_tolerance(cache, bounces),
@@ -393,7 +398,13 @@ fn huge_sigma_is_the_bounded_all_pairs_sum() {
     let settings = r.settings.expect("exchange");
     let e = r.e_ind.expect("E_ind");
     // k = 1 within float precision: the oracle with σ = 1e6 is the all-pairs sum without a kernel.
-    let cpu = oracle::leaf_indirect(&r.forest.leaves, &optics(&sc), &settings, &r.b_direct, None);
+    let cpu = oracle::leaf_indirect(
+        &r.forest.leaves,
+        &optics(&r.forest),
+        &settings,
+        &r.b_direct,
+        None,
+    );
     let err = max_relative_error(&e, &cpu);
     assert!(err < 1e-4, "σ = 1e6 vs all pairs: {err:e}");
     // The energy bound: no face receives more than π·max B (Σ F ≤ 1).

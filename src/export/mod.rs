@@ -134,7 +134,7 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
                 }
                 materials.insert(
                     material,
-                    json!({"reflectance": sp.leaf_reflectance.to_array(), "transmittance": sp.leaf_transmittance.to_array()}),
+                    json!({"reflectance": forest.leaf_optics[si].reflectance.to_array(), "transmittance": forest.leaf_optics[si].transmittance.to_array()}),
                 );
             } else {
                 materials.insert(material, json!({"albedo": sp.bark_albedo.to_array()}));

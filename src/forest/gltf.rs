@@ -14,6 +14,14 @@
 //!   looked up with the texture's `texCoord` set moved by its `KHR_texture_transform`;
 //!   docs/assets.md "Leaf cards". Every other triangle is bark. The leaves and bark are then
 //!   built as for OBJ (connected patches of leaf triangles are leaves).
+//! - **Leaf optics** (docs/assets.md "Leaf optics from the file"): a leaf material with
+//!   `KHR_materials_diffuse_transmission` (factor `t`, colour `c_t`) splits its diffuse light as
+//!   the extension does: `ρ_t = t · c_t`, `ρ_r = (1 − t) · base colour` (the `baseColorFactor`
+//!   times its texture's mean linear colour over the opaque texels). The species takes the mean
+//!   of its leaf materials' optics weighted by their triangles' opaque area
+//!   ([`SpeciesOptics`]); the scene's `leaf_reflectance` / `leaf_transmittance` override them.
+//!   The extension's textures are not read (a warning says so); a file may *require* the
+//!   extension.
 //! - glTF is Y up; `species.up = "z"` turns a file that is not, and `species.scale` applies.
 //! - Refused, with the file named: an unreadable or invalid file (the crate's validation, which
 //!   also refuses a file that *requires* an extension it does not support), missing buffers, no
@@ -21,7 +29,7 @@
 //!   [`MAX_VERTICES`] vertices.
 
 use super::mesh::{self, Gathered, LeafTriangle};
-use super::{AlphaSource, ForestError, LeafTexture, SpeciesGeometry};
+use super::{AlphaSource, ForestError, LeafTexture, SpeciesGeometry, SpeciesOptics};
 use crate::scene::{LeafMaterials, UpAxis};
 use glam::{DMat3, DMat4, DVec3};
 use std::collections::HashMap;
@@ -48,9 +56,14 @@ pub fn load(
         return Err(fail(format!("scale {scale} must be positive and finite")));
     }
     let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read the glTF file: {e}")))?;
-    // (Validation refuses, among others, a file that requires an extension the crate does not
-    // support.)
-    let gltf = gltf::Gltf::from_slice(&bytes)
+    // Validation refuses, among others, a file that requires an extension the crate does not
+    // support; sylva reads KHR_materials_diffuse_transmission itself, so a file may require it.
+    let mut gltf = gltf::Gltf::from_slice_without_validation(&bytes)
+        .map_err(|e| fail(format!("not a valid glTF 2.0 file: {e}")))?;
+    let mut json = gltf.document.into_json();
+    json.extensions_required
+        .retain(|e| e != DIFFUSE_TRANSMISSION);
+    gltf.document = gltf::Document::from_json(json)
         .map_err(|e| fail(format!("not a valid glTF 2.0 file: {e}")))?;
     let buffers = gltf::import_buffers(&gltf.document, path.parent(), gltf.blob.clone())
         .map_err(|e| fail(format!("cannot load its buffers: {e}")))?;
@@ -98,7 +111,15 @@ pub fn load(
         };
         return Err(fail(mesh::no_leaves(leaf_material, &found)));
     }
-    mesh::species(
+    if placed.transmission_textures > 0 {
+        warnings.push(format!(
+            "{file}: {} leaf material(s) have {DIFFUSE_TRANSMISSION} textures, which are not read \
+             (their factors are)",
+            placed.transmission_textures
+        ));
+    }
+    let file_leaf_optics = placed.file_leaf_optics(&file, warnings);
+    let mut geo = mesh::species(
         &placed.mesh,
         &placed.leaf_tris,
         std::mem::take(&mut placed.textures),
@@ -106,7 +127,62 @@ pub fn load(
         &file,
         warnings,
     )
-    .map_err(fail)
+    .map_err(fail)?;
+    geo.file_leaf_optics = file_leaf_optics;
+    Ok(geo)
+}
+
+/// The extension whose factors give a leaf material's transmittance (docs/assets.md).
+pub const DIFFUSE_TRANSMISSION: &str = "KHR_materials_diffuse_transmission";
+
+/// A leaf material's optics from `KHR_materials_diffuse_transmission`, `None` without it:
+/// `ρ_t = t · c_t`, `ρ_r = (1 − t) · base` (`base`: the base colour's mean linear colour).
+fn diffuse_transmission_optics(
+    material: &gltf::Material,
+    base: glam::Vec3,
+) -> Result<Option<(SpeciesOptics, bool)>, String> {
+    let Some(ext) = material.extension_value(DIFFUSE_TRANSMISSION) else {
+        return Ok(None);
+    };
+    let number = |v: &serde_json::Value, what: &str| -> Result<f32, String> {
+        match v.as_f64() {
+            Some(x) if (0.0..=1.0).contains(&x) => Ok(x as f32),
+            _ => Err(format!(
+                "{DIFFUSE_TRANSMISSION}: `{what}` must be a number in [0, 1], got {v}"
+            )),
+        }
+    };
+    let factor = match ext.get("diffuseTransmissionFactor") {
+        Some(v) => number(v, "diffuseTransmissionFactor")?,
+        None => 0.0,
+    };
+    let colour = match ext.get("diffuseTransmissionColorFactor") {
+        Some(serde_json::Value::Array(c)) if c.len() == 3 => glam::Vec3::new(
+            number(&c[0], "diffuseTransmissionColorFactor")?,
+            number(&c[1], "diffuseTransmissionColorFactor")?,
+            number(&c[2], "diffuseTransmissionColorFactor")?,
+        ),
+        Some(v) => return Err(format!(
+            "{DIFFUSE_TRANSMISSION}: `diffuseTransmissionColorFactor` must be 3 numbers, got {v}"
+        )),
+        None => glam::Vec3::ONE,
+    };
+    let textured = ext.get("diffuseTransmissionTexture").is_some()
+        || ext.get("diffuseTransmissionColorTexture").is_some();
+    let optics = SpeciesOptics {
+        reflectance: (1.0 - factor) * base,
+        transmittance: factor * colour,
+    };
+    let sum = optics.reflectance + optics.transmittance;
+    if !(sum.is_finite() && sum.max_element() <= 1.0 && base.min_element() >= 0.0) {
+        return Err(format!(
+            "{DIFFUSE_TRANSMISSION}: reflectance (1 − t)·baseColor + transmittance t·colour = \
+             [{:.3}, {:.3}, {:.3}] must be within [0, 1] (energy conservation; the baseColorFactor \
+             must be within [0, 1])",
+            sum.x, sum.y, sum.z
+        ));
+    }
+    Ok(Some((optics, textured)))
 }
 
 /// The triangles placed so far.
@@ -124,6 +200,12 @@ struct Placed {
     /// The leaf materials' alpha textures, and which material (by index) has which.
     textures: Vec<LeafTexture>,
     material_texture: HashMap<Option<usize>, Option<u32>>,
+    /// Per leaf material met: its diffuse-transmission optics, if it has the extension.
+    material_optics: HashMap<Option<usize>, Option<SpeciesOptics>>,
+    /// Per leaf triangle: its material's optics (parallel to `leaf_tris`).
+    leaf_tri_optics: Vec<Option<SpeciesOptics>>,
+    /// Leaf materials whose extension has textures (not read).
+    transmission_textures: usize,
 }
 
 impl Placed {
@@ -172,6 +254,30 @@ impl Placed {
                     .map_err(|e| format!("leaf material {label}: {e}"))?;
                 self.material_texture.insert(material.index(), t);
                 t
+            }
+        };
+
+        let optics = match (is_leaf, self.material_optics.get(&material.index())) {
+            (false, _) => None,
+            (true, Some(o)) => *o,
+            (true, None) => {
+                let pbr = material.pbr_metallic_roughness();
+                let [r, g, b, _] = pbr.base_color_factor();
+                // The texture's mean linear colour over its opaque texels (its colour scale's
+                // reciprocal; 0 in a channel the texture leaves black).
+                let mean = texture
+                    .and_then(|t| self.textures[t as usize].colour_scale())
+                    .map_or(glam::Vec3::ONE, |s| {
+                        glam::Vec3::from(s.map(|x| if x > 0.0 { 1.0 / x } else { 0.0 }))
+                    });
+                let o = diffuse_transmission_optics(&material, glam::Vec3::new(r, g, b) * mean)
+                    .map_err(|e| format!("leaf material {label}: {e}"))?;
+                if matches!(o, Some((_, true))) {
+                    self.transmission_textures += 1;
+                }
+                let o = o.map(|(o, _)| o);
+                self.material_optics.insert(material.index(), o);
+                o
             }
         };
 
@@ -279,6 +385,7 @@ impl Placed {
                     corners: tri,
                     texture,
                 });
+                self.leaf_tri_optics.push(optics);
             } else {
                 self.bark_tris.push(tri);
             }
@@ -288,6 +395,47 @@ impl Placed {
 }
 
 impl Placed {
+    /// The species' optics from its leaf materials' `KHR_materials_diffuse_transmission`: their
+    /// mean weighted by each leaf triangle's opaque area (its area times its texture's coverage
+    /// over its texture coordinates), over the triangles whose material has the extension; `None`
+    /// when none has it. A warning when only some leaf materials have it.
+    fn file_leaf_optics(&self, file: &str, warnings: &mut Vec<String>) -> Option<SpeciesOptics> {
+        let (mut weight, mut reflectance, mut transmittance) =
+            (0.0f64, glam::DVec3::ZERO, glam::DVec3::ZERO);
+        let mut without = 0usize;
+        for (tri, optics) in self.leaf_tris.iter().zip(&self.leaf_tri_optics) {
+            let Some(o) = optics else {
+                without += 1;
+                continue;
+            };
+            let [a, b, c] = tri.corners.map(|i| self.mesh.positions[i]);
+            let mut area = 0.5 * (b - a).cross(c - a).length();
+            if let Some(t) = tri.texture {
+                let uv = tri.corners.map(|i| self.mesh.uvs[i]);
+                area *= self.textures[t as usize].triangle_coverage(uv).0;
+            }
+            if !area.is_finite() {
+                continue;
+            }
+            weight += area;
+            reflectance += o.reflectance.as_dvec3() * area;
+            transmittance += o.transmittance.as_dvec3() * area;
+        }
+        if weight <= 0.0 {
+            return None;
+        }
+        if without > 0 {
+            warnings.push(format!(
+                "{file}: {without} leaf triangle(s) have a material without {DIFFUSE_TRANSMISSION}; \
+                 the species' leaves all take the mean optics of those that have it"
+            ));
+        }
+        Some(SpeciesOptics {
+            reflectance: (reflectance / weight).as_vec3(),
+            transmittance: (transmittance / weight).as_vec3(),
+        })
+    }
+
     /// The texture of a leaf material with a `baseColorTexture`: its colour, and, for an
     /// alpha-tested (`masked`) material, its alpha times its `baseColorFactor`'s, tested at the
     /// cutoff (opaque where the image has no alpha channel, or the material is not masked).
@@ -800,5 +948,66 @@ mod tests {
             let name = path.file_name().unwrap().to_string_lossy().to_string();
             assert!(e.contains(&name) && e.contains(says), "{name}: {e}");
         }
+    }
+
+    /// Leaf optics from `KHR_materials_diffuse_transmission`: two leaf materials (quads of 1 and
+    /// 4 m²) split their diffuse light as the extension does, the species takes their
+    /// area-weighted mean; a factor outside [0, 1] is an error naming the file and the
+    /// material; without the extension the file gives no optics.
+    #[test]
+    fn diffuse_transmission_gives_the_leaf_optics() {
+        let d = dir();
+        let meshes = || {
+            [
+                quad("leaf", false, 1.0, 1.0),
+                quad("leaf2", false, 2.0, 2.0),
+                trunk(),
+            ]
+        };
+        let nodes = || (0..3).map(|k| json!({"mesh": k})).collect::<Vec<_>>();
+        let both = LeafMaterials::named("leaf*");
+        let with = |t: f64| {
+            move |doc: &mut Value| {
+                doc["materials"][0]["pbrMetallicRoughness"] =
+                    json!({"baseColorFactor": [0.4, 0.4, 0.4, 1.0]});
+                doc["materials"][0]["extensions"] = json!({DIFFUSE_TRANSMISSION: {
+                    "diffuseTransmissionFactor": t, "diffuseTransmissionColorFactor": [1.0, 1.0, 1.0]}});
+                doc["materials"][1]["pbrMetallicRoughness"] =
+                    json!({"baseColorFactor": [0.8, 0.8, 0.8, 1.0]});
+                doc["materials"][1]["extensions"] = json!({DIFFUSE_TRANSMISSION: {
+                    "diffuseTransmissionFactor": 0.25, "diffuseTransmissionColorFactor": [0.8, 0.4, 0.2]}});
+                doc["extensionsUsed"] = json!([DIFFUSE_TRANSMISSION]);
+            }
+        };
+        let path = write(&d, "dt", &meshes(), nodes(), with(0.5));
+        let mut w = Vec::new();
+        let g = load(&path, &both, 1.0, UpAxis::Y, None, &mut w).unwrap();
+        assert!(w.is_empty(), "{w:?}");
+        let o = g.file_leaf_optics.expect("the file's optics");
+        // (1 m² · (0.2, 0.5) + 4 m² · (0.6, 0.25·(0.8, 0.4, 0.2))) / 5 m².
+        assert!(
+            close(o.reflectance, Vec3::splat((0.2 + 4.0 * 0.6) / 5.0)),
+            "{o:?}"
+        );
+        assert!(
+            close(
+                o.transmittance,
+                (Vec3::splat(0.5) + 4.0 * 0.25 * Vec3::new(0.8, 0.4, 0.2)) / 5.0
+            ),
+            "{o:?}"
+        );
+        let bad = write(&d, "dt-bad", &meshes(), nodes(), with(1.5));
+        let e = load(&bad, &both, 1.0, UpAxis::Y, None, &mut w)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("dt-bad.gltf")
+                && e.contains("`leaf`")
+                && e.contains("diffuseTransmissionFactor"),
+            "{e}"
+        );
+        let plain = write(&d, "plain", &meshes(), nodes(), |_| {});
+        let g = load(&plain, &both, 1.0, UpAxis::Y, None, &mut w).unwrap();
+        assert_eq!(g.file_leaf_optics, None);
     }
 }

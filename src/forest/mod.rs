@@ -66,6 +66,32 @@ pub struct SpeciesGeometry {
     /// The species' own alpha textures as its loader made them; [`Forest::build`] moves them
     /// into [`Forest::leaf_textures`].
     pub textures: Vec<LeafTexture>,
+    /// The leaf optics the file itself gives (a glTF leaf material's
+    /// `KHR_materials_diffuse_transmission`), if any; [`Forest::build`] resolves them against the
+    /// scene's into [`Forest::leaf_optics`].
+    pub file_leaf_optics: Option<SpeciesOptics>,
+}
+
+/// A species' leaf optics (eq. 4-7): `ρ_r` and `ρ_t`, both faces, `ρ_r + ρ_t ≤ 1` per channel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpeciesOptics {
+    pub reflectance: Vec3,
+    pub transmittance: Vec3,
+}
+
+impl SpeciesOptics {
+    /// What a species' leaves are made of (docs/assets.md "Leaf optics from the file"): the
+    /// scene's `leaf_reflectance` / `leaf_transmittance` when it gives either, else the file's own
+    /// optics when it has them, else the scene's defaults.
+    pub fn resolve(species: &crate::scene::Species, geo: &SpeciesGeometry) -> SpeciesOptics {
+        match geo.file_leaf_optics {
+            Some(file) if !species.leaf_optics_given => file,
+            _ => SpeciesOptics {
+                reflectance: species.leaf_reflectance,
+                transmittance: species.leaf_transmittance,
+            },
+        }
+    }
 }
 
 /// A run of leaf triangles cut by one alpha texture (or by none).
@@ -256,6 +282,8 @@ pub struct Forest {
     /// one is resampled to it, [`LeafTexture::resampled`]): the layers of the rasteriser's
     /// texture array, [`AlphaRun::texture`] indexes them.
     pub leaf_textures: Vec<LeafTexture>,
+    /// Per species, the leaf optics every renderer uses ([`SpeciesOptics::resolve`]).
+    pub leaf_optics: Vec<SpeciesOptics>,
     /// Warnings met while building (e.g. degenerate OBJ leaf triangles skipped).
     pub warnings: Vec<String>,
 }
@@ -461,7 +489,14 @@ impl Forest {
                 leaf_base,
             });
         }
+        let leaf_optics = scene
+            .species
+            .iter()
+            .zip(&species)
+            .map(|(sp, geo)| SpeciesOptics::resolve(sp, geo))
+            .collect();
         Ok(Forest {
+            leaf_optics,
             species,
             instances,
             leaves,

@@ -37,12 +37,17 @@ impl LeafOptics {
         }
     }
 
-    /// Per material index of `settings` (leaves, ground slot, bark per species).
-    pub fn of_exchange(scene: &Scene, settings: &KernelSettings) -> Vec<LeafOptics> {
-        let mut o: Vec<LeafOptics> = scene
-            .species
+    /// Per material index of `settings` (leaves, ground slot, bark per species); the leaves'
+    /// are the forest's resolved optics ([`Forest::leaf_optics`]).
+    pub fn of_exchange(
+        scene: &Scene,
+        forest: &Forest,
+        settings: &KernelSettings,
+    ) -> Vec<LeafOptics> {
+        let mut o: Vec<LeafOptics> = forest
+            .leaf_optics
             .iter()
-            .map(|s| LeafOptics::two_sided(s.leaf_reflectance, s.leaf_transmittance))
+            .map(|s| LeafOptics::two_sided(s.reflectance, s.transmittance))
             .collect();
         let ground = scene.ground.as_ref().map_or(Vec3::ZERO, |g| g.albedo);
         o.push(LeafOptics::one_sided(ground));

@@ -160,9 +160,10 @@ impl SceneGeometry {
         // Per species: leaf material then bark material.
         for i in 0..forest.species.len() {
             let sp = scene.species.get(i);
+            let optics = forest.leaf_optics.get(i);
             materials.push(Material {
-                reflect: sp.map_or(Vec3::ZERO, |s| s.leaf_reflectance),
-                transmit: sp.map_or(Vec3::ZERO, |s| s.leaf_transmittance),
+                reflect: optics.map_or(Vec3::ZERO, |o| o.reflectance),
+                transmit: optics.map_or(Vec3::ZERO, |o| o.transmittance),
             });
             materials.push(Material {
                 reflect: sp.map_or(Vec3::ZERO, |s| s.bark_albedo),

@@ -705,6 +705,7 @@ mod tests {
             leaves: vec![],
             ground: None,
             leaf_textures: vec![],
+            leaf_optics: vec![],
             warnings: vec![],
         };
         let cam = CameraRays::new(&scene, &forest, DVec3::ZERO);

@@ -145,9 +145,10 @@ impl SceneGeometry {
         let mut materials: Vec<MaterialData> = scene
             .species
             .iter()
-            .map(|s| MaterialData {
-                leaf_reflectance: s.leaf_reflectance.extend(0.0).to_array(),
-                leaf_transmittance: s.leaf_transmittance.extend(0.0).to_array(),
+            .zip(&forest.leaf_optics)
+            .map(|(s, o)| MaterialData {
+                leaf_reflectance: o.reflectance.extend(0.0).to_array(),
+                leaf_transmittance: o.transmittance.extend(0.0).to_array(),
                 albedo: s.bark_albedo.extend(0.0).to_array(),
             })
             .collect();

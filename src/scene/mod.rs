@@ -250,6 +250,10 @@ pub struct Species {
     pub leaf_reflectance: Vec3,
     /// `ρ_t`, diffuse transmittance; `ρ_r + ρ_t ≤ 1` per channel.
     pub leaf_transmittance: Vec3,
+    /// Whether the scene gives `leaf_reflectance` or `leaf_transmittance` (then they override a
+    /// file's own leaf optics, docs/assets.md "Leaf optics from the file"). What the renderers
+    /// use is the forest's [`crate::forest::Forest::leaf_optics`].
+    pub leaf_optics_given: bool,
     pub bark_albedo: Vec3,
 }
 

@@ -586,6 +586,7 @@ impl Validator<'_> {
                 ))
             }
         };
+        let leaf_optics_given = s.leaf_reflectance.is_some() || s.leaf_transmittance.is_some();
         let rr = self.colour(
             &k("leaf_reflectance"),
             s.leaf_reflectance.unwrap_or([0.10, 0.20, 0.06]),
@@ -611,6 +612,7 @@ impl Validator<'_> {
             source,
             leaf_reflectance: rr,
             leaf_transmittance: rt,
+            leaf_optics_given,
             bark_albedo: self.colour(
                 &k("bark_albedo"),
                 s.bark_albedo.unwrap_or([0.22, 0.16, 0.11]),
