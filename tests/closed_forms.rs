@@ -681,7 +681,11 @@ fn a_gltf_leafs_diffuse_transmission_gives_its_optics() {
 /// sun's parallel projection keeps areas, so the light the card takes from the ground is exactly
 /// its opaque area's, `c · L² · a E sin(e)/π`: summed over the ground pixels (the card's own
 /// footprint left out; its shadow lies beside it), `Σ (1 − sun/lit) px² = c L²` within 1 % in the
-/// rasteriser and in the path tracer; the card's exchange element has area `c L²`.
+/// rasteriser and in the path tracer; the card's exchange element has area `c L²`. With
+/// `indirect.sigma = 1` the card is larger than the cells of a quarter σ (docs/assets.md "Large
+/// cards in the exchange"): it becomes 8 × 8 leaves of 0.25 m — one texel of the pattern each,
+/// so each carries 0.0625 m² where its texel is opaque and nothing elsewhere — and the cut
+/// surface casts the same shadow in both renderers.
 #[test]
 fn a_leaf_cards_alpha_casts_exactly_its_opaque_shadow() {
     let dir = temp_dir("leaf-card");
@@ -718,52 +722,78 @@ fn a_leaf_cards_alpha_casts_exactly_its_opaque_shadow() {
         elevation,
         "[[species]]\nname = \"card\"\nobj = \"card.obj\"",
     );
-    let scene = sylva::scene::Scene::from_toml(&text, "leaf card", &dir, &[])
-        .unwrap_or_else(|e| panic!("{e}"));
-    let forest = sylva::forest::Forest::build(&scene).unwrap();
-    assert!(forest.warnings.is_empty(), "{:?}", forest.warnings);
-    let area = forest.leaves[0].area as f64;
-    assert!(
-        (area - c * side * side).abs() < 1e-4,
-        "exchange area {area} vs opaque area {}",
-        c * side * side
-    );
-    let lit = ALBEDO * E_SUN * (elevation.to_radians().sin() as f32) / PI;
-    let margin = 2.0 * px;
-    let shadow_area = |sun: &[Vec3]| {
-        let mut missing = 0.0f64;
-        for y in 0..w {
-            for x in 0..w {
-                let gx = (x as f64 + 0.5 - w as f64 / 2.0) * px;
-                let gz = (y as f64 + 0.5 - w as f64 / 2.0) * px + offset / 2.0;
-                if gx.abs() < s + margin && gz.abs() < s + margin {
-                    continue; // the card itself in front of the ground
-                }
-                missing += (1.0 - sun[idx(w, x, y)].y / lit.y) as f64;
+    for sigma in [None, Some(1.0)] {
+        let set: Vec<String> = sigma
+            .iter()
+            .map(|s| format!("indirect.sigma={s}"))
+            .collect();
+        let scene = sylva::scene::Scene::from_toml(&text, "leaf card", &dir, &set)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let forest = sylva::forest::Forest::build(&scene).unwrap();
+        assert!(forest.warnings.is_empty(), "{:?}", forest.warnings);
+        let area: f64 = forest.leaves.iter().map(|l| l.area as f64).sum();
+        assert!(
+            (area - c * side * side).abs() < 1e-4,
+            "exchange area {area} vs opaque area {}",
+            c * side * side
+        );
+        match sigma {
+            None => assert_eq!(forest.leaves.len(), 1, "one card, one leaf"),
+            Some(_) => {
+                assert_eq!(forest.leaves.len(), 64, "8 × 8 cells of a quarter σ");
+                let texel = 0.25 * 0.25;
+                let opaque_pieces = forest
+                    .leaves
+                    .iter()
+                    .filter(|l| {
+                        let a = l.area as f64;
+                        assert!(
+                            a.abs() < 1e-6 || (a - texel).abs() < 1e-6,
+                            "a piece of area {a}"
+                        );
+                        a > 0.5 * texel
+                    })
+                    .count();
+                assert_eq!(opaque_pieces, count);
             }
         }
-        missing * px * px
-    };
-    let want = c * side * side;
-    let frame = render(&scene);
-    let raster = shadow_area(&frame.get(Component::Sun));
-    let rs = sylva::reference::ReferenceScene::new(&scene, &forest).unwrap();
-    let traced = rs
-        .render(&sylva::reference::ReferenceOptions {
-            spp: 16,
-            seed: 1,
-            max_depth: 1,
-            progress: false,
-            sampler: sylva::reference::SamplerKind::Sobol,
-        })
-        .unwrap();
-    let path = shadow_area(&traced.sun);
-    println!("card with opaque fraction {c}: shadow {raster:.4} m² (render), {path:.4} m² (reference), closed form {want:.4} m²");
-    for (who, got) in [("render", raster), ("reference", path)] {
-        assert!(
+        let lit = ALBEDO * E_SUN * (elevation.to_radians().sin() as f32) / PI;
+        let margin = 2.0 * px;
+        let shadow_area = |sun: &[Vec3]| {
+            let mut missing = 0.0f64;
+            for y in 0..w {
+                for x in 0..w {
+                    let gx = (x as f64 + 0.5 - w as f64 / 2.0) * px;
+                    let gz = (y as f64 + 0.5 - w as f64 / 2.0) * px + offset / 2.0;
+                    if gx.abs() < s + margin && gz.abs() < s + margin {
+                        continue; // the card itself in front of the ground
+                    }
+                    missing += (1.0 - sun[idx(w, x, y)].y / lit.y) as f64;
+                }
+            }
+            missing * px * px
+        };
+        let want = c * side * side;
+        let frame = render(&scene);
+        let raster = shadow_area(&frame.get(Component::Sun));
+        let rs = sylva::reference::ReferenceScene::new(&scene, &forest).unwrap();
+        let traced = rs
+            .render(&sylva::reference::ReferenceOptions {
+                spp: 16,
+                seed: 1,
+                max_depth: 1,
+                progress: false,
+                sampler: sylva::reference::SamplerKind::Sobol,
+            })
+            .unwrap();
+        let path = shadow_area(&traced.sun);
+        println!("card with opaque fraction {c}, σ {sigma:?}: shadow {raster:.4} m² (render), {path:.4} m² (reference), closed form {want:.4} m²");
+        for (who, got) in [("render", raster), ("reference", path)] {
+            assert!(
             (got - want).abs() <= 0.01 * want,
-            "{who}: the card's shadow takes {got:.4} m² of sun, its opaque area is {want:.4} m²"
+            "{who}, σ {sigma:?}: the card's shadow takes {got:.4} m² of sun, its opaque area is {want:.4} m²"
         );
+        }
     }
 }
 

@@ -5,7 +5,7 @@
 //! normal, [`SkyVisibility`]), and per exchange element the transmittance toward the ground
 //! below (the ground-plane term's visibility, docs/lighting.md "Ground and bark").
 
-use super::LeafElement;
+use super::{Forest, LeafElement};
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -227,6 +227,44 @@ impl CanopyField {
             })
             .collect()
     }
+}
+
+/// `G` of the spherical leaf-angle distribution: the mean projected leaf area per unit leaf area.
+pub const SPHERICAL_G: f64 = 0.5;
+
+/// Automatic σ for one species: the mean free path `ℓ = 1/(G·u_L)` in its crowns
+/// (docs/lighting.md "Choosing σ"), with `u_L` the leaf-area density of a crown: the species' total leaf area of one
+/// tree over the volume of the crown's ellipsoid. The ellipsoid's semi-axes come from the spread of
+/// the leaf centres (a uniform solid ellipsoid of semi-axis `a` has variance `a²/5` along it), so a
+/// few stray leaves do not inflate it as a bounding box would. `None` when the species has no
+/// leaves in the forest.
+pub fn auto_sigma(forest: &Forest, species: u32) -> Option<f64> {
+    let inst = forest.instances.iter().position(|i| i.species == species)?;
+    let leaves: Vec<&LeafElement> = forest
+        .leaves
+        .iter()
+        .filter(|l| l.instance == inst as u32)
+        .collect();
+    crown_mean_free_path(&leaves)
+}
+
+/// `ℓ = 1/(G·u_L)` of one crown (see [`auto_sigma`]).
+pub fn crown_mean_free_path(leaves: &[&LeafElement]) -> Option<f64> {
+    if leaves.len() < 2 {
+        return None;
+    }
+    let n = leaves.len() as f64;
+    let mean = leaves.iter().map(|l| l.centre).sum::<DVec3>() / n;
+    let var = leaves
+        .iter()
+        .map(|l| (l.centre - mean) * (l.centre - mean))
+        .sum::<DVec3>()
+        / n;
+    let semi = (var * 5.0).max(DVec3::splat(1e-6)).powf(0.5);
+    let volume = 4.0 / 3.0 * std::f64::consts::PI * semi.x * semi.y * semi.z;
+    let area: f64 = leaves.iter().map(|l| l.area as f64).sum();
+    let density = area / volume;
+    (density > 0.0).then(|| 1.0 / (SPHERICAL_G * density))
 }
 
 fn index_of(origin: DVec3, cell: f64, dims: [u32; 3], p: DVec3) -> Option<usize> {

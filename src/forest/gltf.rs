@@ -162,9 +162,11 @@ fn diffuse_transmission_optics(
             number(&c[1], "diffuseTransmissionColorFactor")?,
             number(&c[2], "diffuseTransmissionColorFactor")?,
         ),
-        Some(v) => return Err(format!(
+        Some(v) => {
+            return Err(format!(
             "{DIFFUSE_TRANSMISSION}: `diffuseTransmissionColorFactor` must be 3 numbers, got {v}"
-        )),
+        ))
+        }
         None => glam::Vec3::ONE,
     };
     let textured = ext.get("diffuseTransmissionTexture").is_some()

@@ -15,6 +15,7 @@ pub mod leaf_texture;
 mod mesh;
 pub mod obj;
 mod placement;
+pub mod split;
 mod tree;
 
 pub use crate::scene::GroundExtent;
@@ -362,6 +363,24 @@ fn gather_textures(species: &mut [SpeciesGeometry]) -> Vec<LeafTexture> {
     layers.into_iter().map(|t| t.resampled(size)).collect()
 }
 
+/// The side of the cells large leaves are cut into, per unit of the kernel's σ (docs/assets.md
+/// "Large cards in the exchange"): a cell gathers and sends as a point, whose error against the
+/// cell's integral falls as the square of its size over the distance — under 5 % from σ/2 away
+/// at a quarter σ (`indirect::oracle`'s `a_large_card_gathers_as_its_cells_not_as_a_point`),
+/// where the kernel's light mostly comes from.
+pub const CELL_PER_SIGMA: f64 = 0.25;
+
+/// Neighbour radii below this fraction of the mean leaf size ([`Forest::mean_leaf_size`])
+/// switch the exchange off, as σ = 0 does.
+pub const MIN_RADIUS_PER_LEAF_SIZE: f64 = 1e-3;
+
+/// Whether a kernel whose neighbours lie within `radius` (m) exchanges any light among leaves
+/// of mean size `leaf_size`: a radius below [`MIN_RADIUS_PER_LEAF_SIZE`] of it reaches no
+/// neighbour and behaves as σ = 0 (no exchange at all).
+pub fn kernel_reaches_a_neighbour(radius: f64, leaf_size: f64) -> bool {
+    radius > MIN_RADIUS_PER_LEAF_SIZE * leaf_size && radius.is_finite()
+}
+
 /// Largest CPU leaf cloud [`Forest::build`] accepts (the GPU's share is checked by the renderer
 /// against the device's memory).
 pub const MAX_LEAF_CLOUD_BYTES: u64 = 8 << 30;
@@ -459,43 +478,14 @@ impl Forest {
                 ),
             });
         }
-        let mut instances = Vec::with_capacity(placements.len());
-        let mut leaves = Vec::new();
-        for p in placements {
-            let geo = &species[p.species];
-            let transform = DAffine3::from_scale_rotation_translation(
-                DVec3::splat(p.scale),
-                glam::DQuat::from_rotation_y(p.rotation_deg.to_radians()),
-                p.position,
-            );
-            let leaf_base = u32::try_from(leaves.len()).map_err(|_| ForestError::Scene {
-                file: scene.source.clone(),
-                key: "forest".into(),
-                message: "more than 2^32 leaves".into(),
-            })?;
-            let rot = DMat3::from_rotation_y(p.rotation_deg.to_radians());
-            let inst_index = instances.len() as u32;
-            leaves.extend(geo.leaves.iter().map(|l| LeafElement {
-                centre: transform.transform_point3(l.centre.as_dvec3()),
-                normal: rot.mul_vec3(l.normal.as_dvec3()).normalize().as_vec3(),
-                area: (l.area as f64 * p.scale * p.scale) as f32,
-                species: p.species as u32,
-                instance: inst_index,
-            }));
-            instances.push(Instance {
-                species: p.species as u32,
-                transform,
-                scale: p.scale,
-                leaf_base,
-            });
-        }
+        let (instances, leaves) = place_leaves(scene, &species, &placements)?;
         let leaf_optics = scene
             .species
             .iter()
             .zip(&species)
             .map(|(sp, geo)| SpeciesOptics::resolve(sp, geo))
             .collect();
-        Ok(Forest {
+        let mut forest = Forest {
             leaf_optics,
             species,
             instances,
@@ -508,9 +498,112 @@ impl Forest {
             }),
             leaf_textures,
             warnings,
+        };
+        forest.split_large_leaves(scene, &placements)?;
+        Ok(forest)
+    }
+
+    /// The side of the cells a species' large leaves are cut into for the exchange
+    /// ([`split::split_large_leaves`], docs/assets.md "Large cards in the exchange"):
+    /// [`CELL_PER_SIGMA`] of the kernel's σ — the scene's σ when it is a number, else the crown's mean free path
+    /// ([`canopy::auto_sigma`], which the measured σ of `sigma = "auto"` is of the order of,
+    /// and which needs no ray). `None` when the scene exchanges no light (no kernel, no bounce,
+    /// or a radius that reaches no neighbour, [`kernel_reaches_a_neighbour`]), and for the
+    /// species whose leaves are single leaves by construction — the procedural generator's and
+    /// a leaf cloud's discs, the thesis's elements — rather than a file's connected patches,
+    /// which may be cards of many leaves.
+    fn leaf_split_side(scene: &Scene, forest: &Forest, species: u32) -> Option<f64> {
+        let ind = &scene.indirect;
+        let from_file = matches!(
+            scene.species.get(species as usize).map(|s| &s.source),
+            Some(SpeciesSource::Obj { .. } | SpeciesSource::Gltf { .. })
+        );
+        if !from_file || ind.kernel == crate::scene::Kernel::None || ind.bounces == 0 {
+            return None;
+        }
+        let sigma = match ind.sigma {
+            crate::scene::Sigma::Fixed(v) => v,
+            _ => canopy::auto_sigma(forest, species)?,
+        };
+        kernel_reaches_a_neighbour(sigma * ind.cutoff, forest.mean_leaf_size()?)
+            .then_some(CELL_PER_SIGMA * sigma)
+    }
+
+    /// √ of the mean leaf area of the leaf cloud (m); `None` without leaves.
+    pub fn mean_leaf_size(&self) -> Option<f64> {
+        (!self.leaves.is_empty()).then(|| {
+            (self.leaves.iter().map(|l| l.area as f64).sum::<f64>() / self.leaves.len() as f64)
+                .sqrt()
         })
     }
 
+    /// Cuts each species' leaves larger than [`Self::leaf_split_side`] into several leaves, and
+    /// places the leaves again when any was cut.
+    fn split_large_leaves(
+        &mut self,
+        scene: &Scene,
+        placements: &[placement::Placement],
+    ) -> Result<(), ForestError> {
+        let mut changed = false;
+        for s in 0..self.species.len() {
+            let Some(side) = Self::leaf_split_side(scene, self, s as u32) else {
+                continue;
+            };
+            let side = split::cell_side(&self.species[s], side);
+            if let Some(cut) =
+                split::split_large_leaves(&self.species[s], &self.leaf_textures, side)
+            {
+                self.species[s] = cut;
+                changed = true;
+            }
+        }
+        if changed {
+            (self.instances, self.leaves) = place_leaves(scene, &self.species, placements)?;
+        }
+        Ok(())
+    }
+}
+
+/// The instances of `placements` and the world-space leaf cloud, instance by instance.
+fn place_leaves(
+    scene: &Scene,
+    species: &[SpeciesGeometry],
+    placements: &[placement::Placement],
+) -> Result<(Vec<Instance>, Vec<LeafElement>), ForestError> {
+    let mut instances = Vec::with_capacity(placements.len());
+    let mut leaves = Vec::new();
+    for p in placements {
+        let geo = &species[p.species];
+        let transform = DAffine3::from_scale_rotation_translation(
+            DVec3::splat(p.scale),
+            glam::DQuat::from_rotation_y(p.rotation_deg.to_radians()),
+            p.position,
+        );
+        let leaf_base = u32::try_from(leaves.len()).map_err(|_| ForestError::Scene {
+            file: scene.source.clone(),
+            key: "forest".into(),
+            message: "more than 2^32 leaves".into(),
+        })?;
+        let rot = DMat3::from_rotation_y(p.rotation_deg.to_radians());
+        let inst_index = instances.len() as u32;
+        leaves.extend(geo.leaves.iter().map(|l| LeafElement {
+            centre: transform.transform_point3(l.centre.as_dvec3()),
+            normal: rot.mul_vec3(l.normal.as_dvec3()).normalize().as_vec3(),
+            area: (l.area as f64 * p.scale * p.scale) as f32,
+            species: p.species as u32,
+            instance: inst_index,
+        }));
+        instances.push(Instance {
+            species: p.species as u32,
+            transform,
+            scale: p.scale,
+            leaf_base,
+        });
+    }
+    Ok((instances, leaves))
+}
+
+impl Forest {
     /// World-space axis-aligned bounds of every drawn surface (trees and ground), or `None` when empty.
     pub fn bounds(&self) -> Option<(DVec3, DVec3)> {
         let mut lo = DVec3::splat(f64::INFINITY);

@@ -23,16 +23,14 @@ pub use groups::ReceiverGroups;
 pub use tree::{AggregateSizes, ExchangeTree, FarField};
 pub use visibility::KernelMeasurement;
 
-use crate::forest::{Forest, LeafElement};
+use crate::forest::Forest;
 use crate::scene::{GroundSigma, Indirect, Kernel, Scene, Sigma};
 use glam::{DVec3, Vec3};
 
-/// `G` of the spherical leaf-angle distribution: the mean projected leaf area per unit leaf area.
-pub const SPHERICAL_G: f64 = 0.5;
+pub use crate::forest::canopy::SPHERICAL_G;
+pub use crate::forest::canopy::{auto_sigma, crown_mean_free_path};
 
-/// Neighbour radii below this fraction of the mean leaf size (√ of the mean leaf area) switch the
-/// exchange off, as σ = 0 does.
-pub const MIN_RADIUS_PER_LEAF_SIZE: f64 = 1e-3;
+pub use crate::forest::MIN_RADIUS_PER_LEAF_SIZE;
 
 /// Kernel type as the shaders encode it (`SpeciesKernel::params.z`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -104,9 +102,7 @@ impl KernelSettings {
         if ind.bounces == 0 || forest.leaves.is_empty() || ind.cutoff <= 0.0 {
             return None;
         }
-        let leaf_size = (forest.leaves.iter().map(|l| l.area as f64).sum::<f64>()
-            / forest.leaves.len() as f64)
-            .sqrt();
+        let leaf_size = forest.mean_leaf_size()?;
         let measured = match ind.sigma {
             Sigma::Auto => {
                 let geometry =
@@ -125,8 +121,7 @@ impl KernelSettings {
                 // A radius below a thousandth of the leaves' size reaches no neighbour: it behaves
                 // as σ = 0 (no exchange at all, the ground-plane term included).
                 let k = SpeciesKernel::new(kind, sigma, ind);
-                (k.radius > MIN_RADIUS_PER_LEAF_SIZE * leaf_size && k.radius.is_finite())
-                    .then_some(k)
+                crate::forest::kernel_reaches_a_neighbour(k.radius, leaf_size).then_some(k)
             })
             .collect();
         let species_count = species.len() as u32;
@@ -356,41 +351,6 @@ pub fn leaf_exitance(reflectance: Vec3, transmittance: Vec3, e: [Vec3; 2]) -> [V
     ]
 }
 
-/// Automatic σ for one species: the mean free path `ℓ = 1/(G·u_L)` in its crowns
-/// (docs/lighting.md "Choosing σ"), with `u_L` the leaf-area density of a crown: the species' total leaf area of one
-/// tree over the volume of the crown's ellipsoid. The ellipsoid's semi-axes come from the spread of
-/// the leaf centres (a uniform solid ellipsoid of semi-axis `a` has variance `a²/5` along it), so a
-/// few stray leaves do not inflate it as a bounding box would. `None` when the species has no
-/// leaves in the forest.
-pub fn auto_sigma(forest: &Forest, species: u32) -> Option<f64> {
-    let inst = forest.instances.iter().position(|i| i.species == species)?;
-    let leaves: Vec<&LeafElement> = forest
-        .leaves
-        .iter()
-        .filter(|l| l.instance == inst as u32)
-        .collect();
-    crown_mean_free_path(&leaves)
-}
-
-/// `ℓ = 1/(G·u_L)` of one crown (see [`auto_sigma`]).
-pub fn crown_mean_free_path(leaves: &[&LeafElement]) -> Option<f64> {
-    if leaves.len() < 2 {
-        return None;
-    }
-    let n = leaves.len() as f64;
-    let mean = leaves.iter().map(|l| l.centre).sum::<DVec3>() / n;
-    let var = leaves
-        .iter()
-        .map(|l| (l.centre - mean) * (l.centre - mean))
-        .sum::<DVec3>()
-        / n;
-    let semi = (var * 5.0).max(DVec3::splat(1e-6)).powf(0.5);
-    let volume = 4.0 / 3.0 * std::f64::consts::PI * semi.x * semi.y * semi.z;
-    let area: f64 = leaves.iter().map(|l| l.area as f64).sum();
-    let density = area / volume;
-    (density > 0.0).then(|| 1.0 / (SPHERICAL_G * density))
-}
-
 /// The exitance (radiance) `a/π · E_h` of an infinite ground beyond its square
 /// (docs/lighting.md "The ground-plane term"): open ground of albedo `a` under the sun and the sky,
 /// `E_h` their irradiance on an unshadowed horizontal plane ([`crate::display::horizontal_irradiance`],
@@ -410,6 +370,7 @@ pub fn open_ground_exitance(scene: &Scene, sky_sh9: Option<&[Vec3; 9]>) -> Vec3 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::forest::LeafElement;
 
     #[test]
     fn pair_codes_keep_the_faces_and_the_weight_to_half_a_step() {

@@ -377,4 +377,94 @@ mod tests {
             face_weight(side_of, *outermost) > 0.99 && face_weight(-DVec3::Y, *outermost) < 0.05
         );
     }
+
+    /// A leaf card larger than the kernel's cells does not act as one point (docs/assets.md
+    /// "Large cards in the exchange"): a small leaf facing a 2 m × 2 m card (Laplacian kernel,
+    /// σ = 1), at its centre, off it and near a corner, from σ/2, σ and 2σ away, gathers `Σ F`
+    /// from the card as the 8 × 8 cells of a quarter σ that [`crate::forest::split`] cuts it
+    /// into within 5 % of the integral (64 × 64 cells; a cell's error falls as the square of its
+    /// size over the distance), where the card as one element is up to 92 % off (near a corner:
+    /// the card's centre is 1.3 m from its corner) and 22 % too much at its centre.
+    #[test]
+    fn a_large_card_gathers_as_its_cells_not_as_a_point() {
+        use crate::forest::split::split_large_leaves;
+        use crate::forest::{AlphaRun, LocalLeaf, SpeciesGeometry, Vertex};
+        use crate::indirect::{KernelKind, SpeciesKernel};
+        let sigma = 1.0;
+        let v = |x: f32, y: f32| Vertex {
+            position: [x, y, 0.0],
+            leaf: 0,
+            normal: [0.0, 0.0, 1.0],
+            uv: [0.0; 2],
+        };
+        let whole = SpeciesGeometry {
+            vertices: vec![v(0.0, 0.0), v(2.0, 0.0), v(2.0, 2.0), v(0.0, 2.0)],
+            leaf_indices: vec![0, 1, 2, 0, 2, 3],
+            leaves: vec![LocalLeaf {
+                centre: Vec3::new(1.0, 1.0, 0.0),
+                normal: Vec3::Z,
+                area: 4.0,
+            }],
+            leaf_alpha: vec![AlphaRun {
+                indices: 0..6,
+                texture: None,
+            }],
+            ..Default::default()
+        };
+        let settings = KernelSettings {
+            species: vec![Some(SpeciesKernel::new(
+                KernelKind::Laplacian,
+                sigma,
+                &crate::scene::Scene::default_forest(&[]).unwrap().indirect,
+            ))],
+            bounces: 1,
+            ground: false,
+            bark: false,
+            far_field: None,
+            extinction: 0.5,
+            measured: Vec::new(),
+        };
+        let gathered = |receiver: DVec3, geo: &SpeciesGeometry| {
+            let mut leaves = vec![LeafElement {
+                centre: receiver,
+                normal: -Vec3::Z,
+                area: 1e-4,
+                species: 0,
+                instance: 0,
+            }];
+            leaves.extend(geo.leaves.iter().map(|l| LeafElement {
+                centre: l.centre.as_dvec3(),
+                normal: l.normal,
+                area: l.area,
+                species: 0,
+                instance: 0,
+            }));
+            let s = form_factor_sums(&leaves, &settings)[0];
+            s[0] + s[1]
+        };
+        let cells =
+            split_large_leaves(&whole, &[], crate::forest::CELL_PER_SIGMA * sigma).expect("cut");
+        assert_eq!(cells.leaves.len(), 64);
+        let fine = split_large_leaves(&whole, &[], 2.0 / 64.0).expect("cut");
+        let mut worst_point = 0.0f64;
+        for z in [0.5, 1.0, 2.0] {
+            for (x, y) in [(1.0, 1.0), (0.5, 1.4), (0.1, 0.1)] {
+                let r = DVec3::new(x, y, z * sigma);
+                let (point, cut, integral) =
+                    (gathered(r, &whole), gathered(r, &cells), gathered(r, &fine));
+                println!(
+                    "receiver at {r}: Σ F one point {point:.4}, 8 × 8 cells {cut:.4}, integral {integral:.4}"
+                );
+                assert!(
+                    (cut / integral - 1.0).abs() <= 0.05,
+                    "{r}: {cut} vs {integral}"
+                );
+                worst_point = worst_point.max((point / integral - 1.0).abs());
+            }
+        }
+        assert!(
+            worst_point > 0.5,
+            "the card as one point is off by {worst_point} at most"
+        );
+    }
 }
