@@ -805,26 +805,47 @@ fn a_leaf_cards_alpha_casts_exactly_its_opaque_shadow() {
 /// the path tracer.
 #[test]
 fn a_coloured_cards_texture_patterns_its_optics_around_the_species_mean() {
-    let dir = temp_dir("colour-card");
+    coloured_quad_patterns_its_optics(true);
+}
+
+/// A textured bark quad (issue 16: bark textures, docs/assets.md "Bark textures"): the same
+/// two-colour `map_Kd` on a bark material (the species' one small leaf out of view): the bark's
+/// albedo `a` patterned around its mean — the quad's mean `a E/π`, its left half
+/// `a · 2 c_A / (c_A + c_B) · E/π`, within 1 % in both renderers.
+#[test]
+fn a_bark_texture_patterns_its_albedo_around_the_species_mean() {
+    coloured_quad_patterns_its_optics(false);
+}
+
+/// The coloured quad of the two tests above: a leaf card (`leaf`) or bark.
+fn coloured_quad_patterns_its_optics(leaf: bool) {
+    let dir = temp_dir(if leaf { "colour-card" } else { "colour-bark" });
     let (a, b) = ([200u8, 100, 50], [50u8, 150, 250]);
     image::RgbImage::from_fn(2, 2, |x, _| image::Rgb(if x == 0 { a } else { b }))
         .save(dir.join("colour.png"))
         .unwrap();
     std::fs::write(
         dir.join("card.mtl"),
-        "newmtl Cards\nKd 0.1 0.5 0.1\nmap_Kd colour.png\n",
+        "newmtl Cards\nKd 0.1 0.5 0.1\nmap_Kd colour.png\nnewmtl Leaves\nKd 0.1 0.5 0.1\n",
     )
     .unwrap();
     let (s, h) = (1.0f64, 3.0f64);
+    // The bark's species needs a leaf: a small one far out of view.
+    let other = if leaf {
+        String::new()
+    } else {
+        "usemtl Leaves\nv 20 3 0\nv 20.1 3 0\nv 20 3 -0.1\nf 5/1 6/1 7/1\n".to_string()
+    };
     std::fs::write(
         dir.join("card.obj"),
         format!(
             "mtllib card.mtl\nusemtl Cards\nv {m} {h} {s}\nv {s} {h} {s}\nv {s} {h} {m}\nv {m} {h} {m}\n\
-             vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n",
+             vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n{other}",
             m = -s
         ),
     )
     .unwrap();
+    let albedo = Vec3::new(0.3, 0.2, 0.1);
     let (w, px) = (100u32, 0.025f64);
     let text = format!(
         r#"
@@ -845,9 +866,10 @@ irradiance = [{}, {}, {}]
 [[species]]
 name = "card"
 obj = "card.obj"
-leaf_material = "Cards"
+leaf_material = "{}"
 leaf_reflectance = [{}, {}, {}]
 leaf_transmittance = [{}, {}, {}]
+bark_albedo = [{}, {}, {}]
 
 [[tree]]
 species = "card"
@@ -856,24 +878,36 @@ position = [0.0, 0.0, 0.0]
         E_SUN.x,
         E_SUN.y,
         E_SUN.z,
+        if leaf { "Cards" } else { "Leaves" },
         RHO_R.x,
         RHO_R.y,
         RHO_R.z,
         RHO_T.x,
         RHO_T.y,
         RHO_T.z,
+        albedo.x,
+        albedo.y,
+        albedo.z,
         view = w as f64 * px,
     );
     let scene = sylva::scene::Scene::from_toml(&text, "colour card", &dir, &[])
         .unwrap_or_else(|e| panic!("{e}"));
     let forest = sylva::forest::Forest::build(&scene).unwrap();
-    assert!(
-        (forest.leaves[0].area - 4.0).abs() < 1e-4,
-        "an opaque card keeps its area"
-    );
+    if leaf {
+        assert!(
+            (forest.leaves[0].area - 4.0).abs() < 1e-4,
+            "an opaque card keeps its area"
+        );
+    } else {
+        assert_eq!(
+            forest.species[0].bark_colour.len(),
+            1,
+            "one textured bark run"
+        );
+    }
     let lin = |c: [u8; 3]| Vec3::from(c.map(|v| sylva::display::srgb_decode(v as f32 / 255.0)));
     let (la, lb) = (lin(a), lin(b));
-    let plain = RHO_R * E_SUN / PI;
+    let plain = if leaf { RHO_R } else { albedo } * E_SUN / PI;
     let left_want = plain * 2.0 * la / (la + lb);
     // The card spans 80 × 80 pixels in the middle; its left half away from the seam and edges.
     let (lo, hi) = (w / 2 - 40, w / 2 + 40);
@@ -892,11 +926,11 @@ position = [0.0, 0.0, 0.0]
         }
         let (mean, left) = (all / n_all as f32, left / n_left as f32);
         println!(
-            "{who}: card mean {mean} (plain leaf {plain}), left half {left} (want {left_want})"
+            "{who}: quad mean {mean} (untextured {plain}), left half {left} (want {left_want})"
         );
         assert!(
             rel_err(mean, plain) <= TOLERANCE,
-            "{who}: the card's mean {mean} is not the species' {plain}"
+            "{who}: the quad's mean {mean} is not the species' {plain}"
         );
         assert!(
             rel_err(left, left_want) <= TOLERANCE,

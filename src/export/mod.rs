@@ -51,6 +51,8 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
     };
     // The alpha textures the exported leaves use (layers of `Forest::leaf_textures`).
     let mut layers_used: Vec<u32> = Vec::new();
+    // The colour textures the exported bark uses (colours only: bark is never cut).
+    let mut colour_layers: Vec<u32> = Vec::new();
     for (si, sp) in scene.species.iter().enumerate() {
         let geo = &forest.species[si];
         let insts: Vec<_> = forest
@@ -61,7 +63,8 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
         if insts.is_empty() {
             continue;
         }
-        // The leaves in one part per alpha run (each with its texture), the bark in one.
+        // The leaves in one part per alpha run (each with its texture), the bark in one per
+        // colour run.
         let mut parts: Vec<(&str, &[u32], Option<u32>, String)> = Vec::new();
         let runs = geo.leaf_alpha.len();
         for (k, run) in geo.leaf_alpha.iter().enumerate() {
@@ -75,7 +78,18 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
         if geo.leaf_alpha.is_empty() {
             parts.push(("leaf", &geo.leaf_indices, None, sp.name.clone()));
         }
-        parts.push(("bark", &geo.bark_indices, None, sp.name.clone()));
+        let bark_runs = geo.bark_colour.len();
+        for (k, run) in geo.bark_colour.iter().enumerate() {
+            let range = run.indices.start as usize..run.indices.end as usize;
+            let name = match bark_runs {
+                1 => sp.name.clone(),
+                _ => format!("{}_{k}", sp.name),
+            };
+            parts.push(("bark", &geo.bark_indices[range], run.texture, name));
+        }
+        if geo.bark_colour.is_empty() {
+            parts.push(("bark", &geo.bark_indices, None, sp.name.clone()));
+        }
         for (kind, indices, texture, part_name) in parts {
             if indices.is_empty() {
                 continue;
@@ -106,7 +120,9 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
                 for t in indices.chunks_exact(3) {
                     let [a, b, c] =
                         [t[0] as usize, t[1] as usize, t[2] as usize].map(|i| k * nv + i + 1);
-                    if with_uv {
+                    if with_uv && with_normals {
+                        let _ = writeln!(obj, "f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}");
+                    } else if with_uv {
                         let _ = writeln!(obj, "f {a}/{a} {b}/{b} {c}/{c}");
                     } else if with_normals {
                         let _ = writeln!(obj, "f {a}//{a} {b}//{b} {c}//{c}");
@@ -137,6 +153,12 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
                     json!({"reflectance": forest.leaf_optics[si].reflectance.to_array(), "transmittance": forest.leaf_optics[si].transmittance.to_array()}),
                 );
             } else {
+                if let Some(layer) = texture {
+                    mesh["colour"] = json!(colour_file(layer));
+                    if !colour_layers.contains(&layer) {
+                        colour_layers.push(layer);
+                    }
+                }
                 materials.insert(material, json!({"albedo": sp.bark_albedo.to_array()}));
             }
             meshes.push(mesh);
@@ -176,14 +198,19 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
         })?;
         put(name, &out)
     };
-    for &layer in &layers_used {
+    for &layer in layers_used
+        .iter()
+        .chain(colour_layers.iter().filter(|l| !layers_used.contains(l)))
+    {
         let t = &forest.leaf_textures[layer as usize];
-        png(
-            &alpha_file(layer),
-            &t.alpha,
-            t.size,
-            image::ExtendedColorType::L8,
-        )?;
+        if layers_used.contains(&layer) {
+            png(
+                &alpha_file(layer),
+                &t.alpha,
+                t.size,
+                image::ExtendedColorType::L8,
+            )?;
+        }
         if let Some(colour) = &t.colour {
             png(
                 &colour_file(layer),

@@ -28,7 +28,7 @@
 //!   triangle at all, accessors that claim more data than their buffers hold, more than
 //!   [`MAX_VERTICES`] vertices.
 
-use super::mesh::{self, Gathered, LeafTriangle};
+use super::mesh::{self, BarkTriangle, Gathered, LeafTriangle};
 use super::{AlphaSource, ForestError, LeafTexture, SpeciesGeometry, SpeciesOptics};
 use crate::scene::{LeafMaterials, UpAxis};
 use glam::{DMat3, DMat4, DVec3};
@@ -192,7 +192,7 @@ fn diffuse_transmission_optics(
 struct Placed {
     mesh: Gathered,
     leaf_tris: Vec<LeafTriangle>,
-    bark_tris: Vec<[usize; 3]>,
+    bark_tris: Vec<BarkTriangle>,
     /// Material descriptions met (for the no-leaf error).
     materials: Vec<String>,
     skipped_modes: usize,
@@ -247,13 +247,17 @@ impl Placed {
             self.materials.push(described);
         }
         let is_leaf = leaves.matches(name, masked);
-        let texture = match (is_leaf, self.material_texture.get(&material.index())) {
-            (false, _) => None,
-            (true, Some(t)) => *t,
-            (true, None) => {
+        // A leaf's texture cuts it (when masked) and colours it; a bark's only colours it
+        // (docs/assets.md "Bark textures").
+        let texture = match self.material_texture.get(&material.index()) {
+            Some(t) => *t,
+            None => {
                 let t = self
-                    .leaf_texture(&material, masked, buffers)
-                    .map_err(|e| format!("leaf material {label}: {e}"))?;
+                    .leaf_texture(&material, masked && is_leaf, buffers)
+                    .map_err(|e| {
+                        let kind = if is_leaf { "leaf" } else { "bark" };
+                        format!("{kind} material {label}: {e}")
+                    })?;
                 self.material_texture.insert(material.index(), t);
                 t
             }
@@ -328,9 +332,10 @@ impl Placed {
             .filter(|v| v.len() == n);
         if texture.is_some() && uvs.is_none() {
             return Err(format!(
-                "{}: leaf material {label} has a baseColorTexture but the primitive has no \
+                "{}: {} material {label} has a baseColorTexture but the primitive has no \
                  TEXCOORD_{set} for it",
-                primitive_label(prim)
+                primitive_label(prim),
+                if is_leaf { "leaf" } else { "bark" }
             ));
         }
         let normal_matrix = DMat3::from_mat4(world).inverse().transpose();
@@ -389,7 +394,10 @@ impl Placed {
                 });
                 self.leaf_tri_optics.push(optics);
             } else {
-                self.bark_tris.push(tri);
+                self.bark_tris.push(BarkTriangle {
+                    corners: tri,
+                    texture,
+                });
             }
         }
         Ok(())

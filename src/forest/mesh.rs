@@ -31,7 +31,7 @@ pub(super) fn species(
     mesh: &Gathered,
     leaf_tris: &[LeafTriangle],
     textures: Vec<LeafTexture>,
-    bark_tris: &[[usize; 3]],
+    bark_tris: &[BarkTriangle],
     file: &str,
     warnings: &mut Vec<String>,
 ) -> Result<SpeciesGeometry, String> {
@@ -50,6 +50,14 @@ pub(super) fn species(
         ));
     }
     Ok(geo)
+}
+
+/// A bark triangle (indices into [`Gathered`]) and its colour texture (an index into the
+/// species' `textures`), if any.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct BarkTriangle {
+    pub corners: [usize; 3],
+    pub texture: Option<u32>,
 }
 
 /// A leaf triangle (indices into [`Gathered`]) and the alpha texture that cuts it (an index
@@ -89,10 +97,25 @@ fn vertex(p: DVec3, normal: Vec3, leaf: u32, uv: [f32; 2]) -> Vertex {
 }
 
 /// Bark: vertices with usable file normals are shared; a triangle lacking one gets three vertices
-/// of its own with its face normal (+Y for a degenerate triangle).
-fn add_bark(geo: &mut SpeciesGeometry, mesh: &Gathered, tris: &[[usize; 3]]) {
+/// of its own with its face normal (+Y for a degenerate triangle). The triangles of one colour
+/// texture make one run of `bark_colour` (none when no bark triangle has a texture).
+fn add_bark(geo: &mut SpeciesGeometry, mesh: &Gathered, tris: &[BarkTriangle]) {
+    let mut tris = tris.to_vec();
+    tris.sort_by_key(|t| t.texture.map_or(0, |k| k as u64 + 1));
+    if tris.iter().any(|t| t.texture.is_some()) {
+        for t in &tris {
+            let start = geo.bark_colour.last().map_or(0, |r| r.indices.end);
+            match geo.bark_colour.last_mut() {
+                Some(run) if run.texture == t.texture => run.indices.end += 3,
+                _ => geo.bark_colour.push(AlphaRun {
+                    indices: start..start + 3,
+                    texture: t.texture,
+                }),
+            }
+        }
+    }
     let mut shared: HashMap<usize, u32> = HashMap::new();
-    for &t in tris {
+    for t in tris.iter().map(|t| t.corners) {
         if t.iter().all(|&i| mesh.normals[i].is_some()) {
             for i in t {
                 let k = *shared.entry(i).or_insert_with(|| {

@@ -64,6 +64,11 @@ pub struct SpeciesGeometry {
     /// texture (an index into [`Forest::leaf_textures`] once the forest is built, into
     /// `textures` before), or `None` for opaque leaves. Empty without leaves.
     pub leaf_alpha: Vec<AlphaRun>,
+    /// The bark triangles' colour textures, in runs that cover `bark_indices` in order (a run's
+    /// texture: a layer of [`Forest::leaf_textures`] opaque everywhere, whose colours pattern
+    /// the species' bark albedo; docs/assets.md "Bark textures"), or empty when the bark has
+    /// no texture. Never an alpha cut.
+    pub bark_colour: Vec<AlphaRun>,
     /// The species' own alpha textures as its loader made them; [`Forest::build`] moves them
     /// into [`Forest::leaf_textures`].
     pub textures: Vec<LeafTexture>,
@@ -95,7 +100,16 @@ impl SpeciesOptics {
     }
 }
 
-/// A run of leaf triangles cut by one alpha texture (or by none).
+/// The texture of triangle `t` in `runs` (see [`AlphaRun`]).
+fn run_texture(runs: &[AlphaRun], t: usize) -> Option<u32> {
+    let i = 3 * t as u32;
+    runs.iter()
+        .find(|r| r.indices.contains(&i))
+        .and_then(|r| r.texture)
+}
+
+/// A run of triangles with one texture (or none): for leaves, the alpha texture that cuts them
+/// (and its colours); for bark, its colour texture.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct AlphaRun {
     /// The run's range in `leaf_indices` (a multiple of 3 at both ends).
@@ -112,11 +126,12 @@ impl SpeciesGeometry {
 
     /// The alpha texture of leaf triangle `t` (the `t`-th triple of `leaf_indices`).
     pub fn leaf_triangle_texture(&self, t: usize) -> Option<u32> {
-        let i = 3 * t as u32;
-        self.leaf_alpha
-            .iter()
-            .find(|r| r.indices.contains(&i))
-            .and_then(|r| r.texture)
+        run_texture(&self.leaf_alpha, t)
+    }
+
+    /// The colour texture of bark triangle `t` (the `t`-th triple of `bark_indices`).
+    pub fn bark_triangle_texture(&self, t: usize) -> Option<u32> {
+        run_texture(&self.bark_colour, t)
     }
 
     /// Reorders the vertices so that the bark's come first (vertex `k < bark_vertex_count()` is
@@ -355,7 +370,7 @@ fn gather_textures(species: &mut [SpeciesGeometry]) -> Vec<LeafTexture> {
                 }
             })
             .collect();
-        for run in &mut geo.leaf_alpha {
+        for run in geo.leaf_alpha.iter_mut().chain(geo.bark_colour.iter_mut()) {
             run.texture = run.texture.map(|k| global[k as usize]);
         }
     }

@@ -30,7 +30,7 @@
 //! Positions are multiplied by `scale`, and a Z-up file ([`UpAxis::Z`]) is turned to sylva's Y
 //! up: `(x, y, z) → (x, z, −y)`, normals alike.
 
-use super::mesh::{self, Gathered, LeafTriangle};
+use super::mesh::{self, BarkTriangle, Gathered, LeafTriangle};
 use super::{AlphaSource, ForestError, LeafTexture, SpeciesGeometry};
 use crate::scene::{LeafMaterials, UpAxis};
 use glam::DVec3;
@@ -84,7 +84,7 @@ pub fn load(
     // Gather every mesh into global arrays; triangles index them.
     let mut mesh = Gathered::default();
     let mut leaf_tris: Vec<LeafTriangle> = Vec::new();
-    let mut bark_tris: Vec<[usize; 3]> = Vec::new();
+    let mut bark_tris: Vec<BarkTriangle> = Vec::new();
     // Per material (by index): its alpha texture, once loaded.
     let mut textures: Vec<LeafTexture> = Vec::new();
     let mut material_texture: HashMap<usize, Option<u32>> = HashMap::new();
@@ -173,6 +173,25 @@ pub fn load(
                 }
                 t
             }
+            // Bark: its `map_Kd` colours (docs/assets.md "Bark textures").
+            (false, Some(id), Some(mat)) if mat.diffuse_texture.is_some() => {
+                let t = match material_texture.get(&id) {
+                    Some(t) => *t,
+                    None => {
+                        let t = bark_texture(mat, dir, &mut textures).map_err(&fail)?;
+                        material_texture.insert(id, t);
+                        t
+                    }
+                };
+                if t.is_some() && !has_uvs {
+                    return Err(fail(format!(
+                        "object `{name}`: bark material `{}` has a texture but the object has \
+                         no texture coordinates (`vt`)",
+                        mat.name
+                    )));
+                }
+                t
+            }
             _ => None,
         };
         for t in m.indices.chunks_exact(3) {
@@ -191,7 +210,10 @@ pub fn load(
                     texture,
                 });
             } else {
-                bark_tris.push(tri);
+                bark_tris.push(BarkTriangle {
+                    corners: tri,
+                    texture,
+                });
             }
         }
     }
@@ -235,26 +257,8 @@ fn leaf_texture(
     cutoff: f64,
     textures: &mut Vec<LeafTexture>,
 ) -> Result<Option<u32>, String> {
-    let open = |key: &str, name: &str| -> Result<image::DynamicImage, String> {
-        // `map_d -clamp on leaf.png`: the file is the last word after the options.
-        let file = if name.trim_start().starts_with('-') {
-            name.split_whitespace().last().unwrap_or(name)
-        } else {
-            name.trim()
-        };
-        let full = dir.join(file);
-        image::open(&full).map_err(|e| {
-            format!(
-                "leaf material `{}`: `{key} {file}` ({}): {}",
-                mat.name,
-                full.display(),
-                match e {
-                    image::ImageError::IoError(e) => format!("cannot read the texture: {e}"),
-                    e => format!("not an image sylva reads: {e}"),
-                }
-            )
-        })
-    };
+    let what = format!("leaf material `{}`", mat.name);
+    let open = |key: &str, name: &str| open_texture(dir, &what, key, name);
     let colour = match &mat.diffuse_texture {
         Some(kd) => Some(open("map_Kd", kd)?),
         None => None,
@@ -276,6 +280,48 @@ fn leaf_texture(
         });
         textures.len() as u32 - 1
     }))
+}
+
+/// The colour texture of bark material `mat` (docs/assets.md "Bark textures"): its `map_Kd`,
+/// opaque everywhere (bark is never cut); `None` without one.
+fn bark_texture(
+    mat: &tobj::Material,
+    dir: &Path,
+    textures: &mut Vec<LeafTexture>,
+) -> Result<Option<u32>, String> {
+    let Some(kd) = &mat.diffuse_texture else {
+        return Ok(None);
+    };
+    let image = open_texture(dir, &format!("bark material `{}`", mat.name), "map_Kd", kd)?;
+    textures.push(LeafTexture::solid_for(&image).with_colour(&image));
+    Ok(Some(textures.len() as u32 - 1))
+}
+
+/// Opens texture `name` of a material (`what`, e.g. "leaf material `Leaves`") from `key`
+/// (`map_Kd`, `map_d`), relative to `dir`; the error names the material, the key and the file.
+fn open_texture(
+    dir: &Path,
+    what: &str,
+    key: &str,
+    name: &str,
+) -> Result<image::DynamicImage, String> {
+    // `map_d -clamp on leaf.png`: the file is the last word after the options.
+    let file = if name.trim_start().starts_with('-') {
+        name.split_whitespace().last().unwrap_or(name)
+    } else {
+        name.trim()
+    };
+    let full = dir.join(file);
+    image::open(&full).map_err(|e| {
+        format!(
+            "{what}: `{key} {file}` ({}): {}",
+            full.display(),
+            match e {
+                image::ImageError::IoError(e) => format!("cannot read the texture: {e}"),
+                e => format!("not an image sylva reads: {e}"),
+            }
+        )
+    })
 }
 
 /// Human words for a `tobj` error.
@@ -764,6 +810,51 @@ f 1/1 2/2 3/3 4/4
 
     fn leaf_cards() -> LeafMaterials {
         LeafMaterials::named("cards")
+    }
+
+    /// A bark material's `map_Kd` colours its triangles (one run, an opaque texture with
+    /// colours; docs/assets.md "Bark textures"); a missing bark texture and textured bark
+    /// without `vt` are errors naming the OBJ, the material and the texture.
+    #[test]
+    fn bark_textures_colour_the_bark() {
+        let mtl = "newmtl cards\nKd 0.1 0.5 0.1\nnewmtl wood\nKd 0.3 0.2 0.1\nmap_Kd wood.png\n";
+        let bark = "o trunk\nusemtl wood\nv 0 0 0\nv 0.2 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 5/5 6/6 7/7\n";
+        let with = format!("{CARD}{bark}");
+        let bare: String = with.replace("f 5/5 6/6 7/7", "f 5 6 7");
+        let no_uv = format!(
+            "{CARD}{}",
+            bare.lines()
+                .skip(CARD.lines().count())
+                .filter(|l| !l.starts_with("vt"))
+                .map(|l| format!("{l}\n"))
+                .collect::<String>()
+        );
+        let dir = write(&[("card.mtl", mtl), ("tree.obj", &with), ("nouv.obj", &no_uv)]);
+        let mut w = Vec::new();
+        let load_tree = |name: &str, w: &mut Vec<String>| {
+            load(&dir.join(name), &leaf_cards(), 1.0, UpAxis::Y, 0.5, w)
+        };
+        let e = load_tree("tree.obj", &mut w).unwrap_err().to_string();
+        assert!(
+            e.contains("tree.obj") && e.contains("bark material `wood`") && e.contains("wood.png"),
+            "{e}"
+        );
+        image::RgbImage::from_fn(4, 4, |x, _| image::Rgb([40 * x as u8, 90, 30]))
+            .save(dir.join("wood.png"))
+            .unwrap();
+        let g = load_tree("tree.obj", &mut w).unwrap();
+        assert_eq!(g.bark_colour.len(), 1);
+        assert_eq!(g.bark_colour[0].indices, 0..3);
+        let t = g.bark_colour[0].texture.expect("a colour texture") as usize;
+        assert!(g.textures[t].colour.is_some() && g.textures[t].coverage() == 1.0);
+        assert!(!g.alpha_tested(), "bark textures cut nothing");
+        let e = load_tree("nouv.obj", &mut w).unwrap_err().to_string();
+        assert!(
+            e.contains("nouv.obj")
+                && e.contains("bark material `wood`")
+                && e.contains("texture coordinates"),
+            "{e}"
+        );
     }
 
     /// A texture that is missing, not an image, or a textured leaf without `vt` lines: clear

@@ -112,11 +112,15 @@ pub fn cell_side(geo: &SpeciesGeometry, wanted: f64) -> f64 {
     hi
 }
 
+/// A leaf's frame in its plane (the unit axes u and v) and its triangles' extent along them
+/// (lowest and highest coordinates).
+type LeafFrame = ((DVec3, DVec3), DVec2, DVec2);
+
 /// Each leaf's frame in its plane and its triangles' extent along the frame's u and v; `None`
 /// for a leaf without a usable frame. u runs along one edge of the leaf's first triangle — of
 /// the three, the one whose frame boxes the leaf tightest (a card's side, not its diagonal) —
 /// and v = n × u.
-fn leaf_frames(geo: &SpeciesGeometry) -> Vec<Option<((DVec3, DVec3), DVec2, DVec2)>> {
+fn leaf_frames(geo: &SpeciesGeometry) -> Vec<Option<LeafFrame>> {
     let position = |i: u32| Vec3::from(geo.vertices[i as usize].position).as_dvec3();
     let mut corners: Vec<Vec<DVec3>> = vec![Vec::new(); geo.leaves.len()];
     let mut first: Vec<Option<[u32; 3]>> = vec![None; geo.leaves.len()];
@@ -203,6 +207,7 @@ pub fn split_large_leaves(
     let mut out = SpeciesGeometry {
         vertices: geo.vertices[..bark].to_vec(),
         bark_indices: geo.bark_indices.clone(),
+        bark_colour: geo.bark_colour.clone(),
         file_leaf_optics: geo.file_leaf_optics,
         ..Default::default()
     };

@@ -42,11 +42,14 @@ struct TriInfo {
     /// Vertex normals (world space, unit): the leaf's flat normal for leaves, the mesh's smooth
     /// normals for bark, +Y for the ground.
     normals: [Vec3; 3],
-    /// Leaf-texture coordinates (alpha-tested leaves only).
+    /// Texture coordinates (textured leaves and bark only).
     uvs: [Vec2; 3],
     material: u32,
     /// The alpha texture (layer of `Forest::leaf_textures`) that cuts it, or [`OPAQUE`].
     alpha: u32,
+    /// The texture whose colours tint its optics (a leaf's alpha texture, a bark's colour
+    /// texture), or [`OPAQUE`].
+    colour: u32,
 }
 
 /// [`TriInfo::alpha`] of a triangle no texture cuts.
@@ -64,8 +67,8 @@ pub struct Hit {
     /// Unit interpolated vertex normal, turned to the geometric normal's hemisphere.
     pub shading_normal: Vec3,
     pub material: u32,
-    /// The optics' factor of a coloured leaf texture at the hit (`LeafTexture::tint`), 1
-    /// elsewhere: [`SceneGeometry::material`] applies it.
+    /// The optics' factor of a coloured leaf or bark texture at the hit (`LeafTexture::tint`),
+    /// 1 elsewhere: [`SceneGeometry::material`] applies it.
     pub tint: Vec3,
 }
 
@@ -210,6 +213,11 @@ impl SceneGeometry {
                             true => geo.leaf_triangle_texture(k).unwrap_or(OPAQUE),
                             false => OPAQUE,
                         },
+                        colour: match leaf {
+                            true => geo.leaf_triangle_texture(k),
+                            false => geo.bark_triangle_texture(k),
+                        }
+                        .unwrap_or(OPAQUE),
                     });
                 }
             }
@@ -398,11 +406,11 @@ impl SceneGeometry {
         let ns = (info.normals[0] * (1.0 - b1 - b2) + info.normals[1] * b1 + info.normals[2] * b2)
             .normalize_or(ng);
         let ns = if ns.dot(ng) < 0.0 { -ns } else { ns };
-        let alpha = self.alpha[prim];
-        let tint = match self.colour_scales.get(alpha as usize) {
+        let colour = info.colour;
+        let tint = match self.colour_scales.get(colour as usize) {
             Some(Some(scale)) => {
                 let uv = info.uvs[0] * (1.0 - b1 - b2) + info.uvs[1] * b1 + info.uvs[2] * b2;
-                Vec3::from(self.textures[alpha as usize].tint(uv.x, uv.y, *scale))
+                Vec3::from(self.textures[colour as usize].tint(uv.x, uv.y, *scale))
             }
             _ => Vec3::ONE,
         };

@@ -19,6 +19,9 @@ pub struct DrawRange {
     pub instance_count: u32,
     /// The layer of the leaf texture array that cuts the drawn leaves, if any.
     pub alpha_layer: Option<u32>,
+    /// The layer whose colours pattern the surface's optics (a leaf's alpha layer when it has
+    /// colours, a bark's colour texture), if any.
+    pub colour_layer: Option<u32>,
     /// That layer's [`crate::forest::LeafTexture::colour_scale`], when it has colours.
     pub colour_scale: Option<[f32; 3]>,
 }
@@ -31,6 +34,8 @@ pub enum Surface {
     /// A leaf whose texture has colours ([`DrawRange::colour_scale`]).
     ColouredLeaf,
     Bark,
+    /// Bark with a colour texture.
+    ColouredBark,
     Ground,
 }
 
@@ -42,6 +47,7 @@ impl Surface {
             Surface::Leaf => [0, 0],
             Surface::ColouredLeaf => [0, 1],
             Surface::Bark => [1, 0],
+            Surface::ColouredBark => [1, 1],
             Surface::Ground => [2, 0],
         }
     }
@@ -124,22 +130,39 @@ impl SceneGeometry {
                     first_instance,
                     instance_count: insts.len() as u32,
                     alpha_layer: run.texture,
+                    colour_layer: run
+                        .texture
+                        .filter(|&k| forest.leaf_textures[k as usize].colour.is_some()),
                     colour_scale: run
                         .texture
                         .and_then(|k| forest.leaf_textures[k as usize].colour_scale()),
                 });
             }
-            if !geo.bark_indices.is_empty() {
+            // One bark draw per colour run (one without colour textures).
+            let first = indices.len() as u32;
+            indices.extend_from_slice(&geo.bark_indices);
+            let whole = [AlphaRun {
+                indices: 0..geo.bark_indices.len() as u32,
+                texture: None,
+            }];
+            let runs = match geo.bark_colour.is_empty() {
+                true => &whole[..],
+                false => &geo.bark_colour[..],
+            };
+            for run in runs.iter().filter(|r| !r.indices.is_empty()) {
+                let colour_scale = run
+                    .texture
+                    .and_then(|k| forest.leaf_textures[k as usize].colour_scale());
                 bark_draws.push(DrawRange {
-                    first_index: indices.len() as u32,
-                    index_count: geo.bark_indices.len() as u32,
+                    first_index: first + run.indices.start,
+                    index_count: run.indices.len() as u32,
                     vertex_offset,
                     first_instance,
                     instance_count: insts.len() as u32,
                     alpha_layer: None,
-                    colour_scale: None,
+                    colour_layer: colour_scale.and(run.texture),
+                    colour_scale,
                 });
-                indices.extend_from_slice(&geo.bark_indices);
             }
         }
         let mut materials: Vec<MaterialData> = scene
@@ -182,6 +205,7 @@ impl SceneGeometry {
                 first_instance,
                 instance_count: 1,
                 alpha_layer: None,
+                colour_layer: None,
                 colour_scale: None,
             }
         });
@@ -342,7 +366,7 @@ impl SceneGeometry {
     ) {
         let push = DrawPush {
             alpha_tested: r.alpha_layer.is_some() as u32,
-            alpha_layer: r.alpha_layer.unwrap_or(0),
+            alpha_layer: r.alpha_layer.or(r.colour_layer).unwrap_or(0),
             pad: [0; 2],
             colour_scale: match r.colour_scale {
                 Some([x, y, z]) => [x, y, z, 1.0],
@@ -396,8 +420,9 @@ impl SceneGeometry {
 
     /// The trees' draws (the ground's left out): bark, then leaves when `leaves`.
     fn tree_draws(&self, leaves: bool) -> impl Iterator<Item = (Surface, &DrawRange)> {
-        self.surface_draws()
-            .filter(move |(s, _)| *s == Surface::Bark || (leaves && *s != Surface::Ground))
+        self.surface_draws().filter(move |(s, _)| {
+            matches!(s, Surface::Bark | Surface::ColouredBark) || (leaves && *s != Surface::Ground)
+        })
     }
 
     /// Whether some tree draw (bark, and leaves when `leaves`) is cut by a leaf alpha, and whether
@@ -412,9 +437,13 @@ impl SceneGeometry {
             Some(_) => Surface::ColouredLeaf,
             None => Surface::Leaf,
         };
+        let bark = |r: &DrawRange| match r.colour_scale {
+            Some(_) => Surface::ColouredBark,
+            None => Surface::Bark,
+        };
         self.bark_draws
             .iter()
-            .map(|r| (Surface::Bark, r))
+            .map(move |r| (bark(r), r))
             .chain(self.leaf_draws.iter().map(move |r| (leaf(r), r)))
             .chain(self.ground_draw.iter().map(|r| (Surface::Ground, r)))
     }
