@@ -125,6 +125,9 @@ pub enum Command {
     Sweep(sweep::SweepArgs),
     /// Write the scene as a `sylva-export/1` folder (scene.json, world-space OBJ, sky image).
     Export(export::ExportArgs),
+    /// Write one procedural species as a card tree asset (OBJ + MTL and glTF 2.0, textures),
+    /// as tree tools make them: its leaves on alpha-cut cards, its bark textured.
+    ExportTree(export::ExportTreeArgs),
     /// Open the forest in a window: fly, move the sun, change σ, see every component live.
     View(view::ViewArgs),
 }
@@ -209,6 +212,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Brf(a) => reference::brf(a),
         Command::Sweep(a) => sweep::run(a),
         Command::Export(a) => export::run(a),
+        Command::ExportTree(a) => export::run_tree(a),
         Command::View(a) => view::run(a),
     }
 }

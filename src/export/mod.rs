@@ -5,6 +5,8 @@
 //! material. Alpha-tested leaves keep their quads, with `vt` in the OBJ convention (v = 0 at the
 //! image's bottom row) and `"opacity": "leaf_alpha.png"` on the mesh entry (alpha ≥ 0.5 is opaque).
 
+pub mod tree;
+
 use crate::forest::Forest;
 use crate::scene::{Scene, SkyModel};
 use crate::sky::SkyRadiance;

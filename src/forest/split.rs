@@ -75,7 +75,12 @@ fn clip(poly: &[Corner], axis: usize, bound: f64, keep_below: bool) -> Vec<Corne
 /// leaves than the budget ([`MAX_LEAF_GROWTH`], [`MIN_LEAF_BUDGET`]), the smallest side that
 /// does not (found by bisection; the count only falls as the side grows).
 pub fn cell_side(geo: &SpeciesGeometry, wanted: f64) -> f64 {
-    let extents = leaf_extents(geo);
+    let cards = card_leaves(geo);
+    let extents: Vec<Option<DVec2>> = leaf_extents(geo)
+        .into_iter()
+        .zip(&cards)
+        .map(|(e, &c)| e.filter(|_| c))
+        .collect();
     let count = |side: f64| -> usize {
         extents
             .iter()
@@ -165,6 +170,17 @@ fn leaf_frames(geo: &SpeciesGeometry) -> Vec<Option<LeafFrame>> {
         .collect()
 }
 
+/// Per leaf: whether an alpha texture cuts it (a card).
+fn card_leaves(geo: &SpeciesGeometry) -> Vec<bool> {
+    let mut cut = vec![false; geo.leaves.len()];
+    for (t, tri) in geo.leaf_indices.chunks_exact(3).enumerate() {
+        if let Some(c) = cut.get_mut(geo.vertices[tri[0] as usize].leaf as usize) {
+            *c |= geo.leaf_triangle_texture(t).is_some();
+        }
+    }
+    cut
+}
+
 /// Each leaf's extent along its frame's u and v ([`leaf_frames`]).
 fn leaf_extents(geo: &SpeciesGeometry) -> Vec<Option<DVec2>> {
     leaf_frames(geo)
@@ -173,8 +189,8 @@ fn leaf_extents(geo: &SpeciesGeometry) -> Vec<Option<DVec2>> {
         .collect()
 }
 
-/// `geo` with every leaf whose extent in its own plane exceeds `side` cut into the cells of a
-/// `side` grid (see the module documentation); `textures` are the forest's layers that
+/// `geo` with every card (a leaf an alpha texture cuts) whose extent in its own plane exceeds
+/// `side` cut into the cells of a `side` grid (see the module documentation); `textures` are the forest's layers that
 /// `geo.leaf_alpha` indexes. `None` when no leaf is larger than `side` (or `side` is not a
 /// positive number): the species stays as it is.
 pub fn split_large_leaves(
@@ -196,8 +212,12 @@ pub fn split_large_leaves(
     // A frame in each leaf's plane: u along its first triangle's longest edge (a card's side).
     let frames = leaf_frames(geo);
     let project = |p: DVec3, (u, v): (DVec3, DVec3)| DVec2::new(p.dot(u), p.dot(v));
-    let large =
-        |leaf: usize| frames[leaf].is_some_and(|(_, lo, hi)| (hi - lo).max_element() > side);
+    // Only cards are cut: a leaf whose triangles an alpha texture cuts may carry many leaves;
+    // an uncut one is one leaf (the thesis's disk element), whatever its size.
+    let card = |leaf: usize| triangles[leaf].iter().any(|(_, t)| t.is_some());
+    let large = |leaf: usize| {
+        card(leaf) && frames[leaf].is_some_and(|(_, lo, hi)| (hi - lo).max_element() > side)
+    };
     if !(0..geo.leaves.len()).any(large) {
         return None;
     }
@@ -394,9 +414,10 @@ mod tests {
                 normal: Vec3::Y,
                 area: w * h,
             }],
+            // Texture 0: `quarter()`; texture 1: opaque everywhere (a card all leaf).
             leaf_alpha: vec![AlphaRun {
                 indices: 0..6,
-                texture: textured.then_some(0),
+                texture: Some(if textured { 0 } else { 1 }),
             }],
             ..Default::default()
         }
@@ -411,6 +432,26 @@ mod tests {
         }
     }
 
+    /// The cards' textures: `quarter()`, then one opaque everywhere.
+    fn textures() -> Vec<LeafTexture> {
+        vec![
+            quarter(),
+            LeafTexture {
+                size: 1,
+                alpha: vec![255],
+                colour: None,
+            },
+        ]
+    }
+
+    /// An uncut leaf is one leaf whatever its size.
+    #[test]
+    fn uncut_leaves_stay_whole() {
+        let mut geo = card(2.0, 1.0, false);
+        geo.leaf_alpha[0].texture = None;
+        assert!(split_large_leaves(&geo, &[], 0.5).is_none());
+    }
+
     fn triangle_area(geo: &SpeciesGeometry, t: &[u32]) -> f64 {
         let p =
             [t[0], t[1], t[2]].map(|i| Vec3::from(geo.vertices[i as usize].position).as_dvec3());
@@ -422,7 +463,7 @@ mod tests {
     #[test]
     fn an_opaque_card_is_cut_into_its_cells() {
         let geo = card(2.0, 1.0, false);
-        let cut = split_large_leaves(&geo, &[], 0.5).expect("cut");
+        let cut = split_large_leaves(&geo, &textures(), 0.5).expect("cut");
         assert_eq!(cut.leaves.len(), 8);
         assert_eq!(&cut.vertices[..3], &geo.vertices[..3]);
         assert_eq!(cut.bark_indices, geo.bark_indices);
@@ -472,8 +513,7 @@ mod tests {
     #[test]
     fn a_cards_pieces_carry_their_own_opaque_area() {
         let geo = card(2.0, 2.0, true);
-        let t = [quarter()];
-        let cut = split_large_leaves(&geo, &t, 1.0).expect("cut");
+        let cut = split_large_leaves(&geo, &textures(), 1.0).expect("cut");
         assert_eq!(cut.leaves.len(), 4);
         let total: f32 = cut.leaves.iter().map(|l| l.area).sum();
         assert!((total - 1.0).abs() < 1e-5, "{total}");
@@ -494,9 +534,9 @@ mod tests {
     #[test]
     fn small_leaves_stay_whole() {
         let geo = card(0.4, 0.3, false);
-        assert!(split_large_leaves(&geo, &[], 0.5).is_none());
-        assert!(split_large_leaves(&geo, &[], 0.0).is_none());
-        assert!(split_large_leaves(&geo, &[], f64::NAN).is_none());
+        assert!(split_large_leaves(&geo, &textures(), 0.5).is_none());
+        assert!(split_large_leaves(&geo, &textures(), 0.0).is_none());
+        assert!(split_large_leaves(&geo, &textures(), f64::NAN).is_none());
     }
 
     /// A σ far below the leaf: the cells grow until the cut makes at most the budget's leaves
@@ -506,7 +546,7 @@ mod tests {
         let geo = card(1.0, 1.0, false);
         let side = cell_side(&geo, 1e-4);
         assert!((1.0 / 64.0..1.0 / 63.0).contains(&side), "{side}");
-        let cut = split_large_leaves(&geo, &[], side).expect("cut");
+        let cut = split_large_leaves(&geo, &textures(), side).expect("cut");
         assert_eq!(cut.leaves.len(), MIN_LEAF_BUDGET);
         assert_eq!(cell_side(&geo, 0.1), 0.1);
     }

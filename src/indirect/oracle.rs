@@ -405,12 +405,18 @@ mod tests {
                 normal: Vec3::Z,
                 area: 4.0,
             }],
+            // An opaque card: cut by a texture opaque everywhere.
             leaf_alpha: vec![AlphaRun {
                 indices: 0..6,
-                texture: None,
+                texture: Some(0),
             }],
             ..Default::default()
         };
+        let opaque = [crate::forest::LeafTexture {
+            size: 1,
+            alpha: vec![255],
+            colour: None,
+        }];
         let settings = KernelSettings {
             species: vec![Some(SpeciesKernel::new(
                 KernelKind::Laplacian,
@@ -442,10 +448,10 @@ mod tests {
             let s = form_factor_sums(&leaves, &settings)[0];
             s[0] + s[1]
         };
-        let cells =
-            split_large_leaves(&whole, &[], crate::forest::CELL_PER_SIGMA * sigma).expect("cut");
+        let cells = split_large_leaves(&whole, &opaque, crate::forest::CELL_PER_SIGMA * sigma)
+            .expect("cut");
         assert_eq!(cells.leaves.len(), 64);
-        let fine = split_large_leaves(&whole, &[], 2.0 / 64.0).expect("cut");
+        let fine = split_large_leaves(&whole, &opaque, 2.0 / 64.0).expect("cut");
         let mut worst_point = 0.0f64;
         for z in [0.5, 1.0, 2.0] {
             for (x, y) in [(1.0, 1.0), (0.5, 1.4), (0.1, 0.1)] {
