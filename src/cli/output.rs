@@ -40,6 +40,7 @@ pub fn run_json(
         "shadow_map": run.shadow_map,
         "trees": run.trees,
         "leaves": run.leaves,
+        "card_cells_m": scene.species.iter().zip(&run.card_cells).map(|(s, c)| json!({"species": s.name, "cell": c})).collect::<Vec<_>>(),
         "triangles": run.triangles,
         "passes": run.passes,
         "indirect": run.exchange,

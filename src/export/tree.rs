@@ -38,6 +38,9 @@ pub struct TreeFormats {
     pub gltf: bool,
 }
 
+/// A card's texture coordinates at its four corners.
+const CARD_UV: [[f32; 2]; 4] = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+
 /// The side, in texels, of the bark's colour texture.
 const BARK_TEXELS: u32 = 64;
 
@@ -133,8 +136,6 @@ pub fn write_tree(
         let q = (p - lo) / ext;
         [0.5 * (q.x + q.z), 1.0 - q.y]
     };
-    // Card vertices: 4 per card, uv (0,0) (1,0) (1,1) (0,1).
-    const CARD_UV: [[f32; 2]; 4] = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
 
     if formats.obj {
         let to_file = |p: DVec3| match up {
@@ -354,74 +355,54 @@ fn write_gltf(
     // The two primitives' attributes and indices, one after another in one buffer.
     let bark_vertices = geo.bark_vertex_count();
     let bark = &geo.vertices[..bark_vertices];
+    // One primitive's attributes (positions with their bounds, normals, texture coordinates)
+    // and indices, appended to the one buffer: its `attributes` and `indices` JSON.
     let mut bin: Vec<u8> = Vec::new();
     let mut views = Vec::new();
     let mut accessors = Vec::new();
-    let mut add = |bin: &mut Vec<u8>,
-                   data: &[u8],
-                   count: usize,
-                   kind: &str,
-                   component: u32,
-                   minmax: Option<([f32; 3], [f32; 3])>| {
-        while !bin.len().is_multiple_of(4) {
-            bin.push(0);
-        }
-        views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": data.len()}));
-        bin.extend_from_slice(data);
-        let mut a = json!({"bufferView": views.len() - 1, "componentType": component, "count": count, "type": kind});
-        if let Some((lo, hi)) = minmax {
-            a["min"] = json!(lo);
-            a["max"] = json!(hi);
-        }
-        accessors.push(a);
-        accessors.len() - 1
-    };
-    let bounds = |ps: &[[f32; 3]]| {
-        ps.iter()
+    let mut primitive = |pos: &[[f32; 3]], nrm: &[[f32; 3]], tex: &[[f32; 2]], idx: &[u32]| {
+        const FLOAT: u32 = 5126;
+        const UINT: u32 = 5125;
+        let (lo, hi) = pos
+            .iter()
             .fold(([f32::MAX; 3], [f32::MIN; 3]), |(lo, hi), p| {
                 (
                     [lo[0].min(p[0]), lo[1].min(p[1]), lo[2].min(p[2])],
                     [hi[0].max(p[0]), hi[1].max(p[1]), hi[2].max(p[2])],
                 )
-            })
+            });
+        let parts: [(&[u8], usize, &str, u32); 4] = [
+            (bytemuck::cast_slice(pos), pos.len(), "VEC3", FLOAT),
+            (bytemuck::cast_slice(nrm), nrm.len(), "VEC3", FLOAT),
+            (bytemuck::cast_slice(tex), tex.len(), "VEC2", FLOAT),
+            (bytemuck::cast_slice(idx), idx.len(), "SCALAR", UINT),
+        ];
+        let mut ids = [0usize; 4];
+        for (k, (data, count, kind, component)) in parts.into_iter().enumerate() {
+            while !bin.len().is_multiple_of(4) {
+                bin.push(0);
+            }
+            views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": data.len()}));
+            bin.extend_from_slice(data);
+            let mut a = json!({"bufferView": views.len() - 1, "componentType": component,
+                               "count": count, "type": kind});
+            if k == 0 {
+                a["min"] = json!(lo);
+                a["max"] = json!(hi);
+            }
+            accessors.push(a);
+            ids[k] = accessors.len() - 1;
+        }
+        (
+            json!({"POSITION": ids[0], "NORMAL": ids[1], "TEXCOORD_0": ids[2]}),
+            ids[3],
+        )
     };
-    const FLOAT: u32 = 5126;
-    const UINT: u32 = 5125;
     let bark_pos: Vec<[f32; 3]> = bark.iter().map(|v| v.position).collect();
     let bark_nrm: Vec<[f32; 3]> = bark.iter().map(|v| v.normal).collect();
     let bark_tex: Vec<[f32; 2]> = bark.iter().map(|v| bark_uv(v.position.into())).collect();
-    let bp = add(
-        &mut bin,
-        bytemuck::cast_slice(&bark_pos),
-        bark_pos.len(),
-        "VEC3",
-        FLOAT,
-        Some(bounds(&bark_pos)),
-    );
-    let bn = add(
-        &mut bin,
-        bytemuck::cast_slice(&bark_nrm),
-        bark_nrm.len(),
-        "VEC3",
-        FLOAT,
-        None,
-    );
-    let bt = add(
-        &mut bin,
-        bytemuck::cast_slice(&bark_tex),
-        bark_tex.len(),
-        "VEC2",
-        FLOAT,
-        None,
-    );
-    let bi = add(
-        &mut bin,
-        bytemuck::cast_slice(&geo.bark_indices),
-        geo.bark_indices.len(),
-        "SCALAR",
-        UINT,
-        None,
-    );
+    let (bark_attributes, bark_indices) =
+        primitive(&bark_pos, &bark_nrm, &bark_tex, &geo.bark_indices);
     let card_pos: Vec<[f32; 3]> = cards
         .iter()
         .flat_map(|c| c.corners.map(|p| p.as_vec3().to_array()))
@@ -430,45 +411,11 @@ fn write_gltf(
         .iter()
         .flat_map(|c| [c.normal.to_array(); 4])
         .collect();
-    let card_tex: Vec<[f32; 2]> = cards
-        .iter()
-        .flat_map(|_| [[0.0f32, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-        .collect();
+    let card_tex: Vec<[f32; 2]> = cards.iter().flat_map(|_| CARD_UV).collect();
     let card_idx: Vec<u32> = (0..cards.len() as u32)
         .flat_map(|k| [0, 1, 2, 0, 2, 3].map(|i| 4 * k + i))
         .collect();
-    let cp = add(
-        &mut bin,
-        bytemuck::cast_slice(&card_pos),
-        card_pos.len(),
-        "VEC3",
-        FLOAT,
-        Some(bounds(&card_pos)),
-    );
-    let cn = add(
-        &mut bin,
-        bytemuck::cast_slice(&card_nrm),
-        card_nrm.len(),
-        "VEC3",
-        FLOAT,
-        None,
-    );
-    let ct = add(
-        &mut bin,
-        bytemuck::cast_slice(&card_tex),
-        card_tex.len(),
-        "VEC2",
-        FLOAT,
-        None,
-    );
-    let ci = add(
-        &mut bin,
-        bytemuck::cast_slice(&card_idx),
-        card_idx.len(),
-        "SCALAR",
-        UINT,
-        None,
-    );
+    let (card_attributes, card_indices) = primitive(&card_pos, &card_nrm, &card_tex, &card_idx);
 
     // The leaf optics as KHR_materials_diffuse_transmission: t = max ρ_t, c_t = ρ_t / t,
     // base = ρ_r / (1 − t) (docs/assets.md "Leaf optics from the file").
@@ -491,8 +438,8 @@ fn write_gltf(
         "scenes": [{"nodes": [0]}],
         "nodes": [{"name": name, "mesh": 0}],
         "meshes": [{"primitives": [
-            {"attributes": {"POSITION": bp, "NORMAL": bn, "TEXCOORD_0": bt}, "indices": bi, "material": 0},
-            {"attributes": {"POSITION": cp, "NORMAL": cn, "TEXCOORD_0": ct}, "indices": ci, "material": 1}
+            {"attributes": bark_attributes, "indices": bark_indices, "material": 0},
+            {"attributes": card_attributes, "indices": card_indices, "material": 1}
         ]}],
         "materials": [
             {"name": "bark", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}, "metallicFactor": 0.0}},

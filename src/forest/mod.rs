@@ -300,6 +300,10 @@ pub struct Forest {
     pub leaf_textures: Vec<LeafTexture>,
     /// Per species, the leaf optics every renderer uses ([`SpeciesOptics::resolve`]).
     pub leaf_optics: Vec<SpeciesOptics>,
+    /// Per species, the side (m, tree-local) of the cells its cards were cut into for the
+    /// exchange (docs/assets.md "Large cards in the exchange"), `None` when it has no card or
+    /// none was considered (the scene exchanges no light).
+    pub card_cells: Vec<Option<f64>>,
     /// Warnings met while building (e.g. degenerate OBJ leaf triangles skipped).
     pub warnings: Vec<String>,
 }
@@ -501,6 +505,7 @@ impl Forest {
             .map(|(sp, geo)| SpeciesOptics::resolve(sp, geo))
             .collect();
         let mut forest = Forest {
+            card_cells: vec![None; species.len()],
             leaf_optics,
             species,
             instances,
@@ -564,7 +569,11 @@ impl Forest {
             let Some(side) = Self::leaf_split_side(scene, self, s as u32) else {
                 continue;
             };
+            if !self.species[s].alpha_tested() {
+                continue;
+            }
             let side = split::cell_side(&self.species[s], side);
+            self.card_cells[s] = Some(side);
             if let Some(cut) =
                 split::split_large_leaves(&self.species[s], &self.leaf_textures, side)
             {

@@ -151,13 +151,18 @@ pub fn load(
         let material = m.material_id.and_then(|id| materials.get(id));
         let is_leaf = material
             .is_some_and(|mat| leaf_material.matches(&mat.name, mat.dissolve_texture.is_some()));
-        let texture = match (is_leaf, m.material_id, material) {
-            (true, Some(id), Some(mat)) => {
+        // A leaf's texture cuts and colours it, a bark's `map_Kd` colours it (docs/assets.md
+        // "Leaf cards", "Bark textures").
+        let texture = match (m.material_id, material) {
+            (Some(id), Some(mat)) if is_leaf || mat.diffuse_texture.is_some() => {
                 let t = match material_texture.get(&id) {
                     Some(t) => *t,
                     None => {
-                        let t =
-                            leaf_texture(mat, dir, alpha_cutoff, &mut textures).map_err(&fail)?;
+                        let t = match is_leaf {
+                            true => leaf_texture(mat, dir, alpha_cutoff, &mut textures),
+                            false => bark_texture(mat, dir, &mut textures),
+                        }
+                        .map_err(&fail)?;
                         material_texture.insert(id, t);
                         t
                     }
@@ -166,27 +171,9 @@ pub fn load(
                 // first that loaded the texture.)
                 if t.is_some() && !has_uvs {
                     return Err(fail(format!(
-                        "object `{name}`: leaf material `{}` has a texture but the object has \
+                        "object `{name}`: {} material `{}` has a texture but the object has \
                          no texture coordinates (`vt`)",
-                        mat.name
-                    )));
-                }
-                t
-            }
-            // Bark: its `map_Kd` colours (docs/assets.md "Bark textures").
-            (false, Some(id), Some(mat)) if mat.diffuse_texture.is_some() => {
-                let t = match material_texture.get(&id) {
-                    Some(t) => *t,
-                    None => {
-                        let t = bark_texture(mat, dir, &mut textures).map_err(&fail)?;
-                        material_texture.insert(id, t);
-                        t
-                    }
-                };
-                if t.is_some() && !has_uvs {
-                    return Err(fail(format!(
-                        "object `{name}`: bark material `{}` has a texture but the object has \
-                         no texture coordinates (`vt`)",
+                        if is_leaf { "leaf" } else { "bark" },
                         mat.name
                     )));
                 }

@@ -706,6 +706,7 @@ mod tests {
             ground: None,
             leaf_textures: vec![],
             leaf_optics: vec![],
+            card_cells: vec![],
             warnings: vec![],
         };
         let cam = CameraRays::new(&scene, &forest, DVec3::ZERO);

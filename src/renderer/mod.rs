@@ -401,6 +401,8 @@ pub struct RenderRun {
     pub exchange: Option<exchange::ExchangeFigures>,
     /// Texels per side of the sun's shadow map, when the scene has one.
     pub shadow_map: Option<u32>,
+    /// Per species, the side of the cells its cards were cut into ([`Forest::card_cells`]).
+    pub card_cells: Vec<Option<f64>>,
 }
 
 /// Builds the forest, the frame graph, and renders one frame (every component apart).
@@ -460,6 +462,7 @@ fn render_once_with(
             .collect(),
         exchange: renderer.exchange.as_ref().map(LeafExchange::figures),
         shadow_map: renderer.shadow_map_texels(),
+        card_cells: forest.card_cells.clone(),
     })
 }
 
