@@ -16,8 +16,14 @@ fn main() -> anyhow::Result<()> {
     anyhow::ensure!(args.len() == 4, "usage: sample_patterns BIG.exr K OUT");
     let (bw, bh, big) = sylva::metrics::read_exr(Path::new(&args[1]))?;
     let k: u32 = args[2].parse()?;
-    anyhow::ensure!(k == 16, "the patterns are laid on a 16 × 16 grid of samples");
-    anyhow::ensure!(bw % k == 0 && bh % k == 0, "{bw} × {bh} is not a multiple of {k}");
+    anyhow::ensure!(
+        k == 16,
+        "the patterns are laid on a 16 × 16 grid of samples"
+    );
+    anyhow::ensure!(
+        bw % k == 0 && bh % k == 0,
+        "{bw} × {bh} is not a multiple of {k}"
+    );
     let (w, h) = (bw / k, bh / k);
     let grid = |n: u32| -> Vec<(u32, u32)> {
         let s = k / n;

@@ -154,3 +154,105 @@ fn a_card_tree_reads_back_the_same_from_obj_and_gltf() {
         .iter()
         .any(|p| p.max_element() > 0.0));
 }
+
+/// Rasteriser against path tracer on a textured card tree, judged by what the procedural tree
+/// it was written from meets (issue 16): one oak of 1,800 leaves, and the same oak as 200 cards
+/// of 3 × 3 leaves with a textured bark (OBJ), each rendered by `render` and path traced (64 spp,
+/// two seeds averaged) at 64 × 48. Per component (sun, sky, indirect) the card tree's relative
+/// RMSE against its reference is at most 1.25 × the procedural tree's against its own, and its
+/// mean ratio (render / reference) within 0.05 of the procedural tree's.
+#[test]
+fn a_card_tree_meets_what_the_procedural_tree_meets_against_the_path_tracer() {
+    let dir = temp_dir("card-vs-reference");
+    let leaves = "species.oak.leaves=1800".to_string();
+    let base = Scene::default_forest(std::slice::from_ref(&leaves)).unwrap();
+    let oak = base.species.iter().position(|s| s.name == "oak").unwrap();
+    let forest = Forest::build(&base).unwrap();
+    let bark = base.species[oak].bark_albedo;
+    let obj = TreeFormats {
+        obj: true,
+        gltf: false,
+    };
+    write_tree(&forest, oak, "oak", 3, UpAxis::Y, obj, bark, &dir).unwrap();
+    let (r, t) = (
+        forest.leaf_optics[oak].reflectance,
+        forest.leaf_optics[oak].transmittance,
+    );
+    let cards = one_tree(&format!(
+        "[[species]]\nname = \"oak\"\nobj = {:?}\nbark_albedo = [{}, {}, {}]\n\
+         leaf_reflectance = [{}, {}, {}]\nleaf_transmittance = [{}, {}, {}]\n",
+        dir.join("oak.obj").display().to_string(),
+        bark.x,
+        bark.y,
+        bark.z,
+        r.x,
+        r.y,
+        r.z,
+        t.x,
+        t.y,
+        t.z
+    ));
+    let text = sylva::scene::DEFAULT_SCENE;
+    let oak_block = &text
+        [text.find("[[species]]").unwrap()..text.find("[[species]]\nname = \"pine\"").unwrap()];
+    let procedural = one_tree(oak_block);
+    let mut v: Vec<String> = VIEW.iter().map(|s| s.to_string()).collect();
+    v.push(leaves);
+    let scores = |text: &str| {
+        let scene =
+            Scene::from_toml(text, "card vs reference", &dir, &v).unwrap_or_else(|e| panic!("{e}"));
+        let fo = Forest::build(&scene).unwrap();
+        let frame = render(&scene);
+        let rs = sylva::reference::ReferenceScene::new(&scene, &fo).unwrap();
+        let traced: Vec<_> = [1, 2]
+            .map(|seed| {
+                rs.render(&sylva::reference::ReferenceOptions {
+                    spp: 64,
+                    seed,
+                    max_depth: 64,
+                    progress: false,
+                    sampler: sylva::reference::SamplerKind::Sobol,
+                })
+                .unwrap()
+            })
+            .into_iter()
+            .collect();
+        [Component::Sun, Component::Sky, Component::Indirect].map(|c| {
+            let a = frame.get(c);
+            let pick = |t: &sylva::reference::ReferenceImages| match c {
+                Component::Sun => t.sun.clone(),
+                Component::Sky => t.sky.clone(),
+                _ => t.indirect.clone(),
+            };
+            let (r1, r2) = (pick(&traced[0]), pick(&traced[1]));
+            let (mut d, mut n, mut sa, mut sr) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+            for i in 0..a.len() {
+                let rf = (r1[i] + r2[i]) * 0.5;
+                d += (a[i] - rf).length_squared() as f64;
+                n += rf.length_squared() as f64;
+                sa += a[i].element_sum() as f64;
+                sr += rf.element_sum() as f64;
+            }
+            ((d / n).sqrt(), sa / sr)
+        })
+    };
+    let (p, k) = (scores(&procedural), scores(&cards));
+    for (i, c) in ["sun", "sky", "indirect"].iter().enumerate() {
+        println!(
+            "{c}: procedural relative RMSE {:.4}, mean ratio {:.4}; cards {:.4}, {:.4}",
+            p[i].0, p[i].1, k[i].0, k[i].1
+        );
+        assert!(
+            k[i].0 <= 1.25 * p[i].0,
+            "{c}: cards' relative RMSE {} vs procedural {}",
+            k[i].0,
+            p[i].0
+        );
+        assert!(
+            (k[i].1 - p[i].1).abs() <= 0.05,
+            "{c}: cards' mean ratio {} vs procedural {}",
+            k[i].1,
+            p[i].1
+        );
+    }
+}
