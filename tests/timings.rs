@@ -132,6 +132,66 @@ fn render_trace_has_one_event_per_pass_that_ran() {
     }
 }
 
+/// The set-up spans sit at their start times: none before the first (t = 0), the frame after
+/// the last one's end; and the canopy field and σ's measurement (`sigma = "auto"`), which run
+/// side by side on two workers, overlap on rows of their own instead of following each other.
+#[test]
+fn setup_spans_that_ran_side_by_side_overlap_in_the_trace() {
+    let d = dir("overlap");
+    let trace = d.join("t.json");
+    let png = d.join("f.png");
+    sylva(&[
+        "render",
+        "--out",
+        png.to_str().unwrap(),
+        "--timings",
+        trace.to_str().unwrap(),
+        "--threads",
+        "2",
+        "--set",
+        "camera.width=32",
+        "--set",
+        "camera.height=24",
+    ]);
+    let doc: Value = serde_json::from_str(&std::fs::read_to_string(&trace).unwrap()).unwrap();
+    let setup: Vec<(String, f64, f64, u64)> = doc["traceEvents"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["cat"] == "setup")
+        .map(|e| {
+            (
+                e["name"].as_str().unwrap().to_string(),
+                e["ts"].as_f64().unwrap(),
+                e["dur"].as_f64().unwrap(),
+                e["tid"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    let (frames, _) = events(&trace);
+    let first = setup.iter().map(|s| s.1).fold(f64::INFINITY, f64::min);
+    let last_end = setup.iter().map(|s| s.1 + s.2).fold(0.0, f64::max);
+    assert_eq!(first, 0.0);
+    assert!(
+        frames[0].0 >= last_end,
+        "the frame at {} before the set-up's end {last_end}",
+        frames[0].0
+    );
+    let span = |n: &str| {
+        setup
+            .iter()
+            .find(|s| s.0 == n)
+            .unwrap_or_else(|| panic!("no `{n}` span"))
+    };
+    let (c, k) = (span("canopy field"), span("exchange kernel"));
+    println!("canopy field {c:?}, exchange kernel {k:?}");
+    assert!(c.3 != k.3, "on rows of their own: {c:?} {k:?}");
+    assert!(
+        c.1 < k.1 + k.2 && k.1 < c.1 + c.2,
+        "side by side: {c:?} {k:?}"
+    );
+}
+
 #[test]
 fn passes_the_scene_does_not_need_are_absent() {
     let d = dir("absent");

@@ -174,7 +174,7 @@ impl Measurement {
     fn new(gpu: &Gpu, scene: &Scene, total_only: bool) -> Result<Measurement> {
         let t = std::time::Instant::now();
         let forest = Forest::build(scene)?;
-        let forest_ms = t.elapsed().as_secs_f64() * 1e3;
+        let forest_span = crate::renderer::CpuSpan::since("forest", t);
         // The frames are tone-mapped totals: the total alone, unless the point's indirect image
         // is compared with the exact sum's (`--near`).
         let mut r = if total_only {
@@ -183,10 +183,7 @@ impl Measurement {
             Renderer::new(gpu, scene, &forest)?
         };
         super::print_warnings(super::renderer_warnings(&forest, &r));
-        let mut cpu_spans = vec![crate::renderer::CpuSpan {
-            name: "forest".into(),
-            ms: forest_ms,
-        }];
+        let mut cpu_spans = vec![forest_span];
         cpu_spans.append(&mut r.cpu_spans);
         Ok(Measurement {
             forest,

@@ -66,18 +66,37 @@ pub struct Trace<'a> {
 }
 
 impl Trace<'_> {
-    /// Chrome trace-event format (Perfetto, chrome://tracing): CPU spans and frames on thread 1,
-    /// GPU passes on thread 2, all "complete" events (`ph: "X"`, microseconds). A frame's GPU passes
-    /// start at the frame's start (their offsets are from the frame's first timestamp).
+    /// Chrome trace-event format (Perfetto, chrome://tracing): CPU spans at their start times
+    /// (from the first span's) on thread 1, or on a row of its own per rayon worker a span ran on
+    /// (spans that ran side by side overlap), then the frames on thread 1 from the last span's
+    /// end; GPU passes on thread 2; all "complete" events (`ph: "X"`, microseconds). A frame's
+    /// GPU passes start at the frame's start (their offsets are from the frame's first
+    /// timestamp).
     pub fn to_json(&self) -> Value {
         let mut events = vec![
             json!({"ph": "M", "pid": 1, "tid": 1, "name": "thread_name", "args": {"name": "CPU"}}),
             json!({"ph": "M", "pid": 1, "tid": 2, "name": "thread_name", "args": {"name": "GPU"}}),
         ];
-        let mut t_us = 0.0;
+        let t0 = self.cpu_spans.iter().map(|s| s.start).min();
+        let mut t_us = 0.0f64;
+        let mut workers: Vec<usize> = Vec::new();
         for s in self.cpu_spans {
-            events.push(json!({"ph": "X", "pid": 1, "tid": 1, "cat": "setup", "name": s.name, "ts": t_us, "dur": s.ms * 1e3}));
-            t_us += s.ms * 1e3;
+            let ts = t0.map_or(0.0, |t0| s.start.duration_since(t0).as_secs_f64() * 1e6);
+            let tid = match s.worker {
+                None => 1,
+                Some(w) => {
+                    if !workers.contains(&w) {
+                        workers.push(w);
+                        events.push(
+                            json!({"ph": "M", "pid": 1, "tid": 3 + w, "name": "thread_name",
+                                           "args": {"name": format!("CPU worker {w}")}}),
+                        );
+                    }
+                    3 + w
+                }
+            };
+            events.push(json!({"ph": "X", "pid": 1, "tid": tid, "cat": "setup", "name": s.name, "ts": ts, "dur": s.ms * 1e3}));
+            t_us = t_us.max(ts + s.ms * 1e3);
         }
         for (i, (frame_ms, passes)) in self.frames.iter().enumerate() {
             events.push(json!({"ph": "X", "pid": 1, "tid": 1, "cat": "frame", "name": "frame", "ts": t_us, "dur": frame_ms * 1e3, "args": {"frame": i}}));

@@ -103,6 +103,24 @@ pub struct FrameOutput {
 pub struct CpuSpan {
     pub name: String,
     pub ms: f64,
+    /// When it started (traces place it there: spans that ran side by side overlap).
+    #[serde(skip)]
+    pub start: Instant,
+    /// The rayon worker it ran on, `None` on a thread of the caller's.
+    #[serde(skip)]
+    pub worker: Option<usize>,
+}
+
+impl CpuSpan {
+    /// The span `name` that started at `start` and ends now, on the calling thread.
+    pub fn since(name: &str, start: Instant) -> CpuSpan {
+        CpuSpan {
+            name: name.into(),
+            ms: start.elapsed().as_secs_f64() * 1e3,
+            start,
+            worker: rayon::current_thread_index(),
+        }
+    }
 }
 
 pub struct Renderer {
@@ -152,12 +170,9 @@ pub struct Renderer {
 fn span<T>(spans: &mut Vec<CpuSpan>, name: &str, f: impl FnOnce() -> T) -> T {
     let t = Instant::now();
     let r = f();
-    let ms = t.elapsed().as_secs_f64() * 1e3;
-    tracing::debug!("set-up span `{name}`: {ms:.1} ms");
-    spans.push(CpuSpan {
-        name: name.into(),
-        ms,
-    });
+    let s = CpuSpan::since(name, t);
+    tracing::debug!("set-up span `{name}`: {:.1} ms", s.ms);
+    spans.push(s);
     r
 }
 
@@ -431,13 +446,10 @@ fn render_once_with(
 ) -> Result<RenderRun, RenderError> {
     let t = Instant::now();
     let forest = Forest::build(scene)?;
-    let forest_ms = t.elapsed().as_secs_f64() * 1e3;
+    let forest_span = CpuSpan::since("forest", t);
     let mut renderer = build(gpu, scene, &forest)?;
     let output = renderer.render(gpu, req)?;
-    let mut cpu_spans = vec![CpuSpan {
-        name: "forest".into(),
-        ms: forest_ms,
-    }];
+    let mut cpu_spans = vec![forest_span];
     cpu_spans.append(&mut renderer.cpu_spans);
     tracing::info!(
         "{}: {} trees, {} leaves; the frame ran {} in {:.1} ms",

@@ -211,10 +211,7 @@ impl App {
         let presenter = Presenter::new(&gpu, surface, self.opts.present_mode)?;
         let t = Instant::now();
         let forest = Forest::build(&scene)?;
-        self.report.cpu_spans.push(CpuSpan {
-            name: "forest".into(),
-            ms: t.elapsed().as_secs_f64() * 1e3,
-        });
+        self.report.cpu_spans.push(CpuSpan::since("forest", t));
         warn_once(&mut self.warned, &forest.warnings);
         self.report.trees = forest.instances.len();
         self.report.leaves = forest.leaves.len();
