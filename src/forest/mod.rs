@@ -557,8 +557,9 @@ impl Forest {
         })
     }
 
-    /// Cuts each species' leaves larger than [`Self::leaf_split_side`] into several leaves, and
-    /// places the leaves again when any was cut.
+    /// Cuts each file species' cards (alpha-cut leaves) larger than [`Self::leaf_split_side`]
+    /// into several leaves ([`split::split_large_leaves`]; in the species' own space, a tree's
+    /// scale 1), and places the leaves again when any was cut.
     fn split_large_leaves(
         &mut self,
         scene: &Scene,

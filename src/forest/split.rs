@@ -3,8 +3,9 @@
 //! The light exchange treats each leaf as one element: one centre, one normal, one area
 //! (thesis §4.6). A leaf card — one quad carrying many leaves in its texture — can be larger
 //! than the scale on which the kernel and the sun's shadows change, and would then gather and
-//! send as a point. Such a leaf is cut, in its own plane, along a square grid of side `side`
-//! (half the kernel's σ, see [`super::Forest::build`]): each cell's part of it becomes a leaf of
+//! send as a point. Such a card (a leaf an alpha texture cuts) is cut, in its own plane, along a
+//! square grid of side `side` (a quarter of the kernel's σ, [`super::CELL_PER_SIGMA`]): each
+//! cell's part of it becomes a leaf of
 //! its own, with the cell's part of the triangles (clipped exactly, texture coordinates
 //! interpolated), its opaque area and the centroid of that area. The surface is unchanged —
 //! the same triangles, cut — so the shadow map, the forward pass and the path tracer see the
@@ -190,9 +191,9 @@ fn leaf_extents(geo: &SpeciesGeometry) -> Vec<Option<DVec2>> {
 }
 
 /// `geo` with every card (a leaf an alpha texture cuts) whose extent in its own plane exceeds
-/// `side` cut into the cells of a `side` grid (see the module documentation); `textures` are the forest's layers that
-/// `geo.leaf_alpha` indexes. `None` when no leaf is larger than `side` (or `side` is not a
-/// positive number): the species stays as it is.
+/// `side` cut into the cells of a `side` grid (see the module documentation); `textures` are the
+/// forest's layers that `geo.leaf_alpha` indexes. `None` when no card is larger than `side` (or
+/// `side` is not a positive number): the species stays as it is.
 pub fn split_large_leaves(
     geo: &SpeciesGeometry,
     textures: &[LeafTexture],
@@ -209,7 +210,7 @@ pub fn split_large_leaves(
             list.push(([tri[0], tri[1], tri[2]], geo.leaf_triangle_texture(t)));
         }
     }
-    // A frame in each leaf's plane: u along its first triangle's longest edge (a card's side).
+    // A frame in each leaf's plane, along a card's sides ([`leaf_frames`]).
     let frames = leaf_frames(geo);
     let project = |p: DVec3, (u, v): (DVec3, DVec3)| DVec2::new(p.dot(u), p.dot(v));
     // Only cards are cut: a leaf whose triangles an alpha texture cuts may carry many leaves;
