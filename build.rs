@@ -74,6 +74,15 @@ fn variants() -> Vec<Variant> {
                     ));
                 }
             }
+            // IRRADIANCE 1: the direct irradiance of each face is written too (per-leaf fluxes,
+            // `sylva render --leaf-flux`).
+            let mut with_irradiance = modes.clone();
+            with_irradiance.push(("IRRADIANCE".into(), "1".into()));
+            v.push((
+                "leaf_direct.comp",
+                format!("leaf_direct.comp/sun{sun}_sky{sky}_irradiance"),
+                with_irradiance,
+            ));
             v.push((
                 "leaf_direct.comp",
                 format!("leaf_direct.comp/sun{sun}_sky{sky}"),

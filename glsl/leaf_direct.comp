@@ -2,7 +2,8 @@
 // Per-leaf direct light (the light each leaf re-emits into the exchange): the sun (eq. 4-9, with
 // the same visibility as the forward pass, at the leaf's centre) and the sky (eq. 4-11) on each
 // face, turned into the exitance B_front, B_back of the two-sided leaf (eq. 4-7).
-// Variants: SUN_MODE, SKY_MODE as scene.frag.
+// Variants: SUN_MODE, SKY_MODE as scene.frag; IRRADIANCE 1 also writes each face's direct
+// irradiance E_front, E_back (the per-leaf fluxes of `sylva render --leaf-flux`).
 #include "shared.glsl"
 
 layout(local_size_x = 64) in;
@@ -20,6 +21,9 @@ layout(set = 0, binding = 5) uniform sampler3D canopy;
 layout(set = 0, binding = 12) uniform sampler3D sky_visibility_field;
 #endif
 layout(std430, set = 0, binding = 6) writeonly buffer DirectExitance { vec4 b_direct[]; };
+#if IRRADIANCE == 1
+layout(std430, set = 0, binding = 13) writeonly buffer DirectIrradiance { vec4 e_direct[]; };
+#endif
 
 #include "lighting.glsl"
 
@@ -48,4 +52,8 @@ void main() {
     vec3 rr = m.leaf_reflectance.rgb, rt = m.leaf_transmittance.rgb;
     b_direct[2u * l] = vec4((rr * e_front + rt * e_back) / PI, 0.0);
     b_direct[2u * l + 1u] = vec4((rr * e_back + rt * e_front) / PI, 0.0);
+#if IRRADIANCE == 1
+    e_direct[2u * l] = vec4(e_front, 0.0);
+    e_direct[2u * l + 1u] = vec4(e_back, 0.0);
+#endif
 }

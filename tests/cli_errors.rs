@@ -716,3 +716,62 @@ fn bench_sigma_is_validated_as_the_scene_key() {
         &["indirect.sigma", "auto"],
     );
 }
+
+/// `render --leaf-flux F.csv`: the default forest (small image, few leaves) writes one row per
+/// leaf with the header docs/cli.md lists, every absorbed flux finite and ≥ 0 and some > 0;
+/// a scene without the exchange (`indirect.kernel = "none"`) is refused, naming why.
+#[test]
+fn leaf_fluxes_are_written_or_refused() {
+    let dir = temp_dir("leaf-flux");
+    let small = [
+        "--set",
+        "camera.width=32",
+        "--set",
+        "camera.height=24",
+        "--set",
+        "species.oak.leaves=300",
+        "--set",
+        "species.pine.leaves=200",
+        "--set",
+        "indirect.sigma=0.5",
+    ];
+    let mut args = vec!["render", "--out", "f.png", "--leaf-flux", "f.csv", "--json"];
+    args.extend(small);
+    let run = sylva(&args, &dir);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let figures: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let csv = std::fs::read_to_string(dir.join("f.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("leaf,species,instance,x,y,z,nx,ny,nz,area_m2,e_front_r,e_front_g,e_front_b,e_back_r,e_back_g,e_back_b,absorbed_r,absorbed_g,absorbed_b")
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len() as u64, figures["leaves"].as_u64().unwrap());
+    assert!(rows
+        .iter()
+        .all(|r| r.len() == 19 && r[16..].iter().all(|a| a.is_finite() && *a >= 0.0)));
+    assert!(rows.iter().any(|r| r[17] > 0.0), "some leaf absorbs light");
+    let mut args = vec![
+        "render",
+        "--out",
+        "g.png",
+        "--leaf-flux",
+        "g.csv",
+        "--set",
+        "indirect.kernel=none",
+    ];
+    args.extend(small);
+    refused(
+        &args,
+        &dir,
+        &["--leaf-flux needs the per-leaf light exchange"],
+    );
+    assert!(!dir.join("g.csv").exists());
+}

@@ -260,6 +260,75 @@ fn gpu_exchange_matches_the_cpu_oracle() {
     assert_silent(gpu);
 }
 
+/// Per-leaf fluxes (`sylva render --leaf-flux`): two facing leaves under a zenith sun, A on top,
+/// B below it in its shadow. A's front takes the sun, `E = E_sun`, B's front the light A
+/// transmits (the exchange's `E_ind`, read back on its own); each absorbs
+/// `A (1 − ρ_r − ρ_t)(E_front + E_back)` — the sun A takes minus what it reflects and transmits.
+#[test]
+fn leaf_fluxes_are_each_leafs_light_and_what_it_absorbs() {
+    let dir = temp_dir("fluxes");
+    let size = 0.2;
+    let leaves = vec![
+        TestLeaf {
+            centre: DVec3::new(0.0, 2.0, 0.0),
+            normal: DVec3::Y,
+            size,
+        },
+        TestLeaf {
+            centre: DVec3::new(0.0, 1.7, 0.0),
+            normal: DVec3::Y,
+            size,
+        },
+    ];
+    let body = format!(
+        "{CAMERA}[sun]\nelevation_deg = 90.0\nazimuth_deg = 0.0\nirradiance = [2.0, 2.0, 2.0]\n{}",
+        write_species(&dir, &[leaves])
+    );
+    let sc = scene(&dir, &body, &["indirect.sigma=0.5", "indirect.bounces=1"]);
+    let gpu = gpu();
+    let e_ind = run(&gpu, &sc).e_ind.expect("per-leaf E_ind");
+    let req = FrameRequest {
+        ldr: None,
+        float_components: false,
+    };
+    let fluxes = sylva::renderer::render_once_with_leaf_fluxes(&gpu, &sc, req)
+        .expect("render")
+        .leaf_fluxes
+        .expect("per-leaf fluxes");
+    assert_eq!(fluxes.len(), 2);
+    let (rho, tau) = (
+        sc.species[0].leaf_reflectance,
+        sc.species[0].leaf_transmittance,
+    );
+    let area = (size * size) as f32;
+    let e_sun = Vec3::splat(2.0);
+    for (k, f) in fluxes.iter().enumerate() {
+        let direct = if k == 0 {
+            [e_sun, Vec3::ZERO]
+        } else {
+            [Vec3::ZERO; 2]
+        };
+        let want = [direct[0] + e_ind[k][0], direct[1] + e_ind[k][1]];
+        for (face, (got, want)) in f.irradiance.iter().zip(&want).enumerate() {
+            let err = (*got - *want).abs().max_element();
+            assert!(
+                err <= 1e-5 * e_sun.x,
+                "leaf {k} face {face}: E {got} vs {want}"
+            );
+        }
+        let absorbed = (Vec3::ONE - rho - tau) * (want[0] + want[1]) * area;
+        assert!(
+            (f.absorbed - absorbed).abs().max_element() <= 1e-5 * absorbed.max_element(),
+            "leaf {k}: absorbed {} vs {absorbed}",
+            f.absorbed
+        );
+        assert!((f.area - area).abs() < 1e-6 && f.normal.abs_diff_eq(Vec3::Y, 1e-6));
+    }
+    // B is lit only through A.
+    assert!(e_ind[1][0].min_element() > 0.0 && fluxes[1].absorbed.min_element() > 0.0);
+    assert_silent(gpu);
+}
+
 #[test]
 fn two_facing_leaves_exchange_through_the_disk_form_factor() {
     // Leaf A at y = 2 lit by a zenith sun; leaf B below it, in its shadow, facing up. B's front

@@ -192,6 +192,10 @@ pub struct RenderArgs {
     /// Write a Chrome trace-event file (Perfetto, chrome://tracing) of the CPU spans and GPU passes.
     #[arg(long, value_name = "T.json")]
     pub timings: Option<PathBuf>,
+    /// Also write each leaf's light as CSV: position, normal, area, the irradiance on each face and
+    /// the flux it absorbs per band (the approximation's; needs the per-leaf exchange).
+    #[arg(long, value_name = "F.csv")]
+    pub leaf_flux: Option<PathBuf>,
 }
 
 pub fn run(cli: Cli) -> Result<()> {
@@ -284,11 +288,23 @@ fn render(a: RenderArgs) -> Result<()> {
         float_components: kind == ImageKind::Exr,
     };
     // The total alone needs one image of the forward pass, not one per component.
-    let run = if component == Component::Total {
+    let run = if a.leaf_flux.is_some() {
+        crate::renderer::render_once_with_leaf_fluxes(&gpu, &scene, req)?
+    } else if component == Component::Total {
         render_total_once(&gpu, &scene, req)?
     } else {
         render_once(&gpu, &scene, req)?
     };
+    if let Some(path) = &a.leaf_flux {
+        let fluxes = run.leaf_fluxes.as_deref().with_context(|| {
+            format!(
+                "{}: --leaf-flux needs the per-leaf light exchange (indirect.kernel not \"none\", \
+                 indirect.mode = \"per-leaf\", a σ that reaches a neighbour, and light)",
+                scene.source
+            )
+        })?;
+        output::write_leaf_fluxes(path, fluxes)?;
+    }
     print_warnings(&run.warnings);
     let (w, h) = (scene.camera.width, scene.camera.height);
     match kind {

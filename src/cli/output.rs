@@ -137,3 +137,39 @@ pub fn to_srgb8(img: &[Vec3], exposure: f32, curve: crate::display::ToneCurve) -
         })
         .collect()
 }
+
+/// Writes per-leaf fluxes as CSV (docs/cli.md `render --leaf-flux`): one row per leaf, in the
+/// forest's leaf order; positions in metres (world), irradiance W/m² and absorbed flux W per band.
+pub fn write_leaf_fluxes(path: &Path, fluxes: &[crate::renderer::LeafFlux]) -> Result<()> {
+    use std::fmt::Write as _;
+    let mut csv = String::from(
+        "leaf,species,instance,x,y,z,nx,ny,nz,area_m2,e_front_r,e_front_g,e_front_b,e_back_r,e_back_g,e_back_b,absorbed_r,absorbed_g,absorbed_b\n",
+    );
+    for (k, f) in fluxes.iter().enumerate() {
+        let (c, n, [ef, eb], a) = (f.centre, f.normal, f.irradiance, f.absorbed);
+        let _ = writeln!(
+            csv,
+            "{k},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            f.species,
+            f.instance,
+            c.x,
+            c.y,
+            c.z,
+            n.x,
+            n.y,
+            n.z,
+            f.area,
+            ef.x,
+            ef.y,
+            ef.z,
+            eb.x,
+            eb.y,
+            eb.z,
+            a.x,
+            a.y,
+            a.z
+        );
+    }
+    std::fs::write(path, csv)
+        .with_context(|| format!("{}: cannot write the leaf fluxes", path.display()))
+}

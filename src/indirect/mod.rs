@@ -341,6 +341,13 @@ pub fn form_factor(
     Some((receiving, emitting, f, d2))
 }
 
+/// The flux a leaf of area `area` absorbs (W per band) under irradiance `e` on its faces (front,
+/// back): what it neither reflects nor transmits, `A (1 − ρ_r − ρ_t)(E_front + E_back)` — the
+/// energy balance of eq. 4-7's two-sided Lambertian leaf.
+pub fn leaf_absorbed(area: f64, reflectance: Vec3, transmittance: Vec3, e: [Vec3; 2]) -> Vec3 {
+    (Vec3::ONE - reflectance - transmittance).max(Vec3::ZERO) * (e[0] + e[1]) * area as f32
+}
+
 /// Radiance leaving each face of a two-sided leaf given the irradiance on each face:
 /// `B_front = (ρ_r E_front + ρ_t E_back)/π`, `B_back = (ρ_r E_back + ρ_t E_front)/π` (eq. 4-7).
 pub fn leaf_exitance(reflectance: Vec3, transmittance: Vec3, e: [Vec3; 2]) -> [Vec3; 2] {

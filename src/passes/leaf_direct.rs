@@ -13,7 +13,9 @@ pub struct LeafDirectPass {
 }
 
 impl LeafDirectPass {
-    /// `leaves`: `LeafGpu` per leaf; `materials`: per species; `b_direct`: 2 × vec4 per leaf (out).
+    /// `leaves`: `LeafGpu` per leaf; `materials`: per species; `b_direct`: 2 × vec4 per leaf (out);
+    /// `e_direct`: when given, each face's direct irradiance too, 2 × vec4 per leaf (out).
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         gpu: &Gpu,
         sun: SunShading,
@@ -22,6 +24,7 @@ impl LeafDirectPass {
         leaves: &Buffer,
         materials: &Buffer,
         b_direct: &Buffer,
+        e_direct: Option<&Buffer>,
     ) -> GpuResult<LeafDirectPass> {
         let ctx = &gpu.ctx;
         let cs = vk::ShaderStageFlags::COMPUTE;
@@ -37,6 +40,10 @@ impl LeafDirectPass {
             (2, Desc::Storage(materials)),
             (6, Desc::Storage(b_direct)),
         ];
+        if let Some(e) = e_direct {
+            bindings.push((13, vk::DescriptorType::STORAGE_BUFFER, cs));
+            writes.push((13, Desc::Storage(e)));
+        }
         super::scene::bind_light_inputs(sun, sky, inputs, cs, &mut bindings, &mut writes);
         let layout = util::make_layout(
             ctx,
@@ -45,7 +52,16 @@ impl LeafDirectPass {
             cs,
         )?;
         util::write_set(ctx, layout.set, &writes);
-        let variant = format!("leaf_direct.comp/sun{}_sky{}", sun as u32, sky as u32);
+        let variant = format!(
+            "leaf_direct.comp/sun{}_sky{}{}",
+            sun as u32,
+            sky as u32,
+            if e_direct.is_some() {
+                "_irradiance"
+            } else {
+                ""
+            }
+        );
         Ok(LeafDirectPass {
             pipeline: Pipeline::compute(ctx, &variant, layout)?,
         })

@@ -50,6 +50,9 @@ pub struct LeafExchange {
     leaves: Buffer,
     kernels: Buffer,
     pub b_direct: Buffer,
+    /// Each element's direct irradiance per face (2 × vec4), written only for per-leaf fluxes
+    /// (`sylva render --leaf-flux`).
+    e_direct: Option<Buffer>,
     direct: LeafDirectPass,
     pub indirect: Option<IndirectPass>,
     lists: Option<(Buffer, Buffer)>,
@@ -147,6 +150,7 @@ impl LeafExchange {
             memory_bytes: self.leaves.size
                 + self.kernels.size
                 + self.b_direct.size
+                + self.e_direct.as_ref().map_or(0, |b| b.size)
                 + self.indirect.as_ref().map_or(0, |p| p.bytes())
                 + self.lists.as_ref().map_or(0, |(o, l)| o.size + l.size)
                 + self
@@ -172,6 +176,7 @@ impl LeafExchange {
         sky: SkyShading,
         inputs: &SceneInputs,
         materials: &Buffer,
+        leaf_irradiance: bool,
         spans: &mut Vec<CpuSpan>,
     ) -> Result<LeafExchange, RenderError> {
         let mode = scene.indirect.mode;
@@ -226,7 +231,27 @@ impl LeafExchange {
             storage | vk::BufferUsageFlags::TRANSFER_SRC | texels,
             gpu_allocator::MemoryLocation::GpuOnly,
         )?;
-        let direct = LeafDirectPass::new(gpu, sun, sky, inputs, &leaves, materials, &b_direct)?;
+        let e_direct = leaf_irradiance
+            .then(|| {
+                Buffer::new(
+                    &gpu.ctx,
+                    "leaf direct irradiance",
+                    2 * count as u64 * 16,
+                    storage | vk::BufferUsageFlags::TRANSFER_SRC,
+                    gpu_allocator::MemoryLocation::GpuOnly,
+                )
+            })
+            .transpose()?;
+        let direct = LeafDirectPass::new(
+            gpu,
+            sun,
+            sky,
+            inputs,
+            &leaves,
+            materials,
+            &b_direct,
+            e_direct.as_ref(),
+        )?;
         // With the ground: each element's view of it through the canopy, and its mean.
         let view_means: Vec<f32> = ground_views.iter().map(GroundView::mean).collect();
         let mut ground_buffers = if ground_views.is_empty() {
@@ -411,6 +436,7 @@ impl LeafExchange {
             leaves,
             kernels,
             b_direct,
+            e_direct,
             direct,
             indirect,
             lists,
@@ -516,12 +542,6 @@ impl LeafExchange {
 
     /// Reads `B_direct` and (per-leaf mode) `E_ind` back, per leaf and face (for tests and tools).
     pub fn read_back(&self, gpu: &Gpu) -> GpuResult<(Vec<FacePair>, Option<Vec<FacePair>>)> {
-        let faces = |bytes: Vec<u8>| -> Vec<[Vec3; 2]> {
-            bytemuck::cast_slice::<u8, [[f32; 4]; 2]>(&bytes)
-                .iter()
-                .map(|p| [Vec3::from_slice(&p[0][..3]), Vec3::from_slice(&p[1][..3])])
-                .collect()
-        };
         let b = faces(util::read_device_buffer(gpu, &self.b_direct)?);
         let e = self
             .indirect
@@ -531,6 +551,26 @@ impl LeafExchange {
             .map(faces);
         Ok((b, e))
     }
+
+    /// Each element's direct and indirect irradiance per face, when the exchange was built for
+    /// per-leaf fluxes (per-leaf mode): `None` otherwise.
+    pub fn read_irradiance(&self, gpu: &Gpu) -> GpuResult<Option<(Vec<FacePair>, Vec<FacePair>)>> {
+        let (Some(direct), Some(indirect)) = (&self.e_direct, &self.indirect) else {
+            return Ok(None);
+        };
+        Ok(Some((
+            faces(util::read_device_buffer(gpu, direct)?),
+            faces(util::read_device_buffer(gpu, &indirect.e_ind)?),
+        )))
+    }
+}
+
+/// Per element, its two faces' vec4s (front, back) as RGB.
+fn faces(bytes: Vec<u8>) -> Vec<FacePair> {
+    bytemuck::cast_slice::<u8, [[f32; 4]; 2]>(&bytes)
+        .iter()
+        .map(|p| [Vec3::from_slice(&p[0][..3]), Vec3::from_slice(&p[1][..3])])
+        .collect()
 }
 
 /// Iterations after which llvmpipe ends a shader invocation's loops (gallivm's loop limiter).

@@ -418,6 +418,33 @@ pub struct RenderRun {
     pub shadow_map: Option<u32>,
     /// Per species, the side of the cells its cards were cut into ([`Forest::card_cells`]).
     pub card_cells: Vec<Option<f64>>,
+    /// Per leaf, its light and the flux it absorbs, when the renderer was built for them
+    /// ([`Renderer::for_leaf_fluxes`]).
+    pub leaf_fluxes: Option<Vec<LeafFlux>>,
+}
+
+/// One leaf's light in a frame (`sylva render --leaf-flux`, docs/cli.md): where it is, the
+/// irradiance on each face (direct + indirect, W/m² per band) and the flux it absorbs (W per
+/// band, [`crate::indirect::leaf_absorbed`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LeafFlux {
+    pub centre: DVec3,
+    pub normal: Vec3,
+    pub area: f32,
+    pub species: u32,
+    pub instance: u32,
+    /// Front and back: direct (sun and sky) plus indirect irradiance.
+    pub irradiance: [Vec3; 2],
+    pub absorbed: Vec3,
+}
+
+/// [`render_once`] with a renderer built for per-leaf fluxes ([`RenderRun::leaf_fluxes`]).
+pub fn render_once_with_leaf_fluxes(
+    gpu: &Gpu,
+    scene: &Scene,
+    req: FrameRequest,
+) -> Result<RenderRun, RenderError> {
+    render_once_with(gpu, scene, req, Renderer::for_leaf_fluxes)
 }
 
 /// Builds the forest, the frame graph, and renders one frame (every component apart).
@@ -475,13 +502,24 @@ fn render_once_with(
         exchange: renderer.exchange.as_ref().map(LeafExchange::figures),
         shadow_map: renderer.shadow_map_texels(),
         card_cells: forest.card_cells.clone(),
+        leaf_fluxes: renderer.leaf_fluxes(gpu, &forest)?,
     })
 }
 
 impl Renderer {
     /// A renderer whose frames give every light component (sun, sky, indirect) apart.
     pub fn new(gpu: &Gpu, scene: &Scene, forest: &Forest) -> Result<Renderer, RenderError> {
-        Self::build(gpu, scene, forest, Outputs::Components)
+        Self::build(gpu, scene, forest, Outputs::Components, false)
+    }
+
+    /// [`Renderer::new`] whose exchange also keeps each leaf's direct irradiance, for the
+    /// per-leaf fluxes of [`Renderer::leaf_fluxes`] (`sylva render --leaf-flux`).
+    pub fn for_leaf_fluxes(
+        gpu: &Gpu,
+        scene: &Scene,
+        forest: &Forest,
+    ) -> Result<Renderer, RenderError> {
+        Self::build(gpu, scene, forest, Outputs::Components, true)
     }
 
     /// A renderer for frames that show or save the total alone: the forward pass writes one
@@ -492,7 +530,7 @@ impl Renderer {
             OutputImages::Auto => Outputs::Total,
             OutputImages::Components => Outputs::Components,
         };
-        Self::build(gpu, scene, forest, outputs)
+        Self::build(gpu, scene, forest, outputs, false)
     }
 
     fn build(
@@ -500,6 +538,7 @@ impl Renderer {
         scene: &Scene,
         forest: &Forest,
         outputs: Outputs,
+        leaf_irradiance: bool,
     ) -> Result<Renderer, RenderError> {
         let mut spans = Vec::new();
         let cam = &scene.camera;
@@ -677,6 +716,7 @@ impl Renderer {
                         sky_shading,
                         &inputs,
                         &geometry.materials,
+                        leaf_irradiance,
                         &mut spans,
                     )
                 })
@@ -1210,6 +1250,46 @@ impl Renderer {
             }
         }
         bits
+    }
+
+    /// Each leaf's light and absorbed flux after the last frame ([`LeafFlux`]), when the renderer
+    /// was built for them ([`Renderer::for_leaf_fluxes`]) and the scene exchanges light per leaf.
+    pub fn leaf_fluxes(
+        &self,
+        gpu: &Gpu,
+        forest: &Forest,
+    ) -> Result<Option<Vec<LeafFlux>>, RenderError> {
+        let Some(x) = &self.exchange else {
+            return Ok(None);
+        };
+        let Some((direct, indirect)) = x.read_irradiance(gpu)? else {
+            return Ok(None);
+        };
+        Ok(Some(
+            forest
+                .leaves
+                .iter()
+                .zip(direct.iter().zip(&indirect))
+                .map(|(l, (d, i))| {
+                    let e = [d[0] + i[0], d[1] + i[1]];
+                    let o = forest.leaf_optics[l.species as usize];
+                    LeafFlux {
+                        centre: l.centre,
+                        normal: l.normal,
+                        area: l.area,
+                        species: l.species,
+                        instance: l.instance,
+                        irradiance: e,
+                        absorbed: crate::indirect::leaf_absorbed(
+                            l.area as f64,
+                            o.reflectance,
+                            o.transmittance,
+                            e,
+                        ),
+                    }
+                })
+                .collect(),
+        ))
     }
 
     /// Texels per side of the sun's shadow map, when the scene needs one.
