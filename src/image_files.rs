@@ -6,6 +6,26 @@ use anyhow::{Context as _, Result};
 use glam::Vec3;
 use std::path::Path;
 
+/// `w × h` pixels of `kind` (row 0 at the top) encoded as a PNG, in memory (what an export
+/// writes as a file of its folder).
+pub fn png_bytes(
+    pixels: &[u8],
+    w: u32,
+    h: u32,
+    kind: image::ExtendedColorType,
+) -> image::ImageResult<Vec<u8>> {
+    let mut out = Vec::new();
+    image::write_buffer_with_format(
+        &mut std::io::Cursor::new(&mut out),
+        pixels,
+        w,
+        h,
+        kind,
+        image::ImageFormat::Png,
+    )?;
+    Ok(out)
+}
+
 /// Writes `w × h` RGBA8 pixels (row 0 at the top) as a PNG.
 pub fn write_png(path: &Path, w: u32, h: u32, rgba: &[u8]) -> Result<()> {
     image::save_buffer(path, rgba, w, h, image::ExtendedColorType::Rgba8)

@@ -35,15 +35,43 @@ pub struct ExportFigures {
 /// Resolution of the sky image of an analytic sky (as the renderer's background bake).
 const SKY_SIZE: (u32, u32) = (512, 257);
 
+/// The folder an export writes into (created on the first file); errors name the file.
+pub(crate) struct Folder<'a>(pub &'a Path);
+
+impl Folder<'_> {
+    /// The error of file `name` of the folder.
+    pub fn error(&self, name: &str, message: impl ToString) -> ExportError {
+        ExportError::Write {
+            file: self.0.join(name).display().to_string(),
+            message: message.to_string(),
+        }
+    }
+
+    /// Writes `bytes` as file `name`.
+    pub fn put(&self, name: &str, bytes: &[u8]) -> Result<(), ExportError> {
+        std::fs::create_dir_all(self.0)
+            .and_then(|_| std::fs::write(self.0.join(name), bytes))
+            .map_err(|e| self.error(name, e))
+    }
+
+    /// Writes `w × h` pixels of `kind` as the PNG file `name`.
+    pub fn png(
+        &self,
+        name: &str,
+        pixels: &[u8],
+        w: u32,
+        h: u32,
+        kind: image::ExtendedColorType,
+    ) -> Result<(), ExportError> {
+        let bytes =
+            crate::image_files::png_bytes(pixels, w, h, kind).map_err(|e| self.error(name, e))?;
+        self.put(name, &bytes)
+    }
+}
+
 pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigures, ExportError> {
-    let put = |name: &str, bytes: &[u8]| {
-        std::fs::create_dir_all(dir)
-            .and_then(|_| std::fs::write(dir.join(name), bytes))
-            .map_err(|e| ExportError::Write {
-                file: dir.join(name).display().to_string(),
-                message: e.to_string(),
-            })
-    };
+    let folder = Folder(dir);
+    let put = |name: &str, bytes: &[u8]| folder.put(name, bytes);
     let mut meshes = Vec::new();
     let mut materials = serde_json::Map::new();
     let mut figures = ExportFigures {
@@ -185,20 +213,7 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
     }
     // The cut-out textures, and the coloured ones' colours (sRGB, as the files gave them).
     let png = |name: &str, bytes: &[u8], size: u32, colour: image::ExtendedColorType| {
-        let mut out = Vec::new();
-        image::write_buffer_with_format(
-            &mut std::io::Cursor::new(&mut out),
-            bytes,
-            size,
-            size,
-            colour,
-            image::ImageFormat::Png,
-        )
-        .map_err(|e| ExportError::Write {
-            file: dir.join(name).display().to_string(),
-            message: e.to_string(),
-        })?;
-        put(name, &out)
+        folder.png(name, bytes, size, size, colour)
     };
     for &layer in layers_used
         .iter()

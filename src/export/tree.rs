@@ -69,10 +69,8 @@ pub fn write_tree(
     dir: &Path,
 ) -> Result<TreeFigures, ExportError> {
     let geo = &forest.species[species];
-    let fail = |file: &str, message: String| ExportError::Write {
-        file: dir.join(file).display().to_string(),
-        message,
-    };
+    let folder = super::Folder(dir);
+    let fail = |file: &str, message: String| folder.error(file, message);
     if n == 0 {
         return Err(fail(name, "cards need at least 1 leaf per side".into()));
     }
@@ -84,22 +82,9 @@ pub fn write_tree(
                 .into(),
         )
     })?;
-    let put = |file: &str, bytes: &[u8]| {
-        std::fs::create_dir_all(dir)
-            .and_then(|_| std::fs::write(dir.join(file), bytes))
-            .map_err(|e| fail(file, e.to_string()))
-    };
+    let put = |file: &str, bytes: &[u8]| folder.put(file, bytes);
     let png = |file: &str, bytes: &[u8], w: u32, h: u32, kind: image::ExtendedColorType| {
-        let mut out = Vec::new();
-        image::ImageEncoder::write_image(
-            image::codecs::png::PngEncoder::new(&mut out),
-            bytes,
-            w,
-            h,
-            kind,
-        )
-        .map_err(|e| fail(file, e.to_string()))?;
-        put(file, &out)
+        folder.png(file, bytes, w, h, kind)
     };
     let mut files = Vec::new();
 
@@ -329,28 +314,19 @@ fn write_gltf(
     optics: crate::forest::SpeciesOptics,
     dir: &Path,
 ) -> Result<Vec<String>, ExportError> {
-    let fail = |file: &str, message: String| ExportError::Write {
-        file: dir.join(file).display().to_string(),
-        message,
-    };
-    let put = |file: &str, bytes: &[u8]| {
-        std::fs::create_dir_all(dir)
-            .and_then(|_| std::fs::write(dir.join(file), bytes))
-            .map_err(|e| fail(file, e.to_string()))
-    };
+    let folder = super::Folder(dir);
+    let fail = |file: &str, message: String| folder.error(file, message);
+    let put = |file: &str, bytes: &[u8]| folder.put(file, bytes);
     // The base colour: white, the leaf mask in alpha.
     let rgba: Vec<u8> = mask.iter().flat_map(|&a| [255, 255, 255, a]).collect();
     let rgba_png = format!("{name}_leaves_rgba.png");
-    let mut png = Vec::new();
-    image::ImageEncoder::write_image(
-        image::codecs::png::PngEncoder::new(&mut png),
+    folder.png(
+        &rgba_png,
         &rgba,
         side,
         side,
         image::ExtendedColorType::Rgba8,
-    )
-    .map_err(|e| fail(&rgba_png, e.to_string()))?;
-    put(&rgba_png, &png)?;
+    )?;
 
     // The two primitives' attributes and indices, one after another in one buffer.
     let bark_vertices = geo.bark_vertex_count();
