@@ -260,6 +260,27 @@ fn gpu_exchange_matches_the_cpu_oracle() {
     assert_silent(gpu);
 }
 
+/// The scene body of two horizontal square leaves of side `size` facing up, A at y = 2 and B
+/// `d` below it, under a zenith sun of irradiance 2 (written into `dir`).
+fn facing_leaves(dir: &Path, size: f64, d: f64) -> String {
+    let leaves = vec![
+        TestLeaf {
+            centre: DVec3::new(0.0, 2.0, 0.0),
+            normal: DVec3::Y,
+            size,
+        },
+        TestLeaf {
+            centre: DVec3::new(0.0, 2.0 - d, 0.0),
+            normal: DVec3::Y,
+            size,
+        },
+    ];
+    format!(
+        "{CAMERA}[sun]\nelevation_deg = 90.0\nazimuth_deg = 0.0\nirradiance = [2.0, 2.0, 2.0]\n{}",
+        write_species(dir, &[leaves])
+    )
+}
+
 /// Per-leaf fluxes (`sylva render --leaf-flux`): two facing leaves under a zenith sun, A on top,
 /// B below it in its shadow. A's front takes the sun, `E = E_sun`, B's front the light A
 /// transmits (the exchange's `E_ind`, read back on its own); each absorbs
@@ -268,22 +289,7 @@ fn gpu_exchange_matches_the_cpu_oracle() {
 fn leaf_fluxes_are_each_leafs_light_and_what_it_absorbs() {
     let dir = temp_dir("fluxes");
     let size = 0.2;
-    let leaves = vec![
-        TestLeaf {
-            centre: DVec3::new(0.0, 2.0, 0.0),
-            normal: DVec3::Y,
-            size,
-        },
-        TestLeaf {
-            centre: DVec3::new(0.0, 1.7, 0.0),
-            normal: DVec3::Y,
-            size,
-        },
-    ];
-    let body = format!(
-        "{CAMERA}[sun]\nelevation_deg = 90.0\nazimuth_deg = 0.0\nirradiance = [2.0, 2.0, 2.0]\n{}",
-        write_species(&dir, &[leaves])
-    );
+    let body = facing_leaves(&dir, size, 0.3);
     let sc = scene(&dir, &body, &["indirect.sigma=0.5", "indirect.bounces=1"]);
     let gpu = gpu();
     let e_ind = run(&gpu, &sc).e_ind.expect("per-leaf E_ind");
@@ -338,22 +344,7 @@ fn two_facing_leaves_exchange_through_the_disk_form_factor() {
     let area = size * size;
     let gpu = gpu();
     for d in [0.05, 0.3, 1.0] {
-        let leaves = vec![
-            TestLeaf {
-                centre: DVec3::new(0.0, 2.0, 0.0),
-                normal: DVec3::Y,
-                size,
-            },
-            TestLeaf {
-                centre: DVec3::new(0.0, 2.0 - d, 0.0),
-                normal: DVec3::Y,
-                size,
-            },
-        ];
-        let body = format!(
-            "{CAMERA}[sun]\nelevation_deg = 90.0\nazimuth_deg = 0.0\nirradiance = [2.0, 2.0, 2.0]\n{}",
-            write_species(&dir, &[leaves])
-        );
+        let body = facing_leaves(&dir, size, d);
         let sigma = 0.5;
         // Pair weights evaluated on every bounce, and cached as 16-bit codes (within half a
         // step of the code, PairCode::RELATIVE_ERROR) with the sender's exitance as half floats
