@@ -413,17 +413,17 @@ impl Placed {
         let (mut weight, mut reflectance, mut transmittance) =
             (0.0f64, glam::DVec3::ZERO, glam::DVec3::ZERO);
         let mut without = 0usize;
+        let mut coverage = mesh::Coverage::default();
         for (tri, optics) in self.leaf_tris.iter().zip(&self.leaf_tri_optics) {
             let Some(o) = optics else {
                 without += 1;
                 continue;
             };
             let [a, b, c] = tri.corners.map(|i| self.mesh.positions[i]);
-            let mut area = 0.5 * (b - a).cross(c - a).length();
-            if let Some(t) = tri.texture {
-                let uv = tri.corners.map(|i| self.mesh.uvs[i]);
-                area *= self.textures[t as usize].triangle_coverage(uv).0;
-            }
+            let uv = tri.corners.map(|i| self.mesh.uvs[i]);
+            let area = 0.5
+                * (b - a).cross(c - a).length()
+                * coverage.of(&self.textures, tri.texture, uv).0;
             if !area.is_finite() {
                 continue;
             }

@@ -141,6 +141,31 @@ fn add_bark(geo: &mut SpeciesGeometry, mesh: &Gathered, tris: &[BarkTriangle]) {
     }
 }
 
+/// The opaque fraction of leaf triangles and the barycentric centroid of their opaque part
+/// ([`LeafTexture::triangle_coverage`]; the whole triangle without a texture). Cards repeat their
+/// texture coordinates: each distinct (texture, uv) triangle is integrated once.
+#[derive(Default)]
+pub(super) struct Coverage(HashMap<(u32, [u32; 6]), (f64, [f64; 3])>);
+
+impl Coverage {
+    /// The coverage of a triangle with texture coordinates `uv` by `textures[texture]`.
+    pub fn of(
+        &mut self,
+        textures: &[LeafTexture],
+        texture: Option<u32>,
+        uv: [[f32; 2]; 3],
+    ) -> (f64, [f64; 3]) {
+        let Some(k) = texture else {
+            return (1.0, [1.0 / 3.0; 3]);
+        };
+        let key = (k, [0, 1, 2, 3, 4, 5].map(|j| uv[j / 2][j % 2].to_bits()));
+        *self
+            .0
+            .entry(key)
+            .or_insert_with(|| textures[k as usize].triangle_coverage(uv))
+    }
+}
+
 /// Union–find over vertex ids, with path halving.
 struct Sets(Vec<usize>);
 
@@ -214,9 +239,7 @@ fn add_leaves(
         sets.union(canonical[t[0]], canonical[t[2]]);
     }
 
-    // Cards repeat their texture coordinates: each distinct (texture, uv) triangle's coverage
-    // is integrated once.
-    let mut coverage: HashMap<(u32, [u32; 6]), (f64, [f64; 3])> = HashMap::new();
+    let mut coverage = Coverage::default();
     // Leaves are numbered in the order of their first triangle.
     let mut leaf_of_root: HashMap<usize, u32> = HashMap::new();
     let mut sums: Vec<LeafSum> = Vec::new();
@@ -245,16 +268,7 @@ fn add_leaves(
         s.weighted_centre += centroid * *area;
         // The opaque part of a cut triangle: its coverage of the texture over the triangle's
         // uv footprint, at the centroid of that part (docs/assets.md "Leaf cards").
-        let (fraction, bary) = match texture {
-            Some(k) => {
-                let uv = t.map(|i| mesh.uvs[i]);
-                let key = (*k, [0, 1, 2, 3, 4, 5].map(|j| uv[j / 2][j % 2].to_bits()));
-                *coverage
-                    .entry(key)
-                    .or_insert_with(|| geo.textures[*k as usize].triangle_coverage(uv))
-            }
-            None => (1.0, [1.0 / 3.0; 3]),
-        };
+        let (fraction, bary) = coverage.of(&geo.textures, *texture, t.map(|i| mesh.uvs[i]));
         let opaque_centroid = corners[0] * bary[0] + corners[1] * bary[1] + corners[2] * bary[2];
         s.opaque_area += area * fraction;
         s.opaque_centre += opaque_centroid * (area * fraction);

@@ -23,6 +23,9 @@ pub const MAX_LEAF_GROWTH: usize = 4;
 /// The fewest leaves the cut may always make of a species (a tree of a few large cards).
 pub const MIN_LEAF_BUDGET: usize = 4096;
 
+/// Texture coordinates of the pieces are rounded to multiples of `1 / UV_GRID`.
+const UV_GRID: f64 = 65_536.0;
+
 /// Cut pieces with a smaller area (m², tree-local) are dropped: slivers the clipping leaves at
 /// a cell's corner, which no sample can see.
 const MIN_PIECE_AREA: f64 = 1e-12;
@@ -250,6 +253,7 @@ pub fn split_large_leaves(
         }
         runs[k].extend(tri);
     };
+    let mut coverage = super::mesh::Coverage::default();
     // A kept leaf's vertices, old index → new (its vertices belong to it alone).
     let mut kept = std::collections::HashMap::new();
     for (leaf, list) in triangles.iter().enumerate() {
@@ -325,11 +329,12 @@ pub fn split_large_leaves(
                         if !(a.is_finite() && a >= MIN_PIECE_AREA) {
                             continue;
                         }
-                        let (fraction, bary) = match texture {
-                            Some(t) => textures[*t as usize]
-                                .triangle_coverage(c.map(|q| q.uv.as_vec2().to_array())),
-                            None => (1.0, [1.0 / 3.0; 3]),
-                        };
+                        // The pieces' texture coordinates on a grid of 2⁻¹⁶ (under a
+                        // hundredth of a texel of any mask sylva holds): equal cards cut alike
+                        // then give bit-equal pieces, whose coverage is integrated once.
+                        let uv = c.map(|q| (q.uv * UV_GRID).round() / UV_GRID);
+                        let (fraction, bary) =
+                            coverage.of(textures, *texture, uv.map(|q| q.as_vec2().to_array()));
                         area += a;
                         centre += (c[0].position + c[1].position + c[2].position) / 3.0 * a;
                         opaque += a * fraction;
@@ -338,12 +343,12 @@ pub fn split_large_leaves(
                             + c[2].position * bary[2])
                             * (a * fraction);
                         let base = out.vertices.len() as u32;
-                        for q in c {
+                        for (q, uv) in c.iter().zip(uv) {
                             out.vertices.push(Vertex {
                                 position: q.position.as_vec3().to_array(),
                                 leaf: id,
                                 normal: original.normal.to_array(),
-                                uv: q.uv.as_vec2().to_array(),
+                                uv: uv.as_vec2().to_array(),
                             });
                         }
                         let k = run(*texture);
