@@ -7,7 +7,7 @@
 
 pub mod tree;
 
-use crate::forest::Forest;
+use crate::forest::{AlphaRun, Forest};
 use crate::scene::{Scene, SkyModel};
 use crate::sky::SkyRadiance;
 use glam::DVec3;
@@ -96,29 +96,19 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
         // The leaves in one part per alpha run (each with its texture), the bark in one per
         // colour run.
         let mut parts: Vec<(&str, &[u32], Option<u32>, String)> = Vec::new();
-        let runs = geo.leaf_alpha.len();
-        for (k, run) in geo.leaf_alpha.iter().enumerate() {
-            let range = run.indices.start as usize..run.indices.end as usize;
-            let name = match runs {
-                1 => sp.name.clone(),
-                _ => format!("{}_{k}", sp.name),
-            };
-            parts.push(("leaf", &geo.leaf_indices[range], run.texture, name));
-        }
-        if geo.leaf_alpha.is_empty() {
-            parts.push(("leaf", &geo.leaf_indices, None, sp.name.clone()));
-        }
-        let bark_runs = geo.bark_colour.len();
-        for (k, run) in geo.bark_colour.iter().enumerate() {
-            let range = run.indices.start as usize..run.indices.end as usize;
-            let name = match bark_runs {
-                1 => sp.name.clone(),
-                _ => format!("{}_{k}", sp.name),
-            };
-            parts.push(("bark", &geo.bark_indices[range], run.texture, name));
-        }
-        if geo.bark_colour.is_empty() {
-            parts.push(("bark", &geo.bark_indices, None, sp.name.clone()));
+        for (kind, list, runs) in [
+            ("leaf", &geo.leaf_indices, &geo.leaf_alpha),
+            ("bark", &geo.bark_indices, &geo.bark_colour),
+        ] {
+            let runs = AlphaRun::covering(runs, list.len());
+            for (k, run) in runs.iter().enumerate() {
+                let range = run.indices.start as usize..run.indices.end as usize;
+                let name = match runs.len() {
+                    1 => sp.name.clone(),
+                    _ => format!("{}_{k}", sp.name),
+                };
+                parts.push((kind, &list[range], run.texture, name));
+            }
         }
         for (kind, indices, texture, part_name) in parts {
             if indices.is_empty() {

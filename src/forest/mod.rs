@@ -118,6 +118,20 @@ pub struct AlphaRun {
     pub texture: Option<u32>,
 }
 
+impl AlphaRun {
+    /// `runs` over a list of `count` indices, or, when it has none, one untextured run over all
+    /// of them (what each texture is drawn and exported by, one part per run).
+    pub fn covering(runs: &[AlphaRun], count: usize) -> std::borrow::Cow<'_, [AlphaRun]> {
+        match runs.is_empty() {
+            true => std::borrow::Cow::Owned(vec![AlphaRun {
+                indices: 0..count as u32,
+                texture: None,
+            }]),
+            false => std::borrow::Cow::Borrowed(runs),
+        }
+    }
+}
+
 impl SpeciesGeometry {
     /// Whether any of its leaves is cut by an alpha texture.
     pub fn alpha_tested(&self) -> bool {

@@ -111,58 +111,32 @@ impl SceneGeometry {
             let vertex_offset = vertices.len() as i32;
             species_vertex_offset[s] = vertex_offset;
             vertices.extend_from_slice(&geo.vertices);
-            // One leaf draw per alpha run (per texture), one bark draw.
-            let first = indices.len() as u32;
-            indices.extend_from_slice(&geo.leaf_indices);
-            let whole = [AlphaRun {
-                indices: 0..geo.leaf_indices.len() as u32,
-                texture: None,
-            }];
-            let runs = match geo.leaf_alpha.is_empty() && !geo.leaf_indices.is_empty() {
-                true => &whole[..],
-                false => &geo.leaf_alpha[..],
-            };
-            for run in runs {
-                leaf_draws.push(DrawRange {
-                    first_index: first + run.indices.start,
-                    index_count: run.indices.len() as u32,
-                    vertex_offset,
-                    first_instance,
-                    instance_count: insts.len() as u32,
-                    alpha_layer: run.texture,
-                    colour_layer: run
+            // One draw per run of the leaves (per alpha texture, which cuts them) and of the bark
+            // (per colour texture), none for an empty list.
+            for (list, runs, cut, draws) in [
+                (&geo.leaf_indices, &geo.leaf_alpha, true, &mut leaf_draws),
+                (&geo.bark_indices, &geo.bark_colour, false, &mut bark_draws),
+            ] {
+                let first = indices.len() as u32;
+                indices.extend_from_slice(list);
+                for run in AlphaRun::covering(runs, list.len()).iter() {
+                    if run.indices.is_empty() {
+                        continue;
+                    }
+                    let colour_scale = run
                         .texture
-                        .filter(|&k| forest.leaf_textures[k as usize].colour.is_some()),
-                    colour_scale: run
-                        .texture
-                        .and_then(|k| forest.leaf_textures[k as usize].colour_scale()),
-                });
-            }
-            // One bark draw per colour run (one without colour textures).
-            let first = indices.len() as u32;
-            indices.extend_from_slice(&geo.bark_indices);
-            let whole = [AlphaRun {
-                indices: 0..geo.bark_indices.len() as u32,
-                texture: None,
-            }];
-            let runs = match geo.bark_colour.is_empty() {
-                true => &whole[..],
-                false => &geo.bark_colour[..],
-            };
-            for run in runs.iter().filter(|r| !r.indices.is_empty()) {
-                let colour_scale = run
-                    .texture
-                    .and_then(|k| forest.leaf_textures[k as usize].colour_scale());
-                bark_draws.push(DrawRange {
-                    first_index: first + run.indices.start,
-                    index_count: run.indices.len() as u32,
-                    vertex_offset,
-                    first_instance,
-                    instance_count: insts.len() as u32,
-                    alpha_layer: None,
-                    colour_layer: colour_scale.and(run.texture),
-                    colour_scale,
-                });
+                        .and_then(|k| forest.leaf_textures[k as usize].colour_scale());
+                    draws.push(DrawRange {
+                        first_index: first + run.indices.start,
+                        index_count: run.indices.len() as u32,
+                        vertex_offset,
+                        first_instance,
+                        instance_count: insts.len() as u32,
+                        alpha_layer: run.texture.filter(|_| cut),
+                        colour_layer: colour_scale.and(run.texture),
+                        colour_scale,
+                    });
+                }
             }
         }
         let mut materials: Vec<MaterialData> = scene
