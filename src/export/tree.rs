@@ -5,7 +5,7 @@
 //! `KHR_materials_diffuse_transmission`. The project's own test assets come from here, so no
 //! third-party file is needed to check the loaders, the cut of large cards and the renderers.
 //!
-//! The cards: the species' leaves in Morton order, `n²` at a time; a card sits at the group's
+//! The cards: the species' leaves in Morton order (the exchange octree's), `n²` at a time; a card sits at the group's
 //! mean centre, faces its mean normal, and runs across along its first leaf's width and along
 //! its length, `n` leaf widths × `n` leaf lengths, its texture `n × n` copies of the procedural
 //! leaf ([`LeafTexture::generate`]). Each card therefore carries exactly `n²` leaves' opaque
@@ -123,11 +123,7 @@ pub fn write_tree(
     };
 
     if formats.obj {
-        let to_file = |p: DVec3| match up {
-            UpAxis::Y => p,
-            // The inverse of UpAxis::to_y_up: (x, y, z) in sylva is (x, −z, y) in a Z-up file.
-            UpAxis::Z => DVec3::new(p.x, -p.z, p.y),
-        };
+        let to_file = |p: DVec3| up.from_y_up(p);
         let mut obj = format!(
             "# {name}: a card tree written by sylva export-tree ({n}×{n} leaves per card)\nmtllib {name}.mtl\n"
         );
@@ -226,22 +222,11 @@ fn cards(geo: &SpeciesGeometry, n: u32) -> Option<Vec<Card>> {
     if quads.is_empty() || quads.iter().any(|q| q.len() != 4) {
         return None;
     }
-    // Morton order of the leaf centres over the crown's bounds.
-    let (lo, hi) = geo.leaves.iter().fold(
-        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
-        |(lo, hi), l| (lo.min(l.centre), hi.max(l.centre)),
-    );
-    let ext = (hi - lo).max(Vec3::splat(1e-6));
-    let morton = |p: Vec3| {
-        let q = ((p - lo) / ext * 1023.0).as_uvec3();
-        (0..10).fold(0u32, |m, b| {
-            m | ((q.x >> b & 1) << (3 * b))
-                | ((q.y >> b & 1) << (3 * b + 1))
-                | ((q.z >> b & 1) << (3 * b + 2))
-        })
-    };
+    // Morton order of the leaf centres (the octree's, indirect::tree::MortonFrame).
+    let frame =
+        crate::indirect::tree::MortonFrame::over(geo.leaves.iter().map(|l| l.centre.as_dvec3()));
     let mut order: Vec<usize> = (0..geo.leaves.len()).collect();
-    order.sort_by_key(|&i| morton(geo.leaves[i].centre));
+    order.sort_by_key(|&i| frame.code(geo.leaves[i].centre.as_dvec3()));
     let per_card = (n * n) as usize;
     Some(
         order

@@ -336,14 +336,14 @@ pub(super) fn bounds(points: impl Iterator<Item = DVec3>) -> (DVec3, DVec3) {
 }
 
 /// Morton codes of points quantised to [`MORTON_BITS`] per axis over a cube at the min corner of
-/// their box: the octree's order.
-struct MortonFrame {
+/// their box: the octree's order (and `export-tree`'s grouping of leaves onto cards).
+pub(crate) struct MortonFrame {
     lo: DVec3,
     scale: f64,
 }
 
 impl MortonFrame {
-    fn over(points: impl Iterator<Item = DVec3>) -> MortonFrame {
+    pub(crate) fn over(points: impl Iterator<Item = DVec3>) -> MortonFrame {
         let (lo, hi) = bounds(points);
         let extent = (hi - lo).max_element().max(1e-9);
         MortonFrame {
@@ -352,7 +352,7 @@ impl MortonFrame {
         }
     }
 
-    fn code(&self, p: DVec3) -> u64 {
+    pub(crate) fn code(&self, p: DVec3) -> u64 {
         let q = ((p - self.lo) * self.scale).round().as_u64vec3();
         morton(q.x, q.y, q.z)
     }

@@ -240,6 +240,14 @@ impl UpAxis {
             UpAxis::Z => DVec3::new(v.x, v.z, -v.y),
         }
     }
+
+    /// The inverse of [`Self::to_y_up`]: sylva's (Y-up) `v` as a file with this up axis holds it.
+    pub fn from_y_up(self, v: DVec3) -> DVec3 {
+        match self {
+            UpAxis::Y => v,
+            UpAxis::Z => DVec3::new(v.x, -v.z, v.y),
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
