@@ -328,7 +328,7 @@ fn leaf_fluxes_are_each_leafs_light_and_what_it_absorbs() {
             "leaf {k}: absorbed {} vs {absorbed}",
             f.absorbed
         );
-        assert!((f.area - area).abs() < 1e-6 && f.normal.abs_diff_eq(Vec3::Y, 1e-6));
+        assert!((f.leaf.area - area).abs() < 1e-6 && f.leaf.normal.abs_diff_eq(Vec3::Y, 1e-6));
     }
     // B is lit only through A.
     assert!(e_ind[1][0].min_element() > 0.0 && fluxes[1].absorbed.min_element() > 0.0);

@@ -146,19 +146,20 @@ pub fn write_leaf_fluxes(path: &Path, fluxes: &[crate::renderer::LeafFlux]) -> R
         "leaf,species,instance,x,y,z,nx,ny,nz,area_m2,e_front_r,e_front_g,e_front_b,e_back_r,e_back_g,e_back_b,absorbed_r,absorbed_g,absorbed_b\n",
     );
     for (k, f) in fluxes.iter().enumerate() {
-        let (c, n, [ef, eb], a) = (f.centre, f.normal, f.irradiance, f.absorbed);
+        let (l, [ef, eb], a) = (&f.leaf, f.irradiance, f.absorbed);
+        let (c, n) = (l.centre, l.normal);
         let _ = writeln!(
             csv,
             "{k},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            f.species,
-            f.instance,
+            l.species,
+            l.instance,
             c.x,
             c.y,
             c.z,
             n.x,
             n.y,
             n.z,
-            f.area,
+            l.area,
             ef.x,
             ef.y,
             ef.z,

@@ -423,16 +423,12 @@ pub struct RenderRun {
     pub leaf_fluxes: Option<Vec<LeafFlux>>,
 }
 
-/// One leaf's light in a frame (`sylva render --leaf-flux`, docs/cli.md): where it is, the
+/// One leaf's light in a frame (`sylva render --leaf-flux`, docs/cli.md): the leaf, the
 /// irradiance on each face (direct + indirect, W/m² per band) and the flux it absorbs (W per
 /// band, [`crate::indirect::leaf_absorbed`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LeafFlux {
-    pub centre: DVec3,
-    pub normal: Vec3,
-    pub area: f32,
-    pub species: u32,
-    pub instance: u32,
+    pub leaf: crate::forest::LeafElement,
     /// Front and back: direct (sun and sky) plus indirect irradiance.
     pub irradiance: [Vec3; 2],
     pub absorbed: Vec3,
@@ -1274,11 +1270,7 @@ impl Renderer {
                     let e = [d[0] + i[0], d[1] + i[1]];
                     let o = forest.leaf_optics[l.species as usize];
                     LeafFlux {
-                        centre: l.centre,
-                        normal: l.normal,
-                        area: l.area,
-                        species: l.species,
-                        instance: l.instance,
+                        leaf: *l,
                         irradiance: e,
                         absorbed: crate::indirect::leaf_absorbed(
                             l.area as f64,
