@@ -776,17 +776,7 @@ fn a_leaf_cards_alpha_casts_exactly_its_opaque_shadow() {
         let want = c * side * side;
         let frame = render(&scene);
         let raster = shadow_area(&frame.get(Component::Sun));
-        let rs = sylva::reference::ReferenceScene::new(&scene, &forest).unwrap();
-        let traced = rs
-            .render(&sylva::reference::ReferenceOptions {
-                spp: 16,
-                seed: 1,
-                max_depth: 1,
-                progress: false,
-                sampler: sylva::reference::SamplerKind::Sobol,
-            })
-            .unwrap();
-        let path = shadow_area(&traced.sun);
+        let path = shadow_area(&direct_sun_traced(&scene, &forest, 16));
         println!("card with opaque fraction {c}, σ {sigma:?}: shadow {raster:.4} m² (render), {path:.4} m² (reference), closed form {want:.4} m²");
         for (who, got) in [("render", raster), ("reference", path)] {
             assert!(
@@ -938,15 +928,25 @@ position = [0.0, 0.0, 0.0]
         );
     };
     check("render", &render(&scene).get(Component::Sun));
-    let rs = sylva::reference::ReferenceScene::new(&scene, &forest).unwrap();
-    let traced = rs
+    check("reference", &direct_sun_traced(&scene, &forest, 4));
+}
+
+/// The path tracer's sun component of `scene` (its forest `forest`) with direct light only
+/// (one surface vertex), `spp` Sobol samples per pixel, seed 1.
+fn direct_sun_traced(
+    scene: &sylva::scene::Scene,
+    forest: &sylva::forest::Forest,
+    spp: u32,
+) -> Vec<Vec3> {
+    sylva::reference::ReferenceScene::new(scene, forest)
+        .unwrap()
         .render(&sylva::reference::ReferenceOptions {
-            spp: 4,
+            spp,
             seed: 1,
             max_depth: 1,
             progress: false,
             sampler: sylva::reference::SamplerKind::Sobol,
         })
-        .unwrap();
-    check("reference", &traced.sun);
+        .unwrap()
+        .sun
 }
