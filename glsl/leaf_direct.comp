@@ -1,6 +1,7 @@
 #version 460
 // Per-leaf direct light (the light each leaf re-emits into the exchange): the sun (eq. 4-9, with
-// the same visibility as the forward pass, at the leaf's centre) and the sky (eq. 4-11) on each
+// the same visibility as the forward pass, at the leaf's centre; over a ground patch, its mean on
+// a 4 × 4 grid) and the sky (eq. 4-11) on each
 // face, turned into the exitance B_front, B_back of the two-sided leaf (eq. 4-7).
 // Variants: SUN_MODE, SKY_MODE as scene.frag; IRRADIANCE 1 also writes each face's direct
 // irradiance E_front, E_back (the per-leaf fluxes of `sylva render --leaf-flux`).
@@ -38,7 +39,22 @@ void main() {
 #if SUN_MODE >= 1
     float cos_s = dot(n, frame.sun_direction.xyz);
     vec3 n_sun = cos_s >= 0.0 ? n : -n;
-    vec3 e_sun = frame.sun_irradiance.rgb * abs(cos_s) * sun_visibility(p, n_sun);
+    float lit = 0.0;
+    uint patch_index = l - push.ground_ids.y;
+    if (push.ground_ids.z == 1u && l >= push.ground_ids.y
+            && patch_index < push.ground_ids.x * push.ground_ids.x) {
+        // A ground patch sends the mean of the sun on its square, not a point sample of a
+        // shadow pattern finer than the patch (a 4 × 4 grid over it).
+        float edge = push.ground_origin.w;
+        for (uint i = 0u; i < 16u; ++i) {
+            vec2 o = (vec2(float(i % 4u), float(i / 4u)) + 0.5) / 4.0 - 0.5;
+            lit += sun_visibility(p + vec3(o.x, 0.0, o.y) * edge, n_sun);
+        }
+        lit /= 16.0;
+    } else {
+        lit = sun_visibility(p, n_sun);
+    }
+    vec3 e_sun = frame.sun_irradiance.rgb * abs(cos_s) * lit;
     if (cos_s >= 0.0) e_front += e_sun; else e_back += e_sun;
 #endif
 #if SKY_MODE >= 1

@@ -1,5 +1,9 @@
 //! Canopy radiative transfer with known answers (docs/canopy.md): the flux budget of periodic
-//! leaf-cloud plots counted by `sylva::reference::flux` against closed forms. CPU only.
+//! leaf-cloud plots counted by `sylva::reference::flux` against closed forms (CPU), and the
+//! approximation's budget (`sylva::renderer::plot`, GPU with the validation layer) against the
+//! counted one.
+
+mod common;
 
 use glam::Vec3;
 use rand::SeedableRng;
@@ -29,13 +33,49 @@ fn plot(
     optics: (f64, f64),
     soil: f64,
 ) -> Scene {
+    plot_of(
+        dir,
+        n,
+        r,
+        side,
+        (zenith_deg, azimuth_deg),
+        optics,
+        soil,
+        false,
+    )
+}
+
+/// [`plot`], with the discs' normals uniform on the sphere when `spherical` (a spherical
+/// leaf-angle distribution, `G = ½`: the canopy the exchange's turbid-medium terms assume).
+#[allow(clippy::too_many_arguments)]
+fn plot_of(
+    dir: &Path,
+    n: usize,
+    r: f64,
+    side: f64,
+    (zenith_deg, azimuth_deg): (f64, f64),
+    optics: (f64, f64),
+    soil: f64,
+    spherical: bool,
+) -> Scene {
     let mut rng = Pcg64::seed_from_u64(7);
     let mut text = String::from("# radius x y z nx ny nz\n");
     let h = side / 2.0 - r;
     for _ in 0..n {
         let (x, z) = (rng.uniform(-h..h), rng.uniform(-h..h));
         let y = rng.uniform(1.0..3.0);
-        text += &format!("{r} {x} {y} {z} 0 1 0\n");
+        let normal = if spherical {
+            let c = rng.uniform(-1.0..1.0f64);
+            let phi = rng.uniform(0.0..std::f64::consts::TAU);
+            let s = (1.0 - c * c).sqrt();
+            [s * phi.cos(), c, s * phi.sin()]
+        } else {
+            [0.0, 1.0, 0.0]
+        };
+        text += &format!(
+            "{r} {x} {y} {z} {} {} {}\n",
+            normal[0], normal[1], normal[2]
+        );
     }
     std::fs::write(dir.join("plot.txt"), text).unwrap();
     let (rho, tau) = optics;
@@ -407,5 +447,127 @@ fn the_measured_kernel_gathers_what_the_leaves_of_a_turbid_ball_see() {
             .profile
             .iter()
             .all(|b| b.kernel >= 0.0 && b.d_max > b.d_min));
+    }
+}
+
+/// The approximation's budget of `scene`'s plot (tiled as `sylva fluxes --approximation` does)
+/// on a validated GPU.
+fn approximation_budget(scene: &Scene) -> sylva::renderer::plot::PlotBudget {
+    let forest = Forest::build(scene).unwrap();
+    let (b, messages) = common::run_validated(|gpu| {
+        sylva::renderer::plot::plot_budget(gpu, scene, &forest, None)
+            .unwrap_or_else(|e| panic!("{e}"))
+    });
+    common::assert_no_messages(&messages);
+    b
+}
+
+/// Each bounce of the exchange only passes light on: what escapes never shrinks and what is in
+/// flight shrinks, and every budget balances (intercepted = absorbed + escaped + in flight).
+fn assert_bounces_pass_light_on(b: &sylva::renderer::plot::PlotBudget) {
+    for k in 0..3 {
+        for w in b.budgets.windows(2) {
+            assert!(
+                w[1].escaped[k] >= w[0].escaped[k] - 1e-6,
+                "channel {k}: bounce {} lets less light escape than bounce {}: {:?}",
+                w[1].bounces,
+                w[0].bounces,
+                b.budgets
+            );
+            assert!(w[1].in_flight[k] < w[0].in_flight[k], "{:?}", b.budgets);
+        }
+        for x in &b.budgets {
+            let sum = x.absorbed_by_leaves[k]
+                + x.absorbed_by_soil[k]
+                + x.absorbed_by_bark[k]
+                + x.escaped[k]
+                + x.in_flight[k];
+            assert!((sum - x.intercepted[k]).abs() < 1e-6, "{x:?}");
+        }
+    }
+}
+
+/// The approximation's flux budget of a leaf layer (LAI 1, a spherical leaf-angle distribution,
+/// bright leaves over a grey soil, sun 30° from the zenith; defaults but six bounces, the plot
+/// tiled as `sylva fluxes --approximation` does) against the path tracer's counting of the same periodic plot. The intercepted
+/// light is the incident within 4 standard deviations of the approximation's point sampling of
+/// the sun (each leaf lit or not at its centre: at most `A √(N/4)` of flux over `N` leaves of
+/// area `A`; each soil patch the mean of 4 × 4 points, nearly independent at a spacing above the
+/// leaves' radius: at most `√(1/4 / points)` of the cell). The albedo (by the balance) and the
+/// absorption by the leaves and by the soil are within 10 % of the counts — the issue's
+/// tolerance for the approximation's BRF; docs/canopy.md has the measured figures.
+#[test]
+fn the_approximations_flux_budget_agrees_with_the_counted_one() {
+    let dir = scratch("approximation");
+    let (r, side) = (0.05, 4.0);
+    let n = (side * side / (std::f64::consts::PI * r * r)).round() as usize; // LAI 1
+    let mut scene = plot_of(&dir, n, r, side, (30.0, 30.0), (0.4, 0.3), 0.3, true);
+    scene.indirect.bounces = 6;
+    // Patches of an eighth of a metre: the soil's sun is their mean over 4 × 4 points each.
+    let patch = 0.125;
+    scene.ground.as_mut().unwrap().patch_size = patch;
+    let (counted, _) = fluxes(&scene, 90_000);
+    let forest = Forest::build(&scene).unwrap();
+    let (b, messages) = common::run_validated(|gpu| {
+        sylva::renderer::plot::plot_budget(gpu, &scene, &forest, None)
+            .unwrap_or_else(|e| panic!("{e}"))
+    });
+    common::assert_no_messages(&messages);
+    let last = b.budgets.last().unwrap();
+    let leaf_area = std::f64::consts::PI * r * r;
+    let points = 16.0 * (side / patch).powi(2);
+    let sampling = leaf_area * (n as f64 / 4.0).sqrt() / (side * side) + (0.25 / points).sqrt();
+    println!(
+        "counted: {counted:?}\napproximation: {last:?}\nsampling σ of the interception {sampling:.4}"
+    );
+    assert_eq!(last.bounces, 6);
+    assert_bounces_pass_light_on(&b);
+    let within = |what: &str, a: f64, c: f64, tolerance: f64| {
+        assert!(
+            (a / c - 1.0).abs() < tolerance,
+            "{what}: the approximation {a}, counted {c}"
+        );
+    };
+    for k in 0..3 {
+        within("intercepted", last.intercepted[k], 1.0, 4.0 * sampling);
+        within("albedo", last.escaped[k], counted.albedo.value[k], 0.10);
+        within(
+            "absorbed by the leaves",
+            last.absorbed_by_leaves[k],
+            counted.absorbed_by_leaves.value[k],
+            0.10,
+        );
+        within(
+            "absorbed by the soil",
+            last.absorbed_by_soil[k],
+            counted.absorbed_by_soil.value[k],
+            0.10,
+        );
+    }
+}
+
+/// The conservative canopy by the approximation: nothing is absorbed, so every bounce moves
+/// light from "in flight" to "escaped", and the albedo converges to the light the elements
+/// intercept (the direct light's budget, 1 up to the shadow map): within 5 % of 1 after twelve
+/// bounces of a LAI-1 layer.
+#[test]
+fn the_approximations_conservative_canopy_converges_to_an_albedo_of_one() {
+    let dir = scratch("approximation-conservative");
+    let (r, side) = (0.1, 4.0);
+    let n = (side * side / (std::f64::consts::PI * r * r)).round() as usize; // LAI 1
+    let mut scene = plot(&dir, n, r, side, (30.0, 30.0), (0.5, 0.5), 1.0);
+    scene.indirect.bounces = 12;
+    let b = approximation_budget(&scene);
+    println!("conservative canopy by the approximation: {:?}", b.budgets);
+    assert_bounces_pass_light_on(&b);
+    let last = b.budgets.last().unwrap();
+    for k in 0..3 {
+        assert_eq!(last.absorbed_by_leaves[k], 0.0);
+        assert_eq!(last.absorbed_by_soil[k], 0.0);
+        assert!(
+            (last.escaped[k] - 1.0).abs() < 0.05,
+            "channel {k}: albedo {} after 12 bounces",
+            last.escaped[k]
+        );
     }
 }

@@ -775,3 +775,63 @@ fn leaf_fluxes_are_written_or_refused() {
     );
     assert!(!dir.join("g.csv").exists());
 }
+
+/// `fluxes --approximation`: a plot's budget as JSON, one row per bounce count with a balance
+/// that adds up; an even `--tiles`, a round ground and `--tiles` without `--approximation` are
+/// refused, naming the problem.
+#[test]
+fn approximation_fluxes_are_printed_or_refused() {
+    let dir = temp_dir("approximation-fluxes");
+    let mut leaves = String::new();
+    for i in 0..40 {
+        let (x, z) = ((i % 7) as f64 * 0.5 - 1.5, (i / 7) as f64 * 0.5 - 1.4);
+        leaves += &format!("0.1 {x} {} {z} 0 1 0\n", 1.0 + 0.05 * (i % 3) as f64);
+    }
+    std::fs::write(dir.join("plot.txt"), leaves).unwrap();
+    let plot = |ground: &str| {
+        format!(
+            "[sun]\nelevation_deg = 60.0\n[ground]\n{ground}albedo = [0.2, 0.2, 0.2]\n[indirect]\nbounces = 2\nsigma = 0.5\n[[species]]\nname = \"p\"\nleaf_cloud = \"plot.txt\"\n[[tree]]\nspecies = \"p\"\nposition = [0.0, 0.0, 0.0]\n"
+        )
+    };
+    std::fs::write(dir.join("plot.toml"), plot("size = 4.0\n")).unwrap();
+    let run = sylva(&["fluxes", "plot.toml", "--approximation", "--json"], &dir);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let b = &v["approximation"];
+    // Leaves up to 1.1 m over 4 m cells: four canopy heights (4.4 m) need two cells around.
+    assert_eq!(b["tiles"].as_u64(), Some(5), "{v}");
+    let budgets = b["budgets"].as_array().unwrap();
+    assert_eq!(budgets.len(), 3, "0, 1 and 2 bounces");
+    for x in budgets {
+        let g = |k: &str| x[k][1].as_f64().unwrap();
+        let sum = g("absorbed_by_leaves")
+            + g("absorbed_by_soil")
+            + g("absorbed_by_bark")
+            + g("escaped")
+            + g("in_flight");
+        assert!((sum - g("intercepted")).abs() < 1e-6, "{x}");
+    }
+    refused(
+        &["fluxes", "plot.toml", "--approximation", "--tiles", "4"],
+        &dir,
+        &["plot.toml", "odd"],
+    );
+    // A usage error (clap's status 2), naming the missing flag.
+    let run = sylva(&["fluxes", "plot.toml", "--tiles", "3"], &dir);
+    assert_eq!(run.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&run.stderr).contains("--approximation"));
+    std::fs::write(
+        dir.join("round.toml"),
+        plot("size = 4.0\nextent = \"infinite\"\n"),
+    )
+    .unwrap();
+    refused(
+        &["fluxes", "round.toml", "--approximation"],
+        &dir,
+        &["round.toml", "square"],
+    );
+}

@@ -281,17 +281,29 @@ pub struct FluxesArgs {
     pub rays: u64,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// The budget by the approximation instead (GPU): the exchange's energy balance over the
+    /// middle cell of the plot tiled `--tiles` times, after each bounce up to `indirect.bounces`.
+    #[arg(long)]
+    pub approximation: bool,
+    /// With `--approximation`: cells per side of the tiled plot (odd; the middle one is
+    /// measured). Default: enough for four canopy heights of neighbours around it, at most 9.
+    #[arg(long, requires = "approximation")]
+    pub tiles: Option<u32>,
     /// Print the figures as JSON on stdout instead of the table.
     #[arg(long)]
     pub json: bool,
 }
 
-/// `sylva fluxes`: the plot's hemispherical flux budget by counting (docs/canopy.md).
+/// `sylva fluxes`: the plot's hemispherical flux budget by counting (docs/canopy.md), or by the
+/// approximation's exchange (`--approximation`).
 pub fn fluxes(a: FluxesArgs) -> Result<()> {
     if a.rays == 0 {
         bail!("--rays must be at least 1");
     }
     let (scene, forest) = plot_scene(&a.scene)?;
+    if a.approximation {
+        return approximation_fluxes(&a, &scene, &forest);
+    }
     let start = std::time::Instant::now();
     let f = crate::reference::flux::trace(&scene, &forest, a.rays, a.seed)?;
     let seconds = start.elapsed().as_secs_f64();
@@ -329,6 +341,59 @@ pub fn fluxes(a: FluxesArgs) -> Result<()> {
             "warning: {} rays reached {} interactions and were counted as absorbed by the leaves",
             f.truncated,
             crate::reference::flux::MAX_INTERACTIONS
+        );
+    }
+    Ok(())
+}
+
+/// `sylva fluxes --approximation`: the exchange's budget per bounce count (docs/canopy.md).
+fn approximation_fluxes(
+    a: &FluxesArgs,
+    scene: &crate::scene::Scene,
+    forest: &Forest,
+) -> Result<()> {
+    let gpu = super::headless_gpu()?;
+    let start = std::time::Instant::now();
+    let b = crate::renderer::plot::plot_budget(&gpu, scene, forest, a.tiles)?;
+    let seconds = start.elapsed().as_secs_f64();
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json!({
+                "command": "fluxes",
+                "estimator": "approximation",
+                "scene": scene.source,
+                "device": gpu.device_name(),
+                "seconds": seconds,
+                "approximation": b,
+            }))?
+        );
+        return Ok(());
+    }
+    println!(
+        "{}: periodic cell {} m tiled {t} × {t}, the middle cell's {} leaves, {} ground patches and {} bark vertices, {seconds:.1} s on {} (fractions of the incident sun flux, green band)",
+        scene.source,
+        b.cell,
+        b.elements[0],
+        b.elements[1],
+        b.elements[2],
+        gpu.device_name(),
+        t = b.tiles,
+    );
+    println!("| bounces | intercepted | albedo (reflected to the sky) | escaped (received by no element) | absorbed by the leaves | absorbed by the soil | absorbed by the bark | in flight | reaching the soil |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for x in &b.budgets {
+        println!(
+            "| {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} | {:.4} |",
+            x.bounces,
+            x.intercepted[1],
+            x.reflected[1],
+            x.escaped[1],
+            x.absorbed_by_leaves[1],
+            x.absorbed_by_soil[1],
+            x.absorbed_by_bark[1],
+            x.in_flight[1],
+            x.reaching_soil[1]
         );
     }
     Ok(())

@@ -105,6 +105,26 @@ impl CanopyField {
         index_of(self.origin, self.cell, self.dims, p).map_or(0.0, |i| self.density[i] as f64)
     }
 
+    /// The sky visibility `V(n)` of a face of normal `n` at `p`, as the GPU reads it
+    /// (`glsl/lighting.glsl` `sky_visibility_both_faces`: the field's cells as texels, trilinear
+    /// between their centres, 1 outside the field); `None` when the field has no sky visibility.
+    pub fn sky_visibility(&self, p: DVec3, n: DVec3) -> Option<f64> {
+        let field = self.sky_visibility.as_ref()?;
+        let uvw = (p - self.origin) / self.extent();
+        if uvw.min_element() < 0.0 || uvw.max_element() > 1.0 {
+            return Some(1.0);
+        }
+        let texel = |u: f64, n: u32| (u * n as f64 - 0.5).clamp(0.0, (n - 1) as f64);
+        let (x, y, z) = (
+            texel(uvw.x, self.dims[0]),
+            texel(uvw.y, self.dims[1]),
+            texel(uvw.z, self.dims[2]),
+        );
+        let v: SkyVisibility =
+            std::array::from_fn(|k| trilinear(|i| field[i][k], self.dims, x, y, z));
+        Some(sky_visibility_at(v, n))
+    }
+
     /// Optical depth `∫ u_L ds` from `p` along `dir` to the edge of the field, stepping one cell,
     /// starting half a cell out (the leaf's own cell holds its own area).
     pub fn optical_depth(&self, p: DVec3, dir: DVec3) -> f64 {

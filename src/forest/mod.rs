@@ -16,6 +16,7 @@ mod mesh;
 pub mod obj;
 mod placement;
 pub mod split;
+pub mod tiling;
 mod tree;
 
 pub use crate::scene::GroundExtent;

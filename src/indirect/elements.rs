@@ -118,6 +118,43 @@ impl<'a> ExchangeElements<'a> {
     /// has a kernel (with `settings.bark`). Without ground and bark the leaf cloud is borrowed as
     /// it is (no copy of a million leaves).
     pub fn new(forest: &'a Forest, settings: &KernelSettings) -> ExchangeElements<'a> {
+        let mut x = Self::without_ground_views(forest, settings);
+        x.ground_views = match (&x.ground, forest.tree_bounds()) {
+            (Some(_), Some(bounds)) => {
+                let canopy = CanopyField::build(&forest.leaves, bounds, settings.extinction, false);
+                let first_patch = forest.leaves.len();
+                let bark_first = x.bark_first as usize;
+                x.elements
+                    .par_iter()
+                    .enumerate()
+                    .map(|(i, e)| {
+                        // The field holds the leaves' area: a leaf is not in its own way, bark is
+                        // not in the field.
+                        let own_area = if i < first_patch { e.area as f64 } else { 0.0 };
+                        if (first_patch..bark_first).contains(&i) {
+                            GroundView::CLEAR
+                        } else {
+                            GroundView::new(&canopy.ground_transmittances(
+                                e.centre,
+                                own_area,
+                                settings.extinction,
+                            ))
+                        }
+                    })
+                    .collect()
+            }
+            (Some(_), None) => vec![GroundView::CLEAR; x.elements.len()],
+            (None, _) => Vec::new(),
+        };
+        x
+    }
+
+    /// [`Self::new`]'s elements, ground patch grid and bark ranges, without the ground views
+    /// (`ground_views` empty): what the exchange's budget sums over.
+    pub fn without_ground_views(
+        forest: &'a Forest,
+        settings: &KernelSettings,
+    ) -> ExchangeElements<'a> {
         let ids = ExchangeMaterials {
             species: forest.species.len() as u32,
         };
@@ -155,36 +192,10 @@ impl<'a> ExchangeElements<'a> {
                     .collect(),
             )
         };
-        let ground_views = match (&ground, forest.tree_bounds()) {
-            (Some(_), Some(bounds)) => {
-                let canopy = CanopyField::build(&forest.leaves, bounds, settings.extinction, false);
-                let first_patch = forest.leaves.len();
-                elements
-                    .par_iter()
-                    .enumerate()
-                    .map(|(i, e)| {
-                        // The field holds the leaves' area: a leaf is not in its own way, bark is
-                        // not in the field.
-                        let own_area = if i < first_patch { e.area as f64 } else { 0.0 };
-                        if (first_patch..bark_first as usize).contains(&i) {
-                            GroundView::CLEAR
-                        } else {
-                            GroundView::new(&canopy.ground_transmittances(
-                                e.centre,
-                                own_area,
-                                settings.extinction,
-                            ))
-                        }
-                    })
-                    .collect()
-            }
-            (Some(_), None) => vec![GroundView::CLEAR; elements.len()],
-            (None, _) => Vec::new(),
-        };
         ExchangeElements {
             elements,
             ground,
-            ground_views,
+            ground_views: Vec::new(),
             bark_first,
             bark_instances: bark
                 .first

@@ -10,6 +10,7 @@
 //! neighbour lists ([`NeighbourLists`]) and a brute-force all-pairs gather ([`oracle`]). The same
 //! formulas are written once more, in `glsl/exchange.glsl`; tests check one against the other.
 
+pub mod budget;
 pub mod elements;
 pub mod grid;
 pub mod groups;
@@ -142,13 +143,14 @@ impl KernelSettings {
         if !settings.species.iter().any(Option::is_some) {
             return None;
         }
-        // The ground joins the exchange (docs/lighting.md "Ground and bark") when it reflects anything;
+        // The ground joins the exchange (docs/lighting.md "Ground and bark") when it reflects anything
+        // (or is asked to join black, for a budget);
         // the thesis's per-fragment baseline exchanges between leaves only. Its patches gather with
         // the widest species kernel: they see whole crowns above them.
         let ground_reflects = forest
             .ground
             .as_ref()
-            .is_some_and(|g| g.albedo.max_element() > 0.0);
+            .is_some_and(|g| g.albedo.max_element() > 0.0 || ind.black_ground_joins);
         let per_leaf = ind.mode == crate::scene::IndirectMode::PerLeaf;
         let widest = settings
             .species

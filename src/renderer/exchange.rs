@@ -466,7 +466,10 @@ impl LeafExchange {
     }
 
     /// Records the per-leaf direct light; `frame_origin`: the origin of `FrameUniforms`' positions.
+    /// The ground's patch grid tells the pass which elements are patches (their sun is the mean
+    /// over the patch's square).
     pub fn record_direct(&self, gpu: &Gpu, cmd: vk::CommandBuffer, frame_origin: DVec3) {
+        let ground = self.ground_push([0.0; 4]);
         let push = ExchangePush {
             grid_origin: [0.0; 4],
             grid_dims: [0, 0, 0, self.count],
@@ -474,8 +477,8 @@ impl LeafExchange {
                 .as_vec3()
                 .extend(0.0)
                 .to_array(),
-            ground_origin: [0.0; 4],
-            ground_ids: [0; 4],
+            ground_origin: ground.origin,
+            ground_ids: ground.ids,
             ground_beyond: [0.0; 4],
         };
         self.direct.record(gpu, cmd, &push);

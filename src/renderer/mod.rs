@@ -6,6 +6,7 @@
 
 pub mod exchange;
 pub mod geometry;
+pub mod plot;
 
 use crate::forest::canopy::CanopyField;
 use crate::forest::Forest;

@@ -355,6 +355,10 @@ pub struct Indirect {
     /// The ground's patches join the exchange (per leaf, when the ground reflects); `false`
     /// leaves the exchange to the leaves alone, as the thesis (to measure what the ground adds).
     pub ground: bool,
+    /// A black ground's patches join the exchange too (they receive and absorb the canopy's
+    /// light and send nothing): not a scene key — `sylva fluxes --approximation` sets it to
+    /// measure the light that reaches a black soil.
+    pub black_ground_joins: bool,
     /// The bark's elements join the exchange (per leaf, for species whose bark reflects).
     pub bark: bool,
     /// σ of the ground patches' gather.

@@ -705,6 +705,7 @@ impl Validator<'_> {
             cache: d.cache.unwrap_or(true),
             min_aggregate,
             ground: d.ground.unwrap_or(true),
+            black_ground_joins: false,
             ground_sigma: match d.ground_sigma {
                 None => GroundSigma::Auto,
                 Some(SigmaFile::Number(v)) => {

@@ -1,0 +1,190 @@
+//! A canopy plot repeated on a grid (docs/canopy.md "The approximation's flux budget"): the
+//! periodic plot's cell — the ground square and the trees on it — copied `n × n` times side by
+//! side, so that the cell in the middle has the neighbours the infinite tiling would give it
+//! (their shadows, the light they exchange with it) in a renderer that knows no periodic
+//! boundary. Figures are then taken over the middle cell alone.
+
+use super::{Forest, GroundSquare, Instance};
+use crate::scene::GroundExtent;
+use glam::DVec3;
+
+/// Why a forest cannot be tiled.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TilingError {
+    #[error(
+        "a tiled plot needs a square `[ground]` (`extent = \"square\"`): its square is the cell"
+    )]
+    NoSquareGround,
+    #[error("tiles must be an odd number (the plot's own cell in the middle), got {0}")]
+    EvenTiles(u32),
+}
+
+/// Where the middle cell's elements are in a tiled forest ([`Forest::tiled`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MiddleCell {
+    /// Side of the cell (m): the original ground square's.
+    pub cell: f64,
+    /// Tiles per side.
+    pub tiles: u32,
+    /// The original forest's instances and leaves come first: instances `0..instances` and
+    /// leaves `0..leaves` are the middle cell's.
+    pub instances: usize,
+    pub leaves: usize,
+}
+
+impl MiddleCell {
+    /// Whether a point lies over the middle cell (x and z within half a cell of the origin; the
+    /// −x and −z sides in, the +x and +z sides out, as in the tiling).
+    pub fn contains(&self, p: DVec3) -> bool {
+        let h = 0.5 * self.cell;
+        (-h..h).contains(&p.x) && (-h..h).contains(&p.z)
+    }
+}
+
+impl Forest {
+    /// This forest's plot tiled `tiles × tiles` (odd) around itself: every instance copied to
+    /// each other cell (offsets of whole cells in x and z), the ground square `tiles` times as
+    /// wide with its patches of the same size on the same lines (the middle cell's patches are
+    /// exactly the original's). The original instances and leaves keep their indices (first).
+    pub fn tiled(&self, tiles: u32) -> Result<(Forest, MiddleCell), TilingError> {
+        if tiles.is_multiple_of(2) {
+            return Err(TilingError::EvenTiles(tiles));
+        }
+        let ground = self
+            .ground
+            .as_ref()
+            .filter(|g| g.extent == GroundExtent::Square)
+            .ok_or(TilingError::NoSquareGround)?;
+        let cell = ground.size;
+        let (grid, _) = ground.patches(0);
+        let mut out = self.clone();
+        // Patches of the original's size: `tiles · n` per side, the cell's lines among them (a
+        // hair wider so that `ceil` does not round up to one more).
+        out.ground = Some(GroundSquare {
+            size: cell * tiles as f64,
+            patch_size: grid.patch * (1.0 + 1e-9),
+            ..ground.clone()
+        });
+        let half = (tiles / 2) as i64;
+        let offsets = (-half..=half)
+            .flat_map(|i| (-half..=half).map(move |j| (i, j)))
+            .filter(|&o| o != (0, 0));
+        for (i, j) in offsets {
+            let shift = DVec3::new(i as f64 * cell, 0.0, j as f64 * cell);
+            for (k, inst) in self.instances.iter().enumerate() {
+                let end = self
+                    .instances
+                    .get(k + 1)
+                    .map_or(self.leaves.len(), |n| n.leaf_base as usize);
+                let id = out.instances.len() as u32;
+                let mut transform = inst.transform;
+                transform.translation += shift;
+                out.instances.push(Instance {
+                    transform,
+                    leaf_base: out.leaves.len() as u32,
+                    ..*inst
+                });
+                out.leaves
+                    .extend(self.leaves[inst.leaf_base as usize..end].iter().map(|l| {
+                        super::LeafElement {
+                            centre: l.centre + shift,
+                            instance: id,
+                            ..*l
+                        }
+                    }));
+            }
+        }
+        Ok((
+            out,
+            MiddleCell {
+                cell,
+                tiles,
+                instances: self.instances.len(),
+                leaves: self.leaves.len(),
+            },
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Scene;
+
+    fn plot() -> Forest {
+        let scene = Scene::from_toml(
+            r#"
+[ground]
+size = 6.0
+patch_size = 0.5
+[[species]]
+name = "oak"
+leaves = 300
+height = 2.0
+[[tree]]
+species = "oak"
+position = [1.0, 0.0, -0.5]
+[[tree]]
+species = "oak"
+position = [-1.5, 0.0, 1.0]
+"#,
+            "plot.toml",
+            std::path::Path::new("."),
+            &[],
+        )
+        .expect("scene");
+        Forest::build(&scene).expect("forest")
+    }
+
+    #[test]
+    fn tiles_copy_every_tree_into_every_cell_and_keep_the_middle_first() {
+        let f = plot();
+        let (t, middle) = f.tiled(3).expect("tiled");
+        assert_eq!(t.instances.len(), 9 * f.instances.len());
+        assert_eq!(t.leaves.len(), 9 * f.leaves.len());
+        assert_eq!(&t.leaves[..f.leaves.len()], &f.leaves[..]);
+        assert_eq!(middle.leaves, f.leaves.len());
+        // Each leaf's instance holds it, and its copies are whole cells apart.
+        for (k, inst) in t.instances.iter().enumerate() {
+            let l = &t.leaves[inst.leaf_base as usize];
+            assert_eq!(l.instance, k as u32);
+        }
+        let centre = |l: &super::super::LeafElement| l.centre;
+        let in_middle = t
+            .leaves
+            .iter()
+            .filter(|l| middle.contains(centre(l)))
+            .count();
+        assert_eq!(
+            in_middle,
+            f.leaves.len(),
+            "the middle cell holds the original leaves"
+        );
+        // The ground: three times as wide, patches of the same size on the same lines.
+        let (g0, p0) = f.ground.as_ref().unwrap().patches(0);
+        let (g3, p3) = t.ground.as_ref().unwrap().patches(0);
+        assert_eq!(g3.n, 3 * g0.n);
+        assert!((g3.patch - g0.patch).abs() < 1e-9);
+        let mut middle_patches: Vec<_> = p3
+            .iter()
+            .filter(|p| middle.contains(p.centre))
+            .map(|p| p.centre)
+            .collect();
+        middle_patches.sort_by(|a, b| (a.z, a.x).partial_cmp(&(b.z, b.x)).unwrap());
+        assert_eq!(middle_patches.len(), p0.len());
+        for (a, b) in middle_patches.iter().zip(&p0) {
+            assert!((*a - b.centre).length() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn only_odd_tiles_of_a_square_ground() {
+        let f = plot();
+        assert_eq!(f.tiled(2).unwrap_err(), TilingError::EvenTiles(2));
+        let mut open = f.clone();
+        open.ground = None;
+        assert_eq!(open.tiled(3).unwrap_err(), TilingError::NoSquareGround);
+        let (one, _) = f.tiled(1).expect("one tile");
+        assert_eq!(one.leaves, f.leaves);
+    }
+}

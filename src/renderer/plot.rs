@@ -1,0 +1,202 @@
+//! The approximation's flux budget over a periodic canopy plot (docs/canopy.md "The
+//! approximation's flux budget"): the plot's cell tiled so that the middle cell has its
+//! neighbours ([`Forest::tiled`]), lit by the sun alone, the exchange run one bounce per frame
+//! (progressive bounces), and after each bounce every element's irradiance read back and summed
+//! over the middle cell ([`crate::indirect::budget`]).
+
+use super::{FrameRequest, RenderError, Renderer};
+use crate::forest::canopy::CanopyField;
+use crate::forest::tiling::MiddleCell;
+use crate::forest::Forest;
+use crate::indirect::budget::{exchange_budget, ElementClass, ElementLight, ExchangeBudget};
+use crate::indirect::{ExchangeElements, LeafOptics};
+use crate::scene::{GroundExtent, GroundSigma, Scene};
+use glam::Vec3;
+
+/// The budget of a plot, per bounce count, as fractions of the incident sun flux.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PlotBudget {
+    /// Side of the periodic cell (m).
+    pub cell: f64,
+    /// Cells per side of the tiled plot the approximation rendered.
+    pub tiles: u32,
+    /// The sun's flux onto the cell's top, `E_sun sin(elevation) · cell²` (W per band).
+    pub incident: [f64; 3],
+    /// Elements of the middle cell summed: leaves, ground patches, bark vertices.
+    pub elements: [usize; 3],
+    /// σ per species of the tiled plot's exchange (m).
+    pub kernel_sigma: Vec<Option<f64>>,
+    /// After 0, 1, …, `indirect.bounces` bounces.
+    pub budgets: Vec<ExchangeBudget>,
+}
+
+/// Most cells per side [`auto_tiles`] chooses.
+pub const MAX_AUTO_TILES: u32 = 9;
+
+/// Cells per side for a plot whose canopy reaches `height` (m) over cells of side `cell`: the
+/// smallest odd number that puts four canopy heights of neighbours around the middle cell (a
+/// leaf at height `h` sends the part `h²/(h² + R²)` of its downward light beyond a distance `R`
+/// on the soil: under 6 % at `R = 4h`), at most [`MAX_AUTO_TILES`].
+pub fn auto_tiles(height: f64, cell: f64) -> u32 {
+    let half = (4.0 * height.max(0.0) / cell).ceil().max(1.0) as u32;
+    (2 * half + 1).min(MAX_AUTO_TILES)
+}
+
+/// The flux budget of `scene`'s plot by the approximation, tiled `tiles × tiles` (odd; `None`:
+/// [`auto_tiles`]); the scene's sky is left out (the budget is the sun's, as `sylva fluxes`
+/// counts it). In the tiled plot `indirect.ground_sigma = "auto"` is the tiled plot's side: the
+/// soil gathers the canopy's light from the whole plot, as an infinite canopy sends it (the
+/// ground kernel only bounds the reach; the canopy between is the senders' ground views').
+pub fn plot_budget(
+    gpu: &crate::gpu::Gpu,
+    scene: &Scene,
+    forest: &Forest,
+    tiles: Option<u32>,
+) -> Result<PlotBudget, RenderError> {
+    let settings = |m: String| RenderError::Settings(format!("{}: {m}", scene.source));
+    let sun = scene
+        .sun
+        .as_ref()
+        .filter(|s| s.elevation_deg > 0.0)
+        .ok_or_else(|| settings("a plot's flux budget needs a `[sun]` above the horizon".into()))?;
+    let cell = forest.ground.as_ref().map_or(1.0, |g| g.size);
+    let height = forest.leaves.iter().map(|l| l.centre.y).fold(0.0, f64::max);
+    let tiles = tiles.unwrap_or_else(|| auto_tiles(height, cell));
+    let (tiled, middle) = forest.tiled(tiles).map_err(|e| settings(e.to_string()))?;
+    let mut lit = scene.clone();
+    lit.sky = None;
+    if lit.indirect.ground_sigma == GroundSigma::Auto {
+        lit.indirect.ground_sigma = GroundSigma::Fixed(middle.cell * tiles as f64);
+    }
+    // A black soil still takes part: the light reaching it is part of the budget.
+    lit.indirect.black_ground_joins = true;
+    if let Some(g) = &mut lit.ground {
+        debug_assert_eq!(g.extent, GroundExtent::Square);
+        g.size *= tiles as f64;
+    }
+    // The frames' images are not looked at: the smallest that renders.
+    lit.camera.width = 8;
+    lit.camera.height = 8;
+    lit.render.supersample = 1;
+    let mut renderer = Renderer::for_leaf_fluxes(gpu, &lit, &tiled)?;
+    renderer.set_progressive_bounces(true);
+    let no_exchange = || {
+        settings(
+            "a plot's flux budget by the approximation needs its per-leaf light exchange (`indirect.mode = \"per-leaf\"`, at least one bounce and a kernel that reaches a neighbour)".into(),
+        )
+    };
+    let x = renderer.exchange.as_ref().ok_or_else(no_exchange)?;
+    let elements = ExchangeElements::without_ground_views(&tiled, &x.settings);
+    let optics = LeafOptics::of_exchange(&lit, &tiled, &x.settings);
+    let kernel_sigma = x.figures().kernel_sigma;
+    let classes = element_classes(&elements, &middle);
+    // Each counted face's view of the sky, from the canopy field the sky's visibility uses: the
+    // part `(1 + n_y)/2` of a Lambertian face's light that heads above the horizon, times the
+    // field's visibility of that part of the sky, `V(n)`.
+    let field = tiled
+        .tree_bounds()
+        .map(|bounds| CanopyField::build(&tiled.leaves, bounds, lit.render.extinction, true));
+    let sky_view: Vec<[f64; 2]> = elements
+        .elements
+        .iter()
+        .zip(&classes)
+        .map(|(e, c)| match (c, &field) {
+            (Some(_), Some(f)) => {
+                let n = e.normal.as_dvec3();
+                [n, -n].map(|n| f.sky_visibility(e.centre, n).unwrap_or(1.0) * (1.0 + n.y) / 2.0)
+            }
+            _ => [1.0; 2],
+        })
+        .collect();
+    let mut counted = [0usize; 3];
+    for c in classes.iter().flatten() {
+        counted[*c as usize] += 1;
+    }
+    let incident = {
+        let e =
+            sun.irradiance.as_dvec3() * sun.elevation_deg.to_radians().sin() * middle.cell.powi(2);
+        [e.x, e.y, e.z]
+    };
+    let req = FrameRequest {
+        ldr: None,
+        float_components: false,
+    };
+    let (_, bounces) = renderer.exchange_progress();
+    let mut budgets = Vec::with_capacity(bounces + 1);
+    let mut before: Option<Vec<[Vec3; 2]>> = None;
+    for k in 1..=bounces {
+        renderer.render(gpu, req)?;
+        let x = renderer.exchange.as_ref().ok_or_else(no_exchange)?;
+        let (direct, indirect) = x.read_irradiance(gpu)?.ok_or_else(no_exchange)?;
+        let zero = vec![[Vec3::ZERO; 2]; direct.len()];
+        let sum = |n: u32, now: &[[Vec3; 2]], then: &[[Vec3; 2]]| {
+            exchange_budget(
+                n,
+                (0..elements.elements.len()).filter_map(|i| {
+                    classes[i].map(|c| {
+                        (
+                            &elements.elements[i],
+                            c,
+                            ElementLight {
+                                direct: direct[i],
+                                indirect: now[i],
+                                indirect_before: then[i],
+                                sky_view: sky_view[i],
+                            },
+                        )
+                    })
+                }),
+                &optics,
+            )
+            .fractions_of(incident)
+        };
+        if k == 1 {
+            budgets.push(sum(0, &zero, &zero));
+        }
+        budgets.push(sum(k as u32, &indirect, before.as_deref().unwrap_or(&zero)));
+        before = Some(indirect);
+    }
+    if bounces == 0 {
+        return Err(no_exchange());
+    }
+    Ok(PlotBudget {
+        cell: middle.cell,
+        tiles,
+        incident,
+        elements: counted,
+        kernel_sigma,
+        budgets,
+    })
+}
+
+/// Per element of the tiled exchange, its class when it belongs to the middle cell: the original
+/// forest's leaves and its instances' bark, the ground patches whose centre lies in the cell.
+fn element_classes(x: &ExchangeElements, middle: &MiddleCell) -> Vec<Option<ElementClass>> {
+    let count = x.elements.len();
+    let ground = x.ground.as_ref().map_or(0..0, |(g, first)| {
+        *first as usize..*first as usize + (g.n * g.n) as usize
+    });
+    let bark_end = x
+        .bark_instances
+        .get(middle.instances..)
+        .unwrap_or_default()
+        .iter()
+        .flatten()
+        .next()
+        .map_or(count, |&e| e as usize);
+    (0..count)
+        .map(|i| {
+            if i < middle.leaves {
+                Some(ElementClass::Leaf)
+            } else if ground.contains(&i) {
+                middle
+                    .contains(x.elements[i].centre)
+                    .then_some(ElementClass::Soil)
+            } else if (x.bark_first as usize..bark_end).contains(&i) {
+                Some(ElementClass::Bark)
+            } else {
+                None
+            }
+        })
+        .collect()
+}
