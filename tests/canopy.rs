@@ -571,3 +571,52 @@ fn the_approximations_conservative_canopy_converges_to_an_albedo_of_one() {
         );
     }
 }
+
+/// The approximation's BRF (orthographic images of the tiled plot, the middle cell's mean)
+/// against the path tracer's in the sun's principal plane, hot spot included: the LAI-1
+/// spherical canopy of bright leaves of [`the_approximations_flux_budget_agrees_with_the_counted_one`]
+/// (three bounces), within 10 % per direction — the tolerance for the approximation's
+/// BRF (the path tracer's standard error here is under 1 %).
+#[test]
+fn the_approximations_brf_agrees_with_the_path_traced_one() {
+    let dir = scratch("approximation-brf");
+    let (r, side) = (0.05, 4.0);
+    let n = (side * side / (std::f64::consts::PI * r * r)).round() as usize; // LAI 1
+    let mut scene = plot_of(&dir, n, r, side, (30.0, 0.0), (0.4, 0.3), 0.3, true);
+    scene.indirect.bounces = 3;
+    let forest = Forest::build(&scene).unwrap();
+    // View zenith 60° and 30° on the forward side, the zenith, the hot spot (30° toward the
+    // sun) and 60° on the sun's side.
+    let views = [
+        (60.0, 180.0),
+        (30.0, 180.0),
+        (0.0, 0.0),
+        (30.0, 0.0),
+        (60.0, 0.0),
+    ];
+    let plot = flux::PeriodicPlot::new(&scene, &forest).unwrap();
+    let traced = flux::brf(&plot, &views, 60_000, 5);
+    let (approximated, messages) = common::run_validated(|gpu| {
+        sylva::renderer::plot::plot_brf(gpu, &scene, &forest, &views, None, 128)
+            .unwrap_or_else(|e| panic!("{e}"))
+    });
+    common::assert_no_messages(&messages);
+    for (t, a) in traced.iter().zip(&approximated.brf) {
+        println!(
+            "zenith {} azimuth {}: traced {:.4} ± {:.4}, approximated {:.4} ({} pixels)",
+            t.zenith_deg, t.azimuth_deg, t.value[1], t.standard_error[1], a.value[1], a.pixels
+        );
+        assert!(a.pixels > 1000);
+        for k in 0..3 {
+            assert!(
+                (a.value[k] / t.value[k] - 1.0).abs() < 0.10,
+                "zenith {} azimuth {}, channel {k}: the approximation {}, the path tracer {} ± {}",
+                t.zenith_deg,
+                t.azimuth_deg,
+                a.value[k],
+                t.value[k],
+                t.standard_error[k]
+            );
+        }
+    }
+}

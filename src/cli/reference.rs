@@ -420,6 +420,17 @@ pub struct BrfArgs {
     pub rays: u64,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// The BRF by the approximation instead (GPU): one orthographic image per direction of the
+    /// plot tiled `--tiles` times, averaged over the middle cell.
+    #[arg(long)]
+    pub approximation: bool,
+    /// With `--approximation`: cells per side of the tiled plot (odd). Default: as
+    /// `fluxes --approximation`.
+    #[arg(long, requires = "approximation")]
+    pub tiles: Option<u32>,
+    /// With `--approximation`: pixels per side of each direction's image.
+    #[arg(long, default_value_t = 256, requires = "approximation")]
+    pub pixels: u32,
     /// Print JSON on stdout instead of CSV.
     #[arg(long)]
     pub json: bool,
@@ -465,8 +476,6 @@ pub fn brf(a: BrfArgs) -> Result<()> {
         bail!("--azimuth: {az} is not finite");
     }
     let (scene, forest) = plot_scene(&a.scene)?;
-    let start = std::time::Instant::now();
-    let plot = crate::reference::flux::PeriodicPlot::new(&scene, &forest)?;
     let views: Vec<(f64, f64)> = a
         .azimuth
         .iter()
@@ -480,6 +489,39 @@ pub fn brf(a: BrfArgs) -> Result<()> {
             })
         })
         .collect();
+    if a.approximation {
+        if a.pixels == 0 {
+            bail!("--pixels must be at least 1");
+        }
+        let gpu = super::headless_gpu()?;
+        let start = std::time::Instant::now();
+        let b = crate::renderer::plot::plot_brf(&gpu, &scene, &forest, &views, a.tiles, a.pixels)?;
+        let seconds = start.elapsed().as_secs_f64();
+        if a.json {
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&json!({
+                    "command": "brf",
+                    "estimator": "approximation",
+                    "scene": scene.source,
+                    "device": gpu.device_name(),
+                    "seconds": seconds,
+                    "approximation": b,
+                }))?
+            );
+            return Ok(());
+        }
+        println!("zenith_deg,azimuth_deg,brf_r,brf_g,brf_b,pixels");
+        for x in &b.brf {
+            println!(
+                "{},{},{:.6},{:.6},{:.6},{}",
+                x.zenith_deg, x.azimuth_deg, x.value[0], x.value[1], x.value[2], x.pixels
+            );
+        }
+        return Ok(());
+    }
+    let start = std::time::Instant::now();
+    let plot = crate::reference::flux::PeriodicPlot::new(&scene, &forest)?;
     let brfs = crate::reference::flux::brf(&plot, &views, a.rays, a.seed);
     let seconds = start.elapsed().as_secs_f64();
     if a.json {

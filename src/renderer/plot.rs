@@ -42,6 +42,55 @@ pub fn auto_tiles(height: f64, cell: f64) -> u32 {
     (2 * half + 1).min(MAX_AUTO_TILES)
 }
 
+/// A periodic plot made ready for the approximation: the forest tiled around its cell, and the
+/// scene it is lit by — the sun alone, the ground as wide as the tiles, a black soil in the
+/// exchange too, and `indirect.ground_sigma = "auto"` the tiled plot's side.
+struct TiledPlot {
+    lit: Scene,
+    tiled: Forest,
+    middle: MiddleCell,
+    tiles: u32,
+    sun: crate::scene::Sun,
+}
+
+impl TiledPlot {
+    fn new(
+        scene: &Scene,
+        forest: &Forest,
+        tiles: Option<u32>,
+        what: &str,
+    ) -> Result<TiledPlot, RenderError> {
+        let settings = |m: String| RenderError::Settings(format!("{}: {m}", scene.source));
+        let sun = scene
+            .sun
+            .clone()
+            .filter(|s| s.elevation_deg > 0.0)
+            .ok_or_else(|| settings(format!("{what} needs a `[sun]` above the horizon")))?;
+        let cell = forest.ground.as_ref().map_or(1.0, |g| g.size);
+        let height = forest.leaves.iter().map(|l| l.centre.y).fold(0.0, f64::max);
+        let tiles = tiles.unwrap_or_else(|| auto_tiles(height, cell));
+        let (tiled, middle) = forest.tiled(tiles).map_err(|e| settings(e.to_string()))?;
+        let mut lit = scene.clone();
+        lit.sky = None;
+        if lit.indirect.ground_sigma == GroundSigma::Auto {
+            lit.indirect.ground_sigma = GroundSigma::Fixed(middle.cell * tiles as f64);
+        }
+        // A black soil still takes part: the light reaching it is part of the budget.
+        lit.indirect.black_ground_joins = true;
+        if let Some(g) = &mut lit.ground {
+            debug_assert_eq!(g.extent, GroundExtent::Square);
+            g.size *= tiles as f64;
+        }
+        Ok(TiledPlot {
+            lit,
+            tiled,
+            middle,
+            tiles,
+            sun,
+        })
+    }
+}
+
 /// The flux budget of `scene`'s plot by the approximation, tiled `tiles × tiles` (odd; `None`:
 /// [`auto_tiles`]); the scene's sky is left out (the budget is the sun's, as `sylva fluxes`
 /// counts it). In the tiled plot `indirect.ground_sigma = "auto"` is the tiled plot's side: the
@@ -53,27 +102,14 @@ pub fn plot_budget(
     forest: &Forest,
     tiles: Option<u32>,
 ) -> Result<PlotBudget, RenderError> {
+    let TiledPlot {
+        mut lit,
+        tiled,
+        middle,
+        tiles,
+        sun,
+    } = TiledPlot::new(scene, forest, tiles, "a plot's flux budget")?;
     let settings = |m: String| RenderError::Settings(format!("{}: {m}", scene.source));
-    let sun = scene
-        .sun
-        .as_ref()
-        .filter(|s| s.elevation_deg > 0.0)
-        .ok_or_else(|| settings("a plot's flux budget needs a `[sun]` above the horizon".into()))?;
-    let cell = forest.ground.as_ref().map_or(1.0, |g| g.size);
-    let height = forest.leaves.iter().map(|l| l.centre.y).fold(0.0, f64::max);
-    let tiles = tiles.unwrap_or_else(|| auto_tiles(height, cell));
-    let (tiled, middle) = forest.tiled(tiles).map_err(|e| settings(e.to_string()))?;
-    let mut lit = scene.clone();
-    lit.sky = None;
-    if lit.indirect.ground_sigma == GroundSigma::Auto {
-        lit.indirect.ground_sigma = GroundSigma::Fixed(middle.cell * tiles as f64);
-    }
-    // A black soil still takes part: the light reaching it is part of the budget.
-    lit.indirect.black_ground_joins = true;
-    if let Some(g) = &mut lit.ground {
-        debug_assert_eq!(g.extent, GroundExtent::Square);
-        g.size *= tiles as f64;
-    }
     // The frames' images are not looked at: the smallest that renders.
     lit.camera.width = 8;
     lit.camera.height = 8;
@@ -199,4 +235,145 @@ fn element_classes(x: &ExchangeElements, middle: &MiddleCell) -> Vec<Option<Elem
             }
         })
         .collect()
+}
+
+/// The approximation's BRF toward one view.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct PlotBrf {
+    pub zenith_deg: f64,
+    pub azimuth_deg: f64,
+    /// `π L̄ / E_h` per band, `L̄` the mean radiance of the rays that cross the canopy's middle
+    /// height inside the middle cell.
+    pub value: [f64; 3],
+    /// Pixels averaged.
+    pub pixels: usize,
+}
+
+/// The approximation's BRFs of a plot, with the tiling and the device time.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PlotBrfs {
+    pub cell: f64,
+    pub tiles: u32,
+    /// Pixels per side of each view's orthographic image (each pixel `render.supersample²`
+    /// samples).
+    pub pixels_per_side: u32,
+    pub brf: Vec<PlotBrf>,
+}
+
+/// The BRF of `scene`'s plot by the approximation toward each `(zenith, azimuth)` of `views`
+/// (degrees, zenith < 90°, the sun's azimuth convention): the plot tiled as [`plot_budget`]
+/// does and lit once (sun alone, the scene's bounces), then one orthographic camera-only frame
+/// of `size × size` pixels per view, looking along `−v` at the middle cell, whose footprint fills
+/// it; the pixels whose ray crosses the canopy's middle height inside the middle cell are
+/// averaged (over a periodic canopy, any cell-sized area of a horizontal plane gives the plot's
+/// mean; the middle height keeps the rays' sideways travel through the canopy shortest).
+pub fn plot_brf(
+    gpu: &crate::gpu::Gpu,
+    scene: &Scene,
+    forest: &Forest,
+    views: &[(f64, f64)],
+    tiles: Option<u32>,
+    size: u32,
+) -> Result<PlotBrfs, RenderError> {
+    let TiledPlot {
+        mut lit,
+        tiled,
+        middle,
+        tiles,
+        sun,
+    } = TiledPlot::new(scene, forest, tiles, "a plot's BRF")?;
+    let (lo, hi) = forest
+        .leaves
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), l| {
+            (lo.min(l.centre.y), hi.max(l.centre.y))
+        });
+    let mid_height = if lo.is_finite() { 0.5 * (lo + hi) } else { 0.0 };
+    let centre = glam::DVec3::new(0.0, mid_height, 0.0);
+    let distance = 2.0 * middle.cell * tiles as f64 + hi;
+    let place = |lit: &mut Scene, zenith: f64, azimuth: f64| {
+        let v = crate::scene::Sun {
+            elevation_deg: 90.0 - zenith,
+            azimuth_deg: azimuth,
+            irradiance: Vec3::ONE,
+        }
+        .direction();
+        let up = if v.y.abs() > 0.99 {
+            glam::DVec3::Z
+        } else {
+            glam::DVec3::Y
+        };
+        let (f, h) = (-v, 0.5 * middle.cell);
+        let r = f.cross(up).normalize();
+        let u = r.cross(f);
+        // The middle cell's square at the middle height, seen along −v: its extent on the
+        // image's axes.
+        let (mut half_r, mut half_u) = (0.0f64, 0.0f64);
+        for (x, z) in [(-h, -h), (h, -h), (h, h), (-h, h)] {
+            let c = glam::DVec3::new(x, 0.0, z);
+            half_r = half_r.max(c.dot(r).abs());
+            half_u = half_u.max(c.dot(u).abs());
+        }
+        lit.camera.eye = centre + v * distance;
+        lit.camera.target = centre;
+        lit.camera.up = up;
+        lit.camera.width = size;
+        lit.camera.height = size;
+        lit.camera.projection = crate::scene::Projection::Orthographic {
+            height: 2.02 * half_r.max(half_u),
+        };
+        (v, r, u)
+    };
+    let (zenith0, azimuth0) = views.first().copied().unwrap_or((0.0, 0.0));
+    place(&mut lit, zenith0, azimuth0);
+    let mut renderer = Renderer::for_total(gpu, &lit, &tiled)?;
+    let req = FrameRequest {
+        ldr: None,
+        float_components: true,
+    };
+    let e_h = sun.irradiance.as_dvec3() * sun.elevation_deg.to_radians().sin();
+    let mut brf = Vec::with_capacity(views.len());
+    for &(zenith, azimuth) in views {
+        let (v, r, u) = place(&mut lit, zenith, azimuth);
+        renderer.set_view(&lit, &tiled)?;
+        let out = renderer.render(gpu, req)?;
+        let image = out
+            .components
+            .as_ref()
+            .map(|c| c.get(crate::component::Component::Total))
+            .unwrap_or_default();
+        let crate::scene::Projection::Orthographic { height } = lit.camera.projection else {
+            unreachable!("the views are orthographic")
+        };
+        let (mut sum, mut pixels) = (glam::DVec3::ZERO, 0usize);
+        for (i, l) in image.iter().enumerate() {
+            let (x, y) = (
+                (i as u32 % size) as f64 + 0.5,
+                (i as u32 / size) as f64 + 0.5,
+            );
+            let (ndc_x, ndc_y) = (2.0 * x / size as f64 - 1.0, 1.0 - 2.0 * y / size as f64);
+            // The pixel's ray, from its point on the image plane through the middle, to where
+            // it crosses the middle height.
+            let o = v * distance + r * (ndc_x * 0.5 * height) + u * (ndc_y * 0.5 * height);
+            let q = o - v * (o.y / v.y);
+            if middle.contains(q) {
+                sum += l.as_dvec3();
+                pixels += 1;
+            }
+        }
+        let mean = sum / pixels.max(1) as f64;
+        let b = mean * std::f64::consts::PI / e_h;
+        brf.push(PlotBrf {
+            zenith_deg: zenith,
+            azimuth_deg: azimuth,
+            value: [b.x, b.y, b.z],
+            pixels,
+        });
+    }
+    Ok(PlotBrfs {
+        cell: middle.cell,
+        tiles,
+        pixels_per_side: size,
+        brf,
+    })
 }

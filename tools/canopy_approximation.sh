@@ -1,0 +1,110 @@
+#!/usr/bin/env bash
+# The approximation's flux budget against the path tracer's counting (docs/canopy.md "The
+# approximation's flux budget"), on the homogeneous disc canopies of tools/canopy_fluxes.sh
+# (periodic 10 m plots of discs of radius 5 cm with a spherical leaf-angle distribution in a
+# 0.2–2.2 m layer, sun at 30° zenith): LAI 1 and 2 with red-band-like optics (ρ 0.05, τ 0.015,
+# soil 0.127), the conservative canopy (ρ = τ = 0.5, white soil) and a bright one (ρ 0.4,
+# τ 0.3, soil 0.3). `sylva fluxes` counts RAYS sun rays per plot; `sylva fluxes --approximation`
+# (GPU) runs BOUNCES bounces (the conservative canopies CONSERVATIVE_BOUNCES) and reports every
+# bounce count. Writes docs/canopy-approximation.json and prints the tables.
+# Usage: bash tools/canopy_approximation.sh [RAYS] [BOUNCES] [CONSERVATIVE_BOUNCES]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+RAYS=${1:-300000}; BOUNCES=${2:-8}; CONSERVATIVE_BOUNCES=${3:-32}
+export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
+T=$(mktemp -d)
+trap 'rm -rf "$T"' EXIT
+cargo build --release -q
+S=target/release/sylva
+for LAI in 1 2; do
+  python3 - "$T/lai$LAI.txt" "$LAI" <<'PY'
+import math, random, sys
+path, lai = sys.argv[1], float(sys.argv[2])
+side, r = 10.0, 0.05
+n = round(lai * side * side / (math.pi * r * r))
+rng = random.Random(1)
+with open(path, "w") as f:
+    f.write("# radius x y z nx ny nz (Y up)\n")
+    for _ in range(n):
+        h = side / 2 - r
+        x, z, y = rng.uniform(-h, h), rng.uniform(-h, h), rng.uniform(0.2, 2.2)
+        c = rng.uniform(-1, 1); p = rng.uniform(0, 2 * math.pi); s = math.sqrt(1 - c * c)
+        f.write(f"{r} {x:.6f} {y:.6f} {z:.6f} {s*math.cos(p):.6f} {c:.6f} {s*math.sin(p):.6f}\n")
+PY
+  for OPTICS in red conservative bright; do
+    case $OPTICS in
+      red) R=0.05; TR=0.015; SOIL=0.127; B=$BOUNCES ;;
+      conservative) R=0.5; TR=0.5; SOIL=1.0; B=$CONSERVATIVE_BOUNCES ;;
+      bright) R=0.4; TR=0.3; SOIL=0.3; B=$BOUNCES ;;
+    esac
+    [[ $OPTICS == bright && $LAI == 2 ]] && continue
+    cat > "$T/lai$LAI-$OPTICS.toml" <<TOML
+[camera]
+eye = [0.0, 20.0, 0.01]
+target = [0.0, 0.0, 0.0]
+[sun]
+elevation_deg = 60.0
+azimuth_deg = 0.0
+irradiance = [1.0, 1.0, 1.0]
+[ground]
+size = 10.0
+albedo = [$SOIL, $SOIL, $SOIL]
+[indirect]
+bounces = $B
+[[species]]
+name = "hom"
+leaf_cloud = "lai$LAI.txt"
+leaf_reflectance = [$R, $R, $R]
+leaf_transmittance = [$TR, $TR, $TR]
+[[tree]]
+species = "hom"
+position = [0.0, 0.0, 0.0]
+TOML
+    $S fluxes "$T/lai$LAI-$OPTICS.toml" --rays "$RAYS" --json > "$T/lai$LAI-$OPTICS-count.json"
+    $S fluxes "$T/lai$LAI-$OPTICS.toml" --approximation --json > "$T/lai$LAI-$OPTICS-approx.json"
+  done
+done
+python3 - "$T" "$(git rev-parse --short HEAD)" <<'PY'
+import glob, json, os, sys
+t, commit = sys.argv[1], sys.argv[2]
+out = {"commit": commit, "plots": []}
+for lai, optics in [(1, "red"), (2, "red"), (1, "bright"), (1, "conservative"), (2, "conservative")]:
+    c = json.load(open(f"{t}/lai{lai}-{optics}-count.json"))
+    a = json.load(open(f"{t}/lai{lai}-{optics}-approx.json"))
+    out["plots"].append({"lai": lai, "optics": optics, "counted": c, "approximation": a})
+out["device"] = out["plots"][0]["approximation"]["device"]
+json.dump(out, open("docs/canopy-approximation.json", "w"), indent=1)
+G = 1  # green channel (the optics are grey)
+print(f"commit {commit}; the approximation on {out['device']}; counts: "
+      f"{out['plots'][0]['counted']['fluxes']['rays_per_channel']} rays per channel (green channel shown)\n")
+print("| canopy | bounces | albedo: counted | approximation | absorbed by the leaves: counted | approximation | absorbed by the soil: counted | approximation | in flight | albedo through the sky view | approximation s |")
+print("|---|---|---|---|---|---|---|---|---|---|---|")
+for p in out["plots"]:
+    f, a = p["counted"]["fluxes"], p["approximation"]["approximation"]
+    last = a["budgets"][-1]
+    v = lambda x: f"{x['value'][G]:.4f} ± {x['standard_error'][G]:.4f}"
+    rel = lambda x, y: f"{x:.4f} ({100 * (x / y - 1):+.1f} %)" if y > 0 else f"{x:.4f}"
+    print(f"| LAI {p['lai']} {p['optics']} (tiled {a['tiles']} × {a['tiles']}) | {last['bounces']} | {v(f['albedo'])} | "
+          f"{rel(last['escaped'][G], f['albedo']['value'][G])} | {v(f['absorbed_by_leaves'])} | "
+          f"{rel(last['absorbed_by_leaves'][G], f['absorbed_by_leaves']['value'][G])} | {v(f['absorbed_by_soil'])} | "
+          f"{rel(last['absorbed_by_soil'][G], f['absorbed_by_soil']['value'][G])} | {last['in_flight'][G]:.4f} | "
+          f"{last['reflected'][G]:.4f} | {p['approximation']['seconds']:.1f} |")
+print("\nThe conservative canopies' albedo by the approximation against its bounces (the count is 1 exactly):\n")
+cons = [p for p in out["plots"] if p["optics"] == "conservative"]
+print("| bounces | " + " | ".join(f"LAI {p['lai']}: albedo | in flight" for p in cons) + " |")
+print("|---|" + "---|---|" * len(cons))
+n = len(cons[0]["approximation"]["approximation"]["budgets"])
+for k in [1, 2, 4, 8, 12, 16, 24, 32]:
+    if k >= n:
+        continue
+    cells = []
+    for p in cons:
+        b = p["approximation"]["approximation"]["budgets"][k]
+        cells.append(f"{b['escaped'][G]:.4f} | {b['in_flight'][G]:.4f}")
+    print(f"| {k} | " + " | ".join(cells) + " |")
+for p in cons:
+    b = p["approximation"]["approximation"]["budgets"]
+    inter = b[-1]["intercepted"][G]
+    first = next((x["bounces"] for x in b if x["escaped"][G] >= 0.95), None)
+    print(f"\nLAI {p['lai']}: intercepted {inter:.4f}; albedo ≥ 0.95 from {first} bounces; after {b[-1]['bounces']}: {b[-1]['escaped'][G]:.4f}")
+PY
