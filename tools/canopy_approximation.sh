@@ -6,7 +6,9 @@
 # soil 0.127), the conservative canopy (ρ = τ = 0.5, white soil) and a bright one (ρ 0.4,
 # τ 0.3, soil 0.3). `sylva fluxes` counts RAYS sun rays per plot; `sylva fluxes --approximation`
 # (GPU) runs BOUNCES bounces (the conservative canopies CONSERVATIVE_BOUNCES) and reports every
-# bounce count. Writes docs/canopy-approximation.json and prints the tables.
+# bounce count; and the BRF in the sun's principal plane both ways (`sylva brf`, RAYS/5 rays per
+# direction, and `sylva brf --approximation`). Writes docs/canopy-approximation.json and prints
+# the tables; docs/canopy/brf.svg from it (examples/brf_plot.rs).
 # Usage: bash tools/canopy_approximation.sh [RAYS] [BOUNCES] [CONSERVATIVE_BOUNCES]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -62,6 +64,11 @@ position = [0.0, 0.0, 0.0]
 TOML
     $S fluxes "$T/lai$LAI-$OPTICS.toml" --rays "$RAYS" --json > "$T/lai$LAI-$OPTICS-count.json"
     $S fluxes "$T/lai$LAI-$OPTICS.toml" --approximation --json > "$T/lai$LAI-$OPTICS-approx.json"
+    if [[ $OPTICS != conservative ]]; then
+      # The BRF in the sun's principal plane, both ways (negative zenith: the forward side).
+      $S brf "$T/lai$LAI-$OPTICS.toml" --zenith=-75:75:15 --azimuth 0 --rays "$((RAYS / 5))" --json > "$T/lai$LAI-$OPTICS-brf-count.json"
+      $S brf "$T/lai$LAI-$OPTICS.toml" --zenith=-75:75:15 --azimuth 0 --approximation --json > "$T/lai$LAI-$OPTICS-brf-approx.json"
+    fi
   done
 done
 python3 - "$T" "$(git rev-parse --short HEAD)" <<'PY'
@@ -71,7 +78,11 @@ out = {"commit": commit, "plots": []}
 for lai, optics in [(1, "red"), (2, "red"), (1, "bright"), (1, "conservative"), (2, "conservative")]:
     c = json.load(open(f"{t}/lai{lai}-{optics}-count.json"))
     a = json.load(open(f"{t}/lai{lai}-{optics}-approx.json"))
-    out["plots"].append({"lai": lai, "optics": optics, "counted": c, "approximation": a})
+    plot = {"lai": lai, "optics": optics, "counted": c, "approximation": a}
+    if optics != "conservative":
+        plot["brf_traced"] = json.load(open(f"{t}/lai{lai}-{optics}-brf-count.json"))
+        plot["brf_approximation"] = json.load(open(f"{t}/lai{lai}-{optics}-brf-approx.json"))
+    out["plots"].append(plot)
 out["device"] = out["plots"][0]["approximation"]["device"]
 json.dump(out, open("docs/canopy-approximation.json", "w"), indent=1)
 G = 1  # green channel (the optics are grey)
@@ -107,4 +118,21 @@ for p in cons:
     inter = b[-1]["intercepted"][G]
     first = next((x["bounces"] for x in b if x["escaped"][G] >= 0.95), None)
     print(f"\nLAI {p['lai']}: intercepted {inter:.4f}; albedo ≥ 0.95 from {first} bounces; after {b[-1]['bounces']}: {b[-1]['escaped'][G]:.4f}")
+brfs = [p for p in out["plots"] if "brf_traced" in p]
+print("\nBRF in the sun's principal plane (green channel; view zenith + on the sun's side, the hot spot at +30°, − on the forward side): the path tracer ± its standard error, the approximation and its relative difference\n")
+print("| view zenith | " + " | ".join(f"LAI {p['lai']} {p['optics']}: traced | approximation" for p in brfs) + " |")
+print("|---|" + "---|---|" * len(brfs))
+for i, d in enumerate(brfs[0]["brf_traced"]["brf"]):
+    z = d["zenith_deg"] if d["azimuth_deg"] < 90 or d["azimuth_deg"] > 270 else -d["zenith_deg"]
+    cells = []
+    for p in brfs:
+        t = p["brf_traced"]["brf"][i]; a = p["brf_approximation"]["approximation"]["brf"][i]
+        cells.append(f"{t['value'][G]:.4f} ± {t['standard_error'][G]:.4f} | {a['value'][G]:.4f} ({100 * (a['value'][G] / t['value'][G] - 1):+.1f} %)")
+    print(f"| {z:+.0f}° | " + " | ".join(cells) + " |")
+worst = max(abs(p["brf_approximation"]["approximation"]["brf"][i]["value"][G] / p["brf_traced"]["brf"][i]["value"][G] - 1)
+            for p in brfs for i in range(len(p["brf_traced"]["brf"])))
+print(f"\nLargest difference over every direction and canopy: {100 * worst:.1f} %; the approximation's BRF takes "
+      + ", ".join(f"{p['brf_approximation']['seconds']:.1f} s" for p in brfs) + " for the 11 directions (set-up, the light, 11 camera-only frames).")
 PY
+mkdir -p docs/canopy
+cargo run --release -q --example brf_plot -- docs/canopy-approximation.json docs/canopy/brf.svg

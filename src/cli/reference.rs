@@ -356,6 +356,9 @@ fn approximation_fluxes(
     let start = std::time::Instant::now();
     let b = crate::renderer::plot::plot_budget(&gpu, scene, forest, a.tiles)?;
     let seconds = start.elapsed().as_secs_f64();
+    for w in &b.warnings {
+        eprintln!("warning: {w}");
+    }
     if a.json {
         println!(
             "{}",
@@ -497,6 +500,9 @@ pub fn brf(a: BrfArgs) -> Result<()> {
         let start = std::time::Instant::now();
         let b = crate::renderer::plot::plot_brf(&gpu, &scene, &forest, &views, a.tiles, a.pixels)?;
         let seconds = start.elapsed().as_secs_f64();
+        for w in &b.warnings {
+            eprintln!("warning: {w}");
+        }
         if a.json {
             println!(
                 "{}",

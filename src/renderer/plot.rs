@@ -28,6 +28,8 @@ pub struct PlotBudget {
     pub kernel_sigma: Vec<Option<f64>>,
     /// After 0, 1, …, `indirect.bounces` bounces.
     pub budgets: Vec<ExchangeBudget>,
+    /// What the tiling could not do as the plot needs (too few tiles).
+    pub warnings: Vec<String>,
 }
 
 /// Most cells per side [`auto_tiles`] chooses.
@@ -38,8 +40,13 @@ pub const MAX_AUTO_TILES: u32 = 9;
 /// leaf at height `h` sends the part `h²/(h² + R²)` of its downward light beyond a distance `R`
 /// on the soil: under 6 % at `R = 4h`), at most [`MAX_AUTO_TILES`].
 pub fn auto_tiles(height: f64, cell: f64) -> u32 {
-    let half = (4.0 * height.max(0.0) / cell).ceil().max(1.0) as u32;
-    (2 * half + 1).min(MAX_AUTO_TILES)
+    wanted_tiles(height, cell).min(MAX_AUTO_TILES)
+}
+
+/// [`auto_tiles`] without its bound.
+fn wanted_tiles(height: f64, cell: f64) -> u32 {
+    let half = (4.0 * height.max(0.0) / cell).ceil().clamp(1.0, 1e6) as u32;
+    2 * half + 1
 }
 
 /// A periodic plot made ready for the approximation: the forest tiled around its cell, and the
@@ -51,6 +58,8 @@ struct TiledPlot {
     middle: MiddleCell,
     tiles: u32,
     sun: crate::scene::Sun,
+    /// What the tiling could not do as the plot needs.
+    warnings: Vec<String>,
 }
 
 impl TiledPlot {
@@ -68,7 +77,16 @@ impl TiledPlot {
             .ok_or_else(|| settings(format!("{what} needs a `[sun]` above the horizon")))?;
         let cell = forest.ground.as_ref().map_or(1.0, |g| g.size);
         let height = forest.leaves.iter().map(|l| l.centre.y).fold(0.0, f64::max);
+        let wanted = wanted_tiles(height, cell);
         let tiles = tiles.unwrap_or_else(|| auto_tiles(height, cell));
+        let mut warnings = Vec::new();
+        if tiles < wanted {
+            warnings.push(format!(
+                "{}: the plot tiled {tiles} × {tiles}, fewer than the {wanted} × {wanted} that put four canopy heights ({:.1} m) of neighbours around its {cell} m cell: the soil misses some of the canopy's light and the albedo comes out high (docs/canopy.md)",
+                scene.source,
+                4.0 * height
+            ));
+        }
         let (tiled, middle) = forest.tiled(tiles).map_err(|e| settings(e.to_string()))?;
         let mut lit = scene.clone();
         lit.sky = None;
@@ -87,6 +105,7 @@ impl TiledPlot {
             middle,
             tiles,
             sun,
+            warnings,
         })
     }
 }
@@ -108,6 +127,7 @@ pub fn plot_budget(
         middle,
         tiles,
         sun,
+        warnings,
     } = TiledPlot::new(scene, forest, tiles, "a plot's flux budget")?;
     let settings = |m: String| RenderError::Settings(format!("{}: {m}", scene.source));
     // The frames' images are not looked at: the smallest that renders.
@@ -202,6 +222,7 @@ pub fn plot_budget(
         elements: counted,
         kernel_sigma,
         budgets,
+        warnings,
     })
 }
 
@@ -258,6 +279,8 @@ pub struct PlotBrfs {
     /// samples).
     pub pixels_per_side: u32,
     pub brf: Vec<PlotBrf>,
+    /// What the tiling could not do as the plot needs (too few tiles).
+    pub warnings: Vec<String>,
 }
 
 /// The BRF of `scene`'s plot by the approximation toward each `(zenith, azimuth)` of `views`
@@ -281,6 +304,7 @@ pub fn plot_brf(
         middle,
         tiles,
         sun,
+        warnings,
     } = TiledPlot::new(scene, forest, tiles, "a plot's BRF")?;
     let (lo, hi) = forest
         .leaves
@@ -375,5 +399,6 @@ pub fn plot_brf(
         tiles,
         pixels_per_side: size,
         brf,
+        warnings,
     })
 }
