@@ -229,7 +229,7 @@ def leaf_opacity_bitmap(mi, np, path):
 
 
 def build_scene_dict(mi, np, export_dir, spp=64, max_depth=64, integrator="volpath", lights=("sun", "sky"),
-                     horizon_repair=True):
+                     horizon_repair=True, sampler="independent"):
     """The Mitsuba scene dictionary of a `sylva-export/1` folder."""
     with open(os.path.join(export_dir, "scene.json")) as f:
         doc = json.load(f)
@@ -263,7 +263,7 @@ def build_scene_dict(mi, np, export_dir, spp=64, max_depth=64, integrator="volpa
                 "pixel_format": "rgb",
                 "rfilter": {"type": "box"},
             },
-            "sampler": {"type": "independent", "sample_count": int(spp)},
+            "sampler": {"type": sampler, "sample_count": int(spp)},
         },
     }
     sun = doc.get("sun")
@@ -347,6 +347,11 @@ def main():
         action="store_true",
         help="give Mitsuba the exported sky image as it is (no horizon cut / repair: see sky_envmap)",
     )
+    ap.add_argument(
+        "--sampler",
+        default="independent",
+        help="Mitsuba's sampler: independent (default), stratified, multijitter, orthogonal or ldsampler",
+    )
     ap.add_argument("--warmup", action="store_true", help="render 1 spp first so JIT compilation is not timed")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args()
@@ -357,7 +362,7 @@ def main():
     mi, dr = setup_mitsuba(a.variant)
     t0 = time.perf_counter()
     d, doc = build_scene_dict(mi, np, a.export_dir, a.spp, a.max_depth, a.integrator, lights=a.lights.split(","),
-                              horizon_repair=not a.raw_sky)
+                              horizon_repair=not a.raw_sky, sampler=a.sampler)
     scene = mi.load_dict(d)
     load_s = time.perf_counter() - t0
     warm_s = None
@@ -380,6 +385,7 @@ def main():
         "image": {"width": w, "height": h},
         "spp": a.spp,
         "seed": a.seed,
+        "sampler": a.sampler,
         "max_depth": a.max_depth,
         "lights": a.lights,
         "sky_horizon_repair": not a.raw_sky,
