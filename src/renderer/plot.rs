@@ -178,6 +178,9 @@ pub fn plot_budget(
         float_components: false,
     };
     let (_, bounces) = renderer.exchange_progress();
+    if bounces == 0 {
+        return Err(no_exchange());
+    }
     let mut budgets = Vec::with_capacity(bounces + 1);
     let mut before: Option<Vec<[Vec3; 2]>> = None;
     for k in 1..=bounces {
@@ -211,9 +214,6 @@ pub fn plot_budget(
         }
         budgets.push(sum(k as u32, &indirect, before.as_deref().unwrap_or(&zero)));
         before = Some(indirect);
-    }
-    if bounces == 0 {
-        return Err(no_exchange());
     }
     Ok(PlotBudget {
         cell: middle.cell,
