@@ -20,35 +20,14 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
-/// A periodic plot: `n` horizontal discs of radius `r` (front face up) at uniform positions
-/// inside the cell `[−side/2, side/2)²` (at least `r` from its edges, so that no disc crosses
-/// into the next tile) and heights in `[1, 3)` m, written as a Y-up leaf-cloud file; the scene
-/// has the square ground of the cell, the sun at `zenith_deg`, no sky.
-fn plot(
-    dir: &Path,
-    n: usize,
-    r: f64,
-    side: f64,
-    (zenith_deg, azimuth_deg): (f64, f64),
-    optics: (f64, f64),
-    soil: f64,
-) -> Scene {
-    plot_of(
-        dir,
-        n,
-        r,
-        side,
-        (zenith_deg, azimuth_deg),
-        optics,
-        soil,
-        false,
-    )
-}
-
-/// [`plot`], with the discs' normals uniform on the sphere when `spherical` (a spherical
-/// leaf-angle distribution, `G = ½`: the canopy the exchange's turbid-medium terms assume).
+/// A periodic plot: `n` discs of radius `r` at uniform positions inside the cell
+/// `[−side/2, side/2)²` (at least `r` from its edges, so that no disc crosses into the next
+/// tile) and heights in `[1, 3)` m, written as a Y-up leaf-cloud file — horizontal (front face
+/// up), or with normals uniform on the sphere when `spherical` (a spherical leaf-angle
+/// distribution, `G = ½`: the canopy the exchange's turbid-medium terms assume); the scene has
+/// the square ground of the cell, the sun at `zenith_deg`, no sky.
 #[allow(clippy::too_many_arguments)]
-fn plot_of(
+fn plot(
     dir: &Path,
     n: usize,
     r: f64,
@@ -173,7 +152,7 @@ fn a_black_canopy_transmits_its_gap_fraction_at_every_sun_height() {
     let n = (lai * side * side / a).round() as usize;
     // (Azimuth 0 makes the rays' x exactly −0, which the BVH once missed.)
     for (zenith, azimuth) in [(0.0, 30.0), (30.0, 30.0), (30.0, 0.0), (60.0, 30.0)] {
-        let scene = plot(&dir, n, r, side, (zenith, azimuth), (0.0, 0.0), 0.0);
+        let scene = plot(&dir, n, r, side, (zenith, azimuth), (0.0, 0.0), 0.0, false);
         let (f, forest) = fluxes(&scene, 90_000);
         let gap = projected_gap_fraction(&scene, &forest, 1000);
         let grid_error = (gap - projected_gap_fraction(&scene, &forest, 500)).abs();
@@ -216,7 +195,7 @@ fn a_conservative_canopy_reflects_all_the_light() {
     let dir = scratch("conservative");
     let (r, side) = (0.1, 4.0);
     let n = (2.0 * side * side / (std::f64::consts::PI * r * r)).round() as usize; // LAI 2
-    let scene = plot(&dir, n, r, side, (30.0, 30.0), (0.5, 0.5), 1.0);
+    let scene = plot(&dir, n, r, side, (30.0, 30.0), (0.5, 0.5), 1.0, false);
     let (f, _) = fluxes(&scene, 30_000);
     println!(
         "conservative canopy: albedo {:?}, reaching the soil {:?}",
@@ -235,7 +214,7 @@ fn a_conservative_canopy_reflects_all_the_light() {
 #[test]
 fn bare_soil_reflects_its_albedo() {
     let dir = scratch("bare");
-    let scene = plot(&dir, 1, 0.001, 4.0, (40.0, 30.0), (0.0, 0.0), 0.3);
+    let scene = plot(&dir, 1, 0.001, 4.0, (40.0, 30.0), (0.0, 0.0), 0.3, false);
     let (f, _) = fluxes(&scene, 60_000);
     for k in 0..3 {
         let (a, se) = (f.albedo.value[k], f.albedo.standard_error[k]);
@@ -253,7 +232,7 @@ fn bare_soil_reflects_its_albedo() {
 #[test]
 fn a_bare_soils_brf_is_its_albedo_in_every_direction() {
     let dir = scratch("bare-brf");
-    let scene = plot(&dir, 1, 0.001, 4.0, (40.0, 30.0), (0.0, 0.0), 0.3);
+    let scene = plot(&dir, 1, 0.001, 4.0, (40.0, 30.0), (0.0, 0.0), 0.3, false);
     let forest = Forest::build(&scene).unwrap();
     let p = flux::PeriodicPlot::new(&scene, &forest).unwrap();
     let views = [(0.0, 0.0), (30.0, 90.0), (60.0, 200.0), (80.0, 10.0)];
@@ -281,7 +260,7 @@ fn the_brf_is_reciprocal_and_integrates_to_the_counted_albedo() {
     let (s, v) = ((30.0, 0.0), (50.0, 120.0));
     let optics = (0.4, 0.3);
     let at_sun = |sun: (f64, f64)| {
-        let scene = plot(&dir, n, r, side, sun, optics, 0.3);
+        let scene = plot(&dir, n, r, side, sun, optics, 0.3, false);
         let forest = Forest::build(&scene).unwrap();
         (
             flux::PeriodicPlot::new(&scene, &forest).unwrap(),
@@ -501,7 +480,7 @@ fn the_approximations_flux_budget_agrees_with_the_counted_one() {
     let dir = scratch("approximation");
     let (r, side) = (0.05, 4.0);
     let n = (side * side / (std::f64::consts::PI * r * r)).round() as usize; // LAI 1
-    let mut scene = plot_of(&dir, n, r, side, (30.0, 30.0), (0.4, 0.3), 0.3, true);
+    let mut scene = plot(&dir, n, r, side, (30.0, 30.0), (0.4, 0.3), 0.3, true);
     scene.indirect.bounces = 6;
     // Patches of an eighth of a metre: the soil's sun is their mean over 4 × 4 points each.
     let patch = 0.125;
@@ -555,7 +534,7 @@ fn the_approximations_conservative_canopy_converges_to_an_albedo_of_one() {
     let dir = scratch("approximation-conservative");
     let (r, side) = (0.1, 4.0);
     let n = (side * side / (std::f64::consts::PI * r * r)).round() as usize; // LAI 1
-    let mut scene = plot(&dir, n, r, side, (30.0, 30.0), (0.5, 0.5), 1.0);
+    let mut scene = plot(&dir, n, r, side, (30.0, 30.0), (0.5, 0.5), 1.0, false);
     scene.indirect.bounces = 12;
     let b = approximation_budget(&scene);
     println!("conservative canopy by the approximation: {:?}", b.budgets);
@@ -582,7 +561,7 @@ fn the_approximations_brf_agrees_with_the_path_traced_one() {
     let dir = scratch("approximation-brf");
     let (r, side) = (0.05, 4.0);
     let n = (side * side / (std::f64::consts::PI * r * r)).round() as usize; // LAI 1
-    let mut scene = plot_of(&dir, n, r, side, (30.0, 0.0), (0.4, 0.3), 0.3, true);
+    let mut scene = plot(&dir, n, r, side, (30.0, 0.0), (0.4, 0.3), 0.3, true);
     scene.indirect.bounces = 3;
     let forest = Forest::build(&scene).unwrap();
     // View zenith 60° and 30° on the forward side, the zenith, the hot spot (30° toward the

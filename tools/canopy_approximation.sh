@@ -19,20 +19,7 @@ trap 'rm -rf "$T"' EXIT
 cargo build --release -q
 S=target/release/sylva
 for LAI in 1 2; do
-  python3 - "$T/lai$LAI.txt" "$LAI" <<'PY'
-import math, random, sys
-path, lai = sys.argv[1], float(sys.argv[2])
-side, r = 10.0, 0.05
-n = round(lai * side * side / (math.pi * r * r))
-rng = random.Random(1)
-with open(path, "w") as f:
-    f.write("# radius x y z nx ny nz (Y up)\n")
-    for _ in range(n):
-        h = side / 2 - r
-        x, z, y = rng.uniform(-h, h), rng.uniform(-h, h), rng.uniform(0.2, 2.2)
-        c = rng.uniform(-1, 1); p = rng.uniform(0, 2 * math.pi); s = math.sqrt(1 - c * c)
-        f.write(f"{r} {x:.6f} {y:.6f} {z:.6f} {s*math.cos(p):.6f} {c:.6f} {s*math.sin(p):.6f}\n")
-PY
+  python3 tools/disc_canopy.py "$T/lai$LAI.txt" "$LAI"
   for OPTICS in red conservative bright; do
     case $OPTICS in
       red) R=0.05; TR=0.015; SOIL=0.127; B=$BOUNCES ;;

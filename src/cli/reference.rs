@@ -346,32 +346,51 @@ pub fn fluxes(a: FluxesArgs) -> Result<()> {
     Ok(())
 }
 
+/// `f` on a headless device: its result, the device, and the seconds it took.
+fn on_the_gpu<T>(
+    f: impl FnOnce(&crate::gpu::Gpu) -> Result<T, crate::renderer::RenderError>,
+) -> Result<(T, crate::gpu::Gpu, f64)> {
+    let gpu = super::headless_gpu()?;
+    let start = std::time::Instant::now();
+    let value = f(&gpu)?;
+    Ok((value, gpu, start.elapsed().as_secs_f64()))
+}
+
+/// The JSON of a plot command's approximation (`fluxes`, `brf` with `--approximation`).
+fn print_approximation(
+    command: &str,
+    scene: &crate::scene::Scene,
+    gpu: &crate::gpu::Gpu,
+    seconds: f64,
+    figures: &impl serde::Serialize,
+) -> Result<()> {
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&json!({
+            "command": command,
+            "estimator": "approximation",
+            "scene": scene.source,
+            "device": gpu.device_name(),
+            "seconds": seconds,
+            "approximation": figures,
+        }))?
+    );
+    Ok(())
+}
+
 /// `sylva fluxes --approximation`: the exchange's budget per bounce count (docs/canopy.md).
 fn approximation_fluxes(
     a: &FluxesArgs,
     scene: &crate::scene::Scene,
     forest: &Forest,
 ) -> Result<()> {
-    let gpu = super::headless_gpu()?;
-    let start = std::time::Instant::now();
-    let b = crate::renderer::plot::plot_budget(&gpu, scene, forest, a.tiles)?;
-    let seconds = start.elapsed().as_secs_f64();
+    let (b, gpu, seconds) =
+        on_the_gpu(|gpu| crate::renderer::plot::plot_budget(gpu, scene, forest, a.tiles))?;
     for w in &b.warnings {
         eprintln!("warning: {w}");
     }
     if a.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&json!({
-                "command": "fluxes",
-                "estimator": "approximation",
-                "scene": scene.source,
-                "device": gpu.device_name(),
-                "seconds": seconds,
-                "approximation": b,
-            }))?
-        );
-        return Ok(());
+        return print_approximation("fluxes", scene, &gpu, seconds, &b);
     }
     println!(
         "{}: periodic cell {} m tiled {t} × {t}, the middle cell's {} leaves, {} ground patches and {} bark vertices, {seconds:.1} s on {} (fractions of the incident sun flux, green band)",
@@ -496,26 +515,14 @@ pub fn brf(a: BrfArgs) -> Result<()> {
         if a.pixels == 0 {
             bail!("--pixels must be at least 1");
         }
-        let gpu = super::headless_gpu()?;
-        let start = std::time::Instant::now();
-        let b = crate::renderer::plot::plot_brf(&gpu, &scene, &forest, &views, a.tiles, a.pixels)?;
-        let seconds = start.elapsed().as_secs_f64();
+        let (b, gpu, seconds) = on_the_gpu(|gpu| {
+            crate::renderer::plot::plot_brf(gpu, &scene, &forest, &views, a.tiles, a.pixels)
+        })?;
         for w in &b.warnings {
             eprintln!("warning: {w}");
         }
         if a.json {
-            println!(
-                "{}",
-                serde_json::to_string_pretty(&json!({
-                    "command": "brf",
-                    "estimator": "approximation",
-                    "scene": scene.source,
-                    "device": gpu.device_name(),
-                    "seconds": seconds,
-                    "approximation": b,
-                }))?
-            );
-            return Ok(());
+            return print_approximation("brf", &scene, &gpu, seconds, &b);
         }
         println!("zenith_deg,azimuth_deg,brf_r,brf_g,brf_b,pixels");
         for x in &b.brf {

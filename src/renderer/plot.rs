@@ -121,20 +121,15 @@ pub fn plot_budget(
     forest: &Forest,
     tiles: Option<u32>,
 ) -> Result<PlotBudget, RenderError> {
-    let TiledPlot {
-        mut lit,
-        tiled,
-        middle,
-        tiles,
-        sun,
-        warnings,
-    } = TiledPlot::new(scene, forest, tiles, "a plot's flux budget")?;
+    let plot = TiledPlot::new(scene, forest, tiles, "a plot's flux budget")?;
+    let (tiled, middle, tiles, sun) = (&plot.tiled, plot.middle, plot.tiles, &plot.sun);
+    let mut lit = plot.lit.clone();
     let settings = |m: String| RenderError::Settings(format!("{}: {m}", scene.source));
     // The frames' images are not looked at: the smallest that renders.
     lit.camera.width = 8;
     lit.camera.height = 8;
     lit.render.supersample = 1;
-    let mut renderer = Renderer::for_leaf_fluxes(gpu, &lit, &tiled)?;
+    let mut renderer = Renderer::for_leaf_fluxes(gpu, &lit, tiled)?;
     renderer.set_progressive_bounces(true);
     let no_exchange = || {
         settings(
@@ -142,8 +137,8 @@ pub fn plot_budget(
         )
     };
     let x = renderer.exchange.as_ref().ok_or_else(no_exchange)?;
-    let elements = ExchangeElements::without_ground_views(&tiled, &x.settings);
-    let optics = LeafOptics::of_exchange(&lit, &tiled, &x.settings);
+    let elements = ExchangeElements::without_ground_views(tiled, &x.settings);
+    let optics = LeafOptics::of_exchange(&lit, tiled, &x.settings);
     let kernel_sigma = x.figures().kernel_sigma;
     let classes = element_classes(&elements, &middle);
     // Each counted face's view of the sky, from the canopy field the sky's visibility uses: the
@@ -222,7 +217,7 @@ pub fn plot_budget(
         elements: counted,
         kernel_sigma,
         budgets,
-        warnings,
+        warnings: plot.warnings,
     })
 }
 
@@ -298,14 +293,9 @@ pub fn plot_brf(
     tiles: Option<u32>,
     size: u32,
 ) -> Result<PlotBrfs, RenderError> {
-    let TiledPlot {
-        mut lit,
-        tiled,
-        middle,
-        tiles,
-        sun,
-        warnings,
-    } = TiledPlot::new(scene, forest, tiles, "a plot's BRF")?;
+    let plot = TiledPlot::new(scene, forest, tiles, "a plot's BRF")?;
+    let (tiled, middle, tiles, sun) = (&plot.tiled, plot.middle, plot.tiles, &plot.sun);
+    let mut lit = plot.lit.clone();
     let (lo, hi) = forest
         .leaves
         .iter()
@@ -350,7 +340,7 @@ pub fn plot_brf(
     };
     let (zenith0, azimuth0) = views.first().copied().unwrap_or((0.0, 0.0));
     place(&mut lit, zenith0, azimuth0);
-    let mut renderer = Renderer::for_total(gpu, &lit, &tiled)?;
+    let mut renderer = Renderer::for_total(gpu, &lit, tiled)?;
     let req = FrameRequest {
         ldr: None,
         float_components: true,
@@ -359,7 +349,7 @@ pub fn plot_brf(
     let mut brf = Vec::with_capacity(views.len());
     for &(zenith, azimuth) in views {
         let (v, r, u) = place(&mut lit, zenith, azimuth);
-        renderer.set_view(&lit, &tiled)?;
+        renderer.set_view(&lit, tiled)?;
         let out = renderer.render(gpu, req)?;
         let image = out
             .components
@@ -399,6 +389,6 @@ pub fn plot_brf(
         tiles,
         pixels_per_side: size,
         brf,
-        warnings,
+        warnings: plot.warnings,
     })
 }
