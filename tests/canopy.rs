@@ -434,7 +434,7 @@ fn the_measured_kernel_gathers_what_the_leaves_of_a_turbid_ball_see() {
 fn approximation_budget(scene: &Scene) -> sylva::renderer::plot::PlotBudget {
     let forest = Forest::build(scene).unwrap();
     let (b, messages) = common::run_validated(|gpu| {
-        sylva::renderer::plot::plot_budget(gpu, scene, &forest, None)
+        sylva::renderer::plot::plot_budget(gpu, scene, &forest, None, 0)
             .unwrap_or_else(|e| panic!("{e}"))
     });
     common::assert_no_messages(&messages);
@@ -474,7 +474,9 @@ fn assert_bounces_pass_light_on(b: &sylva::renderer::plot::PlotBudget) {
 /// area `A`; each soil patch the mean of 4 × 4 points, nearly independent at a spacing above the
 /// leaves' radius: at most `√(1/4 / points)` of the cell). The albedo (by the balance) and the
 /// absorption by the leaves and by the soil are within 10 % of the counts — the issue's
-/// tolerance for the approximation's BRF; docs/canopy.md has the measured figures.
+/// tolerance for the approximation's BRF — and so is the leaves' absorption in each of four
+/// height layers (the count's standard error there ≈ 2.5 %); docs/canopy.md has the measured
+/// figures.
 #[test]
 fn the_approximations_flux_budget_agrees_with_the_counted_one() {
     let dir = scratch("approximation");
@@ -485,10 +487,10 @@ fn the_approximations_flux_budget_agrees_with_the_counted_one() {
     // Patches of an eighth of a metre: the soil's sun is their mean over 4 × 4 points each.
     let patch = 0.125;
     scene.ground.as_mut().unwrap().patch_size = patch;
-    let (counted, _) = fluxes(&scene, 90_000);
     let forest = Forest::build(&scene).unwrap();
+    let counted = flux::trace_with_layers(&scene, &forest, 90_000, 3, 4).unwrap();
     let (b, messages) = common::run_validated(|gpu| {
-        sylva::renderer::plot::plot_budget(gpu, &scene, &forest, None)
+        sylva::renderer::plot::plot_budget(gpu, &scene, &forest, None, 4)
             .unwrap_or_else(|e| panic!("{e}"))
     });
     common::assert_no_messages(&messages);
@@ -501,6 +503,29 @@ fn the_approximations_flux_budget_agrees_with_the_counted_one() {
     );
     assert_eq!(last.bounces, 6);
     assert_bounces_pass_light_on(&b);
+    assert_eq!(counted.absorbed_by_layer.len(), 4);
+    assert_eq!(b.absorbed_by_layer.len(), 4);
+    for (c, a) in counted.absorbed_by_layer.iter().zip(&b.absorbed_by_layer) {
+        println!(
+            "layer {:.2}–{:.2} m: counted {:.4} ± {:.4}, approximated {:.4}",
+            c.bottom, c.top, c.absorbed.value[1], c.absorbed.standard_error[1], a.absorbed[1]
+        );
+        assert!((c.bottom - a.bottom).abs() < 1e-3 && (c.top - a.top).abs() < 1e-3);
+        for k in 0..3 {
+            assert!(
+                (a.absorbed[k] / c.absorbed.value[k] - 1.0).abs() < 0.10,
+                "layer {:.2}–{:.2} m, channel {k}: the approximation {}, counted {} ± {}",
+                c.bottom,
+                c.top,
+                a.absorbed[k],
+                c.absorbed.value[k],
+                c.absorbed.standard_error[k]
+            );
+        }
+    }
+    // The layers share out the leaves' absorption.
+    let layered: f64 = b.absorbed_by_layer.iter().map(|l| l.absorbed[1]).sum();
+    assert!((layered - last.absorbed_by_leaves[1]).abs() < 1e-6);
     let within = |what: &str, a: f64, c: f64, tolerance: f64| {
         assert!(
             (a / c - 1.0).abs() < tolerance,

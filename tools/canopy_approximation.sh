@@ -6,13 +6,14 @@
 # soil 0.127), the conservative canopy (ρ = τ = 0.5, white soil) and a bright one (ρ 0.4,
 # τ 0.3, soil 0.3). `sylva fluxes` counts RAYS sun rays per plot; `sylva fluxes --approximation`
 # (GPU) runs BOUNCES bounces (the conservative canopies CONSERVATIVE_BOUNCES) and reports every
-# bounce count; and the BRF in the sun's principal plane both ways (`sylva brf`, RAYS/5 rays per
+# bounce count, with the leaves' absorption in LAYERS (env, default 5) height layers; and the BRF
+# in the sun's principal plane both ways (`sylva brf`, RAYS/5 rays per
 # direction, and `sylva brf --approximation`). Writes docs/canopy-approximation.json and prints
 # the tables; docs/canopy/brf.svg from it (examples/brf_plot.rs).
 # Usage: bash tools/canopy_approximation.sh [RAYS] [BOUNCES] [CONSERVATIVE_BOUNCES]
 set -euo pipefail
 cd "$(dirname "$0")/.."
-RAYS=${1:-300000}; BOUNCES=${2:-8}; CONSERVATIVE_BOUNCES=${3:-32}
+RAYS=${1:-300000}; BOUNCES=${2:-8}; CONSERVATIVE_BOUNCES=${3:-32}; LAYERS=${LAYERS:-5}
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
@@ -49,8 +50,8 @@ leaf_transmittance = [$TR, $TR, $TR]
 species = "hom"
 position = [0.0, 0.0, 0.0]
 TOML
-    $S fluxes "$T/lai$LAI-$OPTICS.toml" --rays "$RAYS" --json > "$T/lai$LAI-$OPTICS-count.json"
-    $S fluxes "$T/lai$LAI-$OPTICS.toml" --approximation --json > "$T/lai$LAI-$OPTICS-approx.json"
+    $S fluxes "$T/lai$LAI-$OPTICS.toml" --rays "$RAYS" --layers "$LAYERS" --json > "$T/lai$LAI-$OPTICS-count.json"
+    $S fluxes "$T/lai$LAI-$OPTICS.toml" --approximation --layers "$LAYERS" --json > "$T/lai$LAI-$OPTICS-approx.json"
     if [[ $OPTICS != conservative ]]; then
       # The BRF in the sun's principal plane, both ways (negative zenith: the forward side).
       $S brf "$T/lai$LAI-$OPTICS.toml" --zenith=-75:75:15 --azimuth 0 --rays "$((RAYS / 5))" --json > "$T/lai$LAI-$OPTICS-brf-count.json"
@@ -105,6 +106,19 @@ for p in cons:
     inter = b[-1]["intercepted"][G]
     first = next((x["bounces"] for x in b if x["escaped"][G] >= 0.95), None)
     print(f"\nLAI {p['lai']}: intercepted {inter:.4f}; albedo ≥ 0.95 from {first} bounces; after {b[-1]['bounces']}: {b[-1]['escaped'][G]:.4f}")
+print("\nThe leaves' absorption per height layer (fraction of the incident sun flux; counted ± its standard error, the approximation by the leaves' centres):\n")
+absorbing = [p for p in out["plots"] if p["optics"] != "conservative"]
+print("| layer (m) | " + " | ".join(f"LAI {p['lai']} {p['optics']}: counted | approximation" for p in absorbing) + " |")
+print("|---|" + "---|---|" * len(absorbing))
+for i in reversed(range(len(absorbing[0]["counted"]["fluxes"]["absorbed_by_layer"]))):
+    l = absorbing[0]["counted"]["fluxes"]["absorbed_by_layer"][i]
+    cells = []
+    for p in absorbing:
+        c = p["counted"]["fluxes"]["absorbed_by_layer"][i]["absorbed"]
+        a = p["approximation"]["approximation"]["absorbed_by_layer"][i]["absorbed"][G]
+        cells.append(f"{c['value'][G]:.4f} ± {c['standard_error'][G]:.4f} | {a:.4f} ({100 * (a / c['value'][G] - 1):+.1f} %)")
+    print(f"| {l['bottom']:.1f}–{l['top']:.1f} | " + " | ".join(cells) + " |")
+
 brfs = [p for p in out["plots"] if "brf_traced" in p]
 print("\nBRF in the sun's principal plane (green channel; view zenith + on the sun's side, the hot spot at +30°, − on the forward side): the path tracer ± its standard error, the approximation and its relative difference\n")
 print("| view zenith | " + " | ".join(f"LAI {p['lai']} {p['optics']}: traced | approximation" for p in brfs) + " |")

@@ -285,6 +285,10 @@ pub struct FluxesArgs {
     /// middle cell of the plot tiled `--tiles` times, after each bounce up to `indirect.bounces`.
     #[arg(long)]
     pub approximation: bool,
+    /// The leaves' absorption in this many equal height layers between the lowest and the
+    /// highest leaf centre, as well (an absorption profile; both estimators).
+    #[arg(long, default_value_t = 0)]
+    pub layers: usize,
     /// With `--approximation`: cells per side of the tiled plot (odd; the middle one is
     /// measured). Default: enough for four canopy heights of neighbours around it, at most 9.
     #[arg(long, requires = "approximation")]
@@ -305,7 +309,7 @@ pub fn fluxes(a: FluxesArgs) -> Result<()> {
         return approximation_fluxes(&a, &scene, &forest);
     }
     let start = std::time::Instant::now();
-    let f = crate::reference::flux::trace(&scene, &forest, a.rays, a.seed)?;
+    let f = crate::reference::flux::trace_with_layers(&scene, &forest, a.rays, a.seed, a.layers)?;
     let seconds = start.elapsed().as_secs_f64();
     if a.json {
         println!(
@@ -335,6 +339,20 @@ pub fn fluxes(a: FluxesArgs) -> Result<()> {
             .map(|k| format!("{:.4} ± {:.4}", x.value[k], x.standard_error[k]))
             .collect();
         println!("| {name} | {} |", cells.join(" | "));
+    }
+    if !f.absorbed_by_layer.is_empty() {
+        println!("\n| layer (m above the ground) | absorbed by its leaves: red | green | blue |\n|---|---|---|---|");
+        for l in f.absorbed_by_layer.iter().rev() {
+            let cells: Vec<String> = (0..3)
+                .map(|k| {
+                    format!(
+                        "{:.4} ± {:.4}",
+                        l.absorbed.value[k], l.absorbed.standard_error[k]
+                    )
+                })
+                .collect();
+            println!("| {:.2}–{:.2} | {} |", l.bottom, l.top, cells.join(" | "));
+        }
     }
     if f.truncated > 0 {
         eprintln!(
@@ -384,8 +402,9 @@ fn approximation_fluxes(
     scene: &crate::scene::Scene,
     forest: &Forest,
 ) -> Result<()> {
-    let (b, gpu, seconds) =
-        on_the_gpu(|gpu| crate::renderer::plot::plot_budget(gpu, scene, forest, a.tiles))?;
+    let (b, gpu, seconds) = on_the_gpu(|gpu| {
+        crate::renderer::plot::plot_budget(gpu, scene, forest, a.tiles, a.layers)
+    })?;
     for w in &b.warnings {
         eprintln!("warning: {w}");
     }
@@ -417,6 +436,15 @@ fn approximation_fluxes(
             x.in_flight[1],
             x.reaching_soil[1]
         );
+    }
+    if !b.absorbed_by_layer.is_empty() {
+        println!("\n| layer (m above the ground) | absorbed by its leaves after the last bounce: red | green | blue |\n|---|---|---|---|");
+        for l in b.absorbed_by_layer.iter().rev() {
+            println!(
+                "| {:.2}–{:.2} | {:.4} | {:.4} | {:.4} |",
+                l.bottom, l.top, l.absorbed[0], l.absorbed[1], l.absorbed[2]
+            );
+        }
     }
     Ok(())
 }

@@ -41,6 +41,33 @@ impl MiddleCell {
     }
 }
 
+/// Equal height layers between a plot's lowest and highest leaf centre (m above the ground, the
+/// ground at y = 0), for absorption profiles: `(bottom, top)` per layer, bottom first; empty
+/// without leaves or layers.
+pub fn height_layers(forest: &Forest, layers: usize) -> Vec<(f64, f64)> {
+    let (lo, hi) = forest
+        .leaves
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), l| {
+            (lo.min(l.centre.y), hi.max(l.centre.y))
+        });
+    if layers == 0 || !lo.is_finite() {
+        return Vec::new();
+    }
+    let step = (hi - lo) / layers as f64;
+    (0..layers)
+        .map(|k| (lo + k as f64 * step, lo + (k + 1) as f64 * step))
+        .collect()
+}
+
+/// The layer of [`height_layers`] a height falls in (heights beyond the ends in the end layers).
+pub fn layer_of(layers: &[(f64, f64)], y: f64) -> usize {
+    layers
+        .iter()
+        .position(|&(_, top)| y < top)
+        .unwrap_or(layers.len().saturating_sub(1))
+}
+
 impl Forest {
     /// This forest's plot tiled `tiles × tiles` (odd) around itself: every instance copied to
     /// each other cell (offsets of whole cells in x and z), the ground square `tiles` times as
@@ -175,6 +202,25 @@ position = [-1.5, 0.0, 1.0]
         for (a, b) in middle_patches.iter().zip(&p0) {
             assert!((*a - b.centre).length() < 1e-9);
         }
+    }
+
+    #[test]
+    fn height_layers_span_the_leaves_and_take_every_height() {
+        let f = plot();
+        let layers = height_layers(&f, 4);
+        assert_eq!(layers.len(), 4);
+        let lowest = f
+            .leaves
+            .iter()
+            .map(|l| l.centre.y)
+            .fold(f64::INFINITY, f64::min);
+        let highest = f.leaves.iter().map(|l| l.centre.y).fold(0.0, f64::max);
+        assert!((layers[0].0 - lowest).abs() < 1e-12 && (layers[3].1 - highest).abs() < 1e-9);
+        assert!(layers.windows(2).all(|w| (w[0].1 - w[1].0).abs() < 1e-12));
+        assert_eq!(layer_of(&layers, lowest - 1.0), 0);
+        assert_eq!(layer_of(&layers, 0.5 * (layers[1].0 + layers[1].1)), 1);
+        assert_eq!(layer_of(&layers, highest + 1.0), 3);
+        assert!(height_layers(&f, 0).is_empty());
     }
 
     #[test]

@@ -83,6 +83,17 @@ pub struct ElementLight {
     pub sky_view: [f64; 2],
 }
 
+/// The flux an element absorbs after the exchange, `A (1 − s)(D + E_N)` over its faces (a
+/// one-sided element's front alone; for a leaf, [`super::leaf_absorbed`] of the same light).
+pub fn absorbed(e: &LeafElement, o: LeafOptics, light: &ElementLight) -> DVec3 {
+    let s = (o.reflectance + o.transmittance).as_dvec3();
+    let faces = if o.one_sided { 1 } else { 2 };
+    let received: DVec3 = (0..faces)
+        .map(|f| (light.direct[f] + light.indirect[f]).as_dvec3())
+        .sum();
+    e.area as f64 * (DVec3::ONE - s).max(DVec3::ZERO) * received
+}
+
 /// The budget of the elements `counted` after `bounces` bounces (`0`: the direct light alone,
 /// all of its scattering in flight). `optics` is indexed by each element's material
 /// ([`LeafOptics::of_exchange`]); a one-sided element's back face is left out.
@@ -112,7 +123,7 @@ pub fn exchange_budget<'a>(
             sum(&light.indirect_before),
         );
         add(&mut b.intercepted, a * d);
-        let absorbed = a * (DVec3::ONE - s) * (d + e_n);
+        let absorbed = absorbed(e, o, &light);
         add(
             match class {
                 ElementClass::Leaf => &mut b.absorbed_by_leaves,

@@ -56,6 +56,16 @@ pub struct Fluxes {
     pub truncated: u64,
     /// Side of the periodic cell (m).
     pub cell: f64,
+    /// The leaves' absorption per height layer ([`trace_with_layers`]; empty otherwise).
+    pub absorbed_by_layer: Vec<LayerFraction>,
+}
+
+/// The part of the incident flux the leaves absorb in one height layer (m above the ground).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct LayerFraction {
+    pub bottom: f64,
+    pub top: f64,
+    pub absorbed: Fraction,
 }
 
 /// How one walk ended, and how often it reached the soil.
@@ -66,6 +76,8 @@ struct Walk {
     soil: bool,
     arrivals: u32,
     truncated: bool,
+    /// Where a walk that ended on a leaf ended: height above the ground (m).
+    height: f32,
 }
 
 /// A scene made ready for the periodic-plot estimators: its geometry, its cell, the sun.
@@ -180,7 +192,21 @@ pub fn trace(
     rays: u64,
     seed: u64,
 ) -> Result<Fluxes, ReferenceError> {
+    trace_with_layers(scene, forest, rays, seed, 0)
+}
+
+/// [`trace`], with the leaves' absorption counted in `layers` equal height layers between the
+/// lowest and highest leaf centre ([`crate::forest::tiling::height_layers`]; an absorption
+/// beyond them, on a leaf's rim, in the end layer): `Fluxes::absorbed_by_layer`.
+pub fn trace_with_layers(
+    scene: &Scene,
+    forest: &Forest,
+    rays: u64,
+    seed: u64,
+    layers: usize,
+) -> Result<Fluxes, ReferenceError> {
     let plot = PeriodicPlot::new(scene, forest)?;
+    let bounds = crate::forest::tiling::height_layers(forest, layers);
     let down = -plot.to_sun;
     let (per_channel, walks) = per_channel_rays(rays, seed, |channel, rng| {
         let start = plot.entry(rng);
@@ -189,7 +215,11 @@ pub fn trace(
     let mut counts = [[0u64; 4]; 3];
     let mut arrivals = [(0.0f64, 0.0f64); 3];
     let mut truncated = 0;
+    let mut by_layer = vec![[0u64; 3]; bounds.len()];
     for (c, w) in &walks {
+        if w.leaf && !w.truncated && !bounds.is_empty() {
+            by_layer[crate::forest::tiling::layer_of(&bounds, w.height as f64)][*c] += 1;
+        }
         counts[*c][0] += w.escaped as u64;
         counts[*c][1] += w.leaf as u64;
         counts[*c][2] += w.soil as u64;
@@ -214,6 +244,21 @@ pub fn trace(
         rays_per_channel: per_channel,
         truncated,
         cell: plot.cell,
+        absorbed_by_layer: bounds
+            .iter()
+            .zip(&by_layer)
+            .map(|(&(bottom, top), counts)| LayerFraction {
+                bottom,
+                top,
+                absorbed: Fraction {
+                    value: counts.map(|k| k as f64 / n),
+                    standard_error: counts.map(|k| {
+                        let p = k as f64 / n;
+                        (p * (1.0 - p) / n).sqrt()
+                    }),
+                },
+            })
+            .collect(),
     })
 }
 
@@ -288,6 +333,7 @@ fn walk(plot: &PeriodicPlot, mut p: Vec3, mut d: Vec3, channel: usize, rng: &mut
             let m = plot.geometry.material(&hit);
             if u >= m.reflect[channel] + m.transmit[channel] {
                 out.leaf = true;
+                out.height = hit.position.y - plot.plot.ground_y;
                 return out;
             }
         }

@@ -28,8 +28,20 @@ pub struct PlotBudget {
     pub kernel_sigma: Vec<Option<f64>>,
     /// After 0, 1, …, `indirect.bounces` bounces.
     pub budgets: Vec<ExchangeBudget>,
+    /// The leaves' absorption after the last bounce per height layer, as fractions of the
+    /// incident flux (empty unless asked for).
+    pub absorbed_by_layer: Vec<LayerAbsorption>,
     /// What the tiling could not do as the plot needs (too few tiles).
     pub warnings: Vec<String>,
+}
+
+/// The part of the incident flux the middle cell's leaves absorb in one height layer (m above
+/// the ground), by the leaves' centres.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct LayerAbsorption {
+    pub bottom: f64,
+    pub top: f64,
+    pub absorbed: [f64; 3],
 }
 
 /// Most cells per side [`auto_tiles`] chooses.
@@ -111,7 +123,8 @@ impl TiledPlot {
 }
 
 /// The flux budget of `scene`'s plot by the approximation, tiled `tiles × tiles` (odd; `None`:
-/// [`auto_tiles`]); the scene's sky is left out (the budget is the sun's, as `sylva fluxes`
+/// [`auto_tiles`]), with the leaves' absorption after the last bounce in `layers` height layers
+/// ([`crate::forest::tiling::height_layers`]); the scene's sky is left out (the budget is the sun's, as `sylva fluxes`
 /// counts it). In the tiled plot `indirect.ground_sigma = "auto"` is the tiled plot's side: the
 /// soil gathers the canopy's light from the whole plot, as an infinite canopy sends it (the
 /// ground kernel only bounds the reach; the canopy between is the senders' ground views').
@@ -120,6 +133,7 @@ pub fn plot_budget(
     scene: &Scene,
     forest: &Forest,
     tiles: Option<u32>,
+    layers: usize,
 ) -> Result<PlotBudget, RenderError> {
     let plot = TiledPlot::new(scene, forest, tiles, "a plot's flux budget")?;
     let (tiled, middle, tiles, sun) = (&plot.tiled, plot.middle, plot.tiles, &plot.sun);
@@ -178,10 +192,12 @@ pub fn plot_budget(
     }
     let mut budgets = Vec::with_capacity(bounces + 1);
     let mut before: Option<Vec<[Vec3; 2]>> = None;
+    let mut direct = Vec::new();
     for k in 1..=bounces {
         renderer.render(gpu, req)?;
         let x = renderer.exchange.as_ref().ok_or_else(no_exchange)?;
-        let (direct, indirect) = x.read_irradiance(gpu)?.ok_or_else(no_exchange)?;
+        let indirect;
+        (direct, indirect) = x.read_irradiance(gpu)?.ok_or_else(no_exchange)?;
         let zero = vec![[Vec3::ZERO; 2]; direct.len()];
         let sum = |n: u32, now: &[[Vec3; 2]], then: &[[Vec3; 2]]| {
             exchange_budget(
@@ -210,6 +226,31 @@ pub fn plot_budget(
         budgets.push(sum(k as u32, &indirect, before.as_deref().unwrap_or(&zero)));
         before = Some(indirect);
     }
+    // The middle cell's leaves' absorption after the last bounce, by height.
+    let bounds = crate::forest::tiling::height_layers(forest, layers);
+    let mut by_layer = vec![glam::DVec3::ZERO; bounds.len()];
+    if let (Some(last), false) = (&before, bounds.is_empty()) {
+        for i in 0..middle.leaves {
+            let e = &elements.elements[i];
+            let light = ElementLight {
+                direct: direct[i],
+                indirect: last[i],
+                indirect_before: last[i],
+                sky_view: sky_view[i],
+            };
+            by_layer[crate::forest::tiling::layer_of(&bounds, e.centre.y)] +=
+                crate::indirect::budget::absorbed(e, optics[e.species as usize], &light);
+        }
+    }
+    let absorbed_by_layer = bounds
+        .iter()
+        .zip(&by_layer)
+        .map(|(&(bottom, top), a)| LayerAbsorption {
+            bottom,
+            top,
+            absorbed: [0, 1, 2].map(|k| a[k] / incident[k]),
+        })
+        .collect();
     Ok(PlotBudget {
         cell: middle.cell,
         tiles,
@@ -217,6 +258,7 @@ pub fn plot_budget(
         elements: counted,
         kernel_sigma,
         budgets,
+        absorbed_by_layer,
         warnings: plot.warnings,
     })
 }
