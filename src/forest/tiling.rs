@@ -204,6 +204,28 @@ position = [-1.5, 0.0, 1.0]
         }
     }
 
+    /// A cell that is no whole number of patches (5 m over 0.3 m: 17 patches of 0.294 m): the
+    /// tiled ground still has three times as many per side, on the same lines.
+    #[test]
+    fn patches_keep_their_lines_when_the_cell_is_no_whole_number_of_them() {
+        let mut f = plot();
+        if let Some(g) = &mut f.ground {
+            g.size = 5.0;
+            g.patch_size = 0.3;
+        }
+        for tiles in [3, 5, 9] {
+            let (t, middle) = f.tiled(tiles).expect("tiled");
+            let (g1, p1) = f.ground.as_ref().unwrap().patches(0);
+            let (gt, pt) = t.ground.as_ref().unwrap().patches(0);
+            assert_eq!(gt.n, tiles * g1.n, "{tiles} tiles");
+            let inside: Vec<_> = pt.iter().filter(|p| middle.contains(p.centre)).collect();
+            assert_eq!(inside.len(), p1.len(), "{tiles} tiles");
+            assert!(inside
+                .iter()
+                .all(|p| p1.iter().any(|q| (p.centre - q.centre).length() < 1e-9)));
+        }
+    }
+
     #[test]
     fn height_layers_span_the_leaves_and_take_every_height() {
         let f = plot();
