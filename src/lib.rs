@@ -5,6 +5,7 @@
 //! radiance, spherical harmonics) → `gpu` (Vulkan, knows nothing of forests) → `passes` (one file
 //! per pass) → `renderer` (the frame graph) → `cli`.
 
+pub mod camera;
 pub mod cli;
 pub mod component;
 pub mod display;

@@ -41,19 +41,25 @@ impl MiddleCell {
     }
 }
 
-/// Equal height layers between a plot's lowest and highest leaf centre (m above the ground, the
-/// ground at y = 0), for absorption profiles: `(bottom, top)` per layer, bottom first; empty
-/// without leaves or layers.
-pub fn height_layers(forest: &Forest, layers: usize) -> Vec<(f64, f64)> {
+/// The lowest and the highest leaf centre's height (m; the ground at y = 0), `None` without
+/// leaves.
+pub fn leaf_heights(forest: &Forest) -> Option<(f64, f64)> {
     let (lo, hi) = forest
         .leaves
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), l| {
             (lo.min(l.centre.y), hi.max(l.centre.y))
         });
-    if layers == 0 || !lo.is_finite() {
+    lo.is_finite().then_some((lo, hi))
+}
+
+/// Equal height layers between a plot's lowest and highest leaf centre (m above the ground, the
+/// ground at y = 0), for absorption profiles: `(bottom, top)` per layer, bottom first; empty
+/// without leaves or layers.
+pub fn height_layers(forest: &Forest, layers: usize) -> Vec<(f64, f64)> {
+    let Some((lo, hi)) = leaf_heights(forest).filter(|_| layers > 0) else {
         return Vec::new();
-    }
+    };
     let step = (hi - lo) / layers as f64;
     (0..layers)
         .map(|k| (lo + k as f64 * step, lo + (k + 1) as f64 * step))

@@ -6,7 +6,7 @@
 
 use super::{FrameRequest, RenderError, Renderer};
 use crate::forest::canopy::CanopyField;
-use crate::forest::tiling::MiddleCell;
+use crate::forest::tiling::{leaf_heights, MiddleCell};
 use crate::forest::Forest;
 use crate::indirect::budget::{exchange_budget, ElementClass, ElementLight, ExchangeBudget};
 use crate::indirect::{ExchangeElements, LeafOptics};
@@ -75,6 +75,11 @@ struct TiledPlot {
 }
 
 impl TiledPlot {
+    /// The sun's irradiance on a horizontal plane, `E_sun sin(elevation)` (W/m² per band).
+    fn horizontal_irradiance(&self) -> glam::DVec3 {
+        self.sun.irradiance.as_dvec3() * self.sun.elevation_deg.to_radians().sin()
+    }
+
     fn new(
         scene: &Scene,
         forest: &Forest,
@@ -88,7 +93,7 @@ impl TiledPlot {
             .filter(|s| s.elevation_deg > 0.0)
             .ok_or_else(|| settings(format!("{what} needs a `[sun]` above the horizon")))?;
         let cell = forest.ground.as_ref().map_or(1.0, |g| g.size);
-        let height = forest.leaves.iter().map(|l| l.centre.y).fold(0.0, f64::max);
+        let height = leaf_heights(forest).map_or(0.0, |(_, hi)| hi.max(0.0));
         let wanted = wanted_tiles(height, cell);
         let tiles = tiles.unwrap_or_else(|| auto_tiles(height, cell));
         let mut warnings = Vec::new();
@@ -136,7 +141,7 @@ pub fn plot_budget(
     layers: usize,
 ) -> Result<PlotBudget, RenderError> {
     let plot = TiledPlot::new(scene, forest, tiles, "a plot's flux budget")?;
-    let (tiled, middle, tiles, sun) = (&plot.tiled, plot.middle, plot.tiles, &plot.sun);
+    let (tiled, middle, tiles) = (&plot.tiled, plot.middle, plot.tiles);
     let mut lit = plot.lit.clone();
     let settings = |m: String| RenderError::Settings(format!("{}: {m}", scene.source));
     // The frames' images are not looked at: the smallest that renders.
@@ -177,11 +182,7 @@ pub fn plot_budget(
     for c in classes.iter().flatten() {
         counted[*c as usize] += 1;
     }
-    let incident = {
-        let e =
-            sun.irradiance.as_dvec3() * sun.elevation_deg.to_radians().sin() * middle.cell.powi(2);
-        [e.x, e.y, e.z]
-    };
+    let incident = (plot.horizontal_irradiance() * middle.cell.powi(2)).to_array();
     let req = FrameRequest {
         ldr: None,
         float_components: false,
@@ -193,12 +194,12 @@ pub fn plot_budget(
     let mut budgets = Vec::with_capacity(bounces + 1);
     let mut before: Option<Vec<[Vec3; 2]>> = None;
     let mut direct = Vec::new();
+    let zero = vec![[Vec3::ZERO; 2]; elements.elements.len()];
     for k in 1..=bounces {
         renderer.render(gpu, req)?;
         let x = renderer.exchange.as_ref().ok_or_else(no_exchange)?;
         let indirect;
         (direct, indirect) = x.read_irradiance(gpu)?.ok_or_else(no_exchange)?;
-        let zero = vec![[Vec3::ZERO; 2]; direct.len()];
         let sum = |n: u32, now: &[[Vec3; 2]], then: &[[Vec3; 2]]| {
             exchange_budget(
                 n,
@@ -336,15 +337,10 @@ pub fn plot_brf(
     size: u32,
 ) -> Result<PlotBrfs, RenderError> {
     let plot = TiledPlot::new(scene, forest, tiles, "a plot's BRF")?;
-    let (tiled, middle, tiles, sun) = (&plot.tiled, plot.middle, plot.tiles, &plot.sun);
+    let (tiled, middle, tiles) = (&plot.tiled, plot.middle, plot.tiles);
     let mut lit = plot.lit.clone();
-    let (lo, hi) = forest
-        .leaves
-        .iter()
-        .fold((f64::INFINITY, 0.0f64), |(lo, hi), l| {
-            (lo.min(l.centre.y), hi.max(l.centre.y))
-        });
-    let mid_height = if lo.is_finite() { 0.5 * (lo + hi) } else { 0.0 };
+    let (lo, hi) = leaf_heights(forest).map_or((0.0, 0.0), |(lo, hi)| (lo, hi.max(0.0)));
+    let mid_height = 0.5 * (lo + hi);
     let centre = glam::DVec3::new(0.0, mid_height, 0.0);
     let distance = 2.0 * middle.cell * tiles as f64 + hi;
     let place = |lit: &mut Scene, zenith: f64, azimuth: f64| {
@@ -359,6 +355,7 @@ pub fn plot_brf(
         } else {
             glam::DVec3::Y
         };
+        // The image's axes as the camera makes them (crate::camera::CameraRays).
         let (f, h) = (-v, 0.5 * middle.cell);
         let r = f.cross(up).normalize();
         let u = r.cross(f);
@@ -378,7 +375,6 @@ pub fn plot_brf(
         lit.camera.projection = crate::scene::Projection::Orthographic {
             height: 2.02 * half_r.max(half_u),
         };
-        (v, r, u)
     };
     let (zenith0, azimuth0) = views.first().copied().unwrap_or((0.0, 0.0));
     place(&mut lit, zenith0, azimuth0);
@@ -387,10 +383,10 @@ pub fn plot_brf(
         ldr: None,
         float_components: true,
     };
-    let e_h = sun.irradiance.as_dvec3() * sun.elevation_deg.to_radians().sin();
+    let e_h = plot.horizontal_irradiance();
     let mut brf = Vec::with_capacity(views.len());
     for &(zenith, azimuth) in views {
-        let (v, r, u) = place(&mut lit, zenith, azimuth);
+        place(&mut lit, zenith, azimuth);
         renderer.set_view(&lit, tiled)?;
         let out = renderer.render(gpu, req)?;
         let image = out
@@ -398,20 +394,17 @@ pub fn plot_brf(
             .as_ref()
             .map(|c| c.get(crate::component::Component::Total))
             .unwrap_or_default();
-        let crate::scene::Projection::Orthographic { height } = lit.camera.projection else {
-            unreachable!("the views are orthographic")
-        };
+        // Each pixel's ray as the path tracer casts it, to where it crosses the middle height.
+        let rays = crate::camera::CameraRays::new(&lit, tiled, glam::DVec3::ZERO);
         let (mut sum, mut pixels) = (glam::DVec3::ZERO, 0usize);
         for (i, l) in image.iter().enumerate() {
             let (x, y) = (
-                (i as u32 % size) as f64 + 0.5,
-                (i as u32 / size) as f64 + 0.5,
+                (i as u32 % size) as f32 + 0.5,
+                (i as u32 / size) as f32 + 0.5,
             );
-            let (ndc_x, ndc_y) = (2.0 * x / size as f64 - 1.0, 1.0 - 2.0 * y / size as f64);
-            // The pixel's ray, from its point on the image plane through the middle, to where
-            // it crosses the middle height.
-            let o = v * distance + r * (ndc_x * 0.5 * height) + u * (ndc_y * 0.5 * height);
-            let q = o - v * (o.y / v.y);
+            let (o, d, _, _) = rays.ray(x, y);
+            let (o, d) = (o.as_dvec3(), d.as_dvec3());
+            let q = o + d * ((mid_height - o.y) / d.y);
             if middle.contains(q) {
                 sum += l.as_dvec3();
                 pixels += 1;
