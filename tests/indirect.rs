@@ -1349,3 +1349,98 @@ fn progressive_bounces_converge_to_the_one_shot_frame() {
     drop(r);
     assert_silent(gpu);
 }
+
+/// The trunks below the crowns receive with a kernel of their own (docs/lighting.md "Bark
+/// elements"): a bark vertex below its tree's lowest leaf is trunk, its σ is measured from trunk
+/// receivers, and at that σ the exchange's gather over *every* trunk vertex (the leaves as
+/// senders, its cutoff and energy bound) is what the sampled ones' rays saw, within four standard
+/// errors of the 128-vertex sample. Bark within the crowns keeps its species' kernel, and so does
+/// the trunk under a fixed σ.
+#[test]
+fn trunks_below_the_crowns_gather_with_their_own_measured_kernel() {
+    use sylva::indirect::{
+        form_factor, kernel_weight, ExchangeMaterials, KernelKind, ReceiverClass,
+    };
+    let overrides = [
+        "forest.count=3",
+        "species.0.leaves=3000",
+        "species.1.leaves=2500",
+        "ground.albedo=[0,0,0]",
+    ];
+    let scene = common::default_forest(&overrides);
+    let forest = Forest::build(&scene).unwrap();
+    let settings = KernelSettings::resolve(&scene, &forest).expect("an exchange");
+    let x = ExchangeElements::new(&forest, &settings);
+    let ids = ExchangeMaterials {
+        species: forest.species.len() as u32,
+    };
+    let mut crown_base = vec![f64::INFINITY; forest.instances.len()];
+    for l in &forest.leaves {
+        crown_base[l.instance as usize] = crown_base[l.instance as usize].min(l.centre.y);
+    }
+    let bark = &x.elements[x.bark_first as usize..];
+    for e in bark {
+        let s = forest.instances[e.instance as usize].species;
+        let below = e.centre.y < crown_base[e.instance as usize];
+        assert_eq!(e.species, if below { ids.trunk(s) } else { ids.bark(s) });
+    }
+    for s in 0..forest.species.len() as u32 {
+        let leaves = settings.species[s as usize].expect("a leaf kernel");
+        assert_eq!(settings.species[ids.bark(s) as usize], Some(leaves));
+        let m = settings
+            .measured
+            .iter()
+            .find(|m| m.class == ReceiverClass::Trunk && m.species == s)
+            .expect("a trunk measurement");
+        let sigma = m.sigma.expect("a trunk σ");
+        let trunk = settings.species[ids.trunk(s) as usize].expect("a trunk kernel");
+        assert_eq!(trunk.kernel_sigma, sigma);
+        assert!(
+            sigma > leaves.kernel_sigma,
+            "species {s}: the trunk's σ {sigma} is not beyond the leaves' {}",
+            leaves.kernel_sigma
+        );
+        // The gather of every trunk vertex of the species at the trunk's kernel, by area.
+        let gathers: Vec<(f64, f64)> = bark
+            .iter()
+            .filter(|e| e.species == ids.trunk(s))
+            .map(|e| {
+                let g: f64 = forest
+                    .leaves
+                    .iter()
+                    .filter_map(|i| {
+                        let (face, _, f, d2) = form_factor(
+                            e.centre,
+                            e.normal.as_dvec3(),
+                            i.centre,
+                            i.normal.as_dvec3(),
+                            i.area as f64,
+                        )?;
+                        let within = d2.sqrt() < trunk.radius && face as usize == 0;
+                        within.then(|| f * kernel_weight(KernelKind::Laplacian, sigma, d2))
+                    })
+                    .sum();
+                (e.area as f64, g.min(1.0))
+            })
+            .collect();
+        let area: f64 = gathers.iter().map(|g| g.0).sum();
+        let mean = gathers.iter().map(|g| g.0 * g.1).sum::<f64>() / area;
+        let var = gathers
+            .iter()
+            .map(|g| g.0 * (g.1 - mean).powi(2))
+            .sum::<f64>()
+            / area;
+        let error = 4.0 * (var / m.receivers as f64).sqrt();
+        println!(
+            "species {s}: {} trunk vertices, σ {sigma:.2} m (leaves {:.2}), measured {:.4}, gathered {mean:.4} ± {error:.4}",
+            gathers.len(),
+            leaves.kernel_sigma,
+            m.measured_form_factor
+        );
+        assert!(
+            (mean - m.measured_form_factor).abs() < error,
+            "species {s}: the trunks gather {mean}, their rays saw {}",
+            m.measured_form_factor
+        );
+    }
+}

@@ -37,7 +37,7 @@ name, desc, kernel, sg, r, c = sys.argv[1:]
 r = json.load(open(r)); c = json.load(open(c))
 ind = r["indirect"]
 fit = ind.get("kernel_fit") or []
-print(json.dumps({"name": name, "desc": desc, "kernel": kernel, "sigma": sg, "kernel_sigma": ind["kernel_sigma"][:len(fit) or 2],
+print(json.dumps({"name": name, "desc": desc, "kernel": kernel, "sigma": sg, "kernel_sigma": ind["kernel_sigma"][:len([f for f in fit if f.get("class", "leaves") == "leaves"]) or 2],
                   "profile": fit[0]["profile"] if fit else None,
                   "fit_ms": r["cpu_ms"].get("exchange kernel"), "leaves": r["leaves"], **c}))
 PY

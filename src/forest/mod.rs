@@ -336,17 +336,25 @@ pub struct BarkElements {
 }
 
 impl Forest {
-    /// The bark's elements, material `material(species)` (see [`BarkElements`]).
+    /// The bark's elements, material `material(species, trunk)` (see [`BarkElements`]), `trunk`
+    /// for a vertex below its tree's lowest leaf centre (the bare trunk under the crown; every
+    /// vertex of a tree without leaves).
     pub fn bark_elements(
         &self,
         takes_part: impl Fn(u32) -> bool,
-        material: impl Fn(u32) -> u32,
+        material: impl Fn(u32, bool) -> u32,
     ) -> BarkElements {
         let areas: Vec<Vec<f64>> = self
             .species
             .iter()
             .map(SpeciesGeometry::bark_vertex_areas)
             .collect();
+        let mut crown_base = vec![f64::INFINITY; self.instances.len()];
+        for l in &self.leaves {
+            if let Some(b) = crown_base.get_mut(l.instance as usize) {
+                *b = b.min(l.centre.y);
+            }
+        }
         let mut out = BarkElements::default();
         for (k, inst) in self.instances.iter().enumerate() {
             if !takes_part(inst.species) {
@@ -357,14 +365,16 @@ impl Forest {
             let geo = &self.species[inst.species as usize];
             let rot = inst.transform.matrix3 * (1.0 / inst.scale);
             for (v, &a) in geo.vertices.iter().zip(&areas[inst.species as usize]) {
-                let p = Vec3::from(v.position).as_dvec3();
+                let centre = inst
+                    .transform
+                    .transform_point3(Vec3::from(v.position).as_dvec3());
                 out.elements.push(LeafElement {
-                    centre: inst.transform.transform_point3(p),
+                    centre,
                     normal: (rot * Vec3::from(v.normal).as_dvec3())
                         .normalize_or(DVec3::Y)
                         .as_vec3(),
                     area: (a * inst.scale * inst.scale) as f32,
-                    species: material(inst.species),
+                    species: material(inst.species, centre.y < crown_base[k]),
                     instance: k as u32,
                 });
             }

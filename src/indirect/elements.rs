@@ -37,8 +37,8 @@ impl LeafOptics {
         }
     }
 
-    /// Per material index of `settings` (leaves, ground slot, bark per species); the leaves'
-    /// are the forest's resolved optics ([`Forest::leaf_optics`]).
+    /// Per material index of `settings` (leaves, ground slot, bark and trunk per species); the
+    /// leaves' are the forest's resolved optics ([`Forest::leaf_optics`]).
     pub fn of_exchange(
         scene: &Scene,
         forest: &Forest,
@@ -51,12 +51,15 @@ impl LeafOptics {
             .collect();
         let ground = scene.ground.as_ref().map_or(Vec3::ZERO, |g| g.albedo);
         o.push(LeafOptics::one_sided(ground));
-        o.extend(
-            scene
-                .species
-                .iter()
-                .map(|s| LeafOptics::one_sided(s.bark_albedo)),
-        );
+        // The bark within the crowns, then the trunks below them: the same optics.
+        for _ in 0..2 {
+            o.extend(
+                scene
+                    .species
+                    .iter()
+                    .map(|s| LeafOptics::one_sided(s.bark_albedo)),
+            );
+        }
         o.truncate(settings.species.len().max(scene.species.len()));
         o
     }
@@ -173,7 +176,7 @@ impl<'a> ExchangeElements<'a> {
                         .get(ids.bark(s) as usize)
                         .is_some_and(Option::is_some)
                 },
-                |s| ids.bark(s),
+                |s, trunk| if trunk { ids.trunk(s) } else { ids.bark(s) },
             )
         } else {
             BarkElements::default()

@@ -22,7 +22,7 @@ pub use elements::{ExchangeElements, GroundView, LeafOptics};
 pub use grid::{NeighbourGrid, NeighbourLists};
 pub use groups::ReceiverGroups;
 pub use tree::{AggregateSizes, ExchangeTree, FarField};
-pub use visibility::KernelMeasurement;
+pub use visibility::{KernelMeasurement, ReceiverClass};
 
 use crate::forest::Forest;
 use crate::scene::{GroundSigma, Indirect, Kernel, Scene, Sigma};
@@ -72,12 +72,14 @@ impl SpeciesKernel {
 #[derive(Debug, Clone, PartialEq)]
 pub struct KernelSettings {
     /// Per material index of the exchange's elements (see [`ExchangeMaterials`]): the species'
-    /// leaves, then the ground when it takes part, then each species' bark when any bark does.
+    /// leaves, then the ground when it takes part, then each species' bark within its crown and
+    /// each species' trunk when any bark does.
     pub species: Vec<Option<SpeciesKernel>>,
     pub bounces: u32,
     /// The ground's patches take part in the exchange (element material `ground_material`).
     pub ground: bool,
-    /// Bark elements take part (materials `bark_material(s)`, `None` kernels for black bark).
+    /// Bark elements take part (materials `ExchangeMaterials::bark(s)` and `trunk(s)`, `None`
+    /// kernels for black bark).
     pub bark: bool,
     /// Far field from octree aggregates (`None`: every pair within the cutoff, the oracle mode).
     pub far_field: Option<FarField>,
@@ -104,11 +106,22 @@ impl KernelSettings {
             return None;
         }
         let leaf_size = forest.mean_leaf_size()?;
+        let per_leaf = ind.mode == crate::scene::IndirectMode::PerLeaf;
+        // Bark joins for the species whose bark reflects (docs/lighting.md "Ground and bark").
+        let bark_reflects = |s: usize| {
+            ind.bark
+                && per_leaf
+                && scene.species[s].bark_albedo.max_element() > 0.0
+                && forest.instances.iter().any(|i| i.species as usize == s)
+                && forest.species[s].bark_vertex_count() > 0
+        };
         let measured = match ind.sigma {
             Sigma::Auto => {
                 let geometry =
                     crate::reference::geometry::SceneGeometry::build_quick(scene, forest);
-                visibility::measure(forest, &geometry, kind, ind.cutoff)
+                visibility::measure(forest, &geometry, kind, ind.cutoff, |s| {
+                    bark_reflects(s as usize)
+                })
             }
             _ => Vec::new(),
         };
@@ -151,7 +164,6 @@ impl KernelSettings {
             .ground
             .as_ref()
             .is_some_and(|g| g.albedo.max_element() > 0.0 || ind.black_ground_joins);
-        let per_leaf = ind.mode == crate::scene::IndirectMode::PerLeaf;
         let widest = settings
             .species
             .iter()
@@ -185,17 +197,26 @@ impl KernelSettings {
             .species
             .push(if ground { ground_kernel } else { None });
         settings.ground = ground;
-        // Bark joins for the species whose bark reflects (docs/lighting.md "Ground and bark"), with its
-        // species' kernel; the slot of the ground stays (empty) so that materials keep their ids.
-        let bark_reflects = |s: usize| {
-            scene.species[s].bark_albedo.max_element() > 0.0
-                && forest.instances.iter().any(|i| i.species as usize == s)
-                && forest.species[s].bark_vertex_count() > 0
-        };
-        if ind.bark && per_leaf && (0..species_count as usize).any(bark_reflects) {
-            for s in 0..species_count as usize {
-                let k = settings.species[s];
+        // The bark's kernels (docs/lighting.md "Bark elements"): within the crown, its species'
+        // (it sees its neighbours through the foliage as a leaf does); the trunk below the crown,
+        // which sees the crown through open air, under `sigma = "auto"` its own measured σ
+        // (otherwise, or when its rays found no leaf, the species'). The slot of the ground stays
+        // (empty) so that materials keep their ids.
+        if (0..species_count as usize).any(bark_reflects) {
+            let leaves: Vec<_> = settings.species[..species_count as usize].to_vec();
+            for (s, k) in leaves.iter().enumerate() {
                 settings.species.push(k.filter(|_| bark_reflects(s)));
+            }
+            for (s, k) in leaves.iter().enumerate() {
+                let own = settings
+                    .measured
+                    .iter()
+                    .find(|m| m.class == ReceiverClass::Trunk && m.species == s as u32)
+                    .and_then(|m| m.sigma)
+                    .map(|sigma| SpeciesKernel::new(kind, sigma, ind));
+                settings
+                    .species
+                    .push(k.and(own.or(*k)).filter(|_| bark_reflects(s)));
             }
             settings.bark = true;
         }
@@ -241,7 +262,9 @@ impl KernelSettings {
 }
 
 /// Material indices of the exchange's elements (and of `MaterialData`): leaves of species `s` are
-/// `s`, the ground is `species`, the bark of species `s` is `species + 1 + s`.
+/// `s`, the ground is `species`, the bark of species `s` within its crown is `species + 1 + s`, its
+/// trunk below the crown `2 species + 1 + s` (the same optics, a kernel of its own:
+/// docs/lighting.md "Bark elements").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ExchangeMaterials {
     pub species: u32,
@@ -254,6 +277,10 @@ impl ExchangeMaterials {
 
     pub fn bark(&self, species: u32) -> u32 {
         self.species + 1 + species
+    }
+
+    pub fn trunk(&self, species: u32) -> u32 {
+        2 * self.species + 1 + species
     }
 }
 

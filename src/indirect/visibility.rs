@@ -20,6 +20,12 @@
 //! visibility `P(V | d)` alone would leave (docs/lighting.md "Choosing σ" has the figures).
 //! Reported beside σ: where the gathered form factor comes from, by distance, measured (the rays'
 //! first leaf hits) and as the exchange gathers it at that σ.
+//!
+//! The trunks below the crowns receive with a kernel of their own, measured the same way from
+//! trunk receivers (bark vertices below their tree's lowest leaf, drawn by area, their one outer
+//! face): a trunk sees the crown above it from metres away through open air, where a leaf sees
+//! its neighbours through foliage, so the leaves' σ is too short for it (docs/lighting.md "Bark
+//! elements").
 
 use super::{form_factor, kernel_weight, KernelKind};
 use crate::forest::{Forest, LeafElement};
@@ -35,8 +41,12 @@ use rayon::prelude::*;
 /// their leaves beyond the one sweep over the senders each receiver makes).
 pub const RECEIVERS: usize = 512;
 pub const MIN_RECEIVERS: usize = 128;
-/// Rays traced per face of each receiver.
+/// Trunk receivers sampled per species whose bark takes part (vertices drawn by area).
+pub const TRUNK_RECEIVERS: usize = 128;
+/// Rays traced per face of each leaf receiver.
 pub const RAYS_PER_FACE: usize = 16;
+/// Rays traced from each trunk receiver's one face.
+pub const TRUNK_RAYS: usize = 32;
 /// The form-factor histograms bin `d²` by its `f32` bits: the exponent and the top
 /// [`MANTISSA_BITS`] of the mantissa, eight bins per octave of `d²` (each ≈ 4.4 % wide in `d`), from
 /// [`SMALLEST_D2`] up (nearer pairs fall in the first bin) over [`DISTANCE_BINS`] bins (up to ≈ 10 km).
@@ -59,16 +69,27 @@ pub struct ProfileBin {
     pub kernel: f64,
 }
 
-/// One species' measurement.
+/// Which elements receive with a measured kernel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ReceiverClass {
+    Leaves,
+    /// The bark below a tree's lowest leaf ([`Forest::bark_elements`]).
+    Trunk,
+}
+
+/// One species' measurement, for its leaves or its trunks.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct KernelMeasurement {
     pub species: u32,
+    pub class: ReceiverClass,
     /// The σ at which the exchange gathers what the leaves see; `None` when the species has no
     /// leaves or they see none.
     pub sigma: Option<f64>,
     /// σ reached the forest's extent before the exchange gathered as much as the leaves see.
     pub capped: bool,
     /// Mean over the sampled faces of the measured hemisphere fraction `H` (the right side).
+    /// A leaf has two faces, a trunk vertex one.
     pub measured_form_factor: f64,
     /// Mean over the same faces of `Σ_i F_li` with no kernel (what the disk form factors give
     /// with nothing in between).
@@ -78,13 +99,16 @@ pub struct KernelMeasurement {
     pub profile: Vec<ProfileBin>,
 }
 
-/// Measures every species' σ (see the module's documentation); `geometry` is the scene's BVH
-/// ([`SceneGeometry::build`]), `cutoff` the exchange's `indirect.cutoff`.
+/// Measures every species' σ (see the module's documentation): the leaves' of each species, in
+/// species order, then the trunks' of each species for which `bark(s)` holds (the species whose
+/// bark takes part in the exchange). `geometry` is the scene's BVH ([`SceneGeometry::build`]),
+/// `cutoff` the exchange's `indirect.cutoff`.
 pub fn measure(
     forest: &Forest,
     geometry: &SceneGeometry,
     kind: KernelKind,
     cutoff: f64,
+    bark: impl Fn(u32) -> bool,
 ) -> Vec<KernelMeasurement> {
     let (lo, hi) = forest.leaves.iter().fold(
         (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
@@ -103,9 +127,10 @@ pub fn measure(
         cutoff,
         range,
     };
-    (0..forest.species.len() as u32)
-        .map(|s| ctx.species(s))
-        .collect()
+    let species = 0..forest.species.len() as u32;
+    let leaves = species.clone().map(|s| ctx.leaves(s));
+    let trunks = species.filter(|&s| bark(s)).map(|s| ctx.trunks(s));
+    leaves.chain(trunks).collect()
 }
 
 struct Context<'a> {
@@ -117,11 +142,11 @@ struct Context<'a> {
     range: (f64, f64),
 }
 
-/// What one receiver contributes, per face: the disk form factors of every sender binned over
-/// distance, and the distances of its rays' leaf hits.
+/// What one receiver contributes, per face (two for a leaf, one for a trunk): the disk form factors
+/// of every sender binned over distance, and the distances of its rays' leaf hits.
 struct Receiver {
-    histogram: [Vec<f64>; 2],
-    hits: [Vec<f64>; 2],
+    histogram: Vec<Vec<f64>>,
+    hits: Vec<Vec<f64>>,
 }
 
 /// Histogram bin of a squared distance (see [`MANTISSA_BITS`]).
@@ -139,23 +164,14 @@ fn bin_centre(b: usize) -> f64 {
 }
 
 impl Context<'_> {
-    fn species(&self, species: u32) -> KernelMeasurement {
+    /// The species' leaves: receivers drawn uniformly among them, both faces.
+    fn leaves(&self, species: u32) -> KernelMeasurement {
         let leaves = &self.forest.leaves;
         let own: Vec<usize> = (0..leaves.len())
             .filter(|&i| leaves[i].species == species)
             .collect();
-        let (d_min, d_max) = self.range;
-        if own.is_empty() || leaves.len() < 2 || !(d_max > d_min && d_min > 0.0) {
-            return KernelMeasurement {
-                species,
-                sigma: None,
-                capped: false,
-                measured_form_factor: 0.0,
-                unoccluded_form_factor: 0.0,
-                receivers: 0,
-                rays: 0,
-                profile: Vec::new(),
-            };
+        if own.is_empty() || leaves.len() < 2 || !self.has_range() {
+            return KernelMeasurement::none(species, ReceiverClass::Leaves);
         }
         let mut rng = rand_pcg::Pcg64::seed_from_u64(SEED ^ species as u64);
         let share = (RECEIVERS as f64 * own.len() as f64 / leaves.len() as f64).round() as usize;
@@ -167,13 +183,69 @@ impl Context<'_> {
             .collect();
         let receivers: Vec<Receiver> = picks
             .par_iter()
-            .map(|&(li, seed)| self.receiver(li, seed))
+            .map(|&(li, seed)| {
+                self.receiver(&leaves[li], Some(li), &[1.0, -1.0], RAYS_PER_FACE, seed)
+            })
             .collect();
-        let faces = 2.0 * receivers.len() as f64;
+        self.solve(species, ReceiverClass::Leaves, receivers, RAYS_PER_FACE)
+    }
+
+    /// The species' trunks: bark vertices below their tree's crown, drawn by their area, their
+    /// outer face.
+    fn trunks(&self, species: u32) -> KernelMeasurement {
+        let trunk: Vec<LeafElement> = self
+            .forest
+            .bark_elements(|s| s == species, |_, trunk| trunk as u32)
+            .elements
+            .into_iter()
+            .filter(|e| e.species == 1)
+            .collect();
+        let total: f64 = trunk.iter().map(|e| e.area as f64).sum();
+        if trunk.is_empty() || self.forest.leaves.is_empty() || !self.has_range() || total <= 0.0 {
+            return KernelMeasurement::none(species, ReceiverClass::Trunk);
+        }
+        let cumulative: Vec<f64> = trunk
+            .iter()
+            .scan(0.0, |acc, e| {
+                *acc += e.area as f64;
+                Some(*acc)
+            })
+            .collect();
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(SEED ^ (species as u64) << 32);
+        let picks: Vec<(usize, u64)> = (0..TRUNK_RECEIVERS)
+            .map(|_| {
+                let u = rng.unit_f64() * total;
+                let k = cumulative.partition_point(|&c| c <= u).min(trunk.len() - 1);
+                (k, rng.next_u64())
+            })
+            .collect();
+        let receivers: Vec<Receiver> = picks
+            .par_iter()
+            .map(|&(k, seed)| self.receiver(&trunk[k], None, &[1.0], TRUNK_RAYS, seed))
+            .collect();
+        self.solve(species, ReceiverClass::Trunk, receivers, TRUNK_RAYS)
+    }
+
+    fn has_range(&self) -> bool {
+        let (d_min, d_max) = self.range;
+        d_max > d_min && d_min > 0.0
+    }
+
+    /// σ from the receivers' histograms and hits: the root of the gather's equation, and the
+    /// report beside it.
+    fn solve(
+        &self,
+        species: u32,
+        class: ReceiverClass,
+        receivers: Vec<Receiver>,
+        rays_per_face: usize,
+    ) -> KernelMeasurement {
+        let (d_min, d_max) = self.range;
+        let faces: f64 = receivers.iter().map(|r| r.hits.len() as f64).sum();
         let measured: f64 = receivers
             .iter()
             .flat_map(|r| &r.hits)
-            .map(|h| h.len() as f64 / RAYS_PER_FACE as f64)
+            .map(|h| h.len() as f64 / rays_per_face as f64)
             .sum();
         let weights = |sigma: f64| -> Vec<f64> {
             (0..DISTANCE_BINS)
@@ -229,7 +301,7 @@ impl Context<'_> {
             })
             .collect();
         for d in receivers.iter().flat_map(|r| r.hits.iter().flatten()) {
-            profile[profile_bin(*d)].measured += 1.0 / (RAYS_PER_FACE as f64 * faces);
+            profile[profile_bin(*d)].measured += 1.0 / (rays_per_face as f64 * faces);
         }
         if let Some(sigma) = sigma {
             let k = weights(sigma);
@@ -241,6 +313,7 @@ impl Context<'_> {
         }
         KernelMeasurement {
             species,
+            class,
             sigma,
             capped,
             measured_form_factor: measured / faces,
@@ -251,50 +324,84 @@ impl Context<'_> {
                 .sum::<f64>()
                 / faces,
             receivers: receivers.len(),
-            rays: receivers.len() * 2 * RAYS_PER_FACE,
+            rays: faces as usize * rays_per_face,
             profile,
         }
     }
 
-    fn receiver(&self, li: usize, seed: u64) -> Receiver {
-        let l = &self.forest.leaves[li];
-        let mut histogram = [vec![0.0; DISTANCE_BINS], vec![0.0; DISTANCE_BINS]];
-        let n = l.normal.as_dvec3();
+    /// One receiver: `e`'s faces along `sides` × its normal (a leaf both, a trunk its outer one);
+    /// `own` is its index among the leaves, which it does not gather from.
+    fn receiver(
+        &self,
+        e: &LeafElement,
+        own: Option<usize>,
+        sides: &[f64],
+        rays_per_face: usize,
+        seed: u64,
+    ) -> Receiver {
+        let n = e.normal.as_dvec3();
+        let mut histogram = vec![vec![0.0; DISTANCE_BINS]; sides.len()];
         for (ii, i) in self.forest.leaves.iter().enumerate() {
-            if ii == li {
+            if Some(ii) == own {
                 continue;
             }
             if let Some((face, _, f, d2)) =
-                form_factor(l.centre, n, i.centre, i.normal.as_dvec3(), i.area as f64)
+                form_factor(e.centre, n, i.centre, i.normal.as_dvec3(), i.area as f64)
             {
-                histogram[face as usize][bin_of(d2 as f32)] += f;
+                if let Some(h) = histogram.get_mut(face as usize) {
+                    h[bin_of(d2 as f32)] += f;
+                }
             }
         }
         let mut rng = rand_pcg::Pcg32::seed_from_u64(seed);
-        let hits = [1.0, -1.0].map(|side| {
-            let normal = side * l.normal.as_dvec3();
-            (0..RAYS_PER_FACE)
-                .filter_map(|_| {
-                    let origin = point_on_leaf(l, &mut rng) - self.geometry.origin;
-                    let (u1, u2) = (rng.unit_f64() as f32, rng.unit_f64() as f32);
-                    let dir = cosine_sample(normal.as_vec3(), u1, u2);
-                    let tmin = 1e-4 * (l.area as f64).sqrt() as f32;
-                    let hit = self
-                        .geometry
-                        .intersect(origin.as_vec3(), dir, tmin, NO_PRIM)?;
-                    self.geometry
-                        .leaf_species(&hit)
-                        .map(|_| (hit.position - origin.as_vec3()).length() as f64)
-                })
-                .collect()
-        });
+        let size = (e.area as f64).sqrt();
+        let hits = sides
+            .iter()
+            .map(|side| {
+                let normal = side * n;
+                (0..rays_per_face)
+                    .filter_map(|_| {
+                        // Off the surface by a thousandth of the element's size: a trunk vertex
+                        // lies on its own triangles.
+                        let origin = point_on_disc(e, &mut rng) + normal * (1e-3 * size)
+                            - self.geometry.origin;
+                        let (u1, u2) = (rng.unit_f64() as f32, rng.unit_f64() as f32);
+                        let dir = cosine_sample(normal.as_vec3(), u1, u2);
+                        let tmin = 1e-4 * size as f32;
+                        let hit = self
+                            .geometry
+                            .intersect(origin.as_vec3(), dir, tmin, NO_PRIM)?;
+                        self.geometry
+                            .leaf_species(&hit)
+                            .map(|_| (hit.position - origin.as_vec3()).length() as f64)
+                    })
+                    .collect()
+            })
+            .collect();
         Receiver { histogram, hits }
     }
 }
 
-/// A uniform point of the leaf's disc (the exchange's model of a leaf: its area around its
-/// centre, in its plane).
-fn point_on_leaf(l: &LeafElement, rng: &mut impl Draw) -> DVec3 {
+impl KernelMeasurement {
+    /// Nothing to measure: no receivers, or no leaves to see.
+    fn none(species: u32, class: ReceiverClass) -> KernelMeasurement {
+        KernelMeasurement {
+            species,
+            class,
+            sigma: None,
+            capped: false,
+            measured_form_factor: 0.0,
+            unoccluded_form_factor: 0.0,
+            receivers: 0,
+            rays: 0,
+            profile: Vec::new(),
+        }
+    }
+}
+
+/// A uniform point of the element's disc (the exchange's model of a leaf or a trunk vertex: its
+/// area around its centre, in its plane).
+fn point_on_disc(l: &LeafElement, rng: &mut impl Draw) -> DVec3 {
     let (t, b) = l.normal.as_dvec3().any_orthonormal_pair();
     let r = (l.area as f64 / std::f64::consts::PI).sqrt() * rng.unit_f64().sqrt();
     let phi = 2.0 * std::f64::consts::PI * rng.unit_f64();

@@ -183,12 +183,12 @@ impl SceneGeometry {
                 colour_scale: None,
             }
         });
-        // The exchange's bark materials (`ExchangeMaterials::bark`): one-sided reflectors of the
-        // bark's albedo, after the ground's slot (empty without a ground).
+        // The exchange's bark materials (`ExchangeMaterials::bark`, `trunk`): one-sided
+        // reflectors of the bark's albedo, after the ground's slot (empty without a ground).
         if materials.len() == forest.species.len() {
             materials.push(MaterialData::zeroed());
         }
-        for sp in &scene.species {
+        for sp in scene.species.iter().chain(&scene.species) {
             materials.push(MaterialData {
                 leaf_reflectance: sp.bark_albedo.extend(0.0).to_array(),
                 leaf_transmittance: [0.0; 4],
