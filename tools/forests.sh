@@ -2,9 +2,10 @@
 # tools/bounce_forests.sh): the forests, defined once.
 #   forests_setup DIR  writes the turbid ball's leaf cloud and scene into DIR (ball.txt, ball.toml);
 #   forests RUN DIR    calls `RUN NAME DESCRIPTION [SCENE] ARGS…` once per forest: the default forest,
-#                      small trees, dense crowns, sparse crowns with large leaves (`--set` overrides
-#                      of the default scene) and the turbid ball (DIR/ball.toml, a leaf cloud of mean
-#                      free path 1 m with no ground and no bark).
+#                      small trees, dense crowns, sparse crowns with large leaves, a conifer stand,
+#                      the default forest under a low sun and seen from inside the stand (`--set`
+#                      overrides of the default scene) and the turbid ball (DIR/ball.toml, a leaf
+#                      cloud of mean free path 1 m with no ground and no bark).
 #   forests_stamp SYLVA DIR ARGS…  sets COMMIT (this commit, "+changes" when src/ or glsl/ differ
 #                      from it) and DEVICE (the device `SYLVA render ARGS…` runs on) for the doc.
 forests_stamp() {
@@ -61,5 +62,9 @@ forests() {
     --set species.1.leaves=16000 --set forest.count=4
   $run sparse "sparse crowns, large leaves (2,500 / 2,000 leaves of 25 / 22 cm)" --set species.0.leaves=2500 \
     --set species.1.leaves=2000 --set species.0.leaf_size=0.25 --set species.1.leaf_size=0.22
+  $run conifer "a conifer stand (8 pines)" --set 'forest.species=["pine"]' --set forest.count=8
+  $run low-sun "the default forest under a low sun (12°)" --set sun.elevation_deg=12
+  $run inside "the default forest seen from inside the stand (1.6 m up, 70° field)" \
+    --set camera.eye=[0,1.6,0] --set camera.target=[-6,4,-6] --set camera.vfov_deg=70
   $run ball "a turbid ball (leaf cloud, ℓ = 1 m, no bark)" "$dir/ball.toml"
 }

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Regenerates docs/results.md and docs/results/: the thesis's Figures 5-2/5-3/5-4 redone for the
-# default forest (reference vs approximation vs error heat map per component), the sweeps over σ,
+# default forest (reference vs approximation vs error heat map per component), the forest bench
+# (tools/forest_bench.sh: every forest of tools/forests.sh per component and class), the sweeps over σ,
 # supersampling, bounces and the far field's axes with their speed/accuracy plots, the reference's
 # own noise, and the equal-quality comparison. Usage: bash tools/results.sh [WIDTH HEIGHT SPP]
 # The reference (all components, one path-traced run) is cached in target/reference/ and re-used by
@@ -34,6 +35,8 @@ done
 # reference's: its own noise is that RMSE / √5.
 $S reference "${SIZE[@]}" --spp $((SPP / 4)) --seed 2 --component indirect --out "$OUT/noise-indirect.exr" > /dev/null
 $S compare "$OUT/noise-indirect.exr" "$REF/reference-indirect.exr" --json > "$OUT/noise-indirect.json"
+# The forest bench (docs/results/forests.md, its references cached in target/reference/bench-*).
+bash tools/forest_bench.sh
 # What antialiasing and bounces buy, at the defaults.
 $S sweep "${SIZE[@]}" --supersample 1,2,4 --reference "$REF" --frames 1 --out "$OUT/supersample"
 $S sweep "${SIZE[@]}" --bounces 1,2,3 --reference "$REF" --frames 1 --out "$OUT/bounces"
@@ -60,10 +63,12 @@ print(f"\nThesis anchor for the indirect component: RMSE 0.036, SSIM 0.82 (issue
 print("What the ground's patches and the bark's vertices add to the exchange, on this forest and on the same forest on a "
       "black ground, with and without each: `docs/ground.md` (`bash tools/ground_sweep.sh`); how the ground terms were "
       "arrived at: `docs/indirect.md`.\n")
-print("σ's rules (fixed, measured from the canopy, the mean free path; both kernels) on five forests, leaf-only light "
+print("## The forest bench: every forest of `tools/forests.sh` at the defaults\n")
+print(open(f"{out}/forests.md").read())
+print("σ's rules (fixed, measured from the canopy, the mean free path; both kernels) on the same forests, leaf-only light "
       "against one-bounce references, with where each gathers its light from: `docs/sigma.md` "
       "(`bash tools/sigma_forests.sh`).\n")
-print("The bounces on the same five forests, leaf-only and full light, against the path tracer's paths of as many "
+print("The bounces on the same forests, leaf-only and full light, against the path tracer's paths of as many "
       "segments, scored per surface class (leaves, bark, ground): `docs/bounces.md` (`bash tools/bounce_forests.sh`).\n")
 print("## Sweep over σ (`sylva sweep --sigma 0.25,0.5,1,auto,mean-free-path`)\n")
 print(open(f"{out}/sweep.md").read())
