@@ -429,6 +429,49 @@ fn the_measured_kernel_gathers_what_the_leaves_of_a_turbid_ball_see() {
     }
 }
 
+/// `indirect.bounces = "auto"` (docs/lighting.md "Bounces") runs as many bounces as leave at most
+/// `MISSING_LIGHT` of the exchange's whole multiple scattering out, and not many more: in a turbid
+/// ball of bright leaves (`ρ_r = ρ_t = 0.4`; 2,000 discs of 5 cm in 1.5 m, mean free path 1.8 m), every leaf
+/// lit alike, the exchange's own series (its oracle, the scene's far field) after the chosen count
+/// holds all but at most 2 % of what 48 bounces gather, and one bounce fewer misses more than a
+/// quarter of that.
+#[test]
+fn automatic_bounces_leave_out_at_most_the_light_they_promise() {
+    use sylva::indirect::{oracle, ExchangeElements, KernelSettings, LeafOptics, MISSING_LIGHT};
+    let dir = scratch("ball-bounces");
+    let scene = turbid_ball(&dir, 2000, 0.05, 1.5, "auto");
+    assert_eq!(scene.indirect.bounces, sylva::scene::Bounces::Auto);
+    let forest = Forest::build(&scene).unwrap();
+    let settings = KernelSettings::resolve(&scene, &forest).expect("an exchange");
+    let x = ExchangeElements::new(&forest, &settings);
+    let optics = LeafOptics::of_exchange(&scene, &forest, &settings);
+    let lit = vec![[Vec3::ONE; 2]; x.elements.len()];
+    let power = |bounces: u32| -> f64 {
+        let mut s = settings.clone();
+        s.bounces = bounces;
+        let e = oracle::leaf_indirect(&x.elements, &optics, &s, &lit, None);
+        e.iter()
+            .zip(x.elements.iter())
+            .map(|(e, l)| l.area as f64 * (e[0] + e[1]).y as f64)
+            .sum()
+    };
+    let n = settings.bounces;
+    let all = power(48);
+    let missing = |b: u32| 1.0 - power(b) / all;
+    let (at_n, before) = (missing(n), missing(n - 1));
+    println!(
+        "gain {:.3} → {n} bounces: missing {at_n:.4} (one fewer {before:.4})",
+        settings.bounce_gain.unwrap()
+    );
+    assert!(n > 1, "bright leaves need more than one bounce");
+    assert!(at_n <= MISSING_LIGHT, "{n} bounces miss {at_n}");
+    assert!(
+        before > MISSING_LIGHT / 4.0,
+        "{} bounces already miss only {before}",
+        n - 1
+    );
+}
+
 /// The approximation's budget of `scene`'s plot (tiled as `sylva fluxes --approximation` does)
 /// on a validated GPU.
 fn approximation_budget(scene: &Scene) -> sylva::renderer::plot::PlotBudget {
@@ -483,7 +526,7 @@ fn the_approximations_flux_budget_agrees_with_the_counted_one() {
     let (r, side) = (0.05, 4.0);
     let n = (side * side / (std::f64::consts::PI * r * r)).round() as usize; // LAI 1
     let mut scene = plot(&dir, n, r, side, (30.0, 30.0), (0.4, 0.3), 0.3, true);
-    scene.indirect.bounces = 6;
+    scene.indirect.bounces = sylva::scene::Bounces::Fixed(6);
     // Patches of an eighth of a metre: the soil's sun is their mean over 4 × 4 points each.
     let patch = 0.125;
     scene.ground.as_mut().unwrap().patch_size = patch;
@@ -560,7 +603,7 @@ fn the_approximations_conservative_canopy_converges_to_an_albedo_of_one() {
     let (r, side) = (0.1, 4.0);
     let n = (side * side / (std::f64::consts::PI * r * r)).round() as usize; // LAI 1
     let mut scene = plot(&dir, n, r, side, (30.0, 30.0), (0.5, 0.5), 1.0, false);
-    scene.indirect.bounces = 12;
+    scene.indirect.bounces = sylva::scene::Bounces::Fixed(12);
     let b = approximation_budget(&scene);
     println!("conservative canopy by the approximation: {:?}", b.budgets);
     assert_bounces_pass_light_on(&b);
@@ -587,7 +630,7 @@ fn the_approximations_brf_agrees_with_the_path_traced_one() {
     let (r, side) = (0.05, 4.0);
     let n = (side * side / (std::f64::consts::PI * r * r)).round() as usize; // LAI 1
     let mut scene = plot(&dir, n, r, side, (30.0, 0.0), (0.4, 0.3), 0.3, true);
-    scene.indirect.bounces = 3;
+    scene.indirect.bounces = sylva::scene::Bounces::Fixed(3);
     let forest = Forest::build(&scene).unwrap();
     // View zenith 60° and 30° on the forward side, the zenith, the hot spot (30° toward the
     // sun) and 60° on the sun's side.

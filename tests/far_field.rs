@@ -62,6 +62,7 @@ fn settings(sigma: f64, far: Option<FarField>) -> KernelSettings {
             near_radius: far.map_or(radius, |f| (f.near * sigma).min(radius)),
         })],
         bounces: 1,
+        bounce_gain: None,
         ground: false,
         bark: false,
         far_field: far,

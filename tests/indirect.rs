@@ -357,6 +357,7 @@ fn two_facing_leaves_exchange_through_the_disk_form_factor() {
                     "indirect.kernel=gaussian",
                     &format!("indirect.sigma={sigma}"),
                     "indirect.cutoff=10",
+                    "indirect.bounces=1",
                     &format!("indirect.cache={cache}"),
                 ],
             );
@@ -559,7 +560,15 @@ fn per_fragment_baseline_matches_per_leaf() {
     // (per leaf, the exact sum: the far field's aggregates are what the thesis's lists lack)
     let a = run(
         &gpu,
-        &scene(&dir, &body, &["indirect.sigma=0.4", "indirect.near=all"]),
+        &scene(
+            &dir,
+            &body,
+            &[
+                "indirect.sigma=0.4",
+                "indirect.near=all",
+                "indirect.bounces=1",
+            ],
+        ),
     )
     .indirect;
     let b = run(

@@ -252,6 +252,35 @@ impl CanopyField {
 /// `G` of the spherical leaf-angle distribution: the mean projected leaf area per unit leaf area.
 pub const SPHERICAL_G: f64 = 0.5;
 
+/// Cells per side at most of [`ground_cover`]'s grid (each at least 1 m).
+const COVER_CELLS: usize = 256;
+
+/// The canopy's cover of a ground square of side `size` centred on the origin: the mean over the
+/// square of `1 − exp(−G · LAI)`, the vertical Beer–Lambert interception of a column of leaf-area
+/// index `LAI` (the leaves' area over the column's, leaves binned by centre into cells of at
+/// least 1 m, `G` = [`SPHERICAL_G`]). Leaves beyond the square do not count.
+pub fn ground_cover(leaves: &[LeafElement], size: f64) -> f64 {
+    if size.is_nan() || size <= 0.0 {
+        return 0.0;
+    }
+    let n = (size.floor() as usize).clamp(1, COVER_CELLS);
+    let cell = size / n as f64;
+    let mut lai = vec![0.0f64; n * n];
+    for l in leaves {
+        let (u, v) = (
+            (l.centre.x / size + 0.5) * n as f64,
+            (l.centre.z / size + 0.5) * n as f64,
+        );
+        if (0.0..n as f64).contains(&u) && (0.0..n as f64).contains(&v) {
+            lai[v as usize * n + u as usize] += l.area as f64 / (cell * cell);
+        }
+    }
+    lai.iter()
+        .map(|l| 1.0 - (-SPHERICAL_G * l).exp())
+        .sum::<f64>()
+        / (n * n) as f64
+}
+
 /// Automatic σ for one species: the mean free path `ℓ = 1/(G·u_L)` in its crowns
 /// (docs/lighting.md "Choosing σ"), with `u_L` the leaf-area density of a crown: the species' total leaf area of one
 /// tree over the volume of the crown's ellipsoid. The ellipsoid's semi-axes come from the spread of
@@ -358,6 +387,34 @@ fn uniform_hemisphere_direction(i: usize, n: usize, up: f64) -> DVec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_uniform_layer_covers_the_ground_by_beer_lambert() {
+        // Leaves of 0.01 m² on a 0.1 m lattice over a 10 m square: LAI 1 in every cell (the
+        // areas are f32).
+        let mut leaves = Vec::new();
+        for i in 0..100 {
+            for k in 0..100 {
+                leaves.push(LeafElement {
+                    centre: DVec3::new(-4.95 + 0.1 * i as f64, 2.0, -4.95 + 0.1 * k as f64),
+                    normal: glam::Vec3::Y,
+                    area: 0.01,
+                    species: 0,
+                    instance: 0,
+                });
+            }
+        }
+        let cover = ground_cover(&leaves, 10.0);
+        assert!((cover - (1.0 - (-0.5f64).exp())).abs() < 1e-6, "{cover}");
+        // The same leaves over a square four times as large cover a quarter of it.
+        let cover = ground_cover(&leaves, 20.0);
+        assert!(
+            (cover - 0.25 * (1.0 - (-0.5f64).exp())).abs() < 1e-6,
+            "{cover}"
+        );
+        assert_eq!(ground_cover(&[], 10.0), 0.0);
+        assert_eq!(ground_cover(&leaves, 0.0), 0.0);
+    }
     use glam::Vec3;
 
     fn leaf(c: DVec3, area: f32) -> LeafElement {

@@ -563,7 +563,10 @@ impl Forest {
             scene.species.get(species as usize).map(|s| &s.source),
             Some(SpeciesSource::Obj { .. } | SpeciesSource::Gltf { .. })
         );
-        if !from_file || ind.kernel == crate::scene::Kernel::None || ind.bounces == 0 {
+        if !from_file
+            || ind.kernel == crate::scene::Kernel::None
+            || ind.bounces == crate::scene::Bounces::Fixed(0)
+        {
             return None;
         }
         let sigma = match ind.sigma {

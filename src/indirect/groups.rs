@@ -298,6 +298,7 @@ mod tests {
         KernelSettings {
             species: vec![Some(k(0.5)), Some(k(0.8))],
             bounces: 1,
+            bounce_gain: None,
             ground: false,
             bark: false,
             far_field: Some(FarField {

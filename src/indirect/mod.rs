@@ -25,7 +25,7 @@ pub use tree::{AggregateSizes, ExchangeTree, FarField};
 pub use visibility::{KernelMeasurement, ReceiverClass};
 
 use crate::forest::Forest;
-use crate::scene::{GroundSigma, Indirect, Kernel, Scene, Sigma};
+use crate::scene::{Bounces, GroundSigma, Indirect, Kernel, Scene, Sigma};
 use glam::{DVec3, Vec3};
 
 pub use crate::forest::canopy::SPHERICAL_G;
@@ -75,7 +75,11 @@ pub struct KernelSettings {
     /// leaves, then the ground when it takes part, then each species' bark within its crown and
     /// each species' trunk when any bark does.
     pub species: Vec<Option<SpeciesKernel>>,
+    /// Jacobi iterations of the exchange: the scene's count, or under `bounces = "auto"`
+    /// [`bounces_needed`] of [`Self::bounce_gain`].
     pub bounces: u32,
+    /// Under `bounces = "auto"`, the gain per bounce it was chosen for ([`bounce_gain`]).
+    pub bounce_gain: Option<f64>,
     /// The ground's patches take part in the exchange (element material `ground_material`).
     pub ground: bool,
     /// Bark elements take part (materials `ExchangeMaterials::bark(s)` and `trunk(s)`, `None`
@@ -102,7 +106,7 @@ impl KernelSettings {
             Kernel::Laplacian => KernelKind::Laplacian,
         };
         // (the scene validates cutoff ≥ 0 and finite)
-        if ind.bounces == 0 || forest.leaves.is_empty() || ind.cutoff <= 0.0 {
+        if ind.bounces == Bounces::Fixed(0) || forest.leaves.is_empty() || ind.cutoff <= 0.0 {
             return None;
         }
         let leaf_size = forest.mean_leaf_size()?;
@@ -141,7 +145,8 @@ impl KernelSettings {
         let species_count = species.len() as u32;
         let mut settings = KernelSettings {
             species,
-            bounces: ind.bounces,
+            bounces: ind.bounces.fixed().unwrap_or(1),
+            bounce_gain: None,
             ground: false,
             bark: false,
             far_field: ind.near.map(|near| FarField {
@@ -227,6 +232,36 @@ impl KernelSettings {
                 return None;
             }
         }
+        // `bounces = "auto"`: as many as the exchange's gain per bounce needs (the per-fragment
+        // baseline does one).
+        if ind.bounces == Bounces::Auto && per_leaf {
+            let gathers = match ind.sigma {
+                Sigma::Auto => settings.measured[..species_count as usize]
+                    .iter()
+                    .map(|m| m.sigma.map(|_| m.measured_form_factor))
+                    .collect(),
+                _ => visibility::mean_gather(forest, kind, ind.cutoff, |s| {
+                    settings.species[s as usize].map(|k| k.kernel_sigma)
+                }),
+            };
+            let leaves: Vec<(f64, f64)> = gathers
+                .iter()
+                .zip(&forest.leaf_optics)
+                .filter_map(|(h, o)| {
+                    Some((
+                        (o.reflectance + o.transmittance).max_element() as f64,
+                        (*h)?,
+                    ))
+                })
+                .collect();
+            let ground = forest.ground.as_ref().filter(|_| settings.ground).map(|g| {
+                let cover = crate::forest::canopy::ground_cover(&forest.leaves, g.size);
+                (g.albedo.max_element() as f64, cover)
+            });
+            let gain = bounce_gain(&leaves, ground);
+            settings.bounces = bounces_needed(gain);
+            settings.bounce_gain = Some(gain);
+        }
         Some(settings)
     }
 
@@ -259,6 +294,44 @@ impl KernelSettings {
             .map(|k| k.radius)
             .fold(0.0, f64::max)
     }
+}
+
+/// The share of the exchange's multiple scattering `indirect.bounces = "auto"` may leave out
+/// (docs/lighting.md "Bounces").
+pub const MISSING_LIGHT: f64 = 0.02;
+/// The most bounces `"auto"` runs.
+pub const MAX_AUTO_BOUNCES: u32 = 16;
+
+/// The exchange's gain per bounce `g`, the factor by which each bounce's added light shrinks
+/// (docs/lighting.md "Bounces"): the largest eigenvalue of the mean transfer between the leaves
+/// and the ground, `[[g_l, a_g/2], [a_l C, 0]]`, `g_l = max_s a_s H_s` (a species' albedo
+/// `a_s = max(ρ_r + ρ_t)` times its leaves' mean gathered form factor `H_s`), `a_l = max_s a_s`, `a_g`
+/// the ground's albedo, `½` a leaf face's mean view of the plane below and `C` the canopy's cover
+/// of the ground ([`crate::forest::canopy::ground_cover`]):
+///
+/// `g = (g_l + √(g_l² + 2 a_g a_l C)) / 2`
+///
+/// `leaves` holds `(a_s, H_s)` per species, `ground` `(a_g, C)` when the ground takes part.
+pub fn bounce_gain(leaves: &[(f64, f64)], ground: Option<(f64, f64)>) -> f64 {
+    let g_l = leaves.iter().map(|(a, h)| a * h).fold(0.0, f64::max);
+    let a_l = leaves.iter().map(|(a, _)| *a).fold(0.0, f64::max);
+    match ground {
+        Some((a_g, cover)) => 0.5 * (g_l + (g_l * g_l + 2.0 * a_g * a_l * cover).sqrt()),
+        None => g_l,
+    }
+}
+
+/// The bounces `"auto"` runs for a gain `g` per bounce: after `N` bounces the light still missing
+/// is `g^N` of the whole series' (`E₁ gᴺ/(1 − g)` of `E₁/(1 − g)`), so `N = ⌈ln ε / ln g⌉` with
+/// `ε` = [`MISSING_LIGHT`], at least 1 and at most [`MAX_AUTO_BOUNCES`].
+pub fn bounces_needed(gain: f64) -> u32 {
+    if gain.is_nan() || gain <= MISSING_LIGHT {
+        return 1;
+    }
+    if gain >= 1.0 {
+        return MAX_AUTO_BOUNCES;
+    }
+    ((MISSING_LIGHT.ln() / gain.ln()).ceil() as u32).clamp(1, MAX_AUTO_BOUNCES)
 }
 
 /// Material indices of the exchange's elements (and of `MaterialData`): leaves of species `s` are
@@ -406,6 +479,42 @@ pub fn open_ground_exitance(scene: &Scene, sky_sh9: Option<&[Vec3; 9]>) -> Vec3 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn automatic_bounces_leave_out_at_most_the_missing_light() {
+        // g^N ≤ ε < g^(N−1)
+        for g in [0.05, 0.1, 0.2, 0.37, 0.53, 0.75] {
+            let n = bounces_needed(g);
+            assert!(g.powi(n as i32) <= MISSING_LIGHT, "g {g}: {n}");
+            assert!(n == 1 || g.powi(n as i32 - 1) > MISSING_LIGHT, "g {g}: {n}");
+        }
+        assert_eq!(bounces_needed(0.2), 3);
+        assert_eq!(bounces_needed(MISSING_LIGHT), 1);
+        assert_eq!(bounces_needed(0.0), 1);
+        assert_eq!(bounces_needed(f64::NAN), 1);
+        // Beyond g ≈ 0.78 the cap binds.
+        assert_eq!(bounces_needed(0.8), MAX_AUTO_BOUNCES);
+        assert_eq!(bounces_needed(0.999), MAX_AUTO_BOUNCES);
+        assert_eq!(bounces_needed(1.0), MAX_AUTO_BOUNCES);
+    }
+
+    #[test]
+    fn the_gain_per_bounce_is_the_transfers_largest_eigenvalue() {
+        let leaves = [(0.37, 0.5), (0.8, 0.1)];
+        assert_eq!(bounce_gain(&leaves, None), 0.185);
+        // Power iteration on [[g_l, a_g/2], [a_l C, 0]].
+        let (g_l, a_l, a_g, c) = (0.185, 0.8, 0.6, 0.4);
+        let mut v = [1.0f64, 1.0];
+        let mut lambda = 0.0;
+        for _ in 0..200 {
+            let w = [g_l * v[0] + a_g / 2.0 * v[1], a_l * c * v[0]];
+            lambda = w[0].hypot(w[1]) / v[0].hypot(v[1]);
+            v = w;
+        }
+        let g = bounce_gain(&leaves, Some((a_g, c)));
+        assert!((g - lambda).abs() < 1e-9, "{g} against {lambda}");
+        assert_eq!(bounce_gain(&leaves, Some((0.0, 1.0))), 0.185);
+    }
     use crate::forest::LeafElement;
 
     #[test]

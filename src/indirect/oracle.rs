@@ -424,6 +424,7 @@ mod tests {
                 &crate::scene::Scene::default_forest(&[]).unwrap().indirect,
             ))],
             bounces: 1,
+            bounce_gain: None,
             ground: false,
             bark: false,
             far_field: None,

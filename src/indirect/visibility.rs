@@ -41,6 +41,9 @@ use rayon::prelude::*;
 /// their leaves beyond the one sweep over the senders each receiver makes).
 pub const RECEIVERS: usize = 512;
 pub const MIN_RECEIVERS: usize = 128;
+/// Leaf receivers per species of [`mean_gather`] (the gain per bounce needs no more: its spread
+/// over them is a few per cent).
+pub const GAIN_RECEIVERS: usize = 64;
 /// Trunk receivers sampled per species whose bark takes part (vertices drawn by area).
 pub const TRUNK_RECEIVERS: usize = 128;
 /// Rays traced per face of each leaf receiver.
@@ -110,32 +113,38 @@ pub fn measure(
     cutoff: f64,
     bark: impl Fn(u32) -> bool,
 ) -> Vec<KernelMeasurement> {
-    let (lo, hi) = forest.leaves.iter().fold(
-        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-        |(lo, hi), l| (lo.min(l.centre), hi.max(l.centre)),
-    );
-    let smallest_leaf = forest
-        .leaves
-        .iter()
-        .map(|l| (l.area as f64).sqrt())
-        .fold(f64::INFINITY, f64::min);
-    let range = (smallest_leaf, (hi - lo).length());
-    let ctx = Context {
-        forest,
-        geometry,
-        kind,
-        cutoff,
-        range,
-    };
+    let ctx = Context::new(forest, Some(geometry), kind, cutoff);
     let species = 0..forest.species.len() as u32;
     let leaves = species.clone().map(|s| ctx.leaves(s));
     let trunks = species.filter(|&s| bark(s)).map(|s| ctx.trunks(s));
     leaves.chain(trunks).collect()
 }
 
+/// Per species, the mean over [`GAIN_RECEIVERS`] of its leaves' faces (drawn as [`measure`] draws them) of
+/// the exchange's gather `min(1, Σ_i F_li k(d_li))` at `sigma(s)` — the left side of the
+/// measurement alone, no rays — or `None` for a species without leaves or σ. What
+/// `indirect::bounces_needed` reads when σ was not measured.
+pub fn mean_gather(
+    forest: &Forest,
+    kind: KernelKind,
+    cutoff: f64,
+    sigma: impl Fn(u32) -> Option<f64>,
+) -> Vec<Option<f64>> {
+    let ctx = Context::new(forest, None, kind, cutoff);
+    (0..forest.species.len() as u32)
+        .map(|s| {
+            let sigma = sigma(s)?;
+            let receivers = ctx.leaf_receivers(s, GAIN_RECEIVERS, 0)?;
+            let faces = 2.0 * receivers.len() as f64;
+            Some(ctx.gathered(&receivers, sigma) / faces)
+        })
+        .collect()
+}
+
 struct Context<'a> {
     forest: &'a Forest,
-    geometry: &'a SceneGeometry,
+    /// The rays' scene (`None`: receivers with no rays).
+    geometry: Option<&'a SceneGeometry>,
     kind: KernelKind,
     cutoff: f64,
     /// The smallest leaf's size and the leaves' extent (m).
@@ -163,31 +172,70 @@ fn bin_centre(b: usize) -> f64 {
     (f32::from_bits(bits) as f64).sqrt()
 }
 
-impl Context<'_> {
+impl<'a> Context<'a> {
+    fn new(
+        forest: &'a Forest,
+        geometry: Option<&'a SceneGeometry>,
+        kind: KernelKind,
+        cutoff: f64,
+    ) -> Context<'a> {
+        let (lo, hi) = forest.leaves.iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), l| (lo.min(l.centre), hi.max(l.centre)),
+        );
+        let smallest_leaf = forest
+            .leaves
+            .iter()
+            .map(|l| (l.area as f64).sqrt())
+            .fold(f64::INFINITY, f64::min);
+        Context {
+            forest,
+            geometry,
+            kind,
+            cutoff,
+            range: (smallest_leaf, (hi - lo).length()),
+        }
+    }
+
     /// The species' leaves: receivers drawn uniformly among them, both faces.
     fn leaves(&self, species: u32) -> KernelMeasurement {
+        let leaves = self.forest.leaves.len() as f64;
+        let own = self
+            .forest
+            .leaves
+            .iter()
+            .filter(|l| l.species == species)
+            .count();
+        let share = (RECEIVERS as f64 * own as f64 / leaves).round() as usize;
+        match self.leaf_receivers(species, share.max(MIN_RECEIVERS), RAYS_PER_FACE) {
+            Some(receivers) => self.solve(species, ReceiverClass::Leaves, receivers, RAYS_PER_FACE),
+            None => KernelMeasurement::none(species, ReceiverClass::Leaves),
+        }
+    }
+
+    /// `count` of the species' leaves drawn as receivers, with `rays` rays per face (`None`
+    /// without leaves).
+    fn leaf_receivers(&self, species: u32, count: usize, rays: usize) -> Option<Vec<Receiver>> {
         let leaves = &self.forest.leaves;
         let own: Vec<usize> = (0..leaves.len())
             .filter(|&i| leaves[i].species == species)
             .collect();
         if own.is_empty() || leaves.len() < 2 || !self.has_range() {
-            return KernelMeasurement::none(species, ReceiverClass::Leaves);
+            return None;
         }
         let mut rng = rand_pcg::Pcg64::seed_from_u64(SEED ^ species as u64);
-        let share = (RECEIVERS as f64 * own.len() as f64 / leaves.len() as f64).round() as usize;
-        let picks: Vec<(usize, u64)> = (0..share.max(MIN_RECEIVERS))
+        let picks: Vec<(usize, u64)> = (0..count)
             .map(|_| {
                 let k = ((rng.unit_f64() * own.len() as f64) as usize).min(own.len() - 1);
                 (own[k], rng.next_u64())
             })
             .collect();
-        let receivers: Vec<Receiver> = picks
-            .par_iter()
-            .map(|&(li, seed)| {
-                self.receiver(&leaves[li], Some(li), &[1.0, -1.0], RAYS_PER_FACE, seed)
-            })
-            .collect();
-        self.solve(species, ReceiverClass::Leaves, receivers, RAYS_PER_FACE)
+        Some(
+            picks
+                .par_iter()
+                .map(|&(li, seed)| self.receiver(&leaves[li], Some(li), &[1.0, -1.0], rays, seed))
+                .collect(),
+        )
     }
 
     /// The species' trunks: bark vertices below their tree's crown, drawn by their area, their
@@ -226,6 +274,29 @@ impl Context<'_> {
         self.solve(species, ReceiverClass::Trunk, receivers, TRUNK_RAYS)
     }
 
+    /// `σ`'s kernel weight at each histogram bin's centre (0 beyond the cutoff).
+    fn weights(&self, sigma: f64) -> Vec<f64> {
+        (0..DISTANCE_BINS)
+            .map(|b| {
+                let d = bin_centre(b);
+                match d < self.cutoff * sigma {
+                    true => kernel_weight(self.kind, sigma, d * d),
+                    false => 0.0,
+                }
+            })
+            .collect()
+    }
+
+    /// The exchange's gather at σ, summed over the receivers' faces (cutoff and energy bound).
+    fn gathered(&self, receivers: &[Receiver], sigma: f64) -> f64 {
+        let k = self.weights(sigma);
+        receivers
+            .iter()
+            .flat_map(|r| &r.histogram)
+            .map(|h| h.iter().zip(&k).map(|(f, k)| f * k).sum::<f64>().min(1.0))
+            .sum()
+    }
+
     fn has_range(&self) -> bool {
         let (d_min, d_max) = self.range;
         d_max > d_min && d_min > 0.0
@@ -247,26 +318,7 @@ impl Context<'_> {
             .flat_map(|r| &r.hits)
             .map(|h| h.len() as f64 / rays_per_face as f64)
             .sum();
-        let weights = |sigma: f64| -> Vec<f64> {
-            (0..DISTANCE_BINS)
-                .map(|b| {
-                    let d = bin_centre(b);
-                    match d < self.cutoff * sigma {
-                        true => kernel_weight(self.kind, sigma, d * d),
-                        false => 0.0,
-                    }
-                })
-                .collect()
-        };
-        // The exchange's gather at σ, summed over the sampled faces (cutoff and energy bound).
-        let gathered = |sigma: f64| -> f64 {
-            let k = weights(sigma);
-            receivers
-                .iter()
-                .flat_map(|r| &r.histogram)
-                .map(|h| h.iter().zip(&k).map(|(f, k)| f * k).sum::<f64>().min(1.0))
-                .sum()
-        };
+        let gathered = |sigma: f64| self.gathered(&receivers, sigma);
         let (mut lo, mut hi) = (d_min * 1e-3, d_max);
         let capped = measured > 0.0 && gathered(hi) <= measured;
         let sigma = if measured <= 0.0 {
@@ -304,7 +356,7 @@ impl Context<'_> {
             profile[profile_bin(*d)].measured += 1.0 / (rays_per_face as f64 * faces);
         }
         if let Some(sigma) = sigma {
-            let k = weights(sigma);
+            let k = self.weights(sigma);
             for h in receivers.iter().flat_map(|r| &r.histogram) {
                 for (b, (f, k)) in h.iter().zip(&k).enumerate() {
                     profile[profile_bin(bin_centre(b))].kernel += f * k / faces;
@@ -355,6 +407,10 @@ impl Context<'_> {
         }
         let mut rng = rand_pcg::Pcg32::seed_from_u64(seed);
         let size = (e.area as f64).sqrt();
+        let Some(geometry) = self.geometry else {
+            let hits = vec![Vec::new(); sides.len()];
+            return Receiver { histogram, hits };
+        };
         let hits = sides
             .iter()
             .map(|side| {
@@ -363,15 +419,13 @@ impl Context<'_> {
                     .filter_map(|_| {
                         // Off the surface by a thousandth of the element's size: a trunk vertex
                         // lies on its own triangles.
-                        let origin = point_on_disc(e, &mut rng) + normal * (1e-3 * size)
-                            - self.geometry.origin;
+                        let origin =
+                            point_on_disc(e, &mut rng) + normal * (1e-3 * size) - geometry.origin;
                         let (u1, u2) = (rng.unit_f64() as f32, rng.unit_f64() as f32);
                         let dir = cosine_sample(normal.as_vec3(), u1, u2);
                         let tmin = 1e-4 * size as f32;
-                        let hit = self
-                            .geometry
-                            .intersect(origin.as_vec3(), dir, tmin, NO_PRIM)?;
-                        self.geometry
+                        let hit = geometry.intersect(origin.as_vec3(), dir, tmin, NO_PRIM)?;
+                        geometry
                             .leaf_species(&hit)
                             .map(|_| (hit.position - origin.as_vec3()).length() as f64)
                     })

@@ -113,6 +113,9 @@ pub struct ExchangeFigures {
     /// σ per species (m); null for a species without indirect light.
     pub kernel_sigma: Vec<Option<f64>>,
     pub bounces: u32,
+    /// Under `indirect.bounces = "auto"`, the gain per bounce the count was chosen for
+    /// (docs/lighting.md "Bounces").
+    pub bounce_gain: Option<f64>,
     /// Mean terms an element sums: senders within its radius (exact), or pairs plus aggregates
     /// (far field).
     pub neighbours_per_leaf: f64,
@@ -144,6 +147,7 @@ impl LeafExchange {
                 .map(|k| k.map(|k| k.kernel_sigma))
                 .collect(),
             bounces: self.settings.bounces,
+            bounce_gain: self.settings.bounce_gain,
             neighbours_per_leaf: self.neighbours_per_leaf,
             grid_cells: self.grid_cells,
             far_field: self.far_field,
@@ -183,6 +187,7 @@ impl LeafExchange {
         let mut warnings = Vec::new();
         let mut settings = settings;
         if mode == IndirectMode::PerFragment && settings.bounces > 1 {
+            // (only a fixed count reaches here: "auto" is one bounce per fragment)
             warnings.push(format!(
                 "{}: `indirect.bounces` = {}: the per-fragment baseline (the thesis's scheme) does one bounce; use `indirect.mode = \"per-leaf\"` for more",
                 scene.source, settings.bounces

@@ -182,7 +182,15 @@ fn span<T>(spans: &mut Vec<CpuSpan>, name: &str, f: impl FnOnce() -> T) -> T {
 /// exitance when bouncing more than once (64 B), its grid index (4 B); plus the meshes.
 fn check_device_memory(gpu: &Gpu, scene: &Scene, forest: &Forest) -> Result<(), RenderError> {
     let leaves = forest.leaves.len() as u64;
-    let per_leaf = 32 + 32 + 32 + 4 + if scene.indirect.bounces > 1 { 64 } else { 0 };
+    let per_leaf = 32
+        + 32
+        + 32
+        + 4
+        + if scene.indirect.bounces.fixed().is_some_and(|n| n <= 1) {
+            0
+        } else {
+            64
+        };
     let meshes: u64 = forest
         .species
         .iter()

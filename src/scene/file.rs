@@ -116,7 +116,7 @@ pub struct ForestFile {
     pub min_spacing: Option<f64>,
 }
 
-/// An integer count or a word (`render.shadow_map`: texels per side or "auto").
+/// An integer count or a word (`render.shadow_map`: texels per side or "auto"; `indirect.bounces`).
 #[derive(Debug, Clone)]
 pub enum CountFile {
     Number(i64),
@@ -216,7 +216,7 @@ pub struct IndirectFile {
     pub kernel: Option<String>,
     pub sigma: Option<SigmaFile>,
     pub cutoff: Option<f64>,
-    pub bounces: Option<i64>,
+    pub bounces: Option<CountFile>,
     pub mode: Option<String>,
     pub near: Option<SigmaFile>,
     pub opening: Option<f64>,

@@ -304,6 +304,35 @@ pub enum Sigma {
     MeanFreePath,
 }
 
+/// `indirect.bounces`: how many times light is exchanged (docs/lighting.md "Bounces").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Bounces {
+    /// As many as the scene's exchange needs for all but [`crate::indirect::MISSING_LIGHT`] of
+    /// its multiple scattering, from its albedos and its leaves' measured gather
+    /// (`indirect::bounces_needed`).
+    Auto,
+    Fixed(u32),
+}
+
+impl Bounces {
+    /// The count when the scene fixes it.
+    pub fn fixed(self) -> Option<u32> {
+        match self {
+            Bounces::Fixed(n) => Some(n),
+            Bounces::Auto => None,
+        }
+    }
+}
+
+impl std::fmt::Display for Bounces {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        match self {
+            Bounces::Auto => f.write_str("auto"),
+            Bounces::Fixed(n) => write!(f, "{n}"),
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum IndirectMode {
     PerLeaf,
@@ -337,7 +366,7 @@ pub struct Indirect {
     pub sigma: Sigma,
     /// Neighbours are summed within `cutoff · σ`.
     pub cutoff: f64,
-    pub bounces: u32,
+    pub bounces: Bounces,
     pub mode: IndirectMode,
     /// The far field (docs/lighting.md "Forest scale"): `None` (`near = "all"`) sums every pair within
     /// the cutoff; `Some(near)` sums pairs within `near · σ` and octree aggregates beyond it.

@@ -724,7 +724,19 @@ impl Validator<'_> {
             kernel,
             sigma,
             cutoff: self.non_negative("indirect.cutoff", d.cutoff.unwrap_or(3.0))?,
-            bounces: self.range_int("indirect.bounces", d.bounces.unwrap_or(1), 0, 64)? as u32,
+            bounces: match d.bounces {
+                None => Bounces::Auto,
+                Some(CountFile::Word(w)) if w == "auto" => Bounces::Auto,
+                Some(CountFile::Number(n)) => {
+                    Bounces::Fixed(self.range_int("indirect.bounces", n, 0, 64)? as u32)
+                }
+                Some(CountFile::Word(w)) => {
+                    return Err(self.invalid(
+                        "indirect.bounces",
+                        format!("expected a count (0 to 64) or \"auto\", got `{w}`"),
+                    ))
+                }
+            },
             mode,
         })
     }

@@ -4,7 +4,7 @@
 //! ([`Changes`]), and [`Controller::apply`] writes its state into a [`Scene`].
 
 use crate::renderer::Component;
-use crate::scene::{IndirectMode, Kernel, Scene, Sigma};
+use crate::scene::{Bounces, IndirectMode, Kernel, Scene, Sigma};
 use glam::DVec3;
 
 /// A key the controller understands (the window maps physical keys onto these).
@@ -30,7 +30,7 @@ pub enum Key {
     CutoffDown,
     /// gaussian → laplacian → none → gaussian.
     NextKernel,
-    /// 1 → 2 → 3 → 4 → 1 bounces (per-leaf; the per-fragment baseline does one).
+    /// auto → 1 → 2 → 3 → 4 → auto bounces (per-leaf; the per-fragment baseline does one).
     NextBounces,
     /// per-leaf ↔ per-fragment (which sets one bounce).
     ToggleMode,
@@ -105,7 +105,7 @@ pub struct Controller {
     pub kernel: Kernel,
     pub sigma: Sigma,
     pub cutoff: f64,
-    pub bounces: u32,
+    pub bounces: Bounces,
     pub mode: IndirectMode,
     pub component: Component,
     held: [bool; 10],
@@ -225,7 +225,12 @@ impl Controller {
                     // The per-fragment baseline (the thesis's scheme) does one bounce.
                     Key::NextBounces if self.mode == IndirectMode::PerFragment => {}
                     Key::NextBounces => {
-                        self.bounces = self.bounces % 4 + 1;
+                        // auto → 1 → 2 → 3 → 4 → auto
+                        self.bounces = match self.bounces {
+                            Bounces::Auto => Bounces::Fixed(1),
+                            Bounces::Fixed(n) if n >= 4 => Bounces::Auto,
+                            Bounces::Fixed(n) => Bounces::Fixed(n + 1),
+                        };
                         self.changes.rebuild = true;
                     }
                     Key::ToggleMode => {
@@ -234,7 +239,7 @@ impl Controller {
                             IndirectMode::PerFragment => IndirectMode::PerLeaf,
                         };
                         if self.mode == IndirectMode::PerFragment {
-                            self.bounces = 1;
+                            self.bounces = Bounces::Fixed(1);
                         }
                         self.changes.rebuild = true;
                     }
@@ -562,14 +567,18 @@ mod tests {
         press(&mut c, Key::NextKernel);
         press(&mut c, Key::NextKernel);
         assert_eq!(c.kernel, Kernel::Gaussian, "laplacian → none → gaussian");
-        assert_eq!(c.bounces, 2, "the default forest's bounces");
+        assert_eq!(c.bounces, Bounces::Fixed(2), "the default forest's bounces");
         press(&mut c, Key::NextBounces);
-        assert_eq!(c.bounces, 3);
+        assert_eq!(c.bounces, Bounces::Fixed(3));
         press(&mut c, Key::ToggleMode);
         assert_eq!(c.mode, IndirectMode::PerFragment);
-        assert_eq!(c.bounces, 1, "the per-fragment baseline does one bounce");
+        assert_eq!(
+            c.bounces,
+            Bounces::Fixed(1),
+            "the per-fragment baseline does one bounce"
+        );
         press(&mut c, Key::NextBounces);
-        assert_eq!(c.bounces, 1, "… and stays at one");
+        assert_eq!(c.bounces, Bounces::Fixed(1), "… and stays at one");
         let ch = c.take_changes();
         assert!(ch.rebuild && !ch.light && !ch.view);
         let mut s2 = s.clone();
@@ -577,12 +586,13 @@ mod tests {
         assert_eq!(s2.indirect.sigma, Sigma::Fixed(0.8));
         assert_eq!(s2.indirect.cutoff, 3.5);
         assert_eq!(s2.indirect.kernel, Kernel::Gaussian);
-        assert_eq!(s2.indirect.bounces, 1);
+        assert_eq!(s2.indirect.bounces, Bounces::Fixed(1));
         assert_eq!(s2.indirect.mode, IndirectMode::PerFragment);
         press(&mut c, Key::ToggleMode);
-        for want in [2, 3, 4, 1] {
+        let fixed = Bounces::Fixed;
+        for want in [fixed(2), fixed(3), fixed(4), Bounces::Auto, fixed(1)] {
             press(&mut c, Key::NextBounces);
-            assert_eq!(c.bounces, want, "bounces wrap 1..=4");
+            assert_eq!(c.bounces, want, "bounces wrap 1..=4 through auto");
         }
     }
 
