@@ -22,7 +22,7 @@ mkdir -p "$OUT"
 . tools/forests.sh
 forests_setup "$T"
 ROWS="$T/rows.jsonl"
-bench() { # NAME DESCRIPTION [SCENE] ARGS…
+bench() { # NAME DESCRIPTION [SCENE] ARGS…   (BLACK="ground bark": classes shown as – )
   local name=$1 desc=$2; shift 2
   local scene=()
   if [[ ${1:-} == *.toml ]]; then scene=("$1"); shift; fi
@@ -41,13 +41,14 @@ bench() { # NAME DESCRIPTION [SCENE] ARGS…
     "$S" compare "$dir/approx-$c.exr" "$ref/reference-$c.exr" --classes "$ref/classes.exr" --json > "$dir/cmp-$c.json"
   done
   "$S" render "${scene[@]}" "${SZ[@]}" "$@" --out "$dir/stamp.exr" -q --json > "$dir/render.json"
-  python3 - "$name" "$desc" "$dir" "$ref" >> "$ROWS" <<'PY'
+  python3 - "$name" "$desc" "$dir" "$ref" "${BLACK:-}" >> "$ROWS" <<'PY'
 import json, sys
-name, desc, d, ref = sys.argv[1:]
+name, desc, d, ref, black = sys.argv[1:]
 r = json.load(open(f"{d}/render.json"))
 row = {"name": name, "desc": desc, "leaves": r["leaves"], "trees": r["trees"],
        "kernel_sigma": r["indirect"]["kernel_sigma"] if r.get("indirect") else None,
-       "reference_seconds": json.load(open(f"{ref}/reference.json"))["stats"]["seconds"]}
+       "reference_seconds": json.load(open(f"{ref}/reference.json"))["stats"]["seconds"],
+       "black_classes": black.split()}
 for c in ["sun", "sky", "indirect", "total"]:
     m = json.load(open(f"{d}/cmp-{c}.json"))
     row[c] = {"rmse": m["rmse"], "ssim": m["ssim"], "mean_ratio": m["mean_ratio"],
@@ -55,9 +56,10 @@ for c in ["sun", "sky", "indirect", "total"]:
 print(json.dumps(row))
 PY
 }
-bench leaf-only "the default forest in leaf-only light (black ground and bark)" \
+BLACK="ground bark" bench leaf-only "the default forest in leaf-only light (black ground and bark)" \
   --set ground.albedo=[0,0,0] --set species.0.bark_albedo=[0,0,0] --set species.1.bark_albedo=[0,0,0]
 forests bench "$T"
+bench auto-bounces "the default forest with \`indirect.bounces = \"auto\"\`" --set indirect.bounces=auto
 forests_stamp "$S" "$T" "${SZ[@]}"
 python3 - "$ROWS" "$W" "$H" "$SPP" "$COMMIT" "$DEVICE" "$OUT" <<'PY'
 import json, sys
@@ -72,12 +74,14 @@ p(f"`bash tools/forest_bench.sh` (commit {commit}, {device}; {w}×{h}, reference
   "approximation at its defaults (the scene's own bounces, σ measured) against the path tracer. Per component: RMSE "
   "and SSIM (docs/metrics.md); *mean* is the mean ratio (1 = the right amount of light). Per class: the indirect "
   "component's mean ratio on the pixels of each surface class (`sylva compare --classes`; – under 0.5 % of the image "
-  "or a black class). The goals (issue 19): indirect RMSE ≤ 0.02, SSIM ≥ 0.96, each class within ±5 %, total SSIM ≥ 0.98.\n")
+  "or a black class). The references hold every path length; the forests built on the default scene keep its two "
+  "bounces, the turbid ball (whose scene names none) runs `indirect.bounces = \"auto\"`. The goals (issue 19): indirect RMSE ≤ 0.02, SSIM ≥ 0.96, each class within ±5 %, total SSIM ≥ 0.98.\n")
 p("| forest | sun RMSE / SSIM | sky RMSE / SSIM | indirect RMSE / SSIM / mean | leaves | bark | ground | total RMSE / SSIM |")
 p("|---|---|---|---|---|---|---|---|")
 def cls(r, k):
     c = r["indirect"]["classes"].get(k)
-    return f"{c['mean_ratio']:.3f}" if c and c["coverage"] >= 0.005 and c["mean_ratio"] > 0 else "–"
+    shown = c and c["coverage"] >= 0.005 and k not in r["black_classes"]
+    return f"{c['mean_ratio']:.3f}" if shown else "–"
 for r in rows:
     s, k, i, t = r["sun"], r["sky"], r["indirect"], r["total"]
     p(f"| {r['desc']} | {s['rmse']:.4f} / {s['ssim']:.3f} | {k['rmse']:.4f} / {k['ssim']:.3f} | "
