@@ -334,6 +334,13 @@ pub fn bounces_needed(gain: f64) -> u32 {
     ((MISSING_LIGHT.ln() / gain.ln()).ceil() as u32).clamp(1, MAX_AUTO_BOUNCES)
 }
 
+/// What `bounces` bounces at a gain `g` per bounce leave out of the multiple scattering, `gᴺ`, when
+/// that is more than [`MISSING_LIGHT`] (`"auto"`'s cap bound: the renderer warns).
+pub fn light_left_out(gain: f64, bounces: u32) -> Option<f64> {
+    let missing = gain.powi(bounces as i32);
+    (missing > MISSING_LIGHT).then_some(missing)
+}
+
 /// Material indices of the exchange's elements (and of `MaterialData`): leaves of species `s` are
 /// `s`, the ground is `species`, the bark of species `s` within its crown is `species + 1 + s`, its
 /// trunk below the crown `2 species + 1 + s` (the same optics, a kernel of its own:
@@ -496,6 +503,10 @@ mod tests {
         assert_eq!(bounces_needed(0.8), MAX_AUTO_BOUNCES);
         assert_eq!(bounces_needed(0.999), MAX_AUTO_BOUNCES);
         assert_eq!(bounces_needed(1.0), MAX_AUTO_BOUNCES);
+        // Below the cap nothing is left out beyond the promise; at the cap it is, and said.
+        assert_eq!(light_left_out(0.5, bounces_needed(0.5)), None);
+        let missing = light_left_out(0.9, bounces_needed(0.9)).expect("the cap binds");
+        assert!((missing - 0.9f64.powi(MAX_AUTO_BOUNCES as i32)).abs() < 1e-12);
     }
 
     #[test]

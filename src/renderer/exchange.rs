@@ -194,6 +194,17 @@ impl LeafExchange {
             ));
             settings.bounces = 1;
         }
+        if let Some(gain) = settings.bounce_gain {
+            if let Some(missing) = crate::indirect::light_left_out(gain, settings.bounces) {
+                warnings.push(format!(
+                    "{}: `indirect.bounces` = \"auto\": the exchange keeps {:.0} % of each bounce's light, so its {} bounces (the most \"auto\" runs) leave about {:.0} % of the multiple scattering out; set `indirect.bounces` higher for more",
+                    scene.source,
+                    100.0 * gain,
+                    settings.bounces,
+                    100.0 * missing
+                ));
+            }
+        }
         // The exchange's elements: the leaves (their ids are the forward pass's leaf ids), then the
         // ground's patches when the ground takes part.
         let ground_material = ExchangeMaterials {
