@@ -14,15 +14,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 W=${1:-200}; H=${2:-150}; SPP=${3:-256}
 BOUNCES=${BOUNCES:-1 2 3 8}
-S=${SYLVA:-target/release/sylva}
-[ -x "$S" ] || cargo build --release -q
-export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
-T=$(mktemp -d)
-trap 'rm -rf "$T"' EXIT
-SZ=(--set camera.width=$W --set camera.height=$H)
 . tools/forests.sh
-forests_setup "$T"
-ROWS="$T/rows.jsonl"
+forests_init "$W" "$H"
 compare() { "$S" compare "$@" --json; }
 run() { # NAME DESCRIPTION [SCENE] ARGS…
   local name=$1 desc=$2; shift 2

@@ -11,17 +11,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 W=${1:-200}; H=${2:-150}; SPP=${3:-1024}
-S=${SYLVA:-target/release/sylva}
-[ -x "$S" ] || cargo build --release -q
-export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
-T=$(mktemp -d)
-trap 'rm -rf "$T"' EXIT
-SZ=(--set camera.width=$W --set camera.height=$H)
 OUT=docs/results
 mkdir -p "$OUT"
 . tools/forests.sh
-forests_setup "$T"
-ROWS="$T/rows.jsonl"
+forests_init "$W" "$H"
 bench() { # NAME DESCRIPTION [SCENE] ARGS…   (BLACK="ground bark": classes shown as – )
   local name=$1 desc=$2; shift 2
   local scene=()

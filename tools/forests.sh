@@ -1,5 +1,8 @@
 # Sourced by the scripts that score the exchange on several forests (tools/sigma_forests.sh,
-# tools/bounce_forests.sh): the forests, defined once.
+# tools/bounce_forests.sh, tools/forest_bench.sh): the forests, defined once.
+#   forests_init W H   the scripts' common set-up: S (sylva, $SYLVA or the release build, built when
+#                      missing), XDG_RUNTIME_DIR, T (a scratch directory removed at exit), SZ (the
+#                      image size as `--set`s), ROWS ($T/rows.jsonl) and the turbid ball in T;
 #   forests_setup DIR  writes the turbid ball's leaf cloud and scene into DIR (ball.txt, ball.toml);
 #   forests RUN DIR    calls `RUN NAME DESCRIPTION [SCENE] ARGS…` once per forest: the default forest,
 #                      small trees, dense crowns, sparse crowns with large leaves, a conifer stand,
@@ -13,6 +16,17 @@ forests_stamp() {
   COMMIT=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- src glsl || echo "+changes")
   DEVICE=$("$s" render "$@" --out "$dir/stamp.exr" -q --json |
     python3 -c "import json,sys; print(json.load(sys.stdin)['device'])")
+}
+
+forests_init() {
+  S=${SYLVA:-target/release/sylva}
+  [ -x "$S" ] || cargo build --release -q
+  export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
+  T=$(mktemp -d)
+  trap 'rm -rf "$T"' EXIT
+  SZ=(--set camera.width=$1 --set camera.height=$2)
+  ROWS="$T/rows.jsonl"
+  forests_setup "$T"
 }
 
 forests_setup() {

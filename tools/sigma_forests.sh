@@ -9,16 +9,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 W=${1:-200}; H=${2:-150}; SPP=${3:-256}
-S=${SYLVA:-target/release/sylva}
-[ -x "$S" ] || cargo build --release -q
-export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
-T=$(mktemp -d)
-trap 'rm -rf "$T"' EXIT
-SZ=(--set camera.width=$W --set camera.height=$H)
 BG=(--set ground.albedo=[0,0,0])
 . tools/forests.sh
-forests_setup "$T"
-ROWS="$T/rows.jsonl"
+forests_init "$W" "$H"
 # kernel:σ pairs compared (RULES="gaussian:1 laplacian:auto" to choose).
 RULES=${RULES:-gaussian:1 gaussian:auto laplacian:auto gaussian:mean-free-path laplacian:mean-free-path}
 run() { # NAME DESCRIPTION [SCENE] ARGS…
@@ -37,8 +30,12 @@ name, desc, kernel, sg, r, c = sys.argv[1:]
 r = json.load(open(r)); c = json.load(open(c))
 ind = r["indirect"]
 fit = ind.get("kernel_fit") or []
-print(json.dumps({"name": name, "desc": desc, "kernel": kernel, "sigma": sg, "kernel_sigma": ind["kernel_sigma"][:len([f for f in fit if f.get("class", "leaves") == "leaves"]) or 2],
-                  "profile": fit[0]["profile"] if fit else None,
+leaves = [f for f in fit if f.get("class", "leaves") == "leaves"]
+# The profile of the first species with leaves (a forest may leave a species out).
+shown = next((f for f in leaves if f["sigma"] is not None and f["profile"]), None)
+print(json.dumps({"name": name, "desc": desc, "kernel": kernel, "sigma": sg, "kernel_sigma": ind["kernel_sigma"][:len(leaves) or 2],
+                  "profile": shown["profile"] if shown else None,
+                  "profile_sigma": shown["sigma"] if shown else None,
                   "fit_ms": r["cpu_ms"].get("exchange kernel"), "leaves": r["leaves"], **c}))
 PY
   done
@@ -77,8 +74,8 @@ import math, os
 os.makedirs("docs/sigma", exist_ok=True)
 print("\n## Where the light is gathered from\n")
 print("Per receiving face, the form factor of the leaves first hit at each distance (traced: *measured*) and the "
-      "exchange's `Σ F k` from there at the measured σ, for the first species, both kernels "
-      "(`render --json`'s `indirect.kernel_fit[0].profile`; log-spaced bins, so a bin's height is its share of the "
+      "exchange's `Σ F k` from there at the measured σ, for the first species with leaves, both kernels "
+      "(`render --json`'s `indirect.kernel_fit[s].profile`; log-spaced bins, so a bin's height is its share of the "
       "gather). The traced curve's first bin, the leaves closer than about a leaf's size, holds about twice what the "
       "disk form factor gives them, which the matched mean makes up for by gathering too much from a few tenths of a "
       "metre to a metre; past the cutoff (3σ) the kernels gather nothing of the light the rays still find there "
@@ -92,7 +89,7 @@ for name in names:
     bins = first["profile"]
     xs = [math.log10(math.sqrt(b["d_min"] * b["d_max"])) for b in bins]
     series = [("measured", "#000000", [b["measured"] for b in bins])]
-    series += [(f"{k} at σ = {by[k]['kernel_sigma'][0]:.2f} m", c, [b["kernel"] for b in by[k]["profile"]])
+    series += [(f"{k} at σ = {by[k]['profile_sigma']:.2f} m", c, [b["kernel"] for b in by[k]["profile"]])
                for k, c in [("laplacian", "#1f77b4"), ("gaussian", "#ff7f0e")] if k in by]
     W, H, L, B = 520, 300, 60, 40
     x0, x1 = min(xs), max(xs)

@@ -176,7 +176,7 @@ impl<'a> ExchangeElements<'a> {
                         .get(ids.bark(s) as usize)
                         .is_some_and(Option::is_some)
                 },
-                |s, trunk| if trunk { ids.trunk(s) } else { ids.bark(s) },
+                |s, trunk| ids.bark_vertex(s, trunk),
             )
         } else {
             BarkElements::default()

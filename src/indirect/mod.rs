@@ -362,6 +362,16 @@ impl ExchangeMaterials {
     pub fn trunk(&self, species: u32) -> u32 {
         2 * self.species + 1 + species
     }
+
+    /// A bark vertex's material: [`Self::trunk`] below its crown, [`Self::bark`] within it (the
+    /// `material` of [`crate::forest::Forest::bark_elements`]).
+    pub fn bark_vertex(&self, species: u32, trunk: bool) -> u32 {
+        if trunk {
+            self.trunk(species)
+        } else {
+            self.bark(species)
+        }
+    }
 }
 
 /// `k(d)`: Gaussian `exp(−d²/(2σ²))` (eq. 4-20) or Laplacian `exp(−d/σ)` (Beer–Lambert free flight).

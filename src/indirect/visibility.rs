@@ -27,7 +27,7 @@
 //! its neighbours through foliage, so the leaves' σ is too short for it (docs/lighting.md "Bark
 //! elements").
 
-use super::{form_factor, kernel_weight, KernelKind};
+use super::{form_factor, kernel_weight, ExchangeMaterials, KernelKind};
 use crate::forest::{Forest, LeafElement};
 use crate::random::Draw;
 use crate::reference::cosine_sample;
@@ -134,7 +134,7 @@ pub fn mean_gather(
     (0..forest.species.len() as u32)
         .map(|s| {
             let sigma = sigma(s)?;
-            let receivers = ctx.leaf_receivers(s, GAIN_RECEIVERS, 0)?;
+            let receivers = ctx.leaf_receivers(s, |_| GAIN_RECEIVERS, 0)?;
             let faces = 2.0 * receivers.len() as f64;
             Some(ctx.gathered(&receivers, sigma) / faces)
         })
@@ -197,25 +197,27 @@ impl<'a> Context<'a> {
         }
     }
 
-    /// The species' leaves: receivers drawn uniformly among them, both faces.
+    /// The species' leaves: receivers drawn uniformly among them (their share of
+    /// [`RECEIVERS`], at least [`MIN_RECEIVERS`]), both faces.
     fn leaves(&self, species: u32) -> KernelMeasurement {
-        let leaves = self.forest.leaves.len() as f64;
-        let own = self
-            .forest
-            .leaves
-            .iter()
-            .filter(|l| l.species == species)
-            .count();
-        let share = (RECEIVERS as f64 * own as f64 / leaves).round() as usize;
-        match self.leaf_receivers(species, share.max(MIN_RECEIVERS), RAYS_PER_FACE) {
+        let all = self.forest.leaves.len() as f64;
+        let share = |own: usize| {
+            ((RECEIVERS as f64 * own as f64 / all).round() as usize).max(MIN_RECEIVERS)
+        };
+        match self.leaf_receivers(species, share, RAYS_PER_FACE) {
             Some(receivers) => self.solve(species, ReceiverClass::Leaves, receivers, RAYS_PER_FACE),
             None => KernelMeasurement::none(species, ReceiverClass::Leaves),
         }
     }
 
-    /// `count` of the species' leaves drawn as receivers, with `rays` rays per face (`None`
-    /// without leaves).
-    fn leaf_receivers(&self, species: u32, count: usize, rays: usize) -> Option<Vec<Receiver>> {
+    /// `count(n)` of the species' `n` leaves drawn as receivers, with `rays` rays per face
+    /// (`None` without leaves).
+    fn leaf_receivers(
+        &self,
+        species: u32,
+        count: impl Fn(usize) -> usize,
+        rays: usize,
+    ) -> Option<Vec<Receiver>> {
         let leaves = &self.forest.leaves;
         let own: Vec<usize> = (0..leaves.len())
             .filter(|&i| leaves[i].species == species)
@@ -224,7 +226,7 @@ impl<'a> Context<'a> {
             return None;
         }
         let mut rng = rand_pcg::Pcg64::seed_from_u64(SEED ^ species as u64);
-        let picks: Vec<(usize, u64)> = (0..count)
+        let picks: Vec<(usize, u64)> = (0..count(own.len()))
             .map(|_| {
                 let k = ((rng.unit_f64() * own.len() as f64) as usize).min(own.len() - 1);
                 (own[k], rng.next_u64())
@@ -241,12 +243,15 @@ impl<'a> Context<'a> {
     /// The species' trunks: bark vertices below their tree's crown, drawn by their area, their
     /// outer face.
     fn trunks(&self, species: u32) -> KernelMeasurement {
+        let ids = ExchangeMaterials {
+            species: self.forest.species.len() as u32,
+        };
         let trunk: Vec<LeafElement> = self
             .forest
-            .bark_elements(|s| s == species, |_, trunk| trunk as u32)
+            .bark_elements(|s| s == species, |s, trunk| ids.bark_vertex(s, trunk))
             .elements
             .into_iter()
-            .filter(|e| e.species == 1)
+            .filter(|e| e.species == ids.trunk(species))
             .collect();
         let total: f64 = trunk.iter().map(|e| e.area as f64).sum();
         if trunk.is_empty() || self.forest.leaves.is_empty() || !self.has_range() || total <= 0.0 {
