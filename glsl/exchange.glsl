@@ -233,9 +233,10 @@ vec3 ground_direction(uint k) {
 // GroundTerm::plane_term): along each quadrature direction k the ground's exitance where the
 // direction meets it, times the canopy's transmittance `view` holds for it (8 bits each); each
 // face takes the mean through its view factor of the ground plane.
+// At (or below) the ground's height the term's limit at contact (h → 0⁺): every direction meets the
+// ground where the element stands.
 void gather_ground_plane(inout Gather g, vec3 p, vec3 n, uvec4 view, vec4 origin, uvec4 ids, vec3 beyond) {
-    float h = p.y - origin.y;
-    if (h <= 0.0) return;
+    float h = max(p.y - origin.y, 0.0);
     // Per face, each direction (uniform in solid angle) weighted by the face's cosine to it: a
     // tilted face sees the ground toward its horizon (src/indirect/oracle.rs GroundTerm::plane_term).
     vec3 bf = vec3(0.0), bb = vec3(0.0);

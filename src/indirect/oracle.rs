@@ -53,26 +53,26 @@ impl GroundTerm {
 
 impl GroundTerm {
     /// The ground-plane term of the two faces of an element at `p` with front normal `n`
-    /// (docs/lighting.md "Ground and bark"; `glsl/exchange.glsl` `gather_ground_plane`), `None` at
-    /// or below the ground: per face, the ground's exitance where each of the
+    /// (docs/lighting.md "Ground and bark"; `glsl/exchange.glsl` `gather_ground_plane`): per face, the ground's exitance where each of the
     /// [`ground_directions`] meets the ground times the canopy's transmittance along it (`view`),
     /// averaged with the face's own weight of that direction, its cosine `max(0, n_face·d)` (the
     /// directions are uniform in solid angle: a tilted face sees the ground toward its horizon, a
     /// downward one mostly below), and the same mean of the
     /// transmittance. A face takes `π · exitance · ff` of irradiance and `transmittance · ff` of
     /// form factor, `ff` its [`ground_view_factor`]; a face whose weights are all 0 (it looks
-    /// up) takes nothing.
+    /// up) takes nothing. An element at (or below) the ground's height takes the term's limit at
+    /// contact, h → 0⁺: every direction meets the ground where the element stands (the base ring
+    /// of a trunk lies on the ground, and its vertical faces see the ground beside it over half
+    /// their hemisphere; below the ground the value is only interpolated toward by the visible
+    /// surface above).
     pub fn plane_term(
         &self,
         p: DVec3,
         n: DVec3,
         view: &super::GroundView,
         b: &[[Vec3; 2]],
-    ) -> Option<[(DVec3, f64); 2]> {
-        let h = p.y - self.patches.first_centre.y;
-        if h <= 0.0 {
-            return None;
-        }
+    ) -> [(DVec3, f64); 2] {
+        let h = (p.y - self.patches.first_centre.y).max(0.0);
         // Per face: Σ w t B, Σ w t, Σ w.
         let mut sums = [(DVec3::ZERO, 0.0, 0.0); 2];
         for (k, d) in ground_directions().iter().enumerate() {
@@ -85,10 +85,10 @@ impl GroundTerm {
                 s.2 += w;
             }
         }
-        Some(sums.map(|(e, t, w)| match w > 0.0 {
+        sums.map(|(e, t, w)| match w > 0.0 {
             true => (e / w, t / w),
             false => (DVec3::ZERO, 0.0),
-        }))
+        })
     }
 }
 
@@ -249,12 +249,11 @@ pub fn gather(
                 }
             }
             if let (Some(g), Some(_)) = (ground, skip) {
-                if let Some(faces) = g.plane_term(l.centre, n_l, &g.views[li], b) {
-                    for (face, (n, (bg, v))) in [n_l, -n_l].into_iter().zip(faces).enumerate() {
-                        let f = ground_view_factor(n);
-                        e[face] += std::f64::consts::PI * bg * f;
-                        f_sum[face] += v * f;
-                    }
+                let faces = g.plane_term(l.centre, n_l, &g.views[li], b);
+                for (face, (n, (bg, v))) in [n_l, -n_l].into_iter().zip(faces).enumerate() {
+                    let f = ground_view_factor(n);
+                    e[face] += std::f64::consts::PI * bg * f;
+                    f_sum[face] += v * f;
                 }
             }
             let bound = |face: Face| {
@@ -323,14 +322,12 @@ mod tests {
             DVec3::new(s, -s, 0.0),
             DVec3::new(s, s, 0.0),
         ] {
-            let faces = g
-                .plane_term(
-                    DVec3::new(0.2, 1.0, 0.1),
-                    n,
-                    &super::super::GroundView::CLEAR,
-                    &b,
-                )
-                .expect("above the ground");
+            let faces = g.plane_term(
+                DVec3::new(0.2, 1.0, 0.1),
+                n,
+                &super::super::GroundView::CLEAR,
+                &b,
+            );
             for (face, (e, t)) in [n, -n].into_iter().zip(faces) {
                 if ground_view_factor(face) > 1e-9 && face.y < 0.99 {
                     assert!(
@@ -343,7 +340,41 @@ mod tests {
         }
         // A face looking straight up sees no direction of the quadrature, and takes nothing.
         let up = g.plane_term(DVec3::Y, DVec3::Y, &super::super::GroundView::CLEAR, &b);
-        assert_eq!(up.expect("above the ground")[0], (DVec3::ZERO, 0.0));
+        assert_eq!(up[0], (DVec3::ZERO, 0.0));
+    }
+
+    #[test]
+    fn an_element_on_the_ground_takes_the_terms_limit_at_contact() {
+        // The base ring of a trunk lies on the ground: its vertical faces see the ground beside
+        // them over half their hemisphere (the closed form π B/2), not nothing. Over a dark square
+        // in bright ground the value at contact is the dark ground where the element stands, the
+        // limit of the term as the element is lowered onto it, and below the ground the same.
+        let (g, b) = ground(0.3, 0.3);
+        let clear = super::super::GroundView::CLEAR;
+        for n in [DVec3::X, DVec3::new(0.6, -0.8, 0.0)] {
+            let [(e, t), _] = g.plane_term(DVec3::new(0.2, 0.0, 0.1), n, &clear, &b);
+            assert!(
+                (e - DVec3::splat(0.3)).abs().max_element() < 1e-6,
+                "{n}: {e}"
+            );
+            assert!((t - 1.0).abs() < 1e-12, "{n}: {t}");
+        }
+        let (g, b) = ground(0.1, 1.0);
+        let at = |y: f64| {
+            g.plane_term(DVec3::new(0.2, y, 0.1), DVec3::X, &clear, &b)[0]
+                .0
+                .x
+        };
+        assert!((at(0.0) - 0.1).abs() < 1e-6, "{}", at(0.0));
+        assert!(
+            (at(1e-7) - at(0.0)).abs() < 1e-6,
+            "{} against {}",
+            at(1e-7),
+            at(0.0)
+        );
+        assert_eq!(at(-0.5), at(0.0));
+        // Raised, the vertical face sees the bright ground beyond the square toward its horizon.
+        assert!(at(1.0) > 2.0 * at(0.0), "{} against {}", at(1.0), at(0.0));
     }
 
     #[test]
@@ -353,12 +384,11 @@ mod tests {
         let (g, b) = ground(0.0, 1.0);
         let p = DVec3::new(0.0, 1.0, 0.0);
         let clear = super::super::GroundView::CLEAR;
-        let down = g.plane_term(p, -DVec3::Y, &clear, &b).unwrap()[0].0.x;
+        let down = g.plane_term(p, -DVec3::Y, &clear, &b)[0].0.x;
         let sides: Vec<f64> = (0..8)
             .map(|k| {
                 let a = k as f64 * std::f64::consts::FRAC_PI_4;
-                g.plane_term(p, DVec3::new(a.cos(), 0.0, a.sin()), &clear, &b)
-                    .unwrap()[0]
+                g.plane_term(p, DVec3::new(a.cos(), 0.0, a.sin()), &clear, &b)[0]
                     .0
                     .x
             })
