@@ -19,6 +19,34 @@ Gather gather_begin() {
     return Gather(vec3(0.0), vec3(0.0), 0.0, 0.0, 0u);
 }
 
+// Direction k of the ground-plane quadrature: 16 uniform in solid angle over the lower
+// hemisphere on a Fibonacci spiral (src/forest/canopy.rs ground_directions: cos θ = 1 − (k + ½)/16
+// from −Y, azimuth k golden angles).
+const uint GROUND_DIRECTIONS = 16u;
+vec3 ground_direction(uint k) {
+    float cos_t = 1.0 - (float(k) + 0.5) / float(GROUND_DIRECTIONS);
+    float phi = PI * (3.0 - sqrt(5.0)) * float(k);
+    float sin_t = sqrt(1.0 - cos_t * cos_t);
+    return vec3(sin_t * cos(phi), -cos_t, sin_t * sin(phi));
+}
+
+// The canopy's transmittance toward the ground along the unit downward direction u from an element
+// whose view of the ground is `fit` (T(u) = fit.w + fit.xyz·u, the least-squares line through its
+// quadrature's transmittances; src/indirect/elements.rs GroundFit::toward), within [0, 1]. A
+// ground patch sees each sender through it (reciprocity with the sender's ground-plane term along
+// the same line).
+float ground_view_toward(vec4 fit, vec3 u) {
+    return clamp(fit.w + dot(fit.xyz, u), 0.0, 1.0);
+}
+
+// The same along the line from a sender at `from` to a patch at `to` (1 where they coincide: the
+// pair adds nothing there).
+float ground_view_along(vec4 fit, vec3 from, vec3 to) {
+    vec3 r = to - from;
+    float d2 = dot(r, r);
+    return d2 > 0.0 ? ground_view_toward(fit, r * inversesqrt(d2)) : 1.0;
+}
+
 #if defined(EXCHANGE_B) || defined(EXCHANGE_VALUES)
 // k(d) for d² < radius² (params of KernelGpu).
 float kernel_weight(vec4 k, float d2) {
@@ -115,8 +143,8 @@ uint gather_pair_coded(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, vec4 centre_a
 // exitance of the face that looks at the receiver. Senders of species `skip` add nothing (the
 // ground, whose light reaches the leaves through gather_ground_plane instead; 0xFFFFFFFF skips
 // none). `to_ground`: the receiver is a ground patch, which sees each sender through the canopy
-// below it: SENDER_GROUND_VIEW(i) weights the term (the includer defines it with the ground in
-// the exchange).
+// below it: SENDER_GROUND_VIEW(i, u), the sender's view toward the patch along u, weights the term
+// (the includer defines it with the ground in the exchange).
 void gather_add(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, uint i, uint skip, bool to_ground) {
     LeafGpu s = leaves[i];
     if (uint(s.normal_species.w) == skip) return;
@@ -129,7 +157,7 @@ void gather_add(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, uint i, uint skip, b
     if (dl == 0.0 || di == 0.0 || d2 == 0.0) return;
     float w = disk_form_factor(k, d2, s.centre_area.w, dl, di);
 #ifdef SENDER_GROUND_VIEW
-    if (to_ground) w *= SENDER_GROUND_VIEW(i);
+    if (to_ground) w *= SENDER_GROUND_VIEW(i, -r * inversesqrt(d2));
 #endif
     vec3 b = EXCHANGE_B(2u * i + (di > 0.0 ? 0u : 1u)).rgb;
     if (dl > 0.0) {
@@ -152,7 +180,7 @@ const float ABS_C2 = 15.0 / 16.0;
 // (node_exitance.comp). The centroid's distance and direction, the directional description of
 // what its senders emit, clamped to what its brightest sender could send (src/indirect/tree.rs
 // aggregate_term). `weight` scales the whole term (a ground patch's receiver: the senders' mean
-// view of the ground, ExchangeTree::far_means).
+// view of the ground toward it, ExchangeTree::far_views).
 void gather_node(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, vec4 centroid_mean, float area,
                  vec3 tensor_diag, vec3 tensor_off, NodeExitanceGpu x, float weight) {
     vec3 r = centroid_mean.xyz - c_l;
@@ -215,17 +243,6 @@ vec3 ground_plane_exitance(vec3 p, vec4 origin, uvec4 ids, vec3 beyond) {
 // the view factor (1 − n·ŷ)/2 of a plane seen from a tilted differential area.
 float ground_view_factor(vec3 n_face) {
     return 0.5 * (1.0 - n_face.y);
-}
-
-// Direction k of the ground-plane quadrature: 16 uniform in solid angle over the lower
-// hemisphere on a Fibonacci spiral (src/forest/canopy.rs ground_directions: cos θ = 1 − (k + ½)/16
-// from −Y, azimuth k golden angles).
-const uint GROUND_DIRECTIONS = 16u;
-vec3 ground_direction(uint k) {
-    float cos_t = 1.0 - (float(k) + 0.5) / float(GROUND_DIRECTIONS);
-    float phi = PI * (3.0 - sqrt(5.0)) * float(k);
-    float sin_t = sqrt(1.0 - cos_t * cos_t);
-    return vec3(sin_t * cos(phi), -cos_t, sin_t * sin(phi));
 }
 
 // The ground bounce onto an element above the ground at p (normal n), visibility-free like the

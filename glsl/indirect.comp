@@ -47,18 +47,14 @@ layout(std430, set = 0, binding = 16) readonly buffer Ranges { uvec2 ranges[]; }
 layout(std430, set = 0, binding = 17) readonly buffer GroupAggregates { uint group_aggregates[]; };
 #endif
 // The senders of the pair ranges, read through the texture path (uniform texel buffers over
-// the same buffers): Morton order, the leaf cloud (2 texels per element), this bounce's exitance
-// (2 per element) and, with the ground, each element's mean view of the ground.
+// the same buffers): Morton order, the leaf cloud (2 texels per element) and this bounce's
+// exitance (2 per element).
 layout(set = 0, binding = 18) uniform samplerBuffer leaf_texels;
 layout(set = 0, binding = 19) uniform usamplerBuffer sorted_texels;
 layout(set = 0, binding = 20) uniform samplerBuffer exitance_texels;
-#if GROUND
-layout(set = 0, binding = 21) uniform samplerBuffer view_texels;
-#endif
 #if TREE == 4
 // The group's aggregates, by far slot: 3 texels of geometry (centroid and mean sender area; the
-// tensor's diagonal and Σ A; its off-diagonal and the senders' mean view of the ground) and the
-// 11 texels of the slot's NodeExitanceGpu.
+// tensor's diagonal and Σ A; its off-diagonal) and the 11 texels of the slot's NodeExitanceGpu.
 layout(set = 0, binding = 22) uniform samplerBuffer far_geometry_texels;
 layout(set = 0, binding = 23) uniform samplerBuffer far_exitance_texels;
 #endif
@@ -97,14 +93,16 @@ layout(std430, set = 0, binding = 8) readonly buffer Materials { MaterialData ma
 
 layout(std430, set = 0, binding = 9) writeonly buffer NeighbourCount { uint neighbour_count[]; };
 #if GROUND
+// Per element, its view of the ground through the canopy (GroundView: the ground-plane term's)
+// and that view's linear fit (GroundFit); per far-field slot, its senders' area-weighted mean fit
+// (ExchangeTree::far_fits): the ground's patches see senders through the fits, toward the patch
+// (ground_view_toward).
 layout(std430, set = 0, binding = 11) readonly buffer GroundViews { uvec4 ground_views[]; };
-// Per element, its mean view of the ground (GroundView::mean); per far-field slot, its senders'
-// area-weighted mean (ExchangeTree::far_means): the ground's patches see senders through them.
-layout(std430, set = 0, binding = 12) readonly buffer GroundViewMeans { float ground_view_mean[]; };
-#if TREE == 2
-layout(std430, set = 0, binding = 13) readonly buffer FarGroundViews { float far_ground_view[]; };
+layout(std430, set = 0, binding = 12) readonly buffer GroundFits { vec4 ground_fits[]; };
+#if TREE == 2 || TREE == 4
+layout(std430, set = 0, binding = 13) readonly buffer FarGroundFits { vec4 far_ground_fits[]; };
 #endif
-#define SENDER_GROUND_VIEW(i) ground_view_mean[i]
+#define SENDER_GROUND_VIEW(i, u) ground_view_toward(ground_fits[i], u)
 #endif
 
 #define EXCHANGE_B(slot) b_in[slot]
@@ -202,23 +200,31 @@ void main() {
             vec3 bf = texelFetch(exitance_texels, int(2u * i)).rgb;
             vec3 bb = texelFetch(exitance_texels, int(2u * i + 1u)).rgb;
 #endif
-#if GROUND
-            // (a group never mixes materials: only the ground's groups read the views)
-            float view = is_ground[0] ? texelFetch(view_texels, int(i)).x : 1.0;
-#else
+            // A ground patch sees the sender through the canopy below it, toward the patch (a
+            // group never mixes materials: only the ground's groups read the views).
             float view = 1.0;
+#if GROUND
+            vec4 sender_view = is_ground[0] ? ground_fits[i] : vec4(0.0);
 #endif
 #if PAIR_CACHE == 1
             uvec4 codes = uvec4(0u);
-            for (uint q = 0u; q < RPT; ++q)
+            for (uint q = 0u; q < RPT; ++q) {
+#if GROUND
+                if (is_ground[0]) view = ground_view_along(sender_view, centre_area.xyz, c[q]);
+#endif
                 codes[q] = gather_pair_coded(g[q], c[q], n[q], k[q], centre_area, normal, bf, bb,
                                              is_ground[q] ? view : 1.0, i == id[q]);
+            }
             imageStore(pair_codes_out, int(term * LANES + gl_LocalInvocationID.x), codes);
             ++term;
 #else
-            for (uint q = 0u; q < RPT; ++q)
+            for (uint q = 0u; q < RPT; ++q) {
+#if GROUND
+                if (is_ground[0]) view = ground_view_along(sender_view, centre_area.xyz, c[q]);
+#endif
                 gather_pair(g[q], c[q], n[q], k[q], centre_area, normal, bf, bb,
                             is_ground[q] ? view : 1.0, i == id[q]);
+            }
 #endif
         }
     }
@@ -232,16 +238,24 @@ void main() {
         int slot = int(group_aggregates[a]);
         vec4 centroid_mean = texelFetch(far_geometry_texels, 3 * slot);
         vec4 diag_area = texelFetch(far_geometry_texels, 3 * slot + 1);
-        vec4 off_view = texelFetch(far_geometry_texels, 3 * slot + 2);
+        vec4 tensor_off = texelFetch(far_geometry_texels, 3 * slot + 2);
         NodeExitanceGpu x;
         int e = 11 * slot;
         x.s = texelFetch(far_exitance_texels, e);
         for (int c6 = 0; c6 < 6; ++c6) x.t[c6] = texelFetch(far_exitance_texels, e + 1 + c6);
         for (int c3 = 0; c3 < 3; ++c3) x.v[c3] = texelFetch(far_exitance_texels, e + 7 + c3);
         x.b_max = texelFetch(far_exitance_texels, e + 10);
-        for (uint q = 0u; q < RPT; ++q)
+#if GROUND
+        vec4 far_view = is_ground[0] ? far_ground_fits[slot] : vec4(0.0);
+#endif
+        for (uint q = 0u; q < RPT; ++q) {
+            float weight = 1.0;
+#if GROUND
+            if (is_ground[0]) weight = ground_view_along(far_view, centroid_mean.xyz, c[q]);
+#endif
             gather_node(g[q], c[q], n[q], k[q], centroid_mean, diag_area.w, diag_area.xyz,
-                        off_view.xyz, x, is_ground[q] ? off_view.w : 1.0);
+                        tensor_off.xyz, x, weight);
+        }
     }
 #endif
     for (uint q = 0u; q < RPT; ++q)
@@ -301,10 +315,11 @@ void main() {
             vec3 diag = box_hi.xyz - box_lo.xyz;
             if (links.w != 0xFFFFFFFFu && gap2 >= far_field.x && gap2 > 0.0
                 && dot(diag, diag) <= far_field.y * gap2) {
-#if GROUND
-                float weight = is_ground ? far_ground_view[links.w] : 1.0;
-#else
                 float weight = 1.0;
+#if GROUND
+                if (is_ground)
+                    weight = ground_view_along(far_ground_fits[links.w],
+                                               nodes[node].centroid_mean.xyz, c);
 #endif
                 gather_aggregate(g_sum, c, n, k, nodes[node], links.w, weight);
                 node = links.z;

@@ -3,6 +3,9 @@
 # every forest of tools/forests.sh (and the default forest in the thesis's leaf-only light: black
 # ground and bark), scored per component (sun, sky, indirect, total: `sylva sweep`, one point at the
 # scene's own settings) and per surface class (leaves, bark, ground: `sylva compare --classes`).
+# The defaults include `indirect.bounces = "auto"` (the schema's default), which the forests built
+# on the embedded default scene would otherwise not take from it (it names 2 bounces, for speed);
+# one more row keeps the default forest at those 2.
 # Each forest's reference (every component of one path-traced run) is cached in
 # target/reference/bench-NAME-WxH-SPP/ and re-used while its fingerprint (what the path tracer reads
 # of the scene) matches; otherwise it is rendered again.
@@ -21,6 +24,8 @@ bench() { # NAME DESCRIPTION [SCENE] ARGS…   (BLACK="ground bark": classes sho
   if [[ ${1:-} == *.toml ]]; then scene=("$1"); shift; fi
   local ref=target/reference/bench-$name-${W}x${H}-$SPP dir="$T/$name"
   mkdir -p "$dir"
+  # (the row's own `--set`s come after, and override)
+  set -- --set indirect.bounces=auto "$@"
   if ! "$S" sweep "${scene[@]}" "${SZ[@]}" "$@" --sigma auto --reference "$ref" --frames 1 --out "$dir" > /dev/null 2>&1; then
     rm -rf "$ref" "$dir" && mkdir -p "$dir"
     "$S" sweep "${scene[@]}" "${SZ[@]}" "$@" --sigma auto --spp "$SPP" --frames 1 --out "$dir" > /dev/null
@@ -52,7 +57,7 @@ PY
 BLACK="ground bark" bench leaf-only "the default forest in leaf-only light (black ground and bark)" \
   --set ground.albedo=[0,0,0] --set species.0.bark_albedo=[0,0,0] --set species.1.bark_albedo=[0,0,0]
 forests bench "$T"
-bench auto-bounces "the default forest with \`indirect.bounces = \"auto\"\`" --set indirect.bounces=auto
+bench two-bounces "the default forest at the embedded scene's own 2 bounces" --set indirect.bounces=2
 forests_stamp "$S" "$T" "${SZ[@]}"
 python3 - "$ROWS" "$W" "$H" "$SPP" "$COMMIT" "$DEVICE" "$OUT" <<'PY'
 import json, sys
@@ -64,11 +69,11 @@ md = open(f"{out}/forests.md", "w")
 def p(s=""): print(s, file=md)
 p(f"`bash tools/forest_bench.sh` (commit {commit}, {device}; {w}×{h}, references {spp} spp, cached in "
   "`target/reference/bench-*`): each forest of `tools/forests.sh` and the default forest in leaf-only light, the "
-  "approximation at its defaults (the scene's own bounces, σ measured) against the path tracer. Per component: RMSE "
+  "approximation at its defaults (`indirect.bounces = \"auto\"`, σ measured) against the path tracer. Per component: RMSE "
   "and SSIM (docs/metrics.md); *mean* is the mean ratio (1 = the right amount of light). Per class: the indirect "
   "component's mean ratio on the pixels of each surface class (`sylva compare --classes`; – under 0.5 % of the image "
-  "or a black class). The references hold every path length; the forests built on the default scene keep its two "
-  "bounces, the turbid ball (whose scene names none) runs `indirect.bounces = \"auto\"`. The goals (issue 19): indirect RMSE ≤ 0.02, SSIM ≥ 0.96, each class within ±5 %, total SSIM ≥ 0.98.\n")
+  "or a black class). The references hold every path length; the last row keeps the two bounces the embedded "
+  "default scene names (for speed). The goals (issue 19): indirect RMSE ≤ 0.02, SSIM ≥ 0.96, each class within ±5 %, total SSIM ≥ 0.98.\n")
 p("| forest | sun RMSE / SSIM | sky RMSE / SSIM | indirect RMSE / SSIM / mean | leaves | bark | ground | total RMSE / SSIM |")
 p("|---|---|---|---|---|---|---|---|")
 def cls(r, k):

@@ -7,7 +7,7 @@ use super::{ExchangeMaterials, KernelSettings};
 use crate::forest::canopy::{CanopyField, GROUND_DIRECTIONS};
 use crate::forest::{BarkElements, Forest, GroundPatches, LeafElement};
 use crate::scene::Scene;
-use glam::Vec3;
+use glam::{DMat4, DVec3, DVec4, Vec3};
 use rayon::prelude::*;
 use std::borrow::Cow;
 
@@ -104,15 +104,63 @@ impl GroundView {
         ((self.0[k / 4] >> (8 * (k % 4))) & 0xFF) as f64 / 255.0
     }
 
-    /// The element's cosine-weighted visibility of the ground below: the transmittances' mean
-    /// weighted by each direction's cosine to −Y (the directions are uniform in solid angle), as
-    /// f32, the value the GPU reads.
-    pub fn mean(&self) -> f32 {
+    /// The canopy's transmittance toward the ground as a linear function of the downward
+    /// direction, `T(u) ≈ a + b·u` (`[b.x, b.y, b.z, a]`): the least-squares fit to the
+    /// quadrature's 16 values (uniform in solid angle), the form a ground patch reads its senders
+    /// through ([`GroundFit::toward`]).
+    pub fn fit(&self) -> GroundFit {
         let d = crate::forest::canopy::ground_directions();
-        let (sum, weights) = (0..GROUND_DIRECTIONS).fold((0.0, 0.0), |(s, w), k| {
-            (s - d[k].y * self.transmittance(k), w - d[k].y)
+        let rhs = (0..GROUND_DIRECTIONS).fold(DVec4::ZERO, |r, k| {
+            r + self.transmittance(k) * d[k].extend(1.0)
         });
-        (sum / weights) as f32
+        let [bx, by, bz, a] = (ground_fit_inverse() * rhs).to_array();
+        GroundFit([bx as f32, by as f32, bz as f32, a as f32])
+    }
+}
+
+/// `(Σ_k [d_k, 1][d_k, 1]ᵀ)⁻¹` over the quadrature's directions: the normal equations of
+/// [`GroundView::fit`] (the directions are fixed, so the matrix is too).
+fn ground_fit_inverse() -> DMat4 {
+    static INVERSE: std::sync::OnceLock<DMat4> = std::sync::OnceLock::new();
+    *INVERSE.get_or_init(|| {
+        let d = crate::forest::canopy::ground_directions();
+        let m = d.iter().fold(DMat4::ZERO, |m, d| {
+            let v = d.extend(1.0);
+            m + DMat4::from_cols(v * v.x, v * v.y, v * v.z, v * v.w)
+        });
+        m.inverse()
+    })
+}
+
+/// An element's view of the ground through the canopy as a linear function of direction
+/// ([`GroundView::fit`]): `[b.x, b.y, b.z, a]`, `T(u) = a + b·u` (the GPU's `vec4`,
+/// `glsl/exchange.glsl` `ground_view_toward`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GroundFit(pub [f32; 4]);
+
+impl GroundFit {
+    /// The transmittance toward the ground along the unit downward direction `u`, within [0, 1]:
+    /// what a ground patch sees of a sender in direction `−u` through the canopy below it — the
+    /// same line as the sender's own ground-plane term along `u` (reciprocity). The sender's mean
+    /// view would give a patch seen at a grazing angle, through metres of foliage, the
+    /// transmittance of its steep directions.
+    pub fn toward(&self, u: DVec3) -> f64 {
+        let [bx, by, bz, a] = self.0.map(|v| v as f64);
+        (a + bx * u.x + by * u.y + bz * u.z).clamp(0.0, 1.0)
+    }
+
+    /// The area-weighted mean of `members` (`(fit, area)`): what one sender of a far-field
+    /// aggregate stands for (the fit is linear in the transmittances, so this is the fit of their
+    /// mean). Clear (1 everywhere) without area.
+    pub fn mean_of(members: impl Iterator<Item = (GroundFit, f64)>) -> GroundFit {
+        let (sum, area) = members.fold((DVec4::ZERO, 0.0), |(s, w), (f, a)| {
+            (s + a * DVec4::from_array(f.0.map(|v| v as f64)), w + a)
+        });
+        match area > 0.0 {
+            true => GroundFit((sum / area).as_vec4().to_array()),
+            false => GroundFit([0.0, 0.0, 0.0, 1.0]),
+        }
     }
 }
 
@@ -206,5 +254,75 @@ impl<'a> ExchangeElements<'a> {
                 .map(|f| f.map(|e| bark_first + e))
                 .collect(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::forest::canopy::ground_directions;
+
+    fn view(t: impl Fn(DVec3) -> f64) -> GroundView {
+        GroundView::new(&ground_directions().map(t))
+    }
+
+    #[test]
+    fn a_ground_fit_recovers_a_view_linear_in_direction() {
+        // The quadrature's values are 8 bits: a view that is linear in direction comes back to
+        // within their rounding (half a step), in every downward direction, not only the 16.
+        let step = 0.5 / 255.0;
+        for t in [
+            |_: DVec3| 0.6,
+            |d: DVec3| 0.2 - 0.7 * d.y,
+            |d: DVec3| 0.5 + 0.3 * d.x - 0.2 * d.z - 0.1 * d.y,
+        ] {
+            let fit = view(t).fit();
+            for k in 0..200 {
+                let (a, c) = (k as f64 * 2.399963, 1.0 - (k as f64 + 0.5) / 200.0);
+                let u = DVec3::new(
+                    (1.0 - c * c).sqrt() * a.cos(),
+                    -c,
+                    (1.0 - c * c).sqrt() * a.sin(),
+                );
+                assert!(
+                    (fit.toward(u) - t(u)).abs() < 2.0 * step,
+                    "{u}: {} against {}",
+                    fit.toward(u),
+                    t(u)
+                );
+            }
+        }
+        // A clear view is clear everywhere, a closed one closed.
+        assert!((GroundView::CLEAR.fit().toward(-DVec3::Y) - 1.0).abs() < 1e-6);
+        assert_eq!(view(|_| 0.0).fit().toward(DVec3::new(0.6, -0.8, 0.0)), 0.0);
+    }
+
+    #[test]
+    fn a_sender_is_seen_through_the_canopy_along_the_line_to_the_patch() {
+        // A leaf at a crown's lower edge: clear straight down, behind metres of foliage toward
+        // the horizon. A patch beneath sees it nearly unattenuated, a patch far to the side
+        // through the foliage; its mean view would give both the same.
+        let v = view(|d| (-d.y).powi(2));
+        let (fit, mean) = (v.fit(), {
+            let d = ground_directions();
+            d.iter()
+                .enumerate()
+                .map(|(k, d)| -d.y * v.transmittance(k))
+                .sum::<f64>()
+                / d.iter().map(|d| -d.y).sum::<f64>()
+        });
+        let below = fit.toward(-DVec3::Y);
+        let aside = fit.toward(DVec3::new(0.97, -0.243, 0.0).normalize());
+        // (the view's own values there are 1 and 0.06; a line through it gives 0.83 and 0.07,
+        // the mean view 0.5 for both)
+        assert!(
+            below > 0.75 && aside < 0.2,
+            "beneath {below}, aside {aside}"
+        );
+        assert!(below > mean && aside < mean, "mean {mean}");
+        // An aggregate's senders are seen through their area-weighted mean fit.
+        let m = GroundFit::mean_of([(fit, 3.0), (GroundView::CLEAR.fit(), 1.0)].into_iter());
+        let u = DVec3::new(0.3, -0.9, 0.1).normalize();
+        assert!((m.toward(u) - (3.0 * fit.toward(u) + 1.0) / 4.0).abs() < 1e-6);
     }
 }

@@ -18,7 +18,7 @@ pub mod oracle;
 pub mod tree;
 pub mod visibility;
 
-pub use elements::{ExchangeElements, GroundView, LeafOptics};
+pub use elements::{ExchangeElements, GroundFit, GroundView, LeafOptics};
 pub use grid::{NeighbourGrid, NeighbourLists};
 pub use groups::ReceiverGroups;
 pub use tree::{AggregateSizes, ExchangeTree, FarField};

@@ -163,9 +163,10 @@ pub fn gather(
     ground: Option<&GroundTerm>,
     tree: Option<&ExchangeTree>,
 ) -> Vec<[Vec3; 2]> {
-    // Each element's mean view of the ground: the weight of its terms on the ground's patches.
-    let view_means: Vec<f32> = ground.map_or_else(Vec::new, |g| {
-        g.views.iter().map(super::GroundView::mean).collect()
+    // Each element's view of the ground as a linear function of direction: how the ground's
+    // patches see it.
+    let fits: Vec<super::GroundFit> = ground.map_or_else(Vec::new, |g| {
+        g.views.iter().map(super::GroundView::fit).collect()
     });
     let far = tree.map(|t| {
         let x: Vec<NodeExitance> = t
@@ -173,10 +174,9 @@ pub fn gather(
             .par_iter()
             .map(|&n| node_exitance(t, &t.nodes[n as usize], leaves, b))
             .collect();
-        let v = if view_means.is_empty() {
-            Vec::new()
-        } else {
-            t.far_means(leaves, |i| view_means[i])
+        let v = match ground {
+            Some(_) => t.far_fits(leaves, &fits),
+            None => Vec::new(),
         };
         // Grouped receivers walk the octree once per group (`groups::ReceiverGroups`).
         let groups = settings.far_field.filter(|f| f.grouped).map(|f| {
@@ -197,20 +197,20 @@ pub fn gather(
             let mut e = [DVec3::ZERO; 2];
             let mut f_sum = [0.0f64; 2];
             // The ground's patches see each sender through the canopy below it (reciprocity with
-            // the ground-plane term): its view of the ground weights its term.
+            // the ground-plane term): its view of the ground toward the patch weights its term.
             let to_ground = ground.filter(|g| l.species == g.material);
+            let toward = |fit: &super::GroundFit, from: DVec3| {
+                fit.toward((l.centre - from).normalize_or_zero())
+            };
             let mut add = |t: Option<(Face, f64, DVec3)>, weight: f64| {
                 if let Some((face, f, irradiance)) = t {
                     e[face as usize] += weight * irradiance;
                     f_sum[face as usize] += weight * f;
                 }
             };
-            let sender_weight = |i: usize| {
-                if to_ground.is_some() {
-                    view_means[i] as f64
-                } else {
-                    1.0
-                }
+            let sender_weight = |i: usize| match to_ground {
+                Some(_) => toward(&fits[i], leaves[i].centre),
+                None => 1.0,
             };
             let skip = ground
                 .filter(|g| l.species != g.material)
@@ -234,10 +234,9 @@ pub fn gather(
                         Visit::Pair(_) => {}
                         Visit::Aggregate(node) => {
                             let slot = node.far_slot as usize;
-                            let weight = if to_ground.is_some() {
-                                far_views[slot] as f64
-                            } else {
-                                1.0
+                            let weight = match to_ground {
+                                Some(_) => toward(&far_views[slot], node.centroid),
+                                None => 1.0,
                             };
                             add(aggregate_term(node, &x[slot], l.centre, n_l, &k), weight)
                         }

@@ -371,21 +371,23 @@ fn morton(x: u64, y: u64, z: u64) -> u64 {
 }
 
 impl ExchangeTree {
-    /// Per far-field aggregate slot, the area-weighted mean of `value` over the node's senders:
-    /// what one sender of the aggregate stands for (the ground's receivers weight each sender by
-    /// its view of the ground, [`super::GroundView::mean`]).
-    pub fn far_means(&self, elements: &[LeafElement], value: impl Fn(usize) -> f32) -> Vec<f32> {
+    /// Per far-field aggregate slot, its senders' area-weighted mean view of the ground
+    /// ([`super::GroundFit::mean_of`] of each sender's `fits`): what one sender of the aggregate
+    /// stands for when a ground patch gathers it.
+    pub fn far_fits(
+        &self,
+        elements: &[LeafElement],
+        fits: &[super::GroundFit],
+    ) -> Vec<super::GroundFit> {
         self.far_nodes
             .iter()
             .map(|&n| {
                 let node = &self.nodes[n as usize];
-                let (mut sum, mut area) = (0.0f64, 0.0f64);
-                for &i in &self.sorted[node.start as usize..node.end as usize] {
-                    let a = elements[i as usize].area as f64;
-                    sum += a * value(i as usize) as f64;
-                    area += a;
-                }
-                (if area > 0.0 { sum / area } else { 1.0 }) as f32
+                super::GroundFit::mean_of(
+                    self.sorted[node.start as usize..node.end as usize]
+                        .iter()
+                        .map(|&i| (fits[i as usize], elements[i as usize].area as f64)),
+                )
             })
             .collect()
     }

@@ -31,22 +31,19 @@ pub struct ExchangeInputs<'a> {
     pub b_direct: &'a Buffer,
     /// Present exactly when the ground is in the exchange.
     pub ground: Option<GroundViewInputs<'a>>,
-    /// With the ground and aggregates: per far slot, its senders' mean view of the ground (the
-    /// values of `GroundViewInputs::far_means`).
-    pub far_views: Option<&'a [f32]>,
 }
 
 /// How each element sees the ground through the canopy (`indirect::GroundView`): the ground-plane
 /// term's quadrature for the elements above the ground, and the weights of the senders the
 /// ground's patches gather (reciprocity).
 pub struct GroundViewInputs<'a> {
-    /// Per element, the quadrature's transmittances (`GroundView`).
+    /// Per element, the quadrature's transmittances (`GroundView`): its ground-plane term.
     pub views: &'a Buffer,
-    /// Per element, `GroundView::mean`.
-    pub means: &'a Buffer,
-    /// Per far-field aggregate slot, `ExchangeTree::far_means` of `means` (with aggregates,
-    /// receivers one by one; grouped receivers take `ExchangeInputs::far_views`).
-    pub far_means: Option<&'a Buffer>,
+    /// Per element, their linear fit (`GroundFit`): how the ground's patches see it.
+    pub fits: &'a Buffer,
+    /// Per far-field aggregate slot, its senders' mean fit (`ExchangeTree::far_fits`; with
+    /// aggregates).
+    pub far_fits: Option<&'a Buffer>,
 }
 
 /// Where the exchange finds each element's senders.
@@ -233,14 +230,11 @@ impl IndirectPass {
         if groups.is_some() {
             texels.push(TexelView::new(ctx, inputs.leaves, rgba)?);
             texels.push(TexelView::new(ctx, &sorted, vk::Format::R32_UINT)?);
-            if let Some(g) = &inputs.ground {
-                texels.push(TexelView::new(ctx, g.means, vk::Format::R32_SFLOAT)?);
-            }
             for (b_in, _) in &chain {
                 texels.push(TexelView::new(ctx, b_in, rgba)?);
             }
         }
-        let fixed_texels = if inputs.ground.is_some() { 3 } else { 2 };
+        let fixed_texels = 2;
         // Grouped receivers with aggregates: each far slot's geometry as 3 texels, and its
         // exitance sums through a texel view.
         let far_geometry = match (groups, neighbours, &far_field) {
@@ -251,7 +245,7 @@ impl IndirectPass {
                 },
                 Some(f),
             ) => {
-                let data = far_geometry(tree, *cloud_origin, inputs.far_views);
+                let data = far_geometry(tree, *cloud_origin);
                 let buffer = util::device_buffer(
                     gpu,
                     "far-field slot geometry",
@@ -339,9 +333,6 @@ impl IndirectPass {
                 writes.push((18, Desc::Texels(&texels[0])));
                 writes.push((19, Desc::Texels(&texels[1])));
                 writes.push((20, Desc::Texels(&texels[fixed_texels + bounce])));
-                if inputs.ground.is_some() {
-                    writes.push((21, Desc::Texels(&texels[2])));
-                }
             }
             if let Some((_, [geometry, exitance])) = &far_geometry {
                 writes.push((22, Desc::Texels(geometry)));
@@ -361,10 +352,10 @@ impl IndirectPass {
             }
             if let Some(g) = &inputs.ground {
                 writes.push((11, Desc::Storage(g.views)));
-                writes.push((12, Desc::Storage(g.means)));
-                if far_field.is_some() && groups.is_none() {
+                writes.push((12, Desc::Storage(g.fits)));
+                if far_field.is_some() {
                     let far = g
-                        .far_means
+                        .far_fits
                         .expect("aggregates come with their senders' ground views");
                     writes.push((13, Desc::Storage(far)));
                 }
@@ -585,20 +576,18 @@ pub fn pair_code_texels(gpu: &Gpu, terms: u64) -> u64 {
 }
 
 /// Per far slot, what `glsl/indirect.comp` (TREE 4) reads of its node: (centroid relative to the
-/// cloud origin, mean sender area), (tensor diagonal, Σ A), (tensor off-diagonal, the senders'
-/// mean view of the ground or 1).
-fn far_geometry(tree: &ExchangeTree, cloud_origin: DVec3, views: Option<&[f32]>) -> Vec<[f32; 4]> {
+/// cloud origin, mean sender area), (tensor diagonal, Σ A), (tensor off-diagonal, unused).
+fn far_geometry(tree: &ExchangeTree, cloud_origin: DVec3) -> Vec<[f32; 4]> {
     tree.far_nodes
         .iter()
-        .enumerate()
-        .flat_map(|(slot, &node)| {
+        .flat_map(|&node| {
             let n = &tree.nodes[node as usize];
             let t = n.tensor.map(|v| v as f32);
             let c = (n.centroid - cloud_origin).as_vec3();
             [
                 [c.x, c.y, c.z, (n.area / n.count.max(1) as f64) as f32],
                 [t[0], t[1], t[2], n.area as f32],
-                [t[3], t[4], t[5], views.map_or(1.0, |v| v[slot])],
+                [t[3], t[4], t[5], 0.0],
             ]
         })
         .collect()

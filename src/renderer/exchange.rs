@@ -9,8 +9,8 @@ use crate::gpu::{Buffer, Gpu, GpuResult};
 use crate::indirect::groups::GROUP;
 use crate::indirect::tree::Visit;
 use crate::indirect::{
-    ExchangeElements, ExchangeMaterials, ExchangeTree, GroundView, KernelKind, KernelSettings,
-    NeighbourGrid, NeighbourLists, ReceiverGroups,
+    ExchangeElements, ExchangeMaterials, ExchangeTree, GroundFit, GroundView, KernelKind,
+    KernelSettings, NeighbourGrid, NeighbourLists, ReceiverGroups,
 };
 use crate::passes::indirect::{
     ExchangeInputs, GroundPlanePush, GroundViewInputs, IndirectPass, Neighbours,
@@ -63,24 +63,25 @@ pub struct LeafExchange {
 }
 
 /// The buffers of [`GroundViewInputs`]: per element its view of the ground through the canopy
-/// (`GroundView`) and that view's mean; per far-field slot its senders' mean (with aggregates).
+/// (`GroundView`) and that view's linear fit (`GroundFit`); per far-field slot its senders' mean
+/// fit (with aggregates).
 struct GroundViewBuffers {
     views: Buffer,
-    means: Buffer,
-    far_means: Option<Buffer>,
+    fits: Buffer,
+    far_fits: Option<Buffer>,
 }
 
 impl GroundViewBuffers {
     fn inputs(&self) -> GroundViewInputs<'_> {
         GroundViewInputs {
             views: &self.views,
-            means: &self.means,
-            far_means: self.far_means.as_ref(),
+            fits: &self.fits,
+            far_fits: self.far_fits.as_ref(),
         }
     }
 
     fn bytes(&self) -> u64 {
-        self.views.size + self.means.size + self.far_means.as_ref().map_or(0, |b| b.size)
+        self.views.size + self.fits.size + self.far_fits.as_ref().map_or(0, |b| b.size)
     }
 }
 
@@ -268,20 +269,16 @@ impl LeafExchange {
             &b_direct,
             e_direct.as_ref(),
         )?;
-        // With the ground: each element's view of it through the canopy, and its mean.
-        let view_means: Vec<f32> = ground_views.iter().map(GroundView::mean).collect();
+        // With the ground: each element's view of it through the canopy (the quadrature's, and
+        // its linear fit that the ground's patches see the element through).
+        let ground_fits: Vec<GroundFit> = ground_views.iter().map(GroundView::fit).collect();
         let mut ground_buffers = if ground_views.is_empty() {
             None
         } else {
             Some(GroundViewBuffers {
                 views: util::device_buffer(gpu, "ground views", &ground_views, storage)?,
-                means: util::device_buffer(
-                    gpu,
-                    "ground view means",
-                    &view_means,
-                    storage | texels,
-                )?,
-                far_means: None,
+                fits: util::device_buffer(gpu, "ground view fits", &ground_fits, storage)?,
+                far_fits: None,
             })
         };
         let radius_of = |species: u32| settings.species[species as usize].map_or(0.0, |k| k.radius);
@@ -349,22 +346,18 @@ impl LeafExchange {
                         }
                     }
                 };
-                // The ground's patches weight an aggregate by its senders' mean view of the ground.
-                let mut far_views = None;
-                if let (Neighbours::Tree { tree, groups, .. }, Some(g)) =
+                // The ground's patches weight an aggregate by its senders' mean view of the
+                // ground toward them.
+                if let (Neighbours::Tree { tree, .. }, Some(g)) =
                     (&neighbours, ground_buffers.as_mut())
                 {
                     if !tree.far_nodes.is_empty() {
-                        let far = far_views.insert(tree.far_means(&elements, |i| view_means[i]));
-                        // (grouped receivers carry them in the far slots' geometry instead)
-                        if groups.is_none() {
-                            g.far_means = Some(util::device_buffer(
-                                gpu,
-                                "far-field ground view means",
-                                far,
-                                storage,
-                            )?);
-                        }
+                        g.far_fits = Some(util::device_buffer(
+                            gpu,
+                            "far-field ground view fits",
+                            &tree.far_fits(&elements, &ground_fits),
+                            storage,
+                        )?);
                     }
                 }
                 let inputs = ExchangeInputs {
@@ -373,7 +366,6 @@ impl LeafExchange {
                     materials,
                     b_direct: &b_direct,
                     ground: ground_buffers.as_ref().map(GroundViewBuffers::inputs),
-                    far_views: far_views.as_deref(),
                 };
                 // (on a CPU device most of this span is compiling the exchange's shader variants)
                 let pass = span(spans, "exchange pass", || {
