@@ -19,17 +19,6 @@ Gather gather_begin() {
     return Gather(vec3(0.0), vec3(0.0), 0.0, 0.0, 0u);
 }
 
-// Direction k of the ground-plane quadrature: 16 uniform in solid angle over the lower
-// hemisphere on a Fibonacci spiral (src/forest/canopy.rs ground_directions: cos θ = 1 − (k + ½)/16
-// from −Y, azimuth k golden angles).
-const uint GROUND_DIRECTIONS = 16u;
-vec3 ground_direction(uint k) {
-    float cos_t = 1.0 - (float(k) + 0.5) / float(GROUND_DIRECTIONS);
-    float phi = PI * (3.0 - sqrt(5.0)) * float(k);
-    float sin_t = sqrt(1.0 - cos_t * cos_t);
-    return vec3(sin_t * cos(phi), -cos_t, sin_t * sin(phi));
-}
-
 // The canopy's transmittance toward the ground along the unit downward direction u from an element
 // whose view of the ground is `fit` (T(u) = fit.w + fit.xyz·u, the least-squares line through its
 // quadrature's transmittances; src/indirect/elements.rs GroundFit::toward), within [0, 1]. A
@@ -180,7 +169,7 @@ const float ABS_C2 = 15.0 / 16.0;
 // (node_exitance.comp). The centroid's distance and direction, the directional description of
 // what its senders emit, clamped to what its brightest sender could send (src/indirect/tree.rs
 // aggregate_term). `weight` scales the whole term (a ground patch's receiver: the senders' mean
-// view of the ground toward it, ExchangeTree::far_views).
+// view of the ground toward it, ExchangeTree::far_fits).
 void gather_node(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, vec4 centroid_mean, float area,
                  vec3 tensor_diag, vec3 tensor_off, NodeExitanceGpu x, float weight) {
     vec3 r = centroid_mean.xyz - c_l;
@@ -243,6 +232,17 @@ vec3 ground_plane_exitance(vec3 p, vec4 origin, uvec4 ids, vec3 beyond) {
 // the view factor (1 − n·ŷ)/2 of a plane seen from a tilted differential area.
 float ground_view_factor(vec3 n_face) {
     return 0.5 * (1.0 - n_face.y);
+}
+
+// Direction k of the ground-plane quadrature: 16 uniform in solid angle over the lower
+// hemisphere on a Fibonacci spiral (src/forest/canopy.rs ground_directions: cos θ = 1 − (k + ½)/16
+// from −Y, azimuth k golden angles).
+const uint GROUND_DIRECTIONS = 16u;
+vec3 ground_direction(uint k) {
+    float cos_t = 1.0 - (float(k) + 0.5) / float(GROUND_DIRECTIONS);
+    float phi = PI * (3.0 - sqrt(5.0)) * float(k);
+    float sin_t = sqrt(1.0 - cos_t * cos_t);
+    return vec3(sin_t * cos(phi), -cos_t, sin_t * sin(phi));
 }
 
 // The ground bounce onto an element above the ground at p (normal n), visibility-free like the

@@ -13,12 +13,13 @@ S=${SYLVA:-target/release/sylva}
 [ -x "$S" ] || cargo build --release -q
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 SIZE=(--set camera.width=$W --set camera.height=$H)
-# sweep NAME CACHE ARGS…: against the cached reference when there is one, else rendering and caching it.
+# sweep NAME CACHE ARGS…: against the cached reference while its fingerprint (what the path tracer
+# reads of the scene) matches, else rendering and caching it again.
 sweep() {
   local out=docs/ground/$1 ref=target/reference/$2-${W}x${H}-${SPP}; shift 2
-  if grep -qs '"fingerprint"' "$ref/reference.json"; then # (an unfingerprinted cache: rendered again)
-    "$S" sweep "${SIZE[@]}" "$@" --reference "$ref" --frames 1 --out "$out"
-  else
+  if ! { grep -qs '"fingerprint"' "$ref/reference.json" &&
+    "$S" sweep "${SIZE[@]}" "$@" --reference "$ref" --frames 1 --out "$out"; }; then
+    rm -rf "$ref"
     "$S" sweep "${SIZE[@]}" "$@" --spp "$SPP" --frames 1 --out "$out"
     mkdir -p "$ref" && cp "$out"/reference-*.exr "$out"/reference.json "$ref"/
   fi
