@@ -26,11 +26,13 @@ sweep() {
 }
 sweep default default --sigma auto --ground true,false --bark true,false --ground-sigma auto,widest
 sweep black-ground black-ground --set ground.albedo=[0,0,0] --sigma 1,auto,mean-free-path --bark true,false
-python3 - "$W" "$H" "$SPP" > docs/ground.md <<'PY'
+COMMIT=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- src glsl || echo "+changes")
+python3 - "$W" "$H" "$SPP" "$COMMIT" > docs/ground.md <<'PY'
 import json, sys
-w, h, spp = sys.argv[1:]
+w, h, spp, commit = sys.argv[1:]
+device = json.load(open("docs/ground/default/sweep.json"))["device"]
 print("# What the ground and the bark add to the light exchange\n")
-print(f"`bash tools/ground_sweep.sh` ({w}×{h}, reference {spp} spp): `sylva sweep` against `sylva reference` "
+print(f"`bash tools/ground_sweep.sh` (commit {commit}, {device}; {w}×{h}, reference {spp} spp): `sylva sweep` against `sylva reference` "
       "with the ground's patches and the bark's vertices in the exchange (`indirect.ground`, `indirect.bark`: true by "
       "default) and without (both false: the thesis's leaf-only exchange), on the default forest and on the same forest "
       "on a black ground, the kernel the default's (Laplacian; σ as the rows say). Frame times are wall-clock re-lit frames on lavapipe, on 2 shared CPU cores: indicative only.\n")
