@@ -17,6 +17,7 @@ W=${1:-200}; H=${2:-150}; SPP=${3:-1024}
 OUT=docs/results
 mkdir -p "$OUT"
 . tools/forests.sh
+. tools/reference_cache.sh
 forests_init "$W" "$H"
 bench() { # NAME DESCRIPTION [SCENE] ARGS…   (BLACK="ground bark": classes shown as – )
   local name=$1 desc=$2; shift 2
@@ -26,11 +27,7 @@ bench() { # NAME DESCRIPTION [SCENE] ARGS…   (BLACK="ground bark": classes sho
   mkdir -p "$dir"
   # (the row's own `--set`s come after, and override)
   set -- --set indirect.bounces=auto "$@"
-  if ! "$S" sweep "${scene[@]}" "${SZ[@]}" "$@" --sigma auto --reference "$ref" --frames 1 --out "$dir" > /dev/null 2>&1; then
-    rm -rf "$ref" "$dir" && mkdir -p "$dir"
-    "$S" sweep "${scene[@]}" "${SZ[@]}" "$@" --sigma auto --spp "$SPP" --frames 1 --out "$dir" > /dev/null
-    mkdir -p "$ref" && cp "$dir"/reference-*.exr "$dir"/reference.json "$ref"/
-  fi
+  cached_sweep "$ref" "$dir" "${scene[@]}" "${SZ[@]}" "$@" --sigma auto > /dev/null
   [ -f "$ref/classes.exr" ] ||
     "$S" reference "${scene[@]}" "${SZ[@]}" "$@" --component sun --spp 64 --out "$T/classes-sun.exr" \
       --classes "$ref/classes.exr" -q

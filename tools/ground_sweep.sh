@@ -13,16 +13,10 @@ S=${SYLVA:-target/release/sylva}
 [ -x "$S" ] || cargo build --release -q
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 SIZE=(--set camera.width=$W --set camera.height=$H)
-# sweep NAME CACHE ARGS…: against the cached reference while its fingerprint (what the path tracer
-# reads of the scene) matches, else rendering and caching it again.
+. tools/reference_cache.sh
+# sweep NAME CACHE ARGS…: into docs/ground/NAME against the reference cached as CACHE.
 sweep() {
-  local out=docs/ground/$1 ref=target/reference/$2-${W}x${H}-${SPP}; shift 2
-  if ! { grep -qs '"fingerprint"' "$ref/reference.json" &&
-    "$S" sweep "${SIZE[@]}" "$@" --reference "$ref" --frames 1 --out "$out"; }; then
-    rm -rf "$ref"
-    "$S" sweep "${SIZE[@]}" "$@" --spp "$SPP" --frames 1 --out "$out"
-    mkdir -p "$ref" && cp "$out"/reference-*.exr "$out"/reference.json "$ref"/
-  fi
+  cached_sweep "target/reference/$2-${W}x${H}-${SPP}" "docs/ground/$1" "${SIZE[@]}" "${@:3}"
 }
 sweep default default --sigma auto --ground true,false --bark true,false --ground-sigma auto,widest
 sweep black-ground black-ground --set ground.albedo=[0,0,0] --sigma 1,auto,mean-free-path --bark true,false

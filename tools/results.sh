@@ -16,14 +16,8 @@ S=target/release/sylva
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 SIZE=(--set camera.width=$W --set camera.height=$H)
 REF=target/reference/default-${W}x${H}-${SPP}
-# A cache saved before references were fingerprinted (no "fingerprint") is rendered again.
-if grep -qs '"fingerprint"' "$REF/reference.json"; then
-  $S sweep "${SIZE[@]}" --sigma 0.25,0.5,1,auto,mean-free-path --reference "$REF" --frames 1 --out "$OUT"
-else
-  # The sweep renders the reference once (reference-*.exr, reference.json) and every point against it.
-  $S sweep "${SIZE[@]}" --sigma 0.25,0.5,1,auto,mean-free-path --spp "$SPP" --frames 1 --out "$OUT"
-  mkdir -p "$REF" && cp "$OUT"/reference-*.exr "$OUT"/reference.json "$REF"/
-fi
+. tools/reference_cache.sh
+cached_sweep "$REF" "$OUT" "${SIZE[@]}" --sigma 0.25,0.5,1,auto,mean-free-path
 # Figures at the defaults (Laplacian kernel, σ measured: "auto"): approximation, reference, heat map, per component.
 for c in sun sky indirect total; do
   $S render "${SIZE[@]}" --component $c --out "$OUT/approx-$c.exr"
