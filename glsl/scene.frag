@@ -88,7 +88,7 @@ layout(location = IND_LOCATION) out vec4 out_indirect;
 #endif
 #endif
 
-// The kind of surface this pipeline shades (renderer::geometry::Surface, specialization
+// The kind of surface this pipeline shades (passes::geometry::Surface, specialization
 // constants): a CPU device runs both sides of every branch its lanes could take, so the code of
 // the other surfaces is compiled out instead of branched around.
 layout(constant_id = 0) const uint SURFACE = 0u; // 0 leaf, 1 bark, 2 ground
@@ -99,7 +99,7 @@ void main() {
     // surface's samples pass the EQUAL depth test, and nothing here discards (early depth test).
     const bool is_leaf = SURFACE == 0u;
 
-    // (the ground's normal is +Y exactly: renderer::geometry draws it flat)
+    // (the ground's normal is +Y exactly: passes::geometry draws it flat)
     vec3 n = SURFACE == 2u ? vec3(0.0, 1.0, 0.0) : normalize(v_normal);
     // The eye sees the face toward it (positions relative to the frame's origin); an orthographic
     // camera's rays all run along the view direction.
@@ -138,7 +138,7 @@ void main() {
         e_eye = eye_on_front ? v_sky_front : v_sky_back;
         e_other = eye_on_front ? v_sky_back : v_sky_front;
     } else if (SURFACE == 2u) {
-        // The ground is flat (its normal +Y, renderer::geometry): the same two irradiances at
+        // The ground is flat (its normal +Y, passes::geometry): the same two irradiances at
         // every sample, the eye's side choosing which it sees.
         vec3 e_up, e_down;
         sh9_irradiance_both_faces(frame.sky_sh, vec3(0.0, 1.0, 0.0), e_up, e_down);

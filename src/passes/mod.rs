@@ -1,12 +1,9 @@
 //! One file per pass, each owning its pipeline, layouts and resources, recording into a command
 //! buffer it is given. Passes receive what they need as arguments.
 
-pub mod far_field;
-pub mod indirect;
-pub mod leaf_direct;
+pub mod geometry;
 pub mod resolve;
 pub mod scene;
-pub mod sender_exitance;
 pub mod shadow;
 pub mod shared;
 pub mod sky;

@@ -9,6 +9,7 @@
 //! resolves the samples' average into the component images (the box filter of
 //! [`super::resolve`] over the finer coverage grid).
 
+use super::geometry::{SceneGeometry, Surface};
 use super::shadow::ShadowPass;
 use super::shared::DrawPush;
 use super::{
@@ -17,7 +18,6 @@ use super::{
 };
 use crate::gpu::util::{self, Desc, GraphicsDesc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult, Image, ImageDesc, Sampler, TexelView};
-use crate::renderer::geometry::{SceneGeometry, Surface};
 use ash::vk;
 
 /// Format of the component images: linear radiance, float32 (EXR output is float32 too).

@@ -2,11 +2,11 @@
 //! occluder set the sun-visibility mode needs — `full` (leaves, alpha-tested, and bark) and/or
 //! `opaque` (bark only, for the density modes).
 
+use super::geometry::SceneGeometry;
 use super::shared::DrawPush;
 use super::{INSTANCE_MODEL_ATTRIBUTES, INSTANCE_STRIDE, POSITION_UV_ATTRIBUTES, VERTEX_STRIDE};
 use crate::gpu::util::{self, Desc, GraphicsDesc, Pipeline};
 use crate::gpu::{Gpu, GpuResult, Image, ImageDesc, Sampler};
-use crate::renderer::geometry::SceneGeometry;
 use ash::vk;
 
 /// Which occluders a shadow-map layer holds.

@@ -5,7 +5,6 @@
 //! passes (shadow, leaf-direct, indirect) run only on the first frame after the light changes.
 
 pub mod exchange;
-pub mod geometry;
 pub mod plot;
 
 use crate::forest::canopy::CanopyField;
@@ -15,6 +14,7 @@ use crate::gpu::{
     Buffer, Gpu, GpuError, GpuResult, Image, ImageDesc, PassTiming, Sampler, TimestampPool,
 };
 use crate::indirect::KernelSettings;
+use crate::passes::geometry::SceneGeometry;
 use crate::passes::resolve::ResolvePass;
 use crate::passes::scene::{Outputs, SceneInputs, ScenePass, SkyShading, SunShading};
 use crate::passes::shadow::{ShadowLayer, ShadowPass};
@@ -25,7 +25,6 @@ use crate::scene::{OutputImages, Projection, Scene, ShadowMapSize, SunVisibility
 use crate::sky::{SkyRadiance, SkySh};
 use ash::vk;
 use exchange::LeafExchange;
-use geometry::SceneGeometry;
 use glam::dcamera::rh as camera;
 use glam::{DMat4, DVec3, Mat4, Vec3};
 use gpu_allocator::MemoryLocation;

@@ -2,10 +2,10 @@
 //! the forward pass's visibility, turned into the exitance `B_front`, `B_back` (eq. 4-7) that the
 //! exchange gathers. Runs only when the light changes.
 
-use super::scene::{SceneInputs, SkyShading, SunShading};
-use super::shared::ExchangePush;
 use crate::gpu::util::{self, Desc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult};
+use crate::passes::scene::{SceneInputs, SkyShading, SunShading};
+use crate::passes::shared::ExchangePush;
 use ash::vk;
 
 pub struct LeafDirectPass {
@@ -44,7 +44,7 @@ impl LeafDirectPass {
             bindings.push((13, vk::DescriptorType::STORAGE_BUFFER, cs));
             writes.push((13, Desc::Storage(e)));
         }
-        super::scene::bind_light_inputs(sun, sky, inputs, cs, &mut bindings, &mut writes);
+        crate::passes::scene::bind_light_inputs(sun, sky, inputs, cs, &mut bindings, &mut writes);
         let layout = util::make_layout(
             ctx,
             &bindings,

@@ -4,9 +4,9 @@
 //! term fetches its sender once and needs no Morton index. Exists only with cached pair weights.
 
 use super::far_field::record_per_item;
-use super::shared::ExchangePush;
 use crate::gpu::util::{self, Desc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult, TexelView};
+use crate::passes::shared::ExchangePush;
 use ash::vk;
 
 pub struct SenderExitancePass {

@@ -6,10 +6,10 @@
 
 use super::far_field::FarFieldPass;
 use super::sender_exitance::SenderExitancePass;
-use super::shared::{ExchangePush, NodeGpu};
 use crate::gpu::util::{self, DeferredCompute, Desc};
 use crate::gpu::{Buffer, Gpu, GpuResult, TexelView};
 use crate::indirect::{ExchangeTree, NeighbourGrid, ReceiverGroups};
+use crate::passes::shared::{ExchangePush, NodeGpu};
 use ash::vk;
 use glam::DVec3;
 use rayon::prelude::*;

@@ -1,6 +1,15 @@
-//! The leaf cloud's light exchange on the GPU: the leaf buffer, the per-species kernels, the
-//! per-leaf direct pass and either the per-leaf indirect pass over a neighbour grid or the
-//! thesis's per-fragment neighbour lists. Built only when the scene has indirect light.
+//! The light exchange on the GPU, one module with one entry point ([`LeafExchange`]): the
+//! exchange's buffers (elements, kernels, ground views, interaction data) packed from its CPU side
+//! ([`crate::indirect`], the oracle of every shader here) and its passes, one file each — the
+//! per-element direct light ([`leaf_direct`]), the exchange itself ([`indirect`]: the exact sum
+//! over a neighbour grid, the far field's octree, receiver groups or cached pair weights), the
+//! octree's aggregation ([`far_field`]) and the cached senders' exitance ([`sender_exitance`]) —
+//! or the thesis's per-fragment neighbour lists. Built only when the scene has indirect light.
+
+pub mod far_field;
+pub mod indirect;
+pub mod leaf_direct;
+pub mod sender_exitance;
 
 use super::{span, CpuSpan, RenderError};
 use crate::forest::Forest;
@@ -12,15 +21,13 @@ use crate::indirect::{
     ExchangeElements, ExchangeMaterials, ExchangeTree, GroundFit, GroundView, KernelKind,
     KernelSettings, NeighbourGrid, NeighbourLists, ReceiverGroups,
 };
-use crate::passes::indirect::{
-    ExchangeInputs, GroundPlanePush, GroundViewInputs, IndirectPass, Neighbours,
-};
-use crate::passes::leaf_direct::LeafDirectPass;
 use crate::passes::scene::{IndirectSource, SceneInputs, SkyShading, SunShading};
 use crate::passes::shared::{ExchangePush, KernelGpu, LeafGpu};
 use crate::scene::{IndirectMode, Scene};
 use ash::vk;
 use glam::{DVec3, Vec3};
+use indirect::{ExchangeInputs, GroundPlanePush, GroundViewInputs, IndirectPass, Neighbours};
+use leaf_direct::LeafDirectPass;
 
 /// Leaves sampled to estimate the mean neighbour count of the per-leaf mode.
 const NEIGHBOUR_SAMPLE: usize = 1024;
@@ -595,9 +602,9 @@ fn pair_cache_refusal(gpu: &Gpu, groups: &ReceiverGroups) -> Option<String> {
     let terms = groups.cache_terms();
     let bytes = groups.cache_bytes();
     let budget = (gpu.device_local_heap() / 4).min(gpu.max_allocation());
-    let texels = crate::passes::indirect::pair_code_texels(gpu, terms);
+    let texels = indirect::pair_code_texels(gpu, terms);
     let limit = gpu.ctx.properties.limits.max_texel_buffer_elements as u64;
-    if crate::passes::indirect::pair_code_format(gpu).is_none() {
+    if indirect::pair_code_format(gpu).is_none() {
         Some(format!(
             "{} cannot read and write 16-bit unsigned texel buffers",
             gpu.device_name()

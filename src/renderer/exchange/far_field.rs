@@ -3,9 +3,9 @@
 //! emit into its directional description (`indirect::tree::node_exitance` is the CPU oracle).
 //! Exists only when the scene's near radius is shorter than its cutoff.
 
-use super::shared::{ExchangePush, NodeExitanceGpu};
 use crate::gpu::util::{self, Desc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult};
+use crate::passes::shared::{ExchangePush, NodeExitanceGpu};
 use ash::vk;
 
 pub struct FarFieldPass {
