@@ -33,7 +33,7 @@
 //! - `total = sun + sky + indirect`.
 //!
 //! # Camera
-//! As the rasteriser's (`renderer::set_camera`): `look_at_rh(eye, target, up)`, vertical field of
+//! As the rasteriser's (`camera::ViewProjection`): `look_at_rh(eye, target, up)`, vertical field of
 //! view `vfov_deg`, aspect `width/height`, row 0 at the top. Each sample jitters uniformly inside
 //! its pixel (box filter), and camera rays start at the rasteriser's near plane.
 //!

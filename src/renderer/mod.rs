@@ -21,12 +21,11 @@ use crate::passes::shadow::{ShadowLayer, ShadowPass};
 use crate::passes::shared::FrameUniforms;
 use crate::passes::sky::{SkyPass, SkyTargets};
 use crate::passes::tonemap::TonemapPass;
-use crate::scene::{OutputImages, Projection, Scene, ShadowMapSize, SunVisibility};
+use crate::scene::{OutputImages, Projection, Scene, SunVisibility};
 use crate::sky::{SkyRadiance, SkySh};
 use ash::vk;
 use exchange::LeafExchange;
-use glam::dcamera::rh as camera;
-use glam::{DMat4, DVec3, Mat4, Vec3};
+use glam::{DVec3, Mat4, Vec3};
 use gpu_allocator::MemoryLocation;
 use std::time::Instant;
 
@@ -213,70 +212,6 @@ fn check_device_memory(gpu: &Gpu, scene: &Scene, forest: &Forest) -> Result<(), 
         .into());
     }
     Ok(())
-}
-
-/// What the sun's shadow map is fitted to: the trees' bounds, reaching down to the ground
-/// (y = 0) when there is one, which receives the trees' shadows even where no tree stands on it
-/// (leaves above the ground, not rooted in it).
-fn shadow_fit_bounds(forest: &Forest) -> Option<(DVec3, DVec3)> {
-    let (lo, hi) = forest.tree_bounds()?;
-    let lo = if forest.ground.is_some() {
-        lo.min(DVec3::new(lo.x, 0.0, lo.z))
-    } else {
-        lo
-    };
-    Some((lo, hi))
-}
-
-/// The margin the shadow map's fit leaves on each side of a box `extent` wide (m).
-fn shadow_fit_pad(extent: f64) -> f64 {
-    0.05 * extent + 0.01
-}
-
-/// Texels per median leaf width that `render.shadow_map = "auto"` gives the sun's shadow map: a
-/// leaf's shadow is rasterised into the map, so the map resolves the leaves' gaps only when a
-/// texel is a small fraction of a leaf (docs/lighting.md "Shadow map and PCF" has the measured
-/// error against the texels per leaf).
-pub const AUTO_SHADOW_TEXELS_PER_LEAF: f64 = 16.0;
-/// The least and the most texels per side `"auto"` chooses: below the least a map costs next to
-/// nothing; beyond the most the pass's cost grows with the texels (a third of a second at 8192
-/// on a CPU device) for little image; a scene can still set any size up to 16384.
-pub const AUTO_SHADOW_TEXELS: std::ops::RangeInclusive<u32> = 2048..=8192;
-
-/// Texels per side of the sun's shadow map for `render.shadow_map`. `Auto`: a texel of
-/// `1/AUTO_SHADOW_TEXELS_PER_LEAF` of the median leaf's width ([`Forest::median_leaf_width`])
-/// over the widest the map's fit can be, whatever the sun (the trees' bounds down to the ground,
-/// their diagonal, with the fit's 5 % pad on each side), rounded up to a multiple of 256 and kept
-/// within [`AUTO_SHADOW_TEXELS`], the device's largest image side and an eighth of its
-/// device-local heap for `layers` layers of 16-bit depth
-/// ([`crate::passes::shadow::SHADOW_DEPTH_FORMAT`]).
-pub fn shadow_map_texels(
-    size: ShadowMapSize,
-    forest: &Forest,
-    layers: u32,
-    max_side: u32,
-    heap_bytes: u64,
-) -> u32 {
-    let (lo, hi) = AUTO_SHADOW_TEXELS.into_inner();
-    let n = match size {
-        ShadowMapSize::Texels(n) => return n,
-        ShadowMapSize::Auto => match (forest.median_leaf_width(), shadow_fit_bounds(forest)) {
-            (Some(w), Some((a, b))) if w > 0.0 => {
-                let diagonal = (b - a).length();
-                let extent = diagonal + 2.0 * shadow_fit_pad(diagonal);
-                let n = (extent * AUTO_SHADOW_TEXELS_PER_LEAF / w)
-                    .ceil()
-                    .min(hi as f64) as u32;
-                n.div_ceil(256) * 256
-            }
-            _ => lo,
-        },
-    };
-    let mut n = n.clamp(lo, hi).min(max_side);
-    while n > 256 && layers as u64 * 2 * (n as u64).pow(2) > heap_bytes / 8 {
-        n /= 2;
-    }
-    n
 }
 
 /// The canopy field on the device (`glsl/lighting.glsl`), each image only when a variant reads
@@ -650,7 +585,7 @@ impl Renderer {
                     SunShading::Density => vec![ShadowLayer::Opaque],
                     _ => vec![ShadowLayer::Full, ShadowLayer::Opaque],
                 };
-                let texels = shadow_map_texels(
+                let texels = crate::camera::shadow_map_texels(
                     scene.render.shadow_map,
                     forest,
                     layers.len() as u32,
@@ -845,39 +780,9 @@ impl Renderer {
         canopy_origin: Option<DVec3>,
     ) -> GpuResult<()> {
         let cam = &scene.camera;
-        let eye = cam.eye;
         let origin = self.frame_origin;
-        // Near plane: 5 cm, or closer for a camera close to a small scene (Forest::
-        // view_depth_range, shared with the path tracer). The perspective far plane is at
-        // infinity (an infinite ground reaches the horizon) with reversed Z, whose float depth
-        // keeps the same relative precision at every distance; `far` ends an orthographic view.
-        let (near, far) = forest.view_depth_range(eye);
-        let view = camera::view::look_to_mat4(
-            DVec3::ZERO,
-            (cam.target - eye).normalize(),
-            cam.up.normalize(),
-        );
-        let aspect = cam.width as f64 / cam.height as f64;
-        let proj = match cam.projection {
-            // Vulkan clip space: depth in [0, 1] (1 at the near plane, 0 at infinity), +Y down.
-            Projection::Perspective => camera::proj::vulkan::perspective_infinite_reverse(
-                cam.vfov_deg.to_radians(),
-                aspect,
-                near,
-            ),
-            // Parallel rays from the eye's plane to past the scene's farthest corner, reversed
-            // (depth 1 at the eye's plane, 0 at `far`); an infinite ground ends at `far`.
-            Projection::Orthographic { height } => {
-                let (hw, hh) = (0.5 * height * aspect, 0.5 * height);
-                camera::proj::vulkan::orthographic(-hw, hw, -hh, hh, far, 0.0)
-            }
-        };
-        // Frame → clip: the eye's translation folded into the matrix in f64 (a point's error is
-        // then relative to its distance from the eye); the inverse for the camera rays keeps the
-        // eye at the origin, so their directions do not depend on how far the eye is.
-        let vp = proj * view;
-        let to_eye = DMat4::from_translation(origin - eye);
-        let view_proj = (vp * to_eye).as_mat4().to_cols_array_2d();
+        let vp = crate::camera::ViewProjection::new(cam, forest, origin);
+        let view_proj = vp.clip_from_frame.as_mat4().to_cols_array_2d();
         // A moved camera draws other depth: the next frame runs the depth pre-pass again.
         if view_proj != self.uniforms.view_proj {
             if let Some(s) = &self.scene {
@@ -885,48 +790,22 @@ impl Renderer {
             }
         }
         self.uniforms.view_proj = view_proj;
-        self.uniforms.inv_view_proj_eye = vp.inverse().as_mat4().to_cols_array_2d();
-        self.uniforms.eye_position = (eye - origin).as_vec3().extend(0.0).to_array();
+        self.uniforms.inv_view_proj_eye = vp.eye_rays_from_clip.as_mat4().to_cols_array_2d();
+        self.uniforms.eye_position = (cam.eye - origin).as_vec3().extend(0.0).to_array();
         let ortho = matches!(cam.projection, Projection::Orthographic { .. });
         self.uniforms.view_direction = cam
             .forward()
             .as_vec3()
             .extend(ortho as u32 as f32)
             .to_array();
-        if let (Some(sun), Some(shadow), Some((lo, hi))) =
-            (&scene.sun, &self.shadow, shadow_fit_bounds(forest))
-        {
-            let d = sun.direction();
-            let centre = (lo + hi) * 0.5 - origin;
-            let radius = (hi - lo).length() * 0.5 + 0.1;
-            let up = if d.y.abs() > 0.99 { DVec3::Z } else { DVec3::Y };
-            let lview = camera::view::look_at_mat4(centre + d * radius * 2.0, centre, up);
-            let (mut mn, mut mx) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-            for i in 0..8 {
-                let c = DVec3::new(
-                    if i & 1 == 0 { lo.x } else { hi.x },
-                    if i & 2 == 0 { lo.y } else { hi.y },
-                    if i & 4 == 0 { lo.z } else { hi.z },
-                ) - origin;
-                let p = lview.transform_point3(c);
-                mn = mn.min(p);
-                mx = mx.max(p);
+        if let (Some(sun), Some(shadow)) = (&scene.sun, &self.shadow) {
+            if let Some(fit) =
+                crate::camera::SunShadowFit::new(sun.direction(), forest, origin, shadow.resolution)
+            {
+                self.uniforms.light_view_proj = fit.clip_from_frame.as_mat4().to_cols_array_2d();
+                // Normal offset of 1.5 texels: enough to clear the PCF footprint's own depth slope.
+                self.uniforms.shadow_params[0] = (1.5 * fit.texel) as f32;
             }
-            let pad = shadow_fit_pad((mx - mn).max_element());
-            // The shadow map is sampled with +Y up (no flip), depth in [0, 1].
-            let lproj = camera::proj::directx::orthographic(
-                mn.x - pad,
-                mx.x + pad,
-                mn.y - pad,
-                mx.y + pad,
-                -mx.z - pad,
-                -mn.z + pad,
-            );
-            self.uniforms.light_view_proj = (lproj * lview).as_mat4().to_cols_array_2d();
-            let texel_world =
-                ((mx.x - mn.x).max(mx.y - mn.y) + 2.0 * pad) / shadow.resolution as f64;
-            // Normal offset of 1.5 texels: enough to clear the PCF footprint's own depth slope.
-            self.uniforms.shadow_params[0] = (1.5 * texel_world) as f32;
         }
         if let Some(g) = self
             .exchange
@@ -1304,50 +1183,5 @@ impl FrameUniforms {
         u.shadow_params = [0.0, -1.0, -1.0, 0.0];
         u.view_proj = Mat4::IDENTITY.to_cols_array_2d();
         u
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// `render.shadow_map = "auto"` keeps its documented rule on forests of different sizes: a
-    /// texel at most 1/16 of the median leaf's width over the widest fit unless the map is at its
-    /// most texels, a multiple of 256 within the range, the device's side and memory obeyed; an
-    /// explicit size is kept as given.
-    #[test]
-    fn the_auto_shadow_map_resolves_the_median_leaf() {
-        let heap = 1u64 << 34;
-        for count in [1, 3, 10] {
-            let scene = Scene::default_forest(&[format!("forest.count={count}")]).expect("scene");
-            let forest = Forest::build(&scene).expect("forest");
-            let w = forest.median_leaf_width().expect("leaves");
-            let (a, b) = forest.tree_bounds().expect("trees");
-            let extent = (b - DVec3::new(a.x, 0.0, a.z)).length() * 1.1 + 0.02;
-            let n = shadow_map_texels(ShadowMapSize::Auto, &forest, 1, 16384, heap);
-            assert!(
-                AUTO_SHADOW_TEXELS.contains(&n) && n.is_multiple_of(256),
-                "{count} trees: {n}"
-            );
-            let texel = extent / n as f64;
-            assert!(
-                texel <= w / AUTO_SHADOW_TEXELS_PER_LEAF || n == *AUTO_SHADOW_TEXELS.end(),
-                "{count} trees: texel {texel} m, leaf {w} m, {n} texels"
-            );
-            // The step below: one multiple of 256 fewer would not resolve the leaf.
-            if n > *AUTO_SHADOW_TEXELS.start() && n < *AUTO_SHADOW_TEXELS.end() {
-                assert!(extent / (n - 256) as f64 > w / AUTO_SHADOW_TEXELS_PER_LEAF);
-            }
-            println!("{count} trees: median leaf {w:.4} m, fit ≤ {extent:.1} m → {n} texels");
-            assert_eq!(
-                shadow_map_texels(ShadowMapSize::Auto, &forest, 1, 1024, heap),
-                1024
-            );
-            // Two layers of 16-bit depth within an eighth of a 128 MiB heap: 2048² · 2 · 2 = 16 MiB.
-            let small = shadow_map_texels(ShadowMapSize::Auto, &forest, 2, 16384, 128 << 20);
-            assert!(small <= 2048, "{small}");
-            let fixed = ShadowMapSize::Texels(777);
-            assert_eq!(shadow_map_texels(fixed, &forest, 2, 16384, heap), 777);
-        }
     }
 }
