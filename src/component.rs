@@ -15,6 +15,18 @@ pub enum Component {
 }
 
 impl Component {
+    /// Its name on the command line, in reports and in file names (as serialised).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Component::Total => "total",
+            Component::Sun => "sun",
+            Component::Sky => "sky",
+            Component::Direct => "direct",
+            Component::Indirect => "indirect",
+            Component::Neighbours => "neighbours",
+        }
+    }
+
     /// Bit 0 sun, bit 1 sky, bit 2 indirect.
     pub fn mask(self) -> u32 {
         match self {
@@ -23,6 +35,27 @@ impl Component {
             Component::Sky => 2,
             Component::Direct => 3,
             Component::Indirect | Component::Neighbours => 4,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Component;
+
+    /// The name is the serialised form (one table, checked against serde's).
+    #[test]
+    fn a_components_name_is_its_serialised_form() {
+        for c in [
+            Component::Total,
+            Component::Sun,
+            Component::Sky,
+            Component::Direct,
+            Component::Indirect,
+            Component::Neighbours,
+        ] {
+            let json = serde_json::to_string(&c).expect("serialise");
+            assert_eq!(json, format!("\"{}\"", c.name()));
         }
     }
 }

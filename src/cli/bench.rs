@@ -7,7 +7,7 @@
 use crate::forest::Forest;
 use crate::gpu::Gpu;
 use crate::metrics;
-use crate::renderer::{Component, FrameRequest, Renderer};
+use crate::renderer::{Component, FramePass, FrameRequest, Renderer};
 use crate::scene::Scene;
 use anyhow::{Context as _, Result};
 use serde_json::{json, Value};
@@ -131,7 +131,10 @@ fn exchange_roofline(p: &Point, r: crate::gpu::roofline::Roofline) -> Value {
         .far_field
         .and_then(|f| f.list_terms_per_element)
         .unwrap_or(x.neighbours_per_leaf);
-    let ms = p.passes.get("indirect").map_or(f64::NAN, |v| v.0);
+    let ms = p
+        .passes
+        .get(FramePass::Indirect.name())
+        .map_or(f64::NAN, |v| v.0);
     let terms_per_s = per_element * elements * x.bounces as f64 / (ms * 1e-3);
     // Cached pair weights: a pair term reads its code instead of computing its weight, so the
     // flop count above no longer describes it; what is read per bounce is (the cache's bytes).
@@ -533,7 +536,7 @@ fn point_json(p: &Point) -> Value {
         "frame_time_ratio_to_first": p.frame_ratio_to_first,
         "gpu_ms": p.passes.iter().map(|(k, v)| (k.clone(), trio(*v))).collect::<serde_json::Map<_, _>>(),
         "cpu_ms": p.cpu_spans.iter().map(|c| (c.name.clone(), json!(c.ms))).collect::<serde_json::Map<_, _>>(),
-        "leaves_per_second_indirect": p.passes.get("indirect").map(|v| p.leaves as f64 / (v.0 * 1e-3)),
+        "leaves_per_second_indirect": p.passes.get(FramePass::Indirect.name()).map(|v| p.leaves as f64 / (v.0 * 1e-3)),
         "roofline": p.roofline,
     })
 }
@@ -596,7 +599,7 @@ fn write_sweep(dir: &std::path::Path, points: &[Point], doc: &Value) -> Result<(
         let n = p.neighbours.map_or(String::new(), |n| format!("{n:.0}"));
         let ind = p
             .passes
-            .get("indirect")
+            .get(FramePass::Indirect.name())
             .map_or(String::new(), |v| format!("{:.1}", v.0));
         let mib = p.exchange_bytes.map_or(String::new(), |b| {
             format!("{:.1}", b as f64 / (1 << 20) as f64)

@@ -228,17 +228,6 @@ pub fn run(a: SweepArgs) -> Result<()> {
     super::finish(gpu)
 }
 
-fn name(c: Component) -> &'static str {
-    match c {
-        Component::Total => "total",
-        Component::Sun => "sun",
-        Component::Sky => "sky",
-        Component::Direct => "direct",
-        Component::Indirect => "indirect",
-        Component::Neighbours => "neighbours",
-    }
-}
-
 fn measure(
     gpu: &Gpu,
     scene: &Scene,
@@ -362,7 +351,7 @@ fn save_reference(
 ) -> Result<()> {
     let (w, h) = (scene.camera.width, scene.camera.height);
     for (c, img) in refs {
-        super::output::write_exr(&dir.join(format!("reference-{}.exr", name(*c))), w, h, img)?;
+        super::output::write_exr(&dir.join(format!("reference-{}.exr", c.name())), w, h, img)?;
     }
     let file = dir.join("reference.json");
     let doc = json!({"rendered_from": reference_key(scene, args), "stats": stats});
@@ -399,7 +388,7 @@ fn load_reference(
         .with_context(|| format!("{}: no reference figures (`stats`)", file.display()))?;
     let mut refs = Vec::new();
     for c in COMPONENTS {
-        let path = dir.join(format!("reference-{}.exr", name(c)));
+        let path = dir.join(format!("reference-{}.exr", c.name()));
         let (rw, rh, img) = metrics::read_exr(&path)?;
         if (rw, rh) != (w, h) {
             bail!("{}: {rw}×{rh}, the sweep is {w}×{h}", path.display());
@@ -424,8 +413,8 @@ fn write(
     let mut csv = keys.join(",") + ",frame_ms";
     let mut md = format!("| {} | frame ms |", keys.join(" | "));
     for c in COMPONENTS {
-        csv += &format!(",{0}_rmse,{0}_ssim", name(c));
-        md += &format!(" {0} RMSE | {0} SSIM |", name(c));
+        csv += &format!(",{0}_rmse,{0}_ssim", c.name());
+        md += &format!(" {0} RMSE | {0} SSIM |", c.name());
     }
     let far = points.iter().any(|p| p.vs_exact.is_some());
     if far {
@@ -457,7 +446,7 @@ fn write(
             "kernel_sigma": p.sigma,
             "frame_ms": p.frame_ms,
             "gpu_ms": p.gpu_ms.iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
-            "metrics": p.metrics.iter().map(|(c, r, s)| (name(*c).to_string(), json!({"rmse": r, "ssim": s}))).collect::<serde_json::Map<_, _>>(),
+            "metrics": p.metrics.iter().map(|(c, r, s)| (c.name().to_string(), json!({"rmse": r, "ssim": s}))).collect::<serde_json::Map<_, _>>(),
             "indirect_relative_rmse_vs_exact": p.vs_exact,
             "pareto": on_front,
         }));

@@ -5,6 +5,7 @@
 //! passes (shadow, leaf-direct, indirect) run only on the first frame after the light changes.
 
 pub mod exchange;
+mod frame;
 pub mod plot;
 
 use crate::forest::canopy::CanopyField;
@@ -30,6 +31,7 @@ use gpu_allocator::MemoryLocation;
 use std::time::Instant;
 
 pub use crate::component::Component;
+pub use frame::FramePass;
 
 /// Linear radiance per component, row 0 at the top; `None` for a light the scene does not have
 /// (its image is zero everywhere).
@@ -150,6 +152,9 @@ pub struct Renderer {
     scene: Option<ScenePass>,
     readback: Vec<Buffer>,
     timestamps: Option<TimestampPool>,
+    /// The passes this renderer has, chosen once from its scene, in recording order
+    /// ([`FramePass`]; each frame runs those it needs).
+    passes: Vec<FramePass>,
     /// Setup spans, in order.
     pub cpu_spans: Vec<CpuSpan>,
     pub sun_shading: SunShading,
@@ -715,6 +720,7 @@ impl Renderer {
             tonemap: None,
             readback: Vec::new(),
             timestamps,
+            passes: Vec::new(),
             cpu_spans: spans,
             sun_shading,
             sky_shading,
@@ -724,6 +730,7 @@ impl Renderer {
             progressive_bounces: false,
             bounces_done: 0,
         };
+        r.passes = r.choose_passes();
         r.set_camera(scene, forest, canopy_origin)?;
         Ok(r)
     }
@@ -820,319 +827,6 @@ impl Renderer {
             self.uniforms.canopy_origin = [rel.x, rel.y, rel.z, self.uniforms.canopy_origin[3]];
         }
         self.frame.write(0, bytemuck::bytes_of(&self.uniforms))
-    }
-
-    pub fn has_timestamps(&self) -> bool {
-        self.timestamps.is_some()
-    }
-
-    /// Records and submits one frame, waits for it, reads back what `req` asks for.
-    pub fn render(&mut self, gpu: &Gpu, req: FrameRequest) -> GpuResult<FrameOutput> {
-        let t0 = Instant::now();
-        let (w, h) = (self.width, self.height);
-        // The false-colour neighbour view replaces the indirect image for this frame.
-        let display = (req.ldr == Some(Component::Neighbours)) as u32 as f32;
-        if self.uniforms.display[0] != display {
-            self.uniforms.display[0] = display;
-            self.frame.write(0, bytemuck::bytes_of(&self.uniforms))?;
-        }
-        if req.ldr.is_some() && self.tonemap.is_none() && self.scene.is_some() {
-            let images: Vec<&Image> = self.output_images().iter().map(|i| i.1).collect();
-            self.tonemap = Some(TonemapPass::new(gpu, &images, w, h)?);
-        }
-        let image_mask = req.ldr.map_or(0, |c| self.image_mask(c));
-        let n_targets = self.output_images().len();
-        if req.float_components && self.readback.len() != n_targets {
-            self.readback = (0..n_targets)
-                .map(|i| {
-                    Buffer::new(
-                        &gpu.ctx,
-                        &format!("component read-back {i}"),
-                        w as u64 * h as u64 * 16,
-                        vk::BufferUsageFlags::TRANSFER_DST,
-                        MemoryLocation::GpuToCpu,
-                    )
-                })
-                .collect::<GpuResult<_>>()?;
-        }
-        let dev = gpu.device();
-        let bounces = self.pending_bounces();
-        if let Some(x) = &mut self.exchange {
-            x.prepare_indirect(bounces.clone())?;
-        }
-        let mut ts = self.timestamps.take();
-        let res = gpu.submit_and_wait(|cmd| {
-            if let Some(t) = ts.as_mut() {
-                t.reset(cmd);
-            }
-            let timed =
-                |ts: &mut Option<TimestampPool>, name: &'static str, f: &mut dyn FnMut()| {
-                    let slot = ts.as_mut().and_then(|t| t.begin(cmd, name));
-                    f();
-                    if let Some(t) = ts.as_mut() {
-                        t.end(cmd, slot);
-                    }
-                };
-            if self.lighting_dirty {
-                if let Some(sp) = &self.shadow {
-                    timed(&mut ts, "shadow", &mut || {
-                        sp.record(gpu, cmd, &self.geometry)
-                    });
-                }
-                if let Some(x) = &self.exchange {
-                    timed(&mut ts, "leaf-direct", &mut || {
-                        x.record_direct(gpu, cmd, self.frame_origin)
-                    });
-                }
-            }
-            if let (Some(x), false) = (&self.exchange, bounces.is_empty()) {
-                timed(&mut ts, "indirect", &mut || {
-                    x.record_indirect(gpu, cmd, bounces.clone(), self.uniforms.ground_beyond)
-                });
-            }
-            if let Some(scene) = &self.scene {
-                // The sky background draws inside the forward pass's rendering scope: its span
-                // nests in the forward pass's.
-                let forward = ts.as_mut().and_then(|t| t.begin(cmd, "forward"));
-                scene.begin_and_draw(gpu, cmd, &self.geometry);
-                if let Some(sky) = &self.sky {
-                    timed(&mut ts, "sky", &mut || sky.record(gpu, cmd));
-                }
-                scene.end(gpu, cmd);
-                if let Some(t) = ts.as_mut() {
-                    t.end(cmd, forward);
-                }
-                if let Some(r) = &self.resolve {
-                    timed(&mut ts, "resolve", &mut || r.record(gpu, cmd));
-                }
-                if let (Some(c), Some(tm)) = (req.ldr, &self.tonemap) {
-                    timed(&mut ts, "tonemap", &mut || {
-                        // Colours, not radiance: the neighbour view is shown as is.
-                        let (e, curve) = if c == Component::Neighbours {
-                            (1.0, crate::display::ToneCurve::Clamp)
-                        } else {
-                            (self.exposure, self.curve)
-                        };
-                        tm.record(gpu, cmd, image_mask, e, curve)
-                    });
-                }
-                if req.float_components {
-                    timed(&mut ts, "readback", &mut || {
-                        let outputs = self.output_images();
-                        for (_, img) in &outputs {
-                            util::image_barrier(
-                                dev,
-                                cmd,
-                                img,
-                                (
-                                    vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT
-                                        | vk::PipelineStageFlags2::COMPUTE_SHADER,
-                                    vk::AccessFlags2::COLOR_ATTACHMENT_WRITE
-                                        | vk::AccessFlags2::SHADER_STORAGE_WRITE
-                                        | vk::AccessFlags2::SHADER_STORAGE_READ,
-                                ),
-                                (
-                                    vk::PipelineStageFlags2::COPY,
-                                    vk::AccessFlags2::TRANSFER_READ,
-                                ),
-                                vk::ImageLayout::GENERAL,
-                                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                            );
-                        }
-                        for ((_, img), buf) in outputs.iter().zip(&self.readback) {
-                            let region = [vk::BufferImageCopy {
-                                buffer_offset: 0,
-                                buffer_row_length: 0,
-                                buffer_image_height: 0,
-                                image_subresource: vk::ImageSubresourceLayers {
-                                    aspect_mask: vk::ImageAspectFlags::COLOR,
-                                    mip_level: 0,
-                                    base_array_layer: 0,
-                                    layer_count: 1,
-                                },
-                                image_offset: vk::Offset3D::default(),
-                                image_extent: img.desc.extent,
-                            }];
-                            // SAFETY: image in TRANSFER_SRC_OPTIMAL (barrier above); buffer holds w·h texels.
-                            unsafe {
-                                dev.cmd_copy_image_to_buffer(
-                                    cmd,
-                                    img.raw,
-                                    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                                    buf.raw,
-                                    &region,
-                                )
-                            };
-                        }
-                        util::memory_barrier(
-                            dev,
-                            cmd,
-                            (
-                                vk::PipelineStageFlags2::COPY,
-                                vk::AccessFlags2::TRANSFER_WRITE,
-                            ),
-                            (vk::PipelineStageFlags2::HOST, vk::AccessFlags2::HOST_READ),
-                        );
-                    });
-                }
-            }
-            Ok(())
-        });
-        let gpu_passes = match (&ts, &res) {
-            (Some(t), Ok(())) => t.read()?,
-            _ => Vec::new(),
-        };
-        self.timestamps = ts;
-        res?;
-        let passes = self.frame_passes(req);
-        self.lighting_dirty = false;
-        // The depth this frame drew serves the next one until the camera moves.
-        if let Some(s) = &self.scene {
-            s.keep_depth(true);
-        }
-        self.bounces_done = bounces.end;
-        let frame_ms = t0.elapsed().as_secs_f64() * 1e3;
-        let n = (w * h) as usize;
-        let ldr = match req.ldr {
-            None => None,
-            Some(_) => Some(match &self.tonemap {
-                Some(tm) => tm.pixels.read()?[..n * 4].to_vec(),
-                // Nothing lights the scene: black, opaque.
-                None => [0u8, 0, 0, 255].repeat(n),
-            }),
-        };
-        let components = if req.float_components {
-            let mut c = ComponentImages {
-                width: w,
-                height: h,
-                sun: None,
-                sky: None,
-                indirect: None,
-                total: None,
-            };
-            let masks: Vec<u32> = self.output_images().iter().map(|i| i.0).collect();
-            for (mask, b) in masks.into_iter().zip(&self.readback) {
-                let img = bytemuck::cast_slice::<u8, [f32; 4]>(&b.read()?[..n * 16]).to_vec();
-                *match mask {
-                    1 => &mut c.sun,
-                    2 => &mut c.sky,
-                    4 => &mut c.indirect,
-                    _ => &mut c.total,
-                } = Some(img);
-            }
-            Some(c)
-        } else {
-            None
-        };
-        Ok(FrameOutput {
-            ldr,
-            components,
-            gpu_passes,
-            frame_ms,
-            passes,
-        })
-    }
-
-    /// With `on`, a light change no longer runs every bounce of the exchange in its first frame:
-    /// each frame runs the next one (the shadow map and the direct light in the first), so that a
-    /// window stays responsive while the light converges. The frame after the last bounce is the
-    /// one-shot frame: the same dispatches on the same buffers, spread over several submissions.
-    pub fn set_progressive_bounces(&mut self, on: bool) {
-        self.progressive_bounces = on;
-    }
-
-    /// (bounces run, bounces of the exchange) for the current light; equal once it converged.
-    pub fn exchange_progress(&self) -> (usize, usize) {
-        let n = self
-            .exchange
-            .as_ref()
-            .map_or(0, LeafExchange::bounce_dispatches);
-        (self.bounces_done.min(n), n)
-    }
-
-    /// The bounce dispatches the next frame runs: all of them after a light change, or with
-    /// progressive bounces the next one until the chain is done.
-    fn pending_bounces(&self) -> std::ops::Range<usize> {
-        let n = self
-            .exchange
-            .as_ref()
-            .map_or(0, LeafExchange::bounce_dispatches);
-        let start = if self.lighting_dirty {
-            0
-        } else {
-            self.bounces_done.min(n)
-        };
-        let end = if self.progressive_bounces {
-            (start + 1).min(n)
-        } else {
-            n
-        };
-        start..end
-    }
-
-    /// Names of the passes the next frame runs, in order.
-    pub fn frame_passes(&self, req: FrameRequest) -> Vec<&'static str> {
-        let mut p = Vec::new();
-        if self.lighting_dirty {
-            if self.shadow.is_some() {
-                p.push("shadow");
-            }
-            if self.exchange.is_some() {
-                p.push("leaf-direct");
-            }
-        }
-        if !self.pending_bounces().is_empty() {
-            p.push("indirect");
-        }
-        if self.scene.is_some() {
-            p.push("forward");
-            if self.sky.is_some() {
-                p.push("sky");
-            }
-            if self.resolve.is_some() {
-                p.push("resolve");
-            }
-            if req.ldr.is_some() {
-                p.push("tonemap");
-            }
-            if req.float_components {
-                p.push("readback");
-            }
-        }
-        p
-    }
-
-    /// The output images with their component masks, in attachment order (each light the scene
-    /// has, or their sum alone): the resolved ones when supersampled, the forward pass's own
-    /// otherwise.
-    fn output_images(&self) -> Vec<(u32, &Image)> {
-        let images = match (&self.resolve, &self.scene) {
-            (Some(r), _) => &r.images,
-            (None, Some(s)) => &s.images,
-            (None, None) => return Vec::new(),
-        };
-        images.iter().map(|i| (i.mask, &i.image)).collect()
-    }
-
-    /// The tone map's image mask for component `c`: bit i for each output image that `c`
-    /// includes.
-    ///
-    /// # Panics
-    /// When an image holds `c` only in part: a renderer built by [`Renderer::for_total`] asked for
-    /// a single component (a caller's mistake; the CLI asks such a renderer for the total only).
-    fn image_mask(&self, c: Component) -> u32 {
-        let want = c.mask();
-        let mut bits = 0;
-        for (i, (mask, _)) in self.output_images().iter().enumerate() {
-            assert!(
-                mask & want == 0 || mask & want == *mask,
-                "this renderer draws the total alone (Renderer::for_total): {c:?} is not among its images"
-            );
-            if mask & want != 0 {
-                bits |= 1 << i;
-            }
-        }
-        bits
     }
 
     /// Each leaf's light and absorbed flux after the last frame ([`LeafFlux`]), when the renderer

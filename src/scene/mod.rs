@@ -295,6 +295,19 @@ pub enum Kernel {
     None,
 }
 
+impl Kernel {
+    pub const ALL: [Kernel; 3] = [Kernel::Gaussian, Kernel::Laplacian, Kernel::None];
+
+    /// Its name in the scene file (`indirect.kernel`) and in reports.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Kernel::Gaussian => "gaussian",
+            Kernel::Laplacian => "laplacian",
+            Kernel::None => "none",
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Sigma {
     Fixed(f64),
@@ -337,6 +350,18 @@ impl std::fmt::Display for Bounces {
 pub enum IndirectMode {
     PerLeaf,
     PerFragment,
+}
+
+impl IndirectMode {
+    pub const ALL: [IndirectMode; 2] = [IndirectMode::PerLeaf, IndirectMode::PerFragment];
+
+    /// Its name in the scene file (`indirect.mode`) and in reports.
+    pub const fn name(self) -> &'static str {
+        match self {
+            IndirectMode::PerLeaf => "per-leaf",
+            IndirectMode::PerFragment => "per-fragment",
+        }
+    }
 }
 
 /// σ of the ground's gather from the canopy (`indirect.ground_sigma`).
@@ -511,5 +536,20 @@ mod tests {
         assert!(!named.matches("bark", true));
         assert!(LeafMaterials::AlphaMapped.matches("anything", true));
         assert!(!LeafMaterials::AlphaMapped.matches("leaf", false));
+    }
+
+    /// Each kernel's and mode's name is what the scene file reads back as it.
+    #[test]
+    fn kernel_and_mode_names_read_back_as_themselves() {
+        for k in Kernel::ALL {
+            let scene = Scene::default_forest(&[format!("indirect.kernel=\"{}\"", k.name())])
+                .expect("scene");
+            assert_eq!(scene.indirect.kernel, k);
+        }
+        for m in IndirectMode::ALL {
+            let scene = Scene::default_forest(&[format!("indirect.mode=\"{}\"", m.name())])
+                .expect("scene");
+            assert_eq!(scene.indirect.mode, m);
+        }
     }
 }

@@ -622,17 +622,16 @@ impl Validator<'_> {
     }
 
     fn indirect(&self, d: IndirectFile) -> Result<Indirect, SceneError> {
-        let kernel = match d.kernel.as_deref().unwrap_or("laplacian") {
-            "gaussian" => Kernel::Gaussian,
-            "laplacian" => Kernel::Laplacian,
-            "none" => Kernel::None,
-            o => {
-                return Err(self.invalid(
+        let o = d.kernel.as_deref().unwrap_or(Kernel::Laplacian.name());
+        let kernel = Kernel::ALL
+            .into_iter()
+            .find(|k| k.name() == o)
+            .ok_or_else(|| {
+                self.invalid(
                     "indirect.kernel",
                     format!("unknown kernel `{o}` (expected gaussian, laplacian or none)"),
-                ))
-            }
-        };
+                )
+            })?;
         let sigma = match d.sigma {
             None => Sigma::Auto,
             Some(SigmaFile::Number(v)) => Sigma::Fixed(self.non_negative("indirect.sigma", v)?),
@@ -645,16 +644,16 @@ impl Validator<'_> {
                 ))
             }
         };
-        let mode = match d.mode.as_deref().unwrap_or("per-leaf") {
-            "per-leaf" => IndirectMode::PerLeaf,
-            "per-fragment" => IndirectMode::PerFragment,
-            o => {
-                return Err(self.invalid(
+        let o = d.mode.as_deref().unwrap_or(IndirectMode::PerLeaf.name());
+        let mode = IndirectMode::ALL
+            .into_iter()
+            .find(|m| m.name() == o)
+            .ok_or_else(|| {
+                self.invalid(
                     "indirect.mode",
                     format!("unknown mode `{o}` (expected per-leaf or per-fragment)"),
-                ))
-            }
-        };
+                )
+            })?;
         // Per leaf, the far field is on by default (0.25 σ, opening 0.7: 0.2 % mean per-leaf error,
         // tests/far_field.rs); the per-fragment baseline is the thesis's scheme, every pair.
         let default_near = match mode {

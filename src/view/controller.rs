@@ -345,23 +345,9 @@ impl Controller {
             (_, Sigma::MeanFreePath) => "σ mean free path".to_string(),
             (_, Sigma::Fixed(s)) => format!("σ {s:.3} m"),
         };
-        let kernel = match self.kernel {
-            Kernel::Gaussian => "gaussian",
-            Kernel::Laplacian => "laplacian",
-            Kernel::None => "none",
-        };
-        let mode = match self.mode {
-            IndirectMode::PerLeaf => "per-leaf",
-            IndirectMode::PerFragment => "per-fragment",
-        };
-        let comp = match self.component {
-            Component::Total => "total",
-            Component::Sun => "sun",
-            Component::Sky => "sky",
-            Component::Direct => "direct",
-            Component::Indirect => "indirect",
-            Component::Neighbours => "neighbours",
-        };
+        let kernel = self.kernel.name();
+        let mode = self.mode.name();
+        let comp = self.component.name();
         let sun = if self.has_sun {
             format!(
                 " | sun az {:.0}° el {:.0}°{}",

@@ -144,10 +144,7 @@ pub struct ExchangeFigures {
 impl LeafExchange {
     pub fn figures(&self) -> ExchangeFigures {
         ExchangeFigures {
-            mode: match self.mode {
-                IndirectMode::PerLeaf => "per-leaf",
-                IndirectMode::PerFragment => "per-fragment",
-            },
+            mode: self.mode.name(),
             kernel_sigma: self
                 .settings
                 .species
