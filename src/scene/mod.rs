@@ -547,8 +547,8 @@ mod tests {
             assert_eq!(scene.indirect.kernel, k);
         }
         for m in IndirectMode::ALL {
-            let scene = Scene::default_forest(&[format!("indirect.mode=\"{}\"", m.name())])
-                .expect("scene");
+            let scene =
+                Scene::default_forest(&[format!("indirect.mode=\"{}\"", m.name())]).expect("scene");
             assert_eq!(scene.indirect.mode, m);
         }
     }

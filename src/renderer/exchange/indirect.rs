@@ -75,7 +75,7 @@ pub struct IndirectPass {
     cache_built: std::cell::Cell<bool>,
     /// Cached pair weights: the codes (and their texel view), each receiver's pair form factor
     /// sums and each group's first term.
-    _cache: Option<(Buffer, TexelView, Buffer, Buffer)>,
+    _cache: Option<PairCache>,
     /// Cached pair weights: the senders' exitance in Morton order, written before each bounce.
     senders: Option<SenderExitancePass>,
     /// The grid's cell starts or the octree's nodes.
@@ -97,10 +97,253 @@ pub struct IndirectPass {
     _texels: Vec<TexelView>,
     /// Grouped receivers with aggregates: the far slots' geometry and the two texel views.
     _far_geometry: Option<(Buffer, [TexelView; 2])>,
-    push_grid: ([f32; 4], [u32; 3]),
+    push_grid: GridPush,
     /// Workgroups per dispatch.
     workgroups: u32,
 }
+
+/// Cached pair weights on the device (grouped receivers only): the codes and their texel view,
+/// each receiver's pair form factor sums and each group's first term.
+struct PairCache {
+    codes: Buffer,
+    view: TexelView,
+    sums: Buffer,
+    offsets: Buffer,
+}
+
+impl PairCache {
+    fn new(gpu: &Gpu, groups: &ReceiverGroups, leaf_count: u32) -> GpuResult<PairCache> {
+        let ctx = &gpu.ctx;
+        let format = pair_code_format(gpu).ok_or_else(|| {
+            crate::gpu::GpuError::Limit(
+                "cached pair weights need 16-bit unsigned storage and uniform texel buffers".into(),
+            )
+        })?;
+        let codes = Buffer::new(
+            ctx,
+            "cached pair weights",
+            groups.cache_bytes().max(8),
+            vk::BufferUsageFlags::STORAGE_TEXEL_BUFFER | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
+            gpu_allocator::MemoryLocation::GpuOnly,
+        )?;
+        let view = TexelView::new(ctx, &codes, format)?;
+        let sums = Buffer::new(
+            ctx,
+            "cached pair form factor sums",
+            leaf_count.max(1) as u64 * 8,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+            gpu_allocator::MemoryLocation::GpuOnly,
+        )?;
+        let offsets = util::device_buffer(
+            gpu,
+            "cached pair offsets",
+            &groups.cache_offsets(),
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+        )?;
+        Ok(PairCache {
+            codes,
+            view,
+            sums,
+            offsets,
+        })
+    }
+
+    fn bytes(&self) -> u64 {
+        self.codes.size + self.sums.size + self.offsets.size
+    }
+}
+
+/// The grid's min corner and cell size, and its dimensions (the octree: its node count).
+type GridPush = ([f32; 4], [u32; 3]);
+
+/// The senders' structure on the device: the grid's cell starts or the octree's nodes, the
+/// element indices by cell or in Morton order, and the push constants that locate them.
+fn sender_structure(gpu: &Gpu, neighbours: &Neighbours) -> GpuResult<(Buffer, Buffer, GridPush)> {
+    let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
+    Ok(match neighbours {
+        Neighbours::Grid { grid, origin } => (
+            util::device_buffer(gpu, "neighbour grid cell starts", &grid.cell_start, storage)?,
+            util::device_buffer(gpu, "neighbour grid sorted leaves", &grid.sorted, storage)?,
+            (
+                [origin[0], origin[1], origin[2], grid.cell as f32],
+                grid.dims,
+            ),
+        ),
+        Neighbours::Tree {
+            tree, cloud_origin, ..
+        } => (
+            util::device_buffer(
+                gpu,
+                "far-field octree",
+                &node_data(tree, *cloud_origin),
+                storage,
+            )?,
+            util::device_buffer(
+                gpu,
+                "far-field sorted senders",
+                &tree.sorted,
+                storage | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
+            )?,
+            ([0.0; 4], [tree.nodes.len() as u32, 0, 0]),
+        ),
+    })
+}
+
+/// Grouped receivers' lists on the device: their order, groups, pair ranges and aggregates.
+fn group_buffers(gpu: &Gpu, groups: &ReceiverGroups) -> GpuResult<Vec<Buffer>> {
+    let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
+    // A storage buffer may not be empty: one padding entry for an empty list.
+    let non_empty = |v: &[u32]| if v.is_empty() { vec![0] } else { v.to_vec() };
+    let ranges: Vec<u32> = groups.ranges.iter().flatten().copied().collect();
+    let heads: Vec<u32> = groups.groups.iter().flatten().copied().collect();
+    Ok(vec![
+        util::device_buffer(gpu, "receiver group order", &groups.order, storage)?,
+        util::device_buffer(gpu, "receiver groups", &heads, storage)?,
+        util::device_buffer(gpu, "receiver group ranges", &non_empty(&ranges), storage)?,
+        util::device_buffer(
+            gpu,
+            "receiver group aggregates",
+            &non_empty(&groups.aggregates),
+            storage,
+        )?,
+    ])
+}
+
+/// Grouped receivers with aggregates: each far slot's geometry as 3 texels, and the texel views
+/// of it and of the slots' exitance sums.
+fn far_slot_geometry(
+    gpu: &Gpu,
+    tree: &ExchangeTree,
+    cloud_origin: DVec3,
+    far_field: &FarFieldPass,
+) -> GpuResult<(Buffer, [TexelView; 2])> {
+    let rgba = vk::Format::R32G32B32A32_SFLOAT;
+    let buffer = util::device_buffer(
+        gpu,
+        "far-field slot geometry",
+        &far_geometry(tree, cloud_origin),
+        vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
+    )?;
+    let views = [
+        TexelView::new(&gpu.ctx, &buffer, rgba)?,
+        TexelView::new(&gpu.ctx, &far_field.node_exitance, rgba)?,
+    ];
+    Ok((buffer, views))
+}
+
+/// Everything one dispatch of the exchange binds, and the shader variant it runs
+/// (`glsl/indirect.comp`: `TREE`, `NEXT`, `GROUND`, `LANES`, `CACHE`).
+struct DispatchBindings<'a> {
+    inputs: &'a ExchangeInputs<'a>,
+    structure: &'a Buffer,
+    sorted: &'a Buffer,
+    e_ind: &'a Buffer,
+    neighbour_count: &'a Buffer,
+    far_field: Option<&'a FarFieldPass>,
+    grouped: bool,
+    group_buffers: &'a [Buffer],
+    /// Grouped receivers' texel views: leaf cloud, Morton order, then one per bounce input.
+    texels: &'a [TexelView],
+    far_geometry: Option<&'a [TexelView; 2]>,
+    cache: Option<&'a PairCache>,
+    senders: Option<&'a SenderExitancePass>,
+    /// `TREE`: 0 grid, 1 octree, 2 with aggregates, 3 grouped, 4 grouped with aggregates.
+    variant: u32,
+    lanes: u32,
+}
+
+impl DispatchBindings<'_> {
+    /// The pipeline of bounce `bounce`, reading `b_in` and writing `b_out` (none on the last
+    /// bounce); `cached`: 0 without the pair cache, 1 writing it, 2 reading it.
+    fn pipeline(
+        &self,
+        gpu: &Gpu,
+        bounce: usize,
+        b_in: &Buffer,
+        b_out: Option<&Buffer>,
+        cached: u32,
+    ) -> GpuResult<DeferredCompute> {
+        let inputs = self.inputs;
+        let mut writes = vec![
+            (0, Desc::Storage(inputs.leaves)),
+            (1, Desc::Storage(inputs.kernels)),
+            (2, Desc::Storage(self.structure)),
+            (3, Desc::Storage(self.sorted)),
+            (4, Desc::Storage(b_in)),
+            (5, Desc::Storage(self.e_ind)),
+            (9, Desc::Storage(self.neighbour_count)),
+        ];
+        if let Some(out) = b_out {
+            writes.push((6, Desc::Storage(inputs.b_direct)));
+            writes.push((7, Desc::Storage(out)));
+            writes.push((8, Desc::Storage(inputs.materials)));
+        }
+        // (grouped receivers read the aggregates through texel views, bindings 22, 23)
+        if let (Some(f), false) = (self.far_field, self.grouped) {
+            writes.push((10, Desc::Storage(&f.node_exitance)));
+        }
+        if let [order, heads, ranges, aggregates] = self.group_buffers {
+            writes.push((14, Desc::Storage(order)));
+            writes.push((15, Desc::Storage(heads)));
+            writes.push((16, Desc::Storage(ranges)));
+            if self.far_field.is_some() {
+                writes.push((17, Desc::Storage(aggregates)));
+            }
+            writes.push((18, Desc::Texels(&self.texels[0])));
+            writes.push((19, Desc::Texels(&self.texels[1])));
+            writes.push((20, Desc::Texels(&self.texels[FIXED_TEXELS + bounce])));
+        }
+        if let Some([geometry, exitance]) = self.far_geometry {
+            writes.push((22, Desc::Texels(geometry)));
+            writes.push((23, Desc::Texels(exitance)));
+        }
+        if let Some(c) = self.cache.filter(|_| cached > 0) {
+            writes.push(if cached == 1 {
+                (24, Desc::StorageTexels(&c.view))
+            } else {
+                (24, Desc::Texels(&c.view))
+            });
+            writes.push((25, Desc::Storage(&c.sums)));
+            writes.push((26, Desc::Storage(&c.offsets)));
+            if let Some(s) = self.senders {
+                writes.push((28, Desc::Texels(&s.texels)));
+            }
+        }
+        if let Some(g) = &inputs.ground {
+            writes.push((11, Desc::Storage(g.views)));
+            writes.push((12, Desc::Storage(g.fits)));
+            if self.far_field.is_some() {
+                let far = g
+                    .far_fits
+                    .expect("aggregates come with their senders' ground views");
+                writes.push((13, Desc::Storage(far)));
+            }
+        }
+        let lanes = if self.grouped {
+            format!("_lanes{}", self.lanes)
+        } else {
+            String::new()
+        };
+        let cache = if cached > 0 {
+            format!("_cache{cached}")
+        } else {
+            String::new()
+        };
+        DeferredCompute::new::<ExchangePush>(
+            &gpu.ctx,
+            &format!(
+                "indirect.comp/tree{}_next{}_ground{}{lanes}{cache}",
+                self.variant,
+                b_out.is_some() as u32,
+                inputs.ground.is_some() as u32
+            ),
+            &writes,
+        )
+    }
+}
+
+/// Grouped receivers' texel views before the bounce inputs': the leaf cloud and the Morton order.
+const FIXED_TEXELS: usize = 2;
 
 impl IndirectPass {
     pub fn new(
@@ -112,295 +355,86 @@ impl IndirectPass {
         cache: bool,
     ) -> GpuResult<IndirectPass> {
         let ctx = &gpu.ctx;
-        let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
-        let (structure, sorted, push_grid, far_nodes) = match neighbours {
-            Neighbours::Grid { grid, origin } => (
-                util::device_buffer(gpu, "neighbour grid cell starts", &grid.cell_start, storage)?,
-                util::device_buffer(gpu, "neighbour grid sorted leaves", &grid.sorted, storage)?,
-                (
-                    [origin[0], origin[1], origin[2], grid.cell as f32],
-                    grid.dims,
-                ),
-                None,
-            ),
+        let (structure, sorted, push_grid) = sender_structure(gpu, neighbours)?;
+        let (tree, cloud_origin, groups) = match neighbours {
             Neighbours::Tree {
-                tree, cloud_origin, ..
-            } => (
-                util::device_buffer(
-                    gpu,
-                    "far-field octree",
-                    &node_data(tree, *cloud_origin),
-                    storage,
-                )?,
-                util::device_buffer(
-                    gpu,
-                    "far-field sorted senders",
-                    &tree.sorted,
-                    storage | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
-                )?,
-                ([0.0; 4], [tree.nodes.len() as u32, 0, 0]),
-                (!tree.far_nodes.is_empty()).then_some(&tree.far_nodes),
-            ),
+                tree,
+                cloud_origin,
+                groups,
+            } => (Some(*tree), *cloud_origin, *groups),
+            Neighbours::Grid { .. } => (None, DVec3::ZERO, None),
         };
-        let groups = match neighbours {
-            Neighbours::Tree { groups, .. } => *groups,
-            Neighbours::Grid { .. } => None,
+        let far_nodes = tree.map(|t| &t.far_nodes).filter(|far| !far.is_empty());
+        let variant = match (tree, far_nodes, groups) {
+            (None, _, _) => 0,
+            (Some(_), None, None) => 1,
+            (Some(_), Some(_), None) => 2,
+            (Some(_), None, Some(_)) => 3,
+            (Some(_), Some(_), Some(_)) => 4,
         };
-        let variant = match (neighbours, far_nodes, groups) {
-            (Neighbours::Grid { .. }, _, _) => 0,
-            (Neighbours::Tree { .. }, None, None) => 1,
-            (Neighbours::Tree { .. }, Some(_), None) => 2,
-            (Neighbours::Tree { .. }, None, Some(_)) => 3,
-            (Neighbours::Tree { .. }, Some(_), Some(_)) => 4,
-        };
-        // A storage buffer may not be empty: one padding entry for an empty list.
-        let non_empty = |v: &[u32]| if v.is_empty() { vec![0] } else { v.to_vec() };
-        let group_buffers = match groups {
-            None => Vec::new(),
-            Some(g) => {
-                let ranges: Vec<u32> = g.ranges.iter().flatten().copied().collect();
-                let heads: Vec<u32> = g.groups.iter().flatten().copied().collect();
-                vec![
-                    util::device_buffer(gpu, "receiver group order", &g.order, storage)?,
-                    util::device_buffer(gpu, "receiver groups", &heads, storage)?,
-                    util::device_buffer(
-                        gpu,
-                        "receiver group ranges",
-                        &non_empty(&ranges),
-                        storage,
-                    )?,
-                    util::device_buffer(
-                        gpu,
-                        "receiver group aggregates",
-                        &non_empty(&g.aggregates),
-                        storage,
-                    )?,
-                ]
-            }
-        };
+        let group_buffers = groups.map(|g| group_buffers(gpu, g)).transpose()?;
         let workgroups = groups.map_or(leaf_count.div_ceil(64), |g| g.groups.len() as u32);
-        let slots = 2 * leaf_count as u64 * 16;
-        let gpu_buffer = |name: &str| {
-            Buffer::new(
-                ctx,
-                name,
-                slots,
-                storage
-                    | vk::BufferUsageFlags::TRANSFER_SRC
-                    | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
-                gpu_allocator::MemoryLocation::GpuOnly,
-            )
-        };
-        let e_ind = gpu_buffer("leaf indirect irradiance")?;
-        let neighbour_count = Buffer::new(
-            ctx,
-            "neighbours per element",
-            leaf_count as u64 * 4,
-            storage | vk::BufferUsageFlags::TRANSFER_SRC,
-            gpu_allocator::MemoryLocation::GpuOnly,
-        )?;
-        let ping_pong = if bounces > 1 {
-            vec![gpu_buffer("exitance ping")?, gpu_buffer("exitance pong")?]
-        } else {
-            Vec::new()
-        };
-        // Bounce 1 reads B_direct; bounce k > 1 reads what bounce k − 1 wrote; only the last
-        // bounce's E_ind is kept.
-        let chain: Vec<(&Buffer, Option<&Buffer>)> = (0..bounces as usize)
-            .map(|k| {
-                let b_in = if k == 0 {
-                    inputs.b_direct
-                } else {
-                    &ping_pong[(k - 1) % 2]
-                };
-                let out = (k + 1 < bounces as usize).then(|| &ping_pong[k % 2]);
-                (b_in, out)
-            })
-            .collect();
+        let (e_ind, neighbour_count, ping_pong) = bounce_buffers(gpu, leaf_count, bounces)?;
+        let chain = bounce_chain(inputs.b_direct, &ping_pong, bounces as usize);
+        let b_ins: Vec<&Buffer> = chain.iter().map(|(b, _)| *b).collect();
         let far_field = far_nodes
-            .map(|far| {
-                let b_ins: Vec<&Buffer> = chain.iter().map(|(b, _)| *b).collect();
-                FarFieldPass::new(gpu, inputs.leaves, &structure, &sorted, far, &b_ins)
-            })
+            .map(|far| FarFieldPass::new(gpu, inputs.leaves, &structure, &sorted, far, &b_ins))
             .transpose()?;
-        // Texel views for grouped receivers: leaf cloud, Morton order, ground views, then one per
-        // bounce input.
+        // Texel views for grouped receivers: leaf cloud, Morton order, then one per bounce input.
         let rgba = vk::Format::R32G32B32A32_SFLOAT;
         let mut texels = Vec::new();
         if groups.is_some() {
             texels.push(TexelView::new(ctx, inputs.leaves, rgba)?);
             texels.push(TexelView::new(ctx, &sorted, vk::Format::R32_UINT)?);
-            for (b_in, _) in &chain {
+            for b_in in &b_ins {
                 texels.push(TexelView::new(ctx, b_in, rgba)?);
             }
         }
-        let fixed_texels = 2;
-        // Grouped receivers with aggregates: each far slot's geometry as 3 texels, and its
-        // exitance sums through a texel view.
-        let far_geometry = match (groups, neighbours, &far_field) {
-            (
-                Some(_),
-                Neighbours::Tree {
-                    tree, cloud_origin, ..
-                },
-                Some(f),
-            ) => {
-                let data = far_geometry(tree, *cloud_origin);
-                let buffer = util::device_buffer(
-                    gpu,
-                    "far-field slot geometry",
-                    &data,
-                    storage | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
-                )?;
-                let views = [
-                    TexelView::new(ctx, &buffer, rgba)?,
-                    TexelView::new(ctx, &f.node_exitance, rgba)?,
-                ];
-                Some((buffer, views))
-            }
+        let far_geometry = match (groups, tree, &far_field) {
+            (Some(_), Some(tree), Some(f)) => Some(far_slot_geometry(gpu, tree, cloud_origin, f)?),
             _ => None,
         };
-        // Cached pair weights (grouped receivers only): codes, pair sums, group offsets.
-        let lanes = group_lanes(gpu);
+        // Cached pair weights (grouped receivers only), and the senders' exitance they read.
         let cache = match groups {
-            Some(g) if cache => {
-                let offsets = g.cache_offsets();
-                let format = pair_code_format(gpu).ok_or_else(|| {
-                    crate::gpu::GpuError::Limit(
-                        "cached pair weights need 16-bit unsigned storage and uniform texel buffers"
-                            .into(),
-                    )
-                })?;
-                let codes = Buffer::new(
-                    ctx,
-                    "cached pair weights",
-                    g.cache_bytes().max(8),
-                    vk::BufferUsageFlags::STORAGE_TEXEL_BUFFER
-                        | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
-                    gpu_allocator::MemoryLocation::GpuOnly,
-                )?;
-                let view = TexelView::new(ctx, &codes, format)?;
-                let sums = Buffer::new(
-                    ctx,
-                    "cached pair form factor sums",
-                    leaf_count.max(1) as u64 * 8,
-                    storage,
-                    gpu_allocator::MemoryLocation::GpuOnly,
-                )?;
-                let offsets = util::device_buffer(gpu, "cached pair offsets", &offsets, storage)?;
-                Some((codes, view, sums, offsets))
-            }
+            Some(g) if cache => Some(PairCache::new(gpu, g, leaf_count)?),
             _ => None,
         };
-        let senders = match (&cache, neighbours) {
-            (Some(_), Neighbours::Tree { tree, .. }) => {
-                let b_ins: Vec<&Buffer> = chain.iter().map(|(b, _)| *b).collect();
-                Some(SenderExitancePass::new(
-                    gpu,
-                    &sorted,
-                    tree.sorted.len() as u32,
-                    &b_ins,
-                )?)
-            }
+        let senders = match (&cache, tree) {
+            (Some(_), Some(tree)) => Some(SenderExitancePass::new(
+                gpu,
+                &sorted,
+                tree.sorted.len() as u32,
+                &b_ins,
+            )?),
             _ => None,
         };
-        let pipeline = |bounce: usize, b_in: &Buffer, b_out: Option<&Buffer>, cached: u32| {
-            let mut writes = vec![
-                (0, Desc::Storage(inputs.leaves)),
-                (1, Desc::Storage(inputs.kernels)),
-                (2, Desc::Storage(&structure)),
-                (3, Desc::Storage(&sorted)),
-                (4, Desc::Storage(b_in)),
-                (5, Desc::Storage(&e_ind)),
-                (9, Desc::Storage(&neighbour_count)),
-            ];
-            if let Some(out) = b_out {
-                writes.push((6, Desc::Storage(inputs.b_direct)));
-                writes.push((7, Desc::Storage(out)));
-                writes.push((8, Desc::Storage(inputs.materials)));
-            }
-            // (grouped receivers read the aggregates through texel views, bindings 22, 23)
-            if let (Some(f), None) = (&far_field, groups) {
-                writes.push((10, Desc::Storage(&f.node_exitance)));
-            }
-            if let [order, heads, ranges, aggregates] = group_buffers.as_slice() {
-                writes.push((14, Desc::Storage(order)));
-                writes.push((15, Desc::Storage(heads)));
-                writes.push((16, Desc::Storage(ranges)));
-                if far_field.is_some() {
-                    writes.push((17, Desc::Storage(aggregates)));
-                }
-                writes.push((18, Desc::Texels(&texels[0])));
-                writes.push((19, Desc::Texels(&texels[1])));
-                writes.push((20, Desc::Texels(&texels[fixed_texels + bounce])));
-            }
-            if let Some((_, [geometry, exitance])) = &far_geometry {
-                writes.push((22, Desc::Texels(geometry)));
-                writes.push((23, Desc::Texels(exitance)));
-            }
-            if let Some((_, view, sums, offsets)) = cache.as_ref().filter(|_| cached > 0) {
-                writes.push(if cached == 1 {
-                    (24, Desc::StorageTexels(view))
-                } else {
-                    (24, Desc::Texels(view))
-                });
-                writes.push((25, Desc::Storage(sums)));
-                writes.push((26, Desc::Storage(offsets)));
-                if let Some(s) = &senders {
-                    writes.push((28, Desc::Texels(&s.texels)));
-                }
-            }
-            if let Some(g) = &inputs.ground {
-                writes.push((11, Desc::Storage(g.views)));
-                writes.push((12, Desc::Storage(g.fits)));
-                if far_field.is_some() {
-                    let far = g
-                        .far_fits
-                        .expect("aggregates come with their senders' ground views");
-                    writes.push((13, Desc::Storage(far)));
-                }
-            }
-            let lanes = if groups.is_none() {
-                String::new()
-            } else {
-                format!("_lanes{lanes}")
-            };
-            let cache = if cached > 0 {
-                format!("_cache{cached}")
-            } else {
-                String::new()
-            };
-            DeferredCompute::new::<ExchangePush>(
-                ctx,
-                &format!(
-                    "indirect.comp/tree{variant}_next{}_ground{}{lanes}{cache}",
-                    b_out.is_some() as u32,
-                    inputs.ground.is_some() as u32
-                ),
-                &writes,
-            )
+        let bindings = DispatchBindings {
+            inputs,
+            structure: &structure,
+            sorted: &sorted,
+            e_ind: &e_ind,
+            neighbour_count: &neighbour_count,
+            far_field: far_field.as_ref(),
+            grouped: groups.is_some(),
+            group_buffers: group_buffers.as_deref().unwrap_or_default(),
+            texels: &texels,
+            far_geometry: far_geometry.as_ref().map(|(_, v)| v),
+            cache: cache.as_ref(),
+            senders: senders.as_ref(),
+            variant,
+            lanes: group_lanes(gpu),
         };
         let read_cache = if cache.is_some() { 2 } else { 0 };
         let mut dispatches = chain
             .iter()
             .enumerate()
-            .map(|(bounce, &(b_in, b_out))| pipeline(bounce, b_in, b_out, read_cache))
+            .map(|(bounce, &(b_in, b_out))| bindings.pipeline(gpu, bounce, b_in, b_out, read_cache))
             .collect::<GpuResult<Vec<_>>>()?;
         let mut cache_build = match (&cache, chain.first()) {
-            (Some(_), Some(&(b_in, b_out))) => Some(pipeline(0, b_in, b_out, 1)?),
+            (Some(_), Some(&(b_in, b_out))) => Some(bindings.pipeline(gpu, 0, b_in, b_out, 1)?),
             _ => None,
         };
-        // What the scene's first exchange records, compiled side by side (compiling this shader
-        // is most of the pass's set-up on a CPU device): every dispatch but the first when the
-        // cache's builder stands in for it.
-        let skip = cache_build.is_some() as usize;
-        dispatches
-            .iter_mut()
-            .skip(skip)
-            .chain(cache_build.as_mut())
-            .collect::<Vec<_>>()
-            .into_par_iter()
-            .try_for_each(|p| p.compile().map(|_| ()))?;
+        compile_first_exchange(&mut dispatches, cache_build.as_mut())?;
         Ok(IndirectPass {
             dispatches,
             cache_build,
@@ -413,7 +447,7 @@ impl IndirectPass {
             e_ind,
             neighbour_count,
             _ping_pong: ping_pong,
-            _groups: group_buffers,
+            _groups: group_buffers.unwrap_or_default(),
             _texels: texels,
             _far_geometry: far_geometry,
             push_grid,
@@ -438,9 +472,8 @@ impl IndirectPass {
     /// Device memory of the cached pair weights (codes, pair sums, offsets, the senders' packed
     /// exitance); 0 without them.
     pub fn pair_cache_bytes(&self) -> u64 {
-        self._cache.as_ref().map_or(0, |(codes, _, sums, offsets)| {
-            codes.size + sums.size + offsets.size
-        }) + self.senders.as_ref().map_or(0, SenderExitancePass::bytes)
+        self._cache.as_ref().map_or(0, PairCache::bytes)
+            + self.senders.as_ref().map_or(0, SenderExitancePass::bytes)
     }
 
     /// Dispatches of the bounce chain (one per bounce).
@@ -610,6 +643,78 @@ fn node_data(tree: &ExchangeTree, cloud_origin: DVec3) -> Vec<NodeGpu> {
                 tensor_off: [t[3], t[4], t[5], 0.0],
                 links: [n.start, n.end, n.skip, n.far_slot],
             }
+        })
+        .collect()
+}
+
+/// The exchange's outputs and bounce buffers: `E_ind` (2 × vec4 per element, front and back), the
+/// senders each element gathers, and the ping-pong exitance of the bounce in progress (only with
+/// more than one bounce).
+fn bounce_buffers(
+    gpu: &Gpu,
+    leaf_count: u32,
+    bounces: u32,
+) -> GpuResult<(Buffer, Buffer, Vec<Buffer>)> {
+    let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
+    let gpu_buffer = |name: &str| {
+        Buffer::new(
+            &gpu.ctx,
+            name,
+            2 * leaf_count as u64 * 16,
+            storage
+                | vk::BufferUsageFlags::TRANSFER_SRC
+                | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
+            gpu_allocator::MemoryLocation::GpuOnly,
+        )
+    };
+    let e_ind = gpu_buffer("leaf indirect irradiance")?;
+    let neighbour_count = Buffer::new(
+        &gpu.ctx,
+        "neighbours per element",
+        leaf_count as u64 * 4,
+        storage | vk::BufferUsageFlags::TRANSFER_SRC,
+        gpu_allocator::MemoryLocation::GpuOnly,
+    )?;
+    let ping_pong = if bounces > 1 {
+        vec![gpu_buffer("exitance ping")?, gpu_buffer("exitance pong")?]
+    } else {
+        Vec::new()
+    };
+    Ok((e_ind, neighbour_count, ping_pong))
+}
+
+/// Compiles, side by side, what the scene's first exchange records (compiling this shader is
+/// most of the pass's set-up on a CPU device): every dispatch but the first when the cache's
+/// builder stands in for it.
+fn compile_first_exchange(
+    dispatches: &mut [DeferredCompute],
+    cache_build: Option<&mut DeferredCompute>,
+) -> GpuResult<()> {
+    let skip = cache_build.is_some() as usize;
+    dispatches
+        .iter_mut()
+        .skip(skip)
+        .chain(cache_build)
+        .collect::<Vec<_>>()
+        .into_par_iter()
+        .try_for_each(|p| p.compile().map(|_| ()))
+}
+
+/// What each bounce reads and writes: bounce 1 reads B_direct; bounce k > 1 reads what bounce
+/// k − 1 wrote; the last writes no exitance (only its E_ind is kept).
+fn bounce_chain<'a>(
+    b_direct: &'a Buffer,
+    ping_pong: &'a [Buffer],
+    bounces: usize,
+) -> Vec<(&'a Buffer, Option<&'a Buffer>)> {
+    (0..bounces)
+        .map(|k| {
+            let b_in = if k == 0 {
+                b_direct
+            } else {
+                &ping_pong[(k - 1) % 2]
+            };
+            (b_in, (k + 1 < bounces).then(|| &ping_pong[k % 2]))
         })
         .collect()
 }

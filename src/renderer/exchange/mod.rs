@@ -12,7 +12,7 @@ pub mod leaf_direct;
 pub mod sender_exitance;
 
 use super::{span, CpuSpan, RenderError};
-use crate::forest::Forest;
+use crate::forest::{Forest, LeafElement};
 use crate::gpu::util;
 use crate::gpu::{Buffer, Gpu, GpuResult};
 use crate::indirect::groups::GROUP;
@@ -189,27 +189,7 @@ impl LeafExchange {
         spans: &mut Vec<CpuSpan>,
     ) -> Result<LeafExchange, RenderError> {
         let mode = scene.indirect.mode;
-        let mut warnings = Vec::new();
-        let mut settings = settings;
-        if mode == IndirectMode::PerFragment && settings.bounces > 1 {
-            // (only a fixed count reaches here: "auto" is one bounce per fragment)
-            warnings.push(format!(
-                "{}: `indirect.bounces` = {}: the per-fragment baseline (the thesis's scheme) does one bounce; use `indirect.mode = \"per-leaf\"` for more",
-                scene.source, settings.bounces
-            ));
-            settings.bounces = 1;
-        }
-        if let Some(gain) = settings.bounce_gain {
-            if let Some(missing) = crate::indirect::light_left_out(gain, settings.bounces) {
-                warnings.push(format!(
-                    "{}: `indirect.bounces` = \"auto\": the exchange keeps {:.0} % of each bounce's light, so its {} bounces (the most \"auto\" runs) leave about {:.0} % of the multiple scattering out; set `indirect.bounces` higher for more",
-                    scene.source,
-                    100.0 * gain,
-                    settings.bounces,
-                    100.0 * missing
-                ));
-            }
-        }
+        let (mut settings, mut warnings) = kernel_warnings(scene, settings);
         // The exchange's elements: the leaves (their ids are the forward pass's leaf ids), then the
         // ground's patches when the ground takes part.
         let ground_material = ExchangeMaterials {
@@ -225,53 +205,20 @@ impl LeafExchange {
         } = span(spans, "exchange elements", || {
             ExchangeElements::new(forest, &settings)
         });
-        let ground_patches = ground.map(|(g, _)| g);
         let count = elements.len() as u32;
         let origin = elements
             .iter()
             .fold(DVec3::splat(f64::INFINITY), |m, l| m.min(l.centre));
-        let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
-        let leaf_data: Vec<LeafGpu> = elements
-            .iter()
-            .map(|l| LeafGpu {
-                centre_area: (l.centre - origin).as_vec3().extend(l.area).to_array(),
-                normal_species: l.normal.extend(l.species as f32).to_array(),
-            })
-            .collect();
-        // (Texel usage: grouped receivers read senders through texel views, `IndirectPass`.)
-        let texels = vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER;
-        let leaves = span(spans, "upload leaf cloud", || {
-            util::device_buffer(gpu, "leaf cloud", &leaf_data, storage | texels)
-        })?;
-        let kernels =
-            util::device_buffer(gpu, "species kernels", &kernel_data(&settings), storage)?;
-        let b_direct = Buffer::new(
-            &gpu.ctx,
-            "leaf direct exitance",
-            2 * count as u64 * 16,
-            storage | vk::BufferUsageFlags::TRANSFER_SRC | texels,
-            gpu_allocator::MemoryLocation::GpuOnly,
-        )?;
-        let e_direct = leaf_irradiance
-            .then(|| {
-                Buffer::new(
-                    &gpu.ctx,
-                    "leaf direct irradiance",
-                    2 * count as u64 * 16,
-                    storage | vk::BufferUsageFlags::TRANSFER_SRC,
-                    gpu_allocator::MemoryLocation::GpuOnly,
-                )
-            })
-            .transpose()?;
+        let cloud = CloudBuffers::new(gpu, &elements, origin, &settings, leaf_irradiance, spans)?;
         let direct = LeafDirectPass::new(
             gpu,
             sun,
             sky,
             inputs,
-            &leaves,
+            &cloud.leaves,
             materials,
-            &b_direct,
-            e_direct.as_ref(),
+            &cloud.b_direct,
+            cloud.e_direct.as_ref(),
         )?;
         // With the ground: each element's view of it through the canopy (the quadrature's, and
         // its linear fit that the ground's patches see the element through).
@@ -279,163 +226,50 @@ impl LeafExchange {
         let mut ground_buffers = if ground_views.is_empty() {
             None
         } else {
+            let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
             Some(GroundViewBuffers {
                 views: util::device_buffer(gpu, "ground views", &ground_views, storage)?,
                 fits: util::device_buffer(gpu, "ground view fits", &ground_fits, storage)?,
                 far_fits: None,
             })
         };
-        let radius_of = |species: u32| settings.species[species as usize].map_or(0.0, |k| k.radius);
+        let build = ExchangeBuild {
+            gpu,
+            scene,
+            elements: &elements,
+            origin,
+            ground_material,
+        };
         let mut far_field = None;
         let (indirect, lists, neighbours_per_leaf, grid_cells) = match mode {
             IndirectMode::PerLeaf => {
-                let step = (elements.len() / NEIGHBOUR_SAMPLE).max(1);
-                let sampled: Vec<usize> = (0..elements.len()).step_by(step).collect();
-                let mut grid_built = None;
-                let mut tree_built = None;
-                let mut groups_built: Option<ReceiverGroups> = None;
-                let mut cached = false;
-                let neighbours = match settings.far_field {
-                    None => {
-                        let grid = grid_built.insert(span(spans, "neighbour grid", || {
-                            NeighbourGrid::build(&elements, settings.max_radius())
-                        }));
-                        Neighbours::Grid {
-                            origin: (grid.origin - origin).as_vec3().to_array(),
-                            grid,
-                        }
-                    }
-                    Some(far) => {
-                        let tree: &ExchangeTree =
-                            tree_built.insert(span(spans, "far-field octree", || {
-                                ExchangeTree::build(
-                                    &elements,
-                                    |e| !settings.ground || e.species != ground_material,
-                                    settings.aggregate_sizes(),
-                                )
-                            }));
-                        // Grouped receivers read the senders and aggregates through texel views,
-                        // which a device bounds (at least 65,536 texels): past it, one by one.
-                        let texels = (2 * elements.len()).max(11 * tree.far_nodes.len()) as u64;
-                        let limit = gpu.ctx.properties.limits.max_texel_buffer_elements as u64;
-                        if far.grouped && texels > limit {
-                            warnings.push(format!(
-                                "{}: `indirect.receivers = \"grouped\"` needs {texels} texels per view, more than this device's {limit}: the receivers walk the far field one by one",
-                                scene.source
-                            ));
-                            if let Some(f) = settings.far_field.as_mut() {
-                                f.grouped = false;
-                            }
-                        }
-                        let far = settings.far_field.expect("a far field");
-                        let groups = far.grouped.then(|| {
-                            &*groups_built.insert(span(spans, "receiver groups", || {
-                                ReceiverGroups::build(&elements, &settings, tree, far)
-                            }))
-                        });
-                        // Grouped receivers cache their pair weights where the device allows.
-                        if let Some(g) = groups.filter(|_| scene.indirect.cache) {
-                            match pair_cache_refusal(gpu, g) {
-                                None => cached = true,
-                                Some(why) => warnings.push(format!(
-                                    "{}: the exchange evaluates its pair weights on every bounce: {why} (`indirect.cache = false` says so without this warning)",
-                                    scene.source
-                                )),
-                            }
-                        }
-                        Neighbours::Tree {
-                            tree,
-                            cloud_origin: origin,
-                            groups,
-                        }
-                    }
-                };
-                // The ground's patches weight an aggregate by its senders' mean view of the
-                // ground toward them.
-                if let (Neighbours::Tree { tree, .. }, Some(g)) =
-                    (&neighbours, ground_buffers.as_mut())
-                {
-                    if !tree.far_nodes.is_empty() {
-                        g.far_fits = Some(util::device_buffer(
-                            gpu,
-                            "far-field ground view fits",
-                            &tree.far_fits(&elements, &ground_fits),
-                            storage,
-                        )?);
-                    }
-                }
-                let inputs = ExchangeInputs {
-                    leaves: &leaves,
-                    kernels: &kernels,
+                let exchange = build.per_leaf(
+                    &mut settings,
+                    &cloud,
                     materials,
-                    b_direct: &b_direct,
-                    ground: ground_buffers.as_ref().map(GroundViewBuffers::inputs),
-                };
-                // (on a CPU device most of this span is compiling the exchange's shader variants)
-                let pass = span(spans, "exchange pass", || {
-                    IndirectPass::new(gpu, &neighbours, &inputs, count, settings.bounces, cached)
-                })?;
-                let group_of = match &neighbours {
-                    Neighbours::Tree {
-                        groups: Some(g), ..
-                    } => Some(g.group_of(elements.len())),
-                    _ => None,
-                };
-                let sampled_terms: usize = sampled
-                    .iter()
-                    .map(|&l| terms_of(&neighbours, group_of.as_deref(), &elements, &settings, l))
-                    .sum();
-                if let Some(tree) = &tree_built {
-                    let g = groups_built.as_ref();
-                    let receivers = g.map_or(0, ReceiverGroups::receiver_count);
-                    far_field = Some(FarFieldFigures {
-                        nodes: tree.nodes.len(),
-                        aggregates: tree.far_nodes.len(),
-                        receivers: if g.is_some() { "grouped" } else { "single" },
-                        groups: g.map(|g| g.groups.len()),
-                        list_terms_per_element: g.map(|g| {
-                            (g.pair_terms + g.aggregate_terms()) as f64 / receivers.max(1) as f64
-                        }),
-                        list_aggregates_per_element: g
-                            .map(|g| g.aggregate_terms() as f64 / receivers.max(1) as f64),
-                        list_bytes: g.map(ReceiverGroups::bytes),
-                        pair_cache_bytes: cached.then(|| pass.pair_cache_bytes()),
-                    });
-                }
-                let cells = grid_built.as_ref().map_or(0, NeighbourGrid::cell_count);
-                if let Some(grid) = &grid_built {
-                    warn_loop_limit(gpu, &scene.source, grid, &elements, &settings);
-                }
-                (
-                    Some(pass),
-                    None,
-                    sampled_terms as f64 / sampled.len().max(1) as f64,
-                    cells,
-                )
+                    (&mut ground_buffers, &ground_fits),
+                    spans,
+                    &mut warnings,
+                )?;
+                far_field = exchange.far_field;
+                let mean = exchange.neighbours_per_leaf;
+                (Some(exchange.pass), None, mean, exchange.grid_cells)
             }
             IndirectMode::PerFragment => {
-                let grid = span(spans, "neighbour grid", || {
-                    NeighbourGrid::build(&elements, settings.max_radius())
-                });
-                let limit =
-                    (gpu.ctx.properties.limits.max_storage_buffer_range as u64 / 4).min(1 << 28);
-                let l = span(spans, "neighbour lists", || {
-                    NeighbourLists::build(&forest.leaves, &grid, |l| radius_of(l.species), limit)
-                })
-                .map_err(|e| RenderError::Settings(format!("{}: {e}", scene.source)))?;
-                let mean = l.mean_neighbours();
-                // A storage buffer may not be empty: one padding entry when no leaf has neighbours.
-                let list = if l.list.is_empty() { vec![0] } else { l.list };
-                let offsets =
-                    util::device_buffer(gpu, "neighbour list offsets", &l.offsets, storage)?;
-                let list = util::device_buffer(gpu, "neighbour lists", &list, storage)?;
-                (None, Some((offsets, list)), mean, grid.cell_count())
+                let (lists, mean, cells) = build.per_fragment(forest, &settings, spans)?;
+                (None, Some(lists), mean, cells)
             }
         };
+        let CloudBuffers {
+            leaves,
+            kernels,
+            b_direct,
+            e_direct,
+        } = cloud;
         Ok(LeafExchange {
             origin,
             count,
-            ground_patches,
+            ground_patches: ground.map(|(g, _)| g),
             ground_first: forest.leaves.len() as u32,
             ground_material,
             bark_first,
@@ -577,6 +411,322 @@ impl LeafExchange {
             faces(util::read_device_buffer(gpu, direct)?),
             faces(util::read_device_buffer(gpu, &indirect.e_ind)?),
         )))
+    }
+}
+
+/// The settings the exchange runs with and what it could not do as the scene asked: the
+/// per-fragment baseline does one bounce, and `bounces = "auto"` says how much light its most
+/// bounces leave out.
+fn kernel_warnings(scene: &Scene, mut settings: KernelSettings) -> (KernelSettings, Vec<String>) {
+    let mut warnings = Vec::new();
+    if scene.indirect.mode == IndirectMode::PerFragment && settings.bounces > 1 {
+        // (only a fixed count reaches here: "auto" is one bounce per fragment)
+        warnings.push(format!(
+            "{}: `indirect.bounces` = {}: the per-fragment baseline (the thesis's scheme) does one bounce; use `indirect.mode = \"per-leaf\"` for more",
+            scene.source, settings.bounces
+        ));
+        settings.bounces = 1;
+    }
+    if let Some(gain) = settings.bounce_gain {
+        if let Some(missing) = crate::indirect::light_left_out(gain, settings.bounces) {
+            warnings.push(format!(
+                "{}: `indirect.bounces` = \"auto\": the exchange keeps {:.0} % of each bounce's light, so its {} bounces (the most \"auto\" runs) leave about {:.0} % of the multiple scattering out; set `indirect.bounces` higher for more",
+                scene.source,
+                100.0 * gain,
+                settings.bounces,
+                100.0 * missing
+            ));
+        }
+    }
+    (settings, warnings)
+}
+
+/// The element cloud on the device: each element's centre, area, normal and species
+/// ([`LeafGpu`]), the species' kernels, the direct exitance per face, and (for per-leaf fluxes)
+/// the direct irradiance per face.
+struct CloudBuffers {
+    leaves: Buffer,
+    kernels: Buffer,
+    b_direct: Buffer,
+    e_direct: Option<Buffer>,
+}
+
+impl CloudBuffers {
+    fn new(
+        gpu: &Gpu,
+        elements: &[LeafElement],
+        origin: DVec3,
+        settings: &KernelSettings,
+        leaf_irradiance: bool,
+        spans: &mut Vec<CpuSpan>,
+    ) -> GpuResult<CloudBuffers> {
+        let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        let leaf_data: Vec<LeafGpu> = elements
+            .iter()
+            .map(|l| LeafGpu {
+                centre_area: (l.centre - origin).as_vec3().extend(l.area).to_array(),
+                normal_species: l.normal.extend(l.species as f32).to_array(),
+            })
+            .collect();
+        // (Texel usage: grouped receivers read senders through texel views, `IndirectPass`.)
+        let texels = vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER;
+        let leaves = span(spans, "upload leaf cloud", || {
+            util::device_buffer(gpu, "leaf cloud", &leaf_data, storage | texels)
+        })?;
+        let kernels = util::device_buffer(gpu, "species kernels", &kernel_data(settings), storage)?;
+        let faces = 2 * elements.len() as u64 * 16;
+        let b_direct = Buffer::new(
+            &gpu.ctx,
+            "leaf direct exitance",
+            faces,
+            storage | vk::BufferUsageFlags::TRANSFER_SRC | texels,
+            gpu_allocator::MemoryLocation::GpuOnly,
+        )?;
+        let e_direct = leaf_irradiance
+            .then(|| {
+                Buffer::new(
+                    &gpu.ctx,
+                    "leaf direct irradiance",
+                    faces,
+                    storage | vk::BufferUsageFlags::TRANSFER_SRC,
+                    gpu_allocator::MemoryLocation::GpuOnly,
+                )
+            })
+            .transpose()?;
+        Ok(CloudBuffers {
+            leaves,
+            kernels,
+            b_direct,
+            e_direct,
+        })
+    }
+}
+
+/// What the exchange's neighbour structures are built from.
+struct ExchangeBuild<'a> {
+    gpu: &'a Gpu,
+    scene: &'a Scene,
+    elements: &'a [LeafElement],
+    /// The world position the element cloud is stored relative to.
+    origin: DVec3,
+    ground_material: u32,
+}
+
+/// The per-leaf exchange's pass and its figures.
+struct PerLeafExchange {
+    pass: IndirectPass,
+    neighbours_per_leaf: f64,
+    grid_cells: usize,
+    far_field: Option<FarFieldFigures>,
+}
+
+impl ExchangeBuild<'_> {
+    /// The per-leaf exchange: its senders over a neighbour grid (the exact sum) or the far
+    /// field's octree (with receiver groups and cached pair weights where the scene and the
+    /// device allow), and its pass. With the ground in the exchange, `ground` holds the ground
+    /// views' buffers (which gain the aggregates' fits) and the per-element fits.
+    fn per_leaf(
+        &self,
+        settings: &mut KernelSettings,
+        cloud: &CloudBuffers,
+        materials: &Buffer,
+        ground: (&mut Option<GroundViewBuffers>, &[GroundFit]),
+        spans: &mut Vec<CpuSpan>,
+        warnings: &mut Vec<String>,
+    ) -> Result<PerLeafExchange, RenderError> {
+        let (gpu, elements) = (self.gpu, self.elements);
+        let (ground_buffers, ground_fits) = ground;
+        let mut grid_built = None;
+        let mut tree_built = None;
+        let mut groups_built = None;
+        let mut cached = false;
+        let neighbours = match settings.far_field {
+            None => {
+                let grid = grid_built.insert(span(spans, "neighbour grid", || {
+                    NeighbourGrid::build(elements, settings.max_radius())
+                }));
+                Neighbours::Grid {
+                    origin: (grid.origin - self.origin).as_vec3().to_array(),
+                    grid,
+                }
+            }
+            Some(_) => self.tree_neighbours(
+                settings,
+                (&mut tree_built, &mut groups_built),
+                &mut cached,
+                spans,
+                warnings,
+            ),
+        };
+        // The ground's patches weight an aggregate by its senders' mean view of the
+        // ground toward them.
+        if let (Neighbours::Tree { tree, .. }, Some(g)) = (&neighbours, ground_buffers.as_mut()) {
+            if !tree.far_nodes.is_empty() {
+                g.far_fits = Some(util::device_buffer(
+                    gpu,
+                    "far-field ground view fits",
+                    &tree.far_fits(elements, ground_fits),
+                    vk::BufferUsageFlags::STORAGE_BUFFER,
+                )?);
+            }
+        }
+        let inputs = ExchangeInputs {
+            leaves: &cloud.leaves,
+            kernels: &cloud.kernels,
+            materials,
+            b_direct: &cloud.b_direct,
+            ground: ground_buffers.as_ref().map(GroundViewBuffers::inputs),
+        };
+        let count = elements.len() as u32;
+        // (on a CPU device most of this span is compiling the exchange's shader variants)
+        let pass = span(spans, "exchange pass", || {
+            IndirectPass::new(gpu, &neighbours, &inputs, count, settings.bounces, cached)
+        })?;
+        let neighbours_per_leaf = sampled_terms(&neighbours, elements, settings);
+        let far_field = tree_built
+            .as_ref()
+            .map(|tree| far_field_figures(tree, groups_built.as_ref(), cached, &pass));
+        if let Some(grid) = &grid_built {
+            warn_loop_limit(gpu, &self.scene.source, grid, elements, settings);
+        }
+        Ok(PerLeafExchange {
+            pass,
+            neighbours_per_leaf,
+            grid_cells: grid_built.as_ref().map_or(0, NeighbourGrid::cell_count),
+            far_field,
+        })
+    }
+
+    /// The far field's octree over the senders (the ground's patches send through the
+    /// ground-plane term instead when the ground takes part), with receiver groups when the
+    /// scene asks and the device's texel views allow, and whether their pair weights are cached.
+    fn tree_neighbours<'t>(
+        &self,
+        settings: &mut KernelSettings,
+        built: (&'t mut Option<ExchangeTree>, &'t mut Option<ReceiverGroups>),
+        cached: &mut bool,
+        spans: &mut Vec<CpuSpan>,
+        warnings: &mut Vec<String>,
+    ) -> Neighbours<'t> {
+        let (scene, elements) = (self.scene, self.elements);
+        let ground_material = self.ground_material;
+        let tree: &ExchangeTree = built.0.insert(span(spans, "far-field octree", || {
+            ExchangeTree::build(
+                elements,
+                |e| !settings.ground || e.species != ground_material,
+                settings.aggregate_sizes(),
+            )
+        }));
+        // Grouped receivers read the senders and aggregates through texel views, which a device
+        // bounds (at least 65,536 texels): past it, one by one.
+        let texels = (2 * elements.len()).max(11 * tree.far_nodes.len()) as u64;
+        let limit = self.gpu.ctx.properties.limits.max_texel_buffer_elements as u64;
+        if let Some(f) = settings
+            .far_field
+            .as_mut()
+            .filter(|f| f.grouped && texels > limit)
+        {
+            warnings.push(format!(
+                "{}: `indirect.receivers = \"grouped\"` needs {texels} texels per view, more than this device's {limit}: the receivers walk the far field one by one",
+                scene.source
+            ));
+            f.grouped = false;
+        }
+        let far = settings.far_field.expect("a far field");
+        let groups = far.grouped.then(|| {
+            &*built.1.insert(span(spans, "receiver groups", || {
+                ReceiverGroups::build(elements, settings, tree, far)
+            }))
+        });
+        // Grouped receivers cache their pair weights where the device allows.
+        if let Some(g) = groups.filter(|_| scene.indirect.cache) {
+            match pair_cache_refusal(self.gpu, g) {
+                None => *cached = true,
+                Some(why) => warnings.push(format!(
+                    "{}: the exchange evaluates its pair weights on every bounce: {why} (`indirect.cache = false` says so without this warning)",
+                    scene.source
+                )),
+            }
+        }
+        Neighbours::Tree {
+            tree,
+            cloud_origin: self.origin,
+            groups,
+        }
+    }
+
+    /// The thesis's per-fragment baseline: each leaf's neighbour list within its radius, on the
+    /// device, with the mean list length and the grid's cell count.
+    fn per_fragment(
+        &self,
+        forest: &Forest,
+        settings: &KernelSettings,
+        spans: &mut Vec<CpuSpan>,
+    ) -> Result<((Buffer, Buffer), f64, usize), RenderError> {
+        let gpu = self.gpu;
+        let grid = span(spans, "neighbour grid", || {
+            NeighbourGrid::build(self.elements, settings.max_radius())
+        });
+        let limit = (gpu.ctx.properties.limits.max_storage_buffer_range as u64 / 4).min(1 << 28);
+        let radius_of = |species: u32| settings.species[species as usize].map_or(0.0, |k| k.radius);
+        let l = span(spans, "neighbour lists", || {
+            NeighbourLists::build(&forest.leaves, &grid, |l| radius_of(l.species), limit)
+        })
+        .map_err(|e| RenderError::Settings(format!("{}: {e}", self.scene.source)))?;
+        let mean = l.mean_neighbours();
+        // A storage buffer may not be empty: one padding entry when no leaf has neighbours.
+        let list = if l.list.is_empty() { vec![0] } else { l.list };
+        let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
+        let offsets = util::device_buffer(gpu, "neighbour list offsets", &l.offsets, storage)?;
+        let list = util::device_buffer(gpu, "neighbour lists", &list, storage)?;
+        Ok(((offsets, list), mean, grid.cell_count()))
+    }
+}
+
+/// The mean terms an element gathers, from [`NEIGHBOUR_SAMPLE`] elements evenly spread.
+fn sampled_terms(
+    neighbours: &Neighbours,
+    elements: &[LeafElement],
+    settings: &KernelSettings,
+) -> f64 {
+    let step = (elements.len() / NEIGHBOUR_SAMPLE).max(1);
+    let sampled: Vec<usize> = (0..elements.len()).step_by(step).collect();
+    let group_of = match neighbours {
+        Neighbours::Tree {
+            groups: Some(g), ..
+        } => Some(g.group_of(elements.len())),
+        _ => None,
+    };
+    let terms: usize = sampled
+        .iter()
+        .map(|&l| terms_of(neighbours, group_of.as_deref(), elements, settings, l))
+        .sum();
+    terms as f64 / sampled.len().max(1) as f64
+}
+
+/// The far field's figures for `--json` and the bench.
+fn far_field_figures(
+    tree: &ExchangeTree,
+    groups: Option<&ReceiverGroups>,
+    cached: bool,
+    pass: &IndirectPass,
+) -> FarFieldFigures {
+    let receivers = groups.map_or(0, ReceiverGroups::receiver_count);
+    FarFieldFigures {
+        nodes: tree.nodes.len(),
+        aggregates: tree.far_nodes.len(),
+        receivers: if groups.is_some() {
+            "grouped"
+        } else {
+            "single"
+        },
+        groups: groups.map(|g| g.groups.len()),
+        list_terms_per_element: groups
+            .map(|g| (g.pair_terms + g.aggregate_terms()) as f64 / receivers.max(1) as f64),
+        list_aggregates_per_element: groups
+            .map(|g| g.aggregate_terms() as f64 / receivers.max(1) as f64),
+        list_bytes: groups.map(ReceiverGroups::bytes),
+        pair_cache_bytes: cached.then(|| pass.pair_cache_bytes()),
     }
 }
 
