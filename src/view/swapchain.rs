@@ -283,6 +283,54 @@ impl Presenter {
             }
             return Ok(());
         }
+        let format = self.surface_format(&caps)?;
+        let can_read = caps
+            .supported_usage_flags
+            .contains(vk::ImageUsageFlags::TRANSFER_SRC);
+        let mut usage = vk::ImageUsageFlags::TRANSFER_DST;
+        if can_read {
+            usage |= vk::ImageUsageFlags::TRANSFER_SRC;
+        }
+        let mut count = caps.min_image_count + 1;
+        if caps.max_image_count > 0 {
+            count = count.min(caps.max_image_count);
+        }
+        let alpha = if caps
+            .supported_composite_alpha
+            .contains(vk::CompositeAlphaFlagsKHR::OPAQUE)
+        {
+            vk::CompositeAlphaFlagsKHR::OPAQUE
+        } else {
+            vk::CompositeAlphaFlagsKHR::INHERIT
+        };
+        let info = vk::SwapchainCreateInfoKHR::default()
+            .surface(self.surface)
+            .min_image_count(count)
+            .image_format(format.format)
+            .image_color_space(format.color_space)
+            .image_extent(extent)
+            .image_array_layers(1)
+            .image_usage(usage)
+            .image_sharing_mode(vk::SharingMode::EXCLUSIVE)
+            .pre_transform(caps.current_transform)
+            .composite_alpha(alpha)
+            .present_mode(self.present_mode)
+            .clipped(true)
+            .old_swapchain(old.as_ref().map_or(vk::SwapchainKHR::null(), |c| c.raw));
+        // SAFETY: valid create info; the old swapchain (if any) is retired by this call.
+        let created = unsafe { self.swapchain_fn.create_swapchain(&info, None) };
+        if let Some(old) = old {
+            self.destroy_chain(old);
+        }
+        let raw = created.call("vkCreateSwapchainKHR")?;
+        self.swapchains_created += 1;
+        self.chain = Some(self.chain_of(raw, extent, format, can_read)?);
+        Ok(())
+    }
+
+    /// The window surface's 8-bit format the frames are blitted onto.
+    fn surface_format(&self, caps: &vk::SurfaceCapabilitiesKHR) -> GpuResult<vk::SurfaceFormatKHR> {
+        let ctx = &self.ctx;
         // SAFETY: plain query.
         let formats = unsafe {
             self.surface_fn
@@ -333,46 +381,19 @@ impl Presenter {
                 "the window's swapchain images cannot be copied to (no TRANSFER_DST usage)".into(),
             ));
         }
-        let can_read = caps
-            .supported_usage_flags
-            .contains(vk::ImageUsageFlags::TRANSFER_SRC);
-        let mut usage = vk::ImageUsageFlags::TRANSFER_DST;
-        if can_read {
-            usage |= vk::ImageUsageFlags::TRANSFER_SRC;
-        }
-        let mut count = caps.min_image_count + 1;
-        if caps.max_image_count > 0 {
-            count = count.min(caps.max_image_count);
-        }
-        let alpha = if caps
-            .supported_composite_alpha
-            .contains(vk::CompositeAlphaFlagsKHR::OPAQUE)
-        {
-            vk::CompositeAlphaFlagsKHR::OPAQUE
-        } else {
-            vk::CompositeAlphaFlagsKHR::INHERIT
-        };
-        let info = vk::SwapchainCreateInfoKHR::default()
-            .surface(self.surface)
-            .min_image_count(count)
-            .image_format(format.format)
-            .image_color_space(format.color_space)
-            .image_extent(extent)
-            .image_array_layers(1)
-            .image_usage(usage)
-            .image_sharing_mode(vk::SharingMode::EXCLUSIVE)
-            .pre_transform(caps.current_transform)
-            .composite_alpha(alpha)
-            .present_mode(self.present_mode)
-            .clipped(true)
-            .old_swapchain(old.as_ref().map_or(vk::SwapchainKHR::null(), |c| c.raw));
-        // SAFETY: valid create info; the old swapchain (if any) is retired by this call.
-        let created = unsafe { self.swapchain_fn.create_swapchain(&info, None) };
-        if let Some(old) = old {
-            self.destroy_chain(old);
-        }
-        let raw = created.call("vkCreateSwapchainKHR")?;
-        self.swapchains_created += 1;
+        Ok(format)
+    }
+
+    /// The chain of the swapchain `raw` just created: its images and one render-finished
+    /// semaphore each; on failure the swapchain and what was made are destroyed.
+    fn chain_of(
+        &mut self,
+        raw: vk::SwapchainKHR,
+        extent: vk::Extent2D,
+        format: vk::SurfaceFormatKHR,
+        can_read: bool,
+    ) -> GpuResult<Chain> {
+        let ctx = self.ctx.clone();
         // SAFETY: swapchain just created.
         let images = match unsafe { self.swapchain_fn.get_swapchain_images(raw) } {
             Ok(i) => i,
@@ -410,15 +431,14 @@ impl Presenter {
                 }
             }
         }
-        self.chain = Some(Chain {
+        Ok(Chain {
             raw,
             images,
             extent,
             format,
             done,
             can_read,
-        });
-        Ok(())
+        })
     }
 
     fn destroy_chain(&mut self, c: Chain) {
@@ -490,17 +510,7 @@ impl Presenter {
         self.ensure_source(w, h, is_srgb(format))?;
         let read_back = read_back && can_read;
         if read_back {
-            let need = extent.width as u64 * extent.height as u64 * 4;
-            if self.readback.as_ref().is_none_or(|b| b.size < need) {
-                self.readback = None;
-                self.readback = Some(Buffer::new(
-                    &self.ctx,
-                    "view: screenshot read-back",
-                    need,
-                    vk::BufferUsageFlags::TRANSFER_DST,
-                    MemoryLocation::GpuToCpu,
-                )?);
-            }
+            self.ensure_readback(extent)?;
         }
         let staging = self.staging.as_mut().expect("ensure_source made it");
         staging.write(0, &rgba[..(w * h * 4) as usize])?;
@@ -527,8 +537,6 @@ impl Presenter {
         let chain = self.chain.as_ref().expect("checked above");
         let image = chain.images[index as usize];
         let done = chain.done[index as usize];
-        let source = self.source.as_ref().expect("ensure_source made it");
-        let staging = self.staging.as_ref().expect("ensure_source made it");
         let cmd = self.cmd;
         // SAFETY: the fence wait above means the command buffer is no longer pending.
         unsafe {
@@ -541,15 +549,61 @@ impl Presenter {
             )
             .call("vkBeginCommandBuffer")?;
         }
+        self.record_upload(cmd, image, extent, w, h);
+        match read_back.then_some(self.readback.as_ref()).flatten() {
+            Some(rb) => record_screenshot(&dev, cmd, image, extent, rb),
+            None => barrier(
+                &dev,
+                cmd,
+                image,
+                COPY_WRITE,
+                PRESENT_STAGE,
+                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+                vk::ImageLayout::PRESENT_SRC_KHR,
+            ),
+        }
+        // SAFETY: recording → executable.
+        unsafe { dev.end_command_buffer(cmd) }.call("vkEndCommandBuffer")?;
+        let status = self.submit_and_present(cmd, swapchain, index, done, suboptimal)?;
+        let shot = if read_back {
+            Some(self.read_screenshot(extent, format)?)
+        } else {
+            None
+        };
+        Ok((status, shot))
+    }
+
+    /// A read-back buffer that holds a whole swapchain image of `extent`.
+    fn ensure_readback(&mut self, extent: vk::Extent2D) -> GpuResult<()> {
+        let need = extent.width as u64 * extent.height as u64 * 4;
+        if self.readback.as_ref().is_none_or(|b| b.size < need) {
+            self.readback = None;
+            self.readback = Some(Buffer::new(
+                &self.ctx,
+                "view: screenshot read-back",
+                need,
+                vk::BufferUsageFlags::TRANSFER_DST,
+                MemoryLocation::GpuToCpu,
+            )?);
+        }
+        Ok(())
+    }
+
+    /// Records the staging buffer's `w`×`h` pixels into the source image, the clear of the
+    /// swapchain image's bars and the blit onto it (fitted), which leaves it in
+    /// `TRANSFER_DST_OPTIMAL`.
+    fn record_upload(
+        &self,
+        cmd: vk::CommandBuffer,
+        image: vk::Image,
+        extent: vk::Extent2D,
+        w: u32,
+        h: u32,
+    ) {
+        let dev = &self.ctx.device;
+        let source = self.source.as_ref().expect("ensure_source made it");
+        let staging = self.staging.as_ref().expect("ensure_source made it");
         let none = (vk::PipelineStageFlags2::NONE, vk::AccessFlags2::NONE);
-        let copy_w = (
-            vk::PipelineStageFlags2::ALL_TRANSFER,
-            vk::AccessFlags2::TRANSFER_WRITE,
-        );
-        let copy_r = (
-            vk::PipelineStageFlags2::ALL_TRANSFER,
-            vk::AccessFlags2::TRANSFER_READ,
-        );
         // The swapchain image's transition waits on the acquire semaphore (signalled before
         // ALL_TRANSFER, the submission's wait stage).
         let acquire_stage = (
@@ -557,20 +611,20 @@ impl Presenter {
             vk::AccessFlags2::NONE,
         );
         barrier(
-            &dev,
+            dev,
             cmd,
             source.raw,
             none,
-            copy_w,
+            COPY_WRITE,
             vk::ImageLayout::UNDEFINED,
             vk::ImageLayout::TRANSFER_DST_OPTIMAL,
         );
         barrier(
-            &dev,
+            dev,
             cmd,
             image,
             acquire_stage,
-            copy_w,
+            COPY_WRITE,
             vk::ImageLayout::UNDEFINED,
             vk::ImageLayout::TRANSFER_DST_OPTIMAL,
         );
@@ -619,20 +673,35 @@ impl Presenter {
             }
         }
         barrier(
-            &dev,
+            dev,
             cmd,
             source.raw,
-            copy_w,
-            copy_r,
+            COPY_WRITE,
+            COPY_READ,
             vk::ImageLayout::TRANSFER_DST_OPTIMAL,
             vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
         );
+        self.record_scaled_blit(cmd, image, (dst0, dst1), w, h);
+    }
+
+    /// Records the blit of the source image's `w`×`h` pixels onto `dst` of the swapchain image,
+    /// after the clear of its bars (both in `TRANSFER_DST_OPTIMAL`).
+    fn record_scaled_blit(
+        &self,
+        cmd: vk::CommandBuffer,
+        image: vk::Image,
+        (dst0, dst1): (vk::Offset3D, vk::Offset3D),
+        w: u32,
+        h: u32,
+    ) {
+        let dev = &self.ctx.device;
+        let source = self.source.as_ref().expect("ensure_source made it");
         // Clear → blit on the swapchain image: same layout, a write-after-write dependency.
         let b = [vk::MemoryBarrier2::default()
-            .src_stage_mask(copy_w.0)
-            .src_access_mask(copy_w.1)
-            .dst_stage_mask(copy_w.0)
-            .dst_access_mask(copy_w.1)];
+            .src_stage_mask(COPY_WRITE.0)
+            .src_access_mask(COPY_WRITE.1)
+            .dst_stage_mask(COPY_WRITE.0)
+            .dst_access_mask(COPY_WRITE.1)];
         // SAFETY: recording.
         unsafe {
             dev.cmd_pipeline_barrier2(cmd, &vk::DependencyInfo::default().memory_barriers(&b));
@@ -664,74 +733,18 @@ impl Presenter {
                 filter,
             );
         }
-        let present_stage = (
-            vk::PipelineStageFlags2::ALL_COMMANDS,
-            vk::AccessFlags2::NONE,
-        );
-        if read_back {
-            let rb = self.readback.as_ref().expect("made above");
-            barrier(
-                &dev,
-                cmd,
-                image,
-                copy_w,
-                copy_r,
-                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-            );
-            let region = [vk::BufferImageCopy {
-                buffer_offset: 0,
-                buffer_row_length: 0,
-                buffer_image_height: 0,
-                image_subresource: LAYERS,
-                image_offset: vk::Offset3D::default(),
-                image_extent: vk::Extent3D {
-                    width: extent.width,
-                    height: extent.height,
-                    depth: 1,
-                },
-            }];
-            // SAFETY: recording; image in TRANSFER_SRC; the buffer holds the whole image.
-            unsafe {
-                dev.cmd_copy_image_to_buffer(
-                    cmd,
-                    image,
-                    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                    rb.raw,
-                    &region,
-                )
-            };
-            let b = [vk::MemoryBarrier2::default()
-                .src_stage_mask(copy_w.0)
-                .src_access_mask(copy_w.1)
-                .dst_stage_mask(vk::PipelineStageFlags2::HOST)
-                .dst_access_mask(vk::AccessFlags2::HOST_READ)];
-            // SAFETY: recording.
-            unsafe {
-                dev.cmd_pipeline_barrier2(cmd, &vk::DependencyInfo::default().memory_barriers(&b))
-            };
-            barrier(
-                &dev,
-                cmd,
-                image,
-                copy_r,
-                present_stage,
-                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-                vk::ImageLayout::PRESENT_SRC_KHR,
-            );
-        } else {
-            barrier(
-                &dev,
-                cmd,
-                image,
-                copy_w,
-                present_stage,
-                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-                vk::ImageLayout::PRESENT_SRC_KHR,
-            );
-        }
-        // SAFETY: recording → executable.
-        unsafe { dev.end_command_buffer(cmd) }.call("vkEndCommandBuffer")?;
+    }
+
+    /// Submits `cmd` (waiting on the acquire, signalling `done`) and presents image `index`.
+    fn submit_and_present(
+        &self,
+        cmd: vk::CommandBuffer,
+        swapchain: vk::SwapchainKHR,
+        index: u32,
+        done: vk::Semaphore,
+        suboptimal: bool,
+    ) -> GpuResult<Presented> {
+        let dev = &self.ctx.device;
         let waits = [vk::SemaphoreSubmitInfo::default()
             .semaphore(self.acquire)
             .stage_mask(vk::PipelineStageFlags2::ALL_TRANSFER)];
@@ -743,7 +756,8 @@ impl Presenter {
             .wait_semaphore_infos(&waits)
             .command_buffer_infos(&cmds)
             .signal_semaphore_infos(&signals)];
-        // SAFETY: fence signalled (waited above) → reset; the command buffer is executable.
+        // SAFETY: fence signalled (waited on by `present`) → reset; the command buffer is
+        // executable.
         unsafe {
             dev.reset_fences(&[self.fence]).call("vkResetFences")?;
             dev.queue_submit2(self.queue, &submit, self.fence)
@@ -759,37 +773,107 @@ impl Presenter {
         // SAFETY: the image was acquired and is transitioned to PRESENT_SRC by the submission
         // that signals `done`.
         let presented = unsafe { self.swapchain_fn.queue_present(self.queue, &info) };
-        let status = match presented {
-            Ok(false) if !suboptimal => Presented::Ok,
-            Ok(_) | Err(vk::Result::ERROR_OUT_OF_DATE_KHR) => Presented::Recreate,
-            Err(e) => {
-                return Err(GpuError::Vk {
-                    call: "vkQueuePresentKHR",
-                    result: e,
-                })
-            }
-        };
-        let shot = if read_back {
-            // SAFETY: fence of this device; the read-back is complete after it.
-            unsafe { dev.wait_for_fences(&[self.fence], true, u64::MAX) }
-                .call("vkWaitForFences")?;
-            let rb = self.readback.as_ref().expect("made above");
-            let n = (extent.width * extent.height * 4) as usize;
-            let mut px = rb.read()?[..n].to_vec();
-            if matches!(
-                format,
-                vk::Format::B8G8R8A8_UNORM | vk::Format::B8G8R8A8_SRGB
-            ) {
-                for p in px.chunks_exact_mut(4) {
-                    p.swap(0, 2);
-                }
-            }
-            Some((extent.width, extent.height, px))
-        } else {
-            None
-        };
-        Ok((status, shot))
+        match presented {
+            Ok(false) if !suboptimal => Ok(Presented::Ok),
+            Ok(_) | Err(vk::Result::ERROR_OUT_OF_DATE_KHR) => Ok(Presented::Recreate),
+            Err(e) => Err(GpuError::Vk {
+                call: "vkQueuePresentKHR",
+                result: e,
+            }),
+        }
     }
+
+    /// The presented image, once the frame's submission is done, as RGBA8.
+    fn read_screenshot(&self, extent: vk::Extent2D, format: vk::Format) -> GpuResult<Screenshot> {
+        let dev = &self.ctx.device;
+        // SAFETY: fence of this device; the read-back is complete after it.
+        unsafe { dev.wait_for_fences(&[self.fence], true, u64::MAX) }.call("vkWaitForFences")?;
+        let rb = self.readback.as_ref().expect("ensure_readback made it");
+        let n = (extent.width * extent.height * 4) as usize;
+        let mut px = rb.read()?[..n].to_vec();
+        if matches!(
+            format,
+            vk::Format::B8G8R8A8_UNORM | vk::Format::B8G8R8A8_SRGB
+        ) {
+            for p in px.chunks_exact_mut(4) {
+                p.swap(0, 2);
+            }
+        }
+        Ok((extent.width, extent.height, px))
+    }
+}
+
+/// A transfer's write, and its read.
+const COPY_WRITE: (vk::PipelineStageFlags2, vk::AccessFlags2) = (
+    vk::PipelineStageFlags2::ALL_TRANSFER,
+    vk::AccessFlags2::TRANSFER_WRITE,
+);
+const COPY_READ: (vk::PipelineStageFlags2, vk::AccessFlags2) = (
+    vk::PipelineStageFlags2::ALL_TRANSFER,
+    vk::AccessFlags2::TRANSFER_READ,
+);
+/// What the presentation engine waits for (the render-finished semaphore's stage).
+const PRESENT_STAGE: (vk::PipelineStageFlags2, vk::AccessFlags2) = (
+    vk::PipelineStageFlags2::ALL_COMMANDS,
+    vk::AccessFlags2::NONE,
+);
+
+/// Records the copy of the blitted swapchain image (in `TRANSFER_DST_OPTIMAL`) into `rb`, made
+/// visible to the host, and its transition to `PRESENT_SRC_KHR`.
+fn record_screenshot(
+    dev: &ash::Device,
+    cmd: vk::CommandBuffer,
+    image: vk::Image,
+    extent: vk::Extent2D,
+    rb: &Buffer,
+) {
+    barrier(
+        dev,
+        cmd,
+        image,
+        COPY_WRITE,
+        COPY_READ,
+        vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+        vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+    );
+    let region = [vk::BufferImageCopy {
+        buffer_offset: 0,
+        buffer_row_length: 0,
+        buffer_image_height: 0,
+        image_subresource: LAYERS,
+        image_offset: vk::Offset3D::default(),
+        image_extent: vk::Extent3D {
+            width: extent.width,
+            height: extent.height,
+            depth: 1,
+        },
+    }];
+    // SAFETY: recording; image in TRANSFER_SRC; the buffer holds the whole image.
+    unsafe {
+        dev.cmd_copy_image_to_buffer(
+            cmd,
+            image,
+            vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+            rb.raw,
+            &region,
+        )
+    };
+    let b = [vk::MemoryBarrier2::default()
+        .src_stage_mask(COPY_WRITE.0)
+        .src_access_mask(COPY_WRITE.1)
+        .dst_stage_mask(vk::PipelineStageFlags2::HOST)
+        .dst_access_mask(vk::AccessFlags2::HOST_READ)];
+    // SAFETY: recording.
+    unsafe { dev.cmd_pipeline_barrier2(cmd, &vk::DependencyInfo::default().memory_barriers(&b)) };
+    barrier(
+        dev,
+        cmd,
+        image,
+        COPY_READ,
+        PRESENT_STAGE,
+        vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+        vk::ImageLayout::PRESENT_SRC_KHR,
+    );
 }
 
 impl Drop for Presenter {
