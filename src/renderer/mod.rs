@@ -4,30 +4,24 @@
 //! (only for PNG) → read-back. Everything view-independent is uploaded once, and the light-dependent
 //! passes (shadow, leaf-direct, indirect) run only on the first frame after the light changes.
 
+mod build;
 pub mod exchange;
 mod frame;
 pub mod plot;
 
-use crate::forest::canopy::CanopyField;
 use crate::forest::Forest;
-use crate::gpu::util;
-use crate::gpu::{
-    Buffer, Gpu, GpuError, GpuResult, Image, ImageDesc, PassTiming, Sampler, TimestampPool,
-};
-use crate::indirect::KernelSettings;
+use crate::gpu::{Buffer, Gpu, GpuError, GpuResult, PassTiming, TimestampPool};
 use crate::passes::geometry::SceneGeometry;
 use crate::passes::resolve::ResolvePass;
-use crate::passes::scene::{Outputs, SceneInputs, ScenePass, SkyShading, SunShading};
-use crate::passes::shadow::{ShadowLayer, ShadowPass};
+use crate::passes::scene::{Outputs, ScenePass, SkyShading, SunShading};
+use crate::passes::shadow::ShadowPass;
 use crate::passes::shared::FrameUniforms;
-use crate::passes::sky::{SkyPass, SkyTargets};
+use crate::passes::sky::SkyPass;
 use crate::passes::tonemap::TonemapPass;
-use crate::scene::{OutputImages, Projection, Scene, SunVisibility};
+use crate::scene::{OutputImages, Projection, Scene};
 use crate::sky::{SkyRadiance, SkySh};
-use ash::vk;
 use exchange::LeafExchange;
 use glam::{DVec3, Mat4, Vec3};
-use gpu_allocator::MemoryLocation;
 use std::time::Instant;
 
 pub use crate::component::Component;
@@ -143,7 +137,7 @@ pub struct Renderer {
     geometry: SceneGeometry,
     shadow: Option<ShadowPass>,
     /// The canopy field's grids, held for the descriptor sets of the passes that sample them.
-    _canopy: Option<CanopyImages>,
+    _canopy: Option<build::CanopyImages>,
     sky: Option<SkyPass>,
     // Declared before the forward pass whose images they read, so they are destroyed first.
     tonemap: Option<TonemapPass>,
@@ -178,133 +172,6 @@ fn span<T>(spans: &mut Vec<CpuSpan>, name: &str, f: impl FnOnce() -> T) -> T {
     tracing::debug!("set-up span `{name}`: {:.1} ms", s.ms);
     spans.push(s);
     r
-}
-
-/// Refuses, up front, a scene whose GPU buffers cannot fit in the device's memory, with the estimate.
-/// Per leaf: the cloud (32 B), direct exitance (32 B), indirect irradiance (32 B), ping-pong
-/// exitance when bouncing more than once (64 B), its grid index (4 B); plus the meshes.
-fn check_device_memory(gpu: &Gpu, scene: &Scene, forest: &Forest) -> Result<(), RenderError> {
-    let leaves = forest.leaves.len() as u64;
-    let per_leaf = 32
-        + 32
-        + 32
-        + 4
-        + if scene.indirect.bounces.fixed().is_some_and(|n| n <= 1) {
-            0
-        } else {
-            64
-        };
-    let meshes: u64 = forest
-        .species
-        .iter()
-        .map(|s| {
-            (s.vertices.len() * std::mem::size_of::<crate::forest::Vertex>()) as u64
-                + 4 * (s.leaf_indices.len() + s.bark_indices.len()) as u64
-        })
-        .sum();
-    let need = leaves * per_leaf + meshes;
-    let heap = gpu.device_local_heap();
-    // Leave a quarter of the heap to the images, the driver and everything else.
-    if need > heap / 4 * 3 {
-        return Err(GpuError::Limit(format!(
-            "{}: {} leaves need about {:.2} GiB of GPU memory and {} has {:.2} GiB (usable: 3/4 of it); use fewer trees or leaves",
-            scene.source,
-            leaves,
-            need as f64 / (1u64 << 30) as f64,
-            gpu.device_name(),
-            heap as f64 / (1u64 << 30) as f64
-        ))
-        .into());
-    }
-    Ok(())
-}
-
-/// The canopy field on the device (`glsl/lighting.glsl`), each image only when a variant reads
-/// it: the leaf-area density (binding 5, the density and hybrid sun modes) and the sky
-/// visibility (binding 12, `forest::canopy::SkyVisibility` per cell), one grid and one sampler.
-struct CanopyImages {
-    density: Option<Image>,
-    sky_visibility: Option<Image>,
-    sampler: Sampler,
-}
-
-impl CanopyImages {
-    /// Builds the canopy field over the trees (CPU, span `canopy field`) and uploads the grids
-    /// the frame's variants read (span `upload canopy`); the field comes back for its geometry.
-    fn build(
-        gpu: &Gpu,
-        scene: &Scene,
-        forest: &Forest,
-        needs_density: bool,
-        needs_sky_visibility: bool,
-        spans: &mut Vec<CpuSpan>,
-    ) -> GpuResult<(CanopyField, CanopyImages)> {
-        let bounds = forest.tree_bounds().expect("a canopy is built for trees");
-        let field = span(spans, "canopy field", || {
-            CanopyField::build(
-                &forest.leaves,
-                bounds,
-                scene.render.extinction,
-                needs_sky_visibility,
-            )
-        });
-        let [nx, ny, nz] = field.dims;
-        let grid = |name: &str, format: vk::Format, texels: &[u8]| -> GpuResult<Image> {
-            let mut desc = ImageDesc::d2(
-                nx,
-                ny,
-                format,
-                vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
-            );
-            desc.extent.depth = nz;
-            desc.image_type = vk::ImageType::TYPE_3D;
-            desc.view_type = vk::ImageViewType::TYPE_3D;
-            let image = Image::new(&gpu.ctx, name, desc)?;
-            util::upload_image(gpu, &image, texels)?;
-            Ok(image)
-        };
-        let (density, sky_visibility) = span(spans, "upload canopy", || {
-            let density = needs_density
-                .then(|| {
-                    let texels = bytemuck::cast_slice(&field.density);
-                    grid("canopy density", vk::Format::R32_SFLOAT, texels)
-                })
-                .transpose()?;
-            let sky_visibility = match &field.sky_visibility {
-                Some(v) => Some(grid(
-                    "canopy sky visibility",
-                    vk::Format::R32G32B32A32_SFLOAT,
-                    bytemuck::cast_slice(v),
-                )?),
-                None => None,
-            };
-            GpuResult::Ok((density, sky_visibility))
-        })?;
-        let sampler = Sampler::new(
-            &gpu.ctx,
-            "canopy sampler",
-            &vk::SamplerCreateInfo::default()
-                .mag_filter(vk::Filter::LINEAR)
-                .min_filter(vk::Filter::LINEAR)
-                .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-                .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-                .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE),
-        )?;
-        let images = CanopyImages {
-            density,
-            sky_visibility,
-            sampler,
-        };
-        Ok((field, images))
-    }
-
-    fn density(&self) -> Option<(&Image, &Sampler)> {
-        self.density.as_ref().map(|i| (i, &self.sampler))
-    }
-
-    fn sky_visibility(&self) -> Option<(&Image, &Sampler)> {
-        self.sky_visibility.as_ref().map(|i| (i, &self.sampler))
-    }
 }
 
 /// Errors of building or rendering a frame.
@@ -475,264 +342,6 @@ impl Renderer {
             OutputImages::Components => Outputs::Components,
         };
         Self::build(gpu, scene, forest, outputs, false)
-    }
-
-    fn build(
-        gpu: &Gpu,
-        scene: &Scene,
-        forest: &Forest,
-        outputs: Outputs,
-        leaf_irradiance: bool,
-    ) -> Result<Renderer, RenderError> {
-        let mut spans = Vec::new();
-        let cam = &scene.camera;
-        let (width, height) = (cam.width, cam.height);
-        let factor = scene.render.supersample;
-        let max2d = gpu.ctx.properties.limits.max_image_dimension2_d;
-        if width > max2d || height > max2d {
-            return Err(GpuError::Limit(format!(
-                "camera {width}×{height} exceeds this device's largest image ({max2d} per side)"
-            ))
-            .into());
-        }
-        if (width.max(height) as u64) * factor as u64 > max2d as u64 {
-            return Err(GpuError::Limit(format!(
-                "{}: camera {width}×{height} with render.supersample = {factor} needs {}×{} samples, beyond this device's largest image ({max2d} per side); lower render.supersample",
-                scene.source,
-                width as u64 * factor as u64,
-                height as u64 * factor as u64
-            ))
-            .into());
-        }
-        check_device_memory(gpu, scene, forest)?;
-        let mut geometry = span(&mut spans, "upload geometry", || {
-            SceneGeometry::new(gpu, scene, forest)
-        })?;
-        let has_trees = geometry.has_trees();
-        let sun = scene.sun.as_ref().filter(|s| s.is_up());
-        let sun_shading = match (sun, has_trees, scene.render.sun_visibility) {
-            (None, _, _) => SunShading::None,
-            (Some(_), false, _) => SunShading::Unoccluded,
-            (Some(_), true, SunVisibility::ShadowMap) => SunShading::ShadowMap,
-            (Some(_), true, SunVisibility::Density) => SunShading::Density,
-            (Some(_), true, SunVisibility::Hybrid) => SunShading::Hybrid,
-        };
-        let sky_shading = match (&scene.sky, has_trees) {
-            (None, _) => SkyShading::None,
-            (Some(_), false) => SkyShading::Unoccluded,
-            (Some(_), true) => SkyShading::CanopyVisibility,
-        };
-
-        let mut uniforms = FrameUniforms::zeroed_default();
-        let frame = Buffer::new(
-            &gpu.ctx,
-            "frame uniforms",
-            std::mem::size_of::<FrameUniforms>() as u64,
-            vk::BufferUsageFlags::UNIFORM_BUFFER,
-            MemoryLocation::CpuToGpu,
-        )?;
-
-        // Canopy field: only for the density sun modes and the sky's visibility.
-        let needs_density =
-            has_trees && matches!(sun_shading, SunShading::Density | SunShading::Hybrid);
-        let needs_sky_visibility = has_trees && sky_shading == SkyShading::CanopyVisibility;
-        // The exchange needs light to exchange and a kernel. σ depends on the scene alone (with
-        // `sigma = "auto"` most of its span is the visibility measurement through a BVH of the
-        // scene), so it is resolved beside the canopy field's build: each has serial parts that
-        // would leave a core idle.
-        let lit = sun_shading != SunShading::None || sky_shading != SkyShading::None;
-        let mut kernel_spans = Vec::new();
-        let (canopy, kernel) = rayon::join(
-            || {
-                (needs_density || needs_sky_visibility).then(|| {
-                    CanopyImages::build(
-                        gpu,
-                        scene,
-                        forest,
-                        needs_density,
-                        needs_sky_visibility,
-                        &mut spans,
-                    )
-                })
-            },
-            || {
-                lit.then(|| {
-                    span(&mut kernel_spans, "exchange kernel", || {
-                        KernelSettings::resolve(scene, forest)
-                    })
-                })
-                .flatten()
-            },
-        );
-        spans.append(&mut kernel_spans);
-        let canopy = if let Some(built) = canopy {
-            let (field, images) = built?;
-            let ext = field.extent();
-            uniforms.canopy_inv_extent = [
-                (1.0 / ext.x) as f32,
-                (1.0 / ext.y) as f32,
-                (1.0 / ext.z) as f32,
-                field.cell as f32,
-            ];
-            Some((field.origin, images))
-        } else {
-            None
-        };
-        let canopy_origin = canopy.as_ref().map(|c| c.0);
-        let canopy = canopy.map(|(_, images)| images);
-        uniforms.canopy_origin[3] = scene.render.extinction as f32;
-
-        // Shadow map, fitted to the trees as seen from the sun.
-        let shadow = match sun_shading {
-            SunShading::ShadowMap | SunShading::Density | SunShading::Hybrid => {
-                let layers = match sun_shading {
-                    SunShading::ShadowMap => vec![ShadowLayer::Full],
-                    SunShading::Density => vec![ShadowLayer::Opaque],
-                    _ => vec![ShadowLayer::Full, ShadowLayer::Opaque],
-                };
-                let texels = crate::camera::shadow_map_texels(
-                    scene.render.shadow_map,
-                    forest,
-                    layers.len() as u32,
-                    gpu.ctx.properties.limits.max_image_dimension2_d,
-                    gpu.device_local_heap(),
-                );
-                Some(ShadowPass::new(gpu, texels, layers, &frame, &geometry)?)
-            }
-            _ => None,
-        };
-        if let Some(s) = sun {
-            let d = s.direction().as_vec3();
-            uniforms.sun_direction = d.extend(0.0).to_array();
-            uniforms.sun_irradiance = s.irradiance.extend(0.0).to_array();
-        }
-        if let Some(sp) = &shadow {
-            uniforms.shadow_params[1] = sp.layer_index(ShadowLayer::Full);
-            uniforms.shadow_params[2] = sp.layer_index(ShadowLayer::Opaque);
-            uniforms.shadow_params[3] = 1.0 / sp.resolution as f32;
-        }
-
-        // Sky: SH for irradiance, equirect bake for the background.
-        let sky = match &scene.sky {
-            None => None,
-            Some(sky_desc) => {
-                let radiance = SkyRadiance::from_scene(sky_desc, scene.sun.as_ref())?;
-                let sh = span(&mut spans, "sky SH projection", || radiance.project_sh9());
-                uniforms.sky_sh = SkySh::from_sh9(&sh).coeffs;
-                let (w, h) = bake_size(&radiance);
-                let bake = span(&mut spans, "sky bake", || radiance.bake_equirect(w, h));
-                uniforms.sky_params = [h as f32, 1.0, 0.0, 0.0];
-                Some(SkyPass::new(
-                    gpu,
-                    &frame,
-                    &bake,
-                    w,
-                    h,
-                    // With the total alone the background is its one image's.
-                    SkyTargets {
-                        sun: sun_shading != SunShading::None && outputs == Outputs::Components,
-                        indirect: kernel.is_some() && outputs == Outputs::Components,
-                        samples: scene.render.msaa,
-                    },
-                )?)
-            }
-        };
-
-        let mut exchange = None;
-        let scene_pass = if !lit {
-            None // no light at all: every component is zero, nothing to draw
-        } else {
-            let mut inputs = SceneInputs {
-                frame: &frame,
-                shadow: shadow.as_ref(),
-                canopy_density: canopy.as_ref().and_then(CanopyImages::density),
-                sky_visibility: canopy.as_ref().and_then(CanopyImages::sky_visibility),
-                indirect: None,
-            };
-            exchange = kernel
-                .map(|k| {
-                    LeafExchange::new(
-                        gpu,
-                        scene,
-                        forest,
-                        k,
-                        sun_shading,
-                        sky_shading,
-                        &inputs,
-                        &geometry.materials,
-                        leaf_irradiance,
-                        &mut spans,
-                    )
-                })
-                .transpose()?;
-            inputs.indirect = exchange.as_ref().map(LeafExchange::source);
-            if let Some(g) = exchange
-                .as_ref()
-                .and_then(|x| x.ground_patches.as_ref().map(|g| (g, x.ground_first)))
-            {
-                uniforms.ground_ids = [g.0.n, g.1, 1, forest.species.len() as u32];
-            }
-            Some(ScenePass::new(
-                gpu,
-                width * factor,
-                height * factor,
-                scene.render.msaa,
-                sun_shading,
-                sky_shading,
-                outputs,
-                &geometry,
-                &inputs,
-            )?)
-        };
-        let resolve = match &scene_pass {
-            Some(sp) if factor > 1 => Some(ResolvePass::new(gpu, sp, width, height, factor)?),
-            _ => None,
-        };
-        uniforms.ground_beyond = ground_beyond(scene, &uniforms);
-        let frame_origin = forest.frame_origin(cam.target);
-        let timestamps = TimestampPool::new(gpu, 16)?;
-        if timestamps.is_none() {
-            tracing::warn!(
-                "{}: the queue has no timestamps; GPU pass times are not reported",
-                gpu.device_name()
-            );
-        }
-        let mut r = Renderer {
-            width,
-            height,
-            frame_origin,
-            exposure: metered_exposure(scene, &uniforms),
-            curve: cam.display,
-            uniforms,
-            frame,
-            geometry: {
-                if let Some(x) = &exchange {
-                    geometry.set_bark_elements(|k| x.bark_instances.get(k).copied().flatten());
-                }
-                geometry.set_frame_origin(frame_origin)?;
-                geometry
-            },
-            shadow,
-            _canopy: canopy,
-            sky,
-            scene: scene_pass,
-            resolve,
-            tonemap: None,
-            readback: Vec::new(),
-            timestamps,
-            passes: Vec::new(),
-            cpu_spans: spans,
-            sun_shading,
-            sky_shading,
-            exchange,
-            canopy_origin,
-            lighting_dirty: true,
-            progressive_bounces: false,
-            bounces_done: 0,
-        };
-        r.passes = r.choose_passes();
-        r.set_camera(scene, forest, canopy_origin)?;
-        Ok(r)
     }
 
     /// Moves the camera to `scene.camera` (same size). The light-dependent results (shadow map,
