@@ -220,6 +220,23 @@ impl CameraRays {
     }
 }
 
+/// The exposure `scene`'s PNGs are shown at: [`crate::display::metered_exposure`] of its camera on its sun and
+/// its sky, whose band-2 SH `sky_sh9` gives (asked for only when the camera meters). The one rule
+/// the renderer and the reference's PNG share.
+pub fn scene_exposure(
+    scene: &crate::scene::Scene,
+    sky_sh9: impl FnOnce() -> Option<[Vec3; 9]>,
+) -> f32 {
+    let c = &scene.camera;
+    let e = match c.metering {
+        crate::display::Metering::Manual => Vec3::ZERO,
+        crate::display::Metering::Incident => {
+            crate::sky::horizontal_irradiance(scene.sun.as_ref(), sky_sh9().as_ref())
+        }
+    };
+    crate::display::metered_exposure(c.exposure, c.metering, e)
+}
+
 /// What the sun's shadow map is fitted to: the trees' bounds, reaching down to the ground
 /// (y = 0) when there is one, which receives the trees' shadows even where no tree stands on it
 /// (leaves above the ground, not rooted in it).

@@ -97,31 +97,6 @@ pub fn metered_exposure(exposure: f64, metering: Metering, horizontal_irradiance
     }
 }
 
-/// The exposure `scene`'s PNGs are shown at: [`metered_exposure`] of its camera on its sun and
-/// its sky, whose band-2 SH `sky_sh9` gives (asked for only when the camera meters). The one rule
-/// the renderer and the reference's PNG share.
-pub fn scene_exposure(
-    scene: &crate::scene::Scene,
-    sky_sh9: impl FnOnce() -> Option<[Vec3; 9]>,
-) -> f32 {
-    let c = &scene.camera;
-    let e = match c.metering {
-        Metering::Manual => Vec3::ZERO,
-        Metering::Incident => horizontal_irradiance(scene.sun.as_ref(), sky_sh9().as_ref()),
-    };
-    metered_exposure(c.exposure, c.metering, e)
-}
-
-/// Irradiance on an unshadowed horizontal plane: the sun's `irradiance · max(sin elevation, 0)`
-/// plus the sky's irradiance at the zenith normal from its band-2 SH (`crate::sky::sh9_irradiance`).
-pub fn horizontal_irradiance(sun: Option<&crate::scene::Sun>, sky_sh9: Option<&[Vec3; 9]>) -> Vec3 {
-    let sun = sun.filter(|s| s.is_up()).map_or(Vec3::ZERO, |s| {
-        s.irradiance * (s.direction().y.max(0.0) as f32)
-    });
-    let sky = sky_sh9.map_or(Vec3::ZERO, |sh| crate::sky::sh9_irradiance(sh, Vec3::Y));
-    sun + sky.max(Vec3::ZERO)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

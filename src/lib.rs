@@ -1,9 +1,10 @@
 //! sylva — real-time dynamic lighting and shadowing of forests on Vulkan (after Abbas 2018),
 //! with a path-traced ground truth.
 //!
-//! Layers look only down: `scene` (user input) → `forest` (geometry, leaf cloud) → `sky` (sky
-//! radiance, spherical harmonics) → `gpu` (Vulkan, knows nothing of forests) → `passes` (one file
-//! per pass) → `renderer` (the frame graph) → `cli`.
+//! Layers look only down (docs/architecture.md draws them, `tests/architecture.rs` holds the
+//! code to them): `gpu`, `display` → `scene` → `forest`, `sky` → `camera` → `reference`,
+//! `metrics` → `indirect` (the exchange's CPU side) → `passes`, `export` → `renderer` (the frame,
+//! and the exchange's GPU side) → `view` → `cli`.
 
 pub mod camera;
 pub mod cli;

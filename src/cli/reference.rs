@@ -114,7 +114,7 @@ pub fn reference(a: ReferenceArgs) -> Result<()> {
             // The display transform `render` applies (docs/lighting.md "Display"), metered on
             // the same light.
             let exposure =
-                crate::display::scene_exposure(&scene, || rs.sky().map(|s| s.project_sh9()));
+                crate::camera::scene_exposure(&scene, || rs.sky().map(|s| s.project_sh9()));
             let png = output::to_srgb8(&img, exposure, scene.camera.display);
             output::write_png(&a.out, w, h, &png)?
         }

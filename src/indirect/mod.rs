@@ -479,14 +479,14 @@ pub fn leaf_exitance(reflectance: Vec3, transmittance: Vec3, e: [Vec3; 2]) -> [V
 
 /// The exitance (radiance) `a/π · E_h` of an infinite ground beyond its square
 /// (docs/lighting.md "The ground-plane term"): open ground of albedo `a` under the sun and the sky,
-/// `E_h` their irradiance on an unshadowed horizontal plane ([`crate::display::horizontal_irradiance`],
+/// `E_h` their irradiance on an unshadowed horizontal plane ([`crate::sky::horizontal_irradiance`],
 /// the sky through its band-2 SH `sky_sh9` as the direct pass lights the patches), so the
 /// ground-plane term is continuous at the square's edge. No indirect light: no patch gathers
 /// there. Zero for a square ground (nothing beyond it) and without a ground.
 pub fn open_ground_exitance(scene: &Scene, sky_sh9: Option<&[Vec3; 9]>) -> Vec3 {
     match &scene.ground {
         Some(g) if g.extent == crate::scene::GroundExtent::Infinite => {
-            let e = crate::display::horizontal_irradiance(scene.sun.as_ref(), sky_sh9);
+            let e = crate::sky::horizontal_irradiance(scene.sun.as_ref(), sky_sh9);
             g.albedo * e / std::f32::consts::PI
         }
         _ => Vec3::ZERO,

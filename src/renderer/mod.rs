@@ -208,7 +208,7 @@ fn uploaded_sky_sh9(scene: &Scene, uniforms: &FrameUniforms) -> Option<[Vec3; 9]
 }
 
 fn metered_exposure(scene: &Scene, uniforms: &FrameUniforms) -> f32 {
-    crate::display::scene_exposure(scene, || uploaded_sky_sh9(scene, uniforms))
+    crate::camera::scene_exposure(scene, || uploaded_sky_sh9(scene, uniforms))
 }
 
 /// `FrameUniforms::ground_beyond`: [`crate::indirect::open_ground_exitance`] of the scene, its

@@ -190,6 +190,16 @@ fn hemisphere_sum<const K: usize>(
     total
 }
 
+/// Irradiance on an unshadowed horizontal plane: the sun's `irradiance · max(sin elevation, 0)`
+/// plus the sky's irradiance at the zenith normal from its band-2 SH ([`sh9_irradiance`]).
+pub fn horizontal_irradiance(sun: Option<&Sun>, sky_sh9: Option<&[Vec3; 9]>) -> Vec3 {
+    let sun = sun.filter(|s| s.is_up()).map_or(Vec3::ZERO, |s| {
+        s.irradiance * (s.direction().y.max(0.0) as f32)
+    });
+    let sky = sky_sh9.map_or(Vec3::ZERO, |sh| sh9_irradiance(sh, Vec3::Y));
+    sun + sky.max(Vec3::ZERO)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
