@@ -461,19 +461,15 @@ pub fn upload_image(gpu: &Gpu, image: &Image, bytes: &[u8]) -> GpuResult<()> {
             vk::ImageLayout::UNDEFINED,
             vk::ImageLayout::TRANSFER_DST_OPTIMAL,
         );
-        let region = [vk::BufferImageCopy {
-            buffer_offset: 0,
-            buffer_row_length: 0,
-            buffer_image_height: 0,
-            image_subresource: vk::ImageSubresourceLayers {
+        let region = [whole_image_copy(
+            vk::ImageSubresourceLayers {
                 aspect_mask: image.desc.aspect,
                 mip_level: 0,
                 base_array_layer: 0,
                 layer_count: image.desc.layers,
             },
-            image_offset: vk::Offset3D::default(),
-            image_extent: image.desc.extent,
-        }];
+            image.desc.extent,
+        )];
         // SAFETY: the staging buffer holds the whole image; the image is in TRANSFER_DST.
         unsafe {
             dev.cmd_copy_buffer_to_image(
@@ -756,3 +752,27 @@ pub fn read_device_buffer(gpu: &Gpu, buffer: &Buffer) -> GpuResult<Vec<u8>> {
     })?;
     Ok(staging.read()?.to_vec())
 }
+
+/// A buffer ↔ image copy of the whole `extent` of mip level 0 of `layers`, the buffer tightly
+/// packed from its start.
+pub fn whole_image_copy(
+    layers: vk::ImageSubresourceLayers,
+    extent: vk::Extent3D,
+) -> vk::BufferImageCopy {
+    vk::BufferImageCopy {
+        buffer_offset: 0,
+        buffer_row_length: 0,
+        buffer_image_height: 0,
+        image_subresource: layers,
+        image_offset: vk::Offset3D::default(),
+        image_extent: extent,
+    }
+}
+
+/// Mip level 0 of the one colour layer.
+pub const COLOUR_LAYER: vk::ImageSubresourceLayers = vk::ImageSubresourceLayers {
+    aspect_mask: vk::ImageAspectFlags::COLOR,
+    mip_level: 0,
+    base_array_layer: 0,
+    layer_count: 1,
+};

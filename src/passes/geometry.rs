@@ -85,14 +85,32 @@ fn mat4_rel(t: &DAffine3, origin: DVec3) -> [[f32; 4]; 4] {
     glam::DMat4::from(rel).as_mat4().to_cols_array_2d()
 }
 
-impl SceneGeometry {
-    pub fn new(gpu: &Gpu, scene: &Scene, forest: &Forest) -> GpuResult<SceneGeometry> {
-        let mut vertices: Vec<Vertex> = Vec::new();
-        let mut indices: Vec<u32> = Vec::new();
-        let mut world = Vec::new();
-        let (mut leaf_draws, mut bark_draws) = (Vec::new(), Vec::new());
-        let mut slot_instance = Vec::new();
-        let mut species_vertex_offset = vec![0; forest.species.len()];
+/// The forest's meshes batched for drawing, on the host: one vertex and index list for every
+/// species (and the ground), the instances grouped by species, and the draws.
+#[derive(Default)]
+struct MeshBatch {
+    vertices: Vec<Vertex>,
+    indices: Vec<u32>,
+    world: Vec<(DAffine3, [u32; 4])>,
+    leaf_draws: Vec<DrawRange>,
+    bark_draws: Vec<DrawRange>,
+    slot_instance: Vec<Option<usize>>,
+    species_vertex_offset: Vec<i32>,
+}
+
+impl MeshBatch {
+    /// Every species with instances: its vertices, its leaf and bark indices, one draw per run
+    /// of its leaves (per alpha texture, which cuts them) and of its bark (per colour texture).
+    fn of_species(forest: &Forest) -> MeshBatch {
+        let mut batch = MeshBatch {
+            species_vertex_offset: vec![0; forest.species.len()],
+            ..Default::default()
+        };
+        batch.add_species(forest);
+        batch
+    }
+
+    fn add_species(&mut self, forest: &Forest) {
         for (s, geo) in forest.species.iter().enumerate() {
             let insts: Vec<_> = forest
                 .instances
@@ -103,22 +121,33 @@ impl SceneGeometry {
             if insts.is_empty() {
                 continue;
             }
-            let first_instance = world.len() as u32;
+            let first_instance = self.world.len() as u32;
             for (k, i) in &insts {
-                world.push((i.transform, [i.leaf_base, s as u32, 0, 0]));
-                slot_instance.push(Some(*k));
+                self.world
+                    .push((i.transform, [i.leaf_base, s as u32, 0, 0]));
+                self.slot_instance.push(Some(*k));
             }
-            let vertex_offset = vertices.len() as i32;
-            species_vertex_offset[s] = vertex_offset;
-            vertices.extend_from_slice(&geo.vertices);
+            let vertex_offset = self.vertices.len() as i32;
+            self.species_vertex_offset[s] = vertex_offset;
+            self.vertices.extend_from_slice(&geo.vertices);
             // One draw per run of the leaves (per alpha texture, which cuts them) and of the bark
             // (per colour texture), none for an empty list.
             for (list, runs, cut, draws) in [
-                (&geo.leaf_indices, &geo.leaf_alpha, true, &mut leaf_draws),
-                (&geo.bark_indices, &geo.bark_colour, false, &mut bark_draws),
+                (
+                    &geo.leaf_indices,
+                    &geo.leaf_alpha,
+                    true,
+                    &mut self.leaf_draws,
+                ),
+                (
+                    &geo.bark_indices,
+                    &geo.bark_colour,
+                    false,
+                    &mut self.bark_draws,
+                ),
             ] {
-                let first = indices.len() as u32;
-                indices.extend_from_slice(list);
+                let first = self.indices.len() as u32;
+                self.indices.extend_from_slice(list);
                 for run in AlphaRun::covering(runs, list.len()).iter() {
                     if run.indices.is_empty() {
                         continue;
@@ -139,28 +168,27 @@ impl SceneGeometry {
                 }
             }
         }
-        let mut materials: Vec<MaterialData> = scene
-            .species
-            .iter()
-            .zip(&forest.leaf_optics)
-            .map(|(s, o)| MaterialData {
-                leaf_reflectance: o.reflectance.extend(0.0).to_array(),
-                leaf_transmittance: o.transmittance.extend(0.0).to_array(),
-                albedo: s.bark_albedo.extend(0.0).to_array(),
-            })
-            .collect();
-        let ground_draw = forest.ground.as_ref().map(|g| {
-            let base = vertices.len() as i32;
+    }
+
+    /// The ground's square, one instance of material `material`, drawn once.
+    fn add_ground(
+        &mut self,
+        forest: &Forest,
+        materials: &mut Vec<MaterialData>,
+    ) -> Option<DrawRange> {
+        forest.ground.as_ref().map(|g| {
+            let base = self.vertices.len() as i32;
             let (positions, triangles) = g.mesh();
-            vertices.extend(positions.into_iter().map(|position| Vertex {
-                position,
-                leaf: BARK,
-                normal: [0.0, 1.0, 0.0],
-                uv: [0.0; 2],
-            }));
-            let first_index = indices.len() as u32;
-            indices.extend(triangles.iter().flatten());
-            let index_count = indices.len() as u32 - first_index;
+            self.vertices
+                .extend(positions.into_iter().map(|position| Vertex {
+                    position,
+                    leaf: BARK,
+                    normal: [0.0, 1.0, 0.0],
+                    uv: [0.0; 2],
+                }));
+            let first_index = self.indices.len() as u32;
+            self.indices.extend(triangles.iter().flatten());
+            let index_count = self.indices.len() as u32 - first_index;
             let material = materials.len() as u32;
             // As an element of the exchange the ground is a one-sided reflector (albedo.w = 1):
             // ρ_r = a, ρ_t = 0, nothing received from below.
@@ -169,9 +197,9 @@ impl SceneGeometry {
                 leaf_transmittance: [0.0; 4],
                 albedo: g.albedo.extend(1.0).to_array(),
             });
-            let first_instance = world.len() as u32;
-            world.push((DAffine3::IDENTITY, [0, material, 0, 0]));
-            slot_instance.push(None);
+            let first_instance = self.world.len() as u32;
+            self.world.push((DAffine3::IDENTITY, [0, material, 0, 0]));
+            self.slot_instance.push(None);
             DrawRange {
                 first_index,
                 index_count,
@@ -182,7 +210,75 @@ impl SceneGeometry {
                 colour_layer: None,
                 colour_scale: None,
             }
-        });
+        })
+    }
+}
+
+/// Each species' leaf optics and bark albedo ([`MaterialData`]), in species order.
+fn species_materials(scene: &Scene, forest: &Forest) -> Vec<MaterialData> {
+    scene
+        .species
+        .iter()
+        .zip(&forest.leaf_optics)
+        .map(|(s, o)| MaterialData {
+            leaf_reflectance: o.reflectance.extend(0.0).to_array(),
+            leaf_transmittance: o.transmittance.extend(0.0).to_array(),
+            albedo: s.bark_albedo.extend(0.0).to_array(),
+        })
+        .collect()
+}
+
+/// `Forest::leaf_textures` as the layers of one RGBA8 array, and its sampler.
+fn leaf_texture_array(gpu: &Gpu, forest: &Forest) -> GpuResult<(Image, Sampler)> {
+    // sRGB colour (white without one) and the mask in alpha, layer after layer.
+    let (size, layers, texels) = match forest.leaf_textures.first() {
+        None => (1, 1, vec![0u8; 4]),
+        Some(t) => (
+            t.size,
+            forest.leaf_textures.len() as u32,
+            forest
+                .leaf_textures
+                .iter()
+                .flat_map(|t| {
+                    t.alpha.iter().enumerate().flat_map(|(i, &a)| {
+                        let [r, g, b] = t.colour.as_ref().map_or([255; 3], |c| c[i]);
+                        [r, g, b, a]
+                    })
+                })
+                .collect(),
+        ),
+    };
+    let mut desc = ImageDesc::d2(
+        size,
+        size,
+        // UNORM: scene.frag decodes the sRGB colour with the CPU's formula.
+        vk::Format::R8G8B8A8_UNORM,
+        vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
+    );
+    desc.layers = layers;
+    desc.view_type = vk::ImageViewType::TYPE_2D_ARRAY;
+    let leaf_texture = Image::new(&gpu.ctx, "leaf alpha textures", desc)?;
+    util::upload_image(gpu, &leaf_texture, &texels)?;
+    // NEAREST: the alpha test must cut exactly the texels `LeafTexture::opaque` says (the
+    // leaf area and the path tracer use the same cut).
+    let leaf_sampler = Sampler::new(
+        &gpu.ctx,
+        "leaf alpha sampler",
+        &vk::SamplerCreateInfo::default()
+            .mag_filter(vk::Filter::NEAREST)
+            .min_filter(vk::Filter::NEAREST)
+            .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
+            .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE),
+    )?;
+    Ok((leaf_texture, leaf_sampler))
+}
+
+impl SceneGeometry {
+    pub fn new(gpu: &Gpu, scene: &Scene, forest: &Forest) -> GpuResult<SceneGeometry> {
+        let mut batch = MeshBatch::of_species(forest);
+        let mut materials = species_materials(scene, forest);
+        let ground_draw = batch.add_ground(forest, &mut materials);
         // The exchange's bark materials (`ExchangeMaterials::bark`, `trunk`): one-sided
         // reflectors of the bark's albedo, after the ground's slot (empty without a ground).
         if materials.len() == forest.species.len() {
@@ -198,13 +294,13 @@ impl SceneGeometry {
         let vbuf = util::device_buffer(
             gpu,
             "scene vertices",
-            &vertices,
+            &batch.vertices,
             vk::BufferUsageFlags::VERTEX_BUFFER,
         )?;
         let ibuf = util::device_buffer(
             gpu,
             "scene indices",
-            &indices,
+            &batch.indices,
             vk::BufferUsageFlags::INDEX_BUFFER,
         )?;
         let mbuf = util::device_buffer(
@@ -216,51 +312,11 @@ impl SceneGeometry {
         let instances = Buffer::new(
             &gpu.ctx,
             "instances",
-            (world.len().max(1) * std::mem::size_of::<InstanceData>()) as u64,
+            (batch.world.len().max(1) * std::mem::size_of::<InstanceData>()) as u64,
             vk::BufferUsageFlags::VERTEX_BUFFER,
             gpu_allocator::MemoryLocation::CpuToGpu,
         )?;
-        // sRGB colour (white without one) and the mask in alpha, layer after layer.
-        let (size, layers, texels) = match forest.leaf_textures.first() {
-            None => (1, 1, vec![0u8; 4]),
-            Some(t) => (
-                t.size,
-                forest.leaf_textures.len() as u32,
-                forest
-                    .leaf_textures
-                    .iter()
-                    .flat_map(|t| {
-                        t.alpha.iter().enumerate().flat_map(|(i, &a)| {
-                            let [r, g, b] = t.colour.as_ref().map_or([255; 3], |c| c[i]);
-                            [r, g, b, a]
-                        })
-                    })
-                    .collect(),
-            ),
-        };
-        let mut desc = ImageDesc::d2(
-            size,
-            size,
-            // UNORM: scene.frag decodes the sRGB colour with the CPU's formula.
-            vk::Format::R8G8B8A8_UNORM,
-            vk::ImageUsageFlags::SAMPLED | vk::ImageUsageFlags::TRANSFER_DST,
-        );
-        desc.layers = layers;
-        desc.view_type = vk::ImageViewType::TYPE_2D_ARRAY;
-        let leaf_texture = Image::new(&gpu.ctx, "leaf alpha textures", desc)?;
-        util::upload_image(gpu, &leaf_texture, &texels)?;
-        // NEAREST: the alpha test must cut exactly the texels `LeafTexture::opaque` says (the
-        // leaf area and the path tracer use the same cut).
-        let leaf_sampler = Sampler::new(
-            &gpu.ctx,
-            "leaf alpha sampler",
-            &vk::SamplerCreateInfo::default()
-                .mag_filter(vk::Filter::NEAREST)
-                .min_filter(vk::Filter::NEAREST)
-                .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-                .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-                .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE),
-        )?;
+        let (leaf_texture, leaf_sampler) = leaf_texture_array(gpu, forest)?;
         Ok(SceneGeometry {
             vertices: vbuf,
             indices: ibuf,
@@ -269,12 +325,12 @@ impl SceneGeometry {
             material_data: materials,
             leaf_texture,
             leaf_sampler,
-            leaf_draws,
-            bark_draws,
+            leaf_draws: batch.leaf_draws,
+            bark_draws: batch.bark_draws,
             ground_draw,
-            world,
-            slot_instance,
-            species_vertex_offset,
+            world: batch.world,
+            slot_instance: batch.slot_instance,
+            species_vertex_offset: batch.species_vertex_offset,
         })
     }
 

@@ -205,6 +205,203 @@ pub struct ScenePass {
     pub height: u32,
 }
 
+/// A descriptor binding: slot, type, stages.
+type Binding = (u32, vk::DescriptorType, vk::ShaderStageFlags);
+
+/// The forward pass's images at `width`×`height`: one output per mask, their multisampled
+/// attachments (with `samples` > 1) and the depth.
+fn forward_images(
+    ctx: &std::sync::Arc<crate::gpu::Context>,
+    (width, height): (u32, u32),
+    samples: u32,
+    masks: Vec<u32>,
+) -> GpuResult<(Vec<ForwardImage>, Vec<Image>, Image)> {
+    let usage = vk::ImageUsageFlags::COLOR_ATTACHMENT
+        | vk::ImageUsageFlags::STORAGE
+        | vk::ImageUsageFlags::TRANSFER_SRC;
+    let images = masks
+        .into_iter()
+        .map(|mask| {
+            Ok(ForwardImage {
+                mask,
+                image: Image::new(
+                    ctx,
+                    mask_name(mask),
+                    ImageDesc::d2(width, height, COMPONENT_FORMAT, usage),
+                )?,
+            })
+        })
+        .collect::<GpuResult<Vec<_>>>()?;
+    let flags = util::sample_count(samples);
+    let multisampled = if samples > 1 {
+        (0..images.len())
+            .map(|i| {
+                Image::new(
+                    ctx,
+                    &format!("component attachment {i} ({samples} samples)"),
+                    ImageDesc::d2(
+                        width,
+                        height,
+                        COMPONENT_FORMAT,
+                        vk::ImageUsageFlags::COLOR_ATTACHMENT
+                            | vk::ImageUsageFlags::TRANSIENT_ATTACHMENT,
+                    )
+                    .multisampled(flags),
+                )
+            })
+            .collect::<GpuResult<Vec<_>>>()?
+    } else {
+        Vec::new()
+    };
+    let depth = Image::new(
+        ctx,
+        "scene depth",
+        ImageDesc::d2(
+            width,
+            height,
+            vk::Format::D32_SFLOAT,
+            vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
+        )
+        .multisampled(flags),
+    )?;
+    Ok((images, multisampled, depth))
+}
+
+/// The depth pre-pass's pipelines: for leaves cut by their alpha (`scene_depth.frag`) and for
+/// whole surfaces (depth only), each when the scene draws such surfaces. They run the shading
+/// pass's vertex shader with its depth-only variant (scene.vert DEPTH_ONLY: the position and the
+/// uv): the same `precise` code places every vertex identically in both pipelines, which the
+/// EQUAL depth test needs.
+fn depth_pipelines(
+    ctx: &std::sync::Arc<crate::gpu::Context>,
+    frame: &Buffer,
+    geometry: &SceneGeometry,
+    n_targets: usize,
+    samples: u32,
+) -> GpuResult<(Option<Pipeline>, Option<Pipeline>)> {
+    let (fs, vs) = (vk::ShaderStageFlags::FRAGMENT, vk::ShaderStageFlags::VERTEX);
+    let depth_bindings = [
+        (0, vk::DescriptorType::UNIFORM_BUFFER, vs),
+        (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
+    ];
+    let depth_writes = [
+        (0, Desc::Uniform(frame)),
+        (
+            3,
+            Desc::Sampled(
+                &geometry.leaf_texture,
+                geometry.leaf_sampler.raw,
+                vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+            ),
+        ),
+    ];
+    let formats = vec![COMPONENT_FORMAT; n_targets];
+    let depth_pipeline = |fragment: Option<&str>| -> GpuResult<Pipeline> {
+        let layout = util::make_layout(
+            ctx,
+            &depth_bindings,
+            std::mem::size_of::<DrawPush>() as u32,
+            fs,
+        )?;
+        util::write_set(ctx, layout.set, &depth_writes);
+        util::graphics_pipeline(
+            ctx,
+            layout,
+            &GraphicsDesc {
+                vertex: "scene.vert/depth",
+                fragment,
+                vertex_input: Some((VERTEX_STRIDE, POSITION_UV_ATTRIBUTES)),
+                instance_input: Some((INSTANCE_STRIDE, INSTANCE_MODEL_ATTRIBUTES)),
+                color_formats: &formats,
+                // Depth only: the component images are the shading pass's.
+                color_writes: &vec![vk::ColorComponentFlags::empty(); n_targets],
+                depth_format: vk::Format::D32_SFLOAT,
+                depth_write: true,
+                // Reversed Z (the camera's infinite reversed projection): nearer is greater.
+                depth_compare: vk::CompareOp::GREATER,
+                depth_bias: None,
+                samples: util::sample_count(samples),
+                fragment_constants: &[samples],
+            },
+        )
+    };
+    let (cut, whole) = geometry.alpha_kinds();
+    let depth_cut = cut
+        .then(|| depth_pipeline(Some("scene_depth.frag")))
+        .transpose()?;
+    let depth_whole = whole.then(|| depth_pipeline(None)).transpose()?;
+    Ok((depth_cut, depth_whole))
+}
+
+/// The shading pipelines' bindings: frame, materials, leaf texture, the light inputs of the
+/// sun and sky modes, and the indirect term's buffers (per leaf: `E_ind`, as texels too,
+/// `B_direct` and the neighbour counts; per fragment: the thesis's lists).
+fn shading_bindings<'a>(
+    (sun, sky): (SunShading, SkyShading),
+    inputs: &SceneInputs<'a>,
+    geometry: &'a SceneGeometry,
+    e_ind_texels: Option<&'a TexelView>,
+) -> (Vec<Binding>, Vec<(u32, Desc<'a>)>) {
+    let (fs, vs) = (vk::ShaderStageFlags::FRAGMENT, vk::ShaderStageFlags::VERTEX);
+    let mut bindings = vec![
+        (0, vk::DescriptorType::UNIFORM_BUFFER, vs | fs),
+        (2, vk::DescriptorType::STORAGE_BUFFER, fs),
+        (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
+    ];
+    let mut writes = vec![
+        (0, Desc::Uniform(inputs.frame)),
+        (2, Desc::Storage(&geometry.materials)),
+        (
+            3,
+            Desc::Sampled(
+                &geometry.leaf_texture,
+                geometry.leaf_sampler.raw,
+                vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+            ),
+        ),
+    ];
+    bind_light_inputs(sun, sky, inputs, fs, &mut bindings, &mut writes);
+    if let Some(t) = e_ind_texels {
+        bindings.push((11, vk::DescriptorType::UNIFORM_TEXEL_BUFFER, fs));
+        writes.push((11, Desc::Texels(t)));
+    }
+    match &inputs.indirect {
+        None => {}
+        Some(IndirectSource::PerLeaf {
+            e_ind,
+            b_direct,
+            neighbour_count,
+            ..
+        }) => {
+            bindings.push((8, vk::DescriptorType::STORAGE_BUFFER, fs));
+            writes.push((8, Desc::Storage(neighbour_count)));
+            bindings.push((6, vk::DescriptorType::STORAGE_BUFFER, vs | fs));
+            writes.push((6, Desc::Storage(e_ind)));
+            bindings.push((7, vk::DescriptorType::STORAGE_BUFFER, fs));
+            writes.push((7, Desc::Storage(b_direct)));
+        }
+        Some(IndirectSource::PerFragment {
+            leaves,
+            b_direct,
+            kernels,
+            offsets,
+            lists,
+        }) => {
+            for (b, buf) in [
+                (6, leaves),
+                (7, b_direct),
+                (8, kernels),
+                (9, offsets),
+                (10, lists),
+            ] {
+                bindings.push((b, vk::DescriptorType::STORAGE_BUFFER, fs));
+                writes.push((b, Desc::Storage(buf)));
+            }
+        }
+    }
+    (bindings, writes)
+}
+
 impl ScenePass {
     #[allow(clippy::too_many_arguments)]
     pub fn new(
@@ -219,180 +416,29 @@ impl ScenePass {
         inputs: &SceneInputs,
     ) -> GpuResult<ScenePass> {
         let ctx = &gpu.ctx;
-        let usage = vk::ImageUsageFlags::COLOR_ATTACHMENT
-            | vk::ImageUsageFlags::STORAGE
-            | vk::ImageUsageFlags::TRANSFER_SRC;
-        let images = output_masks(
+        let masks = output_masks(
             sun != SunShading::None,
             sky != SkyShading::None,
             inputs.indirect.is_some(),
             outputs,
-        )
-        .into_iter()
-        .map(|mask| {
-            Ok(ForwardImage {
-                mask,
-                image: Image::new(
-                    ctx,
-                    mask_name(mask),
-                    ImageDesc::d2(width, height, COMPONENT_FORMAT, usage),
-                )?,
-            })
-        })
-        .collect::<GpuResult<Vec<_>>>()?;
+        );
+        let (images, multisampled, depth) = forward_images(ctx, (width, height), samples, masks)?;
         let n_targets = images.len();
-        let flags = util::sample_count(samples);
-        let multisampled = if samples > 1 {
-            (0..n_targets)
-                .map(|i| {
-                    Image::new(
-                        ctx,
-                        &format!("component attachment {i} ({samples} samples)"),
-                        ImageDesc::d2(
-                            width,
-                            height,
-                            COMPONENT_FORMAT,
-                            vk::ImageUsageFlags::COLOR_ATTACHMENT
-                                | vk::ImageUsageFlags::TRANSIENT_ATTACHMENT,
-                        )
-                        .multisampled(flags),
-                    )
-                })
-                .collect::<GpuResult<Vec<_>>>()?
-        } else {
-            Vec::new()
-        };
-        let depth = Image::new(
-            ctx,
-            "scene depth",
-            ImageDesc::d2(
-                width,
-                height,
-                vk::Format::D32_SFLOAT,
-                vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
-            )
-            .multisampled(flags),
-        )?;
-        let fs = vk::ShaderStageFlags::FRAGMENT;
-        let vs = vk::ShaderStageFlags::VERTEX;
-        // The pre-pass runs the shading pass's vertex shader with its depth-only variant
-        // (scene.vert DEPTH_ONLY: the position and the uv): the same `precise` code places every
-        // vertex identically in both pipelines, which the EQUAL depth test needs. The shading
-        // pass's variant follows the indirect mode (what it fetches per vertex).
+        let (depth_cut, depth_whole) =
+            depth_pipelines(ctx, inputs.frame, geometry, n_targets, samples)?;
+        // The shading pass's vertex variant follows the indirect mode (what it fetches per
+        // vertex).
         let ind_mode = inputs.indirect.as_ref().map_or(0, IndirectSource::mode);
         let vertex = format!("scene.vert/ind{}", if ind_mode == 2 { 0 } else { ind_mode });
-        let depth_bindings = [
-            (0, vk::DescriptorType::UNIFORM_BUFFER, vs),
-            (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
-        ];
-        let depth_writes = [
-            (0, Desc::Uniform(inputs.frame)),
-            (
-                3,
-                Desc::Sampled(
-                    &geometry.leaf_texture,
-                    geometry.leaf_sampler.raw,
-                    vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-                ),
-            ),
-        ];
-        let formats = vec![COMPONENT_FORMAT; n_targets];
-        let depth_pipeline = |fragment: Option<&str>| -> GpuResult<Pipeline> {
-            let layout = util::make_layout(
-                ctx,
-                &depth_bindings,
-                std::mem::size_of::<DrawPush>() as u32,
-                fs,
-            )?;
-            util::write_set(ctx, layout.set, &depth_writes);
-            util::graphics_pipeline(
-                ctx,
-                layout,
-                &GraphicsDesc {
-                    vertex: "scene.vert/depth",
-                    fragment,
-                    vertex_input: Some((VERTEX_STRIDE, POSITION_UV_ATTRIBUTES)),
-                    instance_input: Some((INSTANCE_STRIDE, INSTANCE_MODEL_ATTRIBUTES)),
-                    color_formats: &formats,
-                    // Depth only: the component images are the shading pass's.
-                    color_writes: &vec![vk::ColorComponentFlags::empty(); n_targets],
-                    depth_format: vk::Format::D32_SFLOAT,
-                    depth_write: true,
-                    // Reversed Z (the camera's infinite reversed projection): nearer is greater.
-                    depth_compare: vk::CompareOp::GREATER,
-                    depth_bias: None,
-                    samples: flags,
-                    fragment_constants: &[samples],
-                },
-            )
-        };
-        let (cut, whole) = geometry.alpha_kinds();
-        let depth_cut = cut
-            .then(|| depth_pipeline(Some("scene_depth.frag")))
-            .transpose()?;
-        let depth_whole = whole.then(|| depth_pipeline(None)).transpose()?;
-        let mut bindings = vec![
-            (0, vk::DescriptorType::UNIFORM_BUFFER, vs | fs),
-            (2, vk::DescriptorType::STORAGE_BUFFER, fs),
-            (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
-        ];
-        let mut writes = vec![
-            (0, Desc::Uniform(inputs.frame)),
-            (2, Desc::Storage(&geometry.materials)),
-            (
-                3,
-                Desc::Sampled(
-                    &geometry.leaf_texture,
-                    geometry.leaf_sampler.raw,
-                    vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-                ),
-            ),
-        ];
-        bind_light_inputs(sun, sky, inputs, fs, &mut bindings, &mut writes);
         let e_ind_texels = match &inputs.indirect {
             Some(IndirectSource::PerLeaf { e_ind, .. }) => {
                 Some(TexelView::new(ctx, e_ind, vk::Format::R32G32B32A32_SFLOAT)?)
             }
             _ => None,
         };
-        if let Some(t) = &e_ind_texels {
-            bindings.push((11, vk::DescriptorType::UNIFORM_TEXEL_BUFFER, fs));
-            writes.push((11, Desc::Texels(t)));
-        }
-        match &inputs.indirect {
-            None => {}
-            Some(IndirectSource::PerLeaf {
-                e_ind,
-                b_direct,
-                neighbour_count,
-                ..
-            }) => {
-                bindings.push((8, vk::DescriptorType::STORAGE_BUFFER, fs));
-                writes.push((8, Desc::Storage(neighbour_count)));
-                bindings.push((6, vk::DescriptorType::STORAGE_BUFFER, vs | fs));
-                writes.push((6, Desc::Storage(e_ind)));
-                bindings.push((7, vk::DescriptorType::STORAGE_BUFFER, fs));
-                writes.push((7, Desc::Storage(b_direct)));
-            }
-            Some(IndirectSource::PerFragment {
-                leaves,
-                b_direct,
-                kernels,
-                offsets,
-                lists,
-            }) => {
-                for (b, buf) in [
-                    (6, leaves),
-                    (7, b_direct),
-                    (8, kernels),
-                    (9, offsets),
-                    (10, lists),
-                ] {
-                    bindings.push((b, vk::DescriptorType::STORAGE_BUFFER, fs));
-                    writes.push((b, Desc::Storage(buf)));
-                }
-            }
-        }
+        let (bindings, writes) =
+            shading_bindings((sun, sky), inputs, geometry, e_ind_texels.as_ref());
+        let formats = vec![COMPONENT_FORMAT; n_targets];
         let masks = vec![vk::ColorComponentFlags::RGBA; n_targets];
         let variant = format!(
             "scene.frag/sun{}_sky{}_ind{}{}",
@@ -405,6 +451,7 @@ impl ScenePass {
                 ""
             }
         );
+        let fs = vk::ShaderStageFlags::FRAGMENT;
         let shading = geometry
             .surfaces()
             .into_iter()
@@ -427,7 +474,7 @@ impl ScenePass {
                         depth_write: false,
                         depth_compare: vk::CompareOp::EQUAL,
                         depth_bias: None,
-                        samples: flags,
+                        samples: util::sample_count(samples),
                         fragment_constants: &surface.constants(),
                     },
                 )?;
@@ -468,83 +515,8 @@ impl ScenePass {
     pub fn begin_and_draw(&self, gpu: &Gpu, cmd: vk::CommandBuffer, geometry: &SceneGeometry) {
         let kept = self.depth_kept.get();
         let dev = gpu.device();
-        for t in self.targets().into_iter().chain(&self.multisampled) {
-            util::image_barrier(
-                dev,
-                cmd,
-                t,
-                (
-                    vk::PipelineStageFlags2::COMPUTE_SHADER
-                        | vk::PipelineStageFlags2::COPY
-                        | vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT,
-                    vk::AccessFlags2::SHADER_STORAGE_READ
-                        | vk::AccessFlags2::TRANSFER_READ
-                        | vk::AccessFlags2::COLOR_ATTACHMENT_WRITE,
-                ),
-                (
-                    vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT,
-                    vk::AccessFlags2::COLOR_ATTACHMENT_WRITE,
-                ),
-                vk::ImageLayout::UNDEFINED,
-                vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
-            );
-        }
-        util::image_barrier(
-            dev,
-            cmd,
-            &self.depth,
-            (
-                vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS,
-                vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE,
-            ),
-            (
-                vk::PipelineStageFlags2::EARLY_FRAGMENT_TESTS
-                    | vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS,
-                vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE
-                    | vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_READ,
-            ),
-            // (a kept depth stays in the layout the last frame left it in)
-            if kept {
-                vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL
-            } else {
-                vk::ImageLayout::UNDEFINED
-            },
-            vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL,
-        );
-        let colors: Vec<_> = self
-            .targets()
-            .iter()
-            .enumerate()
-            .map(|(i, t)| {
-                let clear = vk::ClearValue {
-                    color: vk::ClearColorValue {
-                        float32: [0.0, 0.0, 0.0, 1.0],
-                    },
-                };
-                let info = vk::RenderingAttachmentInfo::default()
-                    .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
-                    // Every sample is written when the sky background fills what no surface
-                    // covers: nothing to clear.
-                    .load_op(if self.covered {
-                        vk::AttachmentLoadOp::DONT_CARE
-                    } else {
-                        vk::AttachmentLoadOp::CLEAR
-                    })
-                    .clear_value(clear);
-                match self.multisampled.get(i) {
-                    // The samples' mean lands in the component image; the samples are dropped.
-                    Some(ms) => info
-                        .image_view(ms.view)
-                        .store_op(vk::AttachmentStoreOp::DONT_CARE)
-                        .resolve_mode(vk::ResolveModeFlags::AVERAGE)
-                        .resolve_image_view(t.view)
-                        .resolve_image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL),
-                    None => info
-                        .image_view(t.view)
-                        .store_op(vk::AttachmentStoreOp::STORE),
-                }
-            })
-            .collect();
+        self.record_attachment_barriers(dev, cmd, kept);
+        let colors = self.colour_attachments();
         let depth = vk::RenderingAttachmentInfo::default()
             .image_view(self.depth.view)
             .image_layout(vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL)
@@ -594,6 +566,92 @@ impl ScenePass {
                 .expect("a shading pipeline per surface the geometry draws")
                 .1
         });
+    }
+
+    /// The component images (and their multisampled attachments) to attachments, and the depth
+    /// to its attachment layout (a kept depth from the layout the last frame left it in).
+    fn record_attachment_barriers(&self, dev: &ash::Device, cmd: vk::CommandBuffer, kept: bool) {
+        for t in self.targets().into_iter().chain(&self.multisampled) {
+            util::image_barrier(
+                dev,
+                cmd,
+                t,
+                (
+                    vk::PipelineStageFlags2::COMPUTE_SHADER
+                        | vk::PipelineStageFlags2::COPY
+                        | vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT,
+                    vk::AccessFlags2::SHADER_STORAGE_READ
+                        | vk::AccessFlags2::TRANSFER_READ
+                        | vk::AccessFlags2::COLOR_ATTACHMENT_WRITE,
+                ),
+                (
+                    vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT,
+                    vk::AccessFlags2::COLOR_ATTACHMENT_WRITE,
+                ),
+                vk::ImageLayout::UNDEFINED,
+                vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
+            );
+        }
+        util::image_barrier(
+            dev,
+            cmd,
+            &self.depth,
+            (
+                vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS,
+                vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE,
+            ),
+            (
+                vk::PipelineStageFlags2::EARLY_FRAGMENT_TESTS
+                    | vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS,
+                vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE
+                    | vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_READ,
+            ),
+            // (a kept depth stays in the layout the last frame left it in)
+            if kept {
+                vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL
+            } else {
+                vk::ImageLayout::UNDEFINED
+            },
+            vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL,
+        );
+    }
+
+    /// The colour attachments: each component image, or its multisampled attachment resolved
+    /// into it; cleared unless the sky background covers what no surface does.
+    fn colour_attachments(&self) -> Vec<vk::RenderingAttachmentInfo<'_>> {
+        self.targets()
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let clear = vk::ClearValue {
+                    color: vk::ClearColorValue {
+                        float32: [0.0, 0.0, 0.0, 1.0],
+                    },
+                };
+                let info = vk::RenderingAttachmentInfo::default()
+                    .image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL)
+                    // Every sample is written when the sky background fills what no surface
+                    // covers: nothing to clear.
+                    .load_op(if self.covered {
+                        vk::AttachmentLoadOp::DONT_CARE
+                    } else {
+                        vk::AttachmentLoadOp::CLEAR
+                    })
+                    .clear_value(clear);
+                match self.multisampled.get(i) {
+                    // The samples' mean lands in the component image; the samples are dropped.
+                    Some(ms) => info
+                        .image_view(ms.view)
+                        .store_op(vk::AttachmentStoreOp::DONT_CARE)
+                        .resolve_mode(vk::ResolveModeFlags::AVERAGE)
+                        .resolve_image_view(t.view)
+                        .resolve_image_layout(vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL),
+                    None => info
+                        .image_view(t.view)
+                        .store_op(vk::AttachmentStoreOp::STORE),
+                }
+            })
+            .collect()
     }
 
     /// Ends the rendering scope and leaves the targets in GENERAL for the tone map and read-back.

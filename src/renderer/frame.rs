@@ -288,19 +288,7 @@ impl Renderer {
             );
         }
         for ((_, img), buf) in outputs.iter().zip(&self.readback) {
-            let region = [vk::BufferImageCopy {
-                buffer_offset: 0,
-                buffer_row_length: 0,
-                buffer_image_height: 0,
-                image_subresource: vk::ImageSubresourceLayers {
-                    aspect_mask: vk::ImageAspectFlags::COLOR,
-                    mip_level: 0,
-                    base_array_layer: 0,
-                    layer_count: 1,
-                },
-                image_offset: vk::Offset3D::default(),
-                image_extent: img.desc.extent,
-            }];
+            let region = [util::whole_image_copy(util::COLOUR_LAYER, img.desc.extent)];
             // SAFETY: image in TRANSFER_SRC_OPTIMAL (barrier above); buffer holds w·h texels.
             unsafe {
                 dev.cmd_copy_image_to_buffer(

@@ -100,12 +100,7 @@ fn barrier(
     util::image_barrier_raw(dev, cmd, image, range, src, dst, old, new);
 }
 
-const LAYERS: vk::ImageSubresourceLayers = vk::ImageSubresourceLayers {
-    aspect_mask: vk::ImageAspectFlags::COLOR,
-    mip_level: 0,
-    base_array_layer: 0,
-    layer_count: 1,
-};
+const LAYERS: vk::ImageSubresourceLayers = util::COLOUR_LAYER;
 
 fn is_srgb(f: vk::Format) -> bool {
     matches!(f, vk::Format::B8G8R8A8_SRGB | vk::Format::R8G8B8A8_SRGB)
@@ -631,18 +626,14 @@ impl Presenter {
         let (dst0, dst1) = fit(w, h, extent.width, extent.height);
         // SAFETY: recording; both images in the layouts set just above; regions inside them.
         unsafe {
-            let region = [vk::BufferImageCopy {
-                buffer_offset: 0,
-                buffer_row_length: 0,
-                buffer_image_height: 0,
-                image_subresource: LAYERS,
-                image_offset: vk::Offset3D::default(),
-                image_extent: vk::Extent3D {
+            let region = [util::whole_image_copy(
+                LAYERS,
+                vk::Extent3D {
                     width: w,
                     height: h,
                     depth: 1,
                 },
-            }];
+            )];
             dev.cmd_copy_buffer_to_image(
                 cmd,
                 staging.raw,
@@ -836,18 +827,14 @@ fn record_screenshot(
         vk::ImageLayout::TRANSFER_DST_OPTIMAL,
         vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
     );
-    let region = [vk::BufferImageCopy {
-        buffer_offset: 0,
-        buffer_row_length: 0,
-        buffer_image_height: 0,
-        image_subresource: LAYERS,
-        image_offset: vk::Offset3D::default(),
-        image_extent: vk::Extent3D {
+    let region = [util::whole_image_copy(
+        LAYERS,
+        vk::Extent3D {
             width: extent.width,
             height: extent.height,
             depth: 1,
         },
-    }];
+    )];
     // SAFETY: recording; image in TRANSFER_SRC; the buffer holds the whole image.
     unsafe {
         dev.cmd_copy_image_to_buffer(
