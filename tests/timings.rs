@@ -172,8 +172,11 @@ fn setup_spans_that_ran_side_by_side_overlap_in_the_trace() {
     let first = setup.iter().map(|s| s.1).fold(f64::INFINITY, f64::min);
     let last_end = setup.iter().map(|s| s.1 + s.2).fold(0.0, f64::max);
     assert_eq!(first, 0.0);
+    // The frame starts where the last set-up span ends (the writer's own `ts + dur`); the sum of
+    // the two numbers as written may differ from it in the last bit: compared to the nanosecond.
+    let ns = |t: f64| (t * 1e3).round() as i64;
     assert!(
-        frames[0].0 >= last_end,
+        ns(frames[0].0) >= ns(last_end),
         "the frame at {} before the set-up's end {last_end}",
         frames[0].0
     );

@@ -283,6 +283,80 @@ pub struct Gpu {
     pub timestamps_supported: bool,
 }
 
+/// Whether the queue family's timestamps can time the passes.
+fn has_timestamps(ctx: &Context, queue_family: u32) -> bool {
+    // SAFETY: plain query.
+    let qprops = unsafe {
+        ctx.instance
+            .get_physical_device_queue_family_properties(ctx.physical)
+    };
+    qprops[queue_family as usize].timestamp_valid_bits > 0
+        && ctx.properties.limits.timestamp_period > 0.0
+}
+
+/// The instance's layers and extensions: the window's surface extensions, and with validation
+/// the Khronos layer (which must be installed) and debug utils.
+fn instance_layers_and_extensions(
+    entry: &ash::Entry,
+    options: &GpuOptions,
+) -> GpuResult<(Vec<*const i8>, Vec<*const i8>)> {
+    let mut layers: Vec<*const i8> = Vec::new();
+    let mut extensions: Vec<*const i8> = options
+        .surface_extensions
+        .iter()
+        .map(|e| e.as_ptr())
+        .collect();
+    if options.validation {
+        // SAFETY: plain query of the loader.
+        let available = unsafe { entry.enumerate_instance_layer_properties() }
+            .call("vkEnumerateInstanceLayerProperties")?;
+        let has = available
+            .iter()
+            .any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == VALIDATION_LAYER));
+        if !has {
+            return Err(GpuError::Limit(
+                "validation requested but VK_LAYER_KHRONOS_validation is not installed (run tools/setup)".into(),
+            ));
+        }
+        layers.push(VALIDATION_LAYER.as_ptr());
+        extensions.push(ash::ext::debug_utils::NAME.as_ptr());
+    }
+    Ok((layers, extensions))
+}
+
+/// The logical device: one queue of `queue_family`, Vulkan 1.3's dynamic rendering,
+/// synchronization2 and maintenance4, and the swapchain extension for a window.
+fn create_device(
+    instance: &ash::Instance,
+    physical: vk::PhysicalDevice,
+    queue_family: u32,
+    swapchain: bool,
+) -> GpuResult<ash::Device> {
+    let priorities = [1.0f32];
+    let queue_info = [vk::DeviceQueueCreateInfo::default()
+        .queue_family_index(queue_family)
+        .queue_priorities(&priorities)];
+    // maintenance4 (required of every Vulkan 1.3 device): a vertex shader may write outputs
+    // the fragment shader does not read (the forward pass's depth pre-pass reads only uv).
+    let mut f13 = vk::PhysicalDeviceVulkan13Features::default()
+        .dynamic_rendering(true)
+        .synchronization2(true)
+        .maintenance4(true);
+    let features = vk::PhysicalDeviceFeatures::default();
+    let dev_ext: Vec<*const i8> = if swapchain {
+        vec![ash::khr::swapchain::NAME.as_ptr()]
+    } else {
+        Vec::new()
+    };
+    let dinfo = vk::DeviceCreateInfo::default()
+        .queue_create_infos(&queue_info)
+        .enabled_features(&features)
+        .enabled_extension_names(&dev_ext)
+        .push_next(&mut f13);
+    // SAFETY: physical device enumerated from this instance; pointers outlive the call.
+    unsafe { instance.create_device(physical, &dinfo, None) }.call("vkCreateDevice")
+}
+
 const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
 
 impl Gpu {
@@ -300,27 +374,7 @@ impl Gpu {
             .application_name(c"sylva")
             .engine_name(c"sylva")
             .api_version(vk::API_VERSION_1_3);
-        let mut layers: Vec<*const i8> = Vec::new();
-        let mut extensions: Vec<*const i8> = options
-            .surface_extensions
-            .iter()
-            .map(|e| e.as_ptr())
-            .collect();
-        if options.validation {
-            // SAFETY: plain query of the loader.
-            let available = unsafe { entry.enumerate_instance_layer_properties() }
-                .call("vkEnumerateInstanceLayerProperties")?;
-            let has = available
-                .iter()
-                .any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == VALIDATION_LAYER));
-            if !has {
-                return Err(GpuError::Limit(
-                    "validation requested but VK_LAYER_KHRONOS_validation is not installed (run tools/setup)".into(),
-                ));
-            }
-            layers.push(VALIDATION_LAYER.as_ptr());
-            extensions.push(ash::ext::debug_utils::NAME.as_ptr());
-        }
+        let (layers, extensions) = instance_layers_and_extensions(&entry, options)?;
         let severity = vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
             | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR;
         let kinds = vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
@@ -377,30 +431,8 @@ impl Gpu {
             name_of(&properties),
             if options.validation { "on" } else { "off" }
         );
-        let priorities = [1.0f32];
-        let queue_info = [vk::DeviceQueueCreateInfo::default()
-            .queue_family_index(queue_family)
-            .queue_priorities(&priorities)];
-        // maintenance4 (required of every Vulkan 1.3 device): a vertex shader may write outputs
-        // the fragment shader does not read (the forward pass's depth pre-pass reads only uv).
-        let mut f13 = vk::PhysicalDeviceVulkan13Features::default()
-            .dynamic_rendering(true)
-            .synchronization2(true)
-            .maintenance4(true);
-        let features = vk::PhysicalDeviceFeatures::default();
-        let dev_ext: Vec<*const i8> = if options.surface_extensions.is_empty() {
-            Vec::new()
-        } else {
-            vec![ash::khr::swapchain::NAME.as_ptr()]
-        };
-        let dinfo = vk::DeviceCreateInfo::default()
-            .queue_create_infos(&queue_info)
-            .enabled_features(&features)
-            .enabled_extension_names(&dev_ext)
-            .push_next(&mut f13);
-        // SAFETY: physical device enumerated from this instance; pointers outlive the call.
-        let device =
-            unsafe { instance.create_device(physical, &dinfo, None) }.call("vkCreateDevice")?;
+        let swapchain = !options.surface_extensions.is_empty();
+        let device = create_device(&instance, physical, queue_family, swapchain)?;
         starting.device = Some(device.clone());
         let allocator = Allocator::new(&AllocatorCreateDesc {
             instance: instance.clone(),
@@ -409,8 +441,8 @@ impl Gpu {
             debug_settings: Default::default(),
             buffer_device_address: false,
             allocation_sizes: Default::default(),
-        })
-        .map_err(|source| GpuError::Alloc {
+        });
+        let allocator = allocator.map_err(|source| GpuError::Alloc {
             what: "allocator".into(),
             source,
         })?;
@@ -438,13 +470,7 @@ impl Gpu {
         // SAFETY: device is live.
         let command_pool = unsafe { ctx.device.create_command_pool(&pool_info, None) }
             .call("vkCreateCommandPool")?;
-        // SAFETY: plain query.
-        let qprops = unsafe {
-            ctx.instance
-                .get_physical_device_queue_family_properties(physical)
-        };
-        let timestamps_supported = qprops[queue_family as usize].timestamp_valid_bits > 0
-            && properties.limits.timestamp_period > 0.0;
+        let timestamps_supported = has_timestamps(&ctx, queue_family);
         Ok(Gpu {
             ctx,
             queue,

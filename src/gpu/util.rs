@@ -575,6 +575,46 @@ pub fn sample_count(samples: u32) -> vk::SampleCountFlags {
     }
 }
 
+/// The vertex buffer bindings and attributes of `d`: binding 0 per vertex, binding 1 per
+/// instance, each when `d` has it.
+fn vertex_input_descriptions(
+    d: &GraphicsDesc,
+) -> (
+    Vec<vk::VertexInputBindingDescription>,
+    Vec<vk::VertexInputAttributeDescription>,
+) {
+    let inputs = [
+        (0, vk::VertexInputRate::VERTEX, d.vertex_input),
+        (1, vk::VertexInputRate::INSTANCE, d.instance_input),
+    ];
+    let bindings: Vec<_> = inputs
+        .iter()
+        .filter_map(|&(binding, input_rate, input)| {
+            input.map(|(stride, _)| vk::VertexInputBindingDescription {
+                binding,
+                stride,
+                input_rate,
+            })
+        })
+        .collect();
+    let attributes: Vec<_> = inputs
+        .iter()
+        .flat_map(|&(binding, _, input)| {
+            input.into_iter().flat_map(move |(_, attrs)| {
+                attrs.iter().map(move |&(location, format, offset)| {
+                    vk::VertexInputAttributeDescription {
+                        location,
+                        binding,
+                        format,
+                        offset,
+                    }
+                })
+            })
+        })
+        .collect();
+    (bindings, attributes)
+}
+
 /// A graphics pipeline for dynamic rendering (Vulkan 1.3).
 pub fn graphics_pipeline(
     ctx: &Arc<Context>,
@@ -606,35 +646,7 @@ pub fn graphics_pipeline(
                 .specialization_info(&specialization),
         );
     }
-    let inputs = [
-        (0, vk::VertexInputRate::VERTEX, d.vertex_input),
-        (1, vk::VertexInputRate::INSTANCE, d.instance_input),
-    ];
-    let bindings: Vec<_> = inputs
-        .iter()
-        .filter_map(|&(binding, input_rate, input)| {
-            input.map(|(stride, _)| vk::VertexInputBindingDescription {
-                binding,
-                stride,
-                input_rate,
-            })
-        })
-        .collect();
-    let attributes: Vec<_> = inputs
-        .iter()
-        .flat_map(|&(binding, _, input)| {
-            input.into_iter().flat_map(move |(_, attrs)| {
-                attrs.iter().map(move |&(location, format, offset)| {
-                    vk::VertexInputAttributeDescription {
-                        location,
-                        binding,
-                        format,
-                        offset,
-                    }
-                })
-            })
-        })
-        .collect();
+    let (bindings, attributes) = vertex_input_descriptions(d);
     let vertex_input = vk::PipelineVertexInputStateCreateInfo::default()
         .vertex_binding_descriptions(&bindings)
         .vertex_attribute_descriptions(&attributes);

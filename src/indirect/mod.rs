@@ -161,20 +161,43 @@ impl KernelSettings {
         if !settings.species.iter().any(Option::is_some) {
             return None;
         }
-        // The ground joins the exchange (docs/lighting.md "Ground and bark") when it reflects anything
-        // (or is asked to join black, for a budget);
-        // the thesis's per-fragment baseline exchanges between leaves only. Its patches gather with
-        // the widest species kernel: they see whole crowns above them.
+        settings.add_ground_kernel(scene, forest);
+        if (0..species_count as usize).any(bark_reflects) {
+            settings.add_bark_kernels(kind, ind, species_count, bark_reflects);
+        }
+        if !settings.ground && !settings.bark {
+            settings.species.truncate(species_count as usize);
+            // A lone leaf with nothing else in the exchange has nobody to exchange with.
+            if forest.leaves.len() < 2 {
+                return None;
+            }
+        }
+        // `bounces = "auto"`: as many as the exchange's gain per bounce needs (the per-fragment
+        // baseline does one).
+        if ind.bounces == Bounces::Auto && per_leaf {
+            settings.choose_bounces(scene, forest, kind, species_count);
+        }
+        Some(settings)
+    }
+
+    /// The ground's kernel (docs/lighting.md "Ground and bark"), in the slot after the species':
+    /// when the ground reflects anything (or is asked to join black, for a budget) and the
+    /// exchange is per leaf (the thesis's per-fragment baseline exchanges between leaves only).
+    /// Its patches gather with the widest species kernel, they see whole crowns above them, or
+    /// with their own σ.
+    fn add_ground_kernel(&mut self, scene: &Scene, forest: &Forest) {
+        let ind = &scene.indirect;
         let ground_reflects = forest
             .ground
             .as_ref()
             .is_some_and(|g| g.albedo.max_element() > 0.0 || ind.black_ground_joins);
-        let widest = settings
+        let widest = self
             .species
             .iter()
             .flatten()
             .copied()
             .max_by(|a, b| a.radius.total_cmp(&b.radius));
+        let per_leaf = ind.mode == crate::scene::IndirectMode::PerLeaf;
         let ground = ground_reflects && ind.ground && per_leaf;
         // The ground gathers with its own σ (`indirect.ground_sigma`, docs/lighting.md "Ground and
         // bark"): by default twice the canopy's height. Between the crowns and the ground there
@@ -198,71 +221,76 @@ impl KernelSettings {
                 ..SpeciesKernel::new(KernelKind::Gaussian, sigma, ind)
             }
         });
-        settings
-            .species
-            .push(if ground { ground_kernel } else { None });
-        settings.ground = ground;
-        // The bark's kernels (docs/lighting.md "Bark elements"): within the crown, its species'
-        // (it sees its neighbours through the foliage as a leaf does); the trunk below the crown,
-        // which sees the crown through open air, under `sigma = "auto"` its own measured σ
-        // (otherwise, or when its rays found no leaf, the species'). The slot of the ground stays
-        // (empty) so that materials keep their ids.
-        if (0..species_count as usize).any(bark_reflects) {
-            let leaves: Vec<_> = settings.species[..species_count as usize].to_vec();
-            for (s, k) in leaves.iter().enumerate() {
-                settings.species.push(k.filter(|_| bark_reflects(s)));
-            }
-            for (s, k) in leaves.iter().enumerate() {
-                let own = settings
-                    .measured
-                    .iter()
-                    .find(|m| m.class == ReceiverClass::Trunk && m.species == s as u32)
-                    .and_then(|m| m.sigma)
-                    .map(|sigma| SpeciesKernel::new(kind, sigma, ind));
-                settings
-                    .species
-                    .push(k.and(own.or(*k)).filter(|_| bark_reflects(s)));
-            }
-            settings.bark = true;
+        self.species.push(if ground { ground_kernel } else { None });
+        self.ground = ground;
+    }
+
+    /// The bark's kernels (docs/lighting.md "Bark elements"), for the species whose bark
+    /// reflects: within the crown, its species' (it sees its neighbours through the foliage as a
+    /// leaf does); the trunk below the crown, which sees the crown through open air, under
+    /// `sigma = "auto"` its own measured σ (otherwise, or when its rays found no leaf, the
+    /// species'). The slot of the ground stays (empty) so that materials keep their ids.
+    fn add_bark_kernels(
+        &mut self,
+        kind: KernelKind,
+        ind: &Indirect,
+        species_count: u32,
+        bark_reflects: impl Fn(usize) -> bool,
+    ) {
+        let leaves: Vec<_> = self.species[..species_count as usize].to_vec();
+        for (s, k) in leaves.iter().enumerate() {
+            self.species.push(k.filter(|_| bark_reflects(s)));
         }
-        if !settings.ground && !settings.bark {
-            settings.species.truncate(species_count as usize);
-            // A lone leaf with nothing else in the exchange has nobody to exchange with.
-            if forest.leaves.len() < 2 {
-                return None;
-            }
-        }
-        // `bounces = "auto"`: as many as the exchange's gain per bounce needs (the per-fragment
-        // baseline does one).
-        if ind.bounces == Bounces::Auto && per_leaf {
-            let gathers = match ind.sigma {
-                Sigma::Auto => settings.measured[..species_count as usize]
-                    .iter()
-                    .map(|m| m.sigma.map(|_| m.measured_form_factor))
-                    .collect(),
-                _ => visibility::mean_gather(forest, kind, ind.cutoff, |s| {
-                    settings.species[s as usize].map(|k| k.kernel_sigma)
-                }),
-            };
-            let leaves: Vec<(f64, f64)> = gathers
+        for (s, k) in leaves.iter().enumerate() {
+            let own = self
+                .measured
                 .iter()
-                .zip(&forest.leaf_optics)
-                .filter_map(|(h, o)| {
-                    Some((
-                        (o.reflectance + o.transmittance).max_element() as f64,
-                        (*h)?,
-                    ))
-                })
-                .collect();
-            let ground = forest.ground.as_ref().filter(|_| settings.ground).map(|g| {
-                let cover = crate::forest::canopy::ground_cover(&forest.leaves, g.size);
-                (g.albedo.max_element() as f64, cover)
-            });
-            let gain = bounce_gain(&leaves, ground);
-            settings.bounces = bounces_needed(gain);
-            settings.bounce_gain = Some(gain);
+                .find(|m| m.class == ReceiverClass::Trunk && m.species == s as u32)
+                .and_then(|m| m.sigma)
+                .map(|sigma| SpeciesKernel::new(kind, sigma, ind));
+            self.species
+                .push(k.and(own.or(*k)).filter(|_| bark_reflects(s)));
         }
-        Some(settings)
+        self.bark = true;
+    }
+
+    /// `bounces = "auto"`: as many bounces as the exchange's gain per bounce needs to leave at
+    /// most [`MISSING_LIGHT`] of the multiple scattering out (`bounce_gain`, `bounces_needed`),
+    /// the gain from each species' measured (or computed) gather and the ground's cover.
+    fn choose_bounces(
+        &mut self,
+        scene: &Scene,
+        forest: &Forest,
+        kind: KernelKind,
+        species_count: u32,
+    ) {
+        let ind = &scene.indirect;
+        let gathers = match ind.sigma {
+            Sigma::Auto => self.measured[..species_count as usize]
+                .iter()
+                .map(|m| m.sigma.map(|_| m.measured_form_factor))
+                .collect(),
+            _ => visibility::mean_gather(forest, kind, ind.cutoff, |s| {
+                self.species[s as usize].map(|k| k.kernel_sigma)
+            }),
+        };
+        let leaves: Vec<(f64, f64)> = gathers
+            .iter()
+            .zip(&forest.leaf_optics)
+            .filter_map(|(h, o)| {
+                Some((
+                    (o.reflectance + o.transmittance).max_element() as f64,
+                    (*h)?,
+                ))
+            })
+            .collect();
+        let ground = forest.ground.as_ref().filter(|_| self.ground).map(|g| {
+            let cover = crate::forest::canopy::ground_cover(&forest.leaves, g.size);
+            (g.albedo.max_element() as f64, cover)
+        });
+        let gain = bounce_gain(&leaves, ground);
+        self.bounces = bounces_needed(gain);
+        self.bounce_gain = Some(gain);
     }
 
     /// Whether the far field can aggregate anything: some near radius is shorter than its cutoff
