@@ -292,42 +292,15 @@ pub fn run(a: BenchArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
     let base = a.scene.load()?;
     let gpu = super::headless_gpu()?;
-    let roofline = if a.roofline {
-        progress!("bench: measuring the roofline …");
-        let r = crate::gpu::roofline::Roofline::measure(&gpu).context("measuring the roofline")?;
-        if !a.json {
-            out!(
-                "roofline on {}: FMA {:.1} GFLOP/s, memory {:.1} GB/s",
-                gpu.device_name(),
-                r.fma_gflops,
-                r.bandwidth_gbs
-            );
-        }
-        Some(r)
-    } else {
-        None
-    };
+    let roofline = measure_roofline(&gpu, &a)?;
     let trees: Vec<Option<u32>> = if a.trees.is_empty() {
         vec![None]
     } else {
         a.trees.iter().copied().map(Some).collect()
     };
     // Numbers or `auto`: the scene's validation names a bad one (`indirect.sigma`).
-    let sigmas: Vec<Option<&str>> = if a.sigma.is_empty() {
-        vec![None]
-    } else {
-        a.sigma.iter().map(|s| Some(s.as_str())).collect()
-    };
-    let modes: Vec<Option<&str>> = if a.mode.is_empty() {
-        vec![None]
-    } else {
-        a.mode.iter().map(|m| Some(m.as_str())).collect()
-    };
-    let nears: Vec<Option<&str>> = if a.near.is_empty() {
-        vec![None]
-    } else {
-        a.near.iter().map(|m| Some(m.as_str())).collect()
-    };
+    let sigmas = axis(&a.sigma);
+    let (modes, nears) = (axis(&a.mode), axis(&a.near));
     let named: Vec<Variant> = if a.variants.is_empty() {
         vec![(String::new(), Vec::new())]
     } else {
@@ -382,44 +355,8 @@ pub fn run(a: BenchArgs) -> Result<()> {
                     Measurement::new(&gpu, &scene, a.near.is_empty())?,
                 ));
             }
-            // Frame by frame, each point in turn (see `Measurement`).
-            for f in 0..a.warmup + a.frames {
-                progress!(
-                    "bench: frame {}/{} of {} points …",
-                    f + 1,
-                    a.warmup + a.frames,
-                    group.len()
-                );
-                for (_, m) in &mut group {
-                    m.frame(&gpu, &a, f)?;
-                }
-            }
-            let mut finished = Vec::with_capacity(group.len());
-            for (name, m) in group {
-                let size = (m.scene.camera.width, m.scene.camera.height);
-                let mut p = m.finish(&gpu, &a)?;
-                p.variant = name;
-                p.roofline = roofline.map(|r| exchange_roofline(&p, r));
-                finished.push((p, size));
-            }
-            // Each point against the exact sum (`near = all`) of its own variant and mode, wherever
-            // that point stands in the list.
-            let errors = finished
-                .iter()
-                .map(|(p, (w, h))| {
-                    let exact = finished
-                        .iter()
-                        .map(|(q, _)| q)
-                        .find(|q| q.near == "all" && q.variant == p.variant && q.mode == p.mode)
-                        .and_then(|q| q.indirect.as_ref());
-                    match (exact, &p.indirect) {
-                        (Some(e), Some(img)) => {
-                            Ok(Some(metrics::compare(img, e, *w, *h)?.relative_rmse))
-                        }
-                        _ => Ok(None),
-                    }
-                })
-                .collect::<Result<Vec<_>>>()?;
+            let finished = measure_group(&gpu, &a, group, roofline)?;
+            let errors = errors_vs_exact(&finished)?;
             let group_first_ms = finished.first().map(|(p, _)| p.frame_ms.0);
             for (i, ((mut p, _), error)) in finished.into_iter().zip(errors).enumerate() {
                 p.error_vs_exact = error;
@@ -429,21 +366,8 @@ pub fn run(a: BenchArgs) -> Result<()> {
                 }
                 points.push(p);
             }
-            if !a.json && points.len() - first > 1 {
-                let base = &points[first];
-                for p in &points[first + 1..] {
-                    out!(
-                        "  frame-time ratio {}{} near {} / {}{} near {}: {:.2}× (speed-up {:.2}×)",
-                        label(p),
-                        p.mode,
-                        p.near,
-                        label(base),
-                        base.mode,
-                        base.near,
-                        p.frame_ms.0 / base.frame_ms.0,
-                        base.frame_ms.0 / p.frame_ms.0
-                    );
-                }
+            if !a.json {
+                print_ratios(&points[first..])?;
             }
             for p in &mut points[first..] {
                 p.indirect = None;
@@ -462,20 +386,7 @@ pub fn run(a: BenchArgs) -> Result<()> {
         "points": points.iter().map(point_json).collect::<Vec<Value>>(),
     });
     if let (Some(path), Some(p)) = (&a.timings, points.last()) {
-        let device = gpu.device_name();
-        super::output::Trace {
-            device: &device,
-            driver: gpu.driver_info(),
-            scene: &base,
-            cpu_spans: &p.cpu_spans,
-            frames: p.frames.iter().map(|(ms, g)| (*ms, g.as_slice())).collect(),
-            trees: p.trees,
-            leaves: p.leaves,
-            exchange: p.exchange.as_ref(),
-            // As for `render`: the whole command so far (every point, not only the traced one).
-            total_ms: t0.elapsed().as_secs_f64() * 1e3,
-        }
-        .write(path)?;
+        write_trace(&gpu, &base, p, t0, path)?;
     }
     if let Some(dir) = &a.out {
         write_sweep(dir, &points, &doc)?;
@@ -484,6 +395,129 @@ pub fn run(a: BenchArgs) -> Result<()> {
         out!("{}", serde_json::to_string_pretty(&doc)?);
     }
     super::finish(gpu)
+}
+
+/// One axis of the bench from its flag's values: `None` alone (the scene's own) when none is
+/// given.
+fn axis(values: &[String]) -> Vec<Option<&str>> {
+    if values.is_empty() {
+        vec![None]
+    } else {
+        values.iter().map(|v| Some(v.as_str())).collect()
+    }
+}
+
+/// The device's roofline (`--roofline`): its FMA rate and memory bandwidth.
+fn measure_roofline(gpu: &Gpu, a: &BenchArgs) -> Result<Option<crate::gpu::roofline::Roofline>> {
+    if !a.roofline {
+        return Ok(None);
+    }
+    progress!("bench: measuring the roofline …");
+    let r = crate::gpu::roofline::Roofline::measure(gpu).context("measuring the roofline")?;
+    if !a.json {
+        out!(
+            "roofline on {}: FMA {:.1} GFLOP/s, memory {:.1} GB/s",
+            gpu.device_name(),
+            r.fma_gflops,
+            r.bandwidth_gbs
+        );
+    }
+    Ok(Some(r))
+}
+
+/// Runs a group's frames, each point in turn frame by frame (see `Measurement`), and finishes
+/// each point with its image size.
+fn measure_group(
+    gpu: &Gpu,
+    a: &BenchArgs,
+    mut group: Vec<(String, Measurement)>,
+    roofline: Option<crate::gpu::roofline::Roofline>,
+) -> Result<Vec<(Point, (u32, u32))>> {
+    for f in 0..a.warmup + a.frames {
+        progress!(
+            "bench: frame {}/{} of {} points …",
+            f + 1,
+            a.warmup + a.frames,
+            group.len()
+        );
+        for (_, m) in &mut group {
+            m.frame(gpu, a, f)?;
+        }
+    }
+    let mut finished = Vec::with_capacity(group.len());
+    for (name, m) in group {
+        let size = (m.scene.camera.width, m.scene.camera.height);
+        let mut p = m.finish(gpu, a)?;
+        p.variant = name;
+        p.roofline = roofline.map(|r| exchange_roofline(&p, r));
+        finished.push((p, size));
+    }
+    Ok(finished)
+}
+
+/// Each point's indirect image against the exact sum's (`near = all`) of its own variant and
+/// mode, wherever that point stands in the group.
+fn errors_vs_exact(finished: &[(Point, (u32, u32))]) -> Result<Vec<Option<f64>>> {
+    finished
+        .iter()
+        .map(|(p, (w, h))| {
+            let exact = finished
+                .iter()
+                .map(|(q, _)| q)
+                .find(|q| q.near == "all" && q.variant == p.variant && q.mode == p.mode)
+                .and_then(|q| q.indirect.as_ref());
+            match (exact, &p.indirect) {
+                (Some(e), Some(img)) => Ok(Some(metrics::compare(img, e, *w, *h)?.relative_rmse)),
+                _ => Ok(None),
+            }
+        })
+        .collect::<Result<Vec<_>>>()
+}
+
+/// The frame-time ratio of each point of a group to its first.
+fn print_ratios(points: &[Point]) -> Result<()> {
+    let Some((base, rest)) = points.split_first() else {
+        return Ok(());
+    };
+    for p in rest {
+        out!(
+            "  frame-time ratio {}{} near {} / {}{} near {}: {:.2}× (speed-up {:.2}×)",
+            label(p),
+            p.mode,
+            p.near,
+            label(base),
+            base.mode,
+            base.near,
+            p.frame_ms.0 / base.frame_ms.0,
+            base.frame_ms.0 / p.frame_ms.0
+        );
+    }
+    Ok(())
+}
+
+/// `--timings`: the trace of the last point.
+fn write_trace(
+    gpu: &Gpu,
+    base: &Scene,
+    p: &Point,
+    t0: std::time::Instant,
+    path: &std::path::Path,
+) -> Result<()> {
+    let device = gpu.device_name();
+    super::output::Trace {
+        device: &device,
+        driver: gpu.driver_info(),
+        scene: base,
+        cpu_spans: &p.cpu_spans,
+        frames: p.frames.iter().map(|(ms, g)| (*ms, g.as_slice())).collect(),
+        trees: p.trees,
+        leaves: p.leaves,
+        exchange: p.exchange.as_ref(),
+        // As for `render`: the whole command so far (every point, not only the traced one).
+        total_ms: t0.elapsed().as_secs_f64() * 1e3,
+    }
+    .write(path)?;
+    Ok(())
 }
 
 /// A `--variant`: its name and its `--set`s.

@@ -167,20 +167,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
         save_reference(&a.out, &base, &a.scene, &stats, &refs)?;
     }
 
-    // Every combination of the axes (the first axis varies slowest).
-    let mut combos: Vec<Vec<(String, String)>> = vec![Vec::new()];
-    for (key, values) in &axes {
-        combos = combos
-            .into_iter()
-            .flat_map(|c| {
-                values.iter().map(move |v| {
-                    let mut c = c.clone();
-                    c.push((key.to_string(), v.clone()));
-                    c
-                })
-            })
-            .collect();
-    }
+    let combos = combinations(&axes);
     let gpu = super::headless_gpu()?;
     let mut points = Vec::new();
     for combo in combos {
@@ -198,7 +185,32 @@ pub fn run(a: SweepArgs) -> Result<()> {
         );
         points.push(p);
     }
-    // The far field's cost in accuracy, against the exact sum rather than assumed.
+    score_against_the_exact_sum(&mut points, w, h)?;
+    write(&a.out, &points, &stats, &gpu.device_name())?;
+    super::finish(gpu)
+}
+
+/// Every combination of the axes' values (the first axis varies slowest), as `(key, value)`s.
+fn combinations(axes: &[(&str, &Vec<String>)]) -> Vec<Vec<(String, String)>> {
+    let mut combos: Vec<Vec<(String, String)>> = vec![Vec::new()];
+    for (key, values) in axes {
+        combos = combos
+            .into_iter()
+            .flat_map(|c| {
+                values.iter().map(move |v| {
+                    let mut c = c.clone();
+                    c.push((key.to_string(), v.clone()));
+                    c
+                })
+            })
+            .collect();
+    }
+    combos
+}
+
+/// The far field's cost in accuracy, against the exact sum rather than assumed: each point with a
+/// near radius against the point of `near = all` with its other settings.
+fn score_against_the_exact_sum(points: &mut [Point], w: u32, h: u32) -> Result<()> {
     let others = |p: &Point| -> Vec<(String, String)> {
         p.settings
             .iter()
@@ -224,8 +236,7 @@ pub fn run(a: SweepArgs) -> Result<()> {
             points[i].vs_exact = Some(m.relative_rmse);
         }
     }
-    write(&a.out, &points, &stats, &gpu.device_name())?;
-    super::finish(gpu)
+    Ok(())
 }
 
 fn measure(

@@ -160,24 +160,7 @@ pub fn plot_budget(
     let optics = LeafOptics::of_exchange(&lit, tiled, &x.settings);
     let kernel_sigma = x.figures().kernel_sigma;
     let classes = element_classes(&elements, &middle);
-    // Each counted face's view of the sky, from the canopy field the sky's visibility uses: the
-    // part `(1 + n_y)/2` of a Lambertian face's light that heads above the horizon, times the
-    // field's visibility of that part of the sky, `V(n)`.
-    let field = tiled
-        .tree_bounds()
-        .map(|bounds| CanopyField::build(&tiled.leaves, bounds, lit.render.extinction, true));
-    let sky_view: Vec<[f64; 2]> = elements
-        .elements
-        .iter()
-        .zip(&classes)
-        .map(|(e, c)| match (c, &field) {
-            (Some(_), Some(f)) => {
-                let n = e.normal.as_dvec3();
-                [n, -n].map(|n| f.sky_visibility(e.centre, n).unwrap_or(1.0) * (1.0 + n.y) / 2.0)
-            }
-            _ => [1.0; 2],
-        })
-        .collect();
+    let sky_view = sky_views(tiled, lit.render.extinction, &elements, &classes);
     let mut counted = [0usize; 3];
     for c in classes.iter().flatten() {
         counted[*c as usize] += 1;
@@ -227,31 +210,17 @@ pub fn plot_budget(
         budgets.push(sum(k as u32, &indirect, before.as_deref().unwrap_or(&zero)));
         before = Some(indirect);
     }
-    // The middle cell's leaves' absorption after the last bounce, by height.
-    let bounds = crate::forest::tiling::height_layers(forest, layers);
-    let mut by_layer = vec![glam::DVec3::ZERO; bounds.len()];
-    if let (Some(last), false) = (&before, bounds.is_empty()) {
-        for i in 0..middle.leaves {
-            let e = &elements.elements[i];
-            let light = ElementLight {
-                direct: direct[i],
-                indirect: last[i],
-                indirect_before: last[i],
-                sky_view: sky_view[i],
+    let absorbed_by_layer = match &before {
+        Some(last) => {
+            let light = LastLight {
+                direct: &direct,
+                last,
+                sky_view: &sky_view,
             };
-            by_layer[crate::forest::tiling::layer_of(&bounds, e.centre.y)] +=
-                crate::indirect::budget::absorbed(e, optics[e.species as usize], &light);
+            layer_absorption(forest, layers, &middle, &elements, &optics, light, incident)
         }
-    }
-    let absorbed_by_layer = bounds
-        .iter()
-        .zip(&by_layer)
-        .map(|(&(bottom, top), a)| LayerAbsorption {
-            bottom,
-            top,
-            absorbed: [0, 1, 2].map(|k| a[k] / incident[k]),
-        })
-        .collect();
+        None => Vec::new(),
+    };
     Ok(PlotBudget {
         cell: middle.cell,
         tiles,
@@ -262,6 +231,76 @@ pub fn plot_budget(
         absorbed_by_layer,
         warnings: plot.warnings,
     })
+}
+
+/// Each counted face's view of the sky, from the canopy field the sky's visibility uses: the
+/// part `(1 + n_y)/2` of a Lambertian face's light that heads above the horizon, times the
+/// field's visibility of that part of the sky, `V(n)`.
+fn sky_views(
+    tiled: &Forest,
+    extinction: f64,
+    elements: &ExchangeElements,
+    classes: &[Option<ElementClass>],
+) -> Vec<[f64; 2]> {
+    let field = tiled
+        .tree_bounds()
+        .map(|bounds| CanopyField::build(&tiled.leaves, bounds, extinction, true));
+    elements
+        .elements
+        .iter()
+        .zip(classes)
+        .map(|(e, c)| match (c, &field) {
+            (Some(_), Some(f)) => {
+                let n = e.normal.as_dvec3();
+                [n, -n].map(|n| f.sky_visibility(e.centre, n).unwrap_or(1.0) * (1.0 + n.y) / 2.0)
+            }
+            _ => [1.0; 2],
+        })
+        .collect()
+}
+
+/// Per element: its direct and last indirect irradiance per face, and its sky view.
+struct LastLight<'a> {
+    direct: &'a [[Vec3; 2]],
+    last: &'a [[Vec3; 2]],
+    sky_view: &'a [[f64; 2]],
+}
+
+/// The middle cell's leaves' absorption after the last bounce, in `layers` height layers, as
+/// fractions of the incident flux.
+fn layer_absorption(
+    forest: &Forest,
+    layers: usize,
+    middle: &MiddleCell,
+    elements: &ExchangeElements,
+    optics: &[LeafOptics],
+    light: LastLight,
+    incident: [f64; 3],
+) -> Vec<LayerAbsorption> {
+    let bounds = crate::forest::tiling::height_layers(forest, layers);
+    let mut by_layer = vec![glam::DVec3::ZERO; bounds.len()];
+    if !bounds.is_empty() {
+        for i in 0..middle.leaves {
+            let e = &elements.elements[i];
+            let element_light = ElementLight {
+                direct: light.direct[i],
+                indirect: light.last[i],
+                indirect_before: light.last[i],
+                sky_view: light.sky_view[i],
+            };
+            by_layer[crate::forest::tiling::layer_of(&bounds, e.centre.y)] +=
+                crate::indirect::budget::absorbed(e, optics[e.species as usize], &element_light);
+        }
+    }
+    bounds
+        .iter()
+        .zip(&by_layer)
+        .map(|(&(bottom, top), a)| LayerAbsorption {
+            bottom,
+            top,
+            absorbed: [0, 1, 2].map(|k| a[k] / incident[k]),
+        })
+        .collect()
 }
 
 /// Per element of the tiled exchange, its class when it belongs to the middle cell: the original

@@ -473,6 +473,32 @@ impl Validator<'_> {
         if s.name.trim().is_empty() {
             return Err(self.invalid(&k("name"), "must not be empty"));
         }
+        let source = self.species_source(i, &s, base_dir)?;
+        let leaf_optics_given = s.leaf_reflectance.is_some() || s.leaf_transmittance.is_some();
+        let (rr, rt) = self.leaf_optics(i, &s)?;
+        Ok(Species {
+            name: s.name,
+            source,
+            leaf_reflectance: rr,
+            leaf_transmittance: rt,
+            leaf_optics_given,
+            bark_albedo: self.colour(
+                &k("bark_albedo"),
+                s.bark_albedo.unwrap_or([0.22, 0.16, 0.11]),
+                Some(1.0),
+            )?,
+        })
+    }
+
+    /// Where species `i`'s trees come from: one model file (OBJ, glTF, leaf cloud) or the
+    /// procedural generator, with the file's leaf materials, scale, up axis and alpha cutoff.
+    fn species_source(
+        &self,
+        i: usize,
+        s: &SpeciesFile,
+        base_dir: &Path,
+    ) -> Result<SpeciesSource, SceneError> {
+        let k = |n: &str| format!("species[{i}].{n}");
         let up = match s.up.as_deref().unwrap_or("y") {
             "y" | "Y" => UpAxis::Y,
             "z" | "Z" => UpAxis::Z,
@@ -523,7 +549,7 @@ impl Validator<'_> {
             }
             c => c,
         };
-        let source = match (files.first(), s.generator.as_deref()) {
+        Ok(match (files.first(), s.generator.as_deref()) {
             (Some((kind, _)), Some(g)) if g != *kind => {
                 return Err(
                     self.invalid(&k("generator"), format!("`{g}` given together with {kind}"))
@@ -553,30 +579,7 @@ impl Validator<'_> {
                     },
                 }
             }
-            (None, None | Some("procedural")) => {
-                let shape = match s.shape.as_deref().unwrap_or("broadleaf") {
-                    "broadleaf" => TreeShape::Broadleaf,
-                    "conifer" => TreeShape::Conifer,
-                    o => {
-                        return Err(self.invalid(
-                            &k("shape"),
-                            format!("unknown shape `{o}` (expected broadleaf or conifer)"),
-                        ))
-                    }
-                };
-                let seed = s.seed.unwrap_or(1);
-                if seed < 0 {
-                    return Err(self.invalid(&k("seed"), format!("must be ≥ 0, got {seed}")));
-                }
-                SpeciesSource::Procedural {
-                    shape,
-                    seed: seed as u64,
-                    height: self.positive(&k("height"), s.height.unwrap_or(8.0))?,
-                    leaves: self.range_int(&k("leaves"), s.leaves.unwrap_or(6000), 1, 2_000_000)?
-                        as u32,
-                    leaf_size: self.positive(&k("leaf_size"), s.leaf_size.unwrap_or(0.12))?,
-                }
-            }
+            (None, None | Some("procedural")) => self.procedural(i, s)?,
             (None, Some(g)) => {
                 return Err(self.invalid(
                     &k("generator"),
@@ -585,8 +588,38 @@ impl Validator<'_> {
                     ),
                 ))
             }
+        })
+    }
+
+    /// A procedural species: its shape, seed, height, leaf count and leaf size.
+    fn procedural(&self, i: usize, s: &SpeciesFile) -> Result<SpeciesSource, SceneError> {
+        let k = |n: &str| format!("species[{i}].{n}");
+        let shape = match s.shape.as_deref().unwrap_or("broadleaf") {
+            "broadleaf" => TreeShape::Broadleaf,
+            "conifer" => TreeShape::Conifer,
+            o => {
+                return Err(self.invalid(
+                    &k("shape"),
+                    format!("unknown shape `{o}` (expected broadleaf or conifer)"),
+                ))
+            }
         };
-        let leaf_optics_given = s.leaf_reflectance.is_some() || s.leaf_transmittance.is_some();
+        let seed = s.seed.unwrap_or(1);
+        if seed < 0 {
+            return Err(self.invalid(&k("seed"), format!("must be ≥ 0, got {seed}")));
+        }
+        Ok(SpeciesSource::Procedural {
+            shape,
+            seed: seed as u64,
+            height: self.positive(&k("height"), s.height.unwrap_or(8.0))?,
+            leaves: self.range_int(&k("leaves"), s.leaves.unwrap_or(6000), 1, 2_000_000)? as u32,
+            leaf_size: self.positive(&k("leaf_size"), s.leaf_size.unwrap_or(0.12))?,
+        })
+    }
+
+    /// A species' leaf reflectance and transmittance, which together conserve energy.
+    fn leaf_optics(&self, i: usize, s: &SpeciesFile) -> Result<(Vec3, Vec3), SceneError> {
+        let k = |n: &str| format!("species[{i}].{n}");
         let rr = self.colour(
             &k("leaf_reflectance"),
             s.leaf_reflectance.unwrap_or([0.10, 0.20, 0.06]),
@@ -607,18 +640,7 @@ impl Validator<'_> {
                 ),
             ));
         }
-        Ok(Species {
-            name: s.name,
-            source,
-            leaf_reflectance: rr,
-            leaf_transmittance: rt,
-            leaf_optics_given,
-            bark_albedo: self.colour(
-                &k("bark_albedo"),
-                s.bark_albedo.unwrap_or([0.22, 0.16, 0.11]),
-                Some(1.0),
-            )?,
-        })
+        Ok((rr, rt))
     }
 
     fn indirect(&self, d: IndirectFile) -> Result<Indirect, SceneError> {
