@@ -114,43 +114,7 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
             if indices.is_empty() {
                 continue;
             }
-            let mut obj = String::from("# sylva-export/1, world space, metres, Y up\n");
-            let with_uv = texture.is_some();
-            // Bark is shaded with its smooth vertex normals (leaves with their flat face normal).
-            let with_normals = kind == "bark";
-            for inst in &insts {
-                let normal_matrix = inst.transform.matrix3.inverse().transpose();
-                for v in &geo.vertices {
-                    let p = inst
-                        .transform
-                        .transform_point3(glam::Vec3::from(v.position).as_dvec3());
-                    let _ = writeln!(obj, "v {} {} {}", p.x, p.y, p.z);
-                    if with_uv {
-                        let _ = writeln!(obj, "vt {} {}", v.uv[0], 1.0 - v.uv[1]);
-                    }
-                    if with_normals {
-                        let n = (normal_matrix * glam::Vec3::from(v.normal).as_dvec3())
-                            .normalize_or_zero();
-                        let _ = writeln!(obj, "vn {} {} {}", n.x, n.y, n.z);
-                    }
-                }
-            }
-            let nv = geo.vertices.len();
-            for (k, _) in insts.iter().enumerate() {
-                for t in indices.chunks_exact(3) {
-                    let [a, b, c] =
-                        [t[0] as usize, t[1] as usize, t[2] as usize].map(|i| k * nv + i + 1);
-                    if with_uv && with_normals {
-                        let _ = writeln!(obj, "f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}");
-                    } else if with_uv {
-                        let _ = writeln!(obj, "f {a}/{a} {b}/{b} {c}/{c}");
-                    } else if with_normals {
-                        let _ = writeln!(obj, "f {a}//{a} {b}//{b} {c}//{c}");
-                    } else {
-                        let _ = writeln!(obj, "f {a} {b} {c}");
-                    }
-                }
-            }
+            let obj = part_obj(geo, &insts, indices, texture.is_some(), kind == "bark");
             let n_tri = indices.len() / 3 * insts.len();
             figures.triangles += n_tri;
             let file = format!("{kind}_{part_name}.obj");
@@ -186,22 +150,104 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
     }
     figures.leaf_area = forest.leaves.iter().map(|l| l.area as f64).sum();
     if let Some(g) = &forest.ground {
-        // The rasteriser's mesh: the square's two triangles, and for an infinite ground the
-        // rings out to the horizon (docs/export.md "ground.obj").
-        let (positions, triangles) = g.mesh();
-        let mut obj = String::from("# sylva-export/1 ground, y = 0\n");
-        for p in &positions {
-            obj += &format!("v {} {} {}\n", p[0], p[1], p[2]);
-        }
-        for t in &triangles {
-            obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
-        }
+        let (obj, triangles) = ground_obj(g);
         put("ground.obj", obj.as_bytes())?;
-        figures.triangles += triangles.len();
+        figures.triangles += triangles;
         materials.insert("ground".into(), json!({"albedo": g.albedo.to_array()}));
         meshes.push(json!({"file": "ground.obj", "material": "ground"}));
     }
-    // The cut-out textures, and the coloured ones' colours (sRGB, as the files gave them).
+    write_textures(&folder, forest, &layers_used, &colour_layers)?;
+    let sky = sky_json(scene, dir)?;
+    let c = &scene.camera;
+    let v = |d: DVec3| d.to_array();
+    let doc = json!({
+        "format": "sylva-export/1",
+        "units": "m",
+        "up": [0, 1, 0],
+        "camera": match c.projection {
+            crate::scene::Projection::Perspective => json!({"eye": v(c.eye), "target": v(c.target), "up": v(c.up), "projection": "perspective", "vfov_deg": c.vfov_deg, "width": c.width, "height": c.height}),
+            crate::scene::Projection::Orthographic { height } => json!({"eye": v(c.eye), "target": v(c.target), "up": v(c.up), "projection": "orthographic", "view_size": height, "width": c.width, "height": c.height}),
+        },
+        "sun": scene.sun.as_ref().filter(|s| s.is_up()).map(|s| json!({"direction": v(s.direction()), "irradiance": s.irradiance.to_array()})),
+        "sky": sky,
+        "materials": materials,
+        "meshes": meshes,
+    });
+    put(
+        "scene.json",
+        serde_json::to_string_pretty(&doc).expect("JSON").as_bytes(),
+    )?;
+    Ok(figures)
+}
+
+/// One exported part's OBJ text: every instance's copy of the species' vertices in world
+/// space (with uv for a textured part, with normals for bark, which is shaded with its smooth
+/// vertex normals; leaves with their flat face normal), then `indices`' faces per instance.
+fn part_obj(
+    geo: &crate::forest::SpeciesGeometry,
+    insts: &[&crate::forest::Instance],
+    indices: &[u32],
+    with_uv: bool,
+    with_normals: bool,
+) -> String {
+    let mut obj = String::from("# sylva-export/1, world space, metres, Y up\n");
+    for inst in insts {
+        let normal_matrix = inst.transform.matrix3.inverse().transpose();
+        for v in &geo.vertices {
+            let p = inst
+                .transform
+                .transform_point3(glam::Vec3::from(v.position).as_dvec3());
+            let _ = writeln!(obj, "v {} {} {}", p.x, p.y, p.z);
+            if with_uv {
+                let _ = writeln!(obj, "vt {} {}", v.uv[0], 1.0 - v.uv[1]);
+            }
+            if with_normals {
+                let n = (normal_matrix * glam::Vec3::from(v.normal).as_dvec3()).normalize_or_zero();
+                let _ = writeln!(obj, "vn {} {} {}", n.x, n.y, n.z);
+            }
+        }
+    }
+    let nv = geo.vertices.len();
+    for (k, _) in insts.iter().enumerate() {
+        for t in indices.chunks_exact(3) {
+            let [a, b, c] = [t[0] as usize, t[1] as usize, t[2] as usize].map(|i| k * nv + i + 1);
+            if with_uv && with_normals {
+                let _ = writeln!(obj, "f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}");
+            } else if with_uv {
+                let _ = writeln!(obj, "f {a}/{a} {b}/{b} {c}/{c}");
+            } else if with_normals {
+                let _ = writeln!(obj, "f {a}//{a} {b}//{b} {c}//{c}");
+            } else {
+                let _ = writeln!(obj, "f {a} {b} {c}");
+            }
+        }
+    }
+    obj
+}
+
+/// The ground's OBJ text and its triangle count.
+fn ground_obj(g: &crate::forest::GroundSquare) -> (String, usize) {
+    // The rasteriser's mesh: the square's two triangles, and for an infinite ground the
+    // rings out to the horizon (docs/export.md "ground.obj").
+    let (positions, triangles) = g.mesh();
+    let mut obj = String::from("# sylva-export/1 ground, y = 0\n");
+    for p in &positions {
+        obj += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+    }
+    for t in &triangles {
+        obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    (obj, triangles.len())
+}
+
+/// The cut-out textures the leaves use, and the coloured ones' colours (sRGB, as the files gave
+/// them), the bark's colours too.
+fn write_textures(
+    folder: &Folder,
+    forest: &Forest,
+    layers_used: &[u32],
+    colour_layers: &[u32],
+) -> Result<(), ExportError> {
     let png = |name: &str, bytes: &[u8], size: u32, colour: image::ExtendedColorType| {
         folder.png(name, bytes, size, size, colour)
     };
@@ -227,7 +273,12 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
             )?;
         }
     }
-    let sky: Value = match &scene.sky {
+    Ok(())
+}
+
+/// The sky of `scene.json`: uniform radiance as is, any other model baked into `sky.exr`.
+fn sky_json(scene: &Scene, dir: &Path) -> Result<Value, ExportError> {
+    Ok(match &scene.sky {
         None => Value::Null,
         Some(s) => match &s.model {
             SkyModel::Uniform { radiance } => {
@@ -255,27 +306,7 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
                 json!({"kind": "equirect", "file": "sky.exr", "scale": 1.0})
             }
         },
-    };
-    let c = &scene.camera;
-    let v = |d: DVec3| d.to_array();
-    let doc = json!({
-        "format": "sylva-export/1",
-        "units": "m",
-        "up": [0, 1, 0],
-        "camera": match c.projection {
-            crate::scene::Projection::Perspective => json!({"eye": v(c.eye), "target": v(c.target), "up": v(c.up), "projection": "perspective", "vfov_deg": c.vfov_deg, "width": c.width, "height": c.height}),
-            crate::scene::Projection::Orthographic { height } => json!({"eye": v(c.eye), "target": v(c.target), "up": v(c.up), "projection": "orthographic", "view_size": height, "width": c.width, "height": c.height}),
-        },
-        "sun": scene.sun.as_ref().filter(|s| s.is_up()).map(|s| json!({"direction": v(s.direction()), "irradiance": s.irradiance.to_array()})),
-        "sky": sky,
-        "materials": materials,
-        "meshes": meshes,
-    });
-    put(
-        "scene.json",
-        serde_json::to_string_pretty(&doc).expect("JSON").as_bytes(),
-    )?;
-    Ok(figures)
+    })
 }
 
 /// The exported PNG of alpha texture `layer`: `leaf_alpha.png` for the first (the procedural

@@ -89,14 +89,7 @@ pub fn write_tree(
     let mut files = Vec::new();
 
     // Textures: n × n leaves on a card; the bark's colours.
-    let leaf = LeafTexture::generate();
-    let side = leaf.size * n;
-    let mask: Vec<u8> = (0..side * side)
-        .map(|i| {
-            let (x, y) = (i % side % leaf.size, i / side % leaf.size);
-            leaf.alpha[(y * leaf.size + x) as usize]
-        })
-        .collect();
+    let (mask, side) = card_mask(n);
     let leaves_png = format!("{name}_leaves.png");
     png(&leaves_png, &mask, side, side, image::ExtendedColorType::L8)?;
     files.push(leaves_png.clone());
@@ -123,55 +116,7 @@ pub fn write_tree(
     };
 
     if formats.obj {
-        let to_file = |p: DVec3| up.from_y_up(p);
-        let mut obj = format!(
-            "# {name}: a card tree written by sylva export-tree ({n}×{n} leaves per card)\nmtllib {name}.mtl\n"
-        );
-        let _ = writeln!(obj, "o bark\nusemtl bark");
-        for v in &geo.vertices[..bark_vertices] {
-            let p = to_file(Vec3::from(v.position).as_dvec3());
-            let nn = to_file(Vec3::from(v.normal).as_dvec3());
-            let uv = bark_uv(v.position.into());
-            let _ = writeln!(
-                obj,
-                "v {} {} {}\nvt {} {}\nvn {} {} {}",
-                p.x,
-                p.y,
-                p.z,
-                uv[0],
-                1.0 - uv[1],
-                nn.x,
-                nn.y,
-                nn.z
-            );
-        }
-        for t in geo.bark_indices.chunks_exact(3) {
-            let [a, b, c] = [t[0] + 1, t[1] + 1, t[2] + 1];
-            let _ = writeln!(obj, "f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}");
-        }
-        let _ = writeln!(obj, "o cards\nusemtl leaves");
-        for card in &cards {
-            for (p, uv) in card.corners.iter().zip(CARD_UV) {
-                let p = to_file(*p);
-                let _ = writeln!(
-                    obj,
-                    "v {} {} {}\nvt {} {}",
-                    p.x,
-                    p.y,
-                    p.z,
-                    uv[0],
-                    1.0 - uv[1]
-                );
-            }
-        }
-        for k in 0..cards.len() {
-            let b = bark_vertices + 4 * k + 1;
-            let [v0, v1, v2, v3] = [b, b + 1, b + 2, b + 3];
-            let _ = writeln!(
-                obj,
-                "f {v0}/{v0} {v1}/{v1} {v2}/{v2}\nf {v0}/{v0} {v2}/{v2} {v3}/{v3}"
-            );
-        }
+        let obj = card_tree_obj(name, n, up, geo, &cards, &bark_uv);
         let obj_file = format!("{name}.obj");
         put(&obj_file, obj.as_bytes())?;
         let mtl = format!(
@@ -202,6 +147,82 @@ pub fn write_tree(
         leaf_area: cards.len() as f64 * (n * n) as f64 * leaf_area(geo),
         files,
     })
+}
+
+/// The card tree's OBJ text: the bark's tubes (with the planar `bark_uv`) as object `bark`,
+/// the cards as object `cards`, in the file's up axis.
+fn card_tree_obj(
+    name: &str,
+    n: u32,
+    up: UpAxis,
+    geo: &SpeciesGeometry,
+    cards: &[Card],
+    bark_uv: &dyn Fn(Vec3) -> [f32; 2],
+) -> String {
+    let bark_vertices = geo.bark_vertex_count();
+    let to_file = |p: DVec3| up.from_y_up(p);
+    let mut obj = format!(
+        "# {name}: a card tree written by sylva export-tree ({n}×{n} leaves per card)\nmtllib {name}.mtl\n"
+    );
+    let _ = writeln!(obj, "o bark\nusemtl bark");
+    for v in &geo.vertices[..bark_vertices] {
+        let p = to_file(Vec3::from(v.position).as_dvec3());
+        let nn = to_file(Vec3::from(v.normal).as_dvec3());
+        let uv = bark_uv(v.position.into());
+        let _ = writeln!(
+            obj,
+            "v {} {} {}\nvt {} {}\nvn {} {} {}",
+            p.x,
+            p.y,
+            p.z,
+            uv[0],
+            1.0 - uv[1],
+            nn.x,
+            nn.y,
+            nn.z
+        );
+    }
+    for t in geo.bark_indices.chunks_exact(3) {
+        let [a, b, c] = [t[0] + 1, t[1] + 1, t[2] + 1];
+        let _ = writeln!(obj, "f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}");
+    }
+    let _ = writeln!(obj, "o cards\nusemtl leaves");
+    for card in cards {
+        for (p, uv) in card.corners.iter().zip(CARD_UV) {
+            let p = to_file(*p);
+            let _ = writeln!(
+                obj,
+                "v {} {} {}\nvt {} {}",
+                p.x,
+                p.y,
+                p.z,
+                uv[0],
+                1.0 - uv[1]
+            );
+        }
+    }
+    for k in 0..cards.len() {
+        let b = bark_vertices + 4 * k + 1;
+        let [v0, v1, v2, v3] = [b, b + 1, b + 2, b + 3];
+        let _ = writeln!(
+            obj,
+            "f {v0}/{v0} {v1}/{v1} {v2}/{v2}\nf {v0}/{v0} {v2}/{v2} {v3}/{v3}"
+        );
+    }
+    obj
+}
+
+/// The cards' alpha mask: `n × n` of the procedural leaf's, and its side in texels.
+fn card_mask(n: u32) -> (Vec<u8>, u32) {
+    let leaf = LeafTexture::generate();
+    let side = leaf.size * n;
+    let mask: Vec<u8> = (0..side * side)
+        .map(|i| {
+            let (x, y) = (i % side % leaf.size, i / side % leaf.size);
+            leaf.alpha[(y * leaf.size + x) as usize]
+        })
+        .collect();
+    (mask, side)
 }
 
 /// The opaque area of one of the species' (equal) leaves.
@@ -286,6 +307,81 @@ fn bark_texture(albedo: Vec3) -> Vec<u8> {
     out
 }
 
+/// The glTF's one buffer and the views and accessors into it.
+#[derive(Default)]
+struct GltfBuffer {
+    bin: Vec<u8>,
+    views: Vec<serde_json::Value>,
+    accessors: Vec<serde_json::Value>,
+}
+
+impl GltfBuffer {
+    /// Appends one primitive's attributes (positions with their bounds, normals, texture
+    /// coordinates) and indices: its `attributes` and `indices` JSON.
+    fn primitive(
+        &mut self,
+        pos: &[[f32; 3]],
+        nrm: &[[f32; 3]],
+        tex: &[[f32; 2]],
+        idx: &[u32],
+    ) -> (serde_json::Value, usize) {
+        const FLOAT: u32 = 5126;
+        const UINT: u32 = 5125;
+        let (lo, hi) = pos
+            .iter()
+            .fold(([f32::MAX; 3], [f32::MIN; 3]), |(lo, hi), p| {
+                (
+                    [lo[0].min(p[0]), lo[1].min(p[1]), lo[2].min(p[2])],
+                    [hi[0].max(p[0]), hi[1].max(p[1]), hi[2].max(p[2])],
+                )
+            });
+        let parts: [(&[u8], usize, &str, u32); 4] = [
+            (bytemuck::cast_slice(pos), pos.len(), "VEC3", FLOAT),
+            (bytemuck::cast_slice(nrm), nrm.len(), "VEC3", FLOAT),
+            (bytemuck::cast_slice(tex), tex.len(), "VEC2", FLOAT),
+            (bytemuck::cast_slice(idx), idx.len(), "SCALAR", UINT),
+        ];
+        let mut ids = [0usize; 4];
+        for (k, (data, count, kind, component)) in parts.into_iter().enumerate() {
+            while !self.bin.len().is_multiple_of(4) {
+                self.bin.push(0);
+            }
+            self.views
+                .push(json!({"buffer": 0, "byteOffset": self.bin.len(), "byteLength": data.len()}));
+            self.bin.extend_from_slice(data);
+            let mut a = json!({"bufferView": self.views.len() - 1, "componentType": component,
+                                   "count": count, "type": kind});
+            if k == 0 {
+                a["min"] = json!(lo);
+                a["max"] = json!(hi);
+            }
+            self.accessors.push(a);
+            ids[k] = self.accessors.len() - 1;
+        }
+        (
+            json!({"POSITION": ids[0], "NORMAL": ids[1], "TEXCOORD_0": ids[2]}),
+            ids[3],
+        )
+    }
+}
+
+/// The leaf optics as KHR_materials_diffuse_transmission: t = max ρ_t, c_t = ρ_t / t,
+/// base = ρ_r / (1 − t) (docs/assets.md "Leaf optics from the file").
+fn diffuse_transmission(optics: crate::forest::SpeciesOptics) -> (f32, Vec3, Vec3) {
+    let t = optics.transmittance.max_element().clamp(0.0, 1.0);
+    let c_t = if t > 0.0 {
+        optics.transmittance / t
+    } else {
+        Vec3::ONE
+    };
+    let base = if t < 1.0 {
+        optics.reflectance / (1.0 - t)
+    } else {
+        Vec3::ZERO
+    };
+    (t, c_t, base)
+}
+
 /// Writes `<name>.gltf` + `<name>.bin` (and `<name>_leaves_rgba.png`), returning the files.
 #[allow(clippy::too_many_arguments)]
 fn write_gltf(
@@ -316,54 +412,12 @@ fn write_gltf(
     // The two primitives' attributes and indices, one after another in one buffer.
     let bark_vertices = geo.bark_vertex_count();
     let bark = &geo.vertices[..bark_vertices];
-    // One primitive's attributes (positions with their bounds, normals, texture coordinates)
-    // and indices, appended to the one buffer: its `attributes` and `indices` JSON.
-    let mut bin: Vec<u8> = Vec::new();
-    let mut views = Vec::new();
-    let mut accessors = Vec::new();
-    let mut primitive = |pos: &[[f32; 3]], nrm: &[[f32; 3]], tex: &[[f32; 2]], idx: &[u32]| {
-        const FLOAT: u32 = 5126;
-        const UINT: u32 = 5125;
-        let (lo, hi) = pos
-            .iter()
-            .fold(([f32::MAX; 3], [f32::MIN; 3]), |(lo, hi), p| {
-                (
-                    [lo[0].min(p[0]), lo[1].min(p[1]), lo[2].min(p[2])],
-                    [hi[0].max(p[0]), hi[1].max(p[1]), hi[2].max(p[2])],
-                )
-            });
-        let parts: [(&[u8], usize, &str, u32); 4] = [
-            (bytemuck::cast_slice(pos), pos.len(), "VEC3", FLOAT),
-            (bytemuck::cast_slice(nrm), nrm.len(), "VEC3", FLOAT),
-            (bytemuck::cast_slice(tex), tex.len(), "VEC2", FLOAT),
-            (bytemuck::cast_slice(idx), idx.len(), "SCALAR", UINT),
-        ];
-        let mut ids = [0usize; 4];
-        for (k, (data, count, kind, component)) in parts.into_iter().enumerate() {
-            while !bin.len().is_multiple_of(4) {
-                bin.push(0);
-            }
-            views.push(json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": data.len()}));
-            bin.extend_from_slice(data);
-            let mut a = json!({"bufferView": views.len() - 1, "componentType": component,
-                               "count": count, "type": kind});
-            if k == 0 {
-                a["min"] = json!(lo);
-                a["max"] = json!(hi);
-            }
-            accessors.push(a);
-            ids[k] = accessors.len() - 1;
-        }
-        (
-            json!({"POSITION": ids[0], "NORMAL": ids[1], "TEXCOORD_0": ids[2]}),
-            ids[3],
-        )
-    };
+    let mut buffer = GltfBuffer::default();
     let bark_pos: Vec<[f32; 3]> = bark.iter().map(|v| v.position).collect();
     let bark_nrm: Vec<[f32; 3]> = bark.iter().map(|v| v.normal).collect();
     let bark_tex: Vec<[f32; 2]> = bark.iter().map(|v| bark_uv(v.position.into())).collect();
     let (bark_attributes, bark_indices) =
-        primitive(&bark_pos, &bark_nrm, &bark_tex, &geo.bark_indices);
+        buffer.primitive(&bark_pos, &bark_nrm, &bark_tex, &geo.bark_indices);
     let card_pos: Vec<[f32; 3]> = cards
         .iter()
         .flat_map(|c| c.corners.map(|p| p.as_vec3().to_array()))
@@ -376,21 +430,15 @@ fn write_gltf(
     let card_idx: Vec<u32> = (0..cards.len() as u32)
         .flat_map(|k| [0, 1, 2, 0, 2, 3].map(|i| 4 * k + i))
         .collect();
-    let (card_attributes, card_indices) = primitive(&card_pos, &card_nrm, &card_tex, &card_idx);
+    let (card_attributes, card_indices) =
+        buffer.primitive(&card_pos, &card_nrm, &card_tex, &card_idx);
+    let GltfBuffer {
+        bin,
+        views,
+        accessors,
+    } = buffer;
 
-    // The leaf optics as KHR_materials_diffuse_transmission: t = max ρ_t, c_t = ρ_t / t,
-    // base = ρ_r / (1 − t) (docs/assets.md "Leaf optics from the file").
-    let t = optics.transmittance.max_element().clamp(0.0, 1.0);
-    let c_t = if t > 0.0 {
-        optics.transmittance / t
-    } else {
-        Vec3::ONE
-    };
-    let base = if t < 1.0 {
-        optics.reflectance / (1.0 - t)
-    } else {
-        Vec3::ZERO
-    };
+    let (t, c_t, base) = diffuse_transmission(optics);
     let bin_file = format!("{name}.bin");
     let doc = json!({
         "asset": {"version": "2.0", "generator": "sylva export-tree"},

@@ -173,55 +173,7 @@ impl SceneGeometry {
                 transmit: Vec3::ZERO,
             });
         }
-        let mut positions: Vec<[Vec3; 3]> = Vec::with_capacity(forest.triangle_count());
-        let mut info: Vec<TriInfo> = Vec::with_capacity(forest.triangle_count());
-        for inst in &forest.instances {
-            let geo = &forest.species[inst.species as usize];
-            let m3 = inst.transform.matrix3;
-            let world: Vec<Vec3> = geo
-                .vertices
-                .iter()
-                .map(|v| {
-                    (inst
-                        .transform
-                        .transform_point3(Vec3::from(v.position).as_dvec3())
-                        - origin)
-                        .as_vec3()
-                })
-                .collect();
-            let normals: Vec<Vec3> = geo
-                .vertices
-                .iter()
-                .map(|v| {
-                    m3.mul_vec3(Vec3::from(v.normal).as_dvec3())
-                        .normalize_or(DVec3::Y)
-                        .as_vec3()
-                })
-                .collect();
-            for (indices, leaf) in [(&geo.leaf_indices, true), (&geo.bark_indices, false)] {
-                for (k, t) in indices.chunks_exact(3).enumerate() {
-                    let idx = [t[0] as usize, t[1] as usize, t[2] as usize];
-                    if idx.iter().any(|&i| i >= world.len()) {
-                        continue;
-                    }
-                    positions.push(idx.map(|i| world[i]));
-                    info.push(TriInfo {
-                        normals: idx.map(|i| normals[i]),
-                        uvs: idx.map(|i| Vec2::from(geo.vertices[i].uv)),
-                        material: 2 * inst.species + if leaf { 0 } else { 1 },
-                        alpha: match leaf {
-                            true => geo.leaf_triangle_texture(k).unwrap_or(OPAQUE),
-                            false => OPAQUE,
-                        },
-                        colour: match leaf {
-                            true => geo.leaf_triangle_texture(k),
-                            false => geo.bark_triangle_texture(k),
-                        }
-                        .unwrap_or(OPAQUE),
-                    });
-                }
-            }
-        }
+        let (positions, info) = world_triangles(forest, origin);
         // The ground square is intersected analytically, outside the BVH: two huge triangles
         // would inflate the boxes of every node they share with trees.
         let ground = forest.ground.as_ref().map(|g| {
@@ -240,47 +192,7 @@ impl SceneGeometry {
                 material,
             }
         });
-        // Degenerate triangles (zero area) can never be hit; keep them out of the BVH.
-        let keep: Vec<usize> = (0..positions.len())
-            .filter(|&i| {
-                let [a, b, c] = positions[i];
-                let n = (b - a).cross(c - a);
-                n.is_finite() && n.length_squared() > 0.0
-            })
-            .collect();
-        let obvhs_tris: Vec<Triangle> = keep
-            .iter()
-            .map(|&i| {
-                let [a, b, c] = positions[i];
-                Triangle {
-                    v0: a.into(),
-                    v1: b.into(),
-                    v2: c.into(),
-                }
-            })
-            .collect();
-        let bvh = if obvhs_tris.is_empty() {
-            CwBvh::default()
-        } else {
-            build_cwbvh(&obvhs_tris, params, &mut Duration::default())
-        };
-        // Lay the triangles out in the BVH's primitive order: the leaves index them directly.
-        let order: Vec<usize> = bvh
-            .primitive_indices
-            .iter()
-            .map(|&p| keep[p as usize])
-            .collect();
-        let tris = order
-            .iter()
-            .map(|&i| {
-                let [a, b, c] = positions[i];
-                Tri {
-                    v0: a.into(),
-                    e1: (b - a).into(),
-                    e2: (c - a).into(),
-                }
-            })
-            .collect();
+        let (bvh, order, tris) = bvh_of(&positions, params);
         let info: Vec<TriInfo> = order.iter().map(|&i| info[i]).collect();
         let alpha = info.iter().map(|i| i.alpha).collect();
         SceneGeometry {
@@ -484,4 +396,105 @@ impl SceneGeometry {
         );
         blocked
     }
+}
+/// Every instance's leaf and bark triangles in the frame of `origin`, with their shading
+/// normals, uvs, material (per species: leaf, then bark) and textures.
+fn world_triangles(forest: &Forest, origin: DVec3) -> (Vec<[Vec3; 3]>, Vec<TriInfo>) {
+    let mut positions: Vec<[Vec3; 3]> = Vec::with_capacity(forest.triangle_count());
+    let mut info: Vec<TriInfo> = Vec::with_capacity(forest.triangle_count());
+    for inst in &forest.instances {
+        let geo = &forest.species[inst.species as usize];
+        let m3 = inst.transform.matrix3;
+        let world: Vec<Vec3> = geo
+            .vertices
+            .iter()
+            .map(|v| {
+                (inst
+                    .transform
+                    .transform_point3(Vec3::from(v.position).as_dvec3())
+                    - origin)
+                    .as_vec3()
+            })
+            .collect();
+        let normals: Vec<Vec3> = geo
+            .vertices
+            .iter()
+            .map(|v| {
+                m3.mul_vec3(Vec3::from(v.normal).as_dvec3())
+                    .normalize_or(DVec3::Y)
+                    .as_vec3()
+            })
+            .collect();
+        for (indices, leaf) in [(&geo.leaf_indices, true), (&geo.bark_indices, false)] {
+            for (k, t) in indices.chunks_exact(3).enumerate() {
+                let idx = [t[0] as usize, t[1] as usize, t[2] as usize];
+                if idx.iter().any(|&i| i >= world.len()) {
+                    continue;
+                }
+                positions.push(idx.map(|i| world[i]));
+                info.push(TriInfo {
+                    normals: idx.map(|i| normals[i]),
+                    uvs: idx.map(|i| Vec2::from(geo.vertices[i].uv)),
+                    material: 2 * inst.species + if leaf { 0 } else { 1 },
+                    alpha: match leaf {
+                        true => geo.leaf_triangle_texture(k).unwrap_or(OPAQUE),
+                        false => OPAQUE,
+                    },
+                    colour: match leaf {
+                        true => geo.leaf_triangle_texture(k),
+                        false => geo.bark_triangle_texture(k),
+                    }
+                    .unwrap_or(OPAQUE),
+                });
+            }
+        }
+    }
+    (positions, info)
+}
+
+/// The BVH over the triangles of non-zero area, the triangle each of its primitives is, and
+/// those triangles in the BVH's primitive order (the leaves index them directly).
+fn bvh_of(positions: &[[Vec3; 3]], params: BvhBuildParams) -> (CwBvh, Vec<usize>, Vec<Tri>) {
+    // Degenerate triangles (zero area) can never be hit; keep them out of the BVH.
+    let keep: Vec<usize> = (0..positions.len())
+        .filter(|&i| {
+            let [a, b, c] = positions[i];
+            let n = (b - a).cross(c - a);
+            n.is_finite() && n.length_squared() > 0.0
+        })
+        .collect();
+    let obvhs_tris: Vec<Triangle> = keep
+        .iter()
+        .map(|&i| {
+            let [a, b, c] = positions[i];
+            Triangle {
+                v0: a.into(),
+                v1: b.into(),
+                v2: c.into(),
+            }
+        })
+        .collect();
+    let bvh = if obvhs_tris.is_empty() {
+        CwBvh::default()
+    } else {
+        build_cwbvh(&obvhs_tris, params, &mut Duration::default())
+    };
+    // Lay the triangles out in the BVH's primitive order: the leaves index them directly.
+    let order: Vec<usize> = bvh
+        .primitive_indices
+        .iter()
+        .map(|&p| keep[p as usize])
+        .collect();
+    let tris = order
+        .iter()
+        .map(|&i| {
+            let [a, b, c] = positions[i];
+            Tri {
+                v0: a.into(),
+                e1: (b - a).into(),
+                e2: (c - a).into(),
+            }
+        })
+        .collect();
+    (bvh, order, tris)
 }
