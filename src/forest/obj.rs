@@ -92,57 +92,7 @@ pub fn load(
     for model in &models {
         let m = &model.mesh;
         let name = &model.name;
-        if m.positions.len() % 3 != 0 {
-            return Err(fail(format!(
-                "object `{name}`: malformed vertex data ({} coordinates)",
-                m.positions.len()
-            )));
-        }
-        let n = m.positions.len() / 3;
-        let offset = mesh.positions.len();
-        let has_normals = m.normals.len() == m.positions.len();
-        let has_uvs = m.texcoords.len() == 2 * n;
-        for k in 0..n {
-            let raw = [
-                m.positions[3 * k],
-                m.positions[3 * k + 1],
-                m.positions[3 * k + 2],
-            ];
-            if !raw.iter().all(|x| x.is_finite()) {
-                return Err(fail(format!(
-                    "object `{name}`: vertex {} has a non-finite coordinate ({}, {}, {})",
-                    k + 1,
-                    raw[0],
-                    raw[1],
-                    raw[2]
-                )));
-            }
-            let p = up.to_y_up(DVec3::new(raw[0] as f64, raw[1] as f64, raw[2] as f64) * scale);
-            if !p.is_finite() {
-                return Err(fail(format!(
-                    "object `{name}`: vertex {} is not finite once scaled by {scale}",
-                    k + 1
-                )));
-            }
-            mesh.positions.push(p);
-            mesh.keys.push(raw.map(|x| (x + 0.0).to_bits()));
-            mesh.normals.push(if has_normals {
-                up.to_y_up(DVec3::new(
-                    m.normals[3 * k] as f64,
-                    m.normals[3 * k + 1] as f64,
-                    m.normals[3 * k + 2] as f64,
-                ))
-                .try_normalize()
-            } else {
-                None
-            });
-            // OBJ's v runs up the image, the textures' rows down it (LeafTexture).
-            mesh.uvs.push(if has_uvs {
-                [m.texcoords[2 * k], 1.0 - m.texcoords[2 * k + 1]]
-            } else {
-                [0.0, 0.0]
-            });
-        }
+        let (offset, n, has_uvs) = gather_vertices(&mut mesh, m, name, scale, up).map_err(&fail)?;
         if m.indices.len() % 3 != 0 {
             return Err(fail(format!(
                 "object `{name}`: a face has fewer than 3 vertices"
@@ -181,26 +131,13 @@ pub fn load(
             }
             _ => None,
         };
-        for t in m.indices.chunks_exact(3) {
-            let mut tri = [0usize; 3];
-            for (slot, &i) in tri.iter_mut().zip(t) {
-                if i as usize >= n {
-                    return Err(fail(format!(
-                        "object `{name}`: face vertex index {i} out of range ({n} vertices)"
-                    )));
-                }
-                *slot = offset + i as usize;
-            }
+        let tris =
+            faces(&m.indices, offset, n).map_err(|e| fail(format!("object `{name}`: {e}")))?;
+        for corners in tris {
             if is_leaf {
-                leaf_tris.push(LeafTriangle {
-                    corners: tri,
-                    texture,
-                });
+                leaf_tris.push(LeafTriangle { corners, texture });
             } else {
-                bark_tris.push(BarkTriangle {
-                    corners: tri,
-                    texture,
-                });
+                bark_tris.push(BarkTriangle { corners, texture });
             }
         }
     }
@@ -209,28 +146,116 @@ pub fn load(
         return Err(fail("empty mesh: the file has no triangles".into()));
     }
     if leaf_tris.is_empty() {
-        let found = if materials.is_empty() {
-            match &mtl_error {
-                Some(e) => format!(
-                    "none, because its material library could not be loaded ({})",
-                    describe(*e)
-                ),
-                None => "none (the file names no .mtl material library)".into(),
-            }
-        } else {
-            materials
-                .iter()
-                .map(|m| match &m.dissolve_texture {
-                    Some(a) => format!("`{}` (alpha map `{a}`)", m.name),
-                    None => format!("`{}`", m.name),
-                })
-                .collect::<Vec<_>>()
-                .join(", ")
-        };
+        let found = leaf_materials_found(&materials, mtl_error.as_ref());
         return Err(fail(mesh::no_leaves(leaf_material, &found)));
     }
 
     mesh::species(&mesh, &leaf_tris, textures, &bark_tris, &file, warnings).map_err(fail)
+}
+
+/// Appends object `name`'s vertices to `mesh` (scaled, turned to Y up, its normals and uvs
+/// when it has them for every vertex): their first index, their count and whether they have uvs.
+fn gather_vertices(
+    mesh: &mut Gathered,
+    m: &tobj::Mesh,
+    name: &str,
+    scale: f64,
+    up: UpAxis,
+) -> Result<(usize, usize, bool), String> {
+    if !m.positions.len().is_multiple_of(3) {
+        return Err(format!(
+            "object `{name}`: malformed vertex data ({} coordinates)",
+            m.positions.len()
+        ));
+    }
+    let n = m.positions.len() / 3;
+    let offset = mesh.positions.len();
+    let has_normals = m.normals.len() == m.positions.len();
+    let has_uvs = m.texcoords.len() == 2 * n;
+    for k in 0..n {
+        let raw = [
+            m.positions[3 * k],
+            m.positions[3 * k + 1],
+            m.positions[3 * k + 2],
+        ];
+        if !raw.iter().all(|x| x.is_finite()) {
+            return Err(format!(
+                "object `{name}`: vertex {} has a non-finite coordinate ({}, {}, {})",
+                k + 1,
+                raw[0],
+                raw[1],
+                raw[2]
+            ));
+        }
+        let p = up.to_y_up(DVec3::new(raw[0] as f64, raw[1] as f64, raw[2] as f64) * scale);
+        if !p.is_finite() {
+            return Err(format!(
+                "object `{name}`: vertex {} is not finite once scaled by {scale}",
+                k + 1
+            ));
+        }
+        mesh.positions.push(p);
+        mesh.keys.push(raw.map(|x| (x + 0.0).to_bits()));
+        mesh.normals.push(if has_normals {
+            up.to_y_up(DVec3::new(
+                m.normals[3 * k] as f64,
+                m.normals[3 * k + 1] as f64,
+                m.normals[3 * k + 2] as f64,
+            ))
+            .try_normalize()
+        } else {
+            None
+        });
+        // OBJ's v runs up the image, the textures' rows down it (LeafTexture).
+        mesh.uvs.push(if has_uvs {
+            [m.texcoords[2 * k], 1.0 - m.texcoords[2 * k + 1]]
+        } else {
+            [0.0, 0.0]
+        });
+    }
+    Ok((offset, n, has_uvs))
+}
+
+/// The triangles of `indices` (a multiple of 3) into the `n` vertices from `offset`.
+fn faces(indices: &[u32], offset: usize, n: usize) -> Result<Vec<[usize; 3]>, String> {
+    indices
+        .chunks_exact(3)
+        .map(|t| {
+            let mut tri = [0usize; 3];
+            for (slot, &i) in tri.iter_mut().zip(t) {
+                if i as usize >= n {
+                    return Err(format!("face vertex index {i} out of range ({n} vertices)"));
+                }
+                *slot = offset + i as usize;
+            }
+            Ok(tri)
+        })
+        .collect()
+}
+
+/// The materials a file without leaves offers, for the error that says so.
+fn leaf_materials_found(
+    materials: &[tobj::Material],
+    mtl_error: Option<&tobj::LoadError>,
+) -> String {
+    if materials.is_empty() {
+        match mtl_error {
+            Some(e) => format!(
+                "none, because its material library could not be loaded ({})",
+                describe(*e)
+            ),
+            None => "none (the file names no .mtl material library)".into(),
+        }
+    } else {
+        materials
+            .iter()
+            .map(|m| match &m.dissolve_texture {
+                Some(a) => format!("`{}` (alpha map `{a}`)", m.name),
+                None => format!("`{}`", m.name),
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
 }
 
 /// The texture of leaf material `mat` (docs/assets.md "Leaf cards"): its alpha from its `map_d`
