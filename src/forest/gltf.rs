@@ -233,58 +233,16 @@ impl Placed {
         let material = prim.material();
         let name = material.name().unwrap_or("");
         let masked = material.alpha_mode() != gltf::material::AlphaMode::Opaque;
-        let label = match material.index() {
-            Some(i) if name.is_empty() => format!("material #{i}"),
-            _ if name.is_empty() => "the default material".to_string(),
-            _ => format!("`{name}`"),
-        };
-        let described = if masked {
-            format!("{label} (alphaMode {:?})", material.alpha_mode())
-        } else {
-            label.clone()
-        };
+        let (label, described) = material_label(&material, masked);
         if !self.materials.contains(&described) {
             self.materials.push(described);
         }
         let is_leaf = leaves.matches(name, masked);
-        // A leaf's texture cuts it (when masked) and colours it; a bark's only colours it
-        // (docs/assets.md "Bark textures").
-        let texture = match self.material_texture.get(&material.index()) {
-            Some(t) => *t,
-            None => {
-                let t = self
-                    .leaf_texture(&material, masked && is_leaf, buffers)
-                    .map_err(|e| {
-                        let kind = if is_leaf { "leaf" } else { "bark" };
-                        format!("{kind} material {label}: {e}")
-                    })?;
-                self.material_texture.insert(material.index(), t);
-                t
-            }
-        };
+        let texture = self.material_texture_of(&material, (is_leaf, masked), &label, buffers)?;
 
-        let optics = match (is_leaf, self.material_optics.get(&material.index())) {
-            (false, _) => None,
-            (true, Some(o)) => *o,
-            (true, None) => {
-                let pbr = material.pbr_metallic_roughness();
-                let [r, g, b, _] = pbr.base_color_factor();
-                // The texture's mean linear colour over its opaque texels (its colour scale's
-                // reciprocal; 0 in a channel the texture leaves black).
-                let mean = texture
-                    .and_then(|t| self.textures[t as usize].colour_scale())
-                    .map_or(glam::Vec3::ONE, |s| {
-                        glam::Vec3::from(s.map(|x| if x > 0.0 { 1.0 / x } else { 0.0 }))
-                    });
-                let o = diffuse_transmission_optics(&material, glam::Vec3::new(r, g, b) * mean)
-                    .map_err(|e| format!("leaf material {label}: {e}"))?;
-                if matches!(o, Some((_, true))) {
-                    self.transmission_textures += 1;
-                }
-                let o = o.map(|(o, _)| o);
-                self.material_optics.insert(material.index(), o);
-                o
-            }
+        let optics = match is_leaf {
+            true => self.leaf_optics(&material, texture, &label)?,
+            false => None,
         };
 
         let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
@@ -302,34 +260,7 @@ impl Placed {
             .read_normals()
             .map(|it| it.collect::<Vec<_>>())
             .filter(|v| v.len() == n);
-        // A textured leaf's coordinates: its texture's set, moved by KHR_texture_transform
-        // (`uv' = T · R · S · uv`, the extension's order) when the file has one.
-        let info = material.pbr_metallic_roughness().base_color_texture();
-        let (set, transform) = match (texture, &info) {
-            (Some(_), Some(info)) => match info.texture_transform() {
-                Some(t) => {
-                    let (sin, cos) = t.rotation().sin_cos();
-                    let ([sx, sy], [ox, oy]) = (t.scale(), t.offset());
-                    (
-                        t.tex_coord().unwrap_or(info.tex_coord()),
-                        Some([cos * sx, sin * sy, ox, -sin * sx, cos * sy, oy]),
-                    )
-                }
-                None => (info.tex_coord(), None),
-            },
-            _ => (0, None),
-        };
-        let uvs: Option<Vec<[f32; 2]>> = reader
-            .read_tex_coords(set)
-            .map(|t| {
-                t.into_f32()
-                    .map(|[u, v]| match transform {
-                        Some(m) => [m[0] * u + m[1] * v + m[2], m[3] * u + m[4] * v + m[5]],
-                        None => [u, v],
-                    })
-                    .collect::<Vec<_>>()
-            })
-            .filter(|v| v.len() == n);
+        let (set, uvs) = tex_coords(&reader, &material, texture, n);
         if texture.is_some() && uvs.is_none() {
             return Err(format!(
                 "{}: {} material {label} has a baseColorTexture but the primitive has no \
@@ -373,20 +304,9 @@ impl Placed {
         }
         // A mirroring transform turns the winding: keep each triangle's front where it was.
         let mirrored = DMat3::from_mat4(world).determinant() < 0.0;
-        for t in indices.chunks_exact(3) {
-            let mut tri = [0usize; 3];
-            for (slot, &i) in tri.iter_mut().zip(t) {
-                if i as usize >= n {
-                    return Err(format!(
-                        "{}: index {i} out of range ({n} vertices)",
-                        primitive_label(prim)
-                    ));
-                }
-                *slot = offset + i as usize;
-            }
-            if mirrored {
-                tri.swap(1, 2);
-            }
+        let tris = triangles(&indices, offset, n, mirrored)
+            .map_err(|e| format!("{}: {e}", primitive_label(prim)))?;
+        for tri in tris {
             if is_leaf {
                 self.leaf_tris.push(LeafTriangle {
                     corners: tri,
@@ -402,6 +322,142 @@ impl Placed {
         }
         Ok(())
     }
+
+    /// A material's texture (loaded once per material): a leaf's cuts it (when masked) and
+    /// colours it; a bark's only colours it (docs/assets.md "Bark textures").
+    fn material_texture_of(
+        &mut self,
+        material: &gltf::Material,
+        (is_leaf, masked): (bool, bool),
+        label: &str,
+        buffers: &[gltf::buffer::Data],
+    ) -> Result<Option<u32>, String> {
+        if let Some(t) = self.material_texture.get(&material.index()) {
+            return Ok(*t);
+        }
+        let t = self
+            .leaf_texture(material, masked && is_leaf, buffers)
+            .map_err(|e| {
+                let kind = if is_leaf { "leaf" } else { "bark" };
+                format!("{kind} material {label}: {e}")
+            })?;
+        self.material_texture.insert(material.index(), t);
+        Ok(t)
+    }
+
+    /// A leaf material's optics from its diffuse transmission (once per material): its base
+    /// colour times its texture's mean colour; `None` without the extension.
+    fn leaf_optics(
+        &mut self,
+        material: &gltf::Material,
+        texture: Option<u32>,
+        label: &str,
+    ) -> Result<Option<SpeciesOptics>, String> {
+        if let Some(o) = self.material_optics.get(&material.index()) {
+            return Ok(*o);
+        }
+        let pbr = material.pbr_metallic_roughness();
+        let [r, g, b, _] = pbr.base_color_factor();
+        // The texture's mean linear colour over its opaque texels (its colour scale's
+        // reciprocal; 0 in a channel the texture leaves black).
+        let mean = texture
+            .and_then(|t| self.textures[t as usize].colour_scale())
+            .map_or(glam::Vec3::ONE, |s| {
+                glam::Vec3::from(s.map(|x| if x > 0.0 { 1.0 / x } else { 0.0 }))
+            });
+        let o = diffuse_transmission_optics(material, glam::Vec3::new(r, g, b) * mean)
+            .map_err(|e| format!("leaf material {label}: {e}"))?;
+        if matches!(o, Some((_, true))) {
+            self.transmission_textures += 1;
+        }
+        let o = o.map(|(o, _)| o);
+        self.material_optics.insert(material.index(), o);
+        Ok(o)
+    }
+}
+
+/// The triangles of `indices` (whole triangles) into the `n` vertices from `offset`, each
+/// turned when `mirrored`.
+fn triangles(
+    indices: &[u32],
+    offset: usize,
+    n: usize,
+    mirrored: bool,
+) -> Result<Vec<[usize; 3]>, String> {
+    indices
+        .chunks_exact(3)
+        .map(|t| {
+            let mut tri = [0usize; 3];
+            for (slot, &i) in tri.iter_mut().zip(t) {
+                if i as usize >= n {
+                    return Err(format!("index {i} out of range ({n} vertices)"));
+                }
+                *slot = offset + i as usize;
+            }
+            if mirrored {
+                tri.swap(1, 2);
+            }
+            Ok(tri)
+        })
+        .collect()
+}
+
+/// A textured primitive's coordinates (`None` without them for every vertex): its texture's
+/// set, moved by KHR_texture_transform (`uv' = T · R · S · uv`, the extension's order) when the
+/// file has one.
+fn tex_coords<'a, 's, F>(
+    reader: &gltf::mesh::Reader<'a, 's, F>,
+    material: &gltf::Material,
+    texture: Option<u32>,
+    n: usize,
+) -> (u32, Option<Vec<[f32; 2]>>)
+where
+    F: Clone + Fn(gltf::Buffer<'a>) -> Option<&'s [u8]>,
+{
+    let info = material.pbr_metallic_roughness().base_color_texture();
+    let (set, transform) = match (texture, &info) {
+        (Some(_), Some(info)) => match info.texture_transform() {
+            Some(t) => {
+                let (sin, cos) = t.rotation().sin_cos();
+                let ([sx, sy], [ox, oy]) = (t.scale(), t.offset());
+                (
+                    t.tex_coord().unwrap_or(info.tex_coord()),
+                    Some([cos * sx, sin * sy, ox, -sin * sx, cos * sy, oy]),
+                )
+            }
+            None => (info.tex_coord(), None),
+        },
+        _ => (0, None),
+    };
+    let uvs: Option<Vec<[f32; 2]>> = reader
+        .read_tex_coords(set)
+        .map(|t| {
+            t.into_f32()
+                .map(|[u, v]| match transform {
+                    Some(m) => [m[0] * u + m[1] * v + m[2], m[3] * u + m[4] * v + m[5]],
+                    None => [u, v],
+                })
+                .collect::<Vec<_>>()
+        })
+        .filter(|v| v.len() == n);
+    (set, uvs)
+}
+
+/// How an error names a primitive's material, and how the list of materials met describes it
+/// (with its alpha mode when masked).
+fn material_label(material: &gltf::Material, masked: bool) -> (String, String) {
+    let name = material.name().unwrap_or("");
+    let label = match material.index() {
+        Some(i) if name.is_empty() => format!("material #{i}"),
+        _ if name.is_empty() => "the default material".to_string(),
+        _ => format!("`{name}`"),
+    };
+    let described = if masked {
+        format!("{label} (alphaMode {:?})", material.alpha_mode())
+    } else {
+        label.clone()
+    };
+    (label, described)
 }
 
 impl Placed {
