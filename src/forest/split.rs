@@ -193,6 +193,127 @@ fn leaf_extents(geo: &SpeciesGeometry) -> Vec<Option<DVec2>> {
         .collect()
 }
 
+/// The pieces of one cell of a cut card, summed: their area, their opaque area, and the
+/// centres of both.
+#[derive(Default)]
+struct CellLeaf {
+    area: f64,
+    opaque: f64,
+    centre: DVec3,
+    opaque_centre: DVec3,
+    pieces: usize,
+}
+
+impl CellLeaf {
+    /// Adds piece `c` of area `a`, of which the texture covers `fraction` around the barycentre
+    /// `bary` of its opaque part.
+    fn add(&mut self, c: &[Corner; 3], a: f64, fraction: f64, bary: [f64; 3]) {
+        self.area += a;
+        self.centre += (c[0].position + c[1].position + c[2].position) / 3.0 * a;
+        self.opaque += a * fraction;
+        self.opaque_centre +=
+            (c[0].position * bary[0] + c[1].position * bary[1] + c[2].position * bary[2])
+                * (a * fraction);
+        self.pieces += 1;
+    }
+
+    /// The cell's leaf, at the centre of its opaque part (of its whole area when nothing is
+    /// opaque); `None` when the cell has no piece.
+    fn leaf(&self, normal: Vec3) -> Option<LocalLeaf> {
+        (self.pieces > 0).then(|| LocalLeaf {
+            centre: if self.opaque > 0.0 {
+                self.opaque_centre / self.opaque
+            } else {
+                self.centre / self.area
+            }
+            .as_vec3(),
+            normal,
+            area: self.opaque as f32,
+        })
+    }
+}
+
+/// The new leaves' triangles by texture, so that each texture stays one run.
+#[derive(Default)]
+struct TextureRuns {
+    textures: Vec<Option<u32>>,
+    indices: Vec<Vec<u32>>,
+}
+
+impl TextureRuns {
+    fn push(&mut self, texture: Option<u32>, tri: [u32; 3]) {
+        let k = match self.textures.iter().position(|t| *t == texture) {
+            Some(k) => k,
+            None => {
+                self.textures.push(texture);
+                self.indices.push(Vec::new());
+                self.textures.len() - 1
+            }
+        };
+        self.indices[k].extend(tri);
+    }
+
+    /// The runs as `out`'s leaf indices and alpha runs, in the order their textures came.
+    fn write_into(self, out: &mut SpeciesGeometry) {
+        for (texture, indices) in self.textures.into_iter().zip(self.indices) {
+            let at = out.leaf_indices.len() as u32;
+            out.leaf_indices.extend(indices);
+            out.leaf_alpha.push(AlphaRun {
+                indices: at..out.leaf_indices.len() as u32,
+                texture,
+            });
+        }
+    }
+}
+
+/// A leaf kept whole: the same triangles and vertices, the same leaf (`kept`: old vertex index
+/// → new, its vertices belonging to it alone).
+fn keep_whole(
+    geo: &SpeciesGeometry,
+    original: LocalLeaf,
+    list: &[([u32; 3], Option<u32>)],
+    (out, runs): (&mut SpeciesGeometry, &mut TextureRuns),
+    kept: &mut std::collections::HashMap<u32, u32>,
+) {
+    let id = out.leaves.len() as u32;
+    out.leaves.push(original);
+    for (tri, texture) in list {
+        let t = tri.map(|i| {
+            *kept.entry(i).or_insert_with(|| {
+                out.vertices.push(Vertex {
+                    leaf: id,
+                    ..geo.vertices[i as usize]
+                });
+                out.vertices.len() as u32 - 1
+            })
+        });
+        runs.push(*texture, t);
+    }
+}
+
+/// `poly` clipped to cell `(cu, cv)` of an `nu × nv` grid whose cell has the sides `u` and `v`;
+/// the last cell of a row or column takes everything beyond it (rounding).
+fn clip_to_cell(
+    mut poly: Vec<Corner>,
+    (cu, cv): (usize, usize),
+    (nu, nv): (usize, usize),
+    ([u0, u1], [v0, v1]): ([f64; 2], [f64; 2]),
+) -> Vec<Corner> {
+    if cu > 0 {
+        poly = clip(&poly, 0, u0, false);
+    }
+    if cu + 1 < nu {
+        poly = clip(&poly, 0, u1, true);
+    }
+    if cv > 0 {
+        poly = clip(&poly, 1, v0, false);
+    }
+    if cv + 1 < nv {
+        poly = clip(&poly, 1, v1, true);
+    }
+    poly
+}
+
 /// `geo` with every card (a leaf an alpha texture cuts) whose extent in its own plane exceeds
 /// `side` cut into the cells of a `side` grid (see the module documentation); `textures` are the
 /// forest's layers that `geo.leaf_alpha` indexes. `None` when no card is larger than `side` (or
@@ -235,24 +356,7 @@ pub fn split_large_leaves(
         file_leaf_optics: geo.file_leaf_optics,
         ..Default::default()
     };
-    // Triangles of the new leaves by texture, so that each texture stays one run.
-    let mut by_texture: Vec<Option<u32>> = Vec::new();
-    let mut run = |texture: Option<u32>| -> usize {
-        by_texture
-            .iter()
-            .position(|t| *t == texture)
-            .unwrap_or_else(|| {
-                by_texture.push(texture);
-                by_texture.len() - 1
-            })
-    };
-    let mut runs: Vec<Vec<u32>> = Vec::new();
-    let push = |runs: &mut Vec<Vec<u32>>, k: usize, tri: [u32; 3]| {
-        if runs.len() <= k {
-            runs.resize(k + 1, Vec::new());
-        }
-        runs[k].extend(tri);
-    };
+    let mut runs = TextureRuns::default();
     let mut coverage = super::mesh::Coverage::default();
     // A kept leaf's vertices, old index → new (its vertices belong to it alone).
     let mut kept = std::collections::HashMap::new();
@@ -261,22 +365,7 @@ pub fn split_large_leaves(
         let (f, lo, hi) = match frames[leaf] {
             Some(f) if large(leaf) => f,
             _ => {
-                // Kept whole: the same triangles and vertices, the same leaf.
-                let id = out.leaves.len() as u32;
-                out.leaves.push(original);
-                for (tri, texture) in list {
-                    let t = tri.map(|i| {
-                        *kept.entry(i).or_insert_with(|| {
-                            out.vertices.push(Vertex {
-                                leaf: id,
-                                ..geo.vertices[i as usize]
-                            });
-                            out.vertices.len() as u32 - 1
-                        })
-                    });
-                    let k = run(*texture);
-                    push(&mut runs, k, t);
-                }
+                keep_whole(geo, original, list, (&mut out, &mut runs), &mut kept);
                 continue;
             }
         };
@@ -290,9 +379,7 @@ pub fn split_large_leaves(
                 let (u0, v0) = (line(cu, 0), line(cv, 1));
                 let (u1, v1) = (line(cu + 1, 0), line(cv + 1, 1));
                 let id = out.leaves.len() as u32;
-                let (mut area, mut opaque, mut centre, mut opaque_centre) =
-                    (0.0, 0.0, DVec3::ZERO, DVec3::ZERO);
-                let mut emitted = false;
+                let mut piece_sum = CellLeaf::default();
                 for (tri, texture) in list {
                     let poly: Vec<Corner> = tri
                         .iter()
@@ -306,20 +393,7 @@ pub fn split_large_leaves(
                             }
                         })
                         .collect();
-                    // The last cell of a row or column takes everything beyond it (rounding).
-                    let mut poly = poly;
-                    if cu > 0 {
-                        poly = clip(&poly, 0, u0, false);
-                    }
-                    if cu + 1 < nu {
-                        poly = clip(&poly, 0, u1, true);
-                    }
-                    if cv > 0 {
-                        poly = clip(&poly, 1, v0, false);
-                    }
-                    if cv + 1 < nv {
-                        poly = clip(&poly, 1, v1, true);
-                    }
+                    let poly = clip_to_cell(poly, (cu, cv), (nu, nv), ([u0, u1], [v0, v1]));
                     for k in 1..poly.len().saturating_sub(1) {
                         let c = [poly[0], poly[k], poly[k + 1]];
                         let a = 0.5
@@ -335,13 +409,7 @@ pub fn split_large_leaves(
                         let uv = c.map(|q| (q.uv * UV_GRID).round() / UV_GRID);
                         let (fraction, bary) =
                             coverage.of(textures, *texture, uv.map(|q| q.as_vec2().to_array()));
-                        area += a;
-                        centre += (c[0].position + c[1].position + c[2].position) / 3.0 * a;
-                        opaque += a * fraction;
-                        opaque_centre += (c[0].position * bary[0]
-                            + c[1].position * bary[1]
-                            + c[2].position * bary[2])
-                            * (a * fraction);
+                        piece_sum.add(&c, a, fraction, bary);
                         let base = out.vertices.len() as u32;
                         for (q, uv) in c.iter().zip(uv) {
                             out.vertices.push(Vertex {
@@ -351,35 +419,16 @@ pub fn split_large_leaves(
                                 uv: uv.as_vec2().to_array(),
                             });
                         }
-                        let k = run(*texture);
-                        push(&mut runs, k, [base, base + 1, base + 2]);
-                        emitted = true;
+                        runs.push(*texture, [base, base + 1, base + 2]);
                     }
                 }
-                if emitted {
-                    out.leaves.push(LocalLeaf {
-                        centre: if opaque > 0.0 {
-                            opaque_centre / opaque
-                        } else {
-                            centre / area
-                        }
-                        .as_vec3(),
-                        normal: original.normal,
-                        area: opaque as f32,
-                    });
+                if let Some(leaf) = piece_sum.leaf(original.normal) {
+                    out.leaves.push(leaf);
                 }
             }
         }
     }
-    runs.resize(by_texture.len(), Vec::new());
-    for (texture, indices) in by_texture.into_iter().zip(runs) {
-        let at = out.leaf_indices.len() as u32;
-        out.leaf_indices.extend(indices);
-        out.leaf_alpha.push(AlphaRun {
-            indices: at..out.leaf_indices.len() as u32,
-            texture,
-        });
-    }
+    runs.write_into(&mut out);
     debug_assert!(out.vertices[..bark].iter().all(|v| v.leaf == BARK));
     Some(out)
 }
