@@ -197,14 +197,41 @@ struct LeafSum {
     largest: (f64, DVec3),
 }
 
-/// Leaves from the leaf triangles; returns how many degenerate triangles were skipped.
-fn add_leaves(
-    geo: &mut SpeciesGeometry,
-    mesh: &Gathered,
-    tris: &[LeafTriangle],
-) -> Result<usize, String> {
-    // Drop degenerate triangles first, so that they neither make leaves nor join two.
-    let mut good: Vec<([usize; 3], DVec3, f64, Option<u32>)> = Vec::with_capacity(tris.len());
+impl LeafSum {
+    /// The leaf's normal: its triangles' summed cross product, or its largest triangle's when
+    /// they nearly cancel (|Σ cross| is at most 2·area; "nearly" is relative to that).
+    fn normal(&self) -> Vec3 {
+        let n = if self.cross_sum.length() > 1e-6 * 2.0 * self.area {
+            self.cross_sum.normalize()
+        } else {
+            self.largest.1
+        };
+        n.as_vec3().try_normalize().unwrap_or(Vec3::Y)
+    }
+
+    /// The leaf at the centre of its opaque part; a leaf wholly cut away keeps its geometric
+    /// centre (and no area).
+    fn leaf(&self, normal: Vec3) -> LocalLeaf {
+        LocalLeaf {
+            centre: if self.opaque_area > 0.0 {
+                self.opaque_centre / self.opaque_area
+            } else {
+                self.weighted_centre / self.area
+            }
+            .as_vec3(),
+            normal,
+            area: self.opaque_area as f32,
+        }
+    }
+}
+
+/// A leaf triangle of non-zero area: its corners, cross product, area and texture.
+type GoodTriangle = ([usize; 3], DVec3, f64, Option<u32>);
+
+/// The leaf triangles without the degenerate ones (dropped first, so that they neither make
+/// leaves nor join two), those of one texture together: one run (one draw) per texture.
+fn good_triangles(mesh: &Gathered, tris: &[LeafTriangle]) -> Vec<GoodTriangle> {
+    let mut good: Vec<GoodTriangle> = Vec::with_capacity(tris.len());
     for tri in tris {
         let t = tri.corners;
         let cross = mesh.cross(t);
@@ -213,8 +240,17 @@ fn add_leaves(
             good.push((t, cross, area, tri.texture));
         }
     }
-    // The triangles of one texture together: one run (one draw) per texture.
     good.sort_by_key(|g| g.3.map_or(0, |k| k as u64 + 1));
+    good
+}
+
+/// Leaves from the leaf triangles; returns how many degenerate triangles were skipped.
+fn add_leaves(
+    geo: &mut SpeciesGeometry,
+    mesh: &Gathered,
+    tris: &[LeafTriangle],
+) -> Result<usize, String> {
+    let good = good_triangles(mesh, tris);
     let skipped = tris.len() - good.len();
     if good.is_empty() {
         return Err(format!(
@@ -279,32 +315,9 @@ fn add_leaves(
         tri_leaf.push(leaf);
     }
 
-    let normals: Vec<Vec3> = sums
-        .iter()
-        .map(|s| {
-            // |Σ cross| is at most 2·area; "nearly cancels" is relative to that.
-            let n = if s.cross_sum.length() > 1e-6 * 2.0 * s.area {
-                s.cross_sum.normalize()
-            } else {
-                s.largest.1
-            };
-            n.as_vec3().try_normalize().unwrap_or(Vec3::Y)
-        })
-        .collect();
+    let normals: Vec<Vec3> = sums.iter().map(LeafSum::normal).collect();
     geo.leaves
-        .extend(sums.iter().zip(&normals).map(|(s, &normal)| {
-            LocalLeaf {
-                // A leaf wholly cut away keeps its geometric centre (and no area).
-                centre: if s.opaque_area > 0.0 {
-                    s.opaque_centre / s.opaque_area
-                } else {
-                    s.weighted_centre / s.area
-                }
-                .as_vec3(),
-                normal,
-                area: s.opaque_area as f32,
-            }
-        }));
+        .extend(sums.iter().zip(&normals).map(|(s, &normal)| s.leaf(normal)));
 
     // Each merged vertex belongs to exactly one leaf, so one leaf vertex per merged vertex.
     let mut emitted = vec![u32::MAX; n];

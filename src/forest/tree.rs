@@ -239,21 +239,9 @@ fn straight_branch(
     }
 }
 
-/// Oak-like tree: forked trunk, limbs, branches, twigs; leaves in an ellipsoidal crown.
-///
-/// Limbs and branches grow outward, each stopping short of the crown ellipsoid; the twigs are then
-/// grown the other way round, from target points spread through the outer shell of the crown back
-/// to the nearest branch point, so that the leaves fill a rounded crown evenly.
-fn broadleaf(rng: &mut Pcg64, h: f64, leaf_size: f64) -> Skeleton {
-    // Crown ellipsoid: ~0.7 h across, from ~0.28 h to the top.
-    let centre = DVec3::new(0.0, 0.64 * h, 0.0);
-    let radii = DVec3::new(0.35 * h, 0.36 * h, 0.35 * h);
-    let outward = |p: DVec3| Outward::Ellipsoid(centre, radii).at(p);
-    let mut branches = Vec::new();
-    let mut sites = Vec::new();
-    // Points twigs may grow from: (position, radius there).
-    let mut anchors: Vec<(DVec3, f64)> = Vec::new();
-
+/// The oak's trunk up to its fork: the branch, the fork's point and direction, and the radius
+/// there.
+fn broadleaf_trunk(rng: &mut Pcg64, h: f64) -> (Branch, DVec3, DVec3, f64) {
     // Trunk: a vertical first segment (so the base ring lies flat on the ground), then a gentle
     // random bend up to the fork; slightly flared base.
     let fork_y = h * rng.uniform(0.35..0.45);
@@ -275,11 +263,31 @@ fn broadleaf(rng: &mut Pcg64, h: f64, leaf_size: f64) -> Skeleton {
         .collect();
     let fork = trunk_pts[4];
     let trunk_dir = (trunk_pts[4] - trunk_pts[3]).normalize_or(DVec3::Y);
-    branches.push(Branch {
+    let trunk = Branch {
         points: trunk_pts,
         radii: trunk_r,
         sides: 8,
-    });
+    };
+    (trunk, fork, trunk_dir, r_fork)
+}
+
+/// Oak-like tree: forked trunk, limbs, branches, twigs; leaves in an ellipsoidal crown.
+///
+/// Limbs and branches grow outward, each stopping short of the crown ellipsoid; the twigs are then
+/// grown the other way round, from target points spread through the outer shell of the crown back
+/// to the nearest branch point, so that the leaves fill a rounded crown evenly.
+fn broadleaf(rng: &mut Pcg64, h: f64, leaf_size: f64) -> Skeleton {
+    // Crown ellipsoid: ~0.7 h across, from ~0.28 h to the top.
+    let centre = DVec3::new(0.0, 0.64 * h, 0.0);
+    let radii = DVec3::new(0.35 * h, 0.36 * h, 0.35 * h);
+    let outward = |p: DVec3| Outward::Ellipsoid(centre, radii).at(p);
+    let mut branches = Vec::new();
+    let mut sites = Vec::new();
+    // Points twigs may grow from: (position, radius there).
+    let mut anchors: Vec<(DVec3, f64)> = Vec::new();
+
+    let (trunk, fork, trunk_dir, r_fork) = broadleaf_trunk(rng, h);
+    branches.push(trunk);
 
     // Main limbs, spread evenly around the trunk.
     let n_limbs = rng.integer(3..=5);
