@@ -304,7 +304,7 @@ impl Placed {
         }
         // A mirroring transform turns the winding: keep each triangle's front where it was.
         let mirrored = DMat3::from_mat4(world).determinant() < 0.0;
-        let tris = triangles(&indices, offset, n, mirrored)
+        let tris = mesh::triangles(&indices, offset, n, mirrored)
             .map_err(|e| format!("{}: {e}", primitive_label(prim)))?;
         for tri in tris {
             if is_leaf {
@@ -374,32 +374,6 @@ impl Placed {
         self.material_optics.insert(material.index(), o);
         Ok(o)
     }
-}
-
-/// The triangles of `indices` (whole triangles) into the `n` vertices from `offset`, each
-/// turned when `mirrored`.
-fn triangles(
-    indices: &[u32],
-    offset: usize,
-    n: usize,
-    mirrored: bool,
-) -> Result<Vec<[usize; 3]>, String> {
-    indices
-        .chunks_exact(3)
-        .map(|t| {
-            let mut tri = [0usize; 3];
-            for (slot, &i) in tri.iter_mut().zip(t) {
-                if i as usize >= n {
-                    return Err(format!("index {i} out of range ({n} vertices)"));
-                }
-                *slot = offset + i as usize;
-            }
-            if mirrored {
-                tri.swap(1, 2);
-            }
-            Ok(tri)
-        })
-        .collect()
 }
 
 /// A textured primitive's coordinates (`None` without them for every vertex): its texture's

@@ -225,6 +225,32 @@ impl LeafSum {
     }
 }
 
+/// The triangles of `indices` (whole triangles) into the `n` vertices a loader gathered from
+/// `offset`, each turned when `mirrored`; an index past the `n` vertices is an error.
+pub fn triangles(
+    indices: &[u32],
+    offset: usize,
+    n: usize,
+    mirrored: bool,
+) -> Result<Vec<[usize; 3]>, String> {
+    indices
+        .chunks_exact(3)
+        .map(|t| {
+            let mut tri = [0usize; 3];
+            for (slot, &i) in tri.iter_mut().zip(t) {
+                if i as usize >= n {
+                    return Err(format!("face vertex index {i} out of range ({n} vertices)"));
+                }
+                *slot = offset + i as usize;
+            }
+            if mirrored {
+                tri.swap(1, 2);
+            }
+            Ok(tri)
+        })
+        .collect()
+}
+
 /// A leaf triangle of non-zero area: its corners, cross product, area and texture.
 type GoodTriangle = ([usize; 3], DVec3, f64, Option<u32>);
 

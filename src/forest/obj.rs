@@ -131,8 +131,8 @@ pub fn load(
             }
             _ => None,
         };
-        let tris =
-            faces(&m.indices, offset, n).map_err(|e| fail(format!("object `{name}`: {e}")))?;
+        let tris = mesh::triangles(&m.indices, offset, n, false)
+            .map_err(|e| fail(format!("object `{name}`: {e}")))?;
         for corners in tris {
             if is_leaf {
                 leaf_tris.push(LeafTriangle { corners, texture });
@@ -214,23 +214,6 @@ fn gather_vertices(
         });
     }
     Ok((offset, n, has_uvs))
-}
-
-/// The triangles of `indices` (a multiple of 3) into the `n` vertices from `offset`.
-fn faces(indices: &[u32], offset: usize, n: usize) -> Result<Vec<[usize; 3]>, String> {
-    indices
-        .chunks_exact(3)
-        .map(|t| {
-            let mut tri = [0usize; 3];
-            for (slot, &i) in tri.iter_mut().zip(t) {
-                if i as usize >= n {
-                    return Err(format!("face vertex index {i} out of range ({n} vertices)"));
-                }
-                *slot = offset + i as usize;
-            }
-            Ok(tri)
-        })
-        .collect()
 }
 
 /// The materials a file without leaves offers, for the error that says so.
