@@ -353,6 +353,22 @@ impl Sampler {
             raw,
         })
     }
+
+    /// A sampler with `filter` for magnification and minification that clamps every axis to
+    /// the edge.
+    pub fn clamped(ctx: &Arc<Context>, name: &str, filter: vk::Filter) -> GpuResult<Sampler> {
+        let clamp = vk::SamplerAddressMode::CLAMP_TO_EDGE;
+        Self::new(
+            ctx,
+            name,
+            &vk::SamplerCreateInfo::default()
+                .mag_filter(filter)
+                .min_filter(filter)
+                .address_mode_u(clamp)
+                .address_mode_v(clamp)
+                .address_mode_w(clamp),
+        )
+    }
 }
 
 impl Drop for Sampler {

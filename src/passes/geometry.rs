@@ -261,16 +261,7 @@ fn leaf_texture_array(gpu: &Gpu, forest: &Forest) -> GpuResult<(Image, Sampler)>
     util::upload_image(gpu, &leaf_texture, &texels)?;
     // NEAREST: the alpha test must cut exactly the texels `LeafTexture::opaque` says (the
     // leaf area and the path tracer use the same cut).
-    let leaf_sampler = Sampler::new(
-        &gpu.ctx,
-        "leaf alpha sampler",
-        &vk::SamplerCreateInfo::default()
-            .mag_filter(vk::Filter::NEAREST)
-            .min_filter(vk::Filter::NEAREST)
-            .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-            .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE),
-    )?;
+    let leaf_sampler = Sampler::clamped(&gpu.ctx, "leaf alpha sampler", vk::Filter::NEAREST)?;
     Ok((leaf_texture, leaf_sampler))
 }
 

@@ -257,12 +257,14 @@ fn shading(scene: &Scene, has_trees: bool) -> (SunShading, SkyShading) {
     (sun_shading, sky_shading)
 }
 
+/// The canopy field's build, when the frame's variants read the field.
+type CanopyBuild = Option<GpuResult<(CanopyField, CanopyImages)>>;
+
 /// The canopy field (only for the density sun modes and the sky's visibility) and the exchange's
 /// kernel (only with light to exchange and a kernel). σ depends on the scene alone (with
 /// `sigma = "auto"` most of its span is the visibility measurement through a BVH of the scene),
 /// so it is resolved beside the canopy field's build: each has serial parts that would leave a
 /// core idle.
-type CanopyBuild = Option<GpuResult<(CanopyField, CanopyImages)>>;
 fn canopy_and_kernel(
     gpu: &Gpu,
     scene: &Scene,
@@ -466,16 +468,7 @@ impl CanopyImages {
             };
             GpuResult::Ok((density, sky_visibility))
         })?;
-        let sampler = Sampler::new(
-            &gpu.ctx,
-            "canopy sampler",
-            &vk::SamplerCreateInfo::default()
-                .mag_filter(vk::Filter::LINEAR)
-                .min_filter(vk::Filter::LINEAR)
-                .address_mode_u(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-                .address_mode_v(vk::SamplerAddressMode::CLAMP_TO_EDGE)
-                .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE),
-        )?;
+        let sampler = Sampler::clamped(&gpu.ctx, "canopy sampler", vk::Filter::LINEAR)?;
         let images = CanopyImages {
             density,
             sky_visibility,

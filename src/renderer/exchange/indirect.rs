@@ -240,7 +240,7 @@ struct DispatchBindings<'a> {
     e_ind: &'a Buffer,
     neighbour_count: &'a Buffer,
     far_field: Option<&'a FarFieldPass>,
-    grouped: bool,
+    /// Grouped receivers' lists ([`group_buffers`]; empty when receivers walk one by one).
     group_buffers: &'a [Buffer],
     /// Grouped receivers' texel views: leaf cloud, Morton order, then one per bounce input.
     texels: &'a [TexelView],
@@ -279,7 +279,8 @@ impl DispatchBindings<'_> {
             writes.push((8, Desc::Storage(inputs.materials)));
         }
         // (grouped receivers read the aggregates through texel views, bindings 22, 23)
-        if let (Some(f), false) = (self.far_field, self.grouped) {
+        let grouped = !self.group_buffers.is_empty();
+        if let (Some(f), false) = (self.far_field, grouped) {
             writes.push((10, Desc::Storage(&f.node_exitance)));
         }
         if let [order, heads, ranges, aggregates] = self.group_buffers {
@@ -319,7 +320,7 @@ impl DispatchBindings<'_> {
                 writes.push((13, Desc::Storage(far)));
             }
         }
-        let lanes = if self.grouped {
+        let lanes = if grouped {
             format!("_lanes{}", self.lanes)
         } else {
             String::new()
@@ -415,7 +416,6 @@ impl IndirectPass {
             e_ind: &e_ind,
             neighbour_count: &neighbour_count,
             far_field: far_field.as_ref(),
-            grouped: groups.is_some(),
             group_buffers: group_buffers.as_deref().unwrap_or_default(),
             texels: &texels,
             far_geometry: far_geometry.as_ref().map(|(_, v)| v),
