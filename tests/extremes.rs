@@ -278,6 +278,7 @@ fn two_hundred_relit_frames_do_not_grow_gpu_memory() {
     let req = FrameRequest {
         ldr: Some(Component::Total),
         float_components: true,
+        keep_ldr_on_gpu: false,
     };
     r.render(&gpu, req).unwrap();
     let (bytes, count) = (gpu.ctx.allocated_bytes(), gpu.ctx.live_allocations());

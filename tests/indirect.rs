@@ -296,6 +296,7 @@ fn leaf_fluxes_are_each_leafs_light_and_what_it_absorbs() {
     let req = FrameRequest {
         ldr: None,
         float_components: false,
+        keep_ldr_on_gpu: false,
     };
     let fluxes = sylva::renderer::render_once_with_leaf_fluxes(&gpu, &sc, req)
         .expect("render")
@@ -636,6 +637,7 @@ fn camera_moves_reuse_the_light_and_light_changes_rerun_it() {
     let req = FrameRequest {
         ldr: None,
         float_components: true,
+        keep_ldr_on_gpu: false,
     };
     let first = scene(&dir, &body, &["indirect.sigma=0.5"]);
     let moved = scene(
@@ -790,6 +792,7 @@ fn neighbour_view_counts_what_the_exchange_gathers() {
             FrameRequest {
                 ldr: Some(Component::Neighbours),
                 float_components: false,
+                keep_ldr_on_gpu: false,
             },
         )
         .unwrap();
@@ -948,6 +951,7 @@ fn cached_pair_weights_match_the_live_exchange_and_serve_every_relight() {
     let req = FrameRequest {
         ldr: None,
         float_components: false,
+        keep_ldr_on_gpu: false,
     };
     let (first, turned) = (load(true, 30.0), load(true, 140.0));
     let forest = Forest::build(&first).expect("forest");
@@ -1298,6 +1302,7 @@ fn progressive_bounces_converge_to_the_one_shot_frame() {
     let req = FrameRequest {
         ldr: None,
         float_components: true,
+        keep_ldr_on_gpu: false,
     };
     let with = |extra: &[&str]| {
         let mut sets: Vec<String> = ["camera.width=64", "camera.height=48", "indirect.sigma=0.25"]
@@ -1355,6 +1360,128 @@ fn progressive_bounces_converge_to_the_one_shot_frame() {
     let f = r.render(&gpu, req).unwrap();
     assert_eq!(f.passes[..3], ["shadow", "leaf-direct", "indirect"]);
     assert_eq!(r.exchange_progress(), (1, 3), "a light change starts over");
+    drop(r);
+    assert_silent(gpu);
+}
+
+/// A new kernel in place (`Renderer::set_kernel`, the window's σ / kernel / bounce / mode keys):
+/// the exchange and the forward pass are re-built, the rest kept, and the next frame is what a
+/// new renderer of the changed scene draws, bit for bit; a kernel of `none` removes the exchange,
+/// which changes the frame's passes: refused, with the scene and the key named.
+#[test]
+fn a_new_kernel_in_place_draws_what_a_new_renderer_draws() {
+    let gpu = gpu();
+    let req = FrameRequest::float_components();
+    let with = |extra: &[&str]| {
+        let mut sets: Vec<String> = ["camera.width=64", "camera.height=48", "forest.count=3"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        sets.extend(extra.iter().map(|s| s.to_string()));
+        Scene::default_forest(&sets).expect("default scene")
+    };
+    let first = with(&["indirect.sigma=0.25", "indirect.bounces=1"]);
+    let forest = Forest::build(&first).unwrap();
+    let mut r = Renderer::new(&gpu, &first, &forest).unwrap();
+    let before = r.render(&gpu, req).unwrap().components.unwrap();
+    for (k, sets) in [
+        ["indirect.sigma=0.5", "indirect.bounces=2"],
+        ["indirect.kernel=laplacian", "indirect.bounces=2"],
+    ]
+    .iter()
+    .enumerate()
+    {
+        let changed = with(sets);
+        r.set_kernel(&gpu, &changed, &forest).unwrap();
+        let f = r.render(&gpu, req).unwrap();
+        assert_eq!(
+            f.passes[..3],
+            ["shadow", "leaf-direct", "indirect"],
+            "{sets:?}"
+        );
+        let got = f.components.unwrap();
+        let mut fresh = Renderer::new(&gpu, &changed, &forest).unwrap();
+        let want = fresh.render(&gpu, req).unwrap().components.unwrap();
+        for c in [Component::Sun, Component::Sky, Component::Indirect] {
+            assert!(
+                got.get(c) == want.get(c),
+                "{sets:?}: {c:?} differs from a new renderer's"
+            );
+        }
+        if k == 0 {
+            let (peak, worst) = peak_and_worst(
+                &got.get(Component::Indirect),
+                &before.get(Component::Indirect),
+            );
+            assert!(
+                worst > 1e-3 * peak,
+                "the new σ changed nothing ({worst} of {peak})"
+            );
+        }
+    }
+    let none = with(&["indirect.kernel=none"]);
+    match r.set_kernel(&gpu, &none, &forest) {
+        Err(sylva::renderer::RenderError::Settings(m)) => {
+            assert!(
+                m.contains("indirect") && m.contains(&none.source.to_string()),
+                "{m}"
+            )
+        }
+        other => panic!("a kernel of none in place: {:?}", other.map(|_| ())),
+    }
+    drop(r);
+    assert_silent(gpu);
+}
+
+/// Switching what a window shows (`Renderer::set_shown`): a renderer drawing the total alone
+/// re-builds its forward pass (and sky background) for every component apart, and back, keeping
+/// the light (no light pass runs again); each frame is what a new renderer draws, bit for bit.
+#[test]
+fn switching_the_shown_component_keeps_the_light() {
+    let gpu = gpu();
+    let req = FrameRequest::float_components();
+    let sets = [
+        "camera.width=64",
+        "camera.height=48",
+        "forest.count=3",
+        "indirect.sigma=0.25",
+    ];
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let scene = Scene::default_forest(&sets).expect("default scene");
+    let forest = Forest::build(&scene).unwrap();
+    let mut r = Renderer::for_component(&gpu, &scene, &forest, Component::Total).unwrap();
+    let total = r.render(&gpu, req).unwrap().components.unwrap().total;
+    assert!(total.is_some(), "the total alone");
+    assert!(r.shows(&scene, Component::Total) && !r.shows(&scene, Component::Sun));
+    r.set_shown(&gpu, &scene, &forest, Component::Sun).unwrap();
+    let f = r.render(&gpu, req).unwrap();
+    for light in ["shadow", "leaf-direct", "indirect"] {
+        assert!(
+            !f.passes.contains(&light),
+            "the light is kept: {:?}",
+            f.passes
+        );
+    }
+    let got = f.components.unwrap();
+    let want = Renderer::new(&gpu, &scene, &forest)
+        .unwrap()
+        .render(&gpu, req)
+        .unwrap()
+        .components
+        .unwrap();
+    for c in [Component::Sun, Component::Sky, Component::Indirect] {
+        assert!(
+            got.get(c) == want.get(c),
+            "{c:?} differs from a new renderer's"
+        );
+    }
+    r.set_shown(&gpu, &scene, &forest, Component::Total)
+        .unwrap();
+    let back = r.render(&gpu, req).unwrap().components.unwrap().total;
+    assert!(
+        back == total,
+        "back to the total alone: the first frame's image"
+    );
     drop(r);
     assert_silent(gpu);
 }

@@ -176,4 +176,44 @@ fn fifty_resizes_and_minimise_keep_rendering() {
         figures["renderer_builds"].as_u64().expect("builds") >= 2,
         "the renderer follows the window's final size: {figures}"
     );
+    // The run's σ step re-builds the exchange in place, not the renderer.
+    assert!(
+        figures["kernel_changes"].as_u64().expect("kernel changes") >= 1,
+        "{figures}"
+    );
+}
+
+#[test]
+fn frames_in_flight_report_every_frame_and_rerun_only_what_moved() {
+    let _g = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    let mut args = vec!["--frames", "10", "--orbit", "--json"];
+    args.extend(SMALL);
+    let Some(cmd) = view_command(&args) else {
+        return;
+    };
+    let stdout = run_clean(cmd, "sylva view --orbit --frames 10");
+    let figures: serde_json::Value = serde_json::from_str(&stdout).expect("--json output");
+    eprintln!("orbit figures: {figures}");
+    assert_eq!(figures["frames"], 10, "{figures}");
+    // Frames in flight report their GPU times late; the last ones when the session ends. Every
+    // frame's come back (none on a device without timestamps).
+    let timed = figures["timed_frames"].as_u64().expect("timed_frames");
+    assert!(timed == 10 || timed == 0, "{figures}");
+    // The light converges over the first frames (shadow and direct light, then a bounce a frame);
+    // after it a moving camera re-runs the forward pass and the tone map only: no light pass and
+    // no read-back of the images to the host.
+    let steady = figures["steady_frame_ms"]["frames"]
+        .as_u64()
+        .expect("steady frames");
+    assert!(steady >= 6, "{figures}");
+    if timed > 0 {
+        let passes = figures["steady_gpu_pass_ms"].as_object().expect("passes");
+        let names: Vec<&str> = passes.keys().map(String::as_str).collect();
+        for want in ["forward", "tonemap"] {
+            assert!(names.contains(&want), "{want} missing: {figures}");
+        }
+        for not in ["shadow", "leaf-direct", "indirect", "readback"] {
+            assert!(!names.contains(&not), "{not} ran: {figures}");
+        }
+    }
 }

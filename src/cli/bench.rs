@@ -223,6 +223,7 @@ impl Measurement {
         let req = FrameRequest {
             ldr: Some(Component::Total),
             float_components: false,
+            keep_ldr_on_gpu: false,
         };
         let out = self.r.render(gpu, req)?;
         if f >= a.warmup {
@@ -247,6 +248,7 @@ impl Measurement {
                 FrameRequest {
                     ldr: None,
                     float_components: true,
+                    keep_ldr_on_gpu: false,
                 },
             )?;
             out.components.map(|c| c.get(Component::Indirect))

@@ -286,6 +286,7 @@ fn render(a: RenderArgs) -> Result<()> {
     let req = FrameRequest {
         ldr: (kind == ImageKind::Png).then_some(component),
         float_components: kind == ImageKind::Exr,
+        keep_ldr_on_gpu: false,
     };
     // The total alone needs one image of the forward pass, not one per component.
     let run = if a.leaf_flux.is_some() {

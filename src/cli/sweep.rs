@@ -253,6 +253,7 @@ fn measure(
     let req = FrameRequest {
         ldr: None,
         float_components: true,
+        keep_ldr_on_gpu: false,
     };
     // A warm-up frame (the first frame's timings are not representative on every driver), then
     // frames that each re-light (set_light marks the light-dependent passes dirty).

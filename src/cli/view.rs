@@ -49,6 +49,10 @@ pub struct ViewArgs {
     /// 10th time), then exit.
     #[arg(long, value_name = "N", hide = true)]
     pub stress_resize: Option<u32>,
+    /// Scripted camera: each frame the camera turns 0.05 rad about its target, as `sylva bench
+    /// --motion camera` turns it (a window frame measured against the bench's, tools/view_bench.sh).
+    #[arg(long)]
+    pub orbit: bool,
     /// Print one JSON object with the figures of the session.
     #[arg(long)]
     pub json: bool,
@@ -81,6 +85,7 @@ pub fn run(a: ViewArgs) -> Result<()> {
         frames,
         screenshot: a.screenshot.clone(),
         stress_resize: a.stress_resize,
+        orbit: a.orbit,
         validation: gpu.validation,
         device: gpu.device,
     })?;
@@ -93,7 +98,7 @@ pub fn run(a: ViewArgs) -> Result<()> {
             frames: report
                 .frame_times
                 .iter()
-                .map(|(ms, p)| (*ms, p.as_slice()))
+                .map(|f| (f.ms, f.gpu_passes.as_slice()))
                 .collect(),
             trees: report.trees,
             leaves: report.leaves,
@@ -103,8 +108,30 @@ pub fn run(a: ViewArgs) -> Result<()> {
         .write(t)?;
     }
     if a.json {
-        let ms: Vec<f64> = report.frame_times.iter().map(|f| f.0).collect();
+        let ms: Vec<f64> = report.frame_times.iter().map(|f| f.ms).collect();
         let (median, p5, p95) = super::bench::percentiles(&ms);
+        // Frames that ran no light pass: what a frame costs once the light has converged.
+        let steady: Vec<f64> = report
+            .frame_times
+            .iter()
+            .filter(|f| !f.relit)
+            .map(|f| f.ms)
+            .collect();
+        let steady = (!steady.is_empty()).then(|| {
+            let (median, p5, p95) = super::bench::percentiles(&steady);
+            serde_json::json!({ "frames": steady.len(), "median": median, "p5": p5, "p95": p95 })
+        });
+        // Median GPU time per pass over the frames that reported it.
+        let mut passes: std::collections::BTreeMap<&str, Vec<f64>> = Default::default();
+        for f in report.frame_times.iter().filter(|f| !f.relit) {
+            for p in &f.gpu_passes {
+                passes.entry(p.name.as_str()).or_default().push(p.ms);
+            }
+        }
+        let passes: serde_json::Map<String, serde_json::Value> = passes
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), super::bench::percentiles(&v).0.into()))
+            .collect();
         out!(
             "{}",
             serde_json::to_string_pretty(&serde_json::json!({
@@ -115,9 +142,14 @@ pub fn run(a: ViewArgs) -> Result<()> {
                 "scaled_frames": report.scaled_frames,
                 "swapchains": report.swapchains,
                 "renderer_builds": report.renderer_builds,
+                "kernel_changes": report.kernel_changes,
                 "trees": report.trees,
                 "leaves": report.leaves,
+                "present_mode": format!("{:?}", a.present_mode).to_lowercase(),
                 "frame_ms": { "median": median, "p5": p5, "p95": p95 },
+                "steady_frame_ms": steady,
+                "steady_gpu_pass_ms": passes,
+                "timed_frames": report.frame_times.iter().filter(|f| !f.gpu_passes.is_empty()).count(),
                 "screenshots": report.screenshots,
                 "messages": report.messages,
                 "total_ms": report.total_ms,

@@ -5,6 +5,7 @@
 
 use super::exchange::LeafExchange;
 use super::{bake_size, ground_beyond, metered_exposure, span, CpuSpan, RenderError, Renderer};
+use crate::component::Component;
 use crate::forest::canopy::CanopyField;
 use crate::forest::Forest;
 use crate::gpu::util;
@@ -16,7 +17,7 @@ use crate::passes::scene::{Outputs, SceneInputs, ScenePass, SkyShading, SunShadi
 use crate::passes::shadow::{ShadowLayer, ShadowPass};
 use crate::passes::shared::FrameUniforms;
 use crate::passes::sky::{SkyPass, SkyTargets};
-use crate::scene::{Scene, SunVisibility};
+use crate::scene::{OutputImages, Scene, SunVisibility};
 use crate::sky::{SkyRadiance, SkySh};
 use ash::vk;
 use gpu_allocator::MemoryLocation;
@@ -42,8 +43,10 @@ impl Renderer {
             &gpu.ctx,
             "frame uniforms",
             std::mem::size_of::<FrameUniforms>() as u64,
-            vk::BufferUsageFlags::UNIFORM_BUFFER,
-            MemoryLocation::CpuToGpu,
+            // Written inside each frame's command buffer (`vkCmdUpdateBuffer`, in stream order),
+            // so that frames in flight never see the host change it under them.
+            vk::BufferUsageFlags::UNIFORM_BUFFER | vk::BufferUsageFlags::TRANSFER_DST,
+            MemoryLocation::GpuOnly,
         )?;
         let lit = sun_shading != SunShading::None || sky_shading != SkyShading::None;
         let (canopy, kernel) =
@@ -112,6 +115,7 @@ impl Renderer {
             exposure: metered_exposure(scene, &uniforms),
             curve: cam.display,
             uniforms,
+            uniforms_dirty: true,
             frame,
             geometry,
             shadow,
@@ -128,6 +132,8 @@ impl Renderer {
             sky_shading,
             exchange,
             canopy_origin,
+            outputs,
+            leaf_irradiance,
             lighting_dirty: true,
             progressive_bounces: false,
             bounces_done: 0,
@@ -135,6 +141,164 @@ impl Renderer {
         r.passes = r.choose_passes();
         r.set_camera(scene, forest, canopy_origin)?;
         Ok(r)
+    }
+}
+
+impl Renderer {
+    /// The forward pass's images a frame that shows `c` needs: the total alone for the total
+    /// (unless `render.outputs = "components"` keeps one per component), every component apart
+    /// for a part of it or the neighbour view.
+    fn outputs_for(scene: &Scene, c: Component) -> Outputs {
+        match (c, scene.render.outputs) {
+            (Component::Total, OutputImages::Auto) => Outputs::Total,
+            _ => Outputs::Components,
+        }
+    }
+
+    /// A renderer for frames that show `c` (a window): the total alone for the total, every
+    /// component apart otherwise; [`Renderer::set_shown`] switches.
+    pub fn for_component(
+        gpu: &Gpu,
+        scene: &Scene,
+        forest: &Forest,
+        c: Component,
+    ) -> Result<Renderer, RenderError> {
+        Self::build(gpu, scene, forest, Self::outputs_for(scene, c), false)
+    }
+
+    /// Whether the renderer draws what a frame showing `c` needs ([`Renderer::set_shown`]).
+    pub fn shows(&self, scene: &Scene, c: Component) -> bool {
+        self.scene.is_none() || self.outputs == Self::outputs_for(scene, c)
+    }
+
+    /// Makes the renderer draw what showing `c` needs (a window whose shown component changed):
+    /// the total alone or every component apart. The forward pass and the sky background are
+    /// re-built for the new images; the exchange and its light are kept. The caller waits for
+    /// the frames in flight first (the old images go).
+    pub fn set_shown(
+        &mut self,
+        gpu: &Gpu,
+        scene: &Scene,
+        forest: &Forest,
+        c: Component,
+    ) -> Result<Vec<CpuSpan>, RenderError> {
+        let mut spans = Vec::new();
+        if self.shows(scene, c) {
+            return Ok(spans);
+        }
+        self.outputs = Self::outputs_for(scene, c);
+        self.tonemap = None;
+        self.readback.clear();
+        self.resolve = None;
+        self.sky = None;
+        let targets = SkyTargets {
+            sun: self.sun_shading != SunShading::None && self.outputs == Outputs::Components,
+            indirect: self.exchange.is_some() && self.outputs == Outputs::Components,
+            samples: scene.render.msaa,
+        };
+        self.sky = sky_pass(
+            gpu,
+            scene,
+            &self.frame,
+            targets,
+            &mut self.uniforms,
+            &mut spans,
+        )?;
+        self.rebuild_forward(gpu, scene, forest, None, &mut spans)?;
+        self.uniforms_dirty = true;
+        Ok(spans)
+    }
+
+    /// Re-builds the forward pass (and the resolve reading its images), with a new exchange
+    /// first when `kernel` says (the old one already dropped), and re-derives what follows
+    /// from them: the bark's exchange elements in the instances, the pass list.
+    fn rebuild_forward(
+        &mut self,
+        gpu: &Gpu,
+        scene: &Scene,
+        forest: &Forest,
+        kernel: Option<Option<KernelSettings>>,
+        spans: &mut Vec<CpuSpan>,
+    ) -> Result<(), RenderError> {
+        // What reads the old forward pass's images goes first.
+        self.tonemap = None;
+        self.readback.clear();
+        self.resolve = None;
+        self.scene = None;
+        let inputs = SceneInputs {
+            frame: &self.frame,
+            shadow: self.shadow.as_ref(),
+            canopy_density: self._canopy.as_ref().and_then(CanopyImages::density),
+            sky_visibility: self._canopy.as_ref().and_then(CanopyImages::sky_visibility),
+            indirect: None,
+        };
+        let forward = ForwardBuild {
+            scene,
+            forest,
+            geometry: &self.geometry,
+            shading: (self.sun_shading, self.sky_shading),
+            outputs: self.outputs,
+            leaf_irradiance: self.leaf_irradiance,
+        };
+        if let Some(kernel) = kernel {
+            self.exchange = None;
+            self.exchange = forward.exchange(gpu, kernel, &inputs, &mut self.uniforms, spans)?;
+        }
+        let pass = forward.pass(gpu, self.exchange.as_ref(), &inputs)?;
+        let factor = scene.render.supersample;
+        self.resolve = match factor > 1 {
+            true => Some(ResolvePass::new(
+                gpu,
+                &pass,
+                self.width,
+                self.height,
+                factor,
+            )?),
+            false => None,
+        };
+        if let Some(x) = &self.exchange {
+            self.geometry
+                .set_bark_elements(|k| x.bark_instances.get(k).copied().flatten());
+        }
+        self.geometry.set_frame_origin(self.frame_origin)?;
+        self.scene = Some(pass);
+        self.passes = self.choose_passes();
+        Ok(())
+    }
+
+    /// Re-builds the exchange for the kernel `scene.indirect` now asks for (σ, kernel, cut-off,
+    /// bounces, mode …), and the forward pass that reads it, keeping everything else: geometry,
+    /// canopy field, shadow map, sky. The next frame re-lights. A change that adds or removes the
+    /// exchange itself (a kernel of `none`, or one where there was none) changes the frame's
+    /// passes: that is a [`RenderError::Settings`], and a new renderer is the way. The caller
+    /// waits for the frames in flight first (the old exchange's buffers go).
+    pub fn set_kernel(
+        &mut self,
+        gpu: &Gpu,
+        scene: &Scene,
+        forest: &Forest,
+    ) -> Result<Vec<CpuSpan>, RenderError> {
+        let lit = self.sun_shading != SunShading::None || self.sky_shading != SkyShading::None;
+        let mut spans = Vec::new();
+        let kernel = lit
+            .then(|| {
+                span(&mut spans, "exchange kernel", || {
+                    KernelSettings::resolve(scene, forest)
+                })
+            })
+            .flatten();
+        if kernel.is_some() != self.exchange.is_some() || self.scene.is_none() {
+            return Err(RenderError::Settings(format!(
+                "{}: `indirect`: the new kernel {} the exchange; build a new renderer",
+                scene.source,
+                if kernel.is_some() { "adds" } else { "removes" }
+            )));
+        }
+        self.rebuild_forward(gpu, scene, forest, Some(kernel), &mut spans)?;
+        self.lighting_dirty = true;
+        self.bounces_done = 0;
+        self.set_camera(scene, forest, self.canopy_origin)?;
+        Ok(spans)
     }
 }
 
@@ -160,6 +324,20 @@ impl ForwardBuild<'_> {
         uniforms: &mut FrameUniforms,
         spans: &mut Vec<CpuSpan>,
     ) -> Result<(Option<ScenePass>, Option<LeafExchange>), RenderError> {
+        let exchange = self.exchange(gpu, kernel, inputs, uniforms, spans)?;
+        let pass = self.pass(gpu, exchange.as_ref(), inputs)?;
+        Ok((Some(pass), exchange))
+    }
+
+    /// The exchange, with a kernel; the ground's patch ids go into the uniforms.
+    fn exchange(
+        &self,
+        gpu: &Gpu,
+        kernel: Option<KernelSettings>,
+        inputs: &SceneInputs,
+        uniforms: &mut FrameUniforms,
+        spans: &mut Vec<CpuSpan>,
+    ) -> Result<Option<LeafExchange>, RenderError> {
         let (scene, forest) = (self.scene, self.forest);
         let (sun_shading, sky_shading) = self.shading;
         let exchange = kernel
@@ -178,17 +356,29 @@ impl ForwardBuild<'_> {
                 )
             })
             .transpose()?;
-        let inputs = SceneInputs {
-            indirect: exchange.as_ref().map(LeafExchange::source),
-            ..*inputs
-        };
         if let Some(x) = &exchange {
             if let Some(g) = &x.ground_patches {
                 uniforms.ground_ids = [g.n, x.ground_first, 1, forest.species.len() as u32];
             }
         }
+        Ok(exchange)
+    }
+
+    /// The forward pass, reading `inputs` and the exchange's light.
+    fn pass(
+        &self,
+        gpu: &Gpu,
+        exchange: Option<&LeafExchange>,
+        inputs: &SceneInputs,
+    ) -> GpuResult<ScenePass> {
+        let scene = self.scene;
+        let (sun_shading, sky_shading) = self.shading;
+        let inputs = SceneInputs {
+            indirect: exchange.map(LeafExchange::source),
+            ..*inputs
+        };
         let factor = scene.render.supersample;
-        let pass = ScenePass::new(
+        ScenePass::new(
             gpu,
             scene.camera.width * factor,
             scene.camera.height * factor,
@@ -198,8 +388,7 @@ impl ForwardBuild<'_> {
             self.outputs,
             self.geometry,
             &inputs,
-        )?;
-        Ok((Some(pass), exchange))
+        )
     }
 }
 

@@ -56,7 +56,7 @@ impl FramePass {
     }
 
     /// Depends on the light alone: runs on the first frame after the light changes.
-    const fn follows_the_light(self) -> bool {
+    pub const fn follows_the_light(self) -> bool {
         matches!(self, FramePass::Shadow | FramePass::LeafDirect)
     }
 }
@@ -115,10 +115,10 @@ impl Renderer {
     /// Records and submits one frame, waits for it, reads back what `req` asks for.
     pub fn render(&mut self, gpu: &Gpu, req: FrameRequest) -> GpuResult<FrameOutput> {
         let t0 = Instant::now();
-        let plan = self.prepare_frame(gpu, req)?;
         let mut ts = self.timestamps.take();
+        let mut passes = Vec::new();
         let res = gpu.submit_and_wait(|cmd| {
-            self.record_frame(gpu, cmd, &plan, &mut ts);
+            passes = self.record(gpu, cmd, req, ts.as_mut())?;
             Ok(())
         });
         let gpu_passes = match (&ts, &res) {
@@ -127,20 +127,97 @@ impl Renderer {
         };
         self.timestamps = ts;
         res?;
+        let frame_ms = t0.elapsed().as_secs_f64() * 1e3;
+        Ok(FrameOutput {
+            ldr: if req.keep_ldr_on_gpu {
+                None
+            } else {
+                self.read_ldr(req)?
+            },
+            components: self.read_components(req)?,
+            gpu_passes,
+            frame_ms,
+            passes: passes.iter().map(|p| p.name()).collect(),
+        })
+    }
+
+    /// Records one frame into `cmd`, a command buffer of the caller's that the caller submits
+    /// (a window's frame in flight): the passes it runs, in order, each in a span of `ts` when
+    /// given (read it after the submission completed). The renderer counts the frame as run: the
+    /// next one re-uses its light and depth. Frames recorded so share the renderer's images and
+    /// buffers: a caller that keeps several in flight orders each after the previous one on the
+    /// GPU (the window does, with one barrier at the head of each frame).
+    pub fn record(
+        &mut self,
+        gpu: &Gpu,
+        cmd: vk::CommandBuffer,
+        req: FrameRequest,
+        mut ts: Option<&mut TimestampPool>,
+    ) -> GpuResult<Vec<FramePass>> {
+        let plan = self.prepare_frame(gpu, req)?;
+        if let Some(t) = ts.as_deref_mut() {
+            t.reset(cmd);
+        }
+        if self.uniforms_dirty {
+            self.record_uniforms(gpu, cmd);
+            self.uniforms_dirty = false;
+        }
+        self.record_frame(gpu, cmd, &plan, ts);
         self.lighting_dirty = false;
         // The depth this frame drew serves the next one until the camera moves.
         if let Some(s) = &self.scene {
             s.keep_depth(true);
         }
         self.bounces_done = plan.bounces.end;
-        let frame_ms = t0.elapsed().as_secs_f64() * 1e3;
-        Ok(FrameOutput {
-            ldr: self.read_ldr(req)?,
-            components: self.read_components(req)?,
-            gpu_passes,
-            frame_ms,
-            passes: plan.passes.iter().map(|p| p.name()).collect(),
+        Ok(plan.passes)
+    }
+
+    /// The tone-mapped pixels of the last recorded frame that tone-mapped, on the GPU (RGBA8, one
+    /// `u32` per pixel, `width`×`height`, row 0 at the top; visible to transfers after the frame's
+    /// tone map); `None` before the first such frame.
+    pub fn ldr_pixels(&self) -> Option<&Buffer> {
+        self.tonemap.as_ref().map(|t| &t.pixels)
+    }
+
+    /// The tone-mapped pixels of the last completed frame that read them back (its request had
+    /// `keep_ldr_on_gpu` false), RGBA8.
+    pub fn ldr_host_pixels(&self) -> GpuResult<Option<Vec<u8>>> {
+        Ok(match &self.tonemap {
+            Some(t) => t.host_pixels()?.map(<[u8]>::to_vec),
+            None => None,
         })
+    }
+
+    /// Writes the frame uniforms into their buffer, in stream order: after every earlier read of
+    /// them (this frame's predecessors, in flight or not), before this frame's shaders read them.
+    fn record_uniforms(&self, gpu: &Gpu, cmd: vk::CommandBuffer) {
+        let dev = gpu.device();
+        let shaders =
+            vk::PipelineStageFlags2::VERTEX_SHADER | vk::PipelineStageFlags2::FRAGMENT_SHADER;
+        // Write after read: an execution dependency suffices.
+        util::memory_barrier(
+            dev,
+            cmd,
+            (shaders, vk::AccessFlags2::NONE),
+            (
+                vk::PipelineStageFlags2::ALL_TRANSFER,
+                vk::AccessFlags2::TRANSFER_WRITE,
+            ),
+        );
+        // SAFETY: recording, outside a render pass; `FrameUniforms` is a multiple of 4 bytes and
+        // under 65,536 (vkCmdUpdateBuffer's limits; `frame` was made with TRANSFER_DST).
+        unsafe {
+            dev.cmd_update_buffer(cmd, self.frame.raw, 0, bytemuck::bytes_of(&self.uniforms))
+        };
+        util::memory_barrier(
+            dev,
+            cmd,
+            (
+                vk::PipelineStageFlags2::ALL_TRANSFER,
+                vk::AccessFlags2::TRANSFER_WRITE,
+            ),
+            (shaders, vk::AccessFlags2::UNIFORM_READ),
+        );
     }
 
     /// What the frame needs before recording: the display flag in the uniforms, the tone map and
@@ -151,11 +228,14 @@ impl Renderer {
         let display = (req.ldr == Some(Component::Neighbours)) as u32 as f32;
         if self.uniforms.display[0] != display {
             self.uniforms.display[0] = display;
-            self.frame.write(0, bytemuck::bytes_of(&self.uniforms))?;
+            self.uniforms_dirty = true;
         }
         if req.ldr.is_some() && self.tonemap.is_none() && self.scene.is_some() {
             let images: Vec<&Image> = self.output_images().iter().map(|i| i.1).collect();
             self.tonemap = Some(TonemapPass::new(gpu, &images, w, h)?);
+        }
+        if let (Some(tm), Some(_), false) = (&mut self.tonemap, req.ldr, req.keep_ldr_on_gpu) {
+            tm.ensure_host_copy(gpu)?;
         }
         let n_targets = self.output_images().len();
         if req.float_components && self.readback.len() != n_targets {
@@ -190,25 +270,22 @@ impl Renderer {
         gpu: &Gpu,
         cmd: vk::CommandBuffer,
         plan: &FramePlan,
-        ts: &mut Option<TimestampPool>,
+        mut ts: Option<&mut TimestampPool>,
     ) {
-        if let Some(t) = ts.as_mut() {
-            t.reset(cmd);
-        }
         let mut forward_span = None;
         for (i, &pass) in plan.passes.iter().enumerate() {
-            let span = ts.as_mut().and_then(|t| t.begin(cmd, pass.name()));
+            let span = ts.as_deref_mut().and_then(|t| t.begin(cmd, pass.name()));
             self.record_pass(gpu, cmd, pass, plan);
             if pass == FramePass::Forward {
                 forward_span = span;
-            } else if let Some(t) = ts.as_mut() {
+            } else if let Some(t) = ts.as_deref_mut() {
                 t.end(cmd, span);
             }
             let in_scope = pass == FramePass::Forward || pass.in_forward_scope();
             let next_in_scope = plan.passes.get(i + 1).is_some_and(|p| p.in_forward_scope());
             if let (true, false, Some(scene)) = (in_scope, next_in_scope, &self.scene) {
                 scene.end(gpu, cmd);
-                if let Some(t) = ts.as_mut() {
+                if let Some(t) = ts.as_deref_mut() {
                     t.end(cmd, forward_span.take());
                 }
             }
@@ -256,7 +333,8 @@ impl Renderer {
                     } else {
                         (self.exposure, self.curve)
                     };
-                    tm.record(gpu, cmd, plan.image_mask, e, curve)
+                    let to_host = !plan.req.keep_ldr_on_gpu;
+                    tm.record(gpu, cmd, (plan.image_mask, e, curve), to_host)
                 }
             }
             FramePass::Readback => self.record_readback(gpu, cmd),
@@ -316,8 +394,8 @@ impl Renderer {
         let n = (self.width * self.height) as usize;
         Ok(match req.ldr {
             None => None,
-            Some(_) => Some(match &self.tonemap {
-                Some(tm) => tm.pixels.read()?[..n * 4].to_vec(),
+            Some(_) => Some(match self.ldr_host_pixels()? {
+                Some(px) => px,
                 // Nothing lights the scene: black, opaque.
                 None => [0u8, 0, 0, 255].repeat(n),
             }),

@@ -79,6 +79,29 @@ pub struct FrameRequest {
     pub ldr: Option<Component>,
     /// Read back the float component images (EXR, tests).
     pub float_components: bool,
+    /// The tone-mapped pixels stay on the GPU ([`Renderer::ldr_pixels`], for a presenter to
+    /// copy onto its swapchain): no read-back, [`FrameOutput::ldr`] is `None`.
+    pub keep_ldr_on_gpu: bool,
+}
+
+impl FrameRequest {
+    /// Tone-mapped pixels of component `c`, read back to the host.
+    pub const fn ldr(c: Component) -> FrameRequest {
+        FrameRequest {
+            ldr: Some(c),
+            float_components: false,
+            keep_ldr_on_gpu: false,
+        }
+    }
+
+    /// The float component images, read back to the host (no tone map).
+    pub const fn float_components() -> FrameRequest {
+        FrameRequest {
+            ldr: None,
+            float_components: true,
+            keep_ldr_on_gpu: false,
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -133,6 +156,9 @@ pub struct Renderer {
     /// The PNG tone curve (`camera.display`).
     curve: crate::display::ToneCurve,
     uniforms: FrameUniforms,
+    /// `uniforms` changed since the frame buffer last received them: the next frame's command
+    /// buffer writes them first.
+    uniforms_dirty: bool,
     frame: Buffer,
     geometry: SceneGeometry,
     shadow: Option<ShadowPass>,
@@ -156,6 +182,10 @@ pub struct Renderer {
     pub exchange: Option<LeafExchange>,
     /// World position of the canopy field's min corner, when there is one.
     canopy_origin: Option<DVec3>,
+    /// The forward pass's images: one per light component, or their sum alone.
+    outputs: Outputs,
+    /// The exchange keeps each leaf's direct irradiance ([`Renderer::for_leaf_fluxes`]).
+    leaf_irradiance: bool,
     /// The light changed since the shadow map and the per-leaf passes last ran.
     lighting_dirty: bool,
     /// Progressive bounces (`set_progressive_bounces`): after a light change each frame runs one
@@ -435,7 +465,8 @@ impl Renderer {
             let rel = (o - origin).as_vec3();
             self.uniforms.canopy_origin = [rel.x, rel.y, rel.z, self.uniforms.canopy_origin[3]];
         }
-        self.frame.write(0, bytemuck::bytes_of(&self.uniforms))
+        self.uniforms_dirty = true;
+        Ok(())
     }
 
     /// Each leaf's light and absorbed flux after the last frame ([`LeafFlux`]), when the renderer

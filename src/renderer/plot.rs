@@ -169,6 +169,7 @@ pub fn plot_budget(
     let req = FrameRequest {
         ldr: None,
         float_components: false,
+        keep_ldr_on_gpu: false,
     };
     let (_, bounces) = renderer.exchange_progress();
     if bounces == 0 {
@@ -421,6 +422,7 @@ pub fn plot_brf(
     let req = FrameRequest {
         ldr: None,
         float_components: true,
+        keep_ldr_on_gpu: false,
     };
     let e_h = plot.horizontal_irradiance();
     let mut brf = Vec::with_capacity(views.len());

@@ -66,8 +66,9 @@ pub struct Changes {
     pub view: bool,
     /// The sun moved: `Renderer::set_light` (re-runs the per-leaf passes).
     pub light: bool,
-    /// The kernel changed: a new `Renderer`.
-    pub rebuild: bool,
+    /// The kernel changed (σ, kernel, cut-off, bounces, mode): `Renderer::set_kernel` (re-runs
+    /// the exchange's set-up and the light).
+    pub kernel: bool,
     pub screenshot: bool,
     pub quit: bool,
 }
@@ -204,15 +205,15 @@ impl Controller {
                             s / SIGMA_STEP
                         };
                         self.sigma = Sigma::Fixed(s.clamp(1e-3, 1e3));
-                        self.changes.rebuild = true;
+                        self.changes.kernel = true;
                     }
                     Key::CutoffUp => {
                         self.cutoff = (self.cutoff + 0.5).min(10.0);
-                        self.changes.rebuild = true;
+                        self.changes.kernel = true;
                     }
                     Key::CutoffDown => {
                         self.cutoff = (self.cutoff - 0.5).max(0.5);
-                        self.changes.rebuild = true;
+                        self.changes.kernel = true;
                     }
                     Key::NextKernel => {
                         self.kernel = match self.kernel {
@@ -220,7 +221,7 @@ impl Controller {
                             Kernel::Laplacian => Kernel::None,
                             Kernel::None => Kernel::Gaussian,
                         };
-                        self.changes.rebuild = true;
+                        self.changes.kernel = true;
                     }
                     // The per-fragment baseline (the thesis's scheme) does one bounce.
                     Key::NextBounces if self.mode == IndirectMode::PerFragment => {}
@@ -231,7 +232,7 @@ impl Controller {
                             Bounces::Fixed(n) if n >= 4 => Bounces::Auto,
                             Bounces::Fixed(n) => Bounces::Fixed(n + 1),
                         };
-                        self.changes.rebuild = true;
+                        self.changes.kernel = true;
                     }
                     Key::ToggleMode => {
                         self.mode = match self.mode {
@@ -241,7 +242,7 @@ impl Controller {
                         if self.mode == IndirectMode::PerFragment {
                             self.bounces = Bounces::Fixed(1);
                         }
-                        self.changes.rebuild = true;
+                        self.changes.kernel = true;
                     }
                     Key::Show(c) => self.component = c,
                     Key::Screenshot => self.changes.screenshot = true,
@@ -310,6 +311,19 @@ impl Controller {
         self.eye = centre - self.forward() * dist;
         self.target_distance = dist;
         self.speed = (radius * 0.25).max(0.5);
+        self.moved();
+    }
+
+    /// Turns the camera by `radians` about the vertical through `centre`, looking at `centre`
+    /// (the scripted orbit of `sylva view --orbit`, the turn `sylva bench --motion camera` makes).
+    pub fn orbit(&mut self, centre: DVec3, radians: f64) {
+        self.eye = centre + glam::DQuat::from_rotation_y(radians) * (self.eye - centre);
+        let d = centre - self.eye;
+        let dist = d.length().max(1e-6);
+        let f = d / dist;
+        self.yaw_deg = f.x.atan2(-f.z).to_degrees();
+        self.pitch_deg = f.y.clamp(-1.0, 1.0).asin().to_degrees().clamp(-89.0, 89.0);
+        self.target_distance = dist;
         self.moved();
     }
 
@@ -494,7 +508,7 @@ mod tests {
         });
         c.update(0.1);
         let ch = c.take_changes();
-        assert!(ch.light && !ch.view && !ch.rebuild);
+        assert!(ch.light && !ch.view && !ch.kernel);
         assert!((c.sun_azimuth_deg - 139.5).abs() < 1e-9);
         assert!((c.sun_elevation_deg - 42.0).abs() < 1e-9);
         let mut s2 = s.clone();
@@ -546,7 +560,7 @@ mod tests {
         press(&mut c, Key::SigmaDown);
         press(&mut c, Key::SigmaDown);
         assert_eq!(c.sigma, Sigma::Fixed(0.8));
-        assert!(c.take_changes().rebuild);
+        assert!(c.take_changes().kernel);
         press(&mut c, Key::CutoffUp);
         assert_eq!(c.cutoff, 3.5);
         assert_eq!(c.kernel, Kernel::Laplacian, "the default forest's kernel");
@@ -566,7 +580,7 @@ mod tests {
         press(&mut c, Key::NextBounces);
         assert_eq!(c.bounces, Bounces::Fixed(1), "… and stays at one");
         let ch = c.take_changes();
-        assert!(ch.rebuild && !ch.light && !ch.view);
+        assert!(ch.kernel && !ch.light && !ch.view);
         let mut s2 = s.clone();
         c.apply(&mut s2);
         assert_eq!(s2.indirect.sigma, Sigma::Fixed(0.8));

@@ -1,19 +1,23 @@
 //! `sylva view`: the forest in a window (winit + an ash swapchain), rendering the same frame
 //! graph as `render`.
 //!
-//! Each frame the [`Renderer`] renders and tone-maps at its own size (the scene camera's, at
-//! first the window's); [`swapchain::Presenter`] copies those pixels onto the swapchain image.
-//! When the window's size changes the swapchain is re-created at once and the old frame is shown
+//! A real-time loop: each frame the [`Renderer`] records its passes (rendered and tone-mapped at
+//! its own size: the scene camera's, at first the window's) into the command buffer of one of
+//! [`swapchain::FRAMES_IN_FLIGHT`] frame slots, and [`swapchain::Presenter`] adds the copy of the
+//! tone-mapped pixels onto the swapchain image: one submission, no pixel through the host, the CPU
+//! a frame ahead of the GPU. The window's title shows the frame time and each GPU pass's time.
+//! When the window's size changes the swapchain is re-created at once and the frame is shown
 //! scaled to fit; once the size has held still for [`REBUILD_AFTER`], the renderer is rebuilt at
-//! the window's size (a rebuild is a new `Renderer`: geometry upload, exchange set-up). Input
-//! goes through the window-free [`controller::Controller`].
+//! the window's size (a rebuild is a new `Renderer`: geometry upload, exchange set-up). A new
+//! σ, kernel, cut-off, bounce count or mode re-builds the exchange and the forward pass only
+//! (`Renderer::set_kernel`). Input goes through the window-free [`controller::Controller`].
 
 pub mod controller;
 pub mod swapchain;
 
 use crate::forest::Forest;
 use crate::gpu::{Gpu, GpuOptions, MessageLog, PassTiming};
-use crate::renderer::{Component, CpuSpan, FrameRequest, RenderError, Renderer};
+use crate::renderer::{Component, CpuSpan, FramePass, FrameRequest, RenderError, Renderer};
 use crate::scene::Scene;
 use anyhow::{anyhow, Context as _, Result};
 use controller::{Controller, Input, Key};
@@ -21,7 +25,7 @@ use raw_window_handle::{HasDisplayHandle, HasWindowHandle};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use swapchain::{PresentMode, Presented, Presenter};
+use swapchain::{FrameSource, PresentMode, Presented, Presenter};
 use winit::application::ApplicationHandler;
 use winit::dpi::PhysicalSize;
 use winit::event::{DeviceEvent, DeviceId, ElementState, MouseScrollDelta, WindowEvent};
@@ -43,6 +47,9 @@ pub struct ViewOptions {
     pub screenshot: Option<PathBuf>,
     /// Scripted stress: resize the window this many times, minimise and restore it in between.
     pub stress_resize: Option<u32>,
+    /// Scripted camera: each frame the camera turns 0.05 rad about the scene camera's target (as
+    /// `sylva bench --motion camera` turns it), so that the two measure the same frames.
+    pub orbit: bool,
     /// Validation layer on.
     pub validation: bool,
     /// The Vulkan device (a name substring, [`GpuOptions::device`]).
@@ -59,8 +66,10 @@ pub struct ViewReport {
     pub scaled_frames: u64,
     pub swapchains: u32,
     pub renderer_builds: u32,
-    /// Wall time and GPU passes of each rendered frame.
-    pub frame_times: Vec<(f64, Vec<PassTiming>)>,
+    /// Kernel changes applied to the renderer in place (`Renderer::set_kernel`).
+    pub kernel_changes: u32,
+    /// Each presented frame, in order.
+    pub frame_times: Vec<ViewFrame>,
     pub cpu_spans: Vec<CpuSpan>,
     pub trees: usize,
     pub leaves: usize,
@@ -70,6 +79,19 @@ pub struct ViewReport {
     pub total_ms: f64,
     /// Where screenshots went.
     pub screenshots: Vec<PathBuf>,
+}
+
+/// One presented frame's figures.
+#[derive(Debug, Clone, Default)]
+pub struct ViewFrame {
+    /// Wall time since the previous frame was presented (the first: since it began), ms: what
+    /// the frame costs the window, CPU and GPU together.
+    pub ms: f64,
+    /// Its GPU passes (known once it completed: empty without timestamps).
+    pub gpu_passes: Vec<PassTiming>,
+    /// It ran a light pass (shadow, leaf-direct or an exchange bounce): the light had changed or
+    /// was still converging.
+    pub relit: bool,
 }
 
 /// Everything that lives as long as the window; fields drop in order: the renderer and the
@@ -86,7 +108,6 @@ struct Session {
     size: PhysicalSize<u32>,
     resized_at: Instant,
     needs_swapchain: bool,
-    last_pixels: Option<(u32, u32, Vec<u8>)>,
 }
 
 struct Stress {
@@ -111,6 +132,12 @@ struct App {
     started: Instant,
     /// Warnings already printed: a rebuild (a new σ, a new size) prints only new ones.
     warned: std::collections::BTreeSet<String>,
+    /// Where the next frame's screenshot goes (F12).
+    shot_pending: Option<PathBuf>,
+    /// When the last frame was presented.
+    last_present: Option<Instant>,
+    /// Frames of `report.frame_times` whose GPU pass times came back.
+    timed: usize,
 }
 
 fn key_of(code: KeyCode) -> Option<Key> {
@@ -226,7 +253,6 @@ impl App {
             size,
             resized_at: Instant::now() - REBUILD_AFTER,
             needs_swapchain: true,
-            last_pixels: None,
         });
         self.build_renderer()?;
         if let Some(n) = self.opts.stress_resize {
@@ -247,10 +273,13 @@ impl App {
     /// A new renderer for the session's scene (the controller's state applied).
     fn build_renderer(&mut self) -> Result<()> {
         let s = self.session.as_mut().expect("session");
+        // The frames in flight use the old renderer's resources.
+        s.presenter.wait_idle()?;
         s.renderer = None;
         self.controller.apply(&mut s.scene);
         let t = Instant::now();
-        let mut r = Renderer::new(&s.gpu, &s.scene, &s.forest)?;
+        let shown = self.controller.component;
+        let mut r = Renderer::for_component(&s.gpu, &s.scene, &s.forest, shown)?;
         // When the sun moves, one bounce of the exchange per frame: the window stays responsive
         // and the image converges to the one-shot render within `indirect.bounces` frames.
         r.set_progressive_bounces(true);
@@ -275,6 +304,31 @@ impl App {
         Ok(())
     }
 
+    /// A new kernel (σ, kernel, cut-off, bounces, mode) for the renderer: its exchange and forward
+    /// pass re-built, the rest kept; a new renderer when the change adds or removes the exchange.
+    fn set_kernel(&mut self) -> Result<()> {
+        let s = self.session.as_mut().expect("session");
+        s.presenter.wait_idle()?;
+        self.controller.apply(&mut s.scene);
+        let t = Instant::now();
+        let r = s.renderer.as_mut().expect("renderer");
+        match r.set_kernel(&s.gpu, &s.scene, &s.forest) {
+            Ok(_) => {}
+            Err(RenderError::Settings(_)) => return self.build_renderer(),
+            Err(e) => return Err(e.into()),
+        }
+        warn_once(
+            &mut self.warned,
+            r.exchange.iter().flat_map(|x| &x.warnings),
+        );
+        self.report.kernel_changes += 1;
+        tracing::info!(
+            "exchange re-built in {:.0} ms",
+            t.elapsed().as_secs_f64() * 1e3
+        );
+        Ok(())
+    }
+
     /// Applies the controller's changes to the renderer.
     fn apply_changes(&mut self, el: &ActiveEventLoop) -> Result<()> {
         let ch = self.controller.take_changes();
@@ -282,16 +336,10 @@ impl App {
             el.exit();
         }
         if ch.screenshot {
-            let path = PathBuf::from(format!("sylva-view-{:03}.png", self.shots));
+            self.shot_pending = Some(PathBuf::from(format!("sylva-view-{:03}.png", self.shots)));
             self.shots += 1;
-            if let Some((w, h, px)) = self.session.as_ref().and_then(|s| s.last_pixels.as_ref()) {
-                crate::image_files::write_png(&path, *w, *h, px)?;
-                eprintln!("screenshot: {}", path.display());
-                self.report.screenshots.push(path);
-            }
         }
         let s = self.session.as_mut().expect("session");
-        let mut rebuild = ch.rebuild;
         // Size held still and differs from the renderer's: rebuild at the window's size.
         let size = s.size;
         if size.width > 0
@@ -301,15 +349,20 @@ impl App {
         {
             s.scene.camera.width = size.width;
             s.scene.camera.height = size.height;
-            rebuild = true;
-        }
-        if rebuild {
             return self.build_renderer();
         }
+        if ch.kernel {
+            // (the light and the camera of the same tick follow below)
+            self.set_kernel()?;
+        }
+        let s = self.session.as_mut().expect("session");
         if ch.light || ch.view {
             self.controller.apply(&mut s.scene);
             let r = s.renderer.as_mut().expect("renderer");
             if ch.light {
+                // A light change uploads a new sky that frames in flight may still sample (rare,
+                // and the frame re-lights anyway: waiting costs nothing that shows).
+                s.presenter.wait_idle()?;
                 match r.set_light(&s.gpu, &s.scene, &s.forest) {
                     Ok(()) => {}
                     // Built without a (risen) sun: a new renderer has the passes it needs
@@ -332,6 +385,9 @@ impl App {
         let now = Instant::now();
         let dt = (now - self.last_tick).as_secs_f64();
         self.last_tick = now;
+        if self.opts.orbit && self.report.frames > 0 {
+            self.controller.orbit(self.opts.scene.camera.target, 0.05);
+        }
         self.controller.update(dt);
         self.apply_changes(el)?;
         let s = self.session.as_mut().expect("session");
@@ -346,43 +402,93 @@ impl App {
         let Some(extent) = s.presenter.extent() else {
             return Ok(());
         };
-        let r = s.renderer.as_mut().expect("renderer");
-        let out = r.render(
-            &s.gpu,
-            FrameRequest {
-                ldr: Some(self.controller.component),
-                float_components: false,
-            },
-        )?;
+        let Session {
+            renderer,
+            presenter,
+            gpu,
+            ..
+        } = s;
+        let r = renderer.as_mut().expect("renderer");
+        let shown = self.controller.component;
+        if !r.shows(&s.scene, shown) {
+            // The total alone, or every component apart: the forward pass is re-built for the
+            // images the shown component needs (the frames in flight use the old ones).
+            presenter.wait_idle()?;
+            r.set_shown(gpu, &s.scene, &s.forest, shown)?;
+        }
         let (w, h) = (r.width, r.height);
-        let px = out.ldr.context("the renderer returned no pixels")?;
         let matches = extent.width == w && extent.height == h;
         let last = self
             .opts
             .frames
             .is_some_and(|n| self.report.frames + 1 >= n)
             && matches;
-        let want_shot = last && self.opts.screenshot.is_some() && self.stress.is_none();
-        let (status, shot) = s.presenter.present(&px, w, h, want_shot)?;
-        if status == Presented::Skipped {
-            return Ok(());
+        let shot_path = match self.shot_pending.take() {
+            Some(p) => Some(p),
+            None if last && self.stress.is_none() => self.opts.screenshot.clone(),
+            None => None,
+        };
+        // A screenshot is read back from the swapchain; where it cannot be read, the renderer's
+        // pixels come back to the host instead.
+        let host_pixels = shot_path.is_some() && !presenter.can_read();
+        let req = FrameRequest {
+            ldr: Some(shown),
+            float_components: false,
+            keep_ldr_on_gpu: !host_pixels,
+        };
+        let mut passes = Vec::new();
+        let presented = presenter.present_frame(shot_path.is_some(), |cmd, ts| {
+            passes = r.record(gpu, cmd, req, ts)?;
+            Ok(r.ldr_pixels().map(|b| FrameSource {
+                buffer: b.raw,
+                width: w,
+                height: h,
+            }))
+        })?;
+        if let Some(t) = presented.finished {
+            if let Some(f) = self.report.frame_times.get_mut(self.timed) {
+                f.gpu_passes = t;
+            }
+            self.timed += 1;
         }
-        if status == Presented::Recreate {
+        if presented.status == Presented::Recreate {
             s.needs_swapchain = true;
         }
+        if !presented.submitted {
+            return Ok(());
+        }
+        let start = self.last_present.unwrap_or(now);
+        self.last_present = Some(Instant::now());
         self.report.frames += 1;
         if !matches {
             self.report.scaled_frames += 1;
         }
-        self.report.frame_times.push((out.frame_ms, out.gpu_passes));
+        self.report.frame_times.push(ViewFrame {
+            ms: start.elapsed().as_secs_f64() * 1e3,
+            gpu_passes: Vec::new(),
+            relit: passes
+                .iter()
+                .any(|p| p.follows_the_light() || *p == FramePass::Indirect),
+        });
         self.title_frames += 1;
-        s.last_pixels = Some((w, h, px));
-        if want_shot {
-            let path = self.opts.screenshot.clone().expect("checked");
-            // The presented image read back from the swapchain, or (when it cannot be read)
-            // the pixels that were copied onto it.
-            let (sw, sh, spx) = shot.unwrap_or_else(|| s.last_pixels.clone().expect("set"));
+        if let Some(path) = shot_path {
+            let (sw, sh, spx) = match presented.shot {
+                // The presented image read back from the swapchain …
+                Some(shot) => shot,
+                // … or, when it cannot be read, the pixels that were copied onto it.
+                None => {
+                    s.presenter.wait_idle()?;
+                    let r = s.renderer.as_ref().expect("renderer");
+                    let px = r
+                        .ldr_host_pixels()?
+                        .unwrap_or_else(|| [0u8, 0, 0, 255].repeat((w * h) as usize));
+                    (w, h, px)
+                }
+            };
             crate::image_files::write_png(&path, sw, sh, &spx)?;
+            if self.opts.frames.is_none() {
+                eprintln!("screenshot: {}", path.display());
+            }
             self.report.screenshots.push(path);
         }
         self.update_title();
@@ -474,23 +580,26 @@ impl App {
         self.title_at = Instant::now();
         self.title_frames = 0;
         let s = self.session.as_ref().expect("session");
-        let passes = self
-            .report
-            .frame_times
-            .last()
-            .map(|(_, p)| {
-                p.iter()
+        // The latest frame whose GPU times came back (frames in flight report late).
+        let passes = self.report.frame_times[..self.timed.min(self.report.frame_times.len())]
+            .iter()
+            .rev()
+            .find(|f| !f.gpu_passes.is_empty())
+            .map(|f| {
+                f.gpu_passes
+                    .iter()
                     .map(|t| format!("{} {:.2}", t.name, t.ms))
                     .collect::<Vec<_>>()
                     .join(" ")
             })
             .unwrap_or_default();
+        let frame_ms = self.report.frame_times.last().map_or(0.0, |f| f.ms);
         let converging = match s.renderer.as_ref().map(Renderer::exchange_progress) {
             Some((done, n)) if done < n => format!(" | light converging: bounce {done}/{n}"),
             _ => String::new(),
         };
         let title = format!(
-            "sylva — {fps:.1} fps | GPU ms: {} | {} leaves | {}{converging}",
+            "sylva — {fps:.1} fps, frame {frame_ms:.1} ms | GPU ms: {} | {} leaves | {}{converging}",
             if passes.is_empty() { "n/a" } else { &passes },
             self.report.leaves,
             self.controller.describe()
@@ -568,8 +677,16 @@ impl ApplicationHandler for App {
     fn exiting(&mut self, _el: &ActiveEventLoop) {
         // Release everything Vulkan (renderer, swapchain, surface, device) while the window
         // and its display connection still exist.
-        if let Some(s) = self.session.take() {
-            let _ = s.presenter.wait_idle();
+        if let Some(mut s) = self.session.take() {
+            // The frames still in flight complete; their pass times join the report.
+            if let Ok(late) = s.presenter.finish() {
+                for t in late {
+                    if let Some(f) = self.report.frame_times.get_mut(self.timed) {
+                        f.gpu_passes = t;
+                    }
+                    self.timed += 1;
+                }
+            }
             drop(s);
         }
     }
@@ -603,6 +720,9 @@ pub fn run(opts: ViewOptions) -> Result<ViewReport> {
         shots: 0,
         started,
         warned: Default::default(),
+        shot_pending: None,
+        last_present: None,
+        timed: 0,
     };
     let ran = event_loop.run_app(&mut app);
     drop(app.session.take());

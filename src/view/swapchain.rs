@@ -1,19 +1,29 @@
-//! Presentation: the window's surface and swapchain, and the per-frame copy of the renderer's
-//! tone-mapped RGBA8 pixels onto the acquired swapchain image.
+//! Presentation: the window's surface and swapchain, and the frames in flight that render into
+//! them.
 //!
-//! Path of a frame: the renderer's pixels (already exposure·radiance, clamped, sRGB-encoded) →
-//! a host-visible staging buffer → an RGBA8 image (`R8G8B8A8_UNORM`, or `_SRGB` when the
-//! swapchain is sRGB, so a blit never re-encodes) → `vkCmdBlitImage` onto the swapchain image
-//! (1:1 when the renderer matches the window, else scaled to fit with black bars; the blit does
-//! the RGBA→BGRA swizzle) → `PRESENT_SRC`. One frame in flight: the copy's fence is waited on
-//! before the next frame, so the staging buffer is free again.
+//! Path of a frame, all on the GPU and in one command buffer: the renderer's passes (recorded by
+//! the caller into the frame's command buffer) → its tone-mapped pixels (a device-local buffer,
+//! already exposure·radiance, clamped, sRGB-encoded) → copied into an RGBA8 image
+//! (`R8G8B8A8_UNORM`, or `_SRGB` when the swapchain is sRGB, so a blit never re-encodes) →
+//! `vkCmdBlitImage` onto the swapchain image (1:1 when the renderer matches the window, else
+//! scaled to fit with black bars; the blit does the RGBA→BGRA swizzle) → `PRESENT_SRC`. No pixel
+//! goes through the host, except for a screenshot.
 //!
-//! Sync: one acquire semaphore (unsignalled again once the fence of the submission that waited
-//! on it has signalled), one render-finished semaphore per swapchain image (re-used only when that
-//! image is acquired again, so its previous present has consumed it).
+//! Frames in flight ([`FRAMES_IN_FLIGHT`]): each slot has its command buffer, fence, acquire
+//! semaphore and timestamp pool; the CPU records frame n+1 while the GPU runs frame n, and waits
+//! only for the slot's previous frame (n+1−FRAMES_IN_FLIGHT). The frames share the renderer's
+//! images and buffers and this presenter's RGBA8 image, so on the GPU each frame begins with one
+//! barrier that orders it after everything submitted before it. The acquire semaphore is waited
+//! on at the blit stage only: the renderer's passes run before the swapchain image is free.
+//!
+//! Sync: an acquire semaphore per slot (unsignalled again once the slot's fence has signalled),
+//! one render-finished semaphore per swapchain image (re-used only when that image is acquired
+//! again, so its previous present has consumed it).
 
 use crate::gpu::util;
-use crate::gpu::{Buffer, Context, Gpu, GpuError, GpuResult, Image, ImageDesc, VkCall};
+use crate::gpu::{
+    Buffer, Context, Gpu, GpuError, GpuResult, Image, ImageDesc, PassTiming, TimestampPool, VkCall,
+};
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 use std::sync::Arc;
@@ -50,6 +60,43 @@ pub enum Presented {
 /// A presented image read back: width, height, RGBA8 (row 0 at the top).
 pub type Screenshot = (u32, u32, Vec<u8>);
 
+/// Frames the CPU records ahead of the GPU.
+pub const FRAMES_IN_FLIGHT: usize = 2;
+
+/// What a frame shows: `width`×`height` RGBA8 pixels (one `u32` each, row 0 at the top) in a
+/// buffer made with `TRANSFER_SRC`, written by the frame's own commands before it returns them
+/// and visible to transfers.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameSource {
+    pub buffer: vk::Buffer,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// What [`Presenter::present_frame`] did.
+#[derive(Debug)]
+pub struct PresentedFrame {
+    pub status: Presented,
+    /// The frame was submitted (not skipped, nor turned back by an out-of-date swapchain).
+    pub submitted: bool,
+    /// The presented image, when asked for and the swapchain can be read.
+    pub shot: Option<Screenshot>,
+    /// The GPU pass times of the earliest submitted frame not reported yet, which has completed
+    /// since (frames report in submission order, [`FRAMES_IN_FLIGHT`] − 1 frames late).
+    pub finished: Option<Vec<PassTiming>>,
+}
+
+/// One frame in flight's own objects.
+struct FrameSlot {
+    cmd: vk::CommandBuffer,
+    /// Signalled when the slot's last submission completed (created signalled).
+    fence: vk::Fence,
+    acquire: vk::Semaphore,
+    timestamps: Option<TimestampPool>,
+    /// The slot's last submission wrote timestamps that were not read yet.
+    timed: bool,
+}
+
 struct Chain {
     raw: vk::SwapchainKHR,
     images: Vec<vk::Image>,
@@ -70,10 +117,9 @@ pub struct Presenter {
     /// The present mode in use (FIFO when the asked one is not supported).
     pub present_mode: vk::PresentModeKHR,
     pool: vk::CommandPool,
-    cmd: vk::CommandBuffer,
-    fence: vk::Fence,
-    acquire: vk::Semaphore,
-    staging: Option<Buffer>,
+    slots: Vec<FrameSlot>,
+    /// The slot the next frame records into.
+    next: usize,
     source: Option<Image>,
     readback: Option<Buffer>,
     /// Swapchains created so far (1 + re-creations).
@@ -89,15 +135,7 @@ fn barrier(
     old: vk::ImageLayout,
     new: vk::ImageLayout,
 ) {
-    // One colour level and layer: the swapchain images and the staging image are plain 2D.
-    let range = vk::ImageSubresourceRange {
-        aspect_mask: vk::ImageAspectFlags::COLOR,
-        base_mip_level: 0,
-        level_count: 1,
-        base_array_layer: 0,
-        layer_count: 1,
-    };
-    util::image_barrier_raw(dev, cmd, image, range, src, dst, old, new);
+    util::image_barrier_raw(dev, cmd, image, COLOUR_RANGE, src, dst, old, new);
 }
 
 const LAYERS: vk::ImageSubresourceLayers = util::COLOUR_LAYER;
@@ -180,37 +218,17 @@ impl Presenter {
             vk::PresentModeKHR::FIFO
         };
         let swapchain_fn = ash::khr::swapchain::Device::new(&ctx.instance, dev);
-        let make = || -> GpuResult<_> {
-            let pool_info = vk::CommandPoolCreateInfo::default()
-                .queue_family_index(gpu.queue_family)
-                .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER);
-            // SAFETY: device is live.
-            let pool =
-                unsafe { dev.create_command_pool(&pool_info, None) }.call("vkCreateCommandPool")?;
-            let alloc = vk::CommandBufferAllocateInfo::default()
-                .command_pool(pool)
-                .level(vk::CommandBufferLevel::PRIMARY)
-                .command_buffer_count(1);
-            // SAFETY: pool of this device.
-            let cmd = unsafe { dev.allocate_command_buffers(&alloc) }
-                .call("vkAllocateCommandBuffers")?[0];
-            // SAFETY: device is live. Signalled: the first frame's wait returns at once.
-            let fence = unsafe {
-                dev.create_fence(
-                    &vk::FenceCreateInfo::default().flags(vk::FenceCreateFlags::SIGNALED),
-                    None,
-                )
-            }
-            .call("vkCreateFence")?;
-            // SAFETY: device is live.
-            let acquire =
-                unsafe { dev.create_semaphore(&vk::SemaphoreCreateInfo::default(), None) }
-                    .call("vkCreateSemaphore")?;
-            Ok((pool, cmd, fence, acquire))
-        };
-        let (pool, cmd, fence, acquire) = make().map_err(destroy_surface)?;
-        Ok(Presenter {
-            ctx,
+        let pool_info = vk::CommandPoolCreateInfo::default()
+            .queue_family_index(gpu.queue_family)
+            .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER);
+        // SAFETY: device is live.
+        let pool = unsafe { dev.create_command_pool(&pool_info, None) }
+            .call("vkCreateCommandPool")
+            .map_err(destroy_surface)?;
+        // From here on the presenter owns the surface and the pool: its drop releases them and
+        // every slot made so far, on the failure paths too.
+        let mut p = Presenter {
+            ctx: ctx.clone(),
             queue: gpu.queue,
             surface_fn,
             swapchain_fn,
@@ -218,14 +236,74 @@ impl Presenter {
             chain: None,
             present_mode,
             pool,
-            cmd,
-            fence,
-            acquire,
-            staging: None,
+            slots: Vec::with_capacity(FRAMES_IN_FLIGHT),
+            next: 0,
             source: None,
             readback: None,
             swapchains_created: 0,
-        })
+        };
+        for _ in 0..FRAMES_IN_FLIGHT {
+            let slot = p.new_slot(gpu)?;
+            p.slots.push(slot);
+        }
+        Ok(p)
+    }
+
+    /// One frame slot's command buffer, fence (signalled), acquire semaphore and timestamps; on
+    /// failure what was made is released.
+    fn new_slot(&self, gpu: &Gpu) -> GpuResult<FrameSlot> {
+        let dev = &self.ctx.device;
+        let alloc = vk::CommandBufferAllocateInfo::default()
+            .command_pool(self.pool)
+            .level(vk::CommandBufferLevel::PRIMARY)
+            .command_buffer_count(1);
+        // SAFETY: pool of this device (freed with the pool).
+        let cmd =
+            unsafe { dev.allocate_command_buffers(&alloc) }.call("vkAllocateCommandBuffers")?[0];
+        // SAFETY: device is live. Signalled: the slot's first wait returns at once.
+        let fence = unsafe {
+            dev.create_fence(
+                &vk::FenceCreateInfo::default().flags(vk::FenceCreateFlags::SIGNALED),
+                None,
+            )
+        }
+        .call("vkCreateFence")?;
+        // SAFETY: device is live.
+        let acquire =
+            match unsafe { dev.create_semaphore(&vk::SemaphoreCreateInfo::default(), None) }
+                .call("vkCreateSemaphore")
+            {
+                Ok(s) => s,
+                Err(e) => {
+                    // SAFETY: never submitted.
+                    unsafe { dev.destroy_fence(fence, None) };
+                    return Err(e);
+                }
+            };
+        let slot = FrameSlot {
+            cmd,
+            fence,
+            acquire,
+            timestamps: None,
+            timed: false,
+        };
+        match TimestampPool::new(gpu, 16) {
+            Ok(timestamps) => Ok(FrameSlot { timestamps, ..slot }),
+            Err(e) => {
+                self.destroy_slot(slot);
+                Err(e)
+            }
+        }
+    }
+
+    /// Releases a slot's fence and semaphore (its command buffer goes with the pool).
+    fn destroy_slot(&self, slot: FrameSlot) {
+        // SAFETY: the slot's submissions completed (callers waited for its fence or never
+        // submitted); the objects are this device's.
+        unsafe {
+            self.ctx.device.destroy_semaphore(slot.acquire, None);
+            self.ctx.device.destroy_fence(slot.fence, None);
+        }
     }
 
     /// The swapchain's size, when there is one.
@@ -237,19 +315,55 @@ impl Presenter {
         self.chain.as_ref().map(|c| c.format.format)
     }
 
-    /// Waits for the last frame's copy (so nothing of it is in use) and the queue's presents.
+    /// Whether the swapchain's images can be read back (a screenshot of what was presented).
+    pub fn can_read(&self) -> bool {
+        self.chain.as_ref().is_some_and(|c| c.can_read)
+    }
+
+    /// Waits for every frame in flight (so nothing of theirs is in use: the renderer that drew
+    /// them may go) and the queue's presents.
     pub fn wait_idle(&self) -> GpuResult<()> {
-        // SAFETY: fence and queue of this device.
+        let fences: Vec<vk::Fence> = self.slots.iter().map(|s| s.fence).collect();
+        // SAFETY: fences and queue of this device.
         unsafe {
-            self.ctx
-                .device
-                .wait_for_fences(&[self.fence], true, u64::MAX)
-                .call("vkWaitForFences")?;
+            if !fences.is_empty() {
+                self.ctx
+                    .device
+                    .wait_for_fences(&fences, true, u64::MAX)
+                    .call("vkWaitForFences")?;
+            }
             self.ctx
                 .device
                 .queue_wait_idle(self.queue)
                 .call("vkQueueWaitIdle")
         }
+    }
+
+    /// Waits for every frame in flight and returns the pass times not reported yet, in
+    /// submission order (the end of a session).
+    pub fn finish(&mut self) -> GpuResult<Vec<Vec<PassTiming>>> {
+        self.wait_idle()?;
+        let n = self.slots.len();
+        let mut out = Vec::new();
+        for i in 0..n {
+            if let Some(t) = self.take_timings((self.next + i) % n)? {
+                out.push(t);
+            }
+        }
+        Ok(out)
+    }
+
+    /// Slot `k`'s pass times, once, when its last submission (complete: callers waited for its
+    /// fence) wrote some.
+    fn take_timings(&mut self, k: usize) -> GpuResult<Option<Vec<PassTiming>>> {
+        let slot = &mut self.slots[k];
+        if !std::mem::take(&mut slot.timed) {
+            return Ok(None);
+        }
+        slot.timestamps
+            .as_ref()
+            .map(TimestampPool::read)
+            .transpose()
     }
 
     /// (Re)creates the swapchain for a window of `width`×`height` pixels; with a zero extent
@@ -448,7 +562,8 @@ impl Presenter {
         }
     }
 
-    /// Sizes the staging buffer and the RGBA8 source image for a `w`×`h` renderer.
+    /// Sizes the RGBA8 source image for a `w`×`h` renderer (after the frames in flight that use
+    /// the old one).
     fn ensure_source(&mut self, w: u32, h: u32, srgb: bool) -> GpuResult<()> {
         let format = if srgb {
             vk::Format::R8G8B8A8_SRGB
@@ -459,8 +574,10 @@ impl Presenter {
             s.desc.extent.width == w && s.desc.extent.height == h && s.desc.format == format
         });
         if !fits {
+            if self.source.is_some() {
+                self.wait_idle()?;
+            }
             self.source = None;
-            self.staging = None;
             self.source = Some(Image::new(
                 &self.ctx,
                 "view: frame",
@@ -474,54 +591,60 @@ impl Presenter {
                         | vk::ImageUsageFlags::SAMPLED,
                 ),
             )?);
-            self.staging = Some(Buffer::new(
-                &self.ctx,
-                "view: staging",
-                w as u64 * h as u64 * 4,
-                vk::BufferUsageFlags::TRANSFER_SRC,
-                MemoryLocation::CpuToGpu,
-            )?);
         }
         Ok(())
     }
 
-    /// Shows `rgba` (`w`×`h`, RGBA8, row 0 at the top) in the window. With `read_back`, also
-    /// returns the presented image as RGBA8 (swapchain size) when the swapchain allows reading.
-    pub fn present(
+    /// Renders and shows one frame: waits for the slot's previous frame, acquires a swapchain
+    /// image, records `record` (the renderer's passes, given the frame's command buffer and
+    /// timestamp pool; it returns the pixels to show, or `None` for black) and the copy onto the
+    /// image, submits and presents. With `read_back`, also returns the presented image (swapchain
+    /// size, once the frame completed) when the swapchain can be read.
+    pub fn present_frame(
         &mut self,
-        rgba: &[u8],
-        w: u32,
-        h: u32,
         read_back: bool,
-    ) -> GpuResult<(Presented, Option<Screenshot>)> {
+        record: impl FnOnce(
+            vk::CommandBuffer,
+            Option<&mut TimestampPool>,
+        ) -> GpuResult<Option<FrameSource>>,
+    ) -> GpuResult<PresentedFrame> {
+        let mut out = PresentedFrame {
+            status: Presented::Skipped,
+            submitted: false,
+            shot: None,
+            finished: None,
+        };
         let Some(chain) = self.chain.as_ref() else {
-            return Ok((Presented::Skipped, None));
+            return Ok(out);
         };
         let (extent, format, can_read) = (chain.extent, chain.format.format, chain.can_read);
         let swapchain = chain.raw;
         let dev = self.ctx.device.clone();
-        // SAFETY: the fence belongs to this device; after it, the last frame's resources are free.
-        unsafe { dev.wait_for_fences(&[self.fence], true, u64::MAX) }.call("vkWaitForFences")?;
-        self.ensure_source(w, h, is_srgb(format))?;
+        let k = self.next;
+        let (cmd, fence, acquire) = (
+            self.slots[k].cmd,
+            self.slots[k].fence,
+            self.slots[k].acquire,
+        );
+        // SAFETY: the fence belongs to this device; after it the slot's command buffer and
+        // acquire semaphore are free again.
+        unsafe { dev.wait_for_fences(&[fence], true, u64::MAX) }.call("vkWaitForFences")?;
+        out.finished = self.take_timings(k)?;
         let read_back = read_back && can_read;
         if read_back {
             self.ensure_readback(extent)?;
         }
-        let staging = self.staging.as_mut().expect("ensure_source made it");
-        staging.write(0, &rgba[..(w * h * 4) as usize])?;
-
         // SAFETY: swapchain and semaphore live; the semaphore is unsignalled (see module doc).
         let acquired = unsafe {
-            self.swapchain_fn.acquire_next_image(
-                swapchain,
-                u64::MAX,
-                self.acquire,
-                vk::Fence::null(),
-            )
+            self.swapchain_fn
+                .acquire_next_image(swapchain, u64::MAX, acquire, vk::Fence::null())
         };
         let (index, suboptimal) = match acquired {
             Ok(r) => r,
-            Err(vk::Result::ERROR_OUT_OF_DATE_KHR) => return Ok((Presented::Recreate, None)),
+            Err(vk::Result::ERROR_OUT_OF_DATE_KHR) => {
+                out.status = Presented::Recreate;
+                return Ok(out);
+            }
             Err(e) => {
                 return Err(GpuError::Vk {
                     call: "vkAcquireNextImageKHR",
@@ -530,9 +653,7 @@ impl Presenter {
             }
         };
         let chain = self.chain.as_ref().expect("checked above");
-        let image = chain.images[index as usize];
-        let done = chain.done[index as usize];
-        let cmd = self.cmd;
+        let (image, done) = (chain.images[index as usize], chain.done[index as usize]);
         // SAFETY: the fence wait above means the command buffer is no longer pending.
         unsafe {
             dev.reset_command_buffer(cmd, vk::CommandBufferResetFlags::empty())
@@ -544,7 +665,29 @@ impl Presenter {
             )
             .call("vkBeginCommandBuffer")?;
         }
-        self.record_upload(cmd, image, extent, w, h);
+        // After everything submitted before (the previous frames in flight, uploads): the frames
+        // share the renderer's resources and the source image.
+        util::memory_barrier(
+            &dev,
+            cmd,
+            (
+                vk::PipelineStageFlags2::ALL_COMMANDS,
+                vk::AccessFlags2::MEMORY_WRITE,
+            ),
+            (
+                vk::PipelineStageFlags2::ALL_COMMANDS,
+                vk::AccessFlags2::MEMORY_READ | vk::AccessFlags2::MEMORY_WRITE,
+            ),
+        );
+        let source = record(cmd, self.slots[k].timestamps.as_mut())?;
+        self.slots[k].timed = self.slots[k].timestamps.is_some();
+        match source {
+            Some(src) => {
+                self.ensure_source(src.width, src.height, is_srgb(format))?;
+                self.record_upload(cmd, image, extent, src);
+            }
+            None => record_black(&dev, cmd, image),
+        }
         match read_back.then_some(self.readback.as_ref()).flatten() {
             Some(rb) => record_screenshot(&dev, cmd, image, extent, rb),
             None => barrier(
@@ -559,13 +702,13 @@ impl Presenter {
         }
         // SAFETY: recording → executable.
         unsafe { dev.end_command_buffer(cmd) }.call("vkEndCommandBuffer")?;
-        let status = self.submit_and_present(cmd, swapchain, index, done, suboptimal)?;
-        let shot = if read_back {
-            Some(self.read_screenshot(extent, format)?)
-        } else {
-            None
-        };
-        Ok((status, shot))
+        out.status = self.submit_and_present(k, swapchain, index, done, suboptimal)?;
+        out.submitted = true;
+        self.next = (k + 1) % self.slots.len();
+        if read_back {
+            out.shot = Some(self.read_screenshot(fence, extent, format)?);
+        }
+        Ok(out)
     }
 
     /// A read-back buffer that holds a whole swapchain image of `extent`.
@@ -584,7 +727,7 @@ impl Presenter {
         Ok(())
     }
 
-    /// Records the staging buffer's `w`×`h` pixels into the source image, the clear of the
+    /// Records the copy of the frame's `w`×`h` pixels into the source image, the clear of the
     /// swapchain image's bars and the blit onto it (fitted), which leaves it in
     /// `TRANSFER_DST_OPTIMAL`.
     fn record_upload(
@@ -592,19 +735,12 @@ impl Presenter {
         cmd: vk::CommandBuffer,
         image: vk::Image,
         extent: vk::Extent2D,
-        w: u32,
-        h: u32,
+        src: FrameSource,
     ) {
         let dev = &self.ctx.device;
+        let (w, h) = (src.width, src.height);
         let source = self.source.as_ref().expect("ensure_source made it");
-        let staging = self.staging.as_ref().expect("ensure_source made it");
         let none = (vk::PipelineStageFlags2::NONE, vk::AccessFlags2::NONE);
-        // The swapchain image's transition waits on the acquire semaphore (signalled before
-        // ALL_TRANSFER, the submission's wait stage).
-        let acquire_stage = (
-            vk::PipelineStageFlags2::ALL_TRANSFER,
-            vk::AccessFlags2::NONE,
-        );
         barrier(
             dev,
             cmd,
@@ -618,7 +754,7 @@ impl Presenter {
             dev,
             cmd,
             image,
-            acquire_stage,
+            ACQUIRED,
             COPY_WRITE,
             vk::ImageLayout::UNDEFINED,
             vk::ImageLayout::TRANSFER_DST_OPTIMAL,
@@ -636,7 +772,7 @@ impl Presenter {
             )];
             dev.cmd_copy_buffer_to_image(
                 cmd,
-                staging.raw,
+                src.buffer,
                 source.raw,
                 vk::ImageLayout::TRANSFER_DST_OPTIMAL,
                 &region,
@@ -653,13 +789,7 @@ impl Presenter {
                     &vk::ClearColorValue {
                         float32: [0.0, 0.0, 0.0, 1.0],
                     },
-                    &[vk::ImageSubresourceRange {
-                        aspect_mask: vk::ImageAspectFlags::COLOR,
-                        base_mip_level: 0,
-                        level_count: 1,
-                        base_array_layer: 0,
-                        layer_count: 1,
-                    }],
+                    &[COLOUR_RANGE],
                 );
             }
         }
@@ -726,19 +856,26 @@ impl Presenter {
         }
     }
 
-    /// Submits `cmd` (waiting on the acquire, signalling `done`) and presents image `index`.
+    /// Submits slot `k`'s command buffer (waiting on its acquire at the blit, signalling `done`
+    /// and its fence) and presents image `index`.
     fn submit_and_present(
         &self,
-        cmd: vk::CommandBuffer,
+        k: usize,
         swapchain: vk::SwapchainKHR,
         index: u32,
         done: vk::Semaphore,
         suboptimal: bool,
     ) -> GpuResult<Presented> {
         let dev = &self.ctx.device;
+        let FrameSlot {
+            cmd,
+            fence,
+            acquire,
+            ..
+        } = self.slots[k];
         let waits = [vk::SemaphoreSubmitInfo::default()
-            .semaphore(self.acquire)
-            .stage_mask(vk::PipelineStageFlags2::ALL_TRANSFER)];
+            .semaphore(acquire)
+            .stage_mask(ACQUIRED.0)];
         let signals = [vk::SemaphoreSubmitInfo::default()
             .semaphore(done)
             .stage_mask(vk::PipelineStageFlags2::ALL_COMMANDS)];
@@ -747,11 +884,11 @@ impl Presenter {
             .wait_semaphore_infos(&waits)
             .command_buffer_infos(&cmds)
             .signal_semaphore_infos(&signals)];
-        // SAFETY: fence signalled (waited on by `present`) → reset; the command buffer is
-        // executable.
+        // SAFETY: fence signalled (waited on by `present_frame`) → reset; the command buffer
+        // is executable.
         unsafe {
-            dev.reset_fences(&[self.fence]).call("vkResetFences")?;
-            dev.queue_submit2(self.queue, &submit, self.fence)
+            dev.reset_fences(&[fence]).call("vkResetFences")?;
+            dev.queue_submit2(self.queue, &submit, fence)
                 .call("vkQueueSubmit2")?;
         }
         let swapchains = [swapchain];
@@ -774,11 +911,16 @@ impl Presenter {
         }
     }
 
-    /// The presented image, once the frame's submission is done, as RGBA8.
-    fn read_screenshot(&self, extent: vk::Extent2D, format: vk::Format) -> GpuResult<Screenshot> {
+    /// The presented image, once the frame's submission (`fence`) is done, as RGBA8.
+    fn read_screenshot(
+        &self,
+        fence: vk::Fence,
+        extent: vk::Extent2D,
+        format: vk::Format,
+    ) -> GpuResult<Screenshot> {
         let dev = &self.ctx.device;
         // SAFETY: fence of this device; the read-back is complete after it.
-        unsafe { dev.wait_for_fences(&[self.fence], true, u64::MAX) }.call("vkWaitForFences")?;
+        unsafe { dev.wait_for_fences(&[fence], true, u64::MAX) }.call("vkWaitForFences")?;
         let rb = self.readback.as_ref().expect("ensure_readback made it");
         let n = (extent.width * extent.height * 4) as usize;
         let mut px = rb.read()?[..n].to_vec();
@@ -803,11 +945,50 @@ const COPY_READ: (vk::PipelineStageFlags2, vk::AccessFlags2) = (
     vk::PipelineStageFlags2::ALL_TRANSFER,
     vk::AccessFlags2::TRANSFER_READ,
 );
+/// Where a frame waits for its swapchain image (the acquire semaphore's stage): the blit and the
+/// clear that follow the image's transition, nothing of the renderer's.
+const ACQUIRED: (vk::PipelineStageFlags2, vk::AccessFlags2) =
+    (vk::PipelineStageFlags2::BLIT, vk::AccessFlags2::NONE);
 /// What the presentation engine waits for (the render-finished semaphore's stage).
 const PRESENT_STAGE: (vk::PipelineStageFlags2, vk::AccessFlags2) = (
     vk::PipelineStageFlags2::ALL_COMMANDS,
     vk::AccessFlags2::NONE,
 );
+
+/// Records the clear of the whole swapchain image to black (a frame with nothing to show: no light
+/// in the scene), which leaves it in `TRANSFER_DST_OPTIMAL`.
+fn record_black(dev: &ash::Device, cmd: vk::CommandBuffer, image: vk::Image) {
+    barrier(
+        dev,
+        cmd,
+        image,
+        ACQUIRED,
+        COPY_WRITE,
+        vk::ImageLayout::UNDEFINED,
+        vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+    );
+    // SAFETY: recording; the image is in TRANSFER_DST_OPTIMAL (barrier above).
+    unsafe {
+        dev.cmd_clear_color_image(
+            cmd,
+            image,
+            vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+            &vk::ClearColorValue {
+                float32: [0.0, 0.0, 0.0, 1.0],
+            },
+            &[COLOUR_RANGE],
+        )
+    };
+}
+
+/// One colour level and layer: the swapchain images and the source image are plain 2D.
+const COLOUR_RANGE: vk::ImageSubresourceRange = vk::ImageSubresourceRange {
+    aspect_mask: vk::ImageAspectFlags::COLOR,
+    base_mip_level: 0,
+    level_count: 1,
+    base_array_layer: 0,
+    layer_count: 1,
+};
 
 /// Records the copy of the blitted swapchain image (in `TRANSFER_DST_OPTIMAL`) into `rb`, made
 /// visible to the host, and its transition to `PRESENT_SRC_KHR`.
@@ -869,14 +1050,14 @@ impl Drop for Presenter {
         if let Some(c) = self.chain.take() {
             self.destroy_chain(c);
         }
-        self.staging = None;
         self.source = None;
         self.readback = None;
+        for slot in std::mem::take(&mut self.slots) {
+            self.destroy_slot(slot);
+        }
         // SAFETY: the queue is idle; these objects are ours and no longer used.
         unsafe {
             let dev = &self.ctx.device;
-            dev.destroy_semaphore(self.acquire, None);
-            dev.destroy_fence(self.fence, None);
             dev.destroy_command_pool(self.pool, None);
             self.surface_fn.destroy_surface(self.surface, None);
         }

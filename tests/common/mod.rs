@@ -30,6 +30,7 @@ pub fn first_frame(
             FrameRequest {
                 ldr,
                 float_components: true,
+                keep_ldr_on_gpu: false,
             },
         )
         .expect("frame");
@@ -158,6 +159,7 @@ pub fn render_on(gpu: &Gpu, scene: &Scene) -> Frame {
         FrameRequest {
             ldr: None,
             float_components: true,
+            keep_ldr_on_gpu: false,
         },
     )
     .unwrap_or_else(|e| panic!("render failed: {e}"));
