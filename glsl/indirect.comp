@@ -97,12 +97,12 @@ layout(std430, set = 0, binding = 9) writeonly buffer NeighbourCount { uint neig
 // and that view's linear fit (GroundFit); per far-field slot, its senders' area-weighted mean fit
 // (ExchangeTree::far_fits): the ground's patches see senders through the fits, toward the patch
 // (ground_view_toward).
-layout(std430, set = 0, binding = 11) readonly buffer GroundViews { uvec4 ground_views[]; };
-layout(std430, set = 0, binding = 12) readonly buffer GroundFits { vec4 ground_fits[]; };
+layout(std430, set = 0, binding = 11) readonly buffer GroundViews { GroundView ground_views[]; };
+layout(std430, set = 0, binding = 12) readonly buffer GroundFits { GroundFit ground_fits[]; };
 #if TREE == 2 || TREE == 4
-layout(std430, set = 0, binding = 13) readonly buffer FarGroundFits { vec4 far_ground_fits[]; };
+layout(std430, set = 0, binding = 13) readonly buffer FarGroundFits { GroundFit far_ground_fits[]; };
 #endif
-#define SENDER_GROUND_VIEW(i, u) ground_view_toward(ground_fits[i], u)
+#define SENDER_GROUND_VIEW(i, u) ground_view_toward(ground_fits[i].slope_offset, u)
 #endif
 
 #define EXCHANGE_B(slot) b_in[slot]
@@ -120,7 +120,7 @@ layout(std430, set = 0, binding = 13) readonly buffer FarGroundFits { vec4 far_g
 void finish(uint l, vec3 c, vec3 n, uint species, vec4 k, bool is_ground, Gather g_sum) {
     if (k.y > 0.0) {
 #if GROUND
-        if (!is_ground) gather_ground_plane(g_sum, c, n, ground_views[l], push.ground_origin, push.ground_ids, push.ground_beyond.rgb);
+        if (!is_ground) gather_ground_plane(g_sum, c, n, ground_views[l].transmittances, push.ground_origin, push.ground_ids, push.ground_beyond.rgb);
 #endif
         gather_end(g_sum);
     }
@@ -204,7 +204,7 @@ void main() {
             // group never mixes materials: only the ground's groups read the views).
             float view = 1.0;
 #if GROUND
-            vec4 sender_view = is_ground[0] ? ground_fits[i] : vec4(0.0);
+            vec4 sender_view = is_ground[0] ? ground_fits[i].slope_offset : vec4(0.0);
 #endif
 #if PAIR_CACHE == 1
             uvec4 codes = uvec4(0u);
@@ -246,7 +246,7 @@ void main() {
         for (int c3 = 0; c3 < 3; ++c3) x.v[c3] = texelFetch(far_exitance_texels, e + 7 + c3);
         x.b_max = texelFetch(far_exitance_texels, e + 10);
 #if GROUND
-        vec4 far_view = is_ground[0] ? far_ground_fits[slot] : vec4(0.0);
+        vec4 far_view = is_ground[0] ? far_ground_fits[slot].slope_offset : vec4(0.0);
 #endif
         for (uint q = 0u; q < RPT; ++q) {
             float weight = 1.0;
@@ -318,7 +318,7 @@ void main() {
                 float weight = 1.0;
 #if GROUND
                 if (is_ground)
-                    weight = ground_view_along(far_ground_fits[links.w],
+                    weight = ground_view_along(far_ground_fits[links.w].slope_offset,
                                                nodes[node].centroid_mean.xyz, c);
 #endif
                 gather_aggregate(g_sum, c, n, k, nodes[node], links.w, weight);

@@ -64,6 +64,19 @@ struct ResolvePush {
     uint pad;
 };
 
+// An exchange element's view of the ground through the canopy (indirect::GroundView): the
+// transmittance along each of the ground-plane quadrature's 16 directions, 8 bits each (0 opaque,
+// 255 clear), direction k in bits 8·(k % 4) of word k / 4.
+struct GroundView {
+    uvec4 transmittances;
+};
+
+// That view as a linear function of the downward direction u (indirect::GroundFit):
+// T(u) = a + b·u, slope_offset = (b, a).
+struct GroundFit {
+    vec4 slope_offset;
+};
+
 // One leaf of the exchange (storage buffer, indexed by the global leaf id).
 struct LeafGpu {
     vec4 centre_area;    // xyz: centre relative to the cloud origin (m); w: visible area A (m²)

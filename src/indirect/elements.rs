@@ -81,27 +81,32 @@ pub struct ExchangeElements<'a> {
     pub ground_views: Vec<GroundView>,
 }
 
-/// The transmittances of [`CanopyField::ground_transmittances`], 8 bits each, four per word (the
-/// GPU's `uvec4`, `glsl/exchange.glsl` `gather_ground_plane`).
+/// The transmittances of [`CanopyField::ground_transmittances`], 8 bits each, four per word
+/// (`GroundView` in `glsl/shared.glsl`, read by `glsl/exchange.glsl` `gather_ground_plane`).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct GroundView(pub [u32; 4]);
+pub struct GroundView {
+    /// Direction k's transmittance in bits 8·(k mod 4) … of word k / 4 (0 opaque, 255 clear).
+    pub transmittances: [u32; 4],
+}
 
 impl GroundView {
     /// Every direction clear.
-    pub const CLEAR: GroundView = GroundView([u32::MAX; 4]);
+    pub const CLEAR: GroundView = GroundView {
+        transmittances: [u32::MAX; 4],
+    };
 
     pub fn new(t: &[f64; GROUND_DIRECTIONS]) -> GroundView {
         let mut w = [0u32; 4];
         for (k, t) in t.iter().enumerate() {
             w[k / 4] |= ((t.clamp(0.0, 1.0) * 255.0).round() as u32) << (8 * (k % 4));
         }
-        GroundView(w)
+        GroundView { transmittances: w }
     }
 
     /// Transmittance along direction `k`.
     pub fn transmittance(&self, k: usize) -> f64 {
-        ((self.0[k / 4] >> (8 * (k % 4))) & 0xFF) as f64 / 255.0
+        ((self.transmittances[k / 4] >> (8 * (k % 4))) & 0xFF) as f64 / 255.0
     }
 
     /// The canopy's transmittance toward the ground as a linear function of the downward
@@ -114,7 +119,9 @@ impl GroundView {
             r + self.transmittance(k) * d[k].extend(1.0)
         });
         let [bx, by, bz, a] = (ground_fit_inverse() * rhs).to_array();
-        GroundFit([bx as f32, by as f32, bz as f32, a as f32])
+        GroundFit {
+            slope_offset: [bx as f32, by as f32, bz as f32, a as f32],
+        }
     }
 }
 
@@ -133,11 +140,14 @@ fn ground_fit_inverse() -> DMat4 {
 }
 
 /// An element's view of the ground through the canopy as a linear function of direction
-/// ([`GroundView::fit`]): `[b.x, b.y, b.z, a]`, `T(u) = a + b·u` (the GPU's `vec4`,
+/// ([`GroundView::fit`]), `T(u) = a + b·u` (`GroundFit` in `glsl/shared.glsl`, read by
 /// `glsl/exchange.glsl` `ground_view_toward`).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
-pub struct GroundFit(pub [f32; 4]);
+pub struct GroundFit {
+    /// `[b.x, b.y, b.z, a]`.
+    pub slope_offset: [f32; 4],
+}
 
 impl GroundFit {
     /// The transmittance toward the ground along the unit downward direction `u`, within [0, 1]:
@@ -146,7 +156,7 @@ impl GroundFit {
     /// view would give a patch seen at a grazing angle, through metres of foliage, the
     /// transmittance of its steep directions.
     pub fn toward(&self, u: DVec3) -> f64 {
-        let [bx, by, bz, a] = self.0.map(|v| v as f64);
+        let [bx, by, bz, a] = self.slope_offset.map(|v| v as f64);
         (a + bx * u.x + by * u.y + bz * u.z).clamp(0.0, 1.0)
     }
 
@@ -155,11 +165,15 @@ impl GroundFit {
     /// mean). Clear (1 everywhere) without area.
     pub fn mean_of(members: impl Iterator<Item = (GroundFit, f64)>) -> GroundFit {
         let (sum, area) = members.fold((DVec4::ZERO, 0.0), |(s, w), (f, a)| {
-            (s + a * DVec4::from_array(f.0.map(|v| v as f64)), w + a)
+            (s + a * DVec4::from_array(f.slope_offset.map(|v| v as f64)), w + a)
         });
         match area > 0.0 {
-            true => GroundFit((sum / area).as_vec4().to_array()),
-            false => GroundFit([0.0, 0.0, 0.0, 1.0]),
+            true => GroundFit {
+                slope_offset: (sum / area).as_vec4().to_array(),
+            },
+            false => GroundFit {
+                slope_offset: [0.0, 0.0, 0.0, 1.0],
+            },
         }
     }
 }

@@ -195,6 +195,7 @@ pub struct ExchangePush {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::indirect::{GroundFit, GroundView};
     use std::collections::HashMap;
 
     /// std430 size and alignment of the GLSL types the header uses.
@@ -307,6 +308,8 @@ mod tests {
         );
         check!(l, ResolvePush, [width, height, factor, pad]);
         check!(l, LeafGpu, [centre_area, normal_species]);
+        check!(l, GroundView, [transmittances]);
+        check!(l, GroundFit, [slope_offset]);
         check!(l, KernelGpu, [params, far_field]);
         check!(
             l,
@@ -333,6 +336,6 @@ mod tests {
                 ground_beyond
             ]
         );
-        assert_eq!(l.len(), 11, "every struct of shared.glsl is checked here");
+        assert_eq!(l.len(), 13, "every struct of shared.glsl is checked here");
     }
 }
