@@ -165,7 +165,10 @@ impl GroundFit {
     /// mean). Clear (1 everywhere) without area.
     pub fn mean_of(members: impl Iterator<Item = (GroundFit, f64)>) -> GroundFit {
         let (sum, area) = members.fold((DVec4::ZERO, 0.0), |(s, w), (f, a)| {
-            (s + a * DVec4::from_array(f.slope_offset.map(|v| v as f64)), w + a)
+            (
+                s + a * DVec4::from_array(f.slope_offset.map(|v| v as f64)),
+                w + a,
+            )
         });
         match area > 0.0 {
             true => GroundFit {
