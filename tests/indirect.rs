@@ -1495,7 +1495,7 @@ fn switching_the_shown_component_keeps_the_light() {
 #[test]
 fn trunks_below_the_crowns_gather_with_their_own_measured_kernel() {
     use sylva::indirect::{
-        form_factor, kernel_weight, ExchangeMaterials, KernelKind, ReceiverClass,
+        form_factor, kernel_weight, ExchangeMaterials, KernelKind, Material, ReceiverClass,
     };
     let overrides = [
         "forest.count=3",
@@ -1518,18 +1518,28 @@ fn trunks_below_the_crowns_gather_with_their_own_measured_kernel() {
     for e in bark {
         let s = forest.instances[e.instance as usize].species;
         let below = e.centre.y < crown_base[e.instance as usize];
-        assert_eq!(e.species, if below { ids.trunk(s) } else { ids.bark(s) });
+        assert_eq!(
+            e.species,
+            if below {
+                ids.id(Material::Trunk(s))
+            } else {
+                ids.id(Material::Bark(s))
+            }
+        );
     }
     for s in 0..forest.species.len() as u32 {
         let leaves = settings.species[s as usize].expect("a leaf kernel");
-        assert_eq!(settings.species[ids.bark(s) as usize], Some(leaves));
+        assert_eq!(
+            settings.species[ids.id(Material::Bark(s)) as usize],
+            Some(leaves)
+        );
         let m = settings
             .measured
             .iter()
             .find(|m| m.class == ReceiverClass::Trunk && m.species == s)
             .expect("a trunk measurement");
         let sigma = m.sigma.expect("a trunk σ");
-        let trunk = settings.species[ids.trunk(s) as usize].expect("a trunk kernel");
+        let trunk = settings.species[ids.id(Material::Trunk(s)) as usize].expect("a trunk kernel");
         assert_eq!(trunk.kernel_sigma, sigma);
         assert!(
             sigma > leaves.kernel_sigma,
@@ -1539,7 +1549,7 @@ fn trunks_below_the_crowns_gather_with_their_own_measured_kernel() {
         // The gather of every trunk vertex of the species at the trunk's kernel, by area.
         let gathers: Vec<(f64, f64)> = bark
             .iter()
-            .filter(|e| e.species == ids.trunk(s))
+            .filter(|e| e.species == ids.id(Material::Trunk(s)))
             .map(|e| {
                 let g: f64 = forest
                     .leaves

@@ -3,7 +3,7 @@
 //! ([`ExchangeMaterials`]). The renderer uploads exactly this list; the oracle and the tests
 //! rebuild it from here.
 
-use super::{ExchangeMaterials, KernelSettings};
+use super::{ExchangeMaterials, KernelSettings, Material};
 use crate::forest::canopy::{CanopyField, GROUND_DIRECTIONS};
 use crate::forest::{BarkElements, Forest, GroundPatches, LeafElement};
 use crate::scene::Scene;
@@ -228,7 +228,7 @@ impl<'a> ExchangeElements<'a> {
         };
         let (ground, patches) = match (&forest.ground, settings.ground) {
             (Some(g), true) => {
-                let (grid, elements) = g.patches(ids.ground());
+                let (grid, elements) = g.patches(ids.id(Material::Ground));
                 (Some((grid, forest.leaves.len() as u32)), elements)
             }
             _ => (None, Vec::new()),
@@ -238,7 +238,7 @@ impl<'a> ExchangeElements<'a> {
                 |s| {
                     settings
                         .species
-                        .get(ids.bark(s) as usize)
+                        .get(ids.id(Material::Bark(s)) as usize)
                         .is_some_and(Option::is_some)
                 },
                 |s, trunk| ids.bark_vertex(s, trunk),

@@ -221,6 +221,7 @@ impl KernelSettings {
                 ..SpeciesKernel::new(KernelKind::Gaussian, sigma, ind)
             }
         });
+        // Called with the species' kernels alone: the next slot is `Material::Ground`'s.
         self.species.push(if ground { ground_kernel } else { None });
         self.ground = ground;
     }
@@ -237,19 +238,22 @@ impl KernelSettings {
         species_count: u32,
         bark_reflects: impl Fn(usize) -> bool,
     ) {
+        let ids = ExchangeMaterials {
+            species: species_count,
+        };
         let leaves: Vec<_> = self.species[..species_count as usize].to_vec();
+        self.species.resize(ids.count() as usize, None);
         for (s, k) in leaves.iter().enumerate() {
-            self.species.push(k.filter(|_| bark_reflects(s)));
-        }
-        for (s, k) in leaves.iter().enumerate() {
+            let s32 = s as u32;
             let own = self
                 .measured
                 .iter()
-                .find(|m| m.class == ReceiverClass::Trunk && m.species == s as u32)
+                .find(|m| m.class == ReceiverClass::Trunk && m.species == s32)
                 .and_then(|m| m.sigma)
                 .map(|sigma| SpeciesKernel::new(kind, sigma, ind));
-            self.species
-                .push(k.and(own.or(*k)).filter(|_| bark_reflects(s)));
+            let reflects = |k: Option<SpeciesKernel>| k.filter(|_| bark_reflects(s));
+            self.species[ids.id(Material::Bark(s32)) as usize] = reflects(*k);
+            self.species[ids.id(Material::Trunk(s32)) as usize] = reflects(k.and(own.or(*k)));
         }
         self.bark = true;
     }
@@ -369,36 +373,68 @@ pub fn light_left_out(gain: f64, bounces: u32) -> Option<f64> {
     (missing > MISSING_LIGHT).then_some(missing)
 }
 
-/// Material indices of the exchange's elements (and of `MaterialData`): leaves of species `s` are
-/// `s`, the ground is `species`, the bark of species `s` within its crown is `species + 1 + s`, its
-/// trunk below the crown `2 species + 1 + s` (the same optics, a kernel of its own:
-/// docs/lighting.md "Bark elements").
+/// What an exchange element, and a row of the materials table (`MaterialData`, the kernels of
+/// [`KernelSettings::species`]), is made of (docs/lighting.md "Ground and bark", "Bark elements").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Material {
+    /// The leaves of species `s` (its row also shades the species' bark surfaces when drawn).
+    Leaf(u32),
+    /// The ground's patches.
+    Ground,
+    /// Species `s`'s bark within its crown, as exchange elements.
+    Bark(u32),
+    /// Species `s`'s trunk below its crown: the bark's optics, a kernel of its own.
+    Trunk(u32),
+}
+
+/// The material ids of a forest of `species` species: the one place that turns a [`Material`]
+/// into the index its elements, the materials table and the kernels carry (and back). Leaves of
+/// species `s` are `s`, the ground `species`, bark `species + 1 + s`, trunk `2 species + 1 + s`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ExchangeMaterials {
     pub species: u32,
 }
 
 impl ExchangeMaterials {
-    pub fn ground(&self) -> u32 {
-        self.species
-    }
-
-    pub fn bark(&self, species: u32) -> u32 {
-        self.species + 1 + species
-    }
-
-    pub fn trunk(&self, species: u32) -> u32 {
-        2 * self.species + 1 + species
-    }
-
-    /// A bark vertex's material: [`Self::trunk`] below its crown, [`Self::bark`] within it (the
-    /// `material` of [`crate::forest::Forest::bark_elements`]).
-    pub fn bark_vertex(&self, species: u32, trunk: bool) -> u32 {
-        if trunk {
-            self.trunk(species)
-        } else {
-            self.bark(species)
+    /// The index of material `m`.
+    pub const fn id(&self, m: Material) -> u32 {
+        match m {
+            Material::Leaf(s) => s,
+            Material::Ground => self.species,
+            Material::Bark(s) => self.species + 1 + s,
+            Material::Trunk(s) => 2 * self.species + 1 + s,
         }
+    }
+
+    /// The material of index `id` (`None` past the last).
+    pub const fn material(&self, id: u32) -> Option<Material> {
+        let n = self.species;
+        Some(match id {
+            _ if id < n => Material::Leaf(id),
+            _ if id == n => Material::Ground,
+            _ if id < 2 * n + 1 => Material::Bark(id - n - 1),
+            _ if id < 3 * n + 1 => Material::Trunk(id - 2 * n - 1),
+            _ => return None,
+        })
+    }
+
+    /// How many materials there are.
+    pub const fn count(&self) -> u32 {
+        3 * self.species + 1
+    }
+
+    /// Every material, in index order (the rows of the materials table).
+    pub fn all(self) -> impl Iterator<Item = Material> {
+        (0..self.count()).filter_map(move |id| self.material(id))
+    }
+
+    /// A bark vertex's material: the trunk below its crown, the bark within it (the `material`
+    /// of [`crate::forest::Forest::bark_elements`]).
+    pub const fn bark_vertex(&self, species: u32, trunk: bool) -> u32 {
+        self.id(match trunk {
+            true => Material::Trunk(species),
+            false => Material::Bark(species),
+        })
     }
 }
 
@@ -524,6 +560,27 @@ pub fn open_ground_exitance(scene: &Scene, sky_sh9: Option<&[Vec3; 9]>) -> Vec3 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn material_ids_are_one_to_one_and_in_table_order() {
+        for species in [0u32, 1, 3] {
+            let ids = ExchangeMaterials { species };
+            let all: Vec<Material> = ids.all().collect();
+            assert_eq!(all.len() as u32, ids.count());
+            for (k, m) in all.iter().enumerate() {
+                assert_eq!(ids.id(*m), k as u32, "{m:?}");
+                assert_eq!(ids.material(k as u32), Some(*m));
+            }
+            assert_eq!(ids.material(ids.count()), None);
+            assert_eq!(all.iter().filter(|m| **m == Material::Ground).count(), 1);
+            for s in 0..species {
+                for m in [Material::Leaf(s), Material::Bark(s), Material::Trunk(s)] {
+                    assert!(all.contains(&m), "{m:?}");
+                }
+            }
+            assert_eq!(ids.bark_vertex(0, true), ids.id(Material::Trunk(0)));
+        }
+    }
 
     #[test]
     fn automatic_bounces_leave_out_at_most_the_missing_light() {

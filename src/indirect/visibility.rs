@@ -27,7 +27,7 @@
 //! its neighbours through foliage, so the leaves' σ is too short for it (docs/lighting.md "Bark
 //! elements").
 
-use super::{form_factor, kernel_weight, ExchangeMaterials, KernelKind};
+use super::{form_factor, kernel_weight, ExchangeMaterials, KernelKind, Material};
 use crate::forest::{Forest, LeafElement};
 use crate::random::Draw;
 use crate::reference::cosine_sample;
@@ -251,7 +251,7 @@ impl<'a> Context<'a> {
             .bark_elements(|s| s == species, |s, trunk| ids.bark_vertex(s, trunk))
             .elements
             .into_iter()
-            .filter(|e| e.species == ids.trunk(species))
+            .filter(|e| e.species == ids.id(Material::Trunk(species)))
             .collect();
         let total: f64 = trunk.iter().map(|e| e.area as f64).sum();
         if trunk.is_empty() || self.forest.leaves.is_empty() || !self.has_range() || total <= 0.0 {

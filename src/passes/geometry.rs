@@ -3,6 +3,7 @@
 use crate::forest::{AlphaRun, Forest, Vertex, BARK};
 use crate::gpu::util::{self, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult, Image, ImageDesc, Sampler};
+use crate::indirect::{ExchangeMaterials, Material};
 use crate::passes::shared::{DrawPush, InstanceData, MaterialData};
 use crate::scene::Scene;
 use ash::vk;
@@ -171,11 +172,7 @@ impl MeshBatch {
     }
 
     /// The ground's square, one instance of material `material`, drawn once.
-    fn add_ground(
-        &mut self,
-        forest: &Forest,
-        materials: &mut Vec<MaterialData>,
-    ) -> Option<DrawRange> {
+    fn add_ground(&mut self, forest: &Forest, material: u32) -> Option<DrawRange> {
         forest.ground.as_ref().map(|g| {
             let base = self.vertices.len() as i32;
             let (positions, triangles) = g.mesh();
@@ -189,14 +186,6 @@ impl MeshBatch {
             let first_index = self.indices.len() as u32;
             self.indices.extend(triangles.iter().flatten());
             let index_count = self.indices.len() as u32 - first_index;
-            let material = materials.len() as u32;
-            // As an element of the exchange the ground is a one-sided reflector (albedo.w = 1):
-            // ρ_r = a, ρ_t = 0, nothing received from below.
-            materials.push(MaterialData {
-                leaf_reflectance: g.albedo.extend(0.0).to_array(),
-                leaf_transmittance: [0.0; 4],
-                albedo: g.albedo.extend(1.0).to_array(),
-            });
             let first_instance = self.world.len() as u32;
             self.world.push((DAffine3::IDENTITY, [0, material, 0, 0]));
             self.slot_instance.push(None);
@@ -215,17 +204,30 @@ impl MeshBatch {
 }
 
 /// Each species' leaf optics and bark albedo ([`MaterialData`]), in species order.
-fn species_materials(scene: &Scene, forest: &Forest) -> Vec<MaterialData> {
-    scene
-        .species
-        .iter()
-        .zip(&forest.leaf_optics)
-        .map(|(s, o)| MaterialData {
-            leaf_reflectance: o.reflectance.extend(0.0).to_array(),
-            leaf_transmittance: o.transmittance.extend(0.0).to_array(),
-            albedo: s.bark_albedo.extend(0.0).to_array(),
-        })
-        .collect()
+fn material_data(m: Material, scene: &Scene, forest: &Forest) -> MaterialData {
+    // A one-sided reflector (albedo.w = 1) as an element of the exchange: ρ_r = a, ρ_t = 0,
+    // nothing received from below.
+    let reflector = |a: glam::Vec3| MaterialData {
+        leaf_reflectance: a.extend(0.0).to_array(),
+        leaf_transmittance: [0.0; 4],
+        albedo: a.extend(1.0).to_array(),
+    };
+    match m {
+        // The leaves' optics; the species' bark albedo shades its drawn bark surfaces.
+        Material::Leaf(s) => {
+            let o = forest.leaf_optics[s as usize];
+            MaterialData {
+                leaf_reflectance: o.reflectance.extend(0.0).to_array(),
+                leaf_transmittance: o.transmittance.extend(0.0).to_array(),
+                albedo: scene.species[s as usize].bark_albedo.extend(0.0).to_array(),
+            }
+        }
+        Material::Ground => forest
+            .ground
+            .as_ref()
+            .map_or_else(MaterialData::zeroed, |g| reflector(g.albedo)),
+        Material::Bark(s) | Material::Trunk(s) => reflector(scene.species[s as usize].bark_albedo),
+    }
 }
 
 /// `Forest::leaf_textures` as the layers of one RGBA8 array, and its sampler.
@@ -268,20 +270,12 @@ fn leaf_texture_array(gpu: &Gpu, forest: &Forest) -> GpuResult<(Image, Sampler)>
 impl SceneGeometry {
     pub fn new(gpu: &Gpu, scene: &Scene, forest: &Forest) -> GpuResult<SceneGeometry> {
         let mut batch = MeshBatch::of_species(forest);
-        let mut materials = species_materials(scene, forest);
-        let ground_draw = batch.add_ground(forest, &mut materials);
-        // The exchange's bark materials (`ExchangeMaterials::bark`, `trunk`): one-sided
-        // reflectors of the bark's albedo, after the ground's slot (empty without a ground).
-        if materials.len() == forest.species.len() {
-            materials.push(MaterialData::zeroed());
-        }
-        for sp in scene.species.iter().chain(&scene.species) {
-            materials.push(MaterialData {
-                leaf_reflectance: sp.bark_albedo.extend(0.0).to_array(),
-                leaf_transmittance: [0.0; 4],
-                albedo: sp.bark_albedo.extend(1.0).to_array(),
-            });
-        }
+        let ids = ExchangeMaterials {
+            species: forest.species.len() as u32,
+        };
+        let materials: Vec<MaterialData> =
+            ids.all().map(|m| material_data(m, scene, forest)).collect();
+        let ground_draw = batch.add_ground(forest, ids.id(Material::Ground));
         let vbuf = util::device_buffer(
             gpu,
             "scene vertices",

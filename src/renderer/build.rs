@@ -4,7 +4,7 @@
 //! uniforms they share, and the pass list the frames follow ([`super::FramePass`]).
 
 use super::exchange::LeafExchange;
-use super::{bake_size, ground_beyond, metered_exposure, span, CpuSpan, RenderError, Renderer};
+use super::{ground_beyond, metered_exposure, span, CpuSpan, RenderError, Renderer, SkyLight};
 use crate::component::Component;
 use crate::forest::canopy::CanopyField;
 use crate::forest::Forest;
@@ -18,7 +18,6 @@ use crate::passes::shadow::{ShadowLayer, ShadowPass};
 use crate::passes::shared::FrameUniforms;
 use crate::passes::sky::{SkyPass, SkyTargets};
 use crate::scene::{OutputImages, Scene, SunVisibility};
-use crate::sky::{SkyRadiance, SkySh};
 use ash::vk;
 use gpu_allocator::MemoryLocation;
 
@@ -544,13 +543,17 @@ fn sky_pass(
     let Some(sky_desc) = &scene.sky else {
         return Ok(None);
     };
-    let radiance = SkyRadiance::from_scene(sky_desc, scene.sun.as_ref())?;
-    let sh = span(spans, "sky SH projection", || radiance.project_sh9());
-    uniforms.sky_sh = SkySh::from_sh9(&sh).coeffs;
-    let (w, h) = bake_size(&radiance);
-    let bake = span(spans, "sky bake", || radiance.bake_equirect(w, h));
-    uniforms.sky_params = [h as f32, 1.0, 0.0, 0.0];
-    Ok(Some(SkyPass::new(gpu, frame, &bake, w, h, targets)?))
+    let light = SkyLight::of(sky_desc, scene, spans)?;
+    uniforms.sky_sh = light.sh;
+    uniforms.sky_params = [light.height as f32, 1.0, 0.0, 0.0];
+    Ok(Some(SkyPass::new(
+        gpu,
+        frame,
+        &light.bake,
+        light.width,
+        light.height,
+        targets,
+    )?))
 }
 
 /// Refuses, up front, a scene whose GPU buffers cannot fit in the device's memory, with the estimate.

@@ -227,8 +227,35 @@ fn bake_size(radiance: &SkyRadiance) -> (u32, u32) {
     }
 }
 
-/// The PNG exposure of `scene` lit as `uniforms` say (the sky's SH as the frame uses it):
-/// docs/lighting.md "Display".
+/// The sky as the frame uses it, for the sun of the scene (a Preetham sky follows it): its band-2
+/// SH for the irradiance (`FrameUniforms::sky_sh`) and its equirect bake for the background,
+/// `width`×`height` texels.
+struct SkyLight {
+    sh: [[f32; 4]; 9],
+    bake: Vec<[f32; 4]>,
+    width: u32,
+    height: u32,
+}
+
+impl SkyLight {
+    fn of(
+        sky: &crate::scene::Sky,
+        scene: &Scene,
+        spans: &mut Vec<CpuSpan>,
+    ) -> Result<SkyLight, RenderError> {
+        let radiance = SkyRadiance::from_scene(sky, scene.sun.as_ref())?;
+        let sh = span(spans, "sky SH projection", || radiance.project_sh9());
+        let (width, height) = bake_size(&radiance);
+        let bake = span(spans, "sky bake", || radiance.bake_equirect(width, height));
+        Ok(SkyLight {
+            sh: SkySh::from_sh9(&sh).coeffs,
+            bake,
+            width,
+            height,
+        })
+    }
+}
+
 /// The sky's band-2 SH as the frame uploads it (`None` without a sky).
 fn uploaded_sky_sh9(scene: &Scene, uniforms: &FrameUniforms) -> Option<[Vec3; 9]> {
     let sh = SkySh {
@@ -237,6 +264,8 @@ fn uploaded_sky_sh9(scene: &Scene, uniforms: &FrameUniforms) -> Option<[Vec3; 9]
     scene.sky.as_ref().map(|_| sh.to_sh9())
 }
 
+/// The PNG exposure of `scene` lit as `uniforms` say (the sky's SH as the frame uses it):
+/// docs/lighting.md "Display".
 fn metered_exposure(scene: &Scene, uniforms: &FrameUniforms) -> f32 {
     crate::camera::scene_exposure(scene, || uploaded_sky_sh9(scene, uniforms))
 }
@@ -406,10 +435,9 @@ impl Renderer {
         }
         if let (Some(sky_desc), Some(sky_pass)) = (&scene.sky, &self.sky) {
             if matches!(sky_desc.model, crate::scene::SkyModel::Preetham { .. }) {
-                let radiance = SkyRadiance::from_scene(sky_desc, scene.sun.as_ref())?;
-                self.uniforms.sky_sh = SkySh::from_sh9(&radiance.project_sh9()).coeffs;
-                let (w, h) = bake_size(&radiance);
-                sky_pass.upload(gpu, &radiance.bake_equirect(w, h))?;
+                let light = SkyLight::of(sky_desc, scene, &mut Vec::new())?;
+                self.uniforms.sky_sh = light.sh;
+                sky_pass.upload(gpu, &light.bake)?;
             }
         }
         self.exposure = metered_exposure(scene, &self.uniforms);

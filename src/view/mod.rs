@@ -25,7 +25,7 @@ use raw_window_handle::{HasDisplayHandle, HasWindowHandle};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use swapchain::{FrameSource, PresentMode, Presented, Presenter};
+use swapchain::{FrameSource, PresentMode, Presented, Presenter, Screenshot};
 use winit::application::ApplicationHandler;
 use winit::dpi::PhysicalSize;
 use winit::event::{DeviceEvent, DeviceId, ElementState, MouseScrollDelta, WindowEvent};
@@ -445,14 +445,11 @@ impl App {
                 height: h,
             }))
         })?;
-        if let Some(t) = presented.finished {
-            if let Some(f) = self.report.frame_times.get_mut(self.timed) {
-                f.gpu_passes = t;
-            }
-            self.timed += 1;
-        }
         if presented.status == Presented::Recreate {
             s.needs_swapchain = true;
+        }
+        if let Some(t) = presented.finished {
+            self.timings_came_back(t);
         }
         if !presented.submitted {
             return Ok(());
@@ -472,24 +469,7 @@ impl App {
         });
         self.title_frames += 1;
         if let Some(path) = shot_path {
-            let (sw, sh, spx) = match presented.shot {
-                // The presented image read back from the swapchain …
-                Some(shot) => shot,
-                // … or, when it cannot be read, the pixels that were copied onto it.
-                None => {
-                    s.presenter.wait_idle()?;
-                    let r = s.renderer.as_ref().expect("renderer");
-                    let px = r
-                        .ldr_host_pixels()?
-                        .unwrap_or_else(|| [0u8, 0, 0, 255].repeat((w * h) as usize));
-                    (w, h, px)
-                }
-            };
-            crate::image_files::write_png(&path, sw, sh, &spx)?;
-            if self.opts.frames.is_none() {
-                eprintln!("screenshot: {}", path.display());
-            }
-            self.report.screenshots.push(path);
+            self.save_screenshot(path, presented.shot)?;
         }
         self.update_title();
         self.step_stress();
@@ -501,6 +481,38 @@ impl App {
         if done_frames && self.stress.is_none() && settled {
             el.exit();
         }
+        Ok(())
+    }
+
+    /// The GPU pass times of the earliest frame whose times had not come back.
+    fn timings_came_back(&mut self, t: Vec<PassTiming>) {
+        if let Some(f) = self.report.frame_times.get_mut(self.timed) {
+            f.gpu_passes = t;
+        }
+        self.timed += 1;
+    }
+
+    /// Writes the frame just presented to `path`: the image read back from the swapchain
+    /// (`shot`), or where it cannot be read, the renderer's pixels that were copied onto it.
+    fn save_screenshot(&mut self, path: PathBuf, shot: Option<Screenshot>) -> Result<()> {
+        let (w, h, px) = match shot {
+            Some(shot) => shot,
+            None => {
+                let s = self.session.as_ref().expect("session");
+                s.presenter.wait_idle()?;
+                let r = s.renderer.as_ref().expect("renderer");
+                let (w, h) = (r.width, r.height);
+                let px = r
+                    .ldr_host_pixels()?
+                    .unwrap_or_else(|| [0u8, 0, 0, 255].repeat((w * h) as usize));
+                (w, h, px)
+            }
+        };
+        crate::image_files::write_png(&path, w, h, &px)?;
+        if self.opts.frames.is_none() {
+            eprintln!("screenshot: {}", path.display());
+        }
+        self.report.screenshots.push(path);
         Ok(())
     }
 
@@ -681,10 +693,7 @@ impl ApplicationHandler for App {
             // The frames still in flight complete; their pass times join the report.
             if let Ok(late) = s.presenter.finish() {
                 for t in late {
-                    if let Some(f) = self.report.frame_times.get_mut(self.timed) {
-                        f.gpu_passes = t;
-                    }
-                    self.timed += 1;
+                    self.timings_came_back(t);
                 }
             }
             drop(s);

@@ -19,7 +19,7 @@ use crate::indirect::groups::GROUP;
 use crate::indirect::tree::Visit;
 use crate::indirect::{
     ExchangeElements, ExchangeMaterials, ExchangeTree, GroundFit, GroundView, KernelKind,
-    KernelSettings, NeighbourGrid, NeighbourLists, ReceiverGroups,
+    KernelSettings, Material, NeighbourGrid, NeighbourLists, ReceiverGroups,
 };
 use crate::passes::scene::{IndirectSource, SceneInputs, SkyShading, SunShading};
 use crate::passes::shared::{ExchangePush, KernelGpu, LeafGpu};
@@ -195,7 +195,7 @@ impl LeafExchange {
         let ground_material = ExchangeMaterials {
             species: forest.species.len() as u32,
         }
-        .ground();
+        .id(Material::Ground);
         let ExchangeElements {
             elements,
             ground,
