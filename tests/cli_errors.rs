@@ -258,6 +258,22 @@ fn reflectance_plus_transmittance_above_one() {
     );
 }
 
+/// Each `(table, key, value, named)` of `cases` set in [`VALID`] fails naming `named`.
+fn fails_each(prefix: &str, cases: &[(&str, &str, &str, &str)]) {
+    for (i, (table, key, value, named)) in cases.iter().enumerate() {
+        fails(
+            &format!("{prefix}-{i}.toml"),
+            &with(VALID, table, key, value),
+            &[named],
+        );
+    }
+}
+
+/// [`VALID`] with one species `oak` whose `key` is `value`, and a tree of it.
+fn oak_with(key: &str, value: &str) -> String {
+    format!("{VALID}\n[[species]]\nname = \"oak\"\n{key} = {value}\n[[tree]]\nspecies = \"oak\"\n")
+}
+
 #[test]
 fn negative_and_zero_sizes() {
     let cases: [(&str, &str, &str, &str); 6] = [
@@ -268,25 +284,14 @@ fn negative_and_zero_sizes() {
         ("camera", "vfov_deg", "-45.0", "camera.vfov_deg"),
         ("camera", "exposure", "-1.0", "camera.exposure"),
     ];
-    for (i, (table, key, value, named)) in cases.into_iter().enumerate() {
-        fails(
-            &format!("size-{i}.toml"),
-            &with(VALID, table, key, value),
-            &[named],
-        );
-    }
-    let species = |key: &str, value: &str| {
-        format!(
-            "{VALID}\n[[species]]\nname = \"oak\"\n{key} = {value}\n[[tree]]\nspecies = \"oak\"\n"
-        )
-    };
+    fails_each("size", &cases);
     fails(
         "leaf-size.toml",
-        &species("leaf_size", "-0.1"),
+        &oak_with("leaf_size", "-0.1"),
         &["leaf_size"],
     );
-    fails("height.toml", &species("height", "0.0"), &["height"]);
-    fails("leaves.toml", &species("leaves", "-5"), &["leaves"]);
+    fails("height.toml", &oak_with("height", "0.0"), &["height"]);
+    fails("leaves.toml", &oak_with("leaves", "-5"), &["leaves"]);
     fails(
         "tree-scale.toml",
         &format!(
@@ -312,13 +317,7 @@ fn nan_and_infinity() {
         ("sky", "radiance", "[inf, 1.0, 1.0]", "sky.radiance"),
         ("sun", "irradiance", "[nan, 1.0, 1.0]", "sun.irradiance"),
     ];
-    for (i, (table, key, value, named)) in cases.into_iter().enumerate() {
-        fails(
-            &format!("nan-{i}.toml"),
-            &with(VALID, table, key, value),
-            &[named],
-        );
-    }
+    fails_each("nan", &cases);
     fails(
         "nan-sun-elevation.toml",
         &format!("{VALID}\n[sun]\nelevation_deg = -nan\n"),
@@ -326,9 +325,7 @@ fn nan_and_infinity() {
     );
     fails(
         "nan-leaf.toml",
-        &format!(
-            "{VALID}\n[[species]]\nname = \"oak\"\nleaf_reflectance = [nan, 0.1, 0.1]\n[[tree]]\nspecies = \"oak\"\n"
-        ),
+        &oak_with("leaf_reflectance", "[nan, 0.1, 0.1]"),
         &["leaf_reflectance"],
     );
 }

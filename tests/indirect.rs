@@ -25,6 +25,15 @@ struct TestLeaf {
 }
 
 /// An OBJ whose every square (two triangles, material `Leaves`, vertices of its own) is one leaf.
+/// [`CAMERA`], a sun at `elevation_deg`, `azimuth_deg` with `irradiance`, then `rest` (the scene
+/// file's other tables).
+fn sun_over(elevation_deg: f64, azimuth_deg: f64, irradiance: [f64; 3], rest: &str) -> String {
+    let [r, g, b] = irradiance;
+    format!(
+        "{CAMERA}[sun]\nelevation_deg = {elevation_deg:?}\nazimuth_deg = {azimuth_deg:?}\nirradiance = [{r:?}, {g:?}, {b:?}]\n{rest}"
+    )
+}
+
 fn leaf_obj(leaves: &[TestLeaf]) -> String {
     let mut s = String::from("mtllib leaves.mtl\nusemtl Leaves\n");
     for (k, l) in leaves.iter().enumerate() {
@@ -209,10 +218,14 @@ fn max_relative_error(gpu: &[[Vec3; 2]], cpu: &[[Vec3; 2]]) -> f64 {
 fn gpu_exchange_matches_the_cpu_oracle() {
     let dir = temp_dir("oracle");
     let species = vec![random_cloud(300, 1, 3.0), random_cloud(200, 2, 2.0)];
-    let body = format!(
-        "{CAMERA}[sun]\nelevation_deg = 55.0\nazimuth_deg = 30.0\nirradiance = [3.0, 2.9, 2.7]\n\
-         [sky]\nmodel = \"uniform\"\nradiance = [0.3, 0.4, 0.6]\n{}",
-        write_species(&dir, &species)
+    let body = sun_over(
+        55.0,
+        30.0,
+        [3.0, 2.9, 2.7],
+        &format!(
+            "[sky]\nmodel = \"uniform\"\nradiance = [0.3, 0.4, 0.6]\n{}",
+            write_species(&dir, &species)
+        ),
     );
     let gpu = gpu();
     // near = all: the grid, every pair (the oracle mode); a number: the far field's octree, walked
@@ -275,10 +288,7 @@ fn facing_leaves(dir: &Path, size: f64, d: f64) -> String {
             size,
         },
     ];
-    format!(
-        "{CAMERA}[sun]\nelevation_deg = 90.0\nazimuth_deg = 0.0\nirradiance = [2.0, 2.0, 2.0]\n{}",
-        write_species(dir, &[leaves])
-    )
+    sun_over(90.0, 0.0, [2.0, 2.0, 2.0], &write_species(dir, &[leaves]))
 }
 
 /// Per-leaf fluxes (`sylva render --leaf-flux`): two facing leaves under a zenith sun, A on top,
@@ -451,9 +461,11 @@ fn huge_sigma_is_the_bounded_all_pairs_sum() {
     let dir = temp_dir("huge");
     let gpu = gpu();
     let leaves = random_cloud(400, 7, 1.5);
-    let body = format!(
-        "{CAMERA}[sun]\nelevation_deg = 60.0\nazimuth_deg = 100.0\nirradiance = [3.0, 3.0, 3.0]\n{}",
-        write_species(&dir, &[leaves])
+    let body = sun_over(
+        60.0,
+        100.0,
+        [3.0, 3.0, 3.0],
+        &write_species(&dir, &[leaves]),
     );
     let sc = scene(&dir, &body, &["indirect.sigma=1e6", "indirect.cache=false"]);
     let r = run(&gpu, &sc);
@@ -497,9 +509,11 @@ fn coincident_leaves_stay_finite() {
     // Two trees of one species at the same place: every leaf has a coincident twin (d = 0).
     let dir = temp_dir("coincident");
     let gpu = gpu();
-    let mut body = format!(
-        "{CAMERA}[sun]\nelevation_deg = 45.0\nazimuth_deg = 0.0\nirradiance = [3.0, 3.0, 3.0]\n{}",
-        write_species(&dir, &[random_cloud(100, 9, 1.0)])
+    let mut body = sun_over(
+        45.0,
+        0.0,
+        [3.0, 3.0, 3.0],
+        &write_species(&dir, &[random_cloud(100, 9, 1.0)]),
     );
     body += "[[tree]]\nspecies = \"s0\"\nposition = [0.0, 0.0, 0.0]\n";
     let r = run(&gpu, &scene(&dir, &body, &["indirect.sigma=0.5"]));
@@ -512,9 +526,11 @@ fn coincident_leaves_stay_finite() {
 fn bounces_converge_geometrically() {
     let dir = temp_dir("bounces");
     let gpu = gpu();
-    let body = format!(
-        "{CAMERA}[sun]\nelevation_deg = 70.0\nazimuth_deg = 0.0\nirradiance = [3.0, 3.0, 3.0]\n{}",
-        write_species(&dir, &[random_cloud(400, 11, 1.2)])
+    let body = sun_over(
+        70.0,
+        0.0,
+        [3.0, 3.0, 3.0],
+        &write_species(&dir, &[random_cloud(400, 11, 1.2)]),
     );
     let totals: Vec<f64> = (1..=5)
         .map(|b| {
@@ -552,11 +568,17 @@ fn bounces_converge_geometrically() {
 fn per_fragment_baseline_matches_per_leaf() {
     let dir = temp_dir("perfragment");
     let gpu = gpu();
-    let body =
-        format!(
-        "{CAMERA}[sun]\nelevation_deg = 40.0\nazimuth_deg = 135.0\nirradiance = [3.0, 2.9, 2.7]\n\
-         [sky]\nmodel = \"uniform\"\nradiance = [0.3, 0.4, 0.6]\n{}",
-        write_species(&dir, &[random_cloud(600, 13, 3.0), random_cloud(300, 14, 2.0)])
+    let body = sun_over(
+        40.0,
+        135.0,
+        [3.0, 2.9, 2.7],
+        &format!(
+            "[sky]\nmodel = \"uniform\"\nradiance = [0.3, 0.4, 0.6]\n{}",
+            write_species(
+                &dir,
+                &[random_cloud(600, 13, 3.0), random_cloud(300, 14, 2.0)]
+            )
+        ),
     );
     // (per leaf, the exact sum: the far field's aggregates are what the thesis's lists lack)
     let a = run(
@@ -629,11 +651,9 @@ fn peak_and_worst(got: &[Vec3], want: &[Vec3]) -> (f32, f32) {
 fn camera_moves_reuse_the_light_and_light_changes_rerun_it() {
     let dir = temp_dir("cache");
     let gpu = gpu();
-    let body = format!(
-        "{CAMERA}[sun]\nelevation_deg = 40.0\nazimuth_deg = 135.0\nirradiance = [3.0, 2.9, 2.7]\n\
-         [sky]\nmodel = \"preetham\"\nturbidity = 3.0\n[ground]\nsize = 20.0\nalbedo = [0.2, 0.2, 0.2]\n{}",
+    let body = sun_over(40.0, 135.0, [3.0, 2.9, 2.7], &format!("[sky]\nmodel = \"preetham\"\nturbidity = 3.0\n[ground]\nsize = 20.0\nalbedo = [0.2, 0.2, 0.2]\n{}",
         write_species(&dir, &[random_cloud(400, 21, 2.5)])
-    );
+    ));
     let req = FrameRequest {
         ldr: None,
         float_components: true,
@@ -712,11 +732,9 @@ fn ground_patches_join_the_exchange_and_match_the_oracle() {
     for l in &mut leaves {
         l.centre.y -= 0.4; // leaf centres 0.1 m to 2.1 m above the ground
     }
-    let body = format!(
-        "{CAMERA}[sun]\nelevation_deg = 50.0\nazimuth_deg = 30.0\nirradiance = [3.0, 3.0, 3.0]\n\
-         [sky]\nmodel = \"uniform\"\nradiance = [0.3, 0.4, 0.6]\n[ground]\nsize = 6.0\nalbedo = [0.3, 0.3, 0.3]\npatch_size = 0.25\n{}",
+    let body = sun_over(50.0, 30.0, [3.0, 3.0, 3.0], &format!("[sky]\nmodel = \"uniform\"\nradiance = [0.3, 0.4, 0.6]\n[ground]\nsize = 6.0\nalbedo = [0.3, 0.3, 0.3]\npatch_size = 0.25\n{}",
         write_species(&dir, &[leaves])
-    );
+    ));
     let gpu = gpu();
     // A square ground, and one that reaches the horizon: grazing directions of the ground-plane
     // term leave the 6 m square and meet the open ground beyond it.
@@ -776,10 +794,14 @@ fn neighbour_view_counts_what_the_exchange_gathers() {
     // The false-colour view's counts (`--component neighbours`) are the leaves within each leaf's
     // radius: the same as the thesis's explicit lists built on the CPU.
     let dir = temp_dir("neighbours");
-    let body =
-        format!(
-        "{CAMERA}[sun]\nelevation_deg = 45.0\nazimuth_deg = 0.0\nirradiance = [3.0, 3.0, 3.0]\n{}",
-        write_species(&dir, &[random_cloud(500, 41, 2.0), random_cloud(300, 42, 1.5)])
+    let body = sun_over(
+        45.0,
+        0.0,
+        [3.0, 3.0, 3.0],
+        &write_species(
+            &dir,
+            &[random_cloud(500, 41, 2.0), random_cloud(300, 42, 1.5)],
+        ),
     );
     let gpu = gpu();
     // (the exact sum: with the far field an aggregate counts as one term)
@@ -838,11 +860,9 @@ fn gpu_far_field_matches_its_oracle_with_ground_patches() {
     let dir = temp_dir("far-field");
     let mut leaves = random_cloud(1500, 51, 3.0);
     leaves.extend(random_cloud(800, 52, 2.0));
-    let body = format!(
-        "{CAMERA}[sun]\nelevation_deg = 50.0\nazimuth_deg = 30.0\nirradiance = [3.0, 3.0, 3.0]\n\
-         [sky]\nmodel = \"uniform\"\nradiance = [0.3, 0.4, 0.6]\n[ground]\nsize = 6.0\nalbedo = [0.3, 0.3, 0.3]\npatch_size = 0.5\n{}",
+    let body = sun_over(50.0, 30.0, [3.0, 3.0, 3.0], &format!("[sky]\nmodel = \"uniform\"\nradiance = [0.3, 0.4, 0.6]\n[ground]\nsize = 6.0\nalbedo = [0.3, 0.3, 0.3]\npatch_size = 0.5\n{}",
         write_species(&dir, &[leaves])
-    );
+    ));
     let gpu = gpu();
     // Receivers one by one (their own walks, aggregates of ≥ 16 senders as in earlier versions)
     // and in groups (one list per group, indirect::groups; the default ≥ 4), each against the
@@ -1100,11 +1120,9 @@ fn leaf_over_ground(
         normal: DVec3::Y,
         size,
     }];
-    let body = format!(
-        "{CAMERA}[sun]\nelevation_deg = 90.0\nazimuth_deg = 0.0\nirradiance = [2.0, 2.0, 2.0]\n\
-         [ground]\nsize = 30.0\nextent = \"infinite\"\nalbedo = [{a}, {a}, {a}]\npatch_size = 0.5\n{}",
+    let body = sun_over(90.0, 0.0, [2.0, 2.0, 2.0], &format!("[ground]\nsize = 30.0\nextent = \"infinite\"\nalbedo = [{a}, {a}, {a}]\npatch_size = 0.5\n{}",
         write_species(dir, &[leaves])
-    );
+    ));
     let sc = scene(
         dir,
         &body,
@@ -1161,10 +1179,14 @@ fn a_leaf_over_a_small_square_sees_the_open_ground_beyond_it_when_the_ground_is_
         normal: DVec3::Y,
         size: 0.05,
     }];
-    let body = format!(
-        "{CAMERA}[sun]\nelevation_deg = 90.0\nazimuth_deg = 0.0\nirradiance = [{e}, {e}, {e}]\n\
-         [ground]\nsize = 2.0\nalbedo = [{a}, {a}, {a}]\npatch_size = 0.5\n{}",
-        write_species(&dir, &[leaves])
+    let body = sun_over(
+        90.0,
+        0.0,
+        [e as f64; 3],
+        &format!(
+            "[ground]\nsize = 2.0\nalbedo = [{a}, {a}, {a}]\npatch_size = 0.5\n{}",
+            write_species(&dir, &[leaves])
+        ),
     );
     let d = sylva::forest::canopy::ground_directions();
     let inside = |v: &DVec3| {

@@ -594,6 +594,15 @@ mod tests {
         indices: Vec<u32>,
     }
 
+    /// `path` loaded at scale 1, Y up, with `leaves` and the file's own alpha cut-off.
+    fn load_y(
+        path: &Path,
+        leaves: &LeafMaterials,
+        w: &mut Vec<String>,
+    ) -> Result<SpeciesGeometry, ForestError> {
+        load(path, leaves, 1.0, UpAxis::Y, None, w)
+    }
+
     fn dir() -> std::path::PathBuf {
         use std::sync::atomic::{AtomicUsize, Ordering};
         static N: AtomicUsize = AtomicUsize::new(0);
@@ -794,20 +803,11 @@ mod tests {
                     .remove("TEXCOORD_0");
             },
         );
-        let e = load(&no_uv, &leaf(), 1.0, UpAxis::Y, None, &mut w)
+        let e = load_y(&no_uv, &leaf(), &mut w).unwrap_err().to_string();
+        assert!(e.contains("g.gltf") && e.contains("TEXCOORD_0"), "{e}");
+        let e = load_y(&card("e", "missing.png", 0.5, 1.0), &leaf(), &mut w)
             .unwrap_err()
             .to_string();
-        assert!(e.contains("g.gltf") && e.contains("TEXCOORD_0"), "{e}");
-        let e = load(
-            &card("e", "missing.png", 0.5, 1.0),
-            &leaf(),
-            1.0,
-            UpAxis::Y,
-            None,
-            &mut w,
-        )
-        .unwrap_err()
-        .to_string();
         assert!(
             e.contains("e.gltf") && e.contains("`leaf`") && e.contains("image"),
             "{e}"
@@ -833,7 +833,7 @@ mod tests {
             |doc| doc["scenes"][0]["nodes"] = json!([0, 1, 3]),
         );
         let mut w = Vec::new();
-        let g = load(&path, &leaf(), 1.0, UpAxis::Y, None, &mut w).unwrap();
+        let g = load_y(&path, &leaf(), &mut w).unwrap();
         assert!(w.is_empty(), "{w:?}");
         assert_eq!(g.leaves.len(), 2);
         let mut leaves = g.leaves.clone();
@@ -904,15 +904,7 @@ mod tests {
             |_| {},
         );
         let mut w = Vec::new();
-        let g = load(
-            &cards,
-            &LeafMaterials::AlphaMapped,
-            1.0,
-            UpAxis::Y,
-            None,
-            &mut w,
-        )
-        .unwrap();
+        let g = load_y(&cards, &LeafMaterials::AlphaMapped, &mut w).unwrap();
         assert_eq!(g.leaves.len(), 1);
         // (Masked without a texture: nothing cuts it.)
         assert!(!g.alpha_tested() && w.is_empty(), "{w:?}");
@@ -923,16 +915,9 @@ mod tests {
             vec![json!({"mesh": 0}), json!({"mesh": 1})],
             |_| {},
         );
-        let e = load(
-            &plain,
-            &LeafMaterials::AlphaMapped,
-            1.0,
-            UpAxis::Y,
-            None,
-            &mut w,
-        )
-        .unwrap_err()
-        .to_string();
+        let e = load_y(&plain, &LeafMaterials::AlphaMapped, &mut w)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("plain.gltf")
                 && e.contains("`foliage`")
@@ -982,9 +967,7 @@ mod tests {
         cases.push((d.join("text.gltf"), "not a valid glTF"));
         for (path, says) in cases {
             let mut w = Vec::new();
-            let e = load(&path, &leaf(), 1.0, UpAxis::Y, None, &mut w)
-                .unwrap_err()
-                .to_string();
+            let e = load_y(&path, &leaf(), &mut w).unwrap_err().to_string();
             let name = path.file_name().unwrap().to_string_lossy().to_string();
             assert!(e.contains(&name) && e.contains(says), "{name}: {e}");
         }
@@ -1021,7 +1004,7 @@ mod tests {
         };
         let path = write(&d, "dt", &meshes(), nodes(), with(0.5));
         let mut w = Vec::new();
-        let g = load(&path, &both, 1.0, UpAxis::Y, None, &mut w).unwrap();
+        let g = load_y(&path, &both, &mut w).unwrap();
         assert!(w.is_empty(), "{w:?}");
         let o = g.file_leaf_optics.expect("the file's optics");
         // (1 m² · (0.2, 0.5) + 4 m² · (0.6, 0.25·(0.8, 0.4, 0.2))) / 5 m².
@@ -1037,9 +1020,7 @@ mod tests {
             "{o:?}"
         );
         let bad = write(&d, "dt-bad", &meshes(), nodes(), with(1.5));
-        let e = load(&bad, &both, 1.0, UpAxis::Y, None, &mut w)
-            .unwrap_err()
-            .to_string();
+        let e = load_y(&bad, &both, &mut w).unwrap_err().to_string();
         assert!(
             e.contains("dt-bad.gltf")
                 && e.contains("`leaf`")
@@ -1047,7 +1028,7 @@ mod tests {
             "{e}"
         );
         let plain = write(&d, "plain", &meshes(), nodes(), |_| {});
-        let g = load(&plain, &both, 1.0, UpAxis::Y, None, &mut w).unwrap();
+        let g = load_y(&plain, &both, &mut w).unwrap();
         assert_eq!(g.file_leaf_optics, None);
     }
 }

@@ -410,6 +410,17 @@ f 13 14 15 16
         }
     }
 
+    /// `dir/name` loaded at scale 1, Y up, with `leaves` and the alpha cut-off `cutoff`.
+    fn load_as(
+        dir: &Path,
+        name: &str,
+        leaves: &LeafMaterials,
+        cutoff: f64,
+        w: &mut Vec<String>,
+    ) -> Result<SpeciesGeometry, ForestError> {
+        load(&dir.join(name), leaves, 1.0, UpAxis::Y, cutoff, w)
+    }
+
     fn leaf() -> LeafMaterials {
         LeafMaterials::named("leaf")
     }
@@ -659,10 +670,10 @@ f 7 7 7
         let dir = write(&[("named.mtl", mtl), ("named.obj", &obj)]);
         let mut w = Vec::new();
         let both = LeafMaterials::Named(vec!["leaves*".into(), "LEAF.*".into()]);
-        let g = load(&dir.join("named.obj"), &both, 1.0, UpAxis::Y, 0.5, &mut w).unwrap();
+        let g = load_as(&dir, "named.obj", &both, 0.5, &mut w).unwrap();
         assert_eq!(g.leaves.len(), 2);
         let one = LeafMaterials::named("*oak");
-        let g = load(&dir.join("named.obj"), &one, 1.0, UpAxis::Y, 0.5, &mut w).unwrap();
+        let g = load_as(&dir, "named.obj", &one, 0.5, &mut w).unwrap();
         // `Bark_Oak` matches too: its box (connected: one leaf) and the `Leaves_Oak` square.
         assert_eq!(g.leaves.len(), 2);
         assert!(
@@ -696,28 +707,13 @@ f 7 7 7
         ]);
         write_alpha(&dir.join("cards_alpha.png"), 4, |x, _| x < 1);
         let mut w = Vec::new();
-        let g = load(
-            &dir.join("cards.obj"),
-            &LeafMaterials::AlphaMapped,
-            1.0,
-            UpAxis::Y,
-            0.5,
-            &mut w,
-        )
-        .unwrap();
+        let g = load_as(&dir, "cards.obj", &LeafMaterials::AlphaMapped, 0.5, &mut w).unwrap();
         assert_eq!(g.leaves.len(), 1);
         assert!(g.alpha_tested());
         assert!(w.is_empty(), "{w:?}");
-        let e = load(
-            &dir.join("plain.obj"),
-            &LeafMaterials::AlphaMapped,
-            1.0,
-            UpAxis::Y,
-            0.5,
-            &mut w,
-        )
-        .unwrap_err()
-        .to_string();
+        let e = load_as(&dir, "plain.obj", &LeafMaterials::AlphaMapped, 0.5, &mut w)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("plain.obj")
                 && e.contains("alpha map")
@@ -760,15 +756,7 @@ f 1/1 2/2 3/3 4/4
         // The image's top quarter of rows opaque: the card's top (v near 1, y = 2 m).
         write_alpha(&dir.join("card.png"), 8, |_, y| y < 2);
         let mut w = Vec::new();
-        let g = load(
-            &dir.join("card.obj"),
-            &leaf_cards(),
-            1.0,
-            UpAxis::Y,
-            0.5,
-            &mut w,
-        )
-        .unwrap();
+        let g = load_as(&dir, "card.obj", &leaf_cards(), 0.5, &mut w).unwrap();
         assert_eq!(g.leaves.len(), 1);
         let l = g.leaves[0];
         assert!((l.area - 0.5).abs() < 1e-5, "area {}", l.area);
@@ -781,25 +769,9 @@ f 1/1 2/2 3/3 4/4
         image::GrayImage::from_pixel(4, 4, image::Luma([128]))
             .save(dir.join("card.png"))
             .unwrap();
-        let g = load(
-            &dir.join("card.obj"),
-            &leaf_cards(),
-            1.0,
-            UpAxis::Y,
-            0.5,
-            &mut w,
-        )
-        .unwrap();
+        let g = load_as(&dir, "card.obj", &leaf_cards(), 0.5, &mut w).unwrap();
         assert!((g.leaves[0].area - 2.0).abs() < 1e-4);
-        let g = load(
-            &dir.join("card.obj"),
-            &leaf_cards(),
-            1.0,
-            UpAxis::Y,
-            0.6,
-            &mut w,
-        )
-        .unwrap();
+        let g = load_as(&dir, "card.obj", &leaf_cards(), 0.6, &mut w).unwrap();
         assert_eq!(g.leaves[0].area, 0.0);
     }
 
@@ -826,9 +798,8 @@ f 1/1 2/2 3/3 4/4
         );
         let dir = write(&[("card.mtl", mtl), ("tree.obj", &with), ("nouv.obj", &no_uv)]);
         let mut w = Vec::new();
-        let load_tree = |name: &str, w: &mut Vec<String>| {
-            load(&dir.join(name), &leaf_cards(), 1.0, UpAxis::Y, 0.5, w)
-        };
+        let load_tree =
+            |name: &str, w: &mut Vec<String>| load_as(&dir, name, &leaf_cards(), 0.5, w);
         let e = load_tree("tree.obj", &mut w).unwrap_err().to_string();
         assert!(
             e.contains("tree.obj") && e.contains("bark material `wood`") && e.contains("wood.png"),
@@ -865,7 +836,7 @@ f 1/1 2/2 3/3 4/4
         let dir = write(&[("card.mtl", mtl), ("card.obj", CARD), ("nouv.obj", &no_uv)]);
         let mut w = Vec::new();
         let err = |name: &str, w: &mut Vec<String>| {
-            load(&dir.join(name), &leaf_cards(), 1.0, UpAxis::Y, 0.5, w)
+            load_as(&dir, name, &leaf_cards(), 0.5, w)
                 .unwrap_err()
                 .to_string()
         };

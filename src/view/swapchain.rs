@@ -750,15 +750,7 @@ impl Presenter {
             vk::ImageLayout::UNDEFINED,
             vk::ImageLayout::TRANSFER_DST_OPTIMAL,
         );
-        barrier(
-            dev,
-            cmd,
-            image,
-            ACQUIRED,
-            COPY_WRITE,
-            vk::ImageLayout::UNDEFINED,
-            vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-        );
+        take_acquired(dev, cmd, image);
         let (dst0, dst1) = fit(w, h, extent.width, extent.height);
         // SAFETY: recording; both images in the layouts set just above; regions inside them.
         unsafe {
@@ -782,15 +774,7 @@ impl Presenter {
                 && dst1.x == extent.width as i32
                 && dst1.y == extent.height as i32;
             if !covers {
-                dev.cmd_clear_color_image(
-                    cmd,
-                    image,
-                    vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-                    &vk::ClearColorValue {
-                        float32: [0.0, 0.0, 0.0, 1.0],
-                    },
-                    &[COLOUR_RANGE],
-                );
+                clear_black(dev, cmd, image);
             }
         }
         barrier(
@@ -958,6 +942,13 @@ const PRESENT_STAGE: (vk::PipelineStageFlags2, vk::AccessFlags2) = (
 /// Records the clear of the whole swapchain image to black (a frame with nothing to show: no light
 /// in the scene), which leaves it in `TRANSFER_DST_OPTIMAL`.
 fn record_black(dev: &ash::Device, cmd: vk::CommandBuffer, image: vk::Image) {
+    take_acquired(dev, cmd, image);
+    clear_black(dev, cmd, image);
+}
+
+/// The acquired swapchain image's transition to `TRANSFER_DST_OPTIMAL` for the frame's writes,
+/// after the acquire semaphore's wait ([`ACQUIRED`]); its old contents are not kept.
+fn take_acquired(dev: &ash::Device, cmd: vk::CommandBuffer, image: vk::Image) {
     barrier(
         dev,
         cmd,
@@ -967,7 +958,11 @@ fn record_black(dev: &ash::Device, cmd: vk::CommandBuffer, image: vk::Image) {
         vk::ImageLayout::UNDEFINED,
         vk::ImageLayout::TRANSFER_DST_OPTIMAL,
     );
-    // SAFETY: recording; the image is in TRANSFER_DST_OPTIMAL (barrier above).
+}
+
+/// Clears the whole of `image` (in `TRANSFER_DST_OPTIMAL`) to opaque black.
+fn clear_black(dev: &ash::Device, cmd: vk::CommandBuffer, image: vk::Image) {
+    // SAFETY: recording, outside a render pass; the caller transitioned the image.
     unsafe {
         dev.cmd_clear_color_image(
             cmd,
