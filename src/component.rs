@@ -15,6 +15,16 @@ pub enum Component {
 }
 
 impl Component {
+    /// Every component, in the command line's order.
+    pub const ALL: [Component; 6] = [
+        Component::Total,
+        Component::Sun,
+        Component::Sky,
+        Component::Direct,
+        Component::Indirect,
+        Component::Neighbours,
+    ];
+
     /// Its name on the command line, in reports and in file names (as serialised).
     pub const fn name(self) -> &'static str {
         match self {
@@ -46,14 +56,7 @@ mod tests {
     /// The name is the serialised form (one table, checked against serde's).
     #[test]
     fn a_components_name_is_its_serialised_form() {
-        for c in [
-            Component::Total,
-            Component::Sun,
-            Component::Sky,
-            Component::Direct,
-            Component::Indirect,
-            Component::Neighbours,
-        ] {
+        for c in Component::ALL {
             let json = serde_json::to_string(&c).expect("serialise");
             assert_eq!(json, format!("\"{}\"", c.name()));
         }

@@ -720,52 +720,32 @@ fn plot_scaling(path: &std::path::Path, points: &[Point]) -> Result<()> {
     }
     let x_max = points.iter().map(x_of).fold(1e-3, f64::max) * 1.05;
     let y_max = points.iter().map(|p| p.frame_ms.0).fold(1e-3, f64::max) * 1.1;
-    let root = SVGBackend::new(path, (800, 500)).into_drawing_area();
-    let err = |e: &dyn std::fmt::Display| {
-        anyhow::anyhow!("{}: cannot draw the plot: {e}", path.display())
+    let caption = if by_sigma {
+        "Frame time against σ"
+    } else {
+        "Frame time against forest size"
     };
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            if by_sigma {
-                "Frame time against σ"
-            } else {
-                "Frame time against forest size"
-            },
-            ("sans-serif", 22),
-        )
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..x_max, 0.0..y_max)
-        .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
-        .x_desc(if by_sigma { "σ (m)" } else { "trees" })
-        .y_desc("frame time (ms, median)")
-        .draw()
-        .map_err(|e| err(&e))?;
-    for (i, (name, pts)) in series.iter().enumerate() {
-        let colour = Palette99::pick(i).to_rgba();
-        chart
-            .draw_series(LineSeries::new(pts.iter().copied(), colour.stroke_width(2)))
-            .map_err(|e| err(&e))?
-            .label(name.as_str())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
-            });
-        chart
-            .draw_series(pts.iter().map(|&p| Circle::new(p, 3, colour.filled())))
-            .map_err(|e| err(&e))?;
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
+    let x_desc = if by_sigma { "σ (m)" } else { "trees" };
+    super::output::svg_chart(
+        path,
+        (800, 500),
+        (caption, 22),
+        (x_max, y_max),
+        (x_desc, "frame time (ms, median)"),
+        |chart| {
+            for (i, (name, pts)) in series.iter().enumerate() {
+                let colour = Palette99::pick(i).to_rgba();
+                chart
+                    .draw_series(LineSeries::new(pts.iter().copied(), colour.stroke_width(2)))?
+                    .label(name.as_str())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
+                    });
+                chart.draw_series(pts.iter().map(|&p| Circle::new(p, 3, colour.filled())))?;
+            }
+            Ok(())
+        },
+    )
 }
 
 #[cfg(test)]

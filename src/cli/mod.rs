@@ -151,28 +151,20 @@ impl SceneArgs {
     }
 }
 
-/// `render --component` (a [`Component`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum ComponentArg {
-    Total,
-    Sun,
-    Sky,
-    Direct,
-    Indirect,
-    /// False colour of the neighbours each leaf gathers from (a view, not light; PNG only).
-    Neighbours,
-}
+/// `--component`: the neutral [`Component`] itself, its names its own ([`Component::name`]).
+impl clap::ValueEnum for Component {
+    fn value_variants<'a>() -> &'a [Self] {
+        &Component::ALL
+    }
 
-impl From<ComponentArg> for Component {
-    fn from(c: ComponentArg) -> Component {
-        match c {
-            ComponentArg::Total => Component::Total,
-            ComponentArg::Sun => Component::Sun,
-            ComponentArg::Sky => Component::Sky,
-            ComponentArg::Direct => Component::Direct,
-            ComponentArg::Indirect => Component::Indirect,
-            ComponentArg::Neighbours => Component::Neighbours,
-        }
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        let v = clap::builder::PossibleValue::new(self.name());
+        Some(match self {
+            Component::Neighbours => v.help(
+                "False colour of the neighbours each leaf gathers from (a view, not light; PNG only)",
+            ),
+            _ => v,
+        })
     }
 }
 
@@ -184,8 +176,8 @@ pub struct RenderArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Which light the image shows.
-    #[arg(long, value_enum, default_value_t = ComponentArg::Total)]
-    pub component: ComponentArg,
+    #[arg(long, value_enum, default_value_t = Component::Total)]
+    pub component: Component,
     /// Print one JSON object with the figures of the run.
     #[arg(long)]
     pub json: bool,
@@ -273,7 +265,7 @@ pub(crate) fn renderer_warnings<'a>(
 
 fn render(a: RenderArgs) -> Result<()> {
     let kind = image_kind(&a.out)?;
-    let component = Component::from(a.component);
+    let component = a.component;
     if kind == ImageKind::Exr && component == Component::Neighbours {
         bail!(
             "{}: `--component neighbours` is a false-colour view, not light: write a .png",

@@ -174,3 +174,57 @@ pub fn write_leaf_fluxes(path: &Path, fluxes: &[crate::renderer::LeafFlux]) -> R
     std::fs::write(path, csv)
         .with_context(|| format!("{}: cannot write the leaf fluxes", path.display()))
 }
+
+/// The plotting area of [`svg_chart`]: linear axes from 0.
+pub type Chart<'a, 'b> = plotters::chart::ChartContext<
+    'a,
+    plotters::backend::SVGBackend<'b>,
+    plotters::coord::cartesian::Cartesian2d<
+        plotters::coord::types::RangedCoordf64,
+        plotters::coord::types::RangedCoordf64,
+    >,
+>;
+
+/// What drawing on a [`Chart`] can fail with.
+pub type ChartError = plotters::drawing::DrawingAreaErrorKind<std::io::Error>;
+
+/// An SVG chart of `size` pixels at `path`, the axes from 0 to `x_max`, `y_max` with labels
+/// `x_desc`, `y_desc` and the title `caption` (its font size beside it): `series` draws the series
+/// in, then the legend goes on and the file is written. Errors name the file.
+pub fn svg_chart(
+    path: &Path,
+    size: (u32, u32),
+    caption: (&str, u32),
+    (x_max, y_max): (f64, f64),
+    (x_desc, y_desc): (&str, &str),
+    series: impl FnOnce(&mut Chart) -> std::result::Result<(), ChartError>,
+) -> Result<()> {
+    use plotters::prelude::*;
+    let err = |e: &dyn std::fmt::Display| {
+        anyhow::anyhow!("{}: cannot draw the plot: {e}", path.display())
+    };
+    let root = SVGBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(caption.0, ("sans-serif", caption.1))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..x_max, 0.0..y_max)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .draw()
+        .map_err(|e| err(&e))?;
+    series(&mut chart).map_err(|e| err(&e))?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}

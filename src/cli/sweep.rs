@@ -478,29 +478,8 @@ fn write(
 /// Total RMSE against frame time; the Pareto front joined and starred.
 fn plot(path: &Path, points: &[Point], front: &[bool]) -> Result<()> {
     use plotters::prelude::*;
-    let err = |e: &dyn std::fmt::Display| {
-        anyhow::anyhow!("{}: cannot draw the plot: {e}", path.display())
-    };
     let x_max = points.iter().map(|p| p.frame_ms).fold(1e-3, f64::max) * 1.1;
     let y_max = points.iter().map(|p| p.metrics[3].1).fold(1e-6, f64::max) * 1.15;
-    let root = SVGBackend::new(path, (800, 520)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            "Accuracy against time (total image vs path-traced reference)",
-            ("sans-serif", 20),
-        )
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..x_max, 0.0..y_max)
-        .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
-        .x_desc("frame time (ms, re-lit)")
-        .y_desc("RMSE (total)")
-        .draw()
-        .map_err(|e| err(&e))?;
     let mut on: Vec<(f64, f64)> = points
         .iter()
         .zip(front)
@@ -508,34 +487,36 @@ fn plot(path: &Path, points: &[Point], front: &[bool]) -> Result<()> {
         .map(|(p, _)| (p.frame_ms, p.metrics[3].1))
         .collect();
     on.sort_by(|a, b| a.0.total_cmp(&b.0));
-    chart
-        .draw_series(LineSeries::new(on.iter().copied(), RED.stroke_width(2)))
-        .map_err(|e| err(&e))?
-        .label("Pareto front")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(2)));
-    for (p, f) in points.iter().zip(front) {
-        let label: Vec<String> = p
-            .settings
-            .iter()
-            .map(|(k, v)| format!("{}={v}", k.rsplit('.').next().unwrap_or(k)))
-            .collect();
-        let style = if *f { RED.filled() } else { BLUE.filled() };
-        chart
-            .draw_series(std::iter::once(
-                EmptyElement::at((p.frame_ms, p.metrics[3].1))
-                    + Circle::new((0, 0), 4, style)
-                    + Text::new(label.join(" "), (6, -12), ("sans-serif", 12)),
-            ))
-            .map_err(|e| err(&e))?;
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
+    super::output::svg_chart(
+        path,
+        (800, 520),
+        (
+            "Accuracy against time (total image vs path-traced reference)",
+            20,
+        ),
+        (x_max, y_max),
+        ("frame time (ms, re-lit)", "RMSE (total)"),
+        |chart| {
+            chart
+                .draw_series(LineSeries::new(on.iter().copied(), RED.stroke_width(2)))?
+                .label("Pareto front")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], RED.stroke_width(2)));
+            for (p, f) in points.iter().zip(front) {
+                let label: Vec<String> = p
+                    .settings
+                    .iter()
+                    .map(|(k, v)| format!("{}={v}", k.rsplit('.').next().unwrap_or(k)))
+                    .collect();
+                let style = if *f { RED.filled() } else { BLUE.filled() };
+                chart.draw_series(std::iter::once(
+                    EmptyElement::at((p.frame_ms, p.metrics[3].1))
+                        + Circle::new((0, 0), 4, style)
+                        + Text::new(label.join(" "), (6, -12), ("sans-serif", 12)),
+                ))?;
+            }
+            Ok(())
+        },
+    )
 }
 
 #[cfg(test)]

@@ -65,6 +65,20 @@ pub fn memory_barrier(
     unsafe { dev.cmd_pipeline_barrier2(cmd, &dep) };
 }
 
+/// Makes the copies recorded before it (into host-visible buffers) visible to the host once the
+/// submission's fence has signalled: a read-back's last command.
+pub fn copies_to_host_barrier(dev: &ash::Device, cmd: vk::CommandBuffer) {
+    memory_barrier(
+        dev,
+        cmd,
+        (
+            vk::PipelineStageFlags2::COPY,
+            vk::AccessFlags2::TRANSFER_WRITE,
+        ),
+        (vk::PipelineStageFlags2::HOST, vk::AccessFlags2::HOST_READ),
+    );
+}
+
 /// A shader module that lives only until its pipeline is made.
 pub struct ShaderModule {
     ctx: Arc<Context>,
@@ -751,15 +765,7 @@ pub fn read_device_buffer(gpu: &Gpu, buffer: &Buffer) -> GpuResult<Vec<u8>> {
             gpu.device()
                 .cmd_copy_buffer(cmd, buffer.raw, staging.raw, &region)
         };
-        memory_barrier(
-            gpu.device(),
-            cmd,
-            (
-                vk::PipelineStageFlags2::COPY,
-                vk::AccessFlags2::TRANSFER_WRITE,
-            ),
-            (vk::PipelineStageFlags2::HOST, vk::AccessFlags2::HOST_READ),
-        );
+        copies_to_host_barrier(gpu.device(), cmd);
         Ok(())
     })?;
     Ok(staging.read()?.to_vec())

@@ -124,14 +124,6 @@ impl TonemapPass {
         // SAFETY: recording, outside a render pass; both buffers hold `size` bytes and the
         // barrier above made the dispatch's writes visible to the copy.
         unsafe { dev.cmd_copy_buffer(cmd, self.pixels.raw, host.raw, &region) };
-        util::memory_barrier(
-            dev,
-            cmd,
-            (
-                vk::PipelineStageFlags2::COPY,
-                vk::AccessFlags2::TRANSFER_WRITE,
-            ),
-            (vk::PipelineStageFlags2::HOST, vk::AccessFlags2::HOST_READ),
-        );
+        util::copies_to_host_barrier(dev, cmd);
     }
 }

@@ -33,7 +33,7 @@ impl Renderer {
         let cam = &scene.camera;
         check_image_limits(gpu, scene)?;
         check_device_memory(gpu, scene, forest)?;
-        let mut geometry = span(&mut spans, "upload geometry", || {
+        let geometry = span(&mut spans, "upload geometry", || {
             SceneGeometry::new(gpu, scene, forest)
         })?;
         let (sun_shading, sky_shading) = shading(scene, geometry.has_trees());
@@ -73,45 +73,13 @@ impl Renderer {
             samples: scene.render.msaa,
         };
         let sky = sky_pass(gpu, scene, &frame, sky_targets, &mut uniforms, &mut spans)?;
-        let inputs = SceneInputs {
-            frame: &frame,
-            shadow: shadow.as_ref(),
-            canopy_density: canopy.as_ref().and_then(CanopyImages::density),
-            sky_visibility: canopy.as_ref().and_then(CanopyImages::sky_visibility),
-            indirect: None,
-        };
-        let forward = ForwardBuild {
-            scene,
-            forest,
-            geometry: &geometry,
-            shading: (sun_shading, sky_shading),
-            outputs,
-            leaf_irradiance,
-        };
-        let (scene_pass, exchange) = match lit {
-            // No light at all: every component is zero, nothing to draw.
-            false => (None, None),
-            true => forward.build(gpu, kernel, &inputs, &mut uniforms, &mut spans)?,
-        };
-        let factor = scene.render.supersample;
-        let resolve = match &scene_pass {
-            Some(sp) if factor > 1 => {
-                Some(ResolvePass::new(gpu, sp, cam.width, cam.height, factor)?)
-            }
-            _ => None,
-        };
-        uniforms.ground_beyond = ground_beyond(scene, &uniforms);
         let frame_origin = forest.frame_origin(cam.target);
         let timestamps = frame_timestamps(gpu)?;
-        if let Some(x) = &exchange {
-            geometry.set_bark_elements(|k| x.bark_instances.get(k).copied().flatten());
-        }
-        geometry.set_frame_origin(frame_origin)?;
         let mut r = Renderer {
             width: cam.width,
             height: cam.height,
             frame_origin,
-            exposure: metered_exposure(scene, &uniforms),
+            exposure: 1.0,
             curve: cam.display,
             uniforms,
             uniforms_dirty: true,
@@ -120,16 +88,16 @@ impl Renderer {
             shadow,
             _canopy: canopy,
             sky,
-            scene: scene_pass,
-            resolve,
+            scene: None,
+            resolve: None,
             tonemap: None,
             readback: Vec::new(),
             timestamps,
             passes: Vec::new(),
-            cpu_spans: spans,
+            cpu_spans: Vec::new(),
             sun_shading,
             sky_shading,
-            exchange,
+            exchange: None,
             canopy_origin,
             outputs,
             leaf_irradiance,
@@ -137,6 +105,17 @@ impl Renderer {
             progressive_bounces: false,
             bounces_done: 0,
         };
+        if lit {
+            // The exchange, the forward pass reading it and the resolve after it.
+            r.rebuild_forward(gpu, scene, forest, Some(kernel), &mut spans)?;
+        } else {
+            // No light at all: every component is zero, nothing to draw.
+            r.geometry.set_frame_origin(frame_origin)?;
+            r.passes = r.choose_passes();
+        }
+        r.cpu_spans = spans;
+        r.uniforms.ground_beyond = ground_beyond(scene, &r.uniforms);
+        r.exposure = metered_exposure(scene, &r.uniforms);
         r.passes = r.choose_passes();
         r.set_camera(scene, forest, canopy_origin)?;
         Ok(r)
@@ -313,21 +292,6 @@ struct ForwardBuild<'a> {
 }
 
 impl ForwardBuild<'_> {
-    /// The exchange (with a kernel), then the forward pass that reads it and `inputs`; the
-    /// ground's patch ids go into the uniforms.
-    fn build(
-        &self,
-        gpu: &Gpu,
-        kernel: Option<KernelSettings>,
-        inputs: &SceneInputs,
-        uniforms: &mut FrameUniforms,
-        spans: &mut Vec<CpuSpan>,
-    ) -> Result<(Option<ScenePass>, Option<LeafExchange>), RenderError> {
-        let exchange = self.exchange(gpu, kernel, inputs, uniforms, spans)?;
-        let pass = self.pass(gpu, exchange.as_ref(), inputs)?;
-        Ok((Some(pass), exchange))
-    }
-
     /// The exchange, with a kernel; the ground's patch ids go into the uniforms.
     fn exchange(
         &self,

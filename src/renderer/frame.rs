@@ -378,15 +378,7 @@ impl Renderer {
                 )
             };
         }
-        util::memory_barrier(
-            dev,
-            cmd,
-            (
-                vk::PipelineStageFlags2::COPY,
-                vk::AccessFlags2::TRANSFER_WRITE,
-            ),
-            (vk::PipelineStageFlags2::HOST, vk::AccessFlags2::HOST_READ),
-        );
+        util::copies_to_host_barrier(dev, cmd);
     }
 
     /// The tone-mapped RGBA8 pixels of the frame, when `req` asked for them.

@@ -1021,13 +1021,7 @@ fn record_screenshot(
             &region,
         )
     };
-    let b = [vk::MemoryBarrier2::default()
-        .src_stage_mask(COPY_WRITE.0)
-        .src_access_mask(COPY_WRITE.1)
-        .dst_stage_mask(vk::PipelineStageFlags2::HOST)
-        .dst_access_mask(vk::AccessFlags2::HOST_READ)];
-    // SAFETY: recording.
-    unsafe { dev.cmd_pipeline_barrier2(cmd, &vk::DependencyInfo::default().memory_barriers(&b)) };
+    util::copies_to_host_barrier(dev, cmd);
     barrier(
         dev,
         cmd,
