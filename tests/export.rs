@@ -88,11 +88,7 @@ fn exported_normals_are_the_shading_normals() {
     let mut bark_meshes = 0;
     for (si, species) in scene.species.iter().enumerate() {
         let geo = &forest.species[si];
-        let insts: Vec<_> = forest
-            .instances
-            .iter()
-            .filter(|i| i.species as usize == si)
-            .collect();
+        let insts: Vec<_> = forest.instances_of(si).collect();
         let load = |name: &str| {
             let file = dir.join(name);
             let (models, _) = tobj::load_obj(&file, &tobj::LoadOptions::default())

@@ -1517,7 +1517,7 @@ fn switching_the_shown_component_keeps_the_light() {
 #[test]
 fn trunks_below_the_crowns_gather_with_their_own_measured_kernel() {
     use sylva::indirect::{
-        form_factor, kernel_weight, ExchangeMaterials, KernelKind, Material, ReceiverClass,
+        element_form_factor, kernel_weight, ExchangeMaterials, KernelKind, Material, ReceiverClass,
     };
     let overrides = [
         "forest.count=3",
@@ -1577,13 +1577,7 @@ fn trunks_below_the_crowns_gather_with_their_own_measured_kernel() {
                     .leaves
                     .iter()
                     .filter_map(|i| {
-                        let (face, _, f, d2) = form_factor(
-                            e.centre,
-                            e.normal.as_dvec3(),
-                            i.centre,
-                            i.normal.as_dvec3(),
-                            i.area as f64,
-                        )?;
+                        let (face, _, f, d2) = element_form_factor(e, i)?;
                         let within = d2.sqrt() < trunk.radius && face as usize == 0;
                         within.then(|| f * kernel_weight(KernelKind::Laplacian, sigma, d2))
                     })

@@ -85,11 +85,7 @@ pub fn export(scene: &Scene, forest: &Forest, dir: &Path) -> Result<ExportFigure
     let mut colour_layers: Vec<u32> = Vec::new();
     for (si, sp) in scene.species.iter().enumerate() {
         let geo = &forest.species[si];
-        let insts: Vec<_> = forest
-            .instances
-            .iter()
-            .filter(|i| i.species as usize == si)
-            .collect();
+        let insts: Vec<_> = forest.instances_of(si).collect();
         if insts.is_empty() {
             continue;
         }

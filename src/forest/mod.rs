@@ -336,6 +336,13 @@ pub struct BarkElements {
 }
 
 impl Forest {
+    /// The instances of species `species`, in order.
+    pub fn instances_of(&self, species: usize) -> impl Iterator<Item = &Instance> {
+        self.instances
+            .iter()
+            .filter(move |i| i.species as usize == species)
+    }
+
     /// The bark's elements, material `material(species, trunk)` (see [`BarkElements`]), `trunk`
     /// for a vertex below its tree's lowest leaf centre (the bare trunk under the crown; every
     /// vertex of a tree without leaves).

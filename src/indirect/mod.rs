@@ -116,7 +116,7 @@ impl KernelSettings {
             ind.bark
                 && per_leaf
                 && scene.species[s].bark_albedo.max_element() > 0.0
-                && forest.instances.iter().any(|i| i.species as usize == s)
+                && forest.instances_of(s).next().is_some()
                 && forest.species[s].bark_vertex_count() > 0
         };
         let measured = match ind.sigma {
@@ -522,6 +522,20 @@ pub fn form_factor(
     let emitting = if di > 0.0 { Face::Front } else { Face::Back };
     let f = sender_area * (dl * di).abs() / (d2 * (std::f64::consts::PI * d2 + sender_area));
     Some((receiving, emitting, f, d2))
+}
+
+/// [`form_factor`] between two exchange elements: `sender`'s toward `receiver`.
+pub fn element_form_factor(
+    receiver: &crate::forest::LeafElement,
+    sender: &crate::forest::LeafElement,
+) -> Option<(Face, Face, f64, f64)> {
+    form_factor(
+        receiver.centre,
+        receiver.normal.as_dvec3(),
+        sender.centre,
+        sender.normal.as_dvec3(),
+        sender.area as f64,
+    )
 }
 
 /// The flux a leaf of area `area` absorbs (W per band) under irradiance `e` on its faces (front,

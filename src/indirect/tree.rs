@@ -25,7 +25,7 @@
 //! order. Memory is O(N): at most one node per bucket plus the inner nodes (single-child chains
 //! are collapsed).
 
-use super::{form_factor, kernel_weight, Face, SpeciesKernel};
+use super::{element_form_factor, kernel_weight, Face, SpeciesKernel};
 use crate::forest::LeafElement;
 use glam::{DVec3, Vec3};
 
@@ -480,13 +480,7 @@ pub fn pair_term(
     b_sender: &[Vec3; 2],
     k: &SpeciesKernel,
 ) -> Option<(Face, f64, DVec3)> {
-    let (rf, ef, f, d2) = form_factor(
-        receiver.centre,
-        receiver.normal.as_dvec3(),
-        sender.centre,
-        sender.normal.as_dvec3(),
-        sender.area as f64,
-    )?;
+    let (rf, ef, f, d2) = element_form_factor(receiver, sender)?;
     if d2 >= k.radius * k.radius {
         return None;
     }

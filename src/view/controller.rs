@@ -401,12 +401,14 @@ mod tests {
         Scene::default_forest(&[]).expect("default scene")
     }
 
+    /// Holds `key` down (`pressed`) or lets it go.
+    fn hold(c: &mut Controller, key: Key, pressed: bool) {
+        c.input(Input::Key { key, pressed });
+    }
+
     fn press(c: &mut Controller, key: Key) {
-        c.input(Input::Key { key, pressed: true });
-        c.input(Input::Key {
-            key,
-            pressed: false,
-        });
+        hold(c, key, true);
+        hold(c, key, false);
     }
 
     #[test]
@@ -426,38 +428,23 @@ mod tests {
         let mut c = Controller::new(&s);
         c.speed = 4.0; // update() clamps a tick to 0.25 s
         let e0 = c.eye;
-        c.input(Input::Key {
-            key: Key::Forward,
-            pressed: true,
-        });
+        hold(&mut c, Key::Forward, true);
         c.update(0.25);
         assert!((c.eye - (e0 + c.forward())).length() < 1e-9);
         assert!(c.take_changes().view);
-        c.input(Input::Key {
-            key: Key::Forward,
-            pressed: false,
-        });
+        hold(&mut c, Key::Forward, false);
         c.update(0.25);
         assert!(!c.take_changes().view, "released keys do not move");
         let e1 = c.eye;
-        c.input(Input::Key {
-            key: Key::Up,
-            pressed: true,
-        });
+        hold(&mut c, Key::Up, true);
         c.update(0.25);
         assert!((c.eye - (e1 + DVec3::Y)).length() < 1e-9);
-        c.input(Input::Key {
-            key: Key::Up,
-            pressed: false,
-        });
+        hold(&mut c, Key::Up, false);
         // D moves right (east when looking north).
         c.yaw_deg = 0.0;
         c.pitch_deg = 0.0;
         let e2 = c.eye;
-        c.input(Input::Key {
-            key: Key::Right,
-            pressed: true,
-        });
+        hold(&mut c, Key::Right, true);
         c.update(0.25);
         assert!((c.eye - (e2 + DVec3::X)).length() < 1e-9);
         let mut s2 = s.clone();
@@ -498,14 +485,8 @@ mod tests {
     fn sun_keys_move_the_light_not_the_view() {
         let s = scene();
         let mut c = Controller::new(&s);
-        c.input(Input::Key {
-            key: Key::SunEast,
-            pressed: true,
-        });
-        c.input(Input::Key {
-            key: Key::SunHigher,
-            pressed: true,
-        });
+        hold(&mut c, Key::SunEast, true);
+        hold(&mut c, Key::SunHigher, true);
         c.update(0.1);
         let ch = c.take_changes();
         assert!(ch.light && !ch.view && !ch.kernel);
@@ -517,14 +498,8 @@ mod tests {
         assert!((sun.azimuth_deg - 139.5).abs() < 1e-9);
         assert_eq!(s2.camera, s.camera);
         // Nothing held: no light change.
-        c.input(Input::Key {
-            key: Key::SunEast,
-            pressed: false,
-        });
-        c.input(Input::Key {
-            key: Key::SunHigher,
-            pressed: false,
-        });
+        hold(&mut c, Key::SunEast, false);
+        hold(&mut c, Key::SunHigher, false);
         c.update(0.1);
         assert!(!c.take_changes().light);
     }

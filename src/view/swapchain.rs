@@ -515,24 +515,24 @@ impl Presenter {
                 });
             }
         };
-        let mut done = Vec::with_capacity(images.len());
-        for (i, img) in images.iter().enumerate() {
+        let mut chain = Chain {
+            raw,
+            done: Vec::with_capacity(images.len()),
+            images,
+            extent,
+            format,
+            can_read,
+        };
+        for (i, img) in chain.images.iter().enumerate() {
             ctx.set_name(*img, &format!("swapchain image {i}"));
             // SAFETY: device is live.
             match unsafe {
                 ctx.device
                     .create_semaphore(&vk::SemaphoreCreateInfo::default(), None)
             } {
-                Ok(s) => done.push(s),
+                Ok(s) => chain.done.push(s),
                 Err(e) => {
-                    self.destroy_chain(Chain {
-                        raw,
-                        images,
-                        extent,
-                        format,
-                        done,
-                        can_read,
-                    });
+                    self.destroy_chain(chain);
                     return Err(GpuError::Vk {
                         call: "vkCreateSemaphore",
                         result: e,
@@ -540,14 +540,7 @@ impl Presenter {
                 }
             }
         }
-        Ok(Chain {
-            raw,
-            images,
-            extent,
-            format,
-            done,
-            can_read,
-        })
+        Ok(chain)
     }
 
     fn destroy_chain(&mut self, c: Chain) {
