@@ -60,7 +60,8 @@ impl<T> VkCall<T> for Result<T, vk::Result> {
 /// Options for creating the context.
 #[derive(Debug, Clone, Default)]
 pub struct GpuOptions {
-    /// Enable `VK_LAYER_KHRONOS_validation` and collect every message it sends.
+    /// Enable `VK_LAYER_KHRONOS_validation`, with its synchronization validation, and collect
+    /// every message it sends.
     pub validation: bool,
     /// Instance extensions a presentation surface needs (from `ash-window`); none when headless.
     pub surface_extensions: Vec<&'static CStr>,
@@ -320,6 +321,7 @@ fn instance_layers_and_extensions(
         }
         layers.push(VALIDATION_LAYER.as_ptr());
         extensions.push(ash::ext::debug_utils::NAME.as_ptr());
+        extensions.push(ash::ext::validation_features::NAME.as_ptr());
     }
     Ok((layers, extensions))
 }
@@ -390,9 +392,13 @@ impl Gpu {
             .application_info(&app)
             .enabled_layer_names(&layers)
             .enabled_extension_names(&extensions);
+        // Synchronization validation too: a missing or too narrow barrier (a hazard between two
+        // commands, or two submissions) is an error like any other.
+        let sync = [vk::ValidationFeatureEnableEXT::SYNCHRONIZATION_VALIDATION];
+        let mut features = vk::ValidationFeaturesEXT::default().enabled_validation_features(&sync);
         if options.validation {
             // Also catches messages from vkCreateInstance/vkDestroyInstance themselves.
-            info = info.push_next(&mut messenger_info);
+            info = info.push_next(&mut messenger_info).push_next(&mut features);
         }
         // SAFETY: every pointer in `info` outlives the call.
         let instance = match unsafe { entry.create_instance(&info, None) } {

@@ -192,8 +192,11 @@ impl Renderer {
     /// them (this frame's predecessors, in flight or not), before this frame's shaders read them.
     fn record_uniforms(&self, gpu: &Gpu, cmd: vk::CommandBuffer) {
         let dev = gpu.device();
-        let shaders =
-            vk::PipelineStageFlags2::VERTEX_SHADER | vk::PipelineStageFlags2::FRAGMENT_SHADER;
+        // The shadow map's and the forward pass's vertex and fragment shaders, the sky's, and
+        // the per-leaf direct light's compute shader (its shadow lookups).
+        let shaders = vk::PipelineStageFlags2::VERTEX_SHADER
+            | vk::PipelineStageFlags2::FRAGMENT_SHADER
+            | vk::PipelineStageFlags2::COMPUTE_SHADER;
         // Write after read: an execution dependency suffices.
         util::memory_barrier(
             dev,

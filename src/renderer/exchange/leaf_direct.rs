@@ -85,11 +85,14 @@ impl LeafDirectPass {
                 vk::PipelineStageFlags2::COMPUTE_SHADER,
                 vk::AccessFlags2::SHADER_STORAGE_WRITE,
             ),
+            // The exchange reads the direct exitance as storage and as texels (its senders).
             (
                 vk::PipelineStageFlags2::COMPUTE_SHADER
                     | vk::PipelineStageFlags2::FRAGMENT_SHADER
                     | vk::PipelineStageFlags2::COPY,
-                vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::TRANSFER_READ,
+                vk::AccessFlags2::SHADER_STORAGE_READ
+                    | vk::AccessFlags2::SHADER_SAMPLED_READ
+                    | vk::AccessFlags2::TRANSFER_READ,
             ),
         );
     }
