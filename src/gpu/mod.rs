@@ -8,6 +8,7 @@
 mod resources;
 pub mod roofline;
 pub mod shaders;
+pub mod sync;
 mod timestamps;
 pub mod util;
 

@@ -760,7 +760,21 @@ pub fn read_device_buffer(gpu: &Gpu, buffer: &Buffer) -> GpuResult<Vec<u8>> {
             dst_offset: 0,
             size: buffer.size,
         }];
-        // SAFETY: both buffers are `buffer.size` long; submit_and_wait waits for earlier work.
+        // After whatever wrote the buffer in earlier submissions.
+        memory_barrier(
+            gpu.device(),
+            cmd,
+            (
+                vk::PipelineStageFlags2::ALL_COMMANDS,
+                vk::AccessFlags2::MEMORY_WRITE,
+            ),
+            (
+                vk::PipelineStageFlags2::COPY,
+                vk::AccessFlags2::TRANSFER_READ,
+            ),
+        );
+        // SAFETY: both buffers are `buffer.size` long; the barrier above orders the copy after
+        // the buffer's writers.
         unsafe {
             gpu.device()
                 .cmd_copy_buffer(cmd, buffer.raw, staging.raw, &region)

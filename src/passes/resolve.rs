@@ -71,28 +71,10 @@ impl ResolvePass {
         self.images.iter().map(|i| &i.image).collect()
     }
 
-    /// Records the resolve. The samples are in GENERAL (forward pass end); the outputs are left in
-    /// GENERAL for the tone map and the read-back.
+    /// Records the resolve. The frame's barriers (its declared uses, `renderer::frame`) put the
+    /// samples and the outputs in GENERAL before it and hand the outputs on after.
     pub fn record(&self, gpu: &Gpu, cmd: vk::CommandBuffer) {
         let dev = gpu.device();
-        for img in self.outputs() {
-            // The previous frame's tone map or read-back is done with it; its contents are not kept.
-            util::image_barrier(
-                dev,
-                cmd,
-                img,
-                (
-                    vk::PipelineStageFlags2::COMPUTE_SHADER | vk::PipelineStageFlags2::COPY,
-                    vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::TRANSFER_READ,
-                ),
-                (
-                    vk::PipelineStageFlags2::COMPUTE_SHADER,
-                    vk::AccessFlags2::SHADER_STORAGE_WRITE,
-                ),
-                vk::ImageLayout::UNDEFINED,
-                vk::ImageLayout::GENERAL,
-            );
-        }
         self.pipeline.bind(cmd);
         let push = ResolvePush {
             width: self.width,
@@ -102,20 +84,8 @@ impl ResolvePass {
         };
         self.pipeline
             .push(cmd, vk::ShaderStageFlags::COMPUTE, &push);
-        // SAFETY: recording, pipeline and set bound; samples in GENERAL (forward pass end), outputs
-        // transitioned to GENERAL above.
+        // SAFETY: recording, pipeline and set bound; samples and outputs in GENERAL (the frame's
+        // barriers before this pass).
         unsafe { dev.cmd_dispatch(cmd, self.width.div_ceil(8), self.height.div_ceil(8), 1) };
-        util::memory_barrier(
-            dev,
-            cmd,
-            (
-                vk::PipelineStageFlags2::COMPUTE_SHADER,
-                vk::AccessFlags2::SHADER_STORAGE_WRITE,
-            ),
-            (
-                vk::PipelineStageFlags2::COMPUTE_SHADER | vk::PipelineStageFlags2::COPY,
-                vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::TRANSFER_READ,
-            ),
-        );
     }
 }

@@ -568,10 +568,12 @@ impl ScenePass {
         });
     }
 
-    /// The component images (and their multisampled attachments) to attachments, and the depth
-    /// to its attachment layout (a kept depth from the layout the last frame left it in).
+    /// The multisampled attachments to their layout, and the depth to its own (a kept depth from
+    /// the layout the last frame left it in): the pass's own images. The component images it
+    /// hands on are the frame's (their declared uses, `renderer::frame`, put them in
+    /// `COLOR_ATTACHMENT_OPTIMAL` before the pass and on to the tone map or the resolve after).
     fn record_attachment_barriers(&self, dev: &ash::Device, cmd: vk::CommandBuffer, kept: bool) {
-        for t in self.targets().into_iter().chain(&self.multisampled) {
+        for t in &self.multisampled {
             util::image_barrier(
                 dev,
                 cmd,
@@ -654,27 +656,9 @@ impl ScenePass {
             .collect()
     }
 
-    /// Ends the rendering scope and leaves the targets in GENERAL for the tone map and read-back.
+    /// Ends the rendering scope (the frame's barriers hand the targets on).
     pub fn end(&self, gpu: &Gpu, cmd: vk::CommandBuffer) {
-        let dev = gpu.device();
         // SAFETY: matches cmd_begin_rendering in begin_and_draw.
-        unsafe { dev.cmd_end_rendering(cmd) };
-        for t in self.targets() {
-            util::image_barrier(
-                dev,
-                cmd,
-                t,
-                (
-                    vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT,
-                    vk::AccessFlags2::COLOR_ATTACHMENT_WRITE,
-                ),
-                (
-                    vk::PipelineStageFlags2::COMPUTE_SHADER | vk::PipelineStageFlags2::COPY,
-                    vk::AccessFlags2::SHADER_STORAGE_READ | vk::AccessFlags2::TRANSFER_READ,
-                ),
-                vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
-                vk::ImageLayout::GENERAL,
-            );
-        }
+        unsafe { gpu.device().cmd_end_rendering(cmd) };
     }
 }

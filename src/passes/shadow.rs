@@ -152,26 +152,10 @@ impl ShadowPass {
             .map_or(-1.0, |i| i as f32)
     }
 
-    /// Renders every layer and leaves the map ready for sampling in fragment shaders.
+    /// Renders every layer into the map, which the frame has put in `DEPTH_ATTACHMENT_OPTIMAL`
+    /// (its declared use, `renderer::frame`); the frame's barriers hand it on to its readers.
     pub fn record(&self, gpu: &Gpu, cmd: vk::CommandBuffer, geometry: &SceneGeometry) {
         let dev = gpu.device();
-        util::image_barrier(
-            dev,
-            cmd,
-            &self.map,
-            (
-                vk::PipelineStageFlags2::FRAGMENT_SHADER | vk::PipelineStageFlags2::COMPUTE_SHADER,
-                vk::AccessFlags2::SHADER_SAMPLED_READ,
-            ),
-            (
-                vk::PipelineStageFlags2::EARLY_FRAGMENT_TESTS
-                    | vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS,
-                vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE
-                    | vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_READ,
-            ),
-            vk::ImageLayout::UNDEFINED,
-            vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL,
-        );
         for (i, layer) in self.layers.iter().enumerate() {
             let view = if self.layers.len() > 1 {
                 self.map.layer_views[i]
@@ -214,21 +198,5 @@ impl ShadowPass {
             // SAFETY: matches cmd_begin_rendering above.
             unsafe { dev.cmd_end_rendering(cmd) };
         }
-        util::image_barrier(
-            dev,
-            cmd,
-            &self.map,
-            (
-                vk::PipelineStageFlags2::LATE_FRAGMENT_TESTS,
-                vk::AccessFlags2::DEPTH_STENCIL_ATTACHMENT_WRITE,
-            ),
-            // Read by the forward pass and by the per-leaf direct pass (compute).
-            (
-                vk::PipelineStageFlags2::FRAGMENT_SHADER | vk::PipelineStageFlags2::COMPUTE_SHADER,
-                vk::AccessFlags2::SHADER_SAMPLED_READ,
-            ),
-            vk::ImageLayout::DEPTH_ATTACHMENT_OPTIMAL,
-            vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-        );
     }
 }

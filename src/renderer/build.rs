@@ -4,6 +4,7 @@
 //! uniforms they share, and the pass list the frames follow ([`super::FramePass`]).
 
 use super::exchange::LeafExchange;
+use super::frame::FrameResource;
 use super::{ground_beyond, metered_exposure, span, CpuSpan, RenderError, Renderer, SkyLight};
 use crate::component::Component;
 use crate::forest::canopy::CanopyField;
@@ -101,6 +102,7 @@ impl Renderer {
             canopy_origin,
             outputs,
             leaf_irradiance,
+            sync: Default::default(),
             lighting_dirty: true,
             progressive_bounces: false,
             bounces_done: 0,
@@ -218,11 +220,18 @@ impl Renderer {
             outputs: self.outputs,
             leaf_irradiance: self.leaf_irradiance,
         };
+        let new_exchange = kernel.is_some();
         if let Some(kernel) = kernel {
             self.exchange = None;
             self.exchange = forward.exchange(gpu, kernel, &inputs, &mut self.uniforms, spans)?;
         }
         let pass = forward.pass(gpu, self.exchange.as_ref(), &inputs)?;
+        // New images (and a new exchange's buffers): nothing used them yet.
+        let mut fresh = vec![FrameResource::ForwardImages, FrameResource::ResolvedImages];
+        if new_exchange {
+            fresh.push(FrameResource::ExchangeLight);
+        }
+        self.reset_sync(&fresh);
         let factor = scene.render.supersample;
         self.resolve = match factor > 1 {
             true => Some(ResolvePass::new(

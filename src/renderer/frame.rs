@@ -6,6 +6,7 @@
 use super::exchange::LeafExchange;
 use super::{ComponentImages, FrameOutput, FrameRequest, Renderer};
 use crate::component::Component;
+use crate::gpu::sync::{Use, UseState};
 use crate::gpu::util;
 use crate::gpu::{Buffer, Gpu, GpuResult, Image, TimestampPool};
 use crate::passes::tonemap::TonemapPass;
@@ -61,6 +62,79 @@ impl FramePass {
     }
 }
 
+/// A resource the frame's passes hand each other; what each pass does with it is declared
+/// ([`Renderer::uses`]) and the barriers between the passes follow from those declarations
+/// (`gpu::sync`), frame after frame (the state carries over: a frame that does not re-light reads
+/// the light an earlier one wrote).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum FrameResource {
+    /// The sun's shadow map (depth).
+    ShadowMap,
+    /// The exchange's buffers: each element's direct exitance, its gathered irradiance, the
+    /// bounces' exitance.
+    ExchangeLight,
+    /// The forward pass's component images (the resolved samples with MSAA).
+    ForwardImages,
+    /// The supersampled images averaged to the output size.
+    ResolvedImages,
+}
+
+impl FrameResource {
+    pub(super) const COUNT: usize = 4;
+}
+
+/// Uses of the frame's resources, as the passes make them.
+mod uses {
+    use crate::gpu::sync::Use;
+    use ash::vk::{AccessFlags2 as A, ImageLayout as L, PipelineStageFlags2 as S};
+
+    pub const SHADOW_WRITE: Use = Use::image(
+        S::from_raw(S::EARLY_FRAGMENT_TESTS.as_raw() | S::LATE_FRAGMENT_TESTS.as_raw()),
+        A::from_raw(
+            A::DEPTH_STENCIL_ATTACHMENT_WRITE.as_raw() | A::DEPTH_STENCIL_ATTACHMENT_READ.as_raw(),
+        ),
+        L::DEPTH_ATTACHMENT_OPTIMAL,
+    )
+    .discarding();
+    pub const SHADOW_LOOKUP_CS: Use = Use::image(
+        S::COMPUTE_SHADER,
+        A::SHADER_SAMPLED_READ,
+        L::SHADER_READ_ONLY_OPTIMAL,
+    );
+    pub const SHADOW_LOOKUP_FS: Use = Use::image(
+        S::FRAGMENT_SHADER,
+        A::SHADER_SAMPLED_READ,
+        L::SHADER_READ_ONLY_OPTIMAL,
+    );
+    /// Leaf-direct writes each element's direct exitance.
+    pub const LIGHT_WRITE: Use = Use::buffer(S::COMPUTE_SHADER, A::SHADER_STORAGE_WRITE);
+    /// The exchange reads its senders (storage and texel views) and writes what it gathers.
+    pub const LIGHT_EXCHANGE: Use = Use::buffer(
+        S::COMPUTE_SHADER,
+        A::from_raw(
+            A::SHADER_STORAGE_READ.as_raw()
+                | A::SHADER_SAMPLED_READ.as_raw()
+                | A::SHADER_STORAGE_WRITE.as_raw(),
+        ),
+    );
+    /// The forward pass reads each element's light: per vertex (texel views, storage) and per
+    /// fragment.
+    pub const LIGHT_SHADE: Use = Use::buffer(
+        S::from_raw(S::VERTEX_SHADER.as_raw() | S::FRAGMENT_SHADER.as_raw()),
+        A::from_raw(A::SHADER_STORAGE_READ.as_raw() | A::SHADER_SAMPLED_READ.as_raw()),
+    );
+    pub const ATTACHMENT: Use = Use::image(
+        S::COLOR_ATTACHMENT_OUTPUT,
+        A::COLOR_ATTACHMENT_WRITE,
+        L::COLOR_ATTACHMENT_OPTIMAL,
+    )
+    .discarding();
+    pub const COMPUTE_READ: Use = Use::image(S::COMPUTE_SHADER, A::SHADER_STORAGE_READ, L::GENERAL);
+    pub const COMPUTE_WRITE: Use =
+        Use::image(S::COMPUTE_SHADER, A::SHADER_STORAGE_WRITE, L::GENERAL).discarding();
+    pub const COPY_READ: Use = Use::image(S::COPY, A::TRANSFER_READ, L::TRANSFER_SRC_OPTIMAL);
+}
+
 /// What one frame records beyond the pass list: the bounces it runs and what it reads back.
 #[derive(Debug, Clone)]
 struct FramePlan {
@@ -72,6 +146,77 @@ struct FramePlan {
 }
 
 impl Renderer {
+    /// What `pass` does with the frame's resources, in the order it does it (only those this
+    /// renderer has: the shadow map with a sun, the exchange with a kernel).
+    fn uses(&self, pass: FramePass) -> Vec<(FrameResource, Use)> {
+        use FrameResource as R;
+        let shadow = self.shadow.is_some();
+        let outputs = match self.resolve.is_some() {
+            true => R::ResolvedImages,
+            false => R::ForwardImages,
+        };
+        let mut u = Vec::new();
+        match pass {
+            FramePass::Shadow => u.push((R::ShadowMap, uses::SHADOW_WRITE)),
+            FramePass::LeafDirect => {
+                if shadow {
+                    u.push((R::ShadowMap, uses::SHADOW_LOOKUP_CS));
+                }
+                u.push((R::ExchangeLight, uses::LIGHT_WRITE));
+            }
+            FramePass::Indirect => u.push((R::ExchangeLight, uses::LIGHT_EXCHANGE)),
+            FramePass::Forward => {
+                if shadow {
+                    u.push((R::ShadowMap, uses::SHADOW_LOOKUP_FS));
+                }
+                if self.exchange.is_some() {
+                    u.push((R::ExchangeLight, uses::LIGHT_SHADE));
+                }
+                u.push((R::ForwardImages, uses::ATTACHMENT));
+            }
+            // Drawn inside the forward pass's rendering scope, into its attachments.
+            FramePass::Sky => {}
+            FramePass::Resolve => {
+                u.push((R::ForwardImages, uses::COMPUTE_READ));
+                u.push((R::ResolvedImages, uses::COMPUTE_WRITE));
+            }
+            FramePass::Tonemap => u.push((outputs, uses::COMPUTE_READ)),
+            FramePass::Readback => u.push((outputs, uses::COPY_READ)),
+        }
+        u
+    }
+
+    /// The images of `r` (none for a buffer resource).
+    fn images_of(&self, r: FrameResource) -> Vec<&Image> {
+        match r {
+            FrameResource::ShadowMap => self.shadow.iter().map(|s| &s.map).collect(),
+            FrameResource::ExchangeLight => Vec::new(),
+            FrameResource::ForwardImages => self.scene.iter().flat_map(|s| s.targets()).collect(),
+            FrameResource::ResolvedImages => {
+                self.resolve.iter().flat_map(|r| r.outputs()).collect()
+            }
+        }
+    }
+
+    /// Records the barriers `pass` needs before it, from its declared uses and what the
+    /// resources saw before (in this frame or earlier ones).
+    fn record_barriers(&self, gpu: &Gpu, cmd: vk::CommandBuffer, pass: FramePass) {
+        let mut states = self.sync.borrow_mut();
+        for (r, u) in self.uses(pass) {
+            if let Some(b) = states[r as usize].then(u) {
+                b.record(gpu.device(), cmd, &self.images_of(r));
+            }
+        }
+    }
+
+    /// Forgets what `resources` saw: they were made anew (a re-built forward pass, exchange).
+    pub(super) fn reset_sync(&self, resources: &[FrameResource]) {
+        let mut states = self.sync.borrow_mut();
+        for r in resources {
+            states[*r as usize] = UseState::default();
+        }
+    }
+
     /// The passes this renderer has, in recording order: each only when the scene needs it.
     pub(super) fn choose_passes(&self) -> Vec<FramePass> {
         let drawn = self.scene.is_some();
@@ -277,6 +422,7 @@ impl Renderer {
     ) {
         let mut forward_span = None;
         for (i, &pass) in plan.passes.iter().enumerate() {
+            self.record_barriers(gpu, cmd, pass);
             let span = ts.as_deref_mut().and_then(|t| t.begin(cmd, pass.name()));
             self.record_pass(gpu, cmd, pass, plan);
             if pass == FramePass::Forward {
@@ -347,27 +493,8 @@ impl Renderer {
     /// Copies every output image into its read-back buffer, visible to the host after the frame.
     fn record_readback(&self, gpu: &Gpu, cmd: vk::CommandBuffer) {
         let dev = gpu.device();
+        // (in TRANSFER_SRC_OPTIMAL: `FrameResource` uses, before the pass)
         let outputs = self.output_images();
-        for (_, img) in &outputs {
-            util::image_barrier(
-                dev,
-                cmd,
-                img,
-                (
-                    vk::PipelineStageFlags2::COLOR_ATTACHMENT_OUTPUT
-                        | vk::PipelineStageFlags2::COMPUTE_SHADER,
-                    vk::AccessFlags2::COLOR_ATTACHMENT_WRITE
-                        | vk::AccessFlags2::SHADER_STORAGE_WRITE
-                        | vk::AccessFlags2::SHADER_STORAGE_READ,
-                ),
-                (
-                    vk::PipelineStageFlags2::COPY,
-                    vk::AccessFlags2::TRANSFER_READ,
-                ),
-                vk::ImageLayout::GENERAL,
-                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-            );
-        }
         for ((_, img), buf) in outputs.iter().zip(&self.readback) {
             let region = [util::whole_image_copy(util::COLOUR_LAYER, img.desc.extent)];
             // SAFETY: image in TRANSFER_SRC_OPTIMAL (barrier above); buffer holds w·h texels.

@@ -186,6 +186,9 @@ pub struct Renderer {
     outputs: Outputs,
     /// The exchange keeps each leaf's direct irradiance ([`Renderer::for_leaf_fluxes`]).
     leaf_irradiance: bool,
+    /// What each of the frame's resources saw so far (`frame::FrameResource`): the barriers
+    /// between passes follow from it and from each pass's declared uses.
+    sync: std::cell::RefCell<[crate::gpu::sync::UseState; frame::FrameResource::COUNT]>,
     /// The light changed since the shadow map and the per-leaf passes last ran.
     lighting_dirty: bool,
     /// Progressive bounces (`set_progressive_bounces`): after a light change each frame runs one

@@ -501,7 +501,9 @@ impl IndirectPass {
     /// Records the bounce chain's dispatches `bounces` (all of `0..dispatch_count()` for a whole
     /// exchange; a later range continues a chain whose earlier dispatches ran in earlier
     /// submissions, whose outputs these buffers still hold). `ground`: the ground-plane term's
-    /// members of [`ExchangePush`].
+    /// members of [`ExchangePush`]. Between its dispatches the chain records its own barriers; the
+    /// frame's (its declared uses, `renderer::frame`) order it after what wrote its inputs and
+    /// before what reads its light.
     pub fn record(
         &self,
         gpu: &Gpu,
@@ -523,6 +525,25 @@ impl IndirectPass {
             if !bounces.contains(&k) {
                 continue;
             }
+            if k > bounces.start {
+                // This bounce reads the previous one's exitance (storage and texels) and the
+                // cached weights it wrote, and writes where it read.
+                util::memory_barrier(
+                    gpu.device(),
+                    cmd,
+                    (
+                        vk::PipelineStageFlags2::COMPUTE_SHADER,
+                        vk::AccessFlags2::SHADER_STORAGE_WRITE
+                            | vk::AccessFlags2::SHADER_STORAGE_READ,
+                    ),
+                    (
+                        vk::PipelineStageFlags2::COMPUTE_SHADER,
+                        vk::AccessFlags2::SHADER_STORAGE_READ
+                            | vk::AccessFlags2::SHADER_STORAGE_WRITE
+                            | vk::AccessFlags2::SHADER_SAMPLED_READ,
+                    ),
+                );
+            }
             if let Some(f) = &self.far_field {
                 f.record(gpu, cmd, k);
             }
@@ -542,31 +563,10 @@ impl IndirectPass {
             .expect("IndirectPass::prepare compiles every dispatch before it is recorded");
             p.bind(cmd);
             p.push(cmd, vk::ShaderStageFlags::COMPUTE, &push);
-            // SAFETY: recording; the inputs were written by the previous dispatch, made visible
-            // by the barrier below (or by the leaf-direct pass's barrier for the first); the
-            // cached pair weights by the dispatch that wrote them, in an earlier submission or
-            // before the barrier below.
+            // SAFETY: recording; the inputs were written by the previous dispatch (or pass, or
+            // submission) and made visible by the barrier above (or the frame's, for the first);
+            // likewise the cached pair weights by the dispatch that wrote them.
             unsafe { gpu.device().cmd_dispatch(cmd, self.workgroups, 1, 1) };
-            util::memory_barrier(
-                gpu.device(),
-                cmd,
-                (
-                    vk::PipelineStageFlags2::COMPUTE_SHADER,
-                    vk::AccessFlags2::SHADER_STORAGE_WRITE | vk::AccessFlags2::SHADER_STORAGE_READ,
-                ),
-                (
-                    // The vertex shader reads the bark vertices' E_ind (scene.vert/ind3).
-                    vk::PipelineStageFlags2::COMPUTE_SHADER
-                        | vk::PipelineStageFlags2::VERTEX_SHADER
-                        | vk::PipelineStageFlags2::FRAGMENT_SHADER
-                        | vk::PipelineStageFlags2::COPY,
-                    // (the next bounce reads this one's exitance and the cached weights as texels)
-                    vk::AccessFlags2::SHADER_STORAGE_READ
-                        | vk::AccessFlags2::SHADER_STORAGE_WRITE
-                        | vk::AccessFlags2::SHADER_SAMPLED_READ
-                        | vk::AccessFlags2::TRANSFER_READ,
-                ),
-            );
         }
     }
 }

@@ -67,33 +67,17 @@ impl LeafDirectPass {
         })
     }
 
-    /// Records the dispatch and a barrier making `B_direct` visible to later compute and fragment
-    /// reads (the exchange, the per-fragment baseline).
+    /// Records the dispatch. The frame's barriers (its declared uses, `renderer::frame`) put the
+    /// shadow map in `SHADER_READ_ONLY_OPTIMAL` before it and make `B_direct` visible to what
+    /// reads it after (the exchange, the per-fragment baseline).
     pub fn record(&self, gpu: &Gpu, cmd: vk::CommandBuffer, push: &ExchangePush) {
         self.pipeline.bind(cmd);
         self.pipeline.push(cmd, vk::ShaderStageFlags::COMPUTE, push);
-        // SAFETY: recording; pipeline and set bound; the shadow map was written and transitioned
-        // to SHADER_READ_ONLY_OPTIMAL by the shadow pass earlier in this command buffer.
+        // SAFETY: recording; pipeline and set bound; the shadow map is in SHADER_READ_ONLY_OPTIMAL
+        // and written (the frame's barrier before this pass).
         unsafe {
             gpu.device()
                 .cmd_dispatch(cmd, push.grid_dims[3].div_ceil(64), 1, 1)
         };
-        util::memory_barrier(
-            gpu.device(),
-            cmd,
-            (
-                vk::PipelineStageFlags2::COMPUTE_SHADER,
-                vk::AccessFlags2::SHADER_STORAGE_WRITE,
-            ),
-            // The exchange reads the direct exitance as storage and as texels (its senders).
-            (
-                vk::PipelineStageFlags2::COMPUTE_SHADER
-                    | vk::PipelineStageFlags2::FRAGMENT_SHADER
-                    | vk::PipelineStageFlags2::COPY,
-                vk::AccessFlags2::SHADER_STORAGE_READ
-                    | vk::AccessFlags2::SHADER_SAMPLED_READ
-                    | vk::AccessFlags2::TRANSFER_READ,
-            ),
-        );
     }
 }
