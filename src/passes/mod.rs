@@ -9,15 +9,27 @@ pub mod shared;
 pub mod sky;
 pub mod tonemap;
 
+use crate::forest::Vertex;
 use ash::vk;
+use std::mem::offset_of;
 
-/// Vertex layout of `forest::Vertex` (binding 0), shared by the scene and shadow pipelines.
-pub const VERTEX_STRIDE: u32 = std::mem::size_of::<crate::forest::Vertex>() as u32;
+/// Vertex layout of `forest::Vertex` (binding 0), shared by the scene and shadow pipelines: the
+/// inputs at locations 0–3 of `glsl/scene.vert` and `glsl/shadow.vert` (checked by the test
+/// below against the shaders' declarations).
+pub const VERTEX_STRIDE: u32 = std::mem::size_of::<Vertex>() as u32;
 pub const VERTEX_ATTRIBUTES: &[(u32, vk::Format, u32)] = &[
-    (0, vk::Format::R32G32B32_SFLOAT, 0),
-    (1, vk::Format::R32_UINT, 12),
-    (2, vk::Format::R32G32B32_SFLOAT, 16),
-    (3, vk::Format::R32G32_SFLOAT, 28),
+    (
+        0,
+        vk::Format::R32G32B32_SFLOAT,
+        offset_of!(Vertex, position) as u32,
+    ),
+    (1, vk::Format::R32_UINT, offset_of!(Vertex, leaf) as u32),
+    (
+        2,
+        vk::Format::R32G32B32_SFLOAT,
+        offset_of!(Vertex, normal) as u32,
+    ),
+    (3, vk::Format::R32G32_SFLOAT, offset_of!(Vertex, uv) as u32),
 ];
 
 /// The shadow pipeline and the forward pass's depth pre-pass read positions and texture
@@ -31,16 +43,106 @@ pub const POSITION_UV_ATTRIBUTES: &[(u32, vk::Format, u32)] =
 /// input path; read from a storage buffer at `gl_InstanceIndex` it was a load per vertex (on a
 /// CPU device, per SIMD lane).
 pub const INSTANCE_STRIDE: u32 = std::mem::size_of::<shared::InstanceData>() as u32;
+const MODEL: u32 = offset_of!(shared::InstanceData, model) as u32;
 pub const INSTANCE_ATTRIBUTES: &[(u32, vk::Format, u32)] = &[
-    (4, vk::Format::R32G32B32A32_SFLOAT, 0),
-    (5, vk::Format::R32G32B32A32_SFLOAT, 16),
-    (6, vk::Format::R32G32B32A32_SFLOAT, 32),
-    (7, vk::Format::R32G32B32A32_SFLOAT, 48),
-    (8, vk::Format::R32G32B32A32_UINT, 64),
-    (9, vk::Format::R32G32B32A32_SFLOAT, 80),
-    (10, vk::Format::R32G32B32A32_SFLOAT, 96),
-    (11, vk::Format::R32G32B32A32_SFLOAT, 112),
+    (4, vk::Format::R32G32B32A32_SFLOAT, MODEL),
+    (5, vk::Format::R32G32B32A32_SFLOAT, MODEL + 16),
+    (6, vk::Format::R32G32B32A32_SFLOAT, MODEL + 32),
+    (7, vk::Format::R32G32B32A32_SFLOAT, MODEL + 48),
+    (
+        8,
+        vk::Format::R32G32B32A32_UINT,
+        offset_of!(shared::InstanceData, ids) as u32,
+    ),
+    (
+        9,
+        vk::Format::R32G32B32A32_SFLOAT,
+        offset_of!(shared::InstanceData, leaf_reflectance) as u32,
+    ),
+    (
+        10,
+        vk::Format::R32G32B32A32_SFLOAT,
+        offset_of!(shared::InstanceData, leaf_transmittance) as u32,
+    ),
+    (
+        11,
+        vk::Format::R32G32B32A32_SFLOAT,
+        offset_of!(shared::InstanceData, albedo) as u32,
+    ),
 ];
 
 /// The shadow pipeline and the depth pre-pass read the model matrix only.
 pub const INSTANCE_MODEL_ATTRIBUTES: &[(u32, vk::Format, u32)] = INSTANCE_ATTRIBUTES.split_at(4).0;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The formats a GLSL vertex input of `ty` takes, one per location it fills.
+    fn formats_of(ty: &str) -> Vec<vk::Format> {
+        match ty {
+            "vec2" => vec![vk::Format::R32G32_SFLOAT],
+            "vec3" => vec![vk::Format::R32G32B32_SFLOAT],
+            "vec4" => vec![vk::Format::R32G32B32A32_SFLOAT],
+            "uint" => vec![vk::Format::R32_UINT],
+            "uvec4" => vec![vk::Format::R32G32B32A32_UINT],
+            "mat4" => vec![vk::Format::R32G32B32A32_SFLOAT; 4],
+            other => panic!("a vertex input of type `{other}` the test does not know"),
+        }
+    }
+
+    /// `layout(location = N) in TYPE name;` of `src`: (location, format) of each location filled.
+    fn glsl_inputs(src: &str) -> Vec<(u32, vk::Format)> {
+        let mut out = Vec::new();
+        for line in src.lines().map(str::trim) {
+            let Some(rest) = line.strip_prefix("layout(location = ") else {
+                continue;
+            };
+            let (loc, decl) = rest.split_once(')').expect("layout(location = N)");
+            let mut words = decl.split_whitespace();
+            if words.next() != Some("in") {
+                continue;
+            }
+            let ty = words.next().expect("an input's type");
+            let loc: u32 = loc.parse().expect("a location number");
+            for (k, f) in formats_of(ty).into_iter().enumerate() {
+                out.push((loc + k as u32, f));
+            }
+        }
+        out
+    }
+
+    /// Every vertex input of the shaders that read the forest's vertices and instances is an
+    /// attribute the pipelines bind, at the same location and of the same format; and the
+    /// attributes cover their structs' fields in order, within the stride.
+    #[test]
+    fn vertex_inputs_match_the_shaders() {
+        let attributes: Vec<(u32, vk::Format)> = VERTEX_ATTRIBUTES
+            .iter()
+            .chain(INSTANCE_ATTRIBUTES)
+            .map(|&(l, f, _)| (l, f))
+            .collect();
+        for (name, src) in [
+            ("scene.vert", include_str!("../../glsl/scene.vert")),
+            ("shadow.vert", include_str!("../../glsl/shadow.vert")),
+        ] {
+            let inputs = glsl_inputs(src);
+            assert!(!inputs.is_empty(), "{name}: no vertex inputs found");
+            for i in &inputs {
+                assert!(
+                    attributes.contains(i),
+                    "{name}: input {i:?} is no attribute"
+                );
+            }
+        }
+        for (attrs, stride) in [
+            (VERTEX_ATTRIBUTES, VERTEX_STRIDE),
+            (INSTANCE_ATTRIBUTES, INSTANCE_STRIDE),
+        ] {
+            for w in attrs.windows(2) {
+                assert!(w[0].2 < w[1].2, "attributes in field order: {w:?}");
+            }
+            assert!(attrs.iter().all(|a| a.2 < stride));
+        }
+    }
+}
