@@ -654,11 +654,7 @@ fn camera_moves_reuse_the_light_and_light_changes_rerun_it() {
     let body = sun_over(40.0, 135.0, [3.0, 2.9, 2.7], &format!("[sky]\nmodel = \"preetham\"\nturbidity = 3.0\n[ground]\nsize = 20.0\nalbedo = [0.2, 0.2, 0.2]\n{}",
         write_species(&dir, &[random_cloud(400, 21, 2.5)])
     ));
-    let req = FrameRequest {
-        ldr: None,
-        float_components: true,
-        keep_ldr_on_gpu: false,
-    };
+    let req = FrameRequest::float_components();
     let first = scene(&dir, &body, &["indirect.sigma=0.5"]);
     let moved = scene(
         &dir,
@@ -809,14 +805,7 @@ fn neighbour_view_counts_what_the_exchange_gathers() {
     let forest = Forest::build(&sc).unwrap();
     let mut r = Renderer::new(&gpu, &sc, &forest).unwrap();
     let out = r
-        .render(
-            &gpu,
-            FrameRequest {
-                ldr: Some(Component::Neighbours),
-                float_components: false,
-                keep_ldr_on_gpu: false,
-            },
-        )
+        .render(&gpu, FrameRequest::ldr(Component::Neighbours))
         .unwrap();
     let x = r.exchange.as_ref().expect("exchange");
     let counts = x
@@ -1321,11 +1310,7 @@ fn all_black_elements_give_exactly_zero_indirect() {
 #[test]
 fn progressive_bounces_converge_to_the_one_shot_frame() {
     let gpu = gpu();
-    let req = FrameRequest {
-        ldr: None,
-        float_components: true,
-        keep_ldr_on_gpu: false,
-    };
+    let req = FrameRequest::float_components();
     let with = |extra: &[&str]| {
         let mut sets: Vec<String> = ["camera.width=64", "camera.height=48", "indirect.sigma=0.25"]
             .iter()

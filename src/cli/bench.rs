@@ -220,11 +220,7 @@ impl Measurement {
                 self.r.set_light(gpu, sc, &self.forest)?;
             }
         }
-        let req = FrameRequest {
-            ldr: Some(Component::Total),
-            float_components: false,
-            keep_ldr_on_gpu: false,
-        };
+        let req = FrameRequest::ldr(Component::Total);
         let out = self.r.render(gpu, req)?;
         if f >= a.warmup {
             self.frame_ms.push(out.frame_ms);
@@ -243,14 +239,7 @@ impl Measurement {
         let indirect = if a.near.is_empty() {
             None
         } else {
-            let out = self.r.render(
-                gpu,
-                FrameRequest {
-                    ldr: None,
-                    float_components: true,
-                    keep_ldr_on_gpu: false,
-                },
-            )?;
+            let out = self.r.render(gpu, FrameRequest::float_components())?;
             out.components.map(|c| c.get(Component::Indirect))
         };
         let scene = &self.scene;

@@ -250,11 +250,7 @@ fn measure(
     let (w, h) = (scene.camera.width, scene.camera.height);
     let mut r = Renderer::new(gpu, scene, forest)?;
     super::print_warnings(r.exchange.iter().flat_map(|x| &x.warnings));
-    let req = FrameRequest {
-        ldr: None,
-        float_components: true,
-        keep_ldr_on_gpu: false,
-    };
+    let req = FrameRequest::float_components();
     // A warm-up frame (the first frame's timings are not representative on every driver), then
     // frames that each re-light (set_light marks the light-dependent passes dirty).
     let mut out = r.render(gpu, req)?;

@@ -419,11 +419,7 @@ pub fn plot_brf(
     let (zenith0, azimuth0) = views.first().copied().unwrap_or((0.0, 0.0));
     place(&mut lit, zenith0, azimuth0);
     let mut renderer = Renderer::for_total(gpu, &lit, tiled)?;
-    let req = FrameRequest {
-        ldr: None,
-        float_components: true,
-        keep_ldr_on_gpu: false,
-    };
+    let req = FrameRequest::float_components();
     let e_h = plot.horizontal_irradiance();
     let mut brf = Vec::with_capacity(views.len());
     for &(zenith, azimuth) in views {

@@ -153,16 +153,8 @@ pub fn render(scene: &Scene) -> Frame {
 
 /// Renders `scene` on an existing GPU (whose log the caller checks).
 pub fn render_on(gpu: &Gpu, scene: &Scene) -> Frame {
-    let run = render_once(
-        gpu,
-        scene,
-        FrameRequest {
-            ldr: None,
-            float_components: true,
-            keep_ldr_on_gpu: false,
-        },
-    )
-    .unwrap_or_else(|e| panic!("render failed: {e}"));
+    let run = render_once(gpu, scene, FrameRequest::float_components())
+        .unwrap_or_else(|e| panic!("render failed: {e}"));
     let images = run
         .output
         .components
