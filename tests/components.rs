@@ -8,7 +8,6 @@ mod common;
 use common::*;
 use glam::Vec3;
 use std::path::Path;
-use std::process::Command;
 use sylva::renderer::{Component, Renderer};
 
 /// The default forest, kept fast on lavapipe: a small image, and σ = 0.25 m instead of 1 m for the
@@ -32,30 +31,13 @@ fn read_exr(path: &Path) -> (u32, u32, Vec<Vec3>) {
 /// `sylva render` of the default forest (validation on) to `out`, one component; fails the test
 /// on a non-zero exit, a panic or any validation message on stderr.
 fn cli_render(component: &str, out: &Path, extra: &[&str]) {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_sylva"));
+    let mut cmd = common::sylva_command();
     cmd.arg("render").arg("--out").arg(out);
     cmd.args(["--component", component]);
     for s in FAST.iter().chain(extra) {
         cmd.args(["--set", s]);
     }
-    let o = cmd
-        .env("SYLVA_VALIDATION", "1")
-        .env("SYLVA_LOG", "warn")
-        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
-        .output()
-        .expect("run sylva");
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        o.status.success(),
-        "sylva render --component {component} failed ({}):\n{stderr}",
-        o.status
-    );
-    for bad in ["panicked", "VUID", "Validation", "vulkan"] {
-        assert!(
-            !stderr.contains(bad),
-            "sylva render --component {component}: stderr mentions `{bad}`:\n{stderr}"
-        );
-    }
+    common::run_clean(cmd, &format!("sylva render --component {component}"));
 }
 
 /// `|a − b| ≤ rel · max(|a|, floor)` per channel; returns the largest `|a − b| / max(|a|, floor)`.

@@ -2,6 +2,9 @@
 //! that ran, with positive durations nested in their frame; camera-only frames re-use the light.
 //! Runs the binary with the validation layer on (`SYLVA_VALIDATION=1`) and fails on any message.
 
+mod common;
+
+use common::assert_no_validation;
 use serde_json::Value;
 use std::path::PathBuf;
 use std::process::Command;
@@ -14,29 +17,14 @@ fn dir(name: &str) -> PathBuf {
 
 /// The `sylva` binary with the validation layer on.
 fn command() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_sylva"));
-    c.env("SYLVA_VALIDATION", "1").env(
-        "XDG_RUNTIME_DIR",
-        std::env::var("XDG_RUNTIME_DIR").unwrap_or("/tmp".into()),
-    );
-    c
+    common::sylva_command()
 }
 
 /// Runs `sylva args…`, asserts success and a silent validation layer, returns stdout.
 fn sylva(args: &[&str]) -> String {
-    let out = command().args(args).output().expect("run sylva");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "sylva {args:?} failed:\n{stderr}");
-    assert_no_validation(&stderr);
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-/// Fails on any message of the validation layer in `stderr`.
-fn assert_no_validation(stderr: &str) {
-    assert!(
-        !stderr.contains("Validation") && !stderr.contains("VALIDATION"),
-        "validation messages:\n{stderr}"
-    );
+    let mut cmd = command();
+    cmd.args(args);
+    common::run_clean(cmd, &format!("sylva {args:?}"))
 }
 
 /// A GPU event: (name, ts, dur, frame index).

@@ -6,6 +6,9 @@
 //! tests fail, so that CI cannot pass them unrun; `SYLVA_SKIP_WINDOW_TESTS=1` is the explicit
 //! opt-out (with a notice) for a machine that cannot open windows.
 
+mod common;
+
+use common::run_clean;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Mutex;
@@ -52,10 +55,8 @@ fn view_command(args: &[&str]) -> Option<Command> {
              (run tools/setup, or set SYLVA_SKIP_WINDOW_TESTS=1 to skip them on purpose)"
         );
     };
-    cmd.arg("view").args(args).env("SYLVA_VALIDATION", "1");
-    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
-        cmd.env("XDG_RUNTIME_DIR", std::env::temp_dir());
-    }
+    cmd.arg("view").args(args);
+    common::with_test_env(&mut cmd);
     Some(cmd)
 }
 
@@ -63,33 +64,6 @@ fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("sylva-view-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     dir.join(name)
-}
-
-/// Runs, asserts exit 0 and a clean stderr; returns stdout.
-fn run_clean(mut cmd: Command, what: &str) -> String {
-    let out = cmd
-        .output()
-        .unwrap_or_else(|e| panic!("{what}: cannot run: {e}"));
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    assert!(
-        out.status.success(),
-        "{what}: exit {:?}\nstderr:\n{stderr}",
-        out.status
-    );
-    for bad in [
-        "VALIDATION",
-        "vulkan:",
-        "panicked",
-        "error:",
-        "live allocation",
-    ] {
-        assert!(
-            !stderr.contains(bad),
-            "{what}: stderr contains `{bad}`:\n{stderr}"
-        );
-    }
-    stdout
 }
 
 fn luma(path: &Path) -> (u32, u32, Vec<f64>, Vec<u8>) {
@@ -123,13 +97,12 @@ fn screenshot_matches_render_and_validation_is_silent() {
     assert_eq!(figures["scaled_frames"], 0, "{figures}");
 
     let reference = tmp("render.png");
-    let mut render = Command::new(sylva());
+    let mut render = common::sylva_command();
     render
         .arg("render")
         .arg("--out")
         .arg(&reference)
-        .args(SMALL)
-        .env("SYLVA_VALIDATION", "1");
+        .args(SMALL);
     run_clean(render, "sylva render");
 
     let (w, h, a, ra) = luma(&shot);

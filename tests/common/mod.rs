@@ -7,6 +7,7 @@
 
 use glam::Vec3;
 use std::path::{Path, PathBuf};
+use std::process::Command;
 use sylva::forest::Forest;
 use sylva::gpu::{Gpu, GpuOptions};
 use sylva::renderer::{
@@ -237,5 +238,58 @@ impl Drop for TempDir {
         if !std::thread::panicking() {
             let _ = std::fs::remove_dir_all(&self.0);
         }
+    }
+}
+
+/// The environment every `sylva` run of the tests has: the validation layer on (every message is
+/// an error), logs at `warn`, a runtime folder.
+pub fn with_test_env(cmd: &mut Command) -> &mut Command {
+    cmd.env("SYLVA_VALIDATION", "1").env("SYLVA_LOG", "warn");
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        cmd.env("XDG_RUNTIME_DIR", std::env::temp_dir());
+    }
+    cmd
+}
+
+/// The `sylva` binary, in the tests' environment ([`with_test_env`]).
+pub fn sylva_command() -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_sylva"));
+    with_test_env(&mut cmd);
+    cmd
+}
+
+/// Runs `cmd` (`what` names it in failures), asserts exit 0 and a clean stderr — no validation or
+/// teardown message, no panic, no error, no live allocation — and returns stdout.
+pub fn run_clean(mut cmd: Command, what: &str) -> String {
+    let out = cmd
+        .output()
+        .unwrap_or_else(|e| panic!("{what}: cannot run: {e}"));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success(),
+        "{what}: exit {:?}\nstderr:\n{stderr}",
+        out.status
+    );
+    for bad in ["panicked", "error:"] {
+        assert!(
+            !stderr.contains(bad),
+            "{what}: stderr contains `{bad}`:\n{stderr}"
+        );
+    }
+    assert_no_validation(&stderr);
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Fails on any message of the validation layer or the teardown's leak check in `stderr` (a run
+/// that was meant to fail, too).
+pub fn assert_no_validation(stderr: &str) {
+    for bad in [
+        "VALIDATION",
+        "Validation",
+        "VUID",
+        "vulkan:",
+        "live allocation",
+    ] {
+        assert!(!stderr.contains(bad), "stderr contains `{bad}`:\n{stderr}");
     }
 }
