@@ -8,6 +8,8 @@ pub mod shadow;
 pub mod shared;
 pub mod sky;
 pub mod tonemap;
+/// The shader variants' keys and macro definitions, declared once for the passes and build.rs.
+pub mod variants;
 
 use crate::forest::Vertex;
 use ash::vk;
@@ -110,6 +112,45 @@ mod tests {
             }
         }
         out
+    }
+
+    /// The variants build.rs compiled are the ones `variants::all` declares, each once: a key a
+    /// pass builds from its variant type names a compiled shader.
+    #[test]
+    fn every_declared_variant_is_compiled_once() {
+        let declared: Vec<String> = variants::all().into_iter().map(|v| v.key).collect();
+        let compiled: Vec<&str> = crate::gpu::shaders::SHADERS.iter().map(|s| s.0).collect();
+        let mut unique = declared.clone();
+        unique.sort();
+        unique.dedup();
+        assert_eq!(unique.len(), declared.len(), "a key declared twice");
+        assert_eq!(compiled.len(), declared.len());
+        for k in &declared {
+            assert!(compiled.contains(&k.as_str()), "{k} not compiled");
+        }
+        // The keys the passes build for a few settings are among them.
+        let some = [
+            variants::Indirect {
+                tree: 4,
+                next: true,
+                ground: true,
+                lanes: 8,
+                cache: 2,
+            }
+            .variant()
+            .key,
+            variants::SceneFrag {
+                sun: 2,
+                sky: 2,
+                ind: 3,
+                total: true,
+            }
+            .variant()
+            .key,
+        ];
+        for k in some {
+            assert!(declared.contains(&k), "{k}");
+        }
     }
 
     /// Every vertex input of the shaders that read the forest's vertices and instances is an

@@ -55,7 +55,12 @@ impl ResolvePass {
             writes.push((i as u32, Desc::StorageImage(&s.image)));
             writes.push((3 + i as u32, Desc::StorageImage(&d.image)));
         }
-        let variant = format!("resolve.comp/images{}", images.len());
+        let variant = super::variants::OverImages {
+            file: super::variants::OverImages::RESOLVE,
+            images: images.len() as u32,
+        }
+        .variant()
+        .key;
         let pipeline = util::compute_pipeline::<ResolvePush>(ctx, &variant, &writes)?;
         Ok(ResolvePass {
             pipeline,

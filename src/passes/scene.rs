@@ -304,11 +304,12 @@ fn depth_pipelines(
             fs,
         )?;
         util::write_set(ctx, layout.set, &depth_writes);
+        let vertex = super::variants::SceneVert::Depth.variant().key;
         util::graphics_pipeline(
             ctx,
             layout,
             &GraphicsDesc {
-                vertex: "scene.vert/depth",
+                vertex: &vertex,
                 fragment,
                 vertex_input: Some((VERTEX_STRIDE, POSITION_UV_ATTRIBUTES)),
                 instance_input: Some((INSTANCE_STRIDE, INSTANCE_MODEL_ATTRIBUTES)),
@@ -429,7 +430,11 @@ impl ScenePass {
         // The shading pass's vertex variant follows the indirect mode (what it fetches per
         // vertex).
         let ind_mode = inputs.indirect.as_ref().map_or(0, IndirectSource::mode);
-        let vertex = format!("scene.vert/ind{}", if ind_mode == 2 { 0 } else { ind_mode });
+        let vertex = super::variants::SceneVert::Shading {
+            ind: if ind_mode == 2 { 0 } else { ind_mode },
+        }
+        .variant()
+        .key;
         let e_ind_texels = match &inputs.indirect {
             Some(IndirectSource::PerLeaf { e_ind, .. }) => {
                 Some(TexelView::new(ctx, e_ind, vk::Format::R32G32B32A32_SFLOAT)?)
@@ -440,17 +445,14 @@ impl ScenePass {
             shading_bindings((sun, sky), inputs, geometry, e_ind_texels.as_ref());
         let formats = vec![COMPONENT_FORMAT; n_targets];
         let masks = vec![vk::ColorComponentFlags::RGBA; n_targets];
-        let variant = format!(
-            "scene.frag/sun{}_sky{}_ind{}{}",
-            sun as u32,
-            sky as u32,
-            ind_mode,
-            if outputs == Outputs::Total {
-                "_total"
-            } else {
-                ""
-            }
-        );
+        let variant = super::variants::SceneFrag {
+            sun: sun as u32,
+            sky: sky as u32,
+            ind: ind_mode,
+            total: outputs == Outputs::Total,
+        }
+        .variant()
+        .key;
         let fs = vk::ShaderStageFlags::FRAGMENT;
         let shading = geometry
             .surfaces()

@@ -84,10 +84,12 @@ impl SkyPass {
             1 + targets.sun as usize + targets.indirect as usize
         ];
         let masks = vec![vk::ColorComponentFlags::RGBA; formats.len()];
-        let variant = format!(
-            "sky.frag/loc{}_ind{}",
-            targets.sun as u32, targets.indirect as u32
-        );
+        let variant = super::variants::SkyFrag {
+            loc: targets.sun as u32,
+            ind: targets.indirect,
+        }
+        .variant()
+        .key;
         let pipeline = util::graphics_pipeline(
             ctx,
             layout,

@@ -44,7 +44,12 @@ impl TonemapPass {
             cs,
         )?;
         util::write_set(ctx, layout.set, &writes);
-        let variant = format!("tonemap.comp/images{}", images.len());
+        let variant = super::variants::OverImages {
+            file: super::variants::OverImages::TONEMAP,
+            images: images.len() as u32,
+        }
+        .variant()
+        .key;
         let pipeline = Pipeline::compute(ctx, &variant, layout)?;
         Ok(TonemapPass {
             pipeline,

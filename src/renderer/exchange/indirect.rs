@@ -320,26 +320,15 @@ impl DispatchBindings<'_> {
                 writes.push((13, Desc::Storage(far)));
             }
         }
-        let lanes = if grouped {
-            format!("_lanes{}", self.lanes)
-        } else {
-            String::new()
-        };
-        let cache = if cached > 0 {
-            format!("_cache{cached}")
-        } else {
-            String::new()
-        };
-        DeferredCompute::new::<ExchangePush>(
-            &gpu.ctx,
-            &format!(
-                "indirect.comp/tree{}_next{}_ground{}{lanes}{cache}",
-                self.variant,
-                b_out.is_some() as u32,
-                inputs.ground.is_some() as u32
-            ),
-            &writes,
-        )
+        let variant = crate::passes::variants::Indirect {
+            tree: self.variant,
+            next: b_out.is_some(),
+            ground: inputs.ground.is_some(),
+            lanes: if grouped { self.lanes } else { 0 },
+            cache: cached,
+        }
+        .variant();
+        DeferredCompute::new::<ExchangePush>(&gpu.ctx, &variant.key, &writes)
     }
 }
 

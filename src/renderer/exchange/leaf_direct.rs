@@ -52,16 +52,13 @@ impl LeafDirectPass {
             cs,
         )?;
         util::write_set(ctx, layout.set, &writes);
-        let variant = format!(
-            "leaf_direct.comp/sun{}_sky{}{}",
-            sun as u32,
-            sky as u32,
-            if e_direct.is_some() {
-                "_irradiance"
-            } else {
-                ""
-            }
-        );
+        let variant = crate::passes::variants::LeafDirect {
+            sun: sun as u32,
+            sky: sky as u32,
+            irradiance: e_direct.is_some(),
+        }
+        .variant()
+        .key;
         Ok(LeafDirectPass {
             pipeline: Pipeline::compute(ctx, &variant, layout)?,
         })
