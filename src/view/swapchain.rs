@@ -673,7 +673,6 @@ impl Presenter {
             ),
         );
         let source = record(cmd, self.slots[k].timestamps.as_mut())?;
-        self.slots[k].timed = self.slots[k].timestamps.is_some();
         match source {
             Some(src) => {
                 self.ensure_source(src.width, src.height, is_srgb(format))?;
@@ -696,6 +695,9 @@ impl Presenter {
         // SAFETY: recording → executable.
         unsafe { dev.end_command_buffer(cmd) }.call("vkEndCommandBuffer")?;
         out.status = self.submit_and_present(k, swapchain, index, done, suboptimal)?;
+        // Only a submitted frame's timestamps are ever read (a query never written would not
+        // become available).
+        self.slots[k].timed = self.slots[k].timestamps.is_some();
         out.submitted = true;
         self.next = (k + 1) % self.slots.len();
         if read_back {
