@@ -77,10 +77,12 @@ pub(super) enum FrameResource {
     ForwardImages,
     /// The supersampled images averaged to the output size.
     ResolvedImages,
+    /// The frame uniforms (written in stream order at the head of a frame that changed them).
+    FrameUniforms,
 }
 
 impl FrameResource {
-    pub(super) const COUNT: usize = 4;
+    pub(super) const COUNT: usize = 5;
 }
 
 /// Uses of the frame's resources, as the passes make them.
@@ -133,6 +135,16 @@ mod uses {
     pub const COMPUTE_WRITE: Use =
         Use::image(S::COMPUTE_SHADER, A::SHADER_STORAGE_WRITE, L::GENERAL).discarding();
     pub const COPY_READ: Use = Use::image(S::COPY, A::TRANSFER_READ, L::TRANSFER_SRC_OPTIMAL);
+    /// `vkCmdUpdateBuffer` of the frame uniforms.
+    pub const UNIFORMS_WRITE: Use = Use::buffer(S::ALL_TRANSFER, A::TRANSFER_WRITE);
+    /// Their readers: the shadow map's vertex stage, the per-leaf direct light's compute shader
+    /// (its shadow lookups), the forward pass's and the sky's vertex and fragment stages.
+    pub const UNIFORMS_VS: Use = Use::buffer(S::VERTEX_SHADER, A::UNIFORM_READ);
+    pub const UNIFORMS_CS: Use = Use::buffer(S::COMPUTE_SHADER, A::UNIFORM_READ);
+    pub const UNIFORMS_VS_FS: Use = Use::buffer(
+        S::from_raw(S::VERTEX_SHADER.as_raw() | S::FRAGMENT_SHADER.as_raw()),
+        A::UNIFORM_READ,
+    );
 }
 
 /// What one frame records beyond the pass list: the bounces it runs and what it reads back.
@@ -157,8 +169,12 @@ impl Renderer {
         };
         let mut u = Vec::new();
         match pass {
-            FramePass::Shadow => u.push((R::ShadowMap, uses::SHADOW_WRITE)),
+            FramePass::Shadow => {
+                u.push((R::FrameUniforms, uses::UNIFORMS_VS));
+                u.push((R::ShadowMap, uses::SHADOW_WRITE));
+            }
             FramePass::LeafDirect => {
+                u.push((R::FrameUniforms, uses::UNIFORMS_CS));
                 if shadow {
                     u.push((R::ShadowMap, uses::SHADOW_LOOKUP_CS));
                 }
@@ -166,6 +182,8 @@ impl Renderer {
             }
             FramePass::Indirect => u.push((R::ExchangeLight, uses::LIGHT_EXCHANGE)),
             FramePass::Forward => {
+                // (and the sky's, drawn inside the forward pass's rendering scope)
+                u.push((R::FrameUniforms, uses::UNIFORMS_VS_FS));
                 if shadow {
                     u.push((R::ShadowMap, uses::SHADOW_LOOKUP_FS));
                 }
@@ -190,7 +208,7 @@ impl Renderer {
     fn images_of(&self, r: FrameResource) -> Vec<&Image> {
         match r {
             FrameResource::ShadowMap => self.shadow.iter().map(|s| &s.map).collect(),
-            FrameResource::ExchangeLight => Vec::new(),
+            FrameResource::ExchangeLight | FrameResource::FrameUniforms => Vec::new(),
             FrameResource::ForwardImages => self.scene.iter().flat_map(|s| s.targets()).collect(),
             FrameResource::ResolvedImages => {
                 self.resolve.iter().flat_map(|r| r.outputs()).collect()
@@ -336,36 +354,20 @@ impl Renderer {
     /// Writes the frame uniforms into their buffer, in stream order: after every earlier read of
     /// them (this frame's predecessors, in flight or not), before this frame's shaders read them.
     fn record_uniforms(&self, gpu: &Gpu, cmd: vk::CommandBuffer) {
-        let dev = gpu.device();
-        // The shadow map's and the forward pass's vertex and fragment shaders, the sky's, and
-        // the per-leaf direct light's compute shader (its shadow lookups).
-        let shaders = vk::PipelineStageFlags2::VERTEX_SHADER
-            | vk::PipelineStageFlags2::FRAGMENT_SHADER
-            | vk::PipelineStageFlags2::COMPUTE_SHADER;
-        // Write after read: an execution dependency suffices.
-        util::memory_barrier(
-            dev,
-            cmd,
-            (shaders, vk::AccessFlags2::NONE),
-            (
-                vk::PipelineStageFlags2::ALL_TRANSFER,
-                vk::AccessFlags2::TRANSFER_WRITE,
-            ),
-        );
+        let r = FrameResource::FrameUniforms;
+        if let Some(b) = self.sync.borrow_mut()[r as usize].then(uses::UNIFORMS_WRITE) {
+            b.record(gpu.device(), cmd, &[]);
+        }
         // SAFETY: recording, outside a render pass; `FrameUniforms` is a multiple of 4 bytes and
         // under 65,536 (vkCmdUpdateBuffer's limits; `frame` was made with TRANSFER_DST).
         unsafe {
-            dev.cmd_update_buffer(cmd, self.frame.raw, 0, bytemuck::bytes_of(&self.uniforms))
+            gpu.device().cmd_update_buffer(
+                cmd,
+                self.frame.raw,
+                0,
+                bytemuck::bytes_of(&self.uniforms),
+            )
         };
-        util::memory_barrier(
-            dev,
-            cmd,
-            (
-                vk::PipelineStageFlags2::ALL_TRANSFER,
-                vk::AccessFlags2::TRANSFER_WRITE,
-            ),
-            (shaders, vk::AccessFlags2::UNIFORM_READ),
-        );
     }
 
     /// What the frame needs before recording: the display flag in the uniforms, the tone map and
