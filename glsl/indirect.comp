@@ -6,8 +6,8 @@
 // TREE 2: the walk sends far nodes as one (gather_aggregate, node_exitance.comp's sums). One
 // dispatch per bounce (Jacobi): with NEXT_BOUNCE the pass also writes the exitance for the next
 // bounce, B_next = B_direct + f·E_ind. GROUND 1: the ground's patches are elements; the others take
-// its light through the ground-plane term, seen through the canopy below them (binding 11), and the
-// patches see each sender through the canopy below it (bindings 12, 13).
+// its light through the ground-plane term, seen through the canopy below them (EXCHANGE_GROUND_VIEWS), and the
+// patches see each sender through the canopy below it (EXCHANGE_GROUND_FITS, EXCHANGE_FAR_GROUND_FITS).
 // TREE 3 and 4: grouped receivers (src/indirect/groups.rs): one workgroup per group of
 // GROUP_SIZE receivers sharing one interaction list (pair ranges of the octree's Morton order, and
 // with TREE 4 aggregates). Each invocation holds RPT receivers of its group in registers and runs
@@ -27,36 +27,36 @@ layout(local_size_x = LANES) in;
 layout(local_size_x = 64) in;
 #endif
 layout(push_constant) uniform PushBlock { ExchangePush push; };
-layout(std430, set = 0, binding = 0) readonly buffer Leaves { LeafGpu leaves[]; };
-layout(std430, set = 0, binding = 1) readonly buffer Kernels { KernelGpu kernels[]; };
+layout(std430, set = 0, binding = EXCHANGE_LEAVES) readonly buffer Leaves { LeafGpu leaves[]; };
+layout(std430, set = 0, binding = EXCHANGE_KERNELS) readonly buffer Kernels { KernelGpu kernels[]; };
 #if TREE == 0
-layout(std430, set = 0, binding = 2) readonly buffer CellStart { uint cell_start[]; };
+layout(std430, set = 0, binding = EXCHANGE_STRUCTURE) readonly buffer CellStart { uint cell_start[]; };
 #else
-layout(std430, set = 0, binding = 2) readonly buffer Nodes { NodeGpu nodes[]; };
+layout(std430, set = 0, binding = EXCHANGE_STRUCTURE) readonly buffer Nodes { NodeGpu nodes[]; };
 #endif
-layout(std430, set = 0, binding = 3) readonly buffer Sorted { uint sorted_leaves[]; };
+layout(std430, set = 0, binding = EXCHANGE_SORTED) readonly buffer Sorted { uint sorted_leaves[]; };
 #if TREE == 2
-layout(std430, set = 0, binding = 10) readonly buffer NodeExitance { NodeExitanceGpu node_exitance[]; };
+layout(std430, set = 0, binding = EXCHANGE_NODE_EXITANCE) readonly buffer NodeExitance { NodeExitanceGpu node_exitance[]; };
 #define EXCHANGE_NODES 1
 #endif
 #if TREE >= 3
-layout(std430, set = 0, binding = 14) readonly buffer GroupOrder { uint group_order[]; };
-layout(std430, set = 0, binding = 15) readonly buffer Groups { uvec4 groups[]; };
-layout(std430, set = 0, binding = 16) readonly buffer Ranges { uvec2 ranges[]; };
+layout(std430, set = 0, binding = EXCHANGE_GROUP_ORDER) readonly buffer GroupOrder { uint group_order[]; };
+layout(std430, set = 0, binding = EXCHANGE_GROUPS) readonly buffer Groups { uvec4 groups[]; };
+layout(std430, set = 0, binding = EXCHANGE_RANGES) readonly buffer Ranges { uvec2 ranges[]; };
 #if TREE == 4
-layout(std430, set = 0, binding = 17) readonly buffer GroupAggregates { uint group_aggregates[]; };
+layout(std430, set = 0, binding = EXCHANGE_GROUP_AGGREGATES) readonly buffer GroupAggregates { uint group_aggregates[]; };
 #endif
 // The senders of the pair ranges, read through the texture path (uniform texel buffers over
 // the same buffers): Morton order, the leaf cloud (2 texels per element) and this bounce's
 // exitance (2 per element).
-layout(set = 0, binding = 18) uniform samplerBuffer leaf_texels;
-layout(set = 0, binding = 19) uniform usamplerBuffer sorted_texels;
-layout(set = 0, binding = 20) uniform samplerBuffer exitance_texels;
+layout(set = 0, binding = EXCHANGE_LEAF_TEXELS) uniform samplerBuffer leaf_texels;
+layout(set = 0, binding = EXCHANGE_SORTED_TEXELS) uniform usamplerBuffer sorted_texels;
+layout(set = 0, binding = EXCHANGE_EXITANCE_TEXELS) uniform samplerBuffer exitance_texels;
 #if TREE == 4
 // The group's aggregates, by far slot: 3 texels of geometry (centroid and mean sender area; the
 // tensor's diagonal and Σ A; its off-diagonal) and the 11 texels of the slot's NodeExitanceGpu.
-layout(set = 0, binding = 22) uniform samplerBuffer far_geometry_texels;
-layout(set = 0, binding = 23) uniform samplerBuffer far_exitance_texels;
+layout(set = 0, binding = EXCHANGE_FAR_GEOMETRY_TEXELS) uniform samplerBuffer far_geometry_texels;
+layout(set = 0, binding = EXCHANGE_FAR_EXITANCE_TEXELS) uniform samplerBuffer far_exitance_texels;
 #endif
 #define EXCHANGE_VALUES 1
 #endif
@@ -65,9 +65,9 @@ layout(set = 0, binding = 23) uniform samplerBuffer far_exitance_texels;
 // term, per pair term of its list and per invocation, the codes of the invocation's RPT receivers
 // (one texel: PAIR_CODE_FORMAT); per receiver, its pair form factors' sums per face. PAIR_CACHE 1
 // gathers live and writes them, 2 reads them instead of evaluating the pairs.
-layout(std430, set = 0, binding = 26) readonly buffer PairOffsets { uint pair_offset[]; };
+layout(std430, set = 0, binding = EXCHANGE_PAIR_OFFSETS) readonly buffer PairOffsets { uint pair_offset[]; };
 // The senders' exitance in Morton order, both faces in one texel (sender_exitance.comp).
-layout(set = 0, binding = 28) uniform usamplerBuffer sender_texels;
+layout(set = 0, binding = EXCHANGE_SENDER_TEXELS) uniform usamplerBuffer sender_texels;
 void sender_exitance(uint j, out vec3 b_front, out vec3 b_back) {
     uvec4 p = texelFetch(sender_texels, int(j));
     float m = uintBitsToFloat(p.w);
@@ -76,31 +76,31 @@ void sender_exitance(uint j, out vec3 b_front, out vec3 b_back) {
     b_back = vec3(b.y, c);
 }
 #if PAIR_CACHE == 1
-layout(PAIR_CODE_FORMAT, set = 0, binding = 24) uniform writeonly uimageBuffer pair_codes_out;
-layout(std430, set = 0, binding = 25) writeonly buffer PairSums { vec2 pair_sums_out[]; };
+layout(PAIR_CODE_FORMAT, set = 0, binding = EXCHANGE_PAIR_CODES) uniform writeonly uimageBuffer pair_codes_out;
+layout(std430, set = 0, binding = EXCHANGE_PAIR_SUMS) writeonly buffer PairSums { vec2 pair_sums_out[]; };
 #else
-layout(set = 0, binding = 24) uniform usamplerBuffer pair_codes;
-layout(std430, set = 0, binding = 25) readonly buffer PairSums { vec2 pair_sums[]; };
+layout(set = 0, binding = EXCHANGE_PAIR_CODES) uniform usamplerBuffer pair_codes;
+layout(std430, set = 0, binding = EXCHANGE_PAIR_SUMS) readonly buffer PairSums { vec2 pair_sums[]; };
 #endif
 #endif
-layout(std430, set = 0, binding = 4) readonly buffer ExitanceIn { vec4 b_in[]; };
-layout(std430, set = 0, binding = 5) writeonly buffer LeafIndirect { vec4 e_ind[]; };
+layout(std430, set = 0, binding = EXCHANGE_EXITANCE_IN) readonly buffer ExitanceIn { vec4 b_in[]; };
+layout(std430, set = 0, binding = EXCHANGE_LEAF_INDIRECT) writeonly buffer LeafIndirect { vec4 e_ind[]; };
 #if NEXT_BOUNCE
-layout(std430, set = 0, binding = 6) readonly buffer DirectExitance { vec4 b_direct[]; };
-layout(std430, set = 0, binding = 7) writeonly buffer ExitanceOut { vec4 b_out[]; };
-layout(std430, set = 0, binding = 8) readonly buffer Materials { MaterialData materials[]; };
+layout(std430, set = 0, binding = EXCHANGE_DIRECT_EXITANCE) readonly buffer DirectExitance { vec4 b_direct[]; };
+layout(std430, set = 0, binding = EXCHANGE_EXITANCE_OUT) writeonly buffer ExitanceOut { vec4 b_out[]; };
+layout(std430, set = 0, binding = EXCHANGE_MATERIALS) readonly buffer Materials { MaterialData materials[]; };
 #endif
 
-layout(std430, set = 0, binding = 9) writeonly buffer NeighbourCount { uint neighbour_count[]; };
+layout(std430, set = 0, binding = EXCHANGE_NEIGHBOUR_COUNT) writeonly buffer NeighbourCount { uint neighbour_count[]; };
 #if GROUND
 // Per element, its view of the ground through the canopy (GroundView: the ground-plane term's)
 // and that view's linear fit (GroundFit); per far-field slot, its senders' area-weighted mean fit
 // (ExchangeTree::far_fits): the ground's patches see senders through the fits, toward the patch
 // (ground_view_toward).
-layout(std430, set = 0, binding = 11) readonly buffer GroundViews { GroundView ground_views[]; };
-layout(std430, set = 0, binding = 12) readonly buffer GroundFits { GroundFit ground_fits[]; };
+layout(std430, set = 0, binding = EXCHANGE_GROUND_VIEWS) readonly buffer GroundViews { GroundView ground_views[]; };
+layout(std430, set = 0, binding = EXCHANGE_GROUND_FITS) readonly buffer GroundFits { GroundFit ground_fits[]; };
 #if TREE == 2 || TREE == 4
-layout(std430, set = 0, binding = 13) readonly buffer FarGroundFits { GroundFit far_ground_fits[]; };
+layout(std430, set = 0, binding = EXCHANGE_FAR_GROUND_FITS) readonly buffer FarGroundFits { GroundFit far_ground_fits[]; };
 #endif
 #define SENDER_GROUND_VIEW(i, u) ground_view_toward(ground_fits[i].slope_offset, u)
 #endif

@@ -9,21 +9,21 @@
 
 layout(local_size_x = 64) in;
 layout(push_constant) uniform PushBlock { ExchangePush push; };
-layout(set = 0, binding = 0) uniform FrameBlock { FrameUniforms frame; };
-layout(std430, set = 0, binding = 1) readonly buffer Leaves { LeafGpu leaves[]; };
-layout(std430, set = 0, binding = 2) readonly buffer Materials { MaterialData materials[]; };
+layout(set = 0, binding = SHADING_FRAME) uniform FrameBlock { FrameUniforms frame; };
+layout(std430, set = 0, binding = SHADING_LEAVES) readonly buffer Leaves { LeafGpu leaves[]; };
+layout(std430, set = 0, binding = SHADING_MATERIALS) readonly buffer Materials { MaterialData materials[]; };
 #if SUN_MODE >= 2
-layout(set = 0, binding = 4) uniform sampler2DArrayShadow shadow_map;
+layout(set = 0, binding = SHADING_SHADOW_MAP) uniform sampler2DArrayShadow shadow_map;
 #endif
 #if SUN_MODE >= 3
-layout(set = 0, binding = 5) uniform sampler3D canopy;
+layout(set = 0, binding = SHADING_CANOPY_DENSITY) uniform sampler3D canopy;
 #endif
 #if SKY_MODE == 2
-layout(set = 0, binding = 12) uniform sampler3D sky_visibility_field;
+layout(set = 0, binding = SHADING_SKY_VISIBILITY) uniform sampler3D sky_visibility_field;
 #endif
-layout(std430, set = 0, binding = 6) writeonly buffer DirectExitance { vec4 b_direct[]; };
+layout(std430, set = 0, binding = SHADING_DIRECT_EXITANCE) writeonly buffer DirectExitance { vec4 b_direct[]; };
 #if IRRADIANCE == 1
-layout(std430, set = 0, binding = 13) writeonly buffer DirectIrradiance { vec4 e_direct[]; };
+layout(std430, set = 0, binding = SHADING_DIRECT_IRRADIANCE) writeonly buffer DirectIrradiance { vec4 e_direct[]; };
 #endif
 
 #include "lighting.glsl"

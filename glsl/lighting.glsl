@@ -1,7 +1,7 @@
 // Direct-light visibility shared by the forward pass and the per-leaf direct pass (one
 // implementation of eq. 4-8/4-9's V·Att and of the sky visibility). The includer declares `frame`
-// and, per SUN_MODE/SKY_MODE, `shadow_map` (binding 4), `canopy` (binding 5, the leaf-area
-// density) and `sky_visibility_field` (binding 12).
+// and, per SUN_MODE/SKY_MODE, `shadow_map` (SHADING_SHADOW_MAP), `canopy` (SHADING_CANOPY_DENSITY, the leaf-area
+// density) and `sky_visibility_field` (SHADING_SKY_VISIBILITY).
 #ifndef SYLVA_LIGHTING_GLSL
 #define SYLVA_LIGHTING_GLSL
 

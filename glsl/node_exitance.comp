@@ -7,12 +7,12 @@
 
 layout(local_size_x = 64) in;
 layout(push_constant) uniform PushBlock { ExchangePush push; };
-layout(std430, set = 0, binding = 0) readonly buffer Leaves { LeafGpu leaves[]; };
-layout(std430, set = 0, binding = 1) readonly buffer Nodes { NodeGpu nodes[]; };
-layout(std430, set = 0, binding = 2) readonly buffer Sorted { uint sorted_leaves[]; };
-layout(std430, set = 0, binding = 3) readonly buffer FarNodes { uint far_nodes[]; };
-layout(std430, set = 0, binding = 4) readonly buffer ExitanceIn { vec4 b_in[]; };
-layout(std430, set = 0, binding = 5) writeonly buffer NodeExitance { NodeExitanceGpu node_exitance[]; };
+layout(std430, set = 0, binding = FAR_FIELD_LEAVES) readonly buffer Leaves { LeafGpu leaves[]; };
+layout(std430, set = 0, binding = FAR_FIELD_NODES) readonly buffer Nodes { NodeGpu nodes[]; };
+layout(std430, set = 0, binding = FAR_FIELD_SORTED) readonly buffer Sorted { uint sorted_leaves[]; };
+layout(std430, set = 0, binding = FAR_FIELD_FAR_NODES) readonly buffer FarNodes { uint far_nodes[]; };
+layout(std430, set = 0, binding = FAR_FIELD_EXITANCE_IN) readonly buffer ExitanceIn { vec4 b_in[]; };
+layout(std430, set = 0, binding = FAR_FIELD_NODE_EXITANCE) writeonly buffer NodeExitance { NodeExitanceGpu node_exitance[]; };
 
 void main() {
     uint slot = gl_GlobalInvocationID.x;

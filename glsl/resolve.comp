@@ -1,20 +1,20 @@
 #version 460
 // Supersample resolve: each output pixel is the mean of its factor × factor samples, a box filter
 // over the pixel (the path tracer's pixel filter, reference/mod.rs), per image of the forward
-// pass (IMAGES of them: image i's samples at binding i, its pixels at binding 3 + i).
+// pass (IMAGES of them: image i's samples at RESOLVE_SAMPLES_i, its pixels at RESOLVE_PIXELS_i).
 #include "shared.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(push_constant) uniform PushBlock { ResolvePush push; };
-layout(set = 0, binding = 0, rgba32f) uniform readonly image2D samples0;
-layout(set = 0, binding = 3, rgba32f) uniform writeonly image2D pixels0;
+layout(set = 0, binding = RESOLVE_SAMPLES_0, rgba32f) uniform readonly image2D samples0;
+layout(set = 0, binding = RESOLVE_PIXELS_0, rgba32f) uniform writeonly image2D pixels0;
 #if IMAGES >= 2
-layout(set = 0, binding = 1, rgba32f) uniform readonly image2D samples1;
-layout(set = 0, binding = 4, rgba32f) uniform writeonly image2D pixels1;
+layout(set = 0, binding = RESOLVE_SAMPLES_1, rgba32f) uniform readonly image2D samples1;
+layout(set = 0, binding = RESOLVE_PIXELS_1, rgba32f) uniform writeonly image2D pixels1;
 #endif
 #if IMAGES >= 3
-layout(set = 0, binding = 2, rgba32f) uniform readonly image2D samples2;
-layout(set = 0, binding = 5, rgba32f) uniform writeonly image2D pixels2;
+layout(set = 0, binding = RESOLVE_SAMPLES_2, rgba32f) uniform readonly image2D samples2;
+layout(set = 0, binding = RESOLVE_PIXELS_2, rgba32f) uniform writeonly image2D pixels2;
 #endif
 
 // Mean of the samples of pixel p in `samples`, stored into `pixels`.

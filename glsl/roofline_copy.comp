@@ -3,8 +3,8 @@
 // buffer to another, one per invocation (16 bytes read and 16 written each).
 layout(local_size_x = 64) in;
 layout(push_constant) uniform Push { uint count; uint pad[3]; } push;
-layout(std430, set = 0, binding = 0) readonly buffer In { vec4 src[]; };
-layout(std430, set = 0, binding = 1) writeonly buffer Out { vec4 dst[]; };
+layout(std430, set = 0, binding = ROOFLINE_COPY_IN) readonly buffer In { vec4 src[]; };
+layout(std430, set = 0, binding = ROOFLINE_COPY_OUT) writeonly buffer Out { vec4 dst[]; };
 
 void main() {
     uint i = gl_GlobalInvocationID.x;

@@ -4,7 +4,7 @@
 // work cannot be removed). 2 × 4 × CHAINS flops per step.
 layout(local_size_x = 64) in;
 layout(push_constant) uniform Push { uint iterations; uint pad[3]; } push;
-layout(std430, set = 0, binding = 0) writeonly buffer Out { vec4 result[]; };
+layout(std430, set = 0, binding = ROOFLINE_FMA_OUT) writeonly buffer Out { vec4 result[]; };
 
 #define CHAINS 8
 

@@ -9,39 +9,39 @@
 // (passes::scene::Outputs::Total), instead of one image per component.
 #include "shared.glsl"
 
-layout(set = 0, binding = 0) uniform FrameBlock { FrameUniforms frame; };
+layout(set = 0, binding = SHADING_FRAME) uniform FrameBlock { FrameUniforms frame; };
 layout(push_constant) uniform PushBlock { DrawPush push; };
 // The leaf textures: sRGB-encoded colour in rgb (the optics' pattern), the alpha mask in a
 // (scene_depth.frag).
-layout(set = 0, binding = 3) uniform sampler2DArray leaf_texture;
-layout(std430, set = 0, binding = 2) readonly buffer Materials { MaterialData materials[]; };
+layout(set = 0, binding = SHADING_LEAF_TEXTURE) uniform sampler2DArray leaf_texture;
+layout(std430, set = 0, binding = SHADING_MATERIALS) readonly buffer Materials { MaterialData materials[]; };
 #if SUN_MODE >= 2
-layout(set = 0, binding = 4) uniform sampler2DArrayShadow shadow_map;
+layout(set = 0, binding = SHADING_SHADOW_MAP) uniform sampler2DArrayShadow shadow_map;
 #endif
 #if SUN_MODE >= 3
 // The canopy field's leaf-area density u_L (m²/m³).
-layout(set = 0, binding = 5) uniform sampler3D canopy;
+layout(set = 0, binding = SHADING_CANOPY_DENSITY) uniform sampler3D canopy;
 #endif
 #if SKY_MODE == 2
 // The canopy field's sky visibility per cell (forest::canopy::SkyVisibility).
-layout(set = 0, binding = 12) uniform sampler3D sky_visibility_field;
+layout(set = 0, binding = SHADING_SKY_VISIBILITY) uniform sampler3D sky_visibility_field;
 #endif
 #if IND_MODE == 1 || IND_MODE == 3
-layout(std430, set = 0, binding = 6) readonly buffer LeafIndirect { vec4 e_ind[]; };
-layout(std430, set = 0, binding = 7) readonly buffer DirectExitance { vec4 b_direct[]; };
-layout(std430, set = 0, binding = 8) readonly buffer NeighbourCount { uint neighbour_count[]; };
+layout(std430, set = 0, binding = SHADING_LEAF_INDIRECT) readonly buffer LeafIndirect { vec4 e_ind[]; };
+layout(std430, set = 0, binding = SHADING_DIRECT_EXITANCE) readonly buffer DirectExitance { vec4 b_direct[]; };
+layout(std430, set = 0, binding = SHADING_NEIGHBOUR_COUNT) readonly buffer NeighbourCount { uint neighbour_count[]; };
 // The same E_ind as texels: the ground's four patches per sample are read through the texture
 // path (on a CPU device a storage-buffer load at a varying index is a loop over the lanes).
-layout(set = 0, binding = 11) uniform samplerBuffer e_ind_texels;
+layout(set = 0, binding = SHADING_INDIRECT_TEXELS) uniform samplerBuffer e_ind_texels;
 // The ground's exitance after the bounces: B_direct + a·E_ind/π of its patches.
 #define GROUND_B(k) (b_direct[2u * (k)].rgb + materials[frame.ground_ids.w].albedo.rgb / PI * e_ind[2u * (k)].rgb)
 #include "exchange.glsl"
 #elif IND_MODE == 2
-layout(std430, set = 0, binding = 6) readonly buffer Leaves { LeafGpu leaves[]; };
-layout(std430, set = 0, binding = 7) readonly buffer DirectExitance { vec4 b_direct[]; };
-layout(std430, set = 0, binding = 8) readonly buffer Kernels { KernelGpu kernels[]; };
-layout(std430, set = 0, binding = 9) readonly buffer ListOffsets { uint list_offsets[]; };
-layout(std430, set = 0, binding = 10) readonly buffer Lists { uint neighbour_list[]; };
+layout(std430, set = 0, binding = SHADING_LEAVES) readonly buffer Leaves { LeafGpu leaves[]; };
+layout(std430, set = 0, binding = SHADING_DIRECT_EXITANCE) readonly buffer DirectExitance { vec4 b_direct[]; };
+layout(std430, set = 0, binding = SHADING_KERNELS) readonly buffer Kernels { KernelGpu kernels[]; };
+layout(std430, set = 0, binding = SHADING_LIST_OFFSETS) readonly buffer ListOffsets { uint list_offsets[]; };
+layout(std430, set = 0, binding = SHADING_NEIGHBOUR_LISTS) readonly buffer Lists { uint neighbour_list[]; };
 #define EXCHANGE_B(slot) b_direct[slot]
 #include "exchange.glsl"
 #endif

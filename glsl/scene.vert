@@ -26,7 +26,7 @@ layout(location = 10) in vec4 inst_leaf_transmittance;
 layout(location = 11) in vec4 inst_albedo;
 #endif
 
-layout(set = 0, binding = 0) uniform FrameBlock { FrameUniforms frame; };
+layout(set = 0, binding = SHADING_FRAME) uniform FrameBlock { FrameUniforms frame; };
 
 layout(location = 0) out vec3 v_position;
 layout(location = 1) out vec3 v_normal;
@@ -39,7 +39,7 @@ layout(location = 5) out vec3 v_bark_e;
 layout(location = 6) flat out uint v_bark;
 #endif
 #if LEAF_IND || BARK_IND
-layout(std430, set = 0, binding = 6) readonly buffer LeafIndirect { vec4 e_ind[]; };
+layout(std430, set = 0, binding = SHADING_LEAF_INDIRECT) readonly buffer LeafIndirect { vec4 e_ind[]; };
 #endif
 // f for light arriving on the face the eye sees (reflection) and on the other (transmission).
 layout(location = 7) flat out vec3 v_f_same;

@@ -5,7 +5,7 @@
 #include "shared.glsl"
 
 layout(push_constant) uniform PushBlock { DrawPush push; };
-layout(set = 0, binding = 3) uniform sampler2DArray leaf_alpha;
+layout(set = 0, binding = SHADING_LEAF_TEXTURE) uniform sampler2DArray leaf_alpha;
 layout(location = 2) in vec2 v_uv;
 
 // Coverage samples per pixel of the attachments (render.msaa): 1, or 4 at Vulkan's standard

@@ -7,9 +7,9 @@
 
 layout(local_size_x = 64) in;
 layout(push_constant) uniform PushBlock { ExchangePush push; };
-layout(std430, set = 0, binding = 0) readonly buffer Sorted { uint sorted_leaves[]; };
-layout(std430, set = 0, binding = 1) readonly buffer ExitanceIn { vec4 b_in[]; };
-layout(std430, set = 0, binding = 2) writeonly buffer Senders { uvec4 senders[]; };
+layout(std430, set = 0, binding = SENDERS_SORTED) readonly buffer Sorted { uint sorted_leaves[]; };
+layout(std430, set = 0, binding = SENDERS_EXITANCE_IN) readonly buffer ExitanceIn { vec4 b_in[]; };
+layout(std430, set = 0, binding = SENDERS_SENDERS) writeonly buffer Senders { uvec4 senders[]; };
 
 void main() {
     uint j = gl_GlobalInvocationID.x;

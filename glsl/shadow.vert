@@ -8,7 +8,7 @@ layout(location = 3) in vec2 in_uv;
 // Per instance (binding 1, src/passes/mod.rs INSTANCE_ATTRIBUTES): InstanceData's model matrix.
 layout(location = 4) in mat4 inst_model;
 
-layout(set = 0, binding = 0) uniform FrameBlock { FrameUniforms frame; };
+layout(set = 0, binding = SHADING_FRAME) uniform FrameBlock { FrameUniforms frame; };
 
 layout(location = 0) out vec2 v_uv;
 

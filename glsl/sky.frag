@@ -2,8 +2,8 @@
 // Sky background: the radiance the camera sees straight from the sky (part of the `sky` component).
 #include "shared.glsl"
 
-layout(set = 0, binding = 0) uniform FrameBlock { FrameUniforms frame; };
-layout(set = 0, binding = 1) uniform sampler2D sky_equirect;
+layout(set = 0, binding = SKY_FRAME) uniform FrameBlock { FrameUniforms frame; };
+layout(set = 0, binding = SKY_RADIANCE) uniform sampler2D sky_equirect;
 
 layout(location = 0) in vec2 v_ndc;
 layout(location = SKY_LOCATION) out vec4 out_sky;

@@ -1,20 +1,20 @@
 #version 460
 // Sum of the requested images × exposure, through the tone curve (clamp or filmic), sRGB-encoded,
 // packed RGBA8 (docs/lighting.md "Display"; the CPU oracle is src/display.rs). The forward pass's
-// IMAGES images (each one light component, or their sum) at bindings 0 …; bit i of
+// IMAGES images (each one light component, or their sum) at TONEMAP_IMAGE_0 …; bit i of
 // `image_mask` adds image i.
 #include "shared.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(push_constant) uniform PushBlock { TonemapPush push; };
-layout(set = 0, binding = 0, rgba32f) uniform readonly image2D image0;
+layout(set = 0, binding = TONEMAP_IMAGE_0, rgba32f) uniform readonly image2D image0;
 #if IMAGES >= 2
-layout(set = 0, binding = 1, rgba32f) uniform readonly image2D image1;
+layout(set = 0, binding = TONEMAP_IMAGE_1, rgba32f) uniform readonly image2D image1;
 #endif
 #if IMAGES >= 3
-layout(set = 0, binding = 2, rgba32f) uniform readonly image2D image2;
+layout(set = 0, binding = TONEMAP_IMAGE_2, rgba32f) uniform readonly image2D image2;
 #endif
-layout(std430, set = 0, binding = 3) writeonly buffer Pixels { uint pixels[]; };
+layout(std430, set = 0, binding = TONEMAP_PIXELS) writeonly buffer Pixels { uint pixels[]; };
 
 // Narkowicz 2015 ACES fit (display::filmic).
 vec3 filmic(vec3 x) {

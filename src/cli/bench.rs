@@ -58,7 +58,7 @@ pub struct BenchArgs {
     /// Markdown).
     #[arg(long = "variant", value_name = "NAME:SETS")]
     pub variants: Vec<String>,
-    /// Measure the device's FMA rate and memory bandwidth first (`gpu::roofline`) and report each
+    /// Measure the device's FMA rate and memory bandwidth first (`passes::roofline`) and report each
     /// point's exchange against them.
     #[arg(long)]
     pub roofline: bool,
@@ -122,7 +122,7 @@ const FLOPS_PER_PAIR_TERM: f64 = 45.0;
 
 /// The exchange's terms per second (each receiver's evaluation of one pair or aggregate, every
 /// bounce), their flops against the FMA peak.
-fn exchange_roofline(p: &Point, r: crate::gpu::roofline::Roofline) -> Value {
+fn exchange_roofline(p: &Point, r: crate::passes::roofline::Roofline) -> Value {
     let Some(x) = &p.exchange else {
         return json!(null);
     };
@@ -399,12 +399,12 @@ fn axis(values: &[String]) -> Vec<Option<&str>> {
 }
 
 /// The device's roofline (`--roofline`): its FMA rate and memory bandwidth.
-fn measure_roofline(gpu: &Gpu, a: &BenchArgs) -> Result<Option<crate::gpu::roofline::Roofline>> {
+fn measure_roofline(gpu: &Gpu, a: &BenchArgs) -> Result<Option<crate::passes::roofline::Roofline>> {
     if !a.roofline {
         return Ok(None);
     }
     progress!("bench: measuring the roofline …");
-    let r = crate::gpu::roofline::Roofline::measure(gpu).context("measuring the roofline")?;
+    let r = crate::passes::roofline::Roofline::measure(gpu).context("measuring the roofline")?;
     if !a.json {
         out!(
             "roofline on {}: FMA {:.1} GFLOP/s, memory {:.1} GB/s",
@@ -422,7 +422,7 @@ fn measure_group(
     gpu: &Gpu,
     a: &BenchArgs,
     mut group: Vec<(String, Measurement)>,
-    roofline: Option<crate::gpu::roofline::Roofline>,
+    roofline: Option<crate::passes::roofline::Roofline>,
 ) -> Result<Vec<(Point, (u32, u32))>> {
     for f in 0..a.warmup + a.frames {
         progress!(

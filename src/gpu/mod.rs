@@ -6,7 +6,6 @@
 //! resource can never outlive the device it was made on.
 
 mod resources;
-pub mod roofline;
 pub mod shaders;
 pub mod sync;
 mod timestamps;

@@ -348,6 +348,7 @@ impl DeferredCompute {
 }
 
 /// A descriptor write that is being assembled.
+#[derive(Clone, Copy)]
 pub enum Desc<'a> {
     Uniform(&'a Buffer),
     Storage(&'a Buffer),
@@ -386,12 +387,26 @@ pub fn compute_pipeline<P>(
 /// constants.
 fn compute_layout<P>(ctx: &Arc<Context>, writes: &[(u32, Desc)]) -> GpuResult<Layout> {
     let cs = vk::ShaderStageFlags::COMPUTE;
-    let bindings: Vec<_> = writes
+    let staged: Vec<_> = writes.iter().map(|(b, d)| (*b, cs, *d)).collect();
+    written_layout(ctx, &staged, std::mem::size_of::<P>() as u32, cs)
+}
+
+/// A layout whose one set holds exactly `items` — (binding, the stages that read it, what it
+/// holds), the descriptor types derived from what each holds, so the layout and the writes cannot
+/// disagree — written now, with `push_bytes` of push constants for `push_stages`.
+pub fn written_layout(
+    ctx: &Arc<Context>,
+    items: &[(u32, vk::ShaderStageFlags, Desc)],
+    push_bytes: u32,
+    push_stages: vk::ShaderStageFlags,
+) -> GpuResult<Layout> {
+    let bindings: Vec<_> = items
         .iter()
-        .map(|(b, d)| (*b, d.descriptor_type(), cs))
+        .map(|(b, stages, d)| (*b, d.descriptor_type(), *stages))
         .collect();
-    let layout = make_layout(ctx, &bindings, std::mem::size_of::<P>() as u32, cs)?;
-    write_set(ctx, layout.set, writes);
+    let layout = make_layout(ctx, &bindings, push_bytes, push_stages)?;
+    let writes: Vec<_> = items.iter().map(|(b, _, d)| (*b, *d)).collect();
+    write_set(ctx, layout.set, &writes);
     Ok(layout)
 }
 

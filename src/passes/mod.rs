@@ -1,8 +1,11 @@
 //! One file per pass, each owning its pipeline, layouts and resources, recording into a command
 //! buffer it is given. Passes receive what they need as arguments.
 
+/// The descriptor binding slots, declared once for the passes, build.rs and the GLSL.
+pub mod bindings;
 pub mod geometry;
 pub mod resolve;
+pub mod roofline;
 pub mod scene;
 pub mod shadow;
 pub mod shared;
@@ -112,6 +115,47 @@ mod tests {
             }
         }
         out
+    }
+
+    /// The binding slots are declared in one place only: no shader in `glsl/` writes a binding
+    /// number (each names a slot of `bindings`, which build.rs defines), every slot a shader
+    /// names is declared, and within an interface each slot has one name and one number.
+    #[test]
+    fn binding_slots_are_declared_once() {
+        let declared: Vec<String> = bindings::defines().into_iter().map(|d| d.0).collect();
+        let mut used = 0;
+        for entry in std::fs::read_dir("glsl").expect("glsl/") {
+            let path = entry.expect("a glsl/ entry").path();
+            let src = std::fs::read_to_string(&path).expect("a shader");
+            for (n, line) in src.lines().enumerate() {
+                let Some((_, rest)) = line.split_once("binding = ") else {
+                    continue;
+                };
+                let slot: String = rest
+                    .chars()
+                    .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                    .collect();
+                let at = format!("{}:{}", path.display(), n + 1);
+                assert!(
+                    !slot.starts_with(|c: char| c.is_ascii_digit()),
+                    "{at}: a binding number ({slot}) instead of a slot of passes::bindings"
+                );
+                assert!(declared.contains(&slot), "{at}: `{slot}` is not declared");
+                used += 1;
+            }
+        }
+        assert!(used >= 80, "only {used} bindings found in glsl/");
+        for (prefix, slots) in bindings::INTERFACES {
+            for (i, (name, slot)) in slots.iter().enumerate() {
+                for (other, other_slot) in &slots[..i] {
+                    assert_ne!(name, other, "{prefix}: {name} declared twice");
+                    assert_ne!(
+                        slot, other_slot,
+                        "{prefix}: {name} and {other} share slot {slot}"
+                    );
+                }
+            }
+        }
     }
 
     /// The variants build.rs compiled are the ones `variants::all` declares, each once: a key a

@@ -4,6 +4,7 @@
 //! filters its samples). Only built when `s > 1`: at `s = 1` the forward pass's images are the
 //! output.
 
+use super::bindings::resolve;
 use super::scene::{mask_name, ForwardImage, ScenePass, COMPONENT_FORMAT};
 use super::shared::ResolvePush;
 use crate::gpu::util::{self, Desc, Pipeline};
@@ -49,11 +50,13 @@ impl ResolvePass {
                 })
             })
             .collect::<GpuResult<Vec<_>>>()?;
-        // Image i's samples at binding i, its pixels at binding 3 + i.
         let mut writes = Vec::new();
-        for (i, (s, d)) in samples.images.iter().zip(&images).enumerate() {
-            writes.push((i as u32, Desc::StorageImage(&s.image)));
-            writes.push((3 + i as u32, Desc::StorageImage(&d.image)));
+        for (&(from, to), (s, d)) in resolve::IMAGES
+            .iter()
+            .zip(samples.images.iter().zip(&images))
+        {
+            writes.push((from, Desc::StorageImage(&s.image)));
+            writes.push((to, Desc::StorageImage(&d.image)));
         }
         let variant = super::variants::OverImages {
             file: super::variants::OverImages::RESOLVE,

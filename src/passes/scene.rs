@@ -9,6 +9,7 @@
 //! resolves the samples' average into the component images (the box filter of
 //! [`super::resolve`] over the finer coverage grid).
 
+use super::bindings::shading;
 use super::geometry::{SceneGeometry, Surface};
 use super::shadow::ShadowPass;
 use super::shared::DrawPush;
@@ -124,17 +125,19 @@ pub struct SceneInputs<'a> {
     pub indirect: Option<IndirectSource<'a>>,
 }
 
-/// The shadow map (binding 4), the canopy's density (binding 5) and its sky visibility (binding
-/// 12), each when the variant reads it;
-/// shared by the forward pass and the per-leaf direct pass (`glsl/lighting.glsl`).
+/// The shadow map, the canopy's density and its sky visibility (`bindings::shading`), each when
+/// the variant reads it; shared by the forward pass and the per-leaf direct pass
+/// (`glsl/lighting.glsl`).
 pub fn bind_light_inputs<'a>(
     sun: SunShading,
     sky: SkyShading,
     inputs: &SceneInputs<'a>,
     stages: vk::ShaderStageFlags,
-    bindings: &mut Vec<(u32, vk::DescriptorType, vk::ShaderStageFlags)>,
-    writes: &mut Vec<(u32, Desc<'a>)>,
+    items: &mut Vec<Bound<'a>>,
 ) {
+    let sampled = |(img, smp): (&'a Image, &'a Sampler)| {
+        Desc::Sampled(img, smp.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)
+    };
     if matches!(
         sun,
         SunShading::ShadowMap | SunShading::Density | SunShading::Hybrid
@@ -142,36 +145,24 @@ pub fn bind_light_inputs<'a>(
         let s = inputs
             .shadow
             .expect("shadowed variants are built with a shadow pass");
-        bindings.push((4, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, stages));
-        writes.push((
-            4,
-            Desc::Sampled(
-                &s.map,
-                s.sampler.raw,
-                vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-            ),
-        ));
+        items.push((shading::SHADOW_MAP, stages, sampled((&s.map, &s.sampler))));
     }
     let grids = [
         (
-            5,
+            shading::CANOPY_DENSITY,
             matches!(sun, SunShading::Density | SunShading::Hybrid),
             inputs.canopy_density,
         ),
         (
-            12,
+            shading::SKY_VISIBILITY,
             sky == SkyShading::CanopyVisibility,
             inputs.sky_visibility,
         ),
     ];
     for (binding, read, grid) in grids {
         if read {
-            let (img, smp) = grid.expect("canopy variants are built with the canopy's grids");
-            bindings.push((binding, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, stages));
-            writes.push((
-                binding,
-                Desc::Sampled(img, smp.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL),
-            ));
+            let grid = grid.expect("canopy variants are built with the canopy's grids");
+            items.push((binding, stages, sampled(grid)));
         }
     }
 }
@@ -195,7 +186,7 @@ pub struct ScenePass {
     /// Every sample is written by a surface or by the sky background (the sky pass draws where
     /// no surface is): the images need no clear.
     covered: bool,
-    /// Per-leaf `E_ind` as texels (binding 11: the ground's bilinear lookups), for the sets of
+    /// Per-leaf `E_ind` as texels (`bindings::shading::INDIRECT_TEXELS`: the ground's bilinear lookups), for the sets of
     /// the shading pipelines (dropped after them: declared after `shading`).
     _e_ind_texels: Option<TexelView>,
     /// The depth image holds the visible depth of the view being drawn (kept from the last
@@ -205,8 +196,8 @@ pub struct ScenePass {
     pub height: u32,
 }
 
-/// A descriptor binding: slot, type, stages.
-type Binding = (u32, vk::DescriptorType, vk::ShaderStageFlags);
+/// A descriptor binding: slot, the stages that read it, what it holds.
+pub type Bound<'a> = (u32, vk::ShaderStageFlags, Desc<'a>);
 
 /// The forward pass's images at `width`×`height`: one output per mask, their multisampled
 /// attachments (with `samples` > 1) and the depth.
@@ -280,30 +271,18 @@ fn depth_pipelines(
     samples: u32,
 ) -> GpuResult<(Option<Pipeline>, Option<Pipeline>)> {
     let (fs, vs) = (vk::ShaderStageFlags::FRAGMENT, vk::ShaderStageFlags::VERTEX);
-    let depth_bindings = [
-        (0, vk::DescriptorType::UNIFORM_BUFFER, vs),
-        (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
-    ];
-    let depth_writes = [
-        (0, Desc::Uniform(frame)),
-        (
-            3,
-            Desc::Sampled(
-                &geometry.leaf_texture,
-                geometry.leaf_sampler.raw,
-                vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-            ),
-        ),
+    let depth_items = [
+        (shading::FRAME, vs, Desc::Uniform(frame)),
+        (shading::LEAF_TEXTURE, fs, geometry.leaf_texture_sampled()),
     ];
     let formats = vec![COMPONENT_FORMAT; n_targets];
     let depth_pipeline = |fragment: Option<&str>| -> GpuResult<Pipeline> {
-        let layout = util::make_layout(
+        let layout = util::written_layout(
             ctx,
-            &depth_bindings,
+            &depth_items,
             std::mem::size_of::<DrawPush>() as u32,
             fs,
         )?;
-        util::write_set(ctx, layout.set, &depth_writes);
         let vertex = super::variants::SceneVert::Depth.variant().key;
         util::graphics_pipeline(
             ctx,
@@ -342,29 +321,16 @@ fn shading_bindings<'a>(
     inputs: &SceneInputs<'a>,
     geometry: &'a SceneGeometry,
     e_ind_texels: Option<&'a TexelView>,
-) -> (Vec<Binding>, Vec<(u32, Desc<'a>)>) {
+) -> Vec<Bound<'a>> {
     let (fs, vs) = (vk::ShaderStageFlags::FRAGMENT, vk::ShaderStageFlags::VERTEX);
-    let mut bindings = vec![
-        (0, vk::DescriptorType::UNIFORM_BUFFER, vs | fs),
-        (2, vk::DescriptorType::STORAGE_BUFFER, fs),
-        (3, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
+    let mut items = vec![
+        (shading::FRAME, vs | fs, Desc::Uniform(inputs.frame)),
+        (shading::MATERIALS, fs, Desc::Storage(&geometry.materials)),
+        (shading::LEAF_TEXTURE, fs, geometry.leaf_texture_sampled()),
     ];
-    let mut writes = vec![
-        (0, Desc::Uniform(inputs.frame)),
-        (2, Desc::Storage(&geometry.materials)),
-        (
-            3,
-            Desc::Sampled(
-                &geometry.leaf_texture,
-                geometry.leaf_sampler.raw,
-                vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-            ),
-        ),
-    ];
-    bind_light_inputs(sun, sky, inputs, fs, &mut bindings, &mut writes);
+    bind_light_inputs(sun, sky, inputs, fs, &mut items);
     if let Some(t) = e_ind_texels {
-        bindings.push((11, vk::DescriptorType::UNIFORM_TEXEL_BUFFER, fs));
-        writes.push((11, Desc::Texels(t)));
+        items.push((shading::INDIRECT_TEXELS, fs, Desc::Texels(t)));
     }
     match &inputs.indirect {
         None => {}
@@ -373,34 +339,29 @@ fn shading_bindings<'a>(
             b_direct,
             neighbour_count,
             ..
-        }) => {
-            bindings.push((8, vk::DescriptorType::STORAGE_BUFFER, fs));
-            writes.push((8, Desc::Storage(neighbour_count)));
-            bindings.push((6, vk::DescriptorType::STORAGE_BUFFER, vs | fs));
-            writes.push((6, Desc::Storage(e_ind)));
-            bindings.push((7, vk::DescriptorType::STORAGE_BUFFER, fs));
-            writes.push((7, Desc::Storage(b_direct)));
-        }
+        }) => items.extend([
+            (shading::NEIGHBOUR_COUNT, fs, Desc::Storage(neighbour_count)),
+            (shading::LEAF_INDIRECT, vs | fs, Desc::Storage(e_ind)),
+            (shading::DIRECT_EXITANCE, fs, Desc::Storage(b_direct)),
+        ]),
         Some(IndirectSource::PerFragment {
             leaves,
             b_direct,
             kernels,
             offsets,
             lists,
-        }) => {
-            for (b, buf) in [
-                (6, leaves),
-                (7, b_direct),
-                (8, kernels),
-                (9, offsets),
-                (10, lists),
-            ] {
-                bindings.push((b, vk::DescriptorType::STORAGE_BUFFER, fs));
-                writes.push((b, Desc::Storage(buf)));
-            }
-        }
+        }) => items.extend(
+            [
+                (shading::LEAVES, *leaves),
+                (shading::DIRECT_EXITANCE, *b_direct),
+                (shading::KERNELS, *kernels),
+                (shading::LIST_OFFSETS, *offsets),
+                (shading::NEIGHBOUR_LISTS, *lists),
+            ]
+            .map(|(b, buf)| (b, fs, Desc::Storage(buf))),
+        ),
     }
-    (bindings, writes)
+    items
 }
 
 impl ScenePass {
@@ -441,8 +402,7 @@ impl ScenePass {
             }
             _ => None,
         };
-        let (bindings, writes) =
-            shading_bindings((sun, sky), inputs, geometry, e_ind_texels.as_ref());
+        let items = shading_bindings((sun, sky), inputs, geometry, e_ind_texels.as_ref());
         let formats = vec![COMPONENT_FORMAT; n_targets];
         let masks = vec![vk::ColorComponentFlags::RGBA; n_targets];
         let variant = super::variants::SceneFrag {
@@ -459,8 +419,7 @@ impl ScenePass {
             .into_iter()
             .map(|surface| {
                 let layout =
-                    util::make_layout(ctx, &bindings, std::mem::size_of::<DrawPush>() as u32, fs)?;
-                util::write_set(ctx, layout.set, &writes);
+                    util::written_layout(ctx, &items, std::mem::size_of::<DrawPush>() as u32, fs)?;
                 let pipeline = util::graphics_pipeline(
                     ctx,
                     layout,

@@ -2,6 +2,7 @@
 //! occluder set the sun-visibility mode needs — `full` (leaves, alpha-tested, and bark) and/or
 //! `opaque` (bark only, for the density modes).
 
+use super::bindings::shading;
 use super::geometry::SceneGeometry;
 use super::shared::DrawPush;
 use super::{INSTANCE_MODEL_ATTRIBUTES, INSTANCE_STRIDE, POSITION_UV_ATTRIBUTES, VERTEX_STRIDE};
@@ -62,38 +63,23 @@ impl ShadowPass {
         // constant covers the depth format's quantisation. Together with the receiver's normal offset
         // (FrameUniforms::shadow_params.x) this removes acne on flat leaves.
         let pipeline = |fragment: Option<&'static str>| -> GpuResult<Pipeline> {
-            let layout = util::make_layout(
+            let layout = util::written_layout(
                 ctx,
                 &[
                     (
-                        0,
-                        vk::DescriptorType::UNIFORM_BUFFER,
+                        shading::FRAME,
                         vk::ShaderStageFlags::VERTEX,
+                        Desc::Uniform(frame),
                     ),
                     (
-                        3,
-                        vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
+                        shading::LEAF_TEXTURE,
                         vk::ShaderStageFlags::FRAGMENT,
+                        geometry.leaf_texture_sampled(),
                     ),
                 ],
                 std::mem::size_of::<DrawPush>() as u32,
                 vk::ShaderStageFlags::FRAGMENT,
             )?;
-            util::write_set(
-                ctx,
-                layout.set,
-                &[
-                    (0, Desc::Uniform(frame)),
-                    (
-                        3,
-                        Desc::Sampled(
-                            &geometry.leaf_texture,
-                            geometry.leaf_sampler.raw,
-                            vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-                        ),
-                    ),
-                ],
-            );
             util::graphics_pipeline(
                 ctx,
                 layout,

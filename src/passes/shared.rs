@@ -7,7 +7,7 @@ use bytemuck::{Pod, Zeroable};
 /// Marks a vertex/fragment of bark or ground (no leaf id); mirrors `BARK` in shared.glsl.
 pub const BARK: u32 = crate::forest::BARK;
 
-/// Per-frame constants (uniform buffer, set 0 binding 0 of the scene and sky passes).
+/// Per-frame constants (uniform buffer, `bindings::shading::FRAME` and `bindings::sky::FRAME`).
 /// All positions are relative to the renderer's frame origin, the centre of the scene's bounds
 /// (`Renderer::frame_origin`), rounded to `f32` only after that subtraction in `f64`: a forest far
 /// from the world's origin, or seen from far away, keeps the precision of its own size.

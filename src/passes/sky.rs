@@ -2,6 +2,7 @@
 //! `sky` component, docs/lighting.md). Reads an equirect bake of the sky model (`sky::SkyRadiance`,
 //! the one CPU implementation of each model) in the scene pass's rendering scope.
 
+use super::bindings;
 use crate::gpu::util::{self, Desc, GraphicsDesc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult, Image, ImageDesc, Sampler};
 use ash::vk;
@@ -55,22 +56,13 @@ impl SkyPass {
                 .address_mode_w(vk::SamplerAddressMode::CLAMP_TO_EDGE),
         )?;
         let fs = vk::ShaderStageFlags::FRAGMENT;
-        let layout = util::make_layout(
+        let layout = util::written_layout(
             ctx,
             &[
-                (0, vk::DescriptorType::UNIFORM_BUFFER, fs),
-                (1, vk::DescriptorType::COMBINED_IMAGE_SAMPLER, fs),
-            ],
-            0,
-            fs,
-        )?;
-        util::write_set(
-            ctx,
-            layout.set,
-            &[
-                (0, Desc::Uniform(frame)),
+                (bindings::sky::FRAME, fs, Desc::Uniform(frame)),
                 (
-                    1,
+                    bindings::sky::RADIANCE,
+                    fs,
                     Desc::Sampled(
                         &texture,
                         sampler.raw,
@@ -78,7 +70,9 @@ impl SkyPass {
                     ),
                 ),
             ],
-        );
+            0,
+            fs,
+        )?;
         let formats: Vec<vk::Format> = vec![
             super::scene::COMPONENT_FORMAT;
             1 + targets.sun as usize + targets.indirect as usize

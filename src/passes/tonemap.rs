@@ -3,6 +3,7 @@
 //! window copies onto its swapchain on the GPU, and copied on to a host-visible buffer for a PNG
 //! when a frame asks for it. `crate::display` is its CPU oracle.
 
+use super::bindings::tonemap;
 use super::shared::TonemapPush;
 use crate::gpu::util::{self, Desc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult, Image};
@@ -31,19 +32,12 @@ impl TonemapPass {
             MemoryLocation::GpuOnly,
         )?;
         let cs = vk::ShaderStageFlags::COMPUTE;
-        let mut bindings = vec![(3, vk::DescriptorType::STORAGE_BUFFER, cs)];
-        let mut writes = vec![(3, Desc::Storage(&pixels))];
-        for (i, s) in images.iter().enumerate() {
-            bindings.push((i as u32, vk::DescriptorType::STORAGE_IMAGE, cs));
-            writes.push((i as u32, Desc::StorageImage(s)));
+        let mut items = vec![(tonemap::PIXELS, cs, Desc::Storage(&pixels))];
+        for (&slot, s) in tonemap::IMAGES.iter().zip(images) {
+            items.push((slot, cs, Desc::StorageImage(s)));
         }
-        let layout = util::make_layout(
-            ctx,
-            &bindings,
-            std::mem::size_of::<TonemapPush>() as u32,
-            cs,
-        )?;
-        util::write_set(ctx, layout.set, &writes);
+        let layout =
+            util::written_layout(ctx, &items, std::mem::size_of::<TonemapPush>() as u32, cs)?;
         let variant = super::variants::OverImages {
             file: super::variants::OverImages::TONEMAP,
             images: images.len() as u32,

@@ -573,8 +573,8 @@ pub(super) fn check_device_memory(
 }
 
 /// The canopy field on the device (`glsl/lighting.glsl`), each image only when a variant reads
-/// it: the leaf-area density (binding 5, the density and hybrid sun modes) and the sky
-/// visibility (binding 12, `forest::canopy::SkyVisibility` per cell), one grid and one sampler.
+/// it: the leaf-area density (`bindings::shading::CANOPY_DENSITY`, the density and hybrid sun modes) and the sky
+/// visibility (`SKY_VISIBILITY`, `forest::canopy::SkyVisibility` per cell), one grid and one sampler.
 pub(super) struct CanopyImages {
     density: Option<Image>,
     sky_visibility: Option<Image>,

@@ -5,6 +5,7 @@
 
 use crate::gpu::util::{self, Desc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult};
+use crate::passes::bindings::far_field;
 use crate::passes::shared::{ExchangePush, NodeExitanceGpu};
 use ash::vk;
 
@@ -44,12 +45,12 @@ impl FarFieldPass {
                     &gpu.ctx,
                     "node_exitance.comp",
                     &[
-                        (0, Desc::Storage(leaves)),
-                        (1, Desc::Storage(nodes)),
-                        (2, Desc::Storage(sorted)),
-                        (3, Desc::Storage(&far_buffer)),
-                        (4, Desc::Storage(b_in)),
-                        (5, Desc::Storage(&node_exitance)),
+                        (far_field::LEAVES, Desc::Storage(leaves)),
+                        (far_field::NODES, Desc::Storage(nodes)),
+                        (far_field::SORTED, Desc::Storage(sorted)),
+                        (far_field::FAR_NODES, Desc::Storage(&far_buffer)),
+                        (far_field::EXITANCE_IN, Desc::Storage(b_in)),
+                        (far_field::NODE_EXITANCE, Desc::Storage(&node_exitance)),
                     ],
                 )
             })

@@ -9,6 +9,7 @@ use super::sender_exitance::SenderExitancePass;
 use crate::gpu::util::{self, DeferredCompute, Desc};
 use crate::gpu::{Buffer, Gpu, GpuResult, TexelView};
 use crate::indirect::{ExchangeTree, NeighbourGrid, ReceiverGroups};
+use crate::passes::bindings::exchange;
 use crate::passes::shared::{ExchangePush, NodeGpu};
 use ash::vk;
 use glam::DVec3;
@@ -265,59 +266,65 @@ impl DispatchBindings<'_> {
     ) -> GpuResult<DeferredCompute> {
         let inputs = self.inputs;
         let mut writes = vec![
-            (0, Desc::Storage(inputs.leaves)),
-            (1, Desc::Storage(inputs.kernels)),
-            (2, Desc::Storage(self.structure)),
-            (3, Desc::Storage(self.sorted)),
-            (4, Desc::Storage(b_in)),
-            (5, Desc::Storage(self.e_ind)),
-            (9, Desc::Storage(self.neighbour_count)),
+            (exchange::LEAVES, Desc::Storage(inputs.leaves)),
+            (exchange::KERNELS, Desc::Storage(inputs.kernels)),
+            (exchange::STRUCTURE, Desc::Storage(self.structure)),
+            (exchange::SORTED, Desc::Storage(self.sorted)),
+            (exchange::EXITANCE_IN, Desc::Storage(b_in)),
+            (exchange::LEAF_INDIRECT, Desc::Storage(self.e_ind)),
+            (
+                exchange::NEIGHBOUR_COUNT,
+                Desc::Storage(self.neighbour_count),
+            ),
         ];
         if let Some(out) = b_out {
-            writes.push((6, Desc::Storage(inputs.b_direct)));
-            writes.push((7, Desc::Storage(out)));
-            writes.push((8, Desc::Storage(inputs.materials)));
+            writes.push((exchange::DIRECT_EXITANCE, Desc::Storage(inputs.b_direct)));
+            writes.push((exchange::EXITANCE_OUT, Desc::Storage(out)));
+            writes.push((exchange::MATERIALS, Desc::Storage(inputs.materials)));
         }
-        // (grouped receivers read the aggregates through texel views, bindings 22, 23)
+        // (grouped receivers read the aggregates through texel views, FAR_*_TEXELS)
         let grouped = !self.group_buffers.is_empty();
         if let (Some(f), false) = (self.far_field, grouped) {
-            writes.push((10, Desc::Storage(&f.node_exitance)));
+            writes.push((exchange::NODE_EXITANCE, Desc::Storage(&f.node_exitance)));
         }
         if let [order, heads, ranges, aggregates] = self.group_buffers {
-            writes.push((14, Desc::Storage(order)));
-            writes.push((15, Desc::Storage(heads)));
-            writes.push((16, Desc::Storage(ranges)));
+            writes.push((exchange::GROUP_ORDER, Desc::Storage(order)));
+            writes.push((exchange::GROUPS, Desc::Storage(heads)));
+            writes.push((exchange::RANGES, Desc::Storage(ranges)));
             if self.far_field.is_some() {
-                writes.push((17, Desc::Storage(aggregates)));
+                writes.push((exchange::GROUP_AGGREGATES, Desc::Storage(aggregates)));
             }
-            writes.push((18, Desc::Texels(&self.texels[0])));
-            writes.push((19, Desc::Texels(&self.texels[1])));
-            writes.push((20, Desc::Texels(&self.texels[FIXED_TEXELS + bounce])));
+            writes.push((exchange::LEAF_TEXELS, Desc::Texels(&self.texels[0])));
+            writes.push((exchange::SORTED_TEXELS, Desc::Texels(&self.texels[1])));
+            writes.push((
+                exchange::EXITANCE_TEXELS,
+                Desc::Texels(&self.texels[FIXED_TEXELS + bounce]),
+            ));
         }
         if let Some([geometry, exitance]) = self.far_geometry {
-            writes.push((22, Desc::Texels(geometry)));
-            writes.push((23, Desc::Texels(exitance)));
+            writes.push((exchange::FAR_GEOMETRY_TEXELS, Desc::Texels(geometry)));
+            writes.push((exchange::FAR_EXITANCE_TEXELS, Desc::Texels(exitance)));
         }
         if let Some(c) = self.cache.filter(|_| cached > 0) {
             writes.push(if cached == 1 {
-                (24, Desc::StorageTexels(&c.view))
+                (exchange::PAIR_CODES, Desc::StorageTexels(&c.view))
             } else {
-                (24, Desc::Texels(&c.view))
+                (exchange::PAIR_CODES, Desc::Texels(&c.view))
             });
-            writes.push((25, Desc::Storage(&c.sums)));
-            writes.push((26, Desc::Storage(&c.offsets)));
+            writes.push((exchange::PAIR_SUMS, Desc::Storage(&c.sums)));
+            writes.push((exchange::PAIR_OFFSETS, Desc::Storage(&c.offsets)));
             if let Some(s) = self.senders {
-                writes.push((28, Desc::Texels(&s.texels)));
+                writes.push((exchange::SENDER_TEXELS, Desc::Texels(&s.texels)));
             }
         }
         if let Some(g) = &inputs.ground {
-            writes.push((11, Desc::Storage(g.views)));
-            writes.push((12, Desc::Storage(g.fits)));
+            writes.push((exchange::GROUND_VIEWS, Desc::Storage(g.views)));
+            writes.push((exchange::GROUND_FITS, Desc::Storage(g.fits)));
             if self.far_field.is_some() {
                 let far = g
                     .far_fits
                     .expect("aggregates come with their senders' ground views");
-                writes.push((13, Desc::Storage(far)));
+                writes.push((exchange::FAR_GROUND_FITS, Desc::Storage(far)));
             }
         }
         let variant = crate::passes::variants::Indirect {

@@ -4,6 +4,7 @@
 
 use crate::gpu::util::{self, Desc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult};
+use crate::passes::bindings::shading;
 use crate::passes::scene::{SceneInputs, SkyShading, SunShading};
 use crate::passes::shared::ExchangePush;
 use ash::vk;
@@ -28,30 +29,18 @@ impl LeafDirectPass {
     ) -> GpuResult<LeafDirectPass> {
         let ctx = &gpu.ctx;
         let cs = vk::ShaderStageFlags::COMPUTE;
-        let mut bindings = vec![
-            (0, vk::DescriptorType::UNIFORM_BUFFER, cs),
-            (1, vk::DescriptorType::STORAGE_BUFFER, cs),
-            (2, vk::DescriptorType::STORAGE_BUFFER, cs),
-            (6, vk::DescriptorType::STORAGE_BUFFER, cs),
-        ];
-        let mut writes = vec![
-            (0, Desc::Uniform(inputs.frame)),
-            (1, Desc::Storage(leaves)),
-            (2, Desc::Storage(materials)),
-            (6, Desc::Storage(b_direct)),
+        let mut items = vec![
+            (shading::FRAME, cs, Desc::Uniform(inputs.frame)),
+            (shading::LEAVES, cs, Desc::Storage(leaves)),
+            (shading::MATERIALS, cs, Desc::Storage(materials)),
+            (shading::DIRECT_EXITANCE, cs, Desc::Storage(b_direct)),
         ];
         if let Some(e) = e_direct {
-            bindings.push((13, vk::DescriptorType::STORAGE_BUFFER, cs));
-            writes.push((13, Desc::Storage(e)));
+            items.push((shading::DIRECT_IRRADIANCE, cs, Desc::Storage(e)));
         }
-        crate::passes::scene::bind_light_inputs(sun, sky, inputs, cs, &mut bindings, &mut writes);
-        let layout = util::make_layout(
-            ctx,
-            &bindings,
-            std::mem::size_of::<ExchangePush>() as u32,
-            cs,
-        )?;
-        util::write_set(ctx, layout.set, &writes);
+        crate::passes::scene::bind_light_inputs(sun, sky, inputs, cs, &mut items);
+        let layout =
+            util::written_layout(ctx, &items, std::mem::size_of::<ExchangePush>() as u32, cs)?;
         let variant = crate::passes::variants::LeafDirect {
             sun: sun as u32,
             sky: sky as u32,

@@ -6,6 +6,7 @@
 use super::far_field::record_per_item;
 use crate::gpu::util::{self, Desc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult, TexelView};
+use crate::passes::bindings::senders;
 use crate::passes::shared::ExchangePush;
 use ash::vk;
 
@@ -42,9 +43,9 @@ impl SenderExitancePass {
                     &gpu.ctx,
                     "sender_exitance.comp",
                     &[
-                        (0, Desc::Storage(sorted)),
-                        (1, Desc::Storage(b_in)),
-                        (2, Desc::Storage(&senders)),
+                        (senders::SORTED, Desc::Storage(sorted)),
+                        (senders::EXITANCE_IN, Desc::Storage(b_in)),
+                        (senders::SENDERS, Desc::Storage(&senders)),
                     ],
                 )
             })

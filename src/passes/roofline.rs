@@ -5,8 +5,9 @@
 //! a submission (lavapipe's timestamps around compute are unreliable, docs/performance.md), best
 //! of a few runs.
 
-use super::util::{self, Desc};
-use super::{Buffer, Gpu, GpuResult};
+use super::bindings::{roofline_copy, roofline_fma};
+use crate::gpu::util::{self, Desc};
+use crate::gpu::{Buffer, Gpu, GpuResult};
 use ash::vk;
 use std::time::Instant;
 
@@ -53,14 +54,17 @@ impl Roofline {
         let fma = util::compute_pipeline::<Push>(
             &gpu.ctx,
             "roofline_fma.comp",
-            &[(0, Desc::Storage(&fma_out))],
+            &[(roofline_fma::OUT, Desc::Storage(&fma_out))],
         )?;
         let src = buffer("roofline copy source", COPY_COUNT as u64 * 16)?;
         let dst = buffer("roofline copy destination", COPY_COUNT as u64 * 16)?;
         let copy = util::compute_pipeline::<Push>(
             &gpu.ctx,
             "roofline_copy.comp",
-            &[(0, Desc::Storage(&src)), (1, Desc::Storage(&dst))],
+            &[
+                (roofline_copy::IN, Desc::Storage(&src)),
+                (roofline_copy::OUT, Desc::Storage(&dst)),
+            ],
         )?;
         let best = |pipeline: &util::Pipeline, n: u32, groups: u32| -> GpuResult<f64> {
             let mut best = f64::INFINITY;
