@@ -6,6 +6,7 @@
 
 mod common;
 
+use common::catalogue::*;
 use common::*;
 use glam::Vec3;
 use std::f32::consts::PI;
@@ -14,49 +15,6 @@ use sylva::renderer::Component;
 /// The tolerance the issue fixes for every closed form.
 const TOLERANCE: f32 = 0.01;
 
-const E_SUN: Vec3 = Vec3::new(3.0, 2.0, 1.0);
-const RHO_R: Vec3 = Vec3::new(0.3, 0.4, 0.2);
-const RHO_T: Vec3 = Vec3::new(0.2, 0.1, 0.05);
-
-/// The 1 m × 1 m leaf of `tests/data/one_leaf.obj` (horizontal, at y = 3, centred on the Y axis)
-/// as the only tree; no sky, no ground. `camera_y` is the eye height: the camera looks straight at
-/// the leaf's centre (down from above, up from below) from 2.5 m away.
-fn one_leaf_scene(camera_y: f64, sun_elevation_deg: f64) -> String {
-    one_leaf_scene_under(camera_y, sun_elevation_deg, E_SUN)
-}
-
-/// [`one_leaf_scene`] under a sun of irradiance `e_sun`.
-fn one_leaf_scene_under(camera_y: f64, sun_elevation_deg: f64, e_sun: Vec3) -> String {
-    format!(
-        r#"
-[camera]
-eye = [0.0, {camera_y}, 0.0]
-target = [0.0, 3.0, 0.0]
-up = [0.0, 0.0, -1.0]
-vfov_deg = 45.0
-width = 64
-height = 64
-
-[sun]
-elevation_deg = {sun_elevation_deg}
-azimuth_deg = 0.0
-irradiance = [{}, {}, {}]
-
-[[species]]
-name = "one-leaf"
-obj = "one_leaf.obj"
-leaf_material = "Leaves"
-leaf_reflectance = [{}, {}, {}]
-leaf_transmittance = [{}, {}, {}]
-
-[[tree]]
-species = "one-leaf"
-position = [0.0, 0.0, 0.0]
-"#,
-        e_sun.x, e_sun.y, e_sun.z, RHO_R.x, RHO_R.y, RHO_R.z, RHO_T.x, RHO_T.y, RHO_T.z
-    )
-}
-
 /// Renders the one-leaf scene and checks every pixel the leaf covers against `want`: the central
 /// 16 × 16 pixels must all show the leaf at `want` within 1 %; every leaf pixel (every non-zero one:
 /// off the leaf there is no sky and no ground) must be `want` times its coverage, the same in every
@@ -64,22 +22,12 @@ position = [0.0, 0.0, 0.0]
 /// and the edge pixels average the supersamples (`render.supersample`) — and the coverage must add
 /// up to about the pixels the leaf's size predicts. Returns the largest error. `extra`: TOML
 /// appended to the scene (e.g. a `[render]` table).
-fn check_one_leaf(label: &str, camera_y: f64, sun_elevation_deg: f64, want: Vec3) -> f32 {
-    check_one_leaf_with(label, camera_y, sun_elevation_deg, want, "")
+fn check_one_leaf(label: &str, leaf: OneLeaf) -> f32 {
+    check_one_leaf_with(label, leaf, "")
 }
 
-fn check_one_leaf_with(
-    label: &str,
-    camera_y: f64,
-    sun_elevation_deg: f64,
-    want: Vec3,
-    extra: &str,
-) -> f32 {
-    check_one_leaf_text(
-        label,
-        &(one_leaf_scene(camera_y, sun_elevation_deg) + extra),
-        want,
-    )
+fn check_one_leaf_with(label: &str, leaf: OneLeaf, extra: &str) -> f32 {
+    check_one_leaf_text(label, &(leaf.text() + extra), leaf.radiance())
 }
 
 /// [`check_one_leaf_with`] for the scene `text` (a one-leaf scene).
@@ -160,30 +108,23 @@ fn check_one_leaf_text(label: &str, text: &str, want: Vec3) -> f32 {
 
 #[test]
 fn leaf_under_zenith_sun_seen_from_above_reflects_rho_r_over_pi() {
-    check_one_leaf("from above", 5.5, 90.0, RHO_R / PI * E_SUN);
+    check_one_leaf("from above", OneLeaf::new(ABOVE, 90.0));
 }
 
 #[test]
 fn leaf_under_zenith_sun_seen_from_below_transmits_rho_t_over_pi() {
-    check_one_leaf("from below", 0.5, 90.0, RHO_T / PI * E_SUN);
+    check_one_leaf("from below", OneLeaf::new(BELOW, 90.0));
 }
 
 /// Beyond the issue's list: the cosine of eq. 4-9 (`|n·ω_s|` = sin 30° = 1/2 for a horizontal
 /// leaf), with the sun shadow map no longer looking straight down the leaf's normal.
 #[test]
 fn leaf_under_oblique_sun_scales_with_cosine() {
-    check_one_leaf(
-        "from above, sun at 30°",
-        5.5,
-        30.0,
-        RHO_R / PI * E_SUN * 0.5,
-    );
-    check_one_leaf(
-        "from below, sun at 30°",
-        0.5,
-        30.0,
-        RHO_T / PI * E_SUN * 0.5,
-    );
+    for (label, y) in [("from above", ABOVE), ("from below", BELOW)] {
+        let leaf = OneLeaf::new(y, 30.0);
+        assert!((leaf.radiance() - OneLeaf::new(y, 90.0).radiance() * 0.5).length() < 1e-6);
+        check_one_leaf(&format!("{label}, sun at 30°"), leaf);
+    }
 }
 
 /// The same closed form with multisampling (`render.msaa = 4`, four coverage samples per shaded
@@ -195,9 +136,7 @@ fn leaf_under_zenith_sun_with_multisampling() {
     for s in [1, 2] {
         check_one_leaf_with(
             &format!("from above, msaa 4, supersample {s}"),
-            5.5,
-            90.0,
-            RHO_R / PI * E_SUN,
+            OneLeaf::new(ABOVE, 90.0),
             &format!("\n[render]\nmsaa = 4\nsupersample = {s}\n"),
         );
     }
@@ -208,12 +147,15 @@ fn leaf_under_zenith_sun_with_multisampling() {
 #[test]
 fn leaf_under_a_million_fold_sun_keeps_its_closed_form() {
     let scale = 1.0e6;
+    let leaf = OneLeaf {
+        e_sun: E_SUN * scale,
+        ..OneLeaf::new(ABOVE, 90.0)
+    };
     for s in [1, 2] {
-        check_one_leaf_text(
+        check_one_leaf_with(
             &format!("from above, sun × 1e6, supersample {s}"),
-            &(one_leaf_scene_under(5.5, 90.0, E_SUN * scale)
-                + &format!("\n[render]\nsupersample = {s}\n")),
-            RHO_R / PI * E_SUN * scale,
+            leaf,
+            &format!("\n[render]\nsupersample = {s}\n"),
         );
     }
 }
@@ -260,32 +202,10 @@ fn sun_below_horizon_gives_zero_sun_and_finite_images() {
     }
 }
 
-const L_SKY: Vec3 = Vec3::new(0.5, 0.8, 1.2);
-const ALBEDO: Vec3 = Vec3::new(0.25, 0.5, 0.75);
-
-/// Uniform sky `L_SKY`, ground of albedo `ALBEDO`, no sun; `extra` is appended (species, trees).
+/// The catalogue's uniform sky and ground seen from `eye` toward `target` at 64 × 48; `extra` is
+/// appended (species, trees).
 fn ground_scene(eye: [f64; 3], target: [f64; 3], extra: &str) -> String {
-    format!(
-        r#"
-[camera]
-eye = {eye:?}
-target = {target:?}
-up = [0.0, 0.0, -1.0]
-vfov_deg = 45.0
-width = 64
-height = 48
-
-[sky]
-model = "uniform"
-radiance = [{}, {}, {}]
-
-[ground]
-size = 60.0
-albedo = [{}, {}, {}]
-{extra}
-"#,
-        L_SKY.x, L_SKY.y, L_SKY.z, ALBEDO.x, ALBEDO.y, ALBEDO.z
-    )
+    camera(eye, target, [0.0, 0.0, -1.0], 64, 48) + &uniform_sky(L_SKY) + &ground(60.0) + extra
 }
 
 /// Checks that every pixel of `img` is within 1 % of `want`; returns the largest error.
@@ -312,8 +232,7 @@ fn check_uniform(label: &str, img: &[Vec3], w: u32, want: Vec3) -> f32 {
 
 #[test]
 fn ground_alone_under_uniform_sky_has_radiance_albedo_times_l() {
-    // Straight down from 10 m: every pixel is ground (the view spans ~8 m of the 60 m square).
-    let frame = render(&scene(&ground_scene([0.0, 10.0, 0.0], [0.0, 0.0, 0.0], "")));
+    let frame = render(&scene(&open_ground()));
     assert_eq!((frame.trees, frame.leaves), (0, 0));
     assert!(frame.get(Component::Sun).iter().all(|p| *p == Vec3::ZERO));
     assert_eq!(frame.get(Component::Total), frame.get(Component::Sky));
@@ -321,7 +240,7 @@ fn ground_alone_under_uniform_sky_has_radiance_albedo_times_l() {
         "ground, no trees",
         &frame.get(Component::Sky),
         frame.width(),
-        ALBEDO * L_SKY,
+        open_ground_radiance(),
     );
 }
 
@@ -329,10 +248,7 @@ fn ground_alone_under_uniform_sky_has_radiance_albedo_times_l() {
 /// the uniform sky, out to the horizon; a square ground leaves the world beyond it black.
 #[test]
 fn an_infinite_ground_reaches_the_horizon_and_a_square_ends() {
-    // From 2 m above a 1 m square, 30° down: the view spans 7.5°–52.5° below the horizon, ground
-    // 1.5 m to 15 m away, every pixel beyond the square.
-    let (eye, target) = ([0.0, 2.0, 0.0], [0.0, 1.5, -0.866_025]);
-    let text = ground_scene(eye, target, "").replace("size = 60.0", "size = 1.0");
+    let text = ground_beyond_its_square();
     let square = render(&scene(&text));
     assert!(
         square
@@ -341,14 +257,12 @@ fn an_infinite_ground_reaches_the_horizon_and_a_square_ends() {
             .all(|p| *p == Vec3::ZERO),
         "beyond a square ground the world is black"
     );
-    let infinite = render(&scene(
-        &text.replace("size = 1.0", "size = 1.0\nextent = \"infinite\""),
-    ));
+    let infinite = render(&scene(&infinite(&text)));
     check_uniform(
         "ground beyond its square",
         &infinite.get(Component::Sky),
         infinite.width(),
-        ALBEDO * L_SKY,
+        open_ground_radiance(),
     );
     assert_eq!(
         infinite.get(Component::Total),
@@ -385,7 +299,7 @@ position = [22.0, 0.0, 22.0]
         "ground 45 m from a tree",
         &frame.get(Component::Sky),
         frame.width(),
-        ALBEDO * L_SKY,
+        open_ground_radiance(),
     );
 }
 
@@ -559,7 +473,7 @@ fn a_leaf_cloud_disc_under_zenith_sun_reflects_rho_r_over_pi() {
         ),
     )
     .unwrap();
-    let text = one_leaf_scene(5.5, 90.0).replace(
+    let text = OneLeaf::new(ABOVE, 90.0).text().replace(
         "obj = \"one_leaf.obj\"\nleaf_material = \"Leaves\"",
         &format!("leaf_cloud = {:?}\nup = \"z\"", cloud.display().to_string()),
     );
@@ -574,7 +488,7 @@ fn a_leaf_cloud_disc_under_zenith_sun_reflects_rho_r_over_pi() {
 fn a_gltf_leaf_renders_like_its_obj_twin() {
     let dir = temp_dir("gltf-leaf");
     let path = write_gltf_leaf(&dir, r#"{"name": "Leaves"}"#, "");
-    let obj_text = one_leaf_scene(5.5, 90.0);
+    let obj_text = OneLeaf::new(ABOVE, 90.0).text();
     let gltf_text = obj_text.replace(
         "obj = \"one_leaf.obj\"",
         &format!("gltf = {:?}", path.display().to_string()),
@@ -644,7 +558,7 @@ fn a_gltf_leafs_diffuse_transmission_gives_its_optics() {
     );
     let (t, c_t, b) = (0.4, Vec3::new(0.5, 0.25, 1.0), Vec3::new(0.3, 0.5, 0.1));
     let text = |camera_y: f64| {
-        let given = one_leaf_scene(camera_y, 90.0).replace(
+        let given = OneLeaf::new(camera_y, 90.0).text().replace(
             "obj = \"one_leaf.obj\"",
             &format!("gltf = {:?}", path.display().to_string()),
         );
@@ -656,7 +570,7 @@ fn a_gltf_leafs_diffuse_transmission_gives_its_optics() {
         assert_ne!(given, from_file);
         (given, from_file)
     };
-    let (given, from_file) = text(5.5);
+    let (given, from_file) = text(ABOVE);
     check_one_leaf_text(
         "glTF leaf's own optics, from above",
         &from_file,
@@ -667,7 +581,7 @@ fn a_gltf_leafs_diffuse_transmission_gives_its_optics() {
         &given,
         RHO_R / PI * E_SUN,
     );
-    let (_, from_file) = text(0.5);
+    let (_, from_file) = text(BELOW);
     check_one_leaf_text(
         "glTF leaf's own optics, from below",
         &from_file,

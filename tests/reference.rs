@@ -11,6 +11,7 @@
 
 mod common;
 
+use common::catalogue::*;
 use glam::Vec3;
 use std::f32::consts::PI;
 use std::path::{Path, PathBuf};
@@ -51,22 +52,6 @@ fn write_quad_obj(dir: &Path, name: &str, size: f64, y: f64, material: &str) {
 
 fn load(text: &str, dir: &Path) -> Scene {
     Scene::from_toml(text, "test scene", dir, &[]).unwrap_or_else(|e| panic!("scene: {e}"))
-}
-
-fn camera(eye: [f64; 3], target: [f64; 3], up: [f64; 3], w: u32, h: u32) -> String {
-    format!(
-        "[camera]\neye = {eye:?}\ntarget = {target:?}\nup = {up:?}\nvfov_deg = 45.0\n\
-         width = {w}\nheight = {h}\n"
-    )
-}
-
-fn species(name: &str, obj: &str, rho_r: Vec3, rho_t: Vec3) -> String {
-    format!(
-        "[[species]]\nname = \"{name}\"\nobj = \"{obj}\"\nleaf_material = \"Leaves\"\nscale = 1.0\n\
-         leaf_reflectance = [{}, {}, {}]\nleaf_transmittance = [{}, {}, {}]\n\
-         bark_albedo = [0.3, 0.3, 0.3]\n\n[[tree]]\nspecies = \"{name}\"\nposition = [0.0, 0.0, 0.0]\n",
-        rho_r.x, rho_r.y, rho_r.z, rho_t.x, rho_t.y, rho_t.z
-    )
 }
 
 fn opts(spp: u32, seed: u64) -> ReferenceOptions {
@@ -176,31 +161,12 @@ fn centre(w: u32, h: u32, n: u32) -> Vec<usize> {
     v
 }
 
-const E_SUN: Vec3 = Vec3::new(3.0, 2.0, 1.0);
-const RHO_R: Vec3 = Vec3::new(0.3, 0.4, 0.2);
-const RHO_T: Vec3 = Vec3::new(0.2, 0.1, 0.05);
-
-fn sun(elevation: f64, e: Vec3) -> String {
-    format!(
-        "[sun]\nelevation_deg = {elevation}\nazimuth_deg = 0.0\nirradiance = [{}, {}, {}]\n",
-        e.x, e.y, e.z
-    )
-}
-
-/// One 1 m × 1 m horizontal OBJ leaf at y = 3 under a sun at `elevation`, no sky, no ground,
-/// seen from `camera_y` (straight down from above, or up from below, 2.5 m away).
-fn one_leaf(label: &str, camera_y: f64, elevation: f64, want: Vec3) {
-    let dir = scratch_dir(label);
-    write_quad_obj(&dir, "leaf", 1.0, 3.0, "Leaves");
-    let text = camera(
-        [0.0, camera_y, 0.0],
-        [0.0, 3.0, 0.0],
-        [0.0, 0.0, -1.0],
-        48,
-        48,
-    ) + &sun(elevation, E_SUN)
-        + &species("leaf", "leaf.obj", RHO_R, RHO_T);
-    let scene = load(&text, &dir);
+/// The catalogue's one leaf at 48 × 48: its sun component against the closed form, and nothing
+/// else in the image.
+fn one_leaf(label: &str, leaf: OneLeaf) {
+    let leaf = OneLeaf { pixels: 48, ..leaf };
+    let want = leaf.radiance();
+    let scene = common::scene(&leaf.text());
     let (r, _) = two_seeds(&scene, 8);
     // The leaf spans 48/(5 tan 22.5°) ≈ 23 pixels: the central 16 × 16 are all leaf.
     let px = centre(48, 48, 16);
@@ -218,23 +184,17 @@ fn one_leaf(label: &str, camera_y: f64, elevation: f64, want: Vec3) {
 
 #[test]
 fn leaf_under_zenith_sun_seen_from_above_reflects_rho_r_over_pi() {
-    one_leaf("leaf-above", 5.5, 90.0, RHO_R / PI * E_SUN);
+    one_leaf("leaf-above", OneLeaf::new(ABOVE, 90.0));
 }
 
 #[test]
 fn leaf_under_zenith_sun_seen_from_below_transmits_rho_t_over_pi() {
-    one_leaf("leaf-below", 0.5, 90.0, RHO_T / PI * E_SUN);
+    one_leaf("leaf-below", OneLeaf::new(BELOW, 90.0));
 }
 
 #[test]
 fn leaf_under_oblique_sun_scales_with_its_cosine() {
-    let el = 30.0f32;
-    one_leaf(
-        "leaf-oblique",
-        5.5,
-        el as f64,
-        RHO_R / PI * E_SUN * el.to_radians().sin(),
-    );
+    one_leaf("leaf-oblique", OneLeaf::new(ABOVE, 30.0));
 }
 
 /// A forest far from the origin (1e5 m) renders like one at the origin: positions are made
@@ -281,30 +241,24 @@ fn leaf_far_from_the_origin_is_rendered_like_at_the_origin() {
     assert!(differ * 50 <= lit, "{differ} of {lit} pixels differ");
 }
 
-const L_SKY: Vec3 = Vec3::new(0.5, 0.8, 1.2);
-const ALBEDO: Vec3 = Vec3::new(0.25, 0.5, 0.75);
-
+/// The catalogue's open ground under `sky` instead of its uniform one.
 fn ground_scene(sky: &str) -> String {
-    camera([0.0, 10.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, -1.0], 64, 48)
-        + sky
-        + &format!(
-            "[ground]\nsize = 60.0\nalbedo = [{}, {}, {}]\n",
-            ALBEDO.x, ALBEDO.y, ALBEDO.z
-        )
+    open_ground().replace(&uniform_sky(L_SKY), sky)
 }
 
 /// The ground alone under a uniform sky of radiance `L`: `a·L` everywhere, all of it direct sky
 /// light — a plane cannot light itself, so the indirect component is exactly zero.
 #[test]
 fn ground_under_uniform_sky_has_radiance_albedo_times_l_and_no_indirect() {
-    let sky = format!(
-        "[sky]\nmodel = \"uniform\"\nradiance = [{}, {}, {}]\n",
-        L_SKY.x, L_SKY.y, L_SKY.z
-    );
-    let scene = load(&ground_scene(&sky), Path::new("."));
+    let scene = load(&open_ground(), Path::new("."));
     let (r, _) = two_seeds(&scene, 16);
     let all: Vec<usize> = (0..64 * 48).collect();
-    r.check("ground, uniform sky", Component::Sky, &all, ALBEDO * L_SKY);
+    r.check(
+        "ground, uniform sky",
+        Component::Sky,
+        &all,
+        open_ground_radiance(),
+    );
     assert!(r.all_zero(Component::Sun));
     assert!(
         r.all_zero(Component::Indirect),
@@ -316,34 +270,18 @@ fn ground_under_uniform_sky_has_radiance_albedo_times_l_and_no_indirect() {
 /// 1 m square: the same closed form `a·L`, no indirect light; a square ground: black there.
 #[test]
 fn an_infinite_ground_reaches_the_horizon_and_a_square_ends() {
-    let sky = format!(
-        "[sky]\nmodel = \"uniform\"\nradiance = [{}, {}, {}]\n",
-        L_SKY.x, L_SKY.y, L_SKY.z
-    );
-    // From 2 m, 30° down: 7.5°–52.5° below the horizon, ground 1.5 m to 15 m away.
-    let text = camera(
-        [0.0, 2.0, 0.0],
-        [0.0, 1.5, -0.866_025],
-        [0.0, 1.0, 0.0],
-        64,
-        48,
-    ) + &sky
-        + &format!(
-            "[ground]\nsize = 1.0\nalbedo = [{}, {}, {}]\n",
-            ALBEDO.x, ALBEDO.y, ALBEDO.z
-        );
+    let text = ground_beyond_its_square();
     let all: Vec<usize> = (0..64 * 48).collect();
     let (square, _) = two_seeds(&load(&text, Path::new(".")), 4);
     for c in [Component::Sun, Component::Sky, Component::Indirect] {
         assert!(square.all_zero(c), "{c:?}: beyond a square ground is black");
     }
-    let infinite = text.replace("size = 1.0", "size = 1.0\nextent = \"infinite\"");
-    let (r, _) = two_seeds(&load(&infinite, Path::new(".")), 16);
+    let (r, _) = two_seeds(&load(&infinite(&text), Path::new(".")), 16);
     r.check(
         "ground beyond its square",
         Component::Sky,
         &all,
-        ALBEDO * L_SKY,
+        open_ground_radiance(),
     );
     assert!(r.all_zero(Component::Sun));
     assert!(
@@ -745,10 +683,7 @@ fn default_forest_renders_and_reports_throughput() {
 fn reference_agrees_with_render_where_the_approximation_is_exact() {
     let dir = scratch_dir("vs-render");
     write_quad_obj(&dir, "leaf", 1.0, 3.0, "Leaves");
-    let sky = format!(
-        "[sky]\nmodel = \"uniform\"\nradiance = [{}, {}, {}]\n",
-        L_SKY.x, L_SKY.y, L_SKY.z
-    );
+    let sky = uniform_sky(L_SKY);
     let leaf = species("leaf", "leaf.obj", RHO_R, RHO_T);
     let cases = [
         (
@@ -765,7 +700,7 @@ fn reference_agrees_with_render_where_the_approximation_is_exact() {
                 + &sky
                 + &leaf,
         ),
-        ("ground", ground_scene(&sky)),
+        ("ground", open_ground()),
     ];
     for (label, text) in cases {
         let scene = load(&text, &dir);

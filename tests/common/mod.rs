@@ -5,6 +5,8 @@
 //! messages and allocator leaks — must be empty.
 #![allow(dead_code)]
 
+pub mod catalogue;
+
 use glam::Vec3;
 use std::path::{Path, PathBuf};
 use std::process::Command;
