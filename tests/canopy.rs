@@ -332,30 +332,8 @@ fn turbid_ball(dir: &Path, n: usize, r: f64, radius: f64, sigma: &str) -> Scene 
         );
     }
     std::fs::write(dir.join("ball.txt"), text).unwrap();
-    let toml = format!(
-        r#"
-[camera]
-eye = [0.0, 4.0, 12.0]
-target = [0.0, 4.0, 0.0]
-
-[sun]
-elevation_deg = 40.0
-irradiance = [1.0, 1.0, 1.0]
-
-[[species]]
-name = "ball"
-leaf_cloud = "ball.txt"
-leaf_reflectance = [0.4, 0.4, 0.4]
-leaf_transmittance = [0.4, 0.4, 0.4]
-
-[[tree]]
-species = "ball"
-position = [0.0, 0.0, 0.0]
-
-[indirect]
-sigma = "{sigma}"
-"#
-    );
+    let ball = std::fs::read_to_string(common::data_dir().join("turbid_ball.toml")).unwrap();
+    let toml = format!("{ball}\n[indirect]\nsigma = \"{sigma}\"\n");
     Scene::from_toml(&toml, "turbid ball", dir, &[]).unwrap_or_else(|e| panic!("{e}"))
 }
 

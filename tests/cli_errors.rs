@@ -6,18 +6,28 @@
 
 mod common;
 
-use common::{temp_dir, TempDir};
+use common::{sylva_command, temp_dir, TempDir};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 fn sylva(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sylva"))
+    sylva_command()
         .args(args)
         .current_dir(dir)
-        .env("SYLVA_LOG", "warn")
-        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
         .output()
         .expect("run sylva")
+}
+
+/// Runs `sylva render SCENE --out OUT extra…` in `dir`.
+fn render_file(scene: &Path, out: &Path, dir: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "render",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    sylva(&args, dir)
 }
 
 /// Runs `sylva args…` in `dir`, asserts that it fails with status 1 and that stderr holds every
@@ -98,15 +108,8 @@ fn render_scene(name: &str, text: &str, extra: &[&str]) -> SceneRun {
     let scene = dir.join(name);
     std::fs::write(&scene, text).unwrap();
     let out = dir.join("out.png");
-    let mut args = vec![
-        "render",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
     SceneRun {
-        run: sylva(&args, &dir),
+        run: render_file(&scene, &out, &dir, extra),
         scene,
         out,
         _dir: dir,
@@ -182,15 +185,7 @@ fn missing_scene_file() {
     let dir = temp_dir("missing");
     let scene = dir.join("no-such-scene.toml");
     let out = dir.join("out.png");
-    let run = sylva(
-        &[
-            "render",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &dir,
-    );
+    let run = render_file(&scene, &out, &dir, &[]);
     assert_clean_failure(
         "missing scene file",
         &run,
@@ -259,12 +254,13 @@ fn reflectance_plus_transmittance_above_one() {
 }
 
 /// Each `(table, key, value, named)` of `cases` set in [`VALID`] fails naming `named`.
-fn fails_each(prefix: &str, cases: &[(&str, &str, &str, &str)]) {
-    for (i, (table, key, value, named)) in cases.iter().enumerate() {
+fn fails_each(prefix: &str, cases: &[(&str, &str)]) {
+    for (i, (path, value)) in cases.iter().enumerate() {
+        let (table, key) = path.split_once('.').expect("table.key");
         fails(
             &format!("{prefix}-{i}.toml"),
             &with(VALID, table, key, value),
-            &[named],
+            &[path],
         );
     }
 }
@@ -276,13 +272,13 @@ fn oak_with(key: &str, value: &str) -> String {
 
 #[test]
 fn negative_and_zero_sizes() {
-    let cases: [(&str, &str, &str, &str); 6] = [
-        ("ground", "size", "-1.0", "ground.size"),
-        ("ground", "size", "0.0", "ground.size"),
-        ("camera", "width", "0", "camera.width"),
-        ("camera", "height", "-30", "camera.height"),
-        ("camera", "vfov_deg", "-45.0", "camera.vfov_deg"),
-        ("camera", "exposure", "-1.0", "camera.exposure"),
+    let cases = [
+        ("ground.size", "-1.0"),
+        ("ground.size", "0.0"),
+        ("camera.width", "0"),
+        ("camera.height", "-30"),
+        ("camera.vfov_deg", "-45.0"),
+        ("camera.exposure", "-1.0"),
     ];
     fails_each("size", &cases);
     fails(
@@ -308,14 +304,14 @@ fn negative_and_zero_sizes() {
 
 #[test]
 fn nan_and_infinity() {
-    let cases: [(&str, &str, &str, &str); 7] = [
-        ("ground", "size", "nan", "ground.size"),
-        ("ground", "albedo", "[0.2, nan, 0.2]", "ground.albedo"),
-        ("camera", "eye", "[0.0, nan, 0.0]", "camera.eye"),
-        ("camera", "vfov_deg", "nan", "camera.vfov_deg"),
-        ("camera", "target", "[inf, 0.0, 0.0]", "camera.target"),
-        ("sky", "radiance", "[inf, 1.0, 1.0]", "sky.radiance"),
-        ("sun", "irradiance", "[nan, 1.0, 1.0]", "sun.irradiance"),
+    let cases = [
+        ("ground.size", "nan"),
+        ("ground.albedo", "[0.2, nan, 0.2]"),
+        ("camera.eye", "[0.0, nan, 0.0]"),
+        ("camera.vfov_deg", "nan"),
+        ("camera.target", "[inf, 0.0, 0.0]"),
+        ("sky.radiance", "[inf, 1.0, 1.0]"),
+        ("sun.irradiance", "[nan, 1.0, 1.0]"),
     ];
     fails_each("nan", &cases);
     fails(
@@ -405,15 +401,7 @@ fn missing_and_malformed_obj_files() {
     let scene = dir.join("scene.toml");
     std::fs::write(&scene, species("bad.obj")).unwrap();
     let out = dir.join("out.png");
-    let run = sylva(
-        &[
-            "render",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &dir,
-    );
+    let run = render_file(&scene, &out, &dir, &[]);
     assert_clean_failure("malformed OBJ", &run, &out, &["bad.obj"]);
 }
 
@@ -448,19 +436,7 @@ fn tiny_scene_renders_to_png() {
     std::fs::write(&scene, text).unwrap();
     let out = dir.join("forest.png");
     let elsewhere = std::env::temp_dir();
-    let run = Command::new(env!("CARGO_BIN_EXE_sylva"))
-        .args([
-            "render",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .current_dir(&elsewhere)
-        .env("SYLVA_VALIDATION", "1")
-        .env("SYLVA_LOG", "warn")
-        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
-        .output()
-        .expect("run sylva");
+    let run = render_file(&scene, &out, &elsewhere, &[]);
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "{}: {stderr}", run.status);
     assert!(
@@ -668,18 +644,7 @@ fn filmic_display_with_incident_metering_is_its_closed_form() {
     )
     .unwrap();
     let out = dir.join("filmic.png");
-    let run = Command::new(env!("CARGO_BIN_EXE_sylva"))
-        .args([
-            "render",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .env("SYLVA_VALIDATION", "1")
-        .env("SYLVA_LOG", "warn")
-        .env("XDG_RUNTIME_DIR", std::env::temp_dir())
-        .output()
-        .expect("run sylva");
+    let run = render_file(&scene, &out, &dir, &[]);
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "{stderr}");
     assert!(stderr.trim().is_empty(), "{stderr}");

@@ -327,40 +327,11 @@ fn top_down_ground_scene(w: u32, px: f64, z_centre: f64, elevation: f64, species
         .nth(1)
         .and_then(|r| r.split('"').next())
         .expect("the species has a name");
-    format!(
-        r#"
-[camera]
-eye = [0.0, 30.0, {z_centre}]
-target = [0.0, 0.0, {z_centre}]
-up = [0.0, 0.0, -1.0]
-projection = "orthographic"
-view_size = {view}
-width = {w}
-height = {w}
-
-[sun]
-elevation_deg = {elevation}
-azimuth_deg = 0.0
-irradiance = [{}, {}, {}]
-
-[ground]
-size = 40.0
-albedo = [{}, {}, {}]
-
-{species}
-
-[[tree]]
-species = "{name}"
-position = [0.0, 0.0, 0.0]
-"#,
-        E_SUN.x,
-        E_SUN.y,
-        E_SUN.z,
-        ALBEDO.x,
-        ALBEDO.y,
-        ALBEDO.z,
-        view = w as f64 * px,
-    )
+    top_down_camera(w, px, z_centre)
+        + &sun(elevation, E_SUN)
+        + &ground(40.0)
+        + species
+        + &format!("\n[[tree]]\nspecies = \"{name}\"\nposition = [0.0, 0.0, 0.0]\n")
 }
 
 /// A large horizontal leaf casts its whole shadow (issue 16: "a 2 m × 2 m leaf 2 m above the
@@ -751,22 +722,10 @@ fn coloured_quad_patterns_its_optics(leaf: bool) {
     .unwrap();
     let albedo = Vec3::new(0.3, 0.2, 0.1);
     let (w, px) = (100u32, 0.025f64);
-    let text = format!(
-        r#"
-[camera]
-eye = [0.0, 30.0, 0.0]
-target = [0.0, 0.0, 0.0]
-up = [0.0, 0.0, -1.0]
-projection = "orthographic"
-view_size = {view}
-width = {w}
-height = {w}
-
-[sun]
-elevation_deg = 90.0
-azimuth_deg = 0.0
-irradiance = [{}, {}, {}]
-
+    let text = top_down_camera(w, px, 0.0)
+        + &sun(90.0, E_SUN)
+        + &format!(
+            r#"
 [[species]]
 name = "card"
 obj = "card.obj"
@@ -779,21 +738,17 @@ bark_albedo = [{}, {}, {}]
 species = "card"
 position = [0.0, 0.0, 0.0]
 "#,
-        E_SUN.x,
-        E_SUN.y,
-        E_SUN.z,
-        if leaf { "Cards" } else { "Leaves" },
-        RHO_R.x,
-        RHO_R.y,
-        RHO_R.z,
-        RHO_T.x,
-        RHO_T.y,
-        RHO_T.z,
-        albedo.x,
-        albedo.y,
-        albedo.z,
-        view = w as f64 * px,
-    );
+            if leaf { "Cards" } else { "Leaves" },
+            RHO_R.x,
+            RHO_R.y,
+            RHO_R.z,
+            RHO_T.x,
+            RHO_T.y,
+            RHO_T.z,
+            albedo.x,
+            albedo.y,
+            albedo.z,
+        );
     let scene = sylva::scene::Scene::from_toml(&text, "colour card", &dir, &[])
         .unwrap_or_else(|e| panic!("{e}"));
     let forest = sylva::forest::Forest::build(&scene).unwrap();

@@ -9,7 +9,7 @@ use sylva::forest::Forest;
 use sylva::random::Draw;
 mod common;
 
-use common::{assert_silent, validated_gpu as gpu};
+use common::{assert_silent, default_forest_with, validated_gpu as gpu, LIGHT_PASSES, VIEW_PASSES};
 use sylva::gpu::Gpu;
 use sylva::indirect::{
     oracle, ExchangeElements, KernelSettings, LeafOptics, PairCode, SENDER_EXITANCE_ERROR,
@@ -680,15 +680,7 @@ fn camera_moves_reuse_the_light_and_light_changes_rerun_it() {
     let f1 = r.render(&gpu, req).unwrap();
     assert_eq!(
         f1.passes,
-        [
-            "shadow",
-            "leaf-direct",
-            "indirect",
-            "forward",
-            "sky",
-            "resolve",
-            "readback"
-        ]
+        [&LIGHT_PASSES[..], &VIEW_PASSES, &["readback"]].concat()
     );
     r.set_view(&moved, &forest).unwrap();
     let f2 = r.render(&gpu, req).unwrap();
@@ -1028,10 +1020,7 @@ fn bark_joins_the_exchange_and_matches_the_oracle() {
             "camera.target=[0,3,0]",
         ])
         .collect();
-    let load = |extra: &[&str]| {
-        let set: Vec<String> = base.iter().chain(extra).map(|s| s.to_string()).collect();
-        Scene::default_forest(&set).expect("default forest")
-    };
+    let load = |extra: &[&str]| default_forest_with(&base, extra);
     // (near 0.25: grouped receivers, their pair weights evaluated on every bounce and cached,
     // `oracle_tolerance`)
     for (near, cache) in [("all", false), ("0.25", false), ("0.25", true)] {
@@ -1303,6 +1292,14 @@ fn all_black_elements_give_exactly_zero_indirect() {
     assert_silent(gpu);
 }
 
+/// Three trees of the default forest at 64 × 48, with the `--set` overrides `extra`.
+fn three_trees(extra: &[&str]) -> Scene {
+    default_forest_with(
+        &["camera.width=64", "camera.height=48", "forest.count=3"],
+        extra,
+    )
+}
+
 /// Progressive bounces (the window's mode, `Renderer::set_progressive_bounces`): after a light
 /// change frame k runs bounce k of the exchange, so frame k's indirect light is the k-bounce
 /// render's, and the frame after the last bounce is the one-shot render itself (the same
@@ -1311,14 +1308,7 @@ fn all_black_elements_give_exactly_zero_indirect() {
 fn progressive_bounces_converge_to_the_one_shot_frame() {
     let gpu = gpu();
     let req = FrameRequest::float_components();
-    let with = |extra: &[&str]| {
-        let mut sets: Vec<String> = ["camera.width=64", "camera.height=48", "indirect.sigma=0.25"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
-        sets.extend(extra.iter().map(|s| s.to_string()));
-        Scene::default_forest(&sets).expect("default scene")
-    };
+    let with = |extra: &[&str]| three_trees(&[&["indirect.sigma=0.25"], extra].concat());
     let scene = with(&["indirect.bounces=3"]);
     let forest = Forest::build(&scene).unwrap();
     let one_shot = |sc: &Scene| {
@@ -1331,7 +1321,7 @@ fn progressive_bounces_converge_to_the_one_shot_frame() {
         let f = r.render(&gpu, req).unwrap();
         assert_eq!(r.exchange_progress(), (k, 3), "after frame {k}");
         let light = if k == 1 {
-            vec!["shadow", "leaf-direct", "indirect"]
+            LIGHT_PASSES.to_vec()
         } else {
             vec!["indirect"]
         };
@@ -1365,7 +1355,7 @@ fn progressive_bounces_converge_to_the_one_shot_frame() {
     )
     .unwrap();
     let f = r.render(&gpu, req).unwrap();
-    assert_eq!(f.passes[..3], ["shadow", "leaf-direct", "indirect"]);
+    assert_eq!(f.passes[..3], LIGHT_PASSES);
     assert_eq!(r.exchange_progress(), (1, 3), "a light change starts over");
     drop(r);
     assert_silent(gpu);
@@ -1379,15 +1369,7 @@ fn progressive_bounces_converge_to_the_one_shot_frame() {
 fn a_new_kernel_in_place_draws_what_a_new_renderer_draws() {
     let gpu = gpu();
     let req = FrameRequest::float_components();
-    let with = |extra: &[&str]| {
-        let mut sets: Vec<String> = ["camera.width=64", "camera.height=48", "forest.count=3"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
-        sets.extend(extra.iter().map(|s| s.to_string()));
-        Scene::default_forest(&sets).expect("default scene")
-    };
-    let first = with(&["indirect.sigma=0.25", "indirect.bounces=1"]);
+    let first = three_trees(&["indirect.sigma=0.25", "indirect.bounces=1"]);
     let forest = Forest::build(&first).unwrap();
     let mut r = Renderer::new(&gpu, &first, &forest).unwrap();
     let before = r.render(&gpu, req).unwrap().components.unwrap();
@@ -1398,14 +1380,10 @@ fn a_new_kernel_in_place_draws_what_a_new_renderer_draws() {
     .iter()
     .enumerate()
     {
-        let changed = with(sets);
+        let changed = three_trees(sets);
         r.set_kernel(&gpu, &changed, &forest).unwrap();
         let f = r.render(&gpu, req).unwrap();
-        assert_eq!(
-            f.passes[..3],
-            ["shadow", "leaf-direct", "indirect"],
-            "{sets:?}"
-        );
+        assert_eq!(f.passes[..3], LIGHT_PASSES, "{sets:?}");
         let got = f.components.unwrap();
         let mut fresh = Renderer::new(&gpu, &changed, &forest).unwrap();
         let want = fresh.render(&gpu, req).unwrap().components.unwrap();
@@ -1426,7 +1404,7 @@ fn a_new_kernel_in_place_draws_what_a_new_renderer_draws() {
             );
         }
     }
-    let none = with(&["indirect.kernel=none"]);
+    let none = three_trees(&["indirect.kernel=none"]);
     match r.set_kernel(&gpu, &none, &forest) {
         Err(sylva::renderer::RenderError::Settings(m)) => {
             assert!(
@@ -1447,14 +1425,7 @@ fn a_new_kernel_in_place_draws_what_a_new_renderer_draws() {
 fn switching_the_shown_component_keeps_the_light() {
     let gpu = gpu();
     let req = FrameRequest::float_components();
-    let sets = [
-        "camera.width=64",
-        "camera.height=48",
-        "forest.count=3",
-        "indirect.sigma=0.25",
-    ];
-    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    let scene = Scene::default_forest(&sets).expect("default scene");
+    let scene = three_trees(&["indirect.sigma=0.25"]);
     let forest = Forest::build(&scene).unwrap();
     let mut r = Renderer::for_component(&gpu, &scene, &forest, Component::Total).unwrap();
     let total = r.render(&gpu, req).unwrap().components.unwrap().total;
@@ -1462,7 +1433,7 @@ fn switching_the_shown_component_keeps_the_light() {
     assert!(r.shows(&scene, Component::Total) && !r.shows(&scene, Component::Sun));
     r.set_shown(&gpu, &scene, &forest, Component::Sun).unwrap();
     let f = r.render(&gpu, req).unwrap();
-    for light in ["shadow", "leaf-direct", "indirect"] {
+    for light in LIGHT_PASSES {
         assert!(
             !f.passes.contains(&light),
             "the light is kept: {:?}",

@@ -141,6 +141,19 @@ impl TwoSeeds {
         }
     }
 
+    /// Every pixel of a 64 × 48 view of open ground under the catalogue's uniform sky is
+    /// `a · L` within the statistics, all of it sky light: no sun, and no indirect light (a
+    /// plane cannot light itself).
+    fn check_open_ground(&self, label: &str) {
+        let all: Vec<usize> = (0..64 * 48).collect();
+        self.check(label, Component::Sky, &all, open_ground_radiance());
+        assert!(self.all_zero(Component::Sun), "{label}: no sun");
+        assert!(
+            self.all_zero(Component::Indirect),
+            "{label}: indirect light on an open plane"
+        );
+    }
+
     fn all_zero(&self, c: Component) -> bool {
         self.a
             .get(c)
@@ -252,18 +265,7 @@ fn ground_scene(sky: &str) -> String {
 fn ground_under_uniform_sky_has_radiance_albedo_times_l_and_no_indirect() {
     let scene = load(&open_ground(), Path::new("."));
     let (r, _) = two_seeds(&scene, 16);
-    let all: Vec<usize> = (0..64 * 48).collect();
-    r.check(
-        "ground, uniform sky",
-        Component::Sky,
-        &all,
-        open_ground_radiance(),
-    );
-    assert!(r.all_zero(Component::Sun));
-    assert!(
-        r.all_zero(Component::Indirect),
-        "indirect/sky = 0 on an open plane"
-    );
+    r.check_open_ground("ground, uniform sky");
 }
 
 /// An infinite ground (`ground.extent = "infinite"`) seen toward the horizon, every pixel beyond its
@@ -271,23 +273,12 @@ fn ground_under_uniform_sky_has_radiance_albedo_times_l_and_no_indirect() {
 #[test]
 fn an_infinite_ground_reaches_the_horizon_and_a_square_ends() {
     let text = ground_beyond_its_square();
-    let all: Vec<usize> = (0..64 * 48).collect();
     let (square, _) = two_seeds(&load(&text, Path::new(".")), 4);
     for c in [Component::Sun, Component::Sky, Component::Indirect] {
         assert!(square.all_zero(c), "{c:?}: beyond a square ground is black");
     }
     let (r, _) = two_seeds(&load(&infinite(&text), Path::new(".")), 16);
-    r.check(
-        "ground beyond its square",
-        Component::Sky,
-        &all,
-        open_ground_radiance(),
-    );
-    assert!(r.all_zero(Component::Sun));
-    assert!(
-        r.all_zero(Component::Indirect),
-        "an open plane cannot light itself"
-    );
+    r.check_open_ground("ground beyond its square");
 }
 
 /// The ground alone under a sky that is not uniform: `a/π · E_sky(up)`, with `E_sky(up)` from the

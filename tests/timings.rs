@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::assert_no_validation;
+use common::{assert_no_validation, LIGHT_PASSES, VIEW_PASSES};
 use serde_json::Value;
 use std::path::PathBuf;
 use std::process::Command;
@@ -87,15 +87,7 @@ fn render_trace_has_one_event_per_pass_that_ran() {
         .collect();
     assert_eq!(
         passes,
-        [
-            "shadow",
-            "leaf-direct",
-            "indirect",
-            "forward",
-            "sky",
-            "resolve",
-            "tonemap"
-        ]
+        [&LIGHT_PASSES[..], &VIEW_PASSES, &["tonemap"]].concat()
     );
     let (frames, gpu) = events(&trace);
     assert_eq!(frames.len(), 1);
@@ -194,10 +186,7 @@ fn passes_the_scene_does_not_need_are_absent() {
     std::fs::write(&scene, format!("{}{}", &text[..start], &text[end..])).unwrap();
     for (extra, absent) in [
         (None, ["shadow"].as_slice()),
-        (
-            Some("indirect.kernel=none"),
-            ["shadow", "leaf-direct", "indirect"].as_slice(),
-        ),
+        (Some("indirect.kernel=none"), LIGHT_PASSES.as_slice()),
     ] {
         let trace = d.join("t.json");
         let png = d.join("f.png");
@@ -253,7 +242,7 @@ fn camera_only_frames_have_no_per_leaf_passes() {
         "total {total_ms} ms, frames {frames_ms} ms"
     );
     for (name, _, _, frame) in &gpu {
-        if ["shadow", "leaf-direct", "indirect"].contains(&name.as_str()) {
+        if LIGHT_PASSES.contains(&name.as_str()) {
             assert_eq!(*frame, 0, "{name} ran in camera-only frame {frame}");
         }
     }

@@ -8,7 +8,7 @@
 
 mod common;
 
-use common::run_clean;
+use common::{run_clean, LIGHT_PASSES};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Mutex;
@@ -185,8 +185,8 @@ fn frames_in_flight_report_every_frame_and_rerun_only_what_moved() {
         for want in ["forward", "tonemap"] {
             assert!(names.contains(&want), "{want} missing: {figures}");
         }
-        for not in ["shadow", "leaf-direct", "indirect", "readback"] {
-            assert!(!names.contains(&not), "{not} ran: {figures}");
+        for not in LIGHT_PASSES.iter().chain(&["readback"]) {
+            assert!(!names.contains(not), "{not} ran: {figures}");
         }
     }
 }

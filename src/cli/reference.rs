@@ -312,17 +312,7 @@ pub fn fluxes(a: FluxesArgs) -> Result<()> {
     let f = crate::reference::flux::trace_with_layers(&scene, &forest, a.rays, a.seed, a.layers)?;
     let seconds = start.elapsed().as_secs_f64();
     if a.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&json!({
-                "command": "fluxes",
-                "scene": scene.source,
-                "seed": a.seed,
-                "seconds": seconds,
-                "fluxes": f,
-            }))?
-        );
-        return Ok(());
+        return print_traced("fluxes", &scene, a.seed, seconds, json!({ "fluxes": f }));
     }
     println!(
         "{}: periodic cell {} m, {} rays per channel, {seconds:.1} s (fractions of the incident sun flux, ± 1 standard error)",
@@ -375,6 +365,28 @@ fn on_the_gpu<T>(
 }
 
 /// The JSON of a plot command's approximation (`fluxes`, `brf` with `--approximation`).
+/// The JSON of a periodic-plot command the path tracer answered: the command, the scene, the
+/// seed and the seconds it took, and `figures`' fields.
+fn print_traced(
+    command: &str,
+    scene: &crate::scene::Scene,
+    seed: u64,
+    seconds: f64,
+    figures: serde_json::Value,
+) -> Result<()> {
+    let mut doc = json!({
+        "command": command,
+        "scene": scene.source,
+        "seed": seed,
+        "seconds": seconds,
+    });
+    if let (Some(doc), serde_json::Value::Object(figures)) = (doc.as_object_mut(), figures) {
+        doc.extend(figures);
+    }
+    println!("{}", serde_json::to_string_pretty(&doc)?);
+    Ok(())
+}
+
 fn print_approximation(
     command: &str,
     scene: &crate::scene::Scene,
@@ -566,18 +578,8 @@ pub fn brf(a: BrfArgs) -> Result<()> {
     let brfs = crate::reference::flux::brf(&plot, &views, a.rays, a.seed);
     let seconds = start.elapsed().as_secs_f64();
     if a.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&json!({
-                "command": "brf",
-                "scene": scene.source,
-                "rays_per_direction": a.rays,
-                "seed": a.seed,
-                "seconds": seconds,
-                "brf": brfs,
-            }))?
-        );
-        return Ok(());
+        let figures = json!({ "rays_per_direction": a.rays, "brf": brfs });
+        return print_traced("brf", &scene, a.seed, seconds, figures);
     }
     println!("zenith_deg,azimuth_deg,brf_r,brf_g,brf_b,se_r,se_g,se_b");
     for b in &brfs {

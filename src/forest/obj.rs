@@ -391,6 +391,13 @@ v 7 1 0
 f 13 14 15 16
 ";
 
+    /// `obj` as `name` beside the shared `tree.mtl`, loaded at scale 1: its geometry and
+    /// warnings.
+    fn load_with_tree_mtl(name: &str, obj: &str) -> (SpeciesGeometry, Vec<String>) {
+        let dir = write(&[(name, obj), ("tree.mtl", MTL)]);
+        load_ok(&dir, name, 1.0)
+    }
+
     fn load_ok(dir: &Path, name: &str, scale: f64) -> (SpeciesGeometry, Vec<String>) {
         let mut w = Vec::new();
         let g = load(&dir.join(name), &leaf(), scale, UpAxis::Y, 0.5, &mut w)
@@ -498,8 +505,7 @@ v 11 0 0
 v 10 1 0
 f 9 10 11
 ";
-        let dir = write(&[("fold.obj", obj), ("tree.mtl", MTL)]);
-        let (g, _) = load_ok(&dir, "fold.obj", 1.0);
+        let (g, _) = load_with_tree_mtl("fold.obj", obj);
         assert_eq!(g.leaves.len(), 2);
         let l = g.leaves[0];
         assert!((l.area - 3.0).abs() < 1e-6);
@@ -532,8 +538,7 @@ v 0 1 0
 f 1 2 3
 f 1 3 2
 ";
-        let dir = write(&[("flat.obj", obj), ("tree.mtl", MTL)]);
-        let (g, _) = load_ok(&dir, "flat.obj", 1.0);
+        let (g, _) = load_with_tree_mtl("flat.obj", obj);
         assert_eq!(g.leaves.len(), 1);
         let n = g.leaves[0].normal;
         assert!((n.length() - 1.0).abs() < 1e-6);
@@ -556,8 +561,7 @@ v 1 0 1
 v 0 1 1
 f 4 5 6
 ";
-        let dir = write(&[("n.obj", obj), ("tree.mtl", MTL)]);
-        let (g, _) = load_ok(&dir, "n.obj", 1.0);
+        let (g, _) = load_with_tree_mtl("n.obj", obj);
         assert_eq!(g.bark_indices.len(), 3);
         for &i in &g.bark_indices {
             assert_eq!(g.vertices[i as usize].normal, [0.0, 0.0, 1.0]);
@@ -579,8 +583,7 @@ f 4 5 6
 v 8 0 0
 f 7 7 7
 ";
-        let dir = write(&[("degen.obj", obj), ("tree.mtl", MTL)]);
-        let (g, warnings) = load_ok(&dir, "degen.obj", 1.0);
+        let (g, warnings) = load_with_tree_mtl("degen.obj", obj);
         assert_eq!(g.leaves.len(), 1);
         assert_eq!(g.leaf_indices.len(), 3);
         assert_eq!(warnings.len(), 1);

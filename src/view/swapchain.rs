@@ -126,15 +126,54 @@ pub struct Presenter {
     pub swapchains_created: u32,
 }
 
-fn barrier(
-    dev: &ash::Device,
-    cmd: vk::CommandBuffer,
-    image: vk::Image,
-    src: (vk::PipelineStageFlags2, vk::AccessFlags2),
-    dst: (vk::PipelineStageFlags2, vk::AccessFlags2),
-    old: vk::ImageLayout,
-    new: vk::ImageLayout,
-) {
+/// One layout transition of a colour image: the work before it (stage, access), the work after
+/// it, the old layout and the new.
+type Transition = (
+    (vk::PipelineStageFlags2, vk::AccessFlags2),
+    (vk::PipelineStageFlags2, vk::AccessFlags2),
+    vk::ImageLayout,
+    vk::ImageLayout,
+);
+
+/// The acquired swapchain image, for the frame's writes: after the acquire semaphore's wait
+/// ([`ACQUIRED`]), its old contents not kept.
+const TAKE_ACQUIRED: Transition = (
+    ACQUIRED,
+    COPY_WRITE,
+    vk::ImageLayout::UNDEFINED,
+    vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+);
+/// An image about to be written whole by a copy, its old contents not kept.
+const FOR_A_COPY: Transition = (
+    (vk::PipelineStageFlags2::NONE, vk::AccessFlags2::NONE),
+    COPY_WRITE,
+    vk::ImageLayout::UNDEFINED,
+    vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+);
+/// A written image read by a copy or a blit.
+const WRITTEN_TO_READ: Transition = (
+    COPY_WRITE,
+    COPY_READ,
+    vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+);
+/// A written swapchain image handed to the presentation engine.
+const WRITTEN_TO_PRESENT: Transition = (
+    COPY_WRITE,
+    PRESENT_STAGE,
+    vk::ImageLayout::TRANSFER_DST_OPTIMAL,
+    vk::ImageLayout::PRESENT_SRC_KHR,
+);
+/// A swapchain image read back (the screenshot) handed to the presentation engine.
+const READ_TO_PRESENT: Transition = (
+    COPY_READ,
+    PRESENT_STAGE,
+    vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+    vk::ImageLayout::PRESENT_SRC_KHR,
+);
+
+fn barrier(dev: &ash::Device, cmd: vk::CommandBuffer, image: vk::Image, t: Transition) {
+    let (src, dst, old, new) = t;
     util::image_barrier_raw(dev, cmd, image, COLOUR_RANGE, src, dst, old, new);
 }
 
@@ -682,15 +721,7 @@ impl Presenter {
         }
         match read_back.then_some(self.readback.as_ref()).flatten() {
             Some(rb) => record_screenshot(&dev, cmd, image, extent, rb),
-            None => barrier(
-                &dev,
-                cmd,
-                image,
-                COPY_WRITE,
-                PRESENT_STAGE,
-                vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-                vk::ImageLayout::PRESENT_SRC_KHR,
-            ),
+            None => barrier(&dev, cmd, image, WRITTEN_TO_PRESENT),
         }
         // SAFETY: recording → executable.
         unsafe { dev.end_command_buffer(cmd) }.call("vkEndCommandBuffer")?;
@@ -735,17 +766,8 @@ impl Presenter {
         let dev = &self.ctx.device;
         let (w, h) = (src.width, src.height);
         let source = self.source.as_ref().expect("ensure_source made it");
-        let none = (vk::PipelineStageFlags2::NONE, vk::AccessFlags2::NONE);
-        barrier(
-            dev,
-            cmd,
-            source.raw,
-            none,
-            COPY_WRITE,
-            vk::ImageLayout::UNDEFINED,
-            vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-        );
-        take_acquired(dev, cmd, image);
+        barrier(dev, cmd, source.raw, FOR_A_COPY);
+        barrier(dev, cmd, image, TAKE_ACQUIRED);
         let (dst0, dst1) = fit(w, h, extent.width, extent.height);
         // SAFETY: recording; both images in the layouts set just above; regions inside them.
         unsafe {
@@ -772,15 +794,7 @@ impl Presenter {
                 clear_black(dev, cmd, image);
             }
         }
-        barrier(
-            dev,
-            cmd,
-            source.raw,
-            COPY_WRITE,
-            COPY_READ,
-            vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-            vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-        );
+        barrier(dev, cmd, source.raw, WRITTEN_TO_READ);
         self.record_scaled_blit(cmd, image, (dst0, dst1), w, h);
     }
 
@@ -937,22 +951,8 @@ const PRESENT_STAGE: (vk::PipelineStageFlags2, vk::AccessFlags2) = (
 /// Records the clear of the whole swapchain image to black (a frame with nothing to show: no light
 /// in the scene), which leaves it in `TRANSFER_DST_OPTIMAL`.
 fn record_black(dev: &ash::Device, cmd: vk::CommandBuffer, image: vk::Image) {
-    take_acquired(dev, cmd, image);
+    barrier(dev, cmd, image, TAKE_ACQUIRED);
     clear_black(dev, cmd, image);
-}
-
-/// The acquired swapchain image's transition to `TRANSFER_DST_OPTIMAL` for the frame's writes,
-/// after the acquire semaphore's wait ([`ACQUIRED`]); its old contents are not kept.
-fn take_acquired(dev: &ash::Device, cmd: vk::CommandBuffer, image: vk::Image) {
-    barrier(
-        dev,
-        cmd,
-        image,
-        ACQUIRED,
-        COPY_WRITE,
-        vk::ImageLayout::UNDEFINED,
-        vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-    );
 }
 
 /// Clears the whole of `image` (in `TRANSFER_DST_OPTIMAL`) to opaque black.
@@ -989,15 +989,7 @@ fn record_screenshot(
     extent: vk::Extent2D,
     rb: &Buffer,
 ) {
-    barrier(
-        dev,
-        cmd,
-        image,
-        COPY_WRITE,
-        COPY_READ,
-        vk::ImageLayout::TRANSFER_DST_OPTIMAL,
-        vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-    );
+    barrier(dev, cmd, image, WRITTEN_TO_READ);
     let region = [util::whole_image_copy(
         LAYERS,
         vk::Extent3D {
@@ -1017,15 +1009,7 @@ fn record_screenshot(
         )
     };
     util::copies_to_host_barrier(dev, cmd);
-    barrier(
-        dev,
-        cmd,
-        image,
-        COPY_READ,
-        PRESENT_STAGE,
-        vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
-        vk::ImageLayout::PRESENT_SRC_KHR,
-    );
+    barrier(dev, cmd, image, READ_TO_PRESENT);
 }
 
 impl Drop for Presenter {

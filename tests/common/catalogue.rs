@@ -23,6 +23,21 @@ pub fn camera(eye: [f64; 3], target: [f64; 3], up: [f64; 3], w: u32, h: u32) -> 
     )
 }
 
+/// A `[camera]` table looking straight down from 30 m, orthographic: `w` × `w` pixels of `px` m
+/// centred on the ground point (0, 0, `z_centre`), image up = −Z (pixel centre ↔ ground point).
+pub fn top_down_camera(w: u32, px: f64, z_centre: f64) -> String {
+    camera(
+        [0.0, 30.0, z_centre],
+        [0.0, 0.0, z_centre],
+        [0.0, 0.0, -1.0],
+        w,
+        w,
+    ) + &format!(
+        "projection = \"orthographic\"\nview_size = {}\n",
+        w as f64 * px
+    )
+}
+
 /// A `[sun]` table: at `elevation` degrees, azimuth 0, irradiance `e`.
 pub fn sun(elevation: f64, e: Vec3) -> String {
     format!(

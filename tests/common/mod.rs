@@ -65,6 +65,18 @@ pub fn default_forest(overrides: &[&str]) -> Scene {
     Scene::default_forest(&overrides).unwrap_or_else(|e| panic!("default scene does not load: {e}"))
 }
 
+/// The passes a light change runs, in recording order (docs/architecture.md "The frame"): the
+/// shadow map, each exchange element's direct light, the exchange.
+pub const LIGHT_PASSES: [&str; 3] = ["shadow", "leaf-direct", "indirect"];
+/// The passes every frame of a supersampled view runs after them: the forward pass, the sky
+/// background nested in it, the resolve.
+pub const VIEW_PASSES: [&str; 3] = ["forward", "sky", "resolve"];
+
+/// The embedded default forest with the `--set` overrides `base`, then `extra`.
+pub fn default_forest_with(base: &[&str], extra: &[&str]) -> Scene {
+    default_forest(&[base, extra].concat())
+}
+
 /// Runs `f` with a fresh headless GPU that has the validation layer on, drops the GPU (and with
 /// it every resource), and returns `f`'s result with every message the validation layer or the
 /// allocator's leak check logged.
