@@ -7,11 +7,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 W=${1:-320}; H=${2:-240}
-S=${SYLVA:-target/release/sylva}
-[ -x "$S" ] || cargo build --release -q
-export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
-OUT=docs/bench-elements
-mkdir -p "$OUT"
+. tools/lib.sh
+bench_init docs/bench-elements
 for g in false true; do
   for b in false true; do
     "$S" bench --motion light --frames 3 --warmup 1 --set camera.width=$W --set camera.height=$H \

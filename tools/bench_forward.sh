@@ -10,12 +10,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 W=${1:-640}; H=${2:-480}
-S=${SYLVA:-target/release/sylva}
-[ -x "$S" ] || cargo build --release -q
-export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
-OUT=docs/bench-forward
+. tools/lib.sh
+bench_init docs/bench-forward
 REF=target/reference/default-320x240-4096/reference-total.exr
-mkdir -p "$OUT"
 T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 VARIANTS=("4 1" "2 4" "1 4" "2 1" "1 1")

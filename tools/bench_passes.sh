@@ -9,11 +9,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 FRAMES=${1:-3}
-S=${SYLVA:-target/release/sylva}
-[ -x "$S" ] || cargo build --release -q
-export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
-OUT=docs/bench-passes
-mkdir -p "$OUT"
+. tools/lib.sh
+bench_init docs/bench-passes
 LIKE=(--set indirect.kernel=gaussian --set indirect.sigma=0.25 --set indirect.bounces=1 --set indirect.ground=false --set indirect.bark=false)
 for motion in light camera; do
   name=$([ $motion = light ] && echo relit || echo camera)

@@ -15,11 +15,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 FRAMES=${1:-2}
-S=${SYLVA:-target/release/sylva}
-[ -x "$S" ] || cargo build --release -q
-export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
-OUT=docs/bench-relight
-mkdir -p "$OUT"
+. tools/lib.sh
+bench_init docs/bench-relight
 BEFORE='before:indirect.receivers=single;indirect.opening=0.7;indirect.min_aggregate=16;render.outputs=components'
 # Two warm-up frames: the first exchange writes the cached pair weights, and the first that reads
 # them runs a shader variant llvmpipe compiles on its first dispatch.

@@ -7,11 +7,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 W=${1:-640}; H=${2:-480}
-S=${SYLVA:-target/release/sylva}
-[ -x "$S" ] || cargo build --release -q
-export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
-OUT=docs/bench-supersample
-mkdir -p "$OUT"
+. tools/lib.sh
+bench_init docs/bench-supersample
 for s in 1 2 4; do
   # σ = 0.25 and one bounce: the per-fragment baseline's lists fit and it does one bounce.
   "$S" bench --motion camera --frames 3 --warmup 1 --set indirect.kernel=gaussian --sigma 0.25 --mode per-leaf,per-fragment \

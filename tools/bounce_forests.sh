@@ -46,12 +46,7 @@ PY
     done
   done
 }
-forests run "$T"
-forests_stamp "$S" "$T" "${SZ[@]}"
-python3 - "$ROWS" "$W" "$H" "$SPP" "$COMMIT" "$DEVICE" > docs/bounces.md <<'PY'
-import json, sys
-rows, w, h, spp, commit, device = sys.argv[1:]
-rows = [json.loads(l) for l in open(rows)]
+forests_doc run docs/bounces.md <<'PY'
 print("# Bounces against the path tracer's multiple scattering\n")
 print(f"`bash tools/bounce_forests.sh` (commit {commit}, {device}; {w}×{h}): the exchange with `indirect.bounces = B` "
       "(every other setting the default: the Laplacian kernel, σ measured from the canopy) against the path tracer's "
@@ -85,13 +80,10 @@ for r in rows:
           f"{r['image_mean']:.3f} | {r['ref_mean']:.3f} | {added} |")
 print()
 print("| light | bounces | mean ratio (lowest … highest) | leaves | bark | ground | RMSE (mean) | SSIM (mean) |\n|---|---|---|---|---|---|---|---|")
-for key in dict.fromkeys((r["light"], r["bounces"]) for r in rows):
-    g = [r for r in rows if (r["light"], r["bounces"]) == key]
-    m = [r["mean_ratio"] for r in g]
+for key, g, ratio, errors in summary("light", "bounces"):
     def span(c):
         v = [r["classes"][c]["mean_ratio"] for r in g if shown(r, c)]
         return f"{min(v):.3f} … {max(v):.3f}" if v else "–"
-    print(f"| {key[0]} | {key[1]} | {min(m):.3f} … {max(m):.3f} | {span('leaves')} | {span('bark')} | {span('ground')} | "
-          f"{sum(r['rmse'] for r in g) / len(g):.4f} | {sum(r['ssim'] for r in g) / len(g):.3f} |")
+    print(f"| {key[0]} | {key[1]} | {ratio} | {span('leaves')} | {span('bark')} | {span('ground')} | {errors} |")
 PY
 echo "wrote docs/bounces.md"

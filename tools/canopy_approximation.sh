@@ -13,6 +13,7 @@
 # Usage: bash tools/canopy_approximation.sh [RAYS] [BOUNCES] [CONSERVATIVE_BOUNCES]
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. tools/lib.sh
 RAYS=${1:-300000}; BOUNCES=${2:-8}; CONSERVATIVE_BOUNCES=${3:-32}; LAYERS=${LAYERS:-5}
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp}
 T=$(mktemp -d)
@@ -28,28 +29,7 @@ for LAI in 1 2; do
       bright) R=0.4; TR=0.3; SOIL=0.3; B=$BOUNCES ;;
     esac
     [[ $OPTICS == bright && $LAI == 2 ]] && continue
-    cat > "$T/lai$LAI-$OPTICS.toml" <<TOML
-[camera]
-eye = [0.0, 20.0, 0.01]
-target = [0.0, 0.0, 0.0]
-[sun]
-elevation_deg = 60.0
-azimuth_deg = 0.0
-irradiance = [1.0, 1.0, 1.0]
-[ground]
-size = 10.0
-albedo = [$SOIL, $SOIL, $SOIL]
-[indirect]
-bounces = $B
-[[species]]
-name = "hom"
-leaf_cloud = "lai$LAI.txt"
-leaf_reflectance = [$R, $R, $R]
-leaf_transmittance = [$TR, $TR, $TR]
-[[tree]]
-species = "hom"
-position = [0.0, 0.0, 0.0]
-TOML
+    canopy_scene "$T/lai$LAI-$OPTICS.toml" "$LAI" "$SOIL" "$R" "$TR" "$B"
     $S fluxes "$T/lai$LAI-$OPTICS.toml" --rays "$RAYS" --layers "$LAYERS" --json > "$T/lai$LAI-$OPTICS-count.json"
     $S fluxes "$T/lai$LAI-$OPTICS.toml" --approximation --layers "$LAYERS" --json > "$T/lai$LAI-$OPTICS-approx.json"
     if [[ $OPTICS != conservative ]]; then

@@ -8,6 +8,7 @@
 # tables. Usage: bash tools/canopy_fluxes.sh [RAYS]
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. tools/lib.sh
 RAYS=${1:-600000}
 T=$(mktemp -d)
 cargo build --release -q
@@ -16,26 +17,7 @@ for LAI in 1 2; do
   python3 tools/disc_canopy.py "$T/lai$LAI.txt" "$LAI"
   for OPTICS in red black; do
     if [[ $OPTICS == red ]]; then R=0.05; TR=0.015; SOIL=0.127; else R=0; TR=0; SOIL=0; fi
-    cat > "$T/lai$LAI-$OPTICS.toml" <<TOML
-[camera]
-eye = [0.0, 20.0, 0.01]
-target = [0.0, 0.0, 0.0]
-[sun]
-elevation_deg = 60.0
-azimuth_deg = 0.0
-irradiance = [1.0, 1.0, 1.0]
-[ground]
-size = 10.0
-albedo = [$SOIL, $SOIL, $SOIL]
-[[species]]
-name = "hom"
-leaf_cloud = "lai$LAI.txt"
-leaf_reflectance = [$R, $R, $R]
-leaf_transmittance = [$TR, $TR, $TR]
-[[tree]]
-species = "hom"
-position = [0.0, 0.0, 0.0]
-TOML
+    canopy_scene "$T/lai$LAI-$OPTICS.toml" "$LAI" "$SOIL" "$R" "$TR"
     $S fluxes "$T/lai$LAI-$OPTICS.toml" --rays "$RAYS" --json > "$T/lai$LAI-$OPTICS.json"
   done
   # The red canopy's BRF in the sun's principal plane (negative zenith: the forward side).

@@ -11,11 +11,35 @@
 #                      cloud of mean free path 1 m with no ground and no bark).
 #   forests_stamp SYLVA DIR ARGS…  sets COMMIT (this commit, "+changes" when src/ or glsl/ differ
 #                      from it) and DEVICE (the device `SYLVA render ARGS…` runs on) for the doc.
+#   forests_doc RUN DOC  (after forests_init) runs `forests RUN $T` and forests_stamp, then writes DOC
+#                      by the Python on stdin, after a preamble that sets rows (the lines of ROWS,
+#                      parsed), w, h, spp (the caller's W, H, SPP), commit and device, and defines
+#                      summary(FIELD…): per group of rows with the same FIELD… values (in the order
+#                      first met), the values, the group, its mean ratio as "lowest … highest" and its
+#                      mean RMSE and SSIM as "RMSE | SSIM".
 forests_stamp() {
   local s=$1 dir=$2; shift 2
   COMMIT=$(git rev-parse --short HEAD)$(git diff --quiet HEAD -- src glsl || echo "+changes")
   DEVICE=$("$s" render "$@" --out "$dir/stamp.exr" -q --json |
     python3 -c "import json,sys; print(json.load(sys.stdin)['device'])")
+}
+
+forests_doc() {
+  local run=$1 doc=$2 py
+  py=$(cat) # the doc's Python, read before the forests run
+  forests "$run" "$T"
+  forests_stamp "$S" "$T" "${SZ[@]}"
+  { cat <<'PY'; printf '%s\n' "$py"; } | python3 - "$ROWS" "$W" "$H" "$SPP" "$COMMIT" "$DEVICE" > "$doc"
+import json, sys
+rows, w, h, spp, commit, device = sys.argv[1:]
+rows = [json.loads(l) for l in open(rows)]
+def summary(*fields):
+    for key in dict.fromkeys(tuple(r[f] for f in fields) for r in rows):
+        g = [r for r in rows if tuple(r[f] for f in fields) == key]
+        m = [r["mean_ratio"] for r in g]
+        yield (key, g, f"{min(m):.3f} … {max(m):.3f}",
+               f"{sum(r['rmse'] for r in g) / len(g):.4f} | {sum(r['ssim'] for r in g) / len(g):.3f}")
+PY
 }
 
 forests_init() {
@@ -47,23 +71,9 @@ with open(f"{t}/ball.txt", "w") as f:
             if 0.01 < s <= 1: break
         s = math.sqrt(s)
         f.write(f"0.05 {p[0]} {p[1] + 4} {p[2]} {n[0]/s} {n[1]/s} {n[2]/s}\n")
-with open(f"{t}/ball.toml", "w") as f:
-    f.write("""[camera]
-eye = [0.0, 4.0, 12.0]
-target = [0.0, 4.0, 0.0]
-[sun]
-elevation_deg = 40.0
-irradiance = [1.0, 1.0, 1.0]
-[[species]]
-name = "ball"
-leaf_cloud = "ball.txt"
-leaf_reflectance = [0.4, 0.4, 0.4]
-leaf_transmittance = [0.4, 0.4, 0.4]
-[[tree]]
-species = "ball"
-position = [0.0, 0.0, 0.0]
-""")
 PY
+  # Its scene, shared with tests/canopy.rs.
+  cp tests/data/turbid_ball.toml "$1/ball.toml"
 }
 
 forests() {

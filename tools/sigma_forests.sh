@@ -40,12 +40,7 @@ print(json.dumps({"name": name, "desc": desc, "kernel": kernel, "sigma": sg, "ke
 PY
   done
 }
-forests run "$T"
-forests_stamp "$S" "$T" "${SZ[@]}"
-python3 - "$ROWS" "$W" "$H" "$SPP" "$COMMIT" "$DEVICE" > docs/sigma.md <<'PY'
-import json, sys
-rows, w, h, spp, commit, device = sys.argv[1:]
-rows = [json.loads(l) for l in open(rows)]
+forests_doc run docs/sigma.md <<'PY'
 print("# σ on several forests\n")
 print(f"`bash tools/sigma_forests.sh` (commit {commit}, {device}; {w}×{h}): the leaf-to-leaf light alone — black ground, "
       "one bounce (`indirect.bounces = 1`) — of each rule for `indirect.sigma`, against the path tracer's one-bounce "
@@ -62,11 +57,8 @@ for r in rows:
           f"{r['relative_rmse']:.3f} | {ms} |")
 print()
 print("| kernel | σ rule | mean ratio (lowest … highest) | RMSE (mean) | SSIM (mean) |\n|---|---|---|---|---|")
-for rule in dict.fromkeys((r["kernel"], r["sigma"]) for r in rows):
-    g = [r for r in rows if (r["kernel"], r["sigma"]) == rule]
-    m = [r["mean_ratio"] for r in g]
-    print(f"| {rule[0]} | {rule[1]} | {min(m):.3f} … {max(m):.3f} | {sum(r['rmse'] for r in g) / len(g):.4f} | "
-          f"{sum(r['ssim'] for r in g) / len(g):.3f} |")
+for rule, _, ratio, errors in summary("kernel", "sigma"):
+    print(f"| {rule[0]} | {rule[1]} | {ratio} | {errors} |")
 print("\nThe σ measured in: the `exchange kernel` span of `sylva render --json` (the BVH build and the rays).")
 # Where the gathered form factor comes from, by distance (the first species): traced, and as the
 # exchange gathers it at each kernel's measured σ (`indirect.kernel_fit`'s profile).
