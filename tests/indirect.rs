@@ -34,6 +34,16 @@ fn sun_over(elevation_deg: f64, azimuth_deg: f64, irradiance: [f64; 3], rest: &s
     )
 }
 
+/// A fresh scratch folder named after `name` and a validated GPU: every exchange test's start.
+fn scratch_and_gpu(name: &str) -> (PathBuf, Gpu) {
+    (temp_dir(name), gpu())
+}
+
+/// [`sun_over`] a grey sun of 3 W/m² at azimuth 0, over the species of [`write_species`].
+fn grey_sun_over(dir: &Path, elevation_deg: f64, species: &[Vec<TestLeaf>]) -> String {
+    sun_over(elevation_deg, 0.0, [3.0; 3], &write_species(dir, species))
+}
+
 fn leaf_obj(leaves: &[TestLeaf]) -> String {
     let mut s = String::from("mtllib leaves.mtl\nusemtl Leaves\n");
     for (k, l) in leaves.iter().enumerate() {
@@ -416,8 +426,7 @@ fn two_facing_leaves_exchange_through_the_disk_form_factor() {
 
 #[test]
 fn no_kernel_zero_sigma_and_a_lone_leaf_give_exactly_zero_indirect() {
-    let dir = temp_dir("zero");
-    let gpu = gpu();
+    let (dir, gpu) = scratch_and_gpu("zero");
     let sun = "[sun]\nelevation_deg = 50.0\nazimuth_deg = 10.0\nirradiance = [3.0, 3.0, 3.0]\n[sky]\nmodel = \"uniform\"\nradiance = [0.5, 0.5, 0.5]\n";
     let body = format!(
         "{CAMERA}{sun}{}",
@@ -458,8 +467,7 @@ fn no_kernel_zero_sigma_and_a_lone_leaf_give_exactly_zero_indirect() {
 
 #[test]
 fn huge_sigma_is_the_bounded_all_pairs_sum() {
-    let dir = temp_dir("huge");
-    let gpu = gpu();
+    let (dir, gpu) = scratch_and_gpu("huge");
     let leaves = random_cloud(400, 7, 1.5);
     let body = sun_over(
         60.0,
@@ -507,14 +515,8 @@ fn huge_sigma_is_the_bounded_all_pairs_sum() {
 #[test]
 fn coincident_leaves_stay_finite() {
     // Two trees of one species at the same place: every leaf has a coincident twin (d = 0).
-    let dir = temp_dir("coincident");
-    let gpu = gpu();
-    let mut body = sun_over(
-        45.0,
-        0.0,
-        [3.0, 3.0, 3.0],
-        &write_species(&dir, &[random_cloud(100, 9, 1.0)]),
-    );
+    let (dir, gpu) = scratch_and_gpu("coincident");
+    let mut body = grey_sun_over(&dir, 45.0, &[random_cloud(100, 9, 1.0)]);
     body += "[[tree]]\nspecies = \"s0\"\nposition = [0.0, 0.0, 0.0]\n";
     let r = run(&gpu, &scene(&dir, &body, &["indirect.sigma=0.5"]));
     let e = r.e_ind.expect("E_ind");
@@ -524,14 +526,8 @@ fn coincident_leaves_stay_finite() {
 
 #[test]
 fn bounces_converge_geometrically() {
-    let dir = temp_dir("bounces");
-    let gpu = gpu();
-    let body = sun_over(
-        70.0,
-        0.0,
-        [3.0, 3.0, 3.0],
-        &write_species(&dir, &[random_cloud(400, 11, 1.2)]),
-    );
+    let (dir, gpu) = scratch_and_gpu("bounces");
+    let body = grey_sun_over(&dir, 70.0, &[random_cloud(400, 11, 1.2)]);
     let totals: Vec<f64> = (1..=5)
         .map(|b| {
             let r = run(
@@ -566,8 +562,7 @@ fn bounces_converge_geometrically() {
 
 #[test]
 fn per_fragment_baseline_matches_per_leaf() {
-    let dir = temp_dir("perfragment");
-    let gpu = gpu();
+    let (dir, gpu) = scratch_and_gpu("perfragment");
     let body = sun_over(
         40.0,
         135.0,
@@ -649,8 +644,7 @@ fn peak_and_worst(got: &[Vec3], want: &[Vec3]) -> (f32, f32) {
 
 #[test]
 fn camera_moves_reuse_the_light_and_light_changes_rerun_it() {
-    let dir = temp_dir("cache");
-    let gpu = gpu();
+    let (dir, gpu) = scratch_and_gpu("cache");
     let body = sun_over(40.0, 135.0, [3.0, 2.9, 2.7], &format!("[sky]\nmodel = \"preetham\"\nturbidity = 3.0\n[ground]\nsize = 20.0\nalbedo = [0.2, 0.2, 0.2]\n{}",
         write_species(&dir, &[random_cloud(400, 21, 2.5)])
     ));
@@ -782,14 +776,10 @@ fn neighbour_view_counts_what_the_exchange_gathers() {
     // The false-colour view's counts (`--component neighbours`) are the leaves within each leaf's
     // radius: the same as the thesis's explicit lists built on the CPU.
     let dir = temp_dir("neighbours");
-    let body = sun_over(
+    let body = grey_sun_over(
+        &dir,
         45.0,
-        0.0,
-        [3.0, 3.0, 3.0],
-        &write_species(
-            &dir,
-            &[random_cloud(500, 41, 2.0), random_cloud(300, 42, 1.5)],
-        ),
+        &[random_cloud(500, 41, 2.0), random_cloud(300, 42, 1.5)],
     );
     let gpu = gpu();
     // (the exact sum: with the far field an aggregate counts as one term)
