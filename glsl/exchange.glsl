@@ -168,8 +168,8 @@ const float ABS_C2 = 15.0 / 16.0;
 // `area` Σ A, the tensor Σ A n nᵀ (diagonal, off-diagonal), and its exitance sums `x`
 // (node_exitance.comp). The centroid's distance and direction, the directional description of
 // what its senders emit, clamped to what its brightest sender could send (src/indirect/tree.rs
-// aggregate_term). `weight` scales the whole term (a ground patch's receiver: the senders' mean
-// view of the ground toward it, ExchangeTree::far_fits).
+// aggregate_term). `weight` scales the whole term (a ground patch's receiver: the senders' view
+// of the ground toward it, their fits averaged by exitance: NodeExitanceGpu.ground_fit).
 void gather_node(inout Gather g, vec3 c_l, vec3 n_l, vec4 k, vec4 centroid_mean, float area,
                  vec3 tensor_diag, vec3 tensor_off, NodeExitanceGpu x, float weight) {
     vec3 r = centroid_mean.xyz - c_l;

@@ -7,7 +7,8 @@
 // dispatch per bounce (Jacobi): with NEXT_BOUNCE the pass also writes the exitance for the next
 // bounce, B_next = B_direct + f·E_ind. GROUND 1: the ground's patches are elements; the others take
 // its light through the ground-plane term, seen through the canopy below them (EXCHANGE_GROUND_VIEWS), and the
-// patches see each sender through the canopy below it (EXCHANGE_GROUND_FITS, EXCHANGE_FAR_GROUND_FITS).
+// patches see each sender through the canopy below it (EXCHANGE_GROUND_FITS; an aggregate through
+// its senders' fits weighted by their exitance, NodeExitanceGpu.ground_fit).
 // TREE 3 and 4: grouped receivers (src/indirect/groups.rs): one workgroup per group of
 // GROUP_SIZE receivers sharing one interaction list (pair ranges of the octree's Morton order, and
 // with TREE 4 aggregates). Each invocation holds RPT receivers of its group in registers and runs
@@ -54,7 +55,7 @@ layout(set = 0, binding = EXCHANGE_SORTED_TEXELS) uniform usamplerBuffer sorted_
 layout(set = 0, binding = EXCHANGE_EXITANCE_TEXELS) uniform samplerBuffer exitance_texels;
 #if TREE == 4
 // The group's aggregates, by far slot: 3 texels of geometry (centroid and mean sender area; the
-// tensor's diagonal and Σ A; its off-diagonal) and the 11 texels of the slot's NodeExitanceGpu.
+// tensor's diagonal and Σ A; its off-diagonal) and the 12 texels of the slot's NodeExitanceGpu.
 layout(set = 0, binding = EXCHANGE_FAR_GEOMETRY_TEXELS) uniform samplerBuffer far_geometry_texels;
 layout(set = 0, binding = EXCHANGE_FAR_EXITANCE_TEXELS) uniform samplerBuffer far_exitance_texels;
 #endif
@@ -94,14 +95,11 @@ layout(std430, set = 0, binding = EXCHANGE_MATERIALS) readonly buffer Materials 
 layout(std430, set = 0, binding = EXCHANGE_NEIGHBOUR_COUNT) writeonly buffer NeighbourCount { uint neighbour_count[]; };
 #if GROUND
 // Per element, its view of the ground through the canopy (GroundView: the ground-plane term's)
-// and that view's linear fit (GroundFit); per far-field slot, its senders' area-weighted mean fit
-// (ExchangeTree::far_fits): the ground's patches see senders through the fits, toward the patch
-// (ground_view_toward).
+// and that view's linear fit (GroundFit); per far-field slot, its senders' fits averaged with
+// their exitance as weights (NodeExitanceGpu.ground_fit, node_exitance.comp; ExchangeTree::far_fits):
+// the ground's patches see senders through the fits, toward the patch (ground_view_toward).
 layout(std430, set = 0, binding = EXCHANGE_GROUND_VIEWS) readonly buffer GroundViews { GroundView ground_views[]; };
 layout(std430, set = 0, binding = EXCHANGE_GROUND_FITS) readonly buffer GroundFits { GroundFit ground_fits[]; };
-#if TREE == 2 || TREE == 4
-layout(std430, set = 0, binding = EXCHANGE_FAR_GROUND_FITS) readonly buffer FarGroundFits { GroundFit far_ground_fits[]; };
-#endif
 #define SENDER_GROUND_VIEW(i, u) ground_view_toward(ground_fits[i].slope_offset, u)
 #endif
 
@@ -240,13 +238,13 @@ void main() {
         vec4 diag_area = texelFetch(far_geometry_texels, 3 * slot + 1);
         vec4 tensor_off = texelFetch(far_geometry_texels, 3 * slot + 2);
         NodeExitanceGpu x;
-        int e = 11 * slot;
+        int e = 12 * slot;
         x.s = texelFetch(far_exitance_texels, e);
         for (int c6 = 0; c6 < 6; ++c6) x.t[c6] = texelFetch(far_exitance_texels, e + 1 + c6);
         for (int c3 = 0; c3 < 3; ++c3) x.v[c3] = texelFetch(far_exitance_texels, e + 7 + c3);
         x.b_max = texelFetch(far_exitance_texels, e + 10);
 #if GROUND
-        vec4 far_view = is_ground[0] ? far_ground_fits[slot].slope_offset : vec4(0.0);
+        vec4 far_view = is_ground[0] ? texelFetch(far_exitance_texels, e + 11) : vec4(0.0);
 #endif
         for (uint q = 0u; q < RPT; ++q) {
             float weight = 1.0;
@@ -318,7 +316,7 @@ void main() {
                 float weight = 1.0;
 #if GROUND
                 if (is_ground)
-                    weight = ground_view_along(far_ground_fits[links.w].slope_offset,
+                    weight = ground_view_along(node_exitance[links.w].ground_fit,
                                                nodes[node].centroid_mean.xyz, c);
 #endif
                 gather_aggregate(g_sum, c, n, k, nodes[node], links.w, weight);

@@ -106,6 +106,7 @@ struct NodeExitanceGpu {
     vec4 t[6];  // rgb: Σ A S n nᵀ as xx, yy, zz, xy, xz, yz
     vec4 v[3];  // rgb: Σ A D n_x, n_y, n_z, D = (B_front − B_back)/2
     vec4 b_max; // rgb: the largest exitance of any of the senders' faces
+    vec4 ground_fit; // with the ground in the exchange: the senders' GroundFit, exitance-weighted
 };
 
 // Push constants of the per-leaf passes.

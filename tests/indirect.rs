@@ -705,6 +705,65 @@ fn camera_moves_reuse_the_light_and_light_changes_rerun_it() {
     assert_silent(gpu);
 }
 
+/// The ground's patches gather the canopy through the far field as through the exact sum when
+/// the senders' exitance goes with their view of the ground (a crown's lit outer shell sees the
+/// ground, its shaded inside sees it through more foliage; here each leaf's exitance is the
+/// fourth power of its mean view): an aggregate stands for its senders' views weighted by their
+/// exitance (`ExchangeTree::far_fits`). Weighted by area instead, the far field gave this ground
+/// 0.967 of the exact sum's light; by exitance 1.006. CPU only: the oracle's two gathers.
+#[test]
+fn the_grounds_far_field_sees_its_senders_as_bright_as_they_are() {
+    let dir = temp_dir("far-ground");
+    let mut leaves = random_cloud(3000, 77, 3.0);
+    for l in &mut leaves {
+        l.centre.y += 2.0; // a 3 m box of leaves from 2 m to 5 m above the ground
+    }
+    let body = sun_over(
+        60.0,
+        0.0,
+        [3.0, 3.0, 3.0],
+        &format!(
+            "[ground]\nsize = 12.0\nalbedo = [0.3, 0.3, 0.3]\npatch_size = 0.5\n{}",
+            write_species(&dir, &[leaves])
+        ),
+    );
+    let sc = scene(&dir, &body, &["indirect.sigma=0.3", "indirect.bounces=1"]);
+    let forest = Forest::build(&sc).unwrap();
+    let settings = KernelSettings::resolve(&sc, &forest).expect("an exchange");
+    assert!(
+        settings.ground && settings.aggregates(),
+        "ground patches and aggregates"
+    );
+    let (elements, _, term) = exchange_of(&forest, &sc, &settings);
+    let is_ground = |e: &sylva::forest::LeafElement| e.species == term.material;
+    // Each leaf as bright as its mean view of the ground.
+    let b: Vec<[Vec3; 2]> = elements
+        .iter()
+        .zip(&term.views)
+        .map(|(e, v)| {
+            let t = (0..16).map(|k| v.transmittance(k)).sum::<f64>() / 16.0;
+            [Vec3::splat(if is_ground(e) { 0.0 } else { t.powi(4) as f32 }); 2]
+        })
+        .collect();
+    let tree = oracle::exchange_tree(&elements, &settings, Some(&term));
+    let far = oracle::gather(&elements, &settings, &b, Some(&term), tree.as_ref());
+    let exact = oracle::gather(&elements, &settings, &b, Some(&term), None);
+    let on_the_ground = |e: &[[Vec3; 2]]| -> f64 {
+        elements
+            .iter()
+            .zip(e)
+            .filter(|(x, _)| is_ground(x))
+            .map(|(_, e)| e[0].x as f64)
+            .sum()
+    };
+    let ratio = on_the_ground(&far) / on_the_ground(&exact);
+    println!("the ground's gather, far field / exact sum: {ratio:.4}");
+    assert!(
+        (ratio - 1.0).abs() < 0.02,
+        "the far field gives the ground {ratio:.4} of the exact sum's light"
+    );
+}
+
 #[test]
 fn ground_patches_join_the_exchange_and_match_the_oracle() {
     // A low cloud over a ground of albedo 0.3: the ground's patches gather the leaves' light and

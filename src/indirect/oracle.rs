@@ -175,7 +175,7 @@ pub fn gather(
             .map(|&n| node_exitance(t, &t.nodes[n as usize], leaves, b))
             .collect();
         let v = match ground {
-            Some(_) => t.far_fits(leaves, &fits),
+            Some(_) => t.far_fits(leaves, &fits, b),
             None => Vec::new(),
         };
         // Grouped receivers walk the octree once per group (`groups::ReceiverGroups`).

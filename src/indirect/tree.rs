@@ -371,23 +371,39 @@ fn morton(x: u64, y: u64, z: u64) -> u64 {
 }
 
 impl ExchangeTree {
-    /// Per far-field aggregate slot, its senders' area-weighted mean view of the ground
-    /// ([`super::GroundFit::mean_of`] of each sender's `fits`): what one sender of the aggregate
-    /// stands for when a ground patch gathers it.
+    /// Per far-field aggregate slot, its senders' mean view of the ground ([`super::GroundFit::mean_of`]
+    /// of each sender's `fits`) weighted by their exitance `b` — `A (B_front + B_back)`, summed
+    /// over the channels; by area where none sends (`glsl/node_exitance.comp`, every bounce):
+    /// what one sender of the aggregate stands for when a ground patch gathers it. The senders a
+    /// patch sees through the canopy are the bright ones, the lit outer shell of a crown, while
+    /// its shaded inside sees the ground through more foliage: a mean by area would give the
+    /// node the inside's dimmer view (on the dense-crown forest of `tools/forests.sh` the ground's
+    /// first gather through the far field came to 0.873 of the exact sum's by area, 0.998 by
+    /// exitance).
     pub fn far_fits(
         &self,
         elements: &[LeafElement],
         fits: &[super::GroundFit],
+        b: &[[glam::Vec3; 2]],
     ) -> Vec<super::GroundFit> {
         self.far_nodes
             .iter()
             .map(|&n| {
                 let node = &self.nodes[n as usize];
-                super::GroundFit::mean_of(
-                    self.sorted[node.start as usize..node.end as usize]
-                        .iter()
-                        .map(|&i| (fits[i as usize], elements[i as usize].area as f64)),
-                )
+                let members = &self.sorted[node.start as usize..node.end as usize];
+                let exitance = |i: u32| {
+                    let [f, k] = b[i as usize];
+                    elements[i as usize].area as f64 * (f + k).dot(glam::Vec3::ONE) as f64
+                };
+                let weight: fn(f64, f64) -> f64 = if members.iter().any(|&i| exitance(i) > 0.0) {
+                    |_, e| e
+                } else {
+                    |a, _| a
+                };
+                super::GroundFit::mean_of(members.iter().map(|&i| {
+                    let a = elements[i as usize].area as f64;
+                    (fits[i as usize], weight(a, exitance(i)))
+                }))
             })
             .collect()
     }

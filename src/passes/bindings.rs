@@ -96,8 +96,6 @@ interfaces! {
         GROUND_VIEWS = 11,
         /// The ground's exitance fit per element.
         GROUND_FITS = 12,
-        /// The far ground's exitance fit per element.
-        FAR_GROUND_FITS = 13,
         /// Receiver groups: their order, heads, sender ranges and aggregates.
         GROUP_ORDER = 14,
         GROUPS = 15,
@@ -127,6 +125,8 @@ interfaces! {
         FAR_NODES = 3,
         EXITANCE_IN = 4,
         NODE_EXITANCE = 5,
+        /// Each element's view of the ground, fitted (with the ground in the exchange).
+        GROUND_FITS = 6,
     }
 
     /// The senders' packed exitance (`sender_exitance.comp`).

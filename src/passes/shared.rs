@@ -168,6 +168,9 @@ pub struct NodeExitanceGpu {
     pub t: [[f32; 4]; 6],
     pub v: [[f32; 4]; 3],
     pub b_max: [f32; 4],
+    /// With the ground in the exchange: the senders' `GroundFit`s weighted by their exitance
+    /// (`indirect::ExchangeTree::far_fits`), the view through which a ground patch sees the node.
+    pub ground_fit: [f32; 4],
 }
 
 /// Push constants of the per-leaf passes.
@@ -323,7 +326,7 @@ mod tests {
                 links
             ]
         );
-        check!(l, NodeExitanceGpu, [s, t, v, b_max]);
+        check!(l, NodeExitanceGpu, [s, t, v, b_max, ground_fit]);
         check!(
             l,
             ExchangePush,

@@ -212,6 +212,24 @@ impl OverImages {
     }
 }
 
+/// `node_exitance.comp`: the far field's aggregates, with the senders' views of the ground
+/// averaged too when the ground's patches are in the exchange.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NodeExitance {
+    pub ground: bool,
+}
+
+impl NodeExitance {
+    pub fn variant(self) -> Variant {
+        let ground = self.ground as u32;
+        Variant::new(
+            "node_exitance.comp",
+            format!("node_exitance.comp/ground{ground}"),
+            &[("GROUND", ground.to_string())],
+        )
+    }
+}
+
 /// Every variant a pass can ask for.
 pub fn all() -> Vec<Variant> {
     let mut v: Vec<Variant> = [0, 1, 3]
@@ -224,7 +242,6 @@ pub fn all() -> Vec<Variant> {
         "shadow.frag",
         "scene_depth.frag",
         "sky.vert",
-        "node_exitance.comp",
         "sender_exitance.comp",
         // The roofline's kernels (`sylva bench --roofline`).
         "roofline_fma.comp",
@@ -287,6 +304,9 @@ pub fn all() -> Vec<Variant> {
                 }
             }
         }
+    }
+    for ground in [false, true] {
+        v.push(NodeExitance { ground }.variant());
     }
     for images in 1..=3 {
         for file in [OverImages::RESOLVE, OverImages::TONEMAP] {

@@ -19,7 +19,9 @@ pub struct FarFieldPass {
 }
 
 impl FarFieldPass {
-    /// `far_nodes`: the node of each far slot; `inputs`: the exitance each bounce reads.
+    /// `far_nodes`: the node of each far slot; `inputs`: the exitance each bounce reads;
+    /// `ground_fits`: each element's `GroundFit`, with the ground's patches in the exchange (the
+    /// aggregates then average their senders' fits too).
     pub fn new(
         gpu: &Gpu,
         leaves: &Buffer,
@@ -27,6 +29,7 @@ impl FarFieldPass {
         sorted: &Buffer,
         far_nodes: &[u32],
         inputs: &[&Buffer],
+        ground_fits: Option<&Buffer>,
     ) -> GpuResult<FarFieldPass> {
         let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
         let far_buffer = util::device_buffer(gpu, "far-field nodes", far_nodes, storage)?;
@@ -38,21 +41,26 @@ impl FarFieldPass {
             storage | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
             gpu_allocator::MemoryLocation::GpuOnly,
         )?;
+        let variant = crate::passes::variants::NodeExitance {
+            ground: ground_fits.is_some(),
+        }
+        .variant()
+        .key;
         let dispatches = inputs
             .iter()
             .map(|b_in| {
-                util::compute_pipeline::<ExchangePush>(
-                    &gpu.ctx,
-                    "node_exitance.comp",
-                    &[
-                        (far_field::LEAVES, Desc::Storage(leaves)),
-                        (far_field::NODES, Desc::Storage(nodes)),
-                        (far_field::SORTED, Desc::Storage(sorted)),
-                        (far_field::FAR_NODES, Desc::Storage(&far_buffer)),
-                        (far_field::EXITANCE_IN, Desc::Storage(b_in)),
-                        (far_field::NODE_EXITANCE, Desc::Storage(&node_exitance)),
-                    ],
-                )
+                let mut writes = vec![
+                    (far_field::LEAVES, Desc::Storage(leaves)),
+                    (far_field::NODES, Desc::Storage(nodes)),
+                    (far_field::SORTED, Desc::Storage(sorted)),
+                    (far_field::FAR_NODES, Desc::Storage(&far_buffer)),
+                    (far_field::EXITANCE_IN, Desc::Storage(b_in)),
+                    (far_field::NODE_EXITANCE, Desc::Storage(&node_exitance)),
+                ];
+                if let Some(fits) = ground_fits {
+                    writes.push((far_field::GROUND_FITS, Desc::Storage(fits)));
+                }
+                util::compute_pipeline::<ExchangePush>(&gpu.ctx, &variant, &writes)
             })
             .collect::<GpuResult<Vec<_>>>()?;
         Ok(FarFieldPass {

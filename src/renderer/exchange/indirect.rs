@@ -40,11 +40,9 @@ pub struct ExchangeInputs<'a> {
 pub struct GroundViewInputs<'a> {
     /// Per element, the quadrature's transmittances (`GroundView`): its ground-plane term.
     pub views: &'a Buffer,
-    /// Per element, their linear fit (`GroundFit`): how the ground's patches see it.
+    /// Per element, their linear fit (`GroundFit`): how the ground's patches see it (an
+    /// aggregate through its senders' fits, averaged by the far field's pass each bounce).
     pub fits: &'a Buffer,
-    /// Per far-field aggregate slot, its senders' mean fit (`ExchangeTree::far_fits`; with
-    /// aggregates).
-    pub far_fits: Option<&'a Buffer>,
 }
 
 /// Where the exchange finds each element's senders.
@@ -320,12 +318,6 @@ impl DispatchBindings<'_> {
         if let Some(g) = &inputs.ground {
             writes.push((exchange::GROUND_VIEWS, Desc::Storage(g.views)));
             writes.push((exchange::GROUND_FITS, Desc::Storage(g.fits)));
-            if self.far_field.is_some() {
-                let far = g
-                    .far_fits
-                    .expect("aggregates come with their senders' ground views");
-                writes.push((exchange::FAR_GROUND_FITS, Desc::Storage(far)));
-            }
         }
         let variant = crate::passes::variants::Indirect {
             tree: self.variant,
@@ -375,7 +367,10 @@ impl IndirectPass {
         let chain = bounce_chain(inputs.b_direct, &ping_pong, bounces as usize);
         let b_ins: Vec<&Buffer> = chain.iter().map(|(b, _)| *b).collect();
         let far_field = far_nodes
-            .map(|far| FarFieldPass::new(gpu, inputs.leaves, &structure, &sorted, far, &b_ins))
+            .map(|far| {
+                let fits = inputs.ground.as_ref().map(|g| g.fits);
+                FarFieldPass::new(gpu, inputs.leaves, &structure, &sorted, far, &b_ins, fits)
+            })
             .transpose()?;
         // Texel views for grouped receivers: leaf cloud, Morton order, then one per bounce input.
         let rgba = vk::Format::R32G32B32A32_SFLOAT;

@@ -70,12 +70,10 @@ pub struct LeafExchange {
 }
 
 /// The buffers of [`GroundViewInputs`]: per element its view of the ground through the canopy
-/// (`GroundView`) and that view's linear fit (`GroundFit`); per far-field slot its senders' mean
-/// fit (with aggregates).
+/// (`GroundView`) and that view's linear fit (`GroundFit`).
 struct GroundViewBuffers {
     views: Buffer,
     fits: Buffer,
-    far_fits: Option<Buffer>,
 }
 
 impl GroundViewBuffers {
@@ -83,12 +81,11 @@ impl GroundViewBuffers {
         GroundViewInputs {
             views: &self.views,
             fits: &self.fits,
-            far_fits: self.far_fits.as_ref(),
         }
     }
 
     fn bytes(&self) -> u64 {
-        self.views.size + self.fits.size + self.far_fits.as_ref().map_or(0, |b| b.size)
+        self.views.size + self.fits.size
     }
 }
 
@@ -223,14 +220,13 @@ impl LeafExchange {
         // With the ground: each element's view of it through the canopy (the quadrature's, and
         // its linear fit that the ground's patches see the element through).
         let ground_fits: Vec<GroundFit> = ground_views.iter().map(GroundView::fit).collect();
-        let mut ground_buffers = if ground_views.is_empty() {
+        let ground_buffers = if ground_views.is_empty() {
             None
         } else {
             let storage = vk::BufferUsageFlags::STORAGE_BUFFER;
             Some(GroundViewBuffers {
                 views: util::device_buffer(gpu, "ground views", &ground_views, storage)?,
                 fits: util::device_buffer(gpu, "ground view fits", &ground_fits, storage)?,
-                far_fits: None,
             })
         };
         let build = ExchangeBuild {
@@ -247,7 +243,7 @@ impl LeafExchange {
                     &mut settings,
                     &cloud,
                     materials,
-                    (&mut ground_buffers, &ground_fits),
+                    ground_buffers.as_ref(),
                     spans,
                     &mut warnings,
                 )?;
@@ -524,18 +520,17 @@ impl ExchangeBuild<'_> {
     /// The per-leaf exchange: its senders over a neighbour grid (the exact sum) or the far
     /// field's octree (with receiver groups and cached pair weights where the scene and the
     /// device allow), and its pass. With the ground in the exchange, `ground` holds the ground
-    /// views' buffers (which gain the aggregates' fits) and the per-element fits.
+    /// views' buffers.
     fn per_leaf(
         &self,
         settings: &mut KernelSettings,
         cloud: &CloudBuffers,
         materials: &Buffer,
-        ground: (&mut Option<GroundViewBuffers>, &[GroundFit]),
+        ground: Option<&GroundViewBuffers>,
         spans: &mut Vec<CpuSpan>,
         warnings: &mut Vec<String>,
     ) -> Result<PerLeafExchange, RenderError> {
         let (gpu, elements) = (self.gpu, self.elements);
-        let (ground_buffers, ground_fits) = ground;
         let mut grid_built = None;
         let mut tree_built = None;
         let mut groups_built = None;
@@ -558,24 +553,12 @@ impl ExchangeBuild<'_> {
                 warnings,
             ),
         };
-        // The ground's patches weight an aggregate by its senders' mean view of the
-        // ground toward them.
-        if let (Neighbours::Tree { tree, .. }, Some(g)) = (&neighbours, ground_buffers.as_mut()) {
-            if !tree.far_nodes.is_empty() {
-                g.far_fits = Some(util::device_buffer(
-                    gpu,
-                    "far-field ground view fits",
-                    &tree.far_fits(elements, ground_fits),
-                    vk::BufferUsageFlags::STORAGE_BUFFER,
-                )?);
-            }
-        }
         let inputs = ExchangeInputs {
             leaves: &cloud.leaves,
             kernels: &cloud.kernels,
             materials,
             b_direct: &cloud.b_direct,
-            ground: ground_buffers.as_ref().map(GroundViewBuffers::inputs),
+            ground: ground.map(GroundViewBuffers::inputs),
         };
         let count = elements.len() as u32;
         // (on a CPU device most of this span is compiling the exchange's shader variants)
