@@ -360,7 +360,17 @@ pub enum Desc<'a> {
     StorageTexels(&'a crate::gpu::TexelView),
 }
 
-impl Desc<'_> {
+impl<'a> Desc<'a> {
+    /// `image` sampled through `sampler`, in `SHADER_READ_ONLY_OPTIMAL` (every texture a pass
+    /// samples is in that layout when it runs).
+    pub fn sampled(image: &'a Image, sampler: &'a crate::gpu::Sampler) -> Desc<'a> {
+        Desc::Sampled(
+            image,
+            sampler.raw,
+            vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
+        )
+    }
+
     pub fn descriptor_type(&self) -> vk::DescriptorType {
         match self {
             Desc::Uniform(_) => vk::DescriptorType::UNIFORM_BUFFER,
@@ -391,12 +401,15 @@ fn compute_layout<P>(ctx: &Arc<Context>, writes: &[(u32, Desc)]) -> GpuResult<La
     written_layout(ctx, &staged, std::mem::size_of::<P>() as u32, cs)
 }
 
+/// One binding of a set: its slot, the stages that read it, what it holds.
+pub type Bound<'a> = (u32, vk::ShaderStageFlags, Desc<'a>);
+
 /// A layout whose one set holds exactly `items` — (binding, the stages that read it, what it
 /// holds), the descriptor types derived from what each holds, so the layout and the writes cannot
 /// disagree — written now, with `push_bytes` of push constants for `push_stages`.
 pub fn written_layout(
     ctx: &Arc<Context>,
-    items: &[(u32, vk::ShaderStageFlags, Desc)],
+    items: &[Bound],
     push_bytes: u32,
     push_stages: vk::ShaderStageFlags,
 ) -> GpuResult<Layout> {

@@ -160,9 +160,10 @@ impl GroundFit {
         (a + bx * u.x + by * u.y + bz * u.z).clamp(0.0, 1.0)
     }
 
-    /// The area-weighted mean of `members` (`(fit, area)`): what one sender of a far-field
+    /// The weighted mean of `members` (`(fit, weight)`): what one sender of a far-field
     /// aggregate stands for (the fit is linear in the transmittances, so this is the fit of their
-    /// mean). Clear (1 everywhere) without area.
+    /// weighted mean; [`crate::indirect::ExchangeTree::far_fits`]). Clear (1 everywhere) without
+    /// weight.
     pub fn mean_of(members: impl Iterator<Item = (GroundFit, f64)>) -> GroundFit {
         let (sum, area) = members.fold((DVec4::ZERO, 0.0), |(s, w), (f, a)| {
             (

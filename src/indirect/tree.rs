@@ -391,19 +391,20 @@ impl ExchangeTree {
             .map(|&n| {
                 let node = &self.nodes[n as usize];
                 let members = &self.sorted[node.start as usize..node.end as usize];
+                let area = |i: u32| elements[i as usize].area as f64;
                 let exitance = |i: u32| {
                     let [f, k] = b[i as usize];
-                    elements[i as usize].area as f64 * (f + k).dot(glam::Vec3::ONE) as f64
+                    area(i) * (f + k).dot(glam::Vec3::ONE) as f64
                 };
-                let weight: fn(f64, f64) -> f64 = if members.iter().any(|&i| exitance(i) > 0.0) {
-                    |_, e| e
-                } else {
-                    |a, _| a
+                let mean_by = |weight: &dyn Fn(u32) -> f64| {
+                    super::GroundFit::mean_of(
+                        members.iter().map(|&i| (fits[i as usize], weight(i))),
+                    )
                 };
-                super::GroundFit::mean_of(members.iter().map(|&i| {
-                    let a = elements[i as usize].area as f64;
-                    (fits[i as usize], weight(a, exitance(i)))
-                }))
+                match members.iter().any(|&i| exitance(i) > 0.0) {
+                    true => mean_by(&exitance),
+                    false => mean_by(&area),
+                }
             })
             .collect()
     }

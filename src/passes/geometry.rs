@@ -270,11 +270,7 @@ fn leaf_texture_array(gpu: &Gpu, forest: &Forest) -> GpuResult<(Image, Sampler)>
 impl SceneGeometry {
     /// The leaf textures as the shaders sample them (`bindings::shading::LEAF_TEXTURE`).
     pub fn leaf_texture_sampled(&self) -> crate::gpu::util::Desc<'_> {
-        crate::gpu::util::Desc::Sampled(
-            &self.leaf_texture,
-            self.leaf_sampler.raw,
-            vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-        )
+        crate::gpu::util::Desc::sampled(&self.leaf_texture, &self.leaf_sampler)
     }
 
     pub fn new(gpu: &Gpu, scene: &Scene, forest: &Forest) -> GpuResult<SceneGeometry> {

@@ -17,7 +17,7 @@ use super::{
     INSTANCE_ATTRIBUTES, INSTANCE_MODEL_ATTRIBUTES, INSTANCE_STRIDE, POSITION_UV_ATTRIBUTES,
     VERTEX_ATTRIBUTES, VERTEX_STRIDE,
 };
-use crate::gpu::util::{self, Desc, GraphicsDesc, Pipeline};
+use crate::gpu::util::{self, Bound, Desc, GraphicsDesc, Pipeline};
 use crate::gpu::{Buffer, Gpu, GpuResult, Image, ImageDesc, Sampler, TexelView};
 use ash::vk;
 
@@ -135,9 +135,6 @@ pub fn bind_light_inputs<'a>(
     stages: vk::ShaderStageFlags,
     items: &mut Vec<Bound<'a>>,
 ) {
-    let sampled = |(img, smp): (&'a Image, &'a Sampler)| {
-        Desc::Sampled(img, smp.raw, vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)
-    };
     if matches!(
         sun,
         SunShading::ShadowMap | SunShading::Density | SunShading::Hybrid
@@ -145,7 +142,11 @@ pub fn bind_light_inputs<'a>(
         let s = inputs
             .shadow
             .expect("shadowed variants are built with a shadow pass");
-        items.push((shading::SHADOW_MAP, stages, sampled((&s.map, &s.sampler))));
+        items.push((
+            shading::SHADOW_MAP,
+            stages,
+            Desc::sampled(&s.map, &s.sampler),
+        ));
     }
     let grids = [
         (
@@ -161,8 +162,8 @@ pub fn bind_light_inputs<'a>(
     ];
     for (binding, read, grid) in grids {
         if read {
-            let grid = grid.expect("canopy variants are built with the canopy's grids");
-            items.push((binding, stages, sampled(grid)));
+            let (image, sampler) = grid.expect("canopy variants are built with the canopy's grids");
+            items.push((binding, stages, Desc::sampled(image, sampler)));
         }
     }
 }
@@ -195,9 +196,6 @@ pub struct ScenePass {
     pub width: u32,
     pub height: u32,
 }
-
-/// A descriptor binding: slot, the stages that read it, what it holds.
-pub type Bound<'a> = (u32, vk::ShaderStageFlags, Desc<'a>);
 
 /// The forward pass's images at `width`×`height`: one output per mask, their multisampled
 /// attachments (with `samples` > 1) and the depth.

@@ -63,11 +63,7 @@ impl SkyPass {
                 (
                     bindings::sky::RADIANCE,
                     fs,
-                    Desc::Sampled(
-                        &texture,
-                        sampler.raw,
-                        vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL,
-                    ),
+                    Desc::sampled(&texture, &sampler),
                 ),
             ],
             0,

@@ -304,11 +304,12 @@ impl DispatchBindings<'_> {
             writes.push((exchange::FAR_EXITANCE_TEXELS, Desc::Texels(exitance)));
         }
         if let Some(c) = self.cache.filter(|_| cached > 0) {
-            writes.push(if cached == 1 {
-                (exchange::PAIR_CODES, Desc::StorageTexels(&c.view))
-            } else {
-                (exchange::PAIR_CODES, Desc::Texels(&c.view))
-            });
+            // (written as storage texels by the bounce that writes the cache, read as texels)
+            let codes = match cached {
+                1 => Desc::StorageTexels(&c.view),
+                _ => Desc::Texels(&c.view),
+            };
+            writes.push((exchange::PAIR_CODES, codes));
             writes.push((exchange::PAIR_SUMS, Desc::Storage(&c.sums)));
             writes.push((exchange::PAIR_OFFSETS, Desc::Storage(&c.offsets)));
             if let Some(s) = self.senders {
