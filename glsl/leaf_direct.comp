@@ -60,7 +60,7 @@ void main() {
 #if SKY_MODE >= 1
     vec3 sky_front, sky_back;
     sh9_irradiance_both_faces(frame.sky_sh, n, sky_front, sky_back);
-    vec2 v = sky_visibility_both_faces(p, n);
+    vec2 v = sky_visibility_both_faces(p, n, m.sky_view.xy);
     e_front += v.x * sky_front;
     e_back += v.y * sky_back;
 #endif

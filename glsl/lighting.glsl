@@ -85,14 +85,17 @@ float sun_visibility(vec3 p, vec3 n_sun) {
 #if SKY_MODE >= 1
 // The sky's V of eq. 4-11 at p (in the frame) for the faces of normal n and −n: 1 in the open;
 // among the trees the canopy field's transmittance toward the sky, cosine-weighted about each
-// face's normal, V(±n) = w₀ ± w·n (forest::canopy::SkyVisibility, docs/lighting.md "Sky").
-vec2 sky_visibility_both_faces(vec3 p, vec3 n) {
+// face's normal, V(±n) = w₀ ± w·n (forest::canopy::SkyVisibility), corrected by the surface's
+// measured sky view fit = (a, b): V' = min(1, a V^b) (forest::canopy::SkyViewFit,
+// docs/lighting.md "The measured sky view").
+vec2 sky_visibility_both_faces(vec3 p, vec3 n, vec2 fit) {
 #if SKY_MODE == 2
     vec3 uvw = canopy_uvw(p);
     if (inside_canopy(uvw)) {
         vec4 w = textureLod(sky_visibility_field, uvw, 0.0);
         float d = dot(w.yzw, n);
-        return clamp(vec2(w.x + d, w.x - d), 0.0, 1.0);
+        vec2 v = clamp(vec2(w.x + d, w.x - d), 0.0, 1.0);
+        return min(vec2(1.0), fit.x * pow(v, vec2(fit.y)));
     }
 #endif
     return vec2(1.0);

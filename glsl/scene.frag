@@ -67,6 +67,9 @@ layout(location = 10) in vec3 v_sky_back;
 layout(location = 11) flat in vec3 v_e_front;
 layout(location = 12) flat in vec3 v_e_back;
 #endif
+#if SKY_MODE == 2
+layout(location = 13) flat in vec2 v_sky_view; // the measured sky view (a, b): scene.vert
+#endif
 
 #if TOTAL_ONLY
 layout(location = 0) out vec4 out_total;
@@ -148,7 +151,11 @@ void main() {
         sh9_irradiance_both_faces(frame.sky_sh, n_eye, e_eye, e_other);
     }
     // Each face's sky through the canopy about its own normal: the eye's side and the other.
-    vec2 v = sky_visibility_both_faces(v_position, n_eye);
+#if SKY_MODE == 2
+    vec2 v = sky_visibility_both_faces(v_position, n_eye, v_sky_view);
+#else
+    vec2 v = sky_visibility_both_faces(v_position, n_eye, vec2(1.0));
+#endif
     l_sky = f_same * (v.x * e_eye) + f_other * (v.y * e_other);
 #endif
 

@@ -24,6 +24,7 @@ layout(location = 8) in uvec4 inst_ids;
 layout(location = 9) in vec4 inst_leaf_reflectance;
 layout(location = 10) in vec4 inst_leaf_transmittance;
 layout(location = 11) in vec4 inst_albedo;
+layout(location = 12) in vec4 inst_sky_view;
 #endif
 
 layout(set = 0, binding = SHADING_FRAME) uniform FrameBlock { FrameUniforms frame; };
@@ -53,6 +54,9 @@ layout(location = 10) out vec3 v_sky_back;
 layout(location = 11) flat out vec3 v_e_front;
 layout(location = 12) flat out vec3 v_e_back;
 #endif
+// The measured correction (a, b) of the canopy field's sky visibility for this surface: the
+// species' leaves' or its bark's (MaterialData.sky_view).
+layout(location = 13) flat out vec2 v_sky_view;
 
 void main() {
     // `precise` (no contraction into FMAs, no reassociation): the depth pre-pass (DEPTH_ONLY 1)
@@ -72,7 +76,9 @@ void main() {
     v_uv = in_uv;
     v_leaf = in_leaf == BARK ? BARK : inst_ids.x + in_leaf;
     bool is_leaf = in_leaf != BARK;
-    MaterialData m = MaterialData(inst_leaf_reflectance, inst_leaf_transmittance, inst_albedo);
+    MaterialData m = MaterialData(inst_leaf_reflectance, inst_leaf_transmittance, inst_albedo,
+                                  inst_sky_view);
+    v_sky_view = is_leaf ? m.sky_view.xy : m.sky_view.zw;
     v_f_same = (is_leaf ? m.leaf_reflectance.rgb : m.albedo.rgb) / PI;
     v_f_other = is_leaf ? m.leaf_transmittance.rgb / PI : vec3(0.0);
     v_sky_front = vec3(0.0);

@@ -33,12 +33,14 @@ struct InstanceData {
     vec4 leaf_reflectance; // the material at ids.y, copied
     vec4 leaf_transmittance;
     vec4 albedo;
+    vec4 sky_view;
 };
 
 struct MaterialData {
     vec4 leaf_reflectance;
     vec4 leaf_transmittance;
     vec4 albedo;
+    vec4 sky_view; // xy: (a, b) of V' = min(1, a V^b) for the element's faces; zw: its bark's
 };
 
 struct DrawPush {

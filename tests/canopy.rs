@@ -407,6 +407,99 @@ fn the_measured_kernel_gathers_what_the_leaves_of_a_turbid_ball_see() {
     }
 }
 
+/// The measured sky view (`sylva::reference::sky_view`) in a turbid ball of small, randomly
+/// oriented leaves (mean free path `ℓ` = 1 m): a face's measured `V` is the fraction of its
+/// cosine-distributed rays above the horizon that leave the ball unmet, whose mean over the
+/// leaves is Beer–Lambert's `exp(−s/ℓ)` (`s` the distance to the ball's surface) averaged the
+/// same way — each face by the share of its rays above the horizon, a face counting when one of
+/// its 16 rays heads there. The closed form's own integral is a Monte Carlo one of 400,000 faces;
+/// the tolerance is 5 standard errors of the measurement (its faces' spread) and of that integral.
+/// The fit then keeps the measured mean (its scale is chosen for it).
+#[test]
+fn the_measured_sky_view_of_a_turbid_ball_is_its_beer_lambert_transmittance() {
+    use sylva::forest::canopy::CanopyField;
+    use sylva::reference::geometry::SceneGeometry;
+    use sylva::reference::sky_view::{self, FaceClass, RAYS_PER_FACE};
+    let dir = scratch("ball-sky");
+    let (radius, r, ell) = (2.0f64, 0.05f64, 1.0f64);
+    let volume = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+    let n = (volume / (0.5 * ell) / (std::f64::consts::PI * r * r)).round() as usize;
+    let scene = turbid_ball(&dir, n, r, radius, "auto");
+    let forest = Forest::build(&scene).unwrap();
+    let geometry = SceneGeometry::build_quick(&scene, &forest);
+    let field = CanopyField::build(&forest.leaves, forest.tree_bounds().unwrap(), 0.5, true);
+    let measured = sky_view::measure(&forest, &geometry, &field);
+    let m = measured
+        .iter()
+        .find(|m| m.class == FaceClass::Leaves)
+        .expect("the leaves' measurement");
+    // The closed form, by Monte Carlo over faces (uniform points, uniform normals).
+    let mut rng = Pcg64::seed_from_u64(11);
+    let unit = |rng: &mut Pcg64| loop {
+        let v = glam::DVec3::new(
+            rng.uniform(-1.0..1.0),
+            rng.uniform(-1.0..1.0),
+            rng.uniform(-1.0..1.0),
+        );
+        let s = v.length_squared();
+        if s <= 1.0 && s > 1e-6 {
+            return v;
+        }
+    };
+    let (mut sum, mut weights, mut sum2) = (0.0, 0.0, 0.0);
+    let faces = 400_000;
+    for _ in 0..faces {
+        let p = unit(&mut rng) * radius;
+        let normal = unit(&mut rng).normalize();
+        let up_share = (1.0 + normal.y) / 2.0;
+        let w = 1.0 - (1.0 - up_share).powi(RAYS_PER_FACE as i32);
+        // One cosine-distributed direction about the normal, above the horizon.
+        let (t, b) = normal.any_orthonormal_pair();
+        let dir = loop {
+            let (u1, u2) = (rng.unit_f64(), rng.unit_f64());
+            let phi = 2.0 * std::f64::consts::PI * u2;
+            let d = t * (u1.sqrt() * phi.cos())
+                + b * (u1.sqrt() * phi.sin())
+                + normal * (1.0 - u1).sqrt();
+            if d.y > 0.0 {
+                break d;
+            }
+        };
+        let pd = p.dot(dir);
+        let s = -pd + (pd * pd - p.length_squared() + radius * radius).sqrt();
+        let v = (-s / ell).exp();
+        sum += w * v;
+        sum2 += w * v * v;
+        weights += w;
+    }
+    let expected = sum / weights;
+    let integral_error = ((sum2 / weights - expected * expected) / faces as f64).sqrt();
+    let tolerance = 5.0 * (m.standard_error.powi(2) + integral_error.powi(2)).sqrt();
+    println!(
+        "{n} leaves: measured V {:.4} ± {:.4} over {} faces ({} rays), Beer–Lambert {expected:.4}; the field gives {:.4}, fitted (a {:.3}, b {:.2}) {:.4}",
+        m.measured, m.standard_error, m.faces, m.rays, m.field, m.fit.scale, m.fit.exponent, m.fitted
+    );
+    assert!(m.faces > 400, "{} faces", m.faces);
+    assert!(
+        (m.measured - expected).abs() < tolerance,
+        "the leaves see {} of their sky, Beer–Lambert says {expected} (tolerance {tolerance})",
+        m.measured
+    );
+    assert!(
+        (m.fitted - m.measured).abs() < 1e-9,
+        "the fit keeps the mean: {} against {}",
+        m.fitted,
+        m.measured
+    );
+    // No bark in a leaf cloud: nothing measured, the field left as it is.
+    for b in measured.iter().filter(|m| m.class != FaceClass::Leaves) {
+        assert_eq!(
+            (b.faces, b.fit),
+            (0, sylva::forest::canopy::SkyViewFit::FIELD)
+        );
+    }
+}
+
 /// `indirect.bounces = "auto"` (docs/lighting.md "Bounces") runs as many bounces as leave at most
 /// `MISSING_LIGHT` of the exchange's whole multiple scattering out, and not many more: in a turbid
 /// ball of bright leaves (`ρ_r = ρ_t = 0.4`; 2,000 discs of 5 cm in 1.5 m, mean free path 1.8 m), every leaf

@@ -43,6 +43,7 @@ pub fn run_json(
         "card_cells_m": scene.species.iter().zip(&run.card_cells).map(|(s, c)| json!({"species": s.name, "cell": c})).collect::<Vec<_>>(),
         "triangles": run.triangles,
         "passes": run.passes,
+        "sky_view": run.sky_view,
         "indirect": run.exchange,
         "gpu_ms": gpu,
         "cpu_ms": cpu,

@@ -55,6 +55,39 @@ pub fn sky_visibility_at(v: SkyVisibility, n: DVec3) -> f64 {
     (v[0] as f64 + v[1] as f64 * n.x + v[2] as f64 * n.y + v[3] as f64 * n.z).clamp(0.0, 1.0)
 }
 
+/// The measured correction of the field's turbid sky visibility for one material's faces (a
+/// species' leaves or its bark): `V' = min(1, a · V^b)` with `V` the field's [`SkyVisibility`]
+/// (`glsl/lighting.glsl` `sky_visibility_both_faces`; measured by
+/// `crate::reference::sky_view`, docs/lighting.md "Sky"). The field resolves the crowns at its
+/// cells' scale and treats the leaves as randomly placed within them; what it misses — a leaf's
+/// own twig and branch, the clumping of the foliage, the branches' bark — darkens the sky a leaf
+/// really sees: `a` is the part that does not depend on how deep in the canopy the face is (the
+/// face's own surroundings), `b` how much faster than the turbid field's the view closes with
+/// depth. [`SkyViewFit::FIELD`] (`a = b = 1`) is the field alone.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct SkyViewFit {
+    pub scale: f64,
+    pub exponent: f64,
+}
+
+impl SkyViewFit {
+    /// The field's visibility as it is.
+    pub const FIELD: SkyViewFit = SkyViewFit {
+        scale: 1.0,
+        exponent: 1.0,
+    };
+
+    /// The corrected visibility of a face whose field visibility is `v`.
+    pub fn apply(self, v: f64) -> f64 {
+        (self.scale * v.clamp(0.0, 1.0).powf(self.exponent)).min(1.0)
+    }
+
+    /// `(a, b)` as the shaders read them.
+    pub fn to_gpu(self) -> [f32; 2] {
+        [self.scale as f32, self.exponent as f32]
+    }
+}
+
 impl CanopyField {
     /// Builds the field over `bounds` (the trees' bounds), padded by one cell.
     pub fn build(
@@ -105,10 +138,11 @@ impl CanopyField {
         index_of(self.origin, self.cell, self.dims, p).map_or(0.0, |i| self.density[i] as f64)
     }
 
-    /// The sky visibility `V(n)` of a face of normal `n` at `p`, as the GPU reads it
-    /// (`glsl/lighting.glsl` `sky_visibility_both_faces`: the field's cells as texels, trilinear
-    /// between their centres, 1 outside the field); `None` when the field has no sky visibility.
-    pub fn sky_visibility(&self, p: DVec3, n: DVec3) -> Option<f64> {
+    /// The sky visibility `V(n)` of a face of normal `n` at `p` with the measured correction `fit`
+    /// of its material, as the GPU reads it (`glsl/lighting.glsl` `sky_visibility_both_faces`:
+    /// the field's cells as texels, trilinear between their centres, corrected; 1 outside the
+    /// field); `None` when the field has no sky visibility.
+    pub fn sky_visibility(&self, p: DVec3, n: DVec3, fit: SkyViewFit) -> Option<f64> {
         let field = self.sky_visibility.as_ref()?;
         let uvw = (p - self.origin) / self.extent();
         if uvw.min_element() < 0.0 || uvw.max_element() > 1.0 {
@@ -122,7 +156,7 @@ impl CanopyField {
         );
         let v: SkyVisibility =
             std::array::from_fn(|k| trilinear(|i| field[i][k], self.dims, x, y, z));
-        Some(sky_visibility_at(v, n))
+        Some(fit.apply(sky_visibility_at(v, n)))
     }
 
     /// Optical depth `∫ u_L ds` from `p` along `dir` to the edge of the field, stepping one cell,

@@ -99,6 +99,17 @@ impl KernelSettings {
     /// canopy's visibility ([`visibility::measure`], through a BVH of the scene built here),
     /// `"mean-free-path"` takes [`auto_sigma`].
     pub fn resolve(scene: &Scene, forest: &Forest) -> Option<KernelSettings> {
+        Self::resolve_with(scene, forest, None)
+    }
+
+    /// [`Self::resolve`] with the scene's BVH when the caller has one
+    /// ([`crate::reference::geometry::SceneGeometry::build_quick`]; built here when `"auto"`
+    /// needs it and `geometry` is `None`).
+    pub fn resolve_with(
+        scene: &Scene,
+        forest: &Forest,
+        geometry: Option<&crate::reference::geometry::SceneGeometry>,
+    ) -> Option<KernelSettings> {
         let ind: &Indirect = &scene.indirect;
         let kind = match ind.kernel {
             Kernel::None => return None,
@@ -121,9 +132,16 @@ impl KernelSettings {
         };
         let measured = match ind.sigma {
             Sigma::Auto => {
-                let geometry =
-                    crate::reference::geometry::SceneGeometry::build_quick(scene, forest);
-                visibility::measure(forest, &geometry, kind, ind.cutoff, |s| {
+                let built;
+                let geometry = match geometry {
+                    Some(g) => g,
+                    None => {
+                        built =
+                            crate::reference::geometry::SceneGeometry::build_quick(scene, forest);
+                        &built
+                    }
+                };
+                visibility::measure(forest, geometry, kind, ind.cutoff, |s| {
                     bark_reflects(s as usize)
                 })
             }

@@ -203,6 +203,10 @@ impl MeshBatch {
     }
 }
 
+/// `MaterialData::sky_view` until [`SceneGeometry::set_sky_views`]: the canopy field's sky
+/// visibility as it is (`a = b = 1`).
+const FIELD_SKY_VIEW: [f32; 4] = [1.0; 4];
+
 /// Each species' leaf optics and bark albedo ([`MaterialData`]), in species order.
 fn material_data(m: Material, scene: &Scene, forest: &Forest) -> MaterialData {
     // A one-sided reflector (albedo.w = 1) as an element of the exchange: ρ_r = a, ρ_t = 0,
@@ -211,6 +215,7 @@ fn material_data(m: Material, scene: &Scene, forest: &Forest) -> MaterialData {
         leaf_reflectance: a.extend(0.0).to_array(),
         leaf_transmittance: [0.0; 4],
         albedo: a.extend(1.0).to_array(),
+        sky_view: FIELD_SKY_VIEW,
     };
     match m {
         // The leaves' optics; the species' bark albedo shades its drawn bark surfaces.
@@ -220,6 +225,7 @@ fn material_data(m: Material, scene: &Scene, forest: &Forest) -> MaterialData {
                 leaf_reflectance: o.reflectance.extend(0.0).to_array(),
                 leaf_transmittance: o.transmittance.extend(0.0).to_array(),
                 albedo: scene.species[s as usize].bark_albedo.extend(0.0).to_array(),
+                sky_view: FIELD_SKY_VIEW,
             }
         }
         Material::Ground => forest
@@ -324,6 +330,29 @@ impl SceneGeometry {
         })
     }
 
+    /// Sets each material's measured sky view (`MaterialData::sky_view`, `view(m)`) and uploads
+    /// the materials again (before any descriptor set names the buffer: the old one goes). The
+    /// instances take theirs at the next [`Self::set_frame_origin`].
+    pub fn set_sky_views(
+        &mut self,
+        gpu: &Gpu,
+        view: impl Fn(Material) -> [f32; 4],
+    ) -> GpuResult<()> {
+        let ids = ExchangeMaterials {
+            species: (self.material_data.len() as u32 - 1) / 3,
+        };
+        for (m, data) in ids.all().zip(self.material_data.iter_mut()) {
+            data.sky_view = view(m);
+        }
+        self.materials = util::device_buffer(
+            gpu,
+            "materials",
+            &self.material_data,
+            vk::BufferUsageFlags::STORAGE_BUFFER,
+        )?;
+        Ok(())
+    }
+
     /// Points the bark vertices of the instances whose bark is in the exchange at their elements:
     /// `first_element(instance)` is the exchange index of the instance's first bark vertex.
     /// `glsl/scene.vert` finds a bark vertex's element as `ids.z + gl_VertexIndex` (mod 2³², the
@@ -359,6 +388,7 @@ impl SceneGeometry {
                     leaf_reflectance: m.leaf_reflectance,
                     leaf_transmittance: m.leaf_transmittance,
                     albedo: m.albedo,
+                    sky_view: m.sky_view,
                 }
             })
             .collect();

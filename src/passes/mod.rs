@@ -74,6 +74,11 @@ pub const INSTANCE_ATTRIBUTES: &[(u32, vk::Format, u32)] = &[
         vk::Format::R32G32B32A32_SFLOAT,
         offset_of!(shared::InstanceData, albedo) as u32,
     ),
+    (
+        12,
+        vk::Format::R32G32B32A32_SFLOAT,
+        offset_of!(shared::InstanceData, sky_view) as u32,
+    ),
 ];
 
 /// The shadow pipeline and the depth pre-pass read the model matrix only.

@@ -68,6 +68,7 @@ pub struct InstanceData {
     pub leaf_reflectance: [f32; 4],
     pub leaf_transmittance: [f32; 4],
     pub albedo: [f32; 4],
+    pub sky_view: [f32; 4],
 }
 
 /// Optical properties per species (and one last entry for the ground).
@@ -81,6 +82,10 @@ pub struct MaterialData {
     /// rgb albedo `a` of bark (or of the ground); w: 1 for a one-sided element of the exchange
     /// (the ground), 0 otherwise.
     pub albedo: [f32; 4],
+    /// The measured correction of the canopy field's sky visibility
+    /// (`forest::canopy::SkyViewFit`, `V' = min(1, a·V^b)`): xy `(a, b)` of the element's own
+    /// faces (a leaf's, or a bark element's), zw of the species' bark surfaces as drawn.
+    pub sky_view: [f32; 4],
 }
 
 /// Push constants of the scene and shadow draws.
@@ -296,12 +301,19 @@ mod tests {
         check!(
             l,
             InstanceData,
-            [model, ids, leaf_reflectance, leaf_transmittance, albedo]
+            [
+                model,
+                ids,
+                leaf_reflectance,
+                leaf_transmittance,
+                albedo,
+                sky_view
+            ]
         );
         check!(
             l,
             MaterialData,
-            [leaf_reflectance, leaf_transmittance, albedo]
+            [leaf_reflectance, leaf_transmittance, albedo, sky_view]
         );
         check!(l, DrawPush, [alpha_tested, alpha_layer, pad, colour_scale]);
         check!(

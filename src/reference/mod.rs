@@ -49,6 +49,7 @@ pub mod flux;
 pub mod geometry;
 pub mod sampler;
 pub mod sky_sampler;
+pub mod sky_view;
 
 use crate::camera::CameraRays;
 use crate::component::Component;

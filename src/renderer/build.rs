@@ -7,17 +7,18 @@ use super::exchange::LeafExchange;
 use super::frame::FrameResource;
 use super::{ground_beyond, metered_exposure, span, CpuSpan, RenderError, Renderer, SkyLight};
 use crate::component::Component;
-use crate::forest::canopy::CanopyField;
+use crate::forest::canopy::{CanopyField, SkyViewFit};
 use crate::forest::Forest;
 use crate::gpu::util;
 use crate::gpu::{Buffer, Gpu, GpuError, GpuResult, Image, ImageDesc, Sampler, TimestampPool};
-use crate::indirect::KernelSettings;
+use crate::indirect::{KernelSettings, Material};
 use crate::passes::geometry::SceneGeometry;
 use crate::passes::resolve::ResolvePass;
 use crate::passes::scene::{Outputs, SceneInputs, ScenePass, SkyShading, SunShading};
 use crate::passes::shadow::{ShadowLayer, ShadowPass};
 use crate::passes::shared::FrameUniforms;
 use crate::passes::sky::{SkyPass, SkyTargets};
+use crate::reference::sky_view::{FaceClass, SkyViewMeasurement};
 use crate::scene::{OutputImages, Scene, SunVisibility};
 use ash::vk;
 use gpu_allocator::MemoryLocation;
@@ -34,7 +35,7 @@ impl Renderer {
         let cam = &scene.camera;
         check_image_limits(gpu, scene)?;
         check_device_memory(gpu, scene, forest)?;
-        let geometry = span(&mut spans, "upload geometry", || {
+        let mut geometry = span(&mut spans, "upload geometry", || {
             SceneGeometry::new(gpu, scene, forest)
         })?;
         let (sun_shading, sky_shading) = shading(scene, geometry.has_trees());
@@ -49,8 +50,9 @@ impl Renderer {
             MemoryLocation::GpuOnly,
         )?;
         let lit = sun_shading != SunShading::None || sky_shading != SkyShading::None;
-        let (canopy, kernel) =
+        let (canopy, kernel, sky_view) =
             canopy_and_kernel(gpu, scene, forest, (sun_shading, sky_shading), &mut spans);
+        geometry.set_sky_views(gpu, |m| sky_view_of(&sky_view, m))?;
         let (canopy_origin, canopy) = match canopy.transpose()? {
             Some((field, images)) => {
                 let ext = field.extent();
@@ -100,6 +102,7 @@ impl Renderer {
             sky_shading,
             exchange: None,
             canopy_origin,
+            sky_view,
             outputs,
             leaf_irradiance,
             sync: Default::default(),
@@ -418,6 +421,27 @@ fn shading(scene: &Scene, has_trees: bool) -> (SunShading, SkyShading) {
     (sun_shading, sky_shading)
 }
 
+/// Material `m`'s `MaterialData::sky_view` from the measurements (the field as it is where a
+/// class was not measured): a leaf material's own faces are its leaves', its drawn bark
+/// surfaces its trunks' (most of the bark the camera sees), the exchange's bark elements their
+/// class's (trunk or crown).
+fn sky_view_of(measured: &[SkyViewMeasurement], m: Material) -> [f32; 4] {
+    let fit = |s: u32, class: FaceClass| {
+        measured
+            .iter()
+            .find(|x| x.species == s && x.class == class)
+            .map_or(SkyViewFit::FIELD, |x| x.fit)
+            .to_gpu()
+    };
+    let ([a, b], [c, d]) = match m {
+        Material::Leaf(s) => (fit(s, FaceClass::Leaves), fit(s, FaceClass::Trunk)),
+        Material::Trunk(s) => (fit(s, FaceClass::Trunk), fit(s, FaceClass::Trunk)),
+        Material::Bark(s) => (fit(s, FaceClass::CrownBark), fit(s, FaceClass::CrownBark)),
+        Material::Ground => (SkyViewFit::FIELD.to_gpu(), SkyViewFit::FIELD.to_gpu()),
+    };
+    [a, b, c, d]
+}
+
 /// The canopy field's build, when the frame's variants read the field.
 type CanopyBuild = Option<GpuResult<(CanopyField, CanopyImages)>>;
 
@@ -432,13 +456,15 @@ fn canopy_and_kernel(
     forest: &Forest,
     (sun_shading, sky_shading): (SunShading, SkyShading),
     spans: &mut Vec<CpuSpan>,
-) -> (CanopyBuild, Option<KernelSettings>) {
+) -> (CanopyBuild, Option<KernelSettings>, Vec<SkyViewMeasurement>) {
     // (the shading modes that read the field are chosen only with trees, `shading`)
     let needs_density = matches!(sun_shading, SunShading::Density | SunShading::Hybrid);
     let needs_sky_visibility = sky_shading == SkyShading::CanopyVisibility;
     let lit = sun_shading != SunShading::None || sky_shading != SkyShading::None;
     let mut kernel_spans = Vec::new();
-    let (canopy, kernel) = rayon::join(
+    // The scene's BVH, for the measured kernel (`sigma = "auto"`) and the measured sky view.
+    let kernel_rays = lit && scene.indirect.sigma == crate::scene::Sigma::Auto;
+    let (canopy, (rays, kernel)) = rayon::join(
         || {
             (needs_density || needs_sky_visibility).then(|| {
                 CanopyImages::build(
@@ -452,16 +478,31 @@ fn canopy_and_kernel(
             })
         },
         || {
-            lit.then(|| {
-                span(&mut kernel_spans, "exchange kernel", || {
-                    KernelSettings::resolve(scene, forest)
+            let rays = (kernel_rays || needs_sky_visibility).then(|| {
+                span(&mut kernel_spans, "scene BVH", || {
+                    crate::reference::geometry::SceneGeometry::build_quick(scene, forest)
                 })
-            })
-            .flatten()
+            });
+            let kernel = lit
+                .then(|| {
+                    span(&mut kernel_spans, "exchange kernel", || {
+                        KernelSettings::resolve_with(scene, forest, rays.as_ref())
+                    })
+                })
+                .flatten();
+            (rays, kernel)
         },
     );
     spans.append(&mut kernel_spans);
-    (canopy, kernel)
+    let sky_view = match (&canopy, &rays) {
+        (Some(Ok((field, _))), Some(rays)) if needs_sky_visibility => {
+            span(spans, "sky view", || {
+                crate::reference::sky_view::measure(forest, rays, field)
+            })
+        }
+        _ => Vec::new(),
+    };
+    (canopy, kernel, sky_view)
 }
 
 /// The sun's shadow map, fitted to the trees as seen from the sun, for the sun modes that read

@@ -182,6 +182,8 @@ pub struct Renderer {
     pub exchange: Option<LeafExchange>,
     /// World position of the canopy field's min corner, when there is one.
     canopy_origin: Option<DVec3>,
+    /// What the sky's visibility was corrected by ([`crate::reference::sky_view`]).
+    sky_view: Vec<crate::reference::sky_view::SkyViewMeasurement>,
     /// The forward pass's images: one per light component, or their sum alone.
     outputs: Outputs,
     /// The exchange keeps each leaf's direct irradiance ([`Renderer::for_leaf_fluxes`]).
@@ -295,6 +297,9 @@ pub struct RenderRun {
     pub shadow_map: Option<u32>,
     /// Per species, the side of the cells its cards were cut into ([`Forest::card_cells`]).
     pub card_cells: Vec<Option<f64>>,
+    /// The measured sky view of each species' leaves, trunks and crown bark (empty without the
+    /// canopy field's sky visibility: `crate::reference::sky_view`).
+    pub sky_view: Vec<crate::reference::sky_view::SkyViewMeasurement>,
     /// Per leaf, its light and the flux it absorbs, when the renderer was built for them
     /// ([`Renderer::for_leaf_fluxes`]).
     pub leaf_fluxes: Option<Vec<LeafFlux>>,
@@ -375,6 +380,7 @@ fn render_once_with(
         exchange: renderer.exchange.as_ref().map(LeafExchange::figures),
         shadow_map: renderer.shadow_map_texels(),
         card_cells: forest.card_cells.clone(),
+        sky_view: renderer.sky_view.clone(),
         leaf_fluxes: renderer.leaf_fluxes(gpu, &forest)?,
     })
 }

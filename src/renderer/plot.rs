@@ -5,7 +5,7 @@
 //! over the middle cell ([`crate::indirect::budget`]).
 
 use super::{FrameRequest, RenderError, Renderer};
-use crate::forest::canopy::CanopyField;
+use crate::forest::canopy::{CanopyField, SkyViewFit};
 use crate::forest::tiling::{leaf_heights, MiddleCell};
 use crate::forest::Forest;
 use crate::indirect::budget::{exchange_budget, ElementClass, ElementLight, ExchangeBudget};
@@ -236,7 +236,8 @@ pub fn plot_budget(
 
 /// Each counted face's view of the sky, from the canopy field the sky's visibility uses: the
 /// part `(1 + n_y)/2` of a Lambertian face's light that heads above the horizon, times the
-/// field's visibility of that part of the sky, `V(n)`.
+/// field's visibility of that part of the sky, `V(n)` (the turbid field alone: the measured
+/// correction of `render` is not applied to the plot's tiled canopy).
 fn sky_views(
     tiled: &Forest,
     extinction: f64,
@@ -253,7 +254,12 @@ fn sky_views(
         .map(|(e, c)| match (c, &field) {
             (Some(_), Some(f)) => {
                 let n = e.normal.as_dvec3();
-                [n, -n].map(|n| f.sky_visibility(e.centre, n).unwrap_or(1.0) * (1.0 + n.y) / 2.0)
+                [n, -n].map(|n| {
+                    f.sky_visibility(e.centre, n, SkyViewFit::FIELD)
+                        .unwrap_or(1.0)
+                        * (1.0 + n.y)
+                        / 2.0
+                })
             }
             _ => [1.0; 2],
         })
