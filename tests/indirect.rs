@@ -1611,3 +1611,92 @@ fn trunks_below_the_crowns_gather_with_their_own_measured_kernel() {
         );
     }
 }
+
+/// The sky each leaf sends into the exchange (`glsl/leaf_direct.comp`) is the canopy field's
+/// visibility with its species' measured correction (`sylva::reference::sky_view`, docs/lighting.md
+/// "The measured sky view") times the SH irradiance, face by face, as the CPU computes it from the
+/// same field and the fits the render reports: a default forest of two trees under its sky alone,
+/// every surface black (so a leaf's irradiance is its direct sky). The fits darken the leaves by a
+/// quarter, so a shader that left them out fails by far more than the tolerance (a thousandth of
+/// the face's SH irradiance; lavapipe's filtering and `pow` land within 3e-5).
+#[test]
+fn each_leaf_sends_the_measured_sky_view_of_its_species() {
+    use sylva::forest::canopy::{CanopyField, SkyViewFit};
+    use sylva::reference::sky_view::FaceClass;
+    use sylva::sky::{sh9_irradiance, SkyRadiance};
+    let black = [
+        "forest.count=2",
+        "camera.width=32",
+        "camera.height=24",
+        "sun.irradiance=[0,0,0]",
+        "ground.albedo=[0,0,0]",
+        "species.0.leaf_reflectance=[0,0,0]",
+        "species.0.leaf_transmittance=[0,0,0]",
+        "species.0.bark_albedo=[0,0,0]",
+        "species.1.leaf_reflectance=[0,0,0]",
+        "species.1.leaf_transmittance=[0,0,0]",
+        "species.1.bark_albedo=[0,0,0]",
+    ];
+    let sc = common::default_forest(&black);
+    let gpu = gpu();
+    let req = FrameRequest {
+        ldr: None,
+        float_components: false,
+        keep_ldr_on_gpu: false,
+    };
+    let run = sylva::renderer::render_once_with_leaf_fluxes(&gpu, &sc, req).expect("render");
+    let fluxes = run.leaf_fluxes.as_ref().expect("per-leaf fluxes");
+    let forest = Forest::build(&sc).unwrap();
+    let field = CanopyField::build(
+        &forest.leaves,
+        forest.tree_bounds().unwrap(),
+        sc.render.extinction,
+        true,
+    );
+    let sky = sc.sky.as_ref().expect("a sky");
+    let sh = SkyRadiance::from_scene(sky, sc.sun.as_ref())
+        .unwrap()
+        .project_sh9();
+    let fit = |s: u32| {
+        run.sky_view
+            .iter()
+            .find(|m| m.species == s && m.class == FaceClass::Leaves)
+            .map(|m| m.fit)
+            .expect("a measured fit per species")
+    };
+    let (mut worst, mut darkened) = (0.0f64, 0.0f64);
+    let (mut field_sum, mut fitted_sum) = (0.0, 0.0);
+    for f in fluxes {
+        let n = f.leaf.normal.as_dvec3();
+        for (face, normal) in [n, -n].into_iter().enumerate() {
+            let e_sh = sh9_irradiance(&sh, normal.as_vec3());
+            let v = field
+                .sky_visibility(f.leaf.centre, normal, fit(f.leaf.species))
+                .unwrap();
+            let v_field = field
+                .sky_visibility(f.leaf.centre, normal, SkyViewFit::FIELD)
+                .unwrap();
+            let want = e_sh * v as f32;
+            let got = f.irradiance[face];
+            let err = ((got - want).abs().max_element() / e_sh.max_element().max(1e-6)) as f64;
+            worst = worst.max(err);
+            field_sum += v_field * e_sh.y as f64;
+            fitted_sum += v * e_sh.y as f64;
+            darkened = 1.0 - fitted_sum / field_sum;
+        }
+    }
+    println!(
+        "{} leaves: worst face off by {worst:.2e} of its SH irradiance; the fits darken the sky by {:.1} %",
+        fluxes.len(),
+        100.0 * darkened
+    );
+    assert!(
+        worst < 1e-3,
+        "a leaf's direct sky is off by {worst} of its SH irradiance"
+    );
+    assert!(
+        darkened > 0.1,
+        "the fits darken the leaves' sky by {darkened}"
+    );
+    assert_silent(gpu);
+}

@@ -1002,3 +1002,42 @@ fn the_class_image_says_which_surface_the_camera_rays_first_hit() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The sky the leaves and the bark see through the canopy (the field's turbid visibility with the
+/// measured correction, docs/lighting.md "The measured sky view") against the path tracer's, on
+/// the default forest: the sky component's mean over the pixels of each class (each pixel
+/// weighted by the fraction of its camera rays that first hit the class) within 5 % of the
+/// reference's — the issue-19 goal per class — plus 5 standard errors of the reference's noise
+/// (two seeds). Measured: 0.969 (leaves) and 0.973 (bark); the field alone gives 1.051 and 1.062
+/// here, within this tolerance too (at 200 × 150 and 1024 spp, `tools/forest_bench.sh`, 1.07 and
+/// 1.075): the per-leaf check of the correction itself is `tests/indirect.rs`
+/// `each_leaf_sends_the_measured_sky_view_of_its_species`.
+#[test]
+fn the_sky_the_leaves_and_the_bark_see_is_the_path_tracers() {
+    let (scene, _) = small_default_forest();
+    let frame = common::render(&scene);
+    let (r, _) = two_seeds(&scene, 32);
+    let raster = frame.get(Component::Sky);
+    let (ra, rb) = (r.a.get(Component::Sky), r.b.get(Component::Sky));
+    for (class, pick) in [("leaves", 0usize), ("bark", 1)] {
+        let weight = |i: usize| r.a.classes[i].to_array()[pick] as f64;
+        let green = |v: &[Vec3], i: usize| v[i].y as f64 * weight(i);
+        let n = raster.len();
+        let total: f64 = (0..n).map(weight).sum();
+        let approx: f64 = (0..n).map(|i| green(&raster, i)).sum::<f64>() / total;
+        let (a, b): (Vec<f64>, Vec<f64>) = (0..n).map(|i| (green(&ra, i), green(&rb, i))).unzip();
+        let reference = (a.iter().sum::<f64>() + b.iter().sum::<f64>()) / (2.0 * total);
+        // The noise of the two seeds' mean: half the spread of their difference, summed.
+        let d: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x - y).collect();
+        let md = d.iter().sum::<f64>() / n as f64;
+        let var = d.iter().map(|x| (x - md).powi(2)).sum::<f64>() / (n - 1) as f64;
+        let noise = (n as f64 * var).sqrt() / 2.0 / total;
+        let ratio = approx / reference;
+        println!("{class}: sky {approx:.5} against the path tracer's {reference:.5} ± {noise:.5} (ratio {ratio:.3}; {total:.0} pixels)");
+        assert!(total > 100.0, "{class}: {total} pixels");
+        assert!(
+            (approx - reference).abs() <= 0.05 * reference + SIGMAS * noise,
+            "{class}: the sky component is {ratio:.3} of the path tracer's"
+        );
+    }
+}
