@@ -285,6 +285,21 @@ void gather_ground_plane(inout Gather g, vec3 p, vec3 n, uvec4 view, vec4 origin
 }
 #endif
 
+// The closure (docs/lighting.md "Fix 2: the energy bound"): the light and form factor a face
+// gathered from the elements, G of it, scaled from what the bound leaves, min(1, G), to what the
+// species' faces are measured to see closed, min(1, a G^b) (closure = (a, b) of KernelGpu; (1, 1)
+// the bound alone, left exactly as it is). Before the ground-plane term (src/indirect/mod.rs
+// SpeciesKernel::closure_factor).
+void gather_closure(inout Gather g, vec4 closure) {
+    if (closure.x == 1.0 && closure.y == 1.0) return;
+    float sf = g.f_front > 0.0 ? min(1.0, closure.x * pow(g.f_front, closure.y)) / min(1.0, g.f_front) : 1.0;
+    float sb = g.f_back > 0.0 ? min(1.0, closure.x * pow(g.f_back, closure.y)) / min(1.0, g.f_back) : 1.0;
+    g.e_front *= sf;
+    g.f_front *= sf;
+    g.e_back *= sb;
+    g.f_back *= sb;
+}
+
 // The energy bound (docs/lighting.md "Fix 2: the energy bound"): a face never receives more than its hemisphere allows.
 void gather_end(inout Gather g) {
     if (g.f_front > 1.0) g.e_front /= g.f_front;

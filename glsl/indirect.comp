@@ -113,10 +113,11 @@ layout(std430, set = 0, binding = EXCHANGE_GROUND_FITS) readonly buffer GroundFi
 #endif
 #include "exchange.glsl"
 
-// The ground-plane term, the energy bound and the outputs of receiver l (its centre c, normal n,
+// The closure, the ground-plane term, the energy bound and the outputs of receiver l (its centre c, normal n,
 // species, kernel k) from what it gathered.
 void finish(uint l, vec3 c, vec3 n, uint species, vec4 k, bool is_ground, Gather g_sum) {
     if (k.y > 0.0) {
+        gather_closure(g_sum, kernels[species].closure);
 #if GROUND
         if (!is_ground) gather_ground_plane(g_sum, c, n, ground_views[l].transmittances, push.ground_origin, push.ground_ids, push.ground_beyond.rgb);
 #endif

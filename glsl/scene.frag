@@ -172,6 +172,7 @@ void main() {
         if (k.y > 0.0) {
             for (uint j = list_offsets[v_leaf]; j < list_offsets[v_leaf + 1u]; ++j)
                 gather_add(g, me.centre_area.xyz, me.normal_species.xyz, k, neighbour_list[j], 0xFFFFFFFFu, false);
+            gather_closure(g, kernels[uint(me.normal_species.w)].closure);
             gather_end(g);
         }
         e_front = g.e_front;

@@ -90,6 +90,7 @@ struct KernelGpu {
     vec4 params;    // x: σ; y: neighbour radius² (0: no indirect for this species); z: 0 gaussian,
                     // 1 laplacian; w: 1/(2σ²) (gaussian) or 1/σ (laplacian)
     vec4 far_field; // x: near radius² (m²); y: opening²; zw unused (the octree walk's criterion)
+    vec4 closure;   // xy: (a, b) of the closure min(1, a G^b) (exchange.glsl gather_closure); zw unused
 };
 
 // One node of the far field's octree (src/indirect/tree.rs TreeNode), depth-first order.

@@ -11,6 +11,7 @@ pub mod cli;
 pub mod component;
 pub mod display;
 pub mod export;
+pub mod fit;
 pub mod forest;
 pub mod gpu;
 pub mod image_files;

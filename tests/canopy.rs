@@ -495,7 +495,7 @@ fn the_measured_sky_view_of_a_turbid_ball_is_its_beer_lambert_transmittance() {
     for b in measured.iter().filter(|m| m.class != FaceClass::Leaves) {
         assert_eq!(
             (b.faces, b.fit),
-            (0, sylva::forest::canopy::SkyViewFit::FIELD)
+            (0, sylva::forest::canopy::SkyViewFit::IDENTITY)
         );
     }
 }

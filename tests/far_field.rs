@@ -60,6 +60,7 @@ fn settings(sigma: f64, far: Option<FarField>) -> KernelSettings {
             kernel_sigma: sigma,
             radius,
             near_radius: far.map_or(radius, |f| (f.near * sigma).min(radius)),
+            closure: sylva::fit::PowerFit::IDENTITY,
         })],
         bounces: 1,
         bounce_gain: None,

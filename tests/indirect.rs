@@ -1674,7 +1674,7 @@ fn each_leaf_sends_the_measured_sky_view_of_its_species() {
                 .sky_visibility(f.leaf.centre, normal, fit(f.leaf.species))
                 .unwrap();
             let v_field = field
-                .sky_visibility(f.leaf.centre, normal, SkyViewFit::FIELD)
+                .sky_visibility(f.leaf.centre, normal, SkyViewFit::IDENTITY)
                 .unwrap();
             let want = e_sh * v as f32;
             let got = f.irradiance[face];

@@ -58,35 +58,14 @@ pub fn sky_visibility_at(v: SkyVisibility, n: DVec3) -> f64 {
 /// The measured correction of the field's turbid sky visibility for one material's faces (a
 /// species' leaves or its bark): `V' = min(1, a · V^b)` with `V` the field's [`SkyVisibility`]
 /// (`glsl/lighting.glsl` `sky_visibility_both_faces`; measured by
-/// `crate::reference::sky_view`, docs/lighting.md "Sky"). The field resolves the crowns at its
-/// cells' scale and treats the leaves as randomly placed within them; what it misses — a leaf's
-/// own twig and branch, the clumping of the foliage, the branches' bark — darkens the sky a leaf
-/// really sees: `a` is the part that does not depend on how deep in the canopy the face is (the
-/// face's own surroundings), `b` how much faster than the turbid field's the view closes with
-/// depth. [`SkyViewFit::FIELD`] (`a = b = 1`) is the field alone.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct SkyViewFit {
-    pub scale: f64,
-    pub exponent: f64,
-}
-
-impl SkyViewFit {
-    /// The field's visibility as it is.
-    pub const FIELD: SkyViewFit = SkyViewFit {
-        scale: 1.0,
-        exponent: 1.0,
-    };
-
-    /// The corrected visibility of a face whose field visibility is `v`.
-    pub fn apply(self, v: f64) -> f64 {
-        (self.scale * v.clamp(0.0, 1.0).powf(self.exponent)).min(1.0)
-    }
-
-    /// `(a, b)` as the shaders read them.
-    pub fn to_gpu(self) -> [f32; 2] {
-        [self.scale as f32, self.exponent as f32]
-    }
-}
+/// `crate::reference::sky_view`, docs/lighting.md "The measured sky view"). The field resolves the
+/// crowns at its cells' scale and treats the leaves within a cell as a uniform density: what it
+/// misses — a leaf's own twig and branch, the clumping of the foliage, the branches' bark, and
+/// the gaps between a few leaves per cell, through which more sky passes than a smooth density
+/// lets through — changes the sky a leaf really sees: `a` is the part that does not depend on how
+/// deep in the canopy the face is, `b` how much faster than the field's the view closes with
+/// depth. `IDENTITY` (`a = b = 1`) is the field alone.
+pub type SkyViewFit = crate::fit::PowerFit;
 
 impl CanopyField {
     /// Builds the field over `bounds` (the trees' bounds), padded by one cell.

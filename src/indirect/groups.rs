@@ -294,6 +294,7 @@ mod tests {
             kernel_sigma: sigma,
             radius: 3.0 * sigma,
             near_radius: near * sigma,
+            closure: crate::fit::PowerFit::IDENTITY,
         };
         KernelSettings {
             species: vec![Some(k(0.5)), Some(k(0.8))],

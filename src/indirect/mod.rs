@@ -24,6 +24,7 @@ pub use groups::ReceiverGroups;
 pub use tree::{AggregateSizes, ExchangeTree, FarField};
 pub use visibility::{KernelMeasurement, ReceiverClass};
 
+use crate::fit::PowerFit;
 use crate::forest::Forest;
 use crate::scene::{Bounces, GroundSigma, Indirect, Kernel, Scene, Sigma};
 use glam::{DVec3, Vec3};
@@ -51,6 +52,11 @@ pub struct SpeciesKernel {
     /// Senders are summed pair by pair within `near · σ` (m, at most `radius`); beyond it octree
     /// aggregates send (`radius` when the scene has no far field).
     pub near_radius: f64,
+    /// The closure (docs/lighting.md "Fix 2: the energy bound"): a face that gathers `G = Σ F k`
+    /// of form factor from the elements sees `closure(G) = min(1, a G^b)` of its hemisphere
+    /// closed by them where the bound alone says `min(1, G)`: the bound itself
+    /// ([`PowerFit::IDENTITY`]) unless `sigma = "auto"` measured it ([`visibility`]).
+    pub closure: PowerFit,
 }
 
 impl SpeciesKernel {
@@ -63,6 +69,17 @@ impl SpeciesKernel {
             kernel_sigma: sigma,
             radius,
             near_radius: ind.near.map_or(radius, |n| (n * sigma).min(radius)),
+            closure: PowerFit::IDENTITY,
+        }
+    }
+
+    /// The factor on the light and the form factor a face gathers from the elements before the
+    /// ground-plane term and the bound: `closure(G)/min(1, G)`, exactly 1 for the bound alone
+    /// (and where nothing is gathered). `glsl/exchange.glsl` `gather_closure`.
+    pub fn closure_factor(&self, gathered: f64) -> f64 {
+        match gathered > 0.0 && self.closure != PowerFit::IDENTITY {
+            true => self.closure.apply(gathered) / gathered.min(1.0),
+            false => 1.0,
         }
     }
 }
@@ -156,7 +173,13 @@ impl KernelSettings {
                 };
                 // A radius below a thousandth of the leaves' size reaches no neighbour: it behaves
                 // as σ = 0 (no exchange at all, the ground-plane term included).
-                let k = SpeciesKernel::new(kind, sigma, ind);
+                let k = SpeciesKernel {
+                    closure: match ind.sigma {
+                        Sigma::Auto => measured[s].closure,
+                        _ => PowerFit::IDENTITY,
+                    },
+                    ..SpeciesKernel::new(kind, sigma, ind)
+                };
                 crate::forest::kernel_reaches_a_neighbour(k.radius, leaf_size).then_some(k)
             })
             .collect();
@@ -223,6 +246,11 @@ impl KernelSettings {
         // ground through the canopy weights its term (`GroundSigma::Auto`).
         let canopy_height = forest.leaves.iter().map(|l| l.centre.y).fold(0.0, f64::max);
         let auto_ground_sigma = 2.0 * canopy_height;
+        // (the ground's patches are not leaves: the leaves' closure is not theirs)
+        let widest = widest.map(|w| SpeciesKernel {
+            closure: PowerFit::IDENTITY,
+            ..w
+        });
         let ground_kernel = widest.map(|w| {
             let sigma = match ind.ground_sigma {
                 GroundSigma::Widest => return w,
@@ -267,8 +295,12 @@ impl KernelSettings {
                 .measured
                 .iter()
                 .find(|m| m.class == ReceiverClass::Trunk && m.species == s32)
-                .and_then(|m| m.sigma)
-                .map(|sigma| SpeciesKernel::new(kind, sigma, ind));
+                .and_then(|m| {
+                    m.sigma.map(|sigma| SpeciesKernel {
+                        closure: m.closure,
+                        ..SpeciesKernel::new(kind, sigma, ind)
+                    })
+                });
             let reflects = |k: Option<SpeciesKernel>| k.filter(|_| bark_reflects(s));
             self.species[ids.id(Material::Bark(s32)) as usize] = reflects(*k);
             self.species[ids.id(Material::Trunk(s32)) as usize] = reflects(k.and(own.or(*k)));

@@ -247,6 +247,11 @@ pub fn gather(
                     }
                 }
             }
+            for face in 0..2 {
+                let c = k.closure_factor(f_sum[face]);
+                e[face] *= c;
+                f_sum[face] *= c;
+            }
             if let (Some(g), Some(_)) = (ground, skip) {
                 let faces = g.plane_term(l.centre, n_l, &g.views[li], b);
                 for (face, (n, (bg, v))) in [n_l, -n_l].into_iter().zip(faces).enumerate() {

@@ -21,6 +21,13 @@
 //! Reported beside σ: where the gathered form factor comes from, by distance, measured (the rays'
 //! first leaf hits) and as the exchange gathers it at that σ.
 //!
+//! The same faces then give the closure ([`KernelMeasurement::closure`], docs/lighting.md "Fix 2:
+//! the energy bound"): each face's measured `H` against the `G = Σ F k` the exchange gathers there
+//! at the solved σ, fitted as `H ≈ min(1, a G^b)` ([`PowerFit::fit`], the mean kept). The kernel
+//! depends on distance alone, so it gathers too little on the faces that look out of a crown and
+//! too much on those that look into it; the closure gives each face the share of its hemisphere
+//! that faces of its `G` are measured to see closed.
+//!
 //! The trunks below the crowns receive with a kernel of their own, measured the same way from
 //! trunk receivers (bark vertices below their tree's lowest leaf, drawn by area, their one outer
 //! face): a trunk sees the crown above it from metres away through open air, where a leaf sees
@@ -28,6 +35,7 @@
 //! elements").
 
 use super::{form_factor, kernel_weight, ExchangeMaterials, KernelKind, Material};
+use crate::fit::PowerFit;
 use crate::forest::{Forest, LeafElement};
 use crate::random::Draw;
 use crate::reference::cosine_sample;
@@ -59,6 +67,8 @@ const DISTANCE_BINS: usize = 8 * 48;
 /// Bins of the reported distance profile (log-spaced between the smallest leaf and the forest's
 /// extent).
 pub const PROFILE_BINS: usize = 16;
+/// The closure's exponents tried (hundredths: 0.1 … 2).
+const CLOSURE_EXPONENTS: std::ops::RangeInclusive<u32> = 10..=200;
 /// The sampling's fixed seed: one forest always measures the same σ.
 const SEED: u64 = 0x0005_1C4A_2019;
 
@@ -100,6 +110,14 @@ pub struct KernelMeasurement {
     pub receivers: usize,
     pub rays: usize,
     pub profile: Vec<ProfileBin>,
+    /// The closure fitted at σ (docs/lighting.md "Fix 2: the energy bound"): the measured `H` of
+    /// each sampled face against the exchange's `G = Σ F k` there, `H ≈ min(1, a G^b)`
+    /// ([`PowerFit::IDENTITY`], the bound alone, without σ).
+    pub closure: PowerFit,
+    /// Root-mean-square over the sampled faces of `min(1, G) − H` (the bound alone) and of
+    /// `closure(G) − H`.
+    pub bound_rms: f64,
+    pub closure_rms: f64,
 }
 
 /// Measures every species' σ (see the module's documentation): the leaves' of each species, in
@@ -368,11 +386,30 @@ impl<'a> Context<'a> {
                 }
             }
         }
+        // The closure: each face's `G` at σ against its `H`.
+        let pairs: Vec<(f64, f64)> = match sigma {
+            Some(sigma) => {
+                let k = self.weights(sigma);
+                receivers
+                    .iter()
+                    .flat_map(|r| r.histogram.iter().zip(&r.hits))
+                    .map(|(h, hits)| {
+                        let g = h.iter().zip(&k).map(|(f, k)| f * k).sum::<f64>();
+                        (g, hits.len() as f64 / rays_per_face as f64)
+                    })
+                    .collect()
+            }
+            None => Vec::new(),
+        };
+        let closure = PowerFit::fit(&pairs, CLOSURE_EXPONENTS).unwrap_or(PowerFit::IDENTITY);
         KernelMeasurement {
             species,
             class,
             sigma,
             capped,
+            closure,
+            bound_rms: PowerFit::IDENTITY.rms(&pairs),
+            closure_rms: closure.rms(&pairs),
             measured_form_factor: measured / faces,
             unoccluded_form_factor: receivers
                 .iter()
@@ -454,6 +491,9 @@ impl KernelMeasurement {
             receivers: 0,
             rays: 0,
             profile: Vec::new(),
+            closure: PowerFit::IDENTITY,
+            bound_rms: 0.0,
+            closure_rms: 0.0,
         }
     }
 }

@@ -145,6 +145,8 @@ pub struct KernelGpu {
     pub params: [f32; 4],
     /// x: near radius² (m²); y: opening² (the octree walk's criterion, `FarField::accepts`).
     pub far_field: [f32; 4],
+    /// xy: `(a, b)` of the closure `min(1, a G^b)` (`indirect::SpeciesKernel::closure`); zw unused.
+    pub closure: [f32; 4],
 }
 
 /// One node of the far field's octree (`indirect::tree::TreeNode`), depth-first order.
@@ -325,7 +327,7 @@ mod tests {
         check!(l, LeafGpu, [centre_area, normal_species]);
         check!(l, GroundView, [transmittances]);
         check!(l, GroundFit, [slope_offset]);
-        check!(l, KernelGpu, [params, far_field]);
+        check!(l, KernelGpu, [params, far_field, closure]);
         check!(
             l,
             NodeGpu,

@@ -11,9 +11,8 @@
 //! from uniform points of each face's disc through the scene's BVH (every leaf alpha-tested, every
 //! bark triangle); of the rays heading above the horizon, the fraction that meets nothing is the
 //! face's measured `V` (the sky's `V` is a mean over the upper hemisphere: docs/lighting.md "Sky").
-//! `(a, b)` of `V' = min(1, a · V_field^b)` are fitted to the pairs (field, measured): for each `b`
-//! on a grid, `a` makes the mean right (`Σ V_measured = Σ min(1, a V_field^b)`), and the `b` of
-//! least squared error is kept. It counts rays alike, not weighted by the sky's radiance, so it depends
+//! `(a, b)` of `V' = min(1, a · V_field^b)` are fitted to the pairs (field, measured) by
+//! [`crate::fit::PowerFit::fit`]: the mean kept, the exponent of least squared error. It counts rays alike, not weighted by the sky's radiance, so it depends
 //! on the geometry alone and holds when the sun and the sky change.
 
 use crate::forest::canopy::{CanopyField, SkyViewFit};
@@ -50,7 +49,7 @@ pub enum FaceClass {
 pub struct SkyViewMeasurement {
     pub species: u32,
     pub class: FaceClass,
-    /// [`SkyViewFit::FIELD`] where nothing was measured (no faces, no ray above the horizon).
+    /// [`SkyViewFit::IDENTITY`] where nothing was measured (no faces, no ray above the horizon).
     pub fit: SkyViewFit,
     /// Faces with at least one ray above the horizon.
     pub faces: usize,
@@ -142,13 +141,13 @@ fn measure_class(
                 .iter()
                 .filter_map(|side| {
                     let n = e.normal.as_dvec3() * *side;
-                    let v_field = field.sky_visibility(e.centre, n, SkyViewFit::FIELD)?;
+                    let v_field = field.sky_visibility(e.centre, n, SkyViewFit::IDENTITY)?;
                     face_view(e, n, geometry, &mut rng).map(|v| (v_field, v))
                 })
                 .collect::<Vec<_>>()
         })
         .collect();
-    let fit = fit(&pairs).unwrap_or(SkyViewFit::FIELD);
+    let fit = SkyViewFit::fit(&pairs, EXPONENTS).unwrap_or(SkyViewFit::IDENTITY);
     let mean = |f: &dyn Fn(&(f64, f64)) -> f64| match pairs.is_empty() {
         true => 0.0,
         false => pairs.iter().map(f).sum::<f64>() / pairs.len() as f64,
@@ -207,99 +206,4 @@ fn face_view(
         }
     }
     (up > 0).then(|| open as f64 / up as f64)
-}
-
-/// The least-squares `(a, b)` with the mean right (see the module's documentation); `None`
-/// without pairs or with a field that sees no sky.
-pub fn fit(pairs: &[(f64, f64)]) -> Option<SkyViewFit> {
-    let measured: f64 = pairs.iter().map(|p| p.1).sum();
-    EXPONENTS
-        .filter_map(|i| {
-            let b = i as f64 / 100.0;
-            let field: f64 = pairs.iter().map(|p| p.0.powf(b)).sum();
-            if field <= 0.0 {
-                return None;
-            }
-            let candidate = SkyViewFit {
-                scale: mean_keeping_scale(pairs, b, measured, measured / field),
-                exponent: b,
-            };
-            let error: f64 = pairs
-                .iter()
-                .map(|p| (candidate.apply(p.0) - p.1).powi(2))
-                .sum();
-            Some((error, candidate))
-        })
-        .min_by(|x, y| x.0.total_cmp(&y.0))
-        .map(|(_, f)| f)
-}
-
-/// The scale `a` at which `Σ min(1, a·V_field^b)` over `pairs` is `measured`: `unclamped` (the
-/// root without the `min`) when no face reaches 1 there, else by bisection above it (the sum
-/// grows with `a`; a mean the clamp cannot reach takes the largest `a` tried).
-fn mean_keeping_scale(pairs: &[(f64, f64)], b: f64, measured: f64, unclamped: f64) -> f64 {
-    let sum = |a: f64| -> f64 {
-        pairs
-            .iter()
-            .map(|p| {
-                SkyViewFit {
-                    scale: a,
-                    exponent: b,
-                }
-                .apply(p.0)
-            })
-            .sum()
-    };
-    if sum(unclamped) >= measured * (1.0 - 1e-12) {
-        return unclamped;
-    }
-    let (mut lo, mut hi) = (unclamped, 2.0 * unclamped);
-    while sum(hi) < measured && hi < 1e6 {
-        (lo, hi) = (hi, 2.0 * hi);
-    }
-    for _ in 0..60 {
-        let mid = 0.5 * (lo + hi);
-        match sum(mid) < measured {
-            true => lo = mid,
-            false => hi = mid,
-        }
-    }
-    hi
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_fit_recovers_a_power_law_and_keeps_the_mean() {
-        let truth = SkyViewFit {
-            scale: 0.8,
-            exponent: 1.5,
-        };
-        let pairs: Vec<(f64, f64)> = (1..=50)
-            .map(|i| i as f64 / 50.0)
-            .map(|v| (v, truth.apply(v)))
-            .collect();
-        let f = fit(&pairs).expect("a fit");
-        assert!((f.exponent - 1.5).abs() < 0.011, "{f:?}");
-        assert!((f.scale - 0.8).abs() < 0.01, "{f:?}");
-        // Noisy pairs: the fitted mean is the measured mean (the scale is chosen for it).
-        let mut rng = rand_pcg::Pcg32::seed_from_u64(1);
-        let noisy: Vec<(f64, f64)> = pairs
-            .iter()
-            .map(|&(v, m)| (v, (m + 0.2 * (rng.unit_f64() - 0.5)).clamp(0.0, 1.0)))
-            .collect();
-        let f = fit(&noisy).expect("a fit");
-        let fitted: f64 = noisy.iter().map(|p| f.apply(p.0)).sum();
-        let measured: f64 = noisy.iter().map(|p| p.1).sum();
-        assert!(
-            (fitted - measured).abs() < 1e-9 * measured,
-            "{fitted} {measured}"
-        );
-        // A field that is right is left alone.
-        let right: Vec<(f64, f64)> = pairs.iter().map(|&(v, _)| (v, v)).collect();
-        assert_eq!(fit(&right), Some(SkyViewFit::FIELD));
-        assert_eq!(fit(&[]), None);
-    }
 }

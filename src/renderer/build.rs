@@ -430,14 +430,14 @@ fn sky_view_of(measured: &[SkyViewMeasurement], m: Material) -> [f32; 4] {
         measured
             .iter()
             .find(|x| x.species == s && x.class == class)
-            .map_or(SkyViewFit::FIELD, |x| x.fit)
+            .map_or(SkyViewFit::IDENTITY, |x| x.fit)
             .to_gpu()
     };
     let ([a, b], [c, d]) = match m {
         Material::Leaf(s) => (fit(s, FaceClass::Leaves), fit(s, FaceClass::Trunk)),
         Material::Trunk(s) => (fit(s, FaceClass::Trunk), fit(s, FaceClass::Trunk)),
         Material::Bark(s) => (fit(s, FaceClass::CrownBark), fit(s, FaceClass::CrownBark)),
-        Material::Ground => (SkyViewFit::FIELD.to_gpu(), SkyViewFit::FIELD.to_gpu()),
+        Material::Ground => (SkyViewFit::IDENTITY.to_gpu(), SkyViewFit::IDENTITY.to_gpu()),
     };
     [a, b, c, d]
 }

@@ -255,7 +255,7 @@ fn sky_views(
             (Some(_), Some(f)) => {
                 let n = e.normal.as_dvec3();
                 [n, -n].map(|n| {
-                    f.sky_visibility(e.centre, n, SkyViewFit::FIELD)
+                    f.sky_visibility(e.centre, n, SkyViewFit::IDENTITY)
                         .unwrap_or(1.0)
                         * (1.0 + n.y)
                         / 2.0

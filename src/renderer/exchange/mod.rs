@@ -850,6 +850,7 @@ fn kernel_data(settings: &KernelSettings) -> Vec<KernelGpu> {
             None => KernelGpu {
                 params: [0.0; 4],
                 far_field: [0.0; 4],
+                closure: [1.0, 1.0, 0.0, 0.0],
             },
             Some(k) => {
                 let s = k.kernel_sigma;
@@ -866,6 +867,10 @@ fn kernel_data(settings: &KernelSettings) -> Vec<KernelGpu> {
                         0.0,
                         0.0,
                     ],
+                    closure: {
+                        let [a, b] = k.closure.to_gpu();
+                        [a, b, 0.0, 0.0]
+                    },
                 }
             }
         })
