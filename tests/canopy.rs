@@ -397,6 +397,29 @@ fn the_measured_kernel_gathers_what_the_leaves_of_a_turbid_ball_see() {
             "{kernel}: at σ = {sigma} the exchange gathers {gathered} of form factor per face, the leaves see {}",
             m.measured_form_factor
         );
+        // The closure fitted at σ keeps that mean over every leaf too, and fits the faces at least
+        // as well as the bound alone.
+        let k = settings.species[0].expect("the ball's kernel");
+        let closed = sums
+            .iter()
+            .map(|s| k.closure.apply(s[0]) + k.closure.apply(s[1]))
+            .sum::<f64>()
+            / (2 * sums.len()) as f64;
+        println!(
+            "{kernel}: closure a {:.3}, b {:.2}: {closed:.4} of form factor per face; per-face RMS {:.4} (the bound's {:.4})",
+            k.closure.scale, k.closure.exponent, m.closure_rms, m.bound_rms
+        );
+        assert!(
+            (closed - m.measured_form_factor).abs() < tolerance,
+            "{kernel}: the closure gathers {closed} per face, the leaves see {}",
+            m.measured_form_factor
+        );
+        assert!(
+            m.closure_rms <= m.bound_rms,
+            "{kernel}: {} > {}",
+            m.closure_rms,
+            m.bound_rms
+        );
         // The profile accounts for every hit and for the kernel's whole gather (before the bound).
         let hits: f64 = m.profile.iter().map(|b| b.measured).sum();
         assert!((hits - m.measured_form_factor).abs() < 1e-9);

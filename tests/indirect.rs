@@ -240,18 +240,22 @@ fn gpu_exchange_matches_the_cpu_oracle() {
     let gpu = gpu();
     // near = all: the grid, every pair (the oracle mode); a number: the far field's octree, walked
     // per group of receivers (the default) or per receiver ("single").
-    // Grouped receivers evaluate their pair weights on every bounce or cache them.
+    // Grouped receivers evaluate their pair weights on every bounce or cache them. σ = "auto"
+    // measures σ and the closure (docs/lighting.md "Fix 2: the energy bound"), which scales
+    // every face's gather.
     for (sigma, bounces, kernel, near, receivers, cache) in [
-        (0.05, 1, "gaussian", "all", "grouped", false),
-        (0.3, 2, "gaussian", "all", "grouped", false),
-        (0.3, 2, "gaussian", "0.25", "grouped", false),
-        (0.3, 2, "gaussian", "0.25", "grouped", true),
-        (1.0, 3, "laplacian", "all", "grouped", false),
-        (1.0, 3, "laplacian", "0", "grouped", false),
-        (1.0, 3, "laplacian", "0", "grouped", true),
-        (1.0, 2, "laplacian", "0", "single", false),
-        (5.0, 1, "gaussian", "all", "grouped", false),
-        (20.0, 2, "laplacian", "all", "grouped", false),
+        ("0.05", 1, "gaussian", "all", "grouped", false),
+        ("0.3", 2, "gaussian", "all", "grouped", false),
+        ("0.3", 2, "gaussian", "0.25", "grouped", false),
+        ("0.3", 2, "gaussian", "0.25", "grouped", true),
+        ("1.0", 3, "laplacian", "all", "grouped", false),
+        ("1.0", 3, "laplacian", "0", "grouped", false),
+        ("1.0", 3, "laplacian", "0", "grouped", true),
+        ("1.0", 2, "laplacian", "0", "single", false),
+        ("5.0", 1, "gaussian", "all", "grouped", false),
+        ("20.0", 2, "laplacian", "all", "grouped", false),
+        ("auto", 2, "laplacian", "all", "grouped", false),
+        ("auto", 2, "laplacian", "0.25", "grouped", true),
     ] {
         let sc = scene(
             &dir,
@@ -267,6 +271,15 @@ fn gpu_exchange_matches_the_cpu_oracle() {
         );
         let r = run(&gpu, &sc);
         let settings = r.settings.expect("the scene has an exchange");
+        if sigma == "auto" {
+            for k in settings.species.iter().flatten() {
+                assert_ne!(
+                    k.closure,
+                    sylva::fit::PowerFit::IDENTITY,
+                    "a measured closure"
+                );
+            }
+        }
         let cpu = oracle::leaf_indirect(
             &r.forest.leaves,
             &optics(&r.forest),
