@@ -30,13 +30,17 @@ name, desc, kernel, sg, r, c = sys.argv[1:]
 r = json.load(open(r)); c = json.load(open(c))
 ind = r["indirect"]
 fit = ind.get("kernel_fit") or []
+def fit_ms(spans):
+    # The measurement's BVH has its own span (shared with the measured sky view).
+    k = spans.get("exchange kernel")
+    return None if k is None else k + spans.get("scene BVH", 0.0)
 leaves = [f for f in fit if f.get("class", "leaves") == "leaves"]
 # The profile of the first species with leaves (a forest may leave a species out).
 shown = next((f for f in leaves if f["sigma"] is not None and f["profile"]), None)
 print(json.dumps({"name": name, "desc": desc, "kernel": kernel, "sigma": sg, "kernel_sigma": ind["kernel_sigma"][:len(leaves) or 2],
                   "profile": shown["profile"] if shown else None,
                   "profile_sigma": shown["sigma"] if shown else None,
-                  "fit_ms": r["cpu_ms"].get("exchange kernel"), "leaves": r["leaves"], **c}))
+                  "fit_ms": fit_ms(r["cpu_ms"]), "leaves": r["leaves"], **c}))
 PY
   done
 }
@@ -59,7 +63,7 @@ print()
 print("| kernel | σ rule | mean ratio (lowest … highest) | RMSE (mean) | SSIM (mean) |\n|---|---|---|---|---|")
 for rule, _, ratio, errors in summary("kernel", "sigma"):
     print(f"| {rule[0]} | {rule[1]} | {ratio} | {errors} |")
-print("\nThe σ measured in: the `exchange kernel` span of `sylva render --json` (the BVH build and the rays).")
+print("\nThe σ measured in: the `scene BVH` and `exchange kernel` spans of `sylva render --json` (the BVH build, which the measured sky view shares, and the rays).")
 # Where the gathered form factor comes from, by distance (the first species): traced, and as the
 # exchange gathers it at each kernel's measured σ (`indirect.kernel_fit`'s profile).
 import math, os

@@ -462,8 +462,15 @@ fn canopy_and_kernel(
     let needs_sky_visibility = sky_shading == SkyShading::CanopyVisibility;
     let lit = sun_shading != SunShading::None || sky_shading != SkyShading::None;
     let mut kernel_spans = Vec::new();
-    // The scene's BVH, for the measured kernel (`sigma = "auto"`) and the measured sky view.
-    let kernel_rays = lit && scene.indirect.sigma == crate::scene::Sigma::Auto;
+    // The scene's BVH, for the measured kernel (`sigma = "auto"` where there is an exchange to
+    // measure it for: `KernelSettings::resolve_with`) and the measured sky view.
+    let ind = &scene.indirect;
+    let kernel_rays = lit
+        && ind.sigma == crate::scene::Sigma::Auto
+        && ind.kernel != crate::scene::Kernel::None
+        && ind.bounces != crate::scene::Bounces::Fixed(0)
+        && ind.cutoff > 0.0
+        && !forest.leaves.is_empty();
     let (canopy, (rays, kernel)) = rayon::join(
         || {
             (needs_density || needs_sky_visibility).then(|| {
