@@ -290,10 +290,14 @@ void gather_ground_plane(inout Gather g, vec3 p, vec3 n, uvec4 view, vec4 origin
 // species' faces are measured to see closed, min(1, a G^b) (closure = (a, b) of KernelGpu; (1, 1)
 // the bound alone, left exactly as it is). Before the ground-plane term (src/indirect/mod.rs
 // SpeciesKernel::closure_factor).
+float closure_factor(vec4 closure, float f) {
+    return f > 0.0 ? min(1.0, closure.x * pow(f, closure.y)) / min(1.0, f) : 1.0;
+}
+
 void gather_closure(inout Gather g, vec4 closure) {
     if (closure.x == 1.0 && closure.y == 1.0) return;
-    float sf = g.f_front > 0.0 ? min(1.0, closure.x * pow(g.f_front, closure.y)) / min(1.0, g.f_front) : 1.0;
-    float sb = g.f_back > 0.0 ? min(1.0, closure.x * pow(g.f_back, closure.y)) / min(1.0, g.f_back) : 1.0;
+    float sf = closure_factor(closure, g.f_front);
+    float sb = closure_factor(closure, g.f_back);
     g.e_front *= sf;
     g.f_front *= sf;
     g.e_back *= sb;

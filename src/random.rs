@@ -106,6 +106,25 @@ pub trait Draw: Rng {
         assert!(len > 0, "Draw::index: no items");
         self.integer(0..=len - 1)
     }
+
+    /// An index drawn in proportion to weights whose [`running_sums`] are `running` (one
+    /// `unit_f64`, scaled to the total and searched). Panics when `running` is empty.
+    fn by_weight(&mut self, running: &[f64]) -> usize {
+        let total = *running.last().expect("Draw::by_weight: no weights");
+        let u = self.unit_f64() * total;
+        running.partition_point(|&c| c <= u).min(running.len() - 1)
+    }
+}
+
+/// The running sums of `weights`, in order: what [`Draw::by_weight`] draws from.
+pub fn running_sums(weights: impl IntoIterator<Item = f64>) -> Vec<f64> {
+    weights
+        .into_iter()
+        .scan(0.0, |acc, w| {
+            *acc += w;
+            Some(*acc)
+        })
+        .collect()
 }
 
 impl<R: Rng + ?Sized> Draw for R {}

@@ -337,6 +337,16 @@ fn turbid_ball(dir: &Path, n: usize, r: f64, radius: f64, sigma: &str) -> Scene 
     Scene::from_toml(&toml, "turbid ball", dir, &[]).unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// The turbid ball of the measured kernel's and sky view's tests: radius 2 m, discs of 5 cm radius,
+/// mean free path 1 m.
+const BALL: (f64, f64, f64) = (2.0, 0.05, 1.0);
+
+/// Discs of radius `r` that give a ball of radius `radius` the mean free path `ell` (`G` = ½).
+fn ball_leaves(radius: f64, r: f64, ell: f64) -> usize {
+    let volume = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
+    (volume / (0.5 * ell) / (std::f64::consts::PI * r * r)).round() as usize
+}
+
 /// `sigma = "auto"` traces each sampled leaf's hemisphere (`sylva::indirect::visibility`). In a
 /// turbid ball of small, randomly oriented leaves (mean free path `ℓ = 1/(G u_L)`, G = ½) the
 /// fraction of a leaf's cosine-weighted rays that meet another leaf, averaged over the leaves, is
@@ -349,9 +359,8 @@ fn turbid_ball(dir: &Path, n: usize, r: f64, radius: f64, sigma: &str) -> Scene 
 fn the_measured_kernel_gathers_what_the_leaves_of_a_turbid_ball_see() {
     use sylva::indirect::{oracle, KernelSettings};
     let dir = scratch("ball");
-    let (radius, r, ell) = (2.0f64, 0.05f64, 1.0f64);
-    let volume = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
-    let n = (volume / (0.5 * ell) / (std::f64::consts::PI * r * r)).round() as usize;
+    let (radius, r, ell) = BALL;
+    let n = ball_leaves(radius, r, ell);
     let steps = 4000;
     let beer: f64 = (0..steps)
         .map(|k| {
@@ -444,9 +453,8 @@ fn the_measured_sky_view_of_a_turbid_ball_is_its_beer_lambert_transmittance() {
     use sylva::reference::geometry::SceneGeometry;
     use sylva::reference::sky_view::{self, FaceClass, RAYS_PER_FACE};
     let dir = scratch("ball-sky");
-    let (radius, r, ell) = (2.0f64, 0.05f64, 1.0f64);
-    let volume = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
-    let n = (volume / (0.5 * ell) / (std::f64::consts::PI * r * r)).round() as usize;
+    let (radius, r, ell) = BALL;
+    let n = ball_leaves(radius, r, ell);
     let scene = turbid_ball(&dir, n, r, radius, "auto");
     let forest = Forest::build(&scene).unwrap();
     let geometry = SceneGeometry::build_quick(&scene, &forest);

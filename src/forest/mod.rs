@@ -215,6 +215,18 @@ pub struct LeafElement {
     pub instance: u32,
 }
 
+impl LeafElement {
+    /// A uniform point of the element's disc (the exchange's model of a leaf or a bark vertex: its
+    /// area around its centre, in its plane), in the tangent frame of `normal` (± the element's
+    /// normal: `DVec3::any_orthonormal_pair`). Two draws: the radius, then the angle.
+    pub fn point_on_disc(&self, normal: DVec3, rng: &mut impl crate::random::Draw) -> DVec3 {
+        let (t, b) = normal.any_orthonormal_pair();
+        let r = (self.area as f64 / std::f64::consts::PI).sqrt() * rng.unit_f64().sqrt();
+        let phi = 2.0 * std::f64::consts::PI * rng.unit_f64();
+        self.centre + r * (phi.cos() * t + phi.sin() * b)
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct GroundSquare {
     pub size: f64,

@@ -119,6 +119,21 @@ impl KernelSettings {
         Self::resolve_with(scene, forest, None)
     }
 
+    /// Whether [`Self::resolve`] will measure σ through a BVH of the scene: `sigma = "auto"` with
+    /// an exchange to measure it for (a kernel, bounces, a cutoff, leaves).
+    pub fn measures_sigma(scene: &Scene, forest: &Forest) -> bool {
+        scene.indirect.sigma == Sigma::Auto && Self::may_exchange(&scene.indirect, forest)
+    }
+
+    /// `[indirect]` leaves the exchange possible: a kernel, bounces, a cutoff and leaves (the
+    /// scene validates cutoff ≥ 0 and finite).
+    fn may_exchange(ind: &Indirect, forest: &Forest) -> bool {
+        ind.kernel != Kernel::None
+            && ind.bounces != Bounces::Fixed(0)
+            && !forest.leaves.is_empty()
+            && ind.cutoff > 0.0
+    }
+
     /// [`Self::resolve`] with the scene's BVH when the caller has one
     /// ([`crate::reference::geometry::SceneGeometry::build_quick`]; built here when `"auto"`
     /// needs it and `geometry` is `None`).
@@ -128,15 +143,14 @@ impl KernelSettings {
         geometry: Option<&crate::reference::geometry::SceneGeometry>,
     ) -> Option<KernelSettings> {
         let ind: &Indirect = &scene.indirect;
+        if !Self::may_exchange(ind, forest) {
+            return None;
+        }
         let kind = match ind.kernel {
             Kernel::None => return None,
             Kernel::Gaussian => KernelKind::Gaussian,
             Kernel::Laplacian => KernelKind::Laplacian,
         };
-        // (the scene validates cutoff ≥ 0 and finite)
-        if ind.bounces == Bounces::Fixed(0) || forest.leaves.is_empty() || ind.cutoff <= 0.0 {
-            return None;
-        }
         let leaf_size = forest.mean_leaf_size()?;
         let per_leaf = ind.mode == crate::scene::IndirectMode::PerLeaf;
         // Bark joins for the species whose bark reflects (docs/lighting.md "Ground and bark").

@@ -37,7 +37,7 @@
 use super::{form_factor, kernel_weight, ExchangeMaterials, KernelKind, Material};
 use crate::fit::PowerFit;
 use crate::forest::{Forest, LeafElement};
-use crate::random::Draw;
+use crate::random::{running_sums, Draw};
 use crate::reference::cosine_sample;
 use crate::reference::geometry::{SceneGeometry, NO_PRIM};
 use glam::DVec3;
@@ -275,20 +275,10 @@ impl<'a> Context<'a> {
         if trunk.is_empty() || self.forest.leaves.is_empty() || !self.has_range() || total <= 0.0 {
             return KernelMeasurement::none(species, ReceiverClass::Trunk);
         }
-        let cumulative: Vec<f64> = trunk
-            .iter()
-            .scan(0.0, |acc, e| {
-                *acc += e.area as f64;
-                Some(*acc)
-            })
-            .collect();
+        let running = running_sums(trunk.iter().map(|e| e.area as f64));
         let mut rng = rand_pcg::Pcg64::seed_from_u64(SEED ^ (species as u64) << 32);
         let picks: Vec<(usize, u64)> = (0..TRUNK_RECEIVERS)
-            .map(|_| {
-                let u = rng.unit_f64() * total;
-                let k = cumulative.partition_point(|&c| c <= u).min(trunk.len() - 1);
-                (k, rng.next_u64())
-            })
+            .map(|_| (rng.by_weight(&running), rng.next_u64()))
             .collect();
         let receivers: Vec<Receiver> = picks
             .par_iter()
@@ -462,7 +452,7 @@ impl<'a> Context<'a> {
                         // Off the surface by a thousandth of the element's size: a trunk vertex
                         // lies on its own triangles.
                         let origin =
-                            point_on_disc(e, &mut rng) + normal * (1e-3 * size) - geometry.origin;
+                            e.point_on_disc(n, &mut rng) + normal * (1e-3 * size) - geometry.origin;
                         let (u1, u2) = (rng.unit_f64() as f32, rng.unit_f64() as f32);
                         let dir = cosine_sample(normal.as_vec3(), u1, u2);
                         let tmin = 1e-4 * size as f32;
@@ -496,13 +486,4 @@ impl KernelMeasurement {
             closure_rms: 0.0,
         }
     }
-}
-
-/// A uniform point of the element's disc (the exchange's model of a leaf or a trunk vertex: its
-/// area around its centre, in its plane).
-fn point_on_disc(l: &LeafElement, rng: &mut impl Draw) -> DVec3 {
-    let (t, b) = l.normal.as_dvec3().any_orthonormal_pair();
-    let r = (l.area as f64 / std::f64::consts::PI).sqrt() * rng.unit_f64().sqrt();
-    let phi = 2.0 * std::f64::consts::PI * rng.unit_f64();
-    l.centre + r * (phi.cos() * t + phi.sin() * b)
 }

@@ -336,10 +336,11 @@ impl SceneGeometry {
     pub fn set_sky_views(
         &mut self,
         gpu: &Gpu,
+        forest: &Forest,
         view: impl Fn(Material) -> [f32; 4],
     ) -> GpuResult<()> {
         let ids = ExchangeMaterials {
-            species: (self.material_data.len() as u32 - 1) / 3,
+            species: forest.species.len() as u32,
         };
         for (m, data) in ids.all().zip(self.material_data.iter_mut()) {
             data.sky_view = view(m);

@@ -18,7 +18,7 @@
 
 use crate::forest::canopy::{CanopyField, SkyViewFit};
 use crate::forest::{Forest, LeafElement};
-use crate::random::Draw;
+use crate::random::{running_sums, Draw};
 use crate::reference::cosine_sample;
 use crate::reference::geometry::{SceneGeometry, NO_PRIM};
 use glam::DVec3;
@@ -113,22 +113,11 @@ fn measure_class(
     geometry: &SceneGeometry,
     field: &CanopyField,
 ) -> SkyViewMeasurement {
-    let cumulative: Vec<f64> = elements
-        .iter()
-        .scan(0.0, |acc, e| {
-            *acc += e.area.max(0.0) as f64;
-            Some(*acc)
-        })
-        .collect();
-    let total = cumulative.last().copied().unwrap_or(0.0);
+    let running = running_sums(elements.iter().map(|e| e.area.max(0.0) as f64));
     let mut rng = rand_pcg::Pcg64::seed_from_u64(SEED ^ (species as u64) << 8 ^ class as u64);
-    let picks: Vec<(usize, u64)> = match total > 0.0 {
+    let picks: Vec<(usize, u64)> = match running.last().is_some_and(|&t| t > 0.0) {
         true => (0..FACES.div_ceil(sides.len()))
-            .map(|_| {
-                let u = rng.unit_f64() * total;
-                let k = cumulative.partition_point(|&c| c <= u);
-                (k.min(elements.len() - 1), rng.next_u64())
-            })
+            .map(|_| (rng.by_weight(&running), rng.next_u64()))
             .collect(),
         false => Vec::new(),
     };
@@ -183,15 +172,11 @@ fn face_view(
     rng: &mut impl Draw,
 ) -> Option<f64> {
     let size = (e.area.max(0.0) as f64).sqrt();
-    let (t, b) = n.any_orthonormal_pair();
     let (mut up, mut open) = (0u32, 0u32);
     for _ in 0..RAYS_PER_FACE {
-        let r = (e.area.max(0.0) as f64 / std::f64::consts::PI).sqrt() * rng.unit_f64().sqrt();
-        let phi = 2.0 * std::f64::consts::PI * rng.unit_f64();
         // Off the surface by a thousandth of the element's size: a bark vertex lies on its own
         // triangles.
-        let origin =
-            e.centre + r * (phi.cos() * t + phi.sin() * b) + n * (1e-3 * size) - geometry.origin;
+        let origin = e.point_on_disc(n, rng) + n * (1e-3 * size) - geometry.origin;
         let (u1, u2) = (rng.unit_f64() as f32, rng.unit_f64() as f32);
         let dir = cosine_sample(n.as_vec3(), u1, u2);
         if dir.y <= 0.0 {

@@ -52,7 +52,7 @@ impl Renderer {
         let lit = sun_shading != SunShading::None || sky_shading != SkyShading::None;
         let (canopy, kernel, sky_view) =
             canopy_and_kernel(gpu, scene, forest, (sun_shading, sky_shading), &mut spans);
-        geometry.set_sky_views(gpu, |m| sky_view_of(&sky_view, m))?;
+        geometry.set_sky_views(gpu, forest, |m| sky_view_of(&sky_view, m))?;
         let (canopy_origin, canopy) = match canopy.transpose()? {
             Some((field, images)) => {
                 let ext = field.extent();
@@ -462,15 +462,8 @@ fn canopy_and_kernel(
     let needs_sky_visibility = sky_shading == SkyShading::CanopyVisibility;
     let lit = sun_shading != SunShading::None || sky_shading != SkyShading::None;
     let mut kernel_spans = Vec::new();
-    // The scene's BVH, for the measured kernel (`sigma = "auto"` where there is an exchange to
-    // measure it for: `KernelSettings::resolve_with`) and the measured sky view.
-    let ind = &scene.indirect;
-    let kernel_rays = lit
-        && ind.sigma == crate::scene::Sigma::Auto
-        && ind.kernel != crate::scene::Kernel::None
-        && ind.bounces != crate::scene::Bounces::Fixed(0)
-        && ind.cutoff > 0.0
-        && !forest.leaves.is_empty();
+    // The scene's BVH, for the measured kernel and the measured sky view.
+    let kernel_rays = lit && KernelSettings::measures_sigma(scene, forest);
     let (canopy, (rays, kernel)) = rayon::join(
         || {
             (needs_density || needs_sky_visibility).then(|| {
