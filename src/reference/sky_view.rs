@@ -5,16 +5,16 @@
 //! The field's `V_sky(p, n)` marches a leaf-area density of ~0.3 m cells, starting half a cell
 //! out: it cannot see a leaf's own twig, the clumping of the foliage into shoots and branches, the
 //! branches' bark or the gaps between a few leaves per cell, and on the forests of
-//! `tools/forests.sh` it gives their leaves 1.2–1.9 times the sky they see. Per species and class
-//! (its leaves, its trunks below the crowns, its bark among the leaves), faces are drawn by area (a
-//! leaf both of its faces, a bark vertex its outer one) and cosine-distributed rays are traced from
-//! uniform points of each face's disc through the scene's BVH (every leaf alpha-tested, every bark
-//! triangle); of the rays heading above the horizon, the fraction that meets nothing is the face's
-//! measured `V` (the sky's `V` is a mean over the upper hemisphere: docs/lighting.md "Sky").
-//! `(a, b)` of `V' = min(1, a · V_field^b)` are fitted to the pairs (field, measured) by
-//! [`crate::fit::PowerFit::fit`]: the mean kept, the exponent of least squared error. It counts
-//! rays alike, not weighted by the sky's radiance, so it depends on the geometry alone and holds
-//! when the sun and the sky change.
+//! `tools/forests.sh` it gives their leaves 1.3–1.8 times the sky they see (`render --json`'s
+//! `sky_view`). Per species and class (its leaves, its trunks below the crowns, its bark among the
+//! leaves), faces are drawn by area (a leaf both of its faces, a bark vertex its outer one) and
+//! cosine-distributed rays are traced from uniform points of each face's disc through the scene's
+//! BVH (every leaf alpha-tested, every bark triangle); of the rays heading above the horizon, the
+//! fraction that meets nothing is the face's measured `V` (the sky's `V` is a mean over the upper
+//! hemisphere: docs/lighting.md "Sky"). `(a, b)` of `V' = min(1, a · V_field^b)` are fitted to
+//! the pairs (field, measured) by [`crate::fit::PowerFit::fit`]: the mean kept, the exponent of
+//! least squared error. It counts rays alike, not weighted by the sky's radiance, so it depends
+//! on the geometry alone and holds when the sun and the sky change.
 
 use crate::forest::canopy::{CanopyField, SkyViewFit};
 use crate::forest::{Forest, LeafElement};
